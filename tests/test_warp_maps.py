@@ -13,10 +13,12 @@ from fwstab.geometry.camera import WALKSNAIL_AVATAR_PRO, PinholeCamera
 from fwstab.geometry.quaternion import quat_from_euler
 from fwstab.warp.core import output_K, output_to_source
 from fwstab.warp.maps import (
+    auto_sparse,
     auto_step,
     coarse_axis,
     coarse_points,
     coarse_source_map,
+    lagrange_matrix,
     iter_maps,
     maps_from_coarse,
     remap_maps,
@@ -74,6 +76,8 @@ def test_source_points_matches_core(camera):
 
 def test_auto_step():
     assert [auto_step(w) for w in (1920, 1440, 960, 640, 160)] == [16, 12, 8, 4, 4]
+    assert [auto_sparse(w, auto_step(w)) for w in (1920, 640, 160)] == [4, 5, 1]
+    assert auto_sparse(640, 16) == 1  # a coarse grid already ~width/30 apart: every point
 
 
 def test_coarse_grid_covers_the_image():
@@ -119,6 +123,34 @@ def test_two_level_row_search_converges(speed):
     err_two = np.abs(two - exact).max(-1)[ok].max()
     err_plain = np.abs(plain - exact).max(-1)[ok].max()
     assert err_two < 0.05 and err_plain > 4 * err_two, (err_two, err_plain)
+
+
+def test_lagrange_matrix_reproduces_cubics():
+    """Cubic Lagrange interpolation is exact for cubic polynomials and at the nodes."""
+    m = lagrange_matrix(23, 4)
+    assert m.shape == (23, 23 // 4 + 4)
+    nodes = (np.arange(m.shape[1]) - 1.0) * 4
+    x = np.arange(23.0)
+    f = lambda t: 0.3 * t**3 - 2 * t**2 + t - 5  # noqa: E731
+    assert np.abs(m @ f(nodes) - f(x)).max() < 1e-9
+    assert np.allclose(m[::4] @ np.eye(m.shape[1]), np.eye(m.shape[1])[1 : 1 + len(x[::4])])
+
+
+@pytest.mark.parametrize("speed", [1.0, 3.0])
+def test_sparse_coarse_map_matches_exact(speed):
+    """Geometry on every 4th coarse point (64 px) + cubic interpolation: as accurate as the full grid."""
+    qv, qr = _rotation(scale=speed)
+    K = output_K(CAM, 1.0)
+    pts = coarse_points(CAM.width, CAM.height, 16)
+    exact = _exact(pts.reshape(-1, 2), K, qv, qr, CAM).reshape(pts.shape)
+    ok = _inside(exact, CAM.width, CAM.height)
+    sparse = coarse_source_map(CAM, K, qv, qr, CAM.width, CAM.height, 16, sparse=4)[0]
+    full = coarse_source_map(CAM, K, qv, qr, CAM.width, CAM.height, 16)[0]
+    err_sparse = np.abs(sparse - exact).max(-1)[ok].max()
+    err_full = np.abs(full - exact).max(-1)[ok].max()
+    assert err_sparse < 0.04 and err_sparse < err_full + 0.01, (err_sparse, err_full)
+    coarser = coarse_source_map(CAM, K, qv, qr, CAM.width, CAM.height, 16, sparse=16)[0]
+    assert np.abs(coarser - exact).max(-1)[ok].max() > 2 * err_sparse  # the test can tell
 
 
 def test_chroma_maps_consistent_with_luma():

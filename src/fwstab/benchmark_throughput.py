@@ -142,6 +142,11 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
     return r
 
 
+def _quoted(s: str) -> str:
+    """``s`` as a quoted string of Hydra's override grammar (an ``a=b`` item inside a list)."""
+    return "'" + s.replace("\\", "\\\\").replace("'", "\\'") + "'"
+
+
 def _subprocess_job(job: str, clip: Path, cfg: DictConfig) -> dict[str, Any]:
     args = [
         sys.executable,
@@ -156,7 +161,7 @@ def _subprocess_job(job: str, clip: Path, cfg: DictConfig) -> dict[str, Any]:
         f"crf={cfg.crf}",
         "hydra.output_subdir=null",
         f"hydra.run.dir={Path(cfg.work_dir) / 'hydra'}",
-        "stabilize_overrides=[" + ",".join(str(o) for o in cfg.stabilize_overrides) + "]",
+        "stabilize_overrides=[" + ",".join(_quoted(str(o)) for o in cfg.stabilize_overrides) + "]",
     ]
     r = subprocess.run(args, capture_output=True, text=True)
     if r.returncode != 0:

@@ -229,6 +229,7 @@ def stabilize(cfg: DictConfig, method: Any | None = None) -> StabilizeResult:
         bool(wcfg.fixed_point),
         int(wcfg.batch),
         ring=MAP_RING,
+        sparse=None if str(wcfg.map_sparse) == "auto" else int(wcfg.map_sparse),
     )
     a, b = frames
     window = None

@@ -59,6 +59,13 @@ def auto_step(width: int) -> int:
     return int(max(4, min(16, 4 * (int(width) // 480))))
 
 
+def auto_sparse(width: int, step: int) -> int:
+    """How many coarse points apart :func:`coarse_source_map` evaluates the geometry (``sparse``): a spacing
+    of about ``width / 30`` px (64 px at 1920 wide, the map's curvature scaling with the image), at least
+    every point."""
+    return max(1, (int(width) // 30) // int(step))
+
+
 def coarse_points(width: int, height: int, step: int) -> np.ndarray:
     """Coarse output pixel positions ``(Hc, Wc, 2)`` (x, y), float64."""
     gx, gy = np.meshgrid(coarse_axis(width, step), coarse_axis(height, step))
@@ -168,6 +175,23 @@ def source_points(
     return src
 
 
+def lagrange_matrix(n_out: int, factor: int) -> np.ndarray:
+    """Weights ``(n_out, n_out // factor + 4)`` of 4-point (cubic) Lagrange interpolation from nodes every
+    ``factor`` samples, with one node of margin before and two after (node ``k`` at sample ``(k - 1) *
+    factor``): exact at the nodes, error ``O(h^4)`` for smooth functions."""
+    i = np.arange(n_out)
+    k0 = i // factor
+    t = (i - k0 * factor) / factor
+    w = np.stack(
+        [-t * (t - 1) * (t - 2) / 6, (t + 1) * (t - 1) * (t - 2) / 2, -(t + 1) * t * (t - 2) / 2, (t + 1) * t * (t - 1) / 6],
+        axis=-1,
+    )
+    m = np.zeros((n_out, (n_out - 1) // factor + 4))
+    for j in range(4):
+        m[i, k0 + j] = w[:, j]
+    return m
+
+
 def coarse_source_map(
     camera: CameraModel,
     K_out: np.ndarray | Tensor,
@@ -179,18 +203,41 @@ def coarse_source_map(
     iterations: int = 3,
     two_level: bool = True,
     dtype: torch.dtype = torch.float32,
+    sparse: int = 1,
 ) -> np.ndarray:
     """Source pixels on the coarse grid, ``(B, Hc, Wc, 2)`` float32 (``B`` frames; see :func:`source_points`
     for the argument shapes; a single frame may pass ``q_virtual (4,)`` and ``q_rows (R, 4)``).
 
-    ``two_level`` (default): the landing rows are searched (``max(iterations, 4)`` steps, secant) on every
-    other grid point, interpolated bilinearly to the full grid and refined there by one projection: a
-    quarter of the points search, the result converges where 3 plain steps do not (fast rotation), at an
-    added ``rho`` x (row interpolation error ~0.2 px) <~ 0.02 px. Else ``iterations`` plain steps, as
-    ``output_to_source``. ``dtype``: float32 (default) is ~1.7x faster and within 1e-3 px of float64.
+    ``sparse > 1``: the geometry is evaluated (landing rows converged by ``max(iterations, 4)`` secant steps)
+    only on every ``sparse``-th grid point, with a margin, and interpolated to the grid by separable cubic
+    Lagrange interpolation (fourth-order accurate; ``sparse = 4`` at step 16 is a 64 px grid, ~16x fewer
+    projections, within ~0.01 px of the full grid on a wide-angle lens).
+
+    ``sparse = 1``, ``two_level`` (default): the landing rows are searched the same way on every other grid
+    point, interpolated bilinearly to the full grid and refined there by one projection: a quarter of the
+    points search, the result converges where 3 plain steps do not (fast rotation), at an added ``rho`` x
+    (row interpolation error ~0.2 px) <~ 0.02 px. Else ``iterations`` plain steps, as ``output_to_source``.
+    ``dtype``: float32 (default) is ~1.7x faster and within 1e-3 px of float64.
     """
     pts = coarse_points(out_w, out_h, step)
     hc, wc = pts.shape[:2]
+    if sparse > 1:
+        my, mx = lagrange_matrix(hc, sparse), lagrange_matrix(wc, sparse)
+        s = step * sparse
+        gx, gy = np.meshgrid((np.arange(mx.shape[1]) - 1.0) * s - 0.5, (np.arange(my.shape[1]) - 1.0) * s - 0.5)
+        src = source_points(
+            np.stack([gx, gy], -1).reshape(-1, 2),
+            K_out,
+            q_virtual,
+            q_rows,
+            camera,
+            max(iterations, 4),
+            secant=True,
+            dtype=torch.float64 if dtype == torch.float64 else torch.float32,
+        ).to(torch.float64)
+        g = src.reshape(-1, my.shape[1], mx.shape[1], 2)
+        out = torch.einsum("iy,byxc,jx->bijc", torch.as_tensor(my), g, torch.as_tensor(mx))
+        return out.to(torch.float32).numpy()
     if not two_level or min(hc, wc) < 4:
         src = source_points(pts.reshape(-1, 2), K_out, q_virtual, q_rows, camera, iterations, dtype=dtype)
         return src.reshape(-1, *pts.shape).to(torch.float32).numpy()
@@ -294,10 +341,13 @@ def remap_maps(
     step: int = 16,
     chroma: bool = True,
     fixed_point: bool = True,
+    sparse: int | None = None,
 ) -> RemapMaps:
     """Maps for one frame: ``K_out (3, 3)`` (:func:`~fwstab.warp.core.output_K`), virtual orientation
-    ``q_virtual (4,)``, real orientations ``q_rows (R, 4)`` of rows spread evenly over the source."""
-    coarse = coarse_source_map(camera, K_out, q_virtual, q_rows, out_w, out_h, step)[0]
+    ``q_virtual (4,)``, real orientations ``q_rows (R, 4)`` of rows spread evenly over the source;
+    ``sparse``: see :func:`coarse_source_map` (None: :func:`auto_sparse`)."""
+    sparse = auto_sparse(out_w, step) if sparse is None else sparse
+    coarse = coarse_source_map(camera, K_out, q_virtual, q_rows, out_w, out_h, step, sparse=sparse)[0]
     return maps_from_coarse(coarse, out_w, out_h, step, chroma, fixed_point)
 
 
@@ -313,12 +363,16 @@ def iter_maps(
     fixed_point: bool = True,
     batch: int = 8,
     ring: int = 0,
+    sparse: int | None = None,
 ) -> Iterator[RemapMaps]:
     """The maps of ``N`` frames in order, the coarse maps computed ``batch`` frames at a time (one small
     tensor program per batch); ``K_out (N, 3, 3)``, ``q_virtual (N, 4)``, ``q_rows (N, R, 4)``. Holds one
     batch of coarse maps (a few hundred kB) and yields one frame's dense maps at a time. ``ring > 0``: float
     maps are written into ``ring`` rotating buffers, so a yielded map is overwritten ``ring`` maps later --
-    the consumer must be done with it by then (the pipeline keeps at most ``ring - 2`` in flight)."""
+    the consumer must be done with it by then (the pipeline keeps at most ``ring - 2`` in flight). ``sparse``:
+    the geometry is evaluated on every ``sparse``-th coarse point (:func:`coarse_source_map`; None:
+    :func:`auto_sparse`)."""
+    sparse = auto_sparse(out_w, step) if sparse is None else sparse
     qv, qr, K = (torch.as_tensor(np.asarray(a), dtype=torch.float64) for a in (q_virtual, q_rows, K_out))
     n = qv.shape[0]
     K = K.expand(n, 3, 3) if K.dim() == 2 else K
@@ -326,7 +380,7 @@ def iter_maps(
     k = 0
     for s in range(0, n, max(1, int(batch))):
         e = min(n, s + max(1, int(batch)))
-        coarse = coarse_source_map(camera, K[s:e], qv[s:e], qr[s:e], out_w, out_h, step)
+        coarse = coarse_source_map(camera, K[s:e], qv[s:e], qr[s:e], out_w, out_h, step, sparse=sparse)
         for c in coarse:
             yield maps_from_coarse(c, out_w, out_h, step, chroma, fixed_point, pool[k % len(pool)] if pool else None)
             k += 1
