@@ -182,10 +182,8 @@ def lagrange_matrix(n_out: int, factor: int) -> np.ndarray:
     i = np.arange(n_out)
     k0 = i // factor
     t = (i - k0 * factor) / factor
-    w = np.stack(
-        [-t * (t - 1) * (t - 2) / 6, (t + 1) * (t - 1) * (t - 2) / 2, -(t + 1) * t * (t - 2) / 2, (t + 1) * t * (t - 1) / 6],
-        axis=-1,
-    )
+    a, b, c, d = t + 1, t, t - 1, t - 2
+    w = np.stack([-b * c * d / 6, a * c * d / 2, -a * b * d / 2, a * b * c / 6], axis=-1)
     m = np.zeros((n_out, (n_out - 1) // factor + 4))
     for j in range(4):
         m[i, k0 + j] = w[:, j]
