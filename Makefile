@@ -5,7 +5,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | sha1sum | cut -c1-12)
 
-.PHONY: venv run test test-slow test-all lint clean
+.PHONY: venv run test test-slow test-all lint report notebook clean
 
 venv: $(STAMP)
 
@@ -28,6 +28,15 @@ test: venv
 ## Slow tests only (long synthetic clips, real-data end-to-end runs).
 test-slow: venv
 	OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q -m slow
+
+## The committed benchmark report (reports/benchmark/): every method + the model and its ablations over the
+## synthetic test split (trains the models when outputs/benchmark/models has none; ~30 min on 2 cores).
+report: venv
+	$(BIN)/python -m fwstab.benchmark
+
+## Run the walkthrough notebook top to bottom (what the slow test does), writing the executed copy to outputs/.
+notebook: venv
+	$(BIN)/python -m fwstab.utils.notebook notebooks/walkthrough.ipynb outputs/notebook/walkthrough.ipynb
 
 test-all: venv
 	OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q -n 2 -m "slow or not slow"

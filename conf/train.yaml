@@ -31,6 +31,7 @@ default_data:
   workers: 1
 ablation: full              # a name for the run (set by +ablation=...), shown in TensorBoard's hparams
 seed: 0
+steps_scale: 1.0            # every stage's iterations x this (e.g. 0.1 for a quick run; the schedule's shape is kept)
 ckpt_path: null             # resume from this checkpoint (e.g. <run>/checkpoints/last.ckpt)
 model:
   dim: 128

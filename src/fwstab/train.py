@@ -71,8 +71,17 @@ def ensure_dataset(cfg: DictConfig) -> tuple[Path, Path]:
 
 
 def schedule_from(cfg: DictConfig) -> StageSchedule:
+    """The stage schedule of ``cfg.training.stages``, each stage's steps scaled by ``cfg.steps_scale``."""
+    scale = float(cfg.get("steps_scale", 1.0))
+    if not scale > 0:
+        raise InputError(None, f"steps_scale must be positive, got {scale}")
     try:
-        return StageSchedule([to_dataclass(Stage, s, "training.stages") for s in cfg.training.stages])
+        stages = [to_dataclass(Stage, s, "training.stages") for s in cfg.training.stages]
+        if scale != 1.0:
+            from dataclasses import replace
+
+            stages = [replace(s, steps=max(1, round(s.steps * scale))) for s in stages]
+        return StageSchedule(stages)
     except ValueError as err:
         raise InputError(None, f"training.stages: {err}") from None
 

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from fwstab.errors import FwstabError
+from fwstab.utils.app import compose_config
 
 KEYS = {
     "stability": ("stability", "min"),
@@ -22,16 +23,6 @@ KEYS = {
     "attenuation_db": ("ground_truth", "attenuation_db"),
     "wobble_deg": ("ground_truth", "wobble_deg"),
 }
-
-
-def _stabilize_cfg(overrides: list[str]):
-    from hydra import compose, initialize_config_module
-    from hydra.core.global_hydra import GlobalHydra
-
-    if GlobalHydra.instance().is_initialized():
-        return compose("stabilize", overrides=overrides)
-    with initialize_config_module("fwstab.conf", version_base="1.3"):
-        return compose("stabilize", overrides=overrides)
 
 
 def evaluate_clips(checkpoint: Path, clip_dirs: list[Path], out_dir: Path) -> dict[str, Any]:
@@ -46,7 +37,7 @@ def evaluate_clips(checkpoint: Path, clip_dirs: list[Path], out_dir: Path) -> di
     for d in clip_dirs:
         out = out_dir / f"{d.name}.mp4"
         try:
-            cfg = _stabilize_cfg([f"input={d}", f"out={out}", "overwrite=true", "path_plot=false"])
+            cfg = compose_config("stabilize", [f"input={d}", f"out={out}", "overwrite=true", "path_plot=false"])
             stabilize(cfg, method=method)
             res = evaluate_videos(d, out)
             per_clip[d.name] = {k: res.get(a, {}).get(b) for k, (a, b) in KEYS.items()}

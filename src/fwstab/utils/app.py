@@ -56,6 +56,17 @@ def check_overrides(config_name: str, args: list[str]) -> str | None:
     return None
 
 
+def compose_config(config_name: str, overrides: list[str]) -> DictConfig:
+    """An app's config composed in-process (Hydra's compose API), inside a running app or outside one."""
+    from hydra import compose, initialize_config_module
+    from hydra.core.global_hydra import GlobalHydra
+
+    if GlobalHydra.instance().is_initialized():
+        return compose(config_name, overrides=overrides)
+    with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
+        return compose(config_name, overrides=overrides)
+
+
 def hydra_app(
     config_name: str, torch_threads: int | None = 1
 ) -> Callable[[Callable[[DictConfig], Any]], Callable[[], None]]:

@@ -1,0 +1,71 @@
+# python -m fwstab.benchmark [data=<dataset root> | clips=[<clip dir>,...]] [workers=2]
+#   Every method (conf/method/) and the trained model with its ablations over the test clips ->
+#   <report_dir>/README.md (the paper's Table 2 shape + ground truth + fps, per category), figures, TensorBoard.
+# Parallel clips over a Hydra launcher, then one plain run (everything cached) writes the report:
+#   python -m fwstab.benchmark -m hydra/launcher=joblib num_shards=2 shard=0,1 && python -m fwstab.benchmark
+defaults:
+  - hydra: default
+  - synth/camera: walksnail
+  - synth/video: medium        # 640x360, 60 fps (duration below)
+  - synth/scene: procedural
+  - synth/foreground: objects
+  - synth/flight: fwstab
+  - synth/imu: mems500
+  - motion/flow: dis
+  - motion/foreground: kmeans
+  - motion/prepare: default
+  - _self_
+
+hydra:
+  job:
+    name: benchmark
+
+data: null                     # dataset root; null = the embedded default (default_data)
+split: test                    # the dataset split benchmarked (all = every clip)
+clips: null                    # clip folders instead of a dataset, e.g. [data/real/clips/gopro]
+prepare: true                  # prepare the dataset's clips first (flow, foreground, IMU sync; cached)
+default_data:                  # the synthetic FWStab-like test split: one clip per category
+  out: data/synth-bench
+  name: synth-bench
+  seed: 100
+  splits: {test: 5}
+  categories: [architecture, sky, open_space, pan, roll]
+  imu_orientation: XYZ
+  workers: 1
+synth:
+  video:
+    duration_s: 4.0
+
+methods: [none, fixed, plain3d, gyroflow_default, flow_only, vidstab]   # conf/method/ options
+models:                        # name -> checkpoint; null = trained (train_models) into <work_dir>/models/<name>
+  full: null                   # the paper's method (cross-attention + LSTM head, multi-stage)
+  fc_head: null                # the ablations (conf/ablation/)
+  concat_fusion: null
+  no_fg_removal: null
+  single_stage: null
+train_models: true
+train_overrides: [steps_scale=0.3, final_eval=false, test_after_fit=false]   # fwstab.train overrides
+stabilize_overrides: []        # for every run, e.g. [warp/zoom=fixed]
+features:                      # metric features (as conf/evaluate.yaml)
+  eval_width: 320
+  ratio: 0.7
+  min_matches: 10
+  ransac_px: 5.0
+  max_features: 0
+  cache: true
+  cache_dir: null
+  workers: 2
+  opencv_threads: null
+workers: 1                     # clips in parallel processes (0 = one per CPU core)
+shard: 0                       # this job runs clips with index % num_shards == shard
+num_shards: 1
+rerun: false                   # redo runs whose stored result is still valid
+work_dir: outputs/benchmark    # videos, per-run results, trained models, TensorBoard (tb/)
+report_dir: reports/benchmark  # README.md, results.json, table.csv, figures
+tensorboard: true
+figures:
+  clip: null                   # clip id for the trajectory / stage / IMU / frame figures; null = by category
+  category: roll
+  frames: [40, 120, 200]       # frame indices shown side by side
+  frame_methods: [gyroflow_default, flow_only, vidstab, "model:full"]
+  width: 320

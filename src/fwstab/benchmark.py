@@ -1,0 +1,303 @@
+"""``python -m fwstab.benchmark``: every stabilization method and the trained model with its ablations over
+the test clips -> the paper's Table 2 (plus ground-truth columns and fps), its figures, and TensorBoard.
+
+Examples::
+
+    python -m fwstab.benchmark                                    # the synthetic FWStab-like test split
+    python -m fwstab.benchmark data=data/mine                     # a dataset's test split
+    python -m fwstab.benchmark clips=[data/gopro/clips/gopro]     # clip folders (e.g. imported real clips)
+    python -m fwstab.benchmark models.full=outputs/train/<run>/checkpoints/last.ckpt train_models=false
+    python -m fwstab.benchmark workers=2                          # clips in parallel processes
+    python -m fwstab.benchmark -m hydra/launcher=joblib num_shards=2 shard=0,1   # clips over a launcher,
+    python -m fwstab.benchmark                                    # ... then one run collects the table
+
+Steps:
+
+1. **clips**: ``clips=[...]``, else the ``split`` of ``data``, else the embedded default (``default_data``:
+   synthesized once, one clip per category), prepared once (flow, foreground, IMU sync: the sync result is
+   then shared by every IMU method on that clip);
+2. **models**: ``models`` maps a name (``full`` or an ``conf/ablation`` name) to a checkpoint; a null one is
+   trained now (``train_models``) with ``train_overrides`` into ``<work_dir>/models/<name>`` -- or reused
+   from there on a later run;
+3. **runs**: each (clip, method) is stabilized with the shared warp and zoom (``fwstab.stabilize``) and
+   scored (:func:`fwstab.metrics.evaluate.evaluate_videos`: stability / distortion / crop, ground truth on
+   synthetic clips); the input's features are computed once per clip and reused by every method. A result
+   is kept in ``<work_dir>/results/<clip>/<method>.json`` and reused while its inputs are unchanged
+   (``rerun=true`` redoes it). A failing method or clip is recorded as failed with its error; the others
+   go on;
+4. **report** (``report_dir``): ``README.md`` (the tables with the commit they came from), ``results.json``,
+   ``table.csv`` and the figures (:mod:`fwstab.metrics.figures`), also written to TensorBoard
+   (``<work_dir>/tb``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+
+from fwstab.errors import FwstabError, InputError
+from fwstab.io.atomic import write_text_atomic
+from fwstab.utils.app import compose_config, hydra_app
+from fwstab.utils.progress import progress_bar
+
+MODEL_PREFIX = "model:"
+
+
+# ------------------------------------------------------------------------------------------- clips
+def default_dataset(cfg: DictConfig) -> Path:
+    """The embedded default test split, synthesized once into ``default_data.out``."""
+    from fwstab.synthesize import synthesize
+
+    root = Path(cfg.default_data.out)
+    if not (root / "dataset.yaml").exists():
+        synthesize(
+            OmegaConf.create(
+                {
+                    **OmegaConf.to_container(cfg.default_data, resolve=True),
+                    "overwrite": False,
+                    "synth": OmegaConf.to_container(cfg.synth, resolve=True),
+                }
+            )
+        )
+    return root
+
+
+def benchmark_clips(cfg: DictConfig) -> list[tuple[Path, str]]:
+    """``(clip folder, category)`` of every clip to benchmark (prepared when they live in a dataset)."""
+    from fwstab.data.clip import Clip
+    from fwstab.data.dataset import Dataset
+
+    if cfg.clips:
+        out = []
+        for c in cfg.clips:
+            clip = Clip.load(str(c))
+            out.append((clip.dir, clip.meta.category))
+        return out
+    root = Path(cfg.data) if cfg.data else default_dataset(cfg)
+    ds = Dataset.load(root)
+    entries = [e for e in ds.entries if cfg.split in (None, "all") or e.split == cfg.split]
+    if not entries:
+        raise InputError(root / "dataset.yaml", f"no clips in split {cfg.split!r}")
+    if cfg.prepare:
+        from fwstab.prepare import prepare
+
+        prepare(
+            OmegaConf.create(
+                {
+                    "data": str(root),
+                    "splits": None,
+                    "clips": [e.id for e in entries],
+                    "overwrite": False,
+                    "workers": int(cfg.workers),
+                    "shard": 0,
+                    "num_shards": 1,
+                    "motion": OmegaConf.to_container(cfg.motion, resolve=True),
+                }
+            )
+        )
+    return [(root / "clips" / e.id, e.category) for e in entries]
+
+
+# ------------------------------------------------------------------------------------------ models
+def ensure_models(cfg: DictConfig) -> dict[str, str | None]:
+    """Checkpoint per model name; trains the missing ones (``train_models``) or leaves them None."""
+    out: dict[str, str | None] = {}
+    for name, ckpt in (cfg.models or {}).items():
+        if ckpt:
+            if not Path(str(ckpt)).is_file():
+                raise InputError(ckpt, f"checkpoint for model {name!r} not found")
+            out[name] = str(ckpt)
+            continue
+        run = Path(cfg.work_dir) / "models" / str(name)
+        last = run / "checkpoints" / "last.ckpt"
+        done = run / "metrics.yaml"
+        if last.is_file() and done.is_file():
+            out[name] = str(last)
+            continue
+        if not cfg.train_models:
+            out[name] = None
+            continue
+        from fwstab.train import train
+
+        overrides = ([] if name == "full" else [f"+ablation={name}"]) + [f"+out_dir={run}"]
+        overrides += [str(o) for o in cfg.train_overrides]
+        print(f"training model {name!r} -> {run} ({' '.join(overrides)})", flush=True)
+        train(compose_config("train", overrides))
+        out[name] = str(last)
+    return out
+
+
+# -------------------------------------------------------------------------------------------- runs
+def _key(parts: list[Any]) -> str:
+    return hashlib.sha1(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def _stat_key(p: Path) -> list[Any]:
+    st = p.stat()
+    return [str(p), st.st_size, st.st_mtime_ns]
+
+
+def run_one(
+    clip: Path,
+    category: str,
+    method: str,
+    checkpoint: str | None,
+    work_dir: Path,
+    stabilize_overrides: list[str],
+    features: dict[str, Any],
+    rerun: bool = False,
+) -> dict[str, Any]:
+    """Stabilize + evaluate one clip with one method; the result dict (status ok or failed, never raises
+    for bad input or a failing method)."""
+    from fwstab.config import to_dataclass
+    from fwstab.metrics.evaluate import evaluate_videos
+    from fwstab.metrics.features import FeatureConfig
+    from fwstab.metrics.report import flat_metrics
+    from fwstab.stabilize.app import stabilize
+    safe = method.replace(":", "-").replace("/", "-")
+    res_file = work_dir / "results" / clip.name / f"{safe}.json"
+    video = work_dir / "videos" / clip.name / f"{safe}.mp4"
+    inputs = [sorted(_stat_key(p) for p in clip.iterdir() if p.is_file())]
+    if checkpoint:
+        inputs.append(_stat_key(Path(checkpoint)))
+    key = _key([inputs, method, stabilize_overrides, features])
+    if not rerun and res_file.is_file():
+        try:
+            old = json.loads(res_file.read_text())
+            if old.get("key") == key and (old.get("status") != "ok" or video.is_file()):
+                return old
+        except (OSError, ValueError):
+            pass
+    r: dict[str, Any] = {"clip": clip.name, "category": category, "method": method, "key": key}
+    video.parent.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    try:
+        name = method[len(MODEL_PREFIX) :] if method.startswith(MODEL_PREFIX) else None
+        overrides = [f"input={clip}", f"out={video}", "overwrite=true", "path_plot=false", *stabilize_overrides]
+        if name is None:
+            overrides.append(f"method={method}")
+            obj = None
+        else:
+            if checkpoint is None:
+                raise InputError(None, f"no checkpoint for model {name!r} (train_models=false)")
+            from fwstab.smoothing.model import ModelMethod
+
+            obj = ModelMethod(checkpoint)
+        sres = stabilize(compose_config("stabilize", overrides), method=obj)
+        seconds = time.perf_counter() - t0
+        frames = sres.stats.frames
+        ev = evaluate_videos(clip, video, to_dataclass(FeatureConfig, features, "features"))
+        r.update(
+            status="ok",
+            error=None,
+            metrics=flat_metrics(ev),
+            fps=frames / seconds if seconds > 0 else None,
+            frames=frames,
+            seconds={"stabilize": round(seconds, 3), "evaluate": ev["seconds"]["total"]},
+            video=str(video),
+            notes=list(sres.notes) + list(ev.get("notes", [])),
+        )
+    except (FwstabError, RuntimeError, ValueError, OSError) as err:
+        msg = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        r.update(status="failed", error=msg, metrics={}, fps=None)
+    res_file.parent.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(res_file, json.dumps(r, indent=2) + "\n")
+    return r
+
+
+def run_clip(clip: Path, category: str, methods: list[tuple[str, str | None]], cfg: dict[str, Any]) -> list[dict]:
+    """Every method on one clip (in order; the input's features are cached after the first)."""
+    return [
+        run_one(
+            clip,
+            category,
+            m,
+            ck,
+            Path(cfg["work_dir"]),
+            list(cfg["stabilize_overrides"]),
+            dict(cfg["features"]),
+            bool(cfg["rerun"]),
+        )
+        for m, ck in methods
+    ]
+
+
+def method_list(cfg: DictConfig, models: dict[str, str | None]) -> list[tuple[str, str | None]]:
+    return [(str(m), None) for m in cfg.methods] + [(MODEL_PREFIX + n, ck) for n, ck in models.items()]
+
+
+# ------------------------------------------------------------------------------------------ driver
+def benchmark(cfg: DictConfig) -> dict[str, Any]:
+    """Run the benchmark as configured (``conf/benchmark.yaml``); returns the aggregated results."""
+    from fwstab.metrics.report import aggregate, print_table
+
+    if int(cfg.num_shards) < 1 or not 0 <= int(cfg.shard) < int(cfg.num_shards):
+        raise InputError(None, f"shard must be in [0, num_shards), got shard={cfg.shard} num_shards={cfg.num_shards}")
+    clips = benchmark_clips(cfg)
+    models = ensure_models(cfg)
+    methods = method_list(cfg, models)
+    plain = OmegaConf.to_container(cfg, resolve=True)
+    mine = [c for i, c in enumerate(clips) if i % int(cfg.num_shards) == int(cfg.shard)]
+    results: list[dict[str, Any]] = []
+    workers = int(cfg.workers) if int(cfg.workers) > 0 else (os.cpu_count() or 1)
+    with progress_bar(f"benchmark: {len(mine)} clips x {len(methods)} methods", len(mine) * len(methods)) as adv:
+        if workers == 1 or len(mine) == 1:
+            for clip, cat in mine:
+                for m, ck in methods:
+                    results.append(run_clip(clip, cat, [(m, ck)], plain)[0])
+                    _say(results[-1])
+                    adv(1)
+        else:
+            from joblib import Parallel, delayed
+
+            jobs = (delayed(run_clip)(clip, cat, methods, plain) for clip, cat in mine)
+            for rs in Parallel(n_jobs=min(workers, len(mine)), return_as="generator")(jobs):
+                for r in rs:
+                    _say(r)
+                results.extend(rs)
+                adv(len(rs))
+    if int(cfg.num_shards) > 1:  # collect the other shards' finished results too
+        results = collect(Path(cfg.work_dir), clips, [m for m, _ in methods], results)
+    agg = aggregate(results, [m for m, _ in methods])
+    agg["models"] = models
+    n_all = len(clips) * len(methods)
+    title = f"benchmark: {len(agg['clips'])} clips, {len(methods)} methods ({len(results)}/{n_all} runs)"
+    print_table(agg, title)
+    if len(results) == n_all:
+        from fwstab.benchmark_report import write_report
+
+        write_report(cfg, agg, results, clips)
+    else:
+        print(f"{n_all - len(results)} runs not done yet (other shards): the report is written once all are")
+    return agg
+
+
+def _say(r: dict[str, Any]) -> None:
+    if r["status"] != "ok":
+        print(f"  {r['clip']} / {r['method']}: failed: {r['error']}", flush=True)
+
+
+def collect(work_dir: Path, clips: list[tuple[Path, str]], methods: list[str], have: list[dict]) -> list[dict]:
+    """``have`` plus the stored results of the other (clip, method) pairs that exist."""
+    seen = {(r["clip"], r["method"]) for r in have}
+    out = list(have)
+    for clip, _ in clips:
+        for m in methods:
+            if (clip.name, m) in seen:
+                continue
+            f = work_dir / "results" / clip.name / f"{m.replace(':', '-').replace('/', '-')}.json"
+            if f.is_file():
+                out.append(json.loads(f.read_text()))
+    return out
+
+
+main = hydra_app("benchmark")(benchmark)
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,222 @@
+"""The benchmark's report: ``<report_dir>/README.md`` (tables, the commit and command they came from),
+``results.json``, ``table.csv``, the figures (:mod:`fwstab.metrics.figures`) and the same in TensorBoard.
+
+Figure choices: the trajectory figure (the paper's Figures 10-11: input / FC head / LSTM / full model) uses
+the ``fc_head`` ablation as "FC head", the ``concat_fusion`` ablation (the LSTM head without the
+cross-attention fusion) as "LSTM" and ``full``; the stage figure (Figure 12) ``full`` (multi-stage) against
+``single_stage``; the clip is ``figures.clip`` or the first clip of category ``figures.category``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import platform
+import subprocess
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from fwstab.io.atomic import write_text_atomic
+from fwstab.metrics import figures as F
+from fwstab.metrics.report import COLUMNS, category_table, markdown_table, reference_table
+
+TRAJECTORY_MODELS = {"FC head": "model:fc_head", "LSTM (concat)": "model:concat_fusion", "full model": "model:full"}
+
+
+def git_commit() -> str:
+    """``<sha>`` of HEAD, ``+dirty`` when the tree has uncommitted changes to tracked files."""
+    try:
+        sha = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "-uno"], capture_output=True, text=True).stdout.strip()
+        return sha + ("+dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def _by(results: list[dict[str, Any]]) -> dict[tuple[str, str], dict[str, Any]]:
+    return {(r["clip"], r["method"]): r for r in results}
+
+
+def _path_npz(r: dict[str, Any] | None) -> dict[str, np.ndarray] | None:
+    if not r or r.get("status") != "ok":
+        return None
+    p = Path(r["video"]).with_name(Path(r["video"]).stem + ".path.npz")
+    if not p.is_file():
+        return None
+    with np.load(p) as z:
+        return {k: z[k] for k in z.files}
+
+
+def _intended(clip_dir: Path, t: np.ndarray, q_real: np.ndarray) -> np.ndarray | None:
+    from fwstab.data.clip import Clip
+    from fwstab.smoothing.base import qconj, qmul
+
+    clip = Clip.load(clip_dir)
+    if not clip.has_gt:
+        return None
+    gt = clip.gt()
+    align = qmul(q_real[0], qconj(gt.true_track().at(t[:1], extrapolate=True)[0]))
+    return qmul(align[None], gt.intended_track().at(t, extrapolate=True))
+
+
+def _figure_clip(cfg: DictConfig, clips: list[tuple[Path, str]]) -> tuple[Path, str]:
+    want = cfg.figures.clip
+    for c, cat in clips:
+        if want and c.name == str(want):
+            return c, cat
+    for c, cat in clips:
+        if cat == cfg.figures.category:
+            return c, cat
+    return clips[0]
+
+
+def make_figures(cfg: DictConfig, agg: dict[str, Any], results: list[dict[str, Any]], clips) -> dict[str, Any]:
+    """Build the figures; returns ``{file name: Figure}`` (a figure that has no data is left out)."""
+    from fwstab.data.clip import Clip
+
+    by = _by(results)
+    figs: dict[str, Any] = {"categories.png": F.category_chart(agg)}
+    clip_dir, cat = _figure_clip(cfg, clips)
+    cid = clip_dir.name
+    ref = next((p for p in (_path_npz(by.get((cid, m))) for m in agg["methods"]) if p is not None), None)
+    if ref is not None:
+        t, q_real = ref["t"], ref["q_real"]
+        qi = _intended(clip_dir, t, q_real)
+        paths = {}
+        for label, m in {**TRAJECTORY_MODELS, "gyroflow_default": "gyroflow_default"}.items():
+            p = _path_npz(by.get((cid, m)))
+            if p is not None and len(p["t"]) == len(t):
+                paths[label] = p["q_virtual"]
+        if paths:
+            figs["trajectories.png"] = F.trajectory_figure(
+                t, q_real, paths, 0, qi, f"{cid} ({cat}): x-axis rotation (the paper's Figures 10-11)"
+            )
+        multi, single = (_path_npz(by.get((cid, m))) for m in ("model:full", "model:single_stage"))
+        if multi is not None or single is not None:
+            rows = {k: agg["overall"].get(m, {}) for k, m in (("multi-stage", "model:full"), ("single stage", "model:single_stage"))}
+            figs["stages.png"] = F.stages_figure(
+                t, q_real, None if multi is None else multi["q_virtual"], None if single is None else single["q_virtual"], rows, qi
+            )
+    clip = Clip.load(clip_dir)
+    if clip.has_imu:
+        imu = clip.imu()
+        figs["imu.png"] = F.imu_figure(imu.t, imu.gyro, title=f"{cid}: gyro (the paper's Figure 9)")
+    videos = {"input": clip.video_path}
+    for m in cfg.figures.frame_methods:
+        r = by.get((cid, str(m)))
+        if r and r.get("status") == "ok":
+            videos[str(m)] = r["video"]
+    n = clip.n_frames
+    idx = [int(i) for i in cfg.figures.frames if 0 <= int(i) < n] or [0, n // 2, n - 1]
+    figs["frames.png"] = F.frames_figure(videos, idx, int(cfg.figures.width), f"{cid} ({cat}): input and stabilized")
+    return figs
+
+
+def _csv(results: list[dict[str, Any]]) -> str:
+    keys = [k for k, _, _ in COLUMNS if k != "fps"]
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(["clip", "category", "method", "status", "error", *keys, "fps"])
+    for r in results:
+        m = r.get("metrics") or {}
+        w.writerow([r["clip"], r.get("category"), r["method"], r["status"], r.get("error") or ""] + [m.get(k) for k in keys] + [r.get("fps")])
+    return buf.getvalue()
+
+
+def write_report(cfg: DictConfig, agg: dict[str, Any], results: list[dict[str, Any]], clips) -> Path:
+    out = Path(cfg.report_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    figs = make_figures(cfg, agg, results, clips)
+    for name, fig in figs.items():
+        F.save(fig, out / name)
+    write_text_atomic(out / "results.json", json.dumps({"aggregate": agg, "runs": results}, indent=2, default=str) + "\n")
+    write_text_atomic(out / "table.csv", _csv(results))
+    write_text_atomic(out / "README.md", _markdown(cfg, agg, results, clips, list(figs)))
+    if cfg.tensorboard:
+        _tensorboard(Path(cfg.work_dir) / "tb", agg, figs)
+    print(f"report: {out / 'README.md'}")
+    return out
+
+
+def _tensorboard(logdir: Path, agg: dict[str, Any], figs: dict[str, Any]) -> None:
+    from torch.utils.tensorboard import SummaryWriter
+
+    w = SummaryWriter(str(logdir))
+    try:
+        for m, row in agg["overall"].items():
+            for k, _, _ in COLUMNS:
+                if row.get(k) is not None:
+                    w.add_scalar(f"benchmark/{k}/{m}", row[k], 0)
+        w.add_text("benchmark/table", markdown_table(agg), 0)
+        for name, fig in figs.items():
+            w.add_figure(f"benchmark/{Path(name).stem}", fig, 0, close=False)
+    finally:
+        w.close()
+
+
+def _markdown(cfg: DictConfig, agg, results, clips, fig_names: list[str]) -> str:
+    ok = [r for r in results if r["status"] == "ok"]
+    ev = [r["seconds"]["evaluate"] for r in ok if isinstance(r.get("seconds"), dict)]
+    frames = [r.get("frames", 0) for r in ok]
+    from fwstab.data.clip import Clip
+
+    c0 = Clip.load(clips[0][0])
+    info = c0.video_info()
+    lines = [
+        "# Benchmark report",
+        "",
+        f"Regenerate with `make report`; this one came from `{_command()}`.",
+        "",
+        f"- commit: `{git_commit()}`; written {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} on "
+        f"{platform.machine()} with {os.cpu_count()} CPU cores",
+        f"- clips: {len(agg['clips'])} ({', '.join(f'{c.name} ({cat})' for c, cat in clips)}); "
+        f"{info.width}x{info.height} @ {float(info.fps):g} fps, {c0.n_frames} frames each (first clip)",
+        f"- methods: {', '.join(agg['methods'])}; all in-house methods share the warp and the adaptive zoom",
+        "- models: " + ", ".join(f"{k}: `{v}`" for k, v in agg.get("models", {}).items()),
+        f"- models trained with: `{' '.join(str(o) for o in cfg.train_overrides)}` (see `conf/benchmark.yaml`)",
+        f"- evaluation: SIFT at {cfg.features.eval_width} px wide; mean {np.mean(ev):.1f} s per run of "
+        f"{np.mean(frames):.0f} frames (input features cached per clip)" if ev else "- evaluation: no runs",
+        "- fps: frames / wall seconds of the whole stabilize call (path, zoom, warp, encode), on this machine",
+        "",
+        "## Table 2 shape (mean over clips)",
+        "",
+        "Stability is the paper's (min of the translation and rotation ratios); `stab. (mean)` their mean;",
+        "distortion is the minimum over frames (`dist. (mean)` the mean); crop the mean ratio. Ground truth",
+        "(synthetic clips): residual jitter of the virtual camera vs the intended path, its attenuation",
+        "against the input (mean of per-clip dB), RMS deviation from the intended path, rolling-shutter wobble.",
+        "",
+        markdown_table(agg),
+        "",
+    ]
+    failed = [r for r in results if r["status"] != "ok"]
+    if failed:
+        lines += ["Failed runs:", ""] + [f"- {r['clip']} / {r['method']}: {r['error']}" for r in failed] + [""]
+    for key, label in (("stability", "Stability"), ("distortion", "Distortion"), ("cropping", "Crop")):
+        lines += [f"## {label} per category (the paper's Figure 6)", "", category_table(agg, key), ""]
+    lines += ["## The paper's Table 2 (its FWStab test set; for reference, not the same clips)", "", reference_table(), ""]
+    lines += ["## Figures", ""] + [f"![{n}]({n})" for n in fig_names] + [""]
+    lines += ["## Configuration", "", "```yaml", OmegaConf.to_yaml(_public(cfg)).strip(), "```", ""]
+    return "\n".join(lines)
+
+
+def _command() -> str:
+    try:
+        from hydra.core.hydra_config import HydraConfig
+
+        args = list(HydraConfig.get().overrides.task)
+    except (ImportError, ValueError):
+        args = []
+    return " ".join(["python -m fwstab.benchmark", *args])
+
+
+def _public(cfg: DictConfig) -> DictConfig:
+    c = OmegaConf.to_container(cfg, resolve=True)
+    for k in ("hydra", "synth", "motion"):
+        c.pop(k, None)
+    return OmegaConf.create(c)
