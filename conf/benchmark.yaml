@@ -3,6 +3,7 @@
 #   <report_dir>/README.md (the paper's Table 2 shape + ground truth + fps, per category), figures, TensorBoard.
 # Parallel clips over a Hydra launcher, then one plain run (everything cached) writes the report:
 #   python -m fwstab.benchmark -m hydra/launcher=joblib num_shards=2 shard=0,1 && python -m fwstab.benchmark
+# Your own model: checkpoints.full=outputs/train/<run>/checkpoints/last.ckpt; fewer: models=[full] methods=[none]
 defaults:
   - hydra: default
   - synth/camera: walksnail
@@ -37,12 +38,10 @@ synth:
     duration_s: 4.0
 
 methods: [none, fixed, plain3d, gyroflow_default, flow_only, vidstab]   # conf/method/ options
-models:                        # name -> checkpoint; null = trained (train_models) into <work_dir>/models/<name>
-  full: null                   # the paper's method (cross-attention + LSTM head, multi-stage)
-  fc_head: null                # the ablations (conf/ablation/)
-  concat_fusion: null
-  no_fg_removal: null
-  single_stage: null
+models: [full, fc_head, concat_fusion, no_fg_removal, single_stage]  # full = the paper's method; the rest are
+                               # conf/ablation/ names
+checkpoints: {}                # model name -> checkpoint; a model without one is trained (train_models) into
+                               # <work_dir>/models/<name>, or reused from there
 train_models: true
 train_overrides: [steps_scale=0.3, final_eval=false, test_after_fit=false]   # fwstab.train overrides
 stabilize_overrides: []        # for every run, e.g. [warp/zoom=fixed]

@@ -6,7 +6,7 @@ Examples::
     python -m fwstab.benchmark                                    # the synthetic FWStab-like test split
     python -m fwstab.benchmark data=data/mine                     # a dataset's test split
     python -m fwstab.benchmark clips=[data/gopro/clips/gopro]     # clip folders (e.g. imported real clips)
-    python -m fwstab.benchmark models.full=outputs/train/<run>/checkpoints/last.ckpt train_models=false
+    python -m fwstab.benchmark checkpoints.full=outputs/train/<run>/checkpoints/last.ckpt models=[full]
     python -m fwstab.benchmark workers=2                          # clips in parallel processes
     python -m fwstab.benchmark -m hydra/launcher=joblib num_shards=2 shard=0,1   # clips over a launcher,
     python -m fwstab.benchmark                                    # ... then one run collects the table
@@ -16,9 +16,9 @@ Steps:
 1. **clips**: ``clips=[...]``, else the ``split`` of ``data``, else the embedded default (``default_data``:
    synthesized once, one clip per category), prepared once (flow, foreground, IMU sync: the sync result is
    then shared by every IMU method on that clip);
-2. **models**: ``models`` maps a name (``full`` or an ``conf/ablation`` name) to a checkpoint; a null one is
-   trained now (``train_models``) with ``train_overrides`` into ``<work_dir>/models/<name>`` -- or reused
-   from there on a later run;
+2. **models**: ``models`` lists names (``full`` or a ``conf/ablation`` name); ``checkpoints`` maps a name to
+   its checkpoint; one without is trained now (``train_models``) with ``train_overrides`` into
+   ``<work_dir>/models/<name>`` -- or reused from there on a later run;
 3. **runs**: each (clip, method) is stabilized with the shared warp and zoom (``fwstab.stabilize``) and
    scored (:func:`fwstab.metrics.evaluate.evaluate_videos`: stability / distortion / crop, ground truth on
    synthetic clips); the input's features are computed once per clip and reused by every method. A result
@@ -41,7 +41,7 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-from fwstab.errors import FwstabError, InputError
+from fwstab.errors import InputError
 from fwstab.io.atomic import write_text_atomic
 from fwstab.utils.app import compose_config, hydra_app
 from fwstab.utils.progress import progress_bar
@@ -108,7 +108,12 @@ def benchmark_clips(cfg: DictConfig) -> list[tuple[Path, str]]:
 def ensure_models(cfg: DictConfig) -> dict[str, str | None]:
     """Checkpoint per model name; trains the missing ones (``train_models``) or leaves them None."""
     out: dict[str, str | None] = {}
-    for name, ckpt in (cfg.models or {}).items():
+    given = dict(cfg.checkpoints or {})
+    unknown = sorted(set(given) - {str(m) for m in cfg.models or []})
+    if unknown:
+        raise InputError(None, f"checkpoints for models not in models=[...]: {', '.join(unknown)}")
+    for name in cfg.models or []:
+        name, ckpt = str(name), given.get(str(name))
         if ckpt:
             if not Path(str(ckpt)).is_file():
                 raise InputError(ckpt, f"checkpoint for model {name!r} not found")
@@ -160,6 +165,7 @@ def run_one(
     from fwstab.metrics.features import FeatureConfig
     from fwstab.metrics.report import flat_metrics
     from fwstab.stabilize.app import stabilize
+
     safe = method.replace(":", "-").replace("/", "-")
     res_file = work_dir / "results" / clip.name / f"{safe}.json"
     video = work_dir / "videos" / clip.name / f"{safe}.mp4"
@@ -203,7 +209,7 @@ def run_one(
             video=str(video),
             notes=list(sres.notes) + list(ev.get("notes", [])),
         )
-    except (FwstabError, RuntimeError, ValueError, OSError) as err:
+    except Exception as err:  # a failing method or clip is a row in the table, the others go on
         msg = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
         r.update(status="failed", error=msg, metrics={}, fps=None)
     res_file.parent.mkdir(parents=True, exist_ok=True)

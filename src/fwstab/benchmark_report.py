@@ -76,46 +76,88 @@ def _figure_clip(cfg: DictConfig, clips: list[tuple[Path, str]]) -> tuple[Path, 
     return clips[0]
 
 
-def make_figures(cfg: DictConfig, agg: dict[str, Any], results: list[dict[str, Any]], clips) -> dict[str, Any]:
-    """Build the figures; returns ``{file name: Figure}`` (a figure that has no data is left out)."""
-    from fwstab.data.clip import Clip
-
+def make_figures(
+    cfg: DictConfig, agg: dict[str, Any], results: list[dict[str, Any]], clips, notes: list[str] | None = None
+) -> dict[str, Any]:
+    """Build the figures; returns ``{file name: Figure}``. A figure without data is left out, one that fails
+    (e.g. the clip's video is unreadable) is left out with a line in ``notes``."""
+    notes = [] if notes is None else notes
     by = _by(results)
-    figs: dict[str, Any] = {"categories.png": F.category_chart(agg)}
-    clip_dir, cat = _figure_clip(cfg, clips)
+    figs: dict[str, Any] = {}
+    ok_clips = [
+        (c, cat) for c, cat in clips if any(by.get((c.name, m), {}).get("status") == "ok" for m in agg["methods"])
+    ]
+    clip_dir, cat = _figure_clip(cfg, ok_clips or clips)
+    builders = {
+        "categories.png": lambda: F.category_chart(agg),
+        "trajectories.png": lambda: _trajectories(by, agg, clip_dir, cat)[0],
+        "stages.png": lambda: _trajectories(by, agg, clip_dir, cat)[1],
+        "imu.png": lambda: _imu(clip_dir),
+        "frames.png": lambda: _frames(cfg, by, clip_dir, cat),
+    }
+    for name, build in builders.items():
+        try:
+            fig = build()
+        except Exception as err:  # a figure never costs the report
+            notes.append(f"{name} skipped: {str(err).splitlines()[0] if str(err) else type(err).__name__}")
+            continue
+        if fig is not None:
+            figs[name] = fig
+    return figs
+
+
+def _trajectories(by, agg, clip_dir: Path, cat: str):
     cid = clip_dir.name
     ref = next((p for p in (_path_npz(by.get((cid, m))) for m in agg["methods"]) if p is not None), None)
-    if ref is not None:
-        t, q_real = ref["t"], ref["q_real"]
-        qi = _intended(clip_dir, t, q_real)
-        paths = {}
-        for label, m in {**TRAJECTORY_MODELS, "gyroflow_default": "gyroflow_default"}.items():
-            p = _path_npz(by.get((cid, m)))
-            if p is not None and len(p["t"]) == len(t):
-                paths[label] = p["q_virtual"]
-        if paths:
-            figs["trajectories.png"] = F.trajectory_figure(
-                t, q_real, paths, 0, qi, f"{cid} ({cat}): x-axis rotation (the paper's Figures 10-11)"
-            )
-        multi, single = (_path_npz(by.get((cid, m))) for m in ("model:full", "model:single_stage"))
-        if multi is not None or single is not None:
-            rows = {k: agg["overall"].get(m, {}) for k, m in (("multi-stage", "model:full"), ("single stage", "model:single_stage"))}
-            figs["stages.png"] = F.stages_figure(
-                t, q_real, None if multi is None else multi["q_virtual"], None if single is None else single["q_virtual"], rows, qi
-            )
+    if ref is None:
+        return None, None
+    t, q_real = ref["t"], ref["q_real"]
+    qi = _intended(clip_dir, t, q_real)
+    paths = {}
+    for label, m in {**TRAJECTORY_MODELS, "gyroflow_default": "gyroflow_default"}.items():
+        p = _path_npz(by.get((cid, m)))
+        if p is not None and len(p["t"]) == len(t):
+            paths[label] = p["q_virtual"]
+    traj = None
+    if paths:
+        traj = F.trajectory_figure(
+            t, q_real, paths, 0, qi, f"{cid} ({cat}): x-axis rotation (the paper's Figures 10-11)"
+        )
+    multi, single = (_path_npz(by.get((cid, m))) for m in ("model:full", "model:single_stage"))
+    stages = None
+    if multi is not None or single is not None:
+        rows = {
+            k: agg["overall"].get(m, {})
+            for k, m in (("multi-stage", "model:full"), ("single stage", "model:single_stage"))
+        }
+        qm = None if multi is None else multi["q_virtual"]
+        qs = None if single is None else single["q_virtual"]
+        stages = F.stages_figure(t, q_real, qm, qs, rows, qi)
+    return traj, stages
+
+
+def _imu(clip_dir: Path):
+    from fwstab.data.clip import Clip
+
     clip = Clip.load(clip_dir)
-    if clip.has_imu:
-        imu = clip.imu()
-        figs["imu.png"] = F.imu_figure(imu.t, imu.gyro, title=f"{cid}: gyro (the paper's Figure 9)")
+    if not clip.has_imu:
+        return None
+    imu = clip.imu()
+    return F.imu_figure(imu.t, imu.gyro, title=f"{clip_dir.name}: gyro (the paper's Figure 9)")
+
+
+def _frames(cfg: DictConfig, by, clip_dir: Path, cat: str):
+    from fwstab.data.clip import Clip
+
+    clip = Clip.load(clip_dir)
     videos = {"input": clip.video_path}
     for m in cfg.figures.frame_methods:
-        r = by.get((cid, str(m)))
+        r = by.get((clip_dir.name, str(m)))
         if r and r.get("status") == "ok":
             videos[str(m)] = r["video"]
     n = clip.n_frames
     idx = [int(i) for i in cfg.figures.frames if 0 <= int(i) < n] or [0, n // 2, n - 1]
-    figs["frames.png"] = F.frames_figure(videos, idx, int(cfg.figures.width), f"{cid} ({cat}): input and stabilized")
-    return figs
+    return F.frames_figure(videos, idx, int(cfg.figures.width), f"{clip_dir.name} ({cat}): input and stabilized")
 
 
 def _csv(results: list[dict[str, Any]]) -> str:
@@ -125,19 +167,26 @@ def _csv(results: list[dict[str, Any]]) -> str:
     w.writerow(["clip", "category", "method", "status", "error", *keys, "fps"])
     for r in results:
         m = r.get("metrics") or {}
-        w.writerow([r["clip"], r.get("category"), r["method"], r["status"], r.get("error") or ""] + [m.get(k) for k in keys] + [r.get("fps")])
+        w.writerow(
+            [r["clip"], r.get("category"), r["method"], r["status"], r.get("error") or ""]
+            + [m.get(k) for k in keys]
+            + [r.get("fps")]
+        )
     return buf.getvalue()
 
 
 def write_report(cfg: DictConfig, agg: dict[str, Any], results: list[dict[str, Any]], clips) -> Path:
     out = Path(cfg.report_dir)
     out.mkdir(parents=True, exist_ok=True)
-    figs = make_figures(cfg, agg, results, clips)
+    notes: list[str] = []
+    figs = make_figures(cfg, agg, results, clips, notes)
     for name, fig in figs.items():
         F.save(fig, out / name)
-    write_text_atomic(out / "results.json", json.dumps({"aggregate": agg, "runs": results}, indent=2, default=str) + "\n")
+    write_text_atomic(
+        out / "results.json", json.dumps({"aggregate": agg, "runs": results}, indent=2, default=str) + "\n"
+    )
     write_text_atomic(out / "table.csv", _csv(results))
-    write_text_atomic(out / "README.md", _markdown(cfg, agg, results, clips, list(figs)))
+    write_text_atomic(out / "README.md", _markdown(cfg, agg, results, clips, list(figs), notes))
     if cfg.tensorboard:
         _tensorboard(Path(cfg.work_dir) / "tb", agg, figs)
     print(f"report: {out / 'README.md'}")
@@ -160,14 +209,21 @@ def _tensorboard(logdir: Path, agg: dict[str, Any], figs: dict[str, Any]) -> Non
         w.close()
 
 
-def _markdown(cfg: DictConfig, agg, results, clips, fig_names: list[str]) -> str:
+def _markdown(cfg: DictConfig, agg, results, clips, fig_names: list[str], notes: list[str]) -> str:
     ok = [r for r in results if r["status"] == "ok"]
     ev = [r["seconds"]["evaluate"] for r in ok if isinstance(r.get("seconds"), dict)]
     frames = [r.get("frames", 0) for r in ok]
     from fwstab.data.clip import Clip
 
-    c0 = Clip.load(clips[0][0])
-    info = c0.video_info()
+    size = "size unknown (no readable clip)"
+    for c, _ in clips:
+        try:
+            clip = Clip.load(c)
+            info = clip.video_info()
+        except Exception:  # an unreadable clip is a failed row already
+            continue
+        size = f"{info.width}x{info.height} @ {float(info.fps):g} fps, {clip.n_frames} frames ({c.name})"
+        break
     lines = [
         "# Benchmark report",
         "",
@@ -175,13 +231,14 @@ def _markdown(cfg: DictConfig, agg, results, clips, fig_names: list[str]) -> str
         "",
         f"- commit: `{git_commit()}`; written {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} on "
         f"{platform.machine()} with {os.cpu_count()} CPU cores",
-        f"- clips: {len(agg['clips'])} ({', '.join(f'{c.name} ({cat})' for c, cat in clips)}); "
-        f"{info.width}x{info.height} @ {float(info.fps):g} fps, {c0.n_frames} frames each (first clip)",
+        f"- clips: {len(agg['clips'])} ({', '.join(f'{c.name} ({cat})' for c, cat in clips)}); {size}",
         f"- methods: {', '.join(agg['methods'])}; all in-house methods share the warp and the adaptive zoom",
         "- models: " + ", ".join(f"{k}: `{v}`" for k, v in agg.get("models", {}).items()),
         f"- models trained with: `{' '.join(str(o) for o in cfg.train_overrides)}` (see `conf/benchmark.yaml`)",
         f"- evaluation: SIFT at {cfg.features.eval_width} px wide; mean {np.mean(ev):.1f} s per run of "
-        f"{np.mean(frames):.0f} frames (input features cached per clip)" if ev else "- evaluation: no runs",
+        f"{np.mean(frames):.0f} frames (input features cached per clip)"
+        if ev
+        else "- evaluation: no runs",
         "- fps: frames / wall seconds of the whole stabilize call (path, zoom, warp, encode), on this machine",
         "",
         "## Table 2 shape (mean over clips)",
@@ -199,8 +256,13 @@ def _markdown(cfg: DictConfig, agg, results, clips, fig_names: list[str]) -> str
         lines += ["Failed runs:", ""] + [f"- {r['clip']} / {r['method']}: {r['error']}" for r in failed] + [""]
     for key, label in (("stability", "Stability"), ("distortion", "Distortion"), ("cropping", "Crop")):
         lines += [f"## {label} per category (the paper's Figure 6)", "", category_table(agg, key), ""]
-    lines += ["## The paper's Table 2 (its FWStab test set; for reference, not the same clips)", "", reference_table(), ""]
-    lines += ["## Figures", ""] + [f"![{n}]({n})" for n in fig_names] + [""]
+    lines += [
+        "## The paper's Table 2 (its FWStab test set; for reference, not the same clips)",
+        "",
+        reference_table(),
+        "",
+    ]
+    lines += ["## Figures", ""] + [f"![{n}]({n})" for n in fig_names] + [""] + [f"- {n}" for n in notes]
     lines += ["## Configuration", "", "```yaml", OmegaConf.to_yaml(_public(cfg)).strip(), "```", ""]
     return "\n".join(lines)
 

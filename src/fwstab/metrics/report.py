@@ -102,7 +102,9 @@ def aggregate(results: list[dict[str, Any]], methods: list[str] | None = None) -
     return {
         "methods": order,
         "overall": {m: _summarize(rs) for m, rs in by_m.items()},
-        "categories": {c: {m: _summarize([r for r in rs if r.get("category") == c]) for m, rs in by_m.items()} for c in cats},
+        "categories": {
+            c: {m: _summarize([r for r in rs if r.get("category") == c]) for m, rs in by_m.items()} for c in cats
+        },
         "clips": sorted({r["clip"] for r in results}),
     }
 
