@@ -34,9 +34,12 @@ test-slow: venv
 report: venv
 	$(BIN)/python -m fwstab.benchmark
 
-## Run the walkthrough notebook top to bottom (what the slow test does), writing the executed copy to outputs/.
+## Run the walkthrough notebook top to bottom (as its slow test does); the executed copy is
+## notebooks/walkthrough.executed.ipynb (not committed), its files are under outputs/notebook/.
 notebook: venv
-	$(BIN)/python -m fwstab.utils.notebook notebooks/walkthrough.ipynb outputs/notebook/walkthrough.ipynb
+	cd notebooks && OMP_NUM_THREADS=1 ../$(BIN)/python -c "import nbclient, nbformat; \
+	nb = nbformat.read('walkthrough.ipynb', as_version=4); nbclient.NotebookClient(nb, timeout=900).execute(); \
+	nbformat.write(nb, 'walkthrough.executed.ipynb'); print('wrote notebooks/walkthrough.executed.ipynb')"
 
 test-all: venv
 	OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q -n 2 -m "slow or not slow"
