@@ -134,3 +134,27 @@ def test_a_corrupt_clip_is_reported_and_the_others_finish(bench_cfg, tmp_path):
     assert "bad-clip" in row["errors"][0] and "video" in row["errors"][0]
     assert "gyroflow_default (1 failed)" in (tmp_path / "r" / "README.md").read_text()
     assert Path(src / clips[0].name / "video.mp4").read_bytes() != data[: len(data) // 3]  # input untouched
+
+
+def test_models_and_checkpoints_are_checked(bench_cfg, tmp_path):
+    from fwstab.benchmark import ensure_models
+    from fwstab.errors import InputError
+
+    _, make = bench_cfg
+    with pytest.raises(InputError, match="not in models"):
+        ensure_models(make(["models=[full]", "+checkpoints.fc_head=x.ckpt"]))
+    with pytest.raises(InputError, match="not found") as e:
+        ensure_models(make(["models=[full]", f"+checkpoints.full={tmp_path / 'missing.ckpt'}"]))
+    assert "missing.ckpt" in str(e.value)
+    assert ensure_models(make(["models=[full, fc_head]", "train_models=false"])) == {"full": None, "fc_head": None}
+
+
+def test_throughput_overrides_survive_the_child_command_line():
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    from fwstab.benchmark_throughput import _quoted
+
+    items = ["warp.map_step=32", "encoder.preset='fast'"]
+    arg = "stabilize_overrides=[" + ",".join(_quoted(s) for s in items) + "]"
+    (o,) = OverridesParser.create().parse_overrides([arg])
+    assert o.value() == items

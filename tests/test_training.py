@@ -63,6 +63,18 @@ def test_stage_schedule_boundaries():
         Stage("c", 10, 1e-3, ("smoothnes",))
 
 
+def test_steps_scale_shrinks_every_stage():
+    from fwstab.errors import InputError
+    from fwstab.train import schedule_from
+
+    s = schedule_from(_compose(["steps_scale=0.05"]))
+    assert [st.steps for st in s.stages] == [10, 15, 25] and s.total_steps == 50
+    assert schedule_from(_compose([])).total_steps == 1000
+    assert [st.steps for st in schedule_from(_compose(["steps_scale=0.001"])).stages] == [1, 1, 1]
+    with pytest.raises(InputError, match="steps_scale"):
+        schedule_from(_compose(["steps_scale=0"]))
+
+
 # --------------------------------------------------------------------------------------- tiny training
 @pytest.fixture(scope="module")
 def tiny_data(tmp_path_factory):
