@@ -158,3 +158,14 @@ def test_throughput_overrides_survive_the_child_command_line():
     arg = "stabilize_overrides=[" + ",".join(_quoted(s) for s in items) + "]"
     (o,) = OverridesParser.create().parse_overrides([arg])
     assert o.value() == items
+
+
+def test_sharded_runs_then_one_collects(bench_cfg):
+    d, make = bench_cfg
+    sh = ["num_shards=2", f"work_dir={d / 'work-sharded'}", f"report_dir={d / 'sharded'}"]
+    first = benchmark(make([*sh, "shard=0"]))
+    assert len(first["clips"]) == 1 and not (d / "sharded" / "README.md").exists()  # half the runs: no report
+    second = benchmark(make([*sh, "shard=1"]))
+    assert len(second["clips"]) == 2 and (d / "sharded" / "README.md").is_file()  # the last shard collects
+    with pytest.raises(Exception, match="not trained yet"):
+        benchmark(make([*sh, "shard=0", "train_models=true"]))

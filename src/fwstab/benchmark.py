@@ -69,7 +69,8 @@ def default_dataset(cfg: DictConfig) -> Path:
 
 
 def benchmark_clips(cfg: DictConfig) -> list[tuple[Path, str]]:
-    """``(clip folder, category)`` of every clip to benchmark (prepared when they live in a dataset)."""
+    """``(clip folder, category)`` of every clip to benchmark; this shard's clips are prepared when they live
+    in a dataset."""
     from fwstab.data.clip import Clip
     from fwstab.data.dataset import Dataset
 
@@ -92,7 +93,7 @@ def benchmark_clips(cfg: DictConfig) -> list[tuple[Path, str]]:
                 {
                     "data": str(root),
                     "splits": None,
-                    "clips": [e.id for e in entries],
+                    "clips": [e.id for i, e in enumerate(entries) if i % int(cfg.num_shards) == int(cfg.shard)],
                     "overwrite": False,
                     "workers": int(cfg.workers),
                     "shard": 0,
@@ -128,6 +129,12 @@ def ensure_models(cfg: DictConfig) -> dict[str, str | None]:
         if not cfg.train_models:
             out[name] = None
             continue
+        if int(cfg.num_shards) > 1:
+            raise InputError(
+                run,
+                f"model {name!r} is not trained yet: train the models before a sharded run (one run with "
+                "num_shards=1, or python -m fwstab.train into this folder), or pass checkpoints / train_models=false",
+            )
         from fwstab.train import train
 
         overrides = ([] if name == "full" else [f"+ablation={name}"]) + [f"+out_dir={run}"]
