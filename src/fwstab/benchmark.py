@@ -47,6 +47,9 @@ from fwstab.utils.app import compose_config, hydra_app
 from fwstab.utils.progress import progress_bar
 
 MODEL_PREFIX = "model:"
+#: part of every stored result's key: bump when the stabilize or metrics outputs change meaning, so older
+#: results are recomputed (``rerun=true`` forces it at any time)
+RESULTS_VERSION = 1
 
 
 # ------------------------------------------------------------------------------------------- clips
@@ -179,7 +182,7 @@ def run_one(
     inputs = [sorted(_stat_key(p) for p in clip.iterdir() if p.is_file())]
     if checkpoint:
         inputs.append(_stat_key(Path(checkpoint)))
-    key = _key([inputs, method, stabilize_overrides, features])
+    key = _key([RESULTS_VERSION, inputs, method, stabilize_overrides, features])
     if not rerun and res_file.is_file():
         try:
             old = json.loads(res_file.read_text())
@@ -187,7 +190,9 @@ def run_one(
                 return old
         except (OSError, ValueError):
             pass
-    r: dict[str, Any] = {"clip": clip.name, "category": category, "method": method, "key": key}
+    from fwstab.benchmark_report import git_commit
+
+    r: dict[str, Any] = {"clip": clip.name, "category": category, "method": method, "key": key, "commit": git_commit()}
     video.parent.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     try:

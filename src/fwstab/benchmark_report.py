@@ -229,7 +229,8 @@ def _markdown(cfg: DictConfig, agg, results, clips, fig_names: list[str], notes:
         "",
         f"Regenerate with `make report`; this one came from `{_command()}`.",
         "",
-        f"- commit: `{git_commit()}`; written {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} on "
+        f"- runs computed at commit(s) {', '.join(f'`{c}`' for c in sorted({str(r.get('commit')) for r in results}))}",
+        f"- report written at commit `{git_commit()}`, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} on "
         f"{platform.machine()} with {os.cpu_count()} CPU cores",
         f"- clips: {len(agg['clips'])} ({', '.join(f'{c.name} ({cat})' for c, cat in clips)}); {size}",
         f"- methods: {', '.join(agg['methods'])}; all in-house methods share the warp and the adaptive zoom",
