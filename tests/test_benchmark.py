@@ -103,7 +103,7 @@ def test_tiny_benchmark_end_to_end(bench_cfg):
     assert m["clips"] == 0 and "no checkpoint" in m["errors"][0]
     report = d / "report"
     md = (report / "README.md").read_text()
-    assert "| gyroflow_default |" in md and "failed: " in md and "commit:" in md
+    assert "| gyroflow_default |" in md and "failed: " in md and "computed at commit" in md
     for f in ("categories.png", "trajectories.png", "imu.png", "frames.png", "results.json", "table.csv"):
         assert (report / f).stat().st_size > 0, f
     assert list((d / "work" / "tb").glob("events.out.tfevents.*"))
