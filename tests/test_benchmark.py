@@ -169,3 +169,39 @@ def test_sharded_runs_then_one_collects(bench_cfg):
     assert len(second["clips"]) == 2 and (d / "sharded" / "README.md").is_file()  # the last shard collects
     with pytest.raises(Exception, match="not trained yet"):
         benchmark(make([*sh, "shard=0", "train_models=true"]))
+
+
+def test_clips_over_a_hydra_launcher(bench_cfg, tmp_path):
+    """`-m hydra/launcher=joblib num_shards=2 shard=0,1`: two jobs, one clip each; the later collects."""
+    import subprocess
+    import sys
+
+    d, _ = bench_cfg
+    data = d / "data"
+    assert (data / "dataset.yaml").is_file()  # from the end-to-end test's fixture
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "fwstab.benchmark",
+            "-m",
+            "hydra/launcher=joblib",
+            f"data={data}",
+            "methods=[none]",
+            "models=[]",
+            "num_shards=2",
+            "shard=0,1",
+            f"work_dir={tmp_path / 'work'}",
+            f"report_dir={tmp_path / 'report'}",
+            "tensorboard=false",
+            f"hydra.sweep.dir={tmp_path / 'sweep'}",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    results = sorted(p.parent.name for p in (tmp_path / "work" / "results").glob("*/none.json"))
+    assert len(results) == 2
+    runs = json.loads((tmp_path / "report" / "results.json").read_text())["runs"]
+    assert sorted(x["clip"] for x in runs) == results and all(x["status"] == "ok" for x in runs)
