@@ -183,6 +183,23 @@ def test_other_methods_and_output_size(clip_dir, tmp_path):
         stabilize(_cfg([f"input={clip_dir}", f"out={tmp_path / 'x.mp4'}", "output_size=[320,320]"]))
 
 
+@pytest.mark.parametrize("method", ["gyroflow_default", "flow_only"])
+def test_saved_path_implies_the_correction_the_warp_used(clip_dir, tmp_path, method):
+    """``<out>.path.npz`` holds real and virtual in one frame: ``q_real^-1 q_virtual`` is the per-frame
+    correction of the warp (for flow_only the warp's input *is* that correction, in each frame's own camera)."""
+    from fwstab.metrics.evaluate import default_path_file, load_virtual_path
+    from fwstab.smoothing.base import qangle, relative_to_real
+
+    out = tmp_path / f"{method}.mp4"
+    res = stabilize(_cfg([f"input={clip_dir}", f"out={out}", f"method={method}", "path_plot=false"]))
+    p = load_virtual_path(default_path_file(out))
+    saved = relative_to_real(p["q_real"], p["q_virtual"])
+    plan = res.plan
+    used = plan.q_virtual if method == "flow_only" else relative_to_real(plan.plot_real, plan.q_virtual)
+    assert np.degrees(qangle(relative_to_real(saved, used))).max() < 1e-6
+    assert np.degrees(qangle(saved)).max() > 0.1  # a real correction, not the identity
+
+
 def test_bare_video_with_imu_csv_and_lens(clip_dir, tmp_path):
     meta = yaml.safe_load((clip_dir / "meta.yaml").read_text())
     cfg = _cfg(

@@ -49,7 +49,7 @@ from fwstab.utils.progress import progress_bar
 MODEL_PREFIX = "model:"
 #: part of every stored result's key: bump when the stabilize or metrics outputs change meaning, so older
 #: results are recomputed (``rerun=true`` forces it at any time)
-RESULTS_VERSION = 1
+RESULTS_VERSION = 2  # 2: flow_only paths saved in one frame (its ground truth was wrong)
 
 
 # ------------------------------------------------------------------------------------------- clips

@@ -268,11 +268,13 @@ def stabilize(cfg: DictConfig, method: Any | None = None) -> StabilizeResult:
         )
     from fwstab.metrics.evaluate import default_path_file, save_virtual_path
 
-    # the camera path beside the video (<stem>.path.npz), for `fwstab.evaluate`'s ground-truth metrics
+    # the camera path beside the video (<stem>.path.npz), for `fwstab.evaluate`'s ground-truth metrics: real
+    # and virtual in one world frame (the plot's pair; an IMU-free method's warp input q_virtual is instead a
+    # per-frame correction relative to its real camera)
     save_virtual_path(
         default_path_file(out),
         plan.t,
-        plan.q_virtual,
+        plan.plot_virtual,
         q_real=plan.plot_real,
         rows=rows,
         q_rows=plan.q_rows,
