@@ -111,7 +111,10 @@ def aggregate(results: list[dict[str, Any]], methods: list[str] | None = None) -
 
 def _cell(row: dict[str, Any], key: str, decimals: int) -> str:
     v = row.get(key)
-    return "–" if v is None else f"{v:.{decimals}f}"
+    if v is None:
+        return "–"
+    s = f"{v:.{decimals}f}"
+    return s.lstrip("-") if float(s) == 0 else s  # no "-0.0"
 
 
 def table_rows(agg: dict[str, Any], scope: dict[str, dict[str, Any]] | None = None) -> list[list[str]]:
