@@ -59,6 +59,8 @@ def test_aggregate_means_failures_and_categories():
     md = markdown_table(agg)
     assert md.count("\n") == 1 + 3 and "| m3 | failed: a: boom |" in md
     assert "| m1 | 0.800 | 0.600 |" in category_table(agg)  # categories sorted: roll, sky
+    odd = aggregate([{**_r("c", "m", None, stability=0.5, jitter_deg_s=0.0, input_jitter_deg_s=10.0)}])
+    assert list(odd["categories"]) == ["unknown"] and odd["overall"]["m"]["attenuation_of_mean_db"] > 100
 
 
 @pytest.fixture(scope="module")
@@ -87,6 +89,9 @@ def bench_cfg(tmp_path_factory):
                 ],
             )
 
+    from fwstab.benchmark import default_dataset
+
+    default_dataset(make([]))  # every test below can rely on the data, in any order
     return d, make
 
 
@@ -106,7 +111,7 @@ def test_tiny_benchmark_end_to_end(bench_cfg):
     assert "| gyroflow_default |" in md and "failed: " in md and "computed at commit" in md
     for f in ("categories.png", "trajectories.png", "imu.png", "frames.png", "results.json", "table.csv"):
         assert (report / f).stat().st_size > 0, f
-    assert list((d / "work" / "tb").glob("events.out.tfevents.*"))
+    assert len(list((d / "work" / "tb" / "report").glob("events.out.tfevents.*"))) == 1
     runs = json.loads((report / "results.json").read_text())["runs"]
     assert len(runs) == 6
 
@@ -160,7 +165,7 @@ def test_throughput_overrides_survive_the_child_command_line():
     assert o.value() == items
 
 
-def test_sharded_runs_then_one_collects(bench_cfg):
+def test_sharded_runs_then_one_collects(bench_cfg, monkeypatch):
     d, make = bench_cfg
     sh = ["num_shards=2", f"work_dir={d / 'work-sharded'}", f"report_dir={d / 'sharded'}"]
     first = benchmark(make([*sh, "shard=0"]))
@@ -169,6 +174,25 @@ def test_sharded_runs_then_one_collects(bench_cfg):
     assert len(second["clips"]) == 2 and (d / "sharded" / "README.md").is_file()  # the last shard collects
     with pytest.raises(Exception, match="not trained yet"):
         benchmark(make([*sh, "shard=0", "train_models=true"]))
+    # after a change that invalidates the stored results, a shard does not count the other's stale ones
+    import fwstab.benchmark as B
+
+    monkeypatch.setattr(B, "RESULTS_VERSION", B.RESULTS_VERSION + 100)
+    again = benchmark(make([*sh, "shard=0", f"report_dir={d / 'sharded-2'}"]))
+    assert len(again["clips"]) == 1 and not (d / "sharded-2" / "README.md").exists()
+
+
+def test_a_clip_failing_prepare_does_not_stop_the_others(bench_cfg, tmp_path):
+    d, make = bench_cfg
+    data = tmp_path / "data"
+    shutil.copytree(d / "data", data, ignore=shutil.ignore_patterns("cache"))
+    bad = sorted(p for p in (data / "clips").iterdir() if p.is_dir())[0]
+    lines = (bad / "imu.csv").read_text().splitlines()
+    (bad / "imu.csv").write_text("\n".join(lines[: len(lines) // 3]) + "\n")  # IMU ends a third into the video
+    agg = benchmark(make([f"data={data}", "methods=[gyroflow_default]", f"work_dir={tmp_path / 'w'}",
+                          f"report_dir={tmp_path / 'r'}"]))  # fmt: skip
+    row = agg["overall"]["gyroflow_default"]
+    assert row["clips"] == 1 and row["failed"] == 1 and bad.name in row["errors"][0]
 
 
 def test_clips_over_a_hydra_launcher(bench_cfg, tmp_path):

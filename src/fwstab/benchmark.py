@@ -41,7 +41,7 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-from fwstab.errors import InputError
+from fwstab.errors import FwstabError, InputError
 from fwstab.io.atomic import write_text_atomic
 from fwstab.utils.app import compose_config, hydra_app
 from fwstab.utils.progress import progress_bar
@@ -59,6 +59,8 @@ def default_dataset(cfg: DictConfig) -> Path:
 
     root = Path(cfg.default_data.out)
     if not (root / "dataset.yaml").exists():
+        if int(cfg.num_shards) > 1:
+            raise InputError(root, "the default dataset does not exist yet: run once without shards first")
         synthesize(
             OmegaConf.create(
                 {
@@ -81,31 +83,45 @@ def benchmark_clips(cfg: DictConfig) -> list[tuple[Path, str]]:
         out = []
         for c in cfg.clips:
             clip = Clip.load(str(c))
-            out.append((clip.dir, clip.meta.category))
+            out.append((clip.dir, clip.meta.category or "unknown"))
+        names = [c.name for c, _ in out]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise InputError(
+                None, f"clips=[...] has several clip folders named {', '.join(dup)} (results are per name)"
+            )
         return out
     root = Path(cfg.data) if cfg.data else default_dataset(cfg)
     ds = Dataset.load(root)
     entries = [e for e in ds.entries if cfg.split in (None, "all") or e.split == cfg.split]
     if not entries:
         raise InputError(root / "dataset.yaml", f"no clips in split {cfg.split!r}")
-    if cfg.prepare:
+    mine = [e.id for i, e in enumerate(entries) if i % int(cfg.num_shards) == int(cfg.shard)]
+    if cfg.prepare and mine:
         from fwstab.prepare import prepare
 
-        prepare(
-            OmegaConf.create(
-                {
-                    "data": str(root),
-                    "splits": None,
-                    "clips": [e.id for i, e in enumerate(entries) if i % int(cfg.num_shards) == int(cfg.shard)],
-                    "overwrite": False,
-                    "workers": int(cfg.workers),
-                    "shard": 0,
-                    "num_shards": 1,
-                    "motion": OmegaConf.to_container(cfg.motion, resolve=True),
-                }
-            )
+        try:
+            _prepare(prepare, cfg, root, mine)
+        except FwstabError as err:  # the failing clips' runs report their own errors; the others go on
+            print(f"prepare: {err}", flush=True)
+    return [(root / "clips" / e.id, e.category or "unknown") for e in entries]
+
+
+def _prepare(prepare, cfg: DictConfig, root: Path, ids: list[str]) -> None:
+    prepare(
+        OmegaConf.create(
+            {
+                "data": str(root),
+                "splits": None,
+                "clips": ids,
+                "overwrite": False,
+                "workers": int(cfg.workers),
+                "shard": 0,
+                "num_shards": 1,
+                "motion": OmegaConf.to_container(cfg.motion, resolve=True),
+            }
         )
-    return [(root / "clips" / e.id, e.category) for e in entries]
+    )
 
 
 # ------------------------------------------------------------------------------------------ models
@@ -144,6 +160,7 @@ def ensure_models(cfg: DictConfig) -> dict[str, str | None]:
         overrides += [str(o) for o in cfg.train_overrides]
         print(f"training model {name!r} -> {run} ({' '.join(overrides)})", flush=True)
         train(compose_config("train", overrides))
+        write_text_atomic(run / "benchmark_train.json", json.dumps({"train_overrides": overrides}) + "\n")
         out[name] = str(last)
     return out
 
@@ -153,9 +170,40 @@ def _key(parts: list[Any]) -> str:
     return hashlib.sha1(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
-def _stat_key(p: Path) -> list[Any]:
+def _stat_key(p: Path, base: Path) -> list[Any]:
     st = p.stat()
-    return [str(p), st.st_size, st.st_mtime_ns]
+    return [str(p.relative_to(base)), st.st_size, st.st_mtime_ns]
+
+
+def _files(folder: Path) -> list[list[Any]]:
+    return sorted(_stat_key(p, folder) for p in folder.rglob("*") if p.is_file())
+
+
+def result_paths(work_dir: Path, clip: Path, method: str) -> tuple[Path, Path]:
+    """``(result json, stabilized video)`` of one run."""
+    safe = method.replace(":", "-").replace("/", "-")
+    return work_dir / "results" / clip.name / f"{safe}.json", work_dir / "videos" / clip.name / f"{safe}.mp4"
+
+
+def run_key(
+    clip: Path, method: str, checkpoint: str | None, stabilize_overrides: list[str], features: dict[str, Any]
+) -> str:
+    """What a stored result depends on: every file of the clip (ground truth included), the prepare cache's
+    sync results for it (the IMU offset the methods use), the checkpoint, the resolved stabilize config of
+    the method (conf/ defaults included), the metric settings and :data:`RESULTS_VERSION`."""
+    parts: list[Any] = [RESULTS_VERSION, _files(clip), method]
+    if clip.parent.name == "clips":
+        cache = clip.parent.parent / "cache"
+        parts.append(sorted(_stat_key(p, cache) for p in cache.glob(f"prepare-*/{clip.name}/sync.yaml")))
+    if checkpoint:
+        parts.append(_stat_key(Path(checkpoint), Path(checkpoint).parent))
+    over = [f"method={method}"] if not method.startswith(MODEL_PREFIX) else []
+    scfg = OmegaConf.to_container(compose_config("stabilize", over + list(stabilize_overrides)), resolve=True)
+    for k in ("input", "out", "hydra"):
+        scfg.pop(k, None)
+    parts.append(scfg)
+    parts.append({k: v for k, v in features.items() if k not in ("workers", "cache_dir", "opencv_threads")})
+    return _key(parts)
 
 
 def run_one(
@@ -169,33 +217,37 @@ def run_one(
     rerun: bool = False,
 ) -> dict[str, Any]:
     """Stabilize + evaluate one clip with one method; the result dict (status ok or failed, never raises
-    for bad input or a failing method)."""
+    for bad input or a failing method). A stored result is reused while its :func:`run_key` holds (a failed
+    one is always retried)."""
     from fwstab.config import to_dataclass
     from fwstab.metrics.evaluate import evaluate_videos
     from fwstab.metrics.features import FeatureConfig
     from fwstab.metrics.report import flat_metrics
     from fwstab.stabilize.app import stabilize
 
-    safe = method.replace(":", "-").replace("/", "-")
-    res_file = work_dir / "results" / clip.name / f"{safe}.json"
-    video = work_dir / "videos" / clip.name / f"{safe}.mp4"
-    inputs = [sorted(_stat_key(p) for p in clip.iterdir() if p.is_file())]
-    if checkpoint:
-        inputs.append(_stat_key(Path(checkpoint)))
-    key = _key([RESULTS_VERSION, inputs, method, stabilize_overrides, features])
-    if not rerun and res_file.is_file():
+    res_file, video = result_paths(work_dir, clip, method)
+    try:
+        key = run_key(clip, method, checkpoint, stabilize_overrides, features)
+    except Exception as err:  # e.g. a clip folder or checkpoint that vanished
+        key = None
+        early = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+    else:
+        early = None
+    if early is None and not rerun and res_file.is_file():
         try:
             old = json.loads(res_file.read_text())
-            if old.get("key") == key and (old.get("status") != "ok" or video.is_file()):
+            if old.get("key") == key and old.get("status") == "ok" and video.is_file():
                 return old
         except (OSError, ValueError):
             pass
     from fwstab.benchmark_report import git_commit
 
     r: dict[str, Any] = {"clip": clip.name, "category": category, "method": method, "key": key, "commit": git_commit()}
-    video.parent.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     try:
+        if early is not None:
+            raise InputError(clip, early)
+        video.parent.mkdir(parents=True, exist_ok=True)
         name = method[len(MODEL_PREFIX) :] if method.startswith(MODEL_PREFIX) else None
         overrides = [f"input={clip}", f"out={video}", "overwrite=true", "path_plot=false", *stabilize_overrides]
         if name is None:
@@ -281,7 +333,7 @@ def benchmark(cfg: DictConfig) -> dict[str, Any]:
                 results.extend(rs)
                 adv(len(rs))
     if int(cfg.num_shards) > 1:  # collect the other shards' finished results too
-        results = collect(Path(cfg.work_dir), clips, [m for m, _ in methods], results)
+        results = collect(Path(cfg.work_dir), clips, methods, results, plain)
     agg = aggregate(results, [m for m, _ in methods])
     agg["models"] = models
     n_all = len(clips) * len(methods)
@@ -301,17 +353,18 @@ def _say(r: dict[str, Any]) -> None:
         print(f"  {r['clip']} / {r['method']}: failed: {r['error']}", flush=True)
 
 
-def collect(work_dir: Path, clips: list[tuple[Path, str]], methods: list[str], have: list[dict]) -> list[dict]:
-    """``have`` plus the stored results of the other (clip, method) pairs that exist."""
+def collect(work_dir: Path, clips: list[tuple[Path, str]], methods: list[tuple[str, str | None]], have, cfg) -> list:
+    """``have`` plus the other shards' stored results that are still valid (their :func:`run_key` holds)."""
     seen = {(r["clip"], r["method"]) for r in have}
     out = list(have)
     for clip, _ in clips:
-        for m in methods:
-            if (clip.name, m) in seen:
+        for m, ck in methods:
+            f, _ = result_paths(work_dir, clip, m)
+            if (clip.name, m) in seen or not f.is_file():
                 continue
-            f = work_dir / "results" / clip.name / f"{m.replace(':', '-').replace('/', '-')}.json"
-            if f.is_file():
-                out.append(json.loads(f.read_text()))
+            r = json.loads(f.read_text())
+            if r.get("key") == run_key(clip, m, ck, list(cfg["stabilize_overrides"]), dict(cfg["features"])):
+                out.append(r)
     return out
 
 

@@ -108,7 +108,10 @@ def make_figures(
 
 def _trajectories(by, agg, clip_dir: Path, cat: str):
     cid = clip_dir.name
-    ref = next((p for p in (_path_npz(by.get((cid, m))) for m in agg["methods"]) if p is not None), None)
+    # the reference real path from an IMU method (an IMU-free one's real path is in the flow's own frame)
+    order = [m for m in ("none", "gyroflow_default", "plain3d", "fixed") if m in agg["methods"]]
+    order += [m for m in agg["methods"] if m.startswith("model:")]
+    ref = next((p for p in (_path_npz(by.get((cid, m))) for m in order) if p is not None), None)
     if ref is None:
         return None, None
     t, q_real = ref["t"], ref["q_real"]
@@ -188,7 +191,7 @@ def write_report(cfg: DictConfig, agg: dict[str, Any], results: list[dict[str, A
     write_text_atomic(out / "table.csv", _csv(results))
     write_text_atomic(out / "README.md", _markdown(cfg, agg, results, clips, list(figs), notes))
     if cfg.tensorboard:
-        _tensorboard(Path(cfg.work_dir) / "tb", agg, figs)
+        _tensorboard(Path(cfg.work_dir) / "tb" / out.name, agg, figs)
     print(f"report: {out / 'README.md'}")
     return out
 
@@ -196,6 +199,8 @@ def write_report(cfg: DictConfig, agg: dict[str, Any], results: list[dict[str, A
 def _tensorboard(logdir: Path, agg: dict[str, Any], figs: dict[str, Any]) -> None:
     from torch.utils.tensorboard import SummaryWriter
 
+    for old in logdir.glob("events.out.tfevents.*"):  # one report per logdir: the previous one is replaced
+        old.unlink()
     w = SummaryWriter(str(logdir))
     try:
         for m, row in agg["overall"].items():
@@ -233,9 +238,10 @@ def _markdown(cfg: DictConfig, agg, results, clips, fig_names: list[str], notes:
         f"- report written at commit `{git_commit()}`, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} on "
         f"{platform.machine()} with {os.cpu_count()} CPU cores",
         f"- clips: {len(agg['clips'])} ({', '.join(f'{c.name} ({cat})' for c, cat in clips)}); {size}",
-        f"- methods: {', '.join(agg['methods'])}; all in-house methods share the warp and the adaptive zoom",
+        f"- methods: {', '.join(agg['methods'])}; all in-house methods share the warp and zoom "
+        f"(`conf/stabilize.yaml` + `{' '.join(str(o) for o in cfg.stabilize_overrides) or 'no overrides'}`)",
         "- models: " + ", ".join(f"{k}: `{v}`" for k, v in agg.get("models", {}).items()),
-        f"- models trained with: `{' '.join(str(o) for o in cfg.train_overrides)}` (see `conf/benchmark.yaml`)",
+        "- models trained with: " + _trained_with(agg.get("models", {})),
         f"- evaluation: SIFT at {cfg.features.eval_width} px wide; mean {np.mean(ev):.1f} s per run of "
         f"{np.mean(frames):.0f} frames (input features cached per clip)"
         if ev
@@ -266,6 +272,18 @@ def _markdown(cfg: DictConfig, agg, results, clips, fig_names: list[str], notes:
     lines += ["## Figures", ""] + [f"![{n}]({n})" for n in fig_names] + [""] + [f"- {n}" for n in notes]
     lines += ["## Configuration", "", "```yaml", OmegaConf.to_yaml(_public(cfg)).strip(), "```", ""]
     return "\n".join(lines)
+
+
+def _trained_with(models: dict[str, str | None]) -> str:
+    """Each model's training overrides as recorded beside it by the benchmark (else: given as a checkpoint)."""
+    out = []
+    for name, ck in models.items():
+        f = Path(ck).parent.parent / "benchmark_train.json" if ck else None
+        if f is not None and f.is_file():
+            out.append(f"{name}: `{' '.join(json.loads(f.read_text())['train_overrides'])}`")
+        else:
+            out.append(f"{name}: {'given checkpoint' if ck else 'none'}")
+    return "; ".join(out)
 
 
 def _command() -> str:

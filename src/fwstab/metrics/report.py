@@ -82,7 +82,10 @@ def _summarize(rs: list[dict[str, Any]]) -> dict[str, Any]:
     if row.get("jitter_deg_s") is not None and ok:
         # attenuation of the mean jitter (the mean of per-clip dB is also kept as attenuation_db)
         j_in = _mean(r["metrics"].get("input_jitter_deg_s") for r in ok)
-        row["attenuation_of_mean_db"] = 20 * math.log10(j_in / row["jitter_deg_s"]) if j_in else None
+        j_out = max(row["jitter_deg_s"], 1e-9)
+        row["attenuation_of_mean_db"] = 20 * math.log10(j_in / j_out) if j_in else None
+    else:
+        row["attenuation_of_mean_db"] = None
     row["clips"] = len(ok)
     row["failed"] = len(bad)
     row["errors"] = [f"{r['clip']}: {r.get('error')}" for r in bad]
@@ -98,12 +101,13 @@ def aggregate(results: list[dict[str, Any]], methods: list[str] | None = None) -
         if r["method"] not in order:
             order.append(r["method"])
     by_m = {m: [r for r in results if r["method"] == m] for m in order}
-    cats = sorted({r.get("category", "unknown") for r in results})
+    cats = sorted({r.get("category") or "unknown" for r in results})
     return {
         "methods": order,
         "overall": {m: _summarize(rs) for m, rs in by_m.items()},
         "categories": {
-            c: {m: _summarize([r for r in rs if r.get("category") == c]) for m, rs in by_m.items()} for c in cats
+            c: {m: _summarize([r for r in rs if (r.get("category") or "unknown") == c]) for m, rs in by_m.items()}
+            for c in cats
         },
         "clips": sorted({r["clip"] for r in results}),
     }
