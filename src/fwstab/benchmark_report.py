@@ -30,10 +30,12 @@ TRAJECTORY_MODELS = {"FC head": "model:fc_head", "LSTM (concat)": "model:concat_
 
 
 def git_commit() -> str:
-    """``<sha>`` of HEAD, ``+dirty`` when the tree has uncommitted changes to tracked files."""
+    """``<sha>`` of HEAD, ``+dirty`` when tracked files outside ``reports/`` have uncommitted changes."""
     try:
         sha = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "-uno"], capture_output=True, text=True).stdout.strip()
+        dirty = subprocess.run(  # reports/ excluded: the report being written is not the code it came from
+            ["git", "status", "--porcelain", "-uno", "--", ".", ":(exclude)reports"], capture_output=True, text=True
+        ).stdout.strip()
         return sha + ("+dirty" if dirty else "")
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
