@@ -55,22 +55,12 @@ RESULTS_VERSION = 2  # 2: flow_only paths saved in one frame (its ground truth w
 # ------------------------------------------------------------------------------------------- clips
 def default_dataset(cfg: DictConfig) -> Path:
     """The embedded default test split, synthesized once into ``default_data.out``."""
-    from fwstab.synthesize import synthesize
+    from fwstab.synthesize import ensure_synthesized
 
     root = Path(cfg.default_data.out)
-    if not (root / "dataset.yaml").exists():
-        if int(cfg.num_shards) > 1:
-            raise InputError(root, "the default dataset does not exist yet: run once without shards first")
-        synthesize(
-            OmegaConf.create(
-                {
-                    **OmegaConf.to_container(cfg.default_data, resolve=True),
-                    "overwrite": False,
-                    "synth": OmegaConf.to_container(cfg.synth, resolve=True),
-                }
-            )
-        )
-    return root
+    if not (root / "dataset.yaml").exists() and int(cfg.num_shards) > 1:
+        raise InputError(root, "the default dataset does not exist yet: run once without shards first")
+    return ensure_synthesized(cfg.default_data, cfg.synth)
 
 
 def benchmark_clips(cfg: DictConfig) -> list[tuple[Path, str]]:
@@ -98,30 +88,13 @@ def benchmark_clips(cfg: DictConfig) -> list[tuple[Path, str]]:
         raise InputError(root / "dataset.yaml", f"no clips in split {cfg.split!r}")
     mine = [e.id for i, e in enumerate(entries) if i % int(cfg.num_shards) == int(cfg.shard)]
     if cfg.prepare and mine:
-        from fwstab.prepare import prepare
+        from fwstab.prepare import prepare_dataset
 
         try:
-            _prepare(prepare, cfg, root, mine)
+            prepare_dataset(root, cfg.motion, mine, int(cfg.workers))
         except FwstabError as err:  # the failing clips' runs report their own errors; the others go on
             print(f"prepare: {err}", flush=True)
     return [(root / "clips" / e.id, e.category or "unknown") for e in entries]
-
-
-def _prepare(prepare, cfg: DictConfig, root: Path, ids: list[str]) -> None:
-    prepare(
-        OmegaConf.create(
-            {
-                "data": str(root),
-                "splits": None,
-                "clips": ids,
-                "overwrite": False,
-                "workers": int(cfg.workers),
-                "shard": 0,
-                "num_shards": 1,
-                "motion": OmegaConf.to_container(cfg.motion, resolve=True),
-            }
-        )
-    )
 
 
 # ------------------------------------------------------------------------------------------ models

@@ -15,7 +15,7 @@ from typing import Any
 import yaml
 from hydra.utils import instantiate
 from joblib import Parallel, delayed
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from fwstab.config import to_dataclass
 from fwstab.data import Dataset
@@ -97,6 +97,27 @@ def prepare(cfg: DictConfig) -> Path:
     if failed:
         raise InputError(None, f"{len(failed)} of {len(rows)} clip(s) failed: " + "; ".join(r["error"] for r in failed))
     return cache
+
+
+def prepare_dataset(root: str | Path, motion: Any, clips: list[str] | None = None, workers: int = 1) -> Path:
+    """:func:`prepare` from Python: the dataset ``root`` (every clip, or the ids ``clips``) with the
+    ``motion`` settings (a ``motion`` config node or dict: flow, foreground, prepare); returns the cache."""
+    if isinstance(motion, DictConfig):
+        motion = OmegaConf.to_container(motion, resolve=True)
+    return prepare(
+        OmegaConf.create(
+            {
+                "data": str(root),
+                "splits": None,
+                "clips": clips,
+                "overwrite": False,
+                "workers": int(workers),
+                "shard": 0,
+                "num_shards": 1,
+                "motion": motion,
+            }
+        )
+    )
 
 
 def _print_summary(rows: list[dict], cache: Path) -> None:

@@ -74,6 +74,23 @@ def synthesize(cfg: DictConfig) -> Path:
     return root
 
 
+def ensure_synthesized(dataset: DictConfig, synth: DictConfig) -> Path:
+    """The dataset described by ``dataset`` (``out``, ``name``, ``seed``, ``splits``, ``categories``, ...: an
+    app's ``default_data`` node) rendered with ``synth`` -- once: an existing one is returned as it is."""
+    root = Path(dataset.out)
+    if not (root / "dataset.yaml").exists():
+        synthesize(
+            OmegaConf.create(
+                {
+                    **OmegaConf.to_container(dataset, resolve=True),
+                    "overwrite": False,
+                    "synth": OmegaConf.to_container(synth, resolve=True),
+                }
+            )
+        )
+    return root
+
+
 main = hydra_app("synthesize")(synthesize)
 
 

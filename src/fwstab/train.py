@@ -39,35 +39,11 @@ from fwstab.utils.app import hydra_app
 def ensure_dataset(cfg: DictConfig) -> tuple[Path, Path]:
     """The dataset root (synthesizing the embedded default when ``data`` is null) and its prepare cache
     (preparing whatever is not cached yet)."""
-    from fwstab.prepare import prepare
-    from fwstab.synthesize import synthesize
+    from fwstab.prepare import prepare_dataset
+    from fwstab.synthesize import ensure_synthesized
 
-    if cfg.data is None:
-        root = Path(cfg.default_data.out)
-        if not (root / "dataset.yaml").exists():
-            scfg = OmegaConf.create(
-                {
-                    **OmegaConf.to_container(cfg.default_data, resolve=True),
-                    "overwrite": False,
-                    "synth": OmegaConf.to_container(cfg.synth, resolve=True),
-                }
-            )
-            synthesize(scfg)
-    else:
-        root = Path(cfg.data)
-    pcfg = OmegaConf.create(
-        {
-            "data": str(root),
-            "splits": None,
-            "clips": None,
-            "overwrite": False,
-            "workers": 1,
-            "shard": 0,
-            "num_shards": 1,
-            "motion": OmegaConf.to_container(cfg.motion, resolve=True),
-        }
-    )
-    return root, prepare(pcfg)
+    root = ensure_synthesized(cfg.default_data, cfg.synth) if cfg.data is None else Path(cfg.data)
+    return root, prepare_dataset(root, cfg.motion)
 
 
 def schedule_from(cfg: DictConfig) -> StageSchedule:

@@ -82,23 +82,25 @@ def trajectory_figure(
     ref = q_real[0]
     fig = Figure(figsize=(11, 6.5))
     top, bot = fig.subplots(2, 1, sharex=True, height_ratios=[2, 1])
-    top.plot(t, path_angles(ref, q_real)[:, axis], color="0.55", lw=0.9, label="input (real)")
-    if q_intended is not None:
-        qi = sign_continuous(np.asarray(q_intended, float))
-        top.plot(t, path_angles(ref, qi)[:, axis], color="k", lw=1.0, ls="--", label="intended")
-    base = q_intended if q_intended is not None else None
+
+    def angle(q: np.ndarray) -> np.ndarray:
+        return path_angles(ref, sign_continuous(np.asarray(q, float)))[:, axis]
+
+    a_real = angle(q_real)
+    a_int = None if q_intended is None else angle(q_intended)
+    top.plot(t, a_real, color="0.55", lw=0.9, label="input (real)")
+    if a_int is not None:
+        top.plot(t, a_int, color="k", lw=1.0, ls="--", label="intended")
     for (label, q), c in zip(paths.items(), _colors(len(paths)), strict=True):
-        ang = path_angles(ref, sign_continuous(np.asarray(q, float)))[:, axis]
-        top.plot(t, ang, lw=1.3, label=label, color=c)
-        if base is not None:
-            d = ang - path_angles(ref, sign_continuous(np.asarray(base, float)))[:, axis]
-            bot.plot(t, d, lw=1.0, color=c, label=label)
-    if base is None:
-        bot.plot(t, path_angles(ref, q_real)[:, axis] - np.mean(path_angles(ref, q_real)[:, axis]), color="0.55")
+        a_v = angle(q)
+        top.plot(t, a_v, lw=1.3, label=label, color=c)
+        if a_int is not None:
+            bot.plot(t, a_v - a_int, lw=1.0, color=c, label=label)
+    if a_int is None:
+        bot.plot(t, a_real - a_real.mean(), color="0.55")
         bot.set_ylabel("real - mean (deg)")
     else:
-        d_in = path_angles(ref, q_real)[:, axis] - path_angles(ref, sign_continuous(np.asarray(base, float)))[:, axis]
-        bot.plot(t, d_in, color="0.55", lw=0.8, label="input")
+        bot.plot(t, a_real - a_int, color="0.55", lw=0.8, label="input")
         bot.set_ylabel("minus intended (deg)")
     top.set_ylabel(f"{'xyz'[axis]}-axis rotation (deg)")
     bot.set_xlabel("time (s)")

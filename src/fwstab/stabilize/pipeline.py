@@ -264,131 +264,106 @@ def transcode(
     the frames written). ``opencv_threads``: OpenCV's thread count while transcoding (restored after);
     1 by default: the stages already run in parallel, and OpenCV's own pool only added ~7 % CPU on the
     2-core machine (None: leave it)."""
-    prev_threads = cv2.getNumThreads()
-    if opencv_threads is not None:
-        cv2.setNumThreads(int(opencv_threads))
-    try:
-        return _transcode(
-            src,
-            dst,
-            maps,
-            out_size,
-            frames,
-            encoder,
-            audio,
-            side_by_side,
-            side_by_side_scale,
-            overwrite,
-            queue_size,
-            progress,
-            audio_window,
-        )
-    finally:
-        cv2.setNumThreads(prev_threads)
-
-
-def _transcode(
-    src,
-    dst,
-    maps,
-    out_size,
-    frames,
-    encoder,
-    audio,
-    side_by_side,
-    side_by_side_scale,
-    overwrite,
-    queue_size,
-    progress,
-    audio_window,
-) -> TranscodeStats:
     src, dst = Path(src), Path(dst)
-    start, stop_at = frames
-    out_w, out_h = out_size
-    if out_w % 2 or out_h % 2:
-        raise InputError(None, f"output size must be even for 4:2:0 video, got {out_w}x{out_h}")
-    notes: list[str] = []
-    t0 = time.perf_counter()
-    with av.open(str(src)) as probe:
-        vs = probe.streams.video[0]
-        rate = vs.average_rate or vs.guessed_rate
-        tb = vs.time_base
-        in_fmt = vs.codec_context.format.name if vs.codec_context.format else "yuv420p"
-        a_tpl = probe.streams.audio[0] if audio and probe.streams.audio else None
-        if (
-            a_tpl is not None
-            and dst.suffix.lower() in (".mp4", ".m4v", ".mov", "")
-            and a_tpl.codec_context.name not in MP4_AUDIO
-        ):
-            notes.append(f"audio ({a_tpl.codec_context.name}) not copied: the MP4 container does not take it")
-            a_tpl = None
-        pix_fmt = "yuvj420p" if in_fmt == "yuvj420p" else "yuv420p"
-        border = (0, 128, 128) if pix_fmt == "yuvj420p" else (16, 128, 128)
-        window = (-np.inf, np.inf) if audio_window is None else audio_window
-        stop = threading.Event()
-        dec = _Stage("decode", _decoder(src, start, stop_at, a_tpl is not None, window), stop, queue_size)
-        stages = [dec]
-        if maps is not None:
-            map_stage = _Stage("maps", _feeder(maps), stop, MAPS_QUEUE)
-            warp_stage = _Stage(
-                "warp",
-                _warper(
-                    dec,
-                    map_stage,
-                    out_w,
-                    out_h,
-                    pix_fmt,
-                    border,
-                    side_by_side is not None,
-                    queue_size + 3 if encoder.codec in COPYING_ENCODERS else 0,
-                ),
-                stop,
-                queue_size,
-            )
-            stages += [map_stage, warp_stage]
-            source = warp_stage
-        else:
-            source = dec
-        n_audio = 0
-        sbs_path = Path(side_by_side) if side_by_side is not None else None
-        with contextlib.ExitStack() as files:
-            tmp = files.enter_context(atomic_file(dst, overwrite=overwrite))
-            tmp_sbs = files.enter_context(atomic_file(sbs_path, overwrite=overwrite)) if sbs_path else None
-            out = _Output(tmp, out_w, out_h, pix_fmt, rate, tb, encoder, a_tpl)
-            sbs = None
-            if tmp_sbs is not None:
-                sw = max(2, int(round(out_w * side_by_side_scale / 2)) * 2)
-                sh = max(2, int(round(out_h * side_by_side_scale / 2)) * 2)
-                sbs = _Output(tmp_sbs, 2 * sw, sh, pix_fmt, rate, tb, encoder)
-            ok = False
-            try:
-                for s in stages:
-                    s.start()
-                for item in source.items():
-                    if item[0] == "a":
-                        out.audio(item[1])
-                        n_audio += 1
-                        continue
-                    frame = item[2]
-                    out.video(frame)
-                    if sbs is not None:
-                        orig = item[3] if len(item) > 3 and item[3] is not None else frame
-                        sbs.video(_side_by_side(orig, frame, sw, sh, pix_fmt))
-                    if progress is not None:
-                        progress(1)
-                if out.frames == 0:
-                    raise InputError(src, f"no video frames in [{start}, {stop_at})")
-                ok = True
-            finally:
-                if not ok:
-                    stop.set()  # unblock the producers before closing
-                for o in (out, sbs):
-                    if o is not None:
-                        o.close(ok)
-                stop.set()
-                for s in stages:
-                    s.join(timeout=5.0)
-    return TranscodeStats(out.frames, time.perf_counter() - t0, n_audio, dst, sbs_path, tuple(notes))
+    with _opencv_threads(opencv_threads):
+        start, stop_at = frames
+        out_w, out_h = out_size
+        if out_w % 2 or out_h % 2:
+            raise InputError(None, f"output size must be even for 4:2:0 video, got {out_w}x{out_h}")
+        notes: list[str] = []
+        t0 = time.perf_counter()
+        with av.open(str(src)) as probe:
+            vs = probe.streams.video[0]
+            rate = vs.average_rate or vs.guessed_rate
+            tb = vs.time_base
+            in_fmt = vs.codec_context.format.name if vs.codec_context.format else "yuv420p"
+            a_tpl = probe.streams.audio[0] if audio and probe.streams.audio else None
+            if (
+                a_tpl is not None
+                and dst.suffix.lower() in (".mp4", ".m4v", ".mov", "")
+                and a_tpl.codec_context.name not in MP4_AUDIO
+            ):
+                notes.append(f"audio ({a_tpl.codec_context.name}) not copied: the MP4 container does not take it")
+                a_tpl = None
+            pix_fmt = "yuvj420p" if in_fmt == "yuvj420p" else "yuv420p"
+            border = (0, 128, 128) if pix_fmt == "yuvj420p" else (16, 128, 128)
+            window = (-np.inf, np.inf) if audio_window is None else audio_window
+            stop = threading.Event()
+            dec = _Stage("decode", _decoder(src, start, stop_at, a_tpl is not None, window), stop, queue_size)
+            stages = [dec]
+            if maps is not None:
+                map_stage = _Stage("maps", _feeder(maps), stop, MAPS_QUEUE)
+                warp_stage = _Stage(
+                    "warp",
+                    _warper(
+                        dec,
+                        map_stage,
+                        out_w,
+                        out_h,
+                        pix_fmt,
+                        border,
+                        side_by_side is not None,
+                        queue_size + 3 if encoder.codec in COPYING_ENCODERS else 0,
+                    ),
+                    stop,
+                    queue_size,
+                )
+                stages += [map_stage, warp_stage]
+                source = warp_stage
+            else:
+                source = dec
+            n_audio = 0
+            sbs_path = Path(side_by_side) if side_by_side is not None else None
+            with contextlib.ExitStack() as files:
+                tmp = files.enter_context(atomic_file(dst, overwrite=overwrite))
+                tmp_sbs = files.enter_context(atomic_file(sbs_path, overwrite=overwrite)) if sbs_path else None
+                out = _Output(tmp, out_w, out_h, pix_fmt, rate, tb, encoder, a_tpl)
+                sbs = None
+                if tmp_sbs is not None:
+                    sw = max(2, int(round(out_w * side_by_side_scale / 2)) * 2)
+                    sh = max(2, int(round(out_h * side_by_side_scale / 2)) * 2)
+                    sbs = _Output(tmp_sbs, 2 * sw, sh, pix_fmt, rate, tb, encoder)
+                ok = False
+                try:
+                    for s in stages:
+                        s.start()
+                    for item in source.items():
+                        if item[0] == "a":
+                            out.audio(item[1])
+                            n_audio += 1
+                            continue
+                        frame = item[2]
+                        out.video(frame)
+                        if sbs is not None:
+                            orig = item[3] if len(item) > 3 and item[3] is not None else frame
+                            sbs.video(_side_by_side(orig, frame, sw, sh, pix_fmt))
+                        if progress is not None:
+                            progress(1)
+                    if out.frames == 0:
+                        raise InputError(src, f"no video frames in [{start}, {stop_at})")
+                    ok = True
+                finally:
+                    if not ok:
+                        stop.set()  # unblock the producers before closing
+                    for o in (out, sbs):
+                        if o is not None:
+                            o.close(ok)
+                    stop.set()
+                    for s in stages:
+                        s.join(timeout=5.0)
+        return TranscodeStats(out.frames, time.perf_counter() - t0, n_audio, dst, sbs_path, tuple(notes))
+
+
+@contextlib.contextmanager
+def _opencv_threads(n: int | None) -> Iterator[None]:
+    """OpenCV's thread count set to ``n`` (None: left) for the block, restored after."""
+    prev = cv2.getNumThreads()
+    if n is not None:
+        cv2.setNumThreads(int(n))
+    try:
+        yield
+    finally:
+        cv2.setNumThreads(prev)
 
 
 def _feeder(items: Iterable[Any]):
