@@ -30,12 +30,14 @@ path_plot: true           # also write <out stem>.path.png: real and virtual cam
 queue_size: 4             # frames buffered between the pipeline's threads
 opencv_threads: 1         # OpenCV threads while transcoding (the pipeline's stages already overlap); null = leave
 warp:
+  kernel: auto            # native: C kernel warping from the coarse map (AVX2; ~3x faster than dense maps +
+                          # remap); opencv: dense maps + cv2.remap; auto: native when built with AVX2, else opencv
   rows: 17                # real-camera rows sampled per frame (rolling shutter), interpolated between
   map_step: auto          # px coarse-map grid (multiple of 4) upsampled bilinearly; auto = 16 at 1920 wide,
                           # scaled with the width (keeps the map error ~0.04 px)
   map_sparse: auto        # the geometry is evaluated on every n-th coarse point and interpolated to the grid by
                           # cubic Lagrange (as accurate, 5x cheaper); auto = ~width/30 px apart (4 at 1080p/16)
-  fixed_point: false      # CV_16SC2 maps (cv2.convertMaps); false = float maps (measured faster, OpenCV 5)
+  fixed_point: false      # opencv kernel: CV_16SC2 maps (cv2.convertMaps); false = float maps (measured faster, OpenCV 5)
   batch: 8                # frames per coarse-map batch
 encoder:
   codec: libx264

@@ -173,6 +173,7 @@ def test_other_methods_and_output_size(clip_dir, tmp_path):
                     f"method={method}",
                     "path_plot=false",
                     "output_size=[320,180]",
+                    "warp.kernel=opencv",  # the OpenCV path (fixed-point maps) through the pipeline
                     "warp.fixed_point=true",
                 ]
             )
@@ -181,6 +182,28 @@ def test_other_methods_and_output_size(clip_dir, tmp_path):
         assert len(frames) == N and frames[0].shape == (180, 320)
     with pytest.raises(InputError, match="aspect"):
         stabilize(_cfg([f"input={clip_dir}", f"out={tmp_path / 'x.mp4'}", "output_size=[320,320]"]))
+
+
+def test_warp_kernels_agree_end_to_end(clip_dir, tmp_path):
+    """The native kernel and dense maps + cv2.remap give the same video (to the encoder's and a grey level's
+    rounding); an unknown kernel is a one-line error."""
+    from fwstab.warp import native
+
+    if not native.available():
+        pytest.skip("fwstab.warp._kernel is not built (no C compiler)")
+    frames = {}
+    for kernel in ("native", "opencv"):
+        out = tmp_path / f"{kernel}.mp4"
+        args = [f"input={clip_dir}", f"out={out}", f"warp.kernel={kernel}", "path_plot=false", "encoder.crf=10"]
+        stabilize(_cfg(args))
+        frames[kernel] = np.stack(_frames(out)[0])
+    mse = np.mean((frames["native"] - frames["opencv"]) ** 2)
+    psnr = 10 * np.log10(255.0**2 / mse)
+    assert psnr > 40, psnr
+    moved = np.mean((frames["native"] - np.stack(_frames(clip_dir / "video.mp4")[0])) ** 2)
+    assert 10 * np.log10(255.0**2 / moved) < 30  # the warp did move the pixels
+    with pytest.raises(InputError, match=r"warp\.kernel must be one of"):
+        stabilize(_cfg([f"input={clip_dir}", f"out={tmp_path / 'k.mp4'}", "warp.kernel=gpu"]))
 
 
 @pytest.mark.parametrize("method", ["gyroflow_default", "flow_only"])

@@ -56,6 +56,7 @@ from fwstab.utils.app import hydra_app
 from fwstab.utils.progress import progress_bar
 from fwstab.warp.core import output_K
 from fwstab.warp.maps import auto_step, iter_maps
+from fwstab.warp.native import resolve_kernel
 
 
 @dataclass(frozen=True)
@@ -217,6 +218,9 @@ def stabilize(cfg: DictConfig, method: Any | None = None) -> StabilizeResult:
         _note(notes, f"{bad} frames need more zoom than max_zoom: their crop shows borders")
     K = output_K(src.camera, torch.as_tensor(zoom), out_w, out_h)
     step = auto_step(out_w) if str(wcfg.map_step) == "auto" else int(wcfg.map_step)
+    kernel, kernel_note = resolve_kernel(wcfg.kernel)
+    if kernel_note:
+        _note(notes, kernel_note)
     maps = iter_maps(
         src.camera,
         K,
@@ -230,6 +234,7 @@ def stabilize(cfg: DictConfig, method: Any | None = None) -> StabilizeResult:
         int(wcfg.batch),
         ring=MAP_RING,
         sparse=None if str(wcfg.map_sparse) == "auto" else int(wcfg.map_sparse),
+        kernel=kernel,
     )
     a, b = frames
     window = None

@@ -5,10 +5,11 @@ Threads (PyAV's decode / encode / mux and OpenCV's remap / resize release the GI
 1. **decode**: demuxes the input (video and, when kept, audio packets in file order) and decodes the video
    with FFmpeg's own frame threads; frames stay 4:2:0 (``yuv420p`` / ``yuvj420p`` as decoded; other formats
    are converted to ``yuv420p``);
-2. **maps**: computes each frame's ``cv2.remap`` maps (coarse grid in torch, upsampled; see
-   :mod:`fwstab.warp.maps`) ahead of the warp;
-3. **warp**: remaps the Y, U, V planes straight from the decoded frame's buffers into a new frame's buffers
-   (no BGR conversion, no extra copies);
+2. **maps**: computes each frame's coarse map in torch ahead of the warp (and, for the OpenCV kernel, upsamples
+   it to the dense ``cv2.remap`` maps; see :mod:`fwstab.warp.maps`);
+3. **warp**: warps the Y, U, V planes straight from the decoded frame's buffers into a new frame's buffers
+   (no BGR conversion, no extra copies): the native kernel from the coarse map (:mod:`fwstab.warp.native`),
+   or ``cv2.remap`` with the dense maps;
 4. the calling thread **encodes** (libx264 by default) and muxes video and audio packets.
 
 Queues between the stages hold a few frames (``queue_size``), so memory does not grow with the clip length.
@@ -36,6 +37,7 @@ import numpy as np
 from fwstab.errors import InputError
 from fwstab.io.atomic import atomic_file
 from fwstab.warp.maps import RemapMaps, warp_yuv420
+from fwstab.warp.native import CoarseMaps
 
 _END = object()
 #: maps computed ahead of the warp; a ring of MAPS_QUEUE + 2 map buffers is then never overwritten in use
@@ -244,7 +246,7 @@ def _side_by_side(a: av.VideoFrame, b: av.VideoFrame, w: int, h: int, pix_fmt: s
 def transcode(
     src: str | Path,
     dst: str | Path,
-    maps: Iterable[RemapMaps] | None,
+    maps: Iterable[RemapMaps | CoarseMaps] | None,
     out_size: tuple[int, int],
     frames: tuple[int, int],
     encoder: EncoderSettings = EncoderSettings(),
@@ -257,8 +259,9 @@ def transcode(
     audio_window: tuple[float, float] | None = None,
     opencv_threads: int | None = 1,
 ) -> TranscodeStats:
-    """Decode frames ``frames = (start, stop)`` of ``src``, warp each with the next :class:`RemapMaps` of
-    ``maps`` (None: no warp, a plain re-encode), encode to ``dst`` (``out_size = (w, h)``); optionally also
+    """Decode frames ``frames = (start, stop)`` of ``src``, warp each with the next :class:`RemapMaps` (dense,
+    ``cv2.remap``) or :class:`CoarseMaps` (the native kernel) of ``maps`` (None: no warp, a plain re-encode),
+    encode to ``dst`` (``out_size = (w, h)``); optionally also
     ``side_by_side`` (input | output, each scaled by ``side_by_side_scale``, no audio). ``audio_window``:
     the audio packets kept, ``[t0, t1)`` s presentation time (default all: for a partial run, the span of
     the frames written). ``opencv_threads``: OpenCV's thread count while transcoding (restored after);

@@ -38,6 +38,7 @@ import torch
 from fwstab.geometry.camera import CameraModel
 from fwstab.geometry.quaternion import quat_to_matrix
 from fwstab.warp.core import output_to_source
+from fwstab.warp.native import CoarseMaps, warp_yuv420_native
 
 Tensor = torch.Tensor
 Planes = tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -362,24 +363,32 @@ def iter_maps(
     batch: int = 8,
     ring: int = 0,
     sparse: int | None = None,
-) -> Iterator[RemapMaps]:
+    kernel: str = "opencv",
+) -> Iterator[RemapMaps | CoarseMaps]:
     """The maps of ``N`` frames in order, the coarse maps computed ``batch`` frames at a time (one small
     tensor program per batch); ``K_out (N, 3, 3)``, ``q_virtual (N, 4)``, ``q_rows (N, R, 4)``. Holds one
     batch of coarse maps (a few hundred kB) and yields one frame's dense maps at a time. ``ring > 0``: float
     maps are written into ``ring`` rotating buffers, so a yielded map is overwritten ``ring`` maps later --
     the consumer must be done with it by then (the pipeline keeps at most ``ring - 2`` in flight). ``sparse``:
     the geometry is evaluated on every ``sparse``-th coarse point (:func:`coarse_source_map`; None:
-    :func:`auto_sparse`)."""
+    :func:`auto_sparse`). ``kernel="native"``: yields each frame's :class:`~fwstab.warp.native.CoarseMaps`
+    instead (no dense maps; ``fixed_point`` and ``ring`` unused)."""
+    if kernel not in ("opencv", "native"):
+        raise ValueError(f"kernel must be opencv or native, got {kernel!r}")
     sparse = auto_sparse(out_w, step) if sparse is None else sparse
     qv, qr, K = (torch.as_tensor(np.asarray(a), dtype=torch.float64) for a in (q_virtual, q_rows, K_out))
     n = qv.shape[0]
     K = K.expand(n, 3, 3) if K.dim() == 2 else K
-    pool = [map_buffers(out_w, out_h, step, chroma) for _ in range(int(ring))] if not fixed_point else []
+    native = kernel == "native"
+    pool = [map_buffers(out_w, out_h, step, chroma) for _ in range(int(ring))] if not (fixed_point or native) else []
     k = 0
     for s in range(0, n, max(1, int(batch))):
         e = min(n, s + max(1, int(batch)))
         coarse = coarse_source_map(camera, K[s:e], qv[s:e], qr[s:e], out_w, out_h, step, sparse=sparse)
         for c in coarse:
+            if native:
+                yield CoarseMaps.from_coarse(c, out_w, out_h, step)
+                continue
             yield maps_from_coarse(c, out_w, out_h, step, chroma, fixed_point, pool[k % len(pool)] if pool else None)
             k += 1
 
@@ -391,13 +400,16 @@ def _remap(src: np.ndarray, m: tuple[np.ndarray, np.ndarray | None], border: flo
 
 def warp_yuv420(
     planes: Planes,
-    maps: RemapMaps,
+    maps: RemapMaps | CoarseMaps,
     out: Planes | None = None,
     border: tuple[int, int, int] = (16, 128, 128),
 ) -> Planes:
     """Warp the Y, U, V planes of a 4:2:0 frame (uint8 ``(H, W)``, ``(ceil(H/2), ceil(W/2))`` x 2). ``out``:
     preallocated destination planes (written in place); ``border``: the values outside the source (video
-    black, limited range)."""
+    black, limited range). ``maps``: dense maps (``cv2.remap``) or coarse grids (the native kernel,
+    :mod:`fwstab.warp.native`)."""
+    if isinstance(maps, CoarseMaps):
+        return warp_yuv420_native(planes, maps, out, border)
     if maps.chroma is None:
         raise ValueError("these maps have no chroma part (remap_maps(..., chroma=True))")
     o = (None, None, None) if out is None else out

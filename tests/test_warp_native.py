@@ -1,0 +1,234 @@
+"""The native warp kernel (fwstab.warp._kernel, C): same pixels as dense maps + cv2.remap, its SIMD and scalar
+paths identical, borders, NaN, strided planes, argument checks, and the warp.kernel choice."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+from fwstab.errors import InputError
+from fwstab.geometry.camera import WALKSNAIL_AVATAR_PRO, PinholeCamera
+from fwstab.geometry.quaternion import quat_from_euler
+from fwstab.warp import native
+from fwstab.warp.core import output_K
+from fwstab.warp.maps import auto_step, coarse_source_map, iter_maps, maps_from_coarse, warp_yuv420
+from fwstab.warp.native import CoarseMaps, resolve_kernel, warp_planes
+
+needs_kernel = pytest.mark.skipif(not native.available(), reason="fwstab.warp._kernel is not built (no C compiler)")
+torch.set_num_threads(1)
+CAM = WALKSNAIL_AVATAR_PRO  # 1920x1080 OpenCV fisheye
+PIN = PinholeCamera(width=330, height=186, fx=200.0, fy=200.0, cx=164.5, cy=92.5, dist=(-0.05, 0.01, 0, 0, 0))
+
+
+def _rotation(scale: float = 1.0, virtual=(0.01, -0.02, 0.015)):
+    s = torch.linspace(-0.5, 0.5, 17, dtype=torch.float64)
+    qr = quat_from_euler(0.02 + 0.08 * s * scale, -0.01 + 0.05 * s * scale, 0.03 * s * scale)
+    qv = quat_from_euler(*(torch.tensor(v, dtype=torch.float64) for v in virtual))
+    return qv, qr
+
+
+def _planes(W: int, H: int, seed: int = 0):
+    """A textured 4:2:0 frame: smooth gradients + sharp edges + noise (every interpolation case)."""
+    g = np.random.default_rng(seed)
+    yy, xx = np.mgrid[0:H, 0:W].astype(np.float64)
+    Y = 128 + 50 * np.sin(xx / 9.0) * np.cos(yy / 7.0) + 40 * ((xx // 23 + yy // 17) % 2) + g.normal(0, 8, (H, W))
+    Y = np.clip(Y, 0, 255).astype(np.uint8)
+    U = cv2.resize(Y, ((W + 1) // 2, (H + 1) // 2), interpolation=cv2.INTER_AREA)
+    V = (255 - U).astype(np.uint8)
+    return Y, U, V
+
+
+def _maps(cam, W, H, zoom=1.1, **rot):
+    qv, qr = _rotation(**rot)
+    step = auto_step(W)
+    coarse = coarse_source_map(cam, output_K(cam, zoom, W, H), qv, qr, W, H, step, sparse=1)[0]
+    return coarse, step
+
+
+def _bilinear(plane: np.ndarray, dense: np.ndarray, border: int) -> np.ndarray:
+    """Exact bilinear sampling on the 1/32 px grid (the kernel's definition), in numpy: the source point
+    rounded to 1/32 px, weights ``(32 - f) / 32``, taps outside the plane taking ``border``."""
+    H, W = plane.shape
+    iu, iv = (np.rint(dense[..., k].astype(np.float64) * 32).astype(np.int64) for k in (0, 1))
+    xs, ys, fx, fy = iu >> 5, iv >> 5, iu & 31, iv & 31
+    P = np.pad(plane.astype(np.int64), 2, constant_values=border)
+
+    def tap(x, y):
+        return P[np.clip(y + 2, 0, H + 3), np.clip(x + 2, 0, W + 3)]
+
+    acc = (
+        tap(xs, ys) * (32 - fx) * (32 - fy)
+        + tap(xs + 1, ys) * fx * (32 - fy)
+        + tap(xs, ys + 1) * (32 - fx) * fy
+        + tap(xs + 1, ys + 1) * fx * fy
+    )
+    return ((acc + 512) >> 10).astype(np.uint8)
+
+
+@needs_kernel
+@pytest.mark.parametrize(
+    ("cam", "zoom", "virtual"),
+    [(CAM, 1.1, (0.01, -0.02, 0.015)), (PIN, 1.0, (0.01, -0.02, 0.015)), (PIN, 0.8, (0.2, 0.1, -0.3))],
+    ids=["fisheye-1080p", "pinhole-330x186", "pinhole-borders"],
+)
+def test_native_matches_dense_maps(cam, zoom, virtual):
+    """The kernel samples where the dense float maps (the grid bilinearly interpolated by cv2.resize) point:
+    against exact bilinear sampling at those points only a few pixels in 10^4 differ (the 1/32 px rounding of
+    two float interpolations: one step on this noisy texture is up to 3 grey levels); against cv2.remap, which
+    rounds its bilinear weights, within 3 levels, mean well under one. Where the output leaves the source,
+    both show the border value (the third case: zoomed out and rotated)."""
+    W, H = cam.width, cam.height
+    coarse, step = _maps(cam, W, H, zoom, virtual=virtual)
+    planes = _planes(W, H)
+    dense = maps_from_coarse(coarse, W, H, step, chroma=True, fixed_point=False)
+    ref = warp_yuv420(planes, dense)
+    out = warp_yuv420(planes, CoarseMaps.from_coarse(coarse, W, H, step))
+    for k, (p, r, o, border) in enumerate(zip(planes, ref, out, (16, 128, 128), strict=True)):
+        m = np.ascontiguousarray((dense.luma if k == 0 else dense.chroma)[0])
+        exact = np.abs(_bilinear(p, m, border).astype(int) - o.astype(int))
+        assert exact.max() <= 3 and (exact > 0).mean() < 1e-3, (exact.max(), (exact > 0).mean())
+        d = np.abs(r.astype(int) - o.astype(int))
+        assert d.max() <= 3 and d.mean() < 0.25, (d.max(), d.mean())
+        assert (o == border).mean() == pytest.approx((r == border).mean(), abs=0.01)
+    if virtual[0] == 0.2:  # the border case really has borders
+        assert (out[0] == 16).mean() > 0.1
+
+
+@needs_kernel
+def test_native_differs_when_the_map_does():
+    """The comparison above can fail: half a pixel of shift in the grid changes the output."""
+    W, H = PIN.width, PIN.height
+    coarse, step = _maps(PIN, W, H)
+    planes = _planes(W, H)
+    a = warp_yuv420(planes, CoarseMaps.from_coarse(coarse, W, H, step))
+    b = warp_yuv420(planes, CoarseMaps.from_coarse(coarse + np.float32([0.5, 0.0]), W, H, step))
+    assert np.abs(a[0].astype(int) - b[0].astype(int)).max() > 20
+
+
+@needs_kernel
+def test_simd_and_scalar_paths_are_identical():
+    if native.isa() != "avx2":
+        pytest.skip("no AVX2 on this CPU: only the scalar path runs")
+    for cam, zoom in ((CAM, 1.1), (PIN, 0.8)):
+        W, H = cam.width, cam.height
+        coarse, step = _maps(cam, W, H, zoom)
+        Y, _, _ = _planes(W, H)
+        a, b = np.zeros_like(Y), np.zeros_like(Y)
+        warp_planes((Y,), (a,), coarse, step, (16,), simd=True)
+        warp_planes((Y,), (b,), coarse, step, (16,), simd=False)
+        assert np.array_equal(a, b)
+
+
+@needs_kernel
+def test_identity_grid_is_exact_and_constant_shift():
+    """A grid of the pixel centres themselves copies the plane; a shift of (+1, +2) px moves it."""
+    H, W, s = 40, 52, 4
+    Y = np.random.default_rng(1).integers(0, 256, (H, W), dtype=np.uint8)
+    gx, gy = np.meshgrid(np.arange(W // s + 2) * s - 0.5, np.arange(H // s + 2) * s - 0.5)
+    grid = np.stack([gx, gy], -1).astype(np.float32)
+    out = np.zeros_like(Y)
+    warp_planes((Y,), (out,), grid, s, (0,))
+    assert np.array_equal(out, Y)
+    warp_planes((Y,), (out,), grid + np.float32([1.0, 2.0]), s, (7,))
+    assert np.array_equal(out[:-2, :-1], Y[2:, 1:])
+    assert (out[-2:, :] == 7).all() and (out[:, -1] == 7).all()
+    # a quarter pixel right: the average of neighbours weighted 3:1 (to the rounding of 1/32 px weights)
+    warp_planes((Y,), (out,), grid + np.float32([0.25, 0.0]), s, (0,))
+    expect = (Y[:, :-1].astype(int) * 3 + Y[:, 1:]) / 4
+    assert np.abs(out[:, :-1] - expect).max() <= 0.5 + 1e-9
+
+
+@needs_kernel
+def test_nan_and_far_points_take_the_border():
+    H, W, s = 24, 32, 8
+    Y = np.full((H, W), 200, np.uint8)
+    gx, gy = np.meshgrid(np.arange(W // s + 2) * s - 0.5, np.arange(H // s + 2) * s - 0.5)
+    grid = np.stack([gx, gy], -1).astype(np.float32)
+    grid[:, :2] = np.nan  # the left columns' points are NaN
+    grid[-1, -1] = 1e30
+    out = np.zeros_like(Y)
+    warp_planes((Y,), (out,), grid, s, (9,))
+    assert (out[:, :8] == 9).all()  # every pixel interpolating a NaN node
+    assert (out[:8, 16:24] == 200).all()
+
+
+@needs_kernel
+def test_strided_planes_and_shared_chroma_pass():
+    """FFmpeg planes have a row stride larger than their width; U and V warped in one call equal each alone."""
+    W, H = PIN.width, PIN.height
+    coarse, step = _maps(PIN, W, H)
+    m = CoarseMaps.from_coarse(coarse, W, H, step)
+    Y, U, V = _planes(W, H)
+    padded = np.zeros((H, W + 40), np.uint8)
+    padded[:, :W] = Y
+    a, b = np.zeros_like(Y), np.zeros((H, W + 24), np.uint8)
+    warp_planes((Y,), (a,), m.luma, step, (16,))
+    warp_planes((padded[:, :W],), (b[:, :W],), m.luma, step, (16,))
+    assert np.array_equal(a, b[:, :W]) and (b[:, W:] == 0).all()  # nothing written beyond the width
+    u1, v1, u2, v2 = (np.zeros_like(U) for _ in range(4))
+    warp_planes((U, V), (u1, v1), m.chroma, step // 2, (128, 128))
+    warp_planes((U,), (u2,), m.chroma, step // 2, (128,))
+    warp_planes((V,), (v2,), m.chroma, step // 2, (128,))
+    assert np.array_equal(u1, u2) and np.array_equal(v1, v2)
+
+
+@needs_kernel
+def test_argument_checks():
+    Y = np.zeros((20, 30), np.uint8)
+    out = np.zeros((20, 30), np.uint8)
+    grid = np.zeros((4, 5, 2), np.float32)
+    with pytest.raises(ValueError, match="does not cover"):
+        warp_planes((Y,), (out,), grid, 4, (0,))  # 4 x 5 nodes at 4 px cover 16 x 12, not 30 x 20
+    grid = np.zeros((7, 9, 2), np.float32)
+    with pytest.raises(ValueError, match="uint8"):
+        warp_planes((Y.astype(np.float32),), (out,), grid, 4, (0,))
+    with pytest.raises(ValueError, match="one shape"):
+        warp_planes((Y, Y[:10]), (out, out.copy()), grid, 4, (0, 0))
+    with pytest.raises(ValueError, match="as many"):
+        warp_planes((Y,), (out,), grid, 4, (0, 0))
+    with pytest.raises(ValueError, match="its source"):
+        warp_planes((Y,), (Y,), grid, 4, (0,))
+    with pytest.raises(ValueError, match="spacing"):
+        warp_planes((Y,), (out,), grid, 0, (0,))
+    with pytest.raises(ValueError, match="coarse map"):
+        CoarseMaps.from_coarse(grid, 640, 360, 16)
+    with pytest.raises(ValueError, match="read-only"):
+        ro = np.zeros((20, 30), np.uint8)
+        ro.flags.writeable = False
+        warp_planes((Y,), (ro,), grid, 4, (0,))
+
+
+@needs_kernel
+def test_iter_maps_native_yields_the_same_warp():
+    cam = CAM.scaled(320, 180)
+    qv, qr = _rotation()
+    K = output_K(cam, 1.2)
+    args = (cam, K, qv[None].expand(3, 4), qr[None].expand(3, -1, -1), 320, 180, 4)
+    dense = list(iter_maps(*args, fixed_point=False, batch=2))
+    coarse = list(iter_maps(*args, batch=2, kernel="native"))
+    assert len(coarse) == 3 and all(isinstance(m, CoarseMaps) for m in coarse)
+    assert np.array_equal(coarse[2].dense(), np.ascontiguousarray(dense[2].luma[0]))
+    assert np.array_equal(coarse[2].dense("chroma"), np.ascontiguousarray(dense[2].chroma[0]))
+    with pytest.raises(ValueError, match="kernel"):
+        next(iter_maps(*args, kernel="cuda"))
+
+
+@needs_kernel
+def test_resolve_kernel():
+    assert resolve_kernel("opencv") == ("opencv", None)
+    assert resolve_kernel("native") == ("native", None)
+    kind, note = resolve_kernel("auto")
+    assert (kind, note) == ("native", None) if native.isa() == "avx2" else (kind == "opencv" and "AVX2" in note)
+    with pytest.raises(InputError, match=r"warp.kernel must be one of auto, native, opencv, got 'nativ'"):
+        resolve_kernel("nativ")
+
+
+def test_resolve_kernel_without_the_build(monkeypatch):
+    monkeypatch.setattr(native, "_kernel", None)
+    monkeypatch.setattr(native, "_IMPORT_ERROR", "No module named 'fwstab.warp._kernel'")
+    kind, note = resolve_kernel("auto")
+    assert kind == "opencv" and "not built" in note
+    with pytest.raises(InputError, match=r"warp\.kernel=native: the compiled kernel"):
+        resolve_kernel("native")
