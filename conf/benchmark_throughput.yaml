@@ -26,5 +26,7 @@ preset: ultrafast            # x264 preset, both jobs
 crf: 20                      # x264 CRF, both jobs
 repeats: 1                   # alternate baseline / stabilize this many times; medians reported
 isolate: true                # each job in its own subprocess (its own peak RSS)
+kernels: [auto]              # one stabilize job per warp.kernel (auto | native | opencv), e.g. [native, opencv]
 stabilize_overrides: []      # extra overrides for the stabilize job, e.g. [warp.fixed_point=true]
 job: null                    # internal: run one job (baseline | stabilize) and print its result
+kernel: auto                 # internal: the stabilize job's warp.kernel

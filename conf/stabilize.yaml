@@ -18,6 +18,7 @@ orientation: null         # IMU-to-camera axes (Gyroflow string); null = meta.ya
 readout: null             # s, rolling-shutter frame readout; null = meta.yaml's / the lens profile's
 time_offset: null         # s, t_video = t_imu + time_offset; null = see sync
 sync: auto                # auto: offset from the prepare cache or estimated from optical flow; meta: meta.yaml's
+sync_window_s: 10         # sync=auto estimating: from the first this many seconds of video; null = all of it
 out: ???                  # the stabilized video (H.264); refused if it exists unless overwrite=true
 overwrite: false
 allow_partial: false      # IMU shorter than the video: stabilize only the covered frames (else an error)

@@ -389,3 +389,11 @@ def test_auto_sync_finds_the_unknown_imu_offset(clip_dir, tmp_path):
     assert abs(est - true) < 2e-3, (est, true, note)
     res0 = stabilize(_cfg([f"input={clip_dir}", f"out={tmp_path / 'm.mp4'}", "path_plot=false", "sync=meta"]))
     assert not any(n.startswith("sync:") for n in res0.notes)
+    # sync_window_s: only the first frames are read (11 of 15 here), the offset still found
+    res1 = stabilize(_cfg([f"input={clip_dir}", f"out={tmp_path / 'w.mp4'}", "path_plot=false", "sync_window_s=0.333"]))
+    note = next(n for n in res1.notes if n.startswith("sync: IMU offset"))
+    assert "first 11 of 15 frames" in note, note
+    est = float(re.search(r"offset ([+-][\d.]+) ms", note).group(1)) / 1e3
+    assert abs(est - true) < 3e-3, (est, true, note)
+    with pytest.raises(InputError, match="sync_window_s must be positive"):
+        stabilize(_cfg([f"input={clip_dir}", f"out={tmp_path / 'x.mp4'}", "sync_window_s=0"]))

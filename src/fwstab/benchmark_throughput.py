@@ -7,7 +7,9 @@ into ``cache_dir``, ``synth.video.duration_s`` long, reused on later runs) it me
   same ``preset`` and ``crf``, yuv420p, the input's time base), the way the SPEC 11 figure was taken;
 - **stabilize**: the ``method`` path of ``python -m fwstab.stabilize`` (default ``gyroflow_default``, adaptive
   zoom, same encoder settings), reported as the pipeline's frames per second (decode + warp + encode) and
-  end to end (plus the camera path, zoom and map set-up, without the interpreter start-up).
+  end to end (plus the gyro-video sync, camera path, zoom and map set-up, without the interpreter start-up);
+  one job per entry of ``kernels`` (``warp.kernel``: ``auto`` / ``native`` / ``opencv``, default ``[auto]``),
+  so the native kernel and dense maps + ``cv2.remap`` can be compared in the same run.
 
 Besides wall-clock fps, each job's CPU time per frame (all threads) is reported: on a machine shared with
 other work the wall-clock ratio moves with the load (alternate with ``repeats``), the CPU cost does not.
@@ -104,6 +106,7 @@ def _stabilize_job(cfg: DictConfig, clip: Path, out: Path) -> dict[str, Any]:
     from hydra import compose
 
     from fwstab.stabilize import stabilize
+    from fwstab.warp.native import isa, resolve_kernel
 
     overrides = [
         f"input={clip}",
@@ -114,6 +117,7 @@ def _stabilize_job(cfg: DictConfig, clip: Path, out: Path) -> dict[str, Any]:
         "path_plot=false",
         f"encoder.preset={cfg.preset}",
         f"encoder.crf={cfg.crf}",
+        f"warp.kernel={cfg.kernel}",
         *[str(o) for o in cfg.stabilize_overrides],
     ]
     scfg = compose("stabilize", overrides=overrides)
@@ -121,7 +125,14 @@ def _stabilize_job(cfg: DictConfig, clip: Path, out: Path) -> dict[str, Any]:
     res = stabilize(scfg)
     total = time.perf_counter() - t0
     st = res.stats
-    return {"frames": st.frames, "seconds": st.seconds, "fps": st.fps, "end_to_end_fps": st.frames / total}
+    kernel = resolve_kernel(scfg.warp.kernel)[0]
+    return {
+        "frames": st.frames,
+        "seconds": st.seconds,
+        "fps": st.fps,
+        "end_to_end_fps": st.frames / total,
+        "kernel": kernel + (f" ({isa()})" if kernel == "native" else ""),
+    }
 
 
 def run_job(cfg: DictConfig) -> dict[str, Any]:
@@ -147,12 +158,13 @@ def _quoted(s: str) -> str:
     return "'" + s.replace("\\", "\\\\").replace("'", "\\'") + "'"
 
 
-def _subprocess_job(job: str, clip: Path, cfg: DictConfig) -> dict[str, Any]:
+def _subprocess_job(job: str, kernel: str, clip: Path, cfg: DictConfig) -> dict[str, Any]:
     args = [
         sys.executable,
         "-m",
         "fwstab.benchmark_throughput",
         f"job={job}",
+        f"kernel={kernel}",
         f"clip={clip}",
         f"work_dir={cfg.work_dir}",
         f"stabilize_method={cfg.stabilize_method}",
@@ -182,25 +194,34 @@ def benchmark(cfg: DictConfig) -> dict[str, Any]:
     from fwstab.io.video import probe_video
 
     info = probe_video(clip / "video.mp4")
-    runs: dict[str, list[dict[str, Any]]] = {"baseline": [], "stabilize": []}
+    kernels = [str(k) for k in cfg.kernels]
+    if not kernels or len(set(kernels)) != len(kernels):
+        raise InputError(None, f"kernels must list distinct warp kernels, got {kernels}")
+    jobs = [("baseline", "baseline", "auto")] + [(f"stabilize:{k}", "stabilize", k) for k in kernels]
+    runs: dict[str, list[dict[str, Any]]] = {name: [] for name, _, _ in jobs}
     for k in range(max(1, int(cfg.repeats))):
-        for job in ("baseline", "stabilize"):
+        for name, job, kernel in jobs:
             if cfg.isolate:
-                r = _subprocess_job(job, clip, cfg)
+                r = _subprocess_job(job, kernel, clip, cfg)
             else:
-                r = run_job(OmegaConf.merge(cfg, {"job": job, "clip": str(clip)}))
-            runs[job].append(r)
-            print(f"[{k + 1}/{cfg.repeats}] {job}: {r['fps']:.1f} fps, {r['max_rss_mb']:.0f} MB", flush=True)
+                r = run_job(OmegaConf.merge(cfg, {"job": job, "kernel": kernel, "clip": str(clip)}))
+            runs[name].append(r)
+            print(f"[{k + 1}/{cfg.repeats}] {name}: {r['fps']:.1f} fps, {r['max_rss_mb']:.0f} MB", flush=True)
     summary = _summarize(runs)
     _print_table(summary, info, clip, cfg)
     return summary
 
 
 def _summarize(runs: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
-    med = {job: {k: statistics.median(r[k] for r in rs) for k in rs[0]} for job, rs in runs.items()}
-    ratios = [s["fps"] / b["fps"] for b, s in zip(runs["baseline"], runs["stabilize"], strict=True)]
-    med["ratio"] = statistics.median(ratios)
-    med["ratios"] = ratios
+    """Medians per job; per stabilize job its fps ratio to the baseline of the same repeat (``ratios``) and
+    their median (``ratio``)."""
+    med: dict[str, Any] = {}
+    for job, rs in runs.items():
+        m = {k: (statistics.median(r[k] for r in rs) if k != "kernel" else rs[0][k]) for k in rs[0]}
+        if job != "baseline":
+            m["ratios"] = [s["fps"] / b["fps"] for b, s in zip(runs["baseline"], rs, strict=True)]
+            m["ratio"] = statistics.median(m["ratios"])
+        med[job] = m
     med["runs"] = runs
     return med
 
@@ -215,7 +236,7 @@ def _print_table(s: dict[str, Any], info, clip: Path, cfg: DictConfig) -> None:
     )
     for col in ("job", "frames", "seconds", "fps", "end-to-end fps", "x baseline", "CPU ms/frame", "peak RSS (MB)"):
         t.add_column(col, justify="right")
-    b, st = s["baseline"], s["stabilize"]
+    b = s["baseline"]
     t.add_row(
         "decode+encode",
         str(int(b["frames"])),
@@ -226,25 +247,31 @@ def _print_table(s: dict[str, Any], info, clip: Path, cfg: DictConfig) -> None:
         f"{b['cpu_ms_per_frame']:.1f}",
         f"{b['max_rss_mb']:.0f}",
     )
-    t.add_row(
-        f"stabilize ({cfg.stabilize_method})",
-        str(int(st["frames"])),
-        f"{st['seconds']:.2f}",
-        f"{st['fps']:.1f}",
-        f"{st['end_to_end_fps']:.1f}",
-        f"{s['ratio']:.2f}",
-        f"{st['cpu_ms_per_frame']:.1f}",
-        f"{st['max_rss_mb']:.0f}",
-    )
+    stab = [(job, st) for job, st in s.items() if job.startswith("stabilize:")]
+    for _, st in stab:
+        t.add_row(
+            f"stabilize ({cfg.stabilize_method}, {st['kernel']})",
+            str(int(st["frames"])),
+            f"{st['seconds']:.2f}",
+            f"{st['fps']:.1f}",
+            f"{st['end_to_end_fps']:.1f}",
+            f"{st['ratio']:.2f}",
+            f"{st['cpu_ms_per_frame']:.1f}",
+            f"{st['max_rss_mb']:.0f}",
+        )
     Console(width=160).print(t)
-    ok_r = "meets" if s["ratio"] >= 0.75 else "misses"
-    ok_m = "meets" if st["max_rss_mb"] <= 1536 else "misses"
     print(
-        f"ratio {s['ratio']:.2f}x ({ok_r} the 0.75x target; per repeat: "
-        + ", ".join(f"{r:.2f}" for r in s["ratios"])
-        + f"); peak memory {st['max_rss_mb']:.0f} MB ({ok_m} "
-        "the 1.5 GB target)"
+        "x baseline: median over the repeats of each stabilize job's fps over the baseline run just before it; "
+        "CPU ms/frame: the whole job's CPU time (all threads; for stabilize including the sync and set-up) per frame"
     )
+    for _, st in stab:
+        ok_r = "meets" if st["ratio"] >= 0.75 else "misses"
+        ok_m = "meets" if st["max_rss_mb"] <= 1536 else "misses"
+        print(
+            f"{st['kernel']} kernel: ratio {st['ratio']:.2f}x ({ok_r} the 0.75x target; per repeat: "
+            + ", ".join(f"{r:.2f}" for r in st["ratios"])
+            + f"); peak memory {st['max_rss_mb']:.0f} MB ({ok_m} the 1.5 GB target)"
+        )
 
 
 main = hydra_app("benchmark_throughput")(benchmark)

@@ -148,9 +148,11 @@ class PrepareResult:
 
 
 def _frame_pairs_times(clip: Clip, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Read-out times of the rows the flow rotations of the first ``len(rows)`` frame pairs rest on."""
     ft = clip.frame_times().t_start
     ro = clip.meta.readout
-    return ft[:-1] + rows[:, 0] * ro, ft[1:] + rows[:, 1] * ro
+    k = len(rows)
+    return ft[:k] + rows[:, 0] * ro, ft[1 : k + 1] + rows[:, 1] * ro
 
 
 def run_sync(clip: Clip, rotvec: np.ndarray, rows: np.ndarray, cfg: SyncConfig) -> tuple[SyncResult | None, str]:
@@ -346,11 +348,13 @@ def clip_flow_rotations(
     cam: CameraModel,
     step: int = 4,
     progress: Callable[[int], None] | None = None,
+    stop: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Forward flow rotations of every frame pair (``(N-1, 3)``) and the mean rows they rest on (``(N-1, 2)``,
-    fractions of the height), streaming the clip once (what sync needs, without caching anything)."""
+    fractions of the height), streaming the clip once (what sync needs, without caching anything); ``stop``:
+    only the first ``stop`` frames."""
     rv, rows, prev = [], [], None
-    for img in clip.frames(fmt="gray"):
+    for img in clip.frames(fmt="gray", stop=stop):
         g = cv2.resize(img, (cam.width, cam.height), interpolation=cv2.INTER_AREA)
         if prev is not None:
             r = rotation_from_flow(cam, flow_backend.compute(prev, g), step=step)

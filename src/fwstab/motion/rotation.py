@@ -17,6 +17,7 @@ what :mod:`fwstab.motion.sync` compares against the gyro.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,11 +40,19 @@ class FlowRotation:
 
 def _kabsch(ra: torch.Tensor, rb: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
     """R minimising sum w |rb - R^T ra|^2, i.e. R = argmin sum w |R rb - ra|^2."""
-    M = (w[:, None, None] * (ra[:, :, None] @ rb[:, None, :])).sum(0)  # sum w ra rb^T
+    M = (ra * w[:, None]).T @ rb  # sum w ra rb^T
     U, _, Vt = torch.linalg.svd(M)
     D = torch.eye(3, dtype=M.dtype)
     D[2, 2] = torch.sign(torch.linalg.det(U @ Vt))
     return U @ D @ Vt
+
+
+@functools.lru_cache(maxsize=8)
+def _grid_rays(camera: CameraModel, step: int, border: int) -> torch.Tensor:
+    """Rays ``(N, 3)`` of the sample grid (the same for every frame pair of a camera; not to be modified)."""
+    H, W = camera.height, camera.width
+    ys, xs = np.mgrid[border : H - border : step, border : W - border : step]
+    return camera.unproject(torch.as_tensor(np.stack([xs.reshape(-1), ys.reshape(-1)], -1), dtype=torch.float64))
 
 
 def rotation_from_flow(
@@ -75,7 +84,8 @@ def rotation_from_flow(
         return FlowRotation(nan, np.full(4, np.nan), 0.0, float("nan"), int(ok.sum()), mid, mid)
     pa = torch.as_tensor(np.stack([xs[ok], ys[ok]], -1), dtype=torch.float64)
     pb = torch.as_tensor(np.stack([xb[ok], yb[ok]], -1), dtype=torch.float64)
-    ra, rb = camera.unproject(pa), camera.unproject(pb)
+    ra = _grid_rays(camera, step, border)[torch.as_tensor(ok.reshape(-1))]
+    rb = camera.unproject(pb)
     w = torch.ones(ra.shape[0], dtype=torch.float64)
     R = _kabsch(ra, rb, w)
     for _ in range(iterations):

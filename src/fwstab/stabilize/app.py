@@ -194,10 +194,11 @@ def stabilize(cfg: DictConfig, method: Any | None = None) -> StabilizeResult:
     check_outputs(src.video, [out, sbs, png], bool(cfg.overwrite))
 
     if getattr(method, "uses_imu", True) and src.imu is not None and cfg.time_offset is None and cfg.sync == "auto":
-        from fwstab.stabilize.autosync import auto_sync
+        from fwstab.stabilize.autosync import auto_sync, sync_frames
 
-        with progress_bar("gyro-video sync", src.n_frames) as adv:
-            src = auto_sync(src, notes, progress=adv)
+        window = None if cfg.sync_window_s is None else float(cfg.sync_window_s)
+        with progress_bar("gyro-video sync", sync_frames(src, window)) as adv:
+            src = auto_sync(src, notes, progress=adv, window_s=window)
         print(notes[-1], file=sys.stderr)
     elif cfg.sync not in ("auto", "meta"):
         raise InputError(None, f"sync must be auto or meta, got {cfg.sync!r}")
