@@ -85,7 +85,7 @@ def synthetic_clip(cfg: DictConfig) -> Path:
 
 def plain_transcode(src: Path, dst: Path, preset: str, crf: int, codec: str = "libx264") -> dict[str, Any]:
     """The baseline: decode -> encode, frame by frame, one Python loop."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     n = 0
     with av.open(str(src)) as ic, av.open(str(dst), "w") as oc:
         s = ic.streams.video[0]
@@ -98,8 +98,8 @@ def plain_transcode(src: Path, dst: Path, preset: str, crf: int, codec: str = "l
             oc.mux(o.encode(frame))
             n += 1
         oc.mux(o.encode(None))
-    dt = time.perf_counter() - t0
-    return {"frames": n, "seconds": dt, "fps": n / dt}
+    dt, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return {"frames": n, "seconds": dt, "fps": n / dt, "loop_cpu_ms": cpu / max(n, 1) * 1e3}
 
 
 def _stabilize_job(cfg: DictConfig, clip: Path, out: Path) -> dict[str, Any]:
@@ -131,6 +131,7 @@ def _stabilize_job(cfg: DictConfig, clip: Path, out: Path) -> dict[str, Any]:
         "seconds": st.seconds,
         "fps": st.fps,
         "end_to_end_fps": st.frames / total,
+        "loop_cpu_ms": st.cpu_seconds / max(st.frames, 1) * 1e3,
         "kernel": kernel + (f" ({isa()})" if kernel == "native" else ""),
     }
 
@@ -234,7 +235,8 @@ def _print_table(s: dict[str, Any], info, clip: Path, cfg: DictConfig) -> None:
         title=f"throughput: {info.width}x{info.height} @ {float(info.fps):g} fps, {info.n_frames} frames "
         f"({clip}); libx264 {cfg.preset} crf {cfg.crf}; median of {cfg.repeats}"
     )
-    for col in ("job", "frames", "seconds", "fps", "end-to-end fps", "x baseline", "CPU ms/frame", "peak RSS (MB)"):
+    cols = ("job", "frames", "seconds", "fps", "end-to-end fps", "x baseline", "loop CPU ms/frame", "CPU x baseline")
+    for col in (*cols, "job CPU ms/frame", "peak RSS (MB)"):
         t.add_column(col, justify="right")
     b = s["baseline"]
     t.add_row(
@@ -243,6 +245,8 @@ def _print_table(s: dict[str, Any], info, clip: Path, cfg: DictConfig) -> None:
         f"{b['seconds']:.2f}",
         f"{b['fps']:.1f}",
         "",
+        "1.00",
+        f"{b['loop_cpu_ms']:.1f}",
         "1.00",
         f"{b['cpu_ms_per_frame']:.1f}",
         f"{b['max_rss_mb']:.0f}",
@@ -256,13 +260,17 @@ def _print_table(s: dict[str, Any], info, clip: Path, cfg: DictConfig) -> None:
             f"{st['fps']:.1f}",
             f"{st['end_to_end_fps']:.1f}",
             f"{st['ratio']:.2f}",
+            f"{st['loop_cpu_ms']:.1f}",
+            f"{b['loop_cpu_ms'] / st['loop_cpu_ms']:.2f}",
             f"{st['cpu_ms_per_frame']:.1f}",
             f"{st['max_rss_mb']:.0f}",
         )
     Console(width=160).print(t)
     print(
-        "x baseline: median over the repeats of each stabilize job's fps over the baseline run just before it; "
-        "CPU ms/frame: the whole job's CPU time (all threads; for stabilize including the sync and set-up) per frame"
+        "x baseline: median over the repeats of each stabilize job's fps over the baseline run of the same repeat; "
+        "loop CPU: the process's CPU time (all threads) in the decode -> (warp ->) encode loop per frame, and "
+        "the baseline's over it (less sensitive to other load on the machine than wall-clock fps); job CPU: the "
+        "whole job's (for stabilize including the sync and set-up)"
     )
     for _, st in stab:
         ok_r = "meets" if st["ratio"] >= 0.75 else "misses"

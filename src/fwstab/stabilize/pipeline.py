@@ -69,6 +69,7 @@ class TranscodeStats:
     out: Path
     side_by_side: Path | None
     notes: tuple[str, ...] = ()
+    cpu_seconds: float = float("nan")  # the process's CPU time (all threads) while transcoding
 
     @property
     def fps(self) -> float:
@@ -274,7 +275,7 @@ def transcode(
         if out_w % 2 or out_h % 2:
             raise InputError(None, f"output size must be even for 4:2:0 video, got {out_w}x{out_h}")
         notes: list[str] = []
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         with av.open(str(src)) as probe:
             vs = probe.streams.video[0]
             rate = vs.average_rate or vs.guessed_rate
@@ -354,7 +355,8 @@ def transcode(
                     stop.set()
                     for s in stages:
                         s.join(timeout=5.0)
-        return TranscodeStats(out.frames, time.perf_counter() - t0, n_audio, dst, sbs_path, tuple(notes))
+        dt, cpu = time.perf_counter() - t0, time.process_time() - c0
+        return TranscodeStats(out.frames, dt, n_audio, dst, sbs_path, tuple(notes), cpu)
 
 
 @contextlib.contextmanager

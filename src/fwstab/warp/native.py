@@ -5,9 +5,10 @@ coarse grid of :func:`~fwstab.warp.maps.coarse_source_map` bilinearly to every o
 exactly the dense map :func:`~fwstab.warp.maps.maps_from_coarse` would build with ``cv2.resize`` -- and samples
 the plane there as ``cv2.remap(INTER_LINEAR, BORDER_CONSTANT)`` does (source point quantized to 1/32 px, integer
 weights; outside taps take the border value), AVX2 gathers where the CPU has them. The U and V planes of 4:2:0
-share one pass. Against the OpenCV path (dense maps + ``cv2.remap``) on a 1080p frame it does the same in about
-a third of the time, and pixels agree to within 2 grey levels (the 1/32 px quantization of two float
-interpolations that round differently; 97 % are identical).
+share one pass. A 1080p 4:2:0 frame takes 3.7 ms here against 12–14 ms for the OpenCV path (building the dense
+maps + ``cv2.remap`` of the three planes), single-threaded. Pixels match exact bilinear sampling at the dense
+maps' points except a few in 10^4 (1/32 px rounding), and ``cv2.remap`` within 3 grey levels (OpenCV rounds
+its bilinear weights); tests/test_warp_native.py.
 
 ``warp.kernel`` selects: ``native`` (this; an error when it is not built), ``opencv``, or ``auto``: native
 when built with the AVX2 path, else OpenCV (the scalar C path is slower than OpenCV's SIMD remap), with a note

@@ -1,0 +1,46 @@
+"""python -m fwstab.benchmark_throughput on a tiny clip: one stabilize job per warp kernel against the baseline."""
+
+from __future__ import annotations
+
+import pytest
+from hydra import compose, initialize_config_module
+
+from fwstab.benchmark_throughput import benchmark
+from fwstab.errors import InputError
+from fwstab.geometry.camera import WALKSNAIL_AVATAR_PRO
+from fwstab.synth.generate import ClipSpec, VideoConfig, generate_clip
+from fwstab.synth.scene import procedural_scene
+from fwstab.warp import native
+
+N = 12
+
+
+@pytest.fixture(scope="module")
+def clip_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("tp") / "clip"
+    spec = ClipSpec("pan", 3, VideoConfig(width=320, height=180, fps=30.0, duration_s=N / 30.0))
+    generate_clip(d, spec, WALKSNAIL_AVATAR_PRO, procedural_scene)
+    return d
+
+
+def _run(overrides):
+    with initialize_config_module("fwstab.conf", version_base="1.3"):  # the stabilize job composes its config
+        return benchmark(compose("benchmark_throughput", overrides=overrides))
+
+
+def test_one_stabilize_job_per_kernel(clip_dir, tmp_path, capsys):
+    if not native.available():
+        pytest.skip("fwstab.warp._kernel is not built (no C compiler)")
+    base = [f"clip={clip_dir}", f"work_dir={tmp_path}", "isolate=false"]
+    s = _run([*base, "kernels=[native,opencv]", "stabilize_overrides=['sync=meta']"])
+    assert set(s) == {"baseline", "stabilize:native", "stabilize:opencv", "runs"}
+    for job in ("stabilize:native", "stabilize:opencv"):
+        st = s[job]
+        assert st["frames"] == N and st["fps"] > 0 and st["loop_cpu_ms"] > 0 and len(st["ratios"]) == 1
+        assert st["ratio"] == pytest.approx(st["fps"] / s["baseline"]["fps"])
+    assert s["stabilize:native"]["kernel"].startswith("native (") and s["stabilize:opencv"]["kernel"] == "opencv"
+    out = capsys.readouterr().out
+    assert "native (" in out and "opencv kernel: ratio" in out and "x baseline" in out
+    assert not list(tmp_path.glob("*.mp4"))  # the jobs' outputs are deleted
+    with pytest.raises(InputError, match="distinct"):
+        _run([*base, "kernels=[native,native]"])
