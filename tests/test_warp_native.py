@@ -201,6 +201,37 @@ def test_argument_checks():
 
 
 @needs_kernel
+def test_kernel_refuses_empty_sources_and_copies_its_arguments():
+    """An empty source plane is refused (it once read out of bounds); a border whose ``__index__`` empties the
+    caller's lists mid-call cannot pull the planes from under the kernel (it works on its own tuples)."""
+    from fwstab.warp import _kernel
+
+    grid = np.zeros((2, 2, 2), np.float32)
+    for shape in ((10, 0), (0, 10)):
+        with pytest.raises(ValueError, match="non-empty"):
+            _kernel.warp([np.zeros(shape, np.uint8)], [np.zeros((4, 4), np.uint8)], grid, 4, [7], False)
+    with pytest.raises(ValueError, match="spacing must be <="):
+        _kernel.warp([np.zeros((4, 4), np.uint8)], [np.zeros((4, 4), np.uint8)], grid, 2**30, [7])
+
+    class Evil:
+        def __init__(self, *lists):
+            self.lists = lists
+
+        def __index__(self) -> int:
+            for x in self.lists:
+                x.clear()
+            return 7
+
+    srcs, dsts = [np.full((8, 8), 50, np.uint8)], [np.zeros((8, 8), np.uint8)]
+    keep = dsts[0]
+    borders: list = []
+    borders.append(Evil(srcs, dsts, borders))
+    gx, gy = np.meshgrid(np.arange(3) * 4 - 0.5, np.arange(3) * 4 - 0.5)
+    _kernel.warp(srcs, dsts, np.stack([gx + 100, gy], -1).astype(np.float32), 4, borders)
+    assert (keep == 7).all()  # all outside: the border value, computed on the kernel's own copies
+
+
+@needs_kernel
 def test_iter_maps_native_yields_the_same_warp():
     cam = CAM.scaled(320, 180)
     qv, qr = _rotation()

@@ -25,6 +25,8 @@
 #include <string.h>
 
 #define MAX_PLANES 4
+/* the largest plane side, grid side and spacing accepted (int arithmetic stays far from overflow) */
+#define PLANE_MAX (1 << 20)
 #define FRAC_BITS 5
 #define FRAC (1 << FRAC_BITS)
 /* source points beyond this many pixels (or NaN) count as far outside */
@@ -64,7 +66,7 @@ static inline void sample_scalar(const SrcPlane *src, DstPlane *dst, const Py_ss
         fx = fy = 0;
     }
     int w00 = (FRAC - fx) * (FRAC - fy), w01 = fx * (FRAC - fy), w10 = (FRAC - fx) * fy, w11 = fx * fy;
-    int inside = (unsigned)xs < (unsigned)(ws - 1) && (unsigned)ys < (unsigned)(hs - 1);
+    int inside = ws >= 2 && hs >= 2 && (unsigned)xs < (unsigned)(ws - 1) && (unsigned)ys < (unsigned)(hs - 1);
     for (int p = 0; p < np; p++) {
         int acc;
         if (inside) {
@@ -230,34 +232,35 @@ static PyObject *kernel_warp(PyObject *self, PyObject *args) {
     if (!PyArg_ParseTuple(args, "OOOiO|p", &srcs_obj, &dsts_obj, &grid_obj, &spacing, &borders_obj, &simd))
         return NULL;
     if (spacing < 1) return PyErr_Format(PyExc_ValueError, "spacing must be >= 1, got %d", spacing);
-    PyObject *srcs = PySequence_Fast(srcs_obj, "srcs must be a sequence");
+    /* own tuples: nothing the caller holds (a border's __index__ emptying a list) can change them under us */
+    PyObject *srcs = PySequence_Tuple(srcs_obj);
     if (!srcs) return NULL;
-    PyObject *dsts = PySequence_Fast(dsts_obj, "dsts must be a sequence");
+    PyObject *dsts = PySequence_Tuple(dsts_obj);
     if (!dsts) {
         Py_DECREF(srcs);
         return NULL;
     }
-    PyObject *bords = PySequence_Fast(borders_obj, "borders must be a sequence");
+    PyObject *bords = PySequence_Tuple(borders_obj);
     if (!bords) {
         Py_DECREF(srcs);
         Py_DECREF(dsts);
         return NULL;
     }
-    Py_ssize_t np = PySequence_Fast_GET_SIZE(srcs);
+    Py_ssize_t np = PyTuple_GET_SIZE(srcs);
     Py_buffer sv[MAX_PLANES], dv[MAX_PLANES], gv;
     int nsv = 0, ndv = 0, have_grid = 0;
     PyObject *result = NULL;
     int borders[MAX_PLANES];
-    if (np < 1 || np > MAX_PLANES || PySequence_Fast_GET_SIZE(dsts) != np || PySequence_Fast_GET_SIZE(bords) != np) {
+    if (np < 1 || np > MAX_PLANES || PyTuple_GET_SIZE(dsts) != np || PyTuple_GET_SIZE(bords) != np) {
         PyErr_Format(PyExc_ValueError, "need 1 to %d source planes and as many destinations and borders", MAX_PLANES);
         goto done;
     }
     for (Py_ssize_t p = 0; p < np; p++) {
-        if (get_plane(PySequence_Fast_GET_ITEM(srcs, p), &sv[p], 0, "a source plane") < 0) goto done;
+        if (get_plane(PyTuple_GET_ITEM(srcs, p), &sv[p], 0, "a source plane") < 0) goto done;
         nsv++;
-        if (get_plane(PySequence_Fast_GET_ITEM(dsts, p), &dv[p], 1, "a destination plane") < 0) goto done;
+        if (get_plane(PyTuple_GET_ITEM(dsts, p), &dv[p], 1, "a destination plane") < 0) goto done;
         ndv++;
-        long b = PyLong_AsLong(PySequence_Fast_GET_ITEM(bords, p));
+        long b = PyLong_AsLong(PyTuple_GET_ITEM(bords, p));
         if (b == -1 && PyErr_Occurred()) goto done;
         borders[p] = (int)(b < 0 ? 0 : (b > 255 ? 255 : b));
         if (sv[p].shape[0] != sv[0].shape[0] || sv[p].shape[1] != sv[0].shape[1] ||
@@ -270,6 +273,16 @@ static PyObject *kernel_warp(PyObject *self, PyObject *args) {
     have_grid = 1;
     if (gv.ndim != 3 || gv.shape[2] != 2 || gv.itemsize != 4 || (gv.format && strcmp(gv.format, "f") != 0)) {
         PyErr_SetString(PyExc_ValueError, "grid must be a C-contiguous float32 array (Hc, Wc, 2)");
+        goto done;
+    }
+    if (sv[0].shape[0] < 1 || sv[0].shape[1] < 1 || sv[0].shape[0] > PLANE_MAX || sv[0].shape[1] > PLANE_MAX ||
+        dv[0].shape[0] > PLANE_MAX || dv[0].shape[1] > PLANE_MAX || gv.shape[0] > PLANE_MAX ||
+        gv.shape[1] > PLANE_MAX) {
+        PyErr_Format(PyExc_ValueError, "planes and grid must be 1 to %d px on a side (sources non-empty)", PLANE_MAX);
+        goto done;
+    }
+    if (spacing > PLANE_MAX) {
+        PyErr_Format(PyExc_ValueError, "spacing must be <= %d, got %d", PLANE_MAX, spacing);
         goto done;
     }
     int hs = (int)sv[0].shape[0], ws = (int)sv[0].shape[1], h = (int)dv[0].shape[0], w = (int)dv[0].shape[1];
