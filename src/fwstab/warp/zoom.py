@@ -48,7 +48,7 @@ from scipy.ndimage import convolve1d, maximum_filter1d
 
 from fwstab.geometry.camera import CameraModel, FisheyeCamera, PinholeCamera
 from fwstab.geometry.quaternion import quat_normalize, quat_to_matrix
-from fwstab.warp.core import interp_rows, output_K, output_rays, output_to_source
+from fwstab.warp.core import interp_rows, output_K, output_rays
 
 #: rounding slack (px) of the inside test: a border landing exactly on the source border is inside
 _EPS_PX = 1e-6
@@ -143,10 +143,14 @@ def crop_inside(
     valid=None,
 ) -> torch.Tensor:
     """``(N,)`` bool: every output ``points (S, 2)`` of each frame maps inside the source and the lens."""
+    from fwstab.warp.maps import source_points
+
     n = q_virtual.shape[0]
     K = output_K(camera, zoom, width, height)  # (N, 3, 3)
     p_out = points.unsqueeze(0).expand(n, -1, -1)
-    p = output_to_source(p_out, K, q_virtual, q_rows, camera, iterations=iterations)
+    # output_to_source's fixed point with element-wise ops (several times faster, the same points to 1e-9 px
+    # on the sensor; beyond its first / last row the row orientation is extrapolated, not clamped)
+    p = source_points(points, K, q_virtual, q_rows, camera, iterations)
     W, H, m = camera.width, camera.height, float(margin_px) - _EPS_PX
     inside = (p[..., 0] >= m) & (p[..., 0] <= W - 1 - m) & (p[..., 1] >= m) & (p[..., 1] <= H - 1 - m)
     inside = inside & torch.isfinite(p).all(-1)
