@@ -220,20 +220,17 @@ def coarse_source_map(
     """
     pts = coarse_points(out_w, out_h, step)
     hc, wc = pts.shape[:2]
+
+    def searched(gx: np.ndarray, gy: np.ndarray, dt: torch.dtype) -> Tensor:
+        """Source points of output pixels ``(gx, gy)``, landing rows converged by secant steps."""
+        p = np.stack([gx, gy], -1).reshape(-1, 2)
+        return source_points(p, K_out, q_virtual, q_rows, camera, max(iterations, 4), secant=True, dtype=dt)
+
     if sparse > 1:
         my, mx = lagrange_matrix(hc, sparse), lagrange_matrix(wc, sparse)
         s = step * sparse
         gx, gy = np.meshgrid((np.arange(mx.shape[1]) - 1.0) * s - 0.5, (np.arange(my.shape[1]) - 1.0) * s - 0.5)
-        src = source_points(
-            np.stack([gx, gy], -1).reshape(-1, 2),
-            K_out,
-            q_virtual,
-            q_rows,
-            camera,
-            max(iterations, 4),
-            secant=True,
-            dtype=torch.float64 if dtype == torch.float64 else torch.float32,
-        ).to(torch.float64)
+        src = searched(gx, gy, torch.float64 if dtype == torch.float64 else torch.float32).to(torch.float64)
         g = src.reshape(-1, my.shape[1], mx.shape[1], 2)
         out = torch.einsum("iy,byxc,jx->bijc", torch.as_tensor(my), g, torch.as_tensor(mx))
         return out.to(torch.float32).numpy()
@@ -242,16 +239,7 @@ def coarse_source_map(
         return src.reshape(-1, *pts.shape).to(torch.float32).numpy()
     ha, wa = hc // 2 + 1, wc // 2 + 1  # every other point, one beyond the end when the count is even
     gx, gy = np.meshgrid(np.arange(wa) * 2.0 * step - 0.5, np.arange(ha) * 2.0 * step - 0.5)
-    coarse_a = source_points(
-        np.stack([gx, gy], -1).reshape(-1, 2),
-        K_out,
-        q_virtual,
-        q_rows,
-        camera,
-        max(iterations, 4),
-        secant=True,
-        dtype=dtype,
-    )
+    coarse_a = searched(gx, gy, dtype)
     ya = coarse_a[..., 1].reshape(-1, 1, ha, wa)
     y0 = torch.nn.functional.interpolate(ya, size=(2 * ha - 1, 2 * wa - 1), mode="bilinear", align_corners=True)
     y0 = y0[:, 0, :hc, :wc].reshape(ya.shape[0], -1)
