@@ -23,7 +23,10 @@ from fwstab.data import Clip
 from fwstab.geometry.camera import WALKSNAIL_AVATAR_PRO
 from fwstab.geometry.quaternion import quat_exp, quat_log, quat_mul, quat_slerp
 from fwstab.geometry.rolling_shutter import mid_row_time
-from fwstab.smoothing import Fixed, FlowOnly, GyroflowDefault, Identity, Plain3D, Smoother
+from fwstab.methods.contract import Method
+from fwstab.methods.flow_only import FlowOnly
+from fwstab.methods.smoother import SmootherMethod
+from fwstab.smoothing import Fixed, GyroflowDefault, Identity, Plain3D, Smoother
 from fwstab.smoothing.base import (
     alpha_from_tau,
     as_path,
@@ -436,23 +439,36 @@ def test_flow_only_with_exact_rotations_equals_the_gyro_method():
         ("plain3d", Plain3D),
         ("fixed", Fixed),
         ("none", Identity),
-        ("flow_only", FlowOnly),
+        ("flow_only", GyroflowDefault),
     ],
 )
 def test_method_configs_instantiate(name, cls):
-    sm = instantiate(OmegaConf.load(CONF / "method" / f"{name}.yaml"))
-    assert isinstance(sm, cls) and isinstance(sm, Smoother)
+    m = instantiate(OmegaConf.load(CONF / "method" / f"{name}.yaml"))
+    assert isinstance(m, Method)
+    # an IMU smoother behind the adapter, or flow_only's inner smoother
+    sm = m.inner if isinstance(m, FlowOnly) else m.smoother
+    assert isinstance(m, FlowOnly) != isinstance(m, SmootherMethod) and m.uses_imu == (not isinstance(m, FlowOnly))
+    assert type(sm) is cls and isinstance(sm, Smoother)
+    assert m.name == ("FlowOnly" if isinstance(m, FlowOnly) else sm.name)
     t = _times(30)
     q = _random_quats(1)
     q = qmul(q, qexp(np.linspace(0, 0.2, 30)[:, None] * np.array([[0.0, 1.0, 0.0]])))
     assert sm.smooth(t, q).shape == (30, 4)
 
 
+def test_smoother_method_wraps_a_built_smoother_or_builds_its_own():
+    assert SmootherMethod(Plain3D(0.5)).smoother.time_constant == 0.5
+    with pytest.raises(TypeError, match="needs a smoother"):
+        SmootherMethod()
+    with pytest.raises(TypeError, match="given with a built smoother"):
+        SmootherMethod(Plain3D(), time_constant=1.0)
+
+
 def test_method_config_defaults_are_the_class_defaults():
     cfg = OmegaConf.to_container(OmegaConf.load(CONF / "method" / "gyroflow_default.yaml"))
     cfg.pop("_target_")
     assert vars(GyroflowDefault(**cfg)) == vars(GyroflowDefault())
-    assert instantiate(OmegaConf.load(CONF / "method" / "plain3d.yaml")).time_constant == 0.25
+    assert instantiate(OmegaConf.load(CONF / "method" / "plain3d.yaml")).smoother.time_constant == 0.25
 
 
 def test_path_plot_writes_a_png_atomically(tmp_path, flights):

@@ -21,8 +21,12 @@ from fwstab.errors import InputError
 from fwstab.geometry.camera import WALKSNAIL_AVATAR_PRO
 from fwstab.geometry.quaternion import quat_to_matrix
 from fwstab.geometry.rolling_shutter import mid_row_time
-from fwstab.stabilize import WarpPlan, stabilize, transcode
-from fwstab.stabilize.vidstab import vidstab_available
+from fwstab.methods.contract import Method, WarpPlan
+from fwstab.methods.vidstab import vidstab_available
+from fwstab.stabilize import stabilize_source
+from fwstab.stabilize.app import stabilize
+from fwstab.stabilize.options import options_from_config
+from fwstab.stabilize.pipeline import transcode
 from fwstab.synth.generate import ClipSpec, VideoConfig, generate_clip
 from fwstab.synth.scene import procedural_scene
 from fwstab.warp.core import interp_rows, output_K
@@ -56,8 +60,8 @@ def _frames(path: Path) -> tuple[list[np.ndarray], list[float], float]:
         )
 
 
-class TrueRowsFixed:
-    """A ``warp_plan`` method (the model hook): the synthetic clip's TRUE per-row orientations and a fixed
+class TrueRowsFixed(Method):
+    """A method whose plan is the synthetic clip's TRUE per-row orientations and a fixed
     virtual camera (frame 0's true mid-row orientation)."""
 
     uses_imu = False
@@ -65,7 +69,7 @@ class TrueRowsFixed:
     def __init__(self, clip_dir: Path) -> None:
         self.rows = np.load(clip_dir / "gt" / "rows.npy").astype(np.float64)  # (N, H, 4), every row
 
-    def warp_plan(self, ctx) -> WarpPlan:
+    def plan(self, ctx) -> WarpPlan:
         a, b = ctx.frames
         assert len(ctx.rows) == H  # warp.rows = H: the true orientation of every row
         q_rows = self.rows[a:b][:, np.round(ctx.rows).astype(int)]
@@ -134,7 +138,7 @@ def test_true_rows_fixed_camera_output_frames_stand_still(clip_dir, tmp_path):
             "encoder.crf=12",
         ]
     )
-    res = stabilize(cfg, method=TrueRowsFixed(clip_dir))
+    res = stabilize_source(clip_dir, TrueRowsFixed(clip_dir), cfg.out, options_from_config(cfg))
     out, _, _ = _frames(res.out)
     inp, _, _ = _frames(clip_dir / "video.mp4")
     assert len(out) == len(inp) == N
@@ -302,7 +306,7 @@ def test_interrupted_run_leaves_no_output(clip_dir, tmp_path):
 
     out = tmp_path / "never.mp4"
     with pytest.raises(KeyboardInterrupt):
-        transcode(clip_dir / "video.mp4", out, None, (W, H), (0, N), progress=boom)
+        transcode(clip_dir / "video.mp4", out, None, out_size=(W, H), frames=(0, N), progress=boom)
     assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
@@ -355,7 +359,7 @@ def test_vidstab(clip_dir, tmp_path):
 
 
 def test_vidstab_missing_ffmpeg_is_one_clear_error(clip_dir, tmp_path):
-    from fwstab.stabilize.vidstab import ToolMissing
+    from fwstab.methods.vidstab import ToolMissing
 
     cfg = _cfg(
         [f"input={clip_dir}", f"out={tmp_path / 'v.mp4'}", "method=vidstab", "method.ffmpeg=/nonexistent/ffmpeg"]

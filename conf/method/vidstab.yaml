@@ -1,6 +1,6 @@
 # ffmpeg's vid.stab (SPEC 9): 2D feature-path smoothing without IMU, vidstabdetect + vidstabtransform. Needs an
 # ffmpeg built with libvidstab (Debian's: apt-get install ffmpeg). Uses its own warp and zoom, not ours.
-_target_: fwstab.stabilize.vidstab.VidStab
+_target_: fwstab.methods.vidstab.VidStab
 shakiness: 5              # 1..10, how shaky the input is
 accuracy: 15              # 1..15, detection accuracy
 stepsize: 6               # px, search step

@@ -36,6 +36,7 @@ import hashlib
 import json
 import os
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -196,7 +197,8 @@ def run_one(
     from fwstab.metrics.evaluate import evaluate_videos
     from fwstab.metrics.features import FeatureConfig
     from fwstab.metrics.report import flat_metrics
-    from fwstab.stabilize.app import stabilize
+    from fwstab.stabilize.api import stabilize_source
+    from fwstab.stabilize.app import method_and_options
 
     res_file, video = result_paths(work_dir, clip, method)
     try:
@@ -222,17 +224,14 @@ def run_one(
             raise InputError(clip, early)
         video.parent.mkdir(parents=True, exist_ok=True)
         name = method[len(MODEL_PREFIX) :] if method.startswith(MODEL_PREFIX) else None
-        overrides = [f"input={clip}", f"out={video}", "overwrite=true", "path_plot=false", *stabilize_overrides]
-        if name is None:
-            overrides.append(f"method={method}")
-            obj = None
-        else:
+        obj, options = method_and_options(([] if name else [f"method={method}"]) + list(stabilize_overrides))
+        if name is not None:
             if checkpoint is None:
                 raise InputError(None, f"no checkpoint for model {name!r} (train_models=false)")
-            from fwstab.smoothing.model import ModelMethod
+            from fwstab.methods.model import ModelMethod
 
             obj = ModelMethod(checkpoint)
-        sres = stabilize(compose_config("stabilize", overrides), method=obj)
+        sres = stabilize_source(clip, obj, video, replace(options, overwrite=True, path_plot=False))
         seconds = time.perf_counter() - t0
         frames = sres.stats.frames
         ev = evaluate_videos(clip, video, to_dataclass(FeatureConfig, features, "features"))

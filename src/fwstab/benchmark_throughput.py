@@ -103,14 +103,11 @@ def plain_transcode(src: Path, dst: Path, preset: str, crf: int, codec: str = "l
 
 
 def _stabilize_job(cfg: DictConfig, clip: Path, out: Path) -> dict[str, Any]:
-    from hydra import compose
-
-    from fwstab.stabilize import stabilize
+    from fwstab.stabilize.api import stabilize_source
+    from fwstab.stabilize.app import method_and_options
     from fwstab.warp.native import isa, resolve_kernel
 
     overrides = [
-        f"input={clip}",
-        f"out={out}",
         f"method={cfg.stabilize_method}",
         f"warp/zoom={cfg.stabilize_zoom}",
         "overwrite=true",
@@ -120,12 +117,12 @@ def _stabilize_job(cfg: DictConfig, clip: Path, out: Path) -> dict[str, Any]:
         f"warp.kernel={cfg.kernel}",
         *[str(o) for o in cfg.stabilize_overrides],
     ]
-    scfg = compose("stabilize", overrides=overrides)
+    method, options = method_and_options(overrides)
     t0 = time.perf_counter()
-    res = stabilize(scfg)
+    res = stabilize_source(clip, method, out, options)
     total = time.perf_counter() - t0
     st = res.stats
-    kernel = resolve_kernel(scfg.warp.kernel)[0]
+    kernel = resolve_kernel(options.warp.kernel)[0]
     return {
         "frames": st.frames,
         "seconds": st.seconds,

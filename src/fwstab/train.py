@@ -116,7 +116,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     if cfg.test_after_fit and dm.split_ids["test"]:
         metrics["test"] = _floats(trainer.test(module, datamodule=dm, verbose=False))
     if cfg.final_eval and trainer.is_global_zero and dm.split_ids["val"]:
-        from fwstab.training.final_eval import evaluate_clips
+        from fwstab.final_eval import evaluate_clips
 
         fe = evaluate_clips(
             out / "checkpoints" / "last.ckpt", [root / "clips" / c for c in dm.split_ids["val"]], out / "final_eval"

@@ -1,31 +1,32 @@
-"""Classical virtual-camera methods behind one interface (SPEC 9).
+"""Classical virtual-camera smoothers behind one interface (SPEC 9); the stabilization methods that use them
+are in :mod:`fwstab.methods`.
 
-Every method is a :class:`Smoother`: ``smooth(t, q_real) -> q_virtual`` on per-frame mid-row times and real
+Every smoother is a :class:`Smoother`: ``smooth(t, q_real) -> q_virtual`` on per-frame mid-row times and real
 camera orientations (camera-to-world ``(w, x, y, z)``, see :mod:`fwstab.smoothing.base`). Each has a config
-file in ``conf/method/``:
+file in ``conf/method/`` (through :mod:`fwstab.methods`):
 
 - :class:`GyroflowDefault` (``gyroflow_default``): Gyroflow's default speed-adaptive two-pass smoothing;
 - :class:`Plain3D` (``plain3d``): forward + backward slerp exponential smoothing, one time constant;
 - :class:`Fixed` (``fixed``): hold one orientation;
 - :class:`Identity` (``none``): virtual = real;
-- :class:`FlowOnly` (``flow_only``): no IMU, the path integrated from optical-flow rotations, then smoothed.
+- :mod:`fwstab.smoothing.flow_only`: the IMU-free path integrated from optical-flow rotations, then smoothed.
 """
 
 from fwstab.smoothing.base import Smoother, relative_to_real
 from fwstab.smoothing.fixed import Fixed
-from fwstab.smoothing.flow_only import FlowOnly, FlowPath, integrate_rotations
+from fwstab.smoothing.flow_only import FlowPath, flow_path, integrate_rotations
 from fwstab.smoothing.gyroflow import GyroflowDefault
 from fwstab.smoothing.none import Identity
 from fwstab.smoothing.plain3d import Plain3D
 
 __all__ = [
     "Fixed",
-    "FlowOnly",
     "FlowPath",
     "GyroflowDefault",
     "Identity",
     "Plain3D",
     "Smoother",
+    "flow_path",
     "integrate_rotations",
     "relative_to_real",
 ]

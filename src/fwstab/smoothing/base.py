@@ -292,11 +292,8 @@ class Smoother(ABC):
     ``smooth(t, q_real)``: ``t (N,)`` frame mid-row times (s, strictly increasing), ``q_real (N, 4)`` the real
     camera orientation at those times (camera-to-world, ``(w, x, y, z)``); returns ``q_virtual (N, 4)``
     (float64, sign-continuous) in the same world frame. Implementations are deterministic and keep no state
-    between calls. ``uses_imu`` tells the stabilize app whether ``q_real`` must come from the gyro.
+    between calls.
     """
-
-    #: whether the method needs the gyro-integrated real path (False: it estimates motion itself)
-    uses_imu: bool = True
 
     @property
     def name(self) -> str:

@@ -1,4 +1,5 @@
-"""IMU-free stabilization: the camera path from optical flow alone, then smoothed (SPEC 9 baseline).
+"""IMU-free paths: the camera path from optical-flow rotations alone, then smoothed (the ``flow_only`` method,
+:mod:`fwstab.methods.flow_only`; SPEC 9 baseline).
 
 **Real path.** The flow between frames ``k`` and ``k + 1`` gives the body-frame rotation ``r_k`` (rotation
 vector, :func:`fwstab.motion.rotation.rotation_from_flow`: ``q_{k+1} = q_k ⊗ exp(r_k)``, the same quantity a
@@ -7,8 +8,9 @@ gyro integrates). Chaining them, ``q_flow_0 = q0`` (identity: the first frame's 
 error (noise, parallax from translation, moving objects, rolling shutter) accumulates as a random walk, plus a
 bias when the scene is not at infinity. There is no absolute reference (no gravity, no gyro) to pull it back.
 
-**Virtual path.** ``v = inner.smooth(t, q_flow)`` with any IMU smoother (default :class:`GyroflowDefault`, so
-``flow_only`` and ``gyroflow_default`` differ only in where the real path comes from). ``v`` lives in the same
+**Virtual path.** ``v = smoother.smooth(t, q_flow)`` with any IMU smoother (``flow_only`` defaults to
+:class:`~fwstab.smoothing.gyroflow.GyroflowDefault`, so ``flow_only`` and ``gyroflow_default`` differ only in
+where the real path comes from). ``v`` lives in the same
 drifting frame as ``q_flow``; neither is meaningful on its own.
 
 **What the warp needs.** Only the virtual camera *relative to the real one*,
@@ -24,17 +26,14 @@ returns the pair.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import torch
 
 from fwstab.geometry.rolling_shutter import mid_row_time, row_times
 from fwstab.imu.integrate import cumulative_quat_product
-from fwstab.smoothing.base import Smoother, as_path, qexp, relative_to_real, sign_continuous
-from fwstab.smoothing.gyroflow import GyroflowDefault
+from fwstab.smoothing.base import Smoother, qexp, relative_to_real, sign_continuous
 
 
 def integrate_rotations(rotvecs: np.ndarray, q0: np.ndarray | None = None) -> np.ndarray:
@@ -115,70 +114,12 @@ class FlowPath:
         return self.corrections, flow_row_orientations(self.t, self.rotvecs, height, readout, rows)
 
 
-class FlowOnly(Smoother):
-    """Smooth the flow-integrated path with ``inner`` (default :class:`GyroflowDefault`); no IMU is used.
-
-    As a :class:`Smoother`, ``smooth(t, q_real)`` smooths whatever real path it is given with ``inner``
-    (there ``q_real`` is the flow-integrated path). :meth:`path` starts from the flow rotations, :meth:`run`
-    from a clip (flow computed with ``flow``, default OpenCV DIS "medium", at ``working_width``).
-    """
-
-    uses_imu = False
-
-    def __init__(
-        self,
-        inner: Smoother | None = None,
-        flow: Any = None,
-        working_width: int = 320,
-        step: int = 4,
-    ) -> None:
-        self.inner = GyroflowDefault() if inner is None else inner
-        self.flow = flow
-        self.working_width = int(working_width)
-        self.step = int(step)
-
-    def smooth(self, t: np.ndarray, q_real: np.ndarray) -> np.ndarray:
-        return self.inner.smooth(*as_path(t, q_real))
-
-    def path(self, t: np.ndarray, rotvecs: np.ndarray, q0: np.ndarray | None = None) -> FlowPath:
-        """Integrate ``rotvecs (N-1, 3)`` (between consecutive frames' mid rows) and smooth the result."""
-        t = np.asarray(t, dtype=np.float64).reshape(-1)
-        r = np.asarray(rotvecs, dtype=np.float64).reshape(-1, 3)
-        if len(r) != len(t) - 1:
-            raise ValueError(f"{len(t)} frame times need {len(t) - 1} rotations, got {len(r)}")
-        q_flow = integrate_rotations(r, q0)
-        return FlowPath(t, r, q_flow, self.inner.smooth(t, q_flow))
-
-    def corrections_from_rotations(self, t: np.ndarray, rotvecs: np.ndarray) -> np.ndarray:
-        """Per-frame corrections ``Δ (N, 4)`` relative to the real camera (see the module docstring)."""
-        return self.path(t, rotvecs).corrections
-
-    @staticmethod
-    def rotations_from_clip(
-        clip: Any,
-        flow_backend: Any = None,
-        working_width: int = 320,
-        step: int = 4,
-        progress: Callable[[int], None] | None = None,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Flow rotations ``(N-1, 3)`` between the clip's frames' mid rows (and the fitted rows ``(N-1, 2)``),
-        streaming the clip once with ``flow_backend`` (default DIS medium) at ``working_width``."""
-        from fwstab.motion.flow.dis import DISFlow
-        from fwstab.motion.prepare import clip_flow_rotations, working_camera
-
-        backend = DISFlow() if flow_backend is None else flow_backend
-        cam = working_camera(clip.camera, working_width)
-        rv, rows = clip_flow_rotations(clip, backend, cam, step=step, progress=progress)
-        ft = clip.frame_times()
-        rv = rescale_to_mid_rows(rv, ft.t_start, rows, clip.camera.height, clip.meta.readout)
-        return rv, rows
-
-    def run(self, clip: Any, progress: Callable[[int], None] | None = None) -> FlowPath:
-        """The whole IMU-free method on a :class:`~fwstab.data.Clip` (its IMU, if any, is ignored)."""
-        rv, _ = self.rotations_from_clip(clip, self.flow, self.working_width, self.step, progress)
-        ft = clip.frame_times()
-        t = mid_row_time(ft.t_start, clip.camera.height, clip.meta.readout)
-        return self.path(t, rv)
-
-    def __repr__(self) -> str:
-        return f"FlowOnly(inner={self.inner!r}, flow={self.flow!r}, working_width={self.working_width})"
+def flow_path(t: np.ndarray, rotvecs: np.ndarray, smoother: Smoother, q0: np.ndarray | None = None) -> FlowPath:
+    """Integrate ``rotvecs (N-1, 3)`` (between consecutive frames' mid rows) and smooth the result with
+    ``smoother``."""
+    t = np.asarray(t, dtype=np.float64).reshape(-1)
+    r = np.asarray(rotvecs, dtype=np.float64).reshape(-1, 3)
+    if len(r) != len(t) - 1:
+        raise ValueError(f"{len(t)} frame times need {len(t) - 1} rotations, got {len(r)}")
+    q_flow = integrate_rotations(r, q0)
+    return FlowPath(t, r, q_flow, smoother.smooth(t, q_flow))

@@ -1,25 +1,20 @@
 """Stabilize a flight (SPEC 5.8, 9): ``python -m fwstab.stabilize input=... method=... out=...``.
 
-- :mod:`fwstab.stabilize.app`: the Hydra app (methods, zoom, outputs, bad-input rules);
-- :mod:`fwstab.stabilize.source`: the input (a clip folder, or a video plus an IMU log and a lens);
-- :mod:`fwstab.stabilize.pipeline`: streaming decode -> warp -> encode in threads (YUV 4:2:0 planes remapped
-  directly, audio remuxed, atomic output);
-- :mod:`fwstab.stabilize.vidstab`: ffmpeg's vid.stab as an external baseline.
+- :mod:`fwstab.stabilize.api`: :func:`stabilize_source`, the library API (input, sync, method, zoom, warp,
+  outputs, bad-input rules);
+- :mod:`fwstab.stabilize.options`: its typed options (:class:`StabilizeOptions`, :class:`WarpOptions`;
+  :class:`~fwstab.io.encoder.EncoderSettings`);
+- :mod:`fwstab.stabilize.app`: the Hydra app composing them from ``conf/stabilize.yaml``;
+- :mod:`fwstab.stabilize.autosync`: the IMU offset when none is given;
+- :mod:`fwstab.stabilize.pipeline`: streaming decode -> warp -> encode in threads (YUV 4:2:0 planes warped
+  directly, audio remuxed, atomic output).
+
+The methods themselves live in :mod:`fwstab.methods`; the input (:class:`~fwstab.data.source.Source`) in
+:mod:`fwstab.data.source`.
 """
 
-from fwstab.stabilize.app import PlanContext, StabilizeResult, WarpPlan, plan_path, stabilize
-from fwstab.stabilize.pipeline import EncoderSettings, TranscodeStats, transcode
-from fwstab.stabilize.source import Source, load_source
+from fwstab.io.encoder import EncoderSettings
+from fwstab.stabilize.api import StabilizeResult, stabilize_source
+from fwstab.stabilize.options import StabilizeOptions, WarpOptions
 
-__all__ = [
-    "EncoderSettings",
-    "PlanContext",
-    "Source",
-    "StabilizeResult",
-    "TranscodeStats",
-    "WarpPlan",
-    "load_source",
-    "plan_path",
-    "stabilize",
-    "transcode",
-]
+__all__ = ["EncoderSettings", "StabilizeOptions", "StabilizeResult", "WarpOptions", "stabilize_source"]

@@ -16,11 +16,11 @@ from dataclasses import replace
 
 import yaml
 
+from fwstab.data.source import Source
 from fwstab.errors import InputError
 from fwstab.motion.flow.dis import DISFlow
 from fwstab.motion.prepare import _frame_pairs_times, clip_flow_rotations, working_camera
 from fwstab.motion.sync import estimate_offset
-from fwstab.stabilize.source import Source
 
 
 def cached_offset(src: Source) -> tuple[float, float] | None:

@@ -36,6 +36,7 @@ import numpy as np
 
 from fwstab.errors import InputError
 from fwstab.io.atomic import atomic_file
+from fwstab.io.encoder import EncoderSettings
 from fwstab.warp.maps import RemapMaps, warp_yuv420
 from fwstab.warp.native import CoarseMaps
 
@@ -48,17 +49,6 @@ MAP_RING = MAPS_QUEUE + 3
 COPYING_ENCODERS = {"libx264", "libx265"}
 #: audio codecs the MP4 / MOV muxer takes as they are (others are dropped with a note)
 MP4_AUDIO = {"aac", "mp3", "ac3", "eac3", "alac", "opus", "flac", "mp2"}
-
-
-@dataclass(frozen=True)
-class EncoderSettings:
-    """Video encoder options: ``codec`` (libx264), x264 ``preset`` and ``crf``, ``threads`` (0 = the
-    codec's default, all cores)."""
-
-    codec: str = "libx264"
-    preset: str = "veryfast"
-    crf: int = 18
-    threads: int = 0
 
 
 @dataclass(frozen=True)
@@ -248,9 +238,10 @@ def transcode(
     src: str | Path,
     dst: str | Path,
     maps: Iterable[RemapMaps | CoarseMaps] | None,
+    *,
     out_size: tuple[int, int],
     frames: tuple[int, int],
-    encoder: EncoderSettings = EncoderSettings(),
+    encoder: EncoderSettings | None = None,
     audio: bool = True,
     side_by_side: str | Path | None = None,
     side_by_side_scale: float = 0.5,
@@ -269,6 +260,7 @@ def transcode(
     1 by default: the stages already run in parallel, and OpenCV's own pool only added ~7 % CPU on the
     2-core machine (None: leave it)."""
     src, dst = Path(src), Path(dst)
+    encoder = EncoderSettings() if encoder is None else encoder
     with _opencv_threads(opencv_threads):
         start, stop_at = frames
         out_w, out_h = out_size

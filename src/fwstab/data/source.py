@@ -133,6 +133,7 @@ def _frame_times(clip_dir: Path | None, video: Path, notes: list[str]) -> tuple[
 
 def load_source(
     input: str | os.PathLike[str],
+    *,
     imu: str | os.PathLike[str] | None = None,
     lens: Any = None,
     orientation: str | None = None,

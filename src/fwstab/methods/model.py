@@ -11,8 +11,8 @@ correction ``Δ_t`` of the virtual camera relative to the real one (``v_t = r_t 
    no frame depends on a window edge;
 3. the last frame (no outgoing flow) reuses the correction of the one before.
 
-Plugged into ``fwstab.stabilize`` through ``warp_plan`` (the stabilize app's hook for methods that need more
-than the orientations).
+The warp gets the real per-row orientations from the gyro (:meth:`~fwstab.methods.contract.PlanContext.real_path`)
+and ``v = r ⊗ Δ`` per frame.
 """
 
 from __future__ import annotations
@@ -20,7 +20,6 @@ from __future__ import annotations
 import tempfile
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import torch
@@ -29,7 +28,7 @@ from hydra.utils import instantiate
 from fwstab.config import to_dataclass
 from fwstab.data.clip import Clip
 from fwstab.data.windows import ClipWindows, WindowConfig
-from fwstab.geometry.rolling_shutter import mid_row_time
+from fwstab.methods.contract import Method, PlanContext, WarpPlan
 from fwstab.motion.prepare import PrepareConfig, PreparedClip, cache_key, is_prepared, prepare_clip, prepared_dir
 from fwstab.smoothing.base import qmul
 from fwstab.training.checkpoint import load_network
@@ -40,7 +39,7 @@ def _window_weights(T: int) -> np.ndarray:
     return np.maximum(1e-3, 1.0 - np.abs(2 * x - 1))
 
 
-class ModelMethod:
+class ModelMethod(Method):
     """Virtual camera from a trained checkpoint (``fwstab.train``'s ``checkpoints/last.ckpt``)."""
 
     uses_imu = True
@@ -96,16 +95,7 @@ class ModelMethod:
         a, b = frames
         return qmul(q_real, self.corrections(clip)[a:b])
 
-    # ---------------------------------------------------------------------------- the stabilize hook
-    def warp_plan(self, ctx: Any):
-        from fwstab.stabilize.app import WarpPlan, _intended
-
-        src = ctx.source
-        a, b = ctx.frames
-        H, ro = src.camera.height, src.readout
-        t_mid = mid_row_time(src.t_start[a:b], H, ro)
-        track = src.track(a, b)
-        q_rows = track.per_frame_rows(src.t_start[a:b], H, ro, ctx.rows)
-        q_mid = track.at(t_mid)
-        q_v = self.smooth_with(src.clip, q_mid, (a, b))
-        return WarpPlan(t_mid, q_v, q_rows, q_mid, q_v, _intended(src, t_mid, q_mid))
+    def plan(self, ctx: PlanContext) -> WarpPlan:
+        real = ctx.real_path()
+        q_v = self.smooth_with(ctx.source.clip, real.q_mid, ctx.frames)
+        return WarpPlan(real.t, q_v, real.q_rows, real.q_mid, q_v, ctx.intended(real.t, real.q_mid))

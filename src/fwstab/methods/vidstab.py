@@ -16,11 +16,12 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
+from fwstab.data.source import container_frame_times
 from fwstab.errors import FwstabError
 from fwstab.io.atomic import atomic_file
-from fwstab.stabilize.pipeline import EncoderSettings
+from fwstab.io.encoder import EncoderSettings
+from fwstab.methods.contract import ExternalMethod
 
 
 class ToolMissing(FwstabError):
@@ -53,12 +54,10 @@ def vidstab_available(ffmpeg: str = "ffmpeg") -> tuple[bool, str]:
     return True, exe
 
 
-class VidStab:
+class VidStab(ExternalMethod):
     """Config target of ``conf/method/vidstab.yaml`` (options are vid.stab's, same names and defaults except
     ``smoothing``: frames each side of the low-pass window, and ``optzoom``: 1 = static zoom that hides
     borders)."""
-
-    uses_imu = False
 
     def __init__(
         self,
@@ -109,17 +108,17 @@ class VidStab:
 
     def stabilize_video(
         self,
-        src: Any,
+        video: Path,
         out: Path,
         encoder: EncoderSettings,
+        *,
         overwrite: bool = False,
         side_by_side: Path | None = None,
         audio: bool = True,
     ) -> VidStabStats:
-        """Stabilize ``src.video`` (a :class:`~fwstab.stabilize.source.Source` or a path) into ``out``."""
+        """Stabilize ``video`` into ``out`` (and ``side_by_side``: input | output), atomically."""
         exe = self._exe()
-        video = Path(getattr(src, "video", src))
-        n = int(getattr(src, "n_frames", 0))
+        video = Path(video)
         t0 = time.perf_counter()
         base = [exe, "-hide_banner", "-nostdin", "-loglevel", "error", "-y"]
         enc = ["-c:v", encoder.codec, "-preset", encoder.preset, "-crf", str(encoder.crf), "-pix_fmt", "yuv420p"]
@@ -170,10 +169,7 @@ class VidStab:
                     ],
                     "side-by-side",
                 )
-        if n == 0:
-            from fwstab.stabilize.source import container_frame_times
-
-            n = len(container_frame_times(out)[0])
+        n = len(container_frame_times(out)[0])
         return VidStabStats(n, time.perf_counter() - t0, Path(out), side_by_side)
 
 

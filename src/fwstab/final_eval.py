@@ -1,6 +1,7 @@
-"""After training: stabilize each validation clip at its own resolution with the trained checkpoint (the
-``model`` method, the shared warp and adaptive zoom) and score it with the paper's metrics (stability,
-distortion, cropping from SIFT homographies) and, on synthetic clips, the ground-truth metrics. The means go
+"""After training (``fwstab.train``'s ``final_eval``): stabilize each validation clip at its own resolution
+with the trained checkpoint (the ``model`` method, the shared warp and adaptive zoom) and score it with the
+paper's metrics (stability, distortion, cropping from SIFT homographies) and, on synthetic clips, the
+ground-truth metrics. The means go
 to TensorBoard (``final/...``) and ``metrics.yaml``; the stabilized videos stay in ``<run>/final_eval/``.
 """
 
@@ -12,7 +13,6 @@ from typing import Any
 import numpy as np
 
 from fwstab.errors import FwstabError
-from fwstab.utils.app import compose_config
 
 KEYS = {
     "stability": ("stability", "min"),
@@ -27,18 +27,21 @@ KEYS = {
 
 def evaluate_clips(checkpoint: Path, clip_dirs: list[Path], out_dir: Path) -> dict[str, Any]:
     """Per-clip scores and their means; a clip that fails is reported with its error."""
+    from dataclasses import replace
+
+    from fwstab.methods.model import ModelMethod
     from fwstab.metrics.evaluate import evaluate_videos
-    from fwstab.smoothing.model import ModelMethod
-    from fwstab.stabilize.app import stabilize
+    from fwstab.stabilize.api import stabilize_source
+    from fwstab.stabilize.app import method_and_options
 
     method = ModelMethod(str(checkpoint))
+    options = replace(method_and_options()[1], overwrite=True, path_plot=False)
     per_clip: dict[str, Any] = {}
     out_dir.mkdir(parents=True, exist_ok=True)
     for d in clip_dirs:
         out = out_dir / f"{d.name}.mp4"
         try:
-            cfg = compose_config("stabilize", [f"input={d}", f"out={out}", "overwrite=true", "path_plot=false"])
-            stabilize(cfg, method=method)
+            stabilize_source(d, method, out, options)
             res = evaluate_videos(d, out)
             per_clip[d.name] = {k: res.get(a, {}).get(b) for k, (a, b) in KEYS.items()}
         except FwstabError as err:

@@ -1,0 +1,31 @@
+"""Stabilization methods, one module per ``conf/method/<name>.yaml`` (SPEC 9), each behind the contract of
+:mod:`fwstab.methods.contract`:
+
+- IMU smoothers through one adapter (:class:`~fwstab.methods.smoother.SmootherMethod`): ``gyroflow_default``,
+  ``plain3d``, ``fixed``, ``none``;
+- ``flow_only`` (no IMU: the path from optical flow), ``model`` (a trained fusion-network checkpoint);
+- ``vidstab``: ffmpeg's vid.stab, an :class:`~fwstab.methods.contract.ExternalMethod` (its own warp and zoom).
+
+Modules are imported only when their method is built (``model`` pulls in torch and the network).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from hydra.utils import instantiate
+
+from fwstab.errors import InputError
+from fwstab.methods.contract import ExternalMethod, Method, PlanContext, RealPath, WarpPlan
+
+
+def build_method(node: Any) -> Method | ExternalMethod:
+    """The method a ``method`` config node (``_target_`` + options) describes; anything that is neither a
+    :class:`Method` nor an :class:`ExternalMethod` is refused."""
+    obj = instantiate(node)
+    if not isinstance(obj, (Method, ExternalMethod)):
+        raise InputError(None, f"method {type(obj).__name__} is neither a Method nor an ExternalMethod")
+    return obj
+
+
+__all__ = ["ExternalMethod", "Method", "PlanContext", "RealPath", "WarpPlan", "build_method"]

@@ -1,0 +1,134 @@
+"""The contract between the stabilize API and its methods (SPEC 5.8, 9).
+
+A method is one of two kinds, each an abstract base class:
+
+- :class:`Method`: the in-house kind. ``plan(ctx: PlanContext) -> WarpPlan`` returns the warp's inputs for
+  the frames ``ctx.frames`` of ``ctx.source``: the virtual camera per frame and the real camera per sampled
+  row (rolling shutter). Every in-house method then goes through the same warp and zoom, so comparisons are
+  fair. ``uses_imu`` says whether the source must bring an IMU log covering those frames (then the real path
+  comes from :meth:`PlanContext.real_path`).
+- :class:`ExternalMethod`: a tool with its own warp and zoom (ffmpeg's vid.stab): it gets the video and
+  writes the output itself; no IMU, lens or camera path.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+
+from fwstab.data.source import Source
+from fwstab.geometry.rolling_shutter import mid_row_time
+from fwstab.io.encoder import EncoderSettings
+from fwstab.smoothing.base import qconj, qmul
+
+
+@dataclass(frozen=True)
+class RealPath:
+    """The real camera over a frame range from the gyro: mid-row times ``t (N,)``, the orientation there
+    ``q_mid (N, 4)`` and per sampled row ``q_rows (N, R, 4)`` (one world frame, camera-to-world)."""
+
+    t: np.ndarray
+    q_mid: np.ndarray
+    q_rows: np.ndarray
+
+
+@dataclass(frozen=True)
+class PlanContext:
+    """What :meth:`Method.plan` gets: the input, the frames ``[start, stop)`` to stabilize, the source rows
+    ``rows (R,)`` (px) the warp samples the real camera at, and a progress callback (called with a count of
+    work done, or None)."""
+
+    source: Source
+    frames: tuple[int, int]
+    rows: np.ndarray
+    progress: Callable[[int], None] | None = None
+
+    @property
+    def whole_clip(self) -> bool:
+        return self.frames == (0, self.source.n_frames)
+
+    def real_path(self) -> RealPath:
+        """The gyro-integrated real path of ``frames`` (``source.imu`` with its orientation and time offset)."""
+        src = self.source
+        a, b = self.frames
+        H, ro = src.camera.height, src.readout
+        t_mid = mid_row_time(src.t_start[a:b], H, ro)
+        track = src.track(a, b)
+        return RealPath(t_mid, track.at(t_mid), track.per_frame_rows(src.t_start[a:b], H, ro, self.rows))
+
+    def intended(self, t: np.ndarray, q_real: np.ndarray) -> np.ndarray | None:
+        """A synthetic clip's intended path at ``t``, moved into the frame of ``q_real`` (the IMU track's world
+        frame) at the first sample; None without ground truth."""
+        clip = self.source.clip
+        if not clip.has_gt:
+            return None
+        gt = clip.gt()
+        q_true0 = gt.true_track().at(t[:1], extrapolate=True)[0]
+        align = qmul(q_real[0], qconj(q_true0))
+        return qmul(align[None], gt.intended_track().at(t, extrapolate=True))
+
+
+@dataclass(frozen=True)
+class WarpPlan:
+    """The warp's inputs for frames ``[start, stop)``: ``q_virtual (N, 4)`` and the real per-row orientations
+    ``q_rows (N, R, 4)`` (same world frame; rows as :attr:`PlanContext.rows`); for the plot and the saved
+    path, the mid-row times ``t (N,)`` and the real / virtual paths in a common frame (``plot_intended`` on
+    synthetic clips)."""
+
+    t: np.ndarray
+    q_virtual: np.ndarray
+    q_rows: np.ndarray
+    plot_real: np.ndarray
+    plot_virtual: np.ndarray
+    plot_intended: np.ndarray | None = None
+
+
+class Method(ABC):
+    """An in-house stabilization method: the virtual camera for our shared warp and zoom."""
+
+    #: whether the source must bring an IMU log covering the frames (False: the method estimates motion)
+    uses_imu: bool = True
+
+    @property
+    def name(self) -> str:
+        return type(self).__name__
+
+    @abstractmethod
+    def plan(self, ctx: PlanContext) -> WarpPlan:
+        """The warp's inputs for ``ctx.frames`` of ``ctx.source``."""
+
+
+class ExternalStats(Protocol):
+    frames: int
+    seconds: float
+    out: Path
+    side_by_side: Path | None
+
+    @property
+    def fps(self) -> float: ...
+
+
+class ExternalMethod(ABC):
+    """A stabilizer with its own warp and zoom that writes the output video itself."""
+
+    @property
+    def name(self) -> str:
+        return type(self).__name__
+
+    @abstractmethod
+    def stabilize_video(
+        self,
+        video: Path,
+        out: Path,
+        encoder: EncoderSettings,
+        *,
+        overwrite: bool = False,
+        side_by_side: Path | None = None,
+        audio: bool = True,
+    ) -> ExternalStats:
+        """Stabilize ``video`` into ``out`` (atomically), optionally with a side-by-side video."""

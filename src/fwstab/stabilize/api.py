@@ -1,0 +1,284 @@
+"""``stabilize_source(source, method, out, options)``: the library API behind ``python -m fwstab.stabilize``.
+
+1. **Input**: a clip folder (SPEC 3) or a bare video with ``options.imu`` and ``options.lens``
+   (:func:`fwstab.data.source.load_source`), or an already loaded :class:`~fwstab.data.source.Source`.
+2. **Sync** (IMU methods, ``sync="auto"``, no ``time_offset``): the offset from the prepare cache or estimated
+   from optical flow (:mod:`fwstab.stabilize.autosync`); then the IMU must cover the frames
+   (``allow_partial`` stabilizes the covered ones and says so).
+3. **Path**: ``method.plan(ctx)`` (:class:`~fwstab.methods.contract.Method`) gives the virtual camera and the
+   real per-row cameras; an :class:`~fwstab.methods.contract.ExternalMethod` (vid.stab) instead writes the
+   output itself.
+4. **Warp**: the shared zoom policy and warp (coarse maps, rolling shutter, lens) streamed through
+   decode -> warp -> encode (:mod:`fwstab.stabilize.pipeline`).
+
+**Outputs**: ``out`` (H.264, the input's frame rate and timestamps, audio remuxed), with ``side_by_side``
+also ``<out stem>.sbs<suffix>`` (input | output), with ``path_plot`` ``<out stem>.path.png`` (real and
+virtual camera per axis; the intended path too on synthetic clips), and ``<out stem>.path.npz`` (the
+camera path, for ``fwstab.evaluate``). Nothing appears at an output path unless the run completes.
+
+**Bad input** raises :class:`~fwstab.errors.InputError` (one line in the apps): an IMU that does not cover
+the video, ``out`` equal to the input, an existing output without ``overwrite``, a missing lens for a bare
+video. A ``meta.yaml`` fps that disagrees with the container is reported and the container's is used.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from fwstab.data.clip import Clip
+from fwstab.data.source import Source, load_source
+from fwstab.errors import InputError
+from fwstab.methods.contract import ExternalMethod, Method, PlanContext, WarpPlan
+from fwstab.stabilize.options import StabilizeOptions
+from fwstab.stabilize.pipeline import MAP_RING, TranscodeStats, transcode
+from fwstab.utils.progress import progress_bar
+from fwstab.warp.core import output_K
+from fwstab.warp.maps import auto_step, iter_maps
+from fwstab.warp.native import resolve_kernel
+from fwstab.warp.zoom import AdaptiveZoom
+
+
+@dataclass
+class StabilizeResult:
+    out: Path
+    frames: tuple[int, int]
+    stats: TranscodeStats | Any
+    zoom: np.ndarray | None = None
+    plan: WarpPlan | None = None
+    path_png: Path | None = None
+    notes: list[str] = field(default_factory=list)
+
+
+def _note(notes: list[str], msg: str) -> None:
+    notes.append(msg)
+    print(f"warning: {msg}", file=sys.stderr)
+
+
+def derived_outputs(out: Path, side_by_side: bool, path_plot: bool) -> tuple[Path | None, Path | None]:
+    """``(<stem>.sbs<suffix>, <stem>.path.png)`` beside ``out`` (None when not asked for)."""
+    sbs = out.with_name(f"{out.stem}.sbs{out.suffix or '.mp4'}") if side_by_side else None
+    png = out.with_name(f"{out.stem}.path.png") if path_plot else None
+    return sbs, png
+
+
+def check_outputs(video: Path, outs: list[Path | None], overwrite: bool) -> None:
+    for o in outs:
+        if o is None:
+            continue
+        if o.resolve() == video.resolve() or (o.exists() and os.path.samefile(o, video)):
+            raise InputError(o, "the output path is the input video: choose another out=")
+        if o.exists() and not overwrite:
+            raise InputError(o, "output exists (pass overwrite=true to replace it)")
+        if o.exists() and o.is_dir():
+            raise InputError(o, "the output path is a folder")
+
+
+def stabilize_source(
+    source: str | os.PathLike[str] | Source,
+    method: Method | ExternalMethod,
+    out: str | os.PathLike[str],
+    options: StabilizeOptions | None = None,
+) -> StabilizeResult:
+    """Stabilize ``source`` with ``method`` into ``out`` (see the module docstring)."""
+    opts = StabilizeOptions() if options is None else options
+    out = Path(out)
+    sbs, png = derived_outputs(out, opts.side_by_side, opts.path_plot)
+    if isinstance(method, ExternalMethod):
+        return _external(source, method, out, sbs, opts)
+    if not isinstance(method, Method):
+        raise InputError(None, f"method {type(method).__name__} is neither a Method nor an ExternalMethod")
+    notes: list[str] = []
+    src = _load(source, opts, method.uses_imu)
+    for n in src.notes:
+        _note(notes, n)
+    check_outputs(src.video, [out, sbs, png], opts.overwrite)
+    frames = (0, src.n_frames)
+    if method.uses_imu:
+        if src.imu is not None and opts.time_offset is None and opts.sync == "auto":
+            src = _auto_sync(src, opts, notes)
+        frames = _coverage(src, opts.allow_partial, opts.coverage_tolerance, notes)
+    out_w, out_h = _output_size(src, opts.output_size)
+    rows = np.linspace(0.0, src.camera.height - 1.0, max(1, int(opts.warp.rows)))
+    with progress_bar("estimating the camera path", None) as adv:
+        plan = method.plan(PlanContext(src, frames, rows, adv))
+    zoom, stats = _warp(src, plan, frames, out, sbs, (out_w, out_h), opts, method.name, notes)
+    if png is not None:
+        from fwstab.smoothing.plots import path_plot
+
+        title = f"{src.video.name}: {method.name}"
+        path_plot(png, plan.t, plan.plot_real, plan.plot_virtual, plan.plot_intended, title=title)
+    _save_path(out, plan, rows, frames)
+    a, b = frames
+    part = "" if frames == (0, src.n_frames) else f" (frames {a}..{b - 1} of {src.n_frames})"
+    print(
+        f"wrote {out}: {stats.frames} frames{part} at {stats.fps:.1f} fps, zoom mean {zoom.mean():.3f} "
+        f"max {zoom.max():.3f}" + (f"; {sbs}" if sbs else "") + (f"; {png}" if png else "")
+    )
+    return StabilizeResult(out, frames, stats, zoom, plan, png, notes)
+
+
+def _load(source: Any, opts: StabilizeOptions, need_imu: bool) -> Source:
+    if isinstance(source, Source):
+        return source
+    return load_source(
+        source,
+        imu=opts.imu,
+        lens=opts.lens,
+        orientation=opts.orientation,
+        readout=opts.readout,
+        time_offset=opts.time_offset,
+        need_imu=need_imu,
+    )
+
+
+def _external(source: Any, method: ExternalMethod, out: Path, sbs: Path | None, opts: StabilizeOptions):
+    """An external tool: not our warp, no IMU or lens."""
+    notes: list[str] = []
+    if isinstance(source, Source):
+        video = source.video
+    else:
+        inp = Path(source)
+        video = Clip.load(inp).video_path if inp.is_dir() else inp
+    if not video.is_file():
+        raise InputError(video, "input video not found")
+    check_outputs(video, [out, sbs], opts.overwrite)
+    stats = method.stabilize_video(
+        video, out, opts.encoder, overwrite=opts.overwrite, side_by_side=sbs, audio=opts.audio
+    )
+    if opts.path_plot:
+        _note(notes, f"{method.name} has no camera path to plot (path_plot skipped)")
+    print(f"wrote {out} ({stats.frames} frames, {stats.fps:.1f} fps)")
+    return StabilizeResult(out, (0, stats.frames), stats, notes=notes)
+
+
+def _auto_sync(src: Source, opts: StabilizeOptions, notes: list[str]) -> Source:
+    from fwstab.stabilize.autosync import auto_sync, sync_frames
+
+    window = None if opts.sync_window_s is None else float(opts.sync_window_s)
+    with progress_bar("gyro-video sync", sync_frames(src, window)) as adv:
+        src = auto_sync(src, notes, progress=adv, window_s=window)
+    print(notes[-1], file=sys.stderr)
+    return src
+
+
+def _warp(
+    src: Source,
+    plan: WarpPlan,
+    frames: tuple[int, int],
+    out: Path,
+    sbs: Path | None,
+    out_size: tuple[int, int],
+    opts: StabilizeOptions,
+    label: str,
+    notes: list[str],
+) -> tuple[np.ndarray, TranscodeStats]:
+    """Zoom, coarse maps and the streaming transcode of ``frames``."""
+    w = opts.warp
+    out_w, out_h = out_size
+    zoom_policy = AdaptiveZoom() if w.zoom is None else w.zoom
+    zoom = np.asarray(
+        zoom_policy(src.camera, plan.q_virtual, plan.q_rows, out_w, out_h, float(src.fps)), dtype=np.float64
+    )
+    bad = int(getattr(zoom_policy, "last_infeasible", 0) or 0)
+    if bad:
+        _note(notes, f"{bad} frames need more zoom than max_zoom: their crop shows borders")
+    K = output_K(src.camera, torch.as_tensor(zoom), out_w, out_h)
+    step = auto_step(out_w) if str(w.map_step) == "auto" else int(w.map_step)
+    kernel, kernel_note = resolve_kernel(w.kernel)
+    if kernel_note:
+        _note(notes, kernel_note)
+    maps = iter_maps(
+        src.camera,
+        K,
+        plan.q_virtual,
+        plan.q_rows,
+        out_w,
+        out_h,
+        step,
+        True,
+        bool(w.fixed_point),
+        int(w.batch),
+        ring=MAP_RING,
+        sparse=None if str(w.map_sparse) == "auto" else int(w.map_sparse),
+        kernel=kernel,
+    )
+    a, b = frames
+    window = None
+    if frames != (0, src.n_frames):
+        dt = 1.0 / float(src.fps) if src.fps else 0.0
+        window = (float(src.t_start[a]), float(src.t_start[b - 1]) + dt)
+    with progress_bar(f"stabilizing {src.video.name} ({label})", b - a) as adv:
+        stats = transcode(
+            src.video,
+            out,
+            maps,
+            out_size=out_size,
+            frames=frames,
+            encoder=opts.encoder,
+            audio=opts.audio,
+            side_by_side=sbs,
+            side_by_side_scale=float(opts.side_by_side_scale),
+            overwrite=opts.overwrite,
+            queue_size=int(opts.queue_size),
+            progress=adv,
+            audio_window=window,
+            opencv_threads=None if opts.opencv_threads is None else int(opts.opencv_threads),
+        )
+    for n in stats.notes:
+        _note(notes, n)
+    return zoom, stats
+
+
+def _save_path(out: Path, plan: WarpPlan, rows: np.ndarray, frames: tuple[int, int]) -> None:
+    """The camera path beside the video (``<stem>.path.npz``) for ``fwstab.evaluate``'s ground-truth metrics:
+    real and virtual in one world frame (the plot's pair; an IMU-free method's warp input ``q_virtual`` is
+    instead a per-frame correction relative to its real camera)."""
+    from fwstab.metrics.evaluate import default_path_file, save_virtual_path
+
+    a, b = frames
+    save_virtual_path(
+        default_path_file(out),
+        plan.t,
+        plan.plot_virtual,
+        q_real=plan.plot_real,
+        rows=rows,
+        q_rows=plan.q_rows,
+        frames=np.arange(a, b),
+    )
+
+
+def _coverage(src: Source, allow_partial: bool, tolerance, notes: list[str]) -> tuple[int, int]:
+    if src.imu is None:
+        raise InputError(src.video, "this method needs an IMU log and the input has none (try method=flow_only)")
+    a, b = src.covered_frames(None if tolerance is None else float(tolerance))
+    if (a, b) == (0, src.n_frames):
+        return a, b
+    if not allow_partial or b <= a:
+        hint = "; pass allow_partial=true to stabilize only the covered frames" if b > a else ""
+        raise InputError(src.imu_path, src.coverage_message() + hint)
+    _note(notes, f"{src.coverage_message()}: stabilizing only frames {a}..{b - 1} of {src.n_frames} (allow_partial)")
+    return a, b
+
+
+def _output_size(src: Source, size) -> tuple[int, int]:
+    if size is None:
+        w, h = src.info.width, src.info.height
+        if w % 2 or h % 2:
+            raise InputError(
+                src.video, f"the video is {w}x{h}; 4:2:0 output needs an even size: pass output_size=[w,h]"
+            )
+        return w, h
+    w, h = (int(v) for v in size)
+    if w <= 0 or h <= 0 or w % 2 or h % 2:
+        raise InputError(None, f"output_size must be two positive even numbers, got {w}x{h}")
+    W, H = src.camera.width, src.camera.height
+    if abs(w / h - W / H) > 0.01 * W / H:
+        raise InputError(None, f"output_size {w}x{h} must keep the input's aspect ratio ({W}x{H})")
+    return w, h

@@ -1,0 +1,91 @@
+"""The typed options of :func:`fwstab.stabilize.api.stabilize_source` (defaults as ``conf/stabilize.yaml``).
+
+The Hydra app builds them from its config with :func:`options_from_config` (a typo is one error line naming
+the key); Python callers construct them directly, e.g.
+``StabilizeOptions(overwrite=True, path_plot=False, warp=WarpOptions(kernel="opencv"))``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields, replace
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+
+from fwstab.config import to_dataclass
+from fwstab.errors import InputError
+from fwstab.io.encoder import EncoderSettings
+
+SYNC_MODES = ("auto", "meta")
+
+
+@dataclass(frozen=True)
+class WarpOptions:
+    """The shared warp: ``kernel`` (auto | native | opencv), ``rows`` real-camera rows sampled per frame
+    (rolling shutter), ``map_step`` (px coarse-map grid, a multiple of 4, or "auto"), ``map_sparse`` (the
+    geometry on every n-th coarse point, or "auto"), ``fixed_point`` (OpenCV kernel: CV_16SC2 maps),
+    ``batch`` (frames per coarse-map batch), ``zoom`` (a zoom policy from ``conf/warp/zoom``; None = adaptive
+    with its defaults)."""
+
+    kernel: str = "auto"
+    rows: int = 17
+    map_step: int | str = "auto"
+    map_sparse: int | str = "auto"
+    fixed_point: bool = False
+    batch: int = 8
+    zoom: Any = None
+
+
+@dataclass(frozen=True)
+class StabilizeOptions:
+    """Everything :func:`~fwstab.stabilize.api.stabilize_source` needs besides the input, the method and the
+    output; see ``conf/stabilize.yaml`` for each key. ``imu``, ``lens`` (bare video), ``orientation``,
+    ``readout`` and ``time_offset`` (overrides of a clip's ``meta.yaml``) describe the input when it is given
+    as a path."""
+
+    imu: str | None = None
+    lens: Any = None
+    orientation: str | None = None
+    readout: float | None = None
+    time_offset: float | None = None
+    sync: str = "auto"
+    sync_window_s: float | None = 10.0
+    overwrite: bool = False
+    allow_partial: bool = False
+    coverage_tolerance: float | None = None
+    output_size: Any = None
+    audio: bool = True
+    side_by_side: bool = False
+    side_by_side_scale: float = 0.5
+    path_plot: bool = True
+    queue_size: int = 4
+    opencv_threads: int | None = 1
+    warp: WarpOptions = field(default_factory=WarpOptions)
+    encoder: EncoderSettings = field(default_factory=EncoderSettings)
+
+    def __post_init__(self) -> None:
+        if self.sync not in SYNC_MODES:
+            raise InputError(None, f"sync must be auto or meta, got {self.sync!r}")
+
+
+#: the app's config keys that are not options
+APP_KEYS = ("input", "out", "method", "hydra")
+
+
+def options_from_config(cfg: DictConfig) -> StabilizeOptions:
+    """:class:`StabilizeOptions` from the stabilize app's config (its ``warp.zoom`` instantiated)."""
+    from hydra.utils import instantiate
+
+    node = OmegaConf.to_container(cfg, resolve=True)
+    for k in APP_KEYS:
+        node.pop(k, None)
+    warp = dict(node.pop("warp", {}) or {})
+    zoom = warp.pop("zoom", None)
+    opts = to_dataclass(StabilizeOptions, node, "stabilize")
+    wopts = to_dataclass(WarpOptions, warp, "stabilize.warp")
+    return replace(opts, warp=replace(wopts, zoom=None if zoom is None else instantiate(zoom)))
+
+
+def option_names() -> list[str]:
+    """The top-level option keys (the app's config keys besides :data:`APP_KEYS`)."""
+    return [f.name for f in fields(StabilizeOptions)]
