@@ -56,9 +56,11 @@ notebook: venv
 test-all: venv
 	OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q -n 2 -m "slow or not slow"
 
+## ruff, and the layer order of the packages (import-linter: pyproject.toml [tool.importlinter]).
 lint: venv
 	$(BIN)/ruff check src tests
 	$(BIN)/ruff format --check src tests
+	$(BIN)/lint-imports
 
 clean:
 	rm -rf $(VENV) outputs multirun .pytest_cache

@@ -401,3 +401,20 @@ def test_auto_sync_finds_the_unknown_imu_offset(clip_dir, tmp_path):
     assert abs(est - true) < 3e-3, (est, true, note)
     with pytest.raises(InputError, match="sync_window_s must be positive"):
         stabilize(_cfg([f"input={clip_dir}", f"out={tmp_path / 'x.mp4'}", "sync_window_s=0"]))
+
+
+def test_options_defaults_are_the_app_config_defaults():
+    """StabilizeOptions() (the Python API) and the app's composed config (conf/stabilize.yaml) agree."""
+    from fwstab.stabilize.app import method_and_options
+    from fwstab.stabilize.options import StabilizeOptions, WarpOptions
+    from fwstab.warp.zoom import AdaptiveZoom
+
+    method, opts = method_and_options()
+    assert type(method).__name__ == "GyroflowDefaultMethod"
+    assert repr(opts.warp.zoom) == repr(AdaptiveZoom())
+    assert opts == StabilizeOptions(warp=WarpOptions(zoom=opts.warp.zoom))
+    # a typo in the options is one error naming the key; an unknown sync mode too
+    with pytest.raises(InputError, match=r"stabilize.warp: unknown key\(s\) \['kernal'\]"):
+        method_and_options(["+warp.kernal=native"])
+    with pytest.raises(InputError, match="sync must be auto or meta"):
+        StabilizeOptions(sync="gyro")

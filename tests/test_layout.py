@@ -1,0 +1,64 @@
+"""The package's shape: no private name imported across packages, no module past the size limit, and the
+layer contract (import-linter, `make lint`) stated in pyproject.toml covers every package."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / "src" / "fwstab"
+MAX_LINES = 460
+
+
+def _modules() -> list[Path]:
+    return sorted(p for p in SRC.rglob("*.py") if "conf" not in p.relative_to(SRC).parts)
+
+
+def private_imports(source: str, package: str) -> list[str]:
+    """``from fwstab.x.y import _name`` lines of a module of ``package`` (a top-level package or module) where
+    ``fwstab.x.y`` lies outside it (the modules of one package may share private names)."""
+    bad = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "fwstab":
+            inside = node.module == package or node.module.startswith(package + ".")
+            bad += [f"from {node.module} import {a.name}" for a in node.names if a.name.startswith("_") and not inside]
+    return bad
+
+
+def test_no_private_name_is_imported_across_packages():
+    bad = []
+    for path in _modules():
+        rel = path.relative_to(SRC).with_suffix("").parts
+        package = "fwstab." + rel[0]  # the top-level package, or a top-level module (an app)
+        bad += [f"{path.relative_to(SRC)}: {b}" for b in private_imports(path.read_text(), package)]
+    assert not bad, "\n".join(bad)
+
+
+def test_the_private_import_check_discriminates():
+    src = "from fwstab.motion.prepare import _hidden, shown\nfrom fwstab.warp import _kernel\n"
+    assert private_imports(src, "fwstab.stabilize") == [
+        "from fwstab.motion.prepare import _hidden",
+        "from fwstab.warp import _kernel",
+    ]
+    assert private_imports(src, "fwstab.warp") == ["from fwstab.motion.prepare import _hidden"]
+    assert private_imports(src, "fwstab.motion") == ["from fwstab.warp import _kernel"]
+    assert private_imports(src, "fwstab") == []  # the check's granularity: a top-level package or module
+
+
+@pytest.mark.parametrize("path", _modules(), ids=lambda p: str(p.relative_to(SRC)))
+def test_modules_stay_small(path):
+    n = len(path.read_text().splitlines())
+    assert n <= MAX_LINES, f"{path.relative_to(SRC)} has {n} lines (limit {MAX_LINES}): split it"
+
+
+def test_every_package_is_in_the_layer_contract():
+    tomllib = pytest.importorskip("tomllib")
+    cfg = tomllib.loads((SRC.parents[1] / "pyproject.toml").read_text())["tool"]["importlinter"]
+    layers = next(c for c in cfg["contracts"] if c["type"] == "layers")["layers"]
+    named = {m.strip() for line in layers for m in line.replace("|", ":").split(":")}
+    top = {f"fwstab.{p.stem if p.is_file() else p.name}" for p in SRC.iterdir()}
+    top = {m for m in top if not m.endswith(("__init__", "__pycache__", ".conf"))}
+    top = {m for m in top if (SRC / m.split(".")[1]).is_dir() or (SRC / f"{m.split('.')[1]}.py").is_file()}
+    assert top - named == set(), f"packages/modules missing from the layers contract: {sorted(top - named)}"
