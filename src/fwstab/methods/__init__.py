@@ -16,7 +16,7 @@ from typing import Any
 from hydra.utils import instantiate
 
 from fwstab.errors import InputError
-from fwstab.methods.contract import ExternalMethod, Method, PlanContext, RealPath, WarpPlan
+from fwstab.methods.contract import ExternalJob, ExternalMethod, Method, PlanContext, RealPath, WarpPlan
 
 
 def build_method(node: Any) -> Method | ExternalMethod:
@@ -28,4 +28,4 @@ def build_method(node: Any) -> Method | ExternalMethod:
     return obj
 
 
-__all__ = ["ExternalMethod", "Method", "PlanContext", "RealPath", "WarpPlan", "build_method"]
+__all__ = ["ExternalJob", "ExternalMethod", "Method", "PlanContext", "RealPath", "WarpPlan", "build_method"]

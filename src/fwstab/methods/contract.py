@@ -113,6 +113,19 @@ class ExternalStats(Protocol):
     def fps(self) -> float: ...
 
 
+@dataclass(frozen=True)
+class ExternalJob:
+    """What an :class:`ExternalMethod` is asked to do: stabilize ``video`` into ``out`` (atomically) with the
+    ``encoder`` settings, optionally also writing ``side_by_side`` (input | output) and copying the audio."""
+
+    video: Path
+    out: Path
+    encoder: EncoderSettings
+    overwrite: bool = False
+    side_by_side: Path | None = None
+    audio: bool = True
+
+
 class ExternalMethod(ABC):
     """A stabilizer with its own warp and zoom that writes the output video itself."""
 
@@ -121,14 +134,5 @@ class ExternalMethod(ABC):
         return type(self).__name__
 
     @abstractmethod
-    def stabilize_video(
-        self,
-        video: Path,
-        out: Path,
-        encoder: EncoderSettings,
-        *,
-        overwrite: bool = False,
-        side_by_side: Path | None = None,
-        audio: bool = True,
-    ) -> ExternalStats:
-        """Stabilize ``video`` into ``out`` (atomically), optionally with a side-by-side video."""
+    def stabilize_video(self, job: ExternalJob) -> ExternalStats:
+        """Carry out ``job``."""

@@ -20,8 +20,7 @@ from pathlib import Path
 from fwstab.data.source import container_frame_times
 from fwstab.errors import FwstabError
 from fwstab.io.atomic import atomic_file
-from fwstab.io.encoder import EncoderSettings
-from fwstab.methods.contract import ExternalMethod
+from fwstab.methods.contract import ExternalJob, ExternalMethod
 
 
 class ToolMissing(FwstabError):
@@ -106,19 +105,11 @@ class VidStab(ExternalMethod):
             tail = " ".join((r.stderr or "").strip().splitlines()[-2:])
             raise FwstabError(f"ffmpeg {what} failed (exit {r.returncode}): {tail}")
 
-    def stabilize_video(
-        self,
-        video: Path,
-        out: Path,
-        encoder: EncoderSettings,
-        *,
-        overwrite: bool = False,
-        side_by_side: Path | None = None,
-        audio: bool = True,
-    ) -> VidStabStats:
-        """Stabilize ``video`` into ``out`` (and ``side_by_side``: input | output), atomically."""
+    def stabilize_video(self, job: ExternalJob) -> VidStabStats:
+        """Stabilize ``job.video`` into ``job.out`` (and ``job.side_by_side``: input | output), atomically."""
+        video, out, encoder, overwrite, side_by_side = job.video, job.out, job.encoder, job.overwrite, job.side_by_side
+        audio = job.audio
         exe = self._exe()
-        video = Path(video)
         t0 = time.perf_counter()
         base = [exe, "-hide_banner", "-nostdin", "-loglevel", "error", "-y"]
         enc = ["-c:v", encoder.codec, "-preset", encoder.preset, "-crf", str(encoder.crf), "-pix_fmt", "yuv420p"]

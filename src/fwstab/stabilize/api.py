@@ -35,7 +35,7 @@ import torch
 from fwstab.data.clip import Clip
 from fwstab.data.source import Source, load_source
 from fwstab.errors import InputError
-from fwstab.methods.contract import ExternalMethod, Method, PlanContext, WarpPlan
+from fwstab.methods.contract import ExternalJob, ExternalMethod, Method, PlanContext, WarpPlan
 from fwstab.stabilize.options import StabilizeOptions
 from fwstab.stabilize.pipeline import MAP_RING, TranscodeStats, transcode
 from fwstab.utils.progress import progress_bar
@@ -149,9 +149,7 @@ def _external(source: Any, method: ExternalMethod, out: Path, sbs: Path | None, 
     if not video.is_file():
         raise InputError(video, "input video not found")
     check_outputs(video, [out, sbs], opts.overwrite)
-    stats = method.stabilize_video(
-        video, out, opts.encoder, overwrite=opts.overwrite, side_by_side=sbs, audio=opts.audio
-    )
+    stats = method.stabilize_video(ExternalJob(video, out, opts.encoder, opts.overwrite, sbs, opts.audio))
     if opts.path_plot:
         _note(notes, f"{method.name} has no camera path to plot (path_plot skipped)")
     print(f"wrote {out} ({stats.frames} frames, {stats.fps:.1f} fps)")
