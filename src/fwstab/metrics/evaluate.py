@@ -8,17 +8,9 @@ frames. Both videos are resized to the evaluation width keeping their aspect rat
 (:mod:`fwstab.metrics.features`), so an output at another size, or cropped and scaled back, is measured at
 one resolution; the input's features are cached and reused by every method evaluated on it.
 
-**Speed** (the loaded 2-core development machine, a 10 s 640x360 60 fps synthetic clip against its
-stabilized output, 600 frames; wall time of ``python -m fwstab.evaluate`` with the load average at 3-7):
-``eval_width`` 320 (the default): 27-30 s with the input's features cached, 36-45 s without (the input's
-features are computed in a background thread meanwhile); 480: 48 s / 74 s; 640: 102 s / 194 s. The cost is
-SIFT (~25 ms per frame at 320 under that load; OpenCV doubles the image for its first octave, so 320 wide
-already detects on a 640-wide octave) plus two brute-force matchings per output frame (~10 ms each at 320,
-growing with the square of the keypoint count: ~800 keypoints at 320, ~2500 at 640), about 45 ms of CPU
-per output frame at 320, so on an idle machine with ``workers=2`` it is roughly half. Scores at the three
-widths agreed: stability 0.962-0.965, distortion min 0.768-0.781 (mean 0.936-0.937), cropping mean
-0.875-0.911 (the crop of a fisheye input against a rectilinear output is not a homography, so its fit
-depends on where the keypoints fall; on a true homography the widths agree to < 0.01).
+**Speed**: the cost is SIFT on both videos at ``eval_width`` plus two brute-force matchings per output
+frame (growing with the square of the keypoint count), so the default width of 320 is the trade-off; the
+README gives the measured times and the scores at other widths.
 
 **Ground truth** (a synthetic clip, SPEC 4, plus the stabilizer's virtual path): a ``.npz`` with
 

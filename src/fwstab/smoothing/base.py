@@ -13,8 +13,7 @@ Conventions (SPEC 2):
 - outputs are float64, sign-continuous (consecutive quaternions have a non-negative dot product) and
   deterministic (no randomness anywhere);
 - everything is numpy float64. The exponential smoothers are inherently sequential; their per-frame loop runs
-  on Python floats with a closed-form slerp (a few microseconds per frame; 1200 frames of the Gyroflow default
-  take ~10 ms), everything else is vectorised.
+  on Python floats with a closed-form slerp (no per-frame numpy overhead), everything else is vectorised.
 
 Exponential smoothing on the rotation group (Gyroflow's "Plain 3D" building block): with
 ``α_k = 1 - exp(-Δt_k / τ)`` a forward pass is ``s_0 = q_0``, ``s_k = slerp(s_{k-1}, q_k, α_k)``; a backward

@@ -257,8 +257,8 @@ def transcode(
     ``side_by_side`` (input | output, each scaled by ``side_by_side_scale``, no audio). ``audio_window``:
     the audio packets kept, ``[t0, t1)`` s presentation time (default all: for a partial run, the span of
     the frames written). ``opencv_threads``: OpenCV's thread count while transcoding (restored after);
-    1 by default: the stages already run in parallel, and OpenCV's own pool only added ~7 % CPU on the
-    2-core machine (None: leave it)."""
+    1 by default: the stages already run in parallel, and OpenCV's own pool only competes with them (None:
+    leave it)."""
     src, dst = Path(src), Path(dst)
     encoder = EncoderSettings() if encoder is None else encoder
     with _opencv_threads(opencv_threads):

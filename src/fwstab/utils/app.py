@@ -73,9 +73,9 @@ def hydra_app(
     """Decorate ``fn(cfg)`` into a ``main()`` for ``python -m fwstab.<app>``.
 
     ``torch_threads``: the data-processing apps run many small torch ops (geometry on a few thousand
-    points), for which intra-op threads only add overhead, and on a loaded 2-core machine OpenMP's spinning
-    threads made them ~10x slower (measured: prepare of a 10 s clip 122 s vs 14 s). So these apps use one
-    thread unless ``OMP_NUM_THREADS`` says otherwise; ``None`` keeps torch's default (training).
+    points), for which intra-op threads only add overhead, and on a loaded machine OpenMP's spinning threads
+    make them many times slower (README, "Setting up"). So these apps use one thread unless
+    ``OMP_NUM_THREADS`` says otherwise; ``None`` keeps torch's default (training).
     """
 
     def deco(fn: Callable[[DictConfig], Any]) -> Callable[[], None]:
