@@ -95,7 +95,7 @@ def _fill(root: Path, dis: DISFlow, out: dict[str, list[dict]]) -> None:
 
 # Measured (median over 10 pairs of IoU with the true mask of frame i), gyro prediction + frame:
 # architecture 0.85, roll 0.85, open_space 0.84; flow only (no prediction) 0.85, 0.85, 0.84. Over 10 such
-# clips the median is 0.82 with the prediction and 0.80 without (see fwstab.motion.foreground).
+# clips the median is 0.82 with the prediction and 0.80 without.
 @pytest.mark.parametrize("clip", MOVING)
 @pytest.mark.parametrize("with_prediction", [True, False], ids=["gyro", "flow-only"])
 def test_mask_matches_the_moving_objects(data, clip, with_prediction):

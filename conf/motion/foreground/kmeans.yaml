@@ -3,7 +3,7 @@
 # keep the background cluster (the one agreeing with the prediction, else the larger), clean the mask,
 # fill the removed vectors from the mean of valid 3x3 neighbours until filled.
 # Called as fg(flow, predicted=None, image=None) -> ForegroundResult(mask, flow_clean, background_label, stats).
-# Pixel values are at the working resolution. See fwstab.motion.foreground for the measured numbers.
+# Pixel values are at the working resolution. See fwstab.motion.foreground for the method.
 _target_: fwstab.motion.foreground.KMeansForeground
 min_separation: 0.5           # px: centroids closer than this = no moving object (empty mask)
 min_contrast: 2.5             # separation / pooled spread along it below this = one cluster (empty mask)
