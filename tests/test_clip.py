@@ -16,7 +16,6 @@ import yaml
 from fwstab.data.clip import (
     Clip,
     ClipMeta,
-    FrameTimes,
     read_frames_csv,
     read_meta,
     write_clip,
@@ -30,6 +29,7 @@ from fwstab.geometry.quaternion import quat_angle_between, quat_exp
 from fwstab.imu.axes import apply_orientation
 from fwstab.imu.data import ImuData
 from fwstab.io.atomic import atomic_dir, atomic_file, write_text_atomic
+from fwstab.io.frames import FrameTimes
 from fwstab.io.video import VideoWriter
 
 W, H, N_FRAMES, FPS = 32, 24, 12, 30.0

@@ -3,7 +3,6 @@
 from fwstab.data.clip import (
     Clip,
     ClipMeta,
-    FrameTimes,
     GroundTruth,
     read_frames_csv,
     read_imu_csv,
@@ -20,7 +19,6 @@ __all__ = [
     "ClipEntry",
     "ClipMeta",
     "Dataset",
-    "FrameTimes",
     "GroundTruth",
     "read_frames_csv",
     "read_imu_csv",

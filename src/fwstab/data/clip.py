@@ -36,6 +36,7 @@ from fwstab.geometry.camera import CameraModel, camera_from_dict
 from fwstab.imu.axes import parse_orientation
 from fwstab.imu.data import ImuData
 from fwstab.imu.integrate import OrientationTrack
+from fwstab.io.frames import FrameTimes
 from fwstab.io.video import VideoInfo, iter_frames, probe_video
 
 IMU_COLUMNS = ("t", "gx", "gy", "gz", "ax", "ay", "az")
@@ -77,18 +78,6 @@ def write_imu_csv(path: str | os.PathLike[str], imu: ImuData) -> None:
 
 
 # -------------------------------------------------------------------------------------------- frames.csv
-@dataclass(frozen=True)
-class FrameTimes:
-    """Start-of-exposure time per frame (video clock, s); exposure and readout per frame when known."""
-
-    t_start: np.ndarray
-    exposure: np.ndarray | None = None
-    readout: np.ndarray | None = None
-
-    def __len__(self) -> int:
-        return int(self.t_start.shape[0])
-
-
 def read_frames_csv(path: str | os.PathLike[str]) -> FrameTimes:
     path = Path(path)
     if not path.is_file():

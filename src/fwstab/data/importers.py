@@ -43,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from fwstab.data.clip import ClipMeta, FrameTimes, write_clip
+from fwstab.data.clip import ClipMeta, write_clip
 from fwstab.errors import InputError
 from fwstab.geometry.camera import (
     WALKSNAIL_AVATAR_PRO,
@@ -53,6 +53,7 @@ from fwstab.geometry.camera import (
 )
 from fwstab.imu.data import ImuData
 from fwstab.io.atomic import atomic_file
+from fwstab.io.frames import FrameTimes
 from fwstab.io.gcsv import check_orientation
 from fwstab.io.video import probe_video
 

@@ -41,10 +41,10 @@ from typing import Any
 
 import numpy as np
 
-from fwstab.data.clip import FrameTimes
 from fwstab.errors import InputError
 from fwstab.geometry.camera import PinholeCamera
 from fwstab.imu.data import ImuData
+from fwstab.io.frames import FrameTimes
 
 #: SPEC 2 orientation string of the DeepFVS gyro axes (see the module docstring).
 DEEPFVS_ORIENTATION = "yxz"

@@ -23,11 +23,12 @@ from typing import Any
 import av
 import numpy as np
 
-from fwstab.data.clip import Clip, ClipMeta, FrameTimes
+from fwstab.data.clip import Clip, ClipMeta
 from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel
 from fwstab.imu.data import ImuData
 from fwstab.imu.integrate import OrientationTrack
+from fwstab.io.frames import FrameTimes
 from fwstab.io.video import VideoInfo, probe_video
 
 

@@ -26,7 +26,7 @@ import numpy as np
 import torch
 import yaml
 
-from fwstab.data.clip import ClipMeta, FrameTimes, write_frames_csv, write_imu_csv, write_meta
+from fwstab.data.clip import ClipMeta, write_frames_csv, write_imu_csv, write_meta
 from fwstab.data.dataset import SPLITS, ClipEntry, write_dataset_yaml
 from fwstab.geometry.camera import CameraModel
 from fwstab.geometry.quaternion import quat_to_matrix
@@ -34,6 +34,7 @@ from fwstab.geometry.rolling_shutter import row_times
 from fwstab.imu.axes import orientation_matrix
 from fwstab.imu.data import ImuData
 from fwstab.io.atomic import atomic_dir
+from fwstab.io.frames import FrameTimes
 from fwstab.io.video import VideoWriter
 from fwstab.synth.flight import CATEGORIES, FlightConfig, FlightModel
 from fwstab.synth.foreground import Foreground, ForegroundConfig
