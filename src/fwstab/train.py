@@ -26,13 +26,13 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from fwstab.config import to_dataclass
-from fwstab.data.windows import WindowConfig
 from fwstab.errors import InputError
 from fwstab.io.atomic import write_text_atomic
 from fwstab.training.checkpoint import build_network
 from fwstab.training.datamodule import LoaderConfig, WindowDataModule
 from fwstab.training.module import LossConfig, StabModule
 from fwstab.training.stages import EpochStartCheckpoint, Stage, StageCallback, StageSchedule
+from fwstab.training.windows import WindowConfig
 from fwstab.utils.app import hydra_app
 
 

@@ -1,5 +1,5 @@
 """LightningDataModule over a prepared dataset: windows of frames, flow, IMU and paths (see
-:mod:`fwstab.data.windows`).
+:mod:`fwstab.training.windows`).
 
 Splits come from ``dataset.yaml``; with ``folds > 1`` the training clips are split into that many folds
 (scikit-learn ``KFold``, shuffled by ``seed``) and fold ``fold`` becomes the validation set (the paper used
@@ -16,10 +16,10 @@ import torch
 from sklearn.model_selection import KFold
 
 from fwstab.data.dataset import Dataset
-from fwstab.data.windows import ClipWindows, WindowConfig, WindowDataset, read_prepare_info, shared_camera
 from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel
 from fwstab.motion.prepare import PreparedClip
+from fwstab.training.windows import ClipWindows, WindowConfig, WindowDataset, read_prepare_info, shared_camera
 
 
 @dataclass(frozen=True)
