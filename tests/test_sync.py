@@ -25,8 +25,8 @@ from fwstab.motion.prepare import (
     PrepareConfig,
     PreparedClip,
     SyncConfig,
-    _frame_pairs_times,
     clip_flow_rotations,
+    frame_pair_times,
     is_prepared,
     prepare_clip,
     working_camera,
@@ -84,7 +84,7 @@ def test_flow_rotation_matches_truth_within_a_tenth_of_a_degree(synth):
     cam = working_camera(c.camera, 320)
     rv, rows = clip_flow_rotations(c, DISFlow(), cam)
     tr = c.gt().true_track()
-    s_a, s_b = _frame_pairs_times(c.with_meta(time_offset=0.0), rows)
+    s_a, s_b = frame_pair_times(c.with_meta(time_offset=0.0), rows)
     true_rel = quat_mul(quat_conj(torch.as_tensor(tr.at(s_a))), torch.as_tensor(tr.at(s_b)))
     err = np.degrees(_angle(quat_exp(torch.as_tensor(rv)), true_rel))
     moved = np.degrees(_angle(true_rel, np.array([1.0, 0, 0, 0])))
@@ -98,7 +98,7 @@ def test_sync_recovers_time_offset_within_1ms(synth, offset):
     assert c.gt().time_offset == pytest.approx(offset)
     cam = working_camera(c.camera, 320)
     rv, rows = clip_flow_rotations(c, DISFlow(), cam)
-    s_a, s_b = _frame_pairs_times(c, rows)
+    s_a, s_b = frame_pair_times(c, rows)
     r = estimate_offset(c.imu(), s_a, s_b, rv)
     assert abs(r.offset - offset) < 1e-3, (r.offset, offset)
     assert r.confidence > 0.8
@@ -109,7 +109,7 @@ def test_sync_finds_the_orientation_string(synth):
     c = _clip(synth, "orient", "roll", seed=5, offset=-0.05, orientation="yXZ")
     cam = working_camera(c.camera, 320)
     rv, rows = clip_flow_rotations(c, DISFlow(), cam)
-    s_a, s_b = _frame_pairs_times(c, rows)
+    s_a, s_b = frame_pair_times(c, rows)
     ranked = estimate_orientation(read_imu_csv(c.imu_path), s_a, s_b, rv)
     assert ranked[0].orientation == "yXZ"
     assert abs(ranked[0].offset + 0.05) < 1e-3

@@ -19,7 +19,7 @@ from fwstab.data.clip import Clip, read_imu_csv, write_meta
 from fwstab.errors import InputError
 from fwstab.io.atomic import atomic_file
 from fwstab.motion.plots import sync_plot
-from fwstab.motion.prepare import _frame_pairs_times, clip_flow_rotations, working_camera
+from fwstab.motion.prepare import clip_flow_rotations, frame_pair_times, working_camera
 from fwstab.motion.sync import SyncResult, estimate_offset, estimate_orientation
 from fwstab.utils.app import hydra_app
 from fwstab.utils.progress import progress_bar
@@ -33,7 +33,7 @@ def sync(cfg: DictConfig) -> SyncResult:
     cam = working_camera(clip.camera, int(cfg.working_width))
     with progress_bar(f"optical flow for sync ({clip.id})", clip.n_frames) as advance:
         rotvec, rows = clip_flow_rotations(clip, flow, cam, int(cfg.rotation_step), advance)
-    s_a, s_b = _frame_pairs_times(clip, rows)
+    s_a, s_b = frame_pair_times(clip, rows)
     kw = dict(search=tuple(cfg.search_s), coarse_step=float(cfg.coarse_step_s))
     if cfg.orientations:
         raw = read_imu_csv(clip.imu_path)

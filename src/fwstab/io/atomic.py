@@ -16,7 +16,7 @@ from pathlib import Path
 from fwstab.errors import InputError
 
 
-def _tmp_sibling(path: Path, is_dir: bool) -> Path:
+def tmp_sibling(path: Path, is_dir: bool) -> Path:
     """Create (exclusively) and return an empty temporary file or folder beside ``path``.
 
     Created with the ordinary permissions (``0o666`` / ``0o777`` less the umask), not ``tempfile``'s
@@ -49,7 +49,7 @@ def atomic_file(path: str | os.PathLike[str], overwrite: bool = True) -> Iterato
     path = Path(path)
     if path.exists() and not overwrite:
         raise InputError(path, "output exists (pass overwrite=true to replace it)")
-    tmp = _tmp_sibling(path, is_dir=False)
+    tmp = tmp_sibling(path, is_dir=False)
     try:
         yield tmp
         os.replace(tmp, path)
@@ -65,7 +65,7 @@ def atomic_dir(path: str | os.PathLike[str], overwrite: bool = False) -> Iterato
     path = Path(path)
     if path.exists() and not overwrite:
         raise InputError(path, "output folder exists (pass overwrite=true to replace it)")
-    tmp = _tmp_sibling(path, is_dir=True)
+    tmp = tmp_sibling(path, is_dir=True)
     try:
         yield tmp
         old = None

@@ -18,7 +18,7 @@ import av
 import numpy as np
 
 from fwstab.errors import InputError
-from fwstab.io.atomic import _tmp_sibling
+from fwstab.io.atomic import tmp_sibling
 
 
 @dataclass(frozen=True)
@@ -184,7 +184,7 @@ class VideoWriter:
             raise ValueError(f"{pix_fmt} needs an even width and height, got {self.width}x{self.height}")
         rate = Fraction(fps).limit_denominator(1001) if not isinstance(fps, Fraction) else fps
         self._c = None
-        self._tmp = _tmp_sibling(self.path, is_dir=False)
+        self._tmp = tmp_sibling(self.path, is_dir=False)
         try:
             self._c = av.open(str(self._tmp), mode="w", format=_format_for(self.path))
             self._s = self._c.add_stream(codec, rate=rate)

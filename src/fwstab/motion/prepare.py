@@ -147,7 +147,7 @@ class PrepareResult:
     skipped: bool = False
 
 
-def _frame_pairs_times(clip: Clip, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def frame_pair_times(clip: Clip, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Read-out times of the rows the flow rotations of the first ``len(rows)`` frame pairs rest on."""
     ft = clip.frame_times().t_start
     ro = clip.meta.readout
@@ -161,7 +161,7 @@ def run_sync(clip: Clip, rotvec: np.ndarray, rows: np.ndarray, cfg: SyncConfig) 
         return None, "sync disabled"
     if not clip.has_imu:
         return None, "sync skipped: the clip has no IMU (imu.csv)"
-    s_a, s_b = _frame_pairs_times(clip, rows)
+    s_a, s_b = frame_pair_times(clip, rows)
     kw = dict(search=tuple(cfg.search_s), coarse_step=cfg.coarse_step_s)
     try:
         if cfg.orientations:

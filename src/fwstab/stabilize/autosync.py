@@ -18,7 +18,7 @@ import yaml
 
 from fwstab.errors import InputError
 from fwstab.motion.flow.dis import DISFlow
-from fwstab.motion.prepare import _frame_pairs_times, clip_flow_rotations, working_camera
+from fwstab.motion.prepare import clip_flow_rotations, frame_pair_times, working_camera
 from fwstab.motion.sync import estimate_offset
 from fwstab.stabilize.source import Source
 
@@ -55,7 +55,7 @@ def auto_sync(
         cam = working_camera(src.camera, 320)
         stop = sync_frames(src, window_s)
         rv, rows = clip_flow_rotations(src.clip, DISFlow(), cam, progress=progress, stop=stop)
-        s_a, s_b = _frame_pairs_times(src.clip, rows)
+        s_a, s_b = frame_pair_times(src.clip, rows)
         try:
             r = estimate_offset(src.imu, s_a, s_b, rv)
         except InputError as err:  # e.g. an IMU log too short to sync: the coverage check reports it next
