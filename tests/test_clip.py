@@ -13,6 +13,7 @@ import pytest
 import torch
 import yaml
 
+from fwstab.data import cache as layout
 from fwstab.data.clip import (
     Clip,
     ClipMeta,
@@ -449,6 +450,24 @@ def test_dataset_round_trip_and_errors(clip_dir):
     p.unlink()
     with pytest.raises(InputError, match=r"dataset\.yaml not found"):
         Dataset.load(root)
+
+
+def test_dataset_layout_in_one_place(tmp_path):
+    root = tmp_path / "ds"
+    assert layout.dataset_file(root) == root / "dataset.yaml"
+    assert layout.clip_dir(root, "c1") == root / "clips" / "c1" and layout.clips_dir(root) == root / "clips"
+    prep = layout.prepared_dir(root, "abc123")
+    assert prep == root / "cache" / "prepare-abc123" and layout.prepared_clip_dir(prep, "c1") == prep / "c1"
+    assert layout.dataset_root_of(layout.clip_dir(root, "c1")) == root
+    assert layout.dataset_root_of(tmp_path / "single" / "c1") is None  # a clip outside a dataset
+    assert layout.prepared_files(layout.clip_dir(root, "c1"), "sync.yaml") == []
+    for key in ("k2", "k1"):
+        (layout.prepared_dir(root, key) / "c1").mkdir(parents=True)
+        (layout.prepared_dir(root, key) / "c1" / "sync.yaml").write_text("offset: 0.0\n")
+    (layout.prepared_dir(root, "k1") / "c2").mkdir()
+    found = layout.prepared_files(layout.clip_dir(root, "c1"), "sync.yaml")
+    assert found == [layout.prepared_dir(root, k) / "c1" / "sync.yaml" for k in ("k1", "k2")]
+    assert layout.prepared_files(tmp_path / "single" / "c1", "sync.yaml") == []
 
 
 def test_ground_truth(clip_dir):

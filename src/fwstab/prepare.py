@@ -19,9 +19,10 @@ from omegaconf import DictConfig, OmegaConf
 
 from fwstab.config import to_dataclass
 from fwstab.data import Dataset
+from fwstab.data.cache import dataset_file, prepared_clip_dir, prepared_dir
 from fwstab.errors import FwstabError, InputError
 from fwstab.io.atomic import write_text_atomic
-from fwstab.motion.prepare import PrepareConfig, cache_key, is_prepared, prepare_clip, prepared_dir
+from fwstab.motion.prepare import PrepareConfig, cache_key, is_prepared, prepare_clip
 from fwstab.utils.app import hydra_app
 from fwstab.utils.progress import progress_bar
 
@@ -31,7 +32,7 @@ def select_clips(ds: Dataset, splits: list[str] | None, clips: list[str] | None)
     if clips:
         unknown = sorted(set(clips) - set(ds.ids()))
         if unknown:
-            raise InputError(ds.root / "dataset.yaml", f"unknown clip id(s) {unknown}")
+            raise InputError(dataset_file(ds.root), f"unknown clip id(s) {unknown}")
         ids = [i for i in ids if i in set(clips)]
     return ids
 
@@ -72,7 +73,7 @@ def prepare(cfg: DictConfig) -> Path:
     ids = ids[shard::nsh]
     rows, todo = [], []
     for cid in ids:
-        if not cfg.overwrite and is_prepared(cache / cid, ds.clip(cid)):
+        if not cfg.overwrite and is_prepared(prepared_clip_dir(cache, cid), ds.clip(cid)):
             rows.append({"clip": cid, "status": "cached"})
         else:
             todo.append(cid)
@@ -82,12 +83,17 @@ def prepare(cfg: DictConfig) -> Path:
         if workers == 1 or len(todo) <= 1:
             for cid in todo:
                 try:
-                    rows.append(_row(prepare_clip(ds.clip(cid), cache / cid, flow, fg, pcfg, advance)))
+                    rows.append(
+                        _row(prepare_clip(ds.clip(cid), prepared_clip_dir(cache, cid), flow, fg, pcfg, advance))
+                    )
                 except FwstabError as err:
                     rows.append({"clip": cid, "status": "failed", "error": str(err)})
         else:
             jobs = (
-                delayed(_prepare_one)(ds.root, c, cache / c, cfg.motion.flow, cfg.motion.foreground, pcfg) for c in todo
+                delayed(_prepare_one)(
+                    ds.root, c, prepared_clip_dir(cache, c), cfg.motion.flow, cfg.motion.foreground, pcfg
+                )
+                for c in todo
             )
             for row, cid in zip(Parallel(n_jobs=workers, return_as="generator")(jobs), todo, strict=True):
                 rows.append(row)

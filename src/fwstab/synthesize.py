@@ -18,6 +18,7 @@ from joblib import Parallel, delayed
 from omegaconf import DictConfig, OmegaConf
 
 from fwstab.config import to_dataclass
+from fwstab.data.cache import clip_dir, clips_dir, dataset_file
 from fwstab.errors import InputError
 from fwstab.synth.flight import FlightConfig
 from fwstab.synth.foreground import ForegroundConfig
@@ -43,7 +44,7 @@ def clip_specs(cfg: DictConfig) -> list[tuple[object, ClipSpec]]:
 def _one(root: Path, entry, spec: ClipSpec, camera_cfg, scene_cfg, overwrite: bool) -> str:
     camera = instantiate(camera_cfg)
     scene_factory = instantiate(scene_cfg)
-    generate_clip(root / "clips" / entry.id, spec, camera, scene_factory, overwrite=overwrite)
+    generate_clip(clip_dir(root, entry.id), spec, camera, scene_factory, overwrite=overwrite)
     return entry.id
 
 
@@ -51,17 +52,17 @@ def synthesize(cfg: DictConfig) -> Path:
     """Write the dataset described by ``cfg`` (see ``conf/synthesize.yaml``); returns its root."""
     root = Path(cfg.out)
     specs = clip_specs(cfg)
-    if (root / "dataset.yaml").exists() and not cfg.overwrite:
+    if dataset_file(root).exists() and not cfg.overwrite:
         raise InputError(root, "dataset exists (pass overwrite=true to regenerate it)")
     camera = instantiate(cfg.synth.camera)
-    (root / "clips").mkdir(parents=True, exist_ok=True)
+    clips_dir(root).mkdir(parents=True, exist_ok=True)
     total = sum(int(round(sp.video.duration_s * sp.video.fps)) for _, sp in specs)
     workers = int(cfg.workers) if int(cfg.workers) > 0 else (os.cpu_count() or 1)
     with progress_bar(f"synthesizing {len(specs)} clips -> {root}", total) as advance:
         if workers == 1:
             scene_factory = instantiate(cfg.synth.scene)
             for entry, spec in specs:
-                generate_clip(root / "clips" / entry.id, spec, camera, scene_factory, cfg.overwrite, advance)
+                generate_clip(clip_dir(root, entry.id), spec, camera, scene_factory, cfg.overwrite, advance)
         else:
             jobs = (
                 delayed(_one)(root, e, sp, cfg.synth.camera, cfg.synth.scene, bool(cfg.overwrite)) for e, sp in specs
@@ -78,7 +79,7 @@ def ensure_synthesized(dataset: DictConfig, synth: DictConfig) -> Path:
     """The dataset described by ``dataset`` (``out``, ``name``, ``seed``, ``splits``, ``categories``, ...: an
     app's ``default_data`` node) rendered with ``synth`` -- once: an existing one is returned as it is."""
     root = Path(dataset.out)
-    if not (root / "dataset.yaml").exists():
+    if not dataset_file(root).exists():
         synthesize(
             OmegaConf.create(
                 {

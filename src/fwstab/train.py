@@ -26,6 +26,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from fwstab.config import to_dataclass
+from fwstab.data.cache import clip_dir
 from fwstab.errors import InputError
 from fwstab.io.atomic import write_text_atomic
 from fwstab.training.checkpoint import build_network
@@ -119,7 +120,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         from fwstab.training.final_eval import evaluate_clips
 
         fe = evaluate_clips(
-            out / "checkpoints" / "last.ckpt", [root / "clips" / c for c in dm.split_ids["val"]], out / "final_eval"
+            out / "checkpoints" / "last.ckpt", [clip_dir(root, c) for c in dm.split_ids["val"]], out / "final_eval"
         )
         metrics["final_eval"] = fe
         for k, v in fe["mean"].items():

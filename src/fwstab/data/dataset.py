@@ -1,4 +1,5 @@
-"""A dataset folder (SPEC 3): ``dataset.yaml`` listing clips with split and category, ``clips/<id>/``."""
+"""A dataset folder (SPEC 3): ``dataset.yaml`` listing clips with split and category, ``clips/<id>/``
+(the layout: :mod:`fwstab.data.cache`)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from typing import Any
 
 import yaml
 
+from fwstab.data.cache import cache_dir, clip_dir, dataset_file
 from fwstab.data.clip import Clip
 from fwstab.errors import InputError
 
@@ -32,7 +34,7 @@ class Dataset:
     @classmethod
     def load(cls, root: str | os.PathLike[str]) -> Dataset:
         root = Path(root)
-        p = root / "dataset.yaml"
+        p = dataset_file(root)
         if not p.exists():
             raise InputError(p, "dataset.yaml not found (is this a dataset folder?)")
         try:
@@ -48,8 +50,8 @@ class Dataset:
             split = c.get("split", "train")
             if split not in SPLITS:
                 raise InputError(p, f"clip {c['id']!r}: unknown split {split!r} (use {', '.join(SPLITS)})")
-            if not (root / "clips" / str(c["id"])).is_dir():
-                raise InputError(root / "clips" / str(c["id"]), "clip listed in dataset.yaml is missing")
+            if not clip_dir(root, str(c["id"])).is_dir():
+                raise InputError(clip_dir(root, str(c["id"])), "clip listed in dataset.yaml is missing")
             entries.append(ClipEntry(str(c["id"]), split, str(c.get("category", "unknown"))))
         return cls(root, str(d.pop("name", root.name)), tuple(entries), d)
 
@@ -57,14 +59,14 @@ class Dataset:
         return [e.id for e in self.entries if split is None or e.split == split]
 
     def clip(self, clip_id: str) -> Clip:
-        return Clip.load(self.root / "clips" / clip_id)
+        return Clip.load(clip_dir(self.root, clip_id))
 
     def clips(self, split: str | None = None) -> list[Clip]:
         return [self.clip(i) for i in self.ids(split)]
 
     @property
     def cache_dir(self) -> Path:
-        return self.root / "cache"
+        return cache_dir(self.root)
 
 
 def write_dataset_yaml(root: str | os.PathLike[str], name: str, entries: list[ClipEntry], **info: Any) -> None:
@@ -72,4 +74,4 @@ def write_dataset_yaml(root: str | os.PathLike[str], name: str, entries: list[Cl
 
     d: dict[str, Any] = {"name": name, **info}
     d["clips"] = [{"id": e.id, "split": e.split, "category": e.category} for e in entries]
-    write_text_atomic(Path(root) / "dataset.yaml", yaml.safe_dump(d, sort_keys=False))
+    write_text_atomic(dataset_file(root), yaml.safe_dump(d, sort_keys=False))

@@ -10,10 +10,11 @@ For each clip, streaming its frames once:
 5. a second pass over the cached working-resolution flow: the gyro-predicted rotational flow (with the
    estimated offset) and foreground-motion removal, giving the foreground mask and the cleaned flow.
 
-Everything is written to ``<root>/cache/prepare-<key>/<clip id>/`` atomically (a temporary folder renamed
-at the end), where ``key`` hashes every parameter that changes the output (backend and its parameters,
-foreground method, resolutions, sync settings, cache format version). A clip is recomputed when its folder is
-missing or its source files (video, imu.csv, meta.yaml, frames.csv) changed size or modification time.
+Everything is written to ``<root>/cache/prepare-<key>/<clip id>/`` (the layout: :mod:`fwstab.data.cache`)
+atomically (a temporary folder renamed at the end), where ``key`` hashes every parameter that changes the
+output (backend and its parameters, foreground method, resolutions, sync settings, cache format version). A
+clip is recomputed when its folder is missing or its source files (video, imu.csv, meta.yaml, frames.csv)
+changed size or modification time.
 
 Stored per clip (``N`` frames; fields at ``store_size`` = ``(h, w)``; flow in pixels of that size, float16)::
 
@@ -111,10 +112,6 @@ def source_fingerprint(clip: Clip) -> dict[str, Any]:
             st = p.stat()
             out[name] = [st.st_size, st.st_mtime_ns]
     return out
-
-
-def prepared_dir(root: str | os.PathLike[str], key: str) -> Path:
-    return Path(root) / "cache" / f"prepare-{key}"
 
 
 def is_prepared(clip_out: Path, clip: Clip) -> bool:

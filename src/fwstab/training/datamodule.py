@@ -15,6 +15,7 @@ import lightning as L
 import torch
 from sklearn.model_selection import KFold
 
+from fwstab.data.cache import dataset_file, prepared_clip_dir
 from fwstab.data.dataset import Dataset
 from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel
@@ -62,8 +63,8 @@ class WindowDataModule(L.LightningDataModule):
         self.split_ids = self._split_ids()
         clips = [self.ds.clip(i) for ids in self.split_ids.values() for i in ids]
         if not clips:
-            raise InputError(self.root / "dataset.yaml", "no clips to train on")
-        info = read_prepare_info(self.cache / clips[0].id)
+            raise InputError(dataset_file(self.root), "no clips to train on")
+        info = read_prepare_info(prepared_clip_dir(self.cache, clips[0].id))
         self.flow_size = tuple(info["store_size"])
         self.frames_size = tuple(info["frames_size"])
         self.flow_camera: CameraModel = shared_camera(clips, self.flow_size, self.root)
@@ -85,7 +86,7 @@ class WindowDataModule(L.LightningDataModule):
         if split not in self._sets:
             windows = []
             for cid in self.split_ids[split]:
-                d = self.cache / cid
+                d = prepared_clip_dir(self.cache, cid)
                 if not (d / "source.yaml").exists():
                     raise InputError(d, "clip is not prepared (run python -m fwstab.prepare first)")
                 windows.append(ClipWindows(self.ds.clip(cid), PreparedClip(d), self.window_cfg))
