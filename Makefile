@@ -37,10 +37,10 @@ report: venv
 ## The same on the shared real clips (../shared/data/real: GoPro Karma, phone), imported into data/real first.
 REAL := ../shared/data/real
 report-real: venv
-	test -d data/real/clips/karma || $(BIN)/python -m fwstab.data.import import_format=telemetry \
+	test -d data/real/clips/karma || $(BIN)/python -m fwstab.data.import_app import_format=telemetry \
 	  video=$(REAL)/gopro-karma/karma.mp4 'lens={model: fisheye, fx: 300, fy: 300, cx: 426.5, cy: 239.5, dist: [0, 0, 0, 0]}' \
 	  out=data/real/clips/karma category=open_space
-	test -d data/real/clips/phone || $(BIN)/python -m fwstab.data.import import_format=csv imu=$(REAL)/phone-lhaippp/gyro.csv \
+	test -d data/real/clips/phone || $(BIN)/python -m fwstab.data.import_app import_format=csv imu=$(REAL)/phone-lhaippp/gyro.csv \
 	  video=$(REAL)/phone-lhaippp/video.mp4 import_format.frames=$(REAL)/phone-lhaippp/frames.csv \
 	  'lens={model: pinhole, fx: 573.85, fy: 575.04, cx: 406.01, cy: 309.01}' orientation=yxz out=data/real/clips/phone category=pan
 	$(BIN)/python -m fwstab.benchmark 'clips=[data/real/clips/karma,data/real/clips/phone]' \

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import importlib
 import json
 import subprocess
 import sys
@@ -18,17 +17,17 @@ from hydra.errors import ConfigCompositionException
 from hydra.utils import instantiate
 
 from _shared import shared_dir
+from fwstab.data import import_app
 from fwstab.data.clip import Clip, read_imu_csv
 from fwstab.data.importers import (
-    IMPORTERS,
-    import_csv,
-    import_deepfvs,
-    import_fwstab_log,
-    import_gcsv,
-    import_telemetry,
+    LOADERS,
+    import_recording,
+    load_csv,
     load_deepfvs,
+    load_fwstab_log,
     load_gcsv,
-    write_flight,
+    load_telemetry,
+    write_recording,
 )
 from fwstab.errors import InputError
 from fwstab.geometry.camera import WALKSNAIL_READOUT_S, FisheyeCamera, PinholeCamera
@@ -83,7 +82,7 @@ def names_file(err: pytest.ExceptionInfo, path) -> None:
 def test_import_gcsv_round_trip(rec):
     d, video, gcsv, imu = rec
     before = sha(video), sha(gcsv)
-    out = import_gcsv(gcsv, d / "clips" / "c1", video=video, lens=LENS, category="sky")
+    out = import_recording(load_gcsv, d / "clips" / "c1", imu=gcsv, video=video, lens=LENS, category="sky")
     assert (sha(video), sha(gcsv)) == before  # inputs untouched
     clip = Clip.load(out)
     m = clip.meta
@@ -120,7 +119,7 @@ def test_lens_profile_scaled_to_video_and_its_readout(rec):
 def test_import_fwstab_log_defaults_to_walksnail(rec):
     d, video, _, imu = rec
     log = write_fwstab_log(d / "raw.csv", imu)
-    out = import_fwstab_log(log, d / "c2", video=video)
+    out = import_recording(load_fwstab_log, d / "c2", imu=log, video=video)
     m = Clip.load(out).meta
     assert m.imu_orientation == "yXZ" and m.readout == pytest.approx(WALKSNAIL_READOUT_S)
     assert isinstance(m.camera, FisheyeCamera) and m.camera.width == W
@@ -133,7 +132,9 @@ def test_import_plain_csv_units(rec):
     p = d / "user.csv"
     data = np.c_[imu.t * 1000, np.degrees(imu.gyro)]
     np.savetxt(p, data, delimiter=",", header="time,gyro_x,gyro_y,gyro_z", comments="")
-    out = import_csv(p, d / "c3", video=video, lens=LENS, gyro_unit="deg/s", time_unit="ms", orientation="Xyz")
+    out = import_recording(
+        load_csv, d / "c3", imu=p, video=video, lens=LENS, gyro_unit="deg/s", time_unit="ms", orientation="Xyz"
+    )
     clip = Clip.load(out)
     raw = read_imu_csv(out / "imu.csv")
     np.testing.assert_allclose(raw.t, imu.t, atol=1e-9)
@@ -141,14 +142,14 @@ def test_import_plain_csv_units(rec):
     assert raw.accel is None and clip.meta.imu_orientation == "Xyz"
     assert clip.meta.extra["import"]["units"]["gyro"] == "deg/s"
     with pytest.raises(InputError, match="gyro_unit") as e:
-        import_csv(p, d / "c4", video=video, lens=LENS, gyro_unit="rpm")
+        import_recording(load_csv, d / "c4", imu=p, video=video, lens=LENS, gyro_unit="rpm")
     names_file(e, p)
 
 
 def test_import_telemetry_karma(tmp_path):
     karma = shared_dir("data", "real", "gopro-karma", "karma.mp4")
     lens = {"model": "fisheye", "fx": 300.0, "fy": 300.0, "cx": 426.5, "cy": 239.5, "dist": [0, 0, 0, 0]}
-    out = import_telemetry(karma, tmp_path / "karma", lens=lens)
+    out = import_recording(load_telemetry, tmp_path / "karma", video=karma, lens=lens)
     clip = Clip.load(out)
     assert clip.meta.fps == pytest.approx(29.97, abs=0.01) and clip.n_frames == 362
     assert clip.meta.imu_orientation == "YxZ"
@@ -165,11 +166,11 @@ def test_deepfvs_without_video_then_with_one(tmp_path):
     assert f.camera.fx == pytest.approx(1920 / 1.27) and f.readout == pytest.approx(0.01598)
     assert "ois.csv" in f.side_files
     with pytest.raises(InputError, match="needs its video") as e:
-        write_flight(f, tmp_path / "x")
+        write_recording(f, tmp_path / "x")
     names_file(e, folder)
     assert not (tmp_path / "x").exists()
     video = make_video(tmp_path / "v.mp4", n=588, fps=60, w=32, h=18)
-    out = import_deepfvs(folder, tmp_path / "dfvs", video=video)
+    out = import_recording(load_deepfvs, tmp_path / "dfvs", imu=folder, video=video)
     clip = Clip.load(out)
     ft = clip.frame_times()  # from frames.csv: the log's times, not the container's
     assert len(ft) == 588 and ft.t_start[3] - ft.t_start[2] == pytest.approx(0.0333, abs=1e-3)
@@ -178,11 +179,11 @@ def test_deepfvs_without_video_then_with_one(tmp_path):
     assert (out / "ois.csv").read_text().startswith("t,shift_x,shift_y,frame_id\n")
     # the gyro starts 4.6 ms after frame 0: inside the default tolerance (2 samples), not with none
     with pytest.raises(InputError, match="covers") as e:
-        import_deepfvs(folder, tmp_path / "strict", video=video, coverage_tolerance=0.0)
+        import_recording(load_deepfvs, tmp_path / "strict", imu=folder, video=video, coverage_tolerance=0.0)
     names_file(e, folder)
     short = make_video(tmp_path / "short.mp4", n=100, fps=60, w=32, h=18)
     with pytest.raises(InputError, match="588") as e:
-        import_deepfvs(folder, tmp_path / "short", video=short)
+        import_recording(load_deepfvs, tmp_path / "short", imu=folder, video=short)
     names_file(e, short)
 
 
@@ -191,33 +192,33 @@ def test_imu_not_covering_the_video(rec):
     d, video, _, _ = rec
     half = write_gcsv(d / "half.gcsv", synth_imu(0.0, 0.5), "XYZ", gscale=0.001)
     with pytest.raises(InputError, match=r"covers \[0\.000, 0\.49") as e:
-        import_gcsv(half, d / "c", video=video, lens=LENS)
+        import_recording(load_gcsv, d / "c", imu=half, video=video, lens=LENS)
     names_file(e, half)
     assert not (d / "c").exists()
     late = write_gcsv(d / "late.gcsv", synth_imu(-0.05, 1.1), "XYZ", gscale=0.001)
     with pytest.raises(InputError, match="covers") as e:  # a time offset moves the video off the log
-        import_gcsv(late, d / "c", video=video, lens=LENS, time_offset=0.5)
+        import_recording(load_gcsv, d / "c", imu=late, video=video, lens=LENS, time_offset=0.5)
     names_file(e, late)
 
 
 def test_missing_lens_video_and_files(rec):
     d, video, gcsv, _ = rec
     with pytest.raises(InputError, match="lens is needed") as e:
-        import_gcsv(gcsv, d / "c", video=video)
+        import_recording(load_gcsv, d / "c", imu=gcsv, video=video)
     names_file(e, video)
     with pytest.raises(InputError, match="needs its video") as e:
-        import_gcsv(gcsv, d / "c", lens=LENS)
+        import_recording(load_gcsv, d / "c", imu=gcsv, lens=LENS)
     names_file(e, gcsv)
     with pytest.raises(InputError, match="not found") as e:
-        import_gcsv(d / "nope.gcsv", d / "c", video=video, lens=LENS)
+        import_recording(load_gcsv, d / "c", imu=d / "nope.gcsv", video=video, lens=LENS)
     names_file(e, d / "nope.gcsv")
     with pytest.raises(InputError, match="not found") as e:
-        import_gcsv(gcsv, d / "c", video=d / "nope.mp4", lens=LENS)
+        import_recording(load_gcsv, d / "c", imu=gcsv, video=d / "nope.mp4", lens=LENS)
     names_file(e, d / "nope.mp4")
     with pytest.raises(InputError, match="needs imu"):
-        import_gcsv(None, d / "c", video=video, lens=LENS)
+        import_recording(load_gcsv, d / "c", imu=None, video=video, lens=LENS)
     with pytest.raises(InputError, match="unknown camera keys"):
-        import_gcsv(gcsv, d / "c", video=video, lens={**LENS, "focal": 3})
+        import_recording(load_gcsv, d / "c", imu=gcsv, video=video, lens={**LENS, "focal": 3})
 
 
 @pytest.mark.parametrize(
@@ -235,28 +236,28 @@ def test_bad_imu_rows_name_the_file(rec, rows, match):
     p = d / "bad.csv"
     p.write_text(rows)
     with pytest.raises(InputError, match=match) as e:
-        import_csv(p, d / "c", video=video, lens=LENS)
+        import_recording(load_csv, d / "c", imu=p, video=video, lens=LENS)
     names_file(e, p)
 
 
 def test_unknown_orientation_names_the_file(rec):
     d, video, gcsv, imu = rec
     with pytest.raises(InputError, match="orientation") as e:
-        import_gcsv(gcsv, d / "c", video=video, lens=LENS, orientation="XYY")
+        import_recording(load_gcsv, d / "c", imu=gcsv, video=video, lens=LENS, orientation="XYY")
     names_file(e, gcsv)
     p = write_fwstab_log(d / "raw.csv", imu)
     with pytest.raises(InputError, match="orientation") as e:
-        import_fwstab_log(p, d / "c", video=video, orientation="abc")
+        import_recording(load_fwstab_log, d / "c", imu=p, video=video, orientation="abc")
     names_file(e, p)
 
 
 def test_existing_output_needs_overwrite(rec):
     d, video, gcsv, _ = rec
-    out = import_gcsv(gcsv, d / "c", video=video, lens=LENS)
+    out = import_recording(load_gcsv, d / "c", imu=gcsv, video=video, lens=LENS)
     with pytest.raises(InputError, match="exists") as e:
-        import_gcsv(gcsv, out, video=video, lens=LENS)
+        import_recording(load_gcsv, out, imu=gcsv, video=video, lens=LENS)
     names_file(e, out)
-    import_gcsv(gcsv, out, video=video, lens=LENS, overwrite=True, category="pan")
+    import_recording(load_gcsv, out, imu=gcsv, video=video, lens=LENS, overwrite=True, category="pan")
     assert Clip.load(out).meta.category == "pan"
 
 
@@ -266,11 +267,11 @@ def _compose(overrides: list[str]):
         return compose("import", overrides=overrides)
 
 
-@pytest.mark.parametrize("fmt", sorted(IMPORTERS))
+@pytest.mark.parametrize("fmt", sorted(LOADERS))
 def test_every_format_config_instantiates(fmt):
     cfg = _compose([f"import_format={fmt}", "out=x"])
     fn = instantiate(cfg.import_format)
-    assert isinstance(fn, functools.partial) and fn.func is IMPORTERS[fmt]
+    assert isinstance(fn, functools.partial) and fn.func is LOADERS[fmt]
 
 
 def test_config_typos_are_refused():
@@ -284,7 +285,6 @@ def test_config_typos_are_refused():
 
 def test_run_import_in_process(rec):
     d, video, gcsv, _ = rec
-    app = importlib.import_module("fwstab.data.import")
     cfg = _compose(
         [
             "import_format=gcsv",
@@ -295,20 +295,21 @@ def test_run_import_in_process(rec):
             "category=roll",
         ]
     )
-    out = app.run_import(cfg)
+    out = import_app.run_import(cfg)
     meta = yaml.safe_load((out / "meta.yaml").read_text())
     assert meta["category"] == "roll" and meta["camera"]["fx"] == 50.0
     with pytest.raises(InputError, match="out="):
-        app.run_import(_compose([f"imu={gcsv}"]))
+        import_app.run_import(_compose([f"imu={gcsv}"]))
 
 
-def test_cli_error_is_one_line(rec):
+@pytest.mark.parametrize("module", ["fwstab.data.import_app", "fwstab.data.import"])  # the app, its old name
+def test_cli_error_is_one_line(rec, module):
     d, video, gcsv, _ = rec
     r = subprocess.run(
         [
             sys.executable,
             "-m",
-            "fwstab.data.import",
+            module,
             "import_format=gcsv",
             f"imu={gcsv}",
             f"video={video}",

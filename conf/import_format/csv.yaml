@@ -1,5 +1,5 @@
 # A plain table t,gx,gy,gz[,ax,ay,az] (imu=<file>; header row optional) in the units below.
-_target_: fwstab.data.importers.import_csv
+_target_: fwstab.data.importers.load_csv
 _partial_: true
 _convert_: all
 gyro_unit: rad/s        # rad/s | deg/s

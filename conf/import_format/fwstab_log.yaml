@@ -1,5 +1,5 @@
 # The paper's raw IMU log (imu=<file>): a .gcsv, or a table of counts (see fwstab.io.fwstab_log).
-_target_: fwstab.data.importers.import_fwstab_log
+_target_: fwstab.data.importers.load_fwstab_log
 _partial_: true
 _convert_: all
 columns: [t, gx, gy, gz, ax, ay, az]  # order of a headerless table ("-" skips a column)

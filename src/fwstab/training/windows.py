@@ -15,7 +15,9 @@ A window of ``T`` steps starting at frame ``s`` holds, for each step ``t`` (fram
 - synthetic clips also carry ``q_intended`` ``(T + 1, 4)`` (same reference) and ``has_gt = 1``.
 
 ``imu`` is scaled for the network by the module, not here. The window needs frames ``s .. s + T`` (the flow
-of the last step reaches frame ``s + T``).
+of the last step reaches frame ``s + T``). Windows are built from a prepared clip
+(:class:`~fwstab.motion.prepare.PreparedClip`), hence they live above ``motion``, here; the model method
+uses the same windows for inference.
 """
 
 from __future__ import annotations

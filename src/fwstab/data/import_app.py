@@ -1,0 +1,62 @@
+"""``python -m fwstab.data.import_app``: import one recording (video + IMU log) as a clip folder (SPEC 3).
+
+Examples::
+
+    python -m fwstab.data.import_app import_format=gcsv imu=flight.gcsv video=flight.mp4 lens=lens.json \
+        out=data/flights/clips/flight-001
+    python -m fwstab.data.import_app import_format=telemetry video=../shared/data/real/gopro-karma/karma.mp4 \
+        'lens={model: fisheye, fx: 300, fy: 300, cx: 426.5, cy: 239.5, dist: [0, 0, 0, 0]}' out=clips/karma
+    python -m fwstab.data.import_app import_format=csv imu=gyro.csv import_format.gyro_unit=deg/s video=v.mp4 ...
+
+The format group (``conf/import_format/``) names the loader (``_target_``, a ``load_<fmt>`` of
+:mod:`fwstab.data.importers`, partially applied with the format's own options); the common options are in
+``conf/import.yaml`` and go to :func:`~fwstab.data.importers.import_recording`. Unknown keys are refused.
+Config and input errors are one line on stderr, exit status 2 (:mod:`fwstab.utils.app`).
+``python -m fwstab.data.import`` is the same command under its older name.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from hydra.utils import instantiate
+from omegaconf import DictConfig, ListConfig, OmegaConf
+
+from fwstab.data.importers import import_recording
+from fwstab.errors import InputError
+from fwstab.utils.app import hydra_app
+
+#: the keys of ``conf/import.yaml`` passed on to :func:`import_recording`
+COMMON_KEYS = (
+    "imu",
+    "video",
+    "lens",
+    "orientation",
+    "readout",
+    "time_offset",
+    "category",
+    "licence",
+    "overwrite",
+    "coverage_tolerance",
+)
+
+
+def run_import(cfg: DictConfig) -> Path:
+    """Import the recording described by ``cfg`` (see ``conf/import.yaml``); returns the clip folder."""
+    if OmegaConf.is_missing(cfg, "out"):
+        raise InputError(None, "out=<clip folder to write> is required")
+    load = instantiate(cfg.import_format)
+    kwargs = {}
+    for k in COMMON_KEYS:
+        v = cfg[k]
+        kwargs[k] = OmegaConf.to_container(v, resolve=True) if isinstance(v, (DictConfig, ListConfig)) else v
+    out = import_recording(load, str(cfg.out), **kwargs)
+    print(f"wrote clip {out}")
+    return Path(out)
+
+
+main = hydra_app("import")(run_import)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,61 @@
+"""Importers: recordings in other formats -> a clip folder in the SPEC 3 layout.
+
+One core and one loader per format:
+
+- ``load_<fmt>(imu, video, lens, orientation, readout, time_offset, **format options) -> Recording`` parses
+  and resolves everything (IMU in SI units and raw IMU axes, the IMU-to-camera orientation string, camera,
+  readout, frame times, source) and writes nothing;
+- :func:`import_recording` ``(load, out, *, imu=..., video=..., ..., overwrite, category, licence,
+  coverage_tolerance, **format options)`` runs a loader and writes the clip (:func:`write_recording`).
+
+Formats (:data:`LOADERS`; ``conf/import_format/<fmt>.yaml`` names the loader and binds its options):
+``gcsv`` (Gyroflow), ``telemetry`` (anything telemetry-parser reads, e.g. GoPro GPMF in the MP4),
+``deepfvs`` (the DeepFVS dataset layout), ``fwstab_log`` (the paper's raw counts log), ``csv`` (a plain table
+``t,gx,gy,gz[,ax,ay,az]`` with configurable units).
+
+Modules: :mod:`~fwstab.data.importers.core` (the :class:`Recording`, the shared resolution rules, writing),
+:mod:`~fwstab.data.importers.loaders` (the formats with a known layout),
+:mod:`~fwstab.data.importers.plain_csv` (the ``csv`` format). The command line is
+:mod:`fwstab.data.import_app`.
+"""
+
+from fwstab.data.importers.core import (
+    LensSpec,
+    Loader,
+    Recording,
+    check_coverage,
+    import_recording,
+    resolve_lens,
+    video_frame_span,
+    write_recording,
+)
+from fwstab.data.importers.loaders import load_deepfvs, load_fwstab_log, load_gcsv, load_telemetry
+from fwstab.data.importers.plain_csv import load_csv, read_frame_times_csv, read_plain_csv
+
+#: format name (``import_format=<name>``) -> its loader
+LOADERS: dict[str, Loader] = {
+    "gcsv": load_gcsv,
+    "telemetry": load_telemetry,
+    "deepfvs": load_deepfvs,
+    "fwstab_log": load_fwstab_log,
+    "csv": load_csv,
+}
+
+__all__ = [
+    "LOADERS",
+    "LensSpec",
+    "Loader",
+    "Recording",
+    "check_coverage",
+    "import_recording",
+    "load_csv",
+    "load_deepfvs",
+    "load_fwstab_log",
+    "load_gcsv",
+    "load_telemetry",
+    "read_frame_times_csv",
+    "read_plain_csv",
+    "resolve_lens",
+    "video_frame_span",
+    "write_recording",
+]
