@@ -13,10 +13,10 @@ import pytest
 import torch
 import yaml
 
+from fwstab.data import cache as layout
 from fwstab.data.clip import (
     Clip,
     ClipMeta,
-    FrameTimes,
     read_frames_csv,
     read_meta,
     write_clip,
@@ -30,6 +30,7 @@ from fwstab.geometry.quaternion import quat_angle_between, quat_exp
 from fwstab.imu.axes import apply_orientation
 from fwstab.imu.data import ImuData
 from fwstab.io.atomic import atomic_dir, atomic_file, write_text_atomic
+from fwstab.io.frames import FrameTimes
 from fwstab.io.video import VideoWriter
 
 W, H, N_FRAMES, FPS = 32, 24, 12, 30.0
@@ -451,6 +452,24 @@ def test_dataset_round_trip_and_errors(clip_dir):
         Dataset.load(root)
 
 
+def test_dataset_layout_in_one_place(tmp_path):
+    root = tmp_path / "ds"
+    assert layout.dataset_file(root) == root / "dataset.yaml"
+    assert layout.clip_dir(root, "c1") == root / "clips" / "c1" and layout.clips_dir(root) == root / "clips"
+    prep = layout.prepared_dir(root, "abc123")
+    assert prep == root / "cache" / "prepare-abc123" and layout.prepared_clip_dir(prep, "c1") == prep / "c1"
+    assert layout.dataset_root_of(layout.clip_dir(root, "c1")) == root
+    assert layout.dataset_root_of(tmp_path / "single" / "c1") is None  # a clip outside a dataset
+    assert layout.prepared_files(layout.clip_dir(root, "c1"), "sync.yaml") == []
+    for key in ("k2", "k1"):
+        (layout.prepared_dir(root, key) / "c1").mkdir(parents=True)
+        (layout.prepared_dir(root, key) / "c1" / "sync.yaml").write_text("offset: 0.0\n")
+    (layout.prepared_dir(root, "k1") / "c2").mkdir()
+    found = layout.prepared_files(layout.clip_dir(root, "c1"), "sync.yaml")
+    assert found == [layout.prepared_dir(root, k) / "c1" / "sync.yaml" for k in ("k1", "k2")]
+    assert layout.prepared_files(tmp_path / "single" / "c1", "sync.yaml") == []
+
+
 def test_ground_truth(clip_dir):
     out = clip_dir[0]
     (out / "gt").mkdir()
@@ -466,3 +485,13 @@ def test_ground_truth(clip_dir):
     (out / "gt" / "trajectory.npz").unlink()
     with pytest.raises(InputError, match="clip has no ground truth"):
         clip.gt()
+
+
+def test_data_imports_no_higher_layer():
+    """``data`` (clips, datasets, importers) sits below ``motion`` and ``training``."""
+    from test_io_readers import fwstab_modules_imported_by
+
+    # data.import is the app's old name (a keyword, not importable by name); data.windows a temporary shim
+    loaded = fwstab_modules_imported_by("fwstab.data", "fwstab.data.import", "fwstab.data.windows")
+    assert "fwstab.data.importers.core" in loaded
+    assert not {m for m in loaded if m.startswith(("fwstab.motion", "fwstab.training", "fwstab.smoothing"))}

@@ -1,9 +1,9 @@
-"""The dataset layout: clips, datasets, importers' entry point."""
+"""The dataset layout (SPEC 3): clips and datasets; where everything lives is :mod:`fwstab.data.cache`, the
+importers are :mod:`fwstab.data.importers` (command line: :mod:`fwstab.data.import_app`)."""
 
 from fwstab.data.clip import (
     Clip,
     ClipMeta,
-    FrameTimes,
     GroundTruth,
     read_frames_csv,
     read_imu_csv,
@@ -20,7 +20,6 @@ __all__ = [
     "ClipEntry",
     "ClipMeta",
     "Dataset",
-    "FrameTimes",
     "GroundTruth",
     "read_frames_csv",
     "read_imu_csv",

@@ -10,10 +10,11 @@ For each clip, streaming its frames once:
 5. a second pass over the cached working-resolution flow: the gyro-predicted rotational flow (with the
    estimated offset) and foreground-motion removal, giving the foreground mask and the cleaned flow.
 
-Everything is written to ``<root>/cache/prepare-<key>/<clip id>/`` atomically (a temporary folder renamed
-at the end), where ``key`` hashes every parameter that changes the output (backend and its parameters,
-foreground method, resolutions, sync settings, cache format version). A clip is recomputed when its folder is
-missing or its source files (video, imu.csv, meta.yaml, frames.csv) changed size or modification time.
+Everything is written to ``<root>/cache/prepare-<key>/<clip id>/`` (the layout: :mod:`fwstab.data.cache`)
+atomically (a temporary folder renamed at the end), where ``key`` hashes every parameter that changes the
+output (backend and its parameters, foreground method, resolutions, sync settings, cache format version). A
+clip is recomputed when its folder is missing or its source files (video, imu.csv, meta.yaml, frames.csv)
+changed size or modification time.
 
 Stored per clip (``N`` frames; fields at ``store_size`` = ``(h, w)``; flow in pixels of that size, float16)::
 
@@ -39,6 +40,7 @@ import cv2
 import numpy as np
 import yaml
 
+from fwstab.data.cache import prepared_dir  # noqa: F401  TEMPORARY: smoothing/model.py imports it from here
 from fwstab.data.clip import Clip
 from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel
@@ -113,10 +115,6 @@ def source_fingerprint(clip: Clip) -> dict[str, Any]:
     return out
 
 
-def prepared_dir(root: str | os.PathLike[str], key: str) -> Path:
-    return Path(root) / "cache" / f"prepare-{key}"
-
-
 def is_prepared(clip_out: Path, clip: Clip) -> bool:
     p = clip_out / "source.yaml"
     if not p.exists():
@@ -147,7 +145,7 @@ class PrepareResult:
     skipped: bool = False
 
 
-def _frame_pairs_times(clip: Clip, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def frame_pair_times(clip: Clip, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Read-out times of the rows the flow rotations of the first ``len(rows)`` frame pairs rest on."""
     ft = clip.frame_times().t_start
     ro = clip.meta.readout
@@ -161,7 +159,7 @@ def run_sync(clip: Clip, rotvec: np.ndarray, rows: np.ndarray, cfg: SyncConfig) 
         return None, "sync disabled"
     if not clip.has_imu:
         return None, "sync skipped: the clip has no IMU (imu.csv)"
-    s_a, s_b = _frame_pairs_times(clip, rows)
+    s_a, s_b = frame_pair_times(clip, rows)
     kw = dict(search=tuple(cfg.search_s), coarse_step=cfg.coarse_step_s)
     try:
         if cfg.orientations:
