@@ -40,7 +40,6 @@ import cv2
 import numpy as np
 import yaml
 
-from fwstab.data.cache import prepared_dir  # noqa: F401  TEMPORARY: smoothing/model.py imports it from here
 from fwstab.data.clip import Clip
 from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel
