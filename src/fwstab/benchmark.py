@@ -42,6 +42,7 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
+from fwstab.data.cache import cache_dir, clip_dir, dataset_file, dataset_root_of, prepared_files
 from fwstab.errors import FwstabError, InputError
 from fwstab.io.atomic import write_text_atomic
 from fwstab.utils.app import compose_config, hydra_app
@@ -59,7 +60,7 @@ def default_dataset(cfg: DictConfig) -> Path:
     from fwstab.synthesize import ensure_synthesized
 
     root = Path(cfg.default_data.out)
-    if not (root / "dataset.yaml").exists() and int(cfg.num_shards) > 1:
+    if not (dataset_file(root)).exists() and int(cfg.num_shards) > 1:
         raise InputError(root, "the default dataset does not exist yet: run once without shards first")
     return ensure_synthesized(cfg.default_data, cfg.synth)
 
@@ -86,7 +87,7 @@ def benchmark_clips(cfg: DictConfig) -> list[tuple[Path, str]]:
     ds = Dataset.load(root)
     entries = [e for e in ds.entries if cfg.split in (None, "all") or e.split == cfg.split]
     if not entries:
-        raise InputError(root / "dataset.yaml", f"no clips in split {cfg.split!r}")
+        raise InputError(dataset_file(root), f"no clips in split {cfg.split!r}")
     mine = [e.id for i, e in enumerate(entries) if i % int(cfg.num_shards) == int(cfg.shard)]
     if cfg.prepare and mine:
         from fwstab.prepare import prepare_dataset
@@ -95,7 +96,7 @@ def benchmark_clips(cfg: DictConfig) -> list[tuple[Path, str]]:
             prepare_dataset(root, cfg.motion, mine, int(cfg.workers))
         except FwstabError as err:  # the failing clips' runs report their own errors; the others go on
             print(f"prepare: {err}", flush=True)
-    return [(root / "clips" / e.id, e.category or "unknown") for e in entries]
+    return [(clip_dir(root, e.id), e.category or "unknown") for e in entries]
 
 
 # ------------------------------------------------------------------------------------------ models
@@ -166,9 +167,10 @@ def run_key(
     sync results for it (the IMU offset the methods use), the checkpoint, the resolved stabilize config of
     the method (conf/ defaults included), the metric settings and :data:`RESULTS_VERSION`."""
     parts: list[Any] = [RESULTS_VERSION, _files(clip), method]
-    if clip.parent.name == "clips":
-        cache = clip.parent.parent / "cache"
-        parts.append(sorted(_stat_key(p, cache) for p in cache.glob(f"prepare-*/{clip.name}/sync.yaml")))
+    root = dataset_root_of(clip)
+    if root is not None:
+        cache = cache_dir(root)
+        parts.append(sorted(_stat_key(p, cache) for p in prepared_files(clip, "sync.yaml")))
     if checkpoint:
         parts.append(_stat_key(Path(checkpoint), Path(checkpoint).parent))
     over = [f"method={method}"] if not method.startswith(MODEL_PREFIX) else []

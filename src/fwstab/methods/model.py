@@ -26,12 +26,13 @@ import torch
 from hydra.utils import instantiate
 
 from fwstab.config import to_dataclass
+from fwstab.data.cache import dataset_root_of, prepared_clip_dir, prepared_dir
 from fwstab.data.clip import Clip
-from fwstab.data.windows import ClipWindows, WindowConfig
 from fwstab.methods.contract import Method, PlanContext, WarpPlan
-from fwstab.motion.prepare import PrepareConfig, PreparedClip, cache_key, is_prepared, prepare_clip, prepared_dir
+from fwstab.motion.prepare import PrepareConfig, PreparedClip, cache_key, is_prepared, prepare_clip
 from fwstab.smoothing.base import qmul
 from fwstab.training.checkpoint import load_network
+from fwstab.training.windows import ClipWindows, WindowConfig
 
 
 def _window_weights(T: int) -> np.ndarray:
@@ -56,8 +57,9 @@ class ModelMethod(Method):
         flow, fg = instantiate(m["flow"]), instantiate(m["foreground"])
         pcfg = to_dataclass(PrepareConfig, m["prepare"], "checkpoint motion.prepare")
         key, _ = cache_key(flow, fg, pcfg)
-        if clip.dir.parent.name == "clips":
-            d = prepared_dir(clip.dir.parent.parent, key) / clip.id
+        root = dataset_root_of(clip.dir)
+        if root is not None:
+            d = prepared_clip_dir(prepared_dir(root, key), clip.id)
         else:
             self._tmp = tempfile.TemporaryDirectory(prefix="fwstab-model-")
             d = Path(self._tmp.name) / clip.id

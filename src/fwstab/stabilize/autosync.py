@@ -1,12 +1,12 @@
 """The IMU time offset a stabilization uses when none is given (``sync=auto``).
 
-A synthetic or freshly imported clip has ``meta.time_offset = 0`` although its IMU is off by up to hundreds
-of milliseconds; warping with that path would add shake instead of removing it. So, unless ``time_offset=``
-is given or ``sync=meta``, the offset comes from (in order): the prepare cache's sync result for this clip
-(``<root>/cache/prepare-*/<id>/sync.yaml``, the newest), else a sync run now (DIS flow at 320 px wide,
-:mod:`fwstab.motion.sync`) over the first ``window_s`` seconds of the video (the flow of a 1080p frame pair
-costs about as much as its warp and encode; one constant offset needs a few seconds of motion, not all of
-a long flight). A result below ``min_confidence`` is reported and not used.
+A synthetic or freshly imported clip has ``meta.time_offset = 0`` although its IMU is off by up to hundreds of
+milliseconds; warping with that path would add shake instead of removing it. So, unless ``time_offset=`` is
+given or ``sync=meta``, the offset comes from (in order): the prepare cache's sync result for this clip
+(``<root>/cache/prepare-*/<id>/sync.yaml``, the newest; :mod:`fwstab.data.cache`), else a sync run now (DIS
+flow at 320 px wide, :mod:`fwstab.motion.sync`) over the first ``window_s`` seconds of the video (the flow of
+a 1080p frame pair costs about as much as its warp and encode; one constant offset needs a few seconds of
+motion, not all of a long flight). A result below ``min_confidence`` is reported and not used.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from dataclasses import replace
 
 import yaml
 
+from fwstab.data.cache import dataset_root_of, prepared_files
 from fwstab.data.source import Source
 from fwstab.errors import InputError
 from fwstab.motion.flow.dis import DISFlow
@@ -25,9 +26,9 @@ from fwstab.motion.sync import estimate_offset
 
 def cached_offset(src: Source) -> tuple[float, float] | None:
     d = src.clip.dir
-    if d.parent.name != "clips":
+    if dataset_root_of(d) is None:
         return None
-    found = sorted(d.parent.parent.glob(f"cache/prepare-*/{d.name}/sync.yaml"), key=lambda p: p.stat().st_mtime)
+    found = sorted(prepared_files(d, "sync.yaml"), key=lambda p: p.stat().st_mtime)
     for p in reversed(found):
         s = yaml.safe_load(p.read_text()) or {}
         if "offset" in s and s.get("orientation", src.clip.meta.imu_orientation) == src.clip.meta.imu_orientation:
