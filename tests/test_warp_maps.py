@@ -10,8 +10,8 @@ import pytest
 import torch
 
 from fwstab.geometry.camera import WALKSNAIL_AVATAR_PRO, PinholeCamera
-from fwstab.geometry.quaternion import quat_from_euler
-from fwstab.warp.core import output_K, output_to_source
+from fwstab.geometry.quaternion import quat_from_euler, quat_to_matrix
+from fwstab.warp.core import interp_rows, output_K, output_rays, output_to_source
 from fwstab.warp.maps import (
     auto_sparse,
     auto_step,
@@ -22,7 +22,6 @@ from fwstab.warp.maps import (
     lagrange_matrix,
     maps_from_coarse,
     remap_maps,
-    source_points,
     warp_bgr,
     warp_torch,
     warp_yuv420,
@@ -51,7 +50,19 @@ def _rotation(n_rows: int = 17, scale: float = 1.0, seed: int = 0):
 
 def _exact(p: np.ndarray, K, qv, qr, camera) -> np.ndarray:
     """The converged per-pixel map (12 steps, secant) at pixels ``p (N, 2)``."""
-    return source_points(p, K, qv, qr[None], camera, 12, secant=True)[0].numpy()
+    return output_to_source(p, K, qv, qr, camera, 12, secant=True, extrapolate_rows=True).numpy()
+
+
+def _reference(p, K, qv, qr, camera, iterations=3):
+    """The output->source map written with 3x3 matrix products (the textbook form, rows held beyond the
+    sensor): what the element-wise :func:`output_to_source` must reproduce."""
+    d = (quat_to_matrix(qv).unsqueeze(-3) @ output_rays(p, K).unsqueeze(-1)).squeeze(-1)
+    y = torch.full_like(p[..., 1], (camera.height - 1) / 2.0)
+    for _ in range(iterations):
+        Rr = quat_to_matrix(interp_rows(qr, y, camera.height))
+        src = camera.project((Rr.transpose(-1, -2) @ d.unsqueeze(-1)).squeeze(-1))
+        y = src[..., 1]
+    return src
 
 
 def _inside(src: np.ndarray, w: int, h: int) -> np.ndarray:
@@ -59,19 +70,45 @@ def _inside(src: np.ndarray, w: int, h: int) -> np.ndarray:
 
 
 @pytest.mark.parametrize("camera", [CAM, PIN], ids=["fisheye", "pinhole"])
-def test_source_points_matches_core(camera):
+def test_output_to_source_matches_the_matrix_form(camera):
+    """One implementation serves the losses (rows held beyond the sensor, differentiable) and the grids and
+    zoom (rows extrapolated): it agrees with the 3x3-matrix form to 1e-9 px, values and gradients, for any
+    quaternion sign and broadcast layout, and the extrapolated variant agrees wherever the rows are on the
+    sensor."""
     qv, qr = _rotation()
     qv = torch.stack([qv, qv]) * torch.tensor([[1.0], [-1.0]], dtype=torch.float64)  # sign must not matter
     qr = torch.stack([qr, -qr])
     K = output_K(camera, torch.tensor([1.0, 1.2], dtype=torch.float64))
     g = torch.Generator().manual_seed(1)
     p = torch.rand(500, 2, generator=g, dtype=torch.float64) * torch.tensor([camera.width, camera.height])
-    fast = source_points(p, K, qv, qr, camera)
-    ref = output_to_source(p.expand(2, -1, -1), K, qv, qr, camera)
+    qv_g, qr_g = qv.clone().requires_grad_(True), qr.clone().requires_grad_(True)
+    fast = output_to_source(p, K, qv_g, qr_g, camera)
+    ref = _reference(p.expand(2, -1, -1), K, qv, qr, camera)
     assert fast.shape == (2, 500, 2)
-    inside = torch.as_tensor(_inside(ref.numpy(), camera.width, camera.height))  # outside: rows extrapolated
+    assert (fast - ref).abs().max().item() < 1e-9
+    gv, gr = torch.autograd.grad(fast.sin().sum(), (qv_g, qr_g))
+    qv_r, qr_r = qv.clone().requires_grad_(True), qr.clone().requires_grad_(True)
+    rv, rr = torch.autograd.grad(_reference(p.expand(2, -1, -1), K, qv_r, qr_r, camera).sin().sum(), (qv_r, qr_r))
+    assert (gv - rv).abs().max().item() < 1e-9 * rv.abs().max().item()
+    assert (gr - rr).abs().max().item() < 1e-9 * rr.abs().max().item()
+    # broadcasting: per-frame calls and a shared K / expanded points give the same points
+    one = output_to_source(p, K[1], qv[1], qr[1], camera)
+    assert one.shape == (500, 2) and torch.equal(one, fast[1].detach())
+    lead = output_to_source(p.expand(3, 2, -1, -1), K, qv, qr, camera)
+    assert lead.shape == (3, 2, 500, 2) and torch.equal(lead[2], fast.detach())
+    # rows extrapolated beyond the sensor (the grids' choice): the same points where the rows are on it
+    ext = output_to_source(p, K, qv, qr, camera, extrapolate_rows=True)
+    inside = torch.as_tensor(_inside(ref.numpy(), camera.width, camera.height))
     assert inside.float().mean() > 0.8
-    assert (fast - ref).abs().max(-1).values[inside].max().item() < 1e-3
+    assert (ext - ref).abs().max(-1).values[inside].max().item() < 1e-3
+    # float32 on request; the grids' nodes are exactly output_to_source at the nodes
+    assert output_to_source(p, K, qv, qr, camera, dtype=torch.float32).dtype == torch.float32
+    pts = coarse_points(camera.width, camera.height, 16)
+    nodes = coarse_source_map(
+        camera, K[0], qv[0], qr[0], camera.width, camera.height, 16, two_level=False, dtype=torch.float64
+    )
+    direct = output_to_source(pts.reshape(-1, 2), K[0], qv[0], qr[0], camera, extrapolate_rows=True)
+    assert np.array_equal(nodes[0], direct.reshape(pts.shape).to(torch.float32).numpy())
 
 
 def test_auto_step():

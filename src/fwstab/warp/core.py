@@ -1,14 +1,16 @@
-"""The stabilizing warp's geometry (SPEC 5.8), as pure differentiable torch functions.
+"""The stabilizing warp's geometry (SPEC 5.8), as torch functions.
 
 Conventions: orientations are camera-to-world unit quaternions ``(w, x, y, z)``; the *real* camera of a
 frame is given per row, ``q_rows (..., R, 4)`` for ``R`` rows spread evenly from the top (row 0) to the
 bottom (row ``H - 1``) of the source image (``R = 1``: global shutter); the *virtual* (stabilized) camera is
 one orientation per frame ``q_virtual (..., 4)``. The output image is a pinhole view with matrix ``K_out``
-(``(..., 3, 3)``; see :func:`output_K`); the source image is seen through the clip's lens model.
+(``(..., 3, 3)``; see :func:`output_K`); the source image is seen through the clip's lens model. Pixels as
+OpenCV: the centre of the top-left pixel is ``(0, 0)``.
 
 - :func:`output_to_source`: output pixel ``p`` -> ray ``K_out^-1 p`` -> world by the virtual orientation ->
   the real camera at the row where that ray lands, found by fixed-point iteration from the middle row ->
-  source pixel through the lens. This is the map ``cv2.remap`` / ``grid_sample`` need.
+  source pixel through the lens. The one implementation of that map: the coarse maps
+  (:mod:`fwstab.warp.maps`), the zoom's crop test, the losses and the torch warp all call it.
 - :func:`source_to_output`: the inverse, closed form (a source pixel knows its own row).
 
 Rows between the given ones are interpolated linearly in quaternion space and renormalised (rows are
@@ -17,6 +19,9 @@ tens of microseconds apart; the error is far below 1e-6 rad). All functions broa
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
 import torch
 
 from fwstab.geometry.camera import CameraModel
@@ -80,26 +85,116 @@ def output_rays(p_out: Tensor, K_out: Tensor) -> Tensor:
     return ray / ray.norm(dim=-1, keepdim=True)
 
 
+def _continuous(q: Tensor) -> Tensor:
+    """Flip signs along the rows so neighbouring quaternions are in the same hemisphere."""
+    sign = torch.cumprod(torch.where((q[..., 1:, :] * q[..., :-1, :]).sum(-1) < 0, -1.0, 1.0), dim=-1)
+    return torch.cat([q[..., :1, :], q[..., 1:, :] * sign[..., None].to(q.dtype)], dim=-2)
+
+
+def _lerp(a: Tensor, b: Tensor, t: Tensor) -> Tensor:
+    return a + t * (b - a)
+
+
 def output_to_source(
-    p_out: Tensor,
-    K_out: Tensor,
-    q_virtual: Tensor,
-    q_rows: Tensor,
+    p_out: Tensor | np.ndarray,
+    K_out: Tensor | np.ndarray,
+    q_virtual: Tensor | np.ndarray,
+    q_rows: Tensor | np.ndarray,
     camera: CameraModel,
     iterations: int = 3,
+    *,
+    rows0: Tensor | None = None,
+    secant: bool = False,
+    extrapolate_rows: bool = False,
+    dtype: torch.dtype | None = None,
 ) -> Tensor:
-    """Source pixels ``(..., N, 2)`` sampled by output pixels ``p_out (..., N, 2)``.
+    """Source pixels ``(..., N, 2)`` sampled by output pixels ``p_out (..., N, 2)`` (differentiable).
 
-    The row is found by fixed-point iteration ``y <- project(R(q_real(y))^T d).y`` from the middle row;
-    for rolling-shutter skews of a few pixels 3 iterations converge to ~1e-4 px.
+    The landing row is found by fixed-point iteration ``y <- project(R(q_real(y))^T d).y`` from the middle
+    row, ``iterations`` projections in all. The plain iteration contracts by the row sensitivity ``rho ~ f
+    omega readout / H`` per step (~0.1 at the 10 rad/s of a flapping wing, where 3 steps leave ~0.4 px);
+    ``secant``: secant steps on ``f(y) = project(y).y - y`` after the first (superlinear). ``rows0 (..., N)``:
+    the first step's landing rows instead of the middle row. Beyond the first / last sensor row the row
+    orientation is held (``extrapolate_rows=False``) or extrapolated linearly (True: what the coarse warp
+    grids and the zoom use, so the map stays smooth across the source border; a kink there cost 0.16 px of
+    interpolation error). Element-wise ops (no per-point 3x3 products): several times faster than matrix
+    products on a coarse grid. ``dtype``: the computation's (default the inputs'; numpy inputs: float64).
     """
-    d = _apply(quat_to_matrix(q_virtual).unsqueeze(-3), output_rays(p_out, K_out))  # world directions
-    y = torch.full_like(p_out[..., 1], (camera.height - 1) / 2.0)
-    for _ in range(max(1, iterations)):
-        Rr = quat_to_matrix(interp_rows(q_rows, y, camera.height))
-        p = camera.project(_apply(Rr.transpose(-1, -2), d))
-        y = p[..., 1]
-    return p
+    ts = [torch.as_tensor(a) for a in (p_out, K_out, q_virtual, q_rows)]
+    if dtype is None:
+        dtype = ts[0].dtype
+        for t in ts[1:]:
+            dtype = torch.promote_types(dtype, t.dtype)
+        dtype = dtype if dtype.is_floating_point else torch.float64
+    dev = ts[3].device
+    p, K, qv, qr = (t.to(dtype=dtype, device=dev) for t in ts)
+    N, R = p.shape[-2], qr.shape[-2]
+    batch = torch.broadcast_shapes(p.shape[:-2], K.shape[:-2], qv.shape[:-1], qr.shape[:-2])
+    B = math.prod(batch)
+    p = p.reshape(1, N, 2) if math.prod(p.shape[:-2]) == 1 else p.expand(*batch, N, 2).reshape(B, N, 2)
+    K = K.expand(*batch, 3, 3).reshape(B, 3, 3)
+    qv = qv.expand(*batch, 4).reshape(B, 4)
+    qr = _continuous(qr.expand(*batch, R, 4).reshape(B, R, 4))
+    fx, fy, cx, cy = K[:, 0, 0, None], K[:, 1, 1, None], K[:, 0, 2, None], K[:, 1, 2, None]
+    x = (p[..., 0] - cx) / fx
+    y = (p[..., 1] - cy) / fy
+    rays = torch.stack([x, y, torch.ones_like(x)], dim=-1)  # (B, N, 3); norm irrelevant for a projection
+    d = rays @ quat_to_matrix(qv).transpose(-1, -2)  # world directions, v_world = R(q_v) v
+    H = camera.height
+    if R == 1:
+        return camera.project(d @ quat_to_matrix(qr[:, 0])).reshape(*batch, N, 2)
+    comps = [qr[..., k].reshape(-1).contiguous() for k in range(4)]
+    base = (torch.arange(B, device=dev) * R)[:, None]
+    dx, dy, dz = d.unbind(-1)
+    scale = (R - 1) / max(H - 1, 1)
+
+    def project_at(yrow: Tensor | None) -> Tensor:
+        """Project each world ray with the real camera at row ``yrow`` (None: the middle row)."""
+        if yrow is None:  # one rotation per frame
+            pos = (H - 1) / 2.0 * scale
+            i0 = min(int(math.floor(pos)), R - 2)
+            q = _lerp(qr[:, i0], qr[:, i0 + 1], pos - i0)
+            return camera.project(d @ quat_to_matrix(q / q.norm(dim=-1, keepdim=True)))
+        pos = yrow * scale if extrapolate_rows else (yrow * scale).clamp(0, R - 1)
+        i0t = pos.floor().clamp(0, R - 2)
+        at = pos - i0t
+        idx = i0t.long() + base
+        w, qx, qy, qz = (_lerp(torch.take(c, idx), torch.take(c, idx + 1), at) for c in comps)
+        inv = torch.rsqrt(w * w + qx * qx + qy * qy + qz * qz)
+        w, qx, qy, qz = w * inv, qx * inv, qy * inv, qz * inv
+        # R(q)^T d = rotate by conj(q): t = 2 (u x d) with u = -(x, y, z); v = d + w t + u x t
+        tx = -2.0 * (qy * dz - qz * dy)
+        ty = -2.0 * (qz * dx - qx * dz)
+        tz = -2.0 * (qx * dy - qy * dx)
+        vx = dx + w * tx - (qy * tz - qz * ty)
+        vy = dy + w * ty - (qz * tx - qx * tz)
+        vz = dz + w * tz - (qx * ty - qy * tx)
+        return camera.project(torch.stack([vx, vy, vz], dim=-1))
+
+    yr = None
+    if rows0 is not None:
+        r0 = torch.as_tensor(rows0).to(dtype=dtype, device=dev)
+        yr = r0.reshape(B, N) if r0.numel() == B * N else r0.expand(*batch, N).reshape(B, N)
+    y_prev = f_prev = None
+    n_iter = max(1, int(iterations))
+    for k in range(n_iter):
+        src = project_at(yr)
+        if k == n_iter - 1:
+            break
+        g = src[..., 1]
+        if not secant or yr is None:
+            y_new = g
+        else:  # secant step on f(y) = g(y) - y (superlinear; g is nearly linear in y)
+            f = g - yr
+            if f_prev is None:
+                y_new = g
+            else:
+                den = f - f_prev
+                ok = den.abs() > 1e-9
+                y_new = torch.where(ok, yr - f * (yr - y_prev) / torch.where(ok, den, torch.ones_like(den)), g)
+            y_prev, f_prev = yr, f
+        yr = y_new
+    return src.reshape(*batch, N, 2)
 
 
 def source_to_output(p_src: Tensor, camera: CameraModel, q_rows: Tensor, q_virtual: Tensor, K_out: Tensor) -> Tensor:

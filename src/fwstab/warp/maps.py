@@ -36,7 +36,6 @@ import numpy as np
 import torch
 
 from fwstab.geometry.camera import CameraModel
-from fwstab.geometry.quaternion import quat_to_matrix
 from fwstab.warp.core import output_to_source
 from fwstab.warp.native import CoarseMaps, warp_yuv420_native
 
@@ -73,109 +72,6 @@ def coarse_points(width: int, height: int, step: int) -> np.ndarray:
     return np.stack([gx, gy], axis=-1)
 
 
-def _continuous(q: Tensor) -> Tensor:
-    """Flip signs along the rows so neighbouring quaternions are in the same hemisphere."""
-    sign = torch.cumprod(torch.where((q[..., 1:, :] * q[..., :-1, :]).sum(-1) < 0, -1.0, 1.0), dim=-1)
-    return torch.cat([q[..., :1, :], q[..., 1:, :] * sign[..., None].to(q.dtype)], dim=-2)
-
-
-def _lerp(a: Tensor, b: Tensor, t: Tensor) -> Tensor:
-    return a + t * (b - a)
-
-
-@torch.no_grad()
-def source_points(
-    p_out: np.ndarray | Tensor,
-    K_out: np.ndarray | Tensor,
-    q_virtual: np.ndarray | Tensor,
-    q_rows: np.ndarray | Tensor,
-    camera: CameraModel,
-    iterations: int = 3,
-    rows0: Tensor | None = None,
-    secant: bool = False,
-    dtype: torch.dtype = torch.float64,
-) -> Tensor:
-    """Source pixels ``(B, N, 2)`` (float64) of output pixels ``p_out (N, 2)`` for ``B`` frames at once.
-
-    :func:`~fwstab.warp.core.output_to_source` (fixed-point iteration on the landing row, rows interpolated
-    by normalized lerp) with element-wise ops instead of per-point 3x3 products, several times faster on a
-    coarse grid (agrees to 1e-9 px; 1e-3 px where the iteration passes beyond the sensor rows, tested). One
-    deliberate difference: beyond the first / last sensor row the row orientation is extrapolated, not
-    clamped, so the map stays smooth across the source border (a kink there cost 0.16 px of interpolation
-    error). ``rows0 (B, N)``: the first step's landing rows (default the middle row); ``iterations``: the
-    number of projections; ``secant``: secant steps on ``f(y) = project(y).y - y`` after the first (the
-    plain iteration contracts only by the row sensitivity ``rho ~ f omega readout / H``, ~0.1 at the
-    10 rad/s of a flapping wing, where 3 plain steps leave ~0.4 px). Not differentiable (see
-    :func:`warp_torch`). ``K_out (B, 3, 3)`` or ``(3, 3)``, ``q_virtual (B, 4)``, ``q_rows (B, R, 4)`` (rows
-    spread evenly from the top to the bottom source row).
-    """
-    f64 = dtype
-    p = torch.as_tensor(p_out, dtype=f64).reshape(-1, 2)
-    qv = torch.as_tensor(q_virtual, dtype=f64).reshape(-1, 4)
-    qr = _continuous(torch.as_tensor(q_rows, dtype=f64).reshape(qv.shape[0], -1, 4))
-    B, R = qr.shape[0], qr.shape[1]
-    K = torch.as_tensor(K_out, dtype=f64)
-    K = K.expand(B, 3, 3) if K.dim() == 2 else K.reshape(B, 3, 3)
-    fx, fy, cx, cy = K[:, 0, 0, None], K[:, 1, 1, None], K[:, 0, 2, None], K[:, 1, 2, None]
-    x = (p[None, :, 0] - cx) / fx
-    y = (p[None, :, 1] - cy) / fy
-    rays = torch.stack([x, y, torch.ones_like(x)], dim=-1)  # (B, N, 3); norm irrelevant for a projection
-    d = rays @ quat_to_matrix(qv).transpose(-1, -2)  # world directions, v_world = R(q_v) v
-    H = camera.height
-    if R == 1:
-        return camera.project(d @ quat_to_matrix(qr[:, 0]))
-    comps = [qr[..., k].reshape(-1).contiguous() for k in range(4)]
-    base = (torch.arange(B) * R)[:, None]
-    dx, dy, dz = d.unbind(-1)
-    scale = (R - 1) / max(H - 1, 1)
-
-    def project_at(yrow: Tensor | None) -> Tensor:
-        """Project each world ray with the real camera at row ``yrow`` (None: the middle row)."""
-        if yrow is None:  # one rotation per frame
-            pos = (H - 1) / 2.0 * scale
-            i0 = min(int(math.floor(pos)), R - 2)
-            q = _lerp(qr[:, i0], qr[:, i0 + 1], pos - i0)
-            return camera.project(d @ quat_to_matrix(q / q.norm(dim=-1, keepdim=True)))
-        pos = yrow * scale
-        i0t = pos.floor().clamp(0, R - 2)  # beyond the first / last row: extrapolated, see the docstring
-        at = pos - i0t
-        idx = i0t.long() + base
-        w, qx, qy, qz = (_lerp(torch.take(c, idx), torch.take(c, idx + 1), at) for c in comps)
-        inv = torch.rsqrt(w * w + qx * qx + qy * qy + qz * qz)
-        w, qx, qy, qz = w * inv, qx * inv, qy * inv, qz * inv
-        # R(q)^T d = rotate by conj(q): t = 2 (u x d) with u = -(x, y, z); v = d + w t + u x t
-        tx = -2.0 * (qy * dz - qz * dy)
-        ty = -2.0 * (qz * dx - qx * dz)
-        tz = -2.0 * (qx * dy - qy * dx)
-        vx = dx + w * tx - (qy * tz - qz * ty)
-        vy = dy + w * ty - (qz * tx - qx * tz)
-        vz = dz + w * tz - (qx * ty - qy * tx)
-        return camera.project(torch.stack([vx, vy, vz], dim=-1))
-
-    y = None if rows0 is None else rows0.to(f64).reshape(B, -1)
-    qr = qr.to(f64)
-    y_prev = f_prev = None
-    n_iter = max(1, int(iterations))
-    for k in range(n_iter):
-        src = project_at(y)
-        if k == n_iter - 1:
-            break
-        g = src[..., 1]
-        if not secant or y is None:
-            y_new = g
-        else:  # secant step on f(y) = g(y) - y (superlinear; g is nearly linear in y)
-            f = g - y
-            if f_prev is None:
-                y_new = g
-            else:
-                den = f - f_prev
-                ok = den.abs() > 1e-9
-                y_new = torch.where(ok, y - f * (y - y_prev) / torch.where(ok, den, torch.ones_like(den)), g)
-            y_prev, f_prev = y, f
-        y = y_new
-    return src
-
-
 def lagrange_matrix(n_out: int, factor: int) -> np.ndarray:
     """Weights ``(n_out, n_out // factor + 4)`` of 4-point (cubic) Lagrange interpolation from nodes every
     ``factor`` samples, with one node of margin before and two after (node ``k`` at sample ``(k - 1) *
@@ -191,6 +87,7 @@ def lagrange_matrix(n_out: int, factor: int) -> np.ndarray:
     return m
 
 
+@torch.no_grad()
 def coarse_source_map(
     camera: CameraModel,
     K_out: np.ndarray | Tensor,
@@ -204,8 +101,10 @@ def coarse_source_map(
     dtype: torch.dtype = torch.float32,
     sparse: int = 1,
 ) -> np.ndarray:
-    """Source pixels on the coarse grid, ``(B, Hc, Wc, 2)`` float32 (``B`` frames; see :func:`source_points`
-    for the argument shapes; a single frame may pass ``q_virtual (4,)`` and ``q_rows (R, 4)``).
+    """Source pixels on the coarse grid, ``(B, Hc, Wc, 2)`` float32, of ``B`` frames: ``K_out (B, 3, 3)`` or
+    ``(3, 3)``, ``q_virtual (B, 4)``, ``q_rows (B, R, 4)`` (a single frame may pass ``(4,)`` and ``(R, 4)``).
+    The geometry is :func:`~fwstab.warp.core.output_to_source` with the row orientation extrapolated beyond
+    the sensor rows (smooth across the source border).
 
     ``sparse > 1``: the geometry is evaluated (landing rows converged by ``max(iterations, 4)`` secant steps)
     only on every ``sparse``-th grid point, with a margin, and interpolated to the grid by separable cubic
@@ -221,10 +120,13 @@ def coarse_source_map(
     pts = coarse_points(out_w, out_h, step)
     hc, wc = pts.shape[:2]
 
+    def project(p: np.ndarray, n_iter: int, dt: torch.dtype, **kw) -> Tensor:
+        p = p.reshape(-1, 2)
+        return output_to_source(p, K_out, q_virtual, q_rows, camera, n_iter, extrapolate_rows=True, dtype=dt, **kw)
+
     def searched(gx: np.ndarray, gy: np.ndarray, dt: torch.dtype) -> Tensor:
         """Source points of output pixels ``(gx, gy)``, landing rows converged by secant steps."""
-        p = np.stack([gx, gy], -1).reshape(-1, 2)
-        return source_points(p, K_out, q_virtual, q_rows, camera, max(iterations, 4), secant=True, dtype=dt)
+        return project(np.stack([gx, gy], -1), max(iterations, 4), dt, secant=True)
 
     if sparse > 1:
         my, mx = lagrange_matrix(hc, sparse), lagrange_matrix(wc, sparse)
@@ -235,16 +137,14 @@ def coarse_source_map(
         out = torch.einsum("iy,byxc,jx->bijc", torch.as_tensor(my), g, torch.as_tensor(mx))
         return out.to(torch.float32).numpy()
     if not two_level or min(hc, wc) < 4:
-        src = source_points(pts.reshape(-1, 2), K_out, q_virtual, q_rows, camera, iterations, dtype=dtype)
-        return src.reshape(-1, *pts.shape).to(torch.float32).numpy()
+        return project(pts, iterations, dtype).reshape(-1, *pts.shape).to(torch.float32).numpy()
     ha, wa = hc // 2 + 1, wc // 2 + 1  # every other point, one beyond the end when the count is even
     gx, gy = np.meshgrid(np.arange(wa) * 2.0 * step - 0.5, np.arange(ha) * 2.0 * step - 0.5)
     coarse_a = searched(gx, gy, dtype)
     ya = coarse_a[..., 1].reshape(-1, 1, ha, wa)
     y0 = torch.nn.functional.interpolate(ya, size=(2 * ha - 1, 2 * wa - 1), mode="bilinear", align_corners=True)
     y0 = y0[:, 0, :hc, :wc].reshape(ya.shape[0], -1)
-    src = source_points(pts.reshape(-1, 2), K_out, q_virtual, q_rows, camera, 1, rows0=y0, dtype=dtype)
-    return src.reshape(-1, *pts.shape).to(torch.float32).numpy()
+    return project(pts, 1, dtype, rows0=y0).reshape(-1, *pts.shape).to(torch.float32).numpy()
 
 
 # --------------------------------------------------------------------------------------- dense maps

@@ -8,7 +8,8 @@ length (scaled to the output size) times ``zoom``, centred. ``zoom > 1`` crops i
 **Per-frame requirement** (:func:`required_zoom`). For a candidate zoom, border samples of the output frame
 (``samples_per_side`` evenly spaced on each side, corners included, at the pixel centres ``0 .. width - 1``,
 ``0 .. height - 1``) are mapped with :func:`fwstab.warp.core.output_to_source` (virtual orientation, real
-per-row orientations, lens) and must (a) land inside the source image ``[m, W - 1 - m] x [m, H - 1 - m]``
+per-row orientations, lens; the row orientation extrapolated beyond the sensor rows, as the warp maps do)
+and must (a) land inside the source image ``[m, W - 1 - m] x [m, H - 1 - m]``
 (``m = margin_px``, less 1e-6 px of rounding slack) and (b) come from a ray the lens can image: in front
 of a pinhole (``z > 0``, and inside
 the radius where its radial distortion is still monotonic), within ``FisheyeCamera.theta_max`` of a fisheye's
@@ -48,7 +49,7 @@ from scipy.ndimage import convolve1d, maximum_filter1d
 
 from fwstab.geometry.camera import CameraModel, FisheyeCamera, PinholeCamera
 from fwstab.geometry.quaternion import quat_normalize, quat_to_matrix
-from fwstab.warp.core import interp_rows, output_K, output_rays
+from fwstab.warp.core import interp_rows, output_K, output_rays, output_to_source
 
 #: rounding slack (px) of the inside test: a border landing exactly on the source border is inside
 _EPS_PX = 1e-6
@@ -130,6 +131,7 @@ def _as_t(x: Any) -> torch.Tensor:
     return torch.as_tensor(np.asarray(x, dtype=np.float64))
 
 
+@torch.no_grad()
 def crop_inside(
     camera: CameraModel,
     zoom: torch.Tensor,
@@ -143,14 +145,10 @@ def crop_inside(
     valid=None,
 ) -> torch.Tensor:
     """``(N,)`` bool: every output ``points (S, 2)`` of each frame maps inside the source and the lens."""
-    from fwstab.warp.maps import source_points
-
     n = q_virtual.shape[0]
     K = output_K(camera, zoom, width, height)  # (N, 3, 3)
     p_out = points.unsqueeze(0).expand(n, -1, -1)
-    # output_to_source's fixed point with element-wise ops (several times faster, the same points to 1e-9 px
-    # on the sensor; beyond its first / last row the row orientation is extrapolated, not clamped)
-    p = source_points(points, K, q_virtual, q_rows, camera, iterations)
+    p = output_to_source(points, K, q_virtual, q_rows, camera, iterations, extrapolate_rows=True)
     W, H, m = camera.width, camera.height, float(margin_px) - _EPS_PX
     inside = (p[..., 0] >= m) & (p[..., 0] <= W - 1 - m) & (p[..., 1] >= m) & (p[..., 1] <= H - 1 - m)
     inside = inside & torch.isfinite(p).all(-1)
