@@ -25,8 +25,9 @@ from fwstab.stabilize import WarpPlan, stabilize, transcode
 from fwstab.stabilize.vidstab import vidstab_available
 from fwstab.synth.generate import ClipSpec, VideoConfig, generate_clip
 from fwstab.synth.scene import procedural_scene
+from fwstab.warp.backends.opencv import maps_from_grid
 from fwstab.warp.core import interp_rows, output_K
-from fwstab.warp.maps import auto_step, iter_maps
+from fwstab.warp.grid import GridOptions, auto_step, iter_grids
 
 torch.set_num_threads(1)
 W, H, FPS, N = 640, 360, 30.0, 15
@@ -83,8 +84,9 @@ def _world_rays(clip_dir: Path, q_virtual: np.ndarray, zoom: float = 1.0):
     K = output_K(cam, zoom)
     gx, gy = np.meshgrid(np.arange(0, W, 7), np.array([3, H // 2, H - 4]))
     world, valid = [], []
-    for i, m in enumerate(iter_maps(cam, K, q_virtual, rows, W, H, auto_step(W), True, True)):
-        src = torch.as_tensor(m.dense()[gy, gx].astype(np.float64))
+    grids = iter_grids(cam, K, q_virtual, rows, width=W, height=H, options=GridOptions(step=auto_step(W)))
+    for i, g in enumerate(grids):
+        src = torch.as_tensor(maps_from_grid(g, fixed_point=True).dense()[gy, gx].astype(np.float64))
         q = interp_rows(torch.as_tensor(rows[i]), src[..., 1].reshape(-1), H).reshape(*src.shape[:-1], 4)
         world.append((quat_to_matrix(q) @ cam.unproject(src)[..., None])[..., 0])
         valid.append((src[..., 0] >= 0) & (src[..., 0] <= W - 1) & (src[..., 1] >= 0) & (src[..., 1] <= H - 1))
@@ -187,7 +189,7 @@ def test_other_methods_and_output_size(clip_dir, tmp_path):
 def test_warp_kernels_agree_end_to_end(clip_dir, tmp_path):
     """The native kernel and dense maps + cv2.remap give the same video (to the encoder's and a grey level's
     rounding); an unknown kernel is a one-line error."""
-    from fwstab.warp import native
+    from fwstab.warp.backends import native
 
     if not native.available():
         pytest.skip("fwstab.warp._kernel is not built (no C compiler)")

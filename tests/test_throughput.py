@@ -10,7 +10,7 @@ from fwstab.errors import InputError
 from fwstab.geometry.camera import WALKSNAIL_AVATAR_PRO
 from fwstab.synth.generate import ClipSpec, VideoConfig, generate_clip
 from fwstab.synth.scene import procedural_scene
-from fwstab.warp import native
+from fwstab.warp.backends import native
 
 N = 12
 

@@ -106,7 +106,7 @@ def _stabilize_job(cfg: DictConfig, clip: Path, out: Path) -> dict[str, Any]:
     from hydra import compose
 
     from fwstab.stabilize import stabilize
-    from fwstab.warp.native import isa, resolve_kernel
+    from fwstab.warp.backends import isa, resolve_kernel
 
     overrides = [
         f"input={clip}",

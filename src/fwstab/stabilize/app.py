@@ -20,7 +20,7 @@ Examples::
 3. an IMU-free smoother with ``run(clip, progress) -> FlowPath`` (``flow_only``): its ``warp_inputs``;
 4. an external method with ``stabilize_video(...)`` (``vidstab``): runs on its own, our warp is not used.
 
-**Warp and crop.** Every in-house method shares the same warp (:mod:`fwstab.warp.maps`) and zoom policy
+**Warp and crop.** Every in-house method shares the same warp (:mod:`fwstab.warp`) and zoom policy
 (``warp/zoom``: ``adaptive`` keeps the crop inside the source, ``fixed``), so comparisons are fair.
 
 **Outputs.** ``out`` (H.264, the input's frame rate and timestamps, audio remuxed), with ``side_by_side``
@@ -54,9 +54,9 @@ from fwstab.stabilize.pipeline import MAP_RING, EncoderSettings, TranscodeStats,
 from fwstab.stabilize.source import Source, load_source
 from fwstab.utils.app import hydra_app
 from fwstab.utils.progress import progress_bar
+from fwstab.warp.backends import prepare_stream, resolve_backend
 from fwstab.warp.core import output_K
-from fwstab.warp.maps import auto_step, iter_maps
-from fwstab.warp.native import resolve_kernel
+from fwstab.warp.grid import GridOptions, iter_grids
 
 
 @dataclass(frozen=True)
@@ -218,25 +218,13 @@ def stabilize(cfg: DictConfig, method: Any | None = None) -> StabilizeResult:
     if bad:
         _note(notes, f"{bad} frames need more zoom than max_zoom: their crop shows borders")
     K = output_K(src.camera, torch.as_tensor(zoom), out_w, out_h)
-    step = auto_step(out_w) if str(wcfg.map_step) == "auto" else int(wcfg.map_step)
-    kernel, kernel_note = resolve_kernel(wcfg.kernel)
+    backend, kernel_note = resolve_backend(wcfg.kernel, fixed_point=bool(wcfg.fixed_point), ring=MAP_RING)
     if kernel_note:
         _note(notes, kernel_note)
-    maps = iter_maps(
-        src.camera,
-        K,
-        plan.q_virtual,
-        plan.q_rows,
-        out_w,
-        out_h,
-        step,
-        True,
-        bool(wcfg.fixed_point),
-        int(wcfg.batch),
-        ring=MAP_RING,
-        sparse=None if str(wcfg.map_sparse) == "auto" else int(wcfg.map_sparse),
-        kernel=kernel,
+    grids = iter_grids(
+        src.camera, K, plan.q_virtual, plan.q_rows, width=out_w, height=out_h, options=GridOptions.from_config(wcfg)
     )
+    maps = prepare_stream(backend, grids)
     a, b = frames
     window = None
     if frames != (0, src.n_frames):

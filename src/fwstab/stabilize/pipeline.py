@@ -6,9 +6,9 @@ Threads (PyAV's decode / encode / mux and OpenCV's remap / resize release the GI
    with FFmpeg's own frame threads; frames stay 4:2:0 (``yuv420p`` / ``yuvj420p`` as decoded; other formats
    are converted to ``yuv420p``);
 2. **maps**: computes each frame's coarse map in torch ahead of the warp (and, for the OpenCV kernel, upsamples
-   it to the dense ``cv2.remap`` maps; see :mod:`fwstab.warp.maps`);
+   it to the dense ``cv2.remap`` maps; see :mod:`fwstab.warp.backends`);
 3. **warp**: warps the Y, U, V planes straight from the decoded frame's buffers into a new frame's buffers
-   (no BGR conversion, no extra copies): the native kernel from the coarse map (:mod:`fwstab.warp.native`),
+   (no BGR conversion, no extra copies): the native kernel from the coarse map (:mod:`fwstab.warp.backends`),
    or ``cv2.remap`` with the dense maps;
 4. the calling thread **encodes** (libx264 by default) and muxes video and audio packets.
 
@@ -36,8 +36,7 @@ import numpy as np
 
 from fwstab.errors import InputError
 from fwstab.io.atomic import atomic_file
-from fwstab.warp.maps import RemapMaps, warp_yuv420
-from fwstab.warp.native import CoarseMaps
+from fwstab.warp.backends import PreparedWarp
 
 _END = object()
 #: maps computed ahead of the warp; a ring of MAPS_QUEUE + 2 map buffers is then never overwritten in use
@@ -247,7 +246,7 @@ def _side_by_side(a: av.VideoFrame, b: av.VideoFrame, w: int, h: int, pix_fmt: s
 def transcode(
     src: str | Path,
     dst: str | Path,
-    maps: Iterable[RemapMaps | CoarseMaps] | None,
+    maps: Iterable[PreparedWarp] | None,
     out_size: tuple[int, int],
     frames: tuple[int, int],
     encoder: EncoderSettings = EncoderSettings(),
@@ -260,8 +259,8 @@ def transcode(
     audio_window: tuple[float, float] | None = None,
     opencv_threads: int | None = 1,
 ) -> TranscodeStats:
-    """Decode frames ``frames = (start, stop)`` of ``src``, warp each with the next :class:`RemapMaps` (dense,
-    ``cv2.remap``) or :class:`CoarseMaps` (the native kernel) of ``maps`` (None: no warp, a plain re-encode),
+    """Decode frames ``frames = (start, stop)`` of ``src``, warp each with the next :class:`PreparedWarp` of
+    ``maps`` (:func:`fwstab.warp.backends.prepare_stream`; None: no warp, a plain re-encode),
     encode to ``dst`` (``out_size = (w, h)``); optionally also
     ``side_by_side`` (input | output, each scaled by ``side_by_side_scale``, no audio). ``audio_window``:
     the audio packets kept, ``[t0, t1)`` s presentation time (default all: for a partial run, the span of
@@ -389,9 +388,10 @@ def _warper(
     keep_input: bool,
     ring: int,
 ):
-    """The warp stage. Output frames come from a ring of ``ring`` frames (the encoder copies a frame's
-    pixels into its own buffers when it is sent, so a frame is free again once the consumer has encoded
-    it; at most ``queue_size + 2`` are in flight); ``ring = 0``: a new frame each time."""
+    """The warp stage: each frame warped by the next :class:`PreparedWarp` of ``map_stage``. Output frames
+    come from a ring of ``ring`` frames (the encoder copies a frame's pixels into its own buffers when it is
+    sent, so a frame is free again once the consumer has encoded it; at most ``queue_size + 2`` are in
+    flight); ``ring = 0``: a new frame each time."""
 
     def run(put: Callable[[Any], None]) -> None:
         maps_it = map_stage.items()
@@ -416,7 +416,7 @@ def _warper(
                 out, views = pool[k % ring]
                 k += 1
             out.pts, out.time_base = frame.pts, frame.time_base
-            warp_yuv420(plane_views(frame), m, out=views, border=border)
+            m.warp_yuv420(plane_views(frame), out=views, border=border)
             put(("v", i, out, frame if keep_input else None))
 
     return run

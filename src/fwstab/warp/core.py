@@ -1,4 +1,4 @@
-"""The stabilizing warp's geometry (SPEC 5.8), as torch functions.
+"""The stabilizing warp's geometry (SPEC 5.8) as torch functions, and its differentiable ``grid_sample`` warp.
 
 Conventions: orientations are camera-to-world unit quaternions ``(w, x, y, z)``; the *real* camera of a
 frame is given per row, ``q_rows (..., R, 4)`` for ``R`` rows spread evenly from the top (row 0) to the
@@ -9,9 +9,10 @@ OpenCV: the centre of the top-left pixel is ``(0, 0)``.
 
 - :func:`output_to_source`: output pixel ``p`` -> ray ``K_out^-1 p`` -> world by the virtual orientation ->
   the real camera at the row where that ray lands, found by fixed-point iteration from the middle row ->
-  source pixel through the lens. The one implementation of that map: the coarse maps
-  (:mod:`fwstab.warp.maps`), the zoom's crop test, the losses and the torch warp all call it.
+  source pixel through the lens. The one implementation of that map: the coarse warp grids
+  (:mod:`fwstab.warp.grid`), the zoom's crop test, the losses and :func:`warp_torch` all call it.
 - :func:`source_to_output`: the inverse, closed form (a source pixel knows its own row).
+- :func:`warp_torch`: images warped by ``grid_sample`` at :func:`output_to_source`'s points (training).
 
 Rows between the given ones are interpolated linearly in quaternion space and renormalised (rows are
 tens of microseconds apart; the error is far below 1e-6 rad). All functions broadcast over leading dims.
@@ -205,3 +206,48 @@ def source_to_output(p_src: Tensor, camera: CameraModel, q_rows: Tensor, q_virtu
     x = K_out[..., 0, 0, None] * v[..., 0] / v[..., 2] + K_out[..., 0, 2, None]
     y = K_out[..., 1, 1, None] * v[..., 1] / v[..., 2] + K_out[..., 1, 2, None]
     return torch.stack([x, y], dim=-1)
+
+
+def warp_torch(
+    images: Tensor,
+    K_out: Tensor,
+    q_virtual: Tensor,
+    q_rows: Tensor,
+    camera: CameraModel,
+    out_h: int,
+    out_w: int,
+    iterations: int = 6,
+    return_mask: bool = False,
+) -> Tensor | tuple[Tensor, Tensor]:
+    """Differentiable warp ``(B, C, H, W)`` float -> ``(B, C, out_h, out_w)`` by ``grid_sample``.
+
+    ``K_out (B, 3, 3)`` or ``(3, 3)``, ``q_virtual (B, 4)``, ``q_rows (B, R, 4)``; ``camera`` is the source
+    lens at any resolution: when the images are another size, source pixels are scaled pixel-centre-aware
+    (``u' = (u + 0.5) W / camera.width - 0.5``). Bilinear, zeros outside, ``align_corners=False`` with pixel
+    ``u`` at ``(2 u + 1) / W - 1``: the ``cv2.remap`` pixel-centre convention, zeros outside as its
+    ``BORDER_CONSTANT``. Gradients flow to the orientations (and ``K_out``). ``return_mask``: also the ``(B,
+    1, out_h, out_w)`` mask of output pixels whose source lies inside the image. ``iterations`` (of the
+    landing-row fixed point) defaults to 6, not :func:`output_to_source`'s 3: 3 plain steps leave up to
+    ~0.4 px at a flapping wing's rotation rates, 6 leave < 0.001 px.
+    """
+    B, _, H, W = images.shape
+    dt = torch.float64
+    ys, xs = torch.meshgrid(
+        torch.arange(out_h, dtype=dt, device=images.device),
+        torch.arange(out_w, dtype=dt, device=images.device),
+        indexing="ij",
+    )
+    p = torch.stack([xs, ys], dim=-1).reshape(1, -1, 2)
+    K = K_out.to(dt)
+    K = K.expand(B, 3, 3) if K.dim() == 2 else K
+    src = output_to_source(p, K, q_virtual.to(dt), q_rows.to(dt), camera, iterations)  # (B, N, 2)
+    u = (src[..., 0] + 0.5) * (W / camera.width) - 0.5
+    v = (src[..., 1] + 0.5) * (H / camera.height) - 0.5
+    grid = torch.stack([(2 * u + 1) / W - 1, (2 * v + 1) / H - 1], dim=-1).reshape(B, out_h, out_w, 2)
+    out = torch.nn.functional.grid_sample(
+        images, grid.to(images.dtype), mode="bilinear", padding_mode="zeros", align_corners=False
+    )
+    if not return_mask:
+        return out
+    inside = (u >= -0.5) & (u <= W - 0.5) & (v >= -0.5) & (v <= H - 0.5)
+    return out, inside.reshape(B, 1, out_h, out_w).to(images.dtype)

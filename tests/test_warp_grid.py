@@ -1,4 +1,5 @@
-"""Dense remap maps from the coarse grid, 4:2:0 chroma maps, and the torch (grid_sample) warp vs OpenCV."""
+"""The warp geometry (one output->source implementation), coarse grids, the OpenCV backend's dense maps and
+4:2:0 chroma maps, and the torch (grid_sample) warp vs OpenCV."""
 
 from __future__ import annotations
 
@@ -11,20 +12,18 @@ import torch
 
 from fwstab.geometry.camera import WALKSNAIL_AVATAR_PRO, PinholeCamera
 from fwstab.geometry.quaternion import quat_from_euler, quat_to_matrix
-from fwstab.warp.core import interp_rows, output_K, output_rays, output_to_source
-from fwstab.warp.maps import (
+from fwstab.warp.backends.opencv import OpenCVBackend, RemapMaps, maps_from_grid, warp_bgr, warp_yuv420
+from fwstab.warp.core import interp_rows, output_K, output_rays, output_to_source, warp_torch
+from fwstab.warp.grid import (
+    CoarseGrid,
+    GridOptions,
     auto_sparse,
     auto_step,
     coarse_axis,
     coarse_points,
     coarse_source_map,
-    iter_maps,
+    iter_grids,
     lagrange_matrix,
-    maps_from_coarse,
-    remap_maps,
-    warp_bgr,
-    warp_torch,
-    warp_yuv420,
 )
 
 torch.set_num_threads(1)
@@ -51,6 +50,13 @@ def _rotation(n_rows: int = 17, scale: float = 1.0, seed: int = 0):
 def _exact(p: np.ndarray, K, qv, qr, camera) -> np.ndarray:
     """The converged per-pixel map (12 steps, secant) at pixels ``p (N, 2)``."""
     return output_to_source(p, K, qv, qr, camera, 12, secant=True, extrapolate_rows=True).numpy()
+
+
+def remap_maps(camera, K, qv, qr, W, H, step=16, fixed_point=True, sparse=None) -> RemapMaps:
+    """One frame's dense maps (the stabilize app's path: a grid, then the OpenCV backend)."""
+    options = GridOptions(step=step, sparse=sparse)
+    grid = next(iter_grids(camera, K, qv[None], qr[None], width=W, height=H, options=options))
+    return maps_from_grid(grid, fixed_point=fixed_point)
 
 
 def _reference(p, K, qv, qr, camera, iterations=3):
@@ -105,7 +111,7 @@ def test_output_to_source_matches_the_matrix_form(camera):
     assert output_to_source(p, K, qv, qr, camera, dtype=torch.float32).dtype == torch.float32
     pts = coarse_points(camera.width, camera.height, 16)
     nodes = coarse_source_map(
-        camera, K[0], qv[0], qr[0], camera.width, camera.height, 16, two_level=False, dtype=torch.float64
+        camera, K[0], qv[0], qr[0], width=camera.width, height=camera.height, two_level=False, dtype=torch.float64
     )
     direct = output_to_source(pts.reshape(-1, 2), K[0], qv[0], qr[0], camera, extrapolate_rows=True)
     assert np.array_equal(nodes[0], direct.reshape(pts.shape).to(torch.float32).numpy())
@@ -122,6 +128,25 @@ def test_coarse_grid_covers_the_image():
     assert ax[0] == -0.5 and ax[1] - ax[0] == 16 and ax[-1] >= 1919
     with pytest.raises(ValueError, match="multiple of 4"):
         coarse_axis(100, 10)
+
+
+def test_grid_options_and_iter_grids():
+    cfg = {"map_step": "auto", "map_sparse": "auto", "batch": 3}
+    from omegaconf import OmegaConf
+
+    o = GridOptions.from_config(OmegaConf.create(cfg))
+    assert o == GridOptions(step=None, sparse=None, batch=3) and o.resolve(1920) == (16, 4)
+    o = GridOptions.from_config(OmegaConf.create({"map_step": 8, "map_sparse": 2, "batch": 1}))
+    assert o == GridOptions(step=8, sparse=2, batch=1) and o.resolve(1920) == (8, 2)
+    cam = PIN
+    qv, qr = _rotation()
+    K = output_K(cam, torch.tensor([1.0, 1.1, 1.2], dtype=torch.float64))
+    grids = list(iter_grids(cam, K, qv.expand(3, 4), qr.expand(3, -1, -1), width=640, height=360, options=o))
+    assert len(grids) == 3 and all(g.step == 8 and (g.width, g.height) == (640, 360) for g in grids)
+    whole = coarse_source_map(cam, K, qv.expand(3, 4), qr.expand(3, -1, -1), width=640, height=360, step=8, sparse=2)
+    assert all(np.array_equal(g.luma, w) for g, w in zip(grids, whole, strict=True))  # batches change nothing
+    assert grids[0].luma.dtype == np.float32 and grids[0].luma.flags.c_contiguous
+    np.testing.assert_array_equal(grids[1].chroma(), (grids[1].luma - np.float32(0.5)) * np.float32(0.5))
 
 
 @pytest.mark.parametrize("fixed_point", [False, True])
@@ -155,8 +180,8 @@ def test_two_level_row_search_converges(speed):
     pts = coarse_points(CAM.width, CAM.height, 16)
     exact = _exact(pts.reshape(-1, 2), K, qv, qr, CAM).reshape(pts.shape)
     ok = _inside(exact, CAM.width, CAM.height)
-    two = coarse_source_map(CAM, K, qv, qr, CAM.width, CAM.height, 16)[0]
-    plain = coarse_source_map(CAM, K, qv, qr, CAM.width, CAM.height, 16, two_level=False)[0]
+    two = coarse_source_map(CAM, K, qv, qr, width=CAM.width, height=CAM.height)[0]
+    plain = coarse_source_map(CAM, K, qv, qr, width=CAM.width, height=CAM.height, two_level=False)[0]
     err_two = np.abs(two - exact).max(-1)[ok].max()
     err_plain = np.abs(plain - exact).max(-1)[ok].max()
     assert err_two < 0.05 and err_plain > 4 * err_two, (err_two, err_plain)
@@ -181,12 +206,12 @@ def test_sparse_coarse_map_matches_exact(speed):
     pts = coarse_points(CAM.width, CAM.height, 16)
     exact = _exact(pts.reshape(-1, 2), K, qv, qr, CAM).reshape(pts.shape)
     ok = _inside(exact, CAM.width, CAM.height)
-    sparse = coarse_source_map(CAM, K, qv, qr, CAM.width, CAM.height, 16, sparse=4)[0]
-    full = coarse_source_map(CAM, K, qv, qr, CAM.width, CAM.height, 16)[0]
+    sparse = coarse_source_map(CAM, K, qv, qr, width=CAM.width, height=CAM.height, sparse=4)[0]
+    full = coarse_source_map(CAM, K, qv, qr, width=CAM.width, height=CAM.height)[0]
     err_sparse = np.abs(sparse - exact).max(-1)[ok].max()
     err_full = np.abs(full - exact).max(-1)[ok].max()
     assert err_sparse < 0.04 and err_sparse < err_full + 0.01, (err_sparse, err_full)
-    coarser = coarse_source_map(CAM, K, qv, qr, CAM.width, CAM.height, 16, sparse=16)[0]
+    coarser = coarse_source_map(CAM, K, qv, qr, width=CAM.width, height=CAM.height, sparse=16)[0]
     assert np.abs(coarser - exact).max(-1)[ok].max() > 2 * err_sparse  # the test can tell
 
 
@@ -220,7 +245,7 @@ def test_chroma_maps_consistent_with_luma():
 def test_warp_in_place_and_bgr():
     qv, qr = _rotation()
     cam = CAM.scaled(320, 180)
-    m = remap_maps(cam, output_K(cam, 1.2), qv, qr, 320, 180, step=16)
+    m = remap_maps(cam, output_K(cam, 1.2), qv, qr, 320, 180, step=16, fixed_point=True)
     Y = np.full((180, 320), 100, np.uint8)
     U = np.full((90, 160), 90, np.uint8)
     out = (np.zeros((180, 320), np.uint8), np.zeros((90, 160), np.uint8), np.zeros((90, 160), np.uint8))
@@ -229,9 +254,17 @@ def test_warp_in_place_and_bgr():
     assert out[0][90, 160] == 100 and out[1][45, 80] == 90
     bgr = warp_bgr(np.full((180, 320, 3), 7, np.uint8), m)
     assert bgr.shape == (180, 320, 3) and bgr[90, 160, 1] == 7
-    maps = list(
-        iter_maps(cam, output_K(cam, 1.2), qv[None].expand(3, 4), qr[None].expand(3, -1, -1), 320, 180, batch=2)
+    grids = iter_grids(
+        cam,
+        output_K(cam, 1.2),
+        qv[None].expand(3, 4),
+        qr[None].expand(3, -1, -1),
+        width=320,
+        height=180,
+        options=GridOptions(step=16, batch=2),
     )
+    backend = OpenCVBackend(fixed_point=True)
+    maps = [backend.prepare(g) for g in grids]
     assert len(maps) == 3 and np.array_equal(maps[2].luma[0], m.luma[0])
 
 
@@ -296,8 +329,21 @@ def test_torch_warp_resolution_mask_and_gradients():
     assert torch.isfinite(qv.grad).all() and qv.grad.abs().sum() > 0
 
 
-def test_maps_from_coarse_checks_shape():
-    c = coarse_source_map(PIN, output_K(PIN, 1.0), *_rotation(), 640, 360, 16)[0]
+def test_grid_checks_shape():
+    c = coarse_source_map(PIN, output_K(PIN, 1.0), *_rotation(), width=640, height=360)[0]
     assert c.shape == (math.ceil(359.5 / 16) + 1, math.ceil(639.5 / 16) + 1, 2)
     with pytest.raises(ValueError, match="coarse map"):
-        maps_from_coarse(c, 640, 400, 16)
+        CoarseGrid(640, 400, 16, c)
+
+
+def test_opencv_ring_buffers_rotate():
+    """Float maps are written into ``ring`` rotating buffers: frame k and k + ring share storage."""
+    qv, qr = _rotation()
+    cam = CAM.scaled(320, 180)
+    grids = list(iter_grids(cam, output_K(cam, 1.1), qv.expand(4, 4), qr.expand(4, -1, -1), width=320, height=180))
+    b = OpenCVBackend(ring=3)
+    maps = [b.prepare(g) for g in grids]
+    assert np.shares_memory(maps[0].luma[0], maps[3].luma[0]) and not np.shares_memory(maps[0].luma[0], maps[1].luma[0])
+    assert np.array_equal(maps[3].dense(), maps_from_grid(grids[3]).dense())
+    fixed = OpenCVBackend(fixed_point=True, ring=3)
+    assert fixed.prepare(grids[0]).luma[1] is not None  # fixed point: convertMaps' own arrays, no ring

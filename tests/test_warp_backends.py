@@ -1,5 +1,6 @@
-"""The native warp kernel (fwstab.warp._kernel, C): same pixels as dense maps + cv2.remap, its SIMD and scalar
-paths identical, borders, NaN, strided planes, argument checks, and the warp.kernel choice."""
+"""The warp backends: the native kernel (fwstab.warp._kernel, C) gives the same pixels as the OpenCV backend's
+dense maps + cv2.remap, its SIMD and scalar paths identical, borders, NaN, strided planes, argument checks;
+one interface for both, and the warp.kernel choice."""
 
 from __future__ import annotations
 
@@ -11,10 +12,19 @@ import torch
 from fwstab.errors import InputError
 from fwstab.geometry.camera import WALKSNAIL_AVATAR_PRO, PinholeCamera
 from fwstab.geometry.quaternion import quat_from_euler
-from fwstab.warp import native
+from fwstab.warp.backends import (
+    NativeBackend,
+    OpenCVBackend,
+    PreparedWarp,
+    native,
+    opencv,
+    prepare_stream,
+    resolve_backend,
+    resolve_kernel,
+)
+from fwstab.warp.backends.native import NativeMaps, warp_planes
 from fwstab.warp.core import output_K
-from fwstab.warp.maps import auto_step, coarse_source_map, iter_maps, maps_from_coarse, warp_yuv420
-from fwstab.warp.native import CoarseMaps, resolve_kernel, warp_planes
+from fwstab.warp.grid import CoarseGrid, GridOptions, auto_step, coarse_source_map, iter_grids
 
 needs_kernel = pytest.mark.skipif(not native.available(), reason="fwstab.warp._kernel is not built (no C compiler)")
 torch.set_num_threads(1)
@@ -43,8 +53,12 @@ def _planes(W: int, H: int, seed: int = 0):
 def _maps(cam, W, H, zoom=1.1, **rot):
     qv, qr = _rotation(**rot)
     step = auto_step(W)
-    coarse = coarse_source_map(cam, output_K(cam, zoom, W, H), qv, qr, W, H, step, sparse=1)[0]
+    coarse = coarse_source_map(cam, output_K(cam, zoom, W, H), qv, qr, width=W, height=H, step=step)[0]
     return coarse, step
+
+
+def _native(coarse, W, H, step) -> NativeMaps:
+    return NativeBackend().prepare(CoarseGrid(W, H, step, coarse))
 
 
 def _bilinear(plane: np.ndarray, dense: np.ndarray, border: int) -> np.ndarray:
@@ -82,9 +96,9 @@ def test_native_matches_dense_maps(cam, zoom, virtual):
     W, H = cam.width, cam.height
     coarse, step = _maps(cam, W, H, zoom, virtual=virtual)
     planes = _planes(W, H)
-    dense = maps_from_coarse(coarse, W, H, step, chroma=True, fixed_point=False)
-    ref = warp_yuv420(planes, dense)
-    out = warp_yuv420(planes, CoarseMaps.from_coarse(coarse, W, H, step))
+    dense = opencv.maps_from_grid(CoarseGrid(W, H, step, coarse))
+    ref = opencv.warp_yuv420(planes, dense)
+    out = native.warp_yuv420(planes, _native(coarse, W, H, step))
     for k, (p, r, o, border) in enumerate(zip(planes, ref, out, (16, 128, 128), strict=True)):
         m = np.ascontiguousarray((dense.luma if k == 0 else dense.chroma)[0])
         exact = np.abs(_bilinear(p, m, border).astype(int) - o.astype(int))
@@ -102,8 +116,8 @@ def test_native_differs_when_the_map_does():
     W, H = PIN.width, PIN.height
     coarse, step = _maps(PIN, W, H)
     planes = _planes(W, H)
-    a = warp_yuv420(planes, CoarseMaps.from_coarse(coarse, W, H, step))
-    b = warp_yuv420(planes, CoarseMaps.from_coarse(coarse + np.float32([0.5, 0.0]), W, H, step))
+    a = native.warp_yuv420(planes, _native(coarse, W, H, step))
+    b = native.warp_yuv420(planes, _native(coarse + np.float32([0.5, 0.0]), W, H, step))
     assert np.abs(a[0].astype(int) - b[0].astype(int)).max() > 20
 
 
@@ -159,13 +173,13 @@ def test_strided_planes_and_shared_chroma_pass():
     """FFmpeg planes have a row stride larger than their width; U and V warped in one call equal each alone."""
     W, H = PIN.width, PIN.height
     coarse, step = _maps(PIN, W, H)
-    m = CoarseMaps.from_coarse(coarse, W, H, step)
+    m = _native(coarse, W, H, step)
     Y, U, V = _planes(W, H)
     padded = np.zeros((H, W + 40), np.uint8)
     padded[:, :W] = Y
     a, b = np.zeros_like(Y), np.zeros((H, W + 24), np.uint8)
-    warp_planes((Y,), (a,), m.luma, step, (16,))
-    warp_planes((padded[:, :W],), (b[:, :W],), m.luma, step, (16,))
+    warp_planes((Y,), (a,), m.grid.luma, step, (16,))
+    warp_planes((padded[:, :W],), (b[:, :W],), m.grid.luma, step, (16,))
     assert np.array_equal(a, b[:, :W]) and (b[:, W:] == 0).all()  # nothing written beyond the width
     u1, v1, u2, v2 = (np.zeros_like(U) for _ in range(4))
     warp_planes((U, V), (u1, v1), m.chroma, step // 2, (128, 128))
@@ -193,7 +207,7 @@ def test_argument_checks():
     with pytest.raises(ValueError, match="spacing"):
         warp_planes((Y,), (out,), grid, 0, (0,))
     with pytest.raises(ValueError, match="coarse map"):
-        CoarseMaps.from_coarse(grid, 640, 360, 16)
+        CoarseGrid(640, 360, 16, grid)
     with pytest.raises(ValueError, match="read-only"):
         ro = np.zeros((20, 30), np.uint8)
         ro.flags.writeable = False
@@ -232,18 +246,41 @@ def test_kernel_refuses_empty_sources_and_copies_its_arguments():
 
 
 @needs_kernel
-def test_iter_maps_native_yields_the_same_warp():
+def test_both_backends_behind_one_interface():
+    """The same grids through either backend: the native kernel's grids are the ones the OpenCV backend
+    upsamples (its dense maps, bit for bit), and both warp a frame through ``PreparedWarp`` alike."""
     cam = CAM.scaled(320, 180)
     qv, qr = _rotation()
     K = output_K(cam, 1.2)
-    args = (cam, K, qv[None].expand(3, 4), qr[None].expand(3, -1, -1), 320, 180, 4)
-    dense = list(iter_maps(*args, fixed_point=False, batch=2))
-    coarse = list(iter_maps(*args, batch=2, kernel="native"))
-    assert len(coarse) == 3 and all(isinstance(m, CoarseMaps) for m in coarse)
-    assert np.array_equal(coarse[2].dense(), np.ascontiguousarray(dense[2].luma[0]))
-    assert np.array_equal(coarse[2].dense("chroma"), np.ascontiguousarray(dense[2].chroma[0]))
-    with pytest.raises(ValueError, match="kernel"):
-        next(iter_maps(*args, kernel="cuda"))
+    grids = list(
+        iter_grids(
+            cam,
+            K,
+            qv[None].expand(3, 4),
+            qr[None].expand(3, -1, -1),
+            width=320,
+            height=180,
+            options=GridOptions(step=4, batch=2),
+        )
+    )
+    ocv, nat = OpenCVBackend(), NativeBackend()
+    dense = list(prepare_stream(ocv, grids))
+    coarse = list(prepare_stream(nat, grids))
+    assert len(coarse) == 3 and all(isinstance(m, PreparedWarp) and m.backend is nat for m in coarse)
+    check = opencv.maps_from_grid(coarse[2].prepared.grid)
+    assert np.array_equal(check.dense(), dense[2].prepared.dense())
+    assert np.array_equal(check.dense("chroma"), dense[2].prepared.dense("chroma"))
+    assert np.array_equal(coarse[2].prepared.chroma, grids[2].chroma())
+    planes = _planes(320, 180)
+    for m in (dense[1], coarse[1]):
+        out = tuple(np.zeros_like(p) for p in planes)
+        res = m.warp_yuv420(planes, out=out, border=(0, 128, 128))
+        assert all(r is o for r, o in zip(res, out, strict=True))
+        direct = m.backend.warp_yuv420(planes, m.prepared, border=(0, 128, 128))
+        assert all(np.array_equal(x, y) for x, y in zip(res, direct, strict=True))
+    a = dense[1].warp_yuv420(planes)
+    b = coarse[1].warp_yuv420(planes)
+    assert max(np.abs(x.astype(int) - y.astype(int)).max() for x, y in zip(a, b, strict=True)) <= 3
 
 
 @needs_kernel
@@ -256,10 +293,21 @@ def test_resolve_kernel():
         resolve_kernel("nativ")
 
 
+def test_resolve_backend():
+    b, note = resolve_backend("opencv", fixed_point=True, ring=4)
+    assert isinstance(b, OpenCVBackend) and b.name == "opencv" and b.fixed_point and b.ring == 4 and note is None
+    kind, _ = resolve_kernel("auto")
+    assert resolve_backend("auto")[0].name == kind
+    with pytest.raises(InputError, match=r"warp\.kernel must be one of"):
+        resolve_backend("cuda")
+
+
 def test_resolve_kernel_without_the_build(monkeypatch):
     monkeypatch.setattr(native, "_kernel", None)
     monkeypatch.setattr(native, "_IMPORT_ERROR", "No module named 'fwstab.warp._kernel'")
     kind, note = resolve_kernel("auto")
     assert kind == "opencv" and "not built" in note
-    with pytest.raises(InputError, match=r"warp\.kernel=native: the compiled kernel"):
+    with pytest.raises(InputError, match=r"warp\.kernel=native: the compiled kernel .*No module named"):
         resolve_kernel("native")
+    b, note = resolve_backend("auto")
+    assert isinstance(b, OpenCVBackend) and "not built" in note
