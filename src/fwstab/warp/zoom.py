@@ -8,22 +8,19 @@ length (scaled to the output size) times ``zoom``, centred. ``zoom > 1`` crops i
 **Per-frame requirement** (:func:`required_zoom`). For a candidate zoom, border samples of the output frame
 (``samples_per_side`` evenly spaced on each side, corners included, at the pixel centres ``0 .. width - 1``,
 ``0 .. height - 1``) are mapped with :func:`fwstab.warp.core.output_to_source` (virtual orientation, real
-per-row orientations, lens; the row orientation extrapolated beyond the sensor rows, as the warp maps do)
-and must (a) land inside the source image ``[m, W - 1 - m] x [m, H - 1 - m]``
-(``m = margin_px``, less 1e-6 px of rounding slack) and (b) come from a ray the lens can image: in front
-of a pinhole (``z > 0``, and inside
-the radius where its radial distortion is still monotonic), within ``FisheyeCamera.theta_max`` of a fisheye's
-axis. Zooming in shrinks the output's ray bundle (the rays at a larger zoom are a subset), so feasibility is
-monotonic in the zoom and the smallest feasible zoom in ``[min_zoom, max_zoom]`` is found by bisection, all
-frames at once, to ``tol``. The image of the output border encloses the image of the whole output frame (the
-map is continuous and one-to-one), so the border decides; between samples a border edge bows out through a
-fisheye (a straight output edge is a curve in the source). Measured on a flapping flight through the Walksnail
-profile, the largest overshoot of a dense border at the zoom found with ``n`` samples per side: n = 8:
-0.20 px at 160x90, 2.5 px at 1920x1080; n = 16: 0.06 / 0.7 px; n = 32 (the default): 0.01 / 0.13 px
-(``margin_px`` absorbs the rest). A pinhole maps straight edges to straight edges: the corners decide.
-``iterations`` is the row fixed-point count of the warp (use the warp's own).
-Frames infeasible even at
-``max_zoom`` get ``max_zoom`` and are counted (``AdaptiveZoom.last_infeasible``).
+per-row orientations, lens; the row orientation extrapolated beyond the sensor rows, as the warp grids do)
+and must (a) land inside the source image ``[m, W - 1 - m] x [m, H - 1 - m]`` (``m = margin_px``, less
+1e-6 px of rounding slack) and (b) come from a ray the lens can image: in front of a pinhole (``z > 0``, and
+inside the radius where its radial distortion is still monotonic), within ``FisheyeCamera.theta_max`` of a
+fisheye's axis. Zooming in shrinks the output's ray bundle (the rays at a larger zoom are a subset), so
+feasibility is monotonic in the zoom and the smallest feasible zoom in ``[min_zoom, max_zoom]`` is found by
+bisection, all frames at once, to ``tol``. The image of the output border encloses the image of the whole
+output frame (the map is continuous and one-to-one), so the border decides. A pinhole maps straight edges to
+straight edges: the corners decide. Through a fisheye a border edge bows out between two samples (a straight
+output edge is a curve in the source): the overshoot falls quickly with ``samples_per_side`` (32, the
+default, keeps it to a fraction of a pixel at 1080p) and ``margin_px`` absorbs the rest. ``iterations`` is
+the row fixed-point count of the warp (use the warp's own). Frames infeasible even at ``max_zoom`` get
+``max_zoom`` and are counted (``AdaptiveZoom.last_infeasible``).
 
 **Temporal smoothing** (:func:`smooth_zoom`), never below the requirement ``z``: with
 ``W = round(smoothing_s * fps)`` frames,
@@ -137,6 +134,7 @@ def crop_inside(
     zoom: torch.Tensor,
     q_virtual: torch.Tensor,
     q_rows: torch.Tensor,
+    *,
     width: int,
     height: int,
     points: torch.Tensor,
@@ -164,6 +162,7 @@ def required_zoom(
     camera: CameraModel,
     q_virtual: Any,
     q_rows: Any,
+    *,
     width: int | None = None,
     height: int | None = None,
     min_zoom: float = 1.0,
@@ -196,7 +195,9 @@ def required_zoom(
         n = v.shape[0]
 
         def feasible(z: torch.Tensor, v=v, r=r) -> torch.Tensor:
-            return crop_inside(camera, z, v, r, w, h, pts, margin_px, iterations, valid)
+            return crop_inside(
+                camera, z, v, r, width=w, height=h, points=pts, margin_px=margin_px, iterations=iterations, valid=valid
+            )
 
         lo = torch.full((n,), float(min_zoom), dtype=torch.float64)
         hi = torch.full((n,), float(max_zoom), dtype=torch.float64)
@@ -231,6 +232,7 @@ def adaptive_zoom(
     camera: CameraModel,
     q_virtual: Any,
     q_rows: Any,
+    *,
     width: int | None = None,
     height: int | None = None,
     min_zoom: float = 1.0,
@@ -252,14 +254,14 @@ def adaptive_zoom(
         camera,
         q_virtual,
         q_rows,
-        width,
-        height,
-        min_zoom,
-        max_zoom,
-        samples_per_side,
-        margin_px,
-        tol,
-        iterations,
+        width=width,
+        height=height,
+        min_zoom=min_zoom,
+        max_zoom=max_zoom,
+        samples_per_side=samples_per_side,
+        margin_px=margin_px,
+        tol=tol,
+        iterations=iterations,
     )
     if bad.any():
         warnings.warn(
@@ -300,6 +302,7 @@ class AdaptiveZoom:
 
     def __init__(
         self,
+        *,
         min_zoom: float = 1.0,
         max_zoom: float = 3.0,
         smoothing_s: float = 1.0,
@@ -332,14 +335,14 @@ class AdaptiveZoom:
             camera,
             q_virtual,
             q_rows,
-            width,
-            height,
-            self.min_zoom,
-            self.max_zoom,
-            self.samples_per_side,
-            self.margin_px,
-            self.tol,
-            self.iterations,
+            width=width,
+            height=height,
+            min_zoom=self.min_zoom,
+            max_zoom=self.max_zoom,
+            samples_per_side=self.samples_per_side,
+            margin_px=self.margin_px,
+            tol=self.tol,
+            iterations=self.iterations,
         )
         self.last_required, self.last_infeasible = req, int(bad.sum())
         if self.smoothing_s > 0 and (fps is None or not fps > 0):
