@@ -105,7 +105,7 @@ def plain_transcode(src: Path, dst: Path, preset: str, crf: int, codec: str = "l
 def _stabilize_job(cfg: DictConfig, clip: Path, out: Path) -> dict[str, Any]:
     from fwstab.stabilize.api import stabilize_source
     from fwstab.stabilize.app import method_and_options
-    from fwstab.warp.native import isa, resolve_kernel
+    from fwstab.warp.backends import isa, resolve_kernel
 
     overrides = [
         f"method={cfg.stabilize_method}",

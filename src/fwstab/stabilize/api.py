@@ -39,9 +39,9 @@ from fwstab.methods.contract import ExternalJob, ExternalMethod, Method, PlanCon
 from fwstab.stabilize.options import StabilizeOptions
 from fwstab.stabilize.pipeline import MAP_RING, TranscodeStats, transcode
 from fwstab.utils.progress import progress_bar
+from fwstab.warp.backends import prepare_stream, resolve_backend
 from fwstab.warp.core import output_K
-from fwstab.warp.maps import auto_step, iter_maps
-from fwstab.warp.native import resolve_kernel
+from fwstab.warp.grid import GridOptions, iter_grids
 from fwstab.warp.zoom import AdaptiveZoom
 
 
@@ -188,25 +188,13 @@ def _warp(
     if bad:
         _note(notes, f"{bad} frames need more zoom than max_zoom: their crop shows borders")
     K = output_K(src.camera, torch.as_tensor(zoom), out_w, out_h)
-    step = auto_step(out_w) if str(w.map_step) == "auto" else int(w.map_step)
-    kernel, kernel_note = resolve_kernel(w.kernel)
+    backend, kernel_note = resolve_backend(w.kernel, fixed_point=bool(w.fixed_point), ring=MAP_RING)
     if kernel_note:
         _note(notes, kernel_note)
-    maps = iter_maps(
-        src.camera,
-        K,
-        plan.q_virtual,
-        plan.q_rows,
-        out_w,
-        out_h,
-        step,
-        True,
-        bool(w.fixed_point),
-        int(w.batch),
-        ring=MAP_RING,
-        sparse=None if str(w.map_sparse) == "auto" else int(w.map_sparse),
-        kernel=kernel,
+    grids = iter_grids(
+        src.camera, K, plan.q_virtual, plan.q_rows, width=out_w, height=out_h, options=GridOptions.from_config(w)
     )
+    maps = prepare_stream(backend, grids)
     a, b = frames
     window = None
     if frames != (0, src.n_frames):

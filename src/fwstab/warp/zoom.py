@@ -8,21 +8,19 @@ length (scaled to the output size) times ``zoom``, centred. ``zoom > 1`` crops i
 **Per-frame requirement** (:func:`required_zoom`). For a candidate zoom, border samples of the output frame
 (``samples_per_side`` evenly spaced on each side, corners included, at the pixel centres ``0 .. width - 1``,
 ``0 .. height - 1``) are mapped with :func:`fwstab.warp.core.output_to_source` (virtual orientation, real
-per-row orientations, lens) and must (a) land inside the source image ``[m, W - 1 - m] x [m, H - 1 - m]``
-(``m = margin_px``, less 1e-6 px of rounding slack) and (b) come from a ray the lens can image: in front
-of a pinhole (``z > 0``, and inside
-the radius where its radial distortion is still monotonic), within ``FisheyeCamera.theta_max`` of a fisheye's
-axis. Zooming in shrinks the output's ray bundle (the rays at a larger zoom are a subset), so feasibility is
-monotonic in the zoom and the smallest feasible zoom in ``[min_zoom, max_zoom]`` is found by bisection, all
-frames at once, to ``tol``. The image of the output border encloses the image of the whole output frame (the
-map is continuous and one-to-one), so the border decides; between samples a border edge bows out through a
-fisheye (a straight output edge is a curve in the source). Measured on a flapping flight through the Walksnail
-profile, the largest overshoot of a dense border at the zoom found with ``n`` samples per side: n = 8:
-0.20 px at 160x90, 2.5 px at 1920x1080; n = 16: 0.06 / 0.7 px; n = 32 (the default): 0.01 / 0.13 px
-(``margin_px`` absorbs the rest). A pinhole maps straight edges to straight edges: the corners decide.
-``iterations`` is the row fixed-point count of the warp (use the warp's own).
-Frames infeasible even at
-``max_zoom`` get ``max_zoom`` and are counted (``AdaptiveZoom.last_infeasible``).
+per-row orientations, lens; the row orientation extrapolated beyond the sensor rows, as the warp grids do)
+and must (a) land inside the source image ``[m, W - 1 - m] x [m, H - 1 - m]`` (``m = margin_px``, less
+1e-6 px of rounding slack) and (b) come from a ray the lens can image: in front of a pinhole (``z > 0``, and
+inside the radius where its radial distortion is still monotonic), within ``FisheyeCamera.theta_max`` of a
+fisheye's axis. Zooming in shrinks the output's ray bundle (the rays at a larger zoom are a subset), so
+feasibility is monotonic in the zoom and the smallest feasible zoom in ``[min_zoom, max_zoom]`` is found by
+bisection, all frames at once, to ``tol``. The image of the output border encloses the image of the whole
+output frame (the map is continuous and one-to-one), so the border decides. A pinhole maps straight edges to
+straight edges: the corners decide. Through a fisheye a border edge bows out between two samples (a straight
+output edge is a curve in the source): the overshoot falls quickly with ``samples_per_side`` (32, the
+default, keeps it to a fraction of a pixel at 1080p) and ``margin_px`` absorbs the rest. ``iterations`` is
+the row fixed-point count of the warp (use the warp's own). Frames infeasible even at ``max_zoom`` get
+``max_zoom`` and are counted (``AdaptiveZoom.last_infeasible``).
 
 **Temporal smoothing** (:func:`smooth_zoom`), never below the requirement ``z``: with
 ``W = round(smoothing_s * fps)`` frames,
@@ -48,7 +46,7 @@ from scipy.ndimage import convolve1d, maximum_filter1d
 
 from fwstab.geometry.camera import CameraModel, FisheyeCamera, PinholeCamera
 from fwstab.geometry.quaternion import quat_normalize, quat_to_matrix
-from fwstab.warp.core import interp_rows, output_K, output_rays
+from fwstab.warp.core import interp_rows, output_K, output_rays, output_to_source
 
 #: rounding slack (px) of the inside test: a border landing exactly on the source border is inside
 _EPS_PX = 1e-6
@@ -130,11 +128,13 @@ def _as_t(x: Any) -> torch.Tensor:
     return torch.as_tensor(np.asarray(x, dtype=np.float64))
 
 
+@torch.no_grad()
 def crop_inside(
     camera: CameraModel,
     zoom: torch.Tensor,
     q_virtual: torch.Tensor,
     q_rows: torch.Tensor,
+    *,
     width: int,
     height: int,
     points: torch.Tensor,
@@ -143,14 +143,10 @@ def crop_inside(
     valid=None,
 ) -> torch.Tensor:
     """``(N,)`` bool: every output ``points (S, 2)`` of each frame maps inside the source and the lens."""
-    from fwstab.warp.maps import source_points
-
     n = q_virtual.shape[0]
     K = output_K(camera, zoom, width, height)  # (N, 3, 3)
     p_out = points.unsqueeze(0).expand(n, -1, -1)
-    # output_to_source's fixed point with element-wise ops (several times faster, the same points to 1e-9 px
-    # on the sensor; beyond its first / last row the row orientation is extrapolated, not clamped)
-    p = source_points(points, K, q_virtual, q_rows, camera, iterations)
+    p = output_to_source(points, K, q_virtual, q_rows, camera, iterations, extrapolate_rows=True)
     W, H, m = camera.width, camera.height, float(margin_px) - _EPS_PX
     inside = (p[..., 0] >= m) & (p[..., 0] <= W - 1 - m) & (p[..., 1] >= m) & (p[..., 1] <= H - 1 - m)
     inside = inside & torch.isfinite(p).all(-1)
@@ -166,6 +162,7 @@ def required_zoom(
     camera: CameraModel,
     q_virtual: Any,
     q_rows: Any,
+    *,
     width: int | None = None,
     height: int | None = None,
     min_zoom: float = 1.0,
@@ -198,7 +195,9 @@ def required_zoom(
         n = v.shape[0]
 
         def feasible(z: torch.Tensor, v=v, r=r) -> torch.Tensor:
-            return crop_inside(camera, z, v, r, w, h, pts, margin_px, iterations, valid)
+            return crop_inside(
+                camera, z, v, r, width=w, height=h, points=pts, margin_px=margin_px, iterations=iterations, valid=valid
+            )
 
         lo = torch.full((n,), float(min_zoom), dtype=torch.float64)
         hi = torch.full((n,), float(max_zoom), dtype=torch.float64)
@@ -233,6 +232,7 @@ def adaptive_zoom(
     camera: CameraModel,
     q_virtual: Any,
     q_rows: Any,
+    *,
     width: int | None = None,
     height: int | None = None,
     min_zoom: float = 1.0,
@@ -254,14 +254,14 @@ def adaptive_zoom(
         camera,
         q_virtual,
         q_rows,
-        width,
-        height,
-        min_zoom,
-        max_zoom,
-        samples_per_side,
-        margin_px,
-        tol,
-        iterations,
+        width=width,
+        height=height,
+        min_zoom=min_zoom,
+        max_zoom=max_zoom,
+        samples_per_side=samples_per_side,
+        margin_px=margin_px,
+        tol=tol,
+        iterations=iterations,
     )
     if bad.any():
         warnings.warn(
@@ -302,6 +302,7 @@ class AdaptiveZoom:
 
     def __init__(
         self,
+        *,
         min_zoom: float = 1.0,
         max_zoom: float = 3.0,
         smoothing_s: float = 1.0,
@@ -334,14 +335,14 @@ class AdaptiveZoom:
             camera,
             q_virtual,
             q_rows,
-            width,
-            height,
-            self.min_zoom,
-            self.max_zoom,
-            self.samples_per_side,
-            self.margin_px,
-            self.tol,
-            self.iterations,
+            width=width,
+            height=height,
+            min_zoom=self.min_zoom,
+            max_zoom=self.max_zoom,
+            samples_per_side=self.samples_per_side,
+            margin_px=self.margin_px,
+            tol=self.tol,
+            iterations=self.iterations,
         )
         self.last_required, self.last_infeasible = req, int(bad.sum())
         if self.smoothing_s > 0 and (fps is None or not fps > 0):
