@@ -1,4 +1,5 @@
-"""Shared test helpers: where the read-only ``../shared`` data lives (skip when it is absent)."""
+"""Shared test helpers: the repository root, and where the read-only ``../shared`` data lives (skip when it is
+absent). Importable from every test module (``pythonpath`` in pyproject.toml)."""
 
 from __future__ import annotations
 
@@ -7,8 +8,10 @@ from pathlib import Path
 
 import pytest
 
+#: the repository root
+REPO = Path(__file__).resolve().parents[1]
 #: ``../shared`` beside the repository root (override with ``FWSTAB_SHARED``).
-SHARED = Path(os.environ.get("FWSTAB_SHARED", Path(__file__).resolve().parents[1].parent / "shared"))
+SHARED = Path(os.environ.get("FWSTAB_SHARED", REPO.parent / "shared"))
 
 
 def shared_dir(*parts: str) -> Path:

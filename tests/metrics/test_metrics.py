@@ -17,7 +17,6 @@ from hydra import compose, initialize_config_module
 
 from fwstab.data import Clip
 from fwstab.errors import InputError
-from fwstab.geometry.camera import WALKSNAIL_AVATAR_PRO
 from fwstab.geometry.quaternion import quat_slerp
 from fwstab.geometry.rolling_shutter import mid_row_time
 from fwstab.io.video import VideoWriter, iter_frames
@@ -36,8 +35,7 @@ from fwstab.metrics.scores import (
     low_frequency_ratio,
     stability_score,
 )
-from fwstab.synth.generate import ClipSpec, VideoConfig, generate_clip
-from fwstab.synth.scene import procedural_scene
+from fwstab.synth.generate import ClipSpec, VideoConfig
 
 torch.set_num_threads(1)
 cv2.setNumThreads(1)
@@ -250,11 +248,8 @@ def test_low_frequency_ratio_edge_cases():
 
 # --------------------------------------------------------------------------------- end to end (SIFT)
 @pytest.fixture(scope="module")
-def clip_dir(tmp_path_factory) -> Path:
-    d = tmp_path_factory.mktemp("metrics") / "clip"
-    spec = ClipSpec("architecture", 7, VideoConfig(width=W, height=H, fps=FPS, duration_s=N / FPS))
-    generate_clip(d, spec, WALKSNAIL_AVATAR_PRO, procedural_scene)
-    return d
+def clip_dir(synthetic_clip) -> Path:
+    return synthetic_clip(ClipSpec("architecture", 7, VideoConfig(width=W, height=H, fps=FPS, duration_s=N / FPS)))
 
 
 def _warped(clip_dir: Path, out: Path, M: np.ndarray, black: set[int] = frozenset()) -> Path:

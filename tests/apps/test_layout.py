@@ -8,7 +8,9 @@ from pathlib import Path
 
 import pytest
 
-SRC = Path(__file__).resolve().parents[1] / "src" / "fwstab"
+from _shared import REPO
+
+SRC = REPO / "src" / "fwstab"
 MAX_LINES = 460
 
 

@@ -41,10 +41,10 @@ from fwstab.synth.scene import procedural_scene
 VIDEO = VideoConfig(width=320, height=180, fps=60.0, duration_s=2.0)
 
 
-def _clip(root, name, category="architecture", seed=1, offset=None, orientation="XYZ", video=VIDEO) -> Clip:
+def _clip(make, category="architecture", seed=1, offset=None, orientation="XYZ", video=VIDEO) -> Clip:
+    """A clip from the session's ``synthetic_clip`` factory (``make``)."""
     imu = ImuSynthConfig() if offset is None else ImuSynthConfig(time_offset_s=(offset, offset))
-    spec = ClipSpec(category, seed, video, imu=imu, imu_orientation=orientation)
-    return Clip.load(generate_clip(root / name, spec, WALKSNAIL_AVATAR_PRO, procedural_scene))
+    return Clip.load(make(ClipSpec(category, seed, video, imu=imu, imu_orientation=orientation)))
 
 
 @pytest.fixture(scope="module")
@@ -79,8 +79,8 @@ def test_rotation_from_exact_flow(camera):
     assert _angle(rotation_from_flow(camera, bad, mask=mask).quat, rel.numpy()) < 2e-5
 
 
-def test_flow_rotation_matches_truth_within_a_tenth_of_a_degree(synth):
-    c = _clip(synth, "rot", "open_space", seed=3)
+def test_flow_rotation_matches_truth_within_a_tenth_of_a_degree(synthetic_clip):
+    c = _clip(synthetic_clip, "open_space", seed=3)
     cam = working_camera(c.camera, 320)
     rv, rows = clip_flow_rotations(c, DISFlow(), cam)
     tr = c.gt().true_track()
@@ -93,8 +93,8 @@ def test_flow_rotation_matches_truth_within_a_tenth_of_a_degree(synth):
 
 
 @pytest.mark.parametrize("offset", [-0.2, 0.0, 0.137, 0.2])
-def test_sync_recovers_time_offset_within_1ms(synth, offset):
-    c = _clip(synth, f"off{offset}", "pan", seed=int(1000 * abs(offset)) + 7, offset=offset)
+def test_sync_recovers_time_offset_within_1ms(synthetic_clip, offset):
+    c = _clip(synthetic_clip, "pan", seed=int(1000 * abs(offset)) + 7, offset=offset)
     assert c.gt().time_offset == pytest.approx(offset)
     cam = working_camera(c.camera, 320)
     rv, rows = clip_flow_rotations(c, DISFlow(), cam)
@@ -105,8 +105,8 @@ def test_sync_recovers_time_offset_within_1ms(synth, offset):
     assert len(r.taus) == len(r.costs) and r.taus[0] == pytest.approx(-0.5)
 
 
-def test_sync_finds_the_orientation_string(synth):
-    c = _clip(synth, "orient", "roll", seed=5, offset=-0.05, orientation="yXZ")
+def test_sync_finds_the_orientation_string(synthetic_clip):
+    c = _clip(synthetic_clip, "roll", seed=5, offset=-0.05, orientation="yXZ")
     cam = working_camera(c.camera, 320)
     rv, rows = clip_flow_rotations(c, DISFlow(), cam)
     s_a, s_b = frame_pair_times(c, rows)

@@ -18,7 +18,6 @@ from omegaconf import OmegaConf
 
 from fwstab.data import Clip
 from fwstab.errors import InputError
-from fwstab.geometry.camera import WALKSNAIL_AVATAR_PRO
 from fwstab.geometry.quaternion import quat_to_matrix
 from fwstab.geometry.rolling_shutter import mid_row_time
 from fwstab.methods.contract import Method, WarpPlan
@@ -27,8 +26,7 @@ from fwstab.stabilize import stabilize_source
 from fwstab.stabilize.app import stabilize
 from fwstab.stabilize.options import options_from_config
 from fwstab.stabilize.pipeline import transcode
-from fwstab.synth.generate import ClipSpec, VideoConfig, generate_clip
-from fwstab.synth.scene import procedural_scene
+from fwstab.synth.generate import ClipSpec, VideoConfig
 from fwstab.warp.backends.opencv import maps_from_grid
 from fwstab.warp.core import interp_rows, output_K
 from fwstab.warp.grid import GridOptions, auto_step, iter_grids
@@ -38,11 +36,8 @@ W, H, FPS, N = 640, 360, 30.0, 15
 
 
 @pytest.fixture(scope="module")
-def clip_dir(tmp_path_factory) -> Path:
-    d = tmp_path_factory.mktemp("stab") / "clip"
-    spec = ClipSpec("open_space", 5, VideoConfig(width=W, height=H, fps=FPS, duration_s=N / FPS))
-    generate_clip(d, spec, WALKSNAIL_AVATAR_PRO, procedural_scene)
-    return d
+def clip_dir(synthetic_clip) -> Path:
+    return synthetic_clip(ClipSpec("open_space", 5, VideoConfig(width=W, height=H, fps=FPS, duration_s=N / FPS)))
 
 
 def _cfg(overrides: list[str]):

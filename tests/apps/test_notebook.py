@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 
-NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "walkthrough.ipynb"
+from _shared import REPO
+
+NOTEBOOK = REPO / "notebooks" / "walkthrough.ipynb"
 
 
 @pytest.mark.slow

@@ -7,20 +7,15 @@ from hydra import compose, initialize_config_module
 
 from fwstab.benchmark_throughput import benchmark
 from fwstab.errors import InputError
-from fwstab.geometry.camera import WALKSNAIL_AVATAR_PRO
-from fwstab.synth.generate import ClipSpec, VideoConfig, generate_clip
-from fwstab.synth.scene import procedural_scene
+from fwstab.synth.generate import ClipSpec, VideoConfig
 from fwstab.warp.backends import native
 
 N = 12
 
 
 @pytest.fixture(scope="module")
-def clip_dir(tmp_path_factory):
-    d = tmp_path_factory.mktemp("tp") / "clip"
-    spec = ClipSpec("pan", 3, VideoConfig(width=320, height=180, fps=30.0, duration_s=N / 30.0))
-    generate_clip(d, spec, WALKSNAIL_AVATAR_PRO, procedural_scene)
-    return d
+def clip_dir(synthetic_clip):
+    return synthetic_clip(ClipSpec("pan", 3, VideoConfig(width=320, height=180, fps=30.0, duration_s=N / 30.0)))
 
 
 def _run(overrides):

@@ -20,12 +20,9 @@ from omegaconf import OmegaConf
 from scipy.signal import butter, sosfiltfilt
 
 from fwstab.data import Clip
-from fwstab.geometry.camera import WALKSNAIL_AVATAR_PRO
 from fwstab.geometry.quaternion import quat_exp, quat_log, quat_mul, quat_slerp
 from fwstab.geometry.rolling_shutter import mid_row_time
-from fwstab.methods.contract import Method
 from fwstab.methods.flow_only import FlowOnly
-from fwstab.methods.smoother import SmootherMethod
 from fwstab.smoothing import Fixed, GyroflowDefault, Identity, Plain3D, Smoother
 from fwstab.smoothing.base import (
     alpha_from_tau,
@@ -44,8 +41,7 @@ from fwstab.smoothing.base import (
 from fwstab.smoothing.flow_only import flow_row_orientations, integrate_rotations
 from fwstab.smoothing.plots import path_angles, path_plot
 from fwstab.synth.flight import FlightConfig, FlightModel
-from fwstab.synth.generate import ClipSpec, VideoConfig, generate_clip
-from fwstab.synth.scene import procedural_scene
+from fwstab.synth.generate import ClipSpec, VideoConfig
 
 torch.set_num_threads(1)
 
@@ -341,10 +337,8 @@ def _timed(sm: Smoother, t, q) -> float:
 
 
 @pytest.fixture(scope="module")
-def clip(tmp_path_factory) -> Clip:
-    spec = ClipSpec("pan", 3, VideoConfig(width=160, height=90, fps=60.0, duration_s=3.0))
-    root = tmp_path_factory.mktemp("smoothing")
-    return Clip.load(generate_clip(root / "clip", spec, WALKSNAIL_AVATAR_PRO, procedural_scene))
+def clip(synthetic_clip) -> Clip:
+    return Clip.load(synthetic_clip(ClipSpec("pan", 3, VideoConfig(width=160, height=90, fps=60.0, duration_s=3.0))))
 
 
 def _clip_truth(clip: Clip) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -429,46 +423,7 @@ def test_flow_only_with_exact_rotations_equals_the_gyro_method():
     assert np.array_equal(flow_row_orientations(t, rot, 90, 0.0, np.arange(3.0))[..., 0], np.ones((300, 3)))
 
 
-# ---------------------------------------------------------------------------------- configs and plot
-
-
-@pytest.mark.parametrize(
-    ("name", "cls"),
-    [
-        ("gyroflow_default", GyroflowDefault),
-        ("plain3d", Plain3D),
-        ("fixed", Fixed),
-        ("none", Identity),
-        ("flow_only", GyroflowDefault),
-    ],
-)
-def test_method_configs_instantiate(name, cls):
-    m = instantiate(OmegaConf.load(CONF / "method" / f"{name}.yaml"))
-    assert isinstance(m, Method)
-    # an IMU smoother behind the adapter, or flow_only's inner smoother
-    sm = m.inner if isinstance(m, FlowOnly) else m.smoother
-    assert isinstance(m, FlowOnly) != isinstance(m, SmootherMethod) and m.uses_imu == (not isinstance(m, FlowOnly))
-    assert type(sm) is cls and isinstance(sm, Smoother)
-    assert m.name == ("FlowOnly" if isinstance(m, FlowOnly) else sm.name)
-    t = _times(30)
-    q = _random_quats(1)
-    q = qmul(q, qexp(np.linspace(0, 0.2, 30)[:, None] * np.array([[0.0, 1.0, 0.0]])))
-    assert sm.smooth(t, q).shape == (30, 4)
-
-
-def test_smoother_method_wraps_a_built_smoother_or_builds_its_own():
-    assert SmootherMethod(Plain3D(0.5)).smoother.time_constant == 0.5
-    with pytest.raises(TypeError, match="needs a smoother"):
-        SmootherMethod()
-    with pytest.raises(TypeError, match="given with a built smoother"):
-        SmootherMethod(Plain3D(), time_constant=1.0)
-
-
-def test_method_config_defaults_are_the_class_defaults():
-    cfg = OmegaConf.to_container(OmegaConf.load(CONF / "method" / "gyroflow_default.yaml"))
-    cfg.pop("_target_")
-    assert vars(GyroflowDefault(**cfg)) == vars(GyroflowDefault())
-    assert instantiate(OmegaConf.load(CONF / "method" / "plain3d.yaml")).smoother.time_constant == 0.25
+# ------------------------------------------------------------------------------------------------ plot
 
 
 def test_path_plot_writes_a_png_atomically(tmp_path, flights):

@@ -8,16 +8,14 @@ the removal fills its vectors, which are wrong, but keeps it out of the mask.)
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 import torch
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
+from _shared import REPO
 from fwstab.data import Clip
-from fwstab.geometry.camera import WALKSNAIL_AVATAR_PRO
 from fwstab.motion.flow import DISFlow
 from fwstab.motion.foreground import (
     ForegroundResult,
@@ -28,10 +26,9 @@ from fwstab.motion.foreground import (
 )
 from fwstab.motion.rotational_flow import rotational_flow
 from fwstab.synth.foreground import ForegroundConfig
-from fwstab.synth.generate import ClipSpec, VideoConfig, generate_clip
-from fwstab.synth.scene import procedural_scene
+from fwstab.synth.generate import ClipSpec, VideoConfig
 
-CONF = Path(__file__).resolve().parents[1] / "conf" / "motion" / "foreground"
+CONF = REPO / "conf" / "motion" / "foreground"
 VIDEO = VideoConfig(320, 180, 60.0, 0.5)
 # (category, seed, moving objects): two objects covering 9-10 % of the frame together, and a clip without
 # objects. Median inter-frame motion 3.5, 3.2, 2.4 and 7.2 px.
@@ -49,30 +46,24 @@ def _iou(a: np.ndarray, b: np.ndarray) -> float:
 
 
 @pytest.fixture(scope="module")
-def data(tmp_path_factory) -> dict[str, list[dict]]:
+def data(synthetic_clip) -> dict[str, list[dict]]:
     """Per clip, every third frame pair (10): DIS medium flow, the true background flow (rotational flow of
     the true rows), the gyro-predicted flow (IMU integrated with the true time offset: a synced clip), frame i
     and its true mask."""
-    root = tmp_path_factory.mktemp("fg")
     dis = DISFlow("medium")
     out: dict[str, list[dict]] = {}
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # rotational_flow's small torch ops thrash with 2 threads on a busy 2-core box
     try:
-        _fill(root, dis, out)
+        _fill(synthetic_clip, dis, out)
     finally:
         torch.set_num_threads(threads)
     return out
 
 
-def _fill(root: Path, dis: DISFlow, out: dict[str, list[dict]]) -> None:
+def _fill(make, dis: DISFlow, out: dict[str, list[dict]]) -> None:
     for name, (cat, seed, count) in CLIPS.items():
-        d = generate_clip(
-            root / name,
-            ClipSpec(cat, seed, VIDEO, foreground=ForegroundConfig(count=count)),
-            WALKSNAIL_AVATAR_PRO,
-            procedural_scene,
-        )
+        d = make(ClipSpec(cat, seed, VIDEO, foreground=ForegroundConfig(count=count)))
         clip = Clip.load(d)
         gt = clip.gt()
         rows = np.load(d / "gt" / "rows.npy")

@@ -30,11 +30,8 @@ def _angle(a, b) -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
-def clip(tmp_path_factory) -> Clip:
-    out = tmp_path_factory.mktemp("synth") / "c"
-    spec = ClipSpec("roll", 7, TINY, foreground=ForegroundConfig(count=1))
-    generate_clip(out, spec, WALKSNAIL_AVATAR_PRO, procedural_scene)
-    return Clip.load(out)
+def clip(synthetic_clip) -> Clip:
+    return Clip.load(synthetic_clip(ClipSpec("roll", 7, TINY, foreground=ForegroundConfig(count=1))))
 
 
 def test_clip_layout_and_meta(clip: Clip):

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import pickle
-from pathlib import Path
 
 import cv2
 import numpy as np
@@ -13,16 +12,15 @@ import torch
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
+from _shared import REPO
 from fwstab.data import Clip
 from fwstab.errors import InputError
-from fwstab.geometry.camera import WALKSNAIL_AVATAR_PRO
 from fwstab.motion.flow import DISFlow, FarnebackFlow, FlowBackend, make_backend
 from fwstab.motion.flow.raft import ARCHS, RAFT, RaftArch, RaftFlow, save_checkpoint
 from fwstab.motion.rotational_flow import rotational_flow
-from fwstab.synth.generate import ClipSpec, VideoConfig, generate_clip
-from fwstab.synth.scene import procedural_scene
+from fwstab.synth.generate import ClipSpec, VideoConfig
 
-CONF = Path(__file__).resolve().parents[1] / "conf" / "motion" / "flow"
+CONF = REPO / "conf" / "motion" / "flow"
 
 # A tiny RAFT for fast CPU tests (same structure as raft_small, fewer channels).
 TINY = RaftArch(
@@ -45,13 +43,10 @@ TINY = RaftArch(
 
 
 @pytest.fixture(scope="module")
-def clip(tmp_path_factory) -> Clip:
+def clip(synthetic_clip) -> Clip:
     """320x180 60 fps, 0.5 s, no moving objects: the true flow is the rotational flow of gt/rows.npy.
     (Median inter-frame motion ~7 px: enough for the backends to be told apart from zero flow.)"""
-    out = tmp_path_factory.mktemp("flow") / "c"
-    spec = ClipSpec("open_space", 202, VideoConfig(320, 180, 60.0, 0.5))
-    generate_clip(out, spec, WALKSNAIL_AVATAR_PRO, procedural_scene)
-    return Clip.load(out)
+    return Clip.load(synthetic_clip(ClipSpec("open_space", 202, VideoConfig(320, 180, 60.0, 0.5))))
 
 
 @pytest.fixture(scope="module")
