@@ -49,7 +49,7 @@ class LossConfig:
     scales: tuple[float, ...] = (1.0, 0.5, 0.25)
     zoom: float = 1.0  # output focal / source focal used by the warp-based losses
     # the two image-domain losses are evaluated on every k-th frame (pair) of a window: an unbiased estimate
-    # of the per-frame mean at 1/k of the cost (they dominate a step otherwise: ~2 s of ~2.5 s on 2 cores)
+    # of the per-frame mean at 1/k of the cost (they dominate a training step otherwise)
     reconstruction_stride: int = 8
     flow_consistency_stride: int = 4
 
