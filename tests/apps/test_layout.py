@@ -1,9 +1,12 @@
-"""The package's shape: no private name imported across packages, no module past the size limit, and the
-layer contract (import-linter, `make lint`) stated in pyproject.toml covers every package."""
+"""The package's shape: the layer contracts hold (import-linter, also in `make lint`), every package is in
+them, no private name is imported across packages, no module passes the size limit."""
 
 from __future__ import annotations
 
 import ast
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -64,3 +67,34 @@ def test_every_package_is_in_the_layer_contract():
     top = {m for m in top if not m.endswith(("__init__", "__pycache__", ".conf"))}
     top = {m for m in top if (SRC / m.split(".")[1]).is_dir() or (SRC / f"{m.split('.')[1]}.py").is_file()}
     assert top - named == set(), f"packages/modules missing from the layers contract: {sorted(top - named)}"
+
+
+def _lint_imports(cwd: Path, pythonpath: Path | None = None) -> subprocess.CompletedProcess:
+    exe = Path(sys.executable).with_name("lint-imports")
+    if not exe.exists():
+        pytest.skip(f"import-linter is not installed beside {sys.executable} (pip install -e '.[dev]')")
+    env = dict(os.environ, **({"PYTHONPATH": str(pythonpath)} if pythonpath else {}))
+    return subprocess.run([str(exe), "--no-cache"], cwd=cwd, capture_output=True, text=True, env=env)
+
+
+def test_the_layer_contracts_hold():
+    r = _lint_imports(SRC.parents[1])
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-2000:]
+    assert "2 kept, 0 broken" in r.stdout
+
+
+def test_a_wrong_way_import_breaks_the_layers(tmp_path):
+    """The same kind of contract on a two-layer package with an upward import fails."""
+    pkg = tmp_path / "src" / "toy"
+    for sub in ("low", "high"):
+        (pkg / sub).mkdir(parents=True)
+        (pkg / sub / "__init__.py").write_text("")
+    (pkg / "__init__.py").write_text("")
+    (pkg / "high" / "a.py").write_text("from toy.low import b\n")
+    (pkg / "low" / "b.py").write_text("def f():\n    from toy.high import a  # the wrong way, even inside a function\n")
+    (tmp_path / "pyproject.toml").write_text(
+        '[tool.importlinter]\nroot_package = "toy"\n[[tool.importlinter.contracts]]\nname = "l"\ntype = "layers"\n'
+        'layers = ["toy.high", "toy.low"]\n'
+    )
+    r = _lint_imports(tmp_path, tmp_path / "src")
+    assert r.returncode != 0 and "toy.low is not allowed to import toy.high" in r.stdout

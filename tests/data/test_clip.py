@@ -485,13 +485,3 @@ def test_ground_truth(clip_dir):
     (out / "gt" / "trajectory.npz").unlink()
     with pytest.raises(InputError, match="clip has no ground truth"):
         clip.gt()
-
-
-def test_data_imports_no_higher_layer():
-    """``data`` (clips, datasets, importers) sits below ``motion`` and ``training``."""
-    from test_io_readers import fwstab_modules_imported_by
-
-    # data.import is the app's old name (a keyword, not importable by name); data.windows a temporary shim
-    loaded = fwstab_modules_imported_by("fwstab.data", "fwstab.data.import", "fwstab.data.windows")
-    assert "fwstab.data.importers.core" in loaded
-    assert not {m for m in loaded if m.startswith(("fwstab.motion", "fwstab.training", "fwstab.smoothing"))}

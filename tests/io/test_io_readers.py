@@ -14,8 +14,6 @@ from __future__ import annotations
 import json
 import math
 import shutil
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -376,25 +374,3 @@ def test_paper_scale_factors_are_gcsv_full_scales():
 
 
 # ------------------------------------------------------------------------------------------- layering
-LAYER_CHECK = """
-import importlib, pkgutil, sys
-pkg = importlib.import_module(sys.argv[1])
-skip = set(sys.argv[2:])
-for m in pkgutil.walk_packages(pkg.__path__, pkg.__name__ + "."):
-    if m.name not in skip:
-        importlib.import_module(m.name)
-print(" ".join(sorted(n for n in sys.modules if n.startswith("fwstab."))))
-"""
-
-
-def fwstab_modules_imported_by(package: str, *skip: str) -> set[str]:
-    """The fwstab modules that importing every module of ``package`` (but ``skip``) loads, in a fresh process."""
-    r = subprocess.run([sys.executable, "-c", LAYER_CHECK, package, *skip], capture_output=True, text=True, check=True)
-    return set(r.stdout.split())
-
-
-def test_io_imports_no_higher_layer():
-    """``io`` sits below ``data`` (and everything above it): its readers return io/geometry/imu types only."""
-    higher = ("fwstab.data", "fwstab.motion", "fwstab.training", "fwstab.smoothing", "fwstab.stabilize")
-    loaded = fwstab_modules_imported_by("fwstab.io")
-    assert not {m for m in loaded if m.startswith(higher)}
