@@ -1,5 +1,5 @@
 """Shared fixtures: synthetic clips generated once per test session (per xdist worker) and reused by every
-module that asks for the same spec, and the read-only ``../shared`` data (skipped with a reason when absent).
+module that asks for the same spec (the read-only ``../shared`` data is found by ``_shared.shared_dir``).
 
 ``synthetic_clip(spec, camera=WALKSNAIL_AVATAR_PRO, scene=procedural_scene)`` returns the clip folder of a
 :class:`~fwstab.synth.generate.ClipSpec`; the folder is shared, so a test that changes it must copy it first

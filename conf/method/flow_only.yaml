@@ -1,5 +1,6 @@
 # No IMU: the camera path is integrated from optical-flow rotations (drifts), smoothed with `inner`; the warp
-# uses the per-frame correction relative to the real camera (drift-free). See fwstab/smoothing/flow_only.py and fwstab/methods/flow_only.py.
+# uses the per-frame correction relative to the real camera (drift-free). See fwstab/methods/flow_only.py and
+# fwstab/smoothing/flow_only.py.
 _target_: fwstab.methods.flow_only.FlowOnly
 inner:
   _target_: fwstab.smoothing.gyroflow.GyroflowDefault

@@ -36,7 +36,6 @@ import hashlib
 import json
 import os
 import time
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -177,9 +176,19 @@ def run_key(
     scfg = OmegaConf.to_container(compose_config("stabilize", over + list(stabilize_overrides)), resolve=True)
     for k in ("input", "out", "hydra"):
         scfg.pop(k, None)
-    parts.append(scfg)
+    parts.append(_without_targets(scfg))
     parts.append({k: v for k, v in features.items() if k not in ("workers", "cache_dir", "opencv_threads")})
     return _key(parts)
+
+
+def _without_targets(node: Any) -> Any:
+    """A config without its ``_target_`` keys: a result depends on a component's options, not on the module
+    that implements it (moving code does not invalidate stored results)."""
+    if isinstance(node, dict):
+        return {k: _without_targets(v) for k, v in node.items() if k != "_target_"}
+    if isinstance(node, list):
+        return [_without_targets(v) for v in node]
+    return node
 
 
 def run_one(
@@ -226,14 +235,15 @@ def run_one(
             raise InputError(clip, early)
         video.parent.mkdir(parents=True, exist_ok=True)
         name = method[len(MODEL_PREFIX) :] if method.startswith(MODEL_PREFIX) else None
-        obj, options = method_and_options(([] if name else [f"method={method}"]) + list(stabilize_overrides))
+        base = ["overwrite=true", "path_plot=false"] + ([] if name else [f"method={method}"])
+        obj, options = method_and_options(base + list(stabilize_overrides))
         if name is not None:
             if checkpoint is None:
                 raise InputError(None, f"no checkpoint for model {name!r} (train_models=false)")
             from fwstab.methods.model import ModelMethod
 
             obj = ModelMethod(checkpoint)
-        sres = stabilize_source(clip, obj, video, replace(options, overwrite=True, path_plot=False))
+        sres = stabilize_source(clip, obj, video, options)
         seconds = time.perf_counter() - t0
         frames = sres.stats.frames
         ev = evaluate_videos(clip, video, to_dataclass(FeatureConfig, features, "features"))

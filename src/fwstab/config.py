@@ -32,5 +32,26 @@ def to_dataclass(cls: type[T], node: Any, where: str = "config") -> T:
         elif isinstance(v, list) and typing.get_origin(hint) is tuple:
             kwargs[k] = tuple(v)
         else:
-            kwargs[k] = v
+            kwargs[k] = _scalar(hint, v, f"{where}.{k}")
     return cls(**kwargs)
+
+
+def _scalar(hint: Any, v: Any, where: str) -> Any:
+    """``v`` checked against a plain ``int`` / ``float`` / ``bool`` field (or its Optional): an int field takes
+    an integral number, a float field any number (as float), a bool field a boolean; other hints pass."""
+    args = typing.get_args(hint)
+    if v is None and type(None) in args:
+        return v
+    base = next((a for a in args if a is not type(None)), None) if len(args) == 2 and type(None) in args else hint
+    if base is bool:
+        if not isinstance(v, bool):
+            raise InputError(None, f"{where} must be true or false, got {v!r}")
+    elif base is int:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or float(v) != int(v):
+            raise InputError(None, f"{where} must be an integer, got {v!r}")
+        return int(v)
+    elif base is float:
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise InputError(None, f"{where} must be a number, got {v!r}")
+        return float(v)
+    return v

@@ -27,15 +27,13 @@ KEYS = {
 
 def evaluate_clips(checkpoint: Path, clip_dirs: list[Path], out_dir: Path) -> dict[str, Any]:
     """Per-clip scores and their means; a clip that fails is reported with its error."""
-    from dataclasses import replace
-
     from fwstab.methods.model import ModelMethod
     from fwstab.metrics.evaluate import evaluate_videos
     from fwstab.stabilize.api import stabilize_source
     from fwstab.stabilize.app import method_and_options
 
     method = ModelMethod(str(checkpoint))
-    options = replace(method_and_options()[1], overwrite=True, path_plot=False)
+    options = method_and_options(["overwrite=true", "path_plot=false"])[1]
     per_clip: dict[str, Any] = {}
     out_dir.mkdir(parents=True, exist_ok=True)
     for d in clip_dirs:

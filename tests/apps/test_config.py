@@ -171,3 +171,32 @@ def test_prepare_shards_over_a_hydra_launcher(tmp_path):
         "val-000-architecture",
     ]
     assert sorted(p.name for p in (tmp_path / "sweep").iterdir()) == ["0", "1", "multirun.yaml"]
+
+
+def test_typed_options_check_scalar_types():
+    """to_dataclass: an int field takes integral numbers only, a float field any number (as float), a bool
+    field booleans; each mistake is one error naming the key."""
+    from dataclasses import dataclass
+
+    from fwstab.config import to_dataclass
+    from fwstab.errors import InputError
+
+    @dataclass
+    class C:
+        n: int = 1
+        x: float = 0.5
+        flag: bool = False
+        maybe: int | None = None
+
+    c = to_dataclass(C, {"n": 4.0, "x": 2, "flag": True, "maybe": None})
+    assert (c.n, c.x, c.flag, c.maybe) == (4, 2.0, True, None) and type(c.n) is int and type(c.x) is float
+    assert to_dataclass(C, {"maybe": 3}).maybe == 3
+    for bad, msg in [
+        ({"n": 18.5}, r"c.n must be an integer, got 18.5"),
+        ({"n": "4"}, r"c.n must be an integer"),
+        ({"x": "fast"}, r"c.x must be a number"),
+        ({"flag": 1}, r"c.flag must be true or false"),
+        ({"maybe": 0.5}, r"c.maybe must be an integer"),
+    ]:
+        with pytest.raises(InputError, match=msg):
+            to_dataclass(C, bad, "c")

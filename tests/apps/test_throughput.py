@@ -19,7 +19,7 @@ def clip_dir(synthetic_clip):
 
 
 def _run(overrides):
-    with initialize_config_module("fwstab.conf", version_base="1.3"):  # the stabilize job composes its config
+    with initialize_config_module("fwstab.conf", version_base="1.3"):
         return benchmark(compose("benchmark_throughput", overrides=overrides))
 
 

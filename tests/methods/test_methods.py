@@ -94,3 +94,12 @@ def test_an_imu_method_plans_the_smoothed_gyro_path(synthetic_clip):
     # the mid-row sample (row 44.5 of 90) is the frame's mid-row camera
     np.testing.assert_allclose(np.abs(np.sum(plan.q_rows[:, 1] * real.q_mid, axis=1)), 1.0, atol=1e-9)
     assert plan.plot_intended is not None and plan.plot_intended.shape == (n, 4)
+
+
+def test_a_model_without_a_usable_checkpoint_is_one_error_line(tmp_path):
+    node = OmegaConf.load(CONF / "method" / "model.yaml")
+    with pytest.raises(InputError, match=r"method.checkpoint: a value is required"):
+        build_method(node)
+    node.checkpoint = str(tmp_path / "missing.ckpt")
+    with pytest.raises(InputError, match=r"missing\.ckpt: checkpoint not found"):
+        build_method(node)

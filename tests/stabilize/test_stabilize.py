@@ -408,10 +408,21 @@ def test_options_defaults_are_the_app_config_defaults():
 
     method, opts = method_and_options()
     assert type(method).__name__ == "GyroflowDefaultMethod"
-    assert repr(opts.warp.zoom) == repr(AdaptiveZoom())
+    assert type(opts.warp.zoom) is AdaptiveZoom and vars(opts.warp.zoom) == vars(AdaptiveZoom())
     assert opts == StabilizeOptions(warp=WarpOptions(zoom=opts.warp.zoom))
     # a typo in the options is one error naming the key; an unknown sync mode too
     with pytest.raises(InputError, match=r"stabilize.warp: unknown key\(s\) \['kernal'\]"):
         method_and_options(["+warp.kernal=native"])
     with pytest.raises(InputError, match="sync must be auto or meta"):
         StabilizeOptions(sync="gyro")
+
+
+def test_a_loaded_source_refuses_input_options(clip_dir, tmp_path):
+    from fwstab.data.source import load_source
+    from fwstab.methods.none import NoneMethod
+    from fwstab.stabilize.options import StabilizeOptions
+
+    src = load_source(clip_dir, time_offset=0.0)
+    with pytest.raises(InputError, match="carries its own lens, time_offset: drop them"):
+        stabilize_source(src, NoneMethod(), tmp_path / "o.mp4", StabilizeOptions(time_offset=0.1, lens={"fx": 1}))
+    assert not (tmp_path / "o.mp4").exists()

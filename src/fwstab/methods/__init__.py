@@ -6,7 +6,8 @@
 - ``flow_only`` (no IMU: the path from optical flow), ``model`` (a trained fusion-network checkpoint);
 - ``vidstab``: ffmpeg's vid.stab, an :class:`~fwstab.methods.contract.ExternalMethod` (its own warp and zoom).
 
-Modules are imported only when their method is built (``model`` pulls in torch and the network).
+Method modules are imported only when their method is built (``model`` brings the network and Lightning's
+checkpoint reading, ``flow_only`` the optical flow).
 """
 
 from __future__ import annotations
@@ -15,14 +16,26 @@ from typing import Any
 
 from hydra.utils import instantiate
 
-from fwstab.errors import InputError
+from fwstab.errors import FwstabError, InputError
 from fwstab.methods.contract import ExternalJob, ExternalMethod, Method, PlanContext, RealPath, WarpPlan
 
 
 def build_method(node: Any) -> Method | ExternalMethod:
     """The method a ``method`` config node (``_target_`` + options) describes; anything that is neither a
     :class:`Method` nor an :class:`ExternalMethod` is refused."""
-    obj = instantiate(node)
+    from hydra.errors import InstantiationException
+    from omegaconf import MissingMandatoryValue
+
+    try:
+        obj = instantiate(node)
+    except MissingMandatoryValue as err:
+        key = str(getattr(err, "full_key", "") or "?").split(".")[-1]
+        raise InputError(None, f"method.{key}: a value is required (pass method.{key}=...)") from None
+    except InstantiationException as err:
+        cause = err.__cause__ or err.__context__
+        if isinstance(cause, FwstabError):
+            raise cause from None
+        raise
     if not isinstance(obj, (Method, ExternalMethod)):
         raise InputError(None, f"method {type(obj).__name__} is neither a Method nor an ExternalMethod")
     return obj

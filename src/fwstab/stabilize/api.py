@@ -36,7 +36,7 @@ from fwstab.data.clip import Clip
 from fwstab.data.source import Source, load_source
 from fwstab.errors import InputError
 from fwstab.methods.contract import ExternalJob, ExternalMethod, Method, PlanContext, WarpPlan
-from fwstab.stabilize.options import StabilizeOptions
+from fwstab.stabilize.options import INPUT_KEYS, StabilizeOptions
 from fwstab.stabilize.pipeline import MAP_RING, TranscodeStats, transcode
 from fwstab.utils.progress import progress_bar
 from fwstab.warp.backends import prepare_stream, resolve_backend
@@ -86,7 +86,9 @@ def stabilize_source(
     out: str | os.PathLike[str],
     options: StabilizeOptions | None = None,
 ) -> StabilizeResult:
-    """Stabilize ``source`` with ``method`` into ``out`` (see the module docstring)."""
+    """Stabilize ``source`` with ``method`` into ``out`` (see the module docstring). ``source``: a clip folder
+    or a video (described further by the options' input keys), or a loaded :class:`Source` (then those keys
+    must be unset; with ``sync="auto"`` its IMU offset is still estimated, ``sync="meta"`` keeps it)."""
     opts = StabilizeOptions() if options is None else options
     out = Path(out)
     sbs, png = derived_outputs(out, opts.side_by_side, opts.path_plot)
@@ -126,6 +128,11 @@ def stabilize_source(
 
 def _load(source: Any, opts: StabilizeOptions, need_imu: bool) -> Source:
     if isinstance(source, Source):
+        given = [k for k in INPUT_KEYS if getattr(opts, k) is not None]
+        if given:
+            raise InputError(
+                source.video, f"a loaded Source carries its own {', '.join(given)}: drop them from the options"
+            )
         return source
     return load_source(
         source,
@@ -184,7 +191,7 @@ def _warp(
     zoom = np.asarray(
         zoom_policy(src.camera, plan.q_virtual, plan.q_rows, out_w, out_h, float(src.fps)), dtype=np.float64
     )
-    bad = int(getattr(zoom_policy, "last_infeasible", 0) or 0)
+    bad = int(zoom_policy.last_infeasible)
     if bad:
         _note(notes, f"{bad} frames need more zoom than max_zoom: their crop shows borders")
     K = output_K(src.camera, torch.as_tensor(zoom), out_w, out_h)

@@ -7,7 +7,7 @@ the key); Python callers construct them directly, e.g.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
@@ -15,6 +15,7 @@ from omegaconf import DictConfig, OmegaConf
 from fwstab.config import to_dataclass
 from fwstab.errors import InputError
 from fwstab.io.encoder import EncoderSettings
+from fwstab.warp.zoom import ZoomPolicy
 
 SYNC_MODES = ("auto", "meta")
 
@@ -33,7 +34,7 @@ class WarpOptions:
     map_sparse: int | str = "auto"
     fixed_point: bool = False
     batch: int = 8
-    zoom: Any = None
+    zoom: ZoomPolicy | None = None
 
 
 @dataclass(frozen=True)
@@ -41,7 +42,8 @@ class StabilizeOptions:
     """Everything :func:`~fwstab.stabilize.api.stabilize_source` needs besides the input, the method and the
     output; see ``conf/stabilize.yaml`` for each key. ``imu``, ``lens`` (bare video), ``orientation``,
     ``readout`` and ``time_offset`` (overrides of a clip's ``meta.yaml``) describe the input when it is given
-    as a path."""
+    as a path (:data:`INPUT_KEYS`); an already loaded :class:`~fwstab.data.source.Source` carries them itself,
+    and ``sync`` then decides whether its offset is kept (``"meta"``) or estimated (``"auto"``)."""
 
     imu: str | None = None
     lens: Any = None
@@ -68,6 +70,8 @@ class StabilizeOptions:
             raise InputError(None, f"sync must be auto or meta, got {self.sync!r}")
 
 
+#: the options that describe the input (given to :func:`~fwstab.data.source.load_source`)
+INPUT_KEYS = ("imu", "lens", "orientation", "readout", "time_offset")
 #: the app's config keys that are not options
 APP_KEYS = ("input", "out", "method", "hydra")
 
@@ -83,9 +87,7 @@ def options_from_config(cfg: DictConfig) -> StabilizeOptions:
     zoom = warp.pop("zoom", None)
     opts = to_dataclass(StabilizeOptions, node, "stabilize")
     wopts = to_dataclass(WarpOptions, warp, "stabilize.warp")
-    return replace(opts, warp=replace(wopts, zoom=None if zoom is None else instantiate(zoom)))
-
-
-def option_names() -> list[str]:
-    """The top-level option keys (the app's config keys besides :data:`APP_KEYS`)."""
-    return [f.name for f in fields(StabilizeOptions)]
+    policy = None if zoom is None else instantiate(zoom)
+    if policy is not None and not isinstance(policy, ZoomPolicy):
+        raise InputError(None, f"warp.zoom: {type(policy).__name__} is not a zoom policy (conf/warp/zoom/)")
+    return replace(opts, warp=replace(wopts, zoom=policy))

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from abc import ABC, abstractmethod
 from typing import Any
 
 import numpy as np
@@ -273,8 +274,29 @@ def adaptive_zoom(
     return (z, req) if return_required else z
 
 
-class FixedZoom:
-    """Config target (``conf/warp/zoom/fixed.yaml``): the same zoom for every frame."""
+class ZoomPolicy(ABC):
+    """A zoom per output frame for a virtual path (``conf/warp/zoom/``): called with the camera, the virtual
+    path ``(N, 4)``, the real per-row orientations ``(N, R, 4)``, the output size and the frame rate, it
+    returns the zooms ``(N,)``; afterwards ``last_infeasible`` is the number of frames whose crop could not be
+    kept inside the source."""
+
+    last_infeasible: int = 0
+
+    @abstractmethod
+    def __call__(
+        self,
+        camera: CameraModel,
+        q_virtual: Any,
+        q_rows: Any = None,
+        width: int | None = None,
+        height: int | None = None,
+        fps: float | None = None,
+    ) -> np.ndarray: ...
+
+
+class FixedZoom(ZoomPolicy):
+    """Config target (``conf/warp/zoom/fixed.yaml``): the same zoom for every frame (never infeasible: the
+    borders it shows are the user's choice)."""
 
     def __init__(self, zoom: float = DEFAULT_FIXED_ZOOM) -> None:
         fixed_zoom(1, zoom)  # validates
@@ -295,7 +317,7 @@ class FixedZoom:
         return f"FixedZoom(zoom={self.zoom})"
 
 
-class AdaptiveZoom:
+class AdaptiveZoom(ZoomPolicy):
     """Config target (``conf/warp/zoom/adaptive.yaml``): :func:`adaptive_zoom` with stored parameters.
     After a call, ``last_required`` is the per-frame requirement and ``last_infeasible`` the number of
     frames that needed more than ``max_zoom``."""

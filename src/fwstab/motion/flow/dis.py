@@ -2,7 +2,7 @@
 
 The default backend (SPEC 5.3): the paper used SEA-RAFT, whose weights are not available here; DIS "medium"
 is within ~0.3 px median end-point error of the true rotational flow on the synthetic clips
-(``tests/test_flow.py``) at a few ms per 320x180 frame pair on one core.
+(``tests/motion/test_flow.py``) at a few ms per 320x180 frame pair on one core.
 
 Presets are OpenCV's: ``ultrafast`` (finest scale 2, patch 8, stride 4, 12 gradient-descent iterations, no
 variational refinement), ``fast`` (2 / 8 / 4 / 16 / 5 refinement iterations), ``medium`` (1 / 8 / 3 / 25 / 5).

@@ -6,7 +6,7 @@ the grid bilinearly to every output pixel on the fly -- exactly the dense map th
 point quantized to 1/32 px, integer weights; outside taps take the border value), with AVX2 gathers where the
 CPU has them (the scalar path gives identical pixels). The U and V planes of 4:2:0 share one pass. Pixels
 match exact bilinear sampling at the dense maps' points except a few in 10^4 (1/32 px rounding), and
-``cv2.remap`` within 3 grey levels (OpenCV rounds its bilinear weights); tests/test_warp_backends.py.
+``cv2.remap`` within 3 grey levels (OpenCV rounds its bilinear weights); tests/warp/test_warp_backends.py.
 """
 
 from __future__ import annotations
