@@ -21,11 +21,14 @@ from fwstab.data import import_app
 from fwstab.data.clip import Clip, read_imu_csv
 from fwstab.data.importers import (
     LOADERS,
+    FormatLog,
+    RecordingOptions,
     import_recording,
     load_csv,
     load_deepfvs,
     load_fwstab_log,
     load_gcsv,
+    load_recording,
     load_telemetry,
     write_recording,
 )
@@ -82,7 +85,9 @@ def names_file(err: pytest.ExceptionInfo, path) -> None:
 def test_import_gcsv_round_trip(rec):
     d, video, gcsv, imu = rec
     before = sha(video), sha(gcsv)
-    out = import_recording(load_gcsv, d / "clips" / "c1", imu=gcsv, video=video, lens=LENS, category="sky")
+    out = import_recording(
+        load_gcsv, d / "clips" / "c1", RecordingOptions(video=video, lens=LENS), imu=gcsv, category="sky"
+    )
     assert (sha(video), sha(gcsv)) == before  # inputs untouched
     clip = Clip.load(out)
     m = clip.meta
@@ -100,26 +105,28 @@ def test_lens_profile_scaled_to_video_and_its_readout(rec):
     d, video, gcsv, _ = rec
     lens = d / "lens.json"
     lens.write_text(json.dumps(PROFILE))
-    f = load_gcsv(gcsv, video=video, lens=lens, readout=None)
+    f = load_recording(load_gcsv, gcsv, RecordingOptions(video=video, lens=lens, readout=None))
     cam = f.camera
     assert isinstance(cam, FisheyeCamera) and (cam.width, cam.height) == (W, H)
     assert cam.fx == pytest.approx(960 * W / 1920) and cam.cx == pytest.approx((959.5 + 0.5) * W / 1920 - 0.5)
     assert f.readout == pytest.approx(0.01)  # the gcsv's own readout wins over the lens profile's
-    g = load_gcsv(gcsv, video=video, lens={"lens_profile": str(lens), "readout": 0.02})
+    g = load_recording(
+        load_gcsv, gcsv, RecordingOptions(video=video, lens={"lens_profile": str(lens), "readout": 0.02})
+    )
     assert g.readout == pytest.approx(0.01) and g.camera == cam
-    h = load_gcsv(gcsv, video=video, lens=lens, readout=0.005)
+    h = load_recording(load_gcsv, gcsv, RecordingOptions(video=video, lens=lens, readout=0.005))
     assert h.readout == 0.005 and h.extra["readout_source"] == "argument"
     bad = dict(PROFILE, calib_dimension={"w": 1440, "h": 1080})
     lens.write_text(json.dumps(bad))
     with pytest.raises(InputError, match="aspect ratio") as e:
-        load_gcsv(gcsv, video=video, lens=lens)
+        load_recording(load_gcsv, gcsv, RecordingOptions(video=video, lens=lens))
     names_file(e, lens)
 
 
 def test_import_fwstab_log_defaults_to_walksnail(rec):
     d, video, _, imu = rec
     log = write_fwstab_log(d / "raw.csv", imu)
-    out = import_recording(load_fwstab_log, d / "c2", imu=log, video=video)
+    out = import_recording(load_fwstab_log, d / "c2", RecordingOptions(video=video), imu=log)
     m = Clip.load(out).meta
     assert m.imu_orientation == "yXZ" and m.readout == pytest.approx(WALKSNAIL_READOUT_S)
     assert isinstance(m.camera, FisheyeCamera) and m.camera.width == W
@@ -133,7 +140,12 @@ def test_import_plain_csv_units(rec):
     data = np.c_[imu.t * 1000, np.degrees(imu.gyro)]
     np.savetxt(p, data, delimiter=",", header="time,gyro_x,gyro_y,gyro_z", comments="")
     out = import_recording(
-        load_csv, d / "c3", imu=p, video=video, lens=LENS, gyro_unit="deg/s", time_unit="ms", orientation="Xyz"
+        load_csv,
+        d / "c3",
+        RecordingOptions(video=video, lens=LENS, orientation="Xyz"),
+        imu=p,
+        gyro_unit="deg/s",
+        time_unit="ms",
     )
     clip = Clip.load(out)
     raw = read_imu_csv(out / "imu.csv")
@@ -142,14 +154,14 @@ def test_import_plain_csv_units(rec):
     assert raw.accel is None and clip.meta.imu_orientation == "Xyz"
     assert clip.meta.extra["import"]["units"]["gyro"] == "deg/s"
     with pytest.raises(InputError, match="gyro_unit") as e:
-        import_recording(load_csv, d / "c4", imu=p, video=video, lens=LENS, gyro_unit="rpm")
+        import_recording(load_csv, d / "c4", RecordingOptions(video=video, lens=LENS), imu=p, gyro_unit="rpm")
     names_file(e, p)
 
 
 def test_import_telemetry_karma(tmp_path):
     karma = shared_dir("data", "real", "gopro-karma", "karma.mp4")
     lens = {"model": "fisheye", "fx": 300.0, "fy": 300.0, "cx": 426.5, "cy": 239.5, "dist": [0, 0, 0, 0]}
-    out = import_recording(load_telemetry, tmp_path / "karma", video=karma, lens=lens)
+    out = import_recording(load_telemetry, tmp_path / "karma", RecordingOptions(video=karma, lens=lens))
     clip = Clip.load(out)
     assert clip.meta.fps == pytest.approx(29.97, abs=0.01) and clip.n_frames == 362
     assert clip.meta.imu_orientation == "YxZ"
@@ -161,7 +173,7 @@ def test_import_telemetry_karma(tmp_path):
 
 def test_deepfvs_without_video_then_with_one(tmp_path):
     folder = shared_dir("data", "real", "deepfvs-sample")
-    f = load_deepfvs(folder)
+    f = load_recording(load_deepfvs, folder)
     assert f.video is None and len(f.frame_times) == 588 and f.orientation == "yxz"
     assert f.camera.fx == pytest.approx(1920 / 1.27) and f.readout == pytest.approx(0.01598)
     assert "ois.csv" in f.side_files
@@ -170,7 +182,7 @@ def test_deepfvs_without_video_then_with_one(tmp_path):
     names_file(e, folder)
     assert not (tmp_path / "x").exists()
     video = make_video(tmp_path / "v.mp4", n=588, fps=60, w=32, h=18)
-    out = import_recording(load_deepfvs, tmp_path / "dfvs", imu=folder, video=video)
+    out = import_recording(load_deepfvs, tmp_path / "dfvs", RecordingOptions(video=video), imu=folder)
     clip = Clip.load(out)
     ft = clip.frame_times()  # from frames.csv: the log's times, not the container's
     assert len(ft) == 588 and ft.t_start[3] - ft.t_start[2] == pytest.approx(0.0333, abs=1e-3)
@@ -179,12 +191,42 @@ def test_deepfvs_without_video_then_with_one(tmp_path):
     assert (out / "ois.csv").read_text().startswith("t,shift_x,shift_y,frame_id\n")
     # the gyro starts 4.6 ms after frame 0: inside the default tolerance (2 samples), not with none
     with pytest.raises(InputError, match="covers") as e:
-        import_recording(load_deepfvs, tmp_path / "strict", imu=folder, video=video, coverage_tolerance=0.0)
+        import_recording(
+            load_deepfvs, tmp_path / "strict", RecordingOptions(video=video), imu=folder, coverage_tolerance=0.0
+        )
     names_file(e, folder)
     short = make_video(tmp_path / "short.mp4", n=100, fps=60, w=32, h=18)
     with pytest.raises(InputError, match="588") as e:
-        import_recording(load_deepfvs, tmp_path / "short", imu=folder, video=short)
+        import_recording(load_deepfvs, tmp_path / "short", RecordingOptions(video=short), imu=folder)
     names_file(e, short)
+
+
+def test_loaders_read_the_format_only_and_the_core_applies_the_options(rec):
+    d, video, gcsv, imu = rec
+    log = load_gcsv(gcsv)  # what the file says
+    assert isinstance(log, FormatLog) and log.format == "gcsv" and log.path == gcsv and len(log.imu) == len(imu)
+    assert (log.orientation, log.orientation_from, log.readout, log.camera) == ("yXZ", "gcsv header", 0.01, None)
+    r = load_recording(load_gcsv, gcsv, RecordingOptions(orientation="Xyz", readout=0.002, time_offset=0.1))
+    assert (r.orientation, r.readout, r.time_offset, r.video, r.camera) == ("Xyz", 0.002, 0.1, None, None)
+    assert r.extra["orientation_source"] == "argument" and r.extra["gcsv_header"] == log.extra["gcsv_header"]
+    raw = load_fwstab_log(write_fwstab_log(d / "raw.csv", imu))
+    assert raw.camera is not None and raw.camera_readout == WALKSNAIL_READOUT_S and raw.readout is None
+    # the Walksnail readout goes with the Walksnail camera: a lens of the user's brings its own (here none)
+    lensed = load_recording(load_fwstab_log, raw.path, RecordingOptions(video=video, lens=LENS))
+    assert lensed.readout == 0.0 and lensed.extra["camera_source"] == "intrinsics"
+
+
+def test_csv_frame_times_must_count_the_videos_frames(rec):
+    d, video, _, imu = rec
+    p = d / "si.csv"
+    np.savetxt(p, np.c_[imu.t, imu.gyro], delimiter=",", header="t,gx,gy,gz", comments="")
+    frames = d / "frames.csv"
+    frames.write_text("frame,t_start\n" + "".join(f"{k},{k / 30:.6f}\n" for k in range(20)))
+    log = load_csv(p, frames=frames)
+    assert log.frames_file == frames and len(log.frame_times) == 20
+    with pytest.raises(InputError, match="20 frame times but the video has 30 frames") as e:
+        load_recording(load_csv, p, RecordingOptions(video=video, lens=LENS), frames=frames)
+    names_file(e, frames)
 
 
 # --------------------------------------------------------------------------------------- bad input
@@ -192,33 +234,33 @@ def test_imu_not_covering_the_video(rec):
     d, video, _, _ = rec
     half = write_gcsv(d / "half.gcsv", synth_imu(0.0, 0.5), "XYZ", gscale=0.001)
     with pytest.raises(InputError, match=r"covers \[0\.000, 0\.49") as e:
-        import_recording(load_gcsv, d / "c", imu=half, video=video, lens=LENS)
+        import_recording(load_gcsv, d / "c", RecordingOptions(video=video, lens=LENS), imu=half)
     names_file(e, half)
     assert not (d / "c").exists()
     late = write_gcsv(d / "late.gcsv", synth_imu(-0.05, 1.1), "XYZ", gscale=0.001)
     with pytest.raises(InputError, match="covers") as e:  # a time offset moves the video off the log
-        import_recording(load_gcsv, d / "c", imu=late, video=video, lens=LENS, time_offset=0.5)
+        import_recording(load_gcsv, d / "c", RecordingOptions(video=video, lens=LENS, time_offset=0.5), imu=late)
     names_file(e, late)
 
 
 def test_missing_lens_video_and_files(rec):
     d, video, gcsv, _ = rec
     with pytest.raises(InputError, match="lens is needed") as e:
-        import_recording(load_gcsv, d / "c", imu=gcsv, video=video)
+        import_recording(load_gcsv, d / "c", RecordingOptions(video=video), imu=gcsv)
     names_file(e, video)
     with pytest.raises(InputError, match="needs its video") as e:
-        import_recording(load_gcsv, d / "c", imu=gcsv, lens=LENS)
+        import_recording(load_gcsv, d / "c", RecordingOptions(lens=LENS), imu=gcsv)
     names_file(e, gcsv)
     with pytest.raises(InputError, match="not found") as e:
-        import_recording(load_gcsv, d / "c", imu=d / "nope.gcsv", video=video, lens=LENS)
+        import_recording(load_gcsv, d / "c", RecordingOptions(video=video, lens=LENS), imu=d / "nope.gcsv")
     names_file(e, d / "nope.gcsv")
     with pytest.raises(InputError, match="not found") as e:
-        import_recording(load_gcsv, d / "c", imu=gcsv, video=d / "nope.mp4", lens=LENS)
+        import_recording(load_gcsv, d / "c", RecordingOptions(video=d / "nope.mp4", lens=LENS), imu=gcsv)
     names_file(e, d / "nope.mp4")
     with pytest.raises(InputError, match="needs imu"):
-        import_recording(load_gcsv, d / "c", imu=None, video=video, lens=LENS)
+        import_recording(load_gcsv, d / "c", RecordingOptions(video=video, lens=LENS), imu=None)
     with pytest.raises(InputError, match="unknown camera keys"):
-        import_recording(load_gcsv, d / "c", imu=gcsv, video=video, lens={**LENS, "focal": 3})
+        import_recording(load_gcsv, d / "c", RecordingOptions(video=video, lens={**LENS, "focal": 3}), imu=gcsv)
 
 
 @pytest.mark.parametrize(
@@ -236,28 +278,28 @@ def test_bad_imu_rows_name_the_file(rec, rows, match):
     p = d / "bad.csv"
     p.write_text(rows)
     with pytest.raises(InputError, match=match) as e:
-        import_recording(load_csv, d / "c", imu=p, video=video, lens=LENS)
+        import_recording(load_csv, d / "c", RecordingOptions(video=video, lens=LENS), imu=p)
     names_file(e, p)
 
 
 def test_unknown_orientation_names_the_file(rec):
     d, video, gcsv, imu = rec
     with pytest.raises(InputError, match="orientation") as e:
-        import_recording(load_gcsv, d / "c", imu=gcsv, video=video, lens=LENS, orientation="XYY")
+        import_recording(load_gcsv, d / "c", RecordingOptions(video=video, lens=LENS, orientation="XYY"), imu=gcsv)
     names_file(e, gcsv)
     p = write_fwstab_log(d / "raw.csv", imu)
     with pytest.raises(InputError, match="orientation") as e:
-        import_recording(load_fwstab_log, d / "c", imu=p, video=video, orientation="abc")
+        import_recording(load_fwstab_log, d / "c", RecordingOptions(video=video, orientation="abc"), imu=p)
     names_file(e, p)
 
 
 def test_existing_output_needs_overwrite(rec):
     d, video, gcsv, _ = rec
-    out = import_recording(load_gcsv, d / "c", imu=gcsv, video=video, lens=LENS)
+    out = import_recording(load_gcsv, d / "c", RecordingOptions(video=video, lens=LENS), imu=gcsv)
     with pytest.raises(InputError, match="exists") as e:
-        import_recording(load_gcsv, out, imu=gcsv, video=video, lens=LENS)
+        import_recording(load_gcsv, out, RecordingOptions(video=video, lens=LENS), imu=gcsv)
     names_file(e, out)
-    import_recording(load_gcsv, out, imu=gcsv, video=video, lens=LENS, overwrite=True, category="pan")
+    import_recording(load_gcsv, out, RecordingOptions(video=video, lens=LENS), imu=gcsv, overwrite=True, category="pan")
     assert Clip.load(out).meta.category == "pan"
 
 

@@ -215,16 +215,16 @@ def test_sync_disabled_and_low_confidence_flag(dataset, tmp_path):
 
 def test_sync_app_on_the_real_phone_clip(tmp_path):
     from _shared import shared_dir
-    from fwstab.data.importers import import_recording, load_csv
+    from fwstab.data.importers import RecordingOptions, import_recording, load_csv
 
     d = shared_dir("data", "real", "phone-lhaippp")
+    lens = {"model": "pinhole", "fx": 573.85, "fy": 575.04, "cx": 406.01, "cy": 309.01}
     clip = import_recording(
         load_csv,
         tmp_path / "phone",
+        RecordingOptions(video=d / "video.mp4", lens=lens),
         imu=d / "gyro.csv",
-        video=d / "video.mp4",
         frames=d / "frames.csv",
-        lens={"model": "pinhole", "fx": 573.85, "fy": 575.04, "cx": 406.01, "cy": 309.01},
     )
     plot = tmp_path / "sync.png"
     r = subprocess.run(

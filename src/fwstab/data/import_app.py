@@ -10,35 +10,32 @@ Examples::
 
 The format group (``conf/import_format/``) names the loader (``_target_``, a ``load_<fmt>`` of
 :mod:`fwstab.data.importers`, partially applied with the format's own options); the common options are in
-``conf/import.yaml`` and go to :func:`~fwstab.data.importers.import_recording`. Unknown keys are refused.
+``conf/import.yaml``: ``video, lens, orientation, readout, time_offset`` become the
+:class:`~fwstab.data.importers.RecordingOptions`, the others go to
+:func:`~fwstab.data.importers.import_recording`. Unknown keys are refused.
 Config and input errors are one line on stderr, exit status 2 (:mod:`fwstab.utils.app`).
 ``python -m fwstab.data.import`` is the same command under its older name.
 """
 
 from __future__ import annotations
 
+from dataclasses import fields
 from pathlib import Path
+from typing import Any
 
 from hydra.utils import instantiate
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
-from fwstab.data.importers import import_recording
+from fwstab.data.importers import RecordingOptions, import_recording
 from fwstab.errors import InputError
 from fwstab.utils.app import hydra_app
 
-#: the keys of ``conf/import.yaml`` passed on to :func:`import_recording`
-COMMON_KEYS = (
-    "imu",
-    "video",
-    "lens",
-    "orientation",
-    "readout",
-    "time_offset",
-    "category",
-    "licence",
-    "overwrite",
-    "coverage_tolerance",
-)
+#: the other keys of ``conf/import.yaml`` passed on to :func:`import_recording`
+IMPORT_KEYS = ("imu", "category", "licence", "overwrite", "coverage_tolerance")
+
+
+def _plain(v: Any) -> Any:
+    return OmegaConf.to_container(v, resolve=True) if isinstance(v, (DictConfig, ListConfig)) else v
 
 
 def run_import(cfg: DictConfig) -> Path:
@@ -46,11 +43,8 @@ def run_import(cfg: DictConfig) -> Path:
     if OmegaConf.is_missing(cfg, "out"):
         raise InputError(None, "out=<clip folder to write> is required")
     load = instantiate(cfg.import_format)
-    kwargs = {}
-    for k in COMMON_KEYS:
-        v = cfg[k]
-        kwargs[k] = OmegaConf.to_container(v, resolve=True) if isinstance(v, (DictConfig, ListConfig)) else v
-    out = import_recording(load, str(cfg.out), **kwargs)
+    options = RecordingOptions(**{f.name: _plain(cfg[f.name]) for f in fields(RecordingOptions)})
+    out = import_recording(load, str(cfg.out), options, **{k: _plain(cfg[k]) for k in IMPORT_KEYS})
     print(f"wrote clip {out}")
     return Path(out)
 

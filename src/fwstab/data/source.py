@@ -224,6 +224,8 @@ def _load_flight(video: Path, imu: Path, lens, orientation, readout, time_offset
     from fwstab.data import importers
 
     off = 0.0 if time_offset is None else float(time_offset)
-    if imu.suffix.lower() == ".gcsv":
-        return importers.load_gcsv(imu, video, lens, orientation, readout, off)
-    return importers.load_csv(imu, video, lens, orientation, readout, off)
+    options = importers.RecordingOptions(
+        video=video, lens=lens, orientation=orientation, readout=readout, time_offset=off
+    )
+    load = importers.load_gcsv if imu.suffix.lower() == ".gcsv" else importers.load_csv
+    return importers.load_recording(load, imu, options)

@@ -2,30 +2,35 @@
 
 One core and one loader per format:
 
-- ``load_<fmt>(imu, video, lens, orientation, readout, time_offset, **format options) -> Recording`` parses
-  and resolves everything (IMU in SI units and raw IMU axes, the IMU-to-camera orientation string, camera,
-  readout, frame times, source) and writes nothing;
-- :func:`import_recording` ``(load, out, *, imu=..., video=..., ..., overwrite, category, licence,
-  coverage_tolerance, **format options)`` runs a loader and writes the clip (:func:`write_recording`).
+- ``load_<fmt>(imu, **format options) -> FormatLog`` parses the file (IMU in SI units and raw IMU axes, the
+  format's orientation, camera, readout, frame times) and writes nothing;
+- the user's common options are one :class:`RecordingOptions` (``video, lens, orientation, readout,
+  time_offset``); :func:`load_recording` ``(load, imu, options, **format options) -> Recording`` runs a
+  loader and resolves them, :func:`import_recording` ``(load, out, options, *, imu, overwrite, category,
+  licence, coverage_tolerance, **format options)`` also writes the clip (:func:`write_recording`).
 
 Formats (:data:`LOADERS`; ``conf/import_format/<fmt>.yaml`` names the loader and binds its options):
 ``gcsv`` (Gyroflow), ``telemetry`` (anything telemetry-parser reads, e.g. GoPro GPMF in the MP4),
 ``deepfvs`` (the DeepFVS dataset layout), ``fwstab_log`` (the paper's raw counts log), ``csv`` (a plain table
 ``t,gx,gy,gz[,ax,ay,az]`` with configurable units).
 
-Modules: :mod:`~fwstab.data.importers.core` (the :class:`Recording`, the shared resolution rules, writing),
+Modules: :mod:`~fwstab.data.importers.core` (the types, the resolution rules, writing),
 :mod:`~fwstab.data.importers.loaders` (the formats with a known layout),
 :mod:`~fwstab.data.importers.plain_csv` (the ``csv`` format). The command line is
 :mod:`fwstab.data.import_app`.
 """
 
 from fwstab.data.importers.core import (
+    FormatLog,
     LensSpec,
     Loader,
     Recording,
+    RecordingOptions,
     check_coverage,
     import_recording,
+    load_recording,
     resolve_lens,
+    resolve_recording,
     video_frame_span,
     write_recording,
 )
@@ -43,19 +48,23 @@ LOADERS: dict[str, Loader] = {
 
 __all__ = [
     "LOADERS",
+    "FormatLog",
     "LensSpec",
     "Loader",
     "Recording",
+    "RecordingOptions",
     "check_coverage",
     "import_recording",
     "load_csv",
     "load_deepfvs",
     "load_fwstab_log",
     "load_gcsv",
+    "load_recording",
     "load_telemetry",
     "read_frame_times_csv",
     "read_plain_csv",
     "resolve_lens",
+    "resolve_recording",
     "video_frame_span",
     "write_recording",
 ]

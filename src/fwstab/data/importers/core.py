@@ -1,37 +1,35 @@
-"""The importer core: a :class:`Recording` (what a format's loader parsed) -> a clip folder (SPEC 3).
+"""The importer core: a loader's :class:`FormatLog` (what the file says) + the user's
+:class:`RecordingOptions` -> a :class:`Recording` -> a clip folder (SPEC 3).
 
-A loader (``load_<fmt>`` in :mod:`~fwstab.data.importers.loaders` / :mod:`~fwstab.data.importers.plain_csv`)
-only parses and resolves: it writes nothing, and a video is optional (the DeepFVS sample has none), so tests,
-notebooks and ``fwstab.stabilize`` use loaders directly. :func:`import_recording` runs one loader and
-:func:`write_recording`, which needs the video (a clip is a video plus its motion) and a camera, checks the
-IMU covers the video, and writes ``video.<ext>`` (hard link, else copy; the input is never modified),
-``imu.csv`` (SI, raw axes), ``frames.csv`` (when the format has frame times), ``meta.yaml`` and the format's
-side files.
+Loaders (``load_<fmt>`` in :mod:`~fwstab.data.importers.loaders` / :mod:`~fwstab.data.importers.plain_csv`)
+only parse; :func:`resolve_recording` applies the options by the rules below (one copy for every format),
+:func:`load_recording` does both, and :func:`import_recording` then :func:`write_recording`: it needs the video
+and a camera, checks the IMU covers the video, and writes ``video.<ext>`` (hard link, else copy; the input is
+never modified), ``imu.csv`` (SI, raw axes), ``frames.csv`` (when the format has frame times), ``meta.yaml``
+and the format's side files. A video is optional until writing (the DeepFVS sample has none).
 
-Conventions (:func:`resolve_recording`, shared by every loader):
+Rules, each value's source recorded in ``meta.import``:
 
-- ``imu.csv`` keeps the IMU's own axes; ``meta.imu_orientation`` records the mapping to camera axes (SPEC 2),
-  so a later sync can fix a wrong string in ``meta.yaml`` alone. Where it came from (argument, the file, a
-  known-camera table, or the ``"XYZ"`` default) is in ``meta.import.orientation_source``.
-- ``lens``: a Gyroflow lens-profile JSON path, or a dict of intrinsics (:func:`camera_from_dict` keys:
-  ``model``, ``fx, fy, cx, cy`` or ``K``, ``dist``, optional ``width, height``; plus optional ``readout`` in s
-  or ``lens_profile: <json>``). Intrinsics for another resolution of the same aspect ratio are scaled to the
-  video. Absent: the format's own camera (DeepFVS: ``f = width / fov``; FWStab log: the Walksnail Avatar Pro
-  profile of SPEC 4), else an :class:`InputError` asks for one.
-- readout: the ``readout`` argument (s), else the log's own (gcsv ``frame_readout_time``, DeepFVS
-  ``rs_time_us``), else the lens profile's, else 0 (global shutter), recorded in
-  ``meta.import.readout_source``.
-- Coverage: the IMU must span ``[first frame start, last frame start + readout]`` on the IMU clock
-  (``t_video = t_imu + time_offset``), up to ``coverage_tolerance`` seconds at each end (default two IMU
-  sample periods: the DeepFVS gyro starts ~4.6 ms after its first frame).
+- orientation: the option, else the format's (the file, a known-camera table), else ``"XYZ"``. ``imu.csv``
+  keeps the IMU's own axes and ``meta.imu_orientation`` maps them to camera axes (SPEC 2), so a later sync
+  can fix a wrong string in ``meta.yaml`` alone.
+- camera: ``lens`` (a Gyroflow lens-profile JSON path, or a dict for :func:`camera_from_dict` plus optional
+  ``readout`` in s or ``lens_profile: <json>``), scaled to the video when the aspect ratio agrees; else the
+  format's own camera (DeepFVS ``f = width / fov``, FWStab log: the SPEC 4 Walksnail profile).
+- readout: the option, else the log's own (gcsv ``frame_readout_time``, DeepFVS ``rs_time_us``; without a
+  ``lens``, the format camera's), else the lens profile's, else 0 (global shutter).
+- coverage: the IMU must span ``[first frame start, last frame start + readout]`` on the IMU clock
+  (``t_video = t_imu + time_offset``), up to ``coverage_tolerance`` s at each end (default two IMU sample
+  periods: the DeepFVS gyro starts ~4.6 ms after its first frame).
 """
 
 from __future__ import annotations
 
+import inspect
 import math
 import os
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -51,13 +49,54 @@ LensSpec = str | os.PathLike | Mapping[str, Any] | CameraModel | None
 
 
 @dataclass(frozen=True)
-class Recording:
-    """Everything a loader parsed, before anything is written.
+class FormatLog:
+    """What a format's file says (a loader's result), before the user's options.
 
-    ``imu`` is SI (s, rad/s, m/s^2) in the raw IMU axes on the IMU clock; ``orientation`` maps it to camera
-    axes; ``camera`` is for the video's resolution when the video is known; ``readout`` in s;
-    ``frame_times`` on the video clock when the format records them (else the container's timestamps);
-    ``extra`` goes to ``meta.yaml`` under ``import``; ``side_files`` (name -> text) are written beside.
+    ``imu``: SI (s, rad/s, m/s^2), raw IMU axes, IMU clock, read from ``path``; ``orientation``: the format's
+    IMU-to-camera string (None: unknown) and ``orientation_from`` where it came from; ``readout``: the log's
+    own (s); ``camera``: the format's own, with ``camera_readout`` (s) used when no ``lens`` is given;
+    ``frame_times`` (video clock), read from ``frames_file`` when the user named one (then its count must
+    match the video's); ``video``: the one the loader used (DeepFVS: its folder's ``*.mp4``); ``extra`` and
+    ``side_files`` as in :class:`Recording`.
+    """
+
+    format: str
+    imu: ImuData
+    path: Path
+    orientation: str | None = None
+    orientation_from: str = ""
+    readout: float | None = None
+    camera: CameraModel | None = None
+    camera_readout: float | None = None
+    frame_times: FrameTimes | None = None
+    frames_file: Path | None = None
+    video: Path | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+    side_files: dict[str, str] = field(default_factory=dict, repr=False)
+
+
+@dataclass(frozen=True)
+class RecordingOptions:
+    """The user's options common to every format (``conf/import.yaml``): ``video`` (needed to write),
+    ``lens`` (:data:`LensSpec`), ``orientation`` and ``readout`` (None: the format's, see the module
+    docstring), ``time_offset`` (s, ``t_video = t_imu + time_offset``). Checked where they are used
+    (:func:`resolve_recording`)."""
+
+    video: PathLike | None = None
+    lens: LensSpec = None
+    orientation: str | None = None
+    readout: float | None = None
+    time_offset: float = 0.0
+
+
+@dataclass(frozen=True)
+class Recording:
+    """A :class:`FormatLog` resolved with the :class:`RecordingOptions`, before anything is written.
+
+    ``imu`` as in the log; ``orientation`` maps it to camera axes; ``camera`` is for the video's resolution
+    when the video is known; ``readout`` in s; ``frame_times`` on the video clock when the format records
+    them (else the container's timestamps); ``extra`` goes to ``meta.yaml`` under ``import``;
+    ``side_files`` (name -> text) are written beside.
     """
 
     imu: ImuData
@@ -73,9 +112,10 @@ class Recording:
     side_files: dict[str, str] = field(default_factory=dict, repr=False)
 
 
-#: a ``load_<fmt>``: called with the common source options by keyword (``imu, video, lens, orientation,
-#: readout, time_offset``) plus its own, returns the :class:`Recording`
-Loader = Callable[..., Recording]
+#: a ``load_<fmt>``: ``load(imu, **format options) -> FormatLog``; a keyword-only parameter named like a
+#: :class:`RecordingOptions` field (``orientation``, ``video``) receives that option, for a reader that needs
+#: it to parse (:func:`load_recording`)
+Loader = Callable[..., FormatLog]
 
 
 # ------------------------------------------------------------------------------------------ helpers
@@ -167,67 +207,75 @@ def yaml_safe(v: Any) -> Any:
     return v
 
 
-def resolve_recording(
-    fmt: str,
-    imu: ImuData,
-    imu_path: Path,
-    *,
-    video: PathLike | None,
-    lens: LensSpec,
-    orientation: str | None,
-    format_orientation: str | None,
-    orientation_from: str,
-    readout: float | None,
-    format_readout: float | None,
-    format_camera: CameraModel | None = None,
-    frame_times: FrameTimes | None = None,
-    time_offset: float = 0.0,
-    extra: dict[str, Any] | None = None,
-) -> Recording:
+def resolve_recording(log: FormatLog, options: RecordingOptions) -> Recording:
     """The :class:`Recording` of a parsed log: orientation, video, camera and readout resolved by the rules
-    of the module docstring (the argument, else the format's own value, else the fallback), each with its
+    of the module docstring (the option, else the format's own value, else the fallback), each with its
     source in ``extra``."""
-    vid = Path(video) if video is not None else None
-    if orientation is not None:
-        orient, o_src = orientation, "argument"
-    elif format_orientation is not None:
-        orient, o_src = format_orientation, orientation_from
+    fmt, path = log.format, log.path
+    vid = Path(options.video) if options.video is not None else log.video
+    if log.frames_file is not None and log.frame_times is not None and vid is not None:
+        n = probe_video(vid).n_frames
+        if n and n != len(log.frame_times):
+            raise InputError(log.frames_file, f"{len(log.frame_times)} frame times but the video has {n} frames")
+    if options.orientation is not None:
+        orient, o_src = options.orientation, "argument"
+    elif log.orientation is not None:
+        orient, o_src = log.orientation, log.orientation_from
     else:
         orient, o_src = "XYZ", "default (unknown: check it, e.g. with the sync step)"
-    check_orientation(imu_path, orient)
+    check_orientation(path, orient)
     size = frame_size(vid)
-    cam, lens_ro, lens_desc = resolve_lens(lens, size)
-    if cam is None and format_camera is not None:
-        cam, lens_desc = _fit_camera(format_camera, size, imu_path), f"{fmt} camera"
-    if readout is not None:
-        ro, r_src = _seconds(readout, "readout"), "argument"
-    elif format_readout is not None:
-        ro, r_src = float(format_readout), f"{fmt} log"
+    cam, lens_ro, lens_desc = resolve_lens(options.lens, size)
+    if cam is None and log.camera is not None:
+        cam, lens_desc = _fit_camera(log.camera, size, path), f"{fmt} camera"
+    format_ro = log.readout
+    if format_ro is None and options.lens is None:
+        format_ro = log.camera_readout
+    if options.readout is not None:
+        ro, r_src = _seconds(options.readout, "readout"), "argument"
+    elif format_ro is not None:
+        ro, r_src = float(format_ro), f"{fmt} log"
     elif lens_ro is not None and lens_ro > 0:
         ro, r_src = float(lens_ro), "lens"
     else:
         ro, r_src = 0.0, "unknown (0 = global shutter assumed)"
     info = {
         "format": fmt,
-        "imu_file": str(imu_path),
+        "imu_file": str(path),
         "video_file": str(vid) if vid is not None else None,
         "orientation_source": o_src,
         "readout_source": r_src,
         "camera_source": lens_desc or None,
     }
-    info.update(extra or {})
+    info.update(log.extra)
     return Recording(
-        imu=imu,
+        imu=log.imu,
         orientation=orient,
         format=fmt,
-        imu_path=imu_path,
+        imu_path=path,
         video=vid,
         camera=cam,
         readout=ro,
-        frame_times=frame_times,
-        time_offset=float(time_offset),
+        frame_times=log.frame_times,
+        time_offset=float(options.time_offset),
         extra=info,
+        side_files=dict(log.side_files),
     )
+
+
+def load_recording(
+    load: Loader, imu: PathLike | None = None, options: RecordingOptions | None = None, **format_options: Any
+) -> Recording:
+    """``load`` (a ``load_<fmt>``) on ``imu`` with its ``format_options``, resolved with ``options``
+    (:func:`resolve_recording`); writes nothing. The loader also gets the options it names as parameters
+    (see :data:`Loader`).
+
+    ``load_recording(load_gcsv, "f.gcsv", RecordingOptions(video="f.mp4", lens="lens.json"))``
+    """
+    options = RecordingOptions() if options is None else options
+    params = inspect.signature(load).parameters
+    wanted = {f.name: getattr(options, f.name) for f in fields(options) if f.name in params}
+    return resolve_recording(load(imu, **wanted, **format_options), options)
 
 
 def video_frame_span(path: PathLike) -> tuple[int, float, float]:
@@ -309,35 +357,23 @@ def write_recording(
 def import_recording(
     load: Loader,
     out: PathLike,
+    options: RecordingOptions | None = None,
     *,
     imu: PathLike | None = None,
-    video: PathLike | None = None,
-    lens: LensSpec = None,
-    orientation: str | None = None,
-    readout: float | None = None,
-    time_offset: float = 0.0,
     overwrite: bool = False,
     category: str = "unknown",
     licence: str = "",
     coverage_tolerance: float | None = None,
     **format_options: Any,
 ) -> Path:
-    """Import one recording as the clip folder ``out``: ``load`` (a ``load_<fmt>``) reads ``imu`` / ``video``
-    with ``lens``, ``orientation``, ``readout``, ``time_offset`` and the format's own ``format_options``
-    (e.g. ``gyro_unit="deg/s"`` for ``load_csv``), then :func:`write_recording` writes it (``overwrite``,
-    ``category``, ``licence``, ``coverage_tolerance``). Returns the folder.
+    """Import one recording as the clip folder ``out``: :func:`load_recording` (``load`` reads ``imu`` with
+    the format's own ``format_options``, e.g. ``gyro_unit="deg/s"`` for ``load_csv``; ``options`` apply),
+    then :func:`write_recording` (``overwrite``, ``category``, ``licence``, ``coverage_tolerance``). Returns
+    the folder.
 
-    ``import_recording(load_gcsv, "clips/c1", imu="f.gcsv", video="f.mp4", lens="lens.json")``
+    ``import_recording(load_gcsv, "clips/c1", RecordingOptions(video="f.mp4", lens="lens.json"), imu="f.gcsv")``
     """
-    rec = load(
-        imu=imu,
-        video=video,
-        lens=lens,
-        orientation=orientation,
-        readout=readout,
-        time_offset=time_offset,
-        **format_options,
-    )
+    rec = load_recording(load, imu, options, **format_options)
     return write_recording(
         rec, out, overwrite=overwrite, category=category, licence=licence, coverage_tolerance=coverage_tolerance
     )

@@ -2,71 +2,37 @@
 reads, e.g. GoPro GPMF in the MP4), ``deepfvs`` (the DeepFVS dataset layout), ``fwstab_log`` (the paper's
 raw counts log).
 
-Each ``load_<fmt>`` parses with the matching :mod:`fwstab.io` reader and hands the result to
-:func:`~fwstab.data.importers.core.resolve_recording`; nothing is written (:func:`import_recording` writes).
-The first six parameters are the common source options of every loader (``imu, video, lens, orientation,
-readout, time_offset``; ``telemetry`` takes ``video`` first); the others are the format's own, which its
-``conf/import_format/<fmt>.yaml`` binds.
+Each ``load_<fmt>(imu, **format options)`` parses with the matching :mod:`fwstab.io` reader and returns the
+:class:`~fwstab.data.importers.core.FormatLog`; the user's options are applied by the core
+(:func:`~fwstab.data.importers.core.load_recording`), except the one a reader needs to parse, which the
+loader names as a keyword-only parameter. Nothing is written.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import replace
 from pathlib import Path
 
-from fwstab.data.importers.core import (
-    LensSpec,
-    PathLike,
-    Recording,
-    frame_size,
-    need_path,
-    resolve_recording,
-    yaml_safe,
-)
+from fwstab.data.importers.core import FormatLog, PathLike, frame_size, need_path, yaml_safe
 from fwstab.errors import InputError
 from fwstab.geometry.camera import WALKSNAIL_AVATAR_PRO, WALKSNAIL_READOUT_S
 
 
-def load_gcsv(
-    imu: PathLike,
-    video: PathLike | None = None,
-    lens: LensSpec = None,
-    orientation: str | None = None,
-    readout: float | None = None,
-    time_offset: float = 0.0,
-) -> Recording:
-    """A Gyroflow ``.gcsv`` (orientation, readout and scales from its header)."""
+def load_gcsv(imu: PathLike, *, orientation: str | None = None) -> FormatLog:
+    """A Gyroflow ``.gcsv`` (orientation, readout and scales from its header). ``orientation``: the user's,
+    which the reader takes (a header without one needs it)."""
     from fwstab.io.gcsv import read_gcsv
 
     need_path(imu, "imu", "gcsv")
     path = Path(imu)
     log = read_gcsv(path, orientation=orientation)
-    return resolve_recording(
-        "gcsv",
-        log.imu,
-        path,
-        video=video,
-        lens=lens,
-        orientation=orientation,
-        format_orientation=log.orientation,
-        orientation_from="gcsv header",
-        readout=readout,
-        format_readout=log.readout,
-        time_offset=time_offset,
-        extra={"gcsv_header": dict(log.metadata)},
-    )
+    header = {"gcsv_header": dict(log.metadata)}
+    return FormatLog("gcsv", log.imu, path, log.orientation, "gcsv header", log.readout, extra=header)
 
 
-def load_telemetry(
-    video: PathLike | None = None,
-    imu: PathLike | None = None,
-    lens: LensSpec = None,
-    orientation: str | None = None,
-    readout: float | None = None,
-    time_offset: float = 0.0,
-) -> Recording:
-    """IMU via ``telemetry-parser`` from ``imu`` (default: the video file itself, e.g. a GoPro MP4)."""
+def load_telemetry(imu: PathLike | None = None, *, video: PathLike | None = None) -> FormatLog:
+    """IMU via ``telemetry-parser`` from ``imu``; ``video``: the user's, read instead when ``imu`` is None
+    (e.g. a GoPro MP4 carries its IMU)."""
     from fwstab.io.telemetry import read_telemetry
 
     src = imu if imu is not None else video
@@ -74,38 +40,24 @@ def load_telemetry(
         raise InputError(None, "telemetry import needs video=<file> (or imu=<log telemetry-parser reads>)")
     path = Path(src)
     log = read_telemetry(path)
-    return resolve_recording(
-        "telemetry",
-        log.imu,
-        path,
-        video=video,
-        lens=lens,
-        orientation=orientation,
-        format_orientation=log.orientation,
-        orientation_from=f"known camera ({log.camera} {log.model})",
-        readout=readout,
-        format_readout=None,
-        time_offset=time_offset,
-        extra={"camera": log.camera, "model": log.model, **yaml_safe(log.metadata)},
-    )
+    known = f"known camera ({log.camera} {log.model})"
+    extra = {"camera": log.camera, "model": log.model, **yaml_safe(log.metadata)}
+    return FormatLog("telemetry", log.imu, path, log.orientation, known, extra=extra)
 
 
 def load_deepfvs(
     imu: PathLike,
+    *,
     video: PathLike | None = None,
-    lens: LensSpec = None,
-    orientation: str | None = None,
-    readout: float | None = None,
-    time_offset: float = 0.0,
     width: int | None = None,
     height: int | None = None,
     exposure_shift: float = -0.5,
     find_video: bool = True,
-) -> Recording:
-    """A DeepFVS clip folder (``imu`` = the folder). ``video`` defaults to the folder's only ``*.mp4`` when
-    ``find_video``; the camera is the dataset's pinhole (``f = width / fov``) at the video's size, else at
-    ``width x height`` (default 1920x1080, the DeepFVS loader's). The OIS log becomes the side file
-    ``ois.csv``."""
+) -> FormatLog:
+    """A DeepFVS clip folder (``imu`` = the folder). ``video``: the user's, which the reader needs (the
+    dataset's pinhole camera, ``f = width / fov``, is built at its size); without one, the folder's only
+    ``*.mp4`` when ``find_video``, else the camera is ``width x height`` (default 1920x1080, the DeepFVS
+    loader's). The OIS log becomes the side file ``ois.csv``."""
     from fwstab.io.deepfvs import read_deepfvs
 
     need_path(imu, "imu", "deepfvs")
@@ -114,7 +66,8 @@ def load_deepfvs(
         mp4s = sorted(folder.glob("*.mp4"))
         if len(mp4s) == 1:
             video = mp4s[0]
-    size = frame_size(Path(video)) if video is not None else None
+    vid = Path(video) if video is not None else None
+    size = frame_size(vid)
     w, h = size if size is not None else (width or 1920, height or 1080)
     log = read_deepfvs(folder, width=w, height=h, exposure_shift=exposure_shift)
     ois = log.ois
@@ -132,39 +85,33 @@ def load_deepfvs(
         "deepfvs_calib": log.metadata["calib"],
         "ois_file": "ois.csv (t s, shift px of the 4032-wide active array; see fwstab.io.deepfvs)" if ois else None,
     }
-    rec = resolve_recording(
+    return FormatLog(
         "deepfvs",
         log.imu,
         folder,
-        video=video,
-        lens=lens,
-        orientation=orientation,
-        format_orientation=log.orientation,
-        orientation_from="DeepFVS loader convention",
-        readout=readout,
-        format_readout=log.readout,
-        format_camera=log.camera,
+        log.orientation,
+        "DeepFVS loader convention",
+        log.readout,
+        camera=log.camera,
         frame_times=log.frames,
-        time_offset=time_offset,
+        video=vid,
         extra=extra,
+        side_files=side,
     )
-    return replace(rec, side_files=side)
 
 
 def load_fwstab_log(
     imu: PathLike,
-    video: PathLike | None = None,
-    lens: LensSpec = None,
+    *,
     orientation: str | None = None,
-    readout: float | None = None,
-    time_offset: float = 0.0,
     columns: Sequence[str] | None = None,
     tscale: float | None = None,
     gscale: float | None = None,
     ascale: float | None = None,
-) -> Recording:
+) -> FormatLog:
     """The paper's raw counts log (:mod:`fwstab.io.fwstab_log`); camera default: the Walksnail Avatar Pro
-    profile of SPEC 4 (readout 10.01 ms), orientation default: the paper's ``"yXZ"``."""
+    profile of SPEC 4 (readout 10.01 ms), orientation default: the paper's ``"yXZ"``. ``orientation``: the
+    user's, which the reader takes (it checks the string before reading)."""
     from fwstab.io import fwstab_log as fl
 
     need_path(imu, "imu", "fwstab_log")
@@ -177,22 +124,16 @@ def load_fwstab_log(
         ascale=fl.ACCEL_SCALE if ascale is None else float(ascale),
         orientation=orientation if orientation is not None else fl.PAPER_ORIENTATION,
     )
-    fmt_ro = log.readout
-    if fmt_ro is None and lens is None:
-        fmt_ro = WALKSNAIL_READOUT_S
-    from_file = log.metadata.get("format") == "gcsv"
-    return resolve_recording(
+    source = "gcsv header" if log.metadata.get("format") == "gcsv" else "paper rig (yXZ)"
+    layout = {"log_layout": yaml_safe({k: v for k, v in log.metadata.items() if k != "columns"})}
+    return FormatLog(
         "fwstab_log",
         log.imu,
         path,
-        video=video,
-        lens=lens,
-        orientation=orientation,
-        format_orientation=log.orientation,
-        orientation_from="gcsv header" if from_file else "paper rig (yXZ)",
-        readout=readout,
-        format_readout=fmt_ro,
-        format_camera=WALKSNAIL_AVATAR_PRO,
-        time_offset=time_offset,
-        extra={"log_layout": yaml_safe({k: v for k, v in log.metadata.items() if k != "columns"})},
+        log.orientation,
+        source,
+        log.readout,
+        camera=WALKSNAIL_AVATAR_PRO,  # SPEC 4
+        camera_readout=WALKSNAIL_READOUT_S,
+        extra=layout,
     )

@@ -15,11 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from fwstab.data.importers.core import LensSpec, PathLike, Recording, need_path, resolve_recording
+from fwstab.data.importers.core import FormatLog, PathLike, need_path
 from fwstab.errors import InputError
 from fwstab.imu.data import ImuData
 from fwstab.io.frames import FrameTimes
-from fwstab.io.video import probe_video
 
 GYRO_UNITS = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
 ACCEL_UNITS = {"m/s^2": 1.0 / 9.80665, "m/s2": 1.0 / 9.80665, "g": 1.0}  # -> g (fwstab_log's ascale unit)
@@ -86,41 +85,23 @@ def read_frame_times_csv(path: PathLike, time_unit: str = "s") -> FrameTimes:
 
 def load_csv(
     imu: PathLike,
-    video: PathLike | None = None,
-    lens: LensSpec = None,
-    orientation: str | None = None,
-    readout: float | None = None,
-    time_offset: float = 0.0,
+    *,
     gyro_unit: str = "rad/s",
     accel_unit: str = "m/s^2",
     time_unit: str = "s",
     columns: Sequence[str] | None = None,
     frames: PathLike | None = None,
-) -> Recording:
+) -> FormatLog:
     """A plain IMU table (:func:`read_plain_csv`) and, with ``frames``, its frame times
     (:func:`read_frame_times_csv`, which must count the video's frames)."""
     need_path(imu, "imu", "csv")
     path = Path(imu)
     data = read_plain_csv(path, gyro_unit, accel_unit, time_unit, columns)
-    frame_times = None
-    if frames is not None:
-        frame_times = read_frame_times_csv(frames, time_unit)
-        if video is not None:
-            n = probe_video(video).n_frames
-            if n and n != len(frame_times):
-                raise InputError(frames, f"{len(frame_times)} frame times but the video has {n} frames")
-    return resolve_recording(
+    return FormatLog(
         "csv",
         data,
         path,
-        video=video,
-        lens=lens,
-        orientation=orientation,
-        format_orientation=None,
-        orientation_from="",
-        readout=readout,
-        format_readout=None,
-        time_offset=time_offset,
-        frame_times=frame_times,
+        frame_times=read_frame_times_csv(frames, time_unit) if frames is not None else None,
+        frames_file=Path(frames) if frames is not None else None,
         extra={"units": {"gyro": gyro_unit, "accel": accel_unit, "time": time_unit}},
     )
