@@ -302,15 +302,7 @@ class FixedZoom(ZoomPolicy):
         fixed_zoom(1, zoom)  # validates
         self.zoom = float(zoom)
 
-    def __call__(
-        self,
-        camera: CameraModel,
-        q_virtual: Any,
-        q_rows: Any = None,
-        width: int | None = None,
-        height: int | None = None,
-        fps: float | None = None,
-    ) -> np.ndarray:
+    def __call__(self, camera: CameraModel, q_virtual: Any, *_: Any, **__: Any) -> np.ndarray:
         return fixed_zoom(len(q_virtual), self.zoom)
 
     def __repr__(self) -> str:
