@@ -52,10 +52,15 @@ def test_the_private_import_check_discriminates():
     assert private_imports(src, "fwstab") == []  # the check's granularity: a top-level package or module
 
 
-@pytest.mark.parametrize("path", _modules(), ids=lambda p: str(p.relative_to(SRC)))
+TESTS = SRC.parents[1] / "tests"
+
+
+@pytest.mark.parametrize(
+    "path", _modules() + sorted(TESTS.rglob("*.py")), ids=lambda p: str(p.relative_to(SRC.parents[1]))
+)
 def test_modules_stay_small(path):
     n = len(path.read_text().splitlines())
-    assert n <= MAX_LINES, f"{path.relative_to(SRC)} has {n} lines (limit {MAX_LINES}): split it"
+    assert n <= MAX_LINES, f"{path.relative_to(SRC.parents[1])} has {n} lines (limit {MAX_LINES}): split it"
 
 
 def test_every_package_is_in_the_layer_contract():
