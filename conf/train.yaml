@@ -35,12 +35,19 @@ steps_scale: 1.0            # every stage's iterations x this (e.g. 0.1 for a qu
 ckpt_path: null             # resume from this checkpoint (e.g. <run>/checkpoints/last.ckpt)
 model:
   dim: 128
+  prior: none               # none | plain3d | gyroflow: predict a residual on this classical path (computed on
+                            # the whole clip; none = the paper: the correction applies to the real path)
+  inputs:
+    real_path: false        # feed the head the window's real path (log r_t) and the prior's correction
+    path_scale: 4.0         # those rotation vectors (rad) times this
 window:
   length: 32                # T frames per training window
   stride: 16
   imu_samples: 16           # IMU samples per frame interval (gyro + accelerometer)
   rows: 9                   # rows per frame for the rolling-shutter-aware losses
   use_clean_flow: true
+  prior: ${model.prior}     # the windows carry this classical path (see model.prior)
+  prior_tau: 0.25           # s, the plain3d prior's time constant
 loader:
   batch_size: 4
   num_workers: 0

@@ -3,4 +3,5 @@ _target_: fwstab.models.heads.LstmHead
 _partial_: true
 hidden: 128
 layers: 2
-bidirectional: false
+bidirectional: false       # true: sees the whole window (offline)
+lookahead: 0              # causal head: the correction of frame t reads the state after t+L (L frames late)

@@ -12,7 +12,12 @@ A window of ``T`` steps starting at frame ``s`` holds, for each step ``t`` (fram
   ``s .. s + T``; ``r``: ``(T + 1, 4)`` at the middle row. Both are expressed relative to the window's first
   middle-row orientation (``r[0]`` is the identity), so absolute heading never reaches the network or losses;
 - ``frames``: ``(T, 3, hf, wf)`` float RGB in [0, 1] at the cache's frame size;
-- synthetic clips also carry ``q_intended`` ``(T + 1, 4)`` (same reference) and ``has_gt = 1``.
+- synthetic clips also carry ``q_intended`` ``(T + 1, 4)`` (same reference) and ``has_gt = 1``;
+- ``prior``: ``(T + 1, 4)`` a classical virtual path (same reference) computed once on the *whole clip's*
+  middle-row real path (``WindowConfig.prior``: ``plain3d`` = forward + backward slerp smoothing with
+  ``prior_tau``, ``gyroflow`` = the Gyroflow default smoother); with ``prior = "none"`` it equals ``r``. The
+  network can predict a residual on top of it (``model.prior``). Whole clip = offline: the prior of frame
+  ``t`` depends on frames beyond the window, as the classical smoothers' output does.
 
 ``imu`` is scaled for the network by the module, not here. The window needs frames ``s .. s + T`` (the flow
 of the last step reaches frame ``s + T``).
@@ -42,6 +47,35 @@ class WindowConfig:
     imu_samples: int = 16  # K per frame interval
     rows: int = 9  # R (odd: the middle one is the frame's middle row)
     use_clean_flow: bool = True  # False: raw flow (ablation "no_fg_removal")
+    prior: str = "none"  # none | plain3d | gyroflow: the classical path the windows carry as ``prior``
+    prior_tau: float = 0.25  # s, plain3d's time constant
+
+
+PRIORS = ("none", "plain3d", "gyroflow")
+
+
+def prior_path(name: str, t, q, tau: float = 0.25):
+    """The classical virtual path ``(N, 4)`` of ``name`` for the per-frame real path ``(t, q)`` (numpy,
+    float64; ``none``: ``q`` itself)."""
+    if name not in PRIORS:
+        raise ValueError(f"unknown prior {name!r} (known: {PRIORS})")
+    if name == "none":
+        return np.asarray(q, dtype=np.float64)
+    from fwstab.smoothing.base import sign_continuous
+
+    if name == "plain3d":
+        from fwstab.smoothing.plain3d import Plain3D
+
+        out = Plain3D(tau).smooth(t, q)
+    else:
+        from fwstab.smoothing.gyroflow import GyroflowDefault
+
+        out = GyroflowDefault().smooth(t, q)
+    # as_path made the input sign-continuous: keep the prior on the input's own hemisphere per frame
+    out = sign_continuous(out)
+    flip = np.einsum("ij,ij->i", out, np.asarray(q, dtype=np.float64)) < 0
+    out[flip] *= -1.0
+    return out
 
 
 class ClipWindows:
@@ -79,6 +113,7 @@ class ClipWindows:
         self.q_int = None
         if clip.has_gt:
             self.q_int = clip.gt().intended_track().at(mid_t, extrapolate=True)
+        self.q_prior = prior_path(cfg.prior, mid_t, self.q_rows[:, cfg.rows // 2], cfg.prior_tau)
         self.starts = list(range(0, max(n - cfg.length - 1, 0) + 1, cfg.stride)) if n > cfg.length else []
 
     def window(self, s: int) -> dict[str, torch.Tensor]:
@@ -95,6 +130,7 @@ class ClipWindows:
             "imu": torch.from_numpy(self.imu[s : s + T]),
             "q_rows": q_rows.float(),
             "r": q_rows[:, self.cfg.rows // 2].float(),
+            "prior": quat_mul(inv, torch.as_tensor(self.q_prior[s : s + T + 1])).float(),
             "frames": torch.from_numpy(np.array(p.frames[s : s + T])).permute(0, 3, 1, 2).float() / 255.0,
             "has_gt": torch.tensor(float(self.q_int is not None)),
             "fps": torch.tensor(self.fps, dtype=torch.float32),

@@ -3,7 +3,10 @@
 predicts no correction (``Δ = 1``, virtual = real).
 
 - :class:`LstmHead`: an LSTM over the fused sequence (optionally bidirectional: the offline setting), then a
-  linear layer to a rotation vector.
+  linear layer to a rotation vector. ``lookahead = L`` (causal LSTM only) delays the output by ``L`` steps:
+  the correction of step ``t`` is read from the LSTM state after step ``t + L``, so it has seen the inputs of
+  frames ``..t+L`` (each step's input already holds the flow / IMU of the interval ``t -> t+1``); the sequence
+  is padded with ``L`` zero steps at its end. ``L = 0`` is the paper's head (one interval ahead).
 - :class:`FcHead` (ablation "fc_head"): FC layers per step only (no temporal model).
 """
 
@@ -29,12 +32,23 @@ class _ToQuat(nn.Module):
 
 
 class LstmHead(nn.Module):
-    def __init__(self, in_dim: int, hidden: int = 128, layers: int = 2, bidirectional: bool = False) -> None:
+    def __init__(
+        self, in_dim: int, hidden: int = 128, layers: int = 2, bidirectional: bool = False, lookahead: int = 0
+    ) -> None:
         super().__init__()
+        if lookahead < 0:
+            raise ValueError(f"lookahead must be >= 0, got {lookahead}")
+        if lookahead and bidirectional:
+            raise ValueError("lookahead applies to the causal head; a bidirectional head sees the whole window")
         self.lstm = nn.LSTM(in_dim, hidden, num_layers=layers, batch_first=True, bidirectional=bidirectional)
         self.out = _ToQuat(hidden * (2 if bidirectional else 1))
+        self.lookahead = int(lookahead)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        L = self.lookahead
+        if L:
+            x = torch.cat([x, x.new_zeros(x.shape[0], L, x.shape[2])], dim=1)
+            return self.out(self.lstm(x)[0][:, L:])
         return self.out(self.lstm(x)[0])
 
 

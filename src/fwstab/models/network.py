@@ -1,27 +1,79 @@
-"""The fusion network: encoders -> fusion -> head -> ``Δ (B, T, 4)``; ``virtual = r ⊗ Δ``."""
+"""The fusion network: encoders -> fusion -> head -> ``Δ (B, T, 4)``; ``virtual = base ⊗ Δ``.
+
+``base`` is the real path ``r`` (the paper; ``prior = "none"``) or a classical prior path ``p`` (``prior =
+"plain3d" | "gyroflow"``, computed by the windows on the whole clip): the head then predicts a residual
+correction on top of the prior, and a zeroed head (the zero-initialised start) reproduces the prior exactly.
+
+``real_path = True`` appends, per step, the real path relative to the window's reference (``log r_t``, rad,
+times ``path_scale``) and the prior's correction (``log(r_t^-1 ⊗ p_t)``, zero without a prior) to the fused
+features before the head: the head sees the path it must smooth instead of having to integrate the gyro.
+"""
 
 from __future__ import annotations
 
 import torch
 from torch import nn
 
-from fwstab.geometry.quaternion import quat_mul
+from fwstab.geometry.quaternion import quat_conj, quat_log, quat_mul
+
+PRIORS = ("none", "plain3d", "gyroflow")
 
 
 class StabNet(nn.Module):
     """Composed from swappable parts (each a Hydra ``_target_``; fusion and head are built for the encoder
-    width ``dim``)."""
+    width ``dim``, plus 6 path channels with ``real_path``)."""
 
-    def __init__(self, flow_encoder: nn.Module, imu_encoder: nn.Module, fusion, head, dim: int = 128) -> None:
+    def __init__(
+        self,
+        flow_encoder: nn.Module,
+        imu_encoder: nn.Module,
+        fusion,
+        head,
+        dim: int = 128,
+        prior: str = "none",
+        real_path: bool = False,
+        path_scale: float = 4.0,
+    ) -> None:
         super().__init__()
+        if prior not in PRIORS:
+            raise ValueError(f"unknown prior {prior!r} (known: {PRIORS})")
         self.flow_encoder = flow_encoder
         self.imu_encoder = imu_encoder
         self.fusion = fusion(dim=dim) if callable(fusion) and not isinstance(fusion, nn.Module) else fusion
-        self.head = head(in_dim=self.fusion.out_dim) if callable(head) and not isinstance(head, nn.Module) else head
+        self.prior, self.real_path, self.path_scale = prior, bool(real_path), float(path_scale)
+        in_dim = self.fusion.out_dim + (6 if self.real_path else 0)
+        self.head = head(in_dim=in_dim) if callable(head) and not isinstance(head, nn.Module) else head
 
-    def forward(self, flow: torch.Tensor, imu: torch.Tensor) -> torch.Tensor:
-        """Corrections ``Δ (B, T, 4)`` from flow ``(B, T, 2, h, w)`` and IMU ``(B, T, K, 6)``."""
-        return self.head(self.fusion(self.flow_encoder(flow), self.imu_encoder(imu)))
+    def path_features(self, r: torch.Tensor, prior: torch.Tensor | None) -> torch.Tensor:
+        """``(B, T, 6)``: ``log r_t`` and ``log(r_t^-1 ⊗ p_t)`` (rad) times ``path_scale``."""
+        a = quat_log(r)
+        b = torch.zeros_like(a) if prior is None or self.prior == "none" else quat_log(quat_mul(quat_conj(r), prior))
+        return torch.cat([a, b], dim=-1) * self.path_scale
+
+    def forward(
+        self,
+        flow: torch.Tensor,
+        imu: torch.Tensor,
+        r: torch.Tensor | None = None,
+        prior: torch.Tensor | None = None,
+    ) -> torch.Tensor:
+        """Corrections ``Δ (B, T, 4)`` relative to :meth:`base` from flow ``(B, T, 2, h, w)`` and IMU
+        ``(B, T, K, 6)``; with ``real_path`` also the window's real path ``r (B, T, 4)`` and ``prior (B, T, 4)``
+        (both relative to the window's reference)."""
+        x = self.fusion(self.flow_encoder(flow), self.imu_encoder(imu))
+        if self.real_path:
+            if r is None:
+                raise ValueError("this network takes the real path as an input (real_path=True): pass r")
+            x = torch.cat([x, self.path_features(r, prior).to(x.dtype)], dim=-1)
+        return self.head(x)
+
+    def base(self, r: torch.Tensor, prior: torch.Tensor | None) -> torch.Tensor:
+        """The path the correction applies to: ``r`` or, with a prior, ``prior``."""
+        if self.prior == "none":
+            return r
+        if prior is None:
+            raise ValueError(f"this network predicts a residual on the {self.prior!r} prior: pass prior")
+        return prior
 
     @staticmethod
     def virtual(r: torch.Tensor, delta: torch.Tensor) -> torch.Tensor:

@@ -8,7 +8,9 @@ correction ``Δ_t`` of the virtual camera relative to the real one (``v_t = r_t 
    temporary folder;
 2. the network runs on overlapping windows of the training length (stride half a window); each frame's
    correction is the weighted mean of the windows covering it (triangular weights, largest mid-window), so
-   no frame depends on a window edge;
+   no frame depends on a window edge. A network with a prior (``model.prior``) predicts a residual on the
+   prior path; it is turned into the correction relative to the real camera (``r^-1 ⊗ p ⊗ Δ``) before
+   blending, so a zero residual reproduces the prior;
 3. the last frame (no outgoing flow) reuses the correction of the one before.
 
 Plugged into ``fwstab.stabilize`` through ``warp_plan`` (the stabilize app's hook for methods that need more
@@ -29,6 +31,7 @@ from hydra.utils import instantiate
 from fwstab.config import to_dataclass
 from fwstab.data.clip import Clip
 from fwstab.data.windows import ClipWindows, WindowConfig
+from fwstab.geometry.quaternion import quat_conj, quat_mul
 from fwstab.geometry.rolling_shutter import mid_row_time
 from fwstab.motion.prepare import PrepareConfig, PreparedClip, cache_key, is_prepared, prepare_clip, prepared_dir
 from fwstab.smoothing.base import qmul
@@ -84,7 +87,9 @@ class ModelMethod:
         ref = np.array([1.0, 0.0, 0.0, 0.0])
         for s in starts:
             b = cw.window(s)
-            d = self.net(b["flow"][None].to(self.device), b["imu"][None].to(self.device))[0].double().cpu().numpy()
+            r, p = b["r"][None, :T].to(self.device), b["prior"][None, :T].to(self.device)
+            d = self.net(b["flow"][None].to(self.device), b["imu"][None].to(self.device), r=r, prior=p)
+            d = quat_mul(quat_conj(r), quat_mul(self.net.base(r, p), d))[0].double().cpu().numpy()
             d = np.where((d @ ref)[:, None] < 0, -d, d)
             acc[s : s + T] += w[:, None] * d
             wsum[s : s + T] += w

@@ -19,13 +19,18 @@ from fwstab.models.network import StabNet
 
 
 def build_network(model_cfg: dict[str, Any]) -> StabNet:
-    """``StabNet`` from the ``model`` config node (flow_encoder, imu_encoder, fusion, head, dim)."""
+    """``StabNet`` from the ``model`` config node (flow_encoder, imu_encoder, fusion, head, dim; optional
+    ``prior`` and ``inputs.real_path`` / ``inputs.path_scale``, absent in older checkpoints = the paper's)."""
+    inputs = model_cfg.get("inputs") or {}
     return StabNet(
         instantiate(model_cfg["flow_encoder"]),
         instantiate(model_cfg["imu_encoder"]),
         instantiate(model_cfg["fusion"]),
         instantiate(model_cfg["head"]),
         dim=int(model_cfg["dim"]),
+        prior=str(model_cfg.get("prior", "none") or "none"),
+        real_path=bool(inputs.get("real_path", False)),
+        path_scale=float(inputs.get("path_scale", 4.0)),
     )
 
 

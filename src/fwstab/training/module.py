@@ -77,9 +77,12 @@ class StabModule(L.LightningModule):
 
     # ------------------------------------------------------------------------------------------ forward
     def forward(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
-        """Virtual orientations ``(B, T, 4)`` (relative to the window's reference, like ``r``)."""
-        delta = self.net(batch["flow"], batch["imu"])
-        return StabNet.virtual(batch["r"][:, :-1], delta)
+        """Virtual orientations ``(B, T, 4)`` (relative to the window's reference, like ``r``): the network's
+        correction applied to the real path, or to the prior path (``model.prior``)."""
+        r = batch["r"][:, :-1]
+        prior = batch["prior"][:, :-1] if "prior" in batch else None
+        delta = self.net(batch["flow"], batch["imu"], r=r, prior=prior)
+        return StabNet.virtual(self.net.base(r, prior), delta)
 
     def compute_losses(self, batch: dict[str, torch.Tensor], v: torch.Tensor, names) -> dict[str, torch.Tensor]:
         c = self.loss_cfg

@@ -1,0 +1,19 @@
+"""A wider validation set for the clip-level scores: the embedded default's 8 training clips (identical: the
+per-clip seeds depend only on (seed, split, index)) with 5 val clips, one per category (the default has 2:
+architecture, sky), written to data/synth-v5 and prepared with the training's motion settings."""
+
+from hydra import compose, initialize_config_module
+
+from fwstab.train import ensure_dataset
+
+with initialize_config_module("fwstab.conf", version_base="1.3"):
+    cfg = compose(
+        "train",
+        overrides=[
+            "default_data.out=data/synth-v5",
+            "default_data.name=synth-v5",
+            "default_data.splits.val=5",
+            "default_data.splits.test=0",
+        ],
+    )
+print(ensure_dataset(cfg))

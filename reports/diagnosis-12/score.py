@@ -1,0 +1,82 @@
+"""Clip-level ground-truth scores of virtual paths on a dataset split (issue #12 diagnosis).
+
+    PYTHONPATH=src python reports/diagnosis-12/score.py [--split val] [--data data/synth-train] \
+        [--method none|plain3d|gyroflow_default ...] [--ckpt NAME=path/to/last.ckpt ...]
+
+For every clip of the split: the real path is the gyro-integrated middle-row orientation the training windows
+use (cached sync offset applied); a classical method smooths it on the whole clip; a checkpoint runs the
+inference path of ``method=model`` (``ModelMethod.corrections``: overlapping windows, triangular blending).
+The scores are ``fwstab.metrics.evaluate.ground_truth_metrics`` on the path (effective virtual camera in the
+ground-truth world, no warp): jitter (deg/s), attenuation (dB), deviation from the intended path (deg); the
+table prints their means over the clips. No video is rendered (the paper's image metrics need final_eval).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--data", default="data/synth-train")
+    ap.add_argument("--split", default="val")
+    ap.add_argument("--method", action="append", default=[])
+    ap.add_argument("--ckpt", action="append", default=[], help="NAME=path")
+    ap.add_argument("--json", default=None)
+    a = ap.parse_args()
+
+    from fwstab.data.dataset import Dataset
+    from fwstab.data.windows import ClipWindows, WindowConfig, prior_path
+    from fwstab.metrics.evaluate import ground_truth_metrics
+    from fwstab.motion.prepare import PreparedClip
+    from fwstab.smoothing.base import qmul
+
+    root = Path(a.data)
+    ds = Dataset.load(root)
+    cache = sorted((root / "cache").glob("prepare-*"))[0]
+    ids = ds.ids(a.split)
+    models = {}
+    for spec in a.ckpt:
+        name, path = spec.split("=", 1)
+        from fwstab.smoothing.model import ModelMethod
+
+        models[name] = ModelMethod(path)
+    rows: dict[str, list[dict]] = {}
+    for cid in ids:
+        clip = ds.clip(cid)
+        cw = ClipWindows(clip, PreparedClip(cache / cid), WindowConfig())
+        mid = cw.cfg.rows // 2
+        q_real = cw.q_rows[:, mid]
+        ft = clip.frame_times().t_start
+        t = ft + (np.linspace(0, clip.camera.height - 1, cw.cfg.rows)[mid]) / clip.camera.height * clip.meta.readout
+        paths = {}
+        for m in a.method:
+            key = {"none": "none", "plain3d": "plain3d", "gyroflow_default": "gyroflow"}[m]
+            paths[m] = prior_path(key, t, q_real)
+        for name, mm in models.items():
+            paths[name] = qmul(q_real, mm.corrections(clip))
+        for name, qv in paths.items():
+            g = ground_truth_metrics(clip, {"t": t, "q_virtual": qv, "q_real": q_real})
+            rows.setdefault(name, []).append(
+                {
+                    "clip": cid,
+                    **{k: g[k] for k in ("jitter_deg_s", "input_jitter_deg_s", "attenuation_db", "deviation_deg")},
+                }
+            )
+    out = {}
+    print(f"{'path':<28} {'jitter deg/s':>12} {'atten dB':>9} {'dev deg':>8}   per clip (dB)")
+    for name, rs in rows.items():
+        m = {k: float(np.mean([r[k] for r in rs])) for k in ("jitter_deg_s", "attenuation_db", "deviation_deg")}
+        out[name] = {"mean": m, "clips": rs}
+        per = " ".join(f"{r['clip']}:{r['attenuation_db']:.1f}" for r in rs)
+        print(f"{name:<28} {m['jitter_deg_s']:12.2f} {m['attenuation_db']:9.2f} {m['deviation_deg']:8.2f}   {per}")
+    if a.json:
+        Path(a.json).write_text(json.dumps(out, indent=1))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,220 @@
+"""Issue #12 options: the head's look-ahead, the real path as an input, a classical prior to predict a
+residual on (the prior alone = the network zeroed reproduces the classical smoother), window length at
+inference."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from hydra import compose, initialize_config_module
+from omegaconf import OmegaConf
+
+from fwstab.geometry.quaternion import quat_angle_between, quat_exp
+from fwstab.models.heads import LstmHead
+from fwstab.training.checkpoint import build_network
+
+torch.set_num_threads(1)
+
+
+def _compose(overrides=()):
+    with initialize_config_module("fwstab.conf", version_base="1.3"):
+        return compose("train", overrides=list(overrides))
+
+
+def _net(overrides=(), dim=32):
+    cfg = _compose([f"model.dim={dim}", *overrides])
+    return build_network(OmegaConf.to_container(cfg.model, resolve=True)), cfg
+
+
+def _randomise_out(head):
+    torch.nn.init.normal_(head.out.lin.weight, std=0.5)
+
+
+def test_defaults_are_the_papers_model():
+    net, cfg = _net()
+    assert net.prior == "none" and net.real_path is False and net.head.lookahead == 0
+    assert cfg.window.prior == "none"
+    assert net.head.lstm.input_size == net.fusion.out_dim
+
+
+@pytest.mark.parametrize("L", [0, 1, 3])
+def test_lookahead_sees_exactly_L_frames_ahead(L):
+    torch.manual_seed(0)
+    head = LstmHead(8, hidden=16, layers=1, lookahead=L)
+    _randomise_out(head)
+    x = torch.randn(1, 10, 8)
+    y = head(x)
+    assert y.shape == (1, 10, 4)
+    t = 4
+    x2 = x.clone()
+    x2[:, t + L + 1 :] += 5.0  # beyond the look-ahead: the correction of frame t must not change
+    assert torch.allclose(head(x2)[:, : t + 1], y[:, : t + 1], atol=1e-6)
+    x3 = x.clone()
+    x3[:, t + L] += 5.0  # the last input frame t may see
+    assert not torch.allclose(head(x3)[:, t], y[:, t], atol=1e-6)
+
+
+def test_lookahead_with_bidirectional_is_refused():
+    with pytest.raises(ValueError, match="causal"):
+        LstmHead(8, bidirectional=True, lookahead=2)
+
+
+def test_real_path_input_shapes_and_use():
+    torch.manual_seed(0)
+    net, _ = _net(["model.inputs.real_path=true", "model.prior=plain3d"])
+    assert net.head.lstm.input_size == net.fusion.out_dim + 6
+    _randomise_out(net.head)
+    B, T = 2, 5
+    flow, imu = torch.randn(B, T, 2, 32, 56), torch.randn(B, T, 16, 6)
+    r = quat_exp(0.05 * torch.randn(B, T, 3))
+    p = quat_exp(0.05 * torch.randn(B, T, 3))
+    d1 = net(flow, imu, r=r, prior=p)
+    assert d1.shape == (B, T, 4)
+    r2 = quat_exp(0.05 * torch.randn(B, T, 3))
+    assert not torch.allclose(d1, net(flow, imu, r=r2, prior=p))  # the path reaches the head
+    with pytest.raises(ValueError, match="real_path"):
+        net(flow, imu)
+
+
+def test_prior_alone_is_the_prior():
+    """Untrained (zero-initialised last layer = the network zeroed): virtual = prior exactly."""
+    from fwstab.training.module import LossConfig, StabModule
+
+    net, _ = _net(["model.prior=gyroflow"])
+    module = StabModule(net, None, None, LossConfig())
+    B, T = 2, 6
+    r = quat_exp(0.05 * torch.randn(B, T + 1, 3))
+    p = quat_exp(0.02 * torch.randn(B, T + 1, 3))
+    batch = {"flow": torch.randn(B, T, 2, 32, 56), "imu": torch.randn(B, T, 16, 6), "r": r, "prior": p}
+    v = module(batch)
+    assert quat_angle_between(v, p[:, :T]).max() < 1e-5
+    with pytest.raises(ValueError, match="prior"):
+        net.base(r, None)
+
+
+def test_prior_path_matches_the_classical_smoothers():
+    from fwstab.data.windows import prior_path
+    from fwstab.smoothing.base import qangle_between, qexp
+    from fwstab.smoothing.gyroflow import GyroflowDefault
+    from fwstab.smoothing.plain3d import Plain3D
+
+    rng = np.random.default_rng(0)
+    t = np.arange(120) / 60.0
+    q = qexp(np.cumsum(rng.normal(0, 0.02, (120, 3)), axis=0))
+    assert np.allclose(prior_path("none", t, q), q)
+    assert qangle_between(prior_path("plain3d", t, q, 0.25), Plain3D(0.25).smooth(t, q)).max() < 1e-9
+    assert qangle_between(prior_path("gyroflow", t, q), GyroflowDefault().smooth(t, q)).max() < 1e-9
+    with pytest.raises(ValueError, match="unknown prior"):
+        prior_path("kalman", t, q)
+
+
+# ------------------------------------------------------------------------- windows and inference, tiny data
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    from fwstab.prepare import prepare
+    from fwstab.synthesize import synthesize
+
+    root = tmp_path_factory.mktemp("opts") / "ds"
+    with initialize_config_module("fwstab.conf", version_base="1.3"):
+        synthesize(
+            compose(
+                "synthesize",
+                overrides=[
+                    f"out={root}",
+                    "splits.train=1",
+                    "splits.val=1",
+                    "splits.test=0",
+                    "synth.video.width=160",
+                    "synth.video.height=90",
+                    "synth.video.duration_s=1.0",
+                ],
+            )
+        )
+        pcfg = compose(
+            "prepare",
+            overrides=[
+                f"data={root}",
+                "motion.prepare.store_size=[32,56]",
+                "motion.prepare.frames_size=[32,56]",
+                "motion.prepare.working_width=160",
+                "motion/flow=farneback",
+            ],
+        )
+        prepare(pcfg)
+    return root, pcfg
+
+
+def _clip_windows(root, prior):
+    from fwstab.data.dataset import Dataset
+    from fwstab.data.windows import ClipWindows, WindowConfig
+    from fwstab.motion.prepare import PreparedClip
+
+    ds = Dataset.load(root)
+    cid = ds.ids("train")[0]
+    cache = sorted((root / "cache").glob("prepare-*"))[0]
+    return ClipWindows(ds.clip(cid), PreparedClip(cache / cid), WindowConfig(length=12, stride=6, prior=prior))
+
+
+def test_windows_carry_the_prior_relative_to_the_reference(tiny):
+    from fwstab.smoothing.base import qangle_between
+    from fwstab.smoothing.plain3d import Plain3D
+
+    root, _ = tiny
+    none = _clip_windows(root, "none")
+    w = none.window(6)
+    assert torch.allclose(w["prior"], w["r"])
+    cw = _clip_windows(root, "plain3d")
+    mid = cw.cfg.rows // 2
+    ft = cw.clip.frame_times().t_start
+    t = ft + (cw.clip.camera.height - 1) / 2 / cw.clip.camera.height * cw.clip.meta.readout
+    ref = Plain3D(0.25).smooth(t, cw.q_rows[:, mid])
+    assert qangle_between(cw.q_prior, ref).max() < 1e-6
+    w = cw.window(6)
+    assert w["prior"].shape == w["r"].shape == (13, 4)
+    assert quat_angle_between(w["r"][0], torch.tensor([1.0, 0, 0, 0])) < 1e-6
+    # relative to the window's reference: r^-1 p is the same rotation in both frames
+    from fwstab.geometry.quaternion import quat_conj, quat_mul
+
+    rel_win = quat_mul(quat_conj(w["r"]), w["prior"]).double()
+    rel_abs = quat_mul(quat_conj(torch.as_tensor(cw.q_rows[6:19, mid])), torch.as_tensor(cw.q_prior[6:19]))
+    assert quat_angle_between(rel_win, rel_abs).max() < 1e-5
+
+
+def test_model_method_with_the_network_zeroed_is_the_prior(tiny, tmp_path):
+    """Inference (overlapping windows, blending) of an untrained prior network = the classical prior."""
+    from fwstab.smoothing.base import qangle_between, qmul
+    from fwstab.smoothing.model import ModelMethod
+    from fwstab.train import train
+
+    root, pcfg = tiny
+    cfg = _compose(
+        [
+            f"data={root}",
+            "window.length=12",
+            "window.stride=6",
+            "loader.batch_size=2",
+            "trainer.enable_progress_bar=false",
+            "test_after_fit=false",
+            "final_eval=false",
+            "model.dim=16",
+            "model.prior=plain3d",
+            "model.inputs.real_path=true",
+            "model.head.lookahead=2",
+            "training.stages=[{name: s, steps: 1, lr: 0.0, losses: [smoothness]}]",
+        ]
+    )
+    OmegaConf.set_struct(cfg, False)
+    cfg.motion = pcfg.motion
+    cfg.out_dir = str(tmp_path)
+    train(cfg)
+    mm = ModelMethod(str(tmp_path / "checkpoints" / "last.ckpt"))
+    with torch.no_grad():
+        torch.nn.init.zeros_(mm.net.head.out.lin.weight)
+        torch.nn.init.zeros_(mm.net.head.out.lin.bias)
+    cw = _clip_windows(root, "plain3d")
+    mid = cw.cfg.rows // 2
+    q = cw.q_rows[:, mid]
+    v = qmul(q, mm.corrections(cw.clip))
+    # every frame but the last (which reuses the previous frame's correction)
+    assert qangle_between(v[:-1], cw.q_prior[:-1]).max() < 1e-5
