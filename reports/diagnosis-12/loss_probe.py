@@ -22,6 +22,7 @@ from hydra import compose, initialize_config_module
 from fwstab.config import to_dataclass
 from fwstab.data.windows import WindowConfig, prior_path
 from fwstab.geometry.quaternion import quat_conj, quat_mul
+from fwstab.losses import distortion_angle, distortion_loss, smoothness_terms
 from fwstab.metrics.ground_truth import attenuation_db, jitter_deg_s
 from fwstab.training.datamodule import LoaderConfig, WindowDataModule
 from fwstab.training.module import LossConfig, StabModule
@@ -35,7 +36,9 @@ def main() -> None:
         cfg = compose("train")
     root = Path("data/synth-train")
     cache = sorted((root / "cache").glob("prepare-*"))[0]
-    dm = WindowDataModule(root, cache, to_dataclass(WindowConfig, cfg.window, "w"), to_dataclass(LoaderConfig, cfg.loader, "l"))
+    dm = WindowDataModule(
+        root, cache, to_dataclass(WindowConfig, cfg.window, "w"), to_dataclass(LoaderConfig, cfg.loader, "l")
+    )
     ds = dm.dataset("val")
     losses = to_dataclass(LossConfig, cfg.losses, "losses")
     module = StabModule(None, dm.flow_camera, dm.frame_camera, losses)
@@ -71,7 +74,7 @@ def main() -> None:
             cw = ds.clips[ci]
             b = {k: v[None] for k, v in ds[i].items()}
             ref_inv = quat_conj(torch.as_tensor(cw.q_rows[s, cw.cfg.rows // 2]))
-            rel = lambda a: quat_mul(ref_inv, torch.as_tensor(a[s : s + T])).float()[None]  # noqa: E731
+            rel = lambda a: quat_mul(ref_inv, torch.as_tensor(a[s : s + T])).float()[None]  # noqa: E731, B023
             q_int = rel(extra[ci]["intended (oracle)"])
             cands = {"none (real path)": b["r"][:, :T]}
             cands.update({k: rel(v) for k, v in extra[ci].items()})
@@ -83,16 +86,51 @@ def main() -> None:
             for name, v in cands.items():
                 terms = module.compute_losses(b, v, LOSS_NAMES)
                 tot = module._total(terms)
+                c0, c1 = smoothness_terms(v)
+                theta = distortion_angle(v, b["r"][:, :T])
+                terms["C0"], terms["C1"] = c0, c1
+                for k in (8, 10, 12):
+                    terms[f"dist@{k}deg"] = distortion_loss(v, b["r"][:, :T], np.radians(k), losses.beta1)
+                for k in (9, 15, 31):
+                    terms[f"hf{k}"] = high_frequency_loss(v, b["fps"], k)
+                terms["max_dev_real_deg"] = torch.rad2deg(theta.amax())
                 j_out = jitter_deg_s(v, q_int, b["fps"])
                 j_in = jitter_deg_s(b["r"][:, :T], q_int, b["fps"])
                 a = acc.setdefault(name, {})
                 for k, x in {**terms, "total": tot, "jitter": j_out, "atten": attenuation_db(j_in, j_out)}.items():
                     a.setdefault(k, []).append(float(x.mean()))
-    keys = ["total", *LOSS_NAMES, "jitter", "atten"]
+    keys = [
+        "total",
+        *LOSS_NAMES,
+        "C0",
+        "C1",
+        "dist@8deg",
+        "dist@10deg",
+        "dist@12deg",
+        "hf9",
+        "hf15",
+        "hf31",
+        "max_dev_real_deg",
+        "jitter",
+        "atten",
+    ]
     print("| path | " + " | ".join(keys) + " |")
     print("|---|" + "---|" * len(keys))
     for name, a in acc.items():
         print(f"| {name} | " + " | ".join(f"{np.mean(a[k]):.4g}" for k in keys) + " |")
+
+
+def high_frequency_loss(v, fps, kernel: int = 15):
+    """``mean |ω - boxcar_kernel(ω)|^2`` (rad^2/s^2): the high-pass of the virtual camera's body rate
+    ``ω_t = log(v_t^-1 v_{t+1}) * fps`` (centred moving average, edges replicated). A candidate
+    unsupervised stand-in for the residual-jitter metric, probed here, not a training loss."""
+    from fwstab.geometry.quaternion import quat_log
+
+    w = quat_log(quat_mul(quat_conj(v[..., :-1, :]), v[..., 1:, :])) * fps.reshape(-1, 1, 1)
+    x = w.transpose(-1, -2)
+    p = kernel // 2
+    lp = torch.nn.functional.avg_pool1d(torch.nn.functional.pad(x, (p, p), mode="replicate"), kernel, stride=1)
+    return (x - lp).pow(2).sum(-2).mean()
 
 
 _cache: dict = {}

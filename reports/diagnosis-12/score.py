@@ -20,6 +20,21 @@ from pathlib import Path
 import numpy as np
 
 
+def lowpass_path(t, q, fc: float, order: int = 2):
+    """A zero-phase Butterworth low-pass (``order``, cutoff ``fc`` Hz, ``filtfilt``) of the path's rotation
+    vectors relative to the clip's middle frame (a diagnostic smoother with a sharper band split than the
+    exponential ones; not a shipped method)."""
+    from scipy.signal import butter, filtfilt
+
+    from fwstab.smoothing.base import qconj, qexp, qlog, qmul
+
+    ref = q[len(q) // 2]
+    rv = qlog(qmul(qconj(ref)[None], q))
+    fs = 1.0 / float(np.median(np.diff(t)))
+    b, a_ = butter(order, fc / (fs / 2))
+    return qmul(ref[None], qexp(filtfilt(b, a_, rv, axis=0, padtype="odd", padlen=min(len(rv) - 1, 3 * 60))))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--data", default="data/synth-train")
@@ -55,6 +70,12 @@ def main() -> None:
         t = ft + (np.linspace(0, clip.camera.height - 1, cw.cfg.rows)[mid]) / clip.camera.height * clip.meta.readout
         paths = {}
         for m in a.method:
+            if m.startswith("lowpass:"):
+                paths[m] = lowpass_path(t, q_real, float(m.split(":")[1]))
+                continue
+            if m.startswith("plain3d:"):
+                paths[m] = prior_path("plain3d", t, q_real, float(m.split(":")[1]))
+                continue
             key = {"none": "none", "plain3d": "plain3d", "gyroflow_default": "gyroflow"}[m]
             paths[m] = prior_path(key, t, q_real)
         for name, mm in models.items():
