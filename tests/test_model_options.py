@@ -38,10 +38,11 @@ def test_defaults_are_the_papers_model():
     assert net.head.lstm.input_size == net.fusion.out_dim
 
 
+@pytest.mark.parametrize("mode", ["delay", "stack"])
 @pytest.mark.parametrize("L", [0, 1, 3])
-def test_lookahead_sees_exactly_L_frames_ahead(L):
+def test_lookahead_sees_exactly_L_frames_ahead(L, mode):
     torch.manual_seed(0)
-    head = LstmHead(8, hidden=16, layers=1, lookahead=L)
+    head = LstmHead(8, hidden=16, layers=1, lookahead=L, lookahead_mode=mode)
     _randomise_out(head)
     x = torch.randn(1, 10, 8)
     y = head(x)
@@ -58,6 +59,8 @@ def test_lookahead_sees_exactly_L_frames_ahead(L):
 def test_lookahead_with_bidirectional_is_refused():
     with pytest.raises(ValueError, match="causal"):
         LstmHead(8, bidirectional=True, lookahead=2)
+    with pytest.raises(ValueError, match="lookahead_mode"):
+        LstmHead(8, lookahead=2, lookahead_mode="peek")
 
 
 def test_real_path_input_shapes_and_use():

@@ -4,4 +4,5 @@ _partial_: true
 hidden: 128
 layers: 2
 bidirectional: false       # true: sees the whole window (offline)
-lookahead: 0              # causal head: the correction of frame t reads the state after t+L (L frames late)
+lookahead: 0              # causal head: the correction of frame t sees the inputs up to frame t+L
+lookahead_mode: delay     # delay: read the state after t+L; stack: step t gets the inputs of t..t+L

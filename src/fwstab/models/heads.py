@@ -6,7 +6,10 @@ predicts no correction (``Δ = 1``, virtual = real).
   linear layer to a rotation vector. ``lookahead = L`` (causal LSTM only) delays the output by ``L`` steps:
   the correction of step ``t`` is read from the LSTM state after step ``t + L``, so it has seen the inputs of
   frames ``..t+L`` (each step's input already holds the flow / IMU of the interval ``t -> t+1``); the sequence
-  is padded with ``L`` zero steps at its end. ``L = 0`` is the paper's head (one interval ahead).
+  is padded with ``L`` zero steps at its end (``lookahead_mode = "delay"``). ``lookahead_mode = "stack"``
+  instead feeds step ``t`` the inputs of steps ``t .. t+L`` concatenated (zeros beyond the window's end), so
+  the output stays aligned with the state that integrated frame ``t``. ``L = 0`` is the paper's head (one
+  interval ahead); both modes see exactly the frames ``..t+L``.
 - :class:`FcHead` (ablation "fc_head"): FC layers per step only (no temporal model).
 """
 
@@ -33,19 +36,34 @@ class _ToQuat(nn.Module):
 
 class LstmHead(nn.Module):
     def __init__(
-        self, in_dim: int, hidden: int = 128, layers: int = 2, bidirectional: bool = False, lookahead: int = 0
+        self,
+        in_dim: int,
+        hidden: int = 128,
+        layers: int = 2,
+        bidirectional: bool = False,
+        lookahead: int = 0,
+        lookahead_mode: str = "delay",
     ) -> None:
         super().__init__()
         if lookahead < 0:
             raise ValueError(f"lookahead must be >= 0, got {lookahead}")
         if lookahead and bidirectional:
             raise ValueError("lookahead applies to the causal head; a bidirectional head sees the whole window")
-        self.lstm = nn.LSTM(in_dim, hidden, num_layers=layers, batch_first=True, bidirectional=bidirectional)
+        if lookahead_mode not in ("delay", "stack"):
+            raise ValueError(f"lookahead_mode must be 'delay' or 'stack', got {lookahead_mode!r}")
+        self.lookahead, self.lookahead_mode = int(lookahead), lookahead_mode
+        stack = lookahead if lookahead_mode == "stack" else 0
+        self.lstm = nn.LSTM(
+            in_dim * (1 + stack), hidden, num_layers=layers, batch_first=True, bidirectional=bidirectional
+        )
         self.out = _ToQuat(hidden * (2 if bidirectional else 1))
-        self.lookahead = int(lookahead)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         L = self.lookahead
+        if L and self.lookahead_mode == "stack":
+            T = x.shape[1]
+            xp = torch.cat([x, x.new_zeros(x.shape[0], L, x.shape[2])], dim=1)
+            return self.out(self.lstm(torch.cat([xp[:, i : i + T] for i in range(L + 1)], dim=-1))[0])
         if L:
             x = torch.cat([x, x.new_zeros(x.shape[0], L, x.shape[2])], dim=1)
             return self.out(self.lstm(x)[0][:, L:])
