@@ -221,3 +221,33 @@ def test_model_method_with_the_network_zeroed_is_the_prior(tiny, tmp_path):
     v = qmul(q, mm.corrections(cw.clip))
     # every frame but the last (which reuses the previous frame's correction)
     assert qangle_between(v[:-1], cw.q_prior[:-1]).max() < 1e-5
+
+
+def test_gt_jitter_loss_is_zero_on_the_target_and_off_by_default():
+    from fwstab.training.module import LossConfig, StabModule
+
+    net, _ = _net()
+    module = StabModule(net, None, None, LossConfig(weights={"smoothness": 1.0, "gt_jitter": 2.0}))
+    B, T = 2, 8
+    target = quat_exp(0.05 * torch.randn(B, T + 1, 3))
+    batch = {"q_target": target, "has_gt": torch.ones(B), "fps": torch.full((B,), 60.0)}
+    batch |= {"q_rows": target[:, :, None], "r": target}
+    assert float(module.compute_losses(batch, target[:, :T], ("gt_jitter",))["gt_jitter"]) < 1e-8
+    shaky = quat_exp(0.05 * torch.randn(B, T, 3))
+    assert float(module.compute_losses(batch, shaky, ("gt_jitter",))["gt_jitter"]) > 0.1
+    assert "gt_jitter" not in LossConfig().weights
+
+
+def test_windows_target_is_the_intended_path_in_the_gyro_world(tiny):
+    from fwstab.metrics.evaluate import ground_truth_metrics
+
+    root, _ = tiny
+    cw = _clip_windows(root, "none")
+    mid = cw.cfg.rows // 2
+    ft = cw.clip.frame_times().t_start
+    H = cw.clip.camera.height
+    t = ft + np.linspace(0, H - 1, cw.cfg.rows)[mid] / H * cw.clip.meta.readout
+    g = ground_truth_metrics(cw.clip, {"t": t, "q_virtual": cw.q_target, "q_real": cw.q_rows[:, mid]})
+    assert g["jitter_deg_s"] < 1e-3 and g["deviation_deg"] < 1e-3
+    w = cw.window(6)
+    assert w["q_target"].shape == (13, 4)

@@ -13,6 +13,10 @@ A window of ``T`` steps starting at frame ``s`` holds, for each step ``t`` (fram
   middle-row orientation (``r[0]`` is the identity), so absolute heading never reaches the network or losses;
 - ``frames``: ``(T, 3, hf, wf)`` float RGB in [0, 1] at the cache's frame size;
 - synthetic clips also carry ``q_intended`` ``(T + 1, 4)`` (same reference) and ``has_gt = 1``;
+- synthetic clips also carry ``q_target`` ``(T + 1, 4)``: the intended path mapped into the gyro world,
+  ``r_t ⊗ q_true_t^-1 ⊗ q_int_t`` (same reference), the virtual camera of a perfect stabilizer (what the
+  ground-truth metrics compare the effective camera with); the supervised ``gt_jitter`` loss uses it
+  (``r`` where there is no ground truth);
 - ``prior``: ``(T + 1, 4)`` a classical virtual path (same reference) computed once on the *whole clip's*
   middle-row real path (``WindowConfig.prior``: ``plain3d`` = forward + backward slerp smoothing with
   ``prior_tau``, ``gyroflow`` = the Gyroflow default smoother); with ``prior = "none"`` it equals ``r``. The
@@ -110,9 +114,14 @@ class ClipWindows:
         t_imu = imu.t + offset
         sig = np.concatenate([imu.gyro, acc], axis=1)
         self.imu = np.stack([np.interp(ts, t_imu, sig[:, j]) for j in range(6)], axis=-1).astype(np.float32)
-        self.q_int = None
+        self.q_int = self.q_target = None
         if clip.has_gt:
-            self.q_int = clip.gt().intended_track().at(mid_t, extrapolate=True)
+            gt = clip.gt()
+            self.q_int = gt.intended_track().at(mid_t, extrapolate=True)
+            q_true = gt.true_track().at(mid_t, extrapolate=True)
+            q_mid = torch.as_tensor(self.q_rows[:, cfg.rows // 2])
+            self.q_target = quat_mul(q_mid, quat_mul(quat_conj(torch.as_tensor(q_true)), torch.as_tensor(self.q_int)))
+            self.q_target = self.q_target.numpy()
         self.q_prior = prior_path(cfg.prior, mid_t, self.q_rows[:, cfg.rows // 2], cfg.prior_tau)
         self.starts = list(range(0, max(n - cfg.length - 1, 0) + 1, cfg.stride)) if n > cfg.length else []
 
@@ -137,8 +146,10 @@ class ClipWindows:
         }
         if self.q_int is not None:
             out["q_intended"] = quat_mul(inv, torch.as_tensor(self.q_int[s : s + T + 1])).float()
+            out["q_target"] = quat_mul(inv, torch.as_tensor(self.q_target[s : s + T + 1])).float()
         else:
             out["q_intended"] = out["r"].clone()
+            out["q_target"] = out["r"].clone()
         return out
 
 

@@ -11,6 +11,7 @@ import lightning as L
 import torch
 
 from fwstab.geometry.camera import CameraModel
+from fwstab.geometry.quaternion import quat_conj, quat_mul
 from fwstab.losses import (
     distortion_loss,
     flow_consistency_loss,
@@ -52,6 +53,8 @@ class LossConfig:
     # of the per-frame mean at 1/k of the cost (they dominate a step otherwise: ~2 s of ~2.5 s on 2 cores)
     reconstruction_stride: int = 8
     flow_consistency_stride: int = 4
+    # supervised term (synthetic data only, issue #12 diagnosis): mean squared rate (rad/s)^2 of the deviation
+    # of v from the windows' ``q_target``; on in every stage whenever weights["gt_jitter"] > 0 (default off)
 
 
 class StabModule(L.LightningModule):
@@ -67,7 +70,7 @@ class StabModule(L.LightningModule):
         self.net = net
         self.flow_camera, self.frame_camera = flow_camera, frame_camera
         self.loss_cfg = losses
-        unknown = set(losses.weights) - set(LOSS_NAMES)
+        unknown = set(losses.weights) - set(LOSS_NAMES) - {"gt_jitter"}
         if unknown:
             raise ValueError(f"unknown loss weight(s) {sorted(unknown)} (known: {LOSS_NAMES})")
         self.active_losses: tuple[str, ...] = LOSS_NAMES
@@ -115,6 +118,14 @@ class StabModule(L.LightningModule):
                 fg_mask=batch["fg_mask"][:, ts].flatten(0, 1)[:, None],
                 fb_weight=c.fb_weight,
             )
+        if "gt_jitter" in names and "q_target" in batch:
+            from fwstab.geometry.quaternion import quat_log
+
+            gt = batch["has_gt"] > 0
+            e = quat_log(quat_mul(quat_conj(batch["q_target"][:, :T]), v))
+            rate = (e[:, 1:] - e[:, :-1]) * batch["fps"].reshape(-1, 1, 1).to(e.dtype)
+            per = rate.pow(2).sum(-1).mean(-1)
+            out["gt_jitter"] = (per * gt).sum() / gt.sum().clamp_min(1)
         if "reconstruction" in names:
             K = output_K(self.frame_camera, c.zoom, dtype=v.dtype)
             k = max(1, c.reconstruction_stride)
@@ -136,7 +147,10 @@ class StabModule(L.LightningModule):
     # ----------------------------------------------------------------------------------------- training
     def training_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
         v = self(batch)
-        terms = self.compute_losses(batch, v, self.active_losses)
+        names = self.active_losses
+        if self.loss_cfg.weights.get("gt_jitter", 0.0) > 0:
+            names = (*names, "gt_jitter")
+        terms = self.compute_losses(batch, v, names)
         loss = self._total(terms)
         self.log("loss", loss, on_step=True, on_epoch=False, prog_bar=True, logger=False, batch_size=v.shape[0])
         scalars = {f"train/{k}": t for k, t in terms.items()} | {"train/loss": loss}
