@@ -12,6 +12,7 @@ Also the window-level GT jitter / attenuation against that aligned intended path
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -39,7 +40,7 @@ def main() -> None:
     dm = WindowDataModule(
         root, cache, to_dataclass(WindowConfig, cfg.window, "w"), to_dataclass(LoaderConfig, cfg.loader, "l")
     )
-    ds = dm.dataset("val")
+    ds = dm.dataset(os.environ.get("SPLIT", "val"))
     losses = to_dataclass(LossConfig, cfg.losses, "losses")
     module = StabModule(None, dm.flow_camera, dm.frame_camera, losses)
     # per clip: extra absolute paths (N, 4) in the gyro world
