@@ -1,5 +1,6 @@
 """Fills README.md's placeholders from the result files (run after the rows; see README)."""
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -50,7 +51,6 @@ s = s.replace(
 )
 s = s.replace("__TAU__", tail_table(D / "tau_probe_val5.md"))
 s = s.replace("__TAU10__", tail_table(D / "tau_probe_val5_beta0_10.md"))
-import json
 
 sm = json.loads((D / "smoothers_val5.json").read_text())
 t = ["| smoother | jitter | atten dB | dev deg | per clip (dB) |", "|---|---|---|---|---|"]

@@ -8,9 +8,8 @@ prefers and the tau the ground truth prefers.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import sys
+from pathlib import Path
 
 import numpy as np
 import torch
