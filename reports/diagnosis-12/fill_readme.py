@@ -32,6 +32,8 @@ notes = {
     "r10_prior_gyroflow_finetune": "prior=gyroflow + `training/stages=finetune` (2 changes: the prior's schedule)",
     "r11_prior_bidir_path_finetune": "prior=gyroflow + bidirectional + real_path + finetune (combination)",
     "r12_gt_jitter": "`+losses.weights.gt_jitter=1.0` (supervised GT-rate term, synthetic only)",
+    "r13_prior_bidir_gt_jitter": "prior=gyroflow + bidirectional + `+losses.weights.gt_jitter=10.0` (combination)",
+    "r14_prior_bidir_gt_jitter_finetune": "r13 + `training/stages=finetune` (lr 1e-4, combination)",
 }
 table = run(str(D / "table.py"), *rows)
 lines = table.splitlines()
