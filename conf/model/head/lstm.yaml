@@ -3,4 +3,6 @@ _target_: fwstab.models.heads.LstmHead
 _partial_: true
 hidden: 128
 layers: 2
-bidirectional: false
+bidirectional: false       # true: sees the whole window (offline)
+lookahead: 0              # causal head: the correction of frame t sees the inputs up to frame t+L
+lookahead_mode: delay     # delay: read the state after t+L; stack: step t gets the inputs of t..t+L
