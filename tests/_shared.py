@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -20,3 +21,57 @@ def shared_dir(*parts: str) -> Path:
     if not p.exists():
         pytest.skip(f"shared data not found: {p} (the ../shared folder is absent here)")
     return p
+
+
+def tiny_prepared_dataset(root: Path, synth_overrides: list[str]) -> tuple[Path, Any]:
+    """Synthesize a 160x90 dataset at ``root`` (``synth_overrides``: splits, duration, foreground, ...) and prepare
+    it with small cached sizes and Farneback flow; returns ``(root, the prepare config)``."""
+    from hydra import compose, initialize_config_module
+
+    from fwstab.prepare import prepare
+    from fwstab.synthesize import synthesize
+
+    with initialize_config_module("fwstab.conf", version_base="1.3"):
+        video = ["synth.video.width=160", "synth.video.height=90"]
+        synthesize(compose("synthesize", overrides=[f"out={root}", *video, *synth_overrides]))
+        pcfg = compose(
+            "prepare",
+            overrides=[
+                f"data={root}",
+                "motion.prepare.store_size=[32,56]",
+                "motion.prepare.frames_size=[32,56]",
+                "motion.prepare.working_width=160",
+                "motion/flow=farneback",
+            ],
+        )
+        prepare(pcfg)
+    return root, pcfg
+
+
+def tiny_train_cfg(root: Path, pcfg: Any, out: Path, overrides: list[str] | tuple[str, ...] = ()) -> Any:
+    """A ``train`` config for a :func:`tiny_prepared_dataset`: 12-frame windows, batch 2, a 32-wide network, no
+    progress bar, no test or final evaluation (``overrides`` last), writing to ``out``."""
+    from hydra import compose, initialize_config_module
+    from omegaconf import OmegaConf
+
+    with initialize_config_module("fwstab.conf", version_base="1.3"):
+        cfg = compose(
+            "train",
+            overrides=[
+                f"data={root}",
+                "window.length=12",
+                "window.stride=6",
+                "loader.batch_size=2",
+                "trainer.log_every_n_steps=1",
+                "trainer.check_val_every_n_epoch=1",
+                "trainer.enable_progress_bar=false",
+                "test_after_fit=false",
+                "final_eval=false",
+                "model.dim=32",
+                *overrides,
+            ],
+        )
+    OmegaConf.set_struct(cfg, False)
+    cfg.motion = pcfg.motion
+    cfg.out_dir = str(out)
+    return cfg

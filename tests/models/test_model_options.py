@@ -10,6 +10,7 @@ import torch
 from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
 
+from _shared import tiny_prepared_dataset, tiny_train_cfg
 from fwstab.geometry.quaternion import quat_angle_between, quat_exp
 from fwstab.models.heads import LstmHead
 from fwstab.training.checkpoint import build_network
@@ -115,37 +116,10 @@ def test_prior_path_matches_the_classical_smoothers():
 # ------------------------------------------------------------------------- windows and inference, tiny data
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
-    from fwstab.prepare import prepare
-    from fwstab.synthesize import synthesize
-
     root = tmp_path_factory.mktemp("opts") / "ds"
-    with initialize_config_module("fwstab.conf", version_base="1.3"):
-        synthesize(
-            compose(
-                "synthesize",
-                overrides=[
-                    f"out={root}",
-                    "splits.train=1",
-                    "splits.val=1",
-                    "splits.test=0",
-                    "synth.video.width=160",
-                    "synth.video.height=90",
-                    "synth.video.duration_s=1.0",
-                ],
-            )
-        )
-        pcfg = compose(
-            "prepare",
-            overrides=[
-                f"data={root}",
-                "motion.prepare.store_size=[32,56]",
-                "motion.prepare.frames_size=[32,56]",
-                "motion.prepare.working_width=160",
-                "motion/flow=farneback",
-            ],
-        )
-        prepare(pcfg)
-    return root, pcfg
+    return tiny_prepared_dataset(
+        root, ["splits.train=1", "splits.val=1", "splits.test=0", "synth.video.duration_s=1.0"]
+    )
 
 
 def _clip_windows(root, prior):
@@ -191,25 +165,18 @@ def test_model_method_with_the_network_zeroed_is_the_prior(tiny, tmp_path):
     from fwstab.train import train
 
     root, pcfg = tiny
-    cfg = _compose(
+    cfg = tiny_train_cfg(
+        root,
+        pcfg,
+        tmp_path,
         [
-            f"data={root}",
-            "window.length=12",
-            "window.stride=6",
-            "loader.batch_size=2",
-            "trainer.enable_progress_bar=false",
-            "test_after_fit=false",
-            "final_eval=false",
             "model.dim=16",
             "model.prior=plain3d",
             "model.inputs.real_path=true",
             "model.head.lookahead=2",
             "training.stages=[{name: s, steps: 1, lr: 0.0, losses: [smoothness]}]",
-        ]
+        ],
     )
-    OmegaConf.set_struct(cfg, False)
-    cfg.motion = pcfg.motion
-    cfg.out_dir = str(tmp_path)
     train(cfg)
     mm = ModelMethod(str(tmp_path / "checkpoints" / "last.ckpt"))
     with torch.no_grad():

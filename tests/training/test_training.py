@@ -11,6 +11,7 @@ import yaml
 from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
 
+from _shared import tiny_prepared_dataset, tiny_train_cfg
 from fwstab.errors import InputError
 from fwstab.geometry.quaternion import quat_angle_between
 from fwstab.training.checkpoint import build_network, load_network, read_checkpoint
@@ -78,59 +79,11 @@ def test_steps_scale_shrinks_every_stage():
 # --------------------------------------------------------------------------------------- tiny training
 @pytest.fixture(scope="module")
 def tiny_data(tmp_path_factory):
-    from fwstab.prepare import prepare
-    from fwstab.synthesize import synthesize
-
     root = tmp_path_factory.mktemp("train") / "ds"
-    with initialize_config_module("fwstab.conf", version_base="1.3"):
-        scfg = compose(
-            "synthesize",
-            overrides=[
-                f"out={root}",
-                "splits.train=3",
-                "splits.val=1",
-                "splits.test=1",
-                "synth.video.width=160",
-                "synth.video.height=90",
-                "synth.video.duration_s=1.2",
-                "synth/foreground=objects",
-            ],
-        )
-        synthesize(scfg)
-        pcfg = compose(
-            "prepare",
-            overrides=[
-                f"data={root}",
-                "motion.prepare.store_size=[32,56]",
-                "motion.prepare.frames_size=[32,56]",
-                "motion.prepare.working_width=160",
-                "motion/flow=farneback",
-            ],
-        )
-        prepare(pcfg)
-    return root, pcfg
-
-
-def _train_cfg(root, pcfg, out, overrides=()):
-    cfg = _compose(
-        [
-            f"data={root}",
-            "window.length=12",
-            "window.stride=6",
-            "loader.batch_size=2",
-            "trainer.log_every_n_steps=1",
-            "trainer.check_val_every_n_epoch=1",
-            "trainer.enable_progress_bar=false",
-            "test_after_fit=false",
-            "final_eval=false",
-            "model.dim=32",
-            *overrides,
-        ]
+    return tiny_prepared_dataset(
+        root,
+        ["splits.train=3", "splits.val=1", "splits.test=1", "synth.video.duration_s=1.2", "synth/foreground=objects"],
     )
-    OmegaConf.set_struct(cfg, False)
-    cfg.motion = pcfg.motion
-    cfg.out_dir = str(out)
-    return cfg
 
 
 def _short_stages(n=(4, 4, 4)):
@@ -156,7 +109,7 @@ def test_each_ablation_trains_a_few_steps(tiny_data, tmp_path, ablation):
             "protrusion, flow_consistency, reconstruction]}]"
         ]
     )
-    metrics = train(_train_cfg(root, pcfg, tmp_path, [*extra, *stages]))
+    metrics = train(tiny_train_cfg(root, pcfg, tmp_path, [*extra, *stages]))
     val = metrics["val"]
     assert all(torch.isfinite(torch.tensor(v)) for v in val.values())
     assert "val/jitter_deg_s" in val and "val/flow_consistency" in val
@@ -171,7 +124,7 @@ def test_tiny_run_loss_falls_and_checkpoint_loads(tiny_data, tmp_path):
 
     root, pcfg = tiny_data
     stages = "training.stages=[{name: s, steps: 60, lr: 3.0e-3, losses: [smoothness]}]"
-    cfg = _train_cfg(root, pcfg, tmp_path, [stages, "final_eval=true"])
+    cfg = tiny_train_cfg(root, pcfg, tmp_path, [stages, "final_eval=true"])
     metrics = train(cfg)
     # the final evaluation stabilized the val clip at full resolution and scored it
     fe = metrics["final_eval"]["mean"]
@@ -215,13 +168,13 @@ def test_resume_reproduces_the_uninterrupted_run(tiny_data, tmp_path):
         return {e.step: e.value for e in ea.Scalars("train/loss")}
 
     full = tmp_path / "full"
-    train(_train_cfg(root, pcfg, full, stages))
+    train(tiny_train_cfg(root, pcfg, full, stages))
     # the same run stopped after one epoch (as if killed there), then resumed from its last checkpoint
     part = tmp_path / "part"
-    train(_train_cfg(root, pcfg, part, [*stages, "+trainer.max_epochs=1"]))
+    train(tiny_train_cfg(root, pcfg, part, [*stages, "+trainer.max_epochs=1"]))
     ck = part / "checkpoints" / "last.ckpt"
     resumed = tmp_path / "resumed"
-    train(_train_cfg(root, pcfg, resumed, [*stages, f"ckpt_path='{ck}'"]))
+    train(tiny_train_cfg(root, pcfg, resumed, [*stages, f"ckpt_path='{ck}'"]))
     a, b = curve(full), curve(resumed)
     common = sorted(set(a) & set(b))
     assert len(common) >= 15
