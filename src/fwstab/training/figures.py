@@ -51,7 +51,7 @@ def log_validation_figures(module, sample: dict[str, torch.Tensor]) -> None:
     fps = float(sample["fps"][0])
     v = sample["v"][0].double()
     r = sample["r"][0].double()
-    q_int = sample["q_intended"][0].double() if float(sample["has_gt"][0]) > 0 else None
+    q_int = sample["q_target"][0].double() if float(sample["has_gt"][0]) > 0 else None
     fig = trajectory_figure(r, v, q_int, fps)
     exp.add_figure("val/trajectory", fig, step)
     plt.close(fig)

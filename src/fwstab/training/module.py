@@ -186,7 +186,9 @@ class StabModule(L.LightningModule):
         self.log(f"{prefix}/loss", self._total(terms), on_step=False, on_epoch=True, batch_size=bs)
         gt = batch["has_gt"] > 0
         if gt.any():
-            qi = batch["q_intended"][gt][:, :T]
+            # the intended path in the gyro world (``q_target``: what a perfect stabilizer would render), as the
+            # clip-level ground-truth metrics compare the effective camera with it
+            qi = batch["q_target"][gt][:, :T]
             j_out = jitter_deg_s(v[gt], qi, batch["fps"][gt])
             j_in = jitter_deg_s(batch["r"][gt][:, :T], qi, batch["fps"][gt])
             n = int(gt.sum())

@@ -12,11 +12,12 @@ A window of ``T`` steps starting at frame ``s`` holds, for each step ``t`` (fram
   ``s .. s + T``; ``r``: ``(T + 1, 4)`` at the middle row. Both are expressed relative to the window's first
   middle-row orientation (``r[0]`` is the identity), so absolute heading never reaches the network or losses;
 - ``frames``: ``(T, 3, hf, wf)`` float RGB in [0, 1] at the cache's frame size;
-- synthetic clips also carry ``q_intended`` ``(T + 1, 4)`` (same reference) and ``has_gt = 1``;
+- synthetic clips also carry ``q_intended`` ``(T + 1, 4)`` (the ground truth's intended path, same reference
+  but in the ground-truth world, not the gyro's) and ``has_gt = 1``;
 - synthetic clips also carry ``q_target`` ``(T + 1, 4)``: the intended path mapped into the gyro world,
   ``r_t ⊗ q_true_t^-1 ⊗ q_int_t`` (same reference), the virtual camera of a perfect stabilizer (what the
-  ground-truth metrics compare the effective camera with); the supervised ``gt_jitter`` loss uses it
-  (``r`` where there is no ground truth);
+  ground-truth metrics compare the effective camera with); the validation jitter / attenuation / deviation,
+  the validation trajectory figure and the supervised ``gt_jitter`` loss use it (``r`` without ground truth);
 - ``prior``: ``(T + 1, 4)`` a classical virtual path (same reference) computed once on the *whole clip's*
   middle-row real path (``WindowConfig.prior``: ``plain3d`` = forward + backward slerp smoothing with
   ``prior_tau``, ``gyroflow`` = the Gyroflow default smoother); with ``prior = "none"`` it equals ``r``. The
