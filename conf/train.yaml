@@ -33,6 +33,9 @@ ablation: full              # a name for the run (set by +ablation=...), shown i
 seed: 0
 steps_scale: 1.0            # every stage's iterations x this (e.g. 0.1 for a quick run; the schedule's shape is kept)
 ckpt_path: null             # resume from this checkpoint (e.g. <run>/checkpoints/last.ckpt)
+checkpoints:
+  keep: 3                   # per-epoch checkpoints kept (the newest; null = all, 0 = none); last.ckpt is always
+                            # current (rewritten atomically at every epoch start and at the end)
 model:
   dim: 128
   prior: none               # none | plain3d | gyroflow: predict a residual on this classical path (computed on

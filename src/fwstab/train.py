@@ -10,9 +10,9 @@ Examples::
     tensorboard --logdir outputs/train   (or the sweep folder under multirun/train)
 
 Each run writes ``<run>/tb`` (TensorBoard: losses per term, lr, stage, validation metrics, trajectory plots,
-sample frames, hparams with the ablation), ``<run>/checkpoints`` (``last.ckpt`` and per-epoch files, with the
-resolved config inside, loadable with ``torch.load(weights_only=True)``; an ``epoch=<e>-step=<s>.ckpt`` at the start
-of every epoch, from which a resumed run replays the uninterrupted one exactly) and ``<run>/metrics.yaml``.
+sample frames, hparams with the ablation), ``<run>/checkpoints`` (``last.ckpt``, always current, and the newest
+``checkpoints.keep`` per-epoch files ``epoch<e>-step<s>.ckpt``, each with the resolved config inside, loadable with
+``torch.load(weights_only=True)``; a resumed run replays the uninterrupted one exactly) and ``<run>/metrics.yaml``.
 """
 
 from __future__ import annotations
@@ -89,7 +89,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     trainer: L.Trainer = instantiate(
         cfg.trainer,
         max_steps=schedule.total_steps,
-        callbacks=[StageCallback(schedule), EpochStartCheckpoint(out / "checkpoints")],
+        callbacks=[StageCallback(schedule), EpochStartCheckpoint(out / "checkpoints", keep=cfg.checkpoints.keep)],
         logger=logger,
         default_root_dir=str(out),
     )

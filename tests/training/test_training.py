@@ -4,6 +4,7 @@ falls, checkpoints load safely, resume reproduces the uninterrupted run."""
 from __future__ import annotations
 
 import importlib.resources
+from pathlib import Path
 
 import pytest
 import torch
@@ -15,7 +16,7 @@ from _shared import tiny_prepared_dataset, tiny_train_cfg
 from fwstab.errors import InputError
 from fwstab.geometry.quaternion import quat_angle_between
 from fwstab.training.checkpoint import build_network, load_network, read_checkpoint
-from fwstab.training.stages import Stage, StageSchedule
+from fwstab.training.stages import EpochStartCheckpoint, Stage, StageSchedule
 
 torch.set_num_threads(1)
 ABLATIONS = ["fc_head", "concat_fusion", "no_fg_removal", "single_stage"]
@@ -169,6 +170,10 @@ def test_resume_reproduces_the_uninterrupted_run(tiny_data, tmp_path):
 
     full = tmp_path / "full"
     train(tiny_train_cfg(root, pcfg, full, stages))
+    # checkpoints at the starts of epochs 1 and 2 (steps 15, 30) and last.ckpt; nothing temporary left
+    names = sorted(p.name for p in (full / "checkpoints").iterdir())
+    assert names == ["epoch0001-step000015.ckpt", "epoch0002-step000030.ckpt", "last.ckpt"]
+    assert read_checkpoint(full / "checkpoints" / "last.ckpt")["global_step"] == 35
     # the same run stopped after one epoch (as if killed there), then resumed from its last checkpoint
     part = tmp_path / "part"
     train(tiny_train_cfg(root, pcfg, part, [*stages, "+trainer.max_epochs=1"]))
@@ -260,3 +265,31 @@ def test_embedded_default_data_is_synthesized_and_prepared(tmp_path):
     # a second call reuses both (nothing is regenerated)
     mtime = (root / "dataset.yaml").stat().st_mtime_ns
     assert ensure_dataset(cfg)[1] == cache and (root / "dataset.yaml").stat().st_mtime_ns == mtime
+
+
+class _FakeTrainer:
+    """What EpochStartCheckpoint uses of a Trainer; a checkpoint file holds its step."""
+
+    is_global_zero = True
+
+    def __init__(self) -> None:
+        self.current_epoch = 0
+        self.global_step = 0
+
+    def save_checkpoint(self, path, weights_only=False) -> None:
+        Path(path).write_text(str(self.global_step))
+
+
+@pytest.mark.parametrize(("keep", "kept"), [(2, [40, 50]), (0, []), (None, [10, 20, 30, 40, 50])])
+def test_checkpoint_retention_keeps_the_newest_and_last_is_current(tmp_path, keep, kept):
+    cb = EpochStartCheckpoint(tmp_path, keep=keep)
+    tr = _FakeTrainer()
+    for epoch in range(6):  # epochs 0..5 of 10 steps; the start of epoch 0 saves nothing
+        tr.current_epoch, tr.global_step = epoch, 10 * epoch
+        cb.on_train_epoch_start(tr, None)
+        assert epoch == 0 or (tmp_path / "last.ckpt").read_text() == str(10 * epoch)  # always the current state
+    tr.global_step = 55
+    cb.on_train_end(tr, None)
+    assert [int(p.read_text()) for p in cb.epoch_files()] == kept
+    assert (tmp_path / "last.ckpt").read_text() == "55"
+    assert sorted(p.name for p in tmp_path.iterdir() if not p.name.startswith("epoch")) == ["last.ckpt"]

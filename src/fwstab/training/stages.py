@@ -87,19 +87,40 @@ class StageCallback(L.Callback):
 
 
 class EpochStartCheckpoint(L.Callback):
-    """Saves ``<dir>/epoch=<e>-step=<s>.ckpt`` at the start of every epoch after the first (before its first
-    batch) and ``last.ckpt`` at the end of training (both include the resolved config). With the DataModule's
-    step-derived shuffling, resuming from any of them replays exactly what the uninterrupted run did."""
+    """Checkpoints at the start of every epoch after the first (before its first batch) and at the end of
+    training, all with the resolved config. ``last.ckpt`` is rewritten each time (atomically: a temporary file
+    renamed over it), so it is always a complete, current checkpoint to resume from, also after a kill; the
+    per-epoch files ``epoch<e>-step<s>.ckpt`` (no ``=``: they need no quoting on a Hydra command line) are kept
+    for the newest ``keep`` epochs only (``keep <= 0``: none; None: all). With the DataModule's step-derived
+    shuffling, resuming from any of them replays exactly what the uninterrupted run did."""
 
-    def __init__(self, dirpath) -> None:
+    def __init__(self, dirpath, keep: int | None = 3) -> None:
         from pathlib import Path
 
         self.dir = Path(dirpath)
+        self.keep = keep
+
+    def _save(self, trainer: L.Trainer, name: str) -> None:
+        import os
+
+        tmp = self.dir / f".{name}.tmp-{os.getpid()}"
+        trainer.save_checkpoint(tmp, weights_only=False)
+        if trainer.is_global_zero:
+            os.replace(tmp, self.dir / name)
+
+    def epoch_files(self) -> list:
+        """The per-epoch checkpoints, oldest first."""
+        return sorted(self.dir.glob("epoch*-step*.ckpt"), key=lambda p: int(p.stem.rsplit("step", 1)[1]))
 
     def on_train_epoch_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         if trainer.current_epoch > 0 and trainer.global_step > 0:
-            name = f"epoch={trainer.current_epoch}-step={trainer.global_step}.ckpt"
-            trainer.save_checkpoint(self.dir / name, weights_only=False)
+            if self.keep is None or self.keep > 0:
+                self._save(trainer, f"epoch{trainer.current_epoch:04d}-step{trainer.global_step:06d}.ckpt")
+            self._save(trainer, "last.ckpt")
+            if self.keep is not None and trainer.is_global_zero:
+                old = self.epoch_files()
+                for p in old[: max(0, len(old) - self.keep)]:
+                    p.unlink(missing_ok=True)
 
     def on_train_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
-        trainer.save_checkpoint(self.dir / "last.ckpt", weights_only=False)
+        self._save(trainer, "last.ckpt")
