@@ -209,7 +209,7 @@ def run_one(
     from fwstab.metrics.features import FeatureConfig
     from fwstab.metrics.report import flat_metrics
     from fwstab.stabilize.api import stabilize_source
-    from fwstab.stabilize.app import method_and_options
+    from fwstab.stabilize.app import method_and_options, options_for
 
     res_file, video = result_paths(work_dir, clip, method)
     try:
@@ -235,13 +235,15 @@ def run_one(
             raise InputError(clip, early)
         video.parent.mkdir(parents=True, exist_ok=True)
         name = method[len(MODEL_PREFIX) :] if method.startswith(MODEL_PREFIX) else None
-        base = ["overwrite=true", "path_plot=false"] + ([] if name else [f"method={method}"])
-        obj, options = method_and_options(base + list(stabilize_overrides))
-        if name is not None:
+        base = ["overwrite=true", "path_plot=false"]
+        if name is None:
+            obj, options = method_and_options([*base, f"method={method}", *stabilize_overrides])
+        else:
             if checkpoint is None:
                 raise InputError(None, f"no checkpoint for model {name!r} (train_models=false)")
             from fwstab.methods.model import ModelMethod
 
+            options = options_for([*base, *stabilize_overrides])
             obj = ModelMethod(checkpoint)
         sres = stabilize_source(clip, obj, video, options)
         seconds = time.perf_counter() - t0

@@ -30,10 +30,10 @@ def evaluate_clips(checkpoint: Path, clip_dirs: list[Path], out_dir: Path) -> di
     from fwstab.methods.model import ModelMethod
     from fwstab.metrics.evaluate import evaluate_videos
     from fwstab.stabilize.api import stabilize_source
-    from fwstab.stabilize.app import method_and_options
+    from fwstab.stabilize.app import options_for
 
     method = ModelMethod(str(checkpoint))
-    options = method_and_options(["overwrite=true", "path_plot=false"])[1]
+    options = options_for(["overwrite=true", "path_plot=false"])
     per_clip: dict[str, Any] = {}
     out_dir.mkdir(parents=True, exist_ok=True)
     for d in clip_dirs:

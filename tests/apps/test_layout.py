@@ -68,9 +68,9 @@ def test_every_package_is_in_the_layer_contract():
     cfg = tomllib.loads((SRC.parents[1] / "pyproject.toml").read_text())["tool"]["importlinter"]
     layers = next(c for c in cfg["contracts"] if c["type"] == "layers")["layers"]
     named = {m.strip() for line in layers for m in line.replace("|", ":").split(":")}
-    top = {f"fwstab.{p.stem if p.is_file() else p.name}" for p in SRC.iterdir()}
-    top = {m for m in top if not m.endswith(("__init__", "__pycache__", ".conf"))}
-    top = {m for m in top if (SRC / m.split(".")[1]).is_dir() or (SRC / f"{m.split('.')[1]}.py").is_file()}
+    modules = [p.stem for p in SRC.glob("*.py") if p.stem != "__init__"]
+    packages = [p.parent.name for p in SRC.glob("*/__init__.py") if p.parent.name != "conf"]
+    top = {f"fwstab.{m}" for m in modules + packages}
     assert top - named == set(), f"packages/modules missing from the layers contract: {sorted(top - named)}"
 
 

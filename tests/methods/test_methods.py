@@ -75,6 +75,10 @@ def test_build_method_refuses_what_is_not_a_method():
     assert isinstance(build_method({"_target_": "fwstab.methods.plain3d.Plain3DMethod"}), Method)
     with pytest.raises(InputError, match="neither a Method nor an ExternalMethod"):
         build_method({"_target_": "fwstab.smoothing.plain3d.Plain3D"})  # a smoother, not a method
+    from fwstab.stabilize.api import stabilize_source
+
+    with pytest.raises(InputError, match="Plain3D is neither a Method"):  # refused before the input is read
+        stabilize_source("/nonexistent.mp4", Plain3D(), "/nonexistent-out.mp4")
 
 
 def test_an_imu_method_plans_the_smoothed_gyro_path(synthetic_clip):

@@ -17,7 +17,15 @@ from typing import Any
 from hydra.utils import instantiate
 
 from fwstab.errors import FwstabError, InputError
-from fwstab.methods.contract import ExternalJob, ExternalMethod, Method, PlanContext, RealPath, WarpPlan
+from fwstab.methods.contract import (
+    ExternalJob,
+    ExternalMethod,
+    Method,
+    PlanContext,
+    RealPath,
+    WarpPlan,
+    require_method,
+)
 
 
 def build_method(node: Any) -> Method | ExternalMethod:
@@ -36,9 +44,7 @@ def build_method(node: Any) -> Method | ExternalMethod:
         if isinstance(cause, FwstabError):
             raise cause from None
         raise
-    if not isinstance(obj, (Method, ExternalMethod)):
-        raise InputError(None, f"method {type(obj).__name__} is neither a Method nor an ExternalMethod")
-    return obj
+    return require_method(obj)
 
 
 __all__ = ["ExternalJob", "ExternalMethod", "Method", "PlanContext", "RealPath", "WarpPlan", "build_method"]

@@ -22,6 +22,7 @@ from typing import Protocol
 import numpy as np
 
 from fwstab.data.source import Source
+from fwstab.errors import InputError
 from fwstab.geometry.rolling_shutter import mid_row_time
 from fwstab.io.encoder import EncoderSettings
 from fwstab.smoothing.base import qconj, qmul
@@ -101,6 +102,13 @@ class Method(ABC):
     @abstractmethod
     def plan(self, ctx: PlanContext) -> WarpPlan:
         """The warp's inputs for ``ctx.frames`` of ``ctx.source``."""
+
+
+def require_method(obj: object) -> Method | ExternalMethod:
+    """``obj`` if it is a :class:`Method` or an :class:`ExternalMethod`, else one error line."""
+    if not isinstance(obj, (Method, ExternalMethod)):
+        raise InputError(None, f"method {type(obj).__name__} is neither a Method nor an ExternalMethod")
+    return obj
 
 
 class ExternalStats(Protocol):

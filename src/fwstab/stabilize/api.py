@@ -35,7 +35,7 @@ import torch
 from fwstab.data.clip import Clip
 from fwstab.data.source import Source, load_source
 from fwstab.errors import InputError
-from fwstab.methods.contract import ExternalJob, ExternalMethod, Method, PlanContext, WarpPlan
+from fwstab.methods.contract import ExternalJob, ExternalMethod, Method, PlanContext, WarpPlan, require_method
 from fwstab.stabilize.options import INPUT_KEYS, StabilizeOptions
 from fwstab.stabilize.pipeline import MAP_RING, TranscodeStats, transcode
 from fwstab.utils.progress import progress_bar
@@ -92,10 +92,8 @@ def stabilize_source(
     opts = StabilizeOptions() if options is None else options
     out = Path(out)
     sbs, png = derived_outputs(out, opts.side_by_side, opts.path_plot)
-    if isinstance(method, ExternalMethod):
+    if isinstance(require_method(method), ExternalMethod):
         return _external(source, method, out, sbs, opts)
-    if not isinstance(method, Method):
-        raise InputError(None, f"method {type(method).__name__} is neither a Method nor an ExternalMethod")
     notes: list[str] = []
     src = _load(source, opts, method.uses_imu)
     for n in src.notes:

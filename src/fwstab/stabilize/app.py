@@ -41,4 +41,9 @@ def method_and_options(overrides: list[str] | tuple[str, ...] = ()) -> tuple[Met
     return build_method(cfg.method), options_from_config(cfg)
 
 
+def options_for(overrides: list[str] | tuple[str, ...] = ()) -> StabilizeOptions:
+    """The options alone (no method built), as :func:`method_and_options` composes them."""
+    return options_from_config(compose_config("stabilize", list(overrides)))
+
+
 main = hydra_app("stabilize")(stabilize)
