@@ -40,6 +40,8 @@ model:
   dim: 128
   prior: none               # none | plain3d | gyroflow: predict a residual on this classical path (computed on
                             # the whole clip; none = the paper: the correction applies to the real path)
+  bank: []                  # s: plain3d time constants of extra classical paths (whole clip) the head mixes
+                            # per frame around the prior (needs a prior; [] = off), e.g. [0.1, 0.5, 1.0]
   inputs:
     real_path: false        # feed the head the window's real path (log r_t) and the prior's correction
     path_scale: 4.0         # those rotation vectors (rad) times this
@@ -51,6 +53,7 @@ window:
   use_clean_flow: true
   prior: ${model.prior}     # the windows carry this classical path (see model.prior)
   prior_tau: 0.25           # s, the plain3d prior's time constant
+  bank: ${model.bank}       # the windows carry these classical paths too (see model.bank)
 loader:
   batch_size: 4
   num_workers: 0

@@ -5,9 +5,9 @@
 # data/synth-v5 is prepared, on its 5 val clips. Logs in logs/<name>.log, run folders in outputs/train/<name>.
 # Rows already trained / scored are skipped, so the runner can be restarted. WAIT_PID: wait for that process.
 set -u
-cd /work/wt-exp12
-export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 PYTHONPATH=/work/wt-exp12/src
-PY=/work/main/.venv/bin/python
+ROOT=${ROOT:-/work/main}; cd "$ROOT"
+export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 PYTHONPATH=$ROOT/src
+PY=${PY:-/work/main/.venv/bin/python}
 if [ -n "${WAIT_PID:-}" ]; then while kill -0 "$WAIT_PID" 2>/dev/null; do sleep 5; done; fi
 mapfile -t LINES < "${1:-reports/diagnosis-12/rows.txt}"
 for line in "${LINES[@]}"; do

@@ -218,3 +218,26 @@ def test_windows_target_is_the_intended_path_in_the_gyro_world(tiny):
     assert g["jitter_deg_s"] < 1e-3 and g["deviation_deg"] < 1e-3
     w = cw.window(6)
     assert w["q_target"].shape == (13, 4)
+
+
+def test_windows_carry_the_bank_relative_to_the_reference(tiny):
+    from dataclasses import replace
+
+    from fwstab.geometry.quaternion import quat_conj, quat_mul
+    from fwstab.smoothing.base import qangle_between
+    from fwstab.smoothing.plain3d import Plain3D
+
+    root, _ = tiny
+    base = _clip_windows(root, "gyroflow")
+    cw = type(base)(base.clip, base.prep, replace(base.cfg, bank=(0.1, 1.0)))
+    assert "bank" not in base.window(6)
+    mid = cw.cfg.rows // 2
+    ft = cw.clip.frame_times().t_start
+    t = ft + (cw.clip.camera.height - 1) / 2 / cw.clip.camera.height * cw.clip.meta.readout
+    for k, tau in enumerate((0.1, 1.0)):
+        assert qangle_between(cw.q_bank[:, k], Plain3D(tau).smooth(t, cw.q_rows[:, mid])).max() < 1e-6
+    w = cw.window(6)
+    assert w["bank"].shape == (13, 2, 4)
+    rel_win = quat_mul(quat_conj(w["prior"])[:, None], w["bank"]).double()
+    rel_abs = quat_mul(quat_conj(torch.as_tensor(cw.q_prior[6:19]))[:, None], torch.as_tensor(cw.q_bank[6:19]))
+    assert quat_angle_between(rel_win, rel_abs).max() < 1e-5

@@ -3,3 +3,4 @@ _target_: fwstab.models.heads.FcHead
 _partial_: true
 hidden: 128
 layers: 2
+smooth_sigma: 0.0         # frames: Gaussian low-pass of the head's outputs along time (0 = off)

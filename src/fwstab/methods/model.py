@@ -89,7 +89,8 @@ class ModelMethod(Method):
         for s in starts:
             b = cw.window(s)
             r, p = b["r"][None, :T].to(self.device), b["prior"][None, :T].to(self.device)
-            d = self.net(b["flow"][None].to(self.device), b["imu"][None].to(self.device), r=r, prior=p)
+            bank = b["bank"][None, :T].to(self.device) if "bank" in b else None
+            d = self.net(b["flow"][None].to(self.device), b["imu"][None].to(self.device), r=r, prior=p, bank=bank)
             d = quat_mul(quat_conj(r), quat_mul(self.net.base(r, p), d))[0].double().cpu().numpy()
             d = np.where((d @ ref)[:, None] < 0, -d, d)
             acc[s : s + T] += w[:, None] * d

@@ -11,9 +11,17 @@ predicts no correction (``Δ = 1``, virtual = real).
   the output stays aligned with the state that integrated frame ``t``. ``L = 0`` is the paper's head (one
   interval ahead); both modes see exactly the frames ``..t+L``.
 - :class:`FcHead` (ablation "fc_head"): FC layers per step only (no temporal model).
+
+Both heads take ``extra = K`` (set by the network when it mixes a bank of K classical paths, ``model.bank``):
+the output is then ``(B, T, 4 + K)``, the quaternion followed by K mixing weights (zero-initialised too, bounded
+to ``±2``). ``smooth_sigma > 0`` (frames) low-passes the raw outputs (rotation vector and weights) along time
+with a Gaussian before they become a rotation: the correction cannot add frame-to-frame noise of its own (a
+per-frame output of 0.001 rad of noise is already ~3.4 deg/s of jitter at 60 fps).
 """
 
 from __future__ import annotations
+
+import math
 
 import torch
 from torch import nn
@@ -21,17 +29,36 @@ from torch import nn
 from fwstab.geometry.quaternion import quat_exp
 
 
+def gaussian_smooth(x: torch.Tensor, sigma: float) -> torch.Tensor:
+    """``x (B, T, C)`` low-passed along ``T`` by a normalised Gaussian of ``sigma`` steps (edges replicated;
+    ``sigma <= 0``: unchanged)."""
+    if sigma <= 0 or x.shape[1] < 2:
+        return x
+    rad = max(1, int(math.ceil(3.0 * sigma)))
+    k = torch.arange(-rad, rad + 1, dtype=x.dtype, device=x.device)
+    k = torch.exp(-0.5 * (k / sigma) ** 2)
+    k = (k / k.sum()).reshape(1, 1, -1).repeat(x.shape[2], 1, 1)
+    y = x.transpose(1, 2)
+    y = nn.functional.pad(y, (rad, rad), mode="replicate")
+    return nn.functional.conv1d(y, k, groups=x.shape[2]).transpose(1, 2)
+
+
 class _ToQuat(nn.Module):
-    def __init__(self, dim: int, max_angle: float = 0.5) -> None:
+    def __init__(self, dim: int, max_angle: float = 0.5, extra: int = 0, smooth_sigma: float = 0.0) -> None:
         super().__init__()
-        self.lin = nn.Linear(dim, 3)
+        if extra < 0 or smooth_sigma < 0:
+            raise ValueError(f"extra and smooth_sigma must be >= 0, got {extra}, {smooth_sigma}")
+        self.lin = nn.Linear(dim, 3 + extra)
         nn.init.zeros_(self.lin.weight)
         nn.init.zeros_(self.lin.bias)
-        self.max_angle = max_angle
+        self.max_angle, self.extra, self.smooth_sigma = max_angle, int(extra), float(smooth_sigma)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        rotvec = self.max_angle * torch.tanh(self.lin(x) / self.max_angle)
-        return quat_exp(rotvec)
+        y = gaussian_smooth(self.lin(x), self.smooth_sigma)
+        rotvec = self.max_angle * torch.tanh(y[..., :3] / self.max_angle)
+        if not self.extra:
+            return quat_exp(rotvec)
+        return torch.cat([quat_exp(rotvec), 2.0 * torch.tanh(y[..., 3:] / 2.0)], dim=-1)
 
 
 class LstmHead(nn.Module):
@@ -43,6 +70,8 @@ class LstmHead(nn.Module):
         bidirectional: bool = False,
         lookahead: int = 0,
         lookahead_mode: str = "delay",
+        extra: int = 0,
+        smooth_sigma: float = 0.0,
     ) -> None:
         super().__init__()
         if lookahead < 0:
@@ -56,7 +85,7 @@ class LstmHead(nn.Module):
         self.lstm = nn.LSTM(
             in_dim * (1 + stack), hidden, num_layers=layers, batch_first=True, bidirectional=bidirectional
         )
-        self.out = _ToQuat(hidden * (2 if bidirectional else 1))
+        self.out = _ToQuat(hidden * (2 if bidirectional else 1), extra=extra, smooth_sigma=smooth_sigma)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         L = self.lookahead
@@ -71,7 +100,9 @@ class LstmHead(nn.Module):
 
 
 class FcHead(nn.Module):
-    def __init__(self, in_dim: int, hidden: int = 128, layers: int = 2) -> None:
+    def __init__(
+        self, in_dim: int, hidden: int = 128, layers: int = 2, extra: int = 0, smooth_sigma: float = 0.0
+    ) -> None:
         super().__init__()
         mods: list[nn.Module] = []
         d = in_dim
@@ -79,7 +110,7 @@ class FcHead(nn.Module):
             mods += [nn.Linear(d, hidden), nn.ReLU(inplace=True)]
             d = hidden
         self.net = nn.Sequential(*mods)
-        self.out = _ToQuat(d)
+        self.out = _ToQuat(d, extra=extra, smooth_sigma=smooth_sigma)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.out(self.net(x))

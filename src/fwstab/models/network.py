@@ -7,6 +7,12 @@ correction on top of the prior, and a zeroed head (the zero-initialised start) r
 ``real_path = True`` appends, per step, the real path relative to the window's reference (``log r_t``, rad,
 times ``path_scale``) and the prior's correction (``log(r_t^-1 ⊗ p_t)``, zero without a prior) to the fused
 features before the head: the head sees the path it must smooth instead of having to integrate the gyro.
+
+``bank = K > 0`` (``model.bank``: K plain3d time constants, needs a prior): the windows also carry K more
+classical paths ``b_k`` of different smoothing strength (whole clip), and the head outputs, per step, K mixing
+weights ``w_k`` besides its rotation; the correction relative to the prior is
+``exp(Σ_k w_k log(p^-1 ⊗ b_k)) ⊗ Δ``: the network chooses, frame by frame, how much more or less to smooth
+than the prior (``w = 0``: the prior). Every ``b_k`` is smooth, so the mixture is as smooth as the weights.
 """
 
 from __future__ import annotations
@@ -14,14 +20,14 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from fwstab.geometry.quaternion import quat_conj, quat_log, quat_mul
+from fwstab.geometry.quaternion import quat_conj, quat_exp, quat_log, quat_mul
 
 PRIORS = ("none", "plain3d", "gyroflow")
 
 
 class StabNet(nn.Module):
     """Composed from swappable parts (each a Hydra ``_target_``; fusion and head are built for the encoder
-    width ``dim``, plus 6 path channels with ``real_path``)."""
+    width ``dim``, plus 6 (+ 3K with a bank) path channels with ``real_path``)."""
 
     def __init__(
         self,
@@ -33,22 +39,40 @@ class StabNet(nn.Module):
         prior: str = "none",
         real_path: bool = False,
         path_scale: float = 4.0,
+        bank: int = 0,
     ) -> None:
         super().__init__()
         if prior not in PRIORS:
             raise ValueError(f"unknown prior {prior!r} (known: {PRIORS})")
+        if bank and prior == "none":
+            raise ValueError("model.bank mixes classical paths around a prior: set model.prior (plain3d | gyroflow)")
+        self.bank = int(bank)
         self.flow_encoder = flow_encoder
         self.imu_encoder = imu_encoder
         self.fusion = fusion(dim=dim) if callable(fusion) and not isinstance(fusion, nn.Module) else fusion
         self.prior, self.real_path, self.path_scale = prior, bool(real_path), float(path_scale)
-        in_dim = self.fusion.out_dim + (6 if self.real_path else 0)
-        self.head = head(in_dim=in_dim) if callable(head) and not isinstance(head, nn.Module) else head
+        in_dim = self.fusion.out_dim + (6 + 3 * self.bank if self.real_path else 0)
+        if callable(head) and not isinstance(head, nn.Module):
+            head = head(in_dim=in_dim, extra=self.bank) if self.bank else head(in_dim=in_dim)
+        self.head = head
 
-    def path_features(self, r: torch.Tensor, prior: torch.Tensor | None) -> torch.Tensor:
-        """``(B, T, 6)``: ``log r_t`` and ``log(r_t^-1 ⊗ p_t)`` (rad) times ``path_scale``."""
+    def path_features(
+        self, r: torch.Tensor, prior: torch.Tensor | None, bank: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """``(B, T, 6 + 3K)``: ``log r_t``, ``log(r_t^-1 ⊗ p_t)`` and, with a bank, the K offsets
+        ``log(p_t^-1 ⊗ b_kt)`` (rad), times ``path_scale``."""
         a = quat_log(r)
         b = torch.zeros_like(a) if prior is None or self.prior == "none" else quat_log(quat_mul(quat_conj(r), prior))
-        return torch.cat([a, b], dim=-1) * self.path_scale
+        parts = [a, b]
+        if self.bank:
+            parts.append(self.bank_offsets(prior, bank).flatten(-2))
+        return torch.cat(parts, dim=-1) * self.path_scale
+
+    def bank_offsets(self, prior: torch.Tensor | None, bank: torch.Tensor | None) -> torch.Tensor:
+        """``(B, T, K, 3)``: ``log(p_t^-1 ⊗ b_kt)`` (rad)."""
+        if bank is None or prior is None or bank.shape[-2] != self.bank:
+            raise ValueError(f"this network mixes a bank of {self.bank} classical paths: pass prior and bank")
+        return quat_log(quat_mul(quat_conj(prior)[..., None, :].expand_as(bank), bank))
 
     def forward(
         self,
@@ -56,16 +80,21 @@ class StabNet(nn.Module):
         imu: torch.Tensor,
         r: torch.Tensor | None = None,
         prior: torch.Tensor | None = None,
+        bank: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """Corrections ``Δ (B, T, 4)`` relative to :meth:`base` from flow ``(B, T, 2, h, w)`` and IMU
         ``(B, T, K, 6)``; with ``real_path`` also the window's real path ``r (B, T, 4)`` and ``prior (B, T, 4)``
-        (both relative to the window's reference)."""
+        (both relative to the window's reference); with a bank, ``bank (B, T, K, 4)`` (same reference)."""
         x = self.fusion(self.flow_encoder(flow), self.imu_encoder(imu))
         if self.real_path:
             if r is None:
                 raise ValueError("this network takes the real path as an input (real_path=True): pass r")
-            x = torch.cat([x, self.path_features(r, prior).to(x.dtype)], dim=-1)
-        return self.head(x)
+            x = torch.cat([x, self.path_features(r, prior, bank).to(x.dtype)], dim=-1)
+        y = self.head(x)
+        if not self.bank:
+            return y
+        mix = (y[..., 4:, None] * self.bank_offsets(prior, bank).to(y.dtype)).sum(-2)
+        return quat_mul(quat_exp(mix), y[..., :4])
 
     def base(self, r: torch.Tensor, prior: torch.Tensor | None) -> torch.Tensor:
         """The path the correction applies to: ``r`` or, with a prior, ``prior``."""

@@ -31,6 +31,7 @@ def build_network(model_cfg: dict[str, Any]) -> StabNet:
         prior=str(model_cfg.get("prior", "none") or "none"),
         real_path=bool(inputs.get("real_path", False)),
         path_scale=float(inputs.get("path_scale", 4.0)),
+        bank=len(model_cfg.get("bank") or ()),
     )
 
 

@@ -84,7 +84,8 @@ class StabModule(L.LightningModule):
         correction applied to the real path, or to the prior path (``model.prior``)."""
         r = batch["r"][:, :-1]
         prior = batch["prior"][:, :-1] if "prior" in batch else None
-        delta = self.net(batch["flow"], batch["imu"], r=r, prior=prior)
+        bank = batch["bank"][:, :-1] if "bank" in batch else None
+        delta = self.net(batch["flow"], batch["imu"], r=r, prior=prior, bank=bank)
         return StabNet.virtual(self.net.base(r, prior), delta)
 
     def compute_losses(self, batch: dict[str, torch.Tensor], v: torch.Tensor, names) -> dict[str, torch.Tensor]:
@@ -147,11 +148,12 @@ class StabModule(L.LightningModule):
     # ----------------------------------------------------------------------------------------- training
     def training_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
         v = self(batch)
-        names = self.active_losses
-        if self.loss_cfg.weights.get("gt_jitter", 0.0) > 0:
+        w = self.loss_cfg.weights
+        names = tuple(n for n in self.active_losses if w.get(n, 1.0) != 0)  # a zero-weight term is not computed
+        if w.get("gt_jitter", 0.0) > 0:
             names = (*names, "gt_jitter")
         terms = self.compute_losses(batch, v, names)
-        loss = self._total(terms)
+        loss = self._total(terms) if terms else v.sum() * 0.0
         self.log("loss", loss, on_step=True, on_epoch=False, prog_bar=True, logger=False, batch_size=v.shape[0])
         scalars = {f"train/{k}": t for k, t in terms.items()} | {"train/loss": loss}
         scalars["lr"] = torch.tensor(self.trainer.optimizers[0].param_groups[0]["lr"])

@@ -56,6 +56,7 @@ class WindowConfig:
     use_clean_flow: bool = True  # False: raw flow (ablation "no_fg_removal")
     prior: str = "none"  # none | plain3d | gyroflow: the classical path the windows carry as ``prior``
     prior_tau: float = 0.25  # s, plain3d's time constant
+    bank: tuple[float, ...] = ()  # s: plain3d time constants of the extra classical paths (``bank``)
 
 
 PRIORS = ("none", "plain3d", "gyroflow")
@@ -126,6 +127,12 @@ class ClipWindows:
             self.q_target = quat_mul(q_mid, quat_mul(quat_conj(torch.as_tensor(q_true)), torch.as_tensor(self.q_int)))
             self.q_target = self.q_target.numpy()
         self.q_prior = prior_path(cfg.prior, mid_t, self.q_rows[:, cfg.rows // 2], cfg.prior_tau)
+        q_mid = self.q_rows[:, cfg.rows // 2]
+        self.q_bank = (
+            np.stack([prior_path("plain3d", mid_t, q_mid, float(tau)) for tau in cfg.bank], axis=1)
+            if cfg.bank
+            else None
+        )  # (N, K, 4)
         self.starts = list(range(0, max(n - cfg.length - 1, 0) + 1, cfg.stride)) if n > cfg.length else []
 
     def window(self, s: int) -> dict[str, torch.Tensor]:
@@ -147,6 +154,8 @@ class ClipWindows:
             "has_gt": torch.tensor(float(self.q_int is not None)),
             "fps": torch.tensor(self.fps, dtype=torch.float32),
         }
+        if self.q_bank is not None:
+            out["bank"] = quat_mul(inv, torch.as_tensor(self.q_bank[s : s + T + 1])).float()
         if self.q_int is not None:
             out["q_intended"] = quat_mul(inv, torch.as_tensor(self.q_int[s : s + T + 1])).float()
             out["q_target"] = quat_mul(inv, torch.as_tensor(self.q_target[s : s + T + 1])).float()
