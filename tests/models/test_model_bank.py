@@ -10,7 +10,7 @@ import torch
 from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
 
-from fwstab.geometry.quaternion import quat_angle_between, quat_conj, quat_exp, quat_mul
+from fwstab.geometry.quaternion import quat_angle_between, quat_exp, quat_mul
 from fwstab.models.heads import LstmHead, gaussian_smooth
 from fwstab.training.checkpoint import build_network
 
@@ -102,7 +102,8 @@ def test_zero_weight_losses_are_not_computed(monkeypatch):
     monkeypatch.setattr(m, "compute_losses", lambda batch, v, names: seen.setdefault("n", names) and {})
 
     class _T:
-        optimizers = [torch.optim.SGD([torch.zeros(1, requires_grad=True)], lr=0.1)]
+        def __init__(self) -> None:
+            self.optimizers = [torch.optim.SGD([torch.zeros(1, requires_grad=True)], lr=0.1)]
 
     monkeypatch.setattr(mod.StabModule, "trainer", _T(), raising=False)
     monkeypatch.setattr(m, "forward", lambda b: torch.zeros(1, 3, 4, requires_grad=True))
