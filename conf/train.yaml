@@ -38,8 +38,9 @@ checkpoints:
                             # current (rewritten atomically at every epoch start and at the end)
 model:
   dim: 128
-  prior: none               # none | plain3d | gyroflow: predict a residual on this classical path (computed on
-                            # the whole clip; none = the paper: the correction applies to the real path)
+  prior: none               # none | plain3d | gyroflow | causal: predict a residual on this classical path
+                            # (computed on the whole clip; causal: the online fixed-lag smoother, window.prior_*;
+                            # none = the paper: the correction applies to the real path)
   bank: []                  # s: plain3d time constants of extra classical paths (whole clip) the head mixes
                             # per frame around the prior (needs a prior; [] = off), e.g. [0.1, 0.5, 1.0]
   inputs:
@@ -52,7 +53,8 @@ window:
   rows: 9                   # rows per frame for the rolling-shutter-aware losses
   use_clean_flow: true
   prior: ${model.prior}     # the windows carry this classical path (see model.prior)
-  prior_tau: 0.25           # s, the plain3d prior's time constant
+  prior_tau: 0.25           # s, the plain3d / causal prior's time constant
+  prior_lookahead: 3        # frames, the causal prior's look-ahead (online: <= 3)
   bank: ${model.bank}       # the windows carry these classical paths too (see model.bank)
 loader:
   batch_size: 4

@@ -22,7 +22,7 @@ from torch import nn
 
 from fwstab.geometry.quaternion import quat_conj, quat_exp, quat_log, quat_mul
 
-PRIORS = ("none", "plain3d", "gyroflow")
+PRIORS = ("none", "plain3d", "gyroflow", "causal")
 
 
 class StabNet(nn.Module):

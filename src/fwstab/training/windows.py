@@ -20,9 +20,12 @@ A window of ``T`` steps starting at frame ``s`` holds, for each step ``t`` (fram
   the validation trajectory figure and the supervised ``gt_jitter`` loss use it (``r`` without ground truth);
 - ``prior``: ``(T + 1, 4)`` a classical virtual path (same reference) computed once on the *whole clip's*
   middle-row real path (``WindowConfig.prior``: ``plain3d`` = forward + backward slerp smoothing with
-  ``prior_tau``, ``gyroflow`` = the Gyroflow default smoother); with ``prior = "none"`` it equals ``r``. The
-  network can predict a residual on top of it (``model.prior``). Whole clip = offline: the prior of frame
-  ``t`` depends on frames beyond the window, as the classical smoothers' output does.
+  ``prior_tau``, ``gyroflow`` = the Gyroflow default smoother, ``causal`` = the fixed-lag smoother with
+  ``prior_tau`` and ``prior_lookahead`` frames); with ``prior = "none"`` it equals ``r``. The network can
+  predict a residual on top of it (``model.prior``). Whole clip: the prior of frame ``t`` depends on frames
+  beyond the window, as the classical smoothers' output does (offline, except ``causal``: frames ``..t+L``);
+- ``bank`` (with ``WindowConfig.bank``): ``(T + 1, K, 4)`` K more classical paths of other time constants
+  (plain3d, or causal with the causal prior), same reference.
 
 ``imu`` is scaled for the network by the module, not here. The window needs frames ``s .. s + T`` (the flow
 of the last step reaches frame ``s + T``). Windows are built from a prepared clip
@@ -54,17 +57,19 @@ class WindowConfig:
     imu_samples: int = 16  # K per frame interval
     rows: int = 9  # R (odd: the middle one is the frame's middle row)
     use_clean_flow: bool = True  # False: raw flow (ablation "no_fg_removal")
-    prior: str = "none"  # none | plain3d | gyroflow: the classical path the windows carry as ``prior``
-    prior_tau: float = 0.25  # s, plain3d's time constant
-    bank: tuple[float, ...] = ()  # s: plain3d time constants of the extra classical paths (``bank``)
+    prior: str = "none"  # none | plain3d | gyroflow | causal: the classical path the windows carry as ``prior``
+    prior_tau: float = 0.25  # s, plain3d's / causal's time constant
+    prior_lookahead: int = 3  # frames, causal's look-ahead (the online setting)
+    bank: tuple[float, ...] = ()  # s: time constants of the extra classical paths (``bank``): plain3d, or
+    # causal (same look-ahead) when the prior is causal
 
 
-PRIORS = ("none", "plain3d", "gyroflow")
+PRIORS = ("none", "plain3d", "gyroflow", "causal")
 
 
-def prior_path(name: str, t, q, tau: float = 0.25):
+def prior_path(name: str, t, q, tau: float = 0.25, lookahead: int = 3):
     """The classical virtual path ``(N, 4)`` of ``name`` for the per-frame real path ``(t, q)`` (numpy,
-    float64; ``none``: ``q`` itself)."""
+    float64; ``none``: ``q`` itself; ``causal``: the fixed-lag smoother with ``lookahead`` frames)."""
     if name not in PRIORS:
         raise ValueError(f"unknown prior {name!r} (known: {PRIORS})")
     if name == "none":
@@ -75,6 +80,10 @@ def prior_path(name: str, t, q, tau: float = 0.25):
         from fwstab.smoothing.plain3d import Plain3D
 
         out = Plain3D(tau).smooth(t, q)
+    elif name == "causal":
+        from fwstab.smoothing.causal import FixedLag
+
+        out = FixedLag(tau, lookahead).smooth(t, q)
     else:
         from fwstab.smoothing.gyroflow import GyroflowDefault
 
@@ -126,10 +135,11 @@ class ClipWindows:
             q_mid = torch.as_tensor(self.q_rows[:, cfg.rows // 2])
             self.q_target = quat_mul(q_mid, quat_mul(quat_conj(torch.as_tensor(q_true)), torch.as_tensor(self.q_int)))
             self.q_target = self.q_target.numpy()
-        self.q_prior = prior_path(cfg.prior, mid_t, self.q_rows[:, cfg.rows // 2], cfg.prior_tau)
         q_mid = self.q_rows[:, cfg.rows // 2]
+        self.q_prior = prior_path(cfg.prior, mid_t, q_mid, cfg.prior_tau, cfg.prior_lookahead)
+        kind = "causal" if cfg.prior == "causal" else "plain3d"  # an online prior gets an online bank
         self.q_bank = (
-            np.stack([prior_path("plain3d", mid_t, q_mid, float(tau)) for tau in cfg.bank], axis=1)
+            np.stack([prior_path(kind, mid_t, q_mid, float(tau), cfg.prior_lookahead) for tau in cfg.bank], axis=1)
             if cfg.bank
             else None
         )  # (N, K, 4)

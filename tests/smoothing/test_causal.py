@@ -1,0 +1,65 @@
+"""The online classical baseline: the fixed-lag slerp low-pass (``method=causal``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fwstab.smoothing.base import qangle_between, qexp
+from fwstab.smoothing.causal import FixedLag
+from fwstab.smoothing.plain3d import Plain3D
+
+
+def _path(n=240, seed=0):
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) / 60.0
+    slow = np.stack([0.3 * np.sin(2 * np.pi * 0.3 * t), 0.2 * t, 0 * t], axis=1)
+    shake = np.deg2rad(3.0) * np.sin(2 * np.pi * 9.0 * t)[:, None] * np.array([1.0, 0.3, 0.5])
+    return t, qexp(slow + shake + rng.normal(0, 1e-3, (n, 3)))
+
+
+@pytest.mark.parametrize("L", [0, 1, 3, 8])
+def test_output_at_t_never_depends_on_frames_after_t_plus_L(L):
+    t, q = _path()
+    out = FixedLag(0.2, L).smooth(t, q)
+    q2 = q.copy()
+    k = 100
+    q2[k + L + 1 :] = qexp(np.random.default_rng(1).normal(0, 0.3, (len(q) - k - L - 1, 3)))
+    out2 = FixedLag(0.2, L).smooth(t, q2)
+    assert qangle_between(out[: k + 1], out2[: k + 1]).max() < 1e-12
+    q3 = q.copy()
+    q3[k + L] = qexp(np.array([0.2, 0.0, 0.0]))  # the last frame frame k may wait for does change it
+    assert qangle_between(FixedLag(0.2, L).smooth(t, q3)[k], out[k]) > 1e-4
+
+
+def test_zero_lookahead_is_the_forward_pass_and_a_long_one_is_plain3d():
+    t, q = _path()
+    assert qangle_between(FixedLag(0.2, 0).smooth(t, q), Plain3D(0.2).forward(t, q)).max() < 1e-12
+    # with L >> tau * fps, the truncated backward pass equals Plain 3D's away from the clip's end
+    full = Plain3D(0.1).smooth(t, q)
+    assert qangle_between(FixedLag(0.1, 120).smooth(t, q)[:100], full[:100]).max() < 1e-6
+
+
+def test_lookahead_attenuates_the_shake_more_than_the_forward_pass_with_less_lag():
+    t, q = _path()
+    from fwstab.smoothing.base import angular_speed
+
+    def shake(x):  # residual 9 Hz content: rate of the path minus its heavily smoothed version
+        return angular_speed(t, x)[30:-30].std()
+
+    f0, f3 = FixedLag(0.1, 0).smooth(t, q), FixedLag(0.1, 3).smooth(t, q)
+    assert shake(f3) < shake(f0)
+    assert FixedLag(0.0, 3).smooth(t, q) is not None
+    assert qangle_between(FixedLag(0.0, 3).smooth(t, q), q).max() < 1e-12
+    with pytest.raises(ValueError, match="lookahead"):
+        FixedLag(0.1, -1)
+
+
+def test_causal_method_config():
+    from hydra import compose, initialize_config_module
+    from hydra.utils import instantiate
+
+    with initialize_config_module("fwstab.conf", version_base="1.3"):
+        cfg = compose("stabilize", overrides=["method=causal"])
+    m = instantiate(cfg.method)
+    assert m.uses_imu and m.smoother.lookahead == 3 and m.smoother.time_constant == 0.25
