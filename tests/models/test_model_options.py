@@ -11,7 +11,7 @@ from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
 
 from _shared import tiny_prepared_dataset, tiny_train_cfg
-from fwstab.geometry.quaternion import quat_angle_between, quat_exp
+from fwstab.geometry.quaternion import quat_angle_between, quat_exp, quat_mul
 from fwstab.models.heads import LstmHead
 from fwstab.training.checkpoint import build_network
 
@@ -241,3 +241,20 @@ def test_windows_carry_the_bank_relative_to_the_reference(tiny):
     rel_win = quat_mul(quat_conj(w["prior"])[:, None], w["bank"]).double()
     rel_abs = quat_mul(quat_conj(torch.as_tensor(cw.q_prior[6:19]))[:, None], torch.as_tensor(cw.q_bank[6:19]))
     assert quat_angle_between(rel_win, rel_abs).max() < 1e-5
+
+
+def test_gt_deviation_loss_is_the_mean_squared_angle_to_the_target():
+    """The rate term alone is blind to a constant offset; the deviation term sees it (angle^2 in rad^2)."""
+    from fwstab.training.module import LossConfig, StabModule
+
+    net, _ = _net()
+    module = StabModule(net, None, None, LossConfig(weights={"gt_jitter": 1.0, "gt_deviation": 1.0}))
+    B, T = 2, 8
+    target = quat_exp(0.05 * torch.randn(B, T + 1, 3))
+    batch = {"q_target": target, "has_gt": torch.ones(B), "fps": torch.full((B,), 60.0)}
+    batch |= {"q_rows": target[:, :, None], "r": target}
+    offset = torch.tensor([0.0, 0.0, 0.02])  # 0.02 rad about z, the same at every frame
+    shifted = quat_mul(target[:, :T], quat_exp(offset).expand(B, T, 4))
+    terms = module.compute_losses(batch, shifted, ("gt_jitter", "gt_deviation"))
+    assert float(terms["gt_jitter"]) < 1e-8
+    assert abs(float(terms["gt_deviation"]) - 0.02**2) < 1e-7

@@ -11,7 +11,7 @@ import lightning as L
 import torch
 
 from fwstab.geometry.camera import CameraModel
-from fwstab.geometry.quaternion import quat_conj, quat_mul
+from fwstab.geometry.quaternion import quat_conj, quat_log, quat_mul
 from fwstab.losses import (
     distortion_loss,
     flow_consistency_loss,
@@ -53,8 +53,14 @@ class LossConfig:
     # of the per-frame mean at 1/k of the cost (they dominate a training step otherwise)
     reconstruction_stride: int = 8
     flow_consistency_stride: int = 4
-    # supervised term (synthetic data only, issue #12 diagnosis): mean squared rate (rad/s)^2 of the deviation
-    # of v from the windows' ``q_target``; on in every stage whenever weights["gt_jitter"] > 0 (default off)
+    # supervised terms (synthetic data only, issue #12), each on in every stage whenever its weight is > 0
+    # (default off): "gt_jitter", the mean squared rate (rad/s)^2 of the deviation of v from the windows'
+    # ``q_target`` (the jitter metric's square); "gt_deviation", the mean squared deviation angle (rad^2). The
+    # rate alone leaves a constant offset per window free, and overlapping windows that disagree by a constant
+    # are blended at inference into a ramp (new jitter): the deviation term anchors every window to the target
+
+
+GT_LOSSES = ("gt_jitter", "gt_deviation")
 
 
 class StabModule(L.LightningModule):
@@ -70,9 +76,9 @@ class StabModule(L.LightningModule):
         self.net = net
         self.flow_camera, self.frame_camera = flow_camera, frame_camera
         self.loss_cfg = losses
-        unknown = set(losses.weights) - set(LOSS_NAMES) - {"gt_jitter"}
+        unknown = set(losses.weights) - set(LOSS_NAMES) - set(GT_LOSSES)
         if unknown:
-            raise ValueError(f"unknown loss weight(s) {sorted(unknown)} (known: {LOSS_NAMES})")
+            raise ValueError(f"unknown loss weight(s) {sorted(unknown)} (known: {LOSS_NAMES + GT_LOSSES})")
         self.active_losses: tuple[str, ...] = LOSS_NAMES
         self.grad_clip: float | None = None
         self.save_hyperparameters(hparams or {}, logger=False)
@@ -120,13 +126,16 @@ class StabModule(L.LightningModule):
                 fb_weight=c.fb_weight,
             )
         if "gt_jitter" in names and "q_target" in batch:
-            from fwstab.geometry.quaternion import quat_log
-
             gt = batch["has_gt"] > 0
             e = quat_log(quat_mul(quat_conj(batch["q_target"][:, :T]), v))
             rate = (e[:, 1:] - e[:, :-1]) * batch["fps"].reshape(-1, 1, 1).to(e.dtype)
             per = rate.pow(2).sum(-1).mean(-1)
             out["gt_jitter"] = (per * gt).sum() / gt.sum().clamp_min(1)
+        if "gt_deviation" in names and "q_target" in batch:
+            gt = batch["has_gt"] > 0
+            e = quat_log(quat_mul(quat_conj(batch["q_target"][:, :T]), v))
+            per = e.pow(2).sum(-1).mean(-1)
+            out["gt_deviation"] = (per * gt).sum() / gt.sum().clamp_min(1)
         if "reconstruction" in names:
             K = output_K(self.frame_camera, c.zoom, dtype=v.dtype)
             k = max(1, c.reconstruction_stride)
@@ -150,8 +159,7 @@ class StabModule(L.LightningModule):
         v = self(batch)
         w = self.loss_cfg.weights
         names = tuple(n for n in self.active_losses if w.get(n, 1.0) != 0)  # a zero-weight term is not computed
-        if w.get("gt_jitter", 0.0) > 0:
-            names = (*names, "gt_jitter")
+        names = (*names, *(n for n in GT_LOSSES if w.get(n, 0.0) > 0))
         terms = self.compute_losses(batch, v, names)
         loss = self._total(terms) if terms else v.sum() * 0.0
         self.log("loss", loss, on_step=True, on_epoch=False, prog_bar=True, logger=False, batch_size=v.shape[0])
