@@ -186,8 +186,8 @@ def test_model_method_with_the_network_zeroed_is_the_prior(tiny, tmp_path):
     mid = cw.cfg.rows // 2
     q = cw.q_rows[:, mid]
     v = qmul(q, mm.corrections(cw.clip))
-    # every frame but the last (which reuses the previous frame's correction)
-    assert qangle_between(v[:-1], cw.q_prior[:-1]).max() < 1e-5
+    # every frame, the last included (it keeps the previous frame's residual on the prior: zero here)
+    assert qangle_between(v, cw.q_prior).max() < 1e-5
 
 
 def test_gt_jitter_loss_is_zero_on_the_target_and_off_by_default():

@@ -33,7 +33,7 @@ from fwstab.data.clip import Clip
 from fwstab.geometry.quaternion import quat_conj, quat_mul
 from fwstab.methods.contract import Method, PlanContext, WarpPlan
 from fwstab.motion.prepare import PrepareConfig, PreparedClip, cache_key, is_prepared, prepare_clip
-from fwstab.smoothing.base import qmul
+from fwstab.smoothing.base import qconj, qmul
 from fwstab.training.checkpoint import load_network
 from fwstab.training.windows import ClipWindows, WindowConfig
 
@@ -97,7 +97,22 @@ class ModelMethod(Method):
             wsum[s : s + T] += w
         delta = acc / wsum[:, None]
         delta /= np.linalg.norm(delta, axis=1, keepdims=True)
-        return np.concatenate([delta, delta[-1:]], axis=0)
+        return np.concatenate([delta, self._last_correction(cw, delta[-1])[None]], axis=0)
+
+    def _last_correction(self, cw: ClipWindows, prev: np.ndarray) -> np.ndarray:
+        """The last frame has no network output (a window's last step needs the flow to the next frame). It
+        keeps the previous frame's residual on the base path: on the prior, ``p_{n-1} ⊗ (p_{n-2}^-1 ⊗ r_{n-2}
+        ⊗ Δ_{n-2})``; without one, the virtual camera holds still (``v_{n-1} = v_{n-2}``). Reusing ``Δ_{n-2}``
+        on ``r_{n-1}`` instead would let the last real step's shake through whole (one frame of tens of deg/s,
+        enough to dominate a clip's RMS jitter)."""
+        q = cw.q_rows[:, cw.cfg.rows // 2]
+        v_prev = qmul(q[-2], prev)
+        if self.net.prior == "none":
+            v_last = v_prev
+        else:
+            v_last = qmul(cw.q_prior[-1], qmul(qconj(cw.q_prior[-2]), v_prev))
+        d = qmul(qconj(q[-1]), v_last)
+        return d if d[0] >= 0 else -d
 
     def smooth_with(self, clip: Clip, q_real: np.ndarray, frames: tuple[int, int]) -> np.ndarray:
         a, b = frames
