@@ -1,5 +1,6 @@
-# The trained fusion network (fwstab.train): give its checkpoint, e.g.
+# The trained fusion network (fwstab.train). Without a checkpoint: the shipped weights
+# (src/fwstab/weights/full.ckpt, the offline `full` model, rebuilt by `make train-full`); your own run:
 #   method=model method.checkpoint=outputs/train/<run>/checkpoints/last.ckpt
 _target_: fwstab.methods.model.ModelMethod
-checkpoint: ???
+checkpoint: null
 device: cpu

@@ -102,8 +102,6 @@ def test_an_imu_method_plans_the_smoothed_gyro_path(synthetic_clip):
 
 def test_a_model_without_a_usable_checkpoint_is_one_error_line(tmp_path):
     node = OmegaConf.load(CONF / "method" / "model.yaml")
-    with pytest.raises(InputError, match=r"method.checkpoint: a value is required"):
-        build_method(node)
     node.checkpoint = str(tmp_path / "missing.ckpt")
     with pytest.raises(InputError, match=r"missing\.ckpt: checkpoint not found"):
         build_method(node)

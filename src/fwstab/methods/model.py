@@ -36,6 +36,7 @@ from fwstab.motion.prepare import PrepareConfig, PreparedClip, cache_key, is_pre
 from fwstab.smoothing.base import qconj, qmul
 from fwstab.training.checkpoint import load_network
 from fwstab.training.windows import ClipWindows, WindowConfig
+from fwstab.weights import shipped_checkpoint
 
 
 def _window_weights(T: int) -> np.ndarray:
@@ -44,12 +45,13 @@ def _window_weights(T: int) -> np.ndarray:
 
 
 class ModelMethod(Method):
-    """Virtual camera from a trained checkpoint (``fwstab.train``'s ``checkpoints/last.ckpt``)."""
+    """Virtual camera from a trained checkpoint (``fwstab.train``'s ``checkpoints/last.ckpt``); without one,
+    the shipped weights (:func:`fwstab.weights.shipped_checkpoint`)."""
 
     uses_imu = True
 
-    def __init__(self, checkpoint: str, device: str = "cpu") -> None:
-        self.checkpoint = Path(checkpoint)
+    def __init__(self, checkpoint: str | None = None, device: str = "cpu") -> None:
+        self.checkpoint = Path(checkpoint) if checkpoint else shipped_checkpoint()
         self.net, self.cfg = load_network(self.checkpoint)
         self.device = torch.device(device)
         self.net.to(self.device)

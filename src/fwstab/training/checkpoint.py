@@ -61,3 +61,25 @@ def load_network(path: str | os.PathLike[str]) -> tuple[StabNet, dict[str, Any]]
     except RuntimeError as err:
         raise InputError(path, f"weights do not match the stored architecture ({str(err).splitlines()[0]})") from None
     return net.eval(), cfg
+
+
+def export_weights(
+    src: str | os.PathLike[str], dst: str | os.PathLike[str], provenance: dict[str, Any] | None = None
+) -> Path:
+    """Write the network of the training checkpoint ``src`` as a weights-only file ``dst`` (atomically):
+    ``{"state_dict": net.*, "hyper_parameters": run config, "provenance": ...}``, no optimizer or trainer
+    state, readable by :func:`load_network` (and ``torch.load(weights_only=True)``)."""
+    from fwstab.io.atomic import atomic_file
+
+    ckpt = read_checkpoint(src)
+    load_network(src)  # refuses a checkpoint whose weights do not fit its architecture
+    slim = {
+        "state_dict": {k: v.detach().clone() for k, v in ckpt["state_dict"].items() if k.startswith("net.")},
+        "hyper_parameters": ckpt["hyper_parameters"],
+        "provenance": dict(provenance or {}),
+    }
+    dst = Path(dst)
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_file(dst) as tmp:
+        torch.save(slim, tmp)
+    return dst

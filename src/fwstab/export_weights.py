@@ -1,0 +1,30 @@
+"""``python -m fwstab.export_weights ckpt=<run>/checkpoints/last.ckpt [out=src/fwstab/weights/full.ckpt]``:
+the trained network of a checkpoint as a small weights-only file (no optimizer state), with a YAML beside it
+recording where it came from (the training command, commit, data seed: ``provenance.*``). ``make train-full``
+uses it to rebuild the shipped weights."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from omegaconf import DictConfig, OmegaConf
+
+from fwstab.io.atomic import atomic_file
+from fwstab.training.checkpoint import export_weights as _export
+from fwstab.utils.app import hydra_app
+
+
+def export_weights(cfg: DictConfig) -> Path:
+    prov = OmegaConf.to_container(cfg.provenance, resolve=True) or {}
+    out = _export(cfg.ckpt, cfg.out, prov)
+    side = out.with_suffix(".yaml")
+    with atomic_file(side) as tmp:
+        tmp.write_text(OmegaConf.to_yaml(OmegaConf.create({"file": out.name, "source": str(cfg.ckpt), **prov})))
+    print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB) and {side}")
+    return out
+
+
+main = hydra_app("export_weights")(export_weights)
+
+if __name__ == "__main__":
+    main()
