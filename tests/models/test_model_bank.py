@@ -112,3 +112,52 @@ def test_zero_weight_losses_are_not_computed(monkeypatch):
     m.active_losses = ("smoothness", "reconstruction")
     m.training_step({}, 0)
     assert seen["n"] == ("smoothness",)
+
+
+def test_causal_smooth_uses_the_past_only():
+    from fwstab.models.heads import causal_smooth
+
+    x = torch.randn(1, 30, 2)
+    y = causal_smooth(x, 3.0)
+    x2 = x.clone()
+    x2[:, 11:] += 5.0
+    assert torch.allclose(causal_smooth(x2, 3.0)[:, :11], y[:, :11])
+    assert not torch.allclose(causal_smooth(x2, 3.0)[:, 11], y[:, 11])
+    c = torch.full((1, 20, 1), 2.0)
+    assert torch.allclose(causal_smooth(c, 3.0), c, atol=1e-6)
+
+
+def test_online_network_never_sees_beyond_its_lookahead():
+    """The online model: causal attention, a stacked look-ahead of 2 steps (step t + 2 holds the flow / IMU of
+    frames t + 2 -> t + 3), causal output smoothing: its correction at t ignores every input after that."""
+    net, _ = _net(
+        [
+            "model.prior=causal",
+            "model.bank=[0.1,0.5,1.0]",
+            "model.inputs.real_path=true",
+            "model.fusion.lookahead=0",
+            "model.head.lookahead=2",
+            "model.head.lookahead_mode=stack",
+            "model.head.smooth_sigma=3",
+            "model.head.smooth_mode=causal",
+        ]
+    )
+    torch.manual_seed(0)
+    torch.nn.init.normal_(net.head.out.lin.weight, std=0.1)
+    flow, imu, r, p, bank = _inputs(B=1, T=16)
+    with torch.no_grad():
+        d = net(flow, imu, r=r, prior=p, bank=bank)
+        t = 7
+        late = [x.clone() for x in (flow, imu, r, p, bank)]
+        for x in late:
+            x[:, t + 3 :] = x[:, t + 3 :] + 0.5 * torch.randn_like(x[:, t + 3 :])
+        f2, i2, r2, p2, b2 = late
+        r2, p2 = r2 / r2.norm(dim=-1, keepdim=True), p2 / p2.norm(dim=-1, keepdim=True)
+        b2 = b2 / b2.norm(dim=-1, keepdim=True)
+        d2 = net(f2, i2, r=r2, prior=p2, bank=b2)
+        assert torch.allclose(d2[:, : t + 1], d[:, : t + 1], atol=1e-6)
+        f3 = flow.clone()
+        f3[:, t + 2] += 1.0  # the last step frame t may see
+        assert not torch.allclose(net(f3, imu, r=r, prior=p, bank=bank)[:, t], d[:, t], atol=1e-7)
+    offline, _ = _net(["model.prior=gyroflow"])
+    assert offline.fusion.v_from_i.lookahead is None

@@ -7,3 +7,4 @@ bidirectional: false       # true: sees the whole window (offline)
 lookahead: 0              # causal head: the correction of frame t sees the inputs up to frame t+L
 lookahead_mode: delay     # delay: read the state after t+L; stack: step t gets the inputs of t..t+L
 smooth_sigma: 0.0         # frames: Gaussian low-pass of the head's outputs along time (0 = off)
+smooth_mode: gaussian     # gaussian (symmetric, reaches 3 sigma ahead: offline) | causal (past-only exponential)

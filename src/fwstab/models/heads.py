@@ -16,7 +16,9 @@ Both heads take ``extra = K`` (set by the network when it mixes a bank of K clas
 the output is then ``(B, T, 4 + K)``, the quaternion followed by K mixing weights (zero-initialised too, bounded
 to ``±2``). ``smooth_sigma > 0`` (frames) low-passes the raw outputs (rotation vector and weights) along time
 with a Gaussian before they become a rotation: the correction cannot add frame-to-frame noise of its own (a
-per-frame output of 0.001 rad of noise is already ~3.4 deg/s of jitter at 60 fps).
+per-frame output of 0.001 rad of noise is already ~3.4 deg/s of jitter at 60 fps). The Gaussian reaches
+``3 sigma`` steps ahead (offline); ``smooth_mode = "causal"`` uses a past-only exponential kernel (time
+constant ``smooth_sigma`` steps) instead, which adds no look-ahead (the online setting).
 """
 
 from __future__ import annotations
@@ -27,6 +29,18 @@ import torch
 from torch import nn
 
 from fwstab.geometry.quaternion import quat_exp
+
+
+def causal_smooth(x: torch.Tensor, tau: float) -> torch.Tensor:
+    """``x (B, T, C)`` low-passed along ``T`` by a one-sided (past-only) exponential kernel ``∝ exp(-k / tau)``,
+    ``k = 0 .. 4 tau`` steps, normalised (the first steps replicate ``x_0``; ``tau <= 0``: unchanged)."""
+    if tau <= 0 or x.shape[1] < 2:
+        return x
+    rad = max(1, int(math.ceil(4.0 * tau)))
+    k = torch.exp(-torch.arange(rad, -1, -1, dtype=x.dtype, device=x.device) / tau)  # oldest .. newest
+    k = (k / k.sum()).reshape(1, 1, -1).repeat(x.shape[2], 1, 1)
+    y = nn.functional.pad(x.transpose(1, 2), (rad, 0), mode="replicate")
+    return nn.functional.conv1d(y, k, groups=x.shape[2]).transpose(1, 2)
 
 
 def gaussian_smooth(x: torch.Tensor, sigma: float) -> torch.Tensor:
@@ -44,17 +58,22 @@ def gaussian_smooth(x: torch.Tensor, sigma: float) -> torch.Tensor:
 
 
 class _ToQuat(nn.Module):
-    def __init__(self, dim: int, max_angle: float = 0.5, extra: int = 0, smooth_sigma: float = 0.0) -> None:
+    def __init__(
+        self, dim: int, max_angle: float = 0.5, extra: int = 0, smooth_sigma: float = 0.0, smooth_mode: str = "gaussian"
+    ) -> None:
         super().__init__()
         if extra < 0 or smooth_sigma < 0:
             raise ValueError(f"extra and smooth_sigma must be >= 0, got {extra}, {smooth_sigma}")
+        if smooth_mode not in ("gaussian", "causal"):
+            raise ValueError(f"smooth_mode must be 'gaussian' or 'causal', got {smooth_mode!r}")
+        self.smooth = gaussian_smooth if smooth_mode == "gaussian" else causal_smooth
         self.lin = nn.Linear(dim, 3 + extra)
         nn.init.zeros_(self.lin.weight)
         nn.init.zeros_(self.lin.bias)
         self.max_angle, self.extra, self.smooth_sigma = max_angle, int(extra), float(smooth_sigma)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        y = gaussian_smooth(self.lin(x), self.smooth_sigma)
+        y = self.smooth(self.lin(x), self.smooth_sigma)
         rotvec = self.max_angle * torch.tanh(y[..., :3] / self.max_angle)
         if not self.extra:
             return quat_exp(rotvec)
@@ -72,6 +91,7 @@ class LstmHead(nn.Module):
         lookahead_mode: str = "delay",
         extra: int = 0,
         smooth_sigma: float = 0.0,
+        smooth_mode: str = "gaussian",
     ) -> None:
         super().__init__()
         if lookahead < 0:
@@ -85,7 +105,9 @@ class LstmHead(nn.Module):
         self.lstm = nn.LSTM(
             in_dim * (1 + stack), hidden, num_layers=layers, batch_first=True, bidirectional=bidirectional
         )
-        self.out = _ToQuat(hidden * (2 if bidirectional else 1), extra=extra, smooth_sigma=smooth_sigma)
+        self.out = _ToQuat(
+            hidden * (2 if bidirectional else 1), extra=extra, smooth_sigma=smooth_sigma, smooth_mode=smooth_mode
+        )
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         L = self.lookahead
@@ -101,7 +123,13 @@ class LstmHead(nn.Module):
 
 class FcHead(nn.Module):
     def __init__(
-        self, in_dim: int, hidden: int = 128, layers: int = 2, extra: int = 0, smooth_sigma: float = 0.0
+        self,
+        in_dim: int,
+        hidden: int = 128,
+        layers: int = 2,
+        extra: int = 0,
+        smooth_sigma: float = 0.0,
+        smooth_mode: str = "gaussian",
     ) -> None:
         super().__init__()
         mods: list[nn.Module] = []
@@ -110,7 +138,7 @@ class FcHead(nn.Module):
             mods += [nn.Linear(d, hidden), nn.ReLU(inplace=True)]
             d = hidden
         self.net = nn.Sequential(*mods)
-        self.out = _ToQuat(d, extra=extra, smooth_sigma=smooth_sigma)
+        self.out = _ToQuat(d, extra=extra, smooth_sigma=smooth_sigma, smooth_mode=smooth_mode)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.out(self.net(x))
