@@ -78,5 +78,7 @@ losses:
   reconstruction_stride: 8    # the image-domain losses use every k-th frame (pair) of a window (cost)
   flow_consistency_stride: 4
 test_after_fit: true        # evaluate the test split with the final weights
+clip_scores: true           # ground truth on whole val (and test) clips, no rendering: the model before / after
+                            # training beside gyroflow_default and plain3d (printed, metrics.yaml clip_scores_*)
 final_eval: true            # stabilize the val clips with the trained model and score them (stability,
                             # distortion, cropping, ground truth) -> TensorBoard final/* and metrics.yaml

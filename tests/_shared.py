@@ -67,6 +67,7 @@ def tiny_train_cfg(root: Path, pcfg: Any, out: Path, overrides: list[str] | tupl
                 "trainer.enable_progress_bar=false",
                 "test_after_fit=false",
                 "final_eval=false",
+                "clip_scores=false",
                 "model.dim=32",
                 *overrides,
             ],

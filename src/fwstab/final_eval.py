@@ -50,3 +50,54 @@ def evaluate_clips(checkpoint: Path, clip_dirs: list[Path], out_dir: Path) -> di
         if vals:
             means[k] = float(np.mean(vals))
     return {"mean": means, "clips": per_clip}
+
+
+def path_scores(checkpoint: Path, root: Path, clip_ids: list[str]) -> dict[str, Any]:
+    """Ground truth on whole clips, without rendering: the trained model's virtual path (the inference of
+    ``method=model``: overlapping windows, blending), the same network zeroed (the untrained start: its
+    prior, or the real camera without one), and beside them ``gyroflow_default`` and ``plain3d`` on the same
+    real path (the gyro-integrated middle row, cached sync applied), scored by
+    :func:`fwstab.metrics.evaluate.ground_truth_metrics` (jitter deg/s, attenuation dB, deviation deg)."""
+    from fwstab.data.dataset import Dataset
+    from fwstab.methods.model import ModelMethod
+    from fwstab.metrics.evaluate import ground_truth_metrics
+    from fwstab.smoothing.base import qmul
+    from fwstab.training.windows import prior_path
+
+    method = ModelMethod(str(checkpoint))
+    ds = Dataset.load(root)
+    rows: dict[str, list[dict[str, Any]]] = {}
+    for cid in clip_ids:
+        clip = ds.clip(cid)
+        if not clip.has_gt:
+            continue
+        cw = method.clip_windows(clip)
+        mid = cw.cfg.rows // 2
+        q_real = cw.q_rows[:, mid]
+        t = cw.mid_t
+        paths = {
+            "input (no stabilization)": q_real,
+            "gyroflow_default": prior_path("gyroflow", t, q_real),
+            "plain3d": prior_path("plain3d", t, q_real),
+            "model (untrained: network zeroed)": q_real if method.net.prior == "none" else cw.q_prior,
+            "model": qmul(q_real, method.corrections(clip)),
+        }
+        for name, qv in paths.items():
+            g = ground_truth_metrics(clip, {"t": t, "q_virtual": qv, "q_real": q_real})
+            rows.setdefault(name, []).append(
+                {"clip": cid, **{k: float(g[k]) for k in ("jitter_deg_s", "attenuation_db", "deviation_deg")}}
+            )
+    out: dict[str, Any] = {}
+    for name, rs in rows.items():
+        mean = {k: float(np.mean([r[k] for r in rs])) for k in ("jitter_deg_s", "attenuation_db", "deviation_deg")}
+        out[name] = {"mean": mean, "clips": rs}
+    return out
+
+
+def format_path_scores(split: str, scores: dict[str, Any]) -> str:
+    lines = [f"ground truth on whole {split} clips (mean of {len(next(iter(scores.values()))['clips'])}):"]
+    lines.append(f"  {'path':<36} {'jitter deg/s':>12} {'atten. dB':>9} {'dev. deg':>8}")
+    for name, s in scores.items():
+        m = s["mean"]
+        lines.append(f"  {name:<36} {m['jitter_deg_s']:12.2f} {m['attenuation_db']:9.2f} {m['deviation_deg']:8.2f}")
+    return "\n".join(lines)

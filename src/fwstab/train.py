@@ -116,6 +116,15 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         metrics["val_untrained"] = start
     if cfg.test_after_fit and dm.split_ids["test"]:
         metrics["test"] = _floats(trainer.test(module, datamodule=dm, verbose=False))
+    if cfg.clip_scores and trainer.is_global_zero:
+        from fwstab.final_eval import path_scores
+
+        ckpt = out / "checkpoints" / "last.ckpt"
+        for split in ("val", "test"):
+            if dm.split_ids[split] and (split == "val" or cfg.test_after_fit):
+                scores = path_scores(ckpt, root, list(dm.split_ids[split]))
+                if scores:
+                    metrics[f"clip_scores_{split}"] = scores
     if cfg.final_eval and trainer.is_global_zero and dm.split_ids["val"]:
         from fwstab.final_eval import evaluate_clips
 
@@ -137,7 +146,12 @@ def _floats(results: list[dict[str, Any]]) -> dict[str, float]:
 
 
 def _print_metrics(metrics: dict[str, Any], out: Path) -> None:
+    from fwstab.final_eval import format_path_scores
+
     for split, m in metrics.items():
+        if split.startswith("clip_scores_"):
+            print(format_path_scores(split[len("clip_scores_") :], m))
+            continue
         if split == "final_eval":
             print("final (val clips, full resolution): " + ", ".join(f"{k} {v:.4g}" for k, v in m["mean"].items()))
             continue

@@ -78,3 +78,21 @@ def test_model_method_without_a_checkpoint_uses_the_shipped_weights(monkeypatch,
     monkeypatch.setattr(weights, "WEIGHTS_DIR", tmp_path)
     with pytest.raises(InputError, match="no shipped weights here"):
         build_method(node)
+
+
+def test_path_scores_put_the_model_beside_the_classical_smoothers(trained):
+    """What `make run` prints after training: on whole clips, the zeroed network (here its gyroflow prior)
+    scores exactly as gyroflow_default, the input attenuates 0 dB, and the model is scored by the same code."""
+    from fwstab.data.dataset import Dataset
+    from fwstab.final_eval import format_path_scores, path_scores
+
+    root, ckpt = trained
+    ids = Dataset.load(root).ids("val")
+    s = path_scores(ckpt, root, ids)
+    m = {k: v["mean"] for k, v in s.items()}
+    assert abs(m["input (no stabilization)"]["attenuation_db"]) < 1e-9
+    assert m["gyroflow_default"]["attenuation_db"] > 10.0
+    assert m["model (untrained: network zeroed)"] == m["gyroflow_default"]
+    assert m["model"]["attenuation_db"] != m["gyroflow_default"]["attenuation_db"]
+    text = format_path_scores("val", s)
+    assert "gyroflow_default" in text and "model (untrained" in text and len(text.splitlines()) == 2 + len(s)

@@ -73,14 +73,18 @@ class ModelMethod(Method):
         return PreparedClip(d)
 
     # ------------------------------------------------------------------------------------- corrections
+    def clip_windows(self, clip: Clip, progress=None) -> ClipWindows:
+        """The clip's windows as the network was trained on them (the checkpoint's window config; the length
+        capped at the clip's ``n - 1`` intervals), prepared (flow, foreground) first when needed."""
+        prep = self._prepared(clip, progress)
+        wcfg = to_dataclass(WindowConfig, self.cfg["window"], "checkpoint window")
+        return ClipWindows(clip, prep, replace(wcfg, length=min(wcfg.length, clip.n_frames - 1)))
+
     @torch.no_grad()
     def corrections(self, clip: Clip, progress=None) -> np.ndarray:
         """``Δ (N, 4)`` per frame of ``clip`` (float64)."""
-        prep = self._prepared(clip, progress)
-        wcfg = to_dataclass(WindowConfig, self.cfg["window"], "checkpoint window")
-        n = clip.n_frames
-        T = min(wcfg.length, n - 1)
-        cw = ClipWindows(clip, prep, replace(wcfg, length=T))
+        cw = self.clip_windows(clip, progress)
+        n, T = clip.n_frames, cw.cfg.length
         starts = list(range(0, n - T, max(1, T // 2)))
         if starts[-1] != n - 1 - T:
             starts.append(n - 1 - T)

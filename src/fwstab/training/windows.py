@@ -118,6 +118,7 @@ class ClipWindows:
         track = OrientationTrack.from_imu(imu.padded_to(row_t.min() - offset, row_t.max() - offset), offset)
         self.q_rows = track.at(row_t).astype(np.float64)  # (N, R, 4)
         mid_t = row_t[:, cfg.rows // 2]
+        self.mid_t = mid_t  # (N,) s, the frames' middle-row times (the real path's sample times)
         self.fps = float(1.0 / np.median(np.diff(ft)))
         # IMU resampled inside each interval [mid_t[i], mid_t[i+1]]
         k = cfg.imu_samples
