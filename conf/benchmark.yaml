@@ -37,11 +37,12 @@ synth:
   video:
     duration_s: 4.0
 
-methods: [none, fixed, plain3d, gyroflow_default, flow_only, vidstab]   # conf/method/ options
-models: [full, fc_head, concat_fusion, no_fg_removal, single_stage]  # full = the paper's method; the rest are
-                               # conf/ablation/ names
+methods: [none, fixed, plain3d, gyroflow_default, causal, flow_only, vidstab]   # conf/method/ options
+models: [full, online, fc_head, concat_fusion, no_fg_removal, single_stage]  # full = the training defaults (the
+                               # offline model); the rest are conf/variant/ (online, paper) or conf/ablation/ names
 checkpoints: {}                # model name -> checkpoint; a model without one is trained (train_models) into
                                # <work_dir>/models/<name>, or reused from there
+use_shipped: true              # model full without a checkpoint = the shipped weights (src/fwstab/weights)
 train_models: true
 train_overrides: [steps_scale=0.3, final_eval=false, test_after_fit=false]   # fwstab.train overrides
 stabilize_overrides: []        # for every run, e.g. [warp/zoom=fixed]

@@ -113,6 +113,11 @@ def ensure_models(cfg: DictConfig) -> dict[str, str | None]:
                 raise InputError(ckpt, f"checkpoint for model {name!r} not found")
             out[name] = str(ckpt)
             continue
+        if name == "full" and cfg.get("use_shipped", False):
+            from fwstab.weights import shipped_checkpoint
+
+            out[name] = str(shipped_checkpoint())
+            continue
         run = Path(cfg.work_dir) / "models" / str(name)
         last = run / "checkpoints" / "last.ckpt"
         done = run / "metrics.yaml"
@@ -130,13 +135,27 @@ def ensure_models(cfg: DictConfig) -> dict[str, str | None]:
             )
         from fwstab.train import train
 
-        overrides = ([] if name == "full" else [f"+ablation={name}"]) + [f"+out_dir={run}"]
+        overrides = _model_overrides(name) + [f"+out_dir={run}"]
         overrides += [str(o) for o in cfg.train_overrides]
         print(f"training model {name!r} -> {run} ({' '.join(overrides)})", flush=True)
         train(compose_config("train", overrides))
         write_text_atomic(run / "benchmark_train.json", json.dumps({"train_overrides": overrides}) + "\n")
         out[name] = str(last)
     return out
+
+
+def _model_overrides(name: str) -> list[str]:
+    """``full`` = the training defaults; a ``conf/variant`` name (``online``, ``paper``) or a ``conf/ablation``
+    name is added as that group's option; anything else is refused."""
+    import importlib.resources
+
+    conf = importlib.resources.files("fwstab.conf")
+    if name == "full":
+        return []
+    for group in ("variant", "ablation"):
+        if (conf / group / f"{name}.yaml").is_file():
+            return [f"+{group}={name}"]
+    raise InputError(None, f"unknown model {name!r} (full, a conf/variant or a conf/ablation name)")
 
 
 # -------------------------------------------------------------------------------------------- runs

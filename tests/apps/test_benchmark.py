@@ -83,6 +83,7 @@ def bench_cfg(tmp_path_factory):
                     "methods=[none, gyroflow_default]",
                     "models=[full]",
                     "train_models=false",
+                    "use_shipped=false",
                     "figures.frames=[5, 30]",
                     "tensorboard=true",
                     *overrides,
@@ -152,6 +153,22 @@ def test_models_and_checkpoints_are_checked(bench_cfg, tmp_path):
         ensure_models(make(["models=[full]", f"+checkpoints.full={tmp_path / 'missing.ckpt'}"]))
     assert "missing.ckpt" in str(e.value)
     assert ensure_models(make(["models=[full, fc_head]", "train_models=false"])) == {"full": None, "fc_head": None}
+
+
+def test_full_is_the_shipped_weights_and_variants_train_as_their_group(bench_cfg, tmp_path, monkeypatch):
+    from fwstab import weights
+    from fwstab.benchmark import _model_overrides, ensure_models
+    from fwstab.errors import InputError
+
+    _, make = bench_cfg
+    monkeypatch.setattr(weights, "WEIGHTS_DIR", tmp_path)
+    (tmp_path / "full.ckpt").write_bytes(b"x")
+    got = ensure_models(make(["models=[full, online]", "train_models=false", "use_shipped=true"]))
+    assert got == {"full": str(tmp_path / "full.ckpt"), "online": None}
+    assert _model_overrides("full") == [] and _model_overrides("online") == ["+variant=online"]
+    assert _model_overrides("paper") == ["+variant=paper"] and _model_overrides("fc_head") == ["+ablation=fc_head"]
+    with pytest.raises(InputError, match="unknown model 'fancy'"):
+        _model_overrides("fancy")
 
 
 def test_throughput_overrides_survive_the_child_command_line():
