@@ -135,7 +135,7 @@ def ensure_models(cfg: DictConfig) -> dict[str, str | None]:
             )
         from fwstab.train import train
 
-        overrides = _model_overrides(name) + [f"+out_dir={run}"]
+        overrides = [*_model_overrides(name), f"+out_dir={run}"]
         overrides += [str(o) for o in cfg.train_overrides]
         print(f"training model {name!r} -> {run} ({' '.join(overrides)})", flush=True)
         train(compose_config("train", overrides))
