@@ -38,13 +38,13 @@ checkpoints:
                             # current (rewritten atomically at every epoch start and at the end)
 model:
   dim: 128
-  prior: none               # none | plain3d | gyroflow | causal: predict a residual on this classical path
+  prior: plain3d            # none | plain3d | gyroflow | causal: predict a residual on this classical path
                             # (computed on the whole clip; causal: the online fixed-lag smoother, window.prior_*;
                             # none = the paper: the correction applies to the real path)
-  bank: []                  # s: plain3d time constants of extra classical paths (whole clip) the head mixes
+  bank: [0.1, 0.25, 0.5, 1.0]  # s: plain3d time constants of extra classical paths (whole clip) the head mixes
                             # per frame around the prior (needs a prior; [] = off), e.g. [0.1, 0.5, 1.0]
   inputs:
-    real_path: false        # feed the head the window's real path (log r_t) and the prior's correction
+    real_path: true         # feed the head the window's real path (log r_t) and the prior's correction
     path_scale: 4.0         # those rotation vectors (rad) times this
 window:
   length: 32                # T frames per training window
@@ -63,7 +63,8 @@ loader:
   fold: 0
   seed: ${seed}
 losses:
-  weights: {smoothness: 1.0, distortion: 1.0, protrusion: 1.0, flow_consistency: 1.0, reconstruction: 0.1}
+  # the paper's five terms, and the supervised ground-truth rate term (synthetic clips only; issue 12)
+  weights: {smoothness: 1.0, distortion: 1.0, protrusion: 1.0, flow_consistency: 1.0, reconstruction: 0.1, gt_jitter: 30.0}
   lambda_c0: 1.0
   lambda_c1: 4.0
   beta0_deg: 6.0

@@ -12,6 +12,7 @@ model:
     lookahead: 2
     lookahead_mode: stack
     smooth_mode: causal
+    smooth_sigma: 3.0
 window:
   prior_lookahead: 3
 ablation: online

@@ -33,7 +33,7 @@ def test_benchmark_training_times_every_active_term(tiny, capsys):
                 "bench.steps=2",
                 "bench.warmup=1",
                 "losses.weights.reconstruction=0",
-                "+losses.weights.gt_jitter=1.0",
+                "losses.weights.gt_jitter=1.0",
             ],
         )
     OmegaConf.set_struct(cfg, False)

@@ -19,7 +19,7 @@ torch.set_num_threads(1)
 
 def _net(overrides=()):
     with initialize_config_module("fwstab.conf", version_base="1.3"):
-        cfg = compose("train", overrides=["model.dim=32", *overrides])
+        cfg = compose("train", overrides=["+variant=paper", "model.dim=32", *overrides])
     return build_network(OmegaConf.to_container(cfg.model, resolve=True)), cfg
 
 
@@ -89,7 +89,7 @@ def test_bank_network_zeroed_is_the_prior_and_one_weight_selects_a_member():
 
 def test_bank_needs_a_prior():
     with pytest.raises(ValueError, match="prior"):
-        _net(["model.bank=[0.5]"])
+        _net(["model.prior=none", "model.bank=[0.5]"])
 
 
 def test_zero_weight_losses_are_not_computed(monkeypatch):

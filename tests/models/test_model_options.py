@@ -24,7 +24,7 @@ def _compose(overrides=()):
 
 
 def _net(overrides=(), dim=32):
-    cfg = _compose([f"model.dim={dim}", *overrides])
+    cfg = _compose(["+variant=paper", f"model.dim={dim}", *overrides])  # the paper's model + the options
     return build_network(OmegaConf.to_container(cfg.model, resolve=True)), cfg
 
 
@@ -32,11 +32,15 @@ def _randomise_out(head):
     torch.nn.init.normal_(head.out.lin.weight, std=0.5)
 
 
-def test_defaults_are_the_papers_model():
+def test_the_paper_variant_is_the_papers_model_and_the_default_is_the_offline_one():
     net, cfg = _net()
-    assert net.prior == "none" and net.real_path is False and net.head.lookahead == 0
-    assert cfg.window.prior == "none"
+    assert net.prior == "none" and net.real_path is False and net.head.lookahead == 0 and net.bank == 0
+    assert cfg.window.prior == "none" and cfg.losses.weights.gt_jitter == 0 and not net.head.lstm.bidirectional
     assert net.head.lstm.input_size == net.fusion.out_dim
+    d = _compose(["model.dim=32"])
+    net = build_network(OmegaConf.to_container(d.model, resolve=True))
+    assert net.prior == "plain3d" and net.bank == 4 and net.real_path and net.head.lstm.bidirectional
+    assert net.head.out.smooth_sigma == 6.0 and d.losses.weights.gt_jitter == 30.0 and d.window.prior == "plain3d"
 
 
 @pytest.mark.parametrize("mode", ["delay", "stack"])
@@ -173,6 +177,7 @@ def test_model_method_with_the_network_zeroed_is_the_prior(tiny, tmp_path):
             "model.dim=16",
             "model.prior=plain3d",
             "model.inputs.real_path=true",
+            "model.head.bidirectional=false",
             "model.head.lookahead=2",
             "training.stages=[{name: s, steps: 1, lr: 0.0, losses: [smoothness]}]",
         ],

@@ -14,7 +14,7 @@ from omegaconf import OmegaConf
 
 from _shared import tiny_prepared_dataset, tiny_train_cfg
 from fwstab.errors import InputError
-from fwstab.geometry.quaternion import quat_angle_between
+from fwstab.geometry.quaternion import quat_angle_between, quat_exp
 from fwstab.training.checkpoint import build_network, load_network, read_checkpoint
 from fwstab.training.stages import EpochStartCheckpoint, Stage, StageSchedule
 
@@ -32,16 +32,23 @@ def _options(group):
     return sorted(p.name[:-5] for p in (CONF / group).iterdir() if p.name.endswith(".yaml"))
 
 
-@pytest.mark.parametrize("ablation", [None, *ABLATIONS])
+@pytest.mark.parametrize("ablation", [None, *ABLATIONS, "variant=paper", "variant=online"])
 def test_every_ablation_composes_and_builds(ablation):
-    cfg = _compose([] if ablation is None else [f"+ablation={ablation}"])
-    assert cfg.ablation == (ablation or "full")
+    over = [] if ablation is None else [f"+{ablation}" if "=" in ablation else f"+ablation={ablation}"]
+    cfg = _compose(over)
+    assert cfg.ablation == (ablation or "full").replace("variant=", "")
     net = build_network(OmegaConf.to_container(cfg.model, resolve=True))
     B, T = 2, 5
-    delta = net(torch.randn(B, T, 2, 32, 56), torch.randn(B, T, 16, 6))
+    r = quat_exp(0.05 * torch.randn(B, T, 3))
+    p = quat_exp(0.02 * torch.randn(B, T, 3))
+    bank = p[:, :, None].expand(B, T, len(cfg.model.bank), 4)
+    delta = net(torch.randn(B, T, 2, 32, 56), torch.randn(B, T, 16, 6), r=r, prior=p, bank=bank)
     assert delta.shape == (B, T, 4)
-    # untrained: no correction at all (virtual = real)
+    # untrained: no correction of the base path (the prior, or the real camera for the paper's model)
     assert quat_angle_between(delta, torch.tensor([1.0, 0, 0, 0])).max() < 1e-6
+    assert net.prior == (
+        "none" if ablation == "variant=paper" else "causal" if ablation == "variant=online" else "plain3d"
+    )
     if ablation == "single_stage":
         assert len(cfg.training.stages) == 1
     if ablation == "no_fg_removal":
@@ -125,7 +132,7 @@ def test_tiny_run_loss_falls_and_checkpoint_loads(tiny_data, tmp_path):
 
     root, pcfg = tiny_data
     stages = "training.stages=[{name: s, steps: 60, lr: 3.0e-3, losses: [smoothness]}]"
-    cfg = tiny_train_cfg(root, pcfg, tmp_path, [stages, "final_eval=true"])
+    cfg = tiny_train_cfg(root, pcfg, tmp_path, ["+variant=paper", stages, "final_eval=true"])
     metrics = train(cfg)
     # the final evaluation stabilized the val clip at full resolution and scored it
     fe = metrics["final_eval"]["mean"]
@@ -293,3 +300,20 @@ def test_checkpoint_retention_keeps_the_newest_and_last_is_current(tmp_path, kee
     assert [int(p.read_text()) for p in cb.epoch_files()] == kept
     assert (tmp_path / "last.ckpt").read_text() == "55"
     assert sorted(p.name for p in tmp_path.iterdir() if not p.name.startswith("epoch")) == ["last.ckpt"]
+
+
+def test_tiny_run_of_the_default_model_lowers_the_ground_truth_jitter(tiny_data, tmp_path):
+    """The default (offline) model starts at its plain3d prior; the supervised term it trains on falls."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    from fwstab.train import train
+
+    root, pcfg = tiny_data
+    stages = "training.stages=[{name: s, steps: 60, lr: 1.0e-2, losses: [smoothness]}]"
+    metrics = train(tiny_train_cfg(root, pcfg, tmp_path, [stages]))
+    ea = EventAccumulator(str(tmp_path / "tb"))
+    ea.Reload()
+    gt = [e.value for e in ea.Scalars("train/gt_jitter")]
+    first, last = sum(gt[:10]) / 10, sum(gt[-10:]) / 10
+    assert last < 0.9 * first, (first, last)
+    assert metrics["val_untrained"]["val/attenuation_db"] > 10.0  # the prior alone already stabilizes

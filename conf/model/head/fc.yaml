@@ -3,5 +3,5 @@ _target_: fwstab.models.heads.FcHead
 _partial_: true
 hidden: 128
 layers: 2
-smooth_sigma: 0.0         # frames: Gaussian low-pass of the head's outputs along time (0 = off)
+smooth_sigma: 6.0         # frames: Gaussian low-pass of the head's outputs along time (0 = off)
 smooth_mode: gaussian     # gaussian (symmetric, reaches 3 sigma ahead: offline) | causal (past-only exponential)
