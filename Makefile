@@ -5,7 +5,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | sha1sum | cut -c1-12)
 
-.PHONY: venv run test test-slow test-all lint report report-real notebook clean
+.PHONY: venv run test test-slow test-all lint report report-real notebook clean train-full
 
 venv: $(STAMP)
 
@@ -20,6 +20,18 @@ $(STAMP): pyproject.toml setup.py src/fwstab/warp/_kernel.c
 ## dataset first when data/synth-train does not exist).
 run: venv
 	$(BIN)/python -m fwstab.train
+
+## The shipped weights (src/fwstab/weights/full.ckpt + full.yaml): the default (offline) model trained on a
+## larger embedded dataset (32 train clips of 4 s, data seed 0, the same 2 val clips) at steps_scale=0.3 (the
+## paper's 3-stage shape, 300 iterations: longer schedules scored no better on validation, see
+## reports/diagnosis-12), then exported weights-only. ~25 min here (synthesis + prepare ~15, training ~6).
+TRAIN_FULL := default_data.out=data/synth-train32 default_data.name=synth-train32 \
+  'default_data.splits={train: 32, val: 2, test: 0}' default_data.seed=0 seed=0 steps_scale=0.3
+train-full: venv
+	OMP_NUM_THREADS=1 $(BIN)/python -m fwstab.train $(TRAIN_FULL) +out_dir=outputs/train-full
+	$(BIN)/python -m fwstab.export_weights ckpt=outputs/train-full/checkpoints/last.ckpt \
+	  out=src/fwstab/weights/full.ckpt '+provenance.command="make train-full"' \
+	  +provenance.commit=$$(git rev-parse --short HEAD) +provenance.torch_threads=1
 
 ## Default test suite (slow tests excluded); `.ci/run` calls exactly this.
 test: venv

@@ -1,6 +1,7 @@
 """``python -m fwstab.export_weights ckpt=<run>/checkpoints/last.ckpt [out=src/fwstab/weights/full.ckpt]``:
 the trained network of a checkpoint as a small weights-only file (no optimizer state), with a YAML beside it
-recording where it came from (the training command, commit, data seed: ``provenance.*``). ``make train-full``
+recording where it came from (``provenance.*`` given on the command line, e.g. the command and commit, and
+the run's data, data seed, seed and steps_scale read from the checkpoint). ``make train-full``
 uses it to rebuild the shipped weights."""
 
 from __future__ import annotations
@@ -11,11 +12,15 @@ from omegaconf import DictConfig, OmegaConf
 
 from fwstab.io.atomic import atomic_file
 from fwstab.training.checkpoint import export_weights as _export
+from fwstab.training.checkpoint import read_checkpoint
 from fwstab.utils.app import hydra_app
 
 
 def export_weights(cfg: DictConfig) -> Path:
-    prov = OmegaConf.to_container(cfg.provenance, resolve=True) or {}
+    prov = dict(OmegaConf.to_container(cfg.provenance, resolve=True) or {})
+    run = read_checkpoint(cfg.ckpt)["hyper_parameters"]
+    # what the run was (the full resolved config stays inside the weights file)
+    prov["run"] = {k: run.get(k) for k in ("data", "default_data", "seed", "steps_scale", "ablation") if k in run}
     out = _export(cfg.ckpt, cfg.out, prov)
     side = out.with_suffix(".yaml")
     with atomic_file(side) as tmp:
