@@ -96,3 +96,19 @@ def test_path_scores_put_the_model_beside_the_classical_smoothers(trained):
     assert m["model"]["attenuation_db"] != m["gyroflow_default"]["attenuation_db"]
     text = format_path_scores("val", s)
     assert "gyroflow_default" in text and "model (untrained" in text and len(text.splitlines()) == 2 + len(s)
+
+
+def test_the_shipped_weights_are_small_weights_only_and_the_default_model():
+    from fwstab.methods import build_method
+    from fwstab.weights import shipped_checkpoint
+
+    path = shipped_checkpoint()
+    assert path.stat().st_size < 8e6
+    slim = torch.load(path, map_location="cpu", weights_only=True)
+    assert set(slim) == {"state_dict", "hyper_parameters", "provenance"}
+    assert slim["provenance"]["command"] == "make train-full"
+    side = OmegaConf.load(path.with_suffix(".yaml"))
+    assert side.run.default_data.splits.train == 32 and side.run.steps_scale == 0.3 and side.commit
+    node = OmegaConf.load(importlib.resources.files("fwstab.conf") / "method" / "model.yaml")
+    m = build_method(node)
+    assert m.checkpoint == path and m.net.prior == "plain3d" and m.net.bank == 4
