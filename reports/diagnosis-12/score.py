@@ -73,6 +73,10 @@ def main() -> None:
             if m.startswith("lowpass:"):
                 paths[m] = lowpass_path(t, q_real, float(m.split(":")[1]))
                 continue
+            if m.startswith("causal:"):  # causal:<tau>:<lookahead frames>
+                _, tau, la = m.split(":")
+                paths[m] = prior_path("causal", t, q_real, float(tau), int(la))
+                continue
             if m.startswith("plain3d:"):
                 paths[m] = prior_path("plain3d", t, q_real, float(m.split(":")[1]))
                 continue
