@@ -48,6 +48,14 @@ def tiny_prepared_dataset(root: Path, synth_overrides: list[str]) -> tuple[Path,
     return root, pcfg
 
 
+def tiny_one_second_dataset(tmp_path_factory: Any, name: str) -> tuple[Path, Any]:
+    """One 1 s train clip and one val clip (160x90), prepared, under a fresh temporary folder ``name``."""
+    root = tmp_path_factory.mktemp(name) / "ds"
+    return tiny_prepared_dataset(
+        root, ["splits.train=1", "splits.val=1", "splits.test=0", "synth.video.duration_s=1.0"]
+    )
+
+
 def tiny_train_cfg(root: Path, pcfg: Any, out: Path, overrides: list[str] | tuple[str, ...] = ()) -> Any:
     """A ``train`` config for a :func:`tiny_prepared_dataset`: 12-frame windows, batch 2, a 32-wide network, no
     progress bar, no test or final evaluation (``overrides`` last), writing to ``out``."""

@@ -1,4 +1,8 @@
-"""Part-2 table: clip-level val5 ground truth per row (outputs/train/<row>/clip_val5.json) and references."""
+"""Part-2 table: clip-level val5 ground truth per row (outputs/train/<row>/clip_val5.json, else the committed
+rows_val5_part2.json) and references (refs_val5_part2.json).
+
+    python reports/diagnosis-12/table2.py reports/diagnosis-12/rows_part2.txt reports/diagnosis-12/refs_val5_part2.json
+"""
 import json
 import sys
 from pathlib import Path
@@ -15,12 +19,17 @@ for name, change in rows:
         m, cs, wall = d["mean"], d["clips"], ""
     else:
         f = Path(f"outputs/train/{name}/clip_val5.json")
-        if not f.exists():
-            continue
-        d = json.loads(f.read_text())
-        d = d[next(iter(d))]
+        if f.exists():
+            d = json.loads(f.read_text())
+            d = d[next(iter(d))]
+            w = Path(f"outputs/train/{name}/wall_s.txt")
+            wall = w.read_text().strip() if w.exists() else ""
+        else:
+            saved = json.loads((Path(__file__).parent / "rows_val5_part2.json").read_text())
+            if name not in saved:
+                continue
+            d = saved[name]
+            wall = str(d.get("train_s", ""))
         m, cs = d["mean"], d["clips"]
-        w = Path(f"outputs/train/{name}/wall_s.txt")
-        wall = w.read_text().strip() if w.exists() else ""
     per = " | ".join(f"{c['attenuation_db']:.1f}" for c in cs)
     print(f"| {name} | **{m['attenuation_db']:.2f}** | {m['jitter_deg_s']:.2f} | {m['deviation_deg']:.2f} | {per} | {wall} | {change.strip()} |")

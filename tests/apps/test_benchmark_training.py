@@ -6,15 +6,12 @@ import pytest
 from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
 
-from _shared import tiny_prepared_dataset
+from _shared import tiny_one_second_dataset
 
 
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
-    root = tmp_path_factory.mktemp("bt") / "ds"
-    return tiny_prepared_dataset(
-        root, ["splits.train=1", "splits.val=1", "splits.test=0", "synth.video.duration_s=1.0"]
-    )
+    return tiny_one_second_dataset(tmp_path_factory, "bt")
 
 
 def test_benchmark_training_times_every_active_term(tiny, capsys):

@@ -10,7 +10,7 @@ import torch
 from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
 
-from _shared import tiny_prepared_dataset, tiny_train_cfg
+from _shared import tiny_one_second_dataset, tiny_train_cfg
 from fwstab.geometry.quaternion import quat_angle_between, quat_exp, quat_mul
 from fwstab.models.heads import LstmHead
 from fwstab.training.checkpoint import build_network
@@ -120,10 +120,7 @@ def test_prior_path_matches_the_classical_smoothers():
 # ------------------------------------------------------------------------- windows and inference, tiny data
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
-    root = tmp_path_factory.mktemp("opts") / "ds"
-    return tiny_prepared_dataset(
-        root, ["splits.train=1", "splits.val=1", "splits.test=0", "synth.video.duration_s=1.0"]
-    )
+    return tiny_one_second_dataset(tmp_path_factory, "opts")
 
 
 def _clip_windows(root, prior):
@@ -195,15 +192,23 @@ def test_model_method_with_the_network_zeroed_is_the_prior(tiny, tmp_path):
     assert qangle_between(v, cw.q_prior).max() < 1e-5
 
 
-def test_gt_jitter_loss_is_zero_on_the_target_and_off_by_default():
+def _gt_case(weights):
+    """A module with these loss weights and a batch whose target is a random path (B = 2, T = 8)."""
     from fwstab.training.module import LossConfig, StabModule
 
     net, _ = _net()
-    module = StabModule(net, None, None, LossConfig(weights={"smoothness": 1.0, "gt_jitter": 2.0}))
+    module = StabModule(net, None, None, LossConfig(weights=weights))
     B, T = 2, 8
     target = quat_exp(0.05 * torch.randn(B, T + 1, 3))
     batch = {"q_target": target, "has_gt": torch.ones(B), "fps": torch.full((B,), 60.0)}
     batch |= {"q_rows": target[:, :, None], "r": target}
+    return module, batch, target, (B, T)
+
+
+def test_gt_jitter_loss_is_zero_on_the_target_and_off_by_default():
+    from fwstab.training.module import LossConfig
+
+    module, batch, target, (B, T) = _gt_case({"smoothness": 1.0, "gt_jitter": 2.0})
     assert float(module.compute_losses(batch, target[:, :T], ("gt_jitter",))["gt_jitter"]) < 1e-8
     shaky = quat_exp(0.05 * torch.randn(B, T, 3))
     assert float(module.compute_losses(batch, shaky, ("gt_jitter",))["gt_jitter"]) > 0.1
@@ -250,14 +255,7 @@ def test_windows_carry_the_bank_relative_to_the_reference(tiny):
 
 def test_gt_deviation_loss_is_the_mean_squared_angle_to_the_target():
     """The rate term alone is blind to a constant offset; the deviation term sees it (angle^2 in rad^2)."""
-    from fwstab.training.module import LossConfig, StabModule
-
-    net, _ = _net()
-    module = StabModule(net, None, None, LossConfig(weights={"gt_jitter": 1.0, "gt_deviation": 1.0}))
-    B, T = 2, 8
-    target = quat_exp(0.05 * torch.randn(B, T + 1, 3))
-    batch = {"q_target": target, "has_gt": torch.ones(B), "fps": torch.full((B,), 60.0)}
-    batch |= {"q_rows": target[:, :, None], "r": target}
+    module, batch, target, (B, T) = _gt_case({"gt_jitter": 1.0, "gt_deviation": 1.0})
     offset = torch.tensor([0.0, 0.0, 0.02])  # 0.02 rad about z, the same at every frame
     shifted = quat_mul(target[:, :T], quat_exp(offset).expand(B, T, 4))
     terms = module.compute_losses(batch, shifted, ("gt_jitter", "gt_deviation"))

@@ -9,7 +9,7 @@ import pytest
 import torch
 from omegaconf import OmegaConf
 
-from _shared import tiny_prepared_dataset, tiny_train_cfg
+from _shared import tiny_one_second_dataset, tiny_train_cfg
 from fwstab.errors import InputError
 
 
@@ -18,9 +18,7 @@ def trained(tmp_path_factory):
     from fwstab.train import train
 
     base = tmp_path_factory.mktemp("export")
-    root, pcfg = tiny_prepared_dataset(
-        base / "ds", ["splits.train=1", "splits.val=1", "splits.test=0", "synth.video.duration_s=1.0"]
-    )
+    root, pcfg = tiny_one_second_dataset(tmp_path_factory, "export-ds")
     out = base / "run"
     cfg = tiny_train_cfg(
         root,
