@@ -44,7 +44,9 @@ checkpoints: {}                # model name -> checkpoint; a model without one i
                                # <work_dir>/models/<name>, or reused from there
 use_shipped: true              # model full without a checkpoint = the shipped weights (src/fwstab/weights)
 train_models: true
-train_overrides: [steps_scale=0.3, final_eval=false, test_after_fit=false]   # fwstab.train overrides
+# fwstab.train overrides for the models trained here: the shipped weights' recipe (make train-full)
+train_overrides: [default_data.out=data/synth-train32, default_data.name=synth-train32,
+  "default_data.splits={train: 32, val: 2, test: 0}", steps_scale=0.3, final_eval=false, test_after_fit=false]
 stabilize_overrides: []        # for every run, e.g. [warp/zoom=fixed]
 features:                      # metric features (as conf/evaluate.yaml)
   eval_width: 320
