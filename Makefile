@@ -17,7 +17,8 @@ $(STAMP): pyproject.toml setup.py src/fwstab/warp/_kernel.c
 	rm -f $(VENV)/.installed-* && touch $@
 
 ## The main job on the embedded default: train the fusion network (synthesizing and preparing the default
-## dataset first when data/synth-train does not exist).
+## dataset first when data/synth-train does not exist); it ends with the model before / after training beside
+## gyroflow_default and plain3d on the val and test clips.
 run: venv
 	$(BIN)/python -m fwstab.train
 

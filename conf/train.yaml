@@ -31,7 +31,8 @@ default_data:
   workers: 1
 ablation: full              # a name for the run (set by +ablation=...), shown in TensorBoard's hparams
 seed: 0
-steps_scale: 1.0            # every stage's iterations x this (e.g. 0.1 for a quick run; the schedule's shape is kept)
+steps_scale: 0.3            # every stage's iterations x this: 0.3 = 60 + 90 + 150 iterations, the paper's 3-stage shape;
+                            # 1.0 = the paper's 1000 (it scored lower on validation: reports/diagnosis-12, rows x09, x16)
 ckpt_path: null             # resume from this checkpoint (e.g. <run>/checkpoints/last.ckpt)
 checkpoints:
   keep: 3                   # per-epoch checkpoints kept (the newest; null = all, 0 = none); last.ckpt is always

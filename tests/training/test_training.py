@@ -78,7 +78,8 @@ def test_steps_scale_shrinks_every_stage():
 
     s = schedule_from(_compose(["steps_scale=0.05"]))
     assert [st.steps for st in s.stages] == [10, 15, 25] and s.total_steps == 50
-    assert schedule_from(_compose([])).total_steps == 1000
+    assert schedule_from(_compose([])).total_steps == 300  # the default: the paper's shape at 0.3
+    assert schedule_from(_compose(["steps_scale=1.0"])).total_steps == 1000
     assert [st.steps for st in schedule_from(_compose(["steps_scale=0.001"])).stages] == [1, 1, 1]
     with pytest.raises(InputError, match="steps_scale"):
         schedule_from(_compose(["steps_scale=0"]))
