@@ -76,6 +76,7 @@ def tiny_train_cfg(root: Path, pcfg: Any, out: Path, overrides: list[str] | tupl
                 "test_after_fit=false",
                 "final_eval=false",
                 "clip_scores=false",
+                "steps_scale=1.0",  # the tests give their stages' steps exactly
                 "model.dim=32",
                 *overrides,
             ],
