@@ -3,7 +3,8 @@
 #   <report_dir>/README.md (the paper's Table 2 shape + ground truth + fps, per category), figures, TensorBoard.
 # Parallel clips over a Hydra launcher, then one plain run (everything cached) writes the report:
 #   python -m fwstab.benchmark -m hydra/launcher=joblib num_shards=2 shard=0,1 && python -m fwstab.benchmark
-# Your own model: checkpoints.full=outputs/train/<run>/checkpoints/last.ckpt; fewer: models=[full] methods=[none]
+# Your own model: checkpoints.full=outputs/train/<run>/checkpoints/last.ckpt (else full = the shipped weights);
+# fewer: models=[full] methods=[none]
 defaults:
   - hydra: default
   - synth/camera: walksnail

@@ -16,9 +16,11 @@ Steps:
 1. **clips**: ``clips=[...]``, else the ``split`` of ``data``, else the embedded default (``default_data``:
    synthesized once, one clip per category), prepared once (flow, foreground, IMU sync: the sync result is
    then shared by every IMU method on that clip);
-2. **models**: ``models`` lists names (``full`` or a ``conf/ablation`` name); ``checkpoints`` maps a name to
-   its checkpoint; one without is trained now (``train_models``) with ``train_overrides`` into
-   ``<work_dir>/models/<name>`` -- or reused from there on a later run;
+2. **models**: ``models`` lists names (``full``, a ``conf/variant`` name such as ``online``, or a
+   ``conf/ablation`` name); ``checkpoints`` maps a name to its checkpoint; ``full`` without one is the
+   shipped weights (``use_shipped``); any other without one is trained now (``train_models``) with
+   ``train_overrides`` (the shipped weights' recipe) into ``<work_dir>/models/<name>`` -- or reused from
+   there on a later run;
 3. **runs**: each (clip, method) is stabilized with the shared warp and zoom (``fwstab.stabilize``) and
    scored (:func:`fwstab.metrics.evaluate.evaluate_videos`: stability / distortion / crop, ground truth on
    synthetic clips); the input's features are computed once per clip and reused by every method. A result
