@@ -13,6 +13,8 @@ resolution; ``step > 1`` evaluates every ``step``-th pixel (a coarse grid, ``(2,
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import torch
 
@@ -37,6 +39,14 @@ def _row_matrices(q_rows: Tensor, y: Tensor) -> Tensor:
     return quat_to_matrix(q)
 
 
+@functools.lru_cache(maxsize=8)
+def _grid_rays(camera: CameraModel, step: int) -> tuple[Tensor, Tensor]:
+    """The pixel grid ``(Hs, Ws, 2)`` and its unprojected rays (float64), once per (camera, step): the
+    fisheye unprojection is iterative and was most of a call's cost. Callers must not modify them."""
+    grid = camera.pixel_grid(step, torch.float64)
+    return grid, camera.unproject(grid)
+
+
 def rotational_flow(
     camera: CameraModel,
     q_rows_a: np.ndarray | Tensor,
@@ -51,8 +61,7 @@ def rotational_flow(
     H = camera.height
     scale_a = (qa.shape[0] - 1) / max(H - 1, 1)
     scale_b = (qb.shape[0] - 1) / max(H - 1, 1)
-    grid = camera.pixel_grid(step, torch.float64)  # (Hs, Ws, 2)
-    rays = camera.unproject(grid)
+    grid, rays = _grid_rays(camera, int(step))  # (Hs, Ws, 2), (Hs, Ws, 3)
     Ra = _row_matrices(qa, grid[..., 1] * scale_a)
     d = (Ra @ rays.unsqueeze(-1)).squeeze(-1)
     y = torch.full_like(grid[..., 1], (H - 1) / 2.0)
