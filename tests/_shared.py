@@ -56,15 +56,18 @@ def tiny_one_second_dataset(tmp_path_factory: Any, name: str) -> tuple[Path, Any
     )
 
 
-def tiny_train_cfg(root: Path, pcfg: Any, out: Path, overrides: list[str] | tuple[str, ...] = ()) -> Any:
-    """A ``train`` config for a :func:`tiny_prepared_dataset`: 12-frame windows, batch 2, a 32-wide network, no
-    progress bar, no test or final evaluation (``overrides`` last), writing to ``out``."""
+def tiny_train_cfg(
+    root: Path, pcfg: Any, out: Path, overrides: list[str] | tuple[str, ...] = (), config: str = "train"
+) -> Any:
+    """A ``train`` config (or one that composes it, e.g. ``benchmark_training``) for a
+    :func:`tiny_prepared_dataset`: 12-frame windows, batch 2, a 32-wide network, no progress bar, no test or
+    final evaluation (``overrides`` last), writing to ``out``."""
     from hydra import compose, initialize_config_module
     from omegaconf import OmegaConf
 
     with initialize_config_module("fwstab.conf", version_base="1.3"):
         cfg = compose(
-            "train",
+            config,
             overrides=[
                 f"data={root}",
                 "window.length=12",

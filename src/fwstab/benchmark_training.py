@@ -21,34 +21,24 @@ import time
 from typing import Any
 
 import torch
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
-from fwstab.config import to_dataclass
-from fwstab.train import ensure_dataset, schedule_from
-from fwstab.training.checkpoint import build_network
-from fwstab.training.datamodule import LoaderConfig, WindowDataModule
-from fwstab.training.module import GT_LOSSES, LossConfig, StabModule
-from fwstab.training.windows import WindowConfig
+from fwstab.train import build_module, schedule_from
 from fwstab.utils.app import hydra_app
 
 
-def _batches(dm: WindowDataModule):
+def _batches(dm):
     while True:
         yield from dm.train_dataloader()
 
 
 def benchmark_training(cfg: DictConfig) -> dict[str, Any]:
     torch.manual_seed(int(cfg.seed))
-    root, cache = ensure_dataset(cfg)
-    dm = WindowDataModule(
-        root, cache, to_dataclass(WindowConfig, cfg.window, "window"), to_dataclass(LoaderConfig, cfg.loader, "loader")
-    )
+    _, dm, module = build_module(cfg)
     stage = schedule_from(cfg).stages[int(cfg.bench.stage)]
-    net = build_network(OmegaConf.to_container(cfg.model, resolve=True))
-    module = StabModule(net, dm.flow_camera, dm.frame_camera, to_dataclass(LossConfig, cfg.losses, "losses"))
     w = module.loss_cfg.weights
-    names = tuple(n for n in stage.losses if w.get(n, 1.0) != 0) + tuple(n for n in GT_LOSSES if w.get(n, 0.0) > 0)
-    opt = torch.optim.Adam(net.parameters(), lr=stage.lr)
+    names = module.training_terms(stage.losses)
+    opt = torch.optim.Adam(module.net.parameters(), lr=stage.lr)
     it = _batches(dm)
     n_steps, warm = int(cfg.bench.steps), int(cfg.bench.warmup)
 
@@ -56,7 +46,7 @@ def benchmark_training(cfg: DictConfig) -> dict[str, Any]:
         opt.zero_grad(set_to_none=True)
         v = module(batch)
         terms = module.compute_losses(batch, v, names)
-        sum(w.get(k, 1.0) * t for k, t in terms.items()).backward()
+        module.weighted_total(terms).backward()
         opt.step()
 
     for _ in range(warm):

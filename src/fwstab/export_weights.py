@@ -12,16 +12,11 @@ from omegaconf import DictConfig, OmegaConf
 
 from fwstab.io.atomic import atomic_file
 from fwstab.training.checkpoint import export_weights as _export
-from fwstab.training.checkpoint import read_checkpoint
 from fwstab.utils.app import hydra_app
 
 
 def export_weights(cfg: DictConfig) -> Path:
-    prov = dict(OmegaConf.to_container(cfg.provenance, resolve=True) or {})
-    run = read_checkpoint(cfg.ckpt)["hyper_parameters"]
-    # what the run was (the full resolved config stays inside the weights file)
-    prov["run"] = {k: run.get(k) for k in ("data", "default_data", "seed", "steps_scale", "ablation") if k in run}
-    out = _export(cfg.ckpt, cfg.out, prov)
+    out, prov = _export(cfg.ckpt, cfg.out, OmegaConf.to_container(cfg.provenance, resolve=True) or {})
     side = out.with_suffix(".yaml")
     with atomic_file(side) as tmp:
         tmp.write_text(OmegaConf.to_yaml(OmegaConf.create({"file": out.name, "source": str(cfg.ckpt), **prov})))

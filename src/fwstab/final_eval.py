@@ -80,7 +80,7 @@ def path_scores(checkpoint: Path, root: Path, clip_ids: list[str]) -> dict[str, 
             "gyroflow_default": prior_path("gyroflow", t, q_real),
             "plain3d": prior_path("plain3d", t, q_real),
             "model (untrained: network zeroed)": q_real if method.net.prior == "none" else cw.q_prior,
-            "model": qmul(q_real, method.corrections(clip)),
+            "model": qmul(q_real, method.corrections(clip, windows=cw)),
         }
         for name, qv in paths.items():
             g = ground_truth_metrics(clip, {"t": t, "q_virtual": qv, "q_real": q_real})

@@ -71,18 +71,25 @@ def run_dir(cfg: DictConfig) -> Path:
     return Path(HydraConfig.get().runtime.output_dir)
 
 
-def train(cfg: DictConfig) -> dict[str, Any]:
-    """Train as configured; returns the final validation (and test) metrics."""
-    L.seed_everything(int(cfg.seed), workers=True, verbose=False)
+def build_module(cfg: DictConfig) -> tuple[Path, WindowDataModule, StabModule]:
+    """The dataset root (synthesized / prepared as needed), its windows and the module (network + losses,
+    the resolved config as hyperparameters) that ``cfg`` describes."""
     root, cache = ensure_dataset(cfg)
-    out = run_dir(cfg)
     window = to_dataclass(WindowConfig, cfg.window, "window")
     loader = to_dataclass(LoaderConfig, cfg.loader, "loader")
     dm = WindowDataModule(root, cache, window, loader)
-    schedule = schedule_from(cfg)
     resolved = OmegaConf.to_container(cfg, resolve=True)
     net = build_network(resolved["model"])
     module = StabModule(net, dm.flow_camera, dm.frame_camera, to_dataclass(LossConfig, cfg.losses, "losses"), resolved)
+    return root, dm, module
+
+
+def train(cfg: DictConfig) -> dict[str, Any]:
+    """Train as configured; returns the final validation (and test) metrics."""
+    L.seed_everything(int(cfg.seed), workers=True, verbose=False)
+    root, dm, module = build_module(cfg)
+    out = run_dir(cfg)
+    schedule = schedule_from(cfg)
     from lightning.pytorch.loggers import TensorBoardLogger
 
     logger = TensorBoardLogger(save_dir=str(out), name="tb", version="", default_hp_metric=False)

@@ -49,7 +49,6 @@ def test_lookahead_attenuates_the_shake_more_than_the_forward_pass_with_less_lag
 
     f0, f3 = FixedLag(0.1, 0).smooth(t, q), FixedLag(0.1, 3).smooth(t, q)
     assert shake(f3) < shake(f0)
-    assert FixedLag(0.0, 3).smooth(t, q) is not None
     assert qangle_between(FixedLag(0.0, 3).smooth(t, q), q).max() < 1e-12
     with pytest.raises(ValueError, match="lookahead"):
         FixedLag(0.1, -1)

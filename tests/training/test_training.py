@@ -304,17 +304,28 @@ def test_checkpoint_retention_keeps_the_newest_and_last_is_current(tmp_path, kee
 
 
 def test_tiny_run_of_the_default_model_lowers_the_ground_truth_jitter(tiny_data, tmp_path):
-    """The default (offline) model starts at its plain3d prior; the supervised term it trains on falls."""
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+    """The default (offline) model starts at its plain3d prior; over every training window, the supervised
+    term it trains on is lower after a short run than at that start."""
+    import torch.utils.data as tud
 
-    from fwstab.train import train
+    from fwstab.train import build_module, train
+    from fwstab.training.checkpoint import load_network
 
     root, pcfg = tiny_data
-    stages = "training.stages=[{name: s, steps: 60, lr: 1.0e-2, losses: [smoothness]}]"
-    metrics = train(tiny_train_cfg(root, pcfg, tmp_path, [stages]))
-    ea = EventAccumulator(str(tmp_path / "tb"))
-    ea.Reload()
-    gt = [e.value for e in ea.Scalars("train/gt_jitter")]
-    first, last = sum(gt[:10]) / 10, sum(gt[-10:]) / 10
-    assert last < 0.9 * first, (first, last)
+    stages = "training.stages=[{name: s, steps: 60, lr: 3.0e-3, losses: [smoothness]}]"
+    # 12-frame windows: output smoothing of 1 frame (the default 6 would average most of such a window)
+    cfg = tiny_train_cfg(root, pcfg, tmp_path, [stages, "model.head.smooth_sigma=1.0"])
+    metrics = train(cfg)
+    _, dm, module = build_module(cfg)  # zero-initialised head: the prior
+
+    def mean_gt_jitter() -> float:
+        loader = tud.DataLoader(dm.dataset("train"), batch_size=4, shuffle=False)
+        with torch.no_grad():
+            vals = [float(module.compute_losses(b, module(b), ("gt_jitter",))["gt_jitter"]) for b in loader]
+        return sum(vals) / len(vals)
+
+    start = mean_gt_jitter()
+    module.net.load_state_dict(load_network(tmp_path / "checkpoints" / "last.ckpt")[0].state_dict())
+    trained = mean_gt_jitter()
+    assert trained < 0.9 * start, (start, trained)
     assert metrics["val_untrained"]["val/attenuation_db"] > 10.0  # the prior alone already stabilizes

@@ -81,9 +81,10 @@ class ModelMethod(Method):
         return ClipWindows(clip, prep, replace(wcfg, length=min(wcfg.length, clip.n_frames - 1)))
 
     @torch.no_grad()
-    def corrections(self, clip: Clip, progress=None) -> np.ndarray:
-        """``Δ (N, 4)`` per frame of ``clip`` (float64)."""
-        cw = self.clip_windows(clip, progress)
+    def corrections(self, clip: Clip, progress=None, windows: ClipWindows | None = None) -> np.ndarray:
+        """``Δ (N, 4)`` per frame of ``clip`` (float64); ``windows``: its :meth:`clip_windows`, when the caller
+        already has them."""
+        cw = windows if windows is not None else self.clip_windows(clip, progress)
         n, T = clip.n_frames, cw.cfg.length
         starts = list(range(0, n - T, max(1, T // 2)))
         if starts[-1] != n - 1 - T:

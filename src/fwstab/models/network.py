@@ -57,15 +57,13 @@ class StabNet(nn.Module):
         self.head = head
 
     def path_features(
-        self, r: torch.Tensor, prior: torch.Tensor | None, bank: torch.Tensor | None = None
+        self, r: torch.Tensor, prior: torch.Tensor | None, offsets: torch.Tensor | None = None
     ) -> torch.Tensor:
-        """``(B, T, 6 + 3K)``: ``log r_t``, ``log(r_t^-1 ⊗ p_t)`` and, with a bank, the K offsets
-        ``log(p_t^-1 ⊗ b_kt)`` (rad), times ``path_scale``."""
+        """``(B, T, 6 + 3K)``: ``log r_t``, ``log(r_t^-1 ⊗ p_t)`` and, with a bank, its K offsets ``(B, T, K, 3)``
+        (:meth:`bank_offsets`) (rad), times ``path_scale``."""
         a = quat_log(r)
         b = torch.zeros_like(a) if prior is None or self.prior == "none" else quat_log(quat_mul(quat_conj(r), prior))
-        parts = [a, b]
-        if self.bank:
-            parts.append(self.bank_offsets(prior, bank).flatten(-2))
+        parts = [a, b] if offsets is None else [a, b, offsets.flatten(-2)]
         return torch.cat(parts, dim=-1) * self.path_scale
 
     def bank_offsets(self, prior: torch.Tensor | None, bank: torch.Tensor | None) -> torch.Tensor:
@@ -85,15 +83,16 @@ class StabNet(nn.Module):
         """Corrections ``Δ (B, T, 4)`` relative to :meth:`base` from flow ``(B, T, 2, h, w)`` and IMU
         ``(B, T, K, 6)``; with ``real_path`` also the window's real path ``r (B, T, 4)`` and ``prior (B, T, 4)``
         (both relative to the window's reference); with a bank, ``bank (B, T, K, 4)`` (same reference)."""
+        offsets = self.bank_offsets(prior, bank) if self.bank else None
         x = self.fusion(self.flow_encoder(flow), self.imu_encoder(imu))
         if self.real_path:
             if r is None:
                 raise ValueError("this network takes the real path as an input (real_path=True): pass r")
-            x = torch.cat([x, self.path_features(r, prior, bank).to(x.dtype)], dim=-1)
+            x = torch.cat([x, self.path_features(r, prior, offsets).to(x.dtype)], dim=-1)
         y = self.head(x)
-        if not self.bank:
+        if offsets is None:
             return y
-        mix = (y[..., 4:, None] * self.bank_offsets(prior, bank).to(y.dtype)).sum(-2)
+        mix = (y[..., 4:, None] * offsets.to(y.dtype)).sum(-2)
         return quat_mul(quat_exp(mix), y[..., :4])
 
     def base(self, r: torch.Tensor, prior: torch.Tensor | None) -> torch.Tensor:

@@ -52,7 +52,10 @@ def read_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
 
 def load_network(path: str | os.PathLike[str]) -> tuple[StabNet, dict[str, Any]]:
     """The trained network (eval mode) and the run config stored in the checkpoint."""
-    ckpt = read_checkpoint(path)
+    return _network_from(read_checkpoint(path), path)
+
+
+def _network_from(ckpt: dict[str, Any], path: str | os.PathLike[str]) -> tuple[StabNet, dict[str, Any]]:
     cfg = ckpt["hyper_parameters"]
     net = build_network(cfg["model"])
     state = {k[len("net.") :]: v for k, v in ckpt["state_dict"].items() if k.startswith("net.")}
@@ -65,21 +68,25 @@ def load_network(path: str | os.PathLike[str]) -> tuple[StabNet, dict[str, Any]]
 
 def export_weights(
     src: str | os.PathLike[str], dst: str | os.PathLike[str], provenance: dict[str, Any] | None = None
-) -> Path:
+) -> tuple[Path, dict[str, Any]]:
     """Write the network of the training checkpoint ``src`` as a weights-only file ``dst`` (atomically):
     ``{"state_dict": net.*, "hyper_parameters": run config, "provenance": ...}``, no optimizer or trainer
-    state, readable by :func:`load_network` (and ``torch.load(weights_only=True)``)."""
+    state, readable by :func:`load_network` (and ``torch.load(weights_only=True)``). ``provenance`` gets
+    ``run``: the run's data, default_data, seed, steps_scale and ablation from its config."""
     from fwstab.io.atomic import atomic_file
 
     ckpt = read_checkpoint(src)
-    load_network(src)  # refuses a checkpoint whose weights do not fit its architecture
+    _network_from(ckpt, src)  # refuses a checkpoint whose weights do not fit its architecture
+    run = ckpt["hyper_parameters"]
+    prov = dict(provenance or {})
+    prov["run"] = {k: run[k] for k in ("data", "default_data", "seed", "steps_scale", "ablation") if k in run}
     slim = {
         "state_dict": {k: v.detach().clone() for k, v in ckpt["state_dict"].items() if k.startswith("net.")},
-        "hyper_parameters": ckpt["hyper_parameters"],
-        "provenance": dict(provenance or {}),
+        "hyper_parameters": run,
+        "provenance": prov,
     }
     dst = Path(dst)
     dst.parent.mkdir(parents=True, exist_ok=True)
     with atomic_file(dst) as tmp:
         torch.save(slim, tmp)
-    return dst
+    return dst, prov

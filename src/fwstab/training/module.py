@@ -125,17 +125,17 @@ class StabModule(L.LightningModule):
                 fg_mask=batch["fg_mask"][:, ts].flatten(0, 1)[:, None],
                 fb_weight=c.fb_weight,
             )
-        if "gt_jitter" in names and "q_target" in batch:
+        gt_terms = [n for n in GT_LOSSES if n in names]
+        if gt_terms and "q_target" in batch:
             gt = batch["has_gt"] > 0
-            e = quat_log(quat_mul(quat_conj(batch["q_target"][:, :T]), v))
-            rate = (e[:, 1:] - e[:, :-1]) * batch["fps"].reshape(-1, 1, 1).to(e.dtype)
-            per = rate.pow(2).sum(-1).mean(-1)
-            out["gt_jitter"] = (per * gt).sum() / gt.sum().clamp_min(1)
-        if "gt_deviation" in names and "q_target" in batch:
-            gt = batch["has_gt"] > 0
-            e = quat_log(quat_mul(quat_conj(batch["q_target"][:, :T]), v))
-            per = e.pow(2).sum(-1).mean(-1)
-            out["gt_deviation"] = (per * gt).sum() / gt.sum().clamp_min(1)
+            e = quat_log(quat_mul(quat_conj(batch["q_target"][:, :T]), v))  # deviation from the target (rad)
+            if "gt_jitter" in gt_terms:
+                rate = (e[:, 1:] - e[:, :-1]) * batch["fps"].reshape(-1, 1, 1).to(e.dtype)
+                per = rate.pow(2).sum(-1).mean(-1)
+                out["gt_jitter"] = (per * gt).sum() / gt.sum().clamp_min(1)
+            if "gt_deviation" in gt_terms:
+                per = e.pow(2).sum(-1).mean(-1)
+                out["gt_deviation"] = (per * gt).sum() / gt.sum().clamp_min(1)
         if "reconstruction" in names:
             K = output_K(self.frame_camera, c.zoom, dtype=v.dtype)
             k = max(1, c.reconstruction_stride)
@@ -150,18 +150,21 @@ class StabModule(L.LightningModule):
             )
         return out
 
-    def _total(self, terms: dict[str, torch.Tensor]) -> torch.Tensor:
+    def weighted_total(self, terms: dict[str, torch.Tensor]) -> torch.Tensor:
         w = self.loss_cfg.weights
         return sum(w.get(k, 1.0) * t for k, t in terms.items())
+
+    def training_terms(self, active: tuple[str, ...]) -> tuple[str, ...]:
+        """The terms a training step computes: the stage's ``active`` ones less those weighted 0 (not computed
+        at all), plus every supervised term with a positive weight (on in every stage)."""
+        w = self.loss_cfg.weights
+        return (*(n for n in active if w.get(n, 1.0) != 0), *(n for n in GT_LOSSES if w.get(n, 0.0) > 0))
 
     # ----------------------------------------------------------------------------------------- training
     def training_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
         v = self(batch)
-        w = self.loss_cfg.weights
-        names = tuple(n for n in self.active_losses if w.get(n, 1.0) != 0)  # a zero-weight term is not computed
-        names = (*names, *(n for n in GT_LOSSES if w.get(n, 0.0) > 0))
-        terms = self.compute_losses(batch, v, names)
-        loss = self._total(terms) if terms else v.sum() * 0.0
+        terms = self.compute_losses(batch, v, self.training_terms(self.active_losses))
+        loss = self.weighted_total(terms) if terms else v.sum() * 0.0
         self.log("loss", loss, on_step=True, on_epoch=False, prog_bar=True, logger=False, batch_size=v.shape[0])
         scalars = {f"train/{k}": t for k, t in terms.items()} | {"train/loss": loss}
         scalars["lr"] = torch.tensor(self.trainer.optimizers[0].param_groups[0]["lr"])
@@ -193,7 +196,7 @@ class StabModule(L.LightningModule):
         bs = v.shape[0]
         for k, t in terms.items():
             self.log(f"{prefix}/{k}", t, on_step=False, on_epoch=True, batch_size=bs)
-        self.log(f"{prefix}/loss", self._total(terms), on_step=False, on_epoch=True, batch_size=bs)
+        self.log(f"{prefix}/loss", self.weighted_total(terms), on_step=False, on_epoch=True, batch_size=bs)
         gt = batch["has_gt"] > 0
         if gt.any():
             # the intended path in the gyro world (``q_target``: what a perfect stabilizer would render), as the
