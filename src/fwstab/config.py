@@ -55,3 +55,81 @@ def _scalar(hint: Any, v: Any, where: str) -> Any:
             raise InputError(None, f"{where} must be a number, got {v!r}")
         return float(v)
     return v
+
+
+_PLAIN = (type(None), bool, int, float, str)
+
+
+def _plain_value(v: Any, where: str, path: Any) -> Any:
+    """``v`` when it is plain data (None, bool, number, string, lists / mappings of those), else an error."""
+    if isinstance(v, str):
+        if "${" in v:
+            raise InputError(path, f"{where}: interpolations are not allowed in stored configs ({v[:60]!r})")
+        return v
+    if isinstance(v, _PLAIN):
+        return v
+    if isinstance(v, (list, tuple)):
+        return [_plain_value(x, f"{where}[{i}]", path) for i, x in enumerate(v)]
+    if isinstance(v, dict):
+        if any(str(k).startswith("_") and str(k).endswith("_") for k in v):
+            raise InputError(path, f"{where}: a nested component or Hydra key is not allowed ({sorted(map(str, v))})")
+        return {str(k): _plain_value(x, f"{where}.{k}", path) for k, x in v.items()}
+    raise InputError(path, f"{where}: {type(v).__name__} values are not allowed in a stored config")
+
+
+def build_component(
+    node: Any, packages: tuple[str, ...], where: str, path: Any = None, base: type | None = None, partial: bool = False
+) -> Any:
+    """Build one component from a config node that came from a file (a checkpoint): data, never a program.
+
+    Unlike Hydra's ``instantiate``, nothing named by the node is called unless all of this holds (else an
+    :class:`InputError` naming ``path`` and ``where``, before anything is imported or called):
+    ``_target_`` is ``<module>.<Class>`` with the module inside one of ``packages`` (e.g. ``fwstab.models``)
+    and the class defined in that module (not a name it imported), a subclass of ``base`` when given; no
+    other ``_..._`` key (``_args_``, ``_recursive_``, ``_convert_``; ``_partial_: true`` exactly where
+    ``partial`` says the schema has a partial, which then returns a ``functools.partial`` of the class); every
+    argument is plain data (no nested ``_target_``, no interpolation) and a parameter of the class's
+    ``__init__``."""
+    import importlib
+    import inspect
+    import re
+
+    if isinstance(node, DictConfig):  # a live config (the user's own): its interpolations are resolved first
+        node = OmegaConf.to_container(node, resolve=True)
+    if not isinstance(node, dict) or not isinstance(node.get("_target_"), str):
+        raise InputError(path, f"{where}: a component must be a mapping with a _target_")
+    target = node["_target_"]
+    mod_name, _, cls_name = target.rpartition(".")
+    ok_pkg = any(mod_name == p or mod_name.startswith(p + ".") for p in packages)
+    names_ok = re.fullmatch(r"[a-z_][a-z0-9_.]*", mod_name) and re.fullmatch(r"[A-Z][A-Za-z0-9]*", cls_name)
+    if not (ok_pkg and names_ok):
+        raise InputError(
+            path, f"{where}: _target_ {target!r} is not one of fwstab's components ({', '.join(packages)})"
+        )
+    special = {"_target_", "_partial_"} if partial else {"_target_"}
+    extra = [k for k in node if k not in special and str(k).startswith("_")]
+    if extra:
+        raise InputError(path, f"{where}: key(s) {sorted(map(str, extra))} are not allowed in a stored config")
+    if partial and node.get("_partial_") is not True:
+        raise InputError(path, f"{where}: this component is stored as a partial (_partial_: true)")
+    kwargs = {str(k): _plain_value(v, f"{where}.{k}", path) for k, v in node.items() if k not in special}
+    try:
+        module = importlib.import_module(mod_name)
+    except ImportError:
+        raise InputError(path, f"{where}: _target_ {target!r}: no such module") from None
+    cls = getattr(module, cls_name, None)
+    if not inspect.isclass(cls) or cls.__module__ != mod_name or (base is not None and not issubclass(cls, base)):
+        raise InputError(path, f"{where}: _target_ {target!r} is not one of fwstab's components")
+    params = inspect.signature(cls.__init__).parameters
+    if not any(p.kind is p.VAR_KEYWORD for p in params.values()):
+        unknown = sorted(set(kwargs) - set(params) - {"self"})
+        if unknown:
+            raise InputError(path, f"{where}: unknown argument(s) {unknown} for {target}")
+    try:
+        if partial:
+            import functools
+
+            return functools.partial(cls, **kwargs)
+        return cls(**kwargs)
+    except (TypeError, ValueError) as err:
+        raise InputError(path, f"{where}: {target}: {err}") from None

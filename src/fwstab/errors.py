@@ -2,7 +2,8 @@
 
 Every stage raises :class:`InputError` for bad input it can name (a file, a frame, a config key). The Hydra
 entry points wrap their body in :func:`cli_errors`, which prints ``error: <file>: <problem>`` on one line to
-stderr and exits with status 2, instead of a traceback.
+stderr and exits with status 2, instead of a traceback; so does an ``OSError`` that names a file (a folder
+that cannot be written, a full disk).
 """
 
 from __future__ import annotations
@@ -33,4 +34,9 @@ def cli_errors() -> Iterator[None]:
         yield
     except FwstabError as err:
         print(f"error: {err}", file=sys.stderr)
+        raise SystemExit(2) from None
+    except OSError as err:  # a path the user gave that cannot be read or written (permissions, disk full, ...)
+        if err.filename is None:
+            raise
+        print(f"error: {err.filename}: {err.strerror or err}", file=sys.stderr)
         raise SystemExit(2) from None

@@ -27,6 +27,7 @@ from omegaconf import DictConfig, OmegaConf
 from fwstab.config import to_dataclass
 from fwstab.errors import InputError
 from fwstab.io.atomic import write_text_atomic
+from fwstab.io.safety import check_not_inputs, inputs_in_folder
 from fwstab.metrics.evaluate import evaluate_videos
 from fwstab.metrics.features import FeatureConfig
 from fwstab.utils.app import hydra_app
@@ -49,9 +50,14 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
             raise InputError(None, f"{key}=<path> is required")
     fcfg = to_dataclass(FeatureConfig, cfg.features, "features")
     output = Path(str(cfg.output))
+    out_json = json_path(cfg.json, output)
+    inputs = [output, *(Path(str(p)) for p in (cfg.path,) if p)]
+    for p in (cfg.input, cfg.gt):
+        if p:
+            inputs += inputs_in_folder(p) if Path(str(p)).is_dir() else [Path(str(p))]
+    check_not_inputs([out_json], inputs)  # before the slow part
     with progress_bar(f"evaluating {output.name}", None) as advance:
         res = evaluate_videos(str(cfg.input), output, fcfg, cfg.gt, cfg.path, advance)
-    out_json = json_path(cfg.json, output)
     if out_json is not None:
         write_text_atomic(out_json, json.dumps(res, indent=2) + "\n")
         res["json"] = str(out_json)

@@ -62,14 +62,14 @@ def prepare(cfg: DictConfig) -> Path:
     fg = instantiate(cfg.motion.foreground)
     key, desc = cache_key(flow, fg, pcfg)
     cache = prepared_dir(ds.root, key)
-    cache.mkdir(parents=True, exist_ok=True)
-    if not (cache / "key.yaml").exists():
-        write_text_atomic(cache / "key.yaml", yaml.safe_dump(desc, sort_keys=False))
     splits = list(cfg.splits) if cfg.splits else None
     ids = select_clips(ds, splits, list(cfg.clips) if cfg.clips else None)
     shard, nsh = int(cfg.shard), int(cfg.num_shards)
     if not 0 <= shard < nsh:
         raise InputError(None, f"shard must be in [0, num_shards={nsh}), got {shard}")
+    cache.mkdir(parents=True, exist_ok=True)
+    if not (cache / "key.yaml").exists():
+        write_text_atomic(cache / "key.yaml", yaml.safe_dump(desc, sort_keys=False))
     ids = ids[shard::nsh]
     rows, todo = [], []
     for cid in ids:

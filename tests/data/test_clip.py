@@ -339,10 +339,15 @@ def test_write_clip_refuses_existing_unless_overwrite(clip_dir, tmp_path):
     with pytest.raises(InputError, match=f"^{out}: output folder exists"):
         write_clip(out, meta, imu, video=src, frame_times=ft)
     assert (out / "meta.yaml").read_text() == before
-    (out / "stale.txt").write_text("old")
-    write_clip(out, meta.__class__(**{**meta.__dict__, "category": "pan"}), imu, video=src, overwrite=True)
+    (out / "notes.txt").write_text("the user's")  # a file the clip writer did not write keeps the folder
+    pan = meta.__class__(**{**meta.__dict__, "category": "pan"})
+    with pytest.raises(InputError, match="holds files this step did not write"):
+        write_clip(out, pan, imu, video=src, overwrite=True)
+    assert (out / "notes.txt").read_text() == "the user's" and (out / "meta.yaml").read_text() == before
+    (out / "notes.txt").unlink()
+    write_clip(out, pan, imu, video=src, overwrite=True)
     assert Clip.load(out).meta.category == "pan"
-    assert not (out / "stale.txt").exists() and not (out / "frames.csv").exists()
+    assert not (out / "frames.csv").exists()
     assert no_tmp(out.parent) == []
 
 

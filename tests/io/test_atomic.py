@@ -9,7 +9,7 @@ import stat
 import pytest
 
 from fwstab.errors import InputError
-from fwstab.io.atomic import atomic_dir, atomic_file, write_text_atomic
+from fwstab.io.atomic import atomic_dir, atomic_file, only_names, remove_stale, write_text_atomic
 
 
 def test_atomic_dir_success_failure_and_permissions(tmp_path):
@@ -30,11 +30,14 @@ def test_atomic_dir_success_failure_and_permissions(tmp_path):
     # overwrite: the old folder is replaced only once the new one is complete
     with pytest.raises(InputError, match="output folder exists"), atomic_dir(target):
         pass
-    with pytest.raises(ValueError), atomic_dir(target, overwrite=True) as tmp:
+    ours = only_names({"x.txt", "y.txt"})  # what this writer produces: only such a folder is replaced
+    with pytest.raises(ValueError), atomic_dir(target, overwrite=True, replaceable=ours) as tmp:
         (tmp / "y.txt").write_text("new")
         raise ValueError
     assert (target / "x.txt").read_text() == "done" and not (target / "y.txt").exists()
-    with atomic_dir(target, overwrite=True) as tmp:
+    with pytest.raises(InputError, match="holds files this step did not write"), atomic_dir(target, overwrite=True):
+        pass  # the default: only an empty folder may be replaced
+    with atomic_dir(target, overwrite=True, replaceable=ours) as tmp:
         (tmp / "y.txt").write_text("new")
     assert sorted(os.listdir(target)) == ["y.txt"] and os.listdir(tmp_path / "a") == ["out"]
 
@@ -51,18 +54,11 @@ def test_atomic_dir_restores_old_output_when_final_rename_fails(tmp_path, monkey
         return real_replace(src, dst)
 
     monkeypatch.setattr(os, "replace", replace)
-    with pytest.raises(OSError, match="rename failed"), atomic_dir(target, overwrite=True) as tmp:
+    ours = only_names({"v1", "v2"})
+    with pytest.raises(OSError, match="rename failed"), atomic_dir(target, overwrite=True, replaceable=ours) as tmp:
         (tmp / "v2").write_text("2")
     monkeypatch.undo()
     assert os.listdir(target) == ["v1"] and os.listdir(tmp_path) == ["out"]
-
-
-def test_atomic_dir_overwrites_a_file(tmp_path):
-    target = tmp_path / "out"
-    target.write_text("a file")
-    with atomic_dir(target, overwrite=True) as tmp:
-        (tmp / "x").write_text("1")
-    assert target.is_dir() and os.listdir(tmp_path) == ["out"]
 
 
 def test_atomic_file(tmp_path):
@@ -81,3 +77,48 @@ def test_atomic_file(tmp_path):
         pass
     write_text_atomic(target, "a: 2\n")
     assert target.read_text() == "a: 2\n"
+
+
+def test_overwrite_never_replaces_a_folder_of_user_files_or_a_file(tmp_path):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "thesis.tex").write_text("years of work")
+    (mine / "x.txt").write_text("an earlier output")
+    with pytest.raises(InputError, match="did not write"), atomic_dir(mine, True, only_names({"x.txt"})) as tmp:
+        (tmp / "x.txt").write_text("new")
+    assert (mine / "thesis.tex").read_text() == "years of work"
+    f = tmp_path / "f"
+    f.write_text("a file")
+    with pytest.raises(InputError, match="not a folder"), atomic_dir(f, overwrite=True, replaceable=lambda p: True):
+        pass
+    assert f.read_text() == "a file" and sorted(os.listdir(tmp_path)) == ["f", "mine"]
+
+
+def _dead_pid() -> int:
+    import subprocess
+    import sys
+
+    p = subprocess.Popen([sys.executable, "-c", "pass"])
+    p.wait()
+    return p.pid
+
+
+def test_temporaries_of_killed_runs_are_removed_by_the_next_run(tmp_path):
+    dead, alive = _dead_pid(), os.getppid()
+    out = tmp_path / "o.mp4"
+    stale = [tmp_path / f".o.tmp-{dead}-abc123.mp4", tmp_path / f".o.tmp-{dead}.mp4"]
+    kept = [tmp_path / f".o.tmp-{alive}-abc123.mp4", tmp_path / f".other.tmp-{dead}-abc123.mp4"]
+    for p in stale + kept:
+        p.write_bytes(b"partial")
+    folder = tmp_path / "prep"
+    stale_dirs = [tmp_path / f".prep.tmp-{dead}-0a0b0c", tmp_path / f".prep.old-{dead}"]
+    for d in stale_dirs:
+        d.mkdir()
+        (d / "flow.npy").write_bytes(b"x" * 100)
+    with atomic_file(out) as tmp:
+        assert tmp.name.startswith(f".o.tmp-{os.getpid()}-")
+        tmp.write_bytes(b"whole")
+    assert out.read_bytes() == b"whole"
+    assert not any(p.exists() for p in stale) and all(p.exists() for p in kept)
+    assert sorted(p.name for p in remove_stale(folder, is_dir=True)) == sorted(d.name for d in stale_dirs)
+    assert not any(d.exists() for d in stale_dirs)

@@ -68,14 +68,15 @@ def test_gcsv_round_trip_floats_and_no_accel(tmp_path):
     np.testing.assert_allclose(log.imu.t, imu.t, atol=1e-9)
 
 
-def test_gcsv_scales_and_default_tscale(tmp_path):
+def test_gcsv_scales_and_tscale_required(tmp_path):
     p = tmp_path / "c.gcsv"
-    p.write_text(
-        "GYROFLOW IMU LOG\nversion,1.3\nid,x\norientation,XYZ\nnote,a,b\ngscale,0.5\nascale,0.25\n"
-        "t,gx,gy,gz,ax,ay,az\n0,2,4,6,4,0,-4\n1,2,4,6,4,0,-4\n3,0,0,0,0,0,0\n"
-    )
+    body = "t,gx,gy,gz,ax,ay,az\n" + "".join(f"{k},2,4,6,4,0,-4\n" for k in range(0, 40, 2))
+    p.write_text("GYROFLOW IMU LOG\nversion,1.3\nid,x\norientation,XYZ\nnote,a,b\ngscale,0.5\nascale,0.25\n" + body)
+    with pytest.raises(InputError, match="no 'tscale' line"):  # read as ms it was a 0.5 Hz IMU (issue 14)
+        read_gcsv(p)
+    p.write_text(p.read_text().replace("gscale,0.5", "tscale,0.0005\ngscale,0.5"))
     log = read_gcsv(p)
-    np.testing.assert_allclose(log.imu.t, [0, 0.001, 0.003])  # tscale absent -> 0.001
+    np.testing.assert_allclose(log.imu.t[:3], [0, 0.001, 0.002])
     np.testing.assert_allclose(log.imu.gyro[0], [1, 2, 3])
     np.testing.assert_allclose(log.imu.accel[0], [G, 0, -G])  # 4 * 0.25 g
     assert log.metadata["note"] == "a,b"
@@ -336,8 +337,8 @@ def test_fwstab_log_columns_and_scales(tmp_path):
     counts = np.array([[10, 20, 30, 7, 8192, 0, 0, 0], [11, 21, 31, 7, 8192, 0, 0, 2]])
     p = tmp_path / "raw.txt"
     np.savetxt(p, counts, fmt="%d")
-    log = read_fwstab_log(p, columns=["gx", "gy", "gz", "-", "ax", "ay", "az", "t"], tscale=0.5, gscale=0.1)
-    np.testing.assert_allclose(log.imu.t, [0.0, 1.0])
+    log = read_fwstab_log(p, columns=["gx", "gy", "gz", "-", "ax", "ay", "az", "t"], tscale=0.005, gscale=0.1)
+    np.testing.assert_allclose(log.imu.t, [0.0, 0.01])
     np.testing.assert_allclose(log.imu.gyro[0], [1.0, 2.0, 3.0])
     np.testing.assert_allclose(log.imu.accel[0], [G * 8192 * ACCEL_SCALE, 0, 0])
     # a .gcsv is read as one, the file's scales winning, the paper's filling what is missing

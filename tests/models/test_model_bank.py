@@ -10,6 +10,7 @@ import torch
 from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
 
+from fwstab.errors import InputError
 from fwstab.geometry.quaternion import quat_angle_between, quat_exp, quat_mul
 from fwstab.models.heads import LstmHead, gaussian_smooth
 from fwstab.training.checkpoint import build_network
@@ -88,7 +89,7 @@ def test_bank_network_zeroed_is_the_prior_and_one_weight_selects_a_member():
 
 
 def test_bank_needs_a_prior():
-    with pytest.raises(ValueError, match="prior"):
+    with pytest.raises(InputError, match="prior"):
         _net(["model.prior=none", "model.bank=[0.5]"])
 
 

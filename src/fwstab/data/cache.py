@@ -18,6 +18,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from fwstab.io.safety import child
+
 DATASET_FILE = "dataset.yaml"
 CLIPS = "clips"
 CACHE = "cache"
@@ -35,8 +37,8 @@ def clips_dir(root: str | os.PathLike[str]) -> Path:
 
 
 def clip_dir(root: str | os.PathLike[str], clip_id: str) -> Path:
-    """``<root>/clips/<clip_id>``."""
-    return clips_dir(root) / clip_id
+    """``<root>/clips/<clip_id>``; ``clip_id`` must be a plain name (:func:`fwstab.io.safety.check_name`)."""
+    return child(clips_dir(root), clip_id)
 
 
 def cache_dir(root: str | os.PathLike[str]) -> Path:
@@ -52,7 +54,7 @@ def prepared_dir(root: str | os.PathLike[str], key: str) -> Path:
 
 def prepared_clip_dir(prepared: str | os.PathLike[str], clip_id: str) -> Path:
     """``<prepared>/<clip_id>``: one clip's folder in the prepare cache ``prepared`` (a :func:`prepared_dir`)."""
-    return Path(prepared) / clip_id
+    return child(prepared, clip_id)
 
 
 def dataset_root_of(folder: str | os.PathLike[str]) -> Path | None:

@@ -20,6 +20,7 @@ Conventions stated once here and relied on everywhere:
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
 import warnings
@@ -36,7 +37,9 @@ from fwstab.geometry.camera import CameraModel, camera_from_dict
 from fwstab.imu.axes import parse_orientation
 from fwstab.imu.data import ImuData
 from fwstab.imu.integrate import OrientationTrack
+from fwstab.io.atomic import only_names
 from fwstab.io.frames import FrameTimes
+from fwstab.io.safety import loadtxt_problem, read_text
 from fwstab.io.video import VideoInfo, iter_frames, probe_video
 
 IMU_COLUMNS = ("t", "gx", "gy", "gz", "ax", "ay", "az")
@@ -48,19 +51,26 @@ def read_imu_csv(path: str | os.PathLike[str]) -> ImuData:
     path = Path(path)
     if not path.is_file():
         raise InputError(path, "IMU log not found")
-    with open(path, newline="") as f:
-        header = f.readline().strip()
-        if not header:
-            raise InputError(path, "IMU log is empty")
-        cols = [c.strip() for c in header.split(",")]
-        if cols[:4] != list(IMU_COLUMNS[:4]) or cols not in (list(IMU_COLUMNS[:4]), list(IMU_COLUMNS)):
-            raise InputError(path, f"IMU header must be t,gx,gy,gz[,ax,ay,az], got {header!r}")
-        try:
-            with warnings.catch_warnings():  # "input contained no data": reported below as header only
-                warnings.simplefilter("ignore", UserWarning)
-                data = np.loadtxt(f, delimiter=",", ndmin=2, dtype=np.float64)
-        except ValueError as err:
-            raise InputError(path, f"unparsable IMU row ({err})") from None
+    try:
+        with open(path, newline="") as f:
+            header = f.readline().strip()
+            if not header:
+                raise InputError(path, "IMU log is empty")
+            cols = [c.strip() for c in header.split(",")]
+            if cols[:4] != list(IMU_COLUMNS[:4]) or cols not in (list(IMU_COLUMNS[:4]), list(IMU_COLUMNS)):
+                raise InputError(path, f"IMU header must be t,gx,gy,gz[,ax,ay,az], got {header[:60]!r}")
+            try:
+                with warnings.catch_warnings():  # "input contained no data": reported below as header only
+                    warnings.simplefilter("ignore", UserWarning)
+                    data = np.loadtxt(f, delimiter=",", ndmin=2, dtype=np.float64)
+            except UnicodeDecodeError:
+                raise
+            except ValueError as err:
+                raise InputError(path, f"unparsable IMU row ({loadtxt_problem(err)})") from None
+    except UnicodeDecodeError as err:
+        raise InputError(path, f"not a text file (undecodable bytes at offset {err.start})") from None
+    except OSError as err:
+        raise InputError(path, f"cannot read it ({err.strerror or err})") from None
     if data.size == 0:
         raise InputError(path, "IMU log is empty (header only)")
     if data.shape[1] != len(cols):
@@ -82,8 +92,7 @@ def read_frames_csv(path: str | os.PathLike[str]) -> FrameTimes:
     path = Path(path)
     if not path.is_file():
         raise InputError(path, "frames.csv not found")
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
+    rows = list(csv.DictReader(io.StringIO(read_text(path))))
     if not rows:
         raise InputError(path, "frames.csv is empty")
     if "t_start" not in rows[0] or "frame" not in rows[0]:
@@ -195,7 +204,7 @@ def read_meta(path: str | os.PathLike[str]) -> ClipMeta:
     if not path.exists():
         raise InputError(path, "meta.yaml not found")
     try:
-        d = yaml.safe_load(path.read_text())
+        d = yaml.safe_load(read_text(path))
     except yaml.YAMLError as err:
         raise InputError(path, f"invalid YAML ({str(err).splitlines()[0]})") from None
     if not isinstance(d, dict):
@@ -344,7 +353,7 @@ class Clip:
             raise InputError(p, "clip has no ground truth")
         z = np.load(p, allow_pickle=False)
         info_p = self.dir / "gt" / "info.yaml"
-        info = yaml.safe_load(info_p.read_text()) if info_p.exists() else {}
+        info = yaml.safe_load(read_text(info_p)) if info_p.exists() else {}
         masks = self.dir / "gt" / "masks"
         return GroundTruth(
             z["t"],
@@ -357,6 +366,20 @@ class Clip:
 
     def with_meta(self, **changes: Any) -> Clip:
         return Clip(self.dir, replace(self.meta, **changes))
+
+
+CLIP_FILES = frozenset({"meta.yaml", "imu.csv", "frames.csv", "gt"})
+
+
+def is_replaceable_clip(folder: Path) -> bool:
+    """Whether ``folder`` is a clip folder that a clip writer may replace (``overwrite=true``): it has a
+    readable ``meta.yaml`` and holds nothing but the clip layout (meta.yaml, imu.csv, frames.csv, gt/ and the
+    video meta.yaml names); any other file in it is the user's and keeps the folder."""
+    try:
+        video = read_meta(folder / "meta.yaml").video
+    except InputError:
+        return False
+    return only_names(CLIP_FILES | {video}, "meta.yaml")(folder)
 
 
 def write_clip(
@@ -375,9 +398,12 @@ def write_clip(
     import shutil
 
     from fwstab.io.atomic import atomic_dir
+    from fwstab.io.safety import check_not_inputs
 
     out_dir = Path(out_dir)
-    with atomic_dir(out_dir, overwrite=overwrite) as tmp:
+    if video is not None:
+        check_not_inputs([out_dir], [video])
+    with atomic_dir(out_dir, overwrite=overwrite, replaceable=is_replaceable_clip) as tmp:
         if video is not None:
             src = Path(video)
             if not src.exists():

@@ -13,6 +13,7 @@ import yaml
 from fwstab.data.cache import cache_dir, clip_dir, dataset_file
 from fwstab.data.clip import Clip
 from fwstab.errors import InputError
+from fwstab.io.safety import check_name
 
 SPLITS = ("train", "val", "test")
 
@@ -39,20 +40,29 @@ class Dataset:
             raise InputError(p, "dataset.yaml not found (is this a dataset folder?)")
         try:
             d = yaml.safe_load(p.read_text()) or {}
+        except UnicodeDecodeError:
+            raise InputError(p, "not a text file (undecodable bytes)") from None
+        except OSError as err:
+            raise InputError(p, f"cannot read it ({err.strerror})") from None
         except yaml.YAMLError as err:
             raise InputError(p, f"invalid YAML ({str(err).splitlines()[0]})") from None
         if not isinstance(d, dict):
             raise InputError(p, "dataset.yaml must be a mapping (name, clips, ...)")
-        entries = []
+        entries: list[ClipEntry] = []
+        seen: set[str] = set()
         for i, c in enumerate(d.pop("clips", None) or []):
             if not isinstance(c, dict) or "id" not in c:
                 raise InputError(p, f"clips[{i}] must be a mapping with an 'id'")
+            cid = check_name(c["id"], p)
             split = c.get("split", "train")
             if split not in SPLITS:
                 raise InputError(p, f"clip {c['id']!r}: unknown split {split!r} (use {', '.join(SPLITS)})")
-            if not clip_dir(root, str(c["id"])).is_dir():
-                raise InputError(clip_dir(root, str(c["id"])), "clip listed in dataset.yaml is missing")
-            entries.append(ClipEntry(str(c["id"]), split, str(c.get("category", "unknown"))))
+            if cid in seen:
+                raise InputError(p, f"clip id {cid!r} is listed twice")
+            seen.add(cid)
+            if not clip_dir(root, cid).is_dir():
+                raise InputError(clip_dir(root, cid), "clip listed in dataset.yaml is missing")
+            entries.append(ClipEntry(cid, split, str(c.get("category", "unknown"))))
         return cls(root, str(d.pop("name", root.name)), tuple(entries), d)
 
     def ids(self, split: str | None = None) -> list[str]:

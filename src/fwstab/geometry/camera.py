@@ -259,6 +259,14 @@ def camera_from_dict(d: dict[str, Any]) -> CameraModel:
         raise ValueError(f"camera is missing {sorted(missing)}")
     kwargs: dict[str, Any] = {k: float(d[k]) for k in ("fx", "fy", "cx", "cy")}
     kwargs.update(width=int(d["width"]), height=int(d["height"]))
+    if not all(math.isfinite(v) for v in kwargs.values()):
+        raise ValueError("camera intrinsics must be finite numbers")
+    if kwargs["width"] <= 0 or kwargs["height"] <= 0 or kwargs["width"] > 32768 or kwargs["height"] > 32768:
+        raise ValueError(f"camera size {kwargs['width']}x{kwargs['height']} is not a plausible image size")
+    if not (kwargs["fx"] > 0 and kwargs["fy"] > 0):
+        raise ValueError(f"focal lengths fx, fy must be positive, got {kwargs['fx']:g}, {kwargs['fy']:g}")
     if d.get("dist") is not None:
         kwargs["dist"] = tuple(float(v) for v in d["dist"])
+        if not all(math.isfinite(v) for v in kwargs["dist"]):
+            raise ValueError("distortion coefficients must be finite numbers")
     return _MODELS[model](**kwargs)

@@ -15,6 +15,11 @@ import numpy as np
 from fwstab.errors import InputError
 from fwstab.imu.axes import apply_orientation
 
+# Plausibility limits (issue 14): beyond them a log has the wrong units or is corrupt, not a flight.
+MAX_GYRO = 100.0  # rad/s (~5700 deg/s; FPV rates top out near 2000 deg/s)
+MAX_ACCEL = 2000.0  # m/s^2 (~200 g)
+MIN_RATE_HZ, MAX_RATE_HZ = 20.0, 50_000.0  # median sample rate
+
 
 @dataclass(frozen=True)
 class ImuData:
@@ -84,6 +89,22 @@ class ImuData:
                 path,
                 f"{rows.size} IMU row(s) with NaN/inf values, first at sample {rows[0]} (t={self.t[rows[0]]})",
             )
+        big = np.abs(self.gyro).max(axis=1) > MAX_GYRO
+        if big.any():
+            k = int(np.flatnonzero(big)[0])
+            raise InputError(
+                path,
+                f"gyro beyond {MAX_GYRO:g} rad/s at sample {k} ({np.abs(self.gyro[k]).max():.3g} rad/s): "
+                "wrong units or scale (rad/s expected)?",
+            )
+        if self.accel is not None:
+            big = np.abs(self.accel).max(axis=1) > MAX_ACCEL
+            if big.any():
+                k = int(np.flatnonzero(big)[0])
+                raise InputError(
+                    path,
+                    f"accelerometer beyond {MAX_ACCEL:g} m/s^2 at sample {k}: wrong units or scale (m/s^2 expected)?",
+                )
         dt = np.diff(self.t)
         if (dt == 0).any():
             k = int(np.flatnonzero(dt == 0)[0])
@@ -94,6 +115,14 @@ class ImuData:
                 path,
                 f"IMU timestamps are not increasing: sample {k + 1} (t={self.t[k + 1]}) < sample {k} (t={self.t[k]})",
             )
+        if n >= 2:
+            rate = 1.0 / float(np.median(dt))
+            if not MIN_RATE_HZ <= rate <= MAX_RATE_HZ:
+                raise InputError(
+                    path,
+                    f"timestamps imply a {rate:.3g} Hz IMU (expected {MIN_RATE_HZ:g} Hz to {MAX_RATE_HZ / 1e3:g} kHz): "
+                    "wrong time units or scale (seconds expected)?",
+                )
         return self
 
     def check_covers(

@@ -1,19 +1,56 @@
 """Atomic outputs: write under a temporary name beside the target, move into place on success.
 
-An interrupted run leaves at most a ``.<name>.tmp-*`` entry (removed on any exception), never a
-half-written file or folder at the target path.
+An interrupted run leaves at most a ``.<name>.tmp-<pid>-*`` entry (removed on any exception), never a
+half-written file or folder at the target path. A run killed outright (``kill -9``, power loss) cannot remove
+its temporary; the next run writing the same target does (:func:`remove_stale`): temporaries named with the
+process id of a process that no longer runs on this machine.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import re
 import secrets
 import shutil
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from fwstab.errors import InputError
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's live process
+        return True
+    return True
+
+
+def _stale_pattern(path: Path, is_dir: bool) -> re.Pattern[str]:
+    name = re.escape(path.name if is_dir else path.stem)
+    suffix = "" if is_dir else re.escape(path.suffix)
+    return re.compile(rf"\.{name}\.(?:tmp|old)-(\d+)(?:-[0-9a-f]+)?{suffix}")
+
+
+def remove_stale(path: Path, is_dir: bool) -> list[Path]:
+    """Remove the temporaries of ``path`` left by killed runs (``.<name>.tmp-<pid>-<token>``, and
+    ``.<name>.old-<pid>`` of a folder swap) whose process no longer runs; returns what was removed."""
+    if not path.parent.is_dir():
+        return []
+    pat, gone = _stale_pattern(path, is_dir), []
+    for p in path.parent.iterdir():
+        m = pat.fullmatch(p.name)
+        if m is None or int(m.group(1)) == os.getpid() or _pid_alive(int(m.group(1))):
+            continue
+        if p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p, ignore_errors=True)
+        else:
+            p.unlink(missing_ok=True)
+        gone.append(p)
+    return gone
 
 
 def tmp_sibling(path: Path, is_dir: bool) -> Path:
@@ -24,8 +61,9 @@ def tmp_sibling(path: Path, is_dir: bool) -> Path:
     file the user writes.
     """
     path.parent.mkdir(parents=True, exist_ok=True)
+    remove_stale(path, is_dir)
     for _ in range(100):
-        token = secrets.token_hex(4)
+        token = f"{os.getpid()}-{secrets.token_hex(3)}"
         if is_dir:
             tmp = path.parent / f".{path.name}.tmp-{token}"
             try:
@@ -58,13 +96,43 @@ def atomic_file(path: str | os.PathLike[str], overwrite: bool = True) -> Iterato
             tmp.unlink()
 
 
+def only_names(names: set[str] | frozenset[str], required: str | None = None) -> Callable[[Path], bool]:
+    """A ``replaceable`` test for :func:`atomic_dir`: the existing folder holds nothing but entries named in
+    ``names`` (and ``required``, when given, is one of them): it is an earlier output of the same writer."""
+
+    def ok(folder: Path) -> bool:
+        have = {p.name for p in folder.iterdir()}
+        return have <= set(names) and (required is None or required in have)
+
+    return ok
+
+
+def _empty(folder: Path) -> bool:
+    return not any(folder.iterdir())
+
+
 @contextlib.contextmanager
-def atomic_dir(path: str | os.PathLike[str], overwrite: bool = False) -> Iterator[Path]:
+def atomic_dir(
+    path: str | os.PathLike[str], overwrite: bool = False, replaceable: Callable[[Path], bool] = _empty
+) -> Iterator[Path]:
     """Yield a temporary folder beside ``path``; on success it replaces ``path`` (an existing folder is
-    refused unless ``overwrite``, then removed only after the new one is complete)."""
+    refused unless ``overwrite``, then removed only after the new one is complete).
+
+    ``overwrite`` never removes a folder that holds the user's data: an existing ``path`` is replaced only
+    when ``replaceable(path)`` says it is an earlier output of the same writer (by default only an empty
+    folder; see :func:`only_names`); a file or link at ``path`` is never replaced."""
     path = Path(path)
     if path.exists() and not overwrite:
         raise InputError(path, "output folder exists (pass overwrite=true to replace it)")
+    if path.exists() or path.is_symlink():
+        if path.is_symlink() or not path.is_dir():
+            raise InputError(path, "output exists and is not a folder: refusing to replace it")
+        if not replaceable(path):
+            raise InputError(
+                path,
+                "the folder holds files this step did not write: refusing to replace it "
+                "(choose a new output folder, or remove it yourself)",
+            )
     tmp = tmp_sibling(path, is_dir=True)
     try:
         yield tmp
@@ -79,10 +147,7 @@ def atomic_dir(path: str | os.PathLike[str], overwrite: bool = False) -> Iterato
                 os.replace(old, path)
             raise
         if old is not None:
-            if old.is_dir() and not old.is_symlink():
-                shutil.rmtree(old, ignore_errors=True)
-            else:
-                old.unlink()
+            shutil.rmtree(old, ignore_errors=True)
     finally:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)

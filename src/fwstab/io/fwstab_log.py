@@ -40,6 +40,7 @@ from fwstab.errors import InputError
 from fwstab.imu.data import ImuData
 from fwstab.io.atomic import atomic_file
 from fwstab.io.gcsv import HEADER_LINES, G, check_orientation, read_gcsv
+from fwstab.io.safety import unreadable
 
 GYRO_SCALE = 0.00053263221  # rad/s per LSB (+-1000 deg/s, 16 bit)
 ACCEL_SCALE = 1.0 / 8192.0  # g per LSB (+-4 g, 16 bit); the paper prints it rounded, 0.00012207031
@@ -132,7 +133,7 @@ def read_fwstab_log(
     try:
         text = path.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as err:
-        raise InputError(path, f"unreadable IMU log ({err.__class__.__name__}: {err})") from None
+        raise unreadable(path, err, "IMU log") from None
     lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
     if not lines:
         raise InputError(path, "IMU log is empty")

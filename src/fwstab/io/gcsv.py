@@ -8,7 +8,7 @@ Layout::
     orientation,YxZ             IMU-to-camera axis string (fwstab.imu.axes)
     <key>,<value>               optional: vendor, note, fwversion, timestamp, videofilename, lensprofile,
                                 lens_info, frame_readout_time (ms), frame_readout_direction (0 = top->bottom)
-    tscale,0.001                seconds per t unit (default 0.001 when absent)
+    tscale,0.001                seconds per t unit (required: without it the units are unknown)
     gscale,0.00053263221        rad/s per gyro unit (required)
     ascale,0.00012207031        g per accelerometer unit (required when there are accelerometer columns)
     t,gx,gy,gz[,ax,ay,az[,mx,my,mz]]
@@ -38,6 +38,7 @@ from fwstab.errors import InputError
 from fwstab.imu.axes import parse_orientation
 from fwstab.imu.data import ImuData
 from fwstab.io.atomic import atomic_file
+from fwstab.io.safety import unreadable
 
 G = 9.80665  # m/s^2 per g
 HEADER_LINES = ("GYROFLOW IMU LOG", "CAMERA IMU LOG")
@@ -94,7 +95,7 @@ def read_gcsv(
     try:
         text = path.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as err:
-        raise InputError(path, f"unreadable IMU log ({err.__class__.__name__}: {err})") from None
+        raise unreadable(path, err, "IMU log") from None
     lines = text.splitlines()
     if not lines or not text.strip():
         raise InputError(path, "IMU log is empty")
@@ -135,7 +136,8 @@ def read_gcsv(
     if orient is None:
         raise InputError(path, "no 'orientation' line in the header (pass the IMU orientation string explicitly)")
     check_orientation(path, orient)
-    tscale = _scale(path, meta, "tscale", dflt.get("tscale", 0.001))
+    # no default: a log without it was read as ms and stabilized as a 0.5 Hz IMU (issue 14)
+    tscale = _scale(path, meta, "tscale", dflt.get("tscale"))
     gscale = _scale(path, meta, "gscale", dflt.get("gscale"))
     t = data[:, 0] * tscale
     gyro = data[:, 1:4] * gscale

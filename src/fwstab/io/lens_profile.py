@@ -34,6 +34,7 @@ from typing import Any
 
 from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel, FisheyeCamera, PinholeCamera
+from fwstab.io.safety import unreadable
 
 SUPPORTED_MODELS = ("opencv_fisheye", "opencv_standard")
 
@@ -159,7 +160,7 @@ def read_lens_profile(path: str | os.PathLike[str], principal_point: str = "cali
     try:
         text = p.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as err:
-        raise InputError(p, f"unreadable lens profile ({err.__class__.__name__}: {err})") from None
+        raise unreadable(p, err, "lens profile") from None
     if not text.strip():
         raise InputError(p, "lens profile is empty")
     try:

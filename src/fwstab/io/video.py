@@ -31,6 +31,7 @@ class VideoInfo:
     duration: float  # seconds
     codec: str
     has_audio: bool
+    rotation: int = 0  # display rotation (deg, counter-clockwise, PyAV's VideoFrame.rotation): how players show it
 
 
 def _open(path: Path) -> av.container.InputContainer:
@@ -44,6 +45,16 @@ def _open(path: Path) -> av.container.InputContainer:
         c.close()
         raise InputError(path, "no video stream in the file")
     return c
+
+
+def display_rotation(c: av.container.InputContainer) -> int:
+    """The display rotation of the first video stream (its display matrix, read from the first decoded frame;
+    0 when none, or when the first frame does not decode: the decoder reports that later)."""
+    try:
+        frame = next(c.decode(video=0), None)
+    except (av.error.FFmpegError, OSError, ValueError):
+        return 0
+    return int(round(float(getattr(frame, "rotation", 0) or 0))) % 360 if frame is not None else 0
 
 
 def probe_video(path: str | os.PathLike[str]) -> VideoInfo:
@@ -62,6 +73,7 @@ def probe_video(path: str | os.PathLike[str]) -> VideoInfo:
             duration = n / float(fps) if fps else 0.0
         if n == 0 and fps:
             n = round(duration * float(fps))
+        rotation = display_rotation(c)
         return VideoInfo(
             str(path),
             s.codec_context.width,
@@ -71,6 +83,7 @@ def probe_video(path: str | os.PathLike[str]) -> VideoInfo:
             duration,
             s.codec_context.name,
             bool(c.streams.audio),
+            rotation,
         )
     finally:
         c.close()

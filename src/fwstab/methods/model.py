@@ -25,11 +25,11 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from hydra.utils import instantiate
 
-from fwstab.config import to_dataclass
+from fwstab.config import build_component, to_dataclass
 from fwstab.data.cache import dataset_root_of, prepared_clip_dir, prepared_dir
 from fwstab.data.clip import Clip
+from fwstab.errors import InputError
 from fwstab.geometry.quaternion import quat_conj, quat_mul
 from fwstab.methods.contract import Method, PlanContext, WarpPlan
 from fwstab.motion.prepare import PrepareConfig, PreparedClip, cache_key, is_prepared, prepare_clip
@@ -58,8 +58,12 @@ class ModelMethod(Method):
 
     # ------------------------------------------------------------------------------------------ preparing
     def _prepared(self, clip: Clip, progress=None) -> PreparedClip:
-        m = self.cfg["motion"]
-        flow, fg = instantiate(m["flow"]), instantiate(m["foreground"])
+        m = self.cfg.get("motion")
+        if not isinstance(m, dict) or not all(k in m for k in ("flow", "foreground", "prepare")):
+            raise InputError(self.checkpoint, "not a fwstab checkpoint (no motion flow / foreground / prepare)")
+        # the checkpoint's components are data: only fwstab.motion classes, plain arguments (never instantiate)
+        flow = build_component(m["flow"], ("fwstab.motion",), "motion.flow", self.checkpoint)
+        fg = build_component(m["foreground"], ("fwstab.motion",), "motion.foreground", self.checkpoint)
         pcfg = to_dataclass(PrepareConfig, m["prepare"], "checkpoint motion.prepare")
         key, _ = cache_key(flow, fg, pcfg)
         root = dataset_root_of(clip.dir)

@@ -43,7 +43,7 @@ import yaml
 from fwstab.data.clip import Clip
 from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel
-from fwstab.io.atomic import atomic_dir
+from fwstab.io.atomic import atomic_dir, only_names
 from fwstab.motion.rotation import rotation_from_flow
 from fwstab.motion.rotational_flow import rotational_flow
 from fwstab.motion.sync import SyncResult, estimate_offset, estimate_orientation
@@ -68,6 +68,13 @@ class PrepareConfig:
     rotation_step: int = 4  # pixel stride of the samples of the flow-rotation fit
     predicted_step: int = 4  # coarse grid of the gyro-predicted flow (upsampled)
     sync: SyncConfig = field(default_factory=SyncConfig)
+
+
+# What prepare_clip writes into a prepared clip folder: a folder holding anything else is not replaced.
+PREPARED_FILES = frozenset(
+    {"flow_fwd.npy", "flow_bwd.npy", "frames.npy", "flow_clean.npy", "fg_mask.npy", "rotations.npz"}
+    | {"sync.yaml", "info.yaml", "source.yaml", ".work_fwd.npy", ".work_gray.npy"}
+)
 
 
 def working_camera(camera: CameraModel, width: int) -> CameraModel:
@@ -191,7 +198,7 @@ def prepare_clip(
         raise InputError(clip.video_path, f"clip has {n} frame(s); need at least 3")
     hs, ws = cfg.store_size
     hf, wf = cfg.frames_size
-    with atomic_dir(out_dir, overwrite=overwrite) as tmp:
+    with atomic_dir(out_dir, overwrite=overwrite, replaceable=only_names(PREPARED_FILES, "source.yaml")) as tmp:
         mm = lambda name, shape, dt: np.lib.format.open_memmap(tmp / name, "w+", dt, shape)  # noqa: E731
         fwd = mm("flow_fwd.npy", (n - 1, 2, hs, ws), np.float16)
         bwd = mm("flow_bwd.npy", (n - 1, 2, hs, ws), np.float16)

@@ -32,14 +32,16 @@ from typing import Any
 import numpy as np
 import torch
 
+from fwstab.data.cache import dataset_root_of
 from fwstab.data.clip import Clip
 from fwstab.data.source import Source, load_source
 from fwstab.errors import InputError
+from fwstab.io.safety import check_not_inputs, check_video_suffix, inputs_in_folder
 from fwstab.methods.contract import ExternalJob, ExternalMethod, Method, PlanContext, WarpPlan, require_method
 from fwstab.stabilize.options import INPUT_KEYS, StabilizeOptions
 from fwstab.stabilize.pipeline import MAP_RING, TranscodeStats, transcode
 from fwstab.utils.progress import progress_bar
-from fwstab.warp.backends import prepare_stream, resolve_backend
+from fwstab.warp.backends import prepare_stream, resolve_backend, resolve_kernel
 from fwstab.warp.core import output_K
 from fwstab.warp.grid import GridOptions, iter_grids
 from fwstab.warp.zoom import AdaptiveZoom
@@ -68,16 +70,39 @@ def derived_outputs(out: Path, side_by_side: bool, path_plot: bool) -> tuple[Pat
     return sbs, png
 
 
-def check_outputs(video: Path, outs: list[Path | None], overwrite: bool) -> None:
+def check_outputs(video: Path, outs: list[Path | None], overwrite: bool, inputs: list[Path | None] = ()) -> None:
+    """Refuse outputs that are the input video or any other input of the run (by path and by inode: links),
+    that exist without ``overwrite``, or that are folders."""
     for o in outs:
         if o is None:
             continue
         if o.resolve() == video.resolve() or (o.exists() and os.path.samefile(o, video)):
             raise InputError(o, "the output path is the input video: choose another out=")
-        if o.exists() and not overwrite:
-            raise InputError(o, "output exists (pass overwrite=true to replace it)")
+    check_not_inputs(outs, [video, *inputs])
+    for o in outs:
+        if o is None:
+            continue
         if o.exists() and o.is_dir():
             raise InputError(o, "the output path is a folder")
+        if o.exists() and not overwrite:
+            raise InputError(o, "output exists (pass overwrite=true to replace it)")
+
+
+def run_inputs(source: Any, src: Source | None, opts: StabilizeOptions, method: Any) -> list[Path | None]:
+    """Every file this run reads, none of which an output may replace: a clip folder's files (and its
+    dataset's ``dataset.yaml``), the IMU log, a lens file, the method's checkpoint."""
+    ins: list[Path | None] = []
+    if src is not None:
+        ins += [src.video, src.imu_path]
+        if not isinstance(source, Source) and Path(source).is_dir():
+            ins += inputs_in_folder(src.clip.dir)
+            root = dataset_root_of(src.clip.dir)
+            ins += [root / "dataset.yaml"] if root is not None else []
+    for p in (opts.imu, opts.lens if isinstance(opts.lens, str | os.PathLike) else None):
+        ins.append(Path(p) if p is not None else None)
+    ckpt = getattr(method, "checkpoint", None)
+    ins.append(Path(ckpt) if isinstance(ckpt, str | os.PathLike) else None)
+    return ins
 
 
 def stabilize_source(
@@ -91,6 +116,8 @@ def stabilize_source(
     must be unset; with ``sync="auto"`` its IMU offset is still estimated, ``sync="meta"`` keeps it)."""
     opts = StabilizeOptions() if options is None else options
     out = Path(out)
+    check_video_suffix(out)
+    resolve_kernel(opts.warp.kernel)  # a typo is refused before anything slow (sync, path)
     sbs, png = derived_outputs(out, opts.side_by_side, opts.path_plot)
     if isinstance(require_method(method), ExternalMethod):
         return _external(source, method, out, sbs, opts)
@@ -98,13 +125,16 @@ def stabilize_source(
     src = _load(source, opts, method.uses_imu)
     for n in src.notes:
         _note(notes, n)
-    check_outputs(src.video, [out, sbs, png], opts.overwrite)
+    npz = out.with_name(f"{out.stem}.path.npz")
+    inputs = run_inputs(source, src, opts, method)
+    check_outputs(src.video, [out, sbs, png], opts.overwrite, inputs)
+    check_not_inputs([npz], inputs)
+    out_w, out_h = _output_size(src, opts.output_size)
     frames = (0, src.n_frames)
     if method.uses_imu:
         if src.imu is not None and opts.time_offset is None and opts.sync == "auto":
             src = _auto_sync(src, opts, notes)
         frames = _coverage(src, opts.allow_partial, opts.coverage_tolerance, notes)
-    out_w, out_h = _output_size(src, opts.output_size)
     rows = np.linspace(0.0, src.camera.height - 1.0, max(1, int(opts.warp.rows)))
     with progress_bar("estimating the camera path", None) as adv:
         plan = method.plan(PlanContext(src, frames, rows, adv))
@@ -153,7 +183,7 @@ def _external(source: Any, method: ExternalMethod, out: Path, sbs: Path | None, 
         video = Clip.load(inp).video_path if inp.is_dir() else inp
     if not video.is_file():
         raise InputError(video, "input video not found")
-    check_outputs(video, [out, sbs], opts.overwrite)
+    check_outputs(video, [out, sbs], opts.overwrite, run_inputs(source, None, opts, method))
     stats = method.stabilize_video(ExternalJob(video, out, opts.encoder, opts.overwrite, sbs, opts.audio))
     if opts.path_plot:
         _note(notes, f"{method.name} has no camera path to plot (path_plot skipped)")

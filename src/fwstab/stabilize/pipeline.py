@@ -37,6 +37,7 @@ import numpy as np
 from fwstab.errors import InputError
 from fwstab.io.atomic import atomic_file
 from fwstab.io.encoder import EncoderSettings
+from fwstab.io.video import display_rotation
 from fwstab.warp.backends import PreparedWarp
 
 _END = object()
@@ -186,12 +187,15 @@ class _Output:
         time_base,
         enc: EncoderSettings,
         audio_template=None,
+        rotation: int = 0,
     ) -> None:
         fmt = {".mov": "mov", ".mkv": "matroska"}.get(path.suffix.lower(), "mp4")
         self.c = av.open(str(path), mode="w", format=fmt)
         try:
             self.v = self.c.add_stream(enc.codec, rate=rate)
             self.v.width, self.v.height, self.v.pix_fmt = width, height, pix_fmt
+            if rotation:  # the input's display rotation, so players show the output as they show the input
+                self.v.set_display_rotation(rotation)
             self.v.codec_context.time_base = time_base  # frames keep the input's timestamps exactly
             if enc.codec in ("libx264", "libx265"):
                 self.v.options = {"crf": str(enc.crf), "preset": enc.preset}
@@ -272,6 +276,7 @@ def transcode(
             rate = vs.average_rate or vs.guessed_rate
             tb = vs.time_base
             in_fmt = vs.codec_context.format.name if vs.codec_context.format else "yuv420p"
+            rotation = display_rotation(probe)
             a_tpl = probe.streams.audio[0] if audio and probe.streams.audio else None
             if (
                 a_tpl is not None
@@ -312,12 +317,12 @@ def transcode(
             with contextlib.ExitStack() as files:
                 tmp = files.enter_context(atomic_file(dst, overwrite=overwrite))
                 tmp_sbs = files.enter_context(atomic_file(sbs_path, overwrite=overwrite)) if sbs_path else None
-                out = _Output(tmp, out_w, out_h, pix_fmt, rate, tb, encoder, a_tpl)
+                out = _Output(tmp, out_w, out_h, pix_fmt, rate, tb, encoder, a_tpl, rotation)
                 sbs = None
                 if tmp_sbs is not None:
                     sw = max(2, int(round(out_w * side_by_side_scale / 2)) * 2)
                     sh = max(2, int(round(out_h * side_by_side_scale / 2)) * 2)
-                    sbs = _Output(tmp_sbs, 2 * sw, sh, pix_fmt, rate, tb, encoder)
+                    sbs = _Output(tmp_sbs, 2 * sw, sh, pix_fmt, rate, tb, encoder, rotation=rotation)
                 ok = False
                 try:
                     for s in stages:

@@ -26,7 +26,7 @@ import numpy as np
 import torch
 import yaml
 
-from fwstab.data.clip import ClipMeta, write_frames_csv, write_imu_csv, write_meta
+from fwstab.data.clip import ClipMeta, is_replaceable_clip, write_frames_csv, write_imu_csv, write_meta
 from fwstab.data.dataset import SPLITS, ClipEntry, write_dataset_yaml
 from fwstab.geometry.camera import CameraModel
 from fwstab.geometry.quaternion import quat_to_matrix
@@ -100,7 +100,7 @@ def generate_clip(
     rays = _rays(cam)
     H = v.height
 
-    with atomic_dir(out_dir, overwrite=overwrite) as tmp:
+    with atomic_dir(out_dir, overwrite=overwrite, replaceable=is_replaceable_clip) as tmp:
         gt = tmp / "gt"
         gt.mkdir()
         if fg is not None:

@@ -12,27 +12,48 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
 
+from fwstab.config import build_component
 from fwstab.errors import InputError
 from fwstab.models.network import StabNet
 
+MODEL_PARTS = ("flow_encoder", "imu_encoder", "fusion", "head")
+PARTIAL = ("fusion", "head")  # completed by StabNet (dims); conf/model stores them as _partial_: true
 
-def build_network(model_cfg: dict[str, Any]) -> StabNet:
+
+def build_network(model_cfg: Any, path: str | os.PathLike[str] | None = None) -> StabNet:
     """``StabNet`` from the ``model`` config node (flow_encoder, imu_encoder, fusion, head, dim; optional
-    ``prior`` and ``inputs.real_path`` / ``inputs.path_scale``, absent in older checkpoints = the paper's)."""
+    ``prior`` and ``inputs.real_path`` / ``inputs.path_scale``, absent in older checkpoints = the paper's).
+
+    The node may come from a checkpoint (``path``): it is treated as data, never as code. Each part is built
+    by :func:`fwstab.config.build_component` (only ``torch.nn.Module`` classes defined in ``fwstab.models``,
+    plain-data arguments), the scalars are type-checked; anything else is refused before anything is called."""
+    if isinstance(model_cfg, DictConfig):
+        model_cfg = OmegaConf.to_container(model_cfg, resolve=True)
+    if not isinstance(model_cfg, dict):
+        raise InputError(path, "model: the stored config must be a mapping")
+    missing = [k for k in (*MODEL_PARTS, "dim") if k not in model_cfg]
+    if missing:
+        raise InputError(path, f"model: missing {missing}")
+    parts = [
+        build_component(model_cfg[k], ("fwstab.models",), f"model.{k}", path, torch.nn.Module, partial=k in PARTIAL)
+        for k in MODEL_PARTS
+    ]
     inputs = model_cfg.get("inputs") or {}
-    return StabNet(
-        instantiate(model_cfg["flow_encoder"]),
-        instantiate(model_cfg["imu_encoder"]),
-        instantiate(model_cfg["fusion"]),
-        instantiate(model_cfg["head"]),
-        dim=int(model_cfg["dim"]),
-        prior=str(model_cfg.get("prior", "none") or "none"),
-        real_path=bool(inputs.get("real_path", False)),
-        path_scale=float(inputs.get("path_scale", 4.0)),
-        bank=len(model_cfg.get("bank") or ()),
-    )
+    prior = str(model_cfg.get("prior", "none") or "none")
+    bank = model_cfg.get("bank") or ()
+    try:
+        if not isinstance(inputs, dict) or not isinstance(bank, (list, tuple)):
+            raise TypeError("inputs must be a mapping and bank a list")
+        dim, real_path, path_scale = (
+            int(model_cfg["dim"]),
+            bool(inputs.get("real_path", False)),
+            float(inputs.get("path_scale", 4.0)),
+        )
+        return StabNet(*parts, dim=dim, prior=prior, real_path=real_path, path_scale=path_scale, bank=len(bank))
+    except (TypeError, ValueError, KeyError) as err:
+        raise InputError(path, f"model: {err}") from None
 
 
 def read_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
@@ -57,7 +78,9 @@ def load_network(path: str | os.PathLike[str]) -> tuple[StabNet, dict[str, Any]]
 
 def _network_from(ckpt: dict[str, Any], path: str | os.PathLike[str]) -> tuple[StabNet, dict[str, Any]]:
     cfg = ckpt["hyper_parameters"]
-    net = build_network(cfg["model"])
+    if not isinstance(cfg, dict) or not isinstance(cfg.get("model"), dict):
+        raise InputError(path, "not a fwstab checkpoint (hyper_parameters has no model)")
+    net = build_network(cfg["model"], path)
     state = {k[len("net.") :]: v for k, v in ckpt["state_dict"].items() if k.startswith("net.")}
     try:
         net.load_state_dict(state)
@@ -74,7 +97,9 @@ def export_weights(
     state, readable by :func:`load_network` (and ``torch.load(weights_only=True)``). ``provenance`` gets
     ``run``: the run's data, default_data, seed, steps_scale and ablation from its config."""
     from fwstab.io.atomic import atomic_file
+    from fwstab.io.safety import check_not_inputs
 
+    check_not_inputs([dst, Path(dst).with_suffix(".yaml")], [src])
     ckpt = read_checkpoint(src)
     _network_from(ckpt, src)  # refuses a checkpoint whose weights do not fit its architecture
     run = ckpt["hyper_parameters"]

@@ -103,7 +103,11 @@ class EpochStartCheckpoint(L.Callback):
     def _save(self, trainer: L.Trainer, name: str) -> None:
         import os
 
-        tmp = self.dir / f".{name}.tmp-{os.getpid()}"
+        from fwstab.io.atomic import remove_stale
+
+        target = self.dir / name
+        remove_stale(target, is_dir=False)  # a killed run's .last.tmp-<pid>.ckpt
+        tmp = self.dir / f".{target.stem}.tmp-{os.getpid()}{target.suffix}"
         trainer.save_checkpoint(tmp, weights_only=False)
         if trainer.is_global_zero:
             os.replace(tmp, self.dir / name)

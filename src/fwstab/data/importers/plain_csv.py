@@ -19,6 +19,7 @@ from fwstab.data.importers.core import FormatLog, PathLike, need_path
 from fwstab.errors import InputError
 from fwstab.imu.data import ImuData
 from fwstab.io.frames import FrameTimes
+from fwstab.io.safety import read_text
 
 GYRO_UNITS = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
 ACCEL_UNITS = {"m/s^2": 1.0 / 9.80665, "m/s2": 1.0 / 9.80665, "g": 1.0}  # -> g (fwstab_log's ascale unit)
@@ -66,7 +67,7 @@ def read_frame_times_csv(path: PathLike, time_unit: str = "s") -> FrameTimes:
         raise InputError(path, "frame-times file not found")
     if time_unit not in TIME_UNITS:
         raise InputError(path, f"time_unit must be one of {', '.join(TIME_UNITS)}, got {time_unit!r}")
-    lines = [ln for ln in path.read_text().splitlines() if ln.strip()]
+    lines = [ln for ln in read_text(path).splitlines() if ln.strip()]
     if lines and not lines[0].split(",")[0].strip().lstrip("-").replace(".", "", 1).isdigit():
         lines = lines[1:]
     try:
