@@ -9,7 +9,7 @@ import os
 import numpy as np
 import pytest
 import yaml
-from _harness import Case, Ws, _bare, _imu_rows, _lens_json, _set_ids, _stab, check_case, registrar
+from _harness import Case, Ws, _bare, _imu_rows, _lens_json, _set_ids, _stab, check_case, registrar, run_app
 
 CASES: dict[str, Case] = {}
 case = registrar(CASES)
@@ -244,3 +244,9 @@ def _(ws):
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_hostile_input_is_refused_and_changes_nothing(name, ws, capsys, monkeypatch):
     check_case(CASES[name], name, ws, capsys, monkeypatch)
+
+
+def test_row_errors_do_not_leak_numpy_hints(ws, capsys):
+    (ws.clip / "imu.csv").write_text("t,gx,gy,gz\n0,1,2,3\n0.01,1,2\n")
+    code, err = run_app("stabilize", _stab(ws), capsys)
+    assert code == 2 and "columns changed from 4 to 3 at row 2" in err and "usecols" not in err, err

@@ -11,7 +11,7 @@ import av
 import numpy as np
 import pytest
 
-from fwstab.io.video import probe_video
+from fwstab.io.video import video_rotation
 from fwstab.methods import build_method
 from fwstab.stabilize import stabilize_source
 from fwstab.stabilize.options import StabilizeOptions
@@ -43,8 +43,8 @@ def test_rotation_tag_is_carried_to_the_output(synthetic_clip, tmp_path, degrees
     base = synthetic_clip(ClipSpec("open_space", 3, VideoConfig(width=W, height=H, fps=FPS, duration_s=N / FPS)))
     clip = Path(shutil.copytree(base, tmp_path / "clip"))
     _remux_rotated(base / "video.mp4", clip / "video.mp4", degrees)
-    assert probe_video(clip / "video.mp4").rotation == degrees
-    assert probe_video(base / "video.mp4").rotation == 0
+    assert video_rotation(clip / "video.mp4") == degrees
+    assert video_rotation(base / "video.mp4") == 0
     out = tmp_path / "o.mp4"
     opts = StabilizeOptions(time_offset=0.0, path_plot=False, side_by_side=True)
     stabilize_source(clip, build_method({"_target_": "fwstab.methods.plain3d.Plain3DMethod"}), out, opts)

@@ -45,6 +45,7 @@ from fwstab.errors import InputError
 from fwstab.geometry.camera import PinholeCamera
 from fwstab.imu.data import ImuData
 from fwstab.io.frames import FrameTimes
+from fwstab.io.safety import loadtxt_problem
 
 #: SPEC 2 orientation string of the DeepFVS gyro axes (see the module docstring).
 DEEPFVS_ORIENTATION = "yxz"
@@ -97,7 +98,7 @@ def _table(path: Path, min_cols: int) -> np.ndarray:
     try:
         a = np.loadtxt(path, ndmin=2, dtype=np.float64)
     except ValueError as err:
-        raise InputError(path, f"unparsable row ({err})") from None
+        raise InputError(path, f"unparsable row ({loadtxt_problem(err)})") from None
     if a.size == 0:
         raise InputError(path, "file has no rows")
     if a.shape[1] < min_cols:

@@ -40,7 +40,7 @@ from fwstab.errors import InputError
 from fwstab.imu.data import ImuData
 from fwstab.io.atomic import atomic_file
 from fwstab.io.gcsv import HEADER_LINES, G, check_orientation, read_gcsv
-from fwstab.io.safety import unreadable
+from fwstab.io.safety import loadtxt_problem, unreadable
 
 GYRO_SCALE = 0.00053263221  # rad/s per LSB (+-1000 deg/s, 16 bit)
 ACCEL_SCALE = 1.0 / 8192.0  # g per LSB (+-4 g, 16 bit); the paper prints it rounded, 0.00012207031
@@ -160,7 +160,7 @@ def read_fwstab_log(
     try:
         data = np.loadtxt(io.StringIO("\n".join(body)), delimiter=sep, ndmin=2, dtype=np.float64)
     except ValueError as err:
-        raise InputError(path, f"unparsable sample row ({err})") from None
+        raise InputError(path, f"unparsable sample row ({loadtxt_problem(err)})") from None
     if data.shape[1] != len(cols):
         raise InputError(path, f"rows have {data.shape[1]} columns, expected {len(cols)} ({','.join(cols)})")
     ix = {c: i for i, c in enumerate(cols) if c != "-"}

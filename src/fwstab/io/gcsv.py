@@ -38,7 +38,7 @@ from fwstab.errors import InputError
 from fwstab.imu.axes import parse_orientation
 from fwstab.imu.data import ImuData
 from fwstab.io.atomic import atomic_file
-from fwstab.io.safety import unreadable
+from fwstab.io.safety import loadtxt_problem, unreadable
 
 G = 9.80665  # m/s^2 per g
 HEADER_LINES = ("GYROFLOW IMU LOG", "CAMERA IMU LOG")
@@ -129,7 +129,9 @@ def read_gcsv(
     try:
         data = np.loadtxt(io.StringIO(body), delimiter=",", ndmin=2, dtype=np.float64)
     except ValueError as err:
-        raise InputError(path, f"unparsable sample row (rows start at line {data_start + 1}): {err}") from None
+        raise InputError(
+            path, f"unparsable sample row (rows start at line {data_start + 1}): {loadtxt_problem(err)}"
+        ) from None
     if data.shape[1] != len(cols):
         raise InputError(path, f"sample rows have {data.shape[1]} columns, the header has {len(cols)}")
     orient = orientation if orientation is not None else meta.get("orientation")

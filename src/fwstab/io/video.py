@@ -31,7 +31,6 @@ class VideoInfo:
     duration: float  # seconds
     codec: str
     has_audio: bool
-    rotation: int = 0  # display rotation (deg, counter-clockwise, PyAV's VideoFrame.rotation): how players show it
 
 
 def _open(path: Path) -> av.container.InputContainer:
@@ -57,6 +56,16 @@ def display_rotation(c: av.container.InputContainer) -> int:
     return int(round(float(getattr(frame, "rotation", 0) or 0))) % 360 if frame is not None else 0
 
 
+def video_rotation(path: str | os.PathLike[str]) -> int:
+    """The display rotation (deg, counter-clockwise, as PyAV's ``VideoFrame.rotation``; 0..359) players apply
+    to ``path`` (decodes its first frame: not part of :func:`probe_video`, which stays decode-free)."""
+    c = _open(Path(path))
+    try:
+        return display_rotation(c)
+    finally:
+        c.close()
+
+
 def probe_video(path: str | os.PathLike[str]) -> VideoInfo:
     """Size, frame rate, frame count and duration of the first video stream."""
     path = Path(path)
@@ -73,7 +82,6 @@ def probe_video(path: str | os.PathLike[str]) -> VideoInfo:
             duration = n / float(fps) if fps else 0.0
         if n == 0 and fps:
             n = round(duration * float(fps))
-        rotation = display_rotation(c)
         return VideoInfo(
             str(path),
             s.codec_context.width,
@@ -83,7 +91,6 @@ def probe_video(path: str | os.PathLike[str]) -> VideoInfo:
             duration,
             s.codec_context.name,
             bool(c.streams.audio),
-            rotation,
         )
     finally:
         c.close()
