@@ -7,6 +7,7 @@ from __future__ import annotations
 import os
 import shutil
 import stat
+from pathlib import Path
 
 import pytest
 from _harness import Case, _bare, _ckpt_case, _set, _stab, _victim, check_case, registrar, run_app
@@ -33,25 +34,19 @@ def _(ws):
     return "stabilize", [*_bare(ws)[:3], f"out={ws.lens}", "time_offset=0", "overwrite=true"], "lens.json"
 
 
-@case("out_hard_link_to_video")
-def _(ws):
-    link = ws.root / "out" / "link.mp4"
-    os.link(ws.clip / "video.mp4", link)
-    return "stabilize", [*_stab(ws)[:1], f"out={link}", "overwrite=true", "time_offset=0"], "link.mp4"
+# an out= that is an input under another name: a hard link or a symlink (to the video, to the IMU log)
+for _name, _target, _link in [
+    ("out_hard_link_to_video", "video.mp4", os.link),
+    ("out_symlink_to_video", "video.mp4", lambda src, dst: Path(dst).symlink_to(src)),
+    ("out_hard_link_to_imu_mp4_name", "imu.csv", os.link),
+]:
 
+    def _build(ws, name=_name, target=_target, link=_link):
+        out = ws.root / "out" / f"{name}.mp4"
+        link(ws.clip / target, out)
+        return "stabilize", [*_stab(ws)[:1], f"out={out}", "overwrite=true", "time_offset=0"], out.name
 
-@case("out_symlink_to_video")
-def _(ws):
-    link = ws.root / "out" / "sym.mp4"
-    link.symlink_to(ws.clip / "video.mp4")
-    return "stabilize", [*_stab(ws)[:1], f"out={link}", "overwrite=true", "time_offset=0"], "sym.mp4"
-
-
-@case("out_hard_link_to_imu_mp4_name")
-def _(ws):
-    link = ws.root / "out" / "imu-link.mp4"
-    os.link(ws.clip / "imu.csv", link)
-    return "stabilize", [*_stab(ws)[:1], f"out={link}", "overwrite=true", "time_offset=0"], "imu-link.mp4"
+    CASES[_name] = _build
 
 
 @case("out_without_extension")
