@@ -12,9 +12,14 @@ hydra:
     name: stabilize
 
 input: ???                # a clip folder (SPEC 3), or a video file (then imu= and lens=)
-imu: null                 # bare video: the IMU log
-lens: null                # bare video: Gyroflow lens-profile .json, or {model, fx, fy, cx, cy, dist}
-orientation: null         # IMU-to-camera axes (Gyroflow string); null = meta.yaml's (bare video: XYZ)
+imu: null                 # bare video: the IMU log (.gcsv, plain csv, Betaflight .bbl/.bfl/.csv, ArduPilot .bin/.log);
+                          # null = the video's own motion data (GoPro, Sony, Insta360, DJI, ... via telemetry-parser)
+lens: null                # bare video: Gyroflow lens-profile .json, auto (the shipped lens database, for the camera
+                          # the file's metadata names; else a default 75 deg field of view, with a warning),
+                          # db:<file> (python -m fwstab.lens search=...), or {model, fx, fy, cx, cy, dist};
+                          # null = auto when the metadata names the camera (IMU-free methods: always)
+orientation: null         # IMU-to-camera axes (Gyroflow string); null = meta.yaml's, the format's / camera's own,
+                          # else chosen by the sync search over the 24 orientations (refused when none is clearly best)
 readout: null             # s, rolling-shutter frame readout; null = meta.yaml's / the lens profile's
 time_offset: null         # s, t_video = t_imu + time_offset; null = see sync
 sync: auto                # auto: offset from the prepare cache or estimated from optical flow; meta: meta.yaml's
@@ -22,6 +27,7 @@ sync_window_s: 10         # sync=auto estimating: from the first this many secon
 out: ???                  # the stabilized video (H.264); refused if it exists unless overwrite=true
 overwrite: false
 allow_partial: false      # IMU shorter than the video: stabilize only the covered frames (else an error)
+allow_eis: false          # go on although the video looks stabilized in the camera (flow turns far less than the gyro)
 coverage_tolerance: null  # s the IMU may miss at each end; null = two IMU sample periods
 output_size: null         # [width, height], same aspect as the input; null = the input's size
 audio: true               # remux the input's audio (no re-encoding)

@@ -230,17 +230,21 @@ def test_csv_frame_times_must_count_the_videos_frames(rec):
 
 
 # --------------------------------------------------------------------------------------- bad input
-def test_imu_not_covering_the_video(rec):
+def test_imu_not_covering_the_video(rec, capsys):
     d, video, _, _ = rec
     half = write_gcsv(d / "half.gcsv", synth_imu(0.0, 0.5), "XYZ", gscale=0.001)
     with pytest.raises(InputError, match=r"covers \[0\.000, 0\.49") as e:
         import_recording(load_gcsv, d / "c", RecordingOptions(video=video, lens=LENS), imu=half)
     names_file(e, half)
     assert not (d / "c").exists()
-    late = write_gcsv(d / "late.gcsv", synth_imu(-0.05, 1.1), "XYZ", gscale=0.001)
-    with pytest.raises(InputError, match="covers") as e:  # a time offset moves the video off the log
-        import_recording(load_gcsv, d / "c", RecordingOptions(video=video, lens=LENS, time_offset=0.5), imu=late)
-    names_file(e, late)
+    assert "no offset within +-0.5 s makes it cover the video" in str(e.value)
+    # issue 13: a log whose clock starts 37 ms after the video's (what sync is for) imports, with a warning;
+    # coverage is judged again after the sync
+    late = write_gcsv(d / "late.gcsv", synth_imu(0.037, 1.1), "XYZ", gscale=0.001)
+    import_recording(load_gcsv, d / "c", RecordingOptions(video=video, lens=LENS), imu=late)
+    assert (d / "c" / "imu.csv").exists()
+    err = capsys.readouterr().err
+    assert "warning:" in err and "checked again once the sync has found the offset" in err
 
 
 def test_missing_lens_video_and_files(rec):

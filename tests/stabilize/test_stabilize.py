@@ -241,7 +241,7 @@ def test_bare_video_with_imu_csv_and_lens(clip_dir, tmp_path):
     cfg = _cfg([f"input={clip_dir / 'video.mp4'}", f"imu={clip_dir / 'imu.csv'}", f"out={tmp_path / 'b2.mp4'}"])
     with pytest.raises(InputError, match="lens"):
         stabilize(cfg)
-    with pytest.raises(InputError, match="needs imu="):
+    with pytest.raises(InputError, match="no imu= given and the video carries no motion data"):
         stabilize(_cfg([f"input={clip_dir / 'video.mp4'}", f"out={tmp_path / 'b3.mp4'}"]))
     cfg = _cfg(
         [f"input={clip_dir / 'video.mp4'}", "method=flow_only", f"out={tmp_path / 'b4.mp4'}", "path_plot=false"]

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from fractions import Fraction
 from pathlib import Path
 from typing import Any
@@ -45,6 +45,9 @@ class Source:
     imu_path: Path | None
     time_offset: float
     notes: list[str] = field(default_factory=list)
+    imu_raw: ImuData | None = None  # the log's own axes (for an orientation search), when it was read here
+    orientation_known: bool = True  # False: no orientation was given and the format does not know it
+    in_camera_stabilization: str | None = None  # what the file's metadata says (None: unknown; "off")
 
     @property
     def n_frames(self) -> int:
@@ -69,10 +72,30 @@ class Source:
         imu = self.imu
         assert imu is not None
         a, b = imu.t[0] + self.time_offset, imu.t[-1] + self.time_offset
-        return (
-            f"IMU log covers [{a:.3f}, {b:.3f}] s (video clock) but the video needs "
-            f"[{self.t_start[0]:.3f}, {self.t_start[-1] + self.readout:.3f}] s"
+        need0, need1 = float(self.t_start[0]), float(self.t_start[-1] + self.readout)
+        lo, hi = need1 - float(imu.t[-1]), need0 - float(imu.t[0])  # offsets under which the log would cover it
+        how = (
+            f"a time_offset in [{lo:.3f}, {hi:.3f}] s would cover it (now {self.time_offset:.3f} s)"
+            if lo <= hi
+            else f"the log is {lo - hi:.3f} s shorter than the video"
         )
+        return (
+            f"IMU log covers [{a:.3f}, {b:.3f}] s (video clock) but the video needs [{need0:.3f}, {need1:.3f}] s; "
+            + how
+        )
+
+    def bridged(self, max_frames: int) -> tuple[Source, list[int]]:
+        """``self`` with an IMU that misses at most ``max_frames`` frames at either end extended over them by
+        holding the edge orientation (:meth:`ImuData.held_to`), and the frames bridged; unchanged (and no
+        frames) when more are missing or nothing is."""
+        a, b = self.covered_frames()
+        n = self.n_frames
+        if self.imu is None or (a, b) == (0, n) or b <= a or a > max_frames or n - b > max_frames:
+            return self, []
+        t0 = float(self.t_start[0]) - self.time_offset
+        t1 = float(self.t_start[-1] + self.readout) - self.time_offset
+        frames = list(range(a)) + list(range(b, n))
+        return replace(self, imu=self.imu.held_to(t0, t1)), frames
 
     def track(self, start: int = 0, stop: int | None = None) -> OrientationTrack:
         """Gyro-integrated orientation over frames ``[start, stop)`` (ends padded by the tolerance)."""
@@ -175,19 +198,38 @@ def load_source(
     else:
         if not path.exists():
             raise InputError(path, "input not found (a clip folder, or a video with imu=<log> lens=<lens>)")
-        if imu is None and need_imu:
-            raise InputError(path, "a bare video needs imu=<IMU log (.csv t,gx,gy,gz in rad/s, or .gcsv)>")
+        flight = None
         if imu is not None:
             flight = _load_flight(path, Path(imu), lens, orientation, readout, time_offset)
+        elif need_imu:  # a camera file with its own motion data (GoPro GPMF, Sony, Insta360, DJI, ...)
+            flight = _load_embedded(path, lens, orientation, readout, time_offset)
+        if flight is not None:
             camera, ro, orient = flight.camera, float(flight.readout), flight.orientation
-            imu_data, imu_path, desc = flight.imu.oriented(orient), flight.imu_path, f"{flight.format}: {imu}"
+            imu_data, imu_path, desc = (
+                flight.imu.oriented(orient),
+                flight.imu_path,
+                f"{flight.format}: {flight.imu_path}",
+            )
+            imu_raw = flight.imu
+            eis = flight.extra.get("in_camera_stabilization")
+            orientation_known = not str(flight.extra.get("orientation_source", "")).startswith("default")
+            lens_desc = str(flight.extra.get("camera_source") or "")
+            if lens_desc.startswith("default"):
+                notes.append(f"{path}: {lens_desc}")
+            elif lens_desc.startswith("lens database"):
+                notes.append(f"{path}: lens=auto chose {lens_desc}")
         else:
-            from fwstab.data.importers import resolve_lens
+            from fwstab.data.importers import CameraHint, resolve_lens
 
             info0 = probe_video(path)
-            camera, lens_ro, _ = resolve_lens(lens, (info0.width, info0.height))
+            camera, lens_ro, lens_desc = resolve_lens(
+                "auto" if lens is None else lens, (info0.width, info0.height), CameraHint(fps=float(info0.fps) or None)
+            )
+            if lens_desc.startswith("default"):
+                notes.append(f"{path}: {lens_desc}")
             ro = float(readout) if readout is not None else float(lens_ro or 0.0)
             orient, imu_data, imu_path, desc = "XYZ", None, None, "video only"
+            imu_raw, orientation_known, eis = None, True, None
         if camera is None:
             raise InputError(
                 path, "a lens is needed: lens=<Gyroflow lens profile .json> or lens={model, fx, fy, cx, cy, dist}"
@@ -215,8 +257,25 @@ def load_source(
         )
     if not math.isfinite(meta.readout) or meta.readout < 0:
         raise InputError(None, f"readout must be >= 0 s, got {meta.readout}")
+    if path.is_dir():
+        imu_raw, orientation_known = None, True
+        imp = clip.meta.extra.get("import")
+        eis = imp.get("in_camera_stabilization") if isinstance(imp, dict) else None
     return Source(
-        clip, video, cam, float(meta.readout), t_start, rate, info, imu_data, imu_path, float(meta.time_offset), notes
+        clip,
+        video,
+        cam,
+        float(meta.readout),
+        t_start,
+        rate,
+        info,
+        imu_data,
+        imu_path,
+        float(meta.time_offset),
+        notes,
+        imu_raw,
+        orientation_known,
+        None if eis is None else str(eis),
     )
 
 
@@ -227,5 +286,51 @@ def _load_flight(video: Path, imu: Path, lens, orientation, readout, time_offset
     options = importers.RecordingOptions(
         video=video, lens=lens, orientation=orientation, readout=readout, time_offset=off
     )
-    load = importers.load_gcsv if imu.suffix.lower() == ".gcsv" else importers.load_csv
-    return importers.load_recording(load, imu, options)
+    return importers.load_recording(loader_for(imu), imu, options)
+
+
+#: logs read through telemetry-parser (Betaflight blackbox, ArduPilot, camera files with motion data)
+TELEMETRY_SUFFIXES = (".bbl", ".bfl", ".bin", ".log", ".mp4", ".mov", ".insv", ".360", ".braw", ".mxf")
+
+
+def loader_for(imu: Path):
+    """The importer for an ``imu=`` log by its name: ``.gcsv``; a plain ``t,gx,gy,gz`` ``.csv`` (a Betaflight
+    blackbox ``.csv`` export goes through telemetry-parser); blackbox / ArduPilot logs and camera files
+    through telemetry-parser."""
+    from fwstab.data import importers
+
+    suffix = imu.suffix.lower()
+    if suffix == ".gcsv":
+        return importers.load_gcsv
+    if suffix in TELEMETRY_SUFFIXES:
+        return importers.load_telemetry
+    if suffix == ".csv" and _is_blackbox_csv(imu):
+        return importers.load_telemetry
+    return importers.load_csv
+
+
+def _is_blackbox_csv(path: Path) -> bool:
+    try:
+        with open(path, errors="replace") as f:
+            head = f.read(4096)
+    except OSError:
+        return False
+    return '"Product","Blackbox' in head or "gyroADC[0]" in head
+
+
+def _load_embedded(video: Path, lens, orientation, readout, time_offset):
+    """The motion data a camera file carries itself (telemetry-parser), as a recording of that video."""
+    from fwstab.data import importers
+
+    off = 0.0 if time_offset is None else float(time_offset)
+    options = importers.RecordingOptions(
+        video=video, lens=lens, orientation=orientation, readout=readout, time_offset=off
+    )
+    try:
+        return importers.load_recording(importers.load_telemetry, None, options)
+    except InputError as err:
+        raise InputError(
+            video,
+            f"no imu= given and the video carries no motion data telemetry-parser reads ({err.problem}): pass "
+            "imu=<log> (.gcsv, blackbox, plain csv) or use method=flow_only",
+        ) from None

@@ -66,6 +66,21 @@ class ImuData:
             a = None if a is None else np.vstack([a, a[-1:]])
         return ImuData(t, g, a)
 
+    def held_to(self, t0: float, t1: float) -> ImuData:
+        """Samples extended to cover ``[t0, t1]`` with the camera *held still* beyond the ends (zero rate:
+        the edge orientation is kept), for bridging a log that misses a few frames at either end."""
+        t, g, a = self.t, self.gyro, self.accel
+        eps = 1e-6
+        if t0 < t[0] - eps:
+            t = np.r_[t0, t[0] - eps, t]
+            g = np.vstack([np.zeros((2, 3)), g])
+            a = None if a is None else np.vstack([a[:1], a[:1], a])
+        if t1 > t[-1] + eps:
+            t = np.r_[t, t[-1] + eps, t1]
+            g = np.vstack([g, np.zeros((2, 3))])
+            a = None if a is None else np.vstack([a, a[-1:], a[-1:]])
+        return ImuData(t, g, a)
+
     def slice(self, t0: float, t1: float) -> ImuData:
         m = (self.t >= t0) & (self.t <= t1)
         return ImuData(self.t[m], self.gyro[m], None if self.accel is None else self.accel[m])

@@ -140,6 +140,33 @@ def _chunk_counts(parser: Any) -> list[tuple[int, int]] | None:
         return None
 
 
+#: GoPro GPMF ``VFOV`` (the lens setting) codes -> the names Gyroflow's lens profiles use
+GOPRO_FOV = {"W": "Wide", "M": "Medium", "N": "Narrow", "L": "Linear", "S": "SuperView", "H": "HyperView"}
+_VFOV, _EISA = "0x56464f56", "0x45495341"  # GPMF fourccs as telemetry-parser names unknown keys
+
+
+def camera_settings(parser: Any) -> dict[str, Any]:
+    """What the file's metadata says about the recording: ``lens_setting`` (GoPro ``VFOV``: Wide, Medium,
+    Linear, ...) and ``in_camera_stabilization`` (GoPro ``EISA``: ``off`` for ``N``, else the raw value, e.g.
+    ``Y`` or ``HS Boost``); only the keys found."""
+    out: dict[str, Any] = {}
+    try:
+        groups = parser.telemetry()
+    except (OSError, ValueError, RuntimeError):
+        return out
+    for g in groups[:3] if isinstance(groups, list) else []:
+        d = g.get("Default") if isinstance(g, dict) else None
+        if not isinstance(d, dict):
+            continue
+        fov, eis = d.get(_VFOV), d.get(_EISA)
+        if isinstance(fov, str) and fov.strip():
+            out.setdefault("lens_setting", GOPRO_FOV.get(fov.strip(), fov.strip()))
+        if isinstance(eis, str) and eis.strip():
+            v = eis.strip()
+            out.setdefault("in_camera_stabilization", "off" if v.upper() in ("N", "OFF", "N/A") else v)
+    return out
+
+
 def read_telemetry(path: str | os.PathLike[str], orientation: str | None = None) -> TelemetryLog:
     """Read gyro + accelerometer with ``telemetry-parser`` (gyro timestamps; accelerometer interpolated
     onto them, ``None`` when the file has none). ``orientation`` overrides :data:`KNOWN_ORIENTATIONS`."""
@@ -179,6 +206,7 @@ def read_telemetry(path: str | os.PathLike[str], orientation: str | None = None)
         "accel_rate_hz": acc_rate,
         "accel_retimed": bool(resampled),
         "n_rows": len(rows),
+        **camera_settings(parser),
     }
     return TelemetryLog(
         imu=imu,

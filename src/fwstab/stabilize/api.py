@@ -132,9 +132,17 @@ def stabilize_source(
     out_w, out_h = _output_size(src, opts.output_size)
     frames = (0, src.n_frames)
     if method.uses_imu:
-        if src.imu is not None and opts.time_offset is None and opts.sync == "auto":
-            src = _auto_sync(src, opts, notes)
-        frames = _coverage(src, opts.allow_partial, opts.coverage_tolerance, notes)
+        eis = src.in_camera_stabilization
+        if eis not in (None, "off") and not opts.allow_eis:
+            raise InputError(
+                src.video,
+                f"the file's metadata says in-camera stabilization was on ({eis}): its frames no longer follow "
+                "the gyro. Record with it off, or use method=flow_only; allow_eis=true goes on anyway",
+            )
+        known = opts.time_offset is not None or opts.sync != "auto"
+        if src.imu is not None and (not known or not src.orientation_known):
+            src = _auto_sync(src, opts, notes, offset_known=known)
+        src, frames = _coverage(src, opts.allow_partial, opts.coverage_tolerance, notes)
     rows = np.linspace(0.0, src.camera.height - 1.0, max(1, int(opts.warp.rows)))
     with progress_bar("estimating the camera path", None) as adv:
         plan = method.plan(PlanContext(src, frames, rows, adv))
@@ -191,13 +199,15 @@ def _external(source: Any, method: ExternalMethod, out: Path, sbs: Path | None, 
     return StabilizeResult(out, (0, stats.frames), stats, notes=notes)
 
 
-def _auto_sync(src: Source, opts: StabilizeOptions, notes: list[str]) -> Source:
+def _auto_sync(src: Source, opts: StabilizeOptions, notes: list[str], offset_known: bool = False) -> Source:
     from fwstab.stabilize.autosync import auto_sync, sync_frames
 
     window = None if opts.sync_window_s is None else float(opts.sync_window_s)
+    n = len(notes)
     with progress_bar("gyro-video sync", sync_frames(src, window)) as adv:
-        src = auto_sync(src, notes, progress=adv, window_s=window)
-    print(notes[-1], file=sys.stderr)
+        src = auto_sync(src, notes, progress=adv, window_s=window, allow_eis=opts.allow_eis, offset_known=offset_known)
+    for line in notes[n:]:
+        print(line, file=sys.stderr)
     return src
 
 
@@ -275,17 +285,30 @@ def _save_path(out: Path, plan: WarpPlan, rows: np.ndarray, frames: tuple[int, i
     )
 
 
-def _coverage(src: Source, allow_partial: bool, tolerance, notes: list[str]) -> tuple[int, int]:
+#: a log that misses at most this many frames at either end (after the sync) is bridged: the edge
+#: orientation is held over them, with a warning naming the frames
+BRIDGE_FRAMES = 3
+
+
+def _coverage(src: Source, allow_partial: bool, tolerance, notes: list[str]) -> tuple[Source, tuple[int, int]]:
+    """Judged on the video clock, after the offset is known: full coverage, a bridged gap of a few frames,
+    ``allow_partial``'s covered span, or an error that says how to proceed."""
     if src.imu is None:
         raise InputError(src.video, "this method needs an IMU log and the input has none (try method=flow_only)")
     a, b = src.covered_frames(None if tolerance is None else float(tolerance))
     if (a, b) == (0, src.n_frames):
-        return a, b
+        return src, (a, b)
+    if tolerance is None:
+        bridged, gap = src.bridged(BRIDGE_FRAMES)
+        if gap:
+            shown = ", ".join(map(str, gap))
+            _note(notes, f"{src.imu_path}: the IMU log misses frame(s) {shown}: the edge orientation is held there")
+            return bridged, (0, src.n_frames)
     if not allow_partial or b <= a:
-        hint = "; pass allow_partial=true to stabilize only the covered frames" if b > a else ""
+        hint = "; or pass allow_partial=true to stabilize only the covered frames" if b > a else ""
         raise InputError(src.imu_path, src.coverage_message() + hint)
     _note(notes, f"{src.coverage_message()}: stabilizing only frames {a}..{b - 1} of {src.n_frames} (allow_partial)")
-    return a, b
+    return src, (a, b)
 
 
 def _output_size(src: Source, size) -> tuple[int, int]:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
+import numpy as np
 import yaml
 
 from fwstab.data.cache import dataset_root_of, prepared_files
@@ -22,7 +23,7 @@ from fwstab.errors import InputError
 from fwstab.io.safety import read_text
 from fwstab.motion.flow.dis import DISFlow
 from fwstab.motion.prepare import clip_flow_rotations, frame_pair_times, working_camera
-from fwstab.motion.sync import estimate_offset
+from fwstab.motion.sync import estimate_offset, estimate_orientation, gyro_rates_at
 
 
 def cached_offset(src: Source) -> tuple[float, float] | None:
@@ -46,12 +47,63 @@ def sync_frames(src: Source, window_s: float | None) -> int:
     return min(src.n_frames, int(math.ceil(float(window_s) * float(src.fps))) + 1)
 
 
+#: EIS check: the video's rotation from optical flow below this fraction of the gyro's means the frames were
+#: already stabilized in the camera (EIS, HyperSmooth, RockSteady): warping them with the gyro adds shake.
+EIS_RATIO = 0.35
+#: orientation search: the best of the 24 orientations must fit at most this fraction of the runner-up's cost
+ORIENTATION_MARGIN = 0.5
+
+
+def rotation_ratio(imu, s_a: np.ndarray, s_b: np.ndarray, rotvec: np.ndarray, offset: float) -> float | None:
+    """Median rotation per frame pair seen by the flow over the gyro's at ``offset`` (pairs where the gyro
+    turns more than 0.1 deg; None when fewer than 10 such pairs: too still to judge)."""
+    g = np.linalg.norm(gyro_rates_at(imu, s_a, s_b, offset) * (s_b - s_a)[:, None], axis=1)
+    f = np.linalg.norm(rotvec, axis=1)
+    ok = np.isfinite(f) & (g > math.radians(0.1))
+    if ok.sum() < 10:
+        return None
+    return float(np.median(f[ok]) / np.median(g[ok]))
+
+
+def _orientation(src: Source, s_a, s_b, rv, notes: list[str]) -> tuple[Source, object]:
+    """Choose the IMU orientation by the sync search over the 24 proper orientations; refuse when none is
+    clearly best."""
+    raw = src.imu_raw
+    if raw is None:
+        raise InputError(src.imu_path, "the IMU orientation is unknown: pass orientation=<string> (e.g. YxZ)")
+    res = estimate_orientation(raw, s_a, s_b, rv)
+    best, second = res[0], res[1]
+    margin = best.cost / max(second.cost, 1e-30)
+    if margin > ORIENTATION_MARGIN or best.confidence < 0.3:
+        raise InputError(
+            src.imu_path,
+            f"the IMU orientation is unknown and the sync search cannot tell it: best {best.orientation} (cost "
+            f"{margin:.2f} of the runner-up {second.orientation}'s, confidence {best.confidence:.2f}); is there "
+            "enough rotation in the first seconds? Pass orientation=<string>",
+        )
+    notes.append(
+        f"IMU orientation {best.orientation} chosen by the sync search (24 candidates; fit cost {margin:.2f} of "
+        f"the runner-up {second.orientation}'s, confidence {best.confidence:.2f}); orientation= overrides it"
+    )
+    clip = src.clip.with_meta(imu_orientation=best.orientation)
+    return replace(src, clip=clip, imu=raw.oriented(best.orientation), orientation_known=True), best
+
+
 def auto_sync(
-    src: Source, notes: list[str], min_confidence: float = 0.3, progress=None, window_s: float | None = None
+    src: Source,
+    notes: list[str],
+    min_confidence: float = 0.3,
+    progress=None,
+    window_s: float | None = None,
+    allow_eis: bool = False,
+    offset_known: bool = False,
 ) -> Source:
     """``src`` with the estimated offset (or unchanged, with a note, when it cannot be trusted); ``window_s``:
-    estimate from the first this many seconds (None: the whole video)."""
-    got = cached_offset(src)
+    estimate from the first this many seconds (None: the whole video). An unknown IMU orientation
+    (``src.orientation_known`` False) is chosen by the same search over the 24 orientations; an in-camera
+    stabilized video is refused (see :data:`EIS_RATIO`) unless ``allow_eis``. ``offset_known``: the offset
+    is given (only the orientation search and the EIS check run)."""
+    got = None if (offset_known or not src.orientation_known) else cached_offset(src)
     how = "from the prepare cache"
     if got is None:
         cam = working_camera(src.camera, 320)
@@ -59,12 +111,30 @@ def auto_sync(
         rv, rows = clip_flow_rotations(src.clip, DISFlow(), cam, progress=progress, stop=stop)
         s_a, s_b = frame_pair_times(src.clip, rows)
         try:
-            r = estimate_offset(src.imu, s_a, s_b, rv)
+            if not src.orientation_known:
+                src, r = _orientation(src, s_a, s_b, rv, notes)
+            else:
+                r = estimate_offset(src.imu, s_a, s_b, rv)
         except InputError as err:  # e.g. an IMU log too short to sync: the coverage check reports it next
+            if not src.orientation_known or "orientation" in err.problem:
+                raise
             notes.append(f"sync skipped ({err.problem}); kept time_offset {src.time_offset} s")
             return src
+        offset = src.time_offset if offset_known else r.offset
+        ratio = rotation_ratio(src.imu, s_a, s_b, rv, offset)
+        if ratio is not None and ratio < EIS_RATIO and not allow_eis:
+            raise InputError(
+                src.video,
+                f"the video turns {ratio:.2f}x as much as its gyro says: it looks stabilized in the camera "
+                "(EIS / HyperSmooth / RockSteady). Record with in-camera stabilization off, or use "
+                "method=flow_only; allow_eis=true goes on anyway",
+            )
+        turn = "" if ratio is None else f"; the video turns {ratio:.2f}x the gyro's rotation"
+        if offset_known:
+            notes.append(f"sync: time_offset {src.time_offset:g} s given{turn}")
+            return src
         span = "" if stop >= src.n_frames else f", first {stop} of {src.n_frames} frames"
-        got, how = (r.offset, r.confidence), f"estimated from optical flow{span}"
+        got, how = (r.offset, r.confidence), f"estimated from optical flow{span}{turn}"
     offset, conf = got
     if conf < min_confidence:
         notes.append(

@@ -54,6 +54,7 @@ class StabilizeOptions:
     sync_window_s: float | None = 10.0
     overwrite: bool = False
     allow_partial: bool = False
+    allow_eis: bool = False
     coverage_tolerance: float | None = None
     output_size: Any = None
     audio: bool = True

@@ -21,6 +21,7 @@ Modules: :mod:`~fwstab.data.importers.core` (the types, the resolution rules, wr
 """
 
 from fwstab.data.importers.core import (
+    CameraHint,
     FormatLog,
     LensSpec,
     Loader,
@@ -48,6 +49,7 @@ LOADERS: dict[str, Loader] = {
 
 __all__ = [
     "LOADERS",
+    "CameraHint",
     "FormatLog",
     "LensSpec",
     "Loader",

@@ -28,6 +28,7 @@ from __future__ import annotations
 import inspect
 import math
 import os
+import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -139,11 +140,41 @@ def _fit_camera(cam: CameraModel, size: tuple[int, int] | None, where: Any) -> C
     return cam.scaled(w, h)
 
 
-def resolve_lens(lens: LensSpec, video_size: tuple[int, int] | None) -> tuple[CameraModel | None, float | None, str]:
+@dataclass(frozen=True)
+class CameraHint:
+    """What a file's metadata says about the camera, for ``lens=auto``: brand, model, frame rate."""
+
+    brand: str = ""
+    model: str = ""
+    fps: float | None = None
+    setting: str | None = None  # the lens setting the metadata names (GoPro: Wide, Medium, Linear, ...)
+
+
+def resolve_lens(
+    lens: LensSpec, video_size: tuple[int, int] | None, hint: CameraHint | None = None
+) -> tuple[CameraModel | None, float | None, str]:
     """``(camera at the video size, readout from the lens or None, description)``; ``(None, None, "")`` when
-    ``lens`` is None."""
+    ``lens`` is None. ``lens="auto"``: the best profile of the shipped lens database for the camera ``hint``
+    names (:func:`fwstab.io.lens_db.auto_lens`), else a default field of view (the description then starts
+    with ``default``: the caller warns); ``lens="db:<file>"``: that database profile."""
     if lens is None:
         return None, None, ""
+    if isinstance(lens, str) and (lens == "auto" or lens.startswith("db:")):
+        from fwstab.io import lens_db
+
+        if lens.startswith("db:"):
+            prof = lens_db.profile_by_file(lens[3:])
+            return _fit_camera(prof.camera, video_size, lens), prof.readout, f"{lens} ({prof.name})"
+        if video_size is None:
+            raise InputError("lens", "lens=auto needs the video (its size picks the profile)")
+        w, h = video_size
+        prof, why = (None, "the input names no camera")
+        if hint is not None and (hint.brand or hint.model):
+            prof, why = lens_db.auto_lens(hint.brand, hint.model, w, h, hint.fps, hint.setting)
+        if prof is not None:
+            return _fit_camera(prof.camera, video_size, "lens=auto"), prof.readout, why
+        fov = lens_db.DEFAULT_HFOV_DEG
+        return lens_db.default_camera(w, h), None, f"default {fov:g} deg horizontal field of view (lens=auto: {why})"
     if isinstance(lens, CameraModel):
         return _fit_camera(lens, video_size, "lens"), None, "camera model"
     if isinstance(lens, (str, os.PathLike)):
@@ -207,6 +238,18 @@ def yaml_safe(v: Any) -> Any:
     return v
 
 
+def camera_hint(log: FormatLog, video: Path | None) -> CameraHint:
+    """The camera a log's metadata names (telemetry-parser: ``camera`` = brand, ``model``) and the video's
+    frame rate, for ``lens=auto``."""
+    fps = None
+    if video is not None and Path(video).is_file():
+        fps = float(probe_video(video).fps) or None
+    setting = log.extra.get("lens_setting")
+    return CameraHint(
+        str(log.extra.get("camera") or ""), str(log.extra.get("model") or ""), fps, str(setting) if setting else None
+    )
+
+
 def resolve_recording(log: FormatLog, options: RecordingOptions) -> Recording:
     """The :class:`Recording` of a parsed log: orientation, video, camera and readout resolved by the rules
     of the module docstring (the option, else the format's own value, else the fallback), each with its
@@ -225,7 +268,11 @@ def resolve_recording(log: FormatLog, options: RecordingOptions) -> Recording:
         orient, o_src = "XYZ", "default (unknown: check it, e.g. with the sync step)"
     check_orientation(path, orient)
     size = frame_size(vid)
-    cam, lens_ro, lens_desc = resolve_lens(options.lens, size)
+    hint = camera_hint(log, vid)
+    lens = options.lens
+    if lens is None and log.camera is None and (hint.brand or hint.model) and size is not None:
+        lens = "auto"  # the file's metadata names the camera: the lens database's profile for it
+    cam, lens_ro, lens_desc = resolve_lens(lens, size, hint)
     if cam is None and log.camera is not None:
         cam, lens_desc = _fit_camera(log.camera, size, path), f"{fmt} camera"
     format_ro = log.readout
@@ -293,6 +340,27 @@ def video_frame_span(path: PathLike) -> tuple[int, float, float]:
     return len(pts), float(min(pts) * tb), float(max(pts) * tb)
 
 
+#: the offsets the sync searches (s; ``motion.prepare.sync.search_s``): an import keeps a log that could cover
+#: the video under one of them
+SYNC_SEARCH_S = 0.5
+
+
+def _coverable(rec: Recording, search: float) -> bool:
+    """Whether some offset within ``±search`` s (and the stabilizer's few-frame bridging) lets the log span
+    the video."""
+    if rec.frame_times is not None:
+        t0, t1 = float(rec.frame_times.t_start[0]), float(rec.frame_times.t_start[-1])
+    elif rec.video is not None:
+        _, t0, t1 = video_frame_span(rec.video)
+    else:
+        return False
+    t1 += rec.readout
+    slack = 4.0 / max(float(probe_video(rec.video).fps), 1.0) if rec.video is not None else 0.0
+    lo, hi = t1 - float(rec.imu.t[-1]), t0 - float(rec.imu.t[0])  # offsets under which it covers
+    o = rec.time_offset
+    return lo - slack <= hi + slack and lo - slack <= o + search and hi + slack >= o - search
+
+
 def check_coverage(rec: Recording, tolerance: float | None = None) -> tuple[float, float]:
     """Raise :class:`InputError` (naming the IMU file) unless the IMU spans the video; returns the video span
     ``(t0, t1)`` on the video clock."""
@@ -324,15 +392,36 @@ def write_recording(
     if rec.camera is None:
         raise InputError(
             rec.video,
-            "a lens is needed: pass lens=<Gyroflow lens profile .json> or lens={model, fx, fy, cx, cy, dist}",
+            "a lens is needed: pass lens=<Gyroflow lens profile .json>, lens=auto (the lens database, python -m "
+            "fwstab.lens search=...) or lens={model, fx, fy, cx, cy, dist}",
         )
+    src = str(rec.extra.get("camera_source") or "")
+    if src.startswith("default"):
+        print(f"warning: {rec.video}: {src}", file=sys.stderr)
+    elif src.startswith("lens database"):
+        print(f"lens: {src}", file=sys.stderr)
     n, _, _ = video_frame_span(rec.video)
     if rec.frame_times is not None and len(rec.frame_times) != n:
         raise InputError(
             rec.video,
             f"the video has {n} frames but the {rec.format} log times {len(rec.frame_times)}",
         )
-    check_coverage(rec, coverage_tolerance)
+    try:
+        check_coverage(rec, coverage_tolerance)
+    except InputError as err:
+        # the offset is not known yet (sync comes after import): keep a log that covers the video under an
+        # offset the sync searches (SYNC_SEARCH_S) and say so; stabilize / prepare judge coverage after sync
+        if coverage_tolerance is not None or not _coverable(rec, SYNC_SEARCH_S):
+            raise InputError(
+                rec.imu_path,
+                f"{err.problem}; no offset within +-{SYNC_SEARCH_S:g} s makes it cover the video (pass "
+                "coverage_tolerance=<s> to import it anyway)",
+            ) from None
+        print(
+            f"warning: {rec.imu_path}: {err.problem} at time_offset {rec.time_offset:g} s: imported; coverage is "
+            "checked again once the sync has found the offset",
+            file=sys.stderr,
+        )
     info = probe_video(rec.video)
     ext = rec.video.suffix.lower() or ".mp4"
     meta = ClipMeta(

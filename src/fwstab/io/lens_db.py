@@ -1,0 +1,285 @@
+"""Gyroflow's lens-profile database, shipped as one compressed index, and a lookup by camera and setting.
+
+The database (gyroflow/lens_profiles, CC0 1.0; ``../shared/data/lens-profiles/``) is 9,810 JSON profiles.
+:func:`build_index` reduces each supported one (the distortion models :mod:`fwstab.io.lens_profile` reads)
+to the keys that parser uses and writes them all into :data:`INDEX` (``lens_profiles.json.xz``, beside this
+module, ~0.4 MB), with the source commit and licence. :func:`search` ranks profiles for a query:
+
+- **text**: every word of ``query`` (and of ``brand`` / ``model`` / ``lens`` / ``setting`` when given) must
+  appear in the profile's brand, model, lens, setting, note or file name (case-insensitive; ``hero 5`` also
+  matches ``HERO5``); more matched fields rank higher;
+- **size**: with ``width`` x ``height``, only profiles of the same aspect ratio (1 %) qualify, and an exact
+  resolution ranks above a scaled one (intrinsics scale with the image);
+- **fps**: closer frame rates rank higher (a setting's readout and crop can differ by fps);
+- ties: profiles whose note does not say stabilization (EIS, HyperSmooth, RockSteady) was on, official ones
+  (``official: true``), then the file name.
+
+:func:`auto_lens` picks the best profile for a camera named by a file's metadata (``lens=auto``).
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+import json
+import lzma
+import math
+import os
+import re
+import tarfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from fwstab.errors import InputError
+from fwstab.geometry.camera import PinholeCamera
+from fwstab.io.lens_profile import LensProfile, lens_profile_from_dict
+
+INDEX = Path(__file__).with_name("lens_profiles.json.xz")
+KEEP = (
+    "name",
+    "camera_brand",
+    "camera_model",
+    "lens_model",
+    "camera_setting",
+    "note",
+    "calib_dimension",
+    "fps",
+    "distortion_model",
+    "use_opencv_fisheye",
+    "use_opencv_standard",
+    "crop",
+    "asymmetrical",
+    "frame_readout_time",
+    "frame_readout_direction",
+    "input_horizontal_stretch",
+    "input_vertical_stretch",
+    "official",
+)
+_PARAMS = ("camera_matrix", "distortion_coeffs")
+_STAB_WORD = re.compile(
+    r"(?<![a-z])(no[-_ ]?)?(eis|hypersmooth|rocksteady|flowstate|stabili[sz]\w*)([-_ :=]?(off|no|n|0)\b)?", re.I
+)
+
+
+def says_stabilized(text: str) -> bool:
+    """Whether a profile's note / setting / name says in-camera stabilization was on (``EIS-Y``,
+    ``HyperSmooth``; not ``NO-EIS`` or ``EIS off``)."""
+    return any(m.group(1) is None and m.group(3) is None for m in _STAB_WORD.finditer(text))
+
+
+def _reduce(d: dict[str, Any]) -> dict[str, Any]:
+    out = {k: d[k] for k in KEEP if k in d and d[k] not in (None, "")}
+    for blk in ("fisheye_params", "calib_params"):
+        if isinstance(d.get(blk), dict):
+            out[blk] = {k: d[blk][k] for k in _PARAMS if k in d[blk]}
+    return out
+
+
+def _rounded(v: Any) -> Any:
+    """Floats to 8 significant digits (calibrations carry 16; a pixel's millionth is far below their error)."""
+    if isinstance(v, float):
+        return float(f"{v:.8g}")
+    if isinstance(v, list):
+        return [_rounded(x) for x in v]
+    if isinstance(v, dict):
+        return {k: _rounded(x) for k, x in v.items()}
+    return v
+
+
+def build_index(tar_path: str | os.PathLike[str], out: str | os.PathLike[str] = INDEX, source: str = "") -> dict:
+    """Read every profile of Gyroflow's database tarball ``tar_path``; write the supported ones to ``out``.
+    Returns counts (read, kept, skipped by reason)."""
+    from fwstab.io.atomic import atomic_file
+
+    rows, skipped, n = [], {}, 0
+    with tarfile.open(tar_path, "r:*") as tar:
+        for m in tar:
+            if not (m.isfile() and m.name.lower().endswith(".json")):
+                continue
+            n += 1
+            f = tar.extractfile(m)
+            try:
+                d = json.loads(f.read().decode("utf-8-sig")) if f is not None else None
+            except (UnicodeDecodeError, json.JSONDecodeError):
+                skipped["unparsable"] = skipped.get("unparsable", 0) + 1
+                continue
+            if not isinstance(d, dict):
+                skipped["not an object"] = skipped.get("not an object", 0) + 1
+                continue
+            r = _reduce(d)
+            try:
+                lens_profile_from_dict(r, m.name)
+            except InputError as err:
+                key = re.sub(r"[-+]?\d[\d.e+-]*", "#", err.problem.split(":")[0])[:60]
+                skipped[key] = skipped.get(key, 0) + 1
+                continue
+            r["file"] = m.name.removeprefix("./")
+            rows.append(_rounded(r))
+    rows.sort(key=lambda r: r["file"])
+    doc = {"source": source, "licence": "CC0-1.0", "profiles": rows}
+    with atomic_file(out) as tmp:
+        tmp.write_bytes(lzma.compress(json.dumps(doc, separators=(",", ":")).encode(), preset=9 | lzma.PRESET_EXTREME))
+    load_index.cache_clear()
+    _tokens.cache_clear()
+    return {"read": n, "kept": len(rows), "skipped": skipped}
+
+
+@functools.lru_cache(maxsize=2)
+def load_index(path: str | os.PathLike[str] = INDEX) -> dict[str, Any]:
+    """The index document ``{"source", "licence", "profiles": [...]}`` (cached)."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(p, "lens database index not found (python -m fwstab.lens build=<gyroflow tarball>)")
+    try:
+        return json.loads(lzma.decompress(p.read_bytes()))
+    except (lzma.LZMAError, json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise InputError(p, f"corrupt lens database index ({err.__class__.__name__})") from None
+
+
+@dataclass(frozen=True)
+class Match:
+    score: float
+    entry: dict[str, Any]
+
+    @property
+    def label(self) -> str:
+        e = self.entry
+        dim = e.get("calib_dimension", {})
+        parts = [e.get(k) for k in ("camera_brand", "camera_model", "lens_model", "camera_setting")]
+        text = " ".join(str(p) for p in parts if p)
+        fps = e.get("fps")
+        return f"{text} {dim.get('w')}x{dim.get('h')}" + (f" @{float(fps):g}fps" if fps else "")
+
+    def profile(self) -> LensProfile:
+        return lens_profile_from_dict(self.entry, f"lens database: {self.entry['file']}")
+
+
+def _norm(s: Any) -> str:
+    return re.sub(r"[^a-z0-9]+", "", str(s or "").lower())
+
+
+def _words(s: str | None) -> list[str]:
+    return [w for w in (_norm(x) for x in re.split(r"[^A-Za-z0-9]+", s or "")) if w]
+
+
+def _glue_numbers(words: list[str]) -> list[str]:
+    """``hero 5`` -> ``hero5``: a bare number belongs to the word before it (a model number)."""
+    out: list[str] = []
+    for w in words:
+        if out and w.isdigit() and out[-1].isalpha():
+            out[-1] += w
+        else:
+            out.append(w)
+    return out
+
+
+_FIELDS = ("camera_brand", "camera_model", "lens_model", "camera_setting", "note", "file")
+
+
+@functools.lru_cache(maxsize=2)
+def _tokens(index: str) -> list[tuple[frozenset[str], ...]]:
+    """Per profile, per field: its words and each adjacent pair glued (``HERO 5`` -> hero, 5, hero5)."""
+    out = []
+    for e in load_index(index)["profiles"]:
+        per = []
+        for k in _FIELDS:
+            w = _words(Path(str(e.get(k) or "")).stem if k == "file" else str(e.get(k) or ""))
+            per.append(frozenset(w) | {a + b for a, b in itertools.pairwise(w)})
+        out.append(tuple(per))
+    return out
+
+
+def _hits(word: str, fields: tuple[frozenset[str], ...]) -> int:
+    """In how many fields ``word`` is a word (or, 4+ characters long, the start of one)."""
+    n = 0
+    for f in fields:
+        if word in f or (len(word) >= 4 and any(t.startswith(word) for t in f)):
+            n += 1
+    return n
+
+
+def search(
+    query: str | None = None,
+    *,
+    brand: str | None = None,
+    model: str | None = None,
+    lens: str | None = None,
+    setting: str | None = None,
+    width: int | None = None,
+    height: int | None = None,
+    fps: float | None = None,
+    limit: int = 10,
+    index: str | os.PathLike[str] = INDEX,
+) -> list[Match]:
+    """Profiles matching the query, best first (ranking in the module docstring); ``brand`` must be the
+    profile's brand."""
+    words = _glue_numbers(_words(query) + _words(model) + _words(lens) + _words(setting))
+    brand_n = _norm(brand) if brand else None
+    out = []
+    profiles = load_index(index)["profiles"]
+    for e, fields in zip(profiles, _tokens(str(index)), strict=True):
+        if brand_n is not None and _norm(e.get("camera_brand")) != brand_n:
+            continue
+        hits = [_hits(w, fields) for w in words]
+        if not all(hits):
+            continue
+        score = float(sum(hits))
+        dim = e["calib_dimension"]
+        w, h = float(dim["w"]), float(dim["h"])
+        if width and height:
+            if abs(w / h - width / height) > 0.01 * width / height:
+                continue
+            score += 3.0 if (int(w), int(h)) == (int(width), int(height)) else 1.0 / (1.0 + abs(math.log(w / width)))
+        if fps:
+            f = float(e.get("fps") or 0.0)
+            score += 1.0 / (1.0 + abs(f - float(fps))) if f > 0 else 0.0
+        if not says_stabilized(" ".join(str(e.get(k) or "") for k in ("note", "camera_setting", "file"))):
+            score += 0.5
+        if e.get("official"):
+            score += 0.25
+        out.append(Match(score, e))
+    out.sort(key=lambda m: (-m.score, m.entry["file"]))
+    return out[: max(0, int(limit))] if limit else out
+
+
+def auto_lens(
+    camera: str, model: str, width: int, height: int, fps: float | None = None, setting: str | None = None
+) -> tuple[LensProfile | None, str]:
+    """The best profile for a camera named by metadata (``camera`` = brand, ``model``, the lens ``setting``
+    when the metadata says it, e.g. GoPro's Wide / Medium / Linear), for this video's size and rate;
+    ``(None, why)`` when the database has none of that camera at this aspect ratio."""
+    brand_words = _words(camera)
+    model_words = [w for w in _words(model) if w not in brand_words]
+    if not brand_words and not model_words:
+        return None, "the file's metadata names no camera"
+    found = []
+    if setting:
+        found = search(
+            brand=camera or None, model=" ".join(model_words), setting=setting, width=width, height=height, fps=fps
+        )[:1]
+    if not found:
+        found = search(brand=camera or None, model=" ".join(model_words), width=width, height=height, fps=fps, limit=1)
+    if not found:
+        return None, f"no {camera} {model} profile at {width}x{height} in the lens database"
+    m = found[0]
+    return m.profile(), f"lens database: {m.label} ({m.entry['file']})"
+
+
+#: The field of view ``lens=auto`` assumes for a camera the database does not know (a typical phone's main
+#: camera in 16:9 video; action and FPV cameras are wider: give their profile).
+DEFAULT_HFOV_DEG = 75.0
+
+
+def default_camera(width: int, height: int) -> PinholeCamera:
+    """An undistorted pinhole camera of :data:`DEFAULT_HFOV_DEG` horizontal field of view, centred."""
+    fx = 0.5 * width / math.tan(math.radians(DEFAULT_HFOV_DEG) / 2.0)
+    return PinholeCamera(int(width), int(height), fx, fx, (width - 1) / 2.0, (height - 1) / 2.0)
+
+
+def profile_by_file(name: str) -> LensProfile:
+    """The database profile whose ``file`` is ``name`` (as ``python -m fwstab.lens`` lists it)."""
+    for e in load_index()["profiles"]:
+        if e["file"] == name:
+            return lens_profile_from_dict(e, f"lens database: {name}")
+    raise InputError(None, f"lens=db:{name}: no such profile in the lens database (python -m fwstab.lens search=...)")

@@ -1,0 +1,111 @@
+"""Real recordings in one command (issue 13): the IMU orientation found by the sync search when nobody gives
+it, in-camera-stabilized video refused (by its motion, and by its metadata), a log missing a few frames at an
+end bridged (more: an error saying which offset would cover it), and a camera file's own motion data."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from fwstab.data.clip import read_imu_csv, write_imu_csv
+from fwstab.errors import InputError
+from fwstab.methods import build_method
+from fwstab.stabilize import stabilize_source
+from fwstab.stabilize.options import StabilizeOptions
+from fwstab.synth.generate import ClipSpec, VideoConfig
+
+W, H, FPS, N = 320, 180, 30.0, 60
+PLAIN3D = {"_target_": "fwstab.methods.plain3d.Plain3DMethod"}
+
+
+@pytest.fixture(scope="module")
+def clip(synthetic_clip) -> Path:
+    spec = ClipSpec(
+        "open_space", 11, VideoConfig(width=W, height=H, fps=FPS, duration_s=N / FPS), imu_orientation="yXZ"
+    )
+    return synthetic_clip(spec)
+
+
+def _lens(clip: Path) -> dict:
+    c = yaml.safe_load((clip / "meta.yaml").read_text())["camera"]
+    return {k: c[k] for k in ("model", "fx", "fy", "cx", "cy", "dist")}
+
+
+def _opts(**kw) -> StabilizeOptions:
+    return StabilizeOptions(path_plot=False, overwrite=True, **kw)
+
+
+def test_unknown_orientation_is_found_by_the_sync_search(clip, tmp_path, capsys):
+    imu = tmp_path / "gyro.csv"  # a plain csv says nothing about its axes
+    shutil.copy2(clip / "imu.csv", imu)
+    opts = _opts(imu=str(imu), lens=_lens(clip))
+    res = stabilize_source(clip / "video.mp4", build_method(PLAIN3D), tmp_path / "o.mp4", opts)
+    chosen = [n for n in res.notes if n.startswith("IMU orientation")]
+    assert chosen and chosen[0].startswith("IMU orientation yXZ chosen by the sync search"), res.notes
+    assert res.frames == (0, N)
+    # told explicitly, no search runs
+    res = stabilize_source(
+        clip / "video.mp4",
+        build_method(PLAIN3D),
+        tmp_path / "o.mp4",
+        _opts(imu=str(imu), lens=_lens(clip), orientation="yXZ"),
+    )
+    assert not [n for n in res.notes if n.startswith("IMU orientation")]
+
+
+def test_no_clear_orientation_is_refused(clip, tmp_path):
+    imu = tmp_path / "still.csv"  # a gyro that never turns: every orientation fits the same
+    d = read_imu_csv(clip / "imu.csv")
+    write_imu_csv(imu, type(d)(d.t, np.zeros_like(d.gyro) + 1e-4, d.accel))
+    with pytest.raises(InputError, match="orientation is unknown and the sync search cannot tell it"):
+        stabilize_source(
+            clip / "video.mp4", build_method(PLAIN3D), tmp_path / "o.mp4", _opts(imu=str(imu), lens=_lens(clip))
+        )
+    assert not (tmp_path / "o.mp4").exists()
+
+
+def test_in_camera_stabilized_video_is_refused(clip, tmp_path):
+    # the EIS look-alike: the clip's own video stabilized (virtual camera held still), with the shaky gyro
+    eis = Path(shutil.copytree(clip, tmp_path / "eis"))
+    fixed = {"_target_": "fwstab.methods.fixed.FixedMethod"}
+    stabilize_source(clip, build_method(fixed), tmp_path / "held.mp4", _opts(time_offset=None))
+    shutil.copy2(tmp_path / "held.mp4", eis / "video.mp4")
+    with pytest.raises(InputError, match="looks stabilized in the camera"):
+        stabilize_source(eis, build_method(PLAIN3D), tmp_path / "o.mp4", _opts())
+    res = stabilize_source(eis, build_method(PLAIN3D), tmp_path / "o.mp4", _opts(allow_eis=True))
+    assert res.frames == (0, N)
+    # the original clip passes the same check
+    assert stabilize_source(clip, build_method(PLAIN3D), tmp_path / "p.mp4", _opts()).frames == (0, N)
+
+
+def test_metadata_saying_eis_on_is_refused(clip, tmp_path):
+    c = Path(shutil.copytree(clip, tmp_path / "c"))
+    m = yaml.safe_load((c / "meta.yaml").read_text())
+    m["import"] = {"in_camera_stabilization": "HS Boost"}
+    (c / "meta.yaml").write_text(yaml.safe_dump(m))
+    with pytest.raises(InputError, match=r"metadata says in-camera stabilization was on \(HS Boost\)"):
+        stabilize_source(c, build_method(PLAIN3D), tmp_path / "o.mp4", _opts(time_offset=0.0))
+    assert stabilize_source(c, build_method(PLAIN3D), tmp_path / "o.mp4", _opts(time_offset=0.0, allow_eis=True))
+
+
+@pytest.mark.parametrize("missing", [2, 10])
+def test_a_log_missing_frames_at_the_end(clip, tmp_path, missing):
+    c = Path(shutil.copytree(clip, tmp_path / "c"))
+    d = read_imu_csv(c / "imu.csv")
+    t_cut = (N - missing) / FPS - 0.002  # the IMU clock = the video's at time_offset 0
+    keep = d.t < t_cut
+    write_imu_csv(c / "imu.csv", type(d)(d.t[keep], d.gyro[keep], None if d.accel is None else d.accel[keep]))
+    opts = _opts(time_offset=0.0)
+    if missing <= 3:
+        res = stabilize_source(c, build_method(PLAIN3D), tmp_path / "o.mp4", opts)
+        assert res.frames == (0, N)
+        note = [n for n in res.notes if "misses frame(s)" in n]
+        assert note and f"{N - 2}, {N - 1}" in note[0] and "edge orientation is held" in note[0]
+    else:
+        with pytest.raises(InputError, match=r"s shorter than the video|time_offset in \[") as e:
+            stabilize_source(c, build_method(PLAIN3D), tmp_path / "o.mp4", opts)
+        assert "allow_partial=true" in str(e.value)
