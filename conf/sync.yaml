@@ -10,5 +10,6 @@ rotation_step: 4
 search_s: [-0.5, 0.5]
 coarse_step_s: 0.002
 orientations: false     # score the 24 proper orientation strings (for a log whose axes are unknown)
+readout: false          # also fit the rolling-shutter readout time (s) with the offset, from per-band flow
 plot: null              # PNG path; null = sync.png in the run's output folder
 write_meta: false       # store the offset (and orientation) in the clip's meta.yaml (atomically)

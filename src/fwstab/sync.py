@@ -2,8 +2,11 @@
 orientation string) from optical flow; print it with its confidence and save a plot of gyro vs
 flow-derived rates before/after alignment (see :mod:`fwstab.motion.sync`).
 
-``write_meta=true`` stores the result in the clip's ``meta.yaml`` (rewritten atomically); nothing else of
-the clip is touched.
+``readout=true`` also fits the rolling-shutter readout time with the offset (:mod:`fwstab.motion.readout`:
+per-band flow rotations against the gyro), printed with its uncertainty and confidence.
+
+``write_meta=true`` stores the result (offset, orientation, with ``readout=true`` the readout) in the clip's
+``meta.yaml`` (rewritten atomically); nothing else of the clip is touched.
 """
 
 from __future__ import annotations
@@ -20,9 +23,17 @@ from fwstab.errors import InputError
 from fwstab.io.atomic import atomic_file
 from fwstab.motion.plots import sync_plot
 from fwstab.motion.prepare import clip_flow_rotations, frame_pair_times, working_camera
+from fwstab.motion.readout import ReadoutResult, clip_band_rotations, estimate_readout, readout_summary
 from fwstab.motion.sync import SyncResult, estimate_offset, estimate_orientation
 from fwstab.utils.app import hydra_app
 from fwstab.utils.progress import progress_bar
+
+
+def estimate_clip_readout(clip: Clip, imu, offset: float, flow, cam) -> ReadoutResult:
+    """The readout fitted with the offset (:mod:`fwstab.motion.readout`), from per-band flow rotations."""
+    with progress_bar(f"optical flow per row band ({clip.id})", clip.n_frames) as advance:
+        brv, brows = clip_band_rotations(clip.frames(fmt="gray"), flow, cam, progress=advance)
+    return estimate_readout(imu, clip.frame_times().t_start, brv, brows, offset)
 
 
 def sync(cfg: DictConfig) -> SyncResult:
@@ -54,8 +65,15 @@ def sync(cfg: DictConfig) -> SyncResult:
     plot = Path(cfg.plot) if cfg.plot else Path(HydraConfig.get().runtime.output_dir) / "sync.png"
     sync_plot(plot, imu, s_a, s_b, rotvec, best, before=clip.meta.time_offset, title=f"sync: {clip.dir}")
     print(f"plot: {plot}")
+    ro = None
+    if cfg.readout:
+        ro = estimate_clip_readout(clip, imu, best.offset, flow, cam)
+        print(f"{clip.id}: {readout_summary(ro)} (meta.yaml: {clip.meta.readout * 1e3:.2f} ms)")
+        best = replace(best, offset=ro.offset)
     if cfg.write_meta:
         meta = replace(clip.meta, time_offset=float(best.offset), imu_orientation=best.orientation)
+        if ro is not None:
+            meta = replace(meta, readout=float(ro.readout))
         with atomic_file(clip.dir / "meta.yaml") as tmp:
             write_meta(tmp, meta)
         print(f"updated {clip.dir / 'meta.yaml'}")

@@ -48,6 +48,7 @@ class Source:
     imu_raw: ImuData | None = None  # the log's own axes (for an orientation search), when it was read here
     orientation_known: bool = True  # False: no orientation was given and the format does not know it
     in_camera_stabilization: str | None = None  # what the file's metadata says (None: unknown; "off")
+    readout_known: bool = True  # False: neither the log, the lens nor the user gave it (0 assumed until fitted)
 
     @property
     def n_frames(self) -> int:
@@ -212,6 +213,7 @@ def load_source(
             )
             imu_raw = flight.imu
             eis = flight.extra.get("in_camera_stabilization")
+            readout_known = not str(flight.extra.get("readout_source", "")).startswith("unknown")
             orientation_known = not str(flight.extra.get("orientation_source", "")).startswith("default")
             lens_desc = str(flight.extra.get("camera_source") or "")
             if lens_desc.startswith("default"):
@@ -229,7 +231,7 @@ def load_source(
                 notes.append(f"{path}: {lens_desc}")
             ro = float(readout) if readout is not None else float(lens_ro or 0.0)
             orient, imu_data, imu_path, desc = "XYZ", None, None, "video only"
-            imu_raw, orientation_known, eis = None, True, None
+            imu_raw, orientation_known, eis, readout_known = None, True, None, True
         if camera is None:
             raise InputError(
                 path, "a lens is needed: lens=<Gyroflow lens profile .json> or lens={model, fx, fy, cx, cy, dist}"
@@ -258,7 +260,7 @@ def load_source(
     if not math.isfinite(meta.readout) or meta.readout < 0:
         raise InputError(None, f"readout must be >= 0 s, got {meta.readout}")
     if path.is_dir():
-        imu_raw, orientation_known = None, True
+        imu_raw, orientation_known, readout_known = None, True, True
         imp = clip.meta.extra.get("import")
         eis = imp.get("in_camera_stabilization") if isinstance(imp, dict) else None
     return Source(
@@ -276,6 +278,7 @@ def load_source(
         imu_raw,
         orientation_known,
         None if eis is None else str(eis),
+        readout_known,
     )
 
 

@@ -140,7 +140,7 @@ def stabilize_source(
                 "the gyro. Record with it off, or use method=flow_only; allow_eis=true goes on anyway",
             )
         known = opts.time_offset is not None or opts.sync != "auto"
-        if src.imu is not None and (not known or not src.orientation_known):
+        if src.imu is not None and (not known or not src.orientation_known or not src.readout_known):
             src = _auto_sync(src, opts, notes, offset_known=known)
         src, frames = _coverage(src, opts.allow_partial, opts.coverage_tolerance, notes)
     rows = np.linspace(0.0, src.camera.height - 1.0, max(1, int(opts.warp.rows)))

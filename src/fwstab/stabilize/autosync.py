@@ -12,6 +12,7 @@ motion, not all of a long flight). A result below ``min_confidence`` is reported
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import replace
 
 import numpy as np
@@ -23,6 +24,7 @@ from fwstab.errors import InputError
 from fwstab.io.safety import read_text
 from fwstab.motion.flow.dis import DISFlow
 from fwstab.motion.prepare import clip_flow_rotations, frame_pair_times, working_camera
+from fwstab.motion.readout import clip_band_rotations, estimate_readout, readout_summary
 from fwstab.motion.sync import estimate_offset, estimate_orientation, gyro_rates_at
 
 
@@ -89,6 +91,30 @@ def _orientation(src: Source, s_a, s_b, rv, notes: list[str]) -> tuple[Source, o
     return replace(src, clip=clip, imu=raw.oriented(best.orientation), orientation_known=True), best
 
 
+#: a fitted readout is used when at least this confident and within +-READOUT_MAX_UNCERTAINTY s
+READOUT_MIN_CONFIDENCE, READOUT_MAX_UNCERTAINTY = 0.3, 1e-3
+
+
+def _fit_readout(src: Source, bands, offset: float, offset_known: bool, notes: list[str]) -> tuple[Source, float]:
+    """The readout fitted with the offset (:mod:`fwstab.motion.readout`) when neither the log, the lens nor
+    the user gave one; used when clear enough, else 0 (global shutter) is kept, with a note either way."""
+    try:
+        res = estimate_readout(src.imu, src.t_start, bands[0], bands[1], offset)
+    except InputError as err:
+        notes.append(f"readout unknown and not estimable ({err.problem}): 0 assumed (global shutter)")
+        return src, offset
+    if res.confidence < READOUT_MIN_CONFIDENCE or res.uncertainty > READOUT_MAX_UNCERTAINTY:
+        notes.append(
+            f"readout unknown; the fit is unclear ({readout_summary(res)}): 0 assumed (global shutter); give "
+            "readout=<s> (a lens profile with frame_readout_time also has it)"
+        )
+        return src, offset
+    notes.append(f"readout unknown: fitted from the flow and the gyro, {readout_summary(res)}")
+    clip = src.clip.with_meta(readout=float(res.readout))
+    new = replace(src, clip=clip, readout=float(res.readout), readout_known=True)
+    return new, (offset if offset_known else res.offset)
+
+
 def auto_sync(
     src: Source,
     notes: list[str],
@@ -108,7 +134,14 @@ def auto_sync(
     if got is None:
         cam = working_camera(src.camera, 320)
         stop = sync_frames(src, window_s)
-        rv, rows = clip_flow_rotations(src.clip, DISFlow(), cam, progress=progress, stop=stop)
+        bands = None
+        if src.readout_known:
+            rv, rows = clip_flow_rotations(src.clip, DISFlow(), cam, progress=progress, stop=stop)
+        else:  # per-band rotations, to fit the readout too; the frame's rotation is their mean
+            bands = clip_band_rotations(src.clip.frames(fmt="gray", stop=stop), DISFlow(), cam, progress=progress)
+            with np.errstate(invalid="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)  # a pair with no rotation in any band stays NaN
+                rv, rows = np.nanmean(bands[0], axis=1), np.nanmean(bands[1], axis=1)
         s_a, s_b = frame_pair_times(src.clip, rows)
         try:
             if not src.orientation_known:
@@ -121,6 +154,9 @@ def auto_sync(
             notes.append(f"sync skipped ({err.problem}); kept time_offset {src.time_offset} s")
             return src
         offset = src.time_offset if offset_known else r.offset
+        if bands is not None:
+            src, offset = _fit_readout(src, bands, offset, offset_known, notes)
+            r = replace(r, offset=offset)
         ratio = rotation_ratio(src.imu, s_a, s_b, rv, offset)
         if ratio is not None and ratio < EIS_RATIO and not allow_eis:
             raise InputError(

@@ -21,20 +21,18 @@ Modules: :mod:`~fwstab.data.importers.core` (the types, the resolution rules, wr
 """
 
 from fwstab.data.importers.core import (
-    CameraHint,
     FormatLog,
-    LensSpec,
     Loader,
     Recording,
     RecordingOptions,
     check_coverage,
     import_recording,
     load_recording,
-    resolve_lens,
     resolve_recording,
     video_frame_span,
     write_recording,
 )
+from fwstab.data.importers.lens import CameraHint, LensSpec, resolve_lens
 from fwstab.data.importers.loaders import load_deepfvs, load_fwstab_log, load_gcsv, load_telemetry
 from fwstab.data.importers.plain_csv import load_csv, read_frame_times_csv, read_plain_csv
 
