@@ -31,7 +31,7 @@ def detrend(x):
 
 
 work, data, probe_f, out_json = Path(sys.argv[1]), Path(sys.argv[2]), Path(sys.argv[3]), Path(sys.argv[4])
-methods = sys.argv[5:] or ["gyroflow_default", "plain3d", "model-full", "none"]
+methods = sys.argv[5:] or ["gyroflow_default", "plain3d", "model-full", "none"]  # "intended": a perfect one
 probe = json.loads(probe_f.read_text())
 res = {}
 for cdir in sorted((work / "videos").iterdir()):
@@ -39,7 +39,7 @@ for cdir in sorted((work / "videos").iterdir()):
     gt = clip.gt()
     cam = clip.camera
     for m in methods:
-        p = cdir / f"{m}.path.npz"
+        p = cdir / f"{m if m != 'intended' else 'none'}.path.npz"
         if not p.exists():
             continue
         vp = load_virtual_path(p)
@@ -47,6 +47,8 @@ for cdir in sorted((work / "videos").iterdir()):
         q_true = torch.as_tensor(gt.true_track().at(t, extrapolate=True))
         q_eff = effective_virtual(q_true, quat_normalize(torch.as_tensor(vp["q_real"])),
                                   quat_normalize(torch.as_tensor(vp["q_virtual"])))
+        if m == "intended":  # a perfect stabilizer: the virtual camera is the intended path
+            q_eff = torch.as_tensor(gt.intended_track().at(t, extrapolate=True))
         R = quat_to_matrix(q_eff).numpy()
         W = 320.0  # evaluation width (FeatureConfig default)
         Hh = W * cam.height / cam.width
@@ -56,7 +58,8 @@ for cdir in sorted((work / "videos").iterdir()):
         Hs = [K @ R[k + 1].T @ R[k] @ Ki for k in range(len(R) - 1)]
         Hs = [h / h[2, 2] for h in Hs]
         s = stability_score(Hs)
-        r = {"stab": s.min, "st_trans": s.translation, "st_rot": s.rotation}
+        r = {"stab": s.min, "st_trans": s.translation, "st_rot": s.rotation, "H": [h.tolist() for h in Hs],
+             "eval_size": [W, Hh]}
         pr = probe.get(f"{cdir.name}|{m}")
         if pr is not None:
             rot_sift = np.array(pr["series"]["rot"])
@@ -72,12 +75,15 @@ for c in sorted({k.split('|')[0] for k in res}):
     for m in methods:
         r = res.get(f"{c}|{m}")
         if r is None or "sift_stab" not in r:
-            cells.append(f"{'':>34}")
+            cells.append(f"{'':>34}" if r is None else f"{r['stab']:.3f} {r['st_rot']:.3f} |{'':>22}")
             continue
         cells.append(f"{r['stab']:.3f} {r['st_rot']:.3f} | {r['sift_stab']:.3f} {r['sift_rot']:.3f} | {r['rot_noise_deg']:.3f}")
     print(f"{c:<22} " + " ".join(f"{x:>34}" for x in cells))
 for m in methods:
     rs = [v for k, v in res.items() if k.endswith("|" + m) and "sift_stab" in v]
-    if rs:
+    if not rs:
+        rs = [v for k, v in res.items() if k.endswith("|" + m)]
+        print(m, "mean true stab %.3f (rot %.3f trans %.3f)" % tuple(np.mean([[r[k] for k in ("stab", "st_rot", "st_trans")] for r in rs], 0)))
+    else:
         print(m, "mean true stab %.3f (rot %.3f trans %.3f)  SIFT stab %.3f (rot %.3f trans %.3f)  rot noise %.3f deg, true rot detrended %.3f deg" % tuple(
             np.mean([[r[k] for k in ("stab", "st_rot", "st_trans", "sift_stab", "sift_rot", "sift_trans", "rot_noise_deg", "rot_true_detrended_rms_deg")] for r in rs], 0)))
