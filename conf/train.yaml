@@ -79,6 +79,8 @@ losses:
   zoom: 1.0
   reconstruction_stride: 8    # the image-domain losses use every k-th frame (pair) of a window (cost)
   flow_consistency_stride: 4
+  gt_jitter_form: mse         # mse: mean squared rate per window (shaky windows dominate); log: mean log of it
+  gt_jitter_eps: 1.0e-4       # (rad/s)^2, the log form's floor
 test_after_fit: true        # evaluate the test split with the final weights
 clip_scores: true           # ground truth on whole val (and test) clips, no rendering: the model before / after
                             # training beside gyroflow_default and plain3d (printed, metrics.yaml clip_scores_*)

@@ -111,7 +111,16 @@ def probe(clip_dir: Path, video: Path, cfg: FeatureConfig) -> dict:
 def main() -> None:
     work, data, out_json = Path(sys.argv[1]), Path(sys.argv[2]), Path(sys.argv[3])
     methods = sys.argv[4:] or ["gyroflow_default", "plain3d", "model-full"]
-    cfg = FeatureConfig()
+    import os
+
+    # FW_RANSAC_PX / FW_EVAL_WIDTH: the feature settings (default: FeatureConfig's, the shipped
+    # evaluate's); the input's features stay cached per setting
+    kw = {}
+    if os.environ.get("FW_RANSAC_PX"):
+        kw["ransac_px"] = float(os.environ["FW_RANSAC_PX"])
+    if os.environ.get("FW_EVAL_WIDTH"):
+        kw["eval_width"] = int(os.environ["FW_EVAL_WIDTH"])
+    cfg = FeatureConfig(**kw)
     res = json.loads(out_json.read_text()) if out_json.exists() else {}
     for cdir in sorted((work / "videos").iterdir()):
         for m in methods:

@@ -329,3 +329,25 @@ def test_tiny_run_of_the_default_model_lowers_the_ground_truth_jitter(tiny_data,
     trained = mean_gt_jitter()
     assert trained < 0.9 * start, (start, trained)
     assert metrics["val_untrained"]["val/attenuation_db"] > 10.0  # the prior alone already stabilizes
+
+
+def test_gt_jitter_log_form_is_the_log_of_each_windows_mse(tiny_data, tmp_path):
+    """``losses.gt_jitter_form=log``: the supervised term is the mean over windows of log(mse + eps), so a
+    calm window counts by its ratio (as the dB metric), not by its share of the squared rate."""
+    import torch.utils.data as tud
+
+    from fwstab.train import build_module
+
+    root, pcfg = tiny_data
+    _, dm, m_mse = build_module(tiny_train_cfg(root, pcfg, tmp_path / "a", []))
+    _, _, m_log = build_module(tiny_train_cfg(root, pcfg, tmp_path / "b", ["losses.gt_jitter_form=log"]))
+    b = next(iter(tud.DataLoader(dm.dataset("train"), batch_size=1, shuffle=False)))
+    with torch.no_grad():
+        v = m_mse(b)
+        mse = float(m_mse.compute_losses(b, v, ("gt_jitter",))["gt_jitter"])
+        log = float(m_log.compute_losses(b, v, ("gt_jitter",))["gt_jitter"])
+    eps = m_log.loss_cfg.gt_jitter_eps
+    assert log == pytest.approx(float(torch.log(torch.tensor(mse + eps))), rel=1e-6, abs=1e-9)
+    with pytest.raises(ValueError, match="gt_jitter_form"):
+        _, _, m_bad = build_module(tiny_train_cfg(root, pcfg, tmp_path / "c", ["losses.gt_jitter_form=bad"]))
+        m_bad.compute_losses(b, v, ("gt_jitter",))

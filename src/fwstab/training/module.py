@@ -53,6 +53,11 @@ class LossConfig:
     # of the per-frame mean at 1/k of the cost (they dominate a training step otherwise)
     reconstruction_stride: int = 8
     flow_consistency_stride: int = 4
+    # "mse" (default): gt_jitter is the windows' mean squared rate, so the shakiest windows dominate it; "log":
+    # the mean over windows of log(mean squared rate + gt_jitter_eps), i.e. -ln(10)/10 x the windows' mean
+    # attenuation in dB up to a constant -- every window counts by its ratio, as the clip-level metric does
+    gt_jitter_form: str = "mse"
+    gt_jitter_eps: float = 1e-4  # (rad/s)^2, ~(0.6 deg/s)^2: below the sensing floor (log form only)
     # supervised terms (synthetic data only, issue #12), each on in every stage whenever its weight is > 0
     # (default off): "gt_jitter", the mean squared rate (rad/s)^2 of the deviation of v from the windows'
     # ``q_target`` (the jitter metric's square); "gt_deviation", the mean squared deviation angle (rad^2). The
@@ -132,6 +137,10 @@ class StabModule(L.LightningModule):
             if "gt_jitter" in gt_terms:
                 rate = (e[:, 1:] - e[:, :-1]) * batch["fps"].reshape(-1, 1, 1).to(e.dtype)
                 per = rate.pow(2).sum(-1).mean(-1)
+                if c.gt_jitter_form == "log":
+                    per = torch.log(per + c.gt_jitter_eps)
+                elif c.gt_jitter_form != "mse":
+                    raise ValueError(f"losses.gt_jitter_form must be mse or log, got {c.gt_jitter_form!r}")
                 out["gt_jitter"] = (per * gt).sum() / gt.sum().clamp_min(1)
             if "gt_deviation" in gt_terms:
                 per = e.pow(2).sum(-1).mean(-1)
