@@ -39,7 +39,7 @@ for cdir in sorted((work / "videos").iterdir()):
     gt = clip.gt()
     cam = clip.camera
     for m in methods:
-        p = cdir / f"{m if m != 'intended' else 'none'}.path.npz"
+        p = cdir / f"{m}.path.npz" if m != "intended" else next(iter(sorted(cdir.glob("*.path.npz"))), cdir / "-")
         if not p.exists():
             continue
         vp = load_virtual_path(p)

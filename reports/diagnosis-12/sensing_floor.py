@@ -3,6 +3,8 @@ smoother would still leave because the method's real path (gyro-integrated middl
 applied, what score.py and method=model use) is not the true camera.
 
     PYTHONPATH=src python reports/diagnosis-12/sensing_floor.py DATA [SCORE_JSON] [OUT_JSON]
+    FW_TRUE_SYNC=1 ...: the same with the clip's true time offset (gt/info.yaml) instead of the cached
+    estimate: what is left is the gyro's own noise / bias (and the path interpolation)
 
 The effective virtual camera is ``q_true ⊗ q_real^-1 ⊗ q_virtual`` (ground_truth.effective_virtual); the best
 any method can choose without the truth is ``q_virtual = q_int`` expressed in its own frame, so the floor is
@@ -12,11 +14,13 @@ floor (deg/s), the attenuation ceiling it implies, the attenuation of each path 
 the sync offset used against the synthetic clip's true offset.
 """
 import json
+import os
 import sys
 from pathlib import Path
 
 import numpy as np
 import torch
+import yaml
 
 from fwstab.data.dataset import Dataset
 from fwstab.geometry.quaternion import quat_conj, quat_mul, quat_normalize
@@ -33,6 +37,18 @@ rows = []
 for cid in ds.ids("val"):
     clip = ds.clip(cid)
     pc = PreparedClip(cache / cid)
+    if os.environ.get("FW_TRUE_SYNC"):
+        true_off = float(yaml.safe_load((clip.dir / "gt" / "info.yaml").read_text())["time_offset_s"])
+        est = pc.sync()
+
+        class _TrueSync:  # the prepared clip with its sync offset replaced by the truth
+            def __getattr__(self, k, pc=pc):
+                return getattr(pc, k)
+
+            def sync(self, est=est, o=true_off):
+                return {**est, "offset": o}
+
+        pc = _TrueSync()
     cw = ClipWindows(clip, pc, WindowConfig())
     mid = cw.cfg.rows // 2
     q_real = torch.as_tensor(cw.q_rows[:, mid], dtype=torch.float64)
