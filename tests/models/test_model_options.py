@@ -253,6 +253,26 @@ def test_windows_carry_the_bank_relative_to_the_reference(tiny):
     assert quat_angle_between(rel_win, rel_abs).max() < 1e-5
 
 
+def test_a_negative_bank_entry_is_the_gyroflow_path(tiny):
+    """``window.bank`` entry < 0: that member is the gyroflow_default path (offline priors only)."""
+    from dataclasses import replace
+
+    from fwstab.smoothing.base import qangle_between
+    from fwstab.smoothing.gyroflow import GyroflowDefault
+    from fwstab.smoothing.plain3d import Plain3D
+
+    root, _ = tiny
+    base = _clip_windows(root, "plain3d")
+    cw = type(base)(base.clip, base.prep, replace(base.cfg, bank=(-1.0, 0.5)))
+    mid = cw.cfg.rows // 2
+    ft = cw.clip.frame_times().t_start
+    t = ft + (cw.clip.camera.height - 1) / 2 / cw.clip.camera.height * cw.clip.meta.readout
+    assert qangle_between(cw.q_bank[:, 0], GyroflowDefault().smooth(t, cw.q_rows[:, mid])).max() < 1e-6
+    assert qangle_between(cw.q_bank[:, 1], Plain3D(0.5).smooth(t, cw.q_rows[:, mid])).max() < 1e-6
+    with pytest.raises(ValueError, match="offline prior"):
+        type(base)(base.clip, base.prep, replace(base.cfg, prior="causal", bank=(-1.0,)))
+
+
 def test_gt_deviation_loss_is_the_mean_squared_angle_to_the_target():
     """The rate term alone is blind to a constant offset; the deviation term sees it (angle^2 in rad^2)."""
     module, batch, target, (B, T) = _gt_case({"gt_jitter": 1.0, "gt_deviation": 1.0})

@@ -61,7 +61,8 @@ class WindowConfig:
     prior_tau: float = 0.25  # s, plain3d's / causal's time constant
     prior_lookahead: int = 3  # frames, causal's look-ahead (the online setting)
     bank: tuple[float, ...] = ()  # s: time constants of the extra classical paths (``bank``): plain3d, or
-    # causal (same look-ahead) when the prior is causal
+    # causal (same look-ahead) when the prior is causal; a negative entry (offline only) is the
+    # gyroflow_default path (speed-adaptive, no time constant of its own)
 
 
 PRIORS = ("none", "plain3d", "gyroflow", "causal")
@@ -139,8 +140,16 @@ class ClipWindows:
         q_mid = self.q_rows[:, cfg.rows // 2]
         self.q_prior = prior_path(cfg.prior, mid_t, q_mid, cfg.prior_tau, cfg.prior_lookahead)
         kind = "causal" if cfg.prior == "causal" else "plain3d"  # an online prior gets an online bank
+        if kind == "causal" and any(float(tau) < 0 for tau in cfg.bank):
+            raise ValueError("window.bank: a negative entry (the gyroflow path) needs an offline prior")
         self.q_bank = (
-            np.stack([prior_path(kind, mid_t, q_mid, float(tau), cfg.prior_lookahead) for tau in cfg.bank], axis=1)
+            np.stack(
+                [
+                    prior_path("gyroflow" if float(tau) < 0 else kind, mid_t, q_mid, float(tau), cfg.prior_lookahead)
+                    for tau in cfg.bank
+                ],
+                axis=1,
+            )
             if cfg.bank
             else None
         )  # (N, K, 4)
