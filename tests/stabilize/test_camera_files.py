@@ -109,3 +109,15 @@ def test_a_log_missing_frames_at_the_end(clip, tmp_path, missing):
         with pytest.raises(InputError, match=r"s shorter than the video|time_offset in \[") as e:
             stabilize_source(c, build_method(PLAIN3D), tmp_path / "o.mp4", opts)
         assert "allow_partial=true" in str(e.value)
+
+
+def test_an_import_that_did_not_know_the_orientation_is_searched_at_stabilize(clip, tmp_path, capsys):
+    from fwstab.data.importers import RecordingOptions, import_recording, load_csv
+
+    out = tmp_path / "imported"
+    import_recording(load_csv, out, RecordingOptions(video=clip / "video.mp4", lens=_lens(clip)), imu=clip / "imu.csv")
+    imp = yaml.safe_load((out / "meta.yaml").read_text())["import"]
+    assert imp["orientation_source"].startswith("default") and imp["readout_source"].startswith("unknown")
+    res = stabilize_source(out, build_method(PLAIN3D), tmp_path / "o.mp4", _opts())
+    assert any(n.startswith("IMU orientation yXZ chosen by the sync search") for n in res.notes), res.notes
+    assert any(n.startswith("readout unknown") for n in res.notes), res.notes

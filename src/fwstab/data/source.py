@@ -260,9 +260,18 @@ def load_source(
     if not math.isfinite(meta.readout) or meta.readout < 0:
         raise InputError(None, f"readout must be >= 0 s, got {meta.readout}")
     if path.is_dir():
-        imu_raw, orientation_known, readout_known = None, True, True
+        # an imported clip whose import did not know its orientation / readout (meta.yaml's import block)
+        # gets them chosen by the sync search / fitted, as a bare recording would (unless given now)
         imp = clip.meta.extra.get("import")
-        eis = imp.get("in_camera_stabilization") if isinstance(imp, dict) else None
+        imp = imp if isinstance(imp, dict) else {}
+        eis = imp.get("in_camera_stabilization")
+        orientation_known = orientation is not None or not str(imp.get("orientation_source", "")).startswith("default")
+        readout_known = readout is not None or not str(imp.get("readout_source", "")).startswith("unknown")
+        imu_raw = None
+        if not orientation_known and clip.has_imu:
+            from fwstab.data.clip import read_imu_csv
+
+            imu_raw = read_imu_csv(clip.imu_path)
     return Source(
         clip,
         video,
