@@ -308,6 +308,13 @@ def write_recording(
         print(f"warning: {rec.video}: {src}", file=sys.stderr)
     elif src.startswith("lens database"):
         print(f"lens: {src}", file=sys.stderr)
+    if str(rec.extra.get("orientation_source", "")).startswith("default"):
+        print(
+            f"warning: {rec.imu_path}: the IMU orientation is unknown ({rec.orientation} recorded): fwstab.stabilize "
+            f"chooses it by the sync search; python -m fwstab.sync clip={out} orientations=true write_meta=true "
+            "stores it",
+            file=sys.stderr,
+        )
     n, _, _ = video_frame_span(rec.video)
     if rec.frame_times is not None and len(rec.frame_times) != n:
         raise InputError(
