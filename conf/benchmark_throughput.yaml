@@ -28,5 +28,8 @@ repeats: 1                   # alternate baseline / stabilize this many times; m
 isolate: true                # each job in its own subprocess (its own peak RSS)
 kernels: [auto]              # one stabilize job per warp.kernel (auto | native | opencv), e.g. [native, opencv]
 stabilize_overrides: []      # extra overrides for the stabilize job, e.g. [warp.fixed_point=true]
+process: false               # first time whole processes: python -m fwstab.stabilize vs the ffmpeg CLI (issue 15)
+process_jobs: null           # which (ffmpeg always): [offset_known, sync_auto, model]; null = all
+loop: true                   # also the decode -> warp -> encode loop table (below the process table)
 job: null                    # internal: run one job (baseline | stabilize) and print its result
 kernel: auto                 # internal: the stabilize job's warp.kernel

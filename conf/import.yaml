@@ -19,3 +19,7 @@ category: unknown       # architecture | sky | open_space | pan | roll | ...
 licence: ""
 overwrite: false
 coverage_tolerance: null  # s the IMU may miss at each end of the video; null = two IMU sample periods
+orientation_search:       # an orientation nobody gave (not the log, the camera, orientation=): chosen by the
+  _target_: fwstab.motion.orientation.OrientationSearch   # sync search over the first window_s of video
+  window_s: 10.0          # (refused when no orientation is clearly best); null = record XYZ and warn
+  working_width: 320

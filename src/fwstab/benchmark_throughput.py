@@ -1,5 +1,9 @@
 """``python -m fwstab.benchmark_throughput``: stabilize throughput vs a plain decode + encode, and peak memory.
 
+``process=true`` first times whole ``python -m fwstab.stabilize`` processes against the ``ffmpeg`` CLI
+(:mod:`fwstab.benchmark_process`: offset known, ``sync=auto``, ``method=model``); the loop table below follows
+(``loop=false`` skips it).
+
 On a 1080p60 clip (``clip=<clip folder>``, or a synthetic one rendered with the ``synth/video=hd`` settings
 into ``cache_dir``, ``synth.video.duration_s`` long, reused on later runs) it measures in the same run:
 
@@ -192,6 +196,18 @@ def benchmark(cfg: DictConfig) -> dict[str, Any]:
     from fwstab.io.video import probe_video
 
     info = probe_video(clip / "video.mp4")
+    out: dict[str, Any] = {}
+    if cfg.process:
+        from fwstab.benchmark_process import print_process_table, run_processes
+
+        out["process"] = run_processes(clip, cfg)
+        title = (
+            f"{info.width}x{info.height} @ {float(info.fps):g} fps, {info.n_frames} frames ({clip}); libx264 "
+            f"{cfg.preset} crf {cfg.crf}; median of {cfg.repeats}"
+        )
+        print_process_table(out["process"], info.n_frames, title)
+        if not cfg.loop:
+            return out
     kernels = [str(k) for k in cfg.kernels]
     if not kernels or len(set(kernels)) != len(kernels):
         raise InputError(None, f"kernels must list distinct warp kernels, got {kernels}")
@@ -207,7 +223,7 @@ def benchmark(cfg: DictConfig) -> dict[str, Any]:
             print(f"[{k + 1}/{cfg.repeats}] {name}: {r['fps']:.1f} fps, {r['max_rss_mb']:.0f} MB", flush=True)
     summary = _summarize(runs)
     _print_table(summary, info, clip, cfg)
-    return summary
+    return {**summary, **out}
 
 
 def _summarize(runs: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:

@@ -39,3 +39,22 @@ def test_one_stabilize_job_per_kernel(clip_dir, tmp_path, capsys):
     assert not list(tmp_path.glob("*.mp4"))  # the jobs' outputs are deleted
     with pytest.raises(InputError, match="distinct"):
         _run([*base, "kernels=[native,native]"])
+
+
+def test_whole_processes_against_the_ffmpeg_cli(clip_dir, tmp_path, capsys):
+    import shutil
+
+    if shutil.which("ffmpeg") is None:
+        pytest.skip("the ffmpeg CLI is not installed (apt-get install ffmpeg)")
+    base = [f"clip={clip_dir}", f"work_dir={tmp_path}", "process=true", "loop=false", "repeats=2"]
+    s = _run([*base, "process_jobs=[offset_known]"])["process"]
+    assert set(s) == {"ffmpeg", "offset_known", "runs"} and len(s["runs"]["offset_known"]) == 2
+    st = s["offset_known"]
+    assert st["seconds"] > 0 and st["max_rss_mb"] > 50 and len(st["ratios"]) == 2
+    runs = zip(s["runs"]["ffmpeg"], s["runs"]["offset_known"], strict=True)
+    assert st["ratios"] == [b["seconds"] / r["seconds"] for b, r in runs]
+    out = capsys.readouterr().out
+    assert "whole process" in out and "stabilize, offset known" in out and "x the ffmpeg CLI" in out
+    assert not list(tmp_path.glob("process-*"))  # outputs (and their plots) deleted
+    with pytest.raises(InputError, match="unknown job"):
+        _run([*base, "process_jobs=[fast]"])

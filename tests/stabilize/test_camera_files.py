@@ -111,13 +111,48 @@ def test_a_log_missing_frames_at_the_end(clip, tmp_path, missing):
         assert "allow_partial=true" in str(e.value)
 
 
+def test_the_import_chooses_an_unknown_orientation(clip, tmp_path, capsys):
+    from fwstab.data.import_app import run_import
+    from fwstab.utils.app import compose_config
+
+    lens = "{" + ", ".join(f"{k}: {v}" for k, v in _lens(clip).items()) + "}"
+    cfg = compose_config(
+        "import",
+        [
+            "import_format=csv",
+            f"imu={clip / 'imu.csv'}",
+            f"video={clip / 'video.mp4'}",
+            f"lens={lens}",
+            f"out={tmp_path / 'c'}",
+        ],
+    )
+    run_import(cfg)
+    meta = yaml.safe_load((tmp_path / "c" / "meta.yaml").read_text())
+    assert meta["imu_orientation"] == "yXZ"
+    assert meta["import"]["orientation_source"].startswith("IMU orientation yXZ chosen by the sync search")
+    assert "chosen by the sync search" in capsys.readouterr().err
+
+
 def test_an_import_that_did_not_know_the_orientation_is_searched_at_stabilize(clip, tmp_path, capsys):
     from fwstab.data.importers import RecordingOptions, import_recording, load_csv
 
-    out = tmp_path / "imported"
+    out = tmp_path / "imported"  # the library call without the app's orientation_search: XYZ recorded
     import_recording(load_csv, out, RecordingOptions(video=clip / "video.mp4", lens=_lens(clip)), imu=clip / "imu.csv")
     imp = yaml.safe_load((out / "meta.yaml").read_text())["import"]
     assert imp["orientation_source"].startswith("default") and imp["readout_source"].startswith("unknown")
     res = stabilize_source(out, build_method(PLAIN3D), tmp_path / "o.mp4", _opts())
     assert any(n.startswith("IMU orientation yXZ chosen by the sync search") for n in res.notes), res.notes
     assert any(n.startswith("readout unknown") for n in res.notes), res.notes
+
+
+KARMA = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real" / "gopro-karma" / "karma.mp4"
+
+
+@pytest.mark.skipif(not KARMA.exists(), reason="../shared/data/real/gopro-karma/karma.mp4 is absent")
+def test_one_command_from_a_gopro_file(tmp_path):
+    """IMU, orientation, lens and settings from the file itself (GPMF via telemetry-parser)."""
+    opts = _opts(output_size=(426, 240), sync_window_s=3.0)
+    res = stabilize_source(KARMA, build_method(PLAIN3D), tmp_path / "k.mp4", opts)
+    lens = [n for n in res.notes if "lens=auto chose lens database: GoPro HERO5 Black Medium" in n]
+    assert lens, res.notes  # the metadata says HERO5 Black, lens setting Medium (VFOV M), EIS off (EISA N)
+    assert res.frames[1] - res.frames[0] >= 360 and (tmp_path / "k.mp4").stat().st_size > 10_000

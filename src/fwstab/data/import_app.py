@@ -44,7 +44,9 @@ def run_import(cfg: DictConfig) -> Path:
         raise InputError(None, "out=<clip folder to write> is required")
     load = instantiate(cfg.import_format)
     options = RecordingOptions(**{f.name: _plain(cfg[f.name]) for f in fields(RecordingOptions)})
-    out = import_recording(load, str(cfg.out), options, **{k: _plain(cfg[k]) for k in IMPORT_KEYS})
+    search = instantiate(cfg.orientation_search) if cfg.orientation_search else None
+    kw = {k: _plain(cfg[k]) for k in IMPORT_KEYS}
+    out = import_recording(load, str(cfg.out), options, find_orientation=search, **kw)
     print(f"wrote clip {out}")
     return Path(out)
 

@@ -20,7 +20,6 @@ from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
-import av
 import numpy as np
 
 from fwstab.data.clip import Clip, ClipMeta
@@ -29,7 +28,7 @@ from fwstab.geometry.camera import CameraModel
 from fwstab.imu.data import ImuData
 from fwstab.imu.integrate import OrientationTrack
 from fwstab.io.frames import FrameTimes
-from fwstab.io.video import VideoInfo, probe_video
+from fwstab.io.video import VideoInfo, container_frame_times, probe_video
 
 
 @dataclass
@@ -106,20 +105,6 @@ class Source:
         t0 = float(self.t_start[start]) - self.time_offset
         t1 = float(self.t_start[stop - 1] + self.readout) - self.time_offset
         return OrientationTrack.from_imu(self.imu.padded_to(t0, t1), self.time_offset)
-
-
-def container_frame_times(path: str | os.PathLike[str]) -> tuple[np.ndarray, Fraction]:
-    """Presentation times ``(N,)`` (s, as decoded frames report them) and the average frame rate of the first
-    video stream, from its packets (no decoding)."""
-    probe_video(path)  # one-line errors for missing / unreadable files
-    with av.open(str(path)) as c:
-        s = c.streams.video[0]
-        tb = s.time_base
-        pts = sorted(p.pts for p in c.demux(s) if p.pts is not None and p.size > 0)
-        rate = Fraction(s.average_rate or s.guessed_rate or 0)
-    if not pts:
-        raise InputError(path, "no video frames")
-    return np.asarray(pts, dtype=np.float64) * float(tb), rate
 
 
 def _check_fps(where: Any, meta_fps: float | None, rate: Fraction, notes: list[str]) -> None:

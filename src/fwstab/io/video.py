@@ -268,3 +268,17 @@ _CONVERT = av.video.reformatter.Interpolation.BILINEAR | av.video.reformatter.In
 def _format_for(path: Path) -> str:
     ext = path.suffix.lower()
     return {".mp4": "mp4", ".m4v": "mp4", ".mov": "mov", ".mkv": "matroska", ".avi": "avi"}.get(ext, "mp4")
+
+
+def container_frame_times(path: str | os.PathLike[str]) -> tuple[np.ndarray, Fraction]:
+    """Presentation times ``(N,)`` (s, as decoded frames report them) and the average frame rate of the first
+    video stream, from its packets (no decoding)."""
+    probe_video(path)  # one-line errors for missing / unreadable files
+    with av.open(str(path)) as c:
+        s = c.streams.video[0]
+        tb = s.time_base
+        pts = sorted(p.pts for p in c.demux(s) if p.pts is not None and p.size > 0)
+        rate = Fraction(s.average_rate or s.guessed_rate or 0)
+    if not pts:
+        raise InputError(path, "no video frames")
+    return np.asarray(pts, dtype=np.float64) * float(tb), rate

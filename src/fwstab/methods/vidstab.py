@@ -17,9 +17,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from fwstab.data.source import container_frame_times
 from fwstab.errors import FwstabError
 from fwstab.io.atomic import atomic_file
+from fwstab.io.video import container_frame_times
 from fwstab.methods.contract import ExternalJob, ExternalMethod
 
 

@@ -23,9 +23,10 @@ from fwstab.data.source import Source
 from fwstab.errors import InputError
 from fwstab.io.safety import read_text
 from fwstab.motion.flow.dis import DISFlow
+from fwstab.motion.orientation import choose_orientation
 from fwstab.motion.prepare import clip_flow_rotations, frame_pair_times, working_camera
 from fwstab.motion.readout import clip_band_rotations, estimate_readout, readout_summary
-from fwstab.motion.sync import estimate_offset, estimate_orientation, gyro_rates_at
+from fwstab.motion.sync import estimate_offset, gyro_rates_at
 
 
 def cached_offset(src: Source) -> tuple[float, float] | None:
@@ -52,8 +53,6 @@ def sync_frames(src: Source, window_s: float | None) -> int:
 #: EIS check: the video's rotation from optical flow below this fraction of the gyro's means the frames were
 #: already stabilized in the camera (EIS, HyperSmooth, RockSteady): warping them with the gyro adds shake.
 EIS_RATIO = 0.35
-#: orientation search: the best of the 24 orientations must fit at most this fraction of the runner-up's cost
-ORIENTATION_MARGIN = 0.5
 
 
 def rotation_ratio(imu, s_a: np.ndarray, s_b: np.ndarray, rotvec: np.ndarray, offset: float) -> float | None:
@@ -68,25 +67,13 @@ def rotation_ratio(imu, s_a: np.ndarray, s_b: np.ndarray, rotvec: np.ndarray, of
 
 
 def _orientation(src: Source, s_a, s_b, rv, notes: list[str]) -> tuple[Source, object]:
-    """Choose the IMU orientation by the sync search over the 24 proper orientations; refuse when none is
-    clearly best."""
+    """Choose the IMU orientation by the sync search over the 24 proper orientations
+    (:func:`fwstab.motion.orientation.choose_orientation`: refused when none is clearly best)."""
     raw = src.imu_raw
     if raw is None:
         raise InputError(src.imu_path, "the IMU orientation is unknown: pass orientation=<string> (e.g. YxZ)")
-    res = estimate_orientation(raw, s_a, s_b, rv)
-    best, second = res[0], res[1]
-    margin = best.cost / max(second.cost, 1e-30)
-    if margin > ORIENTATION_MARGIN or best.confidence < 0.3:
-        raise InputError(
-            src.imu_path,
-            f"the IMU orientation is unknown and the sync search cannot tell it: best {best.orientation} (cost "
-            f"{margin:.2f} of the runner-up {second.orientation}'s, confidence {best.confidence:.2f}); is there "
-            "enough rotation in the first seconds? Pass orientation=<string>",
-        )
-    notes.append(
-        f"IMU orientation {best.orientation} chosen by the sync search (24 candidates; fit cost {margin:.2f} of "
-        f"the runner-up {second.orientation}'s, confidence {best.confidence:.2f}); orientation= overrides it"
-    )
+    best, note = choose_orientation(raw, s_a, s_b, rv, src.imu_path)
+    notes.append(note)
     clip = src.clip.with_meta(imu_orientation=best.orientation)
     return replace(src, clip=clip, imu=raw.oriented(best.orientation), orientation_known=True), best
 

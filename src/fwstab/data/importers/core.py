@@ -284,6 +284,17 @@ def check_coverage(rec: Recording, tolerance: float | None = None) -> tuple[floa
 
 
 # ------------------------------------------------------------------------------------------ writing
+def _searched_orientation(rec: Recording, find: Callable[..., tuple[str, str]]) -> Recording:
+    from dataclasses import replace
+
+    from fwstab.io.video import container_frame_times
+
+    t_start = rec.frame_times.t_start if rec.frame_times is not None else container_frame_times(rec.video)[0]
+    orient, note = find(rec.video, rec.imu, rec.camera, rec.readout, t_start)
+    print(f"{rec.imu_path}: {note}", file=sys.stderr)
+    return replace(rec, orientation=orient, extra={**rec.extra, "orientation_source": note})
+
+
 def write_recording(
     rec: Recording,
     out: PathLike,
@@ -292,8 +303,11 @@ def write_recording(
     category: str = "unknown",
     licence: str = "",
     coverage_tolerance: float | None = None,
+    find_orientation: Callable[..., tuple[str, str]] | None = None,
 ) -> Path:
-    """Write ``rec`` as a clip folder (atomically); needs its video and camera. Returns the folder."""
+    """Write ``rec`` as a clip folder (atomically); needs its video and camera. Returns the folder.
+    ``find_orientation(video, imu_raw, camera, readout, frame_start_times) -> (orientation, note)`` chooses an
+    orientation nobody gave (the import app passes :class:`fwstab.motion.orientation.OrientationSearch`)."""
     out = Path(out)
     if rec.video is None:
         raise InputError(rec.imu_path, "a clip needs its video: pass video=<file>")
@@ -308,6 +322,8 @@ def write_recording(
         print(f"warning: {rec.video}: {src}", file=sys.stderr)
     elif src.startswith("lens database"):
         print(f"lens: {src}", file=sys.stderr)
+    if str(rec.extra.get("orientation_source", "")).startswith("default") and find_orientation is not None:
+        rec = _searched_orientation(rec, find_orientation)
     if str(rec.extra.get("orientation_source", "")).startswith("default"):
         print(
             f"warning: {rec.imu_path}: the IMU orientation is unknown ({rec.orientation} recorded): fwstab.stabilize "
@@ -368,6 +384,7 @@ def import_recording(
     category: str = "unknown",
     licence: str = "",
     coverage_tolerance: float | None = None,
+    find_orientation: Callable[..., tuple[str, str]] | None = None,
     **format_options: Any,
 ) -> Path:
     """Import one recording as the clip folder ``out``: :func:`load_recording` (``load`` reads ``imu`` with
@@ -379,5 +396,11 @@ def import_recording(
     """
     rec = load_recording(load, imu, options, **format_options)
     return write_recording(
-        rec, out, overwrite=overwrite, category=category, licence=licence, coverage_tolerance=coverage_tolerance
+        rec,
+        out,
+        overwrite=overwrite,
+        category=category,
+        licence=licence,
+        coverage_tolerance=coverage_tolerance,
+        find_orientation=find_orientation,
     )

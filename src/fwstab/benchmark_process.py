@@ -1,0 +1,149 @@
+"""Whole-process timing (issue 15): complete ``python -m fwstab.stabilize`` processes against the ``ffmpeg``
+CLI re-encoding the same clip with the same encoder settings (what a user compares with), alternating, with
+medians over repeats. Called by ``python -m fwstab.benchmark_throughput process=true`` (this table first,
+then the decode -> warp -> encode loop table).
+
+Jobs (each a fresh process, wall clock from start to exit, peak RSS of the process from ``wait4``):
+
+- ``ffmpeg``: ``ffmpeg -y -loglevel error -i <video> -an -c:v libx264 -preset P -crf C <out>`` (no audio:
+  the synthetic clips have none);
+- ``stabilize (offset known)``: ``python -m fwstab.stabilize input=<clip> method=<m> time_offset=<the clip's
+  meta.yaml offset> encoder.preset=P encoder.crf=C`` (everything else the app's defaults: path plot on);
+- ``stabilize (sync=auto)``: the same without ``time_offset`` (the offset estimated from optical flow);
+- ``stabilize (method=model)``: the shipped weights, ``sync=auto``.
+
+``ratio`` = ffmpeg's wall time over the job's, per repeat (the ffmpeg run of the same repeat), then the median:
+1.0 = as fast as the CLI transcode.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from fwstab.errors import InputError
+
+JOBS = ("ffmpeg", "offset_known", "sync_auto", "model")
+LABELS = {
+    "ffmpeg": "ffmpeg CLI (decode + encode)",
+    "offset_known": "stabilize, offset known",
+    "sync_auto": "stabilize, sync=auto",
+    "model": "stabilize, method=model (sync=auto)",
+}
+TARGETS = {"offset_known": 0.9, "sync_auto": 0.8, "model": 0.5}
+
+
+def _timed(args: list[str], cwd: Path) -> tuple[float, float, float]:
+    """``(wall s, CPU s of the process and its children, peak RSS MB)`` of one process run to completion."""
+    t0 = time.perf_counter()
+    p = subprocess.Popen(args, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, ru = os.wait4(p.pid, 0)
+    wall = time.perf_counter() - t0
+    err = p.stderr.read().decode(errors="replace") if p.stderr is not None else ""
+    p.returncode = os.waitstatus_to_exitcode(status)
+    if p.returncode != 0:
+        tail = " ".join(err.strip().splitlines()[-2:])
+        raise InputError(None, f"benchmark process {args[0]} ... failed (exit {p.returncode}): {tail}")
+    return wall, ru.ru_utime + ru.ru_stime, ru.ru_maxrss / 1024.0
+
+
+def job_args(job: str, clip: Path, out: Path, work: Path, cfg: Any) -> list[str]:
+    """The command line of one job."""
+    if job == "ffmpeg":
+        exe = shutil.which("ffmpeg")
+        if exe is None:
+            raise InputError(None, "process=true needs the ffmpeg CLI on PATH (apt-get install ffmpeg)")
+        video = str(clip / "video.mp4")
+        enc = ["-c:v", "libx264", "-preset", str(cfg.preset), "-crf", str(cfg.crf)]
+        return [exe, "-y", "-loglevel", "error", "-i", video, "-an", *enc, str(out)]
+    meta = yaml.safe_load((clip / "meta.yaml").read_text())
+    args = [
+        sys.executable,
+        "-m",
+        "fwstab.stabilize",
+        f"input={clip}",
+        f"out={out}",
+        "overwrite=true",
+        f"encoder.preset={cfg.preset}",
+        f"encoder.crf={cfg.crf}",
+        "hydra.output_subdir=null",
+        f"hydra.run.dir={work / 'hydra'}",
+    ]
+    if job == "offset_known":
+        args += [f"method={cfg.stabilize_method}", f"time_offset={float(meta.get('time_offset', 0.0))}"]
+    elif job == "sync_auto":
+        args += [f"method={cfg.stabilize_method}"]
+    elif job == "model":
+        args += ["method=model"]
+    else:
+        raise InputError(None, f"unknown process job {job!r}")
+    return args
+
+
+def run_processes(clip: Path, cfg: Any) -> dict[str, Any]:
+    """Every job of ``cfg.process_jobs`` (default all of :data:`JOBS`), ``cfg.repeats`` times alternating."""
+    jobs = [str(j) for j in (cfg.process_jobs or JOBS)]
+    unknown = sorted(set(jobs) - set(JOBS))
+    if unknown:
+        raise InputError(None, f"process_jobs: unknown job(s) {unknown} (known: {', '.join(JOBS)})")
+    if "ffmpeg" not in jobs:
+        jobs = ["ffmpeg", *jobs]
+    work = Path(cfg.work_dir).resolve()
+    work.mkdir(parents=True, exist_ok=True)
+    runs: dict[str, list[dict[str, float]]] = {j: [] for j in jobs}
+    for k in range(max(1, int(cfg.repeats))):
+        for j in jobs:
+            out = work / f"process-{j}.mp4"
+            args = job_args(j, clip.resolve(), out, work, cfg)
+            wall, cpu, rss = _timed(args, work)
+            for side in (out, out.with_name(f"{out.stem}.path.png"), out.with_name(f"{out.stem}.path.npz")):
+                side.unlink(missing_ok=True)
+            runs[j].append({"seconds": wall, "cpu_seconds": cpu, "max_rss_mb": rss})
+            print(f"[{k + 1}/{cfg.repeats}] process {j}: {wall:.2f} s, {rss:.0f} MB", flush=True)
+    med: dict[str, Any] = {}
+    for j, rs in runs.items():
+        m = {key: statistics.median(r[key] for r in rs) for key in rs[0]}
+        if j != "ffmpeg":
+            m["ratios"] = [b["seconds"] / r["seconds"] for b, r in zip(runs["ffmpeg"], rs, strict=True)]
+            m["ratio"] = statistics.median(m["ratios"])
+        med[j] = m
+    med["runs"] = runs
+    return med
+
+
+def print_process_table(s: dict[str, Any], frames: int, title: str) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    t = Table(title=f"whole process: {title}")
+    for col in ("job", "wall s", "fps", "x ffmpeg CLI", "target", "CPU s", "peak RSS (MB)"):
+        t.add_column(col, justify="right")
+    for j in JOBS:
+        if j not in s:
+            continue
+        m = s[j]
+        ratio = "1.00" if j == "ffmpeg" else f"{m['ratio']:.2f}"
+        target = "" if j == "ffmpeg" else f">= {TARGETS[j]:.2f}"
+        t.add_row(
+            LABELS[j],
+            f"{m['seconds']:.2f}",
+            f"{frames / m['seconds']:.1f}",
+            ratio,
+            target,
+            f"{m['cpu_seconds']:.1f}",
+            f"{m['max_rss_mb']:.0f}",
+        )
+    Console(width=160).print(t)
+    for j in JOBS[1:]:
+        if j in s:
+            verdict = "meets" if s[j]["ratio"] >= TARGETS[j] else "misses"
+            per = ", ".join(f"{r:.2f}" for r in s[j]["ratios"])
+            print(f"{LABELS[j]}: {s[j]['ratio']:.2f}x the ffmpeg CLI ({verdict} >= {TARGETS[j]}; per repeat: {per})")

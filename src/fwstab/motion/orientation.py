@@ -1,0 +1,81 @@
+"""The IMU orientation of a recording chosen by the sync search (issue 13), when neither the user, the log
+nor the camera says it: each of the 24 proper orientation strings is synced against the video's optical-flow
+rotations (:func:`fwstab.motion.sync.estimate_orientation`), and the best is taken only when it is clearly
+best: its fit cost at most :data:`MARGIN` of the runner-up's, at confidence >= :data:`MIN_CONFIDENCE`; else an
+:class:`~fwstab.errors.InputError` asks for ``orientation=``.
+
+Used by the stabilizer's sync (:mod:`fwstab.stabilize.autosync`) and, through the import config's
+``orientation_search`` (``_target_: fwstab.motion.orientation.OrientationSearch``), by the import.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from fwstab.errors import InputError
+from fwstab.imu.data import ImuData
+from fwstab.motion.sync import SyncResult, estimate_orientation
+
+MARGIN = 0.5
+MIN_CONFIDENCE = 0.3
+
+
+def choose_orientation(
+    raw: ImuData, s_a: np.ndarray, s_b: np.ndarray, rotvec: np.ndarray, where=None
+) -> tuple[SyncResult, str]:
+    """The clearly best orientation's sync result and a one-line note saying how clear (module docstring)."""
+    res = estimate_orientation(raw, s_a, s_b, rotvec)
+    best, second = res[0], res[1]
+    margin = best.cost / max(second.cost, 1e-30)
+    if margin > MARGIN or best.confidence < MIN_CONFIDENCE:
+        raise InputError(
+            where,
+            f"the IMU orientation is unknown and the sync search cannot tell it: best {best.orientation} (cost "
+            f"{margin:.2f} of the runner-up {second.orientation}'s, confidence {best.confidence:.2f}); is there "
+            "enough rotation in the first seconds? Pass orientation=<string>",
+        )
+    note = (
+        f"IMU orientation {best.orientation} chosen by the sync search (24 candidates; fit cost {margin:.2f} of "
+        f"the runner-up {second.orientation}'s, confidence {best.confidence:.2f}); orientation= overrides it"
+    )
+    return best, note
+
+
+@dataclass(frozen=True)
+class OrientationSearch:
+    """``search(video, imu_raw, camera, readout, frame_times)`` -> ``(orientation, note)`` over the first
+    ``window_s`` seconds of ``video`` (DIS flow at ``working_width`` px)."""
+
+    window_s: float = 10.0
+    working_width: int = 320
+
+    def __call__(self, video: Path, imu_raw: ImuData, camera, readout: float, t_start: np.ndarray):
+        import math
+
+        import cv2
+
+        from fwstab.io.video import iter_frames
+        from fwstab.motion.flow.dis import DISFlow
+        from fwstab.motion.prepare import working_camera
+        from fwstab.motion.rotation import rotation_from_flow
+
+        cam = working_camera(camera, int(self.working_width))
+        fps = 1.0 / float(np.median(np.diff(t_start))) if len(t_start) > 1 else 30.0
+        stop = min(len(t_start), int(math.ceil(self.window_s * fps)) + 1)
+        flow, rv, rows, prev = DISFlow(), [], [], None
+        for _, _, img in iter_frames(video, fmt="gray", stop=stop):
+            g = cv2.resize(img, (cam.width, cam.height), interpolation=cv2.INTER_AREA)
+            if prev is not None:
+                r = rotation_from_flow(cam, flow.compute(prev, g))
+                rv.append(r.rotvec)
+                rows.append((r.row_a / cam.height, r.row_b / cam.height))
+            prev = g
+        rv_a, rows_a = np.asarray(rv).reshape(-1, 3), np.asarray(rows).reshape(-1, 2)
+        k = len(rv_a)
+        s_a = t_start[:k] + rows_a[:, 0] * readout
+        s_b = t_start[1 : k + 1] + rows_a[:, 1] * readout
+        best, note = choose_orientation(imu_raw, s_a, s_b, rv_a, video)
+        return best.orientation, note
