@@ -1,22 +1,36 @@
-import sys, time, os, torch; torch.set_num_threads(1)
+"""The readout fit on synthetic clips: ``python reports/readout/readout_probe.py data/synth-v5/clips/<clip> ...``.
+
+Per clip: per-band flow rotations (3 bands, DIS at up to 320 px wide), a sync that assumes a global shutter,
+then :func:`fwstab.motion.readout.estimate_readout`; prints the fit beside the clip's true readout."""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+
 import numpy as np
+import torch
+
 from fwstab.data import Clip
 from fwstab.motion.flow.dis import DISFlow
 from fwstab.motion.prepare import working_camera
 from fwstab.motion.readout import clip_band_rotations, estimate_readout, readout_summary
 from fwstab.motion.sync import estimate_offset
-import yaml
+
+torch.set_num_threads(1)
+BANDS = int(os.environ.get("BANDS", "3"))
+WIDTH = int(os.environ.get("WW", "320"))
+
 for d in sys.argv[1:]:
     clip = Clip.load(d)
-    cam = working_camera(clip.camera, int(os.environ.get("WW","320")))
+    cam = working_camera(clip.camera, WIDTH)
     t0 = time.time()
-    brv, brows = clip_band_rotations(clip.frames(fmt="gray", stop=601), DISFlow(), cam, bands=int(__import__("os").environ.get("BANDS","3")))
-    imu = clip.imu()
-    ft = clip.frame_times().t_start
+    brv, brows = clip_band_rotations(clip.frames(fmt="gray"), DISFlow(), cam, bands=BANDS)
+    imu, ft = clip.imu(), clip.frame_times().t_start
     k = len(brv)
-    # whole-frame sync assuming a global shutter (readout unknown)
-    mid = np.nanmean(brv, axis=1)
-    s = estimate_offset(imu, ft[:k] + 0, ft[1:k+1] + 0, mid)
+    s = estimate_offset(imu, ft[:k], ft[1 : k + 1], np.nanmean(brv, axis=1))  # no readout assumed
     r = estimate_readout(imu, ft, brv, brows, s.offset)
-    gt = yaml.safe_load(open(f"{d}/gt/info.yaml")) if __import__('os').path.exists(f"{d}/gt/info.yaml") else {}
-    print(d.split('/')[-1], f"true ro {clip.meta.readout*1e3:.2f} ms, true offset {gt.get('time_offset')}", readout_summary(r), f"{time.time()-t0:.1f}s")
+    print(
+        f"{os.path.basename(d)} true ro {clip.meta.readout * 1e3:.2f} ms, {readout_summary(r)} {time.time() - t0:.1f}s"
+    )
