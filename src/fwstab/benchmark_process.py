@@ -108,13 +108,20 @@ def run_processes(clip: Path, cfg: Any) -> dict[str, Any]:
                 side.unlink(missing_ok=True)
             runs[j].append({"seconds": wall, "cpu_seconds": cpu, "max_rss_mb": rss})
             print(f"[{k + 1}/{cfg.repeats}] process {j}: {wall:.2f} s, {rss:.0f} MB", flush=True)
+    return medians_with_ratios(runs, "ffmpeg", lambda b, r: b["seconds"] / r["seconds"])
+
+
+def medians_with_ratios(runs: dict[str, list[dict[str, Any]]], base: str, ratio) -> dict[str, Any]:
+    """Per job the median of each numeric field over its repeats (other fields: the first run's); for every
+    job but ``base`` also ``ratios`` (``ratio(base run, job run)`` per repeat, the base run of the same
+    repeat) and their median ``ratio``; ``runs`` kept as is."""
     med: dict[str, Any] = {}
-    for j, rs in runs.items():
-        m = {key: statistics.median(r[key] for r in rs) for key in rs[0]}
-        if j != "ffmpeg":
-            m["ratios"] = [b["seconds"] / r["seconds"] for b, r in zip(runs["ffmpeg"], rs, strict=True)]
+    for job, rs in runs.items():
+        m = {k: statistics.median(r[k] for r in rs) if isinstance(rs[0][k], int | float) else rs[0][k] for k in rs[0]}
+        if job != base:
+            m["ratios"] = [ratio(b, r) for b, r in zip(runs[base], rs, strict=True)]
             m["ratio"] = statistics.median(m["ratios"])
-        med[j] = m
+        med[job] = m
     med["runs"] = runs
     return med
 

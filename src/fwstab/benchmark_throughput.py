@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import json
 import resource
-import statistics
 import subprocess
 import sys
 import time
@@ -229,15 +228,9 @@ def benchmark(cfg: DictConfig) -> dict[str, Any]:
 def _summarize(runs: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
     """Medians per job; per stabilize job its fps ratio to the baseline of the same repeat (``ratios``) and
     their median (``ratio``)."""
-    med: dict[str, Any] = {}
-    for job, rs in runs.items():
-        m = {k: (statistics.median(r[k] for r in rs) if k != "kernel" else rs[0][k]) for k in rs[0]}
-        if job != "baseline":
-            m["ratios"] = [s["fps"] / b["fps"] for b, s in zip(runs["baseline"], rs, strict=True)]
-            m["ratio"] = statistics.median(m["ratios"])
-        med[job] = m
-    med["runs"] = runs
-    return med
+    from fwstab.benchmark_process import medians_with_ratios
+
+    return medians_with_ratios(runs, "baseline", lambda b, s: s["fps"] / b["fps"])
 
 
 def _print_table(s: dict[str, Any], info, clip: Path, cfg: DictConfig) -> None:

@@ -80,24 +80,18 @@ def _(ws):
     return "stabilize", [*_stab(ws)[:1], f"out={ws.root / 'out' / 'afile' / 'o.mp4'}", "time_offset=0"], "afile"
 
 
-@case("warp_kernel_typo")
-def _(ws):
-    return "stabilize", [f"input={ws.clip}", f"out={ws.out}", "warp.kernel=nativ"], "kernel"
+# config values refused before anything slow (the sync): a kernel typo, an odd size, a key typo, a method typo
+for _name, _extra, _mention in [
+    ("warp_kernel_typo", "warp.kernel=nativ", "kernel"),
+    ("output_size_odd", "output_size=[321,181]", "output_size"),
+    ("config_typo", "methd=plain3d", "methd"),
+    ("method_unknown", "method=gyrflow", "gyrflow"),
+]:
 
+    def _build(ws, extra=_extra, mention=_mention):
+        return "stabilize", [f"input={ws.clip}", f"out={ws.out}", extra], mention
 
-@case("output_size_odd")
-def _(ws):
-    return "stabilize", [f"input={ws.clip}", f"out={ws.out}", "output_size=[321,181]"], "output_size"
-
-
-@case("config_typo")
-def _(ws):
-    return "stabilize", [f"input={ws.clip}", f"out={ws.out}", "methd=plain3d"], "methd"
-
-
-@case("method_unknown")
-def _(ws):
-    return "stabilize", [f"input={ws.clip}", f"out={ws.out}", "method=gyrflow"], "gyrflow"
+    CASES[_name] = _build
 
 
 # ---------------------------------------------------------------------------------------------- import
