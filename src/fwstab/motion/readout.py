@@ -31,7 +31,7 @@ from fwstab.geometry.camera import CameraModel
 from fwstab.geometry.quaternion import matrix_to_quat, quat_log
 from fwstab.imu.data import ImuData
 from fwstab.motion.rotation import _grid_rays
-from fwstab.motion.sync import _cumulative, _interp3, _trimmed_mean
+from fwstab.motion.sync import _cumulative, _interp3, _trimmed_mean, estimate_offset
 
 
 @dataclass(frozen=True)
@@ -164,9 +164,18 @@ def estimate_readout(
         den = c0 - 2 * c1 + c2
         if den > 0:
             ro += float(np.clip(0.5 * (c0 - c2) / den, -1.0, 1.0)) * step
+    # the offset at that readout, refined continuously (the sync's golden-section search on every band's pair)
+    tau = float(offsets[j0])
+    try:
+        fine = estimate_offset(
+            imu, a0 + ra * ro, b0 + rb * ro, r, search=(tau - 2 * step, tau + 2 * step), coarse_step=step / 4
+        )
+        tau = fine.offset
+    except InputError:
+        pass
     return ReadoutResult(
         readout=ro,
-        offset=float(offsets[j0]),
+        offset=tau,
         confidence=conf,
         interval=(float(within.min()), float(within.max())),
         n_pairs=int(ok.any(axis=1).sum()),
