@@ -44,6 +44,8 @@ model:
                             # none = the paper: the correction applies to the real path)
   bank: [0.1, 0.25, 0.5, 1.0]  # s: plain3d time constants of extra classical paths (whole clip) the head mixes
                             # per frame around the prior (needs a prior; [] = off), e.g. [0.1, 0.5, 1.0]
+  bank_per_axis: false      # true: the head outputs K weights per rotation axis (3K) and mixes each axis of the
+                            # bank's log-offsets separately (issue 12, session c; false = one weight per member)
   inputs:
     real_path: true         # feed the head the window's real path (log r_t) and the prior's correction
     path_scale: 4.0         # those rotation vectors (rad) times this

@@ -162,3 +162,35 @@ def test_online_network_never_sees_beyond_its_lookahead():
         assert not torch.allclose(net(f3, imu, r=r, prior=p, bank=bank)[:, t], d[:, t], atol=1e-7)
     offline, _ = _net(["model.prior=gyroflow"])
     assert offline.fusion.v_from_i.lookahead is None
+
+
+def test_per_axis_bank_weights_mix_each_axis_separately():
+    """``model.bank_per_axis``: 3K weights; weight 1 on one axis of one member takes that axis of its log-offset
+    only; equal weights on the three axes are the scalar mixture; off by default (K weights)."""
+    from fwstab.geometry.quaternion import quat_conj, quat_log
+
+    base, _ = _net(["model.prior=gyroflow", "model.bank=[0.1,0.5,1.0]", "model.inputs.real_path=true"])
+    assert not base.bank_per_axis and base.head.out.lin.out_features == 3 + 3
+    net, cfg = _net(
+        ["model.prior=gyroflow", "model.bank=[0.1,0.5,1.0]", "model.inputs.real_path=true", "model.bank_per_axis=true"]
+    )
+    assert net.bank_per_axis and net.head.out.lin.out_features == 3 + 9
+    assert net.head.lstm.input_size == base.head.lstm.input_size  # the inputs are unchanged
+    flow, imu, r, p, bank = _inputs()
+    d = net(flow, imu, r=r, prior=p, bank=bank)
+    assert quat_angle_between(quat_mul(p, d), p).max() < 1e-6  # zero-initialised: the prior
+    off = quat_log(quat_mul(quat_conj(p), bank[:, :, 1]))  # member 1's log-offset (B, T, 3)
+    with torch.no_grad():  # member 1, axis z (roll) only: weight 2 tanh(b / 2) = 1
+        net.head.out.lin.bias[3 + 3 * 1 + 2] = 2.0 * math.atanh(0.5)
+    got = quat_log(net(flow, imu, r=r, prior=p, bank=bank))
+    assert torch.allclose(got[..., :2], torch.zeros_like(got[..., :2]), atol=1e-6)
+    assert torch.allclose(got[..., 2], off[..., 2], atol=1e-6)
+    with torch.no_grad():  # the same weight on all three axes of member 1: that member, as the scalar head does
+        net.head.out.lin.bias[3 + 3 : 3 + 6] = 2.0 * math.atanh(0.5)
+    v = quat_mul(p, net(flow, imu, r=r, prior=p, bank=bank))
+    assert quat_angle_between(v, bank[:, :, 1]).max() < 1e-5
+    # the flag travels with the checkpoint's model config (old configs lack it: off)
+    m = OmegaConf.to_container(cfg.model, resolve=True)
+    assert build_network(m).bank_per_axis
+    m.pop("bank_per_axis")
+    assert not build_network(m).bank_per_axis

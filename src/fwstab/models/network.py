@@ -13,6 +13,10 @@ classical paths ``b_k`` of different smoothing strength (whole clip), and the he
 weights ``w_k`` besides its rotation; the correction relative to the prior is
 ``exp(Σ_k w_k log(p^-1 ⊗ b_k)) ⊗ Δ``: the network chooses, frame by frame, how much more or less to smooth
 than the prior (``w = 0``: the prior). Every ``b_k`` is smooth, so the mixture is as smooth as the weights.
+``bank_per_axis = True`` (``model.bank_per_axis``, default off): the head outputs 3K weights ``w_ka`` instead,
+one per member and rotation axis ``a`` (x pitch, y yaw, z roll of the prior's frame), and each axis of the
+log-offset is mixed separately: ``exp(Σ_k w_k ⊙ log(p^-1 ⊗ b_k))`` (equal weights on the three axes: the
+scalar mixture).
 """
 
 from __future__ import annotations
@@ -40,6 +44,7 @@ class StabNet(nn.Module):
         real_path: bool = False,
         path_scale: float = 4.0,
         bank: int = 0,
+        bank_per_axis: bool = False,
     ) -> None:
         super().__init__()
         if prior not in PRIORS:
@@ -47,13 +52,15 @@ class StabNet(nn.Module):
         if bank and prior == "none":
             raise ValueError("model.bank mixes classical paths around a prior: set model.prior (plain3d | gyroflow)")
         self.bank = int(bank)
+        self.bank_per_axis = bool(bank_per_axis) and self.bank > 0
         self.flow_encoder = flow_encoder
         self.imu_encoder = imu_encoder
         self.fusion = fusion(dim=dim) if callable(fusion) and not isinstance(fusion, nn.Module) else fusion
         self.prior, self.real_path, self.path_scale = prior, bool(real_path), float(path_scale)
         in_dim = self.fusion.out_dim + (6 + 3 * self.bank if self.real_path else 0)
         if callable(head) and not isinstance(head, nn.Module):
-            head = head(in_dim=in_dim, extra=self.bank) if self.bank else head(in_dim=in_dim)
+            extra = self.bank * (3 if self.bank_per_axis else 1)
+            head = head(in_dim=in_dim, extra=extra) if self.bank else head(in_dim=in_dim)
         self.head = head
 
     def path_features(
@@ -92,7 +99,8 @@ class StabNet(nn.Module):
         y = self.head(x)
         if offsets is None:
             return y
-        mix = (y[..., 4:, None] * offsets.to(y.dtype)).sum(-2)
+        w = y[..., 4:].unflatten(-1, (self.bank, 3)) if self.bank_per_axis else y[..., 4:, None]
+        mix = (w * offsets.to(y.dtype)).sum(-2)
         return quat_mul(quat_exp(mix), y[..., :4])
 
     def base(self, r: torch.Tensor, prior: torch.Tensor | None) -> torch.Tensor:

@@ -51,7 +51,18 @@ def build_network(model_cfg: Any, path: str | os.PathLike[str] | None = None) ->
             bool(inputs.get("real_path", False)),
             float(inputs.get("path_scale", 4.0)),
         )
-        return StabNet(*parts, dim=dim, prior=prior, real_path=real_path, path_scale=path_scale, bank=len(bank))
+        per_axis = model_cfg.get("bank_per_axis", False)
+        if not isinstance(per_axis, bool):
+            raise TypeError(f"bank_per_axis must be a bool, got {per_axis!r}")
+        return StabNet(
+            *parts,
+            dim=dim,
+            prior=prior,
+            real_path=real_path,
+            path_scale=path_scale,
+            bank=len(bank),
+            bank_per_axis=per_axis,
+        )
     except (TypeError, ValueError, KeyError) as err:
         raise InputError(path, f"model: {err}") from None
 
