@@ -33,21 +33,6 @@ def path_plot(
     title: str | None = None,
 ) -> None:
     """Write the path plot (see the module docstring) to ``path_png`` atomically."""
-    data = path_plot_png(t, q_real, q_virtual, q_intended, title)
-    with atomic_file(path_png) as tmp:
-        tmp.write_bytes(data)
-
-
-def path_plot_png(
-    t: np.ndarray,
-    q_real: np.ndarray,
-    q_virtual: np.ndarray,
-    q_intended: np.ndarray | None = None,
-    title: str | None = None,
-) -> bytes:
-    """The path plot as PNG bytes (nothing written: the stabilizer renders it while the video is encoded)."""
-    import io
-
     from matplotlib.figure import Figure  # object API: no pyplot, no global backend switch
 
     t = np.asarray(t, dtype=np.float64)
@@ -80,6 +65,5 @@ def path_plot_png(
     ax.legend(loc="upper right", fontsize=8)
     fig.suptitle(title or "camera path (relative to the first real frame, camera axes)")
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    return buf.getvalue()
+    with atomic_file(path_png) as tmp:
+        fig.savefig(tmp, format="png")

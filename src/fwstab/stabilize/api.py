@@ -88,35 +88,6 @@ def check_outputs(video: Path, outs: list[Path | None], overwrite: bool, inputs:
             raise InputError(o, "output exists (pass overwrite=true to replace it)")
 
 
-class _PlotJob:
-    """The path plot rendered in a background thread while the video is warped and encoded (off the critical
-    path; matplotlib's Agg rendering is plain CPU work); :meth:`result` joins it and returns the PNG bytes
-    (re-raising its error)."""
-
-    def __init__(self, png: Path, plan: WarpPlan, title: str) -> None:
-        import threading
-
-        self._out: bytes | None = None
-        self._err: BaseException | None = None
-
-        def run() -> None:
-            try:
-                from fwstab.smoothing.plots import path_plot_png
-
-                self._out = path_plot_png(plan.t, plan.plot_real, plan.plot_virtual, plan.plot_intended, title)
-            except BaseException as err:
-                self._err = err
-
-        self._thread = threading.Thread(target=run, name=f"plot {png.name}", daemon=True)
-        self._thread.start()
-
-    def result(self) -> bytes | None:
-        self._thread.join()
-        if self._err is not None:
-            raise self._err
-        return self._out
-
-
 def run_inputs(source: Any, src: Source | None, opts: StabilizeOptions, method: Any) -> list[Path | None]:
     """Every file this run reads, none of which an output may replace: a clip folder's files (and its
     dataset's ``dataset.yaml``), the IMU log, a lens file, the method's checkpoint."""
@@ -175,16 +146,12 @@ def stabilize_source(
     rows = np.linspace(0.0, src.camera.height - 1.0, max(1, int(opts.warp.rows)))
     with progress_bar("estimating the camera path", None) as adv:
         plan = method.plan(PlanContext(src, frames, rows, adv))
-    plot = _PlotJob(png, plan, f"{src.video.name}: {method.name}") if png is not None else None
-    try:
-        zoom, stats = _warp(src, plan, frames, out, sbs, (out_w, out_h), opts, method.name, notes)
-    finally:
-        png_bytes = plot.result() if plot is not None else None  # joined even when the warp fails
-    if png is not None and png_bytes is not None:
-        from fwstab.io.atomic import atomic_file
+    zoom, stats = _warp(src, plan, frames, out, sbs, (out_w, out_h), opts, method.name, notes)
+    if png is not None:
+        from fwstab.smoothing.plots import path_plot
 
-        with atomic_file(png) as tmp:  # only once the video is complete
-            tmp.write_bytes(png_bytes)
+        title = f"{src.video.name}: {method.name}"
+        path_plot(png, plan.t, plan.plot_real, plan.plot_virtual, plan.plot_intended, title=title)
     _save_path(out, plan, rows, frames)
     a, b = frames
     part = "" if frames == (0, src.n_frames) else f" (frames {a}..{b - 1} of {src.n_frames})"
