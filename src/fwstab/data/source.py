@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from fwstab.data.clip import Clip, ClipMeta
+from fwstab.data.importers.lens import lens_note
 from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel
 from fwstab.imu.data import ImuData
@@ -201,10 +202,6 @@ def load_source(
             readout_known = not str(flight.extra.get("readout_source", "")).startswith("unknown")
             orientation_known = not str(flight.extra.get("orientation_source", "")).startswith("default")
             lens_desc = str(flight.extra.get("camera_source") or "")
-            if lens_desc.startswith("default"):
-                notes.append(f"{path}: {lens_desc}")
-            elif lens_desc.startswith("lens database"):
-                notes.append(f"{path}: lens=auto chose {lens_desc}")
         else:
             from fwstab.data.importers import CameraHint, resolve_lens
 
@@ -212,11 +209,12 @@ def load_source(
             camera, lens_ro, lens_desc = resolve_lens(
                 "auto" if lens is None else lens, (info0.width, info0.height), CameraHint(fps=float(info0.fps) or None)
             )
-            if lens_desc.startswith("default"):
-                notes.append(f"{path}: {lens_desc}")
             ro = float(readout) if readout is not None else float(lens_ro or 0.0)
             orient, imu_data, imu_path, desc = "XYZ", None, None, "video only"
             imu_raw, orientation_known, eis, readout_known = None, True, None, True
+        note = lens_note(lens_desc)
+        if note is not None:
+            notes.append(f"{path}: {note}")
         if camera is None:
             raise InputError(
                 path, "a lens is needed: lens=<Gyroflow lens profile .json> or lens={model, fx, fy, cx, cy, dist}"

@@ -55,25 +55,15 @@ class OrientationSearch:
     def __call__(self, video: Path, imu_raw: ImuData, camera, readout: float, t_start: np.ndarray):
         import math
 
-        import cv2
-
         from fwstab.io.video import iter_frames
         from fwstab.motion.flow.dis import DISFlow
-        from fwstab.motion.prepare import working_camera
-        from fwstab.motion.rotation import rotation_from_flow
+        from fwstab.motion.prepare import flow_rotations, working_camera
 
         cam = working_camera(camera, int(self.working_width))
         fps = 1.0 / float(np.median(np.diff(t_start))) if len(t_start) > 1 else 30.0
         stop = min(len(t_start), int(math.ceil(self.window_s * fps)) + 1)
-        flow, rv, rows, prev = DISFlow(), [], [], None
-        for _, _, img in iter_frames(video, fmt="gray", stop=stop):
-            g = cv2.resize(img, (cam.width, cam.height), interpolation=cv2.INTER_AREA)
-            if prev is not None:
-                r = rotation_from_flow(cam, flow.compute(prev, g))
-                rv.append(r.rotvec)
-                rows.append((r.row_a / cam.height, r.row_b / cam.height))
-            prev = g
-        rv_a, rows_a = np.asarray(rv).reshape(-1, 3), np.asarray(rows).reshape(-1, 2)
+        frames = (img for _, _, img in iter_frames(video, fmt="gray", stop=stop))
+        rv_a, rows_a = flow_rotations(frames, DISFlow(), cam)
         k = len(rv_a)
         s_a = t_start[:k] + rows_a[:, 0] * readout
         s_b = t_start[1 : k + 1] + rows_a[:, 1] * readout

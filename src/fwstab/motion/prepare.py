@@ -357,8 +357,15 @@ def clip_flow_rotations(
     """Forward flow rotations of every frame pair (``(N-1, 3)``) and the mean rows they rest on (``(N-1, 2)``,
     fractions of the height), streaming the clip once (what sync needs, without caching anything); ``stop``:
     only the first ``stop`` frames."""
+    return flow_rotations(clip.frames(fmt="gray", stop=stop), flow_backend, cam, step, progress)
+
+
+def flow_rotations(
+    frames: Any, flow_backend: Any, cam: CameraModel, step: int = 4, progress: Callable[[int], None] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`clip_flow_rotations` of any stream of gray frames (resized to ``cam``'s size)."""
     rv, rows, prev = [], [], None
-    for img in clip.frames(fmt="gray", stop=stop):
+    for img in frames:
         g = cv2.resize(img, (cam.width, cam.height), interpolation=cv2.INTER_AREA)
         if prev is not None:
             r = rotation_from_flow(cam, flow_backend.compute(prev, g), step=step)

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from fwstab.data.clip import ClipMeta, write_clip
-from fwstab.data.importers.lens import CameraHint, LensSpec, _fit_camera, _seconds, resolve_lens
+from fwstab.data.importers.lens import CameraHint, LensSpec, _fit_camera, _seconds, lens_note, resolve_lens
 from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel
 from fwstab.imu.data import ImuData
@@ -317,11 +317,9 @@ def write_recording(
             "a lens is needed: pass lens=<Gyroflow lens profile .json>, lens=auto (the lens database, python -m "
             "fwstab.lens search=...) or lens={model, fx, fy, cx, cy, dist}",
         )
-    src = str(rec.extra.get("camera_source") or "")
-    if src.startswith("default"):
-        print(f"warning: {rec.video}: {src}", file=sys.stderr)
-    elif src.startswith("lens database"):
-        print(f"lens: {src}", file=sys.stderr)
+    note = lens_note(str(rec.extra.get("camera_source") or ""))
+    if note is not None:
+        print(f"warning: {rec.video}: {note}", file=sys.stderr)
     if str(rec.extra.get("orientation_source", "")).startswith("default") and find_orientation is not None:
         rec = _searched_orientation(rec, find_orientation)
     if str(rec.extra.get("orientation_source", "")).startswith("default"):

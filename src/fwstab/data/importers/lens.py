@@ -106,3 +106,13 @@ def resolve_lens(
             raise InputError("lens", str(err)) from None
         return _fit_camera(cam, video_size, "lens"), readout, "intrinsics"
     raise InputError("lens", f"lens must be a lens-profile path or a dict of intrinsics, got {type(lens).__name__}")
+
+
+def lens_note(desc: str) -> str | None:
+    """What to tell the user about a resolved lens (:func:`resolve_lens`'s description): the default field of
+    view is a warning, a database choice is reported; None for a lens the user gave."""
+    if desc.startswith("default"):
+        return desc
+    if desc.startswith("lens database"):
+        return f"lens=auto chose {desc}"
+    return None
