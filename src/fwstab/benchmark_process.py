@@ -3,7 +3,8 @@ CLI re-encoding the same clip with the same encoder settings (what a user compar
 medians over repeats. Called by ``python -m fwstab.benchmark_throughput process=true`` (this table first,
 then the decode -> warp -> encode loop table).
 
-Jobs (each a fresh process, wall clock from start to exit, peak RSS of the process from ``wait4``):
+Jobs (each a fresh process, wall clock from fork to exit, peak RSS of the process from ``wait4`` in a small
+launcher process, so it is the job's own):
 
 - ``ffmpeg``: ``ffmpeg -y -loglevel error -i <video> -an -c:v libx264 -preset P -crf C <out>`` (no audio:
   the synthetic clips have none);
@@ -18,12 +19,10 @@ Jobs (each a fresh process, wall clock from start to exit, peak RSS of the proce
 
 from __future__ import annotations
 
-import os
 import shutil
 import statistics
 import subprocess
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
@@ -41,18 +40,36 @@ LABELS = {
 TARGETS = {"offset_known": 0.9, "sync_auto": 0.8, "model": 0.5}
 
 
+#: runs one job and prints ``wall cpu maxrss_kb``: a small launcher forks it, so the job's peak RSS is its own
+#: (a child forked straight from this process would count this process's pages up to its exec)
+_LAUNCHER = """
+import os, sys, time
+t0 = time.perf_counter()
+pid = os.fork()
+if pid == 0:
+    null = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(null, 1)
+    try:
+        os.execvp(sys.argv[1], sys.argv[1:])
+    finally:
+        os._exit(127)
+_, status, ru = os.wait4(pid, 0)
+wall = time.perf_counter() - t0
+print(wall, ru.ru_utime + ru.ru_stime, ru.ru_maxrss, os.waitstatus_to_exitcode(status))
+"""
+
+
 def _timed(args: list[str], cwd: Path) -> tuple[float, float, float]:
-    """``(wall s, CPU s of the process and its children, peak RSS MB)`` of one process run to completion."""
-    t0 = time.perf_counter()
-    p = subprocess.Popen(args, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, ru = os.wait4(p.pid, 0)
-    wall = time.perf_counter() - t0
-    err = p.stderr.read().decode(errors="replace") if p.stderr is not None else ""
-    p.returncode = os.waitstatus_to_exitcode(status)
-    if p.returncode != 0:
-        tail = " ".join(err.strip().splitlines()[-2:])
-        raise InputError(None, f"benchmark process {args[0]} ... failed (exit {p.returncode}): {tail}")
-    return wall, ru.ru_utime + ru.ru_stime, ru.ru_maxrss / 1024.0
+    """``(wall s, CPU s of the process and its children, peak RSS MB)`` of one process run to completion
+    (wall and CPU from fork to exit, measured by :data:`_LAUNCHER`)."""
+    p = subprocess.run([sys.executable, "-c", _LAUNCHER, *args], cwd=cwd, capture_output=True, text=True)
+    fields = p.stdout.split()
+    code = int(fields[3]) if len(fields) == 4 else p.returncode
+    if code != 0:
+        tail = " ".join(p.stderr.strip().splitlines()[-2:])
+        raise InputError(None, f"benchmark process {args[0]} ... failed (exit {code}): {tail}")
+    wall, cpu, rss_kb = (float(f) for f in fields[:3])
+    return wall, cpu, rss_kb / 1024.0
 
 
 def job_args(job: str, clip: Path, out: Path, work: Path, cfg: Any) -> list[str]:

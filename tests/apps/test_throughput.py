@@ -58,3 +58,22 @@ def test_whole_processes_against_the_ffmpeg_cli(clip_dir, tmp_path, capsys):
     assert not list(tmp_path.glob("process-*"))  # outputs (and their plots) deleted
     with pytest.raises(InputError, match="unknown job"):
         _run([*base, "process_jobs=[fast]"])
+
+
+def test_a_process_job_reports_its_own_peak_memory(tmp_path):
+    """The launcher forks the job from a small process: a job that allocates ~200 MB reports about that, a
+    trivial job a few MB, however large the benchmarking process itself is (a child forked from it
+    directly counts its pages up to the exec)."""
+    import sys
+
+    from fwstab.benchmark_process import _timed
+
+    ballast = bytearray(400 * 2**20)
+    ballast[::4096] = b"x" * len(ballast[::4096])  # touched: resident in this process
+    code = "x = bytearray(200 * 2**20); x[::4096] = b'a' * len(x[::4096])"
+    wall, cpu, rss = _timed([sys.executable, "-c", code], tmp_path)
+    assert 200 < rss < 300 and wall >= cpu * 0.5 > 0
+    assert _timed(["true"], tmp_path)[2] < 50
+    with pytest.raises(InputError, match="exit 3"):
+        _timed([sys.executable, "-c", "raise SystemExit(3)"], tmp_path)
+    del ballast

@@ -201,6 +201,9 @@ class _Output:
                 self.v.options = {"crf": str(enc.crf), "preset": enc.preset}
             if enc.threads:
                 self.v.codec_context.thread_count = int(enc.threads)
+            # frame threads, as the ffmpeg CLI (PyAV's default SLICE makes x264 cut every frame into slices:
+            # slower, and a different bitstream from the CLI's)
+            self.v.codec_context.thread_type = "AUTO"
             self.a = self.c.add_stream_from_template(audio_template) if audio_template is not None else None
         except BaseException:
             self.c.close()
