@@ -96,6 +96,7 @@ def plain_transcode(src: Path, dst: Path, preset: str, crf: int, codec: str = "l
         o = oc.add_stream(codec, rate=s.average_rate)
         o.width, o.height, o.pix_fmt = s.codec_context.width, s.codec_context.height, "yuv420p"
         o.codec_context.time_base = s.time_base
+        o.codec_context.thread_type = "AUTO"  # frame threads, as the stabilize pipeline and the ffmpeg CLI
         o.options = {"crf": str(crf), "preset": preset}
         for frame in ic.decode(s):
             oc.mux(o.encode(frame))
