@@ -32,7 +32,7 @@ from fwstab.utils.progress import progress_bar
 def estimate_clip_readout(clip: Clip, imu, offset: float, flow, cam) -> ReadoutResult:
     """The readout fitted with the offset (:mod:`fwstab.motion.readout`), from per-band flow rotations."""
     with progress_bar(f"optical flow per row band ({clip.id})", clip.n_frames) as advance:
-        brv, brows = clip_band_rotations(clip.frames(fmt="gray"), flow, cam, progress=advance)
+        brv, brows = clip_band_rotations(clip.gray_frames((cam.width, cam.height)), flow, cam, progress=advance)
     return estimate_readout(imu, clip.frame_times().t_start, brv, brows, offset)
 
 

@@ -13,7 +13,7 @@ import pytest
 
 from _shared import shared_dir
 from fwstab.errors import InputError
-from fwstab.io.video import VideoWriter, iter_frames, probe_video
+from fwstab.io.video import VideoWriter, iter_frames, iter_luma, probe_video
 
 W, H = 32, 24
 
@@ -199,6 +199,41 @@ def test_truncated_faststart_mp4_is_not_silently_short(tmp_path):
         list(iter_frames(cut))
     # reading only the intact beginning is fine
     assert len(list(iter_frames(cut, stop=5))) == 5
+
+
+def test_iter_luma_is_ffmpegs_gray_bit_for_bit_then_resized(tmp_path):
+    """The luma plane read in place and range-mapped equals ``fmt="gray"`` exactly (limited-range H.264),
+    resized with INTER_AREA as the flow code did before; ``stop`` and early closing work."""
+    import threading
+
+    import cv2
+
+    p = tmp_path / "v.mp4"
+    rng = np.random.default_rng(2)
+    write_video(p, 12, frames=[rng.integers(0, 256, (48, 64, 3), np.uint8) for _ in range(12)])
+    gray = [g for _, _, g in iter_frames(p, fmt="gray")]
+    assert min(int(g.min()) for g in gray) < 16 or max(int(g.max()) for g in gray) > 235  # full range
+    full = list(iter_luma(p))
+    assert len(full) == 12 and all(np.array_equal(a, b) for a, b in zip(full, gray, strict=True))
+    small = list(iter_luma(p, (32, 24), stop=5))
+    assert len(small) == 5
+    for a, b in zip(small, gray, strict=False):
+        np.testing.assert_array_equal(a, cv2.resize(b, (32, 24), interpolation=cv2.INTER_AREA))
+    before = threading.active_count()
+    it = iter_luma(p, prefetch=2)
+    next(it)
+    it.close()  # the decoding thread ends with it
+    assert threading.active_count() == before
+
+
+def test_iter_luma_reports_a_truncated_video_from_its_thread(tmp_path):
+    p = tmp_path / "v.mp4"
+    rng = np.random.default_rng(3)
+    write_video(p, 30, frames=[rng.integers(0, 256, (48, 64, 3), np.uint8) for _ in range(30)])
+    cut = tmp_path / "cut.mp4"
+    cut.write_bytes(p.read_bytes()[: p.stat().st_size // 2])
+    with pytest.raises(InputError, match=f"^{cut}: unreadable video"):
+        list(iter_luma(cut, (32, 24)))
 
 
 def test_no_video_stream(tmp_path):

@@ -219,6 +219,36 @@ def test_fixed_zoom_and_crop_fraction():
     assert DEFAULT_FIXED_ZOOM == pytest.approx(1 / 0.85)
 
 
+def test_the_decisive_window_gives_the_same_smoothed_zoom_with_fewer_evaluations(fisheye_flight, monkeypatch):
+    """Frames that no +-W running max can see stop early; the smoothed zoom is bit-identical to the one from
+    every frame bisected to the end, and the stopped frames' values are feasible upper bounds."""
+    import fwstab.warp.zoom as zoom_mod
+
+    fps, qv, q_rows = fisheye_flight
+    evaluated = []
+    crop_inside = zoom_mod.crop_inside
+
+    def counting(camera, zoom, q_virtual, *a, **k):
+        evaluated.append(len(q_virtual))
+        return crop_inside(camera, zoom, q_virtual, *a, **k)
+
+    monkeypatch.setattr(zoom_mod, "crop_inside", counting)
+    full, _ = required_zoom(FISH, qv, q_rows)
+    n_full, evaluated[:] = sum(evaluated), []
+    W = 30
+    part, _ = required_zoom(FISH, qv, q_rows, decisive_window=W)
+    n_part = sum(evaluated)
+    np.testing.assert_array_equal(smooth_zoom(part, fps, W / fps), smooth_zoom(full, fps, W / fps))
+    assert np.all(part >= full) and (part > full).sum() > len(full) // 4  # many frames stopped early
+    print(f"evaluated {n_part} of {n_full} frame-steps; {(part > full).sum()} of {len(full)} frames stopped early")
+    assert n_part < 0.6 * n_full
+    az = AdaptiveZoom(smoothing_s=W / fps)
+    np.testing.assert_array_equal(az(FISH, qv, q_rows, fps=fps), smooth_zoom(full, fps, W / fps))
+    # the stopped frames' values keep their crop inside (feasible upper bounds)
+    stopped = part > full
+    assert _outside_px(FISH, _map(FISH, part, qv, q_rows, 160, 90, 32))[stopped].max() < 1e-6
+
+
 def test_zoom_configs_instantiate_and_run(fisheye_flight):
     fps, qv, q_rows = fisheye_flight
     fz = instantiate(OmegaConf.load(CONF / "warp" / "zoom" / "fixed.yaml"))

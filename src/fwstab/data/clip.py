@@ -40,7 +40,7 @@ from fwstab.imu.integrate import OrientationTrack
 from fwstab.io.atomic import only_names
 from fwstab.io.frames import FrameTimes
 from fwstab.io.safety import loadtxt_problem, read_text
-from fwstab.io.video import VideoInfo, iter_frames, probe_video
+from fwstab.io.video import VideoInfo, iter_frames, iter_luma, probe_video
 
 IMU_COLUMNS = ("t", "gx", "gy", "gz", "ax", "ay", "az")
 
@@ -318,6 +318,11 @@ class Clip:
         """Stream frames (uint8, ``fmt`` a PyAV pixel format)."""
         for _, _, img in iter_frames(self.video_path, fmt=fmt, start=start, stop=stop):
             yield img
+
+    def gray_frames(self, size: tuple[int, int] | None = None, stop: int | None = None) -> Iterator[np.ndarray]:
+        """The first ``stop`` frames as gray uint8, resized to ``size = (w, h)``: ``frames(fmt="gray")`` bit for
+        bit before the resize, decoded and resized ahead in a thread (:func:`fwstab.io.video.iter_luma`)."""
+        return iter_luma(self.video_path, size, stop)
 
     def video_span(self) -> tuple[float, float]:
         """``[first row of the first frame, last row of the last frame]`` on the video clock."""

@@ -357,7 +357,7 @@ def clip_flow_rotations(
     """Forward flow rotations of every frame pair (``(N-1, 3)``) and the mean rows they rest on (``(N-1, 2)``,
     fractions of the height), streaming the clip once (what sync needs, without caching anything); ``stop``:
     only the first ``stop`` frames."""
-    return flow_rotations(clip.frames(fmt="gray", stop=stop), flow_backend, cam, step, progress)
+    return flow_rotations(clip.gray_frames((cam.width, cam.height), stop), flow_backend, cam, step, progress)
 
 
 def flow_rotations(
@@ -366,7 +366,8 @@ def flow_rotations(
     """:func:`clip_flow_rotations` of any stream of gray frames (resized to ``cam``'s size)."""
     rv, rows, prev = [], [], None
     for img in frames:
-        g = cv2.resize(img, (cam.width, cam.height), interpolation=cv2.INTER_AREA)
+        same = img.shape[:2] == (cam.height, cam.width)
+        g = img if same else cv2.resize(img, (cam.width, cam.height), interpolation=cv2.INTER_AREA)
         if prev is not None:
             r = rotation_from_flow(cam, flow_backend.compute(prev, g), step=step)
             rv.append(r.rotvec)

@@ -30,7 +30,7 @@ from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel
 from fwstab.geometry.quaternion import matrix_to_quat, quat_log
 from fwstab.imu.data import ImuData
-from fwstab.motion.rotation import _grid_rays
+from fwstab.motion.rotation import _grid_rays, robust_rotation
 from fwstab.motion.sync import _cumulative, _interp3, _trimmed_mean, estimate_offset
 
 
@@ -47,13 +47,6 @@ class ReadoutResult:
     @property
     def uncertainty(self) -> float:
         return 0.5 * (self.interval[1] - self.interval[0])
-
-
-def _kabsch_np(ra: np.ndarray, rb: np.ndarray, w: np.ndarray) -> np.ndarray:
-    U, _, Vt = np.linalg.svd((ra * w[:, None]).T @ rb)
-    D = np.eye(3)
-    D[2, 2] = np.sign(np.linalg.det(U @ Vt))
-    return U @ D @ Vt
 
 
 def band_rotations(
@@ -79,14 +72,7 @@ def band_rotations(
         m = (ya >= edges[k]) & (ya < edges[k + 1])
         if m.sum() < 8:
             continue
-        ra, rb = ra_all[m], rb_all[m]
-        w = np.ones(len(ra))
-        R = _kabsch_np(ra, rb, w)
-        for _ in range(iterations):
-            res = np.linalg.norm(rb - ra @ R, axis=-1)
-            scale = max(1.4826 * float(np.median(res)), 1e-5)
-            w = 1.0 / (1.0 + (res / (2.0 * scale)) ** 2)
-            R = _kabsch_np(ra, rb, w)
+        R, w = robust_rotation(ra_all[m], rb_all[m], iterations)
         q = matrix_to_quat(torch.as_tensor(R))
         rv[k] = quat_log(q).numpy()
         rows[k] = ((w * ya[m]).sum() / w.sum() / H, (w * ybk[m]).sum() / w.sum() / H)
@@ -104,7 +90,8 @@ def clip_band_rotations(
     ``camera``'s): ``(N-1, bands, 3)`` and ``(N-1, bands, 2)``."""
     rvs, rows, prev = [], [], None
     for img in frames:
-        g = cv2.resize(img, (camera.width, camera.height), interpolation=cv2.INTER_AREA)
+        same = img.shape[:2] == (camera.height, camera.width)
+        g = img if same else cv2.resize(img, (camera.width, camera.height), interpolation=cv2.INTER_AREA)
         if prev is not None:
             rv, rw = band_rotations(camera, flow_backend.compute(prev, g), bands)
             rvs.append(rv)

@@ -38,13 +38,25 @@ class FlowRotation:
     row_b: float  # ... and of where they land in frame b
 
 
-def _kabsch(ra: torch.Tensor, rb: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
-    """R minimising sum w |rb - R^T ra|^2, i.e. R = argmin sum w |R rb - ra|^2."""
-    M = (ra * w[:, None]).T @ rb  # sum w ra rb^T
-    U, _, Vt = torch.linalg.svd(M)
-    D = torch.eye(3, dtype=M.dtype)
-    D[2, 2] = torch.sign(torch.linalg.det(U @ Vt))
+def kabsch(ra: np.ndarray, rb: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """R minimising sum w |rb - R^T ra|^2, i.e. R = argmin sum w |R rb - ra|^2 (rays ``(N, 3)``, ``w (N,)``)."""
+    U, _, Vt = np.linalg.svd((ra * w[:, None]).T @ rb)  # sum w ra rb^T
+    D = np.eye(3)
+    D[2, 2] = np.sign(np.linalg.det(U @ Vt))
     return U @ D @ Vt
+
+
+def robust_rotation(ra: np.ndarray, rb: np.ndarray, iterations: int = 4) -> tuple[np.ndarray, np.ndarray]:
+    """``(R, w)``: :func:`kabsch` re-weighted ``iterations`` times by Cauchy weights on the residual
+    ``|rb - R^T ra|`` (scale 2 x 1.4826 x its median), and the last weights."""
+    w = np.ones(len(ra))
+    R = kabsch(ra, rb, w)
+    for _ in range(iterations):
+        res = np.linalg.norm(rb - ra @ R, axis=-1)  # R^T ra as row vectors: ra @ R
+        scale = max(1.4826 * float(np.median(res)), 1e-5)
+        w = 1.0 / (1.0 + (res / (2.0 * scale)) ** 2)
+        R = kabsch(ra, rb, w)
+    return R, w
 
 
 @functools.lru_cache(maxsize=8)
@@ -82,26 +94,19 @@ def rotation_from_flow(
         nan = np.full(3, np.nan)
         mid = (H - 1) / 2.0
         return FlowRotation(nan, np.full(4, np.nan), 0.0, float("nan"), int(ok.sum()), mid, mid)
-    pa = torch.as_tensor(np.stack([xs[ok], ys[ok]], -1), dtype=torch.float64)
-    pb = torch.as_tensor(np.stack([xb[ok], yb[ok]], -1), dtype=torch.float64)
-    ra = _grid_rays(camera, step, border)[torch.as_tensor(ok.reshape(-1))]
-    rb = camera.unproject(pb)
-    w = torch.ones(ra.shape[0], dtype=torch.float64)
-    R = _kabsch(ra, rb, w)
-    for _ in range(iterations):
-        res = torch.linalg.norm(rb - ra @ R, dim=-1)  # R^T ra as row vectors: ra @ R
-        scale = torch.clamp(1.4826 * res.median(), min=1e-5)
-        w = 1.0 / (1.0 + (res / (2.0 * scale)) ** 2)
-        R = _kabsch(ra, rb, w)
-    res = torch.linalg.norm(rb - ra @ R, dim=-1)
-    scale = torch.clamp(1.4826 * res.median(), min=1e-5)
-    q = matrix_to_quat(R)
+    ya, yb_ok = ys[ok].astype(np.float64), yb[ok].astype(np.float64)
+    ra = _grid_rays(camera, step, border).numpy()[ok.reshape(-1)]
+    rb = camera.unproject(torch.as_tensor(np.stack([xb[ok], yb_ok], -1), dtype=torch.float64)).numpy()
+    R, w = robust_rotation(ra, rb, iterations)
+    res = np.linalg.norm(rb - ra @ R, axis=-1)
+    scale = max(1.4826 * float(np.median(res)), 1e-5)
+    q = matrix_to_quat(torch.as_tensor(R))
     return FlowRotation(
         rotvec=quat_log(q).numpy(),
         quat=q.numpy(),
-        inliers=float((res < 3 * scale).double().mean()),
-        residual_deg=float(np.degrees(res.median().item())),
+        inliers=float((res < 3 * scale).mean()),
+        residual_deg=float(np.degrees(np.median(res))),
         n=int(ra.shape[0]),
-        row_a=float((w * pa[:, 1]).sum() / w.sum()),
-        row_b=float((w * pb[:, 1]).sum() / w.sum()),
+        row_a=float((w * ya).sum() / w.sum()),
+        row_b=float((w * yb_ok).sum() / w.sum()),
     )

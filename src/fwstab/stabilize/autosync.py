@@ -125,7 +125,9 @@ def auto_sync(
         if src.readout_known:
             rv, rows = clip_flow_rotations(src.clip, DISFlow(), cam, progress=progress, stop=stop)
         else:  # per-band rotations, to fit the readout too; the frame's rotation is their mean
-            bands = clip_band_rotations(src.clip.frames(fmt="gray", stop=stop), DISFlow(), cam, progress=progress)
+            bands = clip_band_rotations(
+                src.clip.gray_frames((cam.width, cam.height), stop), DISFlow(), cam, progress=progress
+            )
             with np.errstate(invalid="ignore"), warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)  # a pair with no rotation in any band stays NaN
                 rv, rows = np.nanmean(bands[0], axis=1), np.nanmean(bands[1], axis=1)

@@ -43,7 +43,7 @@ from typing import Any
 
 import numpy as np
 import torch
-from scipy.ndimage import convolve1d, maximum_filter1d
+from scipy.ndimage import convolve1d, maximum_filter1d, minimum_filter1d
 
 from fwstab.geometry.camera import CameraModel, FisheyeCamera, PinholeCamera
 from fwstab.geometry.quaternion import quat_normalize, quat_to_matrix
@@ -173,12 +173,21 @@ def required_zoom(
     tol: float = 1e-4,
     iterations: int = 3,
     chunk: int = 2048,
+    decisive_window: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Smallest zoom per frame in ``[min_zoom, max_zoom]`` keeping the crop inside the source (bisection to
     ``tol``), and ``(N,)`` bool of the frames infeasible even at ``max_zoom`` (given ``max_zoom``).
 
     ``q_virtual (N, 4)``, ``q_rows (N, R, 4)`` (rows spread evenly top to bottom, :mod:`fwstab.warp.core`);
-    output ``width x height`` (default the source size)."""
+    output ``width x height`` (default the source size). Frames are evaluated ``chunk`` at a time.
+
+    ``decisive_window = W``: only what a running max over ``±W`` frames (:func:`smooth_zoom`) can see is
+    bisected to the end. After each step, a frame whose bracket's upper end ``hi_i`` is at most
+    ``min_{|j - i| <= W} max_{|k - j| <= W} lo_k`` (the certain window maxima; ``lo`` is infeasible, so every
+    requirement ``r_k > lo_k``, and a settled frame's bound is its value) can no longer be the maximum of any
+    window holding it: it stops there and returns ``hi_i`` (feasible, ``>=`` its requirement, ``<=`` every
+    such window's maximum). The others are bisected through the same steps as without it, so their values,
+    every ``±W`` running max and hence the smoothed zoom are identical, at a fraction of the evaluations."""
     if not 0 < min_zoom <= max_zoom:
         raise ValueError(f"need 0 < min_zoom <= max_zoom, got {min_zoom}, {max_zoom}")
     w = camera.width if width is None else int(width)
@@ -190,37 +199,67 @@ def required_zoom(
     pts = border_points(w, h, samples_per_side)
     valid = lens_valid(camera)
     steps = max(1, math.ceil(math.log2(max((max_zoom - min_zoom) / tol, 1.0))))
-    out_z, out_bad = [], []
-    for s in range(0, qv.shape[0], chunk):
-        v, r = qv[s : s + chunk], qr[s : s + chunk]
-        n = v.shape[0]
+    n = qv.shape[0]
 
-        def feasible(z: torch.Tensor, v=v, r=r) -> torch.Tensor:
-            return crop_inside(
-                camera, z, v, r, width=w, height=h, points=pts, margin_px=margin_px, iterations=iterations, valid=valid
+    def feasible(z: torch.Tensor, idx: torch.Tensor | None = None) -> torch.Tensor:
+        """Feasibility of zoom ``z`` for the frames ``idx`` (None: all), ``chunk`` frames at a time."""
+        sel = torch.arange(n) if idx is None else idx
+        out = []
+        for s in range(0, sel.shape[0], chunk):
+            k = sel[s : s + chunk]
+            out.append(
+                crop_inside(
+                    camera,
+                    z[s : s + chunk],
+                    qv[k],
+                    qr[k],
+                    width=w,
+                    height=h,
+                    points=pts,
+                    margin_px=margin_px,
+                    iterations=iterations,
+                    valid=valid,
+                )
             )
+        return torch.cat(out) if out else torch.zeros(0, dtype=torch.bool)
 
-        lo = torch.full((n,), float(min_zoom), dtype=torch.float64)
-        hi = torch.full((n,), float(max_zoom), dtype=torch.float64)
-        ok_lo = feasible(lo)
-        bad = ~feasible(hi)
-        for _ in range(steps if max_zoom > min_zoom else 0):
-            mid = 0.5 * (lo + hi)
-            f = feasible(mid)
-            hi = torch.where(f, mid, hi)
-            lo = torch.where(f, lo, mid)
-        z = torch.where(ok_lo, torch.full_like(hi, float(min_zoom)), hi)
-        z = torch.where(bad, torch.full_like(hi, float(max_zoom)), z)
-        out_z.append(z.numpy())
-        out_bad.append(bad.numpy())
-    return np.concatenate(out_z), np.concatenate(out_bad)
+    lo = torch.full((n,), float(min_zoom), dtype=torch.float64)
+    hi = torch.full((n,), float(max_zoom), dtype=torch.float64)
+    ok_lo = feasible(lo)
+    bad = ~feasible(hi)
+    settled = ok_lo | bad
+    value = torch.where(ok_lo & ~bad, lo, hi)  # the settled frames' values
+    active = ~settled if max_zoom > min_zoom else torch.zeros(n, dtype=torch.bool)
+    W = None if decisive_window is None or int(decisive_window) <= 0 else int(decisive_window)
+    for _ in range(steps if max_zoom > min_zoom else 0):
+        idx = torch.nonzero(active).flatten()
+        if idx.numel() == 0:
+            break
+        mid = 0.5 * (lo[idx] + hi[idx])
+        f = feasible(mid, idx)
+        hi[idx] = torch.where(f, mid, hi[idx])
+        lo[idx] = torch.where(f, lo[idx], mid)
+        if W is not None:
+            low = torch.where(settled, value, lo).numpy()
+            upper = torch.where(settled, value, hi).numpy()
+            certain = minimum_filter1d(maximum_filter1d(low, 2 * W + 1, mode="nearest"), 2 * W + 1, mode="nearest")
+            active &= ~torch.as_tensor(upper <= certain)
+    z = torch.where(settled, value, hi)
+    return z.numpy(), bad.numpy()
+
+
+def smoothing_window(fps: float | None, smoothing_s: float) -> int:
+    """``W = round(smoothing_s * fps)`` frames (0 when not smoothing)."""
+    if not smoothing_s > 0 or fps is None or not fps > 0:
+        return 0
+    return int(round(float(smoothing_s) * float(fps)))
 
 
 def smooth_zoom(required: np.ndarray, fps: float, smoothing_s: float = 1.0) -> np.ndarray:
     """Running max over ``±W`` frames then a ``2W + 1``-tap Hann mean (``W = round(smoothing_s * fps)``);
     never below ``required`` (proof in the module docstring)."""
     z = np.asarray(required, dtype=np.float64)
-    W = int(round(float(smoothing_s) * float(fps)))
+    W = smoothing_window(fps, smoothing_s)
     if W <= 0 or len(z) < 2:
         return z.copy()
     m = maximum_filter1d(z, size=2 * W + 1, mode="nearest")
@@ -251,6 +290,7 @@ def adaptive_zoom(
     per-frame requirement. Frames infeasible at ``max_zoom`` are warned about once."""
     if smoothing_s > 0 and (fps is None or not fps > 0):
         raise ValueError("adaptive_zoom: fps is required when smoothing_s > 0")
+    W = smoothing_window(fps, smoothing_s)
     req, bad = required_zoom(
         camera,
         q_virtual,
@@ -263,6 +303,7 @@ def adaptive_zoom(
         margin_px=margin_px,
         tol=tol,
         iterations=iterations,
+        decisive_window=None if return_required else W,
     )
     if bad.any():
         warnings.warn(
@@ -311,7 +352,9 @@ class FixedZoom(ZoomPolicy):
 
 class AdaptiveZoom(ZoomPolicy):
     """Config target (``conf/warp/zoom/adaptive.yaml``): :func:`adaptive_zoom` with stored parameters.
-    After a call, ``last_required`` is the per-frame requirement and ``last_infeasible`` the number of
+    After a call, ``last_required`` is the per-frame requirement (with smoothing, exact where a ``±W`` running
+    max can see it, else an upper bound that no window's max reaches: :func:`required_zoom`'s
+    ``decisive_window``) and ``last_infeasible`` the number of
     frames that needed more than ``max_zoom``."""
 
     def __init__(
@@ -345,6 +388,8 @@ class AdaptiveZoom(ZoomPolicy):
         height: int | None = None,
         fps: float | None = None,
     ) -> np.ndarray:
+        if self.smoothing_s > 0 and (fps is None or not fps > 0):
+            raise ValueError("AdaptiveZoom: fps is required when smoothing_s > 0")
         req, bad = required_zoom(
             camera,
             q_virtual,
@@ -357,10 +402,9 @@ class AdaptiveZoom(ZoomPolicy):
             margin_px=self.margin_px,
             tol=self.tol,
             iterations=self.iterations,
+            decisive_window=smoothing_window(fps, self.smoothing_s),
         )
         self.last_required, self.last_infeasible = req, int(bad.sum())
-        if self.smoothing_s > 0 and (fps is None or not fps > 0):
-            raise ValueError("AdaptiveZoom: fps is required when smoothing_s > 0")
         return smooth_zoom(req, fps or 1.0, self.smoothing_s)
 
     def __repr__(self) -> str:
