@@ -162,7 +162,7 @@ def test_smooth_zoom_never_goes_below_the_requirement():
     raw = convolve1d(m, h / h.sum(), mode="nearest")
     assert np.all(raw >= req - 1e-12)
     z = smooth_zoom(req, 60.0, 0.5)
-    assert z[150] == pytest.approx(1.3) and z[150 - 2 * W - 1] == 1.0  # rises within 2W frames, not before
+    assert z[150] == pytest.approx(1.3) and abs(z[150 - 2 * W - 1] - 1.0) < 1e-12  # rises within 2W frames, not before
     np.testing.assert_array_equal(smooth_zoom(np.full(50, 1.2), 60.0, 1.0), 1.2)
 
 

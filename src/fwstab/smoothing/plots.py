@@ -64,6 +64,7 @@ def path_plot(
     ax.grid(alpha=0.3)
     ax.legend(loc="upper right", fontsize=8)
     fig.suptitle(title or "camera path (relative to the first real frame, camera axes)")
-    fig.tight_layout()
+    # fixed margins (tight_layout measured every tick label: a quarter of the plot's time)
+    fig.subplots_adjust(left=0.09, right=0.98, bottom=0.06, top=0.94, hspace=0.12)
     with atomic_file(path_png) as tmp:
         fig.savefig(tmp, format="png")

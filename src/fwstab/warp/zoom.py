@@ -43,7 +43,6 @@ from typing import Any
 
 import numpy as np
 import torch
-from scipy.ndimage import convolve1d, maximum_filter1d, minimum_filter1d
 
 from fwstab.geometry.camera import CameraModel, FisheyeCamera, PinholeCamera
 from fwstab.geometry.quaternion import quat_normalize, quat_to_matrix
@@ -80,6 +79,15 @@ def crop_report(zoom: np.ndarray) -> dict[str, float]:
         "zoom_mean": float(z.mean()),
         "zoom_max": float(z.max()),
     }
+
+
+def running_extreme(x: np.ndarray, W: int, op=np.max) -> np.ndarray:
+    """``op`` (``np.max`` / ``np.min``) of ``x[j - W .. j + W]`` for every ``j``, the edges clipped to the
+    array (as edge padding)."""
+    x = np.asarray(x, dtype=np.float64)
+    if W <= 0 or len(x) == 0:
+        return x.copy()
+    return op(np.lib.stride_tricks.sliding_window_view(np.pad(x, W, mode="edge"), 2 * W + 1), axis=-1)
 
 
 def border_points(width: int, height: int, samples_per_side: int = 32) -> torch.Tensor:
@@ -242,7 +250,7 @@ def required_zoom(
         if W is not None:
             low = torch.where(settled, value, lo).numpy()
             upper = torch.where(settled, value, hi).numpy()
-            certain = minimum_filter1d(maximum_filter1d(low, 2 * W + 1, mode="nearest"), 2 * W + 1, mode="nearest")
+            certain = running_extreme(running_extreme(low, W, np.max), W, np.min)
             active &= ~torch.as_tensor(upper <= certain)
     z = torch.where(settled, value, hi)
     return z.numpy(), bad.numpy()
@@ -262,9 +270,9 @@ def smooth_zoom(required: np.ndarray, fps: float, smoothing_s: float = 1.0) -> n
     W = smoothing_window(fps, smoothing_s)
     if W <= 0 or len(z) < 2:
         return z.copy()
-    m = maximum_filter1d(z, size=2 * W + 1, mode="nearest")
+    m = running_extreme(z, W, np.max)
     h = np.hanning(2 * W + 3)[1:-1]
-    s = convolve1d(m, h / h.sum(), mode="nearest")
+    s = np.convolve(np.pad(m, W, mode="edge"), h / h.sum(), mode="valid")  # h is symmetric
     return np.maximum(s, z)
 
 
