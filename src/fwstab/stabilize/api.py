@@ -261,6 +261,7 @@ def _warp(
             progress=adv,
             audio_window=window,
             opencv_threads=None if opts.opencv_threads is None else int(opts.opencv_threads),
+            torch_threads=None if opts.torch_threads is None else int(opts.torch_threads),
         )
     for n in stats.notes:
         _note(notes, n)

@@ -63,6 +63,7 @@ class StabilizeOptions:
     path_plot: bool = True
     queue_size: int = 4
     opencv_threads: int | None = 1
+    torch_threads: int | None = 1
     warp: WarpOptions = field(default_factory=WarpOptions)
     encoder: EncoderSettings = field(default_factory=EncoderSettings)
 

@@ -256,6 +256,7 @@ def transcode(
     progress: Callable[[int], None] | None = None,
     audio_window: tuple[float, float] | None = None,
     opencv_threads: int | None = 1,
+    torch_threads: int | None = 1,
 ) -> TranscodeStats:
     """Decode frames ``frames = (start, stop)`` of ``src``, warp each with the next :class:`PreparedWarp` of
     ``maps`` (:func:`fwstab.warp.backends.prepare_stream`; None: no warp, a plain re-encode),
@@ -264,10 +265,11 @@ def transcode(
     the audio packets kept, ``[t0, t1)`` s presentation time (default all: for a partial run, the span of
     the frames written). ``opencv_threads``: OpenCV's thread count while transcoding (restored after);
     1 by default: the stages already run in parallel, and OpenCV's own pool only competes with them (None:
-    leave it)."""
+    leave it); ``torch_threads`` likewise for torch's intra-op threads (the maps stage's tensor programs:
+    OpenMP threads spin-waiting beside a busy decoder and encoder cost more CPU than they save)."""
     src, dst = Path(src), Path(dst)
     encoder = EncoderSettings() if encoder is None else encoder
-    with _opencv_threads(opencv_threads):
+    with _opencv_threads(opencv_threads), _torch_threads(torch_threads):
         start, stop_at = frames
         out_w, out_h = out_size
         if out_w % 2 or out_h % 2:
@@ -368,6 +370,20 @@ def _opencv_threads(n: int | None) -> Iterator[None]:
         yield
     finally:
         cv2.setNumThreads(prev)
+
+
+@contextlib.contextmanager
+def _torch_threads(n: int | None) -> Iterator[None]:
+    """torch's intra-op thread count set to ``n`` (None: left) for the block, restored after."""
+    import torch
+
+    prev = torch.get_num_threads()
+    if n is not None:
+        torch.set_num_threads(int(n))
+    try:
+        yield
+    finally:
+        torch.set_num_threads(prev)
 
 
 def _feeder(items: Iterable[Any]):
