@@ -15,6 +15,8 @@ The app only composes: ``cfg.method`` -> a method (:func:`fwstab.methods.build_m
 
 from __future__ import annotations
 
+import gc
+
 from omegaconf import DictConfig, OmegaConf
 
 from fwstab.errors import InputError
@@ -30,7 +32,11 @@ def stabilize(cfg: DictConfig) -> StabilizeResult:
         if OmegaConf.is_missing(cfg, key) or cfg[key] in (None, ""):
             raise InputError(None, f"{key}=<path> is required")
     options = options_from_config(cfg)
-    return stabilize_source(str(cfg.input), build_method(cfg.method), str(cfg.out), options)
+    method = build_method(cfg.method)
+    # a one-shot process: what is alive now (modules, the method) lives to the end; frozen, the collector no
+    # longer walks it on every full collection the transcode's short-lived objects trigger
+    gc.freeze()
+    return stabilize_source(str(cfg.input), method, str(cfg.out), options)
 
 
 def method_and_options(overrides: list[str] | tuple[str, ...] = ()) -> tuple[Method | ExternalMethod, StabilizeOptions]:

@@ -83,8 +83,8 @@ static inline void sample_scalar(const SrcPlane *src, DstPlane *dst, const Py_ss
 }
 
 /* the source points (uu[x], vv[x]) of output row y: the grid interpolated to the row, then along it */
-static inline void row_points(const float *grid, int wc, int hc, int spacing, int w, int y, float *row,
-                              const float *tk, float *uu, float *vv) {
+/* the grid interpolated to output row y: row[2 j], row[2 j + 1] = (u, v) at node column j */
+static inline void grid_row(const float *grid, int wc, int hc, int spacing, int y, float *row) {
     const float inv = 1.0f / (float)spacing;
     float gy = ((float)y + 0.5f) * inv;
     int i = (int)gy;
@@ -92,6 +92,11 @@ static inline void row_points(const float *grid, int wc, int hc, int spacing, in
     float ty = gy - (float)i;
     const float *g0 = grid + (size_t)i * wc * 2, *g1 = g0 + (size_t)wc * 2;
     for (int k = 0; k < 2 * wc; k++) row[k] = g0[k] + ty * (g1[k] - g0[k]);
+}
+
+static inline void row_points(const float *grid, int wc, int hc, int spacing, int w, int y, float *row,
+                              const float *tk, float *uu, float *vv) {
+    grid_row(grid, wc, hc, spacing, y, row);
     for (int j = 0, x0 = 0; x0 < w; j++, x0 += spacing) {
         /* output pixels x0 + k, k < spacing, lie at t = (k + 0.5) / spacing between nodes j and j + 1 */
         int n = w - x0 < spacing ? w - x0 : spacing;
@@ -187,6 +192,30 @@ __attribute__((target("avx2,fma"))) static void warp_avx2(const SrcPlane *src, D
     for (int y = 0; y < h; y++) {
         Py_ssize_t off[MAX_PLANES];
         for (int p = 0; p < np; p++) off[p] = (Py_ssize_t)y * dst[p].stride;
+        if (spacing % 8 == 0) {
+            /* the source points of 8 pixels at a time in registers: the same float operations as row_points
+               (t = tk + shift, u0 + t du), so the same points bit for bit, without the round trip through memory */
+            grid_row(grid, wc, hc, spacing, y, row);
+            for (int j = 0, x0 = 0; x0 < w; j++, x0 += spacing) {
+                int n = w - x0 < spacing ? w - x0 : spacing;
+                int jj = j > wc - 2 ? wc - 2 : j;
+                float tshift = (float)(j - jj);
+                float u0 = row[2 * jj], du = row[2 * jj + 2] - u0, v0 = row[2 * jj + 1], dv = row[2 * jj + 3] - v0;
+                __m256 U0 = _mm256_set1_ps(u0), DU = _mm256_set1_ps(du), V0 = _mm256_set1_ps(v0);
+                __m256 DV = _mm256_set1_ps(dv), SH = _mm256_set1_ps(tshift);
+                int k = 0;
+                for (; k + 8 <= n; k += 8) {
+                    __m256 t = _mm256_add_ps(_mm256_loadu_ps(tk + k), SH);
+                    block8(src, dst, off, np, ws, hs, borders, x0 + k, _mm256_add_ps(U0, _mm256_mul_ps(t, DU)),
+                           _mm256_add_ps(V0, _mm256_mul_ps(t, DV)), &c);
+                }
+                for (; k < n; k++) {
+                    float t = tk[k] + tshift;
+                    sample_scalar(src, dst, off, np, ws, hs, borders, x0 + k, u0 + t * du, v0 + t * dv);
+                }
+            }
+            continue;
+        }
         row_points(grid, wc, hc, spacing, w, y, row, tk, uu, vv);
         int x = 0;
         for (; x + 8 <= w; x += 8)
