@@ -36,8 +36,10 @@ side_by_side_scale: 0.5   # each half scaled by this
 path_plot: true           # also write <out stem>.path.png: real and virtual camera per axis
 queue_size: 4             # frames buffered between the pipeline's threads
 opencv_threads: 1         # OpenCV threads while transcoding (the pipeline's stages already overlap); null = leave
-torch_threads: 1          # torch's intra-op threads while transcoding (the coarse maps; 2 spinning OpenMP threads
-                          # beside the decoder and encoder cost 10 s of CPU on a 20 s 1080p clip); null = leave
+torch_threads: 1          # torch's intra-op threads while transcoding (the coarse maps): the app already runs torch on
+                          # 1 thread unless OMP_NUM_THREADS is set; this holds it for the transcode whatever the
+                          # caller set (2 spinning OpenMP threads beside the decoder and encoder: +10 s CPU on a
+                          # 20 s 1080p clip here); null = leave
 warp:
   kernel: auto            # native: C kernel warping from the coarse map (AVX2; ~3x faster than dense maps +
                           # remap); opencv: dense maps + cv2.remap; auto: native when built with AVX2, else opencv
