@@ -35,6 +35,9 @@ side_by_side: false       # also write <out stem>.sbs.mp4: input | output
 side_by_side_scale: 0.5   # each half scaled by this
 path_plot: true           # also write <out stem>.path.png: real and virtual camera per axis
 queue_size: 4             # frames buffered between the pipeline's threads
+horizon_lock: 0.0         # 0..1: remove this share of the virtual camera's roll about its optical axis relative to
+                          # gravity (accelerometer + gyro, VQF); 1 = a level horizon. IMU methods only
+pitch_lock: 0.0           # 0..1: likewise the optical axis' elevation (1 = always looking at the horizon)
 opencv_threads: 1         # OpenCV threads while transcoding (the pipeline's stages already overlap); null = leave
 warp:
   kernel: auto            # native: C kernel warping from the coarse map (AVX2; ~3x faster than dense maps +

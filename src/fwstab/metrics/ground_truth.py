@@ -61,3 +61,13 @@ def rs_wobble_deg(q_true_rows: torch.Tensor, q_used_rows: torch.Tensor, center: 
 
 
 __all__ = ["attenuation_db", "deviation_deg", "effective_virtual", "jitter_deg_s", "rs_wobble_deg"]
+
+
+def horizon_roll_deg(q: torch.Tensor, down_world: tuple[float, float, float] = (0.0, 1.0, 0.0)) -> torch.Tensor:
+    """Roll (deg) of cameras ``q (..., 4)`` about their optical axis relative to a level horizon: gravity
+    ``down_world`` (the synthetic world's +y, SPEC 4) seen in the camera, ``atan2(g_x, g_y)``."""
+    from fwstab.geometry.quaternion import quat_to_matrix
+
+    g = torch.as_tensor(down_world, dtype=q.dtype)
+    gc = (quat_to_matrix(q).transpose(-1, -2) @ g.unsqueeze(-1)).squeeze(-1)
+    return torch.rad2deg(torch.atan2(gc[..., 0], gc[..., 1]))

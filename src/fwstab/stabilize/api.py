@@ -38,9 +38,11 @@ from fwstab.data.source import Source, load_source
 from fwstab.errors import InputError
 from fwstab.io.safety import check_not_inputs, check_video_suffix, inputs_in_folder
 from fwstab.methods.contract import ExternalJob, ExternalMethod, Method, PlanContext, WarpPlan, require_method
+from fwstab.methods.horizon import check_lock, lock_horizon
 from fwstab.stabilize.options import INPUT_KEYS, StabilizeOptions
 from fwstab.stabilize.pipeline import MAP_RING, TranscodeStats, transcode
 from fwstab.utils.progress import progress_bar
+from fwstab.utils.ranges import frame_ranges
 from fwstab.warp.backends import prepare_stream, resolve_backend, resolve_kernel
 from fwstab.warp.core import output_K
 from fwstab.warp.grid import GridOptions, iter_grids
@@ -119,7 +121,8 @@ def stabilize_source(
     check_video_suffix(out)
     resolve_kernel(opts.warp.kernel)  # a typo is refused before anything slow (sync, path)
     sbs, png = derived_outputs(out, opts.side_by_side, opts.path_plot)
-    if isinstance(require_method(method), ExternalMethod):
+    check_lock(require_method(method), opts.horizon_lock, opts.pitch_lock)  # before anything slow
+    if isinstance(method, ExternalMethod):
         return _external(source, method, out, sbs, opts)
     notes: list[str] = []
     src = _load(source, opts, method.uses_imu)
@@ -145,7 +148,8 @@ def stabilize_source(
         src, frames = _coverage(src, opts.allow_partial, opts.coverage_tolerance, notes)
     rows = np.linspace(0.0, src.camera.height - 1.0, max(1, int(opts.warp.rows)))
     with progress_bar("estimating the camera path", None) as adv:
-        plan = method.plan(PlanContext(src, frames, rows, adv))
+        ctx = PlanContext(src, frames, rows, adv)
+        plan = lock_horizon(method.plan(ctx), ctx, float(opts.horizon_lock), float(opts.pitch_lock))
     zoom, stats = _warp(src, plan, frames, out, sbs, (out_w, out_h), opts, method.name, notes)
     if png is not None:
         from fwstab.smoothing.plots import path_plot
@@ -231,7 +235,11 @@ def _warp(
     )
     bad = int(zoom_policy.last_infeasible)
     if bad:
-        _note(notes, f"{bad} frames need more zoom than max_zoom: their crop shows borders")
+        idx = np.asarray(getattr(zoom_policy, "last_infeasible_frames", ()), dtype=np.int64) + frames[0]
+        which = f" (frames {frame_ranges(idx)})" if idx.size else ""
+        limit = getattr(zoom_policy, "max_zoom", None)
+        name = "max_zoom" if limit is None else f"max_zoom={limit:g}"
+        _note(notes, f"{bad} frames{which} need more zoom than {name}: their crop shows borders")
     K = output_K(src.camera, torch.as_tensor(zoom), out_w, out_h)
     backend, kernel_note = resolve_backend(w.kernel, fixed_point=bool(w.fixed_point), ring=MAP_RING)
     if kernel_note:

@@ -13,7 +13,7 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from fwstab.config import to_dataclass
-from fwstab.errors import InputError
+from fwstab.errors import FwstabError, InputError
 from fwstab.io.encoder import EncoderSettings
 from fwstab.warp.zoom import ZoomPolicy
 
@@ -63,12 +63,18 @@ class StabilizeOptions:
     path_plot: bool = True
     queue_size: int = 4
     opencv_threads: int | None = 1
+    horizon_lock: float = 0.0
+    pitch_lock: float = 0.0
     warp: WarpOptions = field(default_factory=WarpOptions)
     encoder: EncoderSettings = field(default_factory=EncoderSettings)
 
     def __post_init__(self) -> None:
         if self.sync not in SYNC_MODES:
             raise InputError(None, f"sync must be auto or meta, got {self.sync!r}")
+        for name in ("horizon_lock", "pitch_lock"):
+            v = getattr(self, name)
+            if not isinstance(v, int | float) or not 0.0 <= float(v) <= 1.0:
+                raise InputError(None, f"{name} must be in [0, 1], got {v!r}")
 
 
 #: the options that describe the input (given to :func:`~fwstab.data.source.load_source`)
@@ -88,7 +94,15 @@ def options_from_config(cfg: DictConfig) -> StabilizeOptions:
     zoom = warp.pop("zoom", None)
     opts = to_dataclass(StabilizeOptions, node, "stabilize")
     wopts = to_dataclass(WarpOptions, warp, "stabilize.warp")
-    policy = None if zoom is None else instantiate(zoom)
+    from hydra.errors import InstantiationException
+
+    try:
+        policy = None if zoom is None else instantiate(zoom)
+    except InstantiationException as err:
+        cause = err.__cause__ or err.__context__
+        if isinstance(cause, FwstabError):
+            raise cause from None
+        raise
     if policy is not None and not isinstance(policy, ZoomPolicy):
         raise InputError(None, f"warp.zoom: {type(policy).__name__} is not a zoom policy (conf/warp/zoom/)")
     return replace(opts, warp=replace(wopts, zoom=policy))

@@ -45,6 +45,7 @@ import numpy as np
 import torch
 from scipy.ndimage import convolve1d, maximum_filter1d
 
+from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel, FisheyeCamera, PinholeCamera
 from fwstab.geometry.quaternion import quat_normalize, quat_to_matrix
 from fwstab.warp.core import interp_rows, output_K, output_rays, output_to_source
@@ -278,9 +279,10 @@ class ZoomPolicy(ABC):
     """A zoom per output frame for a virtual path (``conf/warp/zoom/``): called with the camera, the virtual
     path ``(N, 4)``, the real per-row orientations ``(N, R, 4)``, the output size and the frame rate, it
     returns the zooms ``(N,)``; afterwards ``last_infeasible`` is the number of frames whose crop could not be
-    kept inside the source."""
+    kept inside the source and ``last_infeasible_frames`` their indices (into the path given)."""
 
     last_infeasible: int = 0
+    last_infeasible_frames: np.ndarray = np.zeros(0, dtype=np.int64)
 
     @abstractmethod
     def __call__(
@@ -311,8 +313,8 @@ class FixedZoom(ZoomPolicy):
 
 class AdaptiveZoom(ZoomPolicy):
     """Config target (``conf/warp/zoom/adaptive.yaml``): :func:`adaptive_zoom` with stored parameters.
-    After a call, ``last_required`` is the per-frame requirement and ``last_infeasible`` the number of
-    frames that needed more than ``max_zoom``."""
+    After a call, ``last_required`` is the per-frame requirement, ``last_infeasible`` the number of
+    frames that needed more than ``max_zoom`` and ``last_infeasible_frames`` their indices."""
 
     def __init__(
         self,
@@ -326,7 +328,9 @@ class AdaptiveZoom(ZoomPolicy):
         iterations: int = 3,
     ) -> None:
         if not 0 < min_zoom <= max_zoom:
-            raise ValueError(f"need 0 < min_zoom <= max_zoom, got {min_zoom}, {max_zoom}")
+            raise InputError(
+                None, f"warp.zoom: need 0 < min_zoom <= max_zoom, got min_zoom={min_zoom}, max_zoom={max_zoom}"
+            )
         self.min_zoom, self.max_zoom = float(min_zoom), float(max_zoom)
         self.smoothing_s = float(smoothing_s)
         self.samples_per_side = int(samples_per_side)
@@ -335,6 +339,7 @@ class AdaptiveZoom(ZoomPolicy):
         self.iterations = int(iterations)
         self.last_required: np.ndarray | None = None
         self.last_infeasible = 0
+        self.last_infeasible_frames = np.zeros(0, dtype=np.int64)
 
     def __call__(
         self,
@@ -359,6 +364,7 @@ class AdaptiveZoom(ZoomPolicy):
             iterations=self.iterations,
         )
         self.last_required, self.last_infeasible = req, int(bad.sum())
+        self.last_infeasible_frames = np.flatnonzero(bad)
         if self.smoothing_s > 0 and (fps is None or not fps > 0):
             raise ValueError("AdaptiveZoom: fps is required when smoothing_s > 0")
         return smooth_zoom(req, fps or 1.0, self.smoothing_s)

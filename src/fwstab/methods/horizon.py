@@ -1,0 +1,86 @@
+"""Horizon lock: a post-step on any IMU method's virtual path (``horizon_lock=0..1``, ``pitch_lock=0..1`` of
+``conf/stabilize.yaml``, applied by :func:`fwstab.stabilize.api.stabilize_source` after ``plan``).
+
+Per frame, gravity in the real camera (:func:`fwstab.imu.gravity.gravity_in_camera`, VQF on the gyro and the
+accelerometer) is moved into the plan's world by the real camera's mid-row orientation and seen from the
+virtual camera, ``g_v = R(q_v)^T R(q_real) g_cam``. Its roll ``φ = atan2(g_x, g_y)`` about the optical axis is
+removed by ``horizon_lock`` times: ``q_v ← q_v ⊗ exp(-horizon_lock φ e_z)`` (1 = a level horizon, 0.5 = half
+the roll left); then, with ``pitch_lock``, the optical axis' elevation ``θ`` likewise about the camera x axis,
+``q_v ← q_v ⊗ exp(pitch_lock θ e_x)``. The correction changes the crop the path needs: the shared adaptive
+zoom runs after it (``method=optimal``'s crop budget holds for the path before the lock).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from fwstab.errors import InputError
+from fwstab.imu.gravity import gravity_in_camera, roll_pitch_to_gravity
+from fwstab.methods.contract import Method, PlanContext, WarpPlan
+from fwstab.smoothing.base import qconj, qexp, qmul, sign_continuous
+
+
+def check_lock(method: object, horizon_lock: float, pitch_lock: float) -> None:
+    """One error line for a lock outside [0, 1], or a lock asked of a method without an IMU."""
+    for name, v in (("horizon_lock", horizon_lock), ("pitch_lock", pitch_lock)):
+        if not 0.0 <= float(v) <= 1.0:
+            raise InputError(None, f"{name} must be in [0, 1], got {v}")
+    if (horizon_lock > 0 or pitch_lock > 0) and not (isinstance(method, Method) and method.uses_imu):
+        name = getattr(method, "name", type(method).__name__)
+        raise InputError(
+            None, f"horizon_lock / pitch_lock need an IMU (gravity from the accelerometer): method {name} has none"
+        )
+
+
+def _rotate(q: np.ndarray, v: np.ndarray, inverse: bool = False) -> np.ndarray:
+    """``R(q) v`` (or ``R(q)^T v``) for ``(N, 4)``, ``(N, 3)``."""
+    qq = qconj(q) if inverse else q
+    p = np.concatenate([np.zeros((len(v), 1)), v], axis=1)
+    return qmul(qmul(qq, p), qconj(qq))[:, 1:]
+
+
+def mid_row_real(q_rows: np.ndarray, rows: np.ndarray, height: int) -> np.ndarray:
+    """The real camera at the mid row ``(H - 1) / 2`` from the per-row orientations ``q_rows (N, R, 4)`` at
+    ``rows (R,)`` (linear blend of the two neighbours, renormalised)."""
+    y = (height - 1) / 2.0
+    if q_rows.shape[1] == 1:
+        return q_rows[:, 0]
+    k = int(np.clip(np.searchsorted(rows, y) - 1, 0, len(rows) - 2))
+    a = (y - rows[k]) / max(rows[k + 1] - rows[k], 1e-12)
+    q0, q1 = q_rows[:, k], q_rows[:, k + 1]
+    q1 = np.where(np.sum(q0 * q1, -1, keepdims=True) < 0, -q1, q1)
+    q = (1 - a) * q0 + a * q1
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def level_path(q_virtual: np.ndarray, g_world: np.ndarray, horizon_lock: float, pitch_lock: float = 0.0) -> np.ndarray:
+    """``q_virtual (N, 4)`` with ``horizon_lock`` of its roll (and ``pitch_lock`` of its elevation) relative
+    to the gravity directions ``g_world (N, 3)`` (the plan's world frame) removed (module docstring)."""
+    q = np.asarray(q_virtual, dtype=np.float64)
+    if horizon_lock > 0:
+        roll, _ = roll_pitch_to_gravity(_rotate(q, g_world, inverse=True))
+        q = qmul(q, qexp(np.outer(-float(horizon_lock) * roll, [0.0, 0.0, 1.0])))
+    if pitch_lock > 0:
+        g = _rotate(q, g_world, inverse=True)
+        pitch = np.arctan2(g[:, 2], g[:, 1])
+        q = qmul(q, qexp(np.outer(float(pitch_lock) * pitch, [1.0, 0.0, 0.0])))
+    return sign_continuous(q)
+
+
+def lock_horizon(plan: WarpPlan, ctx: PlanContext, horizon_lock: float, pitch_lock: float = 0.0) -> WarpPlan:
+    """``plan`` with its virtual camera levelled against gravity from ``ctx.source``'s IMU."""
+    if horizon_lock <= 0 and pitch_lock <= 0:
+        return plan
+    src = ctx.source
+    if src.imu is None:
+        raise InputError(None, "horizon_lock needs an IMU log, and the input has none")
+    g_cam = gravity_in_camera(src.imu, np.asarray(plan.t) - float(src.time_offset))
+    q_mid = mid_row_real(np.asarray(plan.q_rows, dtype=np.float64), np.asarray(ctx.rows, float), src.camera.height)
+    g_world = _rotate(q_mid, g_cam)
+    q_v = level_path(plan.q_virtual, g_world, horizon_lock, pitch_lock)
+    # the plot's virtual path, in the plot's frame: the same correction relative to the real camera
+    corr = qmul(qconj(np.asarray(plan.q_virtual, float)), q_v)
+    plot_v = sign_continuous(qmul(np.asarray(plan.plot_virtual, float), corr))
+    return replace(plan, q_virtual=q_v, plot_virtual=plot_v)

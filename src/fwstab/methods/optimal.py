@@ -1,0 +1,182 @@
+"""``method=optimal``: the crop-budgeted camera path (:mod:`fwstab.smoothing.optimal_path`): the smoothest
+virtual path (weighted angular velocity, acceleration and jerk, L2 or L1) whose output frame, at the zoom
+``max_zoom``, stays inside the source for every row of every frame.
+
+The constraints (:func:`crop_constraints`): the output border at ``max_zoom`` (``samples_per_side`` points per
+side, corners included, :func:`fwstab.warp.zoom.border_points`) is mapped through the shared warp's geometry
+(:func:`fwstab.warp.core.output_to_source`: virtual camera -> the real camera at the row the ray lands on,
+rolling shutter -> the lens), each point must stay ``margin_px`` inside the source on all four sides; the
+values are in pixels over the focal length ``fx`` (rad-like), their Jacobians with respect to a body-frame
+rotation ``q_v ⊗ exp(x)`` by forward differences (``1e-6`` rad). The output is assumed to have the source's
+aspect ratio (then the constraint does not depend on the output size). Not modelled: the lens' own field
+limit (fisheye ``theta_max``), which the shared adaptive zoom still checks afterwards.
+
+Frames the budget cannot hold (the slack is still positive after the last re-linearisation) follow the real
+camera closer; they are named in a warning, and the shared adaptive zoom (``warp.zoom``) crops in more there.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+import torch
+
+from fwstab.errors import InputError
+from fwstab.geometry.camera import CameraModel
+from fwstab.methods.contract import Method, PlanContext, WarpPlan
+from fwstab.smoothing.base import qexp, qmul
+from fwstab.smoothing.gyroflow import GyroflowDefault
+from fwstab.smoothing.optimal_path import ConstraintFn, OptimalPathOptions, optimal_path
+from fwstab.utils.ranges import frame_ranges
+from fwstab.warp.core import output_K, output_to_source
+from fwstab.warp.zoom import border_points
+
+_FD_EPS = 1e-6
+
+
+def crop_constraints(
+    camera: CameraModel,
+    q_rows: np.ndarray,
+    max_zoom: float,
+    samples_per_side: int = 8,
+    margin_px: float = 0.5,
+    iterations: int = 3,
+) -> ConstraintFn:
+    """The constraint function of :func:`fwstab.smoothing.optimal_path.optimal_path` for a clip whose real
+    per-row orientations are ``q_rows (N, R, 4)``: ``fn(a, b, q_v) -> (c0 (n, 4S), J (n, 4S, 3))``, for each
+    of the ``S`` border points ``x - m``, ``W - 1 - m - x``, ``y - m``, ``H - 1 - m - y`` (source px of the
+    point, ``m = margin_px``) divided by ``camera.fx``."""
+    K = output_K(camera, float(max_zoom))
+    pts = border_points(camera.width, camera.height, samples_per_side)
+    W, H, m, f = camera.width, camera.height, float(margin_px), float(camera.fx)
+    eye = np.eye(3) * _FD_EPS
+
+    def values(p: torch.Tensor) -> np.ndarray:
+        x, y = p[..., 0].numpy(), p[..., 1].numpy()
+        return np.concatenate([x - m, W - 1 - m - x, y - m, H - 1 - m - y], axis=-1) / f
+
+    def fn(a: int, b: int, q_v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        n = b - a
+        qv = np.concatenate([q_v[None], qmul(q_v[None], qexp(eye)[:, None])], axis=0)  # (4, n, 4)
+        qr = np.broadcast_to(q_rows[a:b][None], (4, *q_rows[a:b].shape))
+        src = output_to_source(
+            pts,
+            K,
+            torch.as_tensor(qv.reshape(4 * n, 4)),
+            torch.as_tensor(qr.reshape(4 * n, *qr.shape[2:])),
+            camera,
+            iterations,
+            extrapolate_rows=True,
+        )
+        v = values(src).reshape(4, n, -1)
+        v = np.where(np.isfinite(v), v, -1.0)
+        J = np.stack([(v[k + 1] - v[0]) / _FD_EPS for k in range(3)], axis=-1)
+        return v[0], J
+
+    return fn
+
+
+class OptimalMethod(Method):
+    """Config target (``conf/method/optimal.yaml``); the keys are :class:`OptimalPathOptions`' (windows in
+    seconds here) plus the crop budget ``max_zoom`` and the constraint sampling."""
+
+    uses_imu = True
+
+    def __init__(
+        self,
+        *,
+        max_zoom: float = 1.1,
+        velocity: float = 1.0,
+        acceleration: float = 10.0,
+        jerk: float = 100.0,
+        follow: float = 0.0,
+        follow_path: str = "gyroflow_default",
+        norm: str = "l2",
+        window_s: float = 4.0,
+        overlap_s: float = 1.0,
+        iterations: int = 3,
+        samples_per_side: int = 8,
+        margin_px: float = 0.5,
+        slack_weight: float = 1.0e8,
+    ) -> None:
+        if not float(max_zoom) >= 1.0:
+            raise InputError(None, f"method.max_zoom must be >= 1 (1 = no crop), got {max_zoom}")
+        if follow_path not in ("gyroflow_default", "real"):
+            raise InputError(None, f"method.follow_path must be gyroflow_default or real, got {follow_path!r}")
+        if norm not in ("l1", "l2"):
+            raise InputError(None, f"method.norm must be l1 or l2, got {norm!r}")
+        for k, val in (("velocity", velocity), ("acceleration", acceleration), ("jerk", jerk), ("follow", follow)):
+            if not float(val) >= 0:
+                raise InputError(None, f"method.{k} must be >= 0, got {val}")
+        if not (float(window_s) > 0 and 0 <= float(overlap_s) < float(window_s)):
+            raise InputError(
+                None, f"method.window_s must be > 0 and 0 <= overlap_s < window_s, got {window_s}, {overlap_s}"
+            )
+        if int(iterations) < 1 or int(samples_per_side) < 2:
+            raise InputError(None, "method.iterations must be >= 1 and method.samples_per_side >= 2")
+        self.max_zoom = float(max_zoom)
+        self.weights = (float(velocity), float(acceleration), float(jerk))
+        self.follow = float(follow)
+        self.follow_path = follow_path
+        self.norm = norm
+        self.window_s, self.overlap_s = float(window_s), float(overlap_s)
+        self.iterations = int(iterations)
+        self.samples_per_side = int(samples_per_side)
+        self.margin_px = float(margin_px)
+        self.slack_weight = float(slack_weight)
+        #: after :meth:`plan`: solver seconds, frames the budget could not hold (clip indices)
+        self.last_seconds = 0.0
+        self.last_infeasible: np.ndarray = np.zeros(0, dtype=np.int64)
+
+    @property
+    def name(self) -> str:
+        return "Optimal"
+
+    def options(self, fps: float) -> OptimalPathOptions:
+        """The solver options at ``fps`` (windows converted to frames)."""
+        window = max(8, int(round(self.window_s * fps)))
+        overlap = min(int(round(self.overlap_s * fps)), window - 5)
+        v, a, j = self.weights
+        return OptimalPathOptions(
+            velocity=v,
+            acceleration=a,
+            jerk=j,
+            follow=self.follow,
+            norm=self.norm,
+            window=window,
+            overlap=overlap,
+            iterations=self.iterations,
+            slack_weight=self.slack_weight,
+        )
+
+    def plan(self, ctx: PlanContext) -> WarpPlan:
+        real = ctx.real_path()
+        src = ctx.source
+        fn = crop_constraints(src.camera, real.q_rows, self.max_zoom, self.samples_per_side, self.margin_px)
+        t0 = time.perf_counter()
+        target = None
+        if self.follow > 0 and self.follow_path != "real":
+            target = GyroflowDefault().smooth(real.t, real.q_mid) if self.follow_path == "gyroflow_default" else None
+        res = optimal_path(real.q_mid, fn, self.options(float(src.fps)), target)
+        self.last_seconds = time.perf_counter() - t0
+        bad = np.flatnonzero(res.violation * src.camera.fx > 0.5) + ctx.frames[0]
+        self.last_infeasible = bad
+        n = len(real.t)
+        print(
+            f"optimal: {n} frames in {res.windows} window(s), {1e3 * self.last_seconds / max(n, 1):.1f} ms per frame",
+            file=sys.stderr,
+        )
+        if bad.size:
+            print(
+                f"warning: optimal: max_zoom={self.max_zoom:g} cannot keep frame(s) {frame_ranges(bad)} inside the "
+                "source: the path follows the real camera closer there and the adaptive zoom crops more",
+                file=sys.stderr,
+            )
+        q_v = res.q_virtual
+        return WarpPlan(real.t, q_v, real.q_rows, real.q_mid, q_v, ctx.intended(real.t, real.q_mid))
+
+    def __repr__(self) -> str:
+        v, a, j = self.weights
+        return f"OptimalMethod(max_zoom={self.max_zoom}, velocity={v}, acceleration={a}, jerk={j}, norm={self.norm!r})"
