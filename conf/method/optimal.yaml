@@ -5,15 +5,15 @@
 # fwstab/methods/optimal.py and fwstab/smoothing/optimal_path.py. Weights chosen on data/synth-v5 val-000..004.
 _target_: fwstab.methods.optimal.OptimalMethod
 max_zoom: 1.1             # the crop budget (>= 1; 1.1 = linear crop 0.91)
-velocity: 1.0             # weight of |omega|^2 (rad/frame), l1: |omega|
+velocity: 0.0             # weight of |omega|^2 (rad/frame), l1: |omega|
 acceleration: 10.0        # weight of the per-frame change of omega
-jerk: 100.0               # weight of its next difference
-follow: 0.0               # weight of |log(target^-1 virtual)|^2 (rad): a pull to follow_path (0 = Grundmann's pure form)
+jerk: 1.0e4               # weight of its next difference
+follow: 0.01              # weight of |log(target^-1 virtual)|^2 (rad): a pull to follow_path (0 = Grundmann's pure form)
 follow_path: gyroflow_default  # the target of `follow`: gyroflow_default (its smoothed path) or real (the real camera)
 norm: l2                  # l2 (a QP) or l1 (an LP, Grundmann's: piecewise constant / linear / parabolic paths)
 window_s: 4.0             # s per solved window (memory stays flat on long clips)
 overlap_s: 1.0            # s each window solves beyond what it keeps (the next window redoes them)
 iterations: 3             # re-linearisations of the constraints about the last solution
-samples_per_side: 8       # output border points per side in the constraints (corners included)
+samples_per_side: 12      # output border points per side in the constraints (corners included)
 margin_px: 0.5            # px the border points keep from the source border
 slack_weight: 1.0e8       # penalty per rad of border violation (the exact-penalty slack)

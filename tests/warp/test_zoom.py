@@ -245,3 +245,23 @@ def test_rolling_shutter_rows_change_the_requirement():
     # same as an explicit mid-row-relative version built with qmul (sanity of the quaternion inputs)
     q_rows2 = qmul(np.tile(ID, (n, 5, 1)), q_rows)
     np.testing.assert_allclose(required_zoom(PIN, np.tile(ID, (n, 1)), q_rows2)[0], z_rs)
+
+
+def test_the_adaptive_zoom_names_its_infeasible_frames():
+    """Frames 3-5 turned 15 deg away from the real camera need more than max_zoom=1.05; the policy says
+    which; a max_zoom below min_zoom is one error line."""
+    from fwstab.errors import InputError
+    from fwstab.geometry.camera import PinholeCamera
+    from fwstab.smoothing.base import qexp
+    from fwstab.warp.zoom import AdaptiveZoom
+
+    cam = PinholeCamera(160, 90, 100.0, 100.0, 79.5, 44.5)
+    n = 10
+    q_rows = np.tile(np.array([1.0, 0.0, 0.0, 0.0]), (n, 3, 1))
+    qv = np.tile(np.array([1.0, 0.0, 0.0, 0.0]), (n, 1))
+    qv[3:6] = qexp([0.0, np.deg2rad(15.0), 0.0])
+    z = AdaptiveZoom(max_zoom=1.05, smoothing_s=0.0)
+    z(cam, qv, q_rows, fps=30.0)
+    assert z.last_infeasible == 3 and z.last_infeasible_frames.tolist() == [3, 4, 5]
+    with pytest.raises(InputError, match="max_zoom"):
+        AdaptiveZoom(max_zoom=0.9)

@@ -12,8 +12,8 @@ weights are dimensionless and do not depend on the frame rate's unit.
 **Parametrisation.** About a reference path ``p_i`` (first the real path, then each solution in turn) the
 virtual camera is ``v_i = p_i ⊗ exp(x_i)`` with a small body-frame rotation vector ``x_i`` (rad). With
 ``r_i = log(p_i^-1 ⊗ p_{i+1})`` and ``R_i = R(exp(r_i))``, the virtual camera's per-frame rotation is, to first
-order in ``x``, ``ω_i = log(v_i^-1 ⊗ v_{i+1}) ≈ r_i + x_{i+1} - R_i^T x_i`` (exact to first order for any
-``r_i``); acceleration ``ω_{i+1} - ω_i``, jerk the next difference: all linear in ``x``. An optional
+order in ``x``, ``ω_i = log(v_i^-1 ⊗ v_{i+1}) ≈ r_i + J_r^-1(r_i) (x_{i+1} - R_i^T x_i)`` (``J_r`` the right
+Jacobian of SO(3); exact to first order in ``x`` for any ``r_i``); acceleration ``ω_{i+1} - ω_i``, jerk the next difference: all linear in ``x``. An optional
 ``follow`` term ``|log(f_i^-1 ⊗ v_i)|²`` pulls the path to a target ``f`` (the real path, or a smoothed one:
 ``method=optimal`` uses Gyroflow's default path, so the budget-bound path stays on the intended motion where
 a wide lens leaves room to drift), linearised as ``log(f_i^-1 ⊗ p_i) + x_i``.
@@ -21,14 +21,15 @@ a wide lens leaves room to drift), linearised as ``log(f_i^-1 ⊗ p_i) + x_i``.
 **Constraints** come from ``constraints(a, b, q) -> (c0, J)``: for frames ``[a, b)`` of the clip at the
 orientations ``q (b - a, 4)``, values ``c0 (n, M)`` that must stay ``>= 0`` and their Jacobians ``J (n, M, 3)``
 with respect to ``x`` in ``q ⊗ exp(x)`` (any unit; rad-like: pixels over the focal length). The linearised
-``c0 + J x >= -s_i`` holds with one slack ``s_i >= 0`` per frame, penalised linearly (an exact penalty: the
+``c0 + J x >= -s`` holds with one slack ``s >= 0`` per row, penalised linearly (an exact penalty: the
 slack stays 0 wherever the budget can hold the frame; where it cannot, the path goes as far inside as the
 smoothness allows, i.e. it follows the real camera closer, and the frame is reported). Rows that cannot
 become active within the step's trust region are dropped.
 
 **Solve.** ``norm="l2"``: a sparse QP; ``"l1"`` (Grundmann's): an LP with one bound variable per residual
 component; both by Clarabel (an interior-point solver). Each window is re-linearised ``iterations`` times,
-the reference moving to the last solution (trust region ``trust_first`` rad per component on the first
+the reference moving to the last solution (the slack penalty is ``slack_weight`` times the largest cost weight, so it stays exact whatever the
+weights; trust region ``trust_first`` rad per component on the first
 step from the real path, ``trust`` after). A tiny proximal term ``proximal |x|²`` keeps the QP strictly
 convex.
 
@@ -110,19 +111,31 @@ def _rotmat(q: np.ndarray) -> np.ndarray:
     )
 
 
+def _jr_inv(r: np.ndarray) -> np.ndarray:
+    """Inverse right Jacobian of SO(3) at rotation vectors ``r (m, 3)``: ``log(exp(r) exp(d)) ≈ r + J_r^-1 d``."""
+    th = np.linalg.norm(r, axis=-1)[:, None, None]
+    K = np.zeros((len(r), 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -r[:, 2], r[:, 1], -r[:, 0]
+    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = r[:, 2], -r[:, 1], r[:, 0]
+    small = th < 1e-6
+    ts = np.where(small, 1.0, th)
+    c = np.where(small, 1.0 / 12.0, 1.0 / ts**2 - (1 + np.cos(ts)) / (2 * ts * np.sin(ts)))
+    return np.eye(3)[None] + 0.5 * K + c * (K @ K)
+
+
 def velocity_operator(ref: np.ndarray) -> tuple[sp.csr_matrix, np.ndarray]:
     """``(A, r)`` with ``ω ≈ r + A x`` (module docstring): ``A`` is ``3(n-1) x 3n`` sparse, ``r`` the
     reference's per-frame rotation vectors flattened (rad / frame)."""
     n = len(ref)
     r = qlog(qmul(qconj(ref[:-1]), ref[1:]))  # (n-1, 3)
-    Rt = np.swapaxes(_rotmat(qexp(r)), -1, -2)  # (n-1, 3, 3)
+    Jinv = _jr_inv(r)
+    prev = -Jinv @ np.swapaxes(_rotmat(qexp(r)), -1, -2)  # (n-1, 3, 3)
     k = np.arange(n - 1)
     rows = (3 * k[:, None, None] + np.arange(3)[None, :, None]).repeat(3, 2)
-    cols_prev = (3 * k[:, None, None] + np.arange(3)[None, None, :]).repeat(3, 1)
-    eye_r = 3 * k[:, None] + np.arange(3)[None, :]
-    data = np.concatenate([-Rt.reshape(-1), np.ones(3 * (n - 1))])
-    ri = np.concatenate([rows.reshape(-1), eye_r.reshape(-1)])
-    ci = np.concatenate([cols_prev.reshape(-1), (eye_r + 3).reshape(-1)])
+    cols = (3 * k[:, None, None] + np.arange(3)[None, None, :]).repeat(3, 1)
+    data = np.concatenate([prev.reshape(-1), Jinv.reshape(-1)])
+    ri = np.concatenate([rows.reshape(-1), rows.reshape(-1)])
+    ci = np.concatenate([cols.reshape(-1), (cols + 3).reshape(-1)])
     A = sp.csr_matrix((data, (ri, ci)), shape=(3 * (n - 1), 3 * n))
     return A, r.reshape(-1)
 
@@ -152,7 +165,8 @@ def _terms(ref: np.ndarray, real: np.ndarray, o: OptimalPathOptions) -> list[tup
 def _solve(
     ref: np.ndarray, real: np.ndarray, n_fixed: int, c0: np.ndarray, J: np.ndarray, trust: float, o: OptimalPathOptions
 ) -> tuple[np.ndarray, np.ndarray]:
-    """One linearised window problem: ``x (n, 3)`` rad and the slack ``(n,)`` (constraint units)."""
+    """One linearised window problem: ``x (n, 3)`` rad and each frame's largest slack ``(n,)`` (constraint
+    units)."""
     n = len(ref)
     nx = 3 * n
     terms = _terms(ref, real, o)
@@ -165,22 +179,23 @@ def _solve(
     fi, mi = np.nonzero(keep)
     ncon = len(fi)
     nt = sum(M.shape[0] for _, M, _ in terms) if o.norm == "l1" else 0
-    nz = nx + n + nt
+    ns = ncon  # one slack per constraint row
+    nz = nx + ns + nt
     # objective
     Pd = sp.csr_matrix((nz, nz))
     q = np.zeros(nz)
-    q[nx : nx + n] = o.slack_weight / _SCALE
+    q[nx : nx + ns] = o.slack_weight * max(1.0, o.velocity, o.acceleration, o.jerk, o.follow) / _SCALE
     blocks_A, blocks_b, cones = [], [], []
     if o.norm == "l2":
         Px = o.proximal * sp.identity(nx, format="csr")
         for w, M, b in terms:
             Px = Px + w * (M.T @ M)
             q[:nx] += w * (M.T @ b)
-        Pd = sp.block_diag([2.0 * Px, sp.csr_matrix((n + nt, n + nt))], format="csc")
+        Pd = sp.block_diag([2.0 * Px, sp.csr_matrix((ns + nt, ns + nt))], format="csc")
         q[:nx] *= 2.0
     else:
-        Pd = sp.block_diag([2.0 * o.proximal * sp.identity(nx), sp.csr_matrix((n + nt, n + nt))], format="csc")
-        off = nx + n
+        Pd = sp.block_diag([2.0 * o.proximal * sp.identity(nx), sp.csr_matrix((ns + nt, ns + nt))], format="csc")
+        off = nx + ns
         for w, M, b in terms:
             m = M.shape[0]
             q[off : off + m] = w
@@ -199,14 +214,15 @@ def _solve(
     if ncon:
         cols = 3 * fi[:, None] + np.arange(3)[None, :]
         G = sp.csr_matrix((-Js[fi, mi].reshape(-1), (np.arange(ncon).repeat(3), cols.reshape(-1))), shape=(ncon, nz))
-        G = G - sp.csr_matrix((np.ones(ncon), (np.arange(ncon), nx + fi)), shape=(ncon, nz))
+        G = G - sp.csr_matrix((np.ones(ncon), (np.arange(ncon), nx + np.arange(ncon))), shape=(ncon, nz))
         blocks_A.append(G)
         blocks_b.append(c0s[fi, mi])
         cones.append(ncon)
     # s >= 0, trust region |x| <= tr
-    blocks_A.append(-sp.eye(n, nz, k=nx, format="csr"))
-    blocks_b.append(np.zeros(n))
-    cones.append(n)
+    if ns:
+        blocks_A.append(-sp.eye(ns, nz, k=nx, format="csr"))
+        blocks_b.append(np.zeros(ns))
+        cones.append(ns)
     Ix = sp.eye(nx, nz, format="csr")
     blocks_A += [Ix, -Ix]
     blocks_b += [np.full(nx, tr), np.full(nx, tr)]
@@ -220,7 +236,9 @@ def _solve(
     z = np.asarray(sol.x, dtype=np.float64)
     if z.size != nz or not np.all(np.isfinite(z)):
         return np.zeros((n, 3)), np.zeros(n)
-    return z[:nx].reshape(n, 3) / _SCALE, np.maximum(z[nx : nx + n], 0.0) / _SCALE
+    slack = np.zeros(n)
+    np.maximum.at(slack, fi, np.maximum(z[nx : nx + ns], 0.0) / _SCALE)
+    return z[:nx].reshape(n, 3) / _SCALE, slack
 
 
 def _window(

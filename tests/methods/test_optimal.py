@@ -1,0 +1,58 @@
+"""fwstab.methods.optimal on a tiny synthetic clip: the crop budget holds under the shared zoom's own test,
+frames it cannot hold are named, bad options are one line."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fwstab.data.source import load_source
+from fwstab.errors import InputError
+from fwstab.methods import PlanContext
+from fwstab.methods.optimal import OptimalMethod
+from fwstab.smoothing.base import qangle_between
+from fwstab.synth.generate import ClipSpec, VideoConfig
+from fwstab.warp.zoom import required_zoom
+
+
+@pytest.fixture
+def ctx(synthetic_clip):
+    d = synthetic_clip(ClipSpec("roll", 21, VideoConfig(width=160, height=90, fps=30.0, duration_s=1.0)))
+    src = load_source(d, time_offset=0.0)
+    return PlanContext(src, (0, src.n_frames), np.linspace(0.0, 89.0, 9))
+
+
+def test_the_path_keeps_every_border_point_inside_at_max_zoom(ctx):
+    m = OptimalMethod(max_zoom=1.1)
+    plan = m.plan(ctx)
+    z, bad = required_zoom(ctx.source.camera, plan.q_virtual, plan.q_rows, max_zoom=3.0, samples_per_side=32)
+    assert z.max() <= 1.1 + 2e-3 and not bad.any()
+    assert m.last_infeasible.size == 0
+    # it did smooth: the virtual camera turns less from frame to frame than the real one
+    real = ctx.real_path()
+    step_v = qangle_between(plan.q_virtual[1:], plan.q_virtual[:-1])
+    step_r = qangle_between(real.q_mid[1:], real.q_mid[:-1])
+    assert np.sqrt((np.diff(step_v) ** 2).mean()) < 0.5 * np.sqrt((np.diff(step_r) ** 2).mean())
+
+
+def test_a_budget_that_cannot_hold_names_the_frames(ctx, capsys):
+    m = OptimalMethod(max_zoom=1.0, margin_px=20.0)  # 20 px inside at no zoom: impossible everywhere
+    plan = m.plan(ctx)
+    err = capsys.readouterr().err
+    assert m.last_infeasible.size == ctx.source.n_frames
+    assert f"cannot keep frame(s) 0-{ctx.source.n_frames - 1} inside the source" in err
+    assert np.all(np.isfinite(plan.q_virtual))
+
+
+@pytest.mark.parametrize(
+    ("kw", "msg"),
+    [
+        ({"max_zoom": 0.9}, "method.max_zoom must be >= 1"),
+        ({"norm": "l3"}, "method.norm must be l1 or l2"),
+        ({"jerk": -1.0}, "method.jerk must be >= 0"),
+        ({"follow_path": "model"}, "method.follow_path must be"),
+    ],
+)
+def test_bad_options_are_one_line(kw, msg):
+    with pytest.raises(InputError, match=msg):
+        OptimalMethod(**kw)
