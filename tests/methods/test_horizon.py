@@ -70,7 +70,7 @@ def test_a_method_without_an_imu_and_bad_values_are_refused():
         def name(self) -> str:
             return "flow_only"
 
-    with pytest.raises(InputError, match="need an IMU .* method flow_only has none"):
+    with pytest.raises(InputError, match=r"need an IMU .* method flow_only has none"):
         check_lock(NoImu(), 1.0, 0.0)
     check_lock(NoneMethod(), 1.0, 0.5)  # an IMU method: fine
     with pytest.raises(InputError, match=r"horizon_lock must be in \[0, 1\], got 1.5"):

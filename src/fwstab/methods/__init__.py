@@ -3,7 +3,9 @@
 
 - IMU smoothers through one adapter (:class:`~fwstab.methods.smoother.SmootherMethod`): ``gyroflow_default``,
   ``plain3d``, ``fixed``, ``none``;
-- ``flow_only`` (no IMU: the path from optical flow), ``model`` (a trained fusion-network checkpoint);
+- ``flow_only`` (no IMU: the path from optical flow), ``model`` (a trained fusion-network checkpoint),
+  ``optimal`` (the crop-budgeted path, :mod:`fwstab.methods.optimal`);
+- the horizon lock, a post-step on any IMU method's plan (:mod:`fwstab.methods.horizon`);
 - ``vidstab``: ffmpeg's vid.stab, an :class:`~fwstab.methods.contract.ExternalMethod` (its own warp and zoom).
 
 Method modules are imported only when their method is built (``model`` brings the network and Lightning's

@@ -1,42 +1,41 @@
-"""A crop-budgeted virtual camera path (Grundmann, Kwatra, Essa 2011, "Auto-directed video stabilization with
-robust L1 optimal camera paths", on rotations instead of 2D motions): the path that minimises a weighted sum
-of the virtual camera's angular velocity, acceleration and jerk **subject to** a caller-supplied set of
-inequality constraints per frame (for ``method=optimal``: every border point of the output frame at the
-zoom budget maps inside the source, see :mod:`fwstab.methods.optimal`).
+"""A crop-budgeted virtual camera path (Grundmann, Kwatra, Essa 2011, "Auto-directed video stabilization with robust L1
+optimal camera paths", on rotations instead of 2D motions): the path that minimises a weighted sum of the virtual
+camera's angular velocity, acceleration and jerk **subject to** a caller-supplied set of inequality constraints per
+frame (for ``method=optimal``: every border point of the output frame at the zoom budget maps inside the source, see
+:mod:`fwstab.methods.optimal`).
 
 Conventions (as :mod:`fwstab.smoothing.base`): ``q_real (N, 4)`` the real camera at the frames' mid-row times,
-camera-to-world ``(w, x, y, z)``; the result ``q_virtual (N, 4)`` is in the same world frame. Frames are
-assumed evenly spaced: the costs are per-frame differences (rad / frame, rad / frame², rad / frame³), so the
-weights are dimensionless and do not depend on the frame rate's unit.
+camera-to-world ``(w, x, y, z)``; the result ``q_virtual (N, 4)`` is in the same world frame. Frames are assumed
+evenly spaced: the costs are per-frame differences (rad / frame, rad / frame², rad / frame³), so the weights are
+dimensionless and do not depend on the frame rate's unit.
 
-**Parametrisation.** About a reference path ``p_i`` (first the real path, then each solution in turn) the
-virtual camera is ``v_i = p_i ⊗ exp(x_i)`` with a small body-frame rotation vector ``x_i`` (rad). With
-``r_i = log(p_i^-1 ⊗ p_{i+1})`` and ``R_i = R(exp(r_i))``, the virtual camera's per-frame rotation is, to first
-order in ``x``, ``ω_i = log(v_i^-1 ⊗ v_{i+1}) ≈ r_i + J_r^-1(r_i) (x_{i+1} - R_i^T x_i)`` (``J_r`` the right
-Jacobian of SO(3); exact to first order in ``x`` for any ``r_i``); acceleration ``ω_{i+1} - ω_i``, jerk the next difference: all linear in ``x``. An optional
-``follow`` term ``|log(f_i^-1 ⊗ v_i)|²`` pulls the path to a target ``f`` (the real path, or a smoothed one:
-``method=optimal`` uses Gyroflow's default path, so the budget-bound path stays on the intended motion where
-a wide lens leaves room to drift), linearised as ``log(f_i^-1 ⊗ p_i) + x_i``.
+**Parametrisation.** About a reference path ``p_i`` (first the real path, then each solution in turn) the virtual
+camera is ``v_i = p_i ⊗ exp(x_i)`` with a small body-frame rotation vector ``x_i`` (rad). With ``r_i = log(p_i^-1 ⊗
+p_{i+1})`` and ``R_i = R(exp(r_i))``, the virtual camera's per-frame rotation is, to first order in ``x``, ``ω_i =
+log(v_i^-1 ⊗ v_{i+1}) ≈ r_i + J_r^-1(r_i) (x_{i+1} - R_i^T x_i)`` (``J_r`` the right Jacobian of SO(3); exact to
+first order in ``x`` for any ``r_i``); acceleration ``ω_{i+1} - ω_i``, jerk the next difference: all linear in
+``x``. An optional ``follow`` term ``|log(f_i^-1 ⊗ v_i)|²`` pulls the path to a target ``f`` (the real path, or a
+smoothed one: ``method=optimal`` uses Gyroflow's default path, so the budget-bound path stays on the intended motion
+where a wide lens leaves room to drift), linearised as ``log(f_i^-1 ⊗ p_i) + x_i``.
 
-**Constraints** come from ``constraints(a, b, q) -> (c0, J)``: for frames ``[a, b)`` of the clip at the
-orientations ``q (b - a, 4)``, values ``c0 (n, M)`` that must stay ``>= 0`` and their Jacobians ``J (n, M, 3)``
-with respect to ``x`` in ``q ⊗ exp(x)`` (any unit; rad-like: pixels over the focal length). The linearised
-``c0 + J x >= -s`` holds with one slack ``s >= 0`` per row, penalised linearly (an exact penalty: the
-slack stays 0 wherever the budget can hold the frame; where it cannot, the path goes as far inside as the
-smoothness allows, i.e. it follows the real camera closer, and the frame is reported). Rows that cannot
-become active within the step's trust region are dropped.
+**Constraints** come from ``constraints(a, b, q) -> (c0, J)``: for frames ``[a, b)`` of the clip at the orientations
+``q (b - a, 4)``, values ``c0 (n, M)`` that must stay ``>= 0`` and their Jacobians ``J (n, M, 3)`` with respect to
+``x`` in ``q ⊗ exp(x)`` (any unit; rad-like: pixels over the focal length). The linearised ``c0 + J x >= -s`` holds
+with one slack ``s >= 0`` per row, penalised linearly (an exact penalty: the slack stays 0 wherever the budget can
+hold the frame; where it cannot, the path goes as far inside as the smoothness allows, i.e. it follows the real
+camera closer, and the frame is reported). Rows that cannot become active within the step's trust region are
+dropped.
 
-**Solve.** ``norm="l2"``: a sparse QP; ``"l1"`` (Grundmann's): an LP with one bound variable per residual
-component; both by Clarabel (an interior-point solver). Each window is re-linearised ``iterations`` times,
-the reference moving to the last solution (the slack penalty is ``slack_weight`` times the largest cost weight, so it stays exact whatever the
-weights; trust region ``trust_first`` rad per component on the first
-step from the real path, ``trust`` after). A tiny proximal term ``proximal |x|²`` keeps the QP strictly
-convex.
+**Solve.** ``norm="l2"``: a sparse QP; ``"l1"`` (Grundmann's): an LP with one bound variable per residual component;
+both by Clarabel (an interior-point solver). Each window is re-linearised ``iterations`` times, the reference moving
+to the last solution (the slack penalty is ``slack_weight`` times the largest cost weight, so it stays exact
+whatever the weights; trust region ``trust_first`` rad per component on the first step from the real path, ``trust``
+after). A tiny proximal term ``proximal |x|²`` keeps the QP strictly convex.
 
 **Windows** (memory flat, long clips stream): windows of ``window`` frames; each keeps its first ``window -
-overlap`` frames (the last window all of its own), and the next window starts ``fixed`` frames before the
-first frame it has to decide, with those frames held at the kept solution (equality rows), so velocity,
-acceleration and jerk continue across the seam.
+overlap`` frames (the last window all of its own), and the next window starts ``fixed`` frames before the first
+frame it has to decide, with those frames held at the kept solution (equality rows), so velocity, acceleration and
+jerk continue across the seam.
 """
 
 from __future__ import annotations
