@@ -262,6 +262,6 @@ def test_the_adaptive_zoom_names_its_infeasible_frames():
     qv[3:6] = qexp([0.0, np.deg2rad(15.0), 0.0])
     z = AdaptiveZoom(max_zoom=1.05, smoothing_s=0.0)
     z(cam, qv, q_rows, fps=30.0)
-    assert z.last_infeasible == 3 and z.last_infeasible_frames.tolist() == [3, 4, 5]
+    assert z.last_infeasible == 3 and z.last_infeasible_frames == (3, 4, 5)
     with pytest.raises(InputError, match="max_zoom"):
         AdaptiveZoom(max_zoom=0.9)

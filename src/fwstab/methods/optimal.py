@@ -93,6 +93,7 @@ class OptimalMethod(Method):
         jerk: float = 1.0e4,
         follow: float = 0.01,
         follow_path: str = "gyroflow_default",
+        relative: bool = False,
         norm: str = "l2",
         window_s: float = 4.0,
         overlap_s: float = 1.0,
@@ -120,6 +121,7 @@ class OptimalMethod(Method):
         self.weights = (float(velocity), float(acceleration), float(jerk))
         self.follow = float(follow)
         self.follow_path = follow_path
+        self.relative = bool(relative)
         self.norm = norm
         self.window_s, self.overlap_s = float(window_s), float(overlap_s)
         self.iterations = int(iterations)
@@ -157,7 +159,7 @@ class OptimalMethod(Method):
         fn = crop_constraints(src.camera, real.q_rows, self.max_zoom, self.samples_per_side, self.margin_px)
         t0 = time.perf_counter()
         target = None
-        if self.follow > 0 and self.follow_path != "real":
+        if (self.follow > 0 or self.relative) and self.follow_path != "real":
             target = GyroflowDefault().smooth(real.t, real.q_mid) if self.follow_path == "gyroflow_default" else None
         res = optimal_path(real.q_mid, fn, self.options(float(src.fps)), target)
         self.last_seconds = time.perf_counter() - t0

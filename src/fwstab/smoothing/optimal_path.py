@@ -66,6 +66,7 @@ class OptimalPathOptions:
     acceleration: float = 10.0
     jerk: float = 100.0
     follow: float = 0.0
+    relative: bool = False
     norm: str = "l2"
     window: int = 240
     overlap: int = 60
@@ -146,17 +147,28 @@ def _diff(m: int) -> sp.csr_matrix:
 
 
 def _terms(ref: np.ndarray, real: np.ndarray, o: OptimalPathOptions) -> list[tuple[float, sp.csr_matrix, np.ndarray]]:
-    """``(weight, M, b)`` per cost term, residual ``b + M x`` (mrad units)."""
-    A, r = velocity_operator(ref)
-    A, r = A.tocsr(), r * _SCALE
+    """``(weight, M, b)`` per cost term, residual ``b + M x`` (mrad units). ``real`` is the follow target."""
     n = len(ref)
-    d0 = qlog(qmul(qconj(real), ref)).reshape(-1) * _SCALE  # follow: log(target^-1 ref exp(x)) ~ d0 + x
-    out = [(o.follow, sp.identity(3 * n, format="csr"), d0), (o.velocity, A, r)]
-    if n >= 3:
-        D1 = _diff(n - 1)
+    d0 = qlog(qmul(qconj(real), ref))  # follow: log(target^-1 ref exp(x)) ~ d0 + J_r^-1(d0) x
+    if o.relative:
+        blocks = _jr_inv(d0)
+        F = sp.block_diag(list(blocks), format="csr")
+    else:
+        F = sp.identity(3 * n, format="csr")
+    d0 = d0.reshape(-1) * _SCALE
+    if o.relative:  # the derivatives of the deviation from the target
+        A, r = F, d0
+        A, r = _diff(n) @ A, _diff(n) @ r
+    else:  # the derivatives of the virtual camera itself
+        A, r = velocity_operator(ref)
+        A, r = A.tocsr(), r * _SCALE
+    out = [(o.follow, F, d0), (o.velocity, A, r)]
+    m = A.shape[0] // 3
+    if m >= 2:
+        D1 = _diff(m)
         out.append((o.acceleration, D1 @ A, D1 @ r))
-        if n >= 4:
-            D2 = _diff(n - 2) @ D1
+        if m >= 3:
+            D2 = _diff(m - 1) @ D1
             out.append((o.jerk, D2 @ A, D2 @ r))
     return [(w, M.tocsr(), b) for w, M, b in out if w > 0]
 

@@ -279,10 +279,10 @@ class ZoomPolicy(ABC):
     """A zoom per output frame for a virtual path (``conf/warp/zoom/``): called with the camera, the virtual
     path ``(N, 4)``, the real per-row orientations ``(N, R, 4)``, the output size and the frame rate, it
     returns the zooms ``(N,)``; afterwards ``last_infeasible`` is the number of frames whose crop could not be
-    kept inside the source and ``last_infeasible_frames`` their indices (into the path given)."""
+    kept inside the source and ``last_infeasible_frames`` their indices (a tuple, into the path given)."""
 
     last_infeasible: int = 0
-    last_infeasible_frames: np.ndarray = np.zeros(0, dtype=np.int64)
+    last_infeasible_frames: tuple[int, ...] = ()
 
     @abstractmethod
     def __call__(
@@ -339,7 +339,7 @@ class AdaptiveZoom(ZoomPolicy):
         self.iterations = int(iterations)
         self.last_required: np.ndarray | None = None
         self.last_infeasible = 0
-        self.last_infeasible_frames = np.zeros(0, dtype=np.int64)
+        self.last_infeasible_frames: tuple[int, ...] = ()
 
     def __call__(
         self,
@@ -364,7 +364,7 @@ class AdaptiveZoom(ZoomPolicy):
             iterations=self.iterations,
         )
         self.last_required, self.last_infeasible = req, int(bad.sum())
-        self.last_infeasible_frames = np.flatnonzero(bad)
+        self.last_infeasible_frames = tuple(int(i) for i in np.flatnonzero(bad))
         if self.smoothing_s > 0 and (fps is None or not fps > 0):
             raise ValueError("AdaptiveZoom: fps is required when smoothing_s > 0")
         return smooth_zoom(req, fps or 1.0, self.smoothing_s)
