@@ -63,15 +63,18 @@ def test_no_accelerometer_is_one_line():
 
 
 def test_a_method_without_an_imu_and_bad_values_are_refused():
-    class NoImu(NoneMethod):
-        uses_imu = False
+    import importlib.resources
 
-        @property
-        def name(self) -> str:
-            return "flow_only"
+    from omegaconf import OmegaConf
 
-    with pytest.raises(InputError, match=r"need an IMU .* method flow_only has none"):
-        check_lock(NoImu(), 1.0, 0.0)
+    from fwstab.methods import build_method
+
+    flow_only = build_method(OmegaConf.load(importlib.resources.files("fwstab.conf") / "method" / "flow_only.yaml"))
+    with pytest.raises(InputError, match=r"need an IMU .* method FlowOnly has none"):
+        check_lock(flow_only, 1.0, 0.0)
+    check_lock(flow_only, 0.0, 0.0)  # no lock asked: fine
     check_lock(NoneMethod(), 1.0, 0.5)  # an IMU method: fine
     with pytest.raises(InputError, match=r"horizon_lock must be in \[0, 1\], got 1.5"):
         StabilizeOptions(horizon_lock=1.5)
+    with pytest.raises(InputError, match=r"pitch_lock must be in \[0, 1\], got -0.1"):
+        StabilizeOptions(pitch_lock=-0.1)

@@ -56,3 +56,14 @@ def test_a_budget_that_cannot_hold_names_the_frames(ctx, capsys):
 def test_bad_options_are_one_line(kw, msg):
     with pytest.raises(InputError, match=msg):
         OptimalMethod(**kw)
+
+
+def test_an_unknown_option_is_one_line():
+    from omegaconf import OmegaConf
+
+    from fwstab.methods import build_method
+
+    with pytest.raises(InputError, match=r"method.foo: not an option of OptimalMethod"):
+        build_method(OmegaConf.create({"_target_": "fwstab.methods.optimal.OptimalMethod", "foo": 1}))
+    m = build_method(OmegaConf.create({"_target_": "fwstab.methods.optimal.OptimalMethod", "max_zoom": 1.2}))
+    assert isinstance(m, OptimalMethod) and m.max_zoom == 1.2

@@ -115,3 +115,14 @@ def test_l1_also_holds_the_budget():
     q = _jitter_path(120)
     res = optimal_path(q, _box(q, np.deg2rad(1.0)), OptimalPathOptions(velocity=0.0, norm="l1"))
     assert np.abs(qlog(qmul(qconj(q), res.q_virtual))).max() <= np.deg2rad(1.0) + 1e-6
+
+
+def test_relative_mode_returns_a_feasible_follow_path():
+    """relative=true smooths the deviation from the follow path: where that path is inside the budget it is
+    the answer (zero deviation, zero cost)."""
+    q = _jitter_path(120)
+    i = np.arange(120)
+    f = qexp(np.stack([0 * i, 0.004 * i, np.deg2rad(1.0) * np.sin(0.3 * i)], 1))  # the trend, no wing-beat
+    o = OptimalPathOptions(velocity=1.0, acceleration=10.0, jerk=100.0, follow=0.001, relative=True)
+    res = optimal_path(q, _box(q, np.deg2rad(4.0)), o, q_follow=f)
+    assert np.abs(qlog(qmul(qconj(f), res.q_virtual))).max() < 1e-5

@@ -14,6 +14,7 @@ checkpoint reading, ``flow_only`` the optical flow).
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 from hydra.utils import instantiate
@@ -45,6 +46,10 @@ def build_method(node: Any) -> Method | ExternalMethod:
         cause = err.__cause__ or err.__context__
         if isinstance(cause, FwstabError):
             raise cause from None
+        bad = re.search(r"unexpected keyword argument '(\w+)'", str(cause or err))
+        if isinstance(cause, TypeError) and bad:
+            target = str(getattr(node, "get", lambda *_: None)("_target_") or "the method").rsplit(".", 1)[-1]
+            raise InputError(None, f"method.{bad.group(1)}: not an option of {target} (conf/method/)") from None
         raise
     return require_method(obj)
 

@@ -146,6 +146,7 @@ class OptimalMethod(Method):
             acceleration=a,
             jerk=j,
             follow=self.follow,
+            relative=self.relative,
             norm=self.norm,
             window=window,
             overlap=overlap,
