@@ -78,3 +78,32 @@ def test_a_method_without_an_imu_and_bad_values_are_refused():
         StabilizeOptions(horizon_lock=1.5)
     with pytest.raises(InputError, match=r"pitch_lock must be in \[0, 1\], got -0.1"):
         StabilizeOptions(pitch_lock=-0.1)
+
+
+def test_the_lock_on_a_clip_turns_the_virtual_camera_about_its_optical_axis_only(synthetic_clip):
+    """On a synthetic roll clip (accelerometer with gravity): the locked plan differs from the plain one by a
+    rotation about the camera z axis, and its roll against the estimated gravity is gone."""
+    from fwstab.data.source import load_source
+    from fwstab.methods import PlanContext
+    from fwstab.methods.gyroflow_default import GyroflowDefaultMethod
+    from fwstab.methods.horizon import lock_horizon, mid_row_real
+    from fwstab.smoothing.base import qlog
+    from fwstab.synth.generate import ClipSpec, VideoConfig
+
+    d = synthetic_clip(ClipSpec("roll", 21, VideoConfig(width=160, height=90, fps=30.0, duration_s=1.0)))
+    src = load_source(d, time_offset=0.0)
+    ctx = PlanContext(src, (0, src.n_frames), np.linspace(0.0, 89.0, 9))
+    plan = GyroflowDefaultMethod().plan(ctx)
+    locked = lock_horizon(plan, ctx, 1.0)
+    r = qlog(qmul(qconj(plan.q_virtual), locked.q_virtual))
+    assert np.abs(r[:, :2]).max() < 1e-9 and np.abs(r[:, 2]).max() > np.deg2rad(2.0)
+    g_cam = gravity_in_camera(src.imu, plan.t - src.time_offset)
+    g_world = _rotate_by(mid_row_real(plan.q_rows, ctx.rows, 90), g_cam)
+    roll0, _ = roll_pitch_to_gravity(_down_in(plan.q_virtual, g_world))
+    roll1, _ = roll_pitch_to_gravity(_down_in(locked.q_virtual, g_world))
+    assert np.abs(roll1).max() < 1e-9 < np.deg2rad(2.0) < np.abs(roll0).max()
+
+
+def _rotate_by(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    p = np.concatenate([np.zeros((len(v), 1)), v], 1)
+    return qmul(qmul(q, p), qconj(q))[:, 1:]

@@ -426,3 +426,15 @@ def test_a_loaded_source_refuses_input_options(clip_dir, tmp_path):
     with pytest.raises(InputError, match="carries its own lens, time_offset: drop them"):
         stabilize_source(src, NoneMethod(), tmp_path / "o.mp4", StabilizeOptions(time_offset=0.1, lens={"fx": 1}))
     assert not (tmp_path / "o.mp4").exists()
+
+
+def test_the_zoom_note_names_the_frames_and_flow_only_refuses_a_horizon_lock(clip_dir, tmp_path):
+    """warp.zoom.max_zoom clamps: the note says which frames; flow_only with horizon_lock is one line before
+    anything slow."""
+    base = [f"input={clip_dir}", "time_offset=0.0", "sync=meta", "path_plot=false"]
+    zoom = ["warp.zoom.max_zoom=1.0", "warp.zoom.margin_px=30"]  # 30 px inside at no zoom: no frame can
+    res = stabilize(_cfg([*base, f"out={tmp_path / 'f.mp4'}", *zoom]))
+    assert f"{N} frames (frames 0-{N - 1}) need more zoom than max_zoom=1: their crop shows borders" in res.notes
+    with pytest.raises(InputError, match="need an IMU"):
+        stabilize(_cfg([*base, f"out={tmp_path / 'i.mp4'}", "method=flow_only", "horizon_lock=0.5"]))
+    assert not (tmp_path / "i.mp4").exists()
