@@ -10,6 +10,7 @@ acceleration: 10.0        # weight of the per-frame change of omega
 jerk: 1.0e4               # weight of its next difference
 follow: 0.01              # weight of |log(target^-1 virtual)|^2 (rad): a pull to follow_path (0 = Grundmann's pure form)
 follow_path: gyroflow_default  # the target of `follow`: gyroflow_default (its smoothed path) or real (the real camera)
+lock_weight: 1.0          # with horizon_lock / pitch_lock: weight of the levelled target on the roll / pitch axis
 relative: false           # true: the velocity / acceleration / jerk terms are of the deviation from follow_path, not of the camera
 norm: l2                  # l2 (a QP) or l1 (an LP, Grundmann's: piecewise constant / linear / parabolic paths)
 window_s: 4.0             # s per solved window (memory stays flat on long clips)

@@ -2,7 +2,8 @@
 ground_truth_metrics on the plan) and the shared adaptive zoom's need (AdaptiveZoom, default max 3.0) for a
 method on clips, using the ground-truth IMU time offset (gt/info.yaml) instead of the sync.
 
-python reports/optimal-16/quick_eval.py <clip dir>... -- method=optimal [method.x=...] [horizon_lock=..]
+python reports/optimal-16/quick_eval.py [--post] <clip dir>... -- method=optimal [method.x=...] [horizon_lock=..]
+(--post: the horizon lock as the post-step even for a method that levels itself)
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import yaml
 
 from fwstab.data.source import load_source
 from fwstab.methods.contract import PlanContext
-from fwstab.methods.horizon import lock_horizon
+from fwstab.methods.horizon import lock_horizon, plan_levelled
 from fwstab.metrics.evaluate import ground_truth_metrics
 from fwstab.metrics.ground_truth import effective_virtual, horizon_roll_deg
 from fwstab.stabilize.app import method_and_options
@@ -33,6 +34,8 @@ def horizon_rms_deg(clip, plan) -> float:
 
 
 def main(argv: list[str]) -> None:
+    post = "--post" in argv
+    argv = [a for a in argv if a != "--post"]
     k = argv.index("--")
     clips, overrides = argv[:k], argv[k + 1 :]
     method, opts = method_and_options(overrides)
@@ -43,9 +46,10 @@ def main(argv: list[str]) -> None:
         rows = np.linspace(0.0, src.camera.height - 1.0, 17)
         t0 = time.perf_counter()
         ctx = PlanContext(src, (0, src.n_frames), rows)
-        plan = method.plan(ctx)
-        if opts.horizon_lock or opts.pitch_lock:
-            plan = lock_horizon(plan, ctx, opts.horizon_lock, opts.pitch_lock)
+        if post:
+            plan = lock_horizon(method.plan(ctx), ctx, float(opts.horizon_lock), float(opts.pitch_lock))
+        else:
+            plan = plan_levelled(method, ctx, float(opts.horizon_lock), float(opts.pitch_lock))
         sec = time.perf_counter() - t0
         gt = ground_truth_metrics(src.clip, {"t": plan.t, "q_virtual": plan.q_virtual, "q_real": plan.plot_real})
         zp = AdaptiveZoom()

@@ -67,3 +67,32 @@ def test_an_unknown_option_is_one_line():
         build_method(OmegaConf.create({"_target_": "fwstab.methods.optimal.OptimalMethod", "foo": 1}))
     m = build_method(OmegaConf.create({"_target_": "fwstab.methods.optimal.OptimalMethod", "max_zoom": 1.2}))
     assert isinstance(m, OptimalMethod) and m.max_zoom == 1.2
+
+
+def test_the_horizon_lock_inside_the_budget(synthetic_clip):
+    """optimal levels its own path: with horizon_lock=1 its roll against the estimated gravity falls (5.7 deg
+    -> 0.1 deg RMS on this banked turn) while the crop budget still holds; the post-step breaks it (1.17)."""
+    from dataclasses import replace
+
+    from fwstab.imu.gravity import roll_pitch_to_gravity
+    from fwstab.methods.horizon import gravity_world, lock_horizon, mid_row_real, plan_levelled
+    from fwstab.smoothing.base import qconj, qmul
+
+    d = synthetic_clip(ClipSpec("open_space", 5, VideoConfig(width=160, height=90, fps=30.0, duration_s=1.0)))
+    src = load_source(d, time_offset=0.0)
+    ctx = PlanContext(src, (0, src.n_frames), np.linspace(0.0, 89.0, 9))
+    m = OptimalMethod(max_zoom=1.1)
+    plain = m.plan(ctx)
+    locked = plan_levelled(m, ctx, 1.0)
+    g = gravity_world(ctx, plain.t, mid_row_real(plain.q_rows, ctx.rows, 90))
+
+    def roll(q):
+        p = np.concatenate([np.zeros((len(g), 1)), g], 1)
+        return np.degrees(np.abs(roll_pitch_to_gravity(qmul(qmul(qconj(q), p), q)[:, 1:])[0]))
+
+    cam = ctx.source.camera
+    assert np.sqrt((roll(locked.q_virtual) ** 2).mean()) < 0.5 * np.sqrt((roll(plain.q_virtual) ** 2).mean())
+    z, _ = required_zoom(cam, locked.q_virtual, locked.q_rows, max_zoom=3.0, samples_per_side=32)
+    post = lock_horizon(plain, replace(ctx), 1.0)
+    z_post, _ = required_zoom(cam, post.q_virtual, post.q_rows, max_zoom=3.0, samples_per_side=32)
+    assert z.max() <= 1.1 + 2e-3 < z_post.max()

@@ -42,12 +42,16 @@ class RealPath:
 class PlanContext:
     """What :meth:`Method.plan` gets: the input, the frames ``[start, stop)`` to stabilize, the source rows
     ``rows (R,)`` (px) the warp samples the real camera at, and a progress callback (called with a count of
-    work done, or None)."""
+    work done, or None). ``horizon_lock`` / ``pitch_lock`` (0..1) are set only for a method that levels its
+    own path (:attr:`Method.levels_itself`); every other IMU method is levelled after ``plan``
+    (:mod:`fwstab.methods.horizon`)."""
 
     source: Source
     frames: tuple[int, int]
     rows: np.ndarray
     progress: Callable[[int], None] | None = None
+    horizon_lock: float = 0.0
+    pitch_lock: float = 0.0
 
     @property
     def whole_clip(self) -> bool:
@@ -94,6 +98,8 @@ class Method(ABC):
 
     #: whether the source must bring an IMU log covering the frames (False: the method estimates motion)
     uses_imu: bool = True
+    #: whether ``plan`` applies ``ctx.horizon_lock`` / ``ctx.pitch_lock`` itself (else a post-step does)
+    levels_itself: bool = False
 
     @property
     def name(self) -> str:

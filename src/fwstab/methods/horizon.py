@@ -7,7 +7,8 @@ virtual camera, ``g_v = R(q_v)^T R(q_real) g_cam``. Its roll ``φ = atan2(g_x, g
 removed by ``horizon_lock`` times: ``q_v ← q_v ⊗ exp(-horizon_lock φ e_z)`` (1 = a level horizon, 0.5 = half
 the roll left); then, with ``pitch_lock``, the optical axis' elevation ``θ`` likewise about the camera x axis,
 ``q_v ← q_v ⊗ exp(pitch_lock θ e_x)``. The correction changes the crop the path needs: the shared adaptive
-zoom runs after it (``method=optimal``'s crop budget holds for the path before the lock).
+zoom runs after it. ``method=optimal`` levels its own path instead (:attr:`Method.levels_itself`): the levelled
+follow path becomes a strongly weighted target of its roll (pitch) axis, below the crop budget.
 """
 
 from __future__ import annotations
@@ -69,16 +70,32 @@ def level_path(q_virtual: np.ndarray, g_world: np.ndarray, horizon_lock: float, 
     return sign_continuous(q)
 
 
+def gravity_world(ctx: PlanContext, t: np.ndarray, q_mid: np.ndarray) -> np.ndarray:
+    """``(N, 3)`` gravity (down) at the mid-row times ``t`` in the world frame of the real mid-row cameras
+    ``q_mid (N, 4)`` (the plan's), from ``ctx.source``'s gyro + accelerometer."""
+    src = ctx.source
+    if src.imu is None:
+        raise InputError(None, "horizon_lock needs an IMU log, and the input has none")
+    g_cam = gravity_in_camera(src.imu, np.asarray(t, dtype=np.float64) - float(src.time_offset))
+    return _rotate(np.asarray(q_mid, dtype=np.float64), g_cam)
+
+
+def plan_levelled(method: Method, ctx: PlanContext, horizon_lock: float, pitch_lock: float = 0.0) -> WarpPlan:
+    """``method``'s plan with the lock: inside ``plan`` for a method that :attr:`~Method.levels_itself`
+    (``method=optimal``: the crop budget first, then the level), else as the post-step :func:`lock_horizon`."""
+    if method.levels_itself:
+        return method.plan(replace(ctx, horizon_lock=float(horizon_lock), pitch_lock=float(pitch_lock)))
+    return lock_horizon(method.plan(ctx), ctx, horizon_lock, pitch_lock)
+
+
 def lock_horizon(plan: WarpPlan, ctx: PlanContext, horizon_lock: float, pitch_lock: float = 0.0) -> WarpPlan:
     """``plan`` with its virtual camera levelled against gravity from ``ctx.source``'s IMU."""
     if horizon_lock <= 0 and pitch_lock <= 0:
         return plan
-    src = ctx.source
-    if src.imu is None:
-        raise InputError(None, "horizon_lock needs an IMU log, and the input has none")
-    g_cam = gravity_in_camera(src.imu, np.asarray(plan.t) - float(src.time_offset))
-    q_mid = mid_row_real(np.asarray(plan.q_rows, dtype=np.float64), np.asarray(ctx.rows, float), src.camera.height)
-    g_world = _rotate(q_mid, g_cam)
+    q_mid = mid_row_real(
+        np.asarray(plan.q_rows, dtype=np.float64), np.asarray(ctx.rows, float), ctx.source.camera.height
+    )
+    g_world = gravity_world(ctx, np.asarray(plan.t), q_mid)
     q_v = level_path(plan.q_virtual, g_world, horizon_lock, pitch_lock)
     # the plot's virtual path, in the plot's frame: the same correction relative to the real camera
     corr = qmul(qconj(np.asarray(plan.q_virtual, float)), q_v)

@@ -11,6 +11,10 @@ rotation ``q_v ⊗ exp(x)`` by forward differences (``1e-6`` rad). The output is
 aspect ratio (then the constraint does not depend on the output size). Not modelled: the lens' own field
 limit (fisheye ``theta_max``), which the shared adaptive zoom still checks afterwards.
 
+With ``horizon_lock`` / ``pitch_lock`` (``conf/stabilize.yaml``) the method levels its own path: the follow path
+levelled against gravity (:func:`fwstab.methods.horizon.level_path`) becomes a target of the roll (pitch) axis with
+weight ``lock_weight``, below the crop budget (a level horizon the budget cannot hold is given up where it cannot).
+
 Frames the budget cannot hold (the slack is still positive after the last re-linearisation) follow the real
 camera closer; they are named in a warning, and the shared adaptive zoom (``warp.zoom``) crops in more there.
 """
@@ -19,6 +23,7 @@ from __future__ import annotations
 
 import sys
 import time
+from dataclasses import replace
 
 import numpy as np
 import torch
@@ -26,6 +31,7 @@ import torch
 from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel
 from fwstab.methods.contract import Method, PlanContext, WarpPlan
+from fwstab.methods.horizon import gravity_world, level_path
 from fwstab.smoothing.base import qexp, qmul
 from fwstab.smoothing.gyroflow import GyroflowDefault
 from fwstab.smoothing.optimal_path import ConstraintFn, OptimalPathOptions, optimal_path
@@ -83,6 +89,7 @@ class OptimalMethod(Method):
     seconds here) plus the crop budget ``max_zoom`` and the constraint sampling."""
 
     uses_imu = True
+    levels_itself = True
 
     def __init__(
         self,
@@ -94,6 +101,7 @@ class OptimalMethod(Method):
         follow: float = 0.01,
         follow_path: str = "gyroflow_default",
         relative: bool = False,
+        lock_weight: float = 1.0,
         norm: str = "l2",
         window_s: float = 4.0,
         overlap_s: float = 1.0,
@@ -122,6 +130,9 @@ class OptimalMethod(Method):
         self.follow = float(follow)
         self.follow_path = follow_path
         self.relative = bool(relative)
+        if not float(lock_weight) >= 0:
+            raise InputError(None, f"method.lock_weight must be >= 0, got {lock_weight}")
+        self.lock_weight = float(lock_weight)
         self.norm = norm
         self.window_s, self.overlap_s = float(window_s), float(overlap_s)
         self.iterations = int(iterations)
@@ -159,10 +170,18 @@ class OptimalMethod(Method):
         src = ctx.source
         fn = crop_constraints(src.camera, real.q_rows, self.max_zoom, self.samples_per_side, self.margin_px)
         t0 = time.perf_counter()
+        hl, pl = float(ctx.horizon_lock), float(ctx.pitch_lock)
+        locking = hl > 0 or pl > 0
         target = None
-        if (self.follow > 0 or self.relative) and self.follow_path != "real":
-            target = GyroflowDefault().smooth(real.t, real.q_mid) if self.follow_path == "gyroflow_default" else None
-        res = optimal_path(real.q_mid, fn, self.options(float(src.fps)), target)
+        if self.follow_path == "gyroflow_default" and (self.follow > 0 or self.relative or locking):
+            target = GyroflowDefault().smooth(real.t, real.q_mid)
+        opts = self.options(float(src.fps))
+        if locking:  # the levelled follow path, strongly weighted on the locked axes (below the crop budget)
+            base = real.q_mid if target is None else target
+            target = level_path(base, gravity_world(ctx, real.t, real.q_mid), hl, pl)
+            w = self.lock_weight
+            opts = replace(opts, follow_axes=(w if pl > 0 else 0.0, 0.0, w if hl > 0 else 0.0))
+        res = optimal_path(real.q_mid, fn, opts, target)
         self.last_seconds = time.perf_counter() - t0
         bad = np.flatnonzero(res.violation * src.camera.fx > 0.5) + ctx.frames[0]
         self.last_infeasible = bad

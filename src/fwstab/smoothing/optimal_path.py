@@ -16,7 +16,8 @@ log(v_i^-1 ⊗ v_{i+1}) ≈ r_i + J_r^-1(r_i) (x_{i+1} - R_i^T x_i)`` (``J_r`` t
 first order in ``x`` for any ``r_i``); acceleration ``ω_{i+1} - ω_i``, jerk the next difference: all linear in
 ``x``. An optional ``follow`` term ``|log(f_i^-1 ⊗ v_i)|²`` pulls the path to a target ``f`` (the real path, or a
 smoothed one: ``method=optimal`` uses Gyroflow's default path, so the budget-bound path stays on the intended motion
-where a wide lens leaves room to drift), linearised as ``log(f_i^-1 ⊗ p_i) + x_i``.
+where a wide lens leaves room to drift), and ``follow_axes`` adds per-axis weights to it (the horizon lock: a levelled
+target for the roll axis), linearised as ``log(f_i^-1 ⊗ p_i) + x_i``.
 
 **Constraints** come from ``constraints(a, b, q) -> (c0, J)``: for frames ``[a, b)`` of the clip at the orientations
 ``q (b - a, 4)``, values ``c0 (n, M)`` that must stay ``>= 0`` and their Jacobians ``J (n, M, 3)`` with respect to
@@ -66,6 +67,7 @@ class OptimalPathOptions:
     acceleration: float = 10.0
     jerk: float = 100.0
     follow: float = 0.0
+    follow_axes: tuple[float, float, float] = (0.0, 0.0, 0.0)
     relative: bool = False
     norm: str = "l2"
     window: int = 240
@@ -80,7 +82,7 @@ class OptimalPathOptions:
     def __post_init__(self) -> None:
         if self.norm not in ("l1", "l2"):
             raise ValueError(f"norm must be l1 or l2, got {self.norm!r}")
-        if min(self.velocity, self.acceleration, self.jerk, self.follow) < 0:
+        if min(self.velocity, self.acceleration, self.jerk, self.follow, *self.follow_axes) < 0:
             raise ValueError("the weights must be >= 0")
         if self.window < self.overlap + self.fixed + 2 or self.overlap < 0 or self.fixed < 0:
             raise ValueError(f"need window >= overlap + fixed + 2, got {self.window}, {self.overlap}, {self.fixed}")
@@ -163,6 +165,9 @@ def _terms(ref: np.ndarray, real: np.ndarray, o: OptimalPathOptions) -> list[tup
         A, r = velocity_operator(ref)
         A, r = A.tocsr(), r * _SCALE
     out = [(o.follow, F, d0), (o.velocity, A, r)]
+    if any(w > 0 for w in o.follow_axes):  # per camera axis (x pitch, y yaw, z roll), on top of `follow`
+        S = sp.diags(np.tile(np.sqrt(np.asarray(o.follow_axes, dtype=np.float64)), n))
+        out.append((1.0, S @ F, S @ d0))
     m = A.shape[0] // 3
     if m >= 2:
         D1 = _diff(m)
@@ -195,7 +200,7 @@ def _solve(
     # objective
     Pd = sp.csr_matrix((nz, nz))
     q = np.zeros(nz)
-    q[nx : nx + ns] = o.slack_weight * max(1.0, o.velocity, o.acceleration, o.jerk, o.follow) / _SCALE
+    q[nx : nx + ns] = o.slack_weight * max(1.0, o.velocity, o.acceleration, o.jerk, o.follow, *o.follow_axes) / _SCALE
     blocks_A, blocks_b, cones = [], [], []
     if o.norm == "l2":
         Px = o.proximal * sp.identity(nx, format="csr")

@@ -38,7 +38,7 @@ from fwstab.data.source import Source, load_source
 from fwstab.errors import InputError
 from fwstab.io.safety import check_not_inputs, check_video_suffix, inputs_in_folder
 from fwstab.methods.contract import ExternalJob, ExternalMethod, Method, PlanContext, WarpPlan, require_method
-from fwstab.methods.horizon import check_lock, lock_horizon
+from fwstab.methods.horizon import check_lock, plan_levelled
 from fwstab.stabilize.options import INPUT_KEYS, StabilizeOptions
 from fwstab.stabilize.pipeline import MAP_RING, TranscodeStats, transcode
 from fwstab.utils.progress import progress_bar
@@ -149,7 +149,7 @@ def stabilize_source(
     rows = np.linspace(0.0, src.camera.height - 1.0, max(1, int(opts.warp.rows)))
     with progress_bar("estimating the camera path", None) as adv:
         ctx = PlanContext(src, frames, rows, adv)
-        plan = lock_horizon(method.plan(ctx), ctx, float(opts.horizon_lock), float(opts.pitch_lock))
+        plan = plan_levelled(method, ctx, float(opts.horizon_lock), float(opts.pitch_lock))
     zoom, stats = _warp(src, plan, frames, out, sbs, (out_w, out_h), opts, method.name, notes)
     if png is not None:
         from fwstab.smoothing.plots import path_plot
