@@ -18,4 +18,4 @@ overlap_s: 1.0            # s each window solves beyond what it keeps (the next 
 iterations: 3             # re-linearisations of the constraints about the last solution
 samples_per_side: 12      # output border points per side in the constraints (corners included)
 margin_px: 0.5            # px the border points keep from the source border
-slack_weight: 1.0e8       # penalty per rad of border violation (the exact-penalty slack)
+slack_weight: 1.0e8       # penalty per rad of border violation, times the largest weight (the exact-penalty slack)
