@@ -1,6 +1,6 @@
 # python -m fwstab.stabilize input=<clip dir | video> method=<name> out=<file.mp4>   (SPEC 5.8, 9)
 #   a bare video also needs imu=<csv t,gx,gy,gz (SI, camera axes) | .gcsv> lens=<Gyroflow lens .json | {...}>
-#   methods: gyroflow_default plain3d fixed none flow_only model vidstab (conf/method/); zoom: warp/zoom=adaptive|fixed
+#   methods: gyroflow_default plain3d causal optimal fixed none flow_only model vidstab (conf/method/); zoom: warp/zoom=adaptive|fixed
 defaults:
   - hydra: default
   - method: gyroflow_default
@@ -35,6 +35,9 @@ side_by_side: false       # also write <out stem>.sbs.mp4: input | output
 side_by_side_scale: 0.5   # each half scaled by this
 path_plot: true           # also write <out stem>.path.png: real and virtual camera per axis
 queue_size: 4             # frames buffered between the pipeline's threads
+horizon_lock: 0.0         # 0..1: remove this share of the virtual camera's roll about its optical axis relative to
+                          # gravity (accelerometer + gyro, VQF); 1 = a level horizon. IMU methods only
+pitch_lock: 0.0           # 0..1: likewise the optical axis' elevation (1 = always looking at the horizon)
 opencv_threads: 1         # OpenCV threads while transcoding (the pipeline's stages already overlap); null = leave
 torch_threads: 1          # torch's intra-op threads while transcoding (the coarse maps): the app already runs torch on
                           # 1 thread unless OMP_NUM_THREADS is set; this holds it for the transcode whatever the

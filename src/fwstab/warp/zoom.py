@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel, FisheyeCamera, PinholeCamera
 from fwstab.geometry.quaternion import quat_normalize, quat_to_matrix
 from fwstab.warp.core import interp_rows, output_K, output_rays, output_to_source
@@ -327,9 +328,10 @@ class ZoomPolicy(ABC):
     """A zoom per output frame for a virtual path (``conf/warp/zoom/``): called with the camera, the virtual
     path ``(N, 4)``, the real per-row orientations ``(N, R, 4)``, the output size and the frame rate, it
     returns the zooms ``(N,)``; afterwards ``last_infeasible`` is the number of frames whose crop could not be
-    kept inside the source."""
+    kept inside the source and ``last_infeasible_frames`` their indices (a tuple, into the path given)."""
 
     last_infeasible: int = 0
+    last_infeasible_frames: tuple[int, ...] = ()
 
     @abstractmethod
     def __call__(
@@ -362,8 +364,8 @@ class AdaptiveZoom(ZoomPolicy):
     """Config target (``conf/warp/zoom/adaptive.yaml``): :func:`adaptive_zoom` with stored parameters.
     After a call, ``last_required`` is the per-frame requirement (with smoothing, exact where a ``±W`` running
     max can see it, else an upper bound that no window's max reaches: :func:`required_zoom`'s
-    ``decisive_window``) and ``last_infeasible`` the number of
-    frames that needed more than ``max_zoom``."""
+    ``decisive_window``), ``last_infeasible`` the number of frames that needed more than ``max_zoom`` and
+    ``last_infeasible_frames`` their indices."""
 
     def __init__(
         self,
@@ -377,7 +379,9 @@ class AdaptiveZoom(ZoomPolicy):
         iterations: int = 3,
     ) -> None:
         if not 0 < min_zoom <= max_zoom:
-            raise ValueError(f"need 0 < min_zoom <= max_zoom, got {min_zoom}, {max_zoom}")
+            raise InputError(
+                None, f"warp.zoom: need 0 < min_zoom <= max_zoom, got min_zoom={min_zoom}, max_zoom={max_zoom}"
+            )
         self.min_zoom, self.max_zoom = float(min_zoom), float(max_zoom)
         self.smoothing_s = float(smoothing_s)
         self.samples_per_side = int(samples_per_side)
@@ -386,6 +390,7 @@ class AdaptiveZoom(ZoomPolicy):
         self.iterations = int(iterations)
         self.last_required: np.ndarray | None = None
         self.last_infeasible = 0
+        self.last_infeasible_frames: tuple[int, ...] = ()
 
     def __call__(
         self,
@@ -413,6 +418,7 @@ class AdaptiveZoom(ZoomPolicy):
             decisive_window=smoothing_window(fps, self.smoothing_s),
         )
         self.last_required, self.last_infeasible = req, int(bad.sum())
+        self.last_infeasible_frames = tuple(int(i) for i in np.flatnonzero(bad))
         return smooth_zoom(req, fps or 1.0, self.smoothing_s)
 
     def __repr__(self) -> str:
