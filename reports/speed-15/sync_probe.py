@@ -6,7 +6,8 @@ rotation fit, :func:`fwstab.motion.sync.estimate_offset`; prints the error again
 seconds (wall / CPU) of the flow pass. Sources: ``gray`` (``iter_frames(fmt="gray")`` then a resize: the
 pre-issue-15 path), ``luma`` (:func:`fwstab.io.video.iter_luma`: the luma plane in place, resized in the
 decoding thread), ``luma-nolf`` (the same, H.264's deblocking filter skipped). Environment: ``WINDOW_S`` (10),
-``SOURCES`` (comma-separated), ``PRESET`` (the DIS preset, medium)."""
+``SOURCES`` (comma-separated), ``PRESET`` (the DIS preset, medium), ``PAIR_STRIDE`` (1: every frame pair
+estimates the offset; 2: every other one, the flow still computed for all)."""
 
 from __future__ import annotations
 
@@ -27,6 +28,7 @@ from fwstab.motion.sync import estimate_offset
 WINDOW_S = float(os.environ.get("WINDOW_S", "10"))
 SOURCES = os.environ.get("SOURCES", "gray,luma,luma-nolf").split(",")
 PRESET = os.environ.get("PRESET", "medium")  # the DIS preset
+STRIDE = int(os.environ.get("PAIR_STRIDE", "1"))  # keep every STRIDE-th frame pair for the estimate
 
 errs: dict[str, list[float]] = {s: [] for s in SOURCES}
 for d in sys.argv[1:]:
@@ -44,7 +46,7 @@ for d in sys.argv[1:]:
         rv, rows = flow_rotations(frames, DISFlow(preset=PRESET), cam)
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         s_a, s_b = frame_pair_times(clip, rows)
-        r = estimate_offset(clip.imu(), s_a, s_b, rv)
+        r = estimate_offset(clip.imu(), s_a[::STRIDE], s_b[::STRIDE], rv[::STRIDE])
         err = min(abs(r.offset - true), abs(r.offset + true)) * 1e3
         errs[src].append(err)
         line.append(f"{src} {err:.3f} ms ({wall:.1f} s, cpu {cpu:.1f})")

@@ -105,6 +105,25 @@ def test_sync_recovers_time_offset_within_1ms(synthetic_clip, offset):
     assert len(r.taus) == len(r.costs) and r.taus[0] == pytest.approx(-0.5)
 
 
+def test_a_pair_stride_measures_every_sth_pair_and_leaves_the_others_nan(synthetic_clip):
+    """Stride 2: the even pairs are exactly those of stride 1 (same frames, same flow), the odd ones NaN and
+    skipped by the sync, which still recovers the offset; stride 3 measures pairs 0, 3, 6, ..."""
+    c = _clip(synthetic_clip, "pan", seed=11, offset=0.09)
+    cam = working_camera(c.camera, 320)
+    rv1, rows1 = clip_flow_rotations(c, DISFlow(), cam)
+    rv2, rows2 = clip_flow_rotations(c, DISFlow(), cam, pair_stride=2)
+    assert rv2.shape == rv1.shape and rows2.shape == rows1.shape
+    np.testing.assert_array_equal(rv2[0::2], rv1[0::2])
+    np.testing.assert_array_equal(rows2[0::2], rows1[0::2])
+    assert np.isnan(rv2[1::2]).all() and np.isnan(rows2[1::2]).all()
+    s_a, s_b = frame_pair_times(c, rows2)
+    r = estimate_offset(c.imu(), s_a, s_b, rv2)
+    assert abs(r.offset - 0.09) < 1e-3 and r.n_pairs == len(rv1[0::2])
+    rv3, _ = clip_flow_rotations(c, DISFlow(), cam, pair_stride=3)
+    assert np.isfinite(rv3[0::3]).all() and np.isnan(np.delete(rv3, np.s_[0::3], axis=0)).all()
+    np.testing.assert_array_equal(rv3[0::3], rv1[0::3])
+
+
 def test_sync_finds_the_orientation_string(synthetic_clip):
     c = _clip(synthetic_clip, "roll", seed=5, offset=-0.05, orientation="yXZ")
     cam = working_camera(c.camera, 320)

@@ -398,6 +398,14 @@ def test_auto_sync_finds_the_unknown_imu_offset(clip_dir, tmp_path):
     assert abs(est - true) < 3e-3, (est, true, note)
     with pytest.raises(InputError, match="sync_window_s must be positive"):
         stabilize(_cfg([f"input={clip_dir}", f"out={tmp_path / 'x.mp4'}", "sync_window_s=0"]))
+    # sync_pairs: at most ~10 pairs of the 14: every 2nd measured, said in the note, the offset still found
+    res2 = stabilize(_cfg([f"input={clip_dir}", f"out={tmp_path / 'p.mp4'}", "path_plot=false", "sync_pairs=10"]))
+    note = next(n for n in res2.notes if n.startswith("sync: IMU offset"))
+    assert "1 frame pair in 2" in note, note
+    est = float(re.search(r"offset ([+-][\d.]+) ms", note).group(1)) / 1e3
+    assert abs(est - true) < 3e-3, (est, true, note)
+    with pytest.raises(InputError, match="sync_pairs must be at least 10"):
+        stabilize(_cfg([f"input={clip_dir}", f"out={tmp_path / 'y.mp4'}", "sync_pairs=3"]))
 
 
 def test_options_defaults_are_the_app_config_defaults():

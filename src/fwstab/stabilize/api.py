@@ -209,7 +209,15 @@ def _auto_sync(src: Source, opts: StabilizeOptions, notes: list[str], offset_kno
     window = None if opts.sync_window_s is None else float(opts.sync_window_s)
     n = len(notes)
     with progress_bar("gyro-video sync", sync_frames(src, window)) as adv:
-        src = auto_sync(src, notes, progress=adv, window_s=window, allow_eis=opts.allow_eis, offset_known=offset_known)
+        src = auto_sync(
+            src,
+            notes,
+            progress=adv,
+            window_s=window,
+            allow_eis=opts.allow_eis,
+            offset_known=offset_known,
+            max_pairs=None if opts.sync_pairs is None else int(opts.sync_pairs),
+        )
     for line in notes[n:]:
         print(line, file=sys.stderr)
     return src

@@ -50,6 +50,16 @@ def sync_frames(src: Source, window_s: float | None) -> int:
     return min(src.n_frames, int(math.ceil(float(window_s) * float(src.fps))) + 1)
 
 
+def pair_stride(frames: int, max_pairs: int | None) -> int:
+    """Every how many frame pairs the sync measures so that ``frames - 1`` pairs give at most ~``max_pairs``
+    (1 when they already do, or ``max_pairs`` is None)."""
+    if max_pairs is None:
+        return 1
+    if int(max_pairs) < 10:
+        raise InputError(None, f"sync_pairs must be at least 10 or null, got {max_pairs}")
+    return max(1, math.ceil((frames - 1) / int(max_pairs)))
+
+
 #: EIS check: the video's rotation from optical flow below this fraction of the gyro's means the frames were
 #: already stabilized in the camera (EIS, HyperSmooth, RockSteady): warping them with the gyro adds shake.
 EIS_RATIO = 0.35
@@ -110,20 +120,24 @@ def auto_sync(
     window_s: float | None = None,
     allow_eis: bool = False,
     offset_known: bool = False,
+    max_pairs: int | None = None,
 ) -> Source:
     """``src`` with the estimated offset (or unchanged, with a note, when it cannot be trusted); ``window_s``:
     estimate from the first this many seconds (None: the whole video). An unknown IMU orientation
     (``src.orientation_known`` False) is chosen by the same search over the 24 orientations; an in-camera
     stabilized video is refused (see :data:`EIS_RATIO`) unless ``allow_eis``. ``offset_known``: the offset
-    is given (only the orientation search and the EIS check run)."""
+    is given (only the orientation search and the EIS check run). ``max_pairs``: at most about this many frame
+    pairs measured, spread evenly over the window (every ``s``-th pair, :func:`fwstab.motion.prepare.
+    flow_rotations`); None: every pair. The per-band path of a readout fit measures every pair."""
     got = None if (offset_known or not src.orientation_known) else cached_offset(src)
     how = "from the prepare cache"
     if got is None:
         cam = working_camera(src.camera, 320)
         stop = sync_frames(src, window_s)
         bands = None
+        stride = pair_stride(stop, max_pairs)
         if src.readout_known:
-            rv, rows = clip_flow_rotations(src.clip, DISFlow(), cam, progress=progress, stop=stop)
+            rv, rows = clip_flow_rotations(src.clip, DISFlow(), cam, progress=progress, stop=stop, pair_stride=stride)
         else:  # per-band rotations, to fit the readout too; the frame's rotation is their mean
             bands = clip_band_rotations(
                 src.clip.gray_frames((cam.width, cam.height), stop), DISFlow(), cam, progress=progress
@@ -159,6 +173,7 @@ def auto_sync(
             notes.append(f"sync: time_offset {src.time_offset:g} s given{turn}")
             return src
         span = "" if stop >= src.n_frames else f", first {stop} of {src.n_frames} frames"
+        span += "" if stride == 1 or not src.readout_known else f", 1 frame pair in {stride}"
         got, how = (r.offset, r.confidence), f"estimated from optical flow{span}{turn}"
     offset, conf = got
     if conf < min_confidence:

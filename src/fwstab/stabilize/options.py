@@ -52,6 +52,7 @@ class StabilizeOptions:
     time_offset: float | None = None
     sync: str = "auto"
     sync_window_s: float | None = 10.0
+    sync_pairs: int | None = 300
     overwrite: bool = False
     allow_partial: bool = False
     allow_eis: bool = False
