@@ -94,15 +94,29 @@ static inline void grid_row(const float *grid, int wc, int hc, int spacing, int 
     for (int k = 0; k < 2 * wc; k++) row[k] = g0[k] + ty * (g1[k] - g0[k]);
 }
 
+/* the segment of grid row `row` from node j: output pixels x0 + k, k < n (n <= spacing), lie at t = tk[k] + shift
+   between nodes jj and jj + 1 (jj = j but for the last column), their source point (u0 + t du, v0 + t dv) */
+typedef struct {
+    int n;
+    float shift, u0, du, v0, dv;
+} Segment;
+
+static inline Segment segment(const float *row, int wc, int spacing, int w, int j, int x0) {
+    Segment g;
+    int jj = j > wc - 2 ? wc - 2 : j;
+    g.n = w - x0 < spacing ? w - x0 : spacing;
+    g.shift = (float)(j - jj);
+    g.u0 = row[2 * jj], g.du = row[2 * jj + 2] - g.u0, g.v0 = row[2 * jj + 1], g.dv = row[2 * jj + 3] - g.v0;
+    return g;
+}
+
 static inline void row_points(const float *grid, int wc, int hc, int spacing, int w, int y, float *row,
                               const float *tk, float *uu, float *vv) {
     grid_row(grid, wc, hc, spacing, y, row);
     for (int j = 0, x0 = 0; x0 < w; j++, x0 += spacing) {
-        /* output pixels x0 + k, k < spacing, lie at t = (k + 0.5) / spacing between nodes j and j + 1 */
-        int n = w - x0 < spacing ? w - x0 : spacing;
-        int jj = j > wc - 2 ? wc - 2 : j;
-        float tshift = (float)(j - jj);
-        float u0 = row[2 * jj], du = row[2 * jj + 2] - u0, v0 = row[2 * jj + 1], dv = row[2 * jj + 3] - v0;
+        Segment g = segment(row, wc, spacing, w, j, x0);
+        int n = g.n;
+        float tshift = g.shift, u0 = g.u0, du = g.du, v0 = g.v0, dv = g.dv;
         for (int k = 0; k < n; k++) {
             float t = tk[k] + tshift;
             uu[x0 + k] = u0 + t * du;
@@ -197,10 +211,9 @@ __attribute__((target("avx2,fma"))) static void warp_avx2(const SrcPlane *src, D
                (t = tk + shift, u0 + t du), so the same points bit for bit, without the round trip through memory */
             grid_row(grid, wc, hc, spacing, y, row);
             for (int j = 0, x0 = 0; x0 < w; j++, x0 += spacing) {
-                int n = w - x0 < spacing ? w - x0 : spacing;
-                int jj = j > wc - 2 ? wc - 2 : j;
-                float tshift = (float)(j - jj);
-                float u0 = row[2 * jj], du = row[2 * jj + 2] - u0, v0 = row[2 * jj + 1], dv = row[2 * jj + 3] - v0;
+                Segment g = segment(row, wc, spacing, w, j, x0);
+                int n = g.n;
+                float tshift = g.shift, u0 = g.u0, du = g.du, v0 = g.v0, dv = g.dv;
                 __m256 U0 = _mm256_set1_ps(u0), DU = _mm256_set1_ps(du), V0 = _mm256_set1_ps(v0);
                 __m256 DV = _mm256_set1_ps(dv), SH = _mm256_set1_ps(tshift);
                 int k = 0;
