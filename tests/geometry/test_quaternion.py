@@ -420,3 +420,15 @@ def test_gradients_finite_at_identity():
     q = torch.tensor([1.0, 0.0, 0.0, 0.0], dtype=F64, requires_grad=True)
     jac = torch.autograd.functional.jacobian(quat_log, q)
     assert torch.allclose(jac[:, 1:], 2 * torch.eye(3, dtype=F64))
+
+
+def test_broadcast_shapes_follows_torchs_rules():
+    import pytest
+    import torch
+
+    from fwstab.geometry.quaternion import broadcast_shapes
+
+    for shapes in [((3, 1), (1, 4)), ((), (2, 3)), ((5, 1, 7), (6, 1)), (torch.Size([2]), (2,))]:
+        assert broadcast_shapes(*shapes) == torch.broadcast_shapes(*shapes)
+    with pytest.raises(ValueError):
+        broadcast_shapes((2,), (3,))

@@ -16,12 +16,19 @@ at the identity).
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from kornia.geometry import conversions as _kc
 
 Tensor = torch.Tensor
 
 _SMALL = 1e-6
+
+
+def broadcast_shapes(*shapes: tuple[int, ...] | torch.Size) -> torch.Size:
+    """The broadcast of ``shapes`` (numpy's rules, as :func:`torch.broadcast_shapes`), without torch's version's
+    first-call import of its symbolic-shape machinery (sympy: ~0.45 s of a process's start)."""
+    return torch.Size(np.broadcast_shapes(*(tuple(s) for s in shapes)))
 
 
 def quat_identity(*shape: int, dtype: torch.dtype = torch.float64, device=None) -> Tensor:
@@ -159,7 +166,7 @@ def quat_from_euler(roll: Tensor, pitch: Tensor, yaw: Tensor) -> Tensor:
     the optical axis to the right, positive pitch (about x) tilts it up, positive roll (about z) turns the
     image's x axis towards its y axis. Roll is applied first, then pitch, then yaw, as a gimbal would.
     """
-    ex = torch.zeros(*torch.broadcast_shapes(roll.shape, pitch.shape, yaw.shape), 3, dtype=roll.dtype)
+    ex = torch.zeros(*broadcast_shapes(roll.shape, pitch.shape, yaw.shape), 3, dtype=roll.dtype)
     qx = quat_exp(ex + torch.stack([pitch, torch.zeros_like(pitch), torch.zeros_like(pitch)], -1))
     qy = quat_exp(ex + torch.stack([torch.zeros_like(yaw), yaw, torch.zeros_like(yaw)], -1))
     qz = quat_exp(ex + torch.stack([torch.zeros_like(roll), torch.zeros_like(roll), roll], -1))

@@ -40,6 +40,7 @@ from __future__ import annotations
 import torch
 
 from fwstab.geometry.camera import CameraModel
+from fwstab.geometry.quaternion import broadcast_shapes
 from fwstab.warp.core import output_K, output_to_source
 
 Tensor = torch.Tensor
@@ -71,7 +72,7 @@ def protrusion_distance(
     module docstring, step 2)."""
     K = _default_K(camera, K_out, v)
     pts = crop_window_points(K, alpha)
-    batch = torch.broadcast_shapes(v.shape[:-1], q_rows.shape[:-2], pts.shape[:-2])
+    batch = broadcast_shapes(v.shape[:-1], q_rows.shape[:-2], pts.shape[:-2])
     pts = pts.expand(*batch, *pts.shape[-2:])
     src = output_to_source(pts, K, v, q_rows, camera)  # (..., 8, 2)
     W, H = camera.width, camera.height

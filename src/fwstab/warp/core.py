@@ -26,7 +26,7 @@ import numpy as np
 import torch
 
 from fwstab.geometry.camera import CameraModel
-from fwstab.geometry.quaternion import quat_normalize, quat_to_matrix
+from fwstab.geometry.quaternion import broadcast_shapes, quat_normalize, quat_to_matrix
 
 Tensor = torch.Tensor
 
@@ -63,7 +63,7 @@ def interp_rows(q_rows: Tensor, y: Tensor, height: int) -> Tensor:
     i0 = pos.detach().floor().long().clamp(max=R - 2)
     a = (pos - i0.to(pos.dtype)).unsqueeze(-1)
     idx = i0.unsqueeze(-1).expand(*i0.shape, 4)
-    batch = torch.broadcast_shapes(q_rows.shape[:-2], y.shape[:-1])
+    batch = broadcast_shapes(q_rows.shape[:-2], y.shape[:-1])
     qr = q_rows.expand(*batch, R, 4)
     idx = idx.expand(*batch, *idx.shape[-2:])
     q0 = torch.gather(qr, -2, idx)
@@ -130,7 +130,7 @@ def output_to_source(
     dev = ts[3].device
     p, K, qv, qr = (t.to(dtype=dtype, device=dev) for t in ts)
     N, R = p.shape[-2], qr.shape[-2]
-    batch = torch.broadcast_shapes(p.shape[:-2], K.shape[:-2], qv.shape[:-1], qr.shape[:-2])
+    batch = broadcast_shapes(p.shape[:-2], K.shape[:-2], qv.shape[:-1], qr.shape[:-2])
     B = math.prod(batch)
     p = p.reshape(1, N, 2) if math.prod(p.shape[:-2]) == 1 else p.expand(*batch, N, 2).reshape(B, N, 2)
     K = K.expand(*batch, 3, 3).reshape(B, 3, 3)
