@@ -52,7 +52,9 @@ from fwstab.utils.progress import progress_bar
 MODEL_PREFIX = "model:"
 #: part of every stored result's key: bump when the stabilize or metrics outputs change meaning, so older
 #: results are recomputed (``rerun=true`` forces it at any time)
-RESULTS_VERSION = 4  # 2: flow_only paths saved in one frame (its ground truth was wrong); 3: method=model's last frame; 4: x264 on frame threads (the SIFT metrics move with the bitstream)
+# 2: flow_only paths saved in one frame (its ground truth was wrong); 3: method=model's last frame;
+# 4: x264 on frame threads (the SIFT metrics move with the bitstream)
+RESULTS_VERSION = 4
 
 
 # ------------------------------------------------------------------------------------------- clips
