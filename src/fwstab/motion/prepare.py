@@ -47,6 +47,7 @@ from fwstab.io.atomic import atomic_dir, only_names
 from fwstab.motion.rotation import rotation_from_flow
 from fwstab.motion.rotational_flow import rotational_flow
 from fwstab.motion.sync import SyncResult, estimate_offset, estimate_orientation
+from fwstab.utils.prefetch import prefetched
 
 CACHE_VERSION = 2
 
@@ -211,11 +212,10 @@ def prepare_clip(
         resid = np.full(n - 1, np.nan)
         prev = None
         k = -1
-        for k, img in enumerate(clip.frames()):
+        for k, (rgb, g) in enumerate(prefetched(_small_frames(clip, (wf, hf), (cam.width, cam.height)), 8)):
             if k >= n:
                 raise InputError(clip.video_path, f"video has more frames than frame times ({n})")
-            frames[k] = cv2.cvtColor(cv2.resize(img, (wf, hf), interpolation=cv2.INTER_AREA), cv2.COLOR_BGR2RGB)
-            g = cv2.cvtColor(cv2.resize(img, (cam.width, cam.height), interpolation=cv2.INTER_AREA), cv2.COLOR_BGR2GRAY)
+            frames[k] = rgb
             gray[k] = g
             if prev is not None:
                 f = flow_backend.compute(prev, g)
@@ -284,6 +284,15 @@ def prepare_clip(
         (tmp / "info.yaml").write_text(yaml.safe_dump(info, sort_keys=False))
         (tmp / "source.yaml").write_text(yaml.safe_dump(source_fingerprint(clip)))
     return PrepareResult(clip.id, out_dir, n, sync, note, seconds)
+
+
+def _small_frames(clip: Clip, rgb_size: tuple[int, int], gray_size: tuple[int, int]):
+    """Per frame ``(RGB at rgb_size, gray at gray_size)``, both ``INTER_AREA`` from the decoded BGR frame; run
+    ahead in a thread by :func:`prepare_clip` (decoding and OpenCV release the GIL: they overlap the flow)."""
+    for img in clip.frames():
+        rgb = cv2.cvtColor(cv2.resize(img, rgb_size, interpolation=cv2.INTER_AREA), cv2.COLOR_BGR2RGB)
+        g = cv2.cvtColor(cv2.resize(img, gray_size, interpolation=cv2.INTER_AREA), cv2.COLOR_BGR2GRAY)
+        yield rgb, g
 
 
 def _predicted_rows(clip: Clip, cam: CameraModel, sync: SyncResult | None, n_rows: int = 9) -> np.ndarray | None:
