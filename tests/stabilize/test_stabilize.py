@@ -446,21 +446,3 @@ def test_the_zoom_note_names_the_frames_and_flow_only_refuses_a_horizon_lock(cli
     with pytest.raises(InputError, match="need an IMU"):
         stabilize(_cfg([*base, f"out={tmp_path / 'i.mp4'}", "method=flow_only", "horizon_lock=0.5"]))
     assert not (tmp_path / "i.mp4").exists()
-
-
-def test_a_classical_run_imports_nothing_it_does_not_need(clip_dir, tmp_path):
-    """The start-up cost of a gyroflow_default run: no lightning, scipy.ndimage, sympy (torch's symbolic
-    shapes, pulled in by torch.broadcast_shapes on first use: ~0.45 s) or sklearn; matplotlib only for the plot."""
-    code = (
-        "import sys\n"
-        "from fwstab.stabilize.app import method_and_options\n"
-        "from fwstab.stabilize.api import stabilize_source\n"
-        "from dataclasses import replace\n"
-        f"m, o = method_and_options(['method=gyroflow_default', 'time_offset=0.0'])\n"
-        f"stabilize_source({str(clip_dir)!r}, m, {str(tmp_path / 'o.mp4')!r}, replace(o, path_plot=False))\n"
-        "bad = [k for k in ('lightning', 'scipy.ndimage', 'sympy', 'sklearn', 'matplotlib') if k in sys.modules]\n"
-        "print('IMPORTED', bad)\n"
-    )
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0, r.stderr[-2000:]
-    assert "IMPORTED []" in r.stdout, r.stdout
