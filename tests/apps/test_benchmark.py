@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import shutil
-import time
 from pathlib import Path
 
 import pytest
@@ -96,7 +95,7 @@ def bench_cfg(tmp_path_factory):
     return d, make
 
 
-def test_tiny_benchmark_end_to_end(bench_cfg):
+def test_tiny_benchmark_end_to_end(bench_cfg, monkeypatch):
     d, make = bench_cfg
     agg = benchmark(make([]))
     assert agg["methods"] == ["none", "gyroflow_default", "model:full"]
@@ -117,9 +116,13 @@ def test_tiny_benchmark_end_to_end(bench_cfg):
     assert len(runs) == 6
 
     # a second run reuses every stored result (no stabilizing), unless the clip changed
-    t0 = time.perf_counter()
+    import fwstab.stabilize.api as api
+
+    def refuse(*_a, **_k):
+        raise AssertionError("a stored result was recomputed")
+
+    monkeypatch.setattr(api, "stabilize_source", refuse)
     again = benchmark(make([]))
-    assert time.perf_counter() - t0 < 30
     assert again["overall"]["gyroflow_default"]["stability"] == g["stability"]
 
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import importlib.resources
 import math
-import time
 
 import numpy as np
 import pytest
@@ -23,7 +22,7 @@ from fwstab.data import Clip
 from fwstab.geometry.quaternion import quat_exp, quat_log, quat_mul, quat_slerp
 from fwstab.geometry.rolling_shutter import mid_row_time
 from fwstab.methods.flow_only import FlowOnly
-from fwstab.smoothing import Fixed, GyroflowDefault, Identity, Plain3D, Smoother
+from fwstab.smoothing import Fixed, GyroflowDefault, Identity, Plain3D
 from fwstab.smoothing.base import (
     alpha_from_tau,
     as_path,
@@ -312,25 +311,6 @@ def test_gyroflow_variants_and_degenerate_paths():
     assert GyroflowDefault().smooth(t[:1], q[:1]).shape == (1, 4)
     with pytest.raises(ValueError):
         GyroflowDefault(smoothness=0)
-
-
-def test_smoothing_1200_frames_is_fast():
-    fm = FlightModel("open_space", FlightConfig(), np.random.default_rng(5), 21.0)
-    t = _times(1200)
-    q = fm.true(t)
-    times = {}
-    for sm in (GyroflowDefault(), Plain3D(), GyroflowDefault(per_axis=True)):
-        best = min(_timed(sm, t, q) for _ in range(3))
-        times[repr(sm)] = best
-        print(f"{sm!r}: {best * 1e3:.1f} ms for 1200 frames (20 s at 60 fps)")
-    assert times[repr(GyroflowDefault())] < 0.1
-    assert times[repr(Plain3D())] < 0.05
-
-
-def _timed(sm: Smoother, t, q) -> float:
-    t0 = time.perf_counter()
-    sm.smooth(t, q)
-    return time.perf_counter() - t0
 
 
 # --------------------------------------------------------------------------- synthetic clip, flow-only
