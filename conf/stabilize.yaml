@@ -55,6 +55,8 @@ warp:
                           # cubic Lagrange (as accurate, 5x cheaper); auto = ~width/30 px apart (4 at 1080p/16)
   fixed_point: false      # opencv kernel: CV_16SC2 maps (cv2.convertMaps); false = float maps (measured faster, OpenCV 5)
   batch: 8                # frames per coarse-map batch
+  lens_correction: 1.0    # 0..1 (Gyroflow's slider): 1 = rectilinear output; 0 = the input's own lens projection
+                          # (only rotation and rolling shutter corrected); in between a blend of the two radii
 encoder:
   codec: libx264
   preset: veryfast        # x264 preset (ultrafast .. veryslow)

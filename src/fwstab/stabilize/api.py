@@ -44,7 +44,7 @@ from fwstab.stabilize.pipeline import MAP_RING, TranscodeStats, transcode
 from fwstab.utils.progress import progress_bar
 from fwstab.utils.ranges import frame_ranges
 from fwstab.warp.backends import prepare_stream, resolve_backend, resolve_kernel
-from fwstab.warp.core import output_K
+from fwstab.warp.core import OutputLens, output_K, output_lens
 from fwstab.warp.grid import GridOptions, iter_grids
 from fwstab.warp.zoom import AdaptiveZoom
 
@@ -120,6 +120,8 @@ def stabilize_source(
     out = Path(out)
     check_video_suffix(out)
     resolve_kernel(opts.warp.kernel)  # a typo is refused before anything slow (sync, path)
+    if not 0.0 <= float(opts.warp.lens_correction) <= 1.0:
+        raise InputError(None, f"warp.lens_correction must be in [0, 1], got {opts.warp.lens_correction}")
     sbs, png = derived_outputs(out, opts.side_by_side, opts.path_plot)
     check_lock(require_method(method), opts.horizon_lock, opts.pitch_lock)  # before anything slow
     if isinstance(method, ExternalMethod):
@@ -238,8 +240,10 @@ def _warp(
     w = opts.warp
     out_w, out_h = out_size
     zoom_policy = AdaptiveZoom() if w.zoom is None else w.zoom
+    lens = _lens(src.camera, w.lens_correction)
     zoom = np.asarray(
-        zoom_policy(src.camera, plan.q_virtual, plan.q_rows, out_w, out_h, float(src.fps)), dtype=np.float64
+        zoom_policy(src.camera, plan.q_virtual, plan.q_rows, out_w, out_h, float(src.fps), lens=lens),
+        dtype=np.float64,
     )
     bad = int(zoom_policy.last_infeasible)
     if bad:
@@ -253,7 +257,14 @@ def _warp(
     if kernel_note:
         _note(notes, kernel_note)
     grids = iter_grids(
-        src.camera, K, plan.q_virtual, plan.q_rows, width=out_w, height=out_h, options=GridOptions.from_config(w)
+        src.camera,
+        K,
+        plan.q_virtual,
+        plan.q_rows,
+        width=out_w,
+        height=out_h,
+        options=GridOptions.from_config(w),
+        lens=lens,
     )
     maps = prepare_stream(backend, grids)
     a, b = frames
@@ -282,6 +293,14 @@ def _warp(
     for n in stats.notes:
         _note(notes, n)
     return zoom, stats
+
+
+def _lens(camera, correction) -> OutputLens | None:
+    """The output projection for ``warp.lens_correction`` (one error line outside [0, 1])."""
+    try:
+        return output_lens(camera, float(correction))
+    except (TypeError, ValueError) as err:
+        raise InputError(None, f"warp.lens_correction: {err}") from None
 
 
 def _save_path(out: Path, plan: WarpPlan, rows: np.ndarray, frames: tuple[int, int]) -> None:

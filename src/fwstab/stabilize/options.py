@@ -25,8 +25,9 @@ class WarpOptions:
     """The shared warp: ``kernel`` (auto | native | opencv), ``rows`` real-camera rows sampled per frame
     (rolling shutter), ``map_step`` (px coarse-map grid, a multiple of 4, or "auto"), ``map_sparse`` (the
     geometry on every n-th coarse point, or "auto"), ``fixed_point`` (OpenCV kernel: CV_16SC2 maps),
-    ``batch`` (frames per coarse-map batch), ``zoom`` (a zoom policy from ``conf/warp/zoom``; None = adaptive
-    with its defaults)."""
+    ``batch`` (frames per coarse-map batch), ``lens_correction`` (0..1: 1 = rectilinear output, 0 = the
+    input's own projection, :class:`fwstab.warp.core.OutputLens`), ``zoom`` (a zoom policy from
+    ``conf/warp/zoom``; None = adaptive with its defaults)."""
 
     kernel: str = "auto"
     rows: int = 17
@@ -34,6 +35,7 @@ class WarpOptions:
     map_sparse: int | str = "auto"
     fixed_point: bool = False
     batch: int = 8
+    lens_correction: float = 1.0
     zoom: ZoomPolicy | None = None
 
 

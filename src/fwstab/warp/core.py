@@ -25,7 +25,7 @@ import math
 import numpy as np
 import torch
 
-from fwstab.geometry.camera import CameraModel
+from fwstab.geometry.camera import CameraModel, FisheyeCamera, PinholeCamera
 from fwstab.geometry.quaternion import broadcast_shapes, quat_normalize, quat_to_matrix
 
 Tensor = torch.Tensor
@@ -76,13 +76,78 @@ def _apply(R: Tensor, v: Tensor) -> Tensor:
     return (R @ v.unsqueeze(-1)).squeeze(-1)
 
 
-def output_rays(p_out: Tensor, K_out: Tensor) -> Tensor:
-    """Unit rays (output camera frame) through output pixels ``(..., N, 2)``."""
+class OutputLens:
+    """The output's projection for a lens-correction amount ``correction`` in ``[0, 1)`` (Gyroflow's slider;
+    1 = the rectilinear output of :func:`output_K`, which needs no object: ``None`` everywhere).
+
+    A ray at angle ``θ`` from the optical axis lands at normalised output radius
+    ``ρ(θ) = c tan θ + (1 - c) D(θ)``, ``D`` the source lens's radial mapping (fisheye: ``θ_d(θ)``; pinhole:
+    ``r (1 + k1 r² + k2 r⁴ + k3 r⁶)``, ``r = tan θ``, tangential terms left out), in the direction of the
+    output pixel from the centre; normalised by ``K_out`` as the rectilinear output is (``x = (u - cx) / fx``).
+    So ``c = 0`` keeps the input's own projection (a still camera at zoom 1 is the identity warp, up to the
+    principal point's shift to the centre) and only rotation and rolling shutter are corrected; in between,
+    a blend of the two radii. ``ρ`` is increasing in ``θ`` (on ``[0, θ_max)``, the lens's valid angle, below
+    90° when ``c > 0``); the inverse is found by Newton's method from ``atan ρ``."""
+
+    def __init__(self, camera: CameraModel, correction: float) -> None:
+        c = float(correction)
+        if not 0.0 <= c < 1.0:
+            raise ValueError(f"OutputLens correction must be in [0, 1), got {correction}")
+        if not isinstance(camera, (FisheyeCamera, PinholeCamera)):
+            raise ValueError(f"no radial model for {type(camera).__name__}")
+        self.camera, self.correction = camera, c
+        limit = camera.theta_max if isinstance(camera, FisheyeCamera) else math.pi / 2
+        self.theta_lim = min(limit, math.pi / 2) - 1e-6 if c > 0 else limit - 1e-6
+
+    def _radius(self, th: Tensor) -> tuple[Tensor, Tensor]:
+        """``(ρ(θ), dρ/dθ)``."""
+        cam, c = self.camera, self.correction
+        t = torch.tan(th)
+        sec2 = 1.0 + t * t
+        if isinstance(cam, FisheyeCamera):
+            d, dd = cam._theta_d(th), cam._dtheta_d(th)
+        else:
+            k1, k2, _, _, k3 = cam.dist
+            r2 = t * t
+            d = t * (1 + r2 * (k1 + r2 * (k2 + r2 * k3)))
+            dd = (1 + r2 * (3 * k1 + r2 * (5 * k2 + r2 * 7 * k3))) * sec2
+        return c * t + (1 - c) * d, c * sec2 + (1 - c) * dd
+
+    def rays(self, x: Tensor, y: Tensor) -> Tensor:
+        """Unit rays ``(..., 3)`` through normalised output coordinates ``x, y``."""
+        rho = torch.sqrt(x * x + y * y)
+        th = torch.atan(rho).clamp(max=self.theta_lim)
+        for _ in range(12):
+            r, dr = self._radius(th)
+            th = (th - (r - rho) / dr.clamp_min(1e-9)).clamp(0.0, self.theta_lim)
+        s = torch.where(rho > 1e-12, torch.sin(th) / rho.clamp_min(1e-12), torch.ones_like(rho))
+        return torch.stack([x * s, y * s, torch.cos(th)], dim=-1)
+
+    def __repr__(self) -> str:
+        return f"OutputLens({self.camera.kind}, correction={self.correction})"
+
+
+def output_lens(camera: CameraModel, correction: float) -> OutputLens | None:
+    """``None`` (rectilinear) for ``correction = 1``, else :class:`OutputLens`; outside ``[0, 1]``: an error."""
+    c = float(correction)
+    if not 0.0 <= c <= 1.0:
+        raise ValueError(f"lens_correction must be in [0, 1], got {correction}")
+    return None if c == 1.0 else OutputLens(camera, c)
+
+
+def _rays(x: Tensor, y: Tensor, lens: OutputLens | None) -> Tensor:
+    """Rays through normalised output coordinates: rectilinear ``(x, y, 1)`` (not unit) or ``lens``'s."""
+    return torch.stack([x, y, torch.ones_like(x)], dim=-1) if lens is None else lens.rays(x, y)
+
+
+def output_rays(p_out: Tensor, K_out: Tensor, lens: OutputLens | None = None) -> Tensor:
+    """Unit rays (output camera frame) through output pixels ``(..., N, 2)`` (``lens``: the output projection,
+    None = rectilinear)."""
     fx, fy = K_out[..., 0, 0, None], K_out[..., 1, 1, None]
     cx, cy = K_out[..., 0, 2, None], K_out[..., 1, 2, None]
     x = (p_out[..., 0] - cx) / fx
     y = (p_out[..., 1] - cy) / fy
-    ray = torch.stack([x, y, torch.ones_like(x)], dim=-1)
+    ray = _rays(x, y, lens)
     return ray / ray.norm(dim=-1, keepdim=True)
 
 
@@ -108,6 +173,7 @@ def output_to_source(
     secant: bool = False,
     extrapolate_rows: bool = False,
     dtype: torch.dtype | None = None,
+    lens: OutputLens | None = None,
 ) -> Tensor:
     """Source pixels ``(..., N, 2)`` sampled by output pixels ``p_out (..., N, 2)`` (differentiable).
 
@@ -120,6 +186,7 @@ def output_to_source(
     grids and the zoom use, so the map stays smooth across the source border; a kink there cost 0.16 px of
     interpolation error). Element-wise ops (no per-point 3x3 products): several times faster than matrix
     products on a coarse grid. ``dtype``: the computation's (default the inputs'; numpy inputs: float64).
+    ``lens``: the output projection (:class:`OutputLens`; None = rectilinear, ``K_out^-1 p``).
     """
     ts = [torch.as_tensor(a) for a in (p_out, K_out, q_virtual, q_rows)]
     if dtype is None:
@@ -139,7 +206,7 @@ def output_to_source(
     fx, fy, cx, cy = K[:, 0, 0, None], K[:, 1, 1, None], K[:, 0, 2, None], K[:, 1, 2, None]
     x = (p[..., 0] - cx) / fx
     y = (p[..., 1] - cy) / fy
-    rays = torch.stack([x, y, torch.ones_like(x)], dim=-1)  # (B, N, 3); norm irrelevant for a projection
+    rays = _rays(x, y, lens)  # (B, N, 3); norm irrelevant for a projection
     d = rays @ quat_to_matrix(qv).transpose(-1, -2)  # world directions, v_world = R(q_v) v
     H = camera.height
     if R == 1:

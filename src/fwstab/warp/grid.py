@@ -30,7 +30,7 @@ import numpy as np
 import torch
 
 from fwstab.geometry.camera import CameraModel
-from fwstab.warp.core import output_to_source
+from fwstab.warp.core import OutputLens, output_to_source
 
 Tensor = torch.Tensor
 
@@ -142,6 +142,7 @@ def coarse_source_map(
     iterations: int = 3,
     two_level: bool = True,
     dtype: torch.dtype = torch.float32,
+    lens: OutputLens | None = None,
 ) -> np.ndarray:
     """Source pixels on the coarse grid, ``(B, Hc, Wc, 2)`` float32, of ``B`` frames: ``K_out (B, 3, 3)`` or
     ``(3, 3)``, ``q_virtual (B, 4)``, ``q_rows (B, R, 4)`` (a single frame may pass ``(4,)`` and ``(R, 4)``).
@@ -157,14 +158,16 @@ def coarse_source_map(
     interpolated bilinearly to the full grid and refined there by one projection: a quarter of the points
     search, and the result converges where 3 plain steps do not (fast rotation), at an added ``rho`` x (row
     interpolation error ~0.2 px) <~ 0.02 px. Else ``iterations`` plain steps. ``dtype``: float32 (default)
-    is faster and within 1e-3 px of float64.
+    is faster and within 1e-3 px of float64. ``lens``: the output projection (None: rectilinear).
     """
     pts = coarse_points(width, height, step)
     hc, wc = pts.shape[:2]
 
     def project(p: np.ndarray, n_iter: int, dt: torch.dtype, **kw: Any) -> Tensor:
         p = p.reshape(-1, 2)
-        return output_to_source(p, K_out, q_virtual, q_rows, camera, n_iter, extrapolate_rows=True, dtype=dt, **kw)
+        return output_to_source(
+            p, K_out, q_virtual, q_rows, camera, n_iter, extrapolate_rows=True, dtype=dt, lens=lens, **kw
+        )
 
     def searched(gx: np.ndarray, gy: np.ndarray, dt: torch.dtype) -> Tensor:
         """Source points of output pixels ``(gx, gy)``, landing rows converged by secant steps."""
@@ -198,11 +201,12 @@ def iter_grids(
     width: int,
     height: int,
     options: GridOptions = GridOptions(),
+    lens: OutputLens | None = None,
 ) -> Iterator[CoarseGrid]:
     """The grids of ``N`` frames in order for a ``width x height`` output: ``K_out (N, 3, 3)`` or ``(3, 3)``
     (:func:`~fwstab.warp.core.output_K`), ``q_virtual (N, 4)``, ``q_rows (N, R, 4)`` (rows spread evenly over
-    the source, :mod:`fwstab.warp.core`). Computed ``options.batch`` frames at a time; holds one batch (a few
-    hundred kB at 1080p)."""
+    the source, :mod:`fwstab.warp.core`); ``lens``: the output projection (None: rectilinear). Computed
+    ``options.batch`` frames at a time; holds one batch (a few hundred kB at 1080p)."""
     step, sparse = options.resolve(width)
     batch = max(1, int(options.batch))
     qv, qr, K = (torch.as_tensor(np.asarray(a), dtype=torch.float64) for a in (q_virtual, q_rows, K_out))
@@ -211,7 +215,7 @@ def iter_grids(
     for s in range(0, n, batch):
         e = min(n, s + batch)
         coarse = coarse_source_map(
-            camera, K[s:e], qv[s:e], qr[s:e], width=width, height=height, step=step, sparse=sparse
+            camera, K[s:e], qv[s:e], qr[s:e], width=width, height=height, step=step, sparse=sparse, lens=lens
         )
         for c in coarse:
             yield CoarseGrid(width, height, step, c)

@@ -47,7 +47,7 @@ import torch
 from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel, FisheyeCamera, PinholeCamera
 from fwstab.geometry.quaternion import quat_normalize, quat_to_matrix
-from fwstab.warp.core import interp_rows, output_K, output_rays, output_to_source
+from fwstab.warp.core import OutputLens, interp_rows, output_K, output_rays, output_to_source
 
 #: rounding slack (px) of the inside test: a border landing exactly on the source border is inside
 _EPS_PX = 1e-6
@@ -151,17 +151,19 @@ def crop_inside(
     margin_px: float = 0.0,
     iterations: int = 3,
     valid=None,
+    lens: OutputLens | None = None,
 ) -> torch.Tensor:
-    """``(N,)`` bool: every output ``points (S, 2)`` of each frame maps inside the source and the lens."""
+    """``(N,)`` bool: every output ``points (S, 2)`` of each frame maps inside the source and the lens
+    (``lens``: the output projection, None = rectilinear)."""
     n = q_virtual.shape[0]
     K = output_K(camera, zoom, width, height)  # (N, 3, 3)
     p_out = points.unsqueeze(0).expand(n, -1, -1)
-    p = output_to_source(points, K, q_virtual, q_rows, camera, iterations, extrapolate_rows=True)
+    p = output_to_source(points, K, q_virtual, q_rows, camera, iterations, extrapolate_rows=True, lens=lens)
     W, H, m = camera.width, camera.height, float(margin_px) - _EPS_PX
     inside = (p[..., 0] >= m) & (p[..., 0] <= W - 1 - m) & (p[..., 1] >= m) & (p[..., 1] <= H - 1 - m)
     inside = inside & torch.isfinite(p).all(-1)
     # the ray in the real camera at the row it lands on (the last fixed-point row)
-    d = (quat_to_matrix(q_virtual).unsqueeze(-3) @ output_rays(p_out, K).unsqueeze(-1)).squeeze(-1)
+    d = (quat_to_matrix(q_virtual).unsqueeze(-3) @ output_rays(p_out, K, lens).unsqueeze(-1)).squeeze(-1)
     Rr = quat_to_matrix(interp_rows(q_rows, torch.nan_to_num(p[..., 1]), camera.height))
     v = (Rr.transpose(-1, -2) @ d.unsqueeze(-1)).squeeze(-1)
     ok = (valid or lens_valid(camera))(v)
@@ -183,12 +185,14 @@ def required_zoom(
     iterations: int = 3,
     chunk: int = 2048,
     decisive_window: int | None = None,
+    lens: OutputLens | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Smallest zoom per frame in ``[min_zoom, max_zoom]`` keeping the crop inside the source (bisection to
     ``tol``), and ``(N,)`` bool of the frames infeasible even at ``max_zoom`` (given ``max_zoom``).
 
     ``q_virtual (N, 4)``, ``q_rows (N, R, 4)`` (rows spread evenly top to bottom, :mod:`fwstab.warp.core`);
-    output ``width x height`` (default the source size). Frames are evaluated ``chunk`` at a time.
+    output ``width x height`` (default the source size), its projection ``lens`` (None: rectilinear). Frames
+    are evaluated ``chunk`` at a time.
 
     ``decisive_window = W``: only what a running max over ``±W`` frames (:func:`smooth_zoom`) can see is
     bisected to the end. After each step, a frame whose bracket's upper end ``hi_i`` is at most
@@ -228,6 +232,7 @@ def required_zoom(
                     margin_px=margin_px,
                     iterations=iterations,
                     valid=valid,
+                    lens=lens,
                 )
             )
         return torch.cat(out) if out else torch.zeros(0, dtype=torch.bool)
@@ -327,8 +332,9 @@ def adaptive_zoom(
 class ZoomPolicy(ABC):
     """A zoom per output frame for a virtual path (``conf/warp/zoom/``): called with the camera, the virtual
     path ``(N, 4)``, the real per-row orientations ``(N, R, 4)``, the output size and the frame rate, it
-    returns the zooms ``(N,)``; afterwards ``last_infeasible`` is the number of frames whose crop could not be
-    kept inside the source and ``last_infeasible_frames`` their indices (a tuple, into the path given)."""
+    returns the zooms ``(N,)`` (``lens``: the output projection, :class:`~fwstab.warp.core.OutputLens`; None =
+    rectilinear); afterwards ``last_infeasible`` is the number of frames whose crop could not be kept inside the
+    source and ``last_infeasible_frames`` their indices (a tuple, into the path given)."""
 
     last_infeasible: int = 0
     last_infeasible_frames: tuple[int, ...] = ()
@@ -342,6 +348,8 @@ class ZoomPolicy(ABC):
         width: int | None = None,
         height: int | None = None,
         fps: float | None = None,
+        *,
+        lens: OutputLens | None = None,
     ) -> np.ndarray: ...
 
 
@@ -400,6 +408,8 @@ class AdaptiveZoom(ZoomPolicy):
         width: int | None = None,
         height: int | None = None,
         fps: float | None = None,
+        *,
+        lens: OutputLens | None = None,
     ) -> np.ndarray:
         if self.smoothing_s > 0 and (fps is None or not fps > 0):
             raise ValueError("AdaptiveZoom: fps is required when smoothing_s > 0")
@@ -416,6 +426,7 @@ class AdaptiveZoom(ZoomPolicy):
             tol=self.tol,
             iterations=self.iterations,
             decisive_window=smoothing_window(fps, self.smoothing_s),
+            lens=lens,
         )
         self.last_required, self.last_infeasible = req, int(bad.sum())
         self.last_infeasible_frames = tuple(int(i) for i in np.flatnonzero(bad))
