@@ -44,7 +44,8 @@ class PlanContext:
     ``rows (R,)`` (px) the warp samples the real camera at, and a progress callback (called with a count of
     work done, or None). ``horizon_lock`` / ``pitch_lock`` (0..1) are set only for a method that levels its
     own path (:attr:`Method.levels_itself`); every other IMU method is levelled after ``plan``
-    (:mod:`fwstab.methods.horizon`)."""
+    (:mod:`fwstab.methods.horizon`). ``lens_correction``: the warp's (``warp.lens_correction``), for a method
+    that plans against the output's projection (``optimal``'s crop budget)."""
 
     source: Source
     frames: tuple[int, int]
@@ -52,6 +53,7 @@ class PlanContext:
     progress: Callable[[int], None] | None = None
     horizon_lock: float = 0.0
     pitch_lock: float = 0.0
+    lens_correction: float = 1.0
 
     @property
     def whole_clip(self) -> bool:

@@ -36,7 +36,7 @@ from fwstab.smoothing.base import qexp, qmul
 from fwstab.smoothing.gyroflow import GyroflowDefault
 from fwstab.smoothing.optimal_path import ConstraintFn, OptimalPathOptions, optimal_path
 from fwstab.utils.ranges import frame_ranges
-from fwstab.warp.core import output_K, output_to_source
+from fwstab.warp.core import OutputLens, output_K, output_lens, output_to_source
 from fwstab.warp.zoom import border_points
 
 _FD_EPS = 1e-6
@@ -49,11 +49,12 @@ def crop_constraints(
     samples_per_side: int = 8,
     margin_px: float = 0.5,
     iterations: int = 3,
+    lens: OutputLens | None = None,
 ) -> ConstraintFn:
     """The constraint function of :func:`fwstab.smoothing.optimal_path.optimal_path` for a clip whose real
     per-row orientations are ``q_rows (N, R, 4)``: ``fn(a, b, q_v) -> (c0 (n, 4S), J (n, 4S, 3))``, for each
     of the ``S`` border points ``x - m``, ``W - 1 - m - x``, ``y - m``, ``H - 1 - m - y`` (source px of the
-    point, ``m = margin_px``) divided by ``camera.fx``."""
+    point, ``m = margin_px``) divided by ``camera.fx``; ``lens``: the output's projection (None: rectilinear)."""
     K = output_K(camera, float(max_zoom))
     pts = border_points(camera.width, camera.height, samples_per_side)
     W, H, m, f = camera.width, camera.height, float(margin_px), float(camera.fx)
@@ -75,6 +76,7 @@ def crop_constraints(
             camera,
             iterations,
             extrapolate_rows=True,
+            lens=lens,
         )
         v = values(src).reshape(4, n, -1)
         v = np.where(np.isfinite(v), v, -1.0)
@@ -168,7 +170,8 @@ class OptimalMethod(Method):
     def plan(self, ctx: PlanContext) -> WarpPlan:
         real = ctx.real_path()
         src = ctx.source
-        fn = crop_constraints(src.camera, real.q_rows, self.max_zoom, self.samples_per_side, self.margin_px)
+        lens = output_lens(src.camera, ctx.lens_correction)  # the budget in the output's own projection
+        fn = crop_constraints(src.camera, real.q_rows, self.max_zoom, self.samples_per_side, self.margin_px, lens=lens)
         t0 = time.perf_counter()
         hl, pl = float(ctx.horizon_lock), float(ctx.pitch_lock)
         locking = hl > 0 or pl > 0

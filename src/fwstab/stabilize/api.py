@@ -150,7 +150,7 @@ def stabilize_source(
         src, frames = _coverage(src, opts.allow_partial, opts.coverage_tolerance, notes)
     rows = np.linspace(0.0, src.camera.height - 1.0, max(1, int(opts.warp.rows)))
     with progress_bar("estimating the camera path", None) as adv:
-        ctx = PlanContext(src, frames, rows, adv)
+        ctx = PlanContext(src, frames, rows, adv, lens_correction=float(opts.warp.lens_correction))
         plan = plan_levelled(method, ctx, float(opts.horizon_lock), float(opts.pitch_lock))
     zoom, stats = _warp(src, plan, frames, out, sbs, (out_w, out_h), opts, method.name, notes)
     if png is not None:
