@@ -75,6 +75,8 @@ class StabilizeOptions:
     def __post_init__(self) -> None:
         if self.sync not in SYNC_MODES:
             raise InputError(None, f"sync must be auto or meta, got {self.sync!r}")
+        if self.sync_pairs is not None and not (isinstance(self.sync_pairs, int) and self.sync_pairs >= 10):
+            raise InputError(None, f"sync_pairs must be at least 10 or null, got {self.sync_pairs}")
         for name in ("horizon_lock", "pitch_lock"):
             v = getattr(self, name)
             if not isinstance(v, int | float) or not 0.0 <= float(v) <= 1.0:
