@@ -111,6 +111,17 @@ class Method(ABC):
     def plan(self, ctx: PlanContext) -> WarpPlan:
         """The warp's inputs for ``ctx.frames`` of ``ctx.source``."""
 
+    #: whether :meth:`prepared_sync` prepares the clip (the model: flow and foreground over every frame)
+    prepares_clip: bool = False
+
+    def prepared_sync(
+        self, source: Source, progress: Callable[[int], None] | None = None
+    ) -> tuple[float, float] | None:
+        """``(offset s, confidence)`` of the IMU time offset this method's own clip preparation estimates (the
+        model's whole-clip sync, over every frame), which ``sync=auto`` then uses instead of a flow pass of its
+        own; None (the default): the method prepares nothing. ``progress`` counts the frames prepared."""
+        return None
+
 
 def require_method(obj: object) -> Method | ExternalMethod:
     """``obj`` if it is a :class:`Method` or an :class:`ExternalMethod`, else one error line."""

@@ -55,6 +55,7 @@ class ModelMethod(Method):
         self.net, self.cfg = load_network(self.checkpoint)
         self.device = torch.device(device)
         self.net.to(self.device)
+        self._done: dict[tuple[str, str], PreparedClip] = {}  # clips prepared by this object (temporary ones too)
 
     # ------------------------------------------------------------------------------------------ preparing
     def _prepared(self, clip: Clip, progress=None) -> PreparedClip:
@@ -66,6 +67,9 @@ class ModelMethod(Method):
         fg = build_component(m["foreground"], ("fwstab.motion",), "motion.foreground", self.checkpoint)
         pcfg = to_dataclass(PrepareConfig, m["prepare"], "checkpoint motion.prepare")
         key, _ = cache_key(flow, fg, pcfg)
+        done = self._done.get((str(clip.dir), key))
+        if done is not None and is_prepared(done.dir, clip):
+            return done
         root = dataset_root_of(clip.dir)
         if root is not None:
             d = prepared_clip_dir(prepared_dir(root, key), clip.id)
@@ -74,7 +78,18 @@ class ModelMethod(Method):
             d = Path(self._tmp.name) / clip.id
         if not is_prepared(d, clip):
             prepare_clip(clip, d, flow, fg, pcfg, progress)
-        return PreparedClip(d)
+        self._done[(str(clip.dir), key)] = PreparedClip(d)
+        return self._done[(str(clip.dir), key)]
+
+    prepares_clip = True
+
+    def prepared_sync(self, source, progress=None) -> tuple[float, float] | None:
+        """The preparation's whole-clip sync (the offset the network's inputs use), preparing the clip now."""
+        clip = source.clip
+        s = self._prepared(clip, progress).sync() or {}
+        if "offset" not in s or s.get("orientation", clip.meta.imu_orientation) != clip.meta.imu_orientation:
+            return None
+        return float(s["offset"]), float(s.get("confidence", 0.0))
 
     # ------------------------------------------------------------------------------------- corrections
     def clip_windows(self, clip: Clip, progress=None) -> ClipWindows:

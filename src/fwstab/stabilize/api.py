@@ -146,7 +146,7 @@ def stabilize_source(
             )
         known = opts.time_offset is not None or opts.sync != "auto"
         if src.imu is not None and (not known or not src.orientation_known or not src.readout_known):
-            src = _auto_sync(src, opts, notes, offset_known=known)
+            src = _auto_sync(src, opts, notes, offset_known=known, method=method)
         src, frames = _coverage(src, opts.allow_partial, opts.coverage_tolerance, notes)
     rows = np.linspace(0.0, src.camera.height - 1.0, max(1, int(opts.warp.rows)))
     with progress_bar("estimating the camera path", None) as adv:
@@ -205,11 +205,19 @@ def _external(source: Any, method: ExternalMethod, out: Path, sbs: Path | None, 
     return StabilizeResult(out, (0, stats.frames), stats, notes=notes)
 
 
-def _auto_sync(src: Source, opts: StabilizeOptions, notes: list[str], offset_known: bool = False) -> Source:
+def _auto_sync(
+    src: Source, opts: StabilizeOptions, notes: list[str], offset_known: bool = False, method: Method | None = None
+) -> Source:
     from fwstab.stabilize.autosync import auto_sync, sync_frames
 
     window = None if opts.sync_window_s is None else float(opts.sync_window_s)
     n = len(notes)
+    prepared = None
+    if method is not None and method.prepares_clip and not offset_known and src.orientation_known:
+        if src.readout_known:  # the method's whole-clip sync replaces the flow pass (a readout fit needs it)
+            with progress_bar(f"preparing {src.video.name} for {method.name}", src.n_frames) as adv:
+                got = method.prepared_sync(src, adv)
+            prepared = lambda: got  # noqa: E731
     with progress_bar("gyro-video sync", sync_frames(src, window)) as adv:
         src = auto_sync(
             src,
@@ -219,6 +227,7 @@ def _auto_sync(src: Source, opts: StabilizeOptions, notes: list[str], offset_kno
             allow_eis=opts.allow_eis,
             offset_known=offset_known,
             max_pairs=None if opts.sync_pairs is None else int(opts.sync_pairs),
+            prepared=prepared,
         )
     for line in notes[n:]:
         print(line, file=sys.stderr)

@@ -1,0 +1,39 @@
+"""sync=auto with method=model: the offset comes from the model's own whole-clip preparation (the one its
+network inputs use), not from a second flow pass."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from fwstab.data import Clip
+from fwstab.synth.generate import ClipSpec, VideoConfig
+
+
+@pytest.fixture(scope="module")
+def clip_dir(synthetic_clip) -> Path:
+    return synthetic_clip(ClipSpec("pan", 21, VideoConfig(width=320, height=180, fps=30.0, duration_s=1.5)))
+
+
+def test_the_models_preparation_gives_the_offset(clip_dir, tmp_path, monkeypatch):
+    import fwstab.stabilize.autosync as autosync
+    from fwstab.stabilize.api import stabilize_source
+    from fwstab.stabilize.app import method_and_options
+
+    def no_flow_pass(*_a, **_k):
+        raise AssertionError("sync=auto ran its own flow pass")
+
+    monkeypatch.setattr(autosync, "clip_flow_rotations", no_flow_pass)
+    monkeypatch.setattr(autosync, "clip_band_rotations", no_flow_pass)
+    method, opts = method_and_options(["method=model"])
+    assert method.prepares_clip
+    res = stabilize_source(clip_dir, method, tmp_path / "m.mp4", replace(opts, path_plot=False))
+    note = next(n for n in res.notes if n.startswith("sync: IMU offset"))
+    assert "from the method's whole-clip preparation" in note, note
+    est = float(re.search(r"offset ([+-][\d.]+) ms", note).group(1)) / 1e3
+    true = Clip.load(clip_dir).gt().time_offset
+    assert abs(est - true) < 2e-3, (est, true)
+    assert res.stats.frames == Clip.load(clip_dir).n_frames
