@@ -195,6 +195,29 @@ def test_prepare_clip_outputs_and_cache(dataset, tmp_path):
     assert not list(tmp_path.glob(".a.tmp-*"))
 
 
+def test_an_inference_only_preparation_is_the_networks_part_of_a_full_one(dataset, tmp_path):
+    """No backward flow and no frames; everything the network reads is identical to a full preparation's;
+    training does not take it for prepared; windows from it carry no loss inputs."""
+    from fwstab.training.windows import ClipWindows, WindowConfig
+
+    c = dataset.clip("a")
+    cfg = PrepareConfig(working_width=320, store_size=(36, 64), frames_size=(45, 80))
+    prepare_clip(c, tmp_path / "full", DISFlow(), KMeansForeground(), cfg)
+    prepare_clip(c, tmp_path / "inf", DISFlow(), KMeansForeground(), cfg, inference_only=True)
+    full, inf = PreparedClip(tmp_path / "full"), PreparedClip(tmp_path / "inf")
+    assert not (tmp_path / "inf" / "flow_bwd.npy").exists() and not (tmp_path / "inf" / "frames.npy").exists()
+    for name in ("flow_fwd", "flow_clean", "fg_mask"):
+        np.testing.assert_array_equal(inf.array(name), full.array(name))
+    assert inf.sync() == full.sync() and inf.inference_only and not full.inference_only
+    assert not is_prepared(tmp_path / "inf", c) and is_prepared(tmp_path / "inf", c, for_training=False)
+    assert is_prepared(tmp_path / "full", c)
+    wcfg = WindowConfig(length=8)
+    wf, wi = ClipWindows(c, full, wcfg).window(0), ClipWindows(c, inf, wcfg).window(0)
+    assert {"flow_bwd", "fg_mask", "frames"} <= set(wf) and not {"flow_bwd", "fg_mask", "frames"} & set(wi)
+    for k in wi:
+        assert torch.equal(wi[k], wf[k]), k
+
+
 def test_prepare_app_caches_skips_and_reports_failures(dataset, tmp_path):
     run = [
         sys.executable,

@@ -68,16 +68,16 @@ class ModelMethod(Method):
         pcfg = to_dataclass(PrepareConfig, m["prepare"], "checkpoint motion.prepare")
         key, _ = cache_key(flow, fg, pcfg)
         done = self._done.get((str(clip.dir), key))
-        if done is not None and is_prepared(done.dir, clip):
+        if done is not None and is_prepared(done.dir, clip, for_training=False):
             return done
         root = dataset_root_of(clip.dir)
-        if root is not None:
-            d = prepared_clip_dir(prepared_dir(root, key), clip.id)
-        else:
+        if root is not None:  # the dataset's cache, shared with training: complete
+            d, inference = prepared_clip_dir(prepared_dir(root, key), clip.id), False
+        else:  # a temporary folder: only what the network reads (no backward flow, no frames)
             self._tmp = tempfile.TemporaryDirectory(prefix="fwstab-model-")
-            d = Path(self._tmp.name) / clip.id
-        if not is_prepared(d, clip):
-            prepare_clip(clip, d, flow, fg, pcfg, progress)
+            d, inference = Path(self._tmp.name) / clip.id, True
+        if not is_prepared(d, clip, for_training=not inference):
+            prepare_clip(clip, d, flow, fg, pcfg, progress, inference_only=inference)
         self._done[(str(clip.dir), key)] = PreparedClip(d)
         return self._done[(str(clip.dir), key)]
 

@@ -27,6 +27,7 @@ Stored per clip (``N`` frames; fields at ``store_size`` = ``(h, w)``; flow in pi
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -122,14 +123,19 @@ def source_fingerprint(clip: Clip) -> dict[str, Any]:
     return out
 
 
-def is_prepared(clip_out: Path, clip: Clip) -> bool:
+def is_prepared(clip_out: Path, clip: Clip, for_training: bool = True) -> bool:
+    """Whether ``clip_out`` holds this clip's preparation (its source fingerprint); ``for_training``: a
+    complete one (not ``inference_only``)."""
     p = clip_out / "source.yaml"
     if not p.exists():
         return False
     try:
-        return yaml.safe_load(p.read_text()) == source_fingerprint(clip)
-    except yaml.YAMLError:
+        if yaml.safe_load(p.read_text()) != source_fingerprint(clip):
+            return False
+        info = yaml.safe_load((clip_out / "info.yaml").read_text()) or {} if for_training else {}
+    except (yaml.YAMLError, OSError):
         return False
+    return not info.get("inference_only", False)
 
 
 def _resize_flow(flow: np.ndarray, size: tuple[int, int]) -> np.ndarray:
@@ -189,8 +195,11 @@ def prepare_clip(
     cfg: PrepareConfig,
     progress: Callable[[int], None] | None = None,
     overwrite: bool = True,
+    inference_only: bool = False,
 ) -> PrepareResult:
-    """Compute and cache everything for one clip (see the module docstring)."""
+    """Compute and cache everything for one clip (see the module docstring). ``inference_only``: only what a
+    trained network reads at inference (no backward flow, no stored frames: the training losses' inputs),
+    marked so in ``info.yaml``; :func:`is_prepared` does not count such a folder as prepared for training."""
     t_begin = time.perf_counter()
     out_dir = Path(out_dir)
     cam = working_camera(clip.camera, cfg.working_width)
@@ -202,8 +211,8 @@ def prepare_clip(
     with atomic_dir(out_dir, overwrite=overwrite, replaceable=only_names(PREPARED_FILES, "source.yaml")) as tmp:
         mm = lambda name, shape, dt: np.lib.format.open_memmap(tmp / name, "w+", dt, shape)  # noqa: E731
         fwd = mm("flow_fwd.npy", (n - 1, 2, hs, ws), np.float16)
-        bwd = mm("flow_bwd.npy", (n - 1, 2, hs, ws), np.float16)
-        frames = mm("frames.npy", (n, hf, wf, 3), np.uint8)
+        bwd = None if inference_only else mm("flow_bwd.npy", (n - 1, 2, hs, ws), np.float16)
+        frames = None if inference_only else mm("frames.npy", (n, hf, wf, 3), np.uint8)
         work = mm(".work_fwd.npy", (n - 1, 2, cam.height, cam.width), np.float16)
         gray = mm(".work_gray.npy", (n, cam.height, cam.width), np.uint8)
         rotvec = np.full((n - 1, 3), np.nan)
@@ -212,17 +221,19 @@ def prepare_clip(
         resid = np.full(n - 1, np.nan)
         prev = None
         k = -1
-        for k, (rgb, g) in enumerate(prefetched(_small_frames(clip, (wf, hf), (cam.width, cam.height)), 8)):
+        rgb_size = None if inference_only else (wf, hf)
+        for k, (rgb, g) in enumerate(prefetched(_small_frames(clip, rgb_size, (cam.width, cam.height)), 8)):
             if k >= n:
                 raise InputError(clip.video_path, f"video has more frames than frame times ({n})")
-            frames[k] = rgb
+            if frames is not None:
+                frames[k] = rgb
             gray[k] = g
             if prev is not None:
                 f = flow_backend.compute(prev, g)
-                b = flow_backend.compute(g, prev)
                 work[k - 1] = f
                 fwd[k - 1] = _resize_flow(f, (hs, ws))
-                bwd[k - 1] = _resize_flow(b, (hs, ws))
+                if bwd is not None:
+                    bwd[k - 1] = _resize_flow(flow_backend.compute(g, prev), (hs, ws))
                 r = rotation_from_flow(cam, f, step=cfg.rotation_step)
                 rotvec[k - 1], inl[k - 1], resid[k - 1] = r.rotvec, r.inliers, r.residual_deg
                 rows[k - 1] = (r.row_a / cam.height, r.row_b / cam.height)
@@ -250,7 +261,8 @@ def prepare_clip(
             clean[i] = _resize_flow(fc, (hs, ws))
             fgm[i] = np.clip(cv2.resize(mask.astype(np.float32), (ws, hs), interpolation=cv2.INTER_AREA) * 255, 0, 255)
         for a in (fwd, bwd, frames, clean, fgm):
-            a.flush()
+            if a is not None:
+                a.flush()
         del fwd, bwd, frames, clean, fgm, work, gray
         (tmp / ".work_fwd.npy").unlink()
         (tmp / ".work_gray.npy").unlink()
@@ -281,16 +293,21 @@ def prepare_clip(
             "frames_size": [hf, wf],
             "seconds": round(seconds, 3),
         }
+        if inference_only:
+            info["inference_only"] = True
         (tmp / "info.yaml").write_text(yaml.safe_dump(info, sort_keys=False))
         (tmp / "source.yaml").write_text(yaml.safe_dump(source_fingerprint(clip)))
     return PrepareResult(clip.id, out_dir, n, sync, note, seconds)
 
 
-def _small_frames(clip: Clip, rgb_size: tuple[int, int], gray_size: tuple[int, int]):
-    """Per frame ``(RGB at rgb_size, gray at gray_size)``, both ``INTER_AREA`` from the decoded BGR frame; run
-    ahead in a thread by :func:`prepare_clip` (decoding and OpenCV release the GIL: they overlap the flow)."""
+def _small_frames(clip: Clip, rgb_size: tuple[int, int] | None, gray_size: tuple[int, int]):
+    """Per frame ``(RGB at rgb_size (None: not made), gray at gray_size)``, both ``INTER_AREA`` from the decoded
+    BGR frame; run ahead in a thread by :func:`prepare_clip` (decoding and OpenCV release the GIL: they overlap
+    the flow)."""
     for img in clip.frames():
-        rgb = cv2.cvtColor(cv2.resize(img, rgb_size, interpolation=cv2.INTER_AREA), cv2.COLOR_BGR2RGB)
+        rgb = None
+        if rgb_size is not None:
+            rgb = cv2.cvtColor(cv2.resize(img, rgb_size, interpolation=cv2.INTER_AREA), cv2.COLOR_BGR2RGB)
         g = cv2.cvtColor(cv2.resize(img, gray_size, interpolation=cv2.INTER_AREA), cv2.COLOR_BGR2GRAY)
         yield rgb, g
 
@@ -353,6 +370,12 @@ class PreparedClip:
 
     def sync(self) -> dict[str, Any]:
         return yaml.safe_load((self.dir / "sync.yaml").read_text())
+
+    @functools.cached_property
+    def inference_only(self) -> bool:
+        """Prepared for inference only (no backward flow, no frames: :func:`prepare_clip`)."""
+        info = yaml.safe_load((self.dir / "info.yaml").read_text()) or {}
+        return bool(info.get("inference_only", False))
 
 
 def clip_flow_rotations(

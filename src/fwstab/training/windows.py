@@ -4,7 +4,8 @@ A window of ``T`` steps starting at frame ``s`` holds, for each step ``t`` (fram
 
 - ``flow``: ``(T, 2, h, w)`` the (cleaned, or raw for the no-foreground-removal ablation) optical flow from
   frame ``t`` to ``t + 1`` at the cache's store size, in pixels of that size; ``flow_bwd`` the backward flow;
-  ``fg_mask`` ``(T, h, w)`` in [0, 1];
+  ``fg_mask`` ``(T, h, w)`` in [0, 1] (these two and ``frames`` only from a complete preparation: an
+  ``inference_only`` one has what the network reads, not the losses' inputs);
 - ``imu``: ``(T, K, 6)`` gyro (rad/s) and accelerometer (m/s^2) resampled at ``K`` evenly spaced instants of
   the interval between the middle rows of frames ``t`` and ``t + 1`` (camera axes, video clock after the
   cached sync offset);
@@ -164,16 +165,17 @@ class ClipWindows:
         q_rows = quat_mul(inv, torch.as_tensor(self.q_rows[s : s + T + 1]))
         out = {
             "flow": torch.from_numpy(np.asarray(flow_src[s : s + T], dtype=np.float32)),
-            "flow_bwd": torch.from_numpy(np.asarray(p.flow_bwd[s : s + T], dtype=np.float32)),
-            "fg_mask": torch.from_numpy(np.asarray(p.fg_mask[s : s + T], dtype=np.float32) / 255.0),
             "imu": torch.from_numpy(self.imu[s : s + T]),
             "q_rows": q_rows.float(),
             "r": q_rows[:, self.cfg.rows // 2].float(),
             "prior": quat_mul(inv, torch.as_tensor(self.q_prior[s : s + T + 1])).float(),
-            "frames": torch.from_numpy(np.array(p.frames[s : s + T])).permute(0, 3, 1, 2).float() / 255.0,
             "has_gt": torch.tensor(float(self.q_int is not None)),
             "fps": torch.tensor(self.fps, dtype=torch.float32),
         }
+        if not p.inference_only:  # the training losses' inputs
+            out["flow_bwd"] = torch.from_numpy(np.asarray(p.flow_bwd[s : s + T], dtype=np.float32))
+            out["fg_mask"] = torch.from_numpy(np.asarray(p.fg_mask[s : s + T], dtype=np.float32) / 255.0)
+            out["frames"] = torch.from_numpy(np.array(p.frames[s : s + T])).permute(0, 3, 1, 2).float() / 255.0
         if self.q_bank is not None:
             out["bank"] = quat_mul(inv, torch.as_tensor(self.q_bank[s : s + T + 1])).float()
         if self.q_int is not None:
