@@ -2,8 +2,9 @@
 
 1. **Input**: a clip folder (SPEC 3) or a bare video with ``options.imu`` and ``options.lens``
    (:func:`fwstab.data.source.load_source`), or an already loaded :class:`~fwstab.data.source.Source`.
-2. **Sync** (IMU methods, ``sync="auto"``, no ``time_offset``): the offset from the prepare cache or estimated
-   from optical flow (:mod:`fwstab.stabilize.autosync`); then the IMU must cover the frames
+2. **Sync** (IMU methods, ``sync="auto"``, no ``time_offset``): the offset from the prepare cache, from the
+   method's own whole-clip preparation (:attr:`~fwstab.methods.contract.Method.prepares_clip`: the model), or
+   estimated from optical flow (:mod:`fwstab.stabilize.autosync`); then the IMU must cover the frames
    (``allow_partial`` stabilizes the covered ones and says so).
 3. **Path**: ``method.plan(ctx)`` (:class:`~fwstab.methods.contract.Method`) gives the virtual camera and the
    real per-row cameras; an :class:`~fwstab.methods.contract.ExternalMethod` (vid.stab) instead writes the
