@@ -80,12 +80,17 @@ def _(ws):
     return "stabilize", [*_stab(ws)[:1], f"out={ws.root / 'out' / 'afile' / 'o.mp4'}", "time_offset=0"], "afile"
 
 
-# config values refused before anything slow (the sync): a kernel typo, an odd size, a key typo, a method typo
+# config values refused before anything slow (the sync): a kernel typo, an odd size, a key typo, a method typo,
+# out-of-range warp / sync / lock values
 for _name, _extra, _mention in [
     ("warp_kernel_typo", "warp.kernel=nativ", "kernel"),
     ("output_size_odd", "output_size=[321,181]", "output_size"),
     ("config_typo", "methd=plain3d", "methd"),
     ("method_unknown", "method=gyrflow", "gyrflow"),
+    ("lens_correction_out_of_range", "warp.lens_correction=2", "lens_correction"),
+    ("lens_correction_not_a_number", "warp.lens_correction=abc", "lens_correction"),
+    ("sync_pairs_too_few", "sync_pairs=5", "sync_pairs"),
+    ("horizon_lock_out_of_range", "horizon_lock=1.5", "horizon_lock"),
 ]:
 
     def _build(ws, extra=_extra, mention=_mention):
