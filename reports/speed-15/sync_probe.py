@@ -5,7 +5,8 @@ Per clip and source: DIS flow at 320 px wide over the first ``WINDOW_S`` seconds
 rotation fit, :func:`fwstab.motion.sync.estimate_offset`; prints the error against the truth and the
 seconds (wall / CPU) of the flow pass. Sources: ``gray`` (``iter_frames(fmt="gray")`` then a resize: the
 pre-issue-15 path), ``luma`` (:func:`fwstab.io.video.iter_luma`: the luma plane in place, resized in the
-decoding thread), ``luma-nolf`` (the same, H.264's deblocking filter skipped). Environment: ``WINDOW_S`` (10),
+decoding thread). The ``luma-nolf`` rows of the README (H.264's deblocking filter skipped) ran at commit 510a63b,
+whose ``iter_luma`` had a ``skip_loop_filter`` option; rejected, it was removed. Environment: ``WINDOW_S`` (10),
 ``SOURCES`` (comma-separated), ``PRESET`` (the DIS preset, medium), ``PAIR_STRIDE`` (1: every frame pair
 estimates the offset; 2: every other one, the flow still computed for all)."""
 
@@ -26,7 +27,7 @@ from fwstab.motion.prepare import flow_rotations, frame_pair_times, working_came
 from fwstab.motion.sync import estimate_offset
 
 WINDOW_S = float(os.environ.get("WINDOW_S", "10"))
-SOURCES = os.environ.get("SOURCES", "gray,luma,luma-nolf").split(",")
+SOURCES = os.environ.get("SOURCES", "gray,luma").split(",")
 PRESET = os.environ.get("PRESET", "medium")  # the DIS preset
 STRIDE = int(os.environ.get("PAIR_STRIDE", "1"))  # keep every STRIDE-th frame pair for the estimate
 
@@ -42,7 +43,7 @@ for d in sys.argv[1:]:
         if src == "gray":
             frames = clip.frames(fmt="gray", stop=stop)
         else:
-            frames = iter_luma(clip.video_path, (cam.width, cam.height), stop, skip_loop_filter=src == "luma-nolf")
+            frames = iter_luma(clip.video_path, (cam.width, cam.height), stop)
         rv, rows = flow_rotations(frames, DISFlow(preset=PRESET), cam)
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         s_a, s_b = frame_pair_times(clip, rows)

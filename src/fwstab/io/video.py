@@ -129,6 +129,15 @@ def iter_frames(
         c.close()
 
 
+def plane_views(frame: av.VideoFrame) -> tuple[np.ndarray, ...]:
+    """Writable numpy views ``(height, width)`` of a planar 8-bit frame's planes (no copy)."""
+    out = []
+    for p in frame.planes:
+        buf = np.frombuffer(p, np.uint8)
+        out.append(buf[: p.height * p.line_size].reshape(p.height, p.line_size)[:, : p.width])
+    return tuple(out)
+
+
 #: 8-bit formats whose first plane is the luma (read without a conversion)
 _LUMA_FORMATS = {"yuv420p", "yuvj420p", "yuv422p", "yuvj422p", "yuv444p", "yuvj444p", "nv12", "nv21", "gray"}
 #: limited-range luma (16..235) to full-range gray (0..255), as FFmpeg's ``gray`` conversion does
@@ -139,16 +148,14 @@ def iter_luma(
     path: str | os.PathLike[str],
     size: tuple[int, int] | None = None,
     stop: int | None = None,
-    skip_loop_filter: bool = False,
     prefetch: int = 8,
 ) -> Iterator[np.ndarray]:
     """Gray frames ``(h, w)`` uint8 of the first ``stop`` frames (None: all), for optical flow: the decoded
     luma plane read in place and mapped to full range (0..255) by a table (bit for bit FFmpeg's ``gray``
     conversion, which :func:`iter_frames` ``fmt="gray"`` runs), then resized to ``size = (w, h)`` with
     ``INTER_AREA`` when given. Decoding and resizing run in a background thread, ``prefetch`` frames ahead
-    (:func:`fwstab.utils.prefetch.prefetched`), beside the consumer's work. ``skip_loop_filter``: the decoder
-    skips H.264's deblocking filter (faster; the small frames a flow needs barely differ). Bad input raises
-    as :func:`iter_frames` does."""
+    (:func:`fwstab.utils.prefetch.prefetched`), beside the consumer's work. Bad input raises as
+    :func:`iter_frames` does."""
     import cv2
 
     from fwstab.utils.prefetch import prefetched
@@ -160,8 +167,6 @@ def iter_luma(
         try:
             s = c.streams.video[0]
             s.thread_type = "AUTO"
-            if skip_loop_filter:
-                s.codec_context.options = {"skip_loop_filter": "all"}
             fps = float(s.average_rate or s.guessed_rate or 0)
             n, last_t = 0, float("nan")
             for frame in _decode(path, c, s, fps):
@@ -171,9 +176,7 @@ def iter_luma(
                 if frame.pts is not None:
                     last_t = float(frame.pts * s.time_base)
                 if frame.format.name in _LUMA_FORMATS:
-                    p = frame.planes[0]
-                    y = np.frombuffer(p, np.uint8)[: p.height * p.line_size].reshape(p.height, p.line_size)
-                    y = y[:, : p.width]
+                    y = plane_views(frame)[0]
                     full = frame.format.name.startswith("yuvj") or frame.format.name == "gray"
                     full = full or frame.color_range == 2  # AVCOL_RANGE_JPEG
                 else:

@@ -37,7 +37,7 @@ import numpy as np
 from fwstab.errors import InputError
 from fwstab.io.atomic import atomic_file
 from fwstab.io.encoder import EncoderSettings
-from fwstab.io.video import display_rotation
+from fwstab.io.video import display_rotation, plane_views
 from fwstab.warp.backends import PreparedWarp
 
 _END = object()
@@ -67,15 +67,6 @@ class TranscodeStats:
 
 
 # --------------------------------------------------------------------------------------- plane views
-def plane_views(frame: av.VideoFrame) -> tuple[np.ndarray, ...]:
-    """Writable numpy views ``(height, width)`` of a planar 8-bit frame's planes (no copy)."""
-    out = []
-    for p in frame.planes:
-        buf = np.frombuffer(p, np.uint8)
-        out.append(buf[: p.height * p.line_size].reshape(p.height, p.line_size)[:, : p.width])
-    return tuple(out)
-
-
 def new_frame(width: int, height: int, pix_fmt: str, like: av.VideoFrame | None = None) -> av.VideoFrame:
     f = av.VideoFrame(width, height, pix_fmt)
     if like is not None:
@@ -269,7 +260,12 @@ def transcode(
     OpenMP threads spin-waiting beside a busy decoder and encoder cost more CPU than they save)."""
     src, dst = Path(src), Path(dst)
     encoder = EncoderSettings() if encoder is None else encoder
-    with _opencv_threads(opencv_threads), _torch_threads(torch_threads):
+    import torch
+
+    with (
+        _threads(cv2.getNumThreads, cv2.setNumThreads, opencv_threads),
+        _threads(torch.get_num_threads, torch.set_num_threads, torch_threads),
+    ):
         start, stop_at = frames
         out_w, out_h = out_size
         if out_w % 2 or out_h % 2:
@@ -361,29 +357,16 @@ def transcode(
 
 
 @contextlib.contextmanager
-def _opencv_threads(n: int | None) -> Iterator[None]:
-    """OpenCV's thread count set to ``n`` (None: left) for the block, restored after."""
-    prev = cv2.getNumThreads()
+def _threads(get: Callable[[], int], set_: Callable[[int], None], n: int | None) -> Iterator[None]:
+    """A library's thread count (``get`` / ``set_``: OpenCV's, torch's) set to ``n`` for the block (None: left),
+    restored after."""
+    prev = get()
     if n is not None:
-        cv2.setNumThreads(int(n))
+        set_(int(n))
     try:
         yield
     finally:
-        cv2.setNumThreads(prev)
-
-
-@contextlib.contextmanager
-def _torch_threads(n: int | None) -> Iterator[None]:
-    """torch's intra-op thread count set to ``n`` (None: left) for the block, restored after."""
-    import torch
-
-    prev = torch.get_num_threads()
-    if n is not None:
-        torch.set_num_threads(int(n))
-    try:
-        yield
-    finally:
-        torch.set_num_threads(prev)
+        set_(prev)
 
 
 def _feeder(items: Iterable[Any]):
