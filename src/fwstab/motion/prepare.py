@@ -130,12 +130,10 @@ def is_prepared(clip_out: Path, clip: Clip, for_training: bool = True) -> bool:
     if not p.exists():
         return False
     try:
-        if yaml.safe_load(p.read_text()) != source_fingerprint(clip):
-            return False
-        info = yaml.safe_load((clip_out / "info.yaml").read_text()) or {} if for_training else {}
+        same = yaml.safe_load(p.read_text()) == source_fingerprint(clip)
+        return same and not (for_training and PreparedClip(clip_out).inference_only)
     except (yaml.YAMLError, OSError):
         return False
-    return not info.get("inference_only", False)
 
 
 def _resize_flow(flow: np.ndarray, size: tuple[int, int]) -> np.ndarray:
