@@ -69,18 +69,13 @@ def test_the_zoom_that_fills_the_frame_follows_the_projection():
     assert z[1.0] < z[0.5] < z[0.2] < z[0.0]
 
 
-def test_bad_amounts_are_refused(tmp_path):
+def test_bad_amounts_are_refused():
     with pytest.raises(ValueError, match=r"\[0, 1\]"):
         output_lens(FISH, 1.5)
     with pytest.raises(ValueError):
         OutputLens(FISH, 1.0)  # 1 is the rectilinear output: no object
     assert output_lens(FISH, 1.0) is None
-    from dataclasses import replace
+    from fwstab.stabilize.options import WarpOptions
 
-    from fwstab.methods.none import NoneMethod
-    from fwstab.stabilize.api import stabilize_source
-    from fwstab.stabilize.options import StabilizeOptions, WarpOptions
-
-    opts = replace(StabilizeOptions(), warp=WarpOptions(lens_correction=-0.1))
     with pytest.raises(InputError, match="lens_correction must be in"):
-        stabilize_source(tmp_path / "missing", NoneMethod(), tmp_path / "o.mp4", opts)
+        WarpOptions(lens_correction=-0.1)  # refused with the options, before any input is read

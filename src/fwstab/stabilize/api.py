@@ -45,7 +45,7 @@ from fwstab.stabilize.pipeline import MAP_RING, TranscodeStats, transcode
 from fwstab.utils.progress import progress_bar
 from fwstab.utils.ranges import frame_ranges
 from fwstab.warp.backends import prepare_stream, resolve_backend, resolve_kernel
-from fwstab.warp.core import OutputLens, output_K, output_lens
+from fwstab.warp.core import output_K, output_lens
 from fwstab.warp.grid import GridOptions, iter_grids
 from fwstab.warp.zoom import AdaptiveZoom
 
@@ -121,8 +121,6 @@ def stabilize_source(
     out = Path(out)
     check_video_suffix(out)
     resolve_kernel(opts.warp.kernel)  # a typo is refused before anything slow (sync, path)
-    if not 0.0 <= float(opts.warp.lens_correction) <= 1.0:
-        raise InputError(None, f"warp.lens_correction must be in [0, 1], got {opts.warp.lens_correction}")
     sbs, png = derived_outputs(out, opts.side_by_side, opts.path_plot)
     check_lock(require_method(method), opts.horizon_lock, opts.pitch_lock)  # before anything slow
     if isinstance(method, ExternalMethod):
@@ -250,7 +248,7 @@ def _warp(
     w = opts.warp
     out_w, out_h = out_size
     zoom_policy = AdaptiveZoom() if w.zoom is None else w.zoom
-    lens = _lens(src.camera, w.lens_correction)
+    lens = output_lens(src.camera, float(w.lens_correction))  # the range was checked by WarpOptions
     zoom = np.asarray(
         zoom_policy(src.camera, plan.q_virtual, plan.q_rows, out_w, out_h, float(src.fps), lens=lens),
         dtype=np.float64,
@@ -303,14 +301,6 @@ def _warp(
     for n in stats.notes:
         _note(notes, n)
     return zoom, stats
-
-
-def _lens(camera, correction) -> OutputLens | None:
-    """The output projection for ``warp.lens_correction`` (one error line outside [0, 1])."""
-    try:
-        return output_lens(camera, float(correction))
-    except (TypeError, ValueError) as err:
-        raise InputError(None, f"warp.lens_correction: {err}") from None
 
 
 def _save_path(out: Path, plan: WarpPlan, rows: np.ndarray, frames: tuple[int, int]) -> None:

@@ -27,6 +27,7 @@ from fwstab.motion.orientation import choose_orientation
 from fwstab.motion.prepare import clip_flow_rotations, frame_pair_times, working_camera
 from fwstab.motion.readout import clip_band_rotations, estimate_readout, readout_summary
 from fwstab.motion.sync import estimate_offset, gyro_rates_at
+from fwstab.stabilize.options import check_sync_pairs
 
 
 def cached_offset(src: Source) -> tuple[float, float] | None:
@@ -53,11 +54,8 @@ def sync_frames(src: Source, window_s: float | None) -> int:
 def pair_stride(frames: int, max_pairs: int | None) -> int:
     """Every how many frame pairs the sync measures so that ``frames - 1`` pairs give at most ~``max_pairs``
     (1 when they already do, or ``max_pairs`` is None)."""
-    if max_pairs is None:
-        return 1
-    if int(max_pairs) < 10:
-        raise InputError(None, f"sync_pairs must be at least 10 or null, got {max_pairs}")
-    return max(1, math.ceil((frames - 1) / int(max_pairs)))
+    check_sync_pairs(max_pairs)
+    return 1 if max_pairs is None else max(1, math.ceil((frames - 1) / max_pairs))
 
 
 #: EIS check: the video's rotation from optical flow below this fraction of the gyro's means the frames were

@@ -38,6 +38,10 @@ class WarpOptions:
     lens_correction: float = 1.0
     zoom: ZoomPolicy | None = None
 
+    def __post_init__(self) -> None:
+        if not 0.0 <= float(self.lens_correction) <= 1.0:
+            raise InputError(None, f"warp.lens_correction must be in [0, 1], got {self.lens_correction}")
+
 
 @dataclass(frozen=True)
 class StabilizeOptions:
@@ -75,12 +79,17 @@ class StabilizeOptions:
     def __post_init__(self) -> None:
         if self.sync not in SYNC_MODES:
             raise InputError(None, f"sync must be auto or meta, got {self.sync!r}")
-        if self.sync_pairs is not None and not (isinstance(self.sync_pairs, int) and self.sync_pairs >= 10):
-            raise InputError(None, f"sync_pairs must be at least 10 or null, got {self.sync_pairs}")
+        check_sync_pairs(self.sync_pairs)
         for name in ("horizon_lock", "pitch_lock"):
             v = getattr(self, name)
             if not isinstance(v, int | float) or not 0.0 <= float(v) <= 1.0:
                 raise InputError(None, f"{name} must be in [0, 1], got {v!r}")
+
+
+def check_sync_pairs(max_pairs: Any) -> None:
+    """One error line unless ``max_pairs`` (``sync_pairs``) is None or an integer of at least 10."""
+    if max_pairs is not None and not (isinstance(max_pairs, int) and max_pairs >= 10):
+        raise InputError(None, f"sync_pairs must be at least 10 or null, got {max_pairs}")
 
 
 #: the options that describe the input (given to :func:`~fwstab.data.source.load_source`)
