@@ -302,30 +302,22 @@ def adaptive_zoom(
     """``(N,)`` zoom per frame keeping the crop inside the source, smoothed over ``smoothing_s`` seconds at
     ``fps`` and never below the per-frame requirement (module docstring); with ``return_required`` also the
     per-frame requirement. Frames infeasible at ``max_zoom`` are warned about once."""
-    if smoothing_s > 0 and (fps is None or not fps > 0):
-        raise ValueError("adaptive_zoom: fps is required when smoothing_s > 0")
-    W = smoothing_window(fps, smoothing_s)
-    req, bad = required_zoom(
-        camera,
-        q_virtual,
-        q_rows,
-        width=width,
-        height=height,
+    policy = AdaptiveZoom(
         min_zoom=min_zoom,
         max_zoom=max_zoom,
+        smoothing_s=smoothing_s,
         samples_per_side=samples_per_side,
         margin_px=margin_px,
         tol=tol,
         iterations=iterations,
-        decisive_window=None if return_required else W,
     )
+    z, req, bad = policy.solve(camera, q_virtual, q_rows, width, height, fps, exact_required=return_required)
     if bad.any():
         warnings.warn(
             f"adaptive zoom: {int(bad.sum())} of {len(bad)} frames need more than max_zoom={max_zoom} "
             "(their crop shows borders); raise max_zoom or smooth less",
             stacklevel=2,
         )
-    z = smooth_zoom(req, fps or 1.0, smoothing_s if smoothing_s > 0 else 0.0)
     return (z, req) if return_required else z
 
 
@@ -411,8 +403,25 @@ class AdaptiveZoom(ZoomPolicy):
         *,
         lens: OutputLens | None = None,
     ) -> np.ndarray:
+        return self.solve(camera, q_virtual, q_rows, width, height, fps, lens=lens)[0]
+
+    def solve(
+        self,
+        camera: CameraModel,
+        q_virtual: Any,
+        q_rows: Any,
+        width: int | None = None,
+        height: int | None = None,
+        fps: float | None = None,
+        *,
+        lens: OutputLens | None = None,
+        exact_required: bool = False,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(zoom, requirement, infeasible)`` per frame (the ``last_*`` attributes set too);
+        ``exact_required``: every frame's requirement bisected to the end (else only where a ``±W`` running
+        max can see it, :func:`required_zoom`'s ``decisive_window``: the zoom is the same)."""
         if self.smoothing_s > 0 and (fps is None or not fps > 0):
-            raise ValueError("AdaptiveZoom: fps is required when smoothing_s > 0")
+            raise ValueError("adaptive zoom: fps is required when smoothing_s > 0")
         req, bad = required_zoom(
             camera,
             q_virtual,
@@ -425,12 +434,12 @@ class AdaptiveZoom(ZoomPolicy):
             margin_px=self.margin_px,
             tol=self.tol,
             iterations=self.iterations,
-            decisive_window=smoothing_window(fps, self.smoothing_s),
+            decisive_window=None if exact_required else smoothing_window(fps, self.smoothing_s),
             lens=lens,
         )
         self.last_required, self.last_infeasible = req, int(bad.sum())
         self.last_infeasible_frames = tuple(int(i) for i in np.flatnonzero(bad))
-        return smooth_zoom(req, fps or 1.0, self.smoothing_s)
+        return smooth_zoom(req, fps or 1.0, self.smoothing_s), req, bad
 
     def __repr__(self) -> str:
         return (
