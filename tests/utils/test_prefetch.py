@@ -20,8 +20,11 @@ def test_items_arrive_in_order_and_the_producer_runs_ahead():
 
     it = prefetched(gen(), size=4)
     assert next(it) == 0
-    time.sleep(0.2)
-    assert 4 <= len(produced) <= 6  # ran ahead, bounded by the queue
+    deadline = time.monotonic() + 10.0
+    while len(produced) < 5 and time.monotonic() < deadline:  # runs ahead without being asked...
+        time.sleep(0.01)
+    time.sleep(0.1)
+    assert 5 <= len(produced) <= 6  # ...bounded by the queue (4 waiting + 1 blocked in put)
     assert list(it) == list(range(1, 20))
 
 
