@@ -3,7 +3,10 @@ ground_truth_metrics on the plan) and the shared adaptive zoom's need (AdaptiveZ
 method on clips, using the ground-truth IMU time offset (gt/info.yaml) instead of the sync.
 
 python reports/optimal-16/quick_eval.py [--post] <clip dir>... -- method=optimal [method.x=...] [horizon_lock=..]
-(--post: the horizon lock as the post-step even for a method that levels itself)
+  [warp.zoom.max_zoom=1.1 warp.zoom.limit_iterations=5]
+(--post: the horizon lock as the post-step even for a method that levels itself). The zoom is the run's
+warp.zoom (default: adaptive, max 3.0) with the zoom limit's re-plans (fwstab.stabilize.zoom_limit) as in
+stabilize; "over" = frames still over max_zoom.
 """
 
 from __future__ import annotations
@@ -17,10 +20,13 @@ import yaml
 
 from fwstab.data.source import load_source
 from fwstab.methods.contract import PlanContext
+from dataclasses import replace
+
 from fwstab.methods.horizon import lock_horizon, plan_levelled
 from fwstab.metrics.evaluate import ground_truth_metrics
 from fwstab.metrics.ground_truth import effective_virtual, horizon_roll_deg
 from fwstab.stabilize.app import method_and_options
+from fwstab.stabilize.zoom_limit import fit_zoom_limit
 from fwstab.warp.zoom import AdaptiveZoom
 
 
@@ -50,18 +56,23 @@ def main(argv: list[str]) -> None:
             plan = lock_horizon(method.plan(ctx), ctx, float(opts.horizon_lock), float(opts.pitch_lock))
         else:
             plan = plan_levelled(method, ctx, float(opts.horizon_lock), float(opts.pitch_lock))
+        zp = opts.warp.zoom or AdaptiveZoom()
+        lock = (float(opts.horizon_lock), float(opts.pitch_lock))
+        replan = (lambda c: plan_levelled(method, replace(ctx, smoothing_limit=c), *lock)) if method.limits_smoothing else None
+        size = (src.camera.width, src.camera.height)
+        fit = fit_zoom_limit(plan, replan, zp, src.camera, size, float(src.fps))
+        plan, z = fit.plan, fit.zoom
         sec = time.perf_counter() - t0
         gt = ground_truth_metrics(src.clip, {"t": plan.t, "q_virtual": plan.q_virtual, "q_real": plan.plot_real})
-        zp = AdaptiveZoom()
-        z = zp(src.camera, plan.q_virtual, plan.q_rows, None, None, float(src.fps))
         req = zp.last_required
+        over = int(zp.last_infeasible)
         hz = f" horizon {horizon_rms_deg(src.clip, plan):.2f} deg"
         ms = sec / src.n_frames * 1e3
         row = (gt["attenuation_db"], gt["deviation_deg"], float(np.mean(1 / z)), float(req.max()), ms)
         rows_all.append(row)
         print(
             f"{c.split('/')[-1]:28s} atten {row[0]:6.2f} dB dev {row[1]:5.2f} crop {row[2]:.3f} req_max {row[3]:.3f} "
-            f"{row[4]:.1f} ms/frame{hz}",
+            f"{row[4]:.1f} ms/frame{hz} over {over} replans {fit.replans} lowered {fit.lowered}",
             flush=True,
         )
     m = np.mean(rows_all, axis=0)

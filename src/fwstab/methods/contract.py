@@ -45,7 +45,9 @@ class PlanContext:
     work done, or None). ``horizon_lock`` / ``pitch_lock`` (0..1) are set only for a method that levels its
     own path (:attr:`Method.levels_itself`); every other IMU method is levelled after ``plan``
     (:mod:`fwstab.methods.horizon`). ``lens_correction``: the warp's (``warp.lens_correction``), for a method
-    that plans against the output's projection (``optimal``'s crop budget)."""
+    that plans against the output's projection (``optimal``'s crop budget). ``smoothing_limit``: per frame
+    of ``frames``, a factor in ``(0, 1]`` by which a method that :attr:`~Method.limits_smoothing` lowers its
+    smoothing there (the zoom limit's feedback, :mod:`fwstab.stabilize.zoom_limit`); None = not lowered."""
 
     source: Source
     frames: tuple[int, int]
@@ -54,6 +56,7 @@ class PlanContext:
     horizon_lock: float = 0.0
     pitch_lock: float = 0.0
     lens_correction: float = 1.0
+    smoothing_limit: np.ndarray | None = None
 
     @property
     def whole_clip(self) -> bool:
@@ -102,6 +105,8 @@ class Method(ABC):
     uses_imu: bool = True
     #: whether ``plan`` applies ``ctx.horizon_lock`` / ``ctx.pitch_lock`` itself (else a post-step does)
     levels_itself: bool = False
+    #: whether ``plan`` follows ``ctx.smoothing_limit`` (smooths less where the zoom limit is exceeded)
+    limits_smoothing: bool = False
 
     @property
     def name(self) -> str:

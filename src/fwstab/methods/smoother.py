@@ -34,9 +34,17 @@ class SmootherMethod(Method):
     def name(self) -> str:
         return self.smoother.name
 
+    @property
+    def limits_smoothing(self) -> bool:  # type: ignore[override]
+        return bool(self.smoother.limits_smoothing)
+
     def plan(self, ctx: PlanContext) -> WarpPlan:
         real = ctx.real_path()
-        q_v = np.asarray(self.smoother.smooth(real.t, real.q_mid), dtype=np.float64)
+        if ctx.smoothing_limit is not None and self.limits_smoothing:
+            q_v = self.smoother.smooth_limited(real.t, real.q_mid, ctx.smoothing_limit)
+        else:
+            q_v = self.smoother.smooth(real.t, real.q_mid)
+        q_v = np.asarray(q_v, dtype=np.float64)
         return WarpPlan(real.t, q_v, real.q_rows, real.q_mid, q_v, ctx.intended(real.t, real.q_mid))
 
     def __repr__(self) -> str:

@@ -276,6 +276,14 @@ def ema(x: np.ndarray, alpha: np.ndarray | float, reverse: bool = False) -> np.n
     return np.stack([ema(x[:, j], a, reverse) for j in range(x.shape[1])], axis=1)
 
 
+def check_limit(limit: np.ndarray, n: int) -> np.ndarray:
+    """``limit`` as ``(n,)`` float64 in ``(0, 1]`` (:meth:`Smoother.smooth_limited`), else ValueError."""
+    c = np.asarray(limit, dtype=np.float64).reshape(-1)
+    if c.shape != (n,) or not np.all((c > 0) & (c <= 1)):
+        raise ValueError(f"smoothing limit: need {n} values in (0, 1], got shape {c.shape}")
+    return c
+
+
 def forward_backward(t: np.ndarray, q: np.ndarray, tau: float | np.ndarray) -> np.ndarray:
     """Forward then backward :func:`slerp_pass` with time constant ``tau`` (s, scalar or per frame)."""
     fwd = slerp_pass(q, alpha_from_tau(step_dt(t), tau))
@@ -298,9 +306,19 @@ class Smoother(ABC):
     def name(self) -> str:
         return type(self).__name__
 
+    #: whether :meth:`smooth_limited` lowers the smoothing per frame (the zoom limit's feedback,
+    #: :mod:`fwstab.stabilize.zoom_limit`)
+    limits_smoothing: bool = False
+
     @abstractmethod
     def smooth(self, t: np.ndarray, q_real: np.ndarray) -> np.ndarray:
         """Virtual orientations ``(N, 4)`` for the real path ``(t, q_real)``."""
+
+    def smooth_limited(self, t: np.ndarray, q_real: np.ndarray, limit: np.ndarray) -> np.ndarray:
+        """:meth:`smooth` with the smoothing lowered per frame: ``limit (N,)`` in ``(0, 1]`` (1 = as
+        :meth:`smooth`, smaller = the virtual camera follows the real one closer there; Gyroflow's
+        ``smoothing_fov_limit_per_frame``). Only for a smoother with :attr:`limits_smoothing`."""
+        raise NotImplementedError(f"{self.name} cannot lower its smoothing per frame")
 
     def __call__(self, t: np.ndarray, q_real: np.ndarray) -> np.ndarray:
         return self.smooth(t, q_real)

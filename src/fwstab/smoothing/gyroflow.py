@@ -36,6 +36,9 @@ Differences from Gyroflow, all deliberate:
   (x = pitch, y = yaw, z = roll) where Gyroflow uses Euler angles of it (equal to first order), and each
   step is ``s <- s ⊗ exp(α ⊙ log(s^-1 ⊗ q))``.
 - Keyframed parameters, "only within trim range" and video-speed scaling are not implemented.
+- The zoom limit's per-frame factor (Gyroflow's ``smoothing_fov_limit_per_frame``, :meth:`smooth_limited`)
+  scales the max velocity as Gyroflow does; the lens field-of-view factor that also scales it there is not
+  used (the max velocity is the same for every lens).
 
 Defaults are Gyroflow's: smoothness 0.5, max smoothness 1.0 s, max smoothness at high velocity 0.1 s, second
 pass on, per-axis off, per-axis smoothness 0.5.
@@ -50,6 +53,7 @@ from fwstab.smoothing.base import (
     alpha_from_tau,
     as_path,
     axis_pass,
+    check_limit,
     ema,
     qconj,
     qlog,
@@ -148,11 +152,24 @@ class GyroflowDefault(Smoother):
         d = ema(d, alpha_from_tau(step_dt(t, reverse=True), self.alpha_0_1s), reverse=True)
         return (_normalise(d) + 1.0) / 2.0
 
+    limits_smoothing = True
+
     def smooth(self, t: np.ndarray, q_real: np.ndarray) -> np.ndarray:
+        return self._smooth(t, q_real, None)
+
+    def smooth_limited(self, t: np.ndarray, q_real: np.ndarray, limit: np.ndarray) -> np.ndarray:
+        """As Gyroflow's zoom limit: the max velocity of frame ``k`` is scaled by ``limit_k``, so the same
+        speed counts as faster there (both passes)."""
+        t, q = as_path(t, q_real)
+        return self._smooth(t, q, check_limit(limit, len(q)))
+
+    def _smooth(self, t: np.ndarray, q_real: np.ndarray, limit: np.ndarray | None) -> np.ndarray:
         t, q = as_path(t, q_real)
         if len(q) < 2:
             return q
         ratio = self.speed_ratio(t, q)
+        if limit is not None:
+            ratio = ratio / limit[:, None]
         first = self._pass_pair(t, q, ratio)
         if not self.second_pass:
             return first

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fwstab.smoothing.base import Smoother, alpha_from_tau, as_path, slerp_pass, step_dt
+from fwstab.smoothing.base import Smoother, alpha_from_tau, as_path, check_limit, forward_backward, slerp_pass, step_dt
 
 
 class Plain3D(Smoother):
@@ -28,12 +28,21 @@ class Plain3D(Smoother):
         t, q = as_path(t, q_real)
         return slerp_pass(q, alpha_from_tau(step_dt(t), self.time_constant))
 
+    limits_smoothing = True
+
     def smooth(self, t: np.ndarray, q_real: np.ndarray) -> np.ndarray:
         t, q = as_path(t, q_real)
         if self.time_constant <= 0 or len(q) < 2:
             return q
-        fwd = slerp_pass(q, alpha_from_tau(step_dt(t), self.time_constant))
-        return slerp_pass(fwd, alpha_from_tau(step_dt(t, reverse=True), self.time_constant), reverse=True)
+        return forward_backward(t, q, self.time_constant)
+
+    def smooth_limited(self, t: np.ndarray, q_real: np.ndarray, limit: np.ndarray) -> np.ndarray:
+        """The time constant of the step into frame ``k`` is ``τ limit_k``."""
+        t, q = as_path(t, q_real)
+        c = check_limit(limit, len(q))
+        if self.time_constant <= 0 or len(q) < 2:
+            return q
+        return forward_backward(t, q, self.time_constant * c)
 
     def __repr__(self) -> str:
         return f"Plain3D(time_constant={self.time_constant})"

@@ -9,7 +9,9 @@
 3. **Path**: ``method.plan(ctx)`` (:class:`~fwstab.methods.contract.Method`) gives the virtual camera and the
    real per-row cameras; an :class:`~fwstab.methods.contract.ExternalMethod` (vid.stab) instead writes the
    output itself.
-4. **Warp**: the shared zoom policy and warp (coarse maps, rolling shutter, lens) streamed through
+4. **Zoom**: the shared zoom policy; with a zoom limit, a smoother whose path needs more smooths less there
+   and is re-run (:mod:`fwstab.stabilize.zoom_limit`, Gyroflow's max-zoom iterations).
+5. **Warp**: the shared warp (coarse maps, rolling shutter, lens) streamed through
    decode -> warp -> encode (:mod:`fwstab.stabilize.pipeline`).
 
 **Outputs**: ``out`` (H.264, the input's frame rate and timestamps, audio remuxed), with ``side_by_side``
@@ -26,7 +28,7 @@ from __future__ import annotations
 
 import os
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -42,12 +44,13 @@ from fwstab.methods.contract import ExternalJob, ExternalMethod, Method, PlanCon
 from fwstab.methods.horizon import check_lock, plan_levelled
 from fwstab.stabilize.options import INPUT_KEYS, StabilizeOptions
 from fwstab.stabilize.pipeline import MAP_RING, TranscodeStats, transcode
+from fwstab.stabilize.zoom_limit import ZoomFit, fit_zoom_limit
 from fwstab.utils.progress import progress_bar
 from fwstab.utils.ranges import frame_ranges
 from fwstab.warp.backends import prepare_stream, resolve_backend, resolve_kernel
 from fwstab.warp.core import output_K, output_lens
 from fwstab.warp.grid import GridOptions, iter_grids
-from fwstab.warp.zoom import AdaptiveZoom
+from fwstab.warp.zoom import AdaptiveZoom, ZoomPolicy
 
 
 @dataclass
@@ -151,7 +154,12 @@ def stabilize_source(
     with progress_bar("estimating the camera path", None) as adv:
         ctx = PlanContext(src, frames, rows, adv, lens_correction=float(opts.warp.lens_correction))
         plan = plan_levelled(method, ctx, float(opts.horizon_lock), float(opts.pitch_lock))
-    zoom, stats = _warp(src, plan, frames, out, sbs, (out_w, out_h), opts, method.name, notes)
+        fit = _zoom_fit(src, method, ctx, plan, (out_w, out_h), opts)
+    note = fit.note(method.name, float(getattr(opts.warp.zoom, "max_zoom", 0.0) or 0.0))
+    if note:
+        _note(notes, note)
+    plan = fit.plan
+    zoom, stats = _warp(src, plan, fit.zoom, frames, out, sbs, (out_w, out_h), opts, method.name, notes)
     if png is not None:
         from fwstab.smoothing.plots import path_plot
 
@@ -233,9 +241,27 @@ def _auto_sync(
     return src
 
 
+def _zoom_policy(opts: StabilizeOptions) -> ZoomPolicy:
+    return AdaptiveZoom() if opts.warp.zoom is None else opts.warp.zoom
+
+
+def _zoom_fit(
+    src: Source, method: Method, ctx: PlanContext, plan: WarpPlan, size: tuple[int, int], opts: StabilizeOptions
+) -> ZoomFit:
+    """The zoom of ``plan``, after the zoom limit's re-plans where the method can smooth less
+    (:mod:`fwstab.stabilize.zoom_limit`)."""
+    lock = (float(opts.horizon_lock), float(opts.pitch_lock))
+    replan = None
+    if method.limits_smoothing:
+        replan = lambda c: plan_levelled(method, replace(ctx, smoothing_limit=c), *lock)  # noqa: E731
+    lens = output_lens(src.camera, float(opts.warp.lens_correction))  # the range was checked by WarpOptions
+    return fit_zoom_limit(plan, replan, _zoom_policy(opts), src.camera, size, float(src.fps), lens)
+
+
 def _warp(
     src: Source,
     plan: WarpPlan,
+    zoom: np.ndarray,
     frames: tuple[int, int],
     out: Path,
     sbs: Path | None,
@@ -244,15 +270,12 @@ def _warp(
     label: str,
     notes: list[str],
 ) -> tuple[np.ndarray, TranscodeStats]:
-    """Zoom, coarse maps and the streaming transcode of ``frames``."""
+    """Coarse maps and the streaming transcode of ``frames`` at ``zoom`` (per frame, from :func:`_zoom_fit`,
+    whose policy's ``last_*`` attributes describe it)."""
     w = opts.warp
     out_w, out_h = out_size
-    zoom_policy = AdaptiveZoom() if w.zoom is None else w.zoom
-    lens = output_lens(src.camera, float(w.lens_correction))  # the range was checked by WarpOptions
-    zoom = np.asarray(
-        zoom_policy(src.camera, plan.q_virtual, plan.q_rows, out_w, out_h, float(src.fps), lens=lens),
-        dtype=np.float64,
-    )
+    zoom_policy = _zoom_policy(opts)
+    lens = output_lens(src.camera, float(w.lens_correction))
     bad = int(zoom_policy.last_infeasible)
     if bad:
         idx = np.asarray(getattr(zoom_policy, "last_infeasible_frames", ()), dtype=np.int64) + frames[0]

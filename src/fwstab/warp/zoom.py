@@ -365,7 +365,8 @@ class AdaptiveZoom(ZoomPolicy):
     After a call, ``last_required`` is the per-frame requirement (with smoothing, exact where a ``±W`` running
     max can see it, else an upper bound that no window's max reaches: :func:`required_zoom`'s
     ``decisive_window``), ``last_infeasible`` the number of frames that needed more than ``max_zoom`` and
-    ``last_infeasible_frames`` their indices."""
+    ``last_infeasible_frames`` their indices. ``limit_iterations``: how often a smoother that can is re-run
+    with less smoothing where frames need more than ``max_zoom`` (:mod:`fwstab.stabilize.zoom_limit`)."""
 
     def __init__(
         self,
@@ -377,6 +378,7 @@ class AdaptiveZoom(ZoomPolicy):
         margin_px: float = 0.0,
         tol: float = 1e-4,
         iterations: int = 3,
+        limit_iterations: int = 5,
     ) -> None:
         if not 0 < min_zoom <= max_zoom:
             raise InputError(
@@ -388,6 +390,9 @@ class AdaptiveZoom(ZoomPolicy):
         self.margin_px = float(margin_px)
         self.tol = float(tol)
         self.iterations = int(iterations)
+        if not 0 <= int(limit_iterations) <= 30:
+            raise InputError(None, f"warp.zoom.limit_iterations must be in 0..30, got {limit_iterations}")
+        self.limit_iterations = int(limit_iterations)  # fwstab.stabilize.zoom_limit's re-plans
         self.last_required: np.ndarray | None = None
         self.last_infeasible = 0
         self.last_infeasible_frames: tuple[int, ...] = ()
@@ -445,5 +450,5 @@ class AdaptiveZoom(ZoomPolicy):
         return (
             f"AdaptiveZoom(min_zoom={self.min_zoom}, max_zoom={self.max_zoom}, "
             f"smoothing_s={self.smoothing_s}, samples_per_side={self.samples_per_side}, "
-            f"margin_px={self.margin_px})"
+            f"margin_px={self.margin_px}, limit_iterations={self.limit_iterations})"
         )

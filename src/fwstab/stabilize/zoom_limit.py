@@ -1,0 +1,142 @@
+"""The zoom limit's feedback: a smoother smooths less where its path would need more zoom than ``max_zoom``.
+
+Gyroflow's "max zoom" (its ``max_zoom_iterations``, described in its ``lower_smoothing_over_zoom_limit``) as
+an algorithm, re-implemented (no code copied): with a zoom limit set, the adaptive zoom never exceeds it, and
+the frames whose crop would still leave the source get their smoothing lowered and the path is smoothed again:
+
+1. ``c = 1`` per frame; plan the path; run the adaptive zoom (:class:`fwstab.warp.zoom.AdaptiveZoom`,
+   ``max_zoom``); the frames infeasible at ``max_zoom`` are the ones over the limit.
+2. For each of them, its need ``z_k > max_zoom`` (bisected up to :data:`NEED_CAP` times ``max_zoom``), and
+   ``c_k <- c_k min(max_zoom / z_k, θ_i)`` with ``θ = 0.95, 0.9, 0.85, 0.8, 0.8, ...`` at iteration ``i``
+   (Gyroflow's thresholds: every iteration lowers by at least 5-20 %).
+3. Spread ``c`` in time (:func:`spread_limit`: a running minimum over ``±`` :data:`SPREAD_S`, then a
+   forward + backward moving average with that time constant), so the smoothing changes gradually: lowered
+   at single frames, it would pull the virtual camera to the real one there and back, a kink in the output
+   (measured: a path jerkier than the input). Gyroflow lowers the factor per frame.
+4. Re-plan with ``ctx.smoothing_limit = c`` (:meth:`fwstab.smoothing.base.Smoother.smooth_limited`: for
+   ``gyroflow_default`` the max velocity of the frame is scaled by ``c_k``, for ``plain3d`` the time
+   constant), re-zoom; repeat from 2 until no frame is over the limit or after ``limit_iterations`` re-plans.
+
+Frames still over the limit afterwards are reported by the stabilize note as before (their crop shows
+borders). A method that cannot lower its smoothing (:attr:`~fwstab.methods.contract.Method.limits_smoothing`
+false: ``optimal`` has its own budget, the learned model and the flow-only method do not) keeps its path.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from fwstab.geometry.camera import CameraModel
+from fwstab.methods.contract import WarpPlan
+from fwstab.warp.core import OutputLens
+from fwstab.smoothing.base import alpha_from_tau, ema, step_dt
+from fwstab.warp.zoom import AdaptiveZoom, ZoomPolicy, required_zoom, running_extreme
+
+#: the lowest factor each iteration applies at least (Gyroflow's ``[0.95, 0.9, 0.85, 0.8]``, the last repeated)
+THRESHOLDS = (0.95, 0.9, 0.85, 0.8)
+#: s, the half-width of the running minimum and the time constant of the moving average of :func:`spread_limit`
+SPREAD_S = 0.1
+#: a frame's need above ``max_zoom`` is bisected up to this multiple of it (above: taken as this)
+NEED_CAP = 3.0
+
+
+def lower_limit(limit: np.ndarray, frames: np.ndarray, need: np.ndarray, max_zoom: float, iteration: int) -> np.ndarray:
+    """Step 2 (module docstring): a copy of ``limit (N,)`` with ``limit[frames] *= min(max_zoom / need,
+    θ_iteration)``."""
+    c = np.array(limit, dtype=np.float64)
+    theta = THRESHOLDS[min(int(iteration), len(THRESHOLDS) - 1)]
+    ratio = float(max_zoom) / np.maximum(np.asarray(need, dtype=np.float64), float(max_zoom))
+    c[frames] *= np.minimum(ratio, theta)
+    return c
+
+
+def spread_limit(t: np.ndarray, limit: np.ndarray, spread_s: float = SPREAD_S) -> np.ndarray:
+    """Step 3: the running minimum of ``limit`` over ``±spread_s`` (frames by the median step of ``t``), then a
+    forward + backward moving average with time constant ``spread_s``; in ``(0, 1]``, 1 where nothing near
+    was lowered."""
+    t = np.asarray(t, dtype=np.float64)
+    c = np.asarray(limit, dtype=np.float64)
+    if len(t) < 2 or spread_s <= 0:
+        return c.copy()
+    W = int(round(spread_s / float(np.median(np.diff(t)))))
+    c = running_extreme(c, W, op=np.min)
+    c = ema(c, alpha_from_tau(step_dt(t), spread_s))
+    return np.clip(ema(c, alpha_from_tau(step_dt(t, reverse=True), spread_s), reverse=True), 1e-6, 1.0)
+
+
+@dataclass(frozen=True)
+class ZoomFit:
+    """The plan the zoom limit left, its zoom per frame, the number of re-plans and the frames lowered."""
+
+    plan: WarpPlan
+    zoom: np.ndarray
+    replans: int = 0
+    lowered: int = 0
+
+    def note(self, method: str, max_zoom: float) -> str | None:
+        if not self.replans:
+            return None
+        return (
+            f"zoom limit: {method} smoothed less on {self.lowered} frames to stay within max_zoom={max_zoom:g} "
+            f"({self.replans} re-plans)"
+        )
+
+
+def fit_zoom_limit(
+    plan: WarpPlan,
+    replan: Callable[[np.ndarray], WarpPlan] | None,
+    policy: ZoomPolicy,
+    camera: CameraModel,
+    size: tuple[int, int],
+    fps: float,
+    lens: OutputLens | None = None,
+) -> ZoomFit:
+    """The zoom of ``plan`` under ``policy``, and with an :class:`AdaptiveZoom` whose ``limit_iterations > 0``
+    and a ``replan(limit) -> WarpPlan`` (None: the method cannot lower its smoothing), the feedback of the
+    module docstring. ``size``: the output ``(width, height)``. ``policy``'s ``last_*`` attributes describe
+    the returned zoom."""
+    w, h = size
+
+    def zoom_of(p: WarpPlan) -> np.ndarray:
+        return np.asarray(policy(camera, p.q_virtual, p.q_rows, w, h, float(fps), lens=lens), dtype=np.float64)
+
+    zoom = zoom_of(plan)
+    runs = int(getattr(policy, "limit_iterations", 0))
+    if replan is None or not isinstance(policy, AdaptiveZoom) or runs <= 0 or not policy.last_infeasible:
+        return ZoomFit(plan, zoom)
+    limit = np.ones(len(plan.q_virtual))
+    replans = 0
+    for i in range(runs):
+        bad = np.asarray(policy.last_infeasible_frames, dtype=np.int64)
+        if not bad.size:
+            break
+        need = _need(policy, camera, plan, bad, w, h, lens)
+        limit = lower_limit(limit, bad, need, policy.max_zoom, i)
+        plan = replan(spread_limit(plan.t, limit))
+        zoom = zoom_of(plan)
+        replans += 1
+    return ZoomFit(plan, zoom, replans, int(np.count_nonzero(limit < 1.0)))
+
+
+def _need(
+    policy: AdaptiveZoom, camera: CameraModel, plan: WarpPlan, frames: np.ndarray, w: int, h: int, lens
+) -> np.ndarray:
+    """The zoom ``frames`` of ``plan`` need, above ``policy.max_zoom`` (at most :data:`NEED_CAP` times it)."""
+    req, _ = required_zoom(
+        camera,
+        np.asarray(plan.q_virtual)[frames],
+        np.asarray(plan.q_rows)[frames],
+        width=w,
+        height=h,
+        min_zoom=policy.max_zoom,
+        max_zoom=policy.max_zoom * NEED_CAP,
+        samples_per_side=policy.samples_per_side,
+        margin_px=policy.margin_px,
+        tol=policy.tol,
+        iterations=policy.iterations,
+        lens=lens,
+    )
+    return np.asarray(req, dtype=np.float64)

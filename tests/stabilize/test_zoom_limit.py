@@ -1,0 +1,110 @@
+"""The zoom limit's feedback (fwstab.stabilize.zoom_limit): a smoother that can smooths less where its path
+needs more than max_zoom, until the crop fits (or the re-plans run out)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fwstab.data.source import load_source
+from fwstab.errors import InputError
+from fwstab.methods import PlanContext
+from fwstab.methods.gyroflow_default import GyroflowDefaultMethod
+from fwstab.methods.plain3d import Plain3DMethod
+from fwstab.smoothing import GyroflowDefault, Plain3D
+from fwstab.smoothing.base import qangle_between, qexp
+from fwstab.stabilize.zoom_limit import THRESHOLDS, fit_zoom_limit, lower_limit, spread_limit
+from fwstab.synth.generate import ClipSpec, VideoConfig
+from fwstab.warp.zoom import AdaptiveZoom, required_zoom
+
+
+def _shaky(n: int = 240, fps: float = 60.0) -> tuple[np.ndarray, np.ndarray]:
+    """A slow pan with an 8 Hz pitch shake of 2 deg and a 2 s burst of 6 deg in the middle."""
+    t = np.arange(n) / fps
+    amp = np.radians(np.where((t > 1.0) & (t < 3.0), 6.0, 2.0))
+    r = np.stack([amp * np.sin(2 * np.pi * 8 * t), 0.2 * t, np.zeros(n)], axis=1)
+    return t, qexp(r)
+
+
+def test_lower_limit_takes_the_smaller_of_the_ratio_and_the_threshold():
+    c = lower_limit(np.ones(4), np.array([1, 3]), np.array([1.2, 2.2]), 1.1, 0)
+    assert c == pytest.approx([1.0, 1.1 / 1.2, 1.0, 0.5])  # min(ratio, 0.95): 0.917 and 0.5
+    c2 = lower_limit(c, np.array([0]), np.array([1.1001]), 1.1, 7)  # ratio ~1: the last threshold, 0.8
+    assert c2[0] == pytest.approx(THRESHOLDS[-1]) and c2[1:] == pytest.approx(c[1:])
+
+
+def test_the_spread_limit_is_a_widened_smooth_dip():
+    t = np.arange(120) / 60.0
+    c = np.ones(120)
+    c[60] = 0.5
+    s = spread_limit(t, c)
+    assert s.min() < 0.7 and s[54:67].max() < 0.8  # +-6 frames (0.1 s) held low, not one
+    assert s[:30] == pytest.approx(1.0, abs=0.01) and np.all(np.abs(np.diff(s)) < 0.12)
+    assert np.array_equal(spread_limit(t, np.ones(120)), np.ones(120))
+
+
+@pytest.mark.parametrize("smoother", [GyroflowDefault(), Plain3D(0.5)])
+def test_a_limit_of_one_is_the_plain_smoothing_and_a_lower_one_follows_the_real_camera(smoother):
+    t, q = _shaky()
+    assert np.array_equal(smoother.smooth_limited(t, q, np.ones(len(t))), smoother.smooth(t, q))
+    limit = np.ones(len(t))
+    limit[100:140] = 0.02
+    free, held = smoother.smooth(t, q), smoother.smooth_limited(t, q, limit)
+    dev_free, dev_held = qangle_between(free, q), qangle_between(held, q)
+    assert dev_held[100:140].max() < 0.6 * dev_free[100:140].max()
+    change = qangle_between(held, free)
+    assert change[:20].max() < 0.2 * change[100:140].max()  # far from the lowered frames, little changed
+    with pytest.raises(ValueError, match="values in"):
+        smoother.smooth_limited(t, q, np.zeros(len(t)))
+
+
+@pytest.fixture
+def ctx(synthetic_clip):
+    d = synthetic_clip(ClipSpec("roll", 21, VideoConfig(width=160, height=90, fps=30.0, duration_s=1.5)))
+    src = load_source(d, time_offset=0.0)
+    return PlanContext(src, (0, src.n_frames), np.linspace(0.0, 89.0, 9))
+
+
+def _fit(method, ctx, policy):
+    from dataclasses import replace
+
+    plan = method.plan(ctx)
+    replan = (lambda c: method.plan(replace(ctx, smoothing_limit=c))) if method.limits_smoothing else None
+    cam = ctx.source.camera
+    return plan, fit_zoom_limit(plan, replan, policy, cam, (cam.width, cam.height), float(ctx.source.fps))
+
+
+@pytest.mark.parametrize("method", [GyroflowDefaultMethod(), Plain3DMethod(time_constant=1.0)])
+def test_the_re_plans_bring_the_crop_inside_the_limit(ctx, method):
+    cam = ctx.source.camera
+    unlimited, _ = _fit(method, ctx, AdaptiveZoom())
+    need, _ = required_zoom(cam, unlimited.q_virtual, unlimited.q_rows)
+    limit = 1.0 + 0.5 * (float(need.max()) - 1.0)  # half the zoom the free path needs
+    off = AdaptiveZoom(max_zoom=limit, limit_iterations=0)
+    _, clamped = _fit(method, ctx, off)
+    over_clamped = off.last_infeasible
+    assert over_clamped > 0 and clamped.replans == 0  # limit_iterations=0: the path is kept, borders show
+    assert np.array_equal(clamped.plan.q_virtual, unlimited.q_virtual)
+    on = AdaptiveZoom(max_zoom=limit, limit_iterations=30)
+    _, fit = _fit(method, ctx, on)
+    assert fit.replans >= 1 and fit.lowered >= over_clamped
+    assert on.last_infeasible < 0.25 * over_clamped
+    need2, _ = required_zoom(cam, fit.plan.q_virtual, fit.plan.q_rows)
+    assert np.count_nonzero(need2 > limit + 1e-3) == on.last_infeasible
+    assert fit.zoom.max() <= limit + 1e-9
+    # it still smooths: the virtual camera turns less from frame to frame than the real one
+    real = ctx.real_path()
+    jerk = lambda q: np.sqrt((np.diff(qangle_between(q[1:], q[:-1])) ** 2).mean())  # noqa: E731
+    assert jerk(fit.plan.q_virtual) < 0.7 * jerk(real.q_mid)
+    assert fit.note(method.name, limit).startswith(f"zoom limit: {method.name} smoothed less on")
+
+
+def test_nothing_over_the_limit_means_no_re_plan(ctx):
+    plan, fit = _fit(GyroflowDefaultMethod(), ctx, AdaptiveZoom(max_zoom=3.0))
+    assert fit.replans == 0 and fit.plan is plan and fit.note("x", 3.0) is None
+
+
+def test_limit_iterations_out_of_range_is_one_line():
+    with pytest.raises(InputError, match="limit_iterations must be in 0..30"):
+        AdaptiveZoom(limit_iterations=31)
+
