@@ -58,7 +58,11 @@ def main(argv: list[str]) -> None:
             plan = plan_levelled(method, ctx, float(opts.horizon_lock), float(opts.pitch_lock))
         zp = opts.warp.zoom or AdaptiveZoom()
         lock = (float(opts.horizon_lock), float(opts.pitch_lock))
-        replan = (lambda c: plan_levelled(method, replace(ctx, smoothing_limit=c), *lock)) if method.limits_smoothing else None
+        replan = (
+            (lambda c: plan_levelled(method, replace(ctx, smoothing_limit=c), *lock))
+            if method.limits_smoothing
+            else None
+        )
         size = (src.camera.width, src.camera.height)
         fit = fit_zoom_limit(plan, replan, zp, src.camera, size, float(src.fps))
         plan, z = fit.plan, fit.zoom

@@ -105,6 +105,5 @@ def test_nothing_over_the_limit_means_no_re_plan(ctx):
 
 
 def test_limit_iterations_out_of_range_is_one_line():
-    with pytest.raises(InputError, match="limit_iterations must be in 0..30"):
+    with pytest.raises(InputError, match=r"limit_iterations must be in 0\.\.30"):
         AdaptiveZoom(limit_iterations=31)
-

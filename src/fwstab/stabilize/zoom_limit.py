@@ -31,8 +31,8 @@ import numpy as np
 
 from fwstab.geometry.camera import CameraModel
 from fwstab.methods.contract import WarpPlan
-from fwstab.warp.core import OutputLens
 from fwstab.smoothing.base import alpha_from_tau, ema, step_dt
+from fwstab.warp.core import OutputLens
 from fwstab.warp.zoom import AdaptiveZoom, ZoomPolicy, required_zoom, running_extreme
 
 #: the lowest factor each iteration applies at least (Gyroflow's ``[0.95, 0.9, 0.85, 0.8]``, the last repeated)
