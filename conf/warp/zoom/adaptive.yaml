@@ -8,5 +8,7 @@ samples_per_side: 32      # border samples per side (32: < 0.2 px overshoot at 1
 margin_px: 0.0            # px kept clear of the source border
 tol: 1.0e-4               # bisection tolerance on the zoom
 iterations: 3             # row fixed-point iterations (as the warp's output_to_source)
-limit_iterations: 5       # re-runs of a smoother (gyroflow_default, plain3d) with less smoothing where frames
-                          # need more than max_zoom (Gyroflow's max-zoom iterations); 0 = borders show instead
+limit_iterations: 30      # at most this many re-runs of a smoother (gyroflow_default, plain3d) with less smoothing
+                          # where frames need more than max_zoom, until none does (fwstab.stabilize.zoom_limit;
+                          # Gyroflow's max-zoom iterations, whose default 5 left most such frames over on val);
+                          # 0 = keep the path, borders show on those frames

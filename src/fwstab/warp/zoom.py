@@ -378,7 +378,7 @@ class AdaptiveZoom(ZoomPolicy):
         margin_px: float = 0.0,
         tol: float = 1e-4,
         iterations: int = 3,
-        limit_iterations: int = 5,
+        limit_iterations: int = 30,
     ) -> None:
         if not 0 < min_zoom <= max_zoom:
             raise InputError(
