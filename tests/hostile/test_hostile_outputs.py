@@ -91,6 +91,9 @@ for _name, _extra, _mention in [
     ("lens_correction_not_a_number", "warp.lens_correction=abc", "lens_correction"),
     ("sync_pairs_too_few", "sync_pairs=5", "sync_pairs"),
     ("horizon_lock_out_of_range", "horizon_lock=1.5", "horizon_lock"),
+    ("zoom_limit_not_an_integer", "warp.zoom.limit_iterations=2.5", "limit_iterations"),
+    ("zoom_limit_out_of_range", "warp.zoom.limit_iterations=31", "limit_iterations"),
+    ("max_zoom_not_a_number", "warp.zoom.max_zoom=abc", "max_zoom"),
 ]:
 
     def _build(ws, extra=_extra, mention=_mention):

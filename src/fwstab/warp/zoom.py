@@ -360,6 +360,16 @@ class FixedZoom(ZoomPolicy):
         return f"FixedZoom(zoom={self.zoom})"
 
 
+_INTEGER_OPTIONS = ("samples_per_side", "iterations", "limit_iterations")
+
+
+def _check_number(name: str, v: Any, integer: bool) -> None:
+    """One error line for a ``warp.zoom`` option that is not a finite number (an integer where counted)."""
+    ok = isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+    if not ok or (integer and float(v) != int(v)):
+        raise InputError(None, f"warp.zoom.{name} must be {'an integer' if integer else 'a number'}, got {v!r}")
+
+
 class AdaptiveZoom(ZoomPolicy):
     """Config target (``conf/warp/zoom/adaptive.yaml``): :func:`adaptive_zoom` with stored parameters.
     After a call, ``last_required`` is the per-frame requirement (with smoothing, exact where a ``±W`` running
@@ -380,35 +390,26 @@ class AdaptiveZoom(ZoomPolicy):
         iterations: int = 3,
         limit_iterations: int = 30,
     ) -> None:
+        given = dict(locals())
+        for k in ("min_zoom", "max_zoom", "smoothing_s", "margin_px", "tol", *_INTEGER_OPTIONS):
+            _check_number(k, given[k], k in _INTEGER_OPTIONS)
         if not 0 < min_zoom <= max_zoom:
             raise InputError(
                 None, f"warp.zoom: need 0 < min_zoom <= max_zoom, got min_zoom={min_zoom}, max_zoom={max_zoom}"
             )
         self.min_zoom, self.max_zoom = float(min_zoom), float(max_zoom)
-        self.smoothing_s = float(smoothing_s)
-        self.samples_per_side = int(samples_per_side)
-        self.margin_px = float(margin_px)
-        self.tol = float(tol)
-        self.iterations = int(iterations)
-        if not 0 <= int(limit_iterations) <= 30:
+        self.smoothing_s, self.margin_px, self.tol = float(smoothing_s), float(margin_px), float(tol)
+        self.samples_per_side, self.iterations = int(samples_per_side), int(iterations)
+        if not 0 <= limit_iterations <= 30:
             raise InputError(None, f"warp.zoom.limit_iterations must be in 0..30, got {limit_iterations}")
         self.limit_iterations = int(limit_iterations)  # fwstab.stabilize.zoom_limit's re-plans
         self.last_required: np.ndarray | None = None
         self.last_infeasible = 0
         self.last_infeasible_frames: tuple[int, ...] = ()
 
-    def __call__(
-        self,
-        camera: CameraModel,
-        q_virtual: Any,
-        q_rows: Any,
-        width: int | None = None,
-        height: int | None = None,
-        fps: float | None = None,
-        *,
-        lens: OutputLens | None = None,
-    ) -> np.ndarray:
-        return self.solve(camera, q_virtual, q_rows, width, height, fps, lens=lens)[0]
+    def __call__(self, camera: CameraModel, q_virtual: Any, q_rows: Any, *args: Any, **kw: Any) -> np.ndarray:
+        """``solve(...)[0]``: the zoom per frame (arguments as :meth:`solve`)."""
+        return self.solve(camera, q_virtual, q_rows, *args, **kw)[0]
 
     def solve(
         self,
