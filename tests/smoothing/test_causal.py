@@ -62,3 +62,34 @@ def test_causal_method_config():
         cfg = compose("stabilize", overrides=["method=causal"])
     m = instantiate(cfg.method)
     assert m.uses_imu and m.smoother.lookahead == 3 and m.smoother.time_constant == 0.25
+
+
+@pytest.mark.parametrize(("tau", "L"), [(0.2, 0), (0.2, 1), (0.2, 5), (0.1, 30), (0.0, 3)])
+def test_the_stream_fed_any_chunks_is_the_whole_path_smoothing_bit_for_bit(tau, L):
+    t, q = _path(n=200, seed=3)
+    q[3::5] *= -1.0  # sign flips in the input (the same rotations)
+    ref = FixedLag(tau, L).smooth(t, q)
+    rng = np.random.default_rng(L)
+    for sizes in ([200], [1] * 200, list(rng.integers(1, 40, 30))):
+        st = FixedLag(tau, L).stream()
+        outs, i = [], 0
+        for k in sizes:
+            if i >= 200:
+                break
+            got = st.push(t[i : i + k], q[i : i + k])
+            i += k
+            # a frame is returned once L more have arrived, never before
+            assert sum(len(o) for o in outs) + len(got) == (max(0, min(i, 200) - L) if tau > 0 else min(i, 200))
+            outs.append(got)
+        outs.append(st.finish())
+        assert np.array_equal(np.concatenate(outs), ref)
+
+
+def test_the_stream_refuses_time_going_back_and_returns_a_one_frame_path():
+    t, q = _path(n=10)
+    st = FixedLag(0.2, 3).stream()
+    st.push(t[:5], q[:5])
+    with pytest.raises(ValueError, match="strictly increasing"):
+        st.push(t[4:6], q[4:6])
+    one = FixedLag(0.2, 3).stream()
+    assert len(one.push(t[:1], q[:1])) == 0 and np.array_equal(one.finish(), FixedLag(0.2, 3).smooth(t[:1], q[:1]))

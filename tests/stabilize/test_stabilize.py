@@ -446,24 +446,3 @@ def test_the_zoom_note_names_the_frames_and_flow_only_refuses_a_horizon_lock(cli
     with pytest.raises(InputError, match="need an IMU"):
         stabilize(_cfg([*base, f"out={tmp_path / 'i.mp4'}", "method=flow_only", "horizon_lock=0.5"]))
     assert not (tmp_path / "i.mp4").exists()
-
-
-def test_a_zoom_limit_re_plans_the_smoother_until_the_crop_fits(synthetic_clip, tmp_path):
-    """warp.zoom.max_zoom below what gyroflow_default's path needs: the smoother is re-run with less smoothing
-    where it is exceeded (fwstab.stabilize.zoom_limit) until no frame shows borders; limit_iterations=0 keeps
-    the path and names the frames instead."""
-    clip = synthetic_clip(ClipSpec("roll", 21, VideoConfig(width=160, height=90, fps=30.0, duration_s=1.5)))
-    base = [f"input={clip}", "time_offset=0.0", "sync=meta", "path_plot=false", "method=gyroflow_default"]
-    free = stabilize(_cfg([*base, f"out={tmp_path / 'a.mp4'}"]))
-    z0 = float(free.zoom.max())
-    assert z0 > 1.02, "the test clip must need some zoom"
-    limit = round(1.0 + 0.6 * (z0 - 1.0), 4)
-    held = stabilize(_cfg([*base, f"out={tmp_path / 'b.mp4'}", f"warp.zoom.max_zoom={limit}"]))
-    assert held.zoom.max() <= limit + 1e-9
-    assert any(n.startswith("zoom limit: GyroflowDefault smoothed less on") for n in held.notes)
-    assert not any("need more zoom" in n for n in held.notes)
-    kept = stabilize(
-        _cfg([*base, f"out={tmp_path / 'c.mp4'}", f"warp.zoom.max_zoom={limit}", "warp.zoom.limit_iterations=0"])
-    )
-    assert np.array_equal(kept.plan.q_virtual, free.plan.q_virtual)
-    assert any("need more zoom than max_zoom" in n for n in kept.notes)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hydra import compose, initialize_config_module
 
 from fwstab.data.source import load_source
 from fwstab.errors import InputError
@@ -13,6 +14,7 @@ from fwstab.methods.gyroflow_default import GyroflowDefaultMethod
 from fwstab.methods.plain3d import Plain3DMethod
 from fwstab.smoothing import GyroflowDefault, Plain3D
 from fwstab.smoothing.base import qangle_between, qexp
+from fwstab.stabilize.app import stabilize
 from fwstab.stabilize.zoom_limit import THRESHOLDS, fit_zoom_limit, lower_limit, spread_limit
 from fwstab.synth.generate import ClipSpec, VideoConfig
 from fwstab.warp.zoom import AdaptiveZoom, required_zoom
@@ -107,3 +109,29 @@ def test_nothing_over_the_limit_means_no_re_plan(ctx):
 def test_limit_iterations_out_of_range_is_one_line():
     with pytest.raises(InputError, match=r"limit_iterations must be in 0\.\.30"):
         AdaptiveZoom(limit_iterations=31)
+
+
+def _cfg(overrides: list[str]):
+    with initialize_config_module("fwstab.conf", version_base="1.3"):
+        return compose("stabilize", overrides=overrides)
+
+
+def test_a_zoom_limit_re_plans_the_smoother_until_the_crop_fits(synthetic_clip, tmp_path):
+    """warp.zoom.max_zoom below what gyroflow_default's path needs: the smoother is re-run with less smoothing
+    where it is exceeded (fwstab.stabilize.zoom_limit) until no frame shows borders; limit_iterations=0 keeps
+    the path and names the frames instead."""
+    clip = synthetic_clip(ClipSpec("roll", 21, VideoConfig(width=160, height=90, fps=30.0, duration_s=1.5)))
+    base = [f"input={clip}", "time_offset=0.0", "sync=meta", "path_plot=false", "method=gyroflow_default"]
+    free = stabilize(_cfg([*base, f"out={tmp_path / 'a.mp4'}"]))
+    z0 = float(free.zoom.max())
+    assert z0 > 1.02, "the test clip must need some zoom"
+    limit = round(1.0 + 0.6 * (z0 - 1.0), 4)
+    held = stabilize(_cfg([*base, f"out={tmp_path / 'b.mp4'}", f"warp.zoom.max_zoom={limit}"]))
+    assert held.zoom.max() <= limit + 1e-9
+    assert any(n.startswith("zoom limit: GyroflowDefault smoothed less on") for n in held.notes)
+    assert not any("need more zoom" in n for n in held.notes)
+    kept = stabilize(
+        _cfg([*base, f"out={tmp_path / 'c.mp4'}", f"warp.zoom.max_zoom={limit}", "warp.zoom.limit_iterations=0"])
+    )
+    assert np.array_equal(kept.plan.q_virtual, free.plan.q_virtual)
+    assert any("need more zoom than max_zoom" in n for n in kept.notes)

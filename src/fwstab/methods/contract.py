@@ -25,7 +25,7 @@ from fwstab.data.source import Source
 from fwstab.errors import InputError
 from fwstab.geometry.rolling_shutter import mid_row_time
 from fwstab.io.encoder import EncoderSettings
-from fwstab.smoothing.base import qconj, qmul
+from fwstab.smoothing.base import PathStream, qconj, qmul
 
 
 @dataclass(frozen=True)
@@ -115,6 +115,12 @@ class Method(ABC):
     @abstractmethod
     def plan(self, ctx: PlanContext) -> WarpPlan:
         """The warp's inputs for ``ctx.frames`` of ``ctx.source``."""
+
+    def path_stream(self) -> PathStream | None:
+        """A :class:`~fwstab.smoothing.base.PathStream` computing ``plan``'s virtual camera from the real path
+        fed chunk by chunk (bounded look-ahead: the streaming path of :mod:`fwstab.stabilize.stream`, a live
+        mode's), or None (the default): the method plans the whole clip at once."""
+        return None
 
     #: whether :meth:`prepared_sync` prepares the clip (the model: flow and foreground over every frame)
     prepares_clip: bool = False

@@ -11,7 +11,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from fwstab.methods.contract import Method, PlanContext, WarpPlan
-from fwstab.smoothing.base import Smoother
+from fwstab.smoothing.base import PathStream, Smoother
 
 
 class SmootherMethod(Method):
@@ -37,6 +37,9 @@ class SmootherMethod(Method):
     @property
     def limits_smoothing(self) -> bool:  # type: ignore[override]
         return bool(self.smoother.limits_smoothing)
+
+    def path_stream(self) -> PathStream | None:
+        return self.smoother.stream()
 
     def plan(self, ctx: PlanContext) -> WarpPlan:
         real = ctx.real_path()

@@ -314,6 +314,11 @@ class Smoother(ABC):
     def smooth(self, t: np.ndarray, q_real: np.ndarray) -> np.ndarray:
         """Virtual orientations ``(N, 4)`` for the real path ``(t, q_real)``."""
 
+    def stream(self) -> PathStream | None:
+        """A :class:`PathStream` giving exactly :meth:`smooth`'s output when fed the path in chunks, or None
+        (the default): the smoother needs the whole path (a forward-backward filter, a global normalisation)."""
+        return None
+
     def smooth_limited(self, t: np.ndarray, q_real: np.ndarray, limit: np.ndarray) -> np.ndarray:
         """:meth:`smooth` with the smoothing lowered per frame: ``limit (N,)`` in ``(0, 1]`` (1 = as
         :meth:`smooth`, smaller = the virtual camera follows the real one closer there; Gyroflow's
@@ -327,3 +332,23 @@ class Smoother(ABC):
         """``q_real^-1 ⊗ q_virtual`` per frame (see :func:`relative_to_real`)."""
         _, q = as_path(t, q_real)
         return relative_to_real(q, self.smooth(t, q))
+
+
+class PathStream(ABC):
+    """A smoother fed the real path chunk by chunk, as a live mode receives it (:meth:`Smoother.stream`).
+
+    :meth:`push` takes the next frames' mid-row times ``t (n,)`` (continuing strictly increasing) and real
+    orientations ``q (n, 4)`` and returns the virtual orientations ``(m, 4)`` of the frames that became final,
+    in order (each frame once); :meth:`finish` returns the rest once the path has ended. Frame ``k`` is final
+    once frame ``k + lookahead`` has been pushed. Fed any chunking, the concatenated outputs equal the
+    smoother's :meth:`Smoother.smooth` on the whole path."""
+
+    lookahead: int = 0
+
+    @abstractmethod
+    def push(self, t: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """Virtual orientations of the frames now final (possibly none: ``(0, 4)``)."""
+
+    @abstractmethod
+    def finish(self) -> np.ndarray:
+        """Virtual orientations of the frames not yet returned."""

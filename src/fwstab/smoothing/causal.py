@@ -6,14 +6,16 @@ causal). The forward pass is :class:`~fwstab.smoothing.plain3d.Plain3D`'s (``s_k
 backward pass of Plain 3D runs over the ``L`` frames ``t + L -> t`` only, starting from the forward state at
 ``t + L``. ``L = 0`` is the one-sided exponential low-pass (lags by about ``τ``); as ``L`` grows it tends to
 Plain 3D itself. Changing the real path after frame ``t + L`` never changes the output at ``t``
-(tested).
+(tested). :meth:`FixedLag.stream` computes the same output fed the path in chunks (a live mode's interface,
+:class:`~fwstab.smoothing.base.PathStream`): frame ``t`` is returned once frame ``t + L`` has arrived,
+bit-identical to :meth:`FixedLag.smooth` on the whole path (tested for any chunking).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from fwstab.smoothing.base import Smoother, alpha_from_tau, as_path, slerp_pass, step_dt
+from fwstab.smoothing.base import PathStream, Smoother, alpha_from_tau, as_path, slerp_pass, step_dt
 
 
 def _slerp_rows(a: np.ndarray, b: np.ndarray, alpha: np.ndarray) -> np.ndarray:
@@ -43,17 +45,79 @@ class FixedLag(Smoother):
         if self.time_constant <= 0 or n < 2:
             return q
         fwd = slerp_pass(q, alpha_from_tau(step_dt(t), self.time_constant))
-        if not self.lookahead:
-            return fwd
-        a_bwd = alpha_from_tau(step_dt(t, reverse=True), self.time_constant)  # α used stepping into k backwards
-        idx = np.arange(n)
-        s = fwd[np.minimum(idx + self.lookahead, n - 1)]
-        for j in range(self.lookahead - 1, -1, -1):
-            k = idx + j
-            live = k < n - 1  # frames whose window reaches past the clip's end start later (at n - 1)
-            kk = np.minimum(k, n - 1)
-            s = np.where(live[:, None], _slerp_rows(s, fwd[kk], np.where(live, a_bwd[kk], 0.0)), s)
-        return s
+        return _backward(t, fwd, np.arange(n), self.lookahead, self.time_constant, n)
+
+    def stream(self) -> FixedLagStream:
+        return FixedLagStream(self.time_constant, self.lookahead)
 
     def __repr__(self) -> str:
         return f"FixedLag(time_constant={self.time_constant}, lookahead={self.lookahead})"
+
+
+def _backward(t: np.ndarray, fwd: np.ndarray, idx: np.ndarray, L: int, tau: float, n: int) -> np.ndarray:
+    """The fixed-lag backward pass for the frames ``idx`` of the forward path ``fwd`` at times ``t`` (local
+    arrays; ``n``: how many frames there are in total, or more while the path goes on)."""
+    if not L:
+        return fwd[idx]
+    a_bwd = alpha_from_tau(step_dt(t, reverse=True), tau)  # α used stepping into k backwards
+    last = len(fwd) - 1
+    s = fwd[np.minimum(idx + L, last)]
+    for j in range(L - 1, -1, -1):
+        k = idx + j
+        live = k < n - 1  # frames whose window reaches past the clip's end start later (at n - 1)
+        kk = np.minimum(k, last)
+        s = np.where(live[:, None], _slerp_rows(s, fwd[kk], np.where(live, a_bwd[kk], 0.0)), s)
+    return s
+
+
+class FixedLagStream(PathStream):
+    """:class:`FixedLag` fed the path in chunks (:class:`~fwstab.smoothing.base.PathStream`): the forward
+    state carries over, the last ``lookahead + 1`` forward frames and their times are kept."""
+
+    def __init__(self, time_constant: float, lookahead: int) -> None:
+        self.time_constant, self.lookahead = float(time_constant), int(lookahead)
+        self._t = np.empty(0)  # times and forward states of the frames not returned yet
+        self._fwd = np.empty((0, 4))
+        self._last: tuple[float, np.ndarray, np.ndarray] | None = None  # last time, input row, forward state
+        self._raw = np.empty((0, 4))  # the input rows themselves (returned as is for time_constant <= 0 / n < 2)
+        self._n = 0
+
+    def push(self, t: np.ndarray, q: np.ndarray) -> np.ndarray:
+        t, q = as_path(t, q)
+        if not len(t):
+            return np.empty((0, 4))
+        if self._last is not None:
+            t0, q0, s0 = self._last
+            if not t[0] > t0:
+                raise ValueError("frame times must be strictly increasing")
+            if float(np.dot(q[0], q0)) < 0:  # sign continuity across the chunks, as as_path over the whole path
+                q = -q
+        if self.time_constant <= 0:
+            self._last = (float(t[-1]), q[-1], q[-1])
+            self._n += len(t)
+            return q
+        if self._last is None:
+            fwd = slerp_pass(q, alpha_from_tau(step_dt(t), self.time_constant))
+        else:
+            alpha = alpha_from_tau(np.diff(np.concatenate([[t0], t])), self.time_constant)
+            fwd = slerp_pass(np.concatenate([s0[None], q]), np.concatenate([[0.0], alpha]))[1:]
+        self._last = (float(t[-1]), q[-1], fwd[-1])
+        self._n += len(t)
+        self._t, self._fwd = np.concatenate([self._t, t]), np.concatenate([self._fwd, fwd])
+        if self._n == len(t):
+            self._raw = q[:1]  # a path of one frame is returned as is
+        ready = len(self._t) - self.lookahead
+        if ready <= 0:
+            return np.empty((0, 4))
+        out = _backward(self._t, self._fwd, np.arange(ready), self.lookahead, self.time_constant, np.inf)
+        self._t, self._fwd = self._t[ready:], self._fwd[ready:]
+        return out
+
+    def finish(self) -> np.ndarray:
+        if self.time_constant <= 0 or not len(self._t):
+            return np.empty((0, 4))
+        if self._n < 2:
+            return self._raw
+        out = _backward(self._t, self._fwd, np.arange(len(self._t)), self.lookahead, self.time_constant, len(self._t))
+        self._t, self._fwd = self._t[:0], self._fwd[:0]
+        return out

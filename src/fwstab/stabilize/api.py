@@ -11,6 +11,8 @@
    output itself.
 4. **Zoom**: the shared zoom policy; with a zoom limit, a smoother whose path needs more smooths less there
    and is re-run (:mod:`fwstab.stabilize.zoom_limit`, Gyroflow's max-zoom iterations).
+   A method with a bounded look-ahead (``method=causal``) instead streams steps 3-5 chunk by chunk inside the
+   transcode (``stream_path``, :mod:`fwstab.stabilize.stream`: same output, no whole-clip plan first).
 5. **Warp**: the shared warp (coarse maps, rolling shutter, lens) streamed through
    decode -> warp -> encode (:mod:`fwstab.stabilize.pipeline`).
 
@@ -28,6 +30,7 @@ from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -42,15 +45,18 @@ from fwstab.errors import InputError
 from fwstab.io.safety import check_not_inputs, check_video_suffix, inputs_in_folder
 from fwstab.methods.contract import ExternalJob, ExternalMethod, Method, PlanContext, WarpPlan, require_method
 from fwstab.methods.horizon import check_lock, plan_levelled
+from fwstab.smoothing.base import PathStream
 from fwstab.stabilize.options import INPUT_KEYS, StabilizeOptions
 from fwstab.stabilize.pipeline import MAP_RING, TranscodeStats, transcode
+from fwstab.stabilize.stream import path_stream, streamed_grids
 from fwstab.stabilize.zoom_limit import ZoomFit, fit_zoom_limit
 from fwstab.utils.progress import progress_bar
 from fwstab.utils.ranges import frame_ranges
 from fwstab.warp.backends import prepare_stream, resolve_backend, resolve_kernel
 from fwstab.warp.core import output_K, output_lens
-from fwstab.warp.grid import GridOptions, iter_grids
+from fwstab.warp.grid import CoarseGrid, GridOptions, iter_grids
 from fwstab.warp.zoom import AdaptiveZoom, ZoomPolicy
+from fwstab.warp.zoom_stream import ZoomStream
 
 
 @dataclass
@@ -151,15 +157,20 @@ def stabilize_source(
             src = _auto_sync(src, opts, notes, offset_known=known, method=method)
         src, frames = _coverage(src, opts.allow_partial, opts.coverage_tolerance, notes)
     rows = np.linspace(0.0, src.camera.height - 1.0, max(1, int(opts.warp.rows)))
-    with progress_bar("estimating the camera path", None) as adv:
-        ctx = PlanContext(src, frames, rows, adv, lens_correction=float(opts.warp.lens_correction))
-        plan = plan_levelled(method, ctx, float(opts.horizon_lock), float(opts.pitch_lock))
-        fit = _zoom_fit(src, method, ctx, plan, (out_w, out_h), opts)
-    note = fit.note(method.name, float(getattr(opts.warp.zoom, "max_zoom", 0.0) or 0.0))
-    if note:
-        _note(notes, note)
-    plan = fit.plan
-    zoom, stats = _warp(src, plan, fit.zoom, frames, out, sbs, (out_w, out_h), opts, method.name, notes)
+    ctx = PlanContext(src, frames, rows, lens_correction=float(opts.warp.lens_correction))
+    stream = path_stream(method, _zoom_policy(opts), float(opts.horizon_lock), float(opts.pitch_lock))
+    if opts.stream_path and stream is not None:
+        plan, zoom, stats = _warp_streamed(ctx, stream, out, sbs, (out_w, out_h), opts, method.name, notes)
+    else:
+        with progress_bar("estimating the camera path", None) as adv:
+            ctx = replace(ctx, progress=adv)
+            plan = plan_levelled(method, ctx, float(opts.horizon_lock), float(opts.pitch_lock))
+            fit = _zoom_fit(src, method, ctx, plan, (out_w, out_h), opts)
+        note = fit.note(method.name, float(getattr(opts.warp.zoom, "max_zoom", 0.0) or 0.0))
+        if note:
+            _note(notes, note)
+        plan = fit.plan
+        zoom, stats = _warp(src, plan, fit.zoom, frames, out, sbs, (out_w, out_h), opts, method.name, notes)
     if png is not None:
         from fwstab.smoothing.plots import path_plot
 
@@ -276,27 +287,58 @@ def _warp(
     out_w, out_h = out_size
     zoom_policy = _zoom_policy(opts)
     lens = output_lens(src.camera, float(w.lens_correction))
-    bad = int(zoom_policy.last_infeasible)
+    idx = np.asarray(getattr(zoom_policy, "last_infeasible_frames", ()), dtype=np.int64)
+    _zoom_note(notes, int(zoom_policy.last_infeasible), idx + frames[0], getattr(zoom_policy, "max_zoom", None))
+    K = output_K(src.camera, torch.as_tensor(zoom), out_w, out_h)
+    opt = GridOptions.from_config(w)
+    grids = iter_grids(src.camera, K, plan.q_virtual, plan.q_rows, width=out_w, height=out_h, options=opt, lens=lens)
+    return zoom, _transcode(src, grids, frames, out, sbs, out_size, opts, label, notes)
+
+
+def _warp_streamed(
+    ctx: PlanContext,
+    stream: PathStream,
+    out: Path,
+    sbs: Path | None,
+    out_size: tuple[int, int],
+    opts: StabilizeOptions,
+    label: str,
+    notes: list[str],
+) -> tuple[WarpPlan, np.ndarray, TranscodeStats]:
+    """The streaming path (:mod:`fwstab.stabilize.stream`): plan, zoom and maps inside the transcode."""
+    src, policy = ctx.source, _zoom_policy(opts)
+    lens = output_lens(src.camera, float(opts.warp.lens_correction))
+    zs = ZoomStream(policy, src.camera, out_size[0], out_size[1], float(src.fps), lens)  # type: ignore[arg-type]
+    grids, got = streamed_grids(ctx, stream, zs, out_size, GridOptions.from_config(opts.warp), lens)
+    stats = _transcode(src, grids, ctx.frames, out, sbs, out_size, opts, label, notes)
+    idx = np.asarray(zs.infeasible, dtype=np.int64)
+    _zoom_note(notes, len(idx), idx + ctx.frames[0], getattr(policy, "max_zoom", None))
+    return got.plan(ctx), got.zooms(), stats
+
+
+def _zoom_note(notes: list[str], bad: int, idx: np.ndarray, limit: float | None) -> None:
     if bad:
-        idx = np.asarray(getattr(zoom_policy, "last_infeasible_frames", ()), dtype=np.int64) + frames[0]
         which = f" (frames {frame_ranges(idx)})" if idx.size else ""
-        limit = getattr(zoom_policy, "max_zoom", None)
         name = "max_zoom" if limit is None else f"max_zoom={limit:g}"
         _note(notes, f"{bad} frames{which} need more zoom than {name}: their crop shows borders")
-    K = output_K(src.camera, torch.as_tensor(zoom), out_w, out_h)
+
+
+def _transcode(
+    src: Source,
+    grids: Iterable[CoarseGrid],
+    frames: tuple[int, int],
+    out: Path,
+    sbs: Path | None,
+    out_size: tuple[int, int],
+    opts: StabilizeOptions,
+    label: str,
+    notes: list[str],
+) -> TranscodeStats:
+    """The streaming transcode of ``frames`` with the warps of ``grids`` (pulled by the maps stage)."""
+    w = opts.warp
     backend, kernel_note = resolve_backend(w.kernel, fixed_point=bool(w.fixed_point), ring=MAP_RING)
     if kernel_note:
         _note(notes, kernel_note)
-    grids = iter_grids(
-        src.camera,
-        K,
-        plan.q_virtual,
-        plan.q_rows,
-        width=out_w,
-        height=out_h,
-        options=GridOptions.from_config(w),
-        lens=lens,
-    )
     maps = prepare_stream(backend, grids)
     a, b = frames
     window = None
@@ -323,7 +365,7 @@ def _warp(
         )
     for n in stats.notes:
         _note(notes, n)
-    return zoom, stats
+    return stats
 
 
 def _save_path(out: Path, plan: WarpPlan, rows: np.ndarray, frames: tuple[int, int]) -> None:
