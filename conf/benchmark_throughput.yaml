@@ -27,7 +27,7 @@ crf: 20                      # x264 CRF, both jobs
 repeats: 1                   # alternate baseline / stabilize this many times; medians reported
 isolate: true                # each job in its own subprocess (its own peak RSS)
 kernels: [auto]              # one stabilize job per warp.kernel (auto | native | opencv), e.g. [native, opencv]
-stabilize_overrides: []      # extra overrides for the stabilize job, e.g. [warp.fixed_point=true]
+stabilize_overrides: []      # extra overrides for the stabilize jobs (loop and process), e.g. [warp.fixed_point=true]
 process: false               # first time whole processes: python -m fwstab.stabilize vs the ffmpeg CLI (issue 15)
 process_jobs: null           # which (ffmpeg always): [offset_known, sync_auto, model]; null = all
 loop: true                   # also the decode -> warp -> encode loop table (below the process table)

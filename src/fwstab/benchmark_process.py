@@ -102,7 +102,7 @@ def job_args(job: str, clip: Path, out: Path, work: Path, cfg: Any) -> list[str]
         args += ["method=model"]
     else:
         raise InputError(None, f"unknown process job {job!r}")
-    return args
+    return args + [str(o) for o in (cfg.get("stabilize_overrides") or [])]
 
 
 def run_processes(clip: Path, cfg: Any) -> dict[str, Any]:

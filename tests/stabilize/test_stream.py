@@ -14,6 +14,7 @@ from fwstab.data.source import load_source
 from fwstab.methods import PlanContext
 from fwstab.methods.causal import CausalMethod
 from fwstab.methods.gyroflow_default import GyroflowDefaultMethod
+from fwstab.methods.optimal import OptimalMethod
 from fwstab.stabilize.app import stabilize
 from fwstab.stabilize.stream import path_stream, streamed_grids
 from fwstab.synth.generate import ClipSpec, VideoConfig
@@ -37,8 +38,9 @@ def _frames(path):
         return [f.to_ndarray(format="yuv420p") for f in c.decode(video=0)]
 
 
-def test_streamed_and_whole_clip_outputs_are_identical(clip, tmp_path):
-    base = [f"input={clip}", "time_offset=0.0", "sync=meta", "path_plot=false", "method=causal"]
+@pytest.mark.parametrize("lock", [[], ["horizon_lock=0.7", "pitch_lock=0.3"]])
+def test_streamed_and_whole_clip_outputs_are_identical(clip, tmp_path, lock):
+    base = [f"input={clip}", "time_offset=0.0", "sync=meta", "path_plot=false", "method=causal", *lock]
     base += ["method.lookahead=3", "warp.zoom.max_zoom=1.05"]  # some frames over the limit: the note in both
     base += ["encoder.crf=0"]  # lossless: x264's lossy output of this tiny clip differs between identical runs
     runs = {}
@@ -81,5 +83,6 @@ def test_the_first_grid_comes_after_the_look_ahead_not_the_whole_path(clip):
 def test_only_bounded_look_ahead_methods_stream():
     assert path_stream(CausalMethod(lookahead=3), AdaptiveZoom(), 0.0, 0.0) is not None
     assert path_stream(GyroflowDefaultMethod(), AdaptiveZoom(), 0.0, 0.0) is None  # forward-backward, global max
-    assert path_stream(CausalMethod(lookahead=3), AdaptiveZoom(), 0.5, 0.0) is None  # the lock's gravity filter
+    assert path_stream(CausalMethod(lookahead=3), AdaptiveZoom(), 0.5, 0.0) is not None  # the lock streams too
+    assert path_stream(OptimalMethod(), AdaptiveZoom(), 0.0, 0.0) is None  # a whole-clip solve
     assert path_stream(CausalMethod(lookahead=3), FixedZoom(), 0.0, 0.0) is None

@@ -70,13 +70,19 @@ def level_path(q_virtual: np.ndarray, g_world: np.ndarray, horizon_lock: float, 
     return sign_continuous(q)
 
 
-def gravity_world(ctx: PlanContext, t: np.ndarray, q_mid: np.ndarray) -> np.ndarray:
-    """``(N, 3)`` gravity (down) at the mid-row times ``t`` in the world frame of the real mid-row cameras
-    ``q_mid (N, 4)`` (the plan's), from ``ctx.source``'s gyro + accelerometer."""
+def gravity_camera(ctx: PlanContext, t: np.ndarray) -> np.ndarray:
+    """``(N, 3)`` gravity (down) in the real camera at the mid-row times ``t``, from ``ctx.source``'s gyro +
+    accelerometer (VQF: causal, so computing it for all frames at once equals computing it as they come)."""
     src = ctx.source
     if src.imu is None:
         raise InputError(None, "horizon_lock needs an IMU log, and the input has none")
-    g_cam = gravity_in_camera(src.imu, np.asarray(t, dtype=np.float64) - float(src.time_offset))
+    return gravity_in_camera(src.imu, np.asarray(t, dtype=np.float64) - float(src.time_offset))
+
+
+def gravity_world(ctx: PlanContext, t: np.ndarray, q_mid: np.ndarray, g_cam: np.ndarray | None = None) -> np.ndarray:
+    """``(N, 3)`` gravity (down) at the mid-row times ``t`` in the world frame of the real mid-row cameras
+    ``q_mid (N, 4)`` (the plan's); ``g_cam``: :func:`gravity_camera` at ``t`` when already known."""
+    g_cam = gravity_camera(ctx, t) if g_cam is None else g_cam
     return _rotate(np.asarray(q_mid, dtype=np.float64), g_cam)
 
 
@@ -88,14 +94,17 @@ def plan_levelled(method: Method, ctx: PlanContext, horizon_lock: float, pitch_l
     return lock_horizon(method.plan(ctx), ctx, horizon_lock, pitch_lock)
 
 
-def lock_horizon(plan: WarpPlan, ctx: PlanContext, horizon_lock: float, pitch_lock: float = 0.0) -> WarpPlan:
-    """``plan`` with its virtual camera levelled against gravity from ``ctx.source``'s IMU."""
+def lock_horizon(
+    plan: WarpPlan, ctx: PlanContext, horizon_lock: float, pitch_lock: float = 0.0, g_cam: np.ndarray | None = None
+) -> WarpPlan:
+    """``plan`` with its virtual camera levelled against gravity from ``ctx.source``'s IMU (``g_cam``: its
+    :func:`gravity_camera` at ``plan.t`` when already known)."""
     if horizon_lock <= 0 and pitch_lock <= 0:
         return plan
     q_mid = mid_row_real(
         np.asarray(plan.q_rows, dtype=np.float64), np.asarray(ctx.rows, float), ctx.source.camera.height
     )
-    g_world = gravity_world(ctx, np.asarray(plan.t), q_mid)
+    g_world = gravity_world(ctx, np.asarray(plan.t), q_mid, g_cam)
     q_v = level_path(plan.q_virtual, g_world, horizon_lock, pitch_lock)
     # the plot's virtual path, in the plot's frame: the same correction relative to the real camera
     corr = qmul(qconj(np.asarray(plan.q_virtual, float)), q_v)

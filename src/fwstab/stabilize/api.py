@@ -48,7 +48,7 @@ from fwstab.methods.horizon import check_lock, plan_levelled
 from fwstab.smoothing.base import PathStream
 from fwstab.stabilize.options import INPUT_KEYS, StabilizeOptions
 from fwstab.stabilize.pipeline import MAP_RING, TranscodeStats, transcode
-from fwstab.stabilize.stream import path_stream, streamed_grids
+from fwstab.stabilize.stream import Lock, path_stream, streamed_grids
 from fwstab.stabilize.zoom_limit import ZoomFit, fit_zoom_limit
 from fwstab.utils.progress import progress_bar
 from fwstab.utils.ranges import frame_ranges
@@ -309,7 +309,8 @@ def _warp_streamed(
     src, policy = ctx.source, _zoom_policy(opts)
     lens = output_lens(src.camera, float(opts.warp.lens_correction))
     zs = ZoomStream(policy, src.camera, out_size[0], out_size[1], float(src.fps), lens)  # type: ignore[arg-type]
-    grids, got = streamed_grids(ctx, stream, zs, out_size, GridOptions.from_config(opts.warp), lens)
+    lock = Lock(float(opts.horizon_lock), float(opts.pitch_lock))
+    grids, got = streamed_grids(ctx, stream, zs, out_size, GridOptions.from_config(opts.warp), lens, lock=lock)
     stats = _transcode(src, grids, ctx.frames, out, sbs, out_size, opts, label, notes)
     idx = np.asarray(zs.infeasible, dtype=np.int64)
     _zoom_note(notes, len(idx), idx + ctx.frames[0], getattr(policy, "max_zoom", None))

@@ -21,7 +21,8 @@ video instead of a file: they take chunks as they come and never look further ah
 
 Not streamed (the whole-clip plan first, as before): smoothers that need the whole future (``plain3d`` and
 ``gyroflow_default`` are forward-backward filters; Gyroflow's also normalises by the clip's maximum), the
-learned model, ``optimal``, a horizon lock (the gravity filter runs over the whole log), a fixed zoom policy.
+learned model, ``optimal``, a fixed zoom policy. A horizon lock streams too: the post-step is per frame, and
+its gravity (VQF, a causal filter) is computed for all frames at once, which equals computing it as they come.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ import torch
 
 from fwstab.geometry.rolling_shutter import mid_row_time
 from fwstab.methods.contract import Method, PlanContext, WarpPlan
+from fwstab.methods.horizon import gravity_camera, lock_horizon
 from fwstab.smoothing.base import PathStream
 from fwstab.warp.core import OutputLens, output_K
 from fwstab.warp.grid import CoarseGrid, GridOptions, iter_grids
@@ -46,9 +48,24 @@ CHUNK = 32
 
 def path_stream(method: Method, policy: ZoomPolicy, horizon_lock: float, pitch_lock: float) -> PathStream | None:
     """The method's :class:`PathStream` when the streaming path applies (module docstring), else None."""
-    if horizon_lock > 0 or pitch_lock > 0 or not isinstance(policy, AdaptiveZoom):
+    if method.levels_itself and (horizon_lock > 0 or pitch_lock > 0):
         return None
-    return method.path_stream()
+    return method.path_stream() if isinstance(policy, AdaptiveZoom) else None
+
+
+class _SignCarry:
+    """Sign continuity across chunks: each chunk is already sign-continuous; flipped whole when its first row
+    turns against the last row before it (so the concatenation equals ``sign_continuous`` of the whole)."""
+
+    def __init__(self) -> None:
+        self.last: np.ndarray | None = None
+
+    def __call__(self, q: np.ndarray) -> np.ndarray:
+        if len(q) and self.last is not None and float(np.dot(q[0], self.last)) < 0:
+            q = -q
+        if len(q):
+            self.last = q[-1]
+        return q
 
 
 @dataclass
@@ -59,15 +76,29 @@ class StreamedPath:
     q_mid: list[np.ndarray] = field(default_factory=list)
     q_rows: list[np.ndarray] = field(default_factory=list)
     q_virtual: list[np.ndarray] = field(default_factory=list)
+    plot_virtual: list[np.ndarray] = field(default_factory=list)  # with a horizon lock (else q_virtual)
     zoom: list[np.ndarray] = field(default_factory=list)
     zoom_stream: ZoomStream | None = None
 
     def plan(self, ctx: PlanContext) -> WarpPlan:
         q_mid, q_v = np.concatenate(self.q_mid), np.concatenate(self.q_virtual)
-        return WarpPlan(self.t, q_v, np.concatenate(self.q_rows), q_mid, q_v, ctx.intended(self.t, q_mid))
+        plot_v = np.concatenate(self.plot_virtual) if self.plot_virtual else q_v
+        return WarpPlan(self.t, q_v, np.concatenate(self.q_rows), q_mid, plot_v, ctx.intended(self.t, q_mid))
 
     def zooms(self) -> np.ndarray:
         return np.concatenate(self.zoom)
+
+
+@dataclass(frozen=True)
+class Lock:
+    """The horizon lock of the streamed frames (:func:`fwstab.methods.horizon.lock_horizon` per chunk)."""
+
+    horizon: float = 0.0
+    pitch: float = 0.0
+
+    @property
+    def on(self) -> bool:
+        return self.horizon > 0 or self.pitch > 0
 
 
 def streamed_grids(
@@ -78,6 +109,7 @@ def streamed_grids(
     options: GridOptions,
     lens: OutputLens | None = None,
     chunk: int = CHUNK,
+    lock: Lock = Lock(),
 ) -> tuple[Iterator[CoarseGrid], StreamedPath]:
     """The coarse grids of ``ctx.frames`` in order, planned chunk by chunk as they are pulled (module
     docstring), and the :class:`StreamedPath` they fill (complete once the grids are exhausted)."""
@@ -85,7 +117,7 @@ def streamed_grids(
     a, b = ctx.frames
     H, ro = src.camera.height, src.readout
     got = StreamedPath(mid_row_time(src.t_start[a:b], H, ro), zoom_stream=zoom)
-    return _grids(ctx, stream, zoom, size, options, lens, max(1, int(chunk)), got), got
+    return _grids(ctx, stream, zoom, size, options, lens, max(1, int(chunk)), got, lock), got
 
 
 def _take(items: list[np.ndarray], m: int) -> np.ndarray:
@@ -95,11 +127,14 @@ def _take(items: list[np.ndarray], m: int) -> np.ndarray:
     return whole[:m]
 
 
-def _grids(ctx, stream, zoom, size, options, lens, chunk, got: StreamedPath) -> Iterator[CoarseGrid]:
+def _grids(ctx, stream, zoom, size, options, lens, chunk, got: StreamedPath, lock: Lock) -> Iterator[CoarseGrid]:
     src = ctx.source
     a, b = ctx.frames
     H, ro = src.camera.height, src.readout
     track = src.track(a, b)
+    g_cam = gravity_camera(ctx, got.t) if lock.on else None
+    signs = (_SignCarry(), _SignCarry())
+    n_final = 0  # frames with a final virtual camera
     batch = max(1, int(options.batch))
     rows: list[np.ndarray] = []  # real rows of the frames pushed that have no virtual camera yet
     wait_v: list[np.ndarray] = []  # frames with a virtual camera and no zoom yet
@@ -108,10 +143,16 @@ def _grids(ctx, stream, zoom, size, options, lens, chunk, got: StreamedPath) -> 
     n_ready = 0
 
     def stage(v: np.ndarray, final: bool) -> Iterator[CoarseGrid]:
-        nonlocal n_ready
+        nonlocal n_ready, n_final
         zs = []
         if len(v):
             r = _take(rows, len(v))
+            if lock.on:  # the post-step of plan_levelled, frame by frame (its sign continuity carried over)
+                k = slice(n_final, n_final + len(v))
+                part = lock_horizon(WarpPlan(got.t[k], v, r, v, v), ctx, lock.horizon, lock.pitch, g_cam[k])
+                v = signs[0](part.q_virtual)
+                got.plot_virtual.append(signs[1](part.plot_virtual))
+            n_final += len(v)
             got.q_virtual.append(v)
             wait_v.append(v)
             wait_r.append(r)
