@@ -11,8 +11,8 @@
    output itself.
 4. **Zoom**: the shared zoom policy; with a zoom limit, a smoother whose path needs more smooths less there
    and is re-run (:mod:`fwstab.stabilize.zoom_limit`, Gyroflow's max-zoom iterations).
-   A method with a bounded look-ahead (``method=causal``) instead streams steps 3-5 chunk by chunk inside the
-   transcode (``stream_path``, :mod:`fwstab.stabilize.stream`: same output, no whole-clip plan first).
+   With ``stream_path``, a method with a bounded look-ahead (``method=causal``) instead streams steps 3-5 chunk
+   by chunk inside the transcode (:mod:`fwstab.stabilize.stream`: same output, no whole-clip plan first).
 5. **Warp**: the shared warp (coarse maps, rolling shutter, lens) streamed through
    decode -> warp -> encode (:mod:`fwstab.stabilize.pipeline`).
 

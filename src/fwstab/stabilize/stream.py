@@ -19,6 +19,11 @@ the ``.path.npz`` and the plot). Every stage equals its whole-clip counterpart b
 output is the same as with ``stream_path=false``. A live mode feeds the same three stages from a live IMU and
 video instead of a file: they take chunks as they come and never look further ahead than their look-ahead.
 
+``stream_path`` is off by default: offline the whole-clip path is faster (its zoom bisects only the frames a
+running max can see, :func:`fwstab.warp.zoom.required_zoom`'s ``decisive_window``; the stream bisects every
+frame on arrival, before the frames that decide whether it matters are known): 18.3 s against 19.6 s for a
+20 s 1080p clip.
+
 Not streamed (the whole-clip plan first, as before): smoothers that need the whole future (``plain3d`` and
 ``gyroflow_default`` are forward-backward filters; Gyroflow's also normalises by the clip's maximum), the
 learned model, ``optimal``, a fixed zoom policy. A horizon lock streams too: the post-step is per frame, and
