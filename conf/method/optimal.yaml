@@ -17,5 +17,5 @@ window_s: 4.0             # s per solved window (memory stays flat on long clips
 overlap_s: 1.0            # s each window solves beyond what it keeps (the next window redoes them)
 iterations: 6             # re-linearisations of the constraints about the last solution (3 before session 8)
 samples_per_side: 12      # output border points per side in the constraints (corners included)
-margin_px: 0.5            # px the border points keep from the source border
+margin_px: null           # px the border points keep from the source border; null = 0.5 px per 640 px of width
 slack_weight: 1.0e8       # penalty per rad of border violation, times the largest weight (the exact-penalty slack)

@@ -96,3 +96,20 @@ def test_the_horizon_lock_inside_the_budget(synthetic_clip):
     post = lock_horizon(plain, replace(ctx), 1.0)
     z_post, _ = required_zoom(cam, post.q_virtual, post.q_rows, max_zoom=3.0, samples_per_side=32)
     assert z.max() <= 1.1 + 2e-3 < z_post.max()
+
+
+def test_the_default_margin_scales_with_the_source_width(ctx, monkeypatch):
+    """margin_px null: 0.5 px per 640 px of width (the border bulges between samples more at higher resolution)."""
+    import fwstab.methods.optimal as opt
+
+    seen = []
+    real = opt.crop_constraints
+
+    def spy(camera, q_rows, max_zoom, samples, margin, **kw):
+        seen.append(margin)
+        return real(camera, q_rows, max_zoom, samples, margin, **kw)
+
+    monkeypatch.setattr(opt, "crop_constraints", spy)
+    OptimalMethod().plan(ctx)
+    OptimalMethod(margin_px=2.0).plan(ctx)
+    assert seen == [0.5 * ctx.source.camera.width / 640, 2.0]

@@ -42,6 +42,12 @@ from fwstab.warp.zoom import border_points
 _FD_EPS = 1e-6
 
 
+#: px per 640 px of source width the border points keep by default (``margin_px: null``): the border bulges
+#: between the constraint's samples by an amount that grows with the resolution (0.5 px held zoom 1.1 at 640x360,
+#: but needed zoom 1.102 at 1920x1080; 1.5 px there held 1.099)
+MARGIN_PER_640 = 0.5
+
+
 def crop_constraints(
     camera: CameraModel,
     q_rows: np.ndarray,
@@ -109,7 +115,7 @@ class OptimalMethod(Method):
         overlap_s: float = 1.0,
         iterations: int = 6,
         samples_per_side: int = 12,
-        margin_px: float = 0.5,
+        margin_px: float | None = None,
         slack_weight: float = 1.0e8,
     ) -> None:
         if not float(max_zoom) >= 1.0:
@@ -139,7 +145,9 @@ class OptimalMethod(Method):
         self.window_s, self.overlap_s = float(window_s), float(overlap_s)
         self.iterations = int(iterations)
         self.samples_per_side = int(samples_per_side)
-        self.margin_px = float(margin_px)
+        if margin_px is not None and not float(margin_px) >= 0:
+            raise InputError(None, f"method.margin_px must be >= 0 or null, got {margin_px}")
+        self.margin_px = None if margin_px is None else float(margin_px)
         self.slack_weight = float(slack_weight)
         #: after :meth:`plan`: solver seconds, frames the budget could not hold (clip indices)
         self.last_seconds = 0.0
@@ -171,7 +179,8 @@ class OptimalMethod(Method):
         real = ctx.real_path()
         src = ctx.source
         lens = output_lens(src.camera, ctx.lens_correction)  # the budget in the output's own projection
-        fn = crop_constraints(src.camera, real.q_rows, self.max_zoom, self.samples_per_side, self.margin_px, lens=lens)
+        margin = MARGIN_PER_640 * src.camera.width / 640.0 if self.margin_px is None else self.margin_px
+        fn = crop_constraints(src.camera, real.q_rows, self.max_zoom, self.samples_per_side, margin, lens=lens)
         t0 = time.perf_counter()
         hl, pl = float(ctx.horizon_lock), float(ctx.pitch_lock)
         locking = hl > 0 or pl > 0
