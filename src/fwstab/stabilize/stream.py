@@ -8,21 +8,20 @@ decoded. The maps stage of the transcode pulls coarse grids from :func:`streamed
 1. evaluates the real path there (mid-row orientation and the sampled rows, one gyro track for the clip);
 2. pushes it into the method's :class:`~fwstab.smoothing.base.PathStream`, which returns the virtual camera of
    the frames now final (``L`` frames behind);
-3. pushes those into a :class:`~fwstab.warp.zoom_stream.ZoomStream` (``2W`` frames behind: a running max and
+3. pushes those into a :class:`~fwstab.warp.zoom_stream.ZoomStream` (``4W`` frames behind: a running max and
    a Hann mean over ``±W``);
 4. makes the coarse grids of the frames with a zoom, in the same batches of ``warp.batch`` frames as the
    whole-clip path.
 
-So the first frame is warped once ``L + 2W + chunk`` frames of path are known, the path and the zoom run
+So the first frame is warped once ``L + 4W + chunk`` frames of path are known, the path and the zoom run
 beside the decoder and the encoder, and memory holds the look-ahead window besides the path itself (kept for
 the ``.path.npz`` and the plot). Every stage equals its whole-clip counterpart bit for bit (tested), so the
 output is the same as with ``stream_path=false``. A live mode feeds the same three stages from a live IMU and
 video instead of a file: they take chunks as they come and never look further ahead than their look-ahead.
 
-``stream_path`` is off by default: offline the whole-clip path is faster (its zoom bisects only the frames a
-running max can see, :func:`fwstab.warp.zoom.required_zoom`'s ``decisive_window``; the stream bisects every
-frame on arrival, before the frames that decide whether it matters are known): 18.3 s against 19.6 s for a
-20 s 1080p clip.
+``stream_path`` (on by default) is as fast as the whole-clip path offline (18.4 s against 18.0 s for a 20 s
+1080p clip with ``method=causal``): the streamed zoom prunes its bisection as the whole-clip one does
+(:mod:`fwstab.warp.zoom_stream`).
 
 Not streamed (the whole-clip plan first, as before): smoothers that need the whole future (``plain3d`` and
 ``gyroflow_default`` are forward-backward filters; Gyroflow's also normalises by the clip's maximum), the
@@ -47,8 +46,9 @@ from fwstab.warp.grid import CoarseGrid, GridOptions, iter_grids
 from fwstab.warp.zoom import AdaptiveZoom, ZoomPolicy
 from fwstab.warp.zoom_stream import ZoomStream
 
-#: frames per chunk of real path pushed (0.5 s at 60 fps)
-CHUNK = 32
+#: frames per chunk of real path pushed (2 s at 60 fps: fewer, larger bisection rounds in the zoom; a live feed
+#: pushes what it has)
+CHUNK = 120
 
 
 def path_stream(method: Method, policy: ZoomPolicy, horizon_lock: float, pitch_lock: float) -> PathStream | None:

@@ -3,20 +3,44 @@
 :class:`~fwstab.warp.zoom.AdaptiveZoom` is per frame the requirement (local: that frame's virtual camera and
 real rows), then a running max over ``±W`` frames and a ``2W + 1``-tap Hann mean of it
 (:func:`~fwstab.warp.zoom.smooth_zoom`): frame ``k``'s zoom depends on the requirements of frames
-``k - 2W .. k + 2W`` only. :class:`ZoomStream` keeps those, returns a frame's zoom once frame ``k + 2W`` has
-been pushed (``lookahead = 2W``) and computes it from the same window: the zooms equal
-:meth:`AdaptiveZoom.solve`'s on the whole path bit for bit (tested for any chunking).
+``k - 2W .. k + 2W`` only. :class:`ZoomStream` returns a frame's zoom once frame ``k + 4W`` has been pushed
+(``lookahead = 4W``: ``2W`` for those requirements, ``2W`` more so that they may stop early, below), computed
+from that window: the zooms equal :meth:`AdaptiveZoom.solve`'s on the whole path bit for bit (tested for any
+chunking).
+
+The requirement is bisected lazily, as the whole-clip zoom does (:func:`~fwstab.warp.zoom.required_zoom`'s
+``decisive_window``): a pushed frame is only tested at the zoom bounds; when frames are due, the frames that
+influence them (``±2W``) are bisected step by step together (later frames take a few steps along, so that
+their brackets' lower ends certify), and after each step a frame that can no longer be the maximum of any
+window holding it stops (its bracket's upper end stands in for it). Only frames whose
+windows lie wholly among the frames already pushed may stop (a window reaching past the last frame pushed is
+not known yet; at :meth:`finish` the path's end pads as on the whole path), so every stop holds for good and
+the window maxima, hence the zooms, are those of the exact requirements.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
+import torch
 
 from fwstab.geometry.camera import CameraModel
+from fwstab.geometry.quaternion import quat_normalize
 from fwstab.warp.core import OutputLens
-from fwstab.warp.zoom import AdaptiveZoom, required_zoom, smooth_zoom, smoothing_window
+from fwstab.warp.zoom import (
+    AdaptiveZoom,
+    border_points,
+    crop_inside,
+    lens_valid,
+    running_extreme,
+    smooth_zoom,
+    smoothing_window,
+)
+
+#: steps a frame not yet needed takes ahead (its bracket's lower end then certifies its neighbours)
+PRESTEPS = 4
 
 
 class ZoomStream:
@@ -37,50 +61,110 @@ class ZoomStream:
             raise ValueError("adaptive zoom: fps is required when smoothing_s > 0")
         self.policy, self.camera, self.size, self.fps, self.lens = policy, camera, (width, height), float(fps), lens
         self.W = smoothing_window(self.fps, policy.smoothing_s)
-        self.lookahead = 2 * self.W
-        self._req = np.empty(0)  # the requirements of frames [self._base, pushed)
+        self.lookahead = 4 * self.W  # 2W for the window maxima, 2W more so the frames they need may stop early
+        span = max(policy.max_zoom - policy.min_zoom, 0.0)
+        self._steps = max(1, math.ceil(math.log2(max(span / policy.tol, 1.0)))) if span > 0 else 0
+        self._points = border_points(width, height, policy.samples_per_side)
+        self._valid = lens_valid(camera)
+        # per frame of [base, pushed): the cameras, the bracket, settled (a final value), active (bisecting)
+        self._qv = torch.empty((0, 4), dtype=torch.float64)
+        self._qr: torch.Tensor | None = None
+        self._lo = torch.empty(0, dtype=torch.float64)
+        self._hi = torch.empty(0, dtype=torch.float64)
+        self._value = torch.empty(0, dtype=torch.float64)
+        self._settled = torch.empty(0, dtype=torch.bool)
+        self._active = torch.empty(0, dtype=torch.bool)
+        self._done = torch.empty(0, dtype=torch.int64)  # bisection steps taken
         self._base = 0
         self._next = 0  # the first frame not returned
         self.infeasible: list[int] = []
 
     @property
     def pushed(self) -> int:
-        return self._base + len(self._req)
+        return self._base + len(self._lo)
+
+    def _feasible(self, z: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
+        """Feasibility of zoom ``z`` for the buffered frames ``idx`` (as :func:`required_zoom`'s)."""
+        if not idx.numel():
+            return torch.zeros(0, dtype=torch.bool)
+        p = self.policy
+        return crop_inside(
+            self.camera,
+            z,
+            self._qv[idx],
+            self._qr[idx],  # type: ignore[index]
+            width=self.size[0],
+            height=self.size[1],
+            points=self._points,
+            margin_px=p.margin_px,
+            iterations=p.iterations,
+            valid=self._valid,
+            lens=self.lens,
+        )
 
     def push(self, q_virtual: Any, q_rows: Any) -> np.ndarray:
         if not len(q_virtual):
             return np.empty(0)
-        p = self.policy
-        req, bad = required_zoom(
-            self.camera,
-            q_virtual,
-            q_rows,
-            width=self.size[0],
-            height=self.size[1],
-            min_zoom=p.min_zoom,
-            max_zoom=p.max_zoom,
-            samples_per_side=p.samples_per_side,
-            margin_px=p.margin_px,
-            tol=p.tol,
-            iterations=p.iterations,
-            lens=self.lens,
-        )
-        self.infeasible += [self.pushed + int(i) for i in np.flatnonzero(bad)]
-        self._req = np.concatenate([self._req, np.asarray(req, dtype=np.float64)])
-        return self._emit(self.pushed - self.lookahead)
+        qv = quat_normalize(torch.as_tensor(np.asarray(q_virtual), dtype=torch.float64))
+        qr = quat_normalize(torch.as_tensor(np.asarray(q_rows), dtype=torch.float64))
+        n, p = qv.shape[0], self.policy
+        new = torch.arange(len(self._lo), len(self._lo) + n)
+        self._qv = torch.cat([self._qv, qv])
+        self._qr = qr if self._qr is None else torch.cat([self._qr, qr])
+        lo = torch.full((n,), float(p.min_zoom), dtype=torch.float64)
+        hi = torch.full((n,), float(p.max_zoom), dtype=torch.float64)
+        ok_lo, bad = self._feasible(lo, new), ~self._feasible(hi, new)
+        settled = ok_lo | bad
+        self.infeasible += [self.pushed + int(i) for i in torch.nonzero(bad).flatten()]
+        self._lo, self._hi = torch.cat([self._lo, lo]), torch.cat([self._hi, hi])
+        self._value = torch.cat([self._value, torch.where(ok_lo & ~bad, lo, hi)])
+        self._settled = torch.cat([self._settled, settled])
+        self._active = torch.cat([self._active, ~settled if self._steps else torch.zeros(n, dtype=torch.bool)])
+        self._done = torch.cat([self._done, torch.zeros(n, dtype=torch.int64)])
+        return self._emit(self.pushed - self.lookahead, final=False)
 
     def finish(self) -> np.ndarray:
-        return self._emit(self.pushed)
+        return self._emit(self.pushed, final=True)
 
-    def _emit(self, stop: int) -> np.ndarray:
-        """The zooms of frames ``[next, stop)`` from the kept window: it starts ``2W`` before ``next`` (or at the
-        first frame, where :func:`smooth_zoom` pads as on the whole path) and ends at the last frame pushed,
-        which is ``2W`` after ``stop`` or the path's end (padded there as on the whole path)."""
+    def _bisect(self, b: int, final: bool) -> None:
+        """Bisect until every frame of buffer slots ``[0, b)`` is resolved: done (all steps: its bracket's upper
+        end is the requirement) or stopped (no window it is in can have it as its maximum). The frames after
+        ``b`` take at most :data:`PRESTEPS` steps meanwhile (their lower ends certify the others)."""
+        W, n = self.W, len(self._lo)
+        slots = torch.arange(n)
+        may_stop = torch.ones(n, dtype=torch.bool) if final else slots + 2 * W < n  # windows wholly pushed
+        if self._base > 0:
+            may_stop &= slots >= 2 * W  # (windows reaching before the buffer: already final frames only)
+        needed = slots < b
+        while True:
+            live = self._active & (self._done < self._steps)
+            if not bool((live & needed).any()):
+                break
+            idx = torch.nonzero(live & (needed | (self._done < PRESTEPS))).flatten()
+            mid = 0.5 * (self._lo[idx] + self._hi[idx])
+            f = self._feasible(mid, idx)
+            self._hi[idx] = torch.where(f, mid, self._hi[idx])
+            self._lo[idx] = torch.where(f, self._lo[idx], mid)
+            self._done[idx] += 1
+            if W > 0:
+                low = torch.where(self._settled, self._value, self._lo).numpy()
+                upper = torch.where(self._settled, self._value, self._hi).numpy()
+                certain = running_extreme(running_extreme(low, W, np.max), W, np.min)
+                self._active &= ~(torch.as_tensor(upper <= certain) & may_stop)
+        self._active &= self._done < self._steps
+
+    def _emit(self, stop: int, final: bool) -> np.ndarray:
+        """The zooms of frames ``[next, stop)`` (all of them when ``final``)."""
         if stop <= self._next:
             return np.empty(0)
-        z = smooth_zoom(self._req, self.fps, self.policy.smoothing_s)  # window [base, pushed)
+        self._bisect(min(stop + 2 * self.W - self._base, len(self._lo)), final)
+        req = torch.where(self._settled, self._value, self._hi).numpy()
+        z = smooth_zoom(req, self.fps, self.policy.smoothing_s)  # the kept window [base, pushed)
         out = z[self._next - self._base : stop - self._base]
         self._next = stop
-        keep = max(0, self._next - self.lookahead - self._base)
-        self._req, self._base = self._req[keep:], self._base + keep
+        keep = max(0, self._next - 2 * self.W - self._base)  # the frames the next zooms' windows reach back to
+        if keep:
+            self._base += keep
+            for name in ("_qv", "_qr", "_lo", "_hi", "_value", "_settled", "_active", "_done"):
+                setattr(self, name, getattr(self, name)[keep:])
         return out
