@@ -47,3 +47,25 @@ def test_the_stream_is_the_whole_path_zoom_bit_for_bit(max_zoom, smoothing_s):
         assert np.array_equal(np.concatenate(outs), ref)
         assert zs.infeasible == [int(j) for j in np.flatnonzero(bad)]
     assert (max_zoom < 2) == bool(bad.any())
+
+
+def test_the_stream_stops_bisecting_frames_no_window_needs(monkeypatch):
+    """Lazy bisection: far fewer frame evaluations than bisecting every frame, the same zooms."""
+    import fwstab.warp.zoom_stream as zsm
+
+    n = 400
+    qv, qr = _path(n, seed=5)
+    ref, _, _ = AdaptiveZoom().solve(CAM, qv, qr, 160, 90, 30.0)
+    evaluated = []
+    real = zsm.crop_inside
+
+    def counting(camera, z, *a, **k):
+        evaluated.append(len(z))
+        return real(camera, z, *a, **k)
+
+    monkeypatch.setattr(zsm, "crop_inside", counting)
+    zs = ZoomStream(AdaptiveZoom(), CAM, 160, 90, 30.0)
+    got = np.concatenate([zs.push(qv[i : i + 40], qr[i : i + 40]) for i in range(0, n, 40)] + [zs.finish()])
+    assert np.array_equal(got, ref)
+    exact = n * (zs._steps + 2)  # every frame through every step, plus the two bounds
+    assert sum(evaluated) < 0.6 * exact
