@@ -158,9 +158,10 @@ def stabilize_source(
         src, frames = _coverage(src, opts.allow_partial, opts.coverage_tolerance, notes)
     rows = np.linspace(0.0, src.camera.height - 1.0, max(1, int(opts.warp.rows)))
     ctx = PlanContext(src, frames, rows, lens_correction=float(opts.warp.lens_correction))
+    job = _Job(out, sbs, (out_w, out_h), opts, method.name, notes)
     stream = path_stream(method, _zoom_policy(opts), float(opts.horizon_lock), float(opts.pitch_lock))
     if opts.stream_path and stream is not None:
-        plan, zoom, stats = _warp_streamed(ctx, stream, out, sbs, (out_w, out_h), opts, method.name, notes)
+        plan, zoom, stats = _warp_streamed(ctx, stream, job)
     else:
         with progress_bar("estimating the camera path", None) as adv:
             ctx = replace(ctx, progress=adv)
@@ -170,7 +171,7 @@ def stabilize_source(
         if note:
             _note(notes, note)
         plan = fit.plan
-        zoom, stats = _warp(src, plan, fit.zoom, frames, out, sbs, (out_w, out_h), opts, method.name, notes)
+        zoom, stats = _warp(src, plan, fit.zoom, frames, job)
     if png is not None:
         from fwstab.smoothing.plots import path_plot
 
@@ -269,51 +270,44 @@ def _zoom_fit(
     return fit_zoom_limit(plan, replan, _zoom_policy(opts), src.camera, size, float(src.fps), lens)
 
 
-def _warp(
-    src: Source,
-    plan: WarpPlan,
-    zoom: np.ndarray,
-    frames: tuple[int, int],
-    out: Path,
-    sbs: Path | None,
-    out_size: tuple[int, int],
-    opts: StabilizeOptions,
-    label: str,
-    notes: list[str],
-) -> tuple[np.ndarray, TranscodeStats]:
+@dataclass(frozen=True)
+class _Job:
+    """What the transcode of a run writes, and how: the outputs, the output size, the options, the method's
+    label for the progress bar, and the run's notes (appended to)."""
+
+    out: Path
+    sbs: Path | None
+    size: tuple[int, int]
+    opts: StabilizeOptions
+    label: str
+    notes: list[str]
+
+
+def _warp(src: Source, plan: WarpPlan, zoom: np.ndarray, frames: tuple[int, int], job: _Job):
     """Coarse maps and the streaming transcode of ``frames`` at ``zoom`` (per frame, from :func:`_zoom_fit`,
-    whose policy's ``last_*`` attributes describe it)."""
-    w = opts.warp
-    out_w, out_h = out_size
-    zoom_policy = _zoom_policy(opts)
+    whose policy's ``last_*`` attributes describe it): ``(zoom, TranscodeStats)``."""
+    w, (out_w, out_h) = job.opts.warp, job.size
+    zoom_policy = _zoom_policy(job.opts)
     lens = output_lens(src.camera, float(w.lens_correction))
     idx = np.asarray(getattr(zoom_policy, "last_infeasible_frames", ()), dtype=np.int64)
-    _zoom_note(notes, int(zoom_policy.last_infeasible), idx + frames[0], getattr(zoom_policy, "max_zoom", None))
+    limit = getattr(zoom_policy, "max_zoom", None)
+    _zoom_note(job.notes, int(zoom_policy.last_infeasible), idx + frames[0], limit)
     K = output_K(src.camera, torch.as_tensor(zoom), out_w, out_h)
     opt = GridOptions.from_config(w)
     grids = iter_grids(src.camera, K, plan.q_virtual, plan.q_rows, width=out_w, height=out_h, options=opt, lens=lens)
-    return zoom, _transcode(src, grids, frames, out, sbs, out_size, opts, label, notes)
+    return zoom, _transcode(src, grids, frames, job)
 
 
-def _warp_streamed(
-    ctx: PlanContext,
-    stream: PathStream,
-    out: Path,
-    sbs: Path | None,
-    out_size: tuple[int, int],
-    opts: StabilizeOptions,
-    label: str,
-    notes: list[str],
-) -> tuple[WarpPlan, np.ndarray, TranscodeStats]:
+def _warp_streamed(ctx: PlanContext, stream: PathStream, job: _Job) -> tuple[WarpPlan, np.ndarray, TranscodeStats]:
     """The streaming path (:mod:`fwstab.stabilize.stream`): plan, zoom and maps inside the transcode."""
-    src, policy = ctx.source, _zoom_policy(opts)
+    src, policy, opts = ctx.source, _zoom_policy(job.opts), job.opts
     lens = output_lens(src.camera, float(opts.warp.lens_correction))
-    zs = ZoomStream(policy, src.camera, out_size[0], out_size[1], float(src.fps), lens)  # type: ignore[arg-type]
+    zs = ZoomStream(policy, src.camera, job.size[0], job.size[1], float(src.fps), lens)  # type: ignore[arg-type]
     lock = Lock(float(opts.horizon_lock), float(opts.pitch_lock))
-    grids, got = streamed_grids(ctx, stream, zs, out_size, GridOptions.from_config(opts.warp), lens, lock=lock)
-    stats = _transcode(src, grids, ctx.frames, out, sbs, out_size, opts, label, notes)
+    grids, got = streamed_grids(ctx, stream, zs, job.size, GridOptions.from_config(opts.warp), lens, lock=lock)
+    stats = _transcode(src, grids, ctx.frames, job)
     idx = np.asarray(zs.infeasible, dtype=np.int64)
-    _zoom_note(notes, len(idx), idx + ctx.frames[0], getattr(policy, "max_zoom", None))
+    _zoom_note(job.notes, len(idx), idx + ctx.frames[0], getattr(policy, "max_zoom", None))
     return got.plan(ctx), got.zooms(), stats
 
 
@@ -324,38 +318,28 @@ def _zoom_note(notes: list[str], bad: int, idx: np.ndarray, limit: float | None)
         _note(notes, f"{bad} frames{which} need more zoom than {name}: their crop shows borders")
 
 
-def _transcode(
-    src: Source,
-    grids: Iterable[CoarseGrid],
-    frames: tuple[int, int],
-    out: Path,
-    sbs: Path | None,
-    out_size: tuple[int, int],
-    opts: StabilizeOptions,
-    label: str,
-    notes: list[str],
-) -> TranscodeStats:
+def _transcode(src: Source, grids: Iterable[CoarseGrid], frames: tuple[int, int], job: _Job) -> TranscodeStats:
     """The streaming transcode of ``frames`` with the warps of ``grids`` (pulled by the maps stage)."""
-    w = opts.warp
+    opts, w = job.opts, job.opts.warp
     backend, kernel_note = resolve_backend(w.kernel, fixed_point=bool(w.fixed_point), ring=MAP_RING)
     if kernel_note:
-        _note(notes, kernel_note)
+        _note(job.notes, kernel_note)
     maps = prepare_stream(backend, grids)
     a, b = frames
     window = None
     if frames != (0, src.n_frames):
         dt = 1.0 / float(src.fps) if src.fps else 0.0
         window = (float(src.t_start[a]), float(src.t_start[b - 1]) + dt)
-    with progress_bar(f"stabilizing {src.video.name} ({label})", b - a) as adv:
+    with progress_bar(f"stabilizing {src.video.name} ({job.label})", b - a) as adv:
         stats = transcode(
             src.video,
-            out,
+            job.out,
             maps,
-            out_size=out_size,
+            out_size=job.size,
             frames=frames,
             encoder=opts.encoder,
             audio=opts.audio,
-            side_by_side=sbs,
+            side_by_side=job.sbs,
             side_by_side_scale=float(opts.side_by_side_scale),
             overwrite=opts.overwrite,
             queue_size=int(opts.queue_size),
@@ -365,7 +349,7 @@ def _transcode(
             torch_threads=None if opts.torch_threads is None else int(opts.torch_threads),
         )
     for n in stats.notes:
-        _note(notes, n)
+        _note(job.notes, n)
     return stats
 
 
