@@ -36,9 +36,10 @@ audio: true               # remux the input's audio (no re-encoding)
 side_by_side: false       # also write <out stem>.sbs.mp4: input | output
 side_by_side_scale: 0.5   # each half scaled by this
 path_plot: true           # also write <out stem>.path.png: real and virtual camera per axis
-stream_path: true         # plan, zoom and maps chunk by chunk inside the transcode where the method allows it (a
-                          # bounded look-ahead: method=causal); same output as false (fwstab.stabilize.stream), as
-                          # fast (18.4 vs 18.0 s on a 20 s 1080p clip); the live mode's path
+stream_path: false        # true: plan, zoom and maps chunk by chunk inside the transcode where the method allows
+                          # it (a bounded look-ahead: method=causal); same output (fwstab.stabilize.stream), as
+                          # fast (18.4 vs 18.0 s on a 20 s 1080p clip); the live mode's path. Off by default: the
+                          # zoom limit's re-plans (warp.zoom.max_zoom) need the whole clip
 queue_size: 4             # frames buffered between the pipeline's threads
 horizon_lock: 0.0         # 0..1: remove this share of the virtual camera's roll about its optical axis relative to
                           # gravity (accelerometer + gyro, VQF); 1 = a level horizon. IMU methods only

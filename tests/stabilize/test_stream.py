@@ -42,6 +42,7 @@ def _frames(path):
 def test_streamed_and_whole_clip_outputs_are_identical(clip, tmp_path, lock):
     base = [f"input={clip}", "time_offset=0.0", "sync=meta", "path_plot=false", "method=causal", *lock]
     base += ["method.lookahead=3", "warp.zoom.max_zoom=1.05"]  # some frames over the limit: the note in both
+    base += ["warp.zoom.limit_iterations=0"]  # (the whole-clip path would re-plan them; a stream cannot)
     base += ["encoder.crf=0"]  # lossless: x264's lossy output of this tiny clip differs between identical runs
     runs = {}
     for sp in ("true", "false"):

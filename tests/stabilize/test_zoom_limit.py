@@ -10,6 +10,7 @@ from hydra import compose, initialize_config_module
 from fwstab.data.source import load_source
 from fwstab.errors import InputError
 from fwstab.methods import PlanContext
+from fwstab.methods.causal import CausalMethod
 from fwstab.methods.gyroflow_default import GyroflowDefaultMethod
 from fwstab.methods.plain3d import Plain3DMethod
 from fwstab.smoothing import GyroflowDefault, Plain3D
@@ -135,3 +136,23 @@ def test_a_zoom_limit_re_plans_the_smoother_until_the_crop_fits(synthetic_clip, 
     )
     assert np.array_equal(kept.plan.q_virtual, free.plan.q_virtual)
     assert any("need more zoom than max_zoom" in n for n in kept.notes)
+
+
+def test_any_imu_method_follows_the_real_camera_closer_where_the_limit_is_exceeded(synthetic_clip, tmp_path):
+    """method=causal cannot smooth less itself: its correction is scaled toward the real camera
+    (zoom_limit.toward_real) until the crop fits; a limit of 1 leaves the path as it is."""
+    from fwstab.stabilize.zoom_limit import toward_real
+
+    clip = synthetic_clip(ClipSpec("roll", 21, VideoConfig(width=160, height=90, fps=30.0, duration_s=1.5)))
+    src = load_source(clip, time_offset=0.0)
+    ctx = PlanContext(src, (0, src.n_frames), np.linspace(0.0, 89.0, 9))
+    plan = CausalMethod(lookahead=3).plan(ctx)
+    same = toward_real(plan, ctx.rows, 90, np.ones(len(plan.t)))
+    assert np.allclose(same.q_virtual, plan.q_virtual, atol=1e-12)
+    base = [f"input={clip}", "time_offset=0.0", "sync=meta", "path_plot=false", "method=causal"]
+    free = stabilize(_cfg([*base, f"out={tmp_path / 'a.mp4'}"]))
+    limit = round(1.0 + 0.6 * (float(free.zoom.max()) - 1.0), 4)
+    assert limit > 1.01
+    held = stabilize(_cfg([*base, f"out={tmp_path / 'b.mp4'}", f"warp.zoom.max_zoom={limit}"]))
+    assert any(n.startswith("zoom limit: FixedLag smoothed less on") for n in held.notes)
+    assert not any("need more zoom" in n for n in held.notes) and held.zoom.max() <= limit + 1e-9

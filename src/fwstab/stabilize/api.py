@@ -49,7 +49,7 @@ from fwstab.smoothing.base import PathStream
 from fwstab.stabilize.options import INPUT_KEYS, StabilizeOptions
 from fwstab.stabilize.pipeline import MAP_RING, TranscodeStats, transcode
 from fwstab.stabilize.stream import Lock, path_stream, streamed_grids
-from fwstab.stabilize.zoom_limit import ZoomFit, fit_zoom_limit
+from fwstab.stabilize.zoom_limit import ZoomFit, fit_zoom_limit, toward_real
 from fwstab.utils.progress import progress_bar
 from fwstab.utils.ranges import frame_ranges
 from fwstab.warp.backends import prepare_stream, resolve_backend, resolve_kernel
@@ -266,6 +266,8 @@ def _zoom_fit(
     replan = None
     if method.limits_smoothing:
         replan = lambda c: plan_levelled(method, replace(ctx, smoothing_limit=c), *lock)  # noqa: E731
+    elif method.uses_imu:  # any other IMU method: its correction scaled toward the real camera
+        replan = lambda c: toward_real(plan, ctx.rows, src.camera.height, c)  # noqa: E731
     lens = output_lens(src.camera, float(opts.warp.lens_correction))  # the range was checked by WarpOptions
     return fit_zoom_limit(plan, replan, _zoom_policy(opts), src.camera, size, float(src.fps), lens)
 

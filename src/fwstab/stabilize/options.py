@@ -68,7 +68,7 @@ class StabilizeOptions:
     side_by_side: bool = False
     side_by_side_scale: float = 0.5
     path_plot: bool = True
-    stream_path: bool = True
+    stream_path: bool = False
     queue_size: int = 4
     opencv_threads: int | None = 1
     torch_threads: int | None = 1

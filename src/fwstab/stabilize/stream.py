@@ -19,7 +19,9 @@ the ``.path.npz`` and the plot). Every stage equals its whole-clip counterpart b
 output is the same as with ``stream_path=false``. A live mode feeds the same three stages from a live IMU and
 video instead of a file: they take chunks as they come and never look further ahead than their look-ahead.
 
-``stream_path`` (on by default) is as fast as the whole-clip path offline (18.4 s against 18.0 s for a 20 s
+``stream_path`` (off by default: the zoom limit's re-plans, :mod:`fwstab.stabilize.zoom_limit`, need the whole
+clip; a live path cannot re-plan frames already shown, and names the frames over ``max_zoom`` instead) is as
+fast as the whole-clip path offline (18.4 s against 18.0 s for a 20 s
 1080p clip with ``method=causal``): the streamed zoom prunes its bisection as the whole-clip one does
 (:mod:`fwstab.warp.zoom_stream`).
 

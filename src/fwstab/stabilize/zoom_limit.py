@@ -18,20 +18,23 @@ the frames whose crop would still leave the source get their smoothing lowered a
    constant), re-zoom; repeat from 2 until no frame is over the limit or after ``limit_iterations`` re-plans.
 
 Frames still over the limit afterwards are reported by the stabilize note as before (their crop shows
-borders). A method that cannot lower its smoothing (:attr:`~fwstab.methods.contract.Method.limits_smoothing`
-false: ``optimal`` has its own budget, the learned model and the flow-only method do not) keeps its path.
+borders). Any other IMU method (the learned model, ``causal``, ``optimal``: no
+:attr:`~fwstab.methods.contract.Method.limits_smoothing`) is re-planned by :func:`toward_real` instead: its
+correction relative to the real camera is scaled by ``c_k`` (``q_real ⊗ exp(c_k log(q_real^-1 ⊗ q_v))``), so it
+follows the real camera closer there; the IMU-free methods (``flow_only``) keep their path.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from fwstab.geometry.camera import CameraModel
 from fwstab.methods.contract import WarpPlan
-from fwstab.smoothing.base import alpha_from_tau, ema, step_dt
+from fwstab.methods.horizon import mid_row_real
+from fwstab.smoothing.base import alpha_from_tau, ema, qconj, qexp, qlog, qmul, sign_continuous, step_dt
 from fwstab.warp.core import OutputLens
 from fwstab.warp.zoom import AdaptiveZoom, ZoomPolicy, required_zoom, running_extreme
 
@@ -119,6 +122,17 @@ def fit_zoom_limit(
         zoom = zoom_of(plan)
         replans += 1
     return ZoomFit(plan, zoom, replans, int(np.count_nonzero(limit < 1.0)))
+
+
+def toward_real(plan: WarpPlan, rows: np.ndarray, height: int, limit: np.ndarray) -> WarpPlan:
+    """``plan`` with its virtual camera moved toward the real one per frame: the correction from the real
+    mid-row camera scaled by ``limit (N,)`` in ``(0, 1]`` (1: unchanged); the plot's virtual path likewise."""
+    q_v = np.asarray(plan.q_virtual, dtype=np.float64)
+    q_mid = mid_row_real(np.asarray(plan.q_rows, dtype=np.float64), np.asarray(rows, float), height)
+    corr = qlog(qmul(qconj(q_mid), q_v))
+    new = sign_continuous(qmul(q_mid, qexp(np.asarray(limit, float)[:, None] * corr)))
+    plot_v = sign_continuous(qmul(np.asarray(plan.plot_virtual, float), qmul(qconj(q_v), new)))
+    return replace(plan, q_virtual=new, plot_virtual=plot_v)
 
 
 def _need(
