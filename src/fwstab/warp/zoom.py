@@ -48,6 +48,7 @@ from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel, FisheyeCamera, PinholeCamera
 from fwstab.geometry.quaternion import quat_normalize, quat_to_matrix
 from fwstab.warp.core import OutputLens, interp_rows, output_K, output_rays, output_to_source
+from fwstab.warp.zoom_bisect import bisect_step, running_extreme, undecisive
 
 #: rounding slack (px) of the inside test: a border landing exactly on the source border is inside
 _EPS_PX = 1e-6
@@ -80,15 +81,6 @@ def crop_report(zoom: np.ndarray) -> dict[str, float]:
         "zoom_mean": float(z.mean()),
         "zoom_max": float(z.max()),
     }
-
-
-def running_extreme(x: np.ndarray, W: int, op=np.max) -> np.ndarray:
-    """``op`` (``np.max`` / ``np.min``) of ``x[j - W .. j + W]`` for every ``j``, the edges clipped to the
-    array (as edge padding)."""
-    x = np.asarray(x, dtype=np.float64)
-    if W <= 0 or len(x) == 0:
-        return x.copy()
-    return op(np.lib.stride_tricks.sliding_window_view(np.pad(x, W, mode="edge"), 2 * W + 1), axis=-1)
 
 
 def border_points(width: int, height: int, samples_per_side: int = 32) -> torch.Tensor:
@@ -249,15 +241,9 @@ def required_zoom(
         idx = torch.nonzero(active).flatten()
         if idx.numel() == 0:
             break
-        mid = 0.5 * (lo[idx] + hi[idx])
-        f = feasible(mid, idx)
-        hi[idx] = torch.where(f, mid, hi[idx])
-        lo[idx] = torch.where(f, lo[idx], mid)
+        bisect_step(lo, hi, idx, feasible)
         if W is not None:
-            low = torch.where(settled, value, lo).numpy()
-            upper = torch.where(settled, value, hi).numpy()
-            certain = running_extreme(running_extreme(low, W, np.max), W, np.min)
-            active &= ~torch.as_tensor(upper <= certain)
+            active &= ~undecisive(settled, value, lo, hi, W)
     z = torch.where(settled, value, hi)
     return z.numpy(), bad.numpy()
 

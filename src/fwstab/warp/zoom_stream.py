@@ -31,12 +31,13 @@ from fwstab.geometry.quaternion import quat_normalize
 from fwstab.warp.core import OutputLens
 from fwstab.warp.zoom import (
     AdaptiveZoom,
+    bisect_step,
     border_points,
     crop_inside,
     lens_valid,
-    running_extreme,
     smooth_zoom,
     smoothing_window,
+    undecisive,
 )
 
 #: steps a frame not yet needed takes ahead (its bracket's lower end then certifies its neighbours)
@@ -141,16 +142,10 @@ class ZoomStream:
             if not bool((live & needed).any()):
                 break
             idx = torch.nonzero(live & (needed | (self._done < PRESTEPS))).flatten()
-            mid = 0.5 * (self._lo[idx] + self._hi[idx])
-            f = self._feasible(mid, idx)
-            self._hi[idx] = torch.where(f, mid, self._hi[idx])
-            self._lo[idx] = torch.where(f, self._lo[idx], mid)
+            bisect_step(self._lo, self._hi, idx, self._feasible)
             self._done[idx] += 1
             if W > 0:
-                low = torch.where(self._settled, self._value, self._lo).numpy()
-                upper = torch.where(self._settled, self._value, self._hi).numpy()
-                certain = running_extreme(running_extreme(low, W, np.max), W, np.min)
-                self._active &= ~(torch.as_tensor(upper <= certain) & may_stop)
+                self._active &= ~(undecisive(self._settled, self._value, self._lo, self._hi, W) & may_stop)
         self._active &= self._done < self._steps
 
     def _emit(self, stop: int, final: bool) -> np.ndarray:
