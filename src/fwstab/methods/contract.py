@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Protocol
 
@@ -25,7 +25,7 @@ from fwstab.data.source import Source
 from fwstab.errors import InputError
 from fwstab.geometry.rolling_shutter import mid_row_time
 from fwstab.io.encoder import EncoderSettings
-from fwstab.smoothing.base import PathStream, qconj, qmul
+from fwstab.smoothing.base import PathStream, qconj, qmul, sign_continuous
 
 
 @dataclass(frozen=True)
@@ -96,6 +96,13 @@ class WarpPlan:
     plot_real: np.ndarray
     plot_virtual: np.ndarray
     plot_intended: np.ndarray | None = None
+
+    def with_virtual(self, q_virtual: np.ndarray) -> WarpPlan:
+        """This plan with the virtual camera ``q_virtual``; the plot's virtual path (in the plot's frame) gets the
+        same change relative to the old one (the horizon lock, the zoom limit)."""
+        corr = qmul(qconj(np.asarray(self.q_virtual, float)), q_virtual)
+        plot_v = sign_continuous(qmul(np.asarray(self.plot_virtual, float), corr))
+        return replace(self, q_virtual=q_virtual, plot_virtual=plot_v)
 
 
 class Method(ABC):

@@ -105,8 +105,4 @@ def lock_horizon(
         np.asarray(plan.q_rows, dtype=np.float64), np.asarray(ctx.rows, float), ctx.source.camera.height
     )
     g_world = gravity_world(ctx, np.asarray(plan.t), q_mid, g_cam)
-    q_v = level_path(plan.q_virtual, g_world, horizon_lock, pitch_lock)
-    # the plot's virtual path, in the plot's frame: the same correction relative to the real camera
-    corr = qmul(qconj(np.asarray(plan.q_virtual, float)), q_v)
-    plot_v = sign_continuous(qmul(np.asarray(plan.plot_virtual, float), corr))
-    return replace(plan, q_virtual=q_v, plot_virtual=plot_v)
+    return plan.with_virtual(level_path(plan.q_virtual, g_world, horizon_lock, pitch_lock))

@@ -97,6 +97,22 @@ def sign_continuous(q: np.ndarray) -> np.ndarray:
     return q
 
 
+class SignCarry:
+    """Sign continuity across chunks of a path: each chunk already sign-continuous, flipped whole when its first
+    row turns against the last row before it, so the chunks' concatenation equals :func:`sign_continuous` of
+    the whole (for a :class:`PathStream`)."""
+
+    def __init__(self) -> None:
+        self.last: np.ndarray | None = None
+
+    def __call__(self, q: np.ndarray) -> np.ndarray:
+        if len(q) and self.last is not None and float(np.dot(q[0], self.last)) < 0:
+            q = -q
+        if len(q):
+            self.last = q[-1]
+        return q
+
+
 def as_path(t: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Validate a per-frame path: ``t (N,)`` strictly increasing, ``q (N, 4)`` finite; returns float64 copies
     with ``q`` normalised and sign-continuous."""

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fwstab.smoothing.base import PathStream, Smoother, alpha_from_tau, as_path, slerp_pass, step_dt
+from fwstab.smoothing.base import PathStream, SignCarry, Smoother, alpha_from_tau, as_path, slerp_pass, step_dt
 
 
 def _slerp_rows(a: np.ndarray, b: np.ndarray, alpha: np.ndarray) -> np.ndarray:
@@ -78,7 +78,8 @@ class FixedLagStream(PathStream):
         self.time_constant, self.lookahead = float(time_constant), int(lookahead)
         self._t = np.empty(0)  # times and forward states of the frames not returned yet
         self._fwd = np.empty((0, 4))
-        self._last: tuple[float, np.ndarray, np.ndarray] | None = None  # last time, input row, forward state
+        self._last: tuple[float, np.ndarray] | None = None  # last time, forward state
+        self._signs = SignCarry()
         self._raw = np.empty((0, 4))  # the input rows themselves (returned as is for time_constant <= 0 / n < 2)
         self._n = 0
 
@@ -87,13 +88,12 @@ class FixedLagStream(PathStream):
         if not len(t):
             return np.empty((0, 4))
         if self._last is not None:
-            t0, q0, s0 = self._last
+            t0, s0 = self._last
             if not t[0] > t0:
                 raise ValueError("frame times must be strictly increasing")
-            if float(np.dot(q[0], q0)) < 0:  # sign continuity across the chunks, as as_path over the whole path
-                q = -q
+        q = self._signs(q)  # sign continuity across the chunks, as as_path over the whole path
         if self.time_constant <= 0:
-            self._last = (float(t[-1]), q[-1], q[-1])
+            self._last = (float(t[-1]), q[-1])
             self._n += len(t)
             return q
         if self._last is None:
@@ -101,7 +101,7 @@ class FixedLagStream(PathStream):
         else:
             alpha = alpha_from_tau(np.diff(np.concatenate([[t0], t])), self.time_constant)
             fwd = slerp_pass(np.concatenate([s0[None], q]), np.concatenate([[0.0], alpha]))[1:]
-        self._last = (float(t[-1]), q[-1], fwd[-1])
+        self._last = (float(t[-1]), fwd[-1])
         self._n += len(t)
         self._t, self._fwd = np.concatenate([self._t, t]), np.concatenate([self._fwd, fwd])
         if self._n == len(t):

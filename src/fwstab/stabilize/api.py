@@ -159,8 +159,10 @@ def stabilize_source(
     rows = np.linspace(0.0, src.camera.height - 1.0, max(1, int(opts.warp.rows)))
     ctx = PlanContext(src, frames, rows, lens_correction=float(opts.warp.lens_correction))
     job = _Job(out, sbs, (out_w, out_h), opts, method.name, notes)
-    stream = path_stream(method, _zoom_policy(opts), float(opts.horizon_lock), float(opts.pitch_lock))
-    if opts.stream_path and stream is not None:
+    stream = None
+    if opts.stream_path:
+        stream = path_stream(method, _zoom_policy(opts), float(opts.horizon_lock), float(opts.pitch_lock))
+    if stream is not None:
         plan, zoom, stats = _warp_streamed(ctx, stream, job)
     else:
         with progress_bar("estimating the camera path", None) as adv:

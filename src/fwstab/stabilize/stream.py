@@ -42,7 +42,7 @@ import torch
 from fwstab.geometry.rolling_shutter import mid_row_time
 from fwstab.methods.contract import Method, PlanContext, WarpPlan
 from fwstab.methods.horizon import gravity_camera, lock_horizon
-from fwstab.smoothing.base import PathStream
+from fwstab.smoothing.base import PathStream, SignCarry
 from fwstab.warp.core import OutputLens, output_K
 from fwstab.warp.grid import CoarseGrid, GridOptions, iter_grids
 from fwstab.warp.zoom import AdaptiveZoom, ZoomPolicy
@@ -60,21 +60,6 @@ def path_stream(method: Method, policy: ZoomPolicy, horizon_lock: float, pitch_l
     return method.path_stream() if isinstance(policy, AdaptiveZoom) else None
 
 
-class _SignCarry:
-    """Sign continuity across chunks: each chunk is already sign-continuous; flipped whole when its first row
-    turns against the last row before it (so the concatenation equals ``sign_continuous`` of the whole)."""
-
-    def __init__(self) -> None:
-        self.last: np.ndarray | None = None
-
-    def __call__(self, q: np.ndarray) -> np.ndarray:
-        if len(q) and self.last is not None and float(np.dot(q[0], self.last)) < 0:
-            q = -q
-        if len(q):
-            self.last = q[-1]
-        return q
-
-
 @dataclass
 class StreamedPath:
     """What the streaming stages produced, gathered for the end of the run (the plan, the zoom)."""
@@ -85,7 +70,6 @@ class StreamedPath:
     q_virtual: list[np.ndarray] = field(default_factory=list)
     plot_virtual: list[np.ndarray] = field(default_factory=list)  # with a horizon lock (else q_virtual)
     zoom: list[np.ndarray] = field(default_factory=list)
-    zoom_stream: ZoomStream | None = None
 
     def plan(self, ctx: PlanContext) -> WarpPlan:
         q_mid, q_v = np.concatenate(self.q_mid), np.concatenate(self.q_virtual)
@@ -123,7 +107,7 @@ def streamed_grids(
     src = ctx.source
     a, b = ctx.frames
     H, ro = src.camera.height, src.readout
-    got = StreamedPath(mid_row_time(src.t_start[a:b], H, ro), zoom_stream=zoom)
+    got = StreamedPath(mid_row_time(src.t_start[a:b], H, ro))
     return _grids(ctx, stream, zoom, size, options, lens, max(1, int(chunk)), got, lock), got
 
 
@@ -140,7 +124,7 @@ def _grids(ctx, stream, zoom, size, options, lens, chunk, got: StreamedPath, loc
     H, ro = src.camera.height, src.readout
     track = src.track(a, b)
     g_cam = gravity_camera(ctx, got.t) if lock.on else None
-    signs = (_SignCarry(), _SignCarry())
+    signs = (SignCarry(), SignCarry())
     n_final = 0  # frames with a final virtual camera
     batch = max(1, int(options.batch))
     rows: list[np.ndarray] = []  # real rows of the frames pushed that have no virtual camera yet

@@ -27,7 +27,7 @@ follows the real camera closer there; the IMU-free methods (``flow_only``) keep 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -130,9 +130,7 @@ def toward_real(plan: WarpPlan, rows: np.ndarray, height: int, limit: np.ndarray
     q_v = np.asarray(plan.q_virtual, dtype=np.float64)
     q_mid = mid_row_real(np.asarray(plan.q_rows, dtype=np.float64), np.asarray(rows, float), height)
     corr = qlog(qmul(qconj(q_mid), q_v))
-    new = sign_continuous(qmul(q_mid, qexp(np.asarray(limit, float)[:, None] * corr)))
-    plot_v = sign_continuous(qmul(np.asarray(plan.plot_virtual, float), qmul(qconj(q_v), new)))
-    return replace(plan, q_virtual=new, plot_virtual=plot_v)
+    return plan.with_virtual(sign_continuous(qmul(q_mid, qexp(np.asarray(limit, float)[:, None] * corr))))
 
 
 def _need(
