@@ -39,11 +39,12 @@ checkpoints:
                             # current (rewritten atomically at every epoch start and at the end)
 model:
   dim: 128
-  prior: plain3d            # none | plain3d | gyroflow | causal: predict a residual on this classical path
+  prior: plain3d            # none | plain3d | gyroflow | causal | lowpass: predict a residual on this classical path
                             # (computed on the whole clip; causal: the online fixed-lag smoother, window.prior_*;
                             # none = the paper: the correction applies to the real path)
   bank: [0.1, 0.25, 0.5, 1.0]  # s: plain3d time constants of extra classical paths (whole clip) the head mixes
-                            # per frame around the prior (needs a prior; [] = off), e.g. [0.1, 0.5, 1.0]
+                            # per frame around the prior (needs a prior; [] = off), e.g. [0.1, 0.5, 1.0];
+                            # "lowpass:<Hz>" members are zero-phase low-passes (fwstab.smoothing.lowpass)
   bank_per_axis: false      # true: the head outputs K weights per rotation axis (3K) and mixes each axis of the
                             # bank's log-offsets separately (issue 12, session c; false = one weight per member)
   inputs:
@@ -57,6 +58,7 @@ window:
   use_clean_flow: true
   prior: ${model.prior}     # the windows carry this classical path (see model.prior)
   prior_tau: 0.25           # s, the plain3d / causal prior's time constant
+  prior_cutoff_hz: 0.75     # Hz, the lowpass prior's cutoff
   prior_lookahead: 3        # frames, the causal prior's look-ahead (online: <= 3)
   bank: ${model.bank}       # the windows carry these classical paths too (see model.bank)
 loader:

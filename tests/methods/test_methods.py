@@ -17,6 +17,7 @@ from fwstab.methods.flow_only import FlowOnly
 from fwstab.methods.smoother import SmootherMethod
 from fwstab.smoothing import Fixed, GyroflowDefault, Identity, Plain3D, Smoother
 from fwstab.smoothing.base import qexp, qmul
+from fwstab.smoothing.lowpass import LowPass
 from fwstab.synth.generate import ClipSpec, VideoConfig
 
 CONF = importlib.resources.files("fwstab.conf")
@@ -36,6 +37,7 @@ def _random_quats(n: int, seed: int = 0) -> np.ndarray:
     [
         ("gyroflow_default", GyroflowDefault),
         ("plain3d", Plain3D),
+        ("lowpass", LowPass),
         ("fixed", Fixed),
         ("none", Identity),
         ("flow_only", GyroflowDefault),
@@ -68,6 +70,9 @@ def test_method_config_defaults_are_the_class_defaults():
     cfg.pop("_target_")
     assert vars(GyroflowDefault(**cfg)) == vars(GyroflowDefault())
     assert instantiate(OmegaConf.load(CONF / "method" / "plain3d.yaml")).smoother.time_constant == 0.25
+    lp = OmegaConf.to_container(OmegaConf.load(CONF / "method" / "lowpass.yaml"))
+    lp.pop("_target_")
+    assert vars(LowPass(**lp)) == vars(LowPass())
 
 
 def test_build_method_refuses_what_is_not_a_method():

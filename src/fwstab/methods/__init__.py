@@ -2,7 +2,7 @@
 :mod:`fwstab.methods.contract`:
 
 - IMU smoothers through one adapter (:class:`~fwstab.methods.smoother.SmootherMethod`): ``gyroflow_default``,
-  ``plain3d``, ``fixed``, ``none``;
+  ``plain3d``, ``lowpass``, ``fixed``, ``none``;
 - ``flow_only`` (no IMU: the path from optical flow), ``model`` (a trained fusion-network checkpoint),
   ``optimal`` (the crop-budgeted path, :mod:`fwstab.methods.optimal`);
 - the horizon lock, a post-step on any IMU method's plan (:mod:`fwstab.methods.horizon`);

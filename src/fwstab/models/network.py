@@ -26,7 +26,7 @@ from torch import nn
 
 from fwstab.geometry.quaternion import quat_conj, quat_exp, quat_log, quat_mul
 
-PRIORS = ("none", "plain3d", "gyroflow", "causal")
+PRIORS = ("none", "plain3d", "gyroflow", "causal", "lowpass")
 
 
 class StabNet(nn.Module):

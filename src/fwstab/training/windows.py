@@ -22,11 +22,12 @@ A window of ``T`` steps starting at frame ``s`` holds, for each step ``t`` (fram
 - ``prior``: ``(T + 1, 4)`` a classical virtual path (same reference) computed once on the *whole clip's*
   middle-row real path (``WindowConfig.prior``: ``plain3d`` = forward + backward slerp smoothing with
   ``prior_tau``, ``gyroflow`` = the Gyroflow default smoother, ``causal`` = the fixed-lag smoother with
-  ``prior_tau`` and ``prior_lookahead`` frames); with ``prior = "none"`` it equals ``r``. The network can
+  ``prior_tau`` and ``prior_lookahead`` frames, ``lowpass`` = the zero-phase Butterworth low-pass with
+  ``prior_cutoff_hz``); with ``prior = "none"`` it equals ``r``. The network can
   predict a residual on top of it (``model.prior``). Whole clip: the prior of frame ``t`` depends on frames
   beyond the window, as the classical smoothers' output does (offline, except ``causal``: frames ``..t+L``);
 - ``bank`` (with ``WindowConfig.bank``): ``(T + 1, K, 4)`` K more classical paths of other time constants
-  (plain3d, or causal with the causal prior), same reference.
+  (plain3d, or causal with the causal prior) or cutoffs (``"lowpass:<Hz>"`` members), same reference.
 
 ``imu`` is scaled for the network by the module, not here. The window needs frames ``s .. s + T`` (the flow
 of the last step reaches frame ``s + T``). Windows are built from a prepared clip
@@ -58,20 +59,43 @@ class WindowConfig:
     imu_samples: int = 16  # K per frame interval
     rows: int = 9  # R (odd: the middle one is the frame's middle row)
     use_clean_flow: bool = True  # False: raw flow (ablation "no_fg_removal")
-    prior: str = "none"  # none | plain3d | gyroflow | causal: the classical path the windows carry as ``prior``
+    prior: str = "none"  # none | plain3d | gyroflow | causal | lowpass: the classical path the windows carry
     prior_tau: float = 0.25  # s, plain3d's / causal's time constant
+    prior_cutoff_hz: float = 0.75  # Hz, lowpass's cutoff
     prior_lookahead: int = 3  # frames, causal's look-ahead (the online setting)
-    bank: tuple[float, ...] = ()  # s: time constants of the extra classical paths (``bank``): plain3d, or
-    # causal (same look-ahead) when the prior is causal; a negative entry (offline only) is the
-    # gyroflow_default path (speed-adaptive, no time constant of its own)
+    bank: tuple[float | str, ...] = ()  # the extra classical paths (``bank``), see :func:`bank_member`: a
+    # number is a time constant (s) of plain3d, or of causal (same look-ahead) when the prior is causal; a
+    # negative number (offline only) the gyroflow_default path; "lowpass:<Hz>" (offline only) the low-pass
 
 
-PRIORS = ("none", "plain3d", "gyroflow", "causal")
+PRIORS = ("none", "plain3d", "gyroflow", "causal", "lowpass")
 
 
-def prior_path(name: str, t, q, tau: float = 0.25, lookahead: int = 3):
+def bank_member(entry: float | str, online: bool) -> tuple[str, float]:
+    """``(prior name, parameter)`` of one ``bank`` entry: a number ``τ >= 0`` is plain3d (``causal`` when
+    ``online``) with that time constant, a negative number the gyroflow path, ``"lowpass:<Hz>"`` the low-pass
+    with that cutoff. Raises ``ValueError`` naming the entry otherwise."""
+    if isinstance(entry, str) and entry.startswith("lowpass:"):
+        try:
+            hz = float(entry.split(":", 1)[1])
+        except ValueError:
+            hz = float("nan")
+        if not hz > 0:
+            raise ValueError(f"window.bank: {entry!r} needs a positive cutoff in Hz, e.g. 'lowpass:0.75'")
+        kind: tuple[str, float] = ("lowpass", hz)
+    elif isinstance(entry, (int, float)) and not isinstance(entry, bool):
+        kind = ("gyroflow", 0.0) if float(entry) < 0 else ("causal" if online else "plain3d", float(entry))
+    else:
+        raise ValueError(f"window.bank: {entry!r} is neither a time constant (s) nor 'lowpass:<Hz>'")
+    if online and kind[0] != "causal":
+        raise ValueError(f"window.bank: {entry!r} (the {kind[0]} path) needs an offline prior")
+    return kind
+
+
+def prior_path(name: str, t, q, tau: float = 0.25, lookahead: int = 3, cutoff_hz: float = 0.75):
     """The classical virtual path ``(N, 4)`` of ``name`` for the per-frame real path ``(t, q)`` (numpy,
-    float64; ``none``: ``q`` itself; ``causal``: the fixed-lag smoother with ``lookahead`` frames)."""
+    float64; ``none``: ``q`` itself; ``causal``: the fixed-lag smoother with ``lookahead`` frames;
+    ``lowpass``: the zero-phase low-pass with ``cutoff_hz``)."""
     if name not in PRIORS:
         raise ValueError(f"unknown prior {name!r} (known: {PRIORS})")
     if name == "none":
@@ -86,6 +110,10 @@ def prior_path(name: str, t, q, tau: float = 0.25, lookahead: int = 3):
         from fwstab.smoothing.causal import FixedLag
 
         out = FixedLag(tau, lookahead).smooth(t, q)
+    elif name == "lowpass":
+        from fwstab.smoothing.lowpass import LowPass
+
+        out = LowPass(cutoff_hz).smooth(t, q)
     else:
         from fwstab.smoothing.gyroflow import GyroflowDefault
 
@@ -139,16 +167,11 @@ class ClipWindows:
             self.q_target = quat_mul(q_mid, quat_mul(quat_conj(torch.as_tensor(q_true)), torch.as_tensor(self.q_int)))
             self.q_target = self.q_target.numpy()
         q_mid = self.q_rows[:, cfg.rows // 2]
-        self.q_prior = prior_path(cfg.prior, mid_t, q_mid, cfg.prior_tau, cfg.prior_lookahead)
-        kind = "causal" if cfg.prior == "causal" else "plain3d"  # an online prior gets an online bank
-        if kind == "causal" and any(float(tau) < 0 for tau in cfg.bank):
-            raise ValueError("window.bank: a negative entry (the gyroflow path) needs an offline prior")
+        self.q_prior = prior_path(cfg.prior, mid_t, q_mid, cfg.prior_tau, cfg.prior_lookahead, cfg.prior_cutoff_hz)
+        members = [bank_member(e, online=cfg.prior == "causal") for e in cfg.bank]  # online prior: online bank
         self.q_bank = (
             np.stack(
-                [
-                    prior_path("gyroflow" if float(tau) < 0 else kind, mid_t, q_mid, float(tau), cfg.prior_lookahead)
-                    for tau in cfg.bank
-                ],
+                [prior_path(k, mid_t, q_mid, v, cfg.prior_lookahead, v) for k, v in members],
                 axis=1,
             )
             if cfg.bank
