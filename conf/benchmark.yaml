@@ -38,7 +38,7 @@ synth:
   video:
     duration_s: 4.0
 
-methods: [none, fixed, plain3d, gyroflow_default, causal, flow_only, optimal, vidstab]   # conf/method/ options
+methods: [none, fixed, plain3d, lowpass, gyroflow_default, causal, flow_only, optimal, vidstab]   # conf/method/ options
 models: [full, online, fc_head, concat_fusion, no_fg_removal, single_stage]  # full = the training defaults (the
                                # offline model); the rest are conf/variant/ (online, paper) or conf/ablation/ names
 checkpoints: {}                # model name -> checkpoint; a model without one is trained (train_models) into

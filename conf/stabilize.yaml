@@ -1,6 +1,6 @@
 # python -m fwstab.stabilize input=<clip dir | video> method=<name> out=<file.mp4>   (SPEC 5.8, 9)
 #   a bare video also needs imu=<csv t,gx,gy,gz (SI, camera axes) | .gcsv> lens=<Gyroflow lens .json | {...}>
-#   methods: gyroflow_default plain3d causal optimal fixed none flow_only model vidstab (conf/method/); zoom: warp/zoom=adaptive|fixed
+#   methods: gyroflow_default plain3d lowpass causal optimal fixed none flow_only model vidstab (conf/method/); zoom: warp/zoom=adaptive|fixed
 defaults:
   - hydra: default
   - method: gyroflow_default

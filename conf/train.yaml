@@ -39,7 +39,7 @@ checkpoints:
                             # current (rewritten atomically at every epoch start and at the end)
 model:
   dim: 128
-  prior: plain3d            # none | plain3d | gyroflow | causal | lowpass: predict a residual on this classical path
+  prior: lowpass            # none | plain3d | gyroflow | causal | lowpass: predict a residual on this classical path
                             # (computed on the whole clip; causal: the online fixed-lag smoother, window.prior_*;
                             # none = the paper: the correction applies to the real path)
   bank: [0.1, 0.25, 0.5, 1.0]  # s: plain3d time constants of extra classical paths (whole clip) the head mixes

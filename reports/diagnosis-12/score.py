@@ -80,7 +80,7 @@ def main() -> None:
             if m.startswith("plain3d:"):
                 paths[m] = prior_path("plain3d", t, q_real, float(m.split(":")[1]))
                 continue
-            key = {"none": "none", "plain3d": "plain3d", "gyroflow_default": "gyroflow"}[m]
+            key = {"none": "none", "plain3d": "plain3d", "gyroflow_default": "gyroflow", "lowpass": "lowpass"}[m]
             paths[m] = prior_path(key, t, q_real)
         for name, mm in models.items():
             paths[name] = qmul(q_real, mm.corrections(clip))

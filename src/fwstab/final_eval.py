@@ -79,6 +79,7 @@ def path_scores(checkpoint: Path, root: Path, clip_ids: list[str]) -> dict[str, 
             "input (no stabilization)": q_real,
             "gyroflow_default": prior_path("gyroflow", t, q_real),
             "plain3d": prior_path("plain3d", t, q_real),
+            "lowpass": prior_path("lowpass", t, q_real),
             "model (untrained: network zeroed)": q_real if method.net.prior == "none" else cw.q_prior,
             "model": qmul(q_real, method.corrections(clip, windows=cw)),
         }

@@ -109,4 +109,4 @@ def test_the_shipped_weights_are_small_weights_only_and_the_default_model():
     assert side.run.default_data.splits.train == 32 and side.run.steps_scale == 0.3 and side.commit
     node = OmegaConf.load(importlib.resources.files("fwstab.conf") / "method" / "model.yaml")
     m = build_method(node)
-    assert m.checkpoint == path and m.net.prior == "plain3d" and m.net.bank == 4
+    assert m.checkpoint == path and m.net.prior == "lowpass" and m.net.bank == 4

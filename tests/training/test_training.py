@@ -47,7 +47,7 @@ def test_every_ablation_composes_and_builds(ablation):
     # untrained: no correction of the base path (the prior, or the real camera for the paper's model)
     assert quat_angle_between(delta, torch.tensor([1.0, 0, 0, 0])).max() < 1e-6
     assert net.prior == (
-        "none" if ablation == "variant=paper" else "causal" if ablation == "variant=online" else "plain3d"
+        "none" if ablation == "variant=paper" else "causal" if ablation == "variant=online" else "lowpass"
     )
     if ablation == "single_stage":
         assert len(cfg.training.stages) == 1
@@ -304,7 +304,7 @@ def test_checkpoint_retention_keeps_the_newest_and_last_is_current(tmp_path, kee
 
 
 def test_tiny_run_of_the_default_model_lowers_the_ground_truth_jitter(tiny_data, tmp_path):
-    """The default (offline) model starts at its plain3d prior; over every training window, the supervised
+    """The default (offline) model starts at its lowpass prior; over every training window, the supervised
     term it trains on is lower after a short run than at that start."""
     import torch.utils.data as tud
 

@@ -1,23 +1,27 @@
 """A zero-phase Butterworth low-pass of the camera path: a sharp band split between the pilot's motion and the
 wing beat.
 
-The exponential smoothers (:mod:`fwstab.smoothing.plain3d`, Gyroflow's) roll off slowly: ``τ = 0.25`` s halves
-a 0.9 Hz maneuver and still passes 6 % of a 5 Hz wing beat. The flapping disturbance of these platforms sits
+The exponential smoothers (:mod:`fwstab.smoothing.plain3d`, Gyroflow's) roll off slowly: plain3d with ``τ =
+0.25`` s keeps 62 % of a 0.5 Hz maneuver and 1.6 % of a 5 Hz wing beat; this filter at 0.75 Hz, order 2, keeps
+83 % and 0.05 %. The flapping disturbance of these platforms sits
 at 3–12 Hz (SPEC 4) and the intended maneuvers below ~1 Hz, so a filter with a steeper skirt keeps more of
 the intended motion (less residual in 0.5–1.25 Hz) and removes more of the shake. Measured on 20 validation
 flights (``reports/diagnosis-12/s9/``): 0.75 Hz, order 2 scored 29.5 dB of ground-truth attenuation against
 ``plain3d`` 28.7 and ``gyroflow_default`` 25.8 (calm flights: 28.0 / 24.2 / 25.9).
 
-Method, on SO(3): a reference path ``s`` (forward-backward slerp smoothing with ``τ = 1 / (2π f_c)``, smooth
-and close to the real path) carries the large rotations; the real path's offsets from it, ``d_t = log(s_t^-1
-⊗ q_t)`` (small rotation vectors, so no wrap-around on long pans or rolls), are low-passed per axis with the
-Butterworth filter run forward and backward (``scipy.signal.sosfiltfilt``: zero phase, squared magnitude
-response ``1 / (1 + (f / f_c)^{4 n})`` for order ``n``; odd extension at the ends), and ``q_virtual_t = s_t ⊗
-exp(lp(d)_t)``. For a rotation about one fixed axis this is ``lp(θ) + (s - lp(s))``, the low-pass of the angle
-up to the reference's own content in the transition band (``s`` is a low-pass at ``f_c / 2π``: small).
+Method, on SO(3). The filter is the Butterworth low-pass of order ``n`` run forward and backward (zero phase,
+response ``1 / (1 + (f / f_c)^{4 n})``), as its symmetric impulse response ``h`` (:func:`zero_phase_kernel`),
+with odd extension at the clip's ends (scipy's ``filtfilt`` default: the end frames keep the real camera).
+A path is split into a smooth reference ``s`` (forward-backward slerp smoothing, ``τ = 1 / (2π f_c)``) that
+carries the large rotations, and the real camera's small offsets from it in its body frame, ``d_t = log(s_t^-1
+⊗ q_t)``, where the shake lives. The output is ``s_k ⊗ exp(Σ_j h_j log(s_k^-1 s_j)) ⊗ exp((h * d)_k)``: the
+reference filtered in the tangent space at each output frame (:func:`local_filter`; the logs unwrapped so that
+a turn of more than half a revolution within the kernel stays one line), and the offsets filtered per axis.
+About one fixed axis this is exactly the low-pass of the angle (``lp(s) + lp(θ - s) = lp(θ)``, a test); a
+constant-rate turn of any speed passes exactly.
 
-The filter assumes uniform frame times (the median interval); a clip shorter than the filter's edge padding
-is returned as it is. Needs the whole path (no :meth:`~fwstab.smoothing.base.Smoother.stream`); the zoom
+The filter assumes uniform frame times (the median interval); on a clip shorter than the kernel (±3.4 s at
+0.75 Hz) the kernel is truncated to the clip and renormalised; under 3 frames the path is returned as it is. Needs the whole path (no :meth:`~fwstab.smoothing.base.Smoother.stream`); the zoom
 limit scales its correction (``zoom_limit.toward_real``).
 """
 
