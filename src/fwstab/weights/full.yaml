@@ -1,7 +1,7 @@
 file: full.ckpt
 source: outputs/train-full/checkpoints/last.ckpt
 command: make train-full
-commit: 075ee3b
+commit: 4f555d6
 torch_threads: 1
 run:
   data: null
