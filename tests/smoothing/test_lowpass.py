@@ -34,39 +34,52 @@ def test_kernel_is_the_forward_backward_butterworth_response():
         assert abs(resp - want) < 2e-3, (f, resp, want)
 
 
-def test_single_axis_path_is_the_angle_low_passed():
-    """About one fixed axis rotations commute: the path's angle is filtered like a signal. A 0.2 Hz, 20 deg
-    maneuver passes within 1 %; a 5 Hz, 3 deg wing beat drops by > 30 dB; away from the ends the angle equals
-    scipy's sosfiltfilt of the angle to 1e-3 deg."""
-    t = _t(600)
-    slow = math.radians(20) * np.sin(2 * math.pi * 0.2 * t)
-    beat = math.radians(3) * np.sin(2 * math.pi * 5.0 * t)
-    out = lowpass_path(t, _axis_path(slow + beat), 0.75, 2)
-    ang = qlog(out)[:, 1]
-    mid = slice(120, 480)
-    resid = ang - slow
-    beat_left = np.sqrt(np.mean(resid[mid] ** 2)) / np.sqrt(np.mean(beat[mid] ** 2))
-    assert 20 * math.log10(beat_left) < -30, beat_left
-    ref = sosfiltfilt(butter(2, 0.75 / 30.0, output="sos"), slow + beat, padlen=599)  # long odd padding
-    assert np.max(np.abs(np.degrees(ang[mid] - ref[mid]))) < 1e-3
+@pytest.mark.parametrize("f", [0.2, 0.5, 0.75, 1.0, 2.0, 3.0, 5.0])
+def test_single_axis_response_is_butterworth_plus_the_reference_leak(f):
+    """About one fixed axis rotations commute and the path's angle is filtered like a signal: the gain of a
+    sinusoid (away from the ends) is ``H + (1 - H) P^2`` (the offsets from the twice-plain3d reference through
+    the Butterworth pair ``H = 1 / (1 + (f / fc)^4)``, the reference ``P = 1 / (1 + (f / fc)^2)`` left as it
+    is). Measured: 0.999 at 0.2 Hz, 0.914 at 0.5, 0.625 at the 0.75 Hz cutoff, 0.034 at 2 Hz, -60 dB at 5 Hz."""
+    t = _t(1200)
+    x = math.radians(2.0) * np.sin(2 * math.pi * f * t)
+    out = qlog(lowpass_path(t, _axis_path(x), 0.75, 2))
+    mid = slice(300, 900)
+    gain = np.sqrt(np.mean(out[mid, 1] ** 2) / np.mean(x[mid] ** 2))
+    H, P = 1.0 / (1.0 + (f / 0.75) ** 4), 1.0 / (1.0 + (f / 0.75) ** 2)
+    assert abs(gain - (H + (1 - H) * P * P)) < 2e-3, (f, gain)
+    assert np.max(np.abs(out[:, [0, 2]])) < 1e-12  # nothing leaks to the other axes
+    if f >= 5.0:
+        assert 20 * math.log10(gain) < -55
+
+
+def test_the_ends_are_not_pinned_to_the_real_camera():
+    """A clip that starts and ends at the top of a 3 deg wing beat: scipy's filtfilt (odd reflection about the
+    end sample, padded over the whole clip) keeps the full 3 deg on the first and last frames; the extension about the
+    fitted motion leaves < 0.5
+    deg there, and the output's largest frame-to-frame step is under a fifth of filtfilt's."""
+    t = _t(241)
+    beat = math.radians(3.0) * np.cos(2 * math.pi * 7.5 * (t - t[0]))  # +3 deg at both ends
+    out = np.degrees(qlog(lowpass_path(t, _axis_path(beat)))[:, 1])
+    ref = np.degrees(sosfiltfilt(butter(2, 0.75 / 30.0, output="sos"), beat, padlen=240))  # odd about the ends
+    assert abs(ref[0]) > 2.9 and abs(ref[-1]) > 2.9
+    assert abs(out[0]) < 0.5 and abs(out[-1]) < 0.5
+    assert np.max(np.abs(np.diff(out))) < 0.2 * np.max(np.abs(np.diff(ref)))
 
 
 def test_constant_rate_turns_pass_exactly_with_no_wrap_around():
-    """Three full turns of yaw at 270 deg/s (with pitch shake on top): no 2π wrap in the filter (it works in the
-    tangent space at each frame), and a constant-rate rotation is a line there, which the symmetric kernel and
-    the odd extension at the ends keep exactly: the shake-free turn comes back to 1e-9 rad. With a 2 deg, 8 Hz
-    pitch shake on it the output stays within 0.25 deg of the turn away from the ends (0.14 measured; the
-    shake's offsets are filtered in the smooth reference's body frame, where the turn does not mix into them);
-    the end frames are pinned to the real camera by the odd extension (as scipy's filtfilt is), so there the
-    error is the shake's own value then (1.1 deg), never more than its 2 deg amplitude."""
+    """Three full turns of yaw at 270 deg/s (with pitch shake on top): no 2π wrap (the turn is carried by the
+    slerp reference; only small offsets are filtered), and a constant-rate rotation passes exactly (1e-4 rad;
+    1.4e-5 measured: the reference's start-up transient, 3.4 s outside the clip). With a 2 deg, 8 Hz pitch
+    shake on it the output stays within 0.1 deg of the turn away from the ends (0.045 measured) and within
+    0.6 deg at the ends (0.46), where the fitted extension cannot fully tell the beat's phase."""
     t = _t(240)
     turn = _axis_path(np.radians(270.0) * (t - t[0]))
-    assert np.max(qangle_between(lowpass_path(t, turn), turn)) < 1e-9
+    assert np.max(qangle_between(lowpass_path(t, turn), turn)) < 1e-4
     shake = _axis_path(np.radians(2.0) * np.sin(2 * math.pi * 8.0 * t), axis=(1.0, 0.0, 0.0))
     shaky = qmul(turn, shake)
     out = lowpass_path(t, shaky)
-    assert np.degrees(np.max(qangle_between(out, turn)[30:-30])) < 0.25
-    assert np.degrees(np.max(qangle_between(out, turn))) < 2.0
+    assert np.degrees(np.max(qangle_between(out, turn)[30:-30])) < 0.1
+    assert np.degrees(np.max(qangle_between(out, turn))) < 0.6
 
 
 def test_lowpass_is_invariant_to_the_world_frame():
@@ -92,12 +105,3 @@ def test_short_and_degenerate_paths_and_bad_parameters():
         LowPass(0.0)
     with pytest.raises(ValueError, match="order must be an integer"):
         LowPass(order=2.5)
-
-
-def test_long_clip_in_chunks_equals_one_chunk():
-    t = _t(1500)
-    rng = np.random.default_rng(0)
-    q = qexp(np.cumsum(rng.normal(scale=0.03, size=(1500, 3)), axis=0))
-    a = lowpass_path(t, q, chunk=100)
-    b = lowpass_path(t, q, chunk=4096)
-    assert np.max(qangle_between(a, b)) < 1e-12

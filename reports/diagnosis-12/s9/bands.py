@@ -75,8 +75,6 @@ def main():
                 paths[m] = prior_path({"plain3d": "plain3d", "gyroflow_default": "gyroflow"}[m], t, q_real)
         for n, mm in models.items():
             paths[n] = qmul(q_real, mm.corrections(clip))
-        # the perfect smoother given the sensed path: the intended path seen through the gyro world
-        paths["floor"] = quat_mul(quat_mul(qr, quat_conj(q_true)), q_int).numpy()
         jin = None
         for n, qv in paths.items():
             q_eff = q_true if qv is None else effective_virtual(q_true, qr, quat_normalize(torch.as_tensor(qv, dtype=torch.float64)))
