@@ -5,8 +5,8 @@ The exponential smoothers (:mod:`fwstab.smoothing.plain3d`, Gyroflow's) roll off
 0.25`` s keeps 62 % of a 0.5 Hz maneuver and 1.6 % of a 5 Hz wing beat. The flapping disturbance of these
 platforms sits at 3–12 Hz (SPEC 4) and the intended maneuvers below ~1 Hz, so a filter with a steeper skirt
 keeps more of the intended motion (less residual in 0.5–1.25 Hz) and removes more of the shake. Measured on
-20 validation flights (``reports/diagnosis-12/s9/``): 0.75 Hz, order 2 scores 31.6 dB of ground-truth
-attenuation against ``plain3d`` 28.7 and ``gyroflow_default`` 25.8 (calm flights: 28.8 / 24.2 / 25.9).
+20 validation flights (``reports/diagnosis-12/s9/``): 0.75 Hz, order 2 scores 31.8 dB of ground-truth
+attenuation against ``plain3d`` 28.7 and ``gyroflow_default`` 25.8 (calm flights: 29.4 / 24.2 / 25.9).
 
 Method, on SO(3). A path is split into a smooth reference ``s`` that carries the large rotations (plain3d's
 forward-backward slerp smoothing applied twice, ``τ = 1 / (2π f_c)``: robust for any rotation, turns of any
@@ -17,11 +17,13 @@ and backward (zero phase, response ``H = 1 / (1 + (f / f_c)^{4 n})``), as its sy
 - H) P²`` with ``P`` plain3d's: at 0.75 Hz, order 2, 92 % of 0.5 Hz passes and 0.1 % of 5 Hz (−60 dB).
 
 The ends. Past the clip's ends the path is extended by point reflection about the constant-rate motion fitted
-to the last half period of the cutoff (:func:`extend_path`), not about the end sample as scipy's ``filtfilt``
-does: that pins
-the first and last output frames to the real camera, so an end frame caught at the top of a wing beat keeps
-the whole beat and the next frame jumps by it (6–11 degrees on a footage clip). On the 20 validation flights
-this alone raised the low-pass from 29.5 to 31.6 dB. A constant-rate turn passes exactly.
+to the last third of a period of the cutoff (:func:`extend_path`), not about the end sample as scipy's
+``filtfilt`` does: that pins the first and last output frames to the real camera, so an end frame caught at the
+top of a wing beat keeps the whole beat and the next frame jumps by it (6–11 degrees on a footage clip). On the
+20 validation flights this alone raised the low-pass from 29.5 to 31.8 dB (calm flights 28.0 -> 29.4); the
+fit's length was chosen there (calm / all: a third of a period 29.4 / 31.8, a quarter 29.5 / 31.4, a half
+28.5 / 31.6, a whole period 23.7 / 29.0; a quadratic fit over half a period 29.5 / 31.4). A constant-rate
+turn passes exactly.
 
 The filter assumes uniform frame times (the median interval); on a clip shorter than the kernel (±3.4 s at
 0.75 Hz) the kernel is truncated to the clip and renormalised; under 3 frames the path is returned as it is.
@@ -109,7 +111,7 @@ def lowpass_path(
     if w > n - 1:  # a clip shorter than the kernel: truncate it (one reflection per end at most)
         h = h[w - (n - 1) : w + n]
         h, w = h / h.sum(), n - 1
-    fit = int(round(0.5 * fps / float(cutoff_hz)))  # half a period of the cutoff: several wing beats
+    fit = int(round(fps / (3.0 * float(cutoff_hz))))  # a third of the cutoff's period (0.44 s): several beats
     qe = extend_path(q, w, fit)
     te = t[0] + dt * np.arange(-w, n + w)
     tau = 1.0 / (2.0 * math.pi * float(cutoff_hz))
