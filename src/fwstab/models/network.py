@@ -50,7 +50,9 @@ class StabNet(nn.Module):
         if prior not in PRIORS:
             raise ValueError(f"unknown prior {prior!r} (known: {PRIORS})")
         if bank and prior == "none":
-            raise ValueError("model.bank mixes classical paths around a prior: set model.prior (lowpass | plain3d | gyroflow)")
+            raise ValueError(
+                "model.bank mixes classical paths around a prior: set model.prior (lowpass | plain3d | gyroflow)"
+            )
         self.bank = int(bank)
         self.bank_per_axis = bool(bank_per_axis) and self.bank > 0
         self.flow_encoder = flow_encoder
