@@ -80,7 +80,8 @@ def _(ws):
     return "stabilize", [*_stab(ws)[:1], f"out={ws.root / 'out' / 'afile' / 'o.mp4'}", "time_offset=0"], "afile"
 
 
-# config values refused before anything slow (the sync): a kernel typo, an odd size, a key typo, a method typo,
+# config values refused before anything slow (the sync; time_offset=0 skips it where a value is checked only when
+# the path is planned): a kernel typo, an odd size, a key typo, a method typo, a method option that is not a number,
 # out-of-range warp / sync / lock values
 for _name, _extra, _mention in [
     ("warp_kernel_typo", "warp.kernel=nativ", "kernel"),
@@ -94,10 +95,13 @@ for _name, _extra, _mention in [
     ("zoom_limit_not_an_integer", "warp.zoom.limit_iterations=2.5", "limit_iterations"),
     ("zoom_limit_out_of_range", "warp.zoom.limit_iterations=31", "limit_iterations"),
     ("max_zoom_not_a_number", "warp.zoom.max_zoom=abc", "max_zoom"),
+    ("method_option_not_a_number", "method=plain3d method.time_constant=abc", "time_constant"),
+    ("lowpass_cutoff_not_positive", "method=lowpass method.cutoff_hz=0", "cutoff_hz"),
+    ("lowpass_cutoff_above_nyquist", "method=lowpass method.cutoff_hz=40 time_offset=0", "cutoff_hz"),
 ]:
 
     def _build(ws, extra=_extra, mention=_mention):
-        return "stabilize", [f"input={ws.clip}", f"out={ws.out}", extra], mention
+        return "stabilize", [f"input={ws.clip}", f"out={ws.out}", *extra.split()], mention
 
     CASES[_name] = _build
 

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from scipy.signal import butter, sosfiltfilt
 
+from fwstab.errors import InputError
 from fwstab.smoothing.base import qangle_between, qexp, qlog, qmul
 from fwstab.smoothing.lowpass import LowPass, lowpass_path, zero_phase_kernel
 
@@ -99,7 +100,7 @@ def test_short_and_degenerate_paths_and_bad_parameters():
     assert out.shape == (20, 4) and np.all(np.isfinite(out))
     assert np.degrees(np.max(np.abs(qlog(out)[:, 1]))) < 5.0
     assert np.allclose(LowPass().smooth(t[:2], q[:2]), q[:2])
-    with pytest.raises(ValueError, match="cutoff_hz must be in"):
+    with pytest.raises(InputError, match="cutoff_hz must be in"):
         LowPass(40.0).smooth(_t(100), _axis_path(np.zeros(100)))
     with pytest.raises(ValueError, match="positive number"):
         LowPass(0.0)

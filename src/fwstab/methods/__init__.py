@@ -37,6 +37,7 @@ def build_method(node: Any) -> Method | ExternalMethod:
     from hydra.errors import InstantiationException
     from omegaconf import MissingMandatoryValue
 
+    _check_numbers(node)
     try:
         obj = instantiate(node)
     except MissingMandatoryValue as err:
@@ -50,8 +51,35 @@ def build_method(node: Any) -> Method | ExternalMethod:
         if isinstance(cause, TypeError) and bad:
             target = str(getattr(node, "get", lambda *_: None)("_target_") or "the method").rsplit(".", 1)[-1]
             raise InputError(None, f"method.{bad.group(1)}: not an option of {target} (conf/method/)") from None
+        if isinstance(cause, ValueError):  # a value the method's constructor refused: one line, not a traceback
+            target = str(getattr(node, "get", lambda *_: None)("_target_") or "the method").rsplit(".", 1)[-1]
+            raise InputError(None, f"method ({target}): {cause}") from None
         raise
     return require_method(obj)
+
+
+def _check_numbers(node: Any) -> None:
+    """Refuse, naming the key, a method option given as text where the method's constructor takes a number
+    (``method.time_constant=abc``), before the constructor turns it into an anonymous conversion error."""
+    import inspect
+
+    from hydra.utils import get_class
+
+    try:
+        cls = get_class(str(node.get("_target_")))
+    except Exception:  # an unknown target is reported by instantiate itself
+        return
+    cls = getattr(cls, "smoother_class", None) or cls
+    try:
+        params = inspect.signature(cls.__init__).parameters
+    except (TypeError, ValueError):
+        return
+    for key, value in node.items():
+        p = params.get(str(key))
+        if p is None or isinstance(p.default, bool) or not isinstance(p.default, (int, float)):
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise InputError(None, f"method.{key} must be a number, got {value!r}")
 
 
 __all__ = ["ExternalJob", "ExternalMethod", "Method", "PlanContext", "RealPath", "WarpPlan", "build_method"]

@@ -37,6 +37,7 @@ import math
 
 import numpy as np
 
+from fwstab.errors import InputError
 from fwstab.smoothing.base import Smoother, as_path, forward_backward, qconj, qexp, qlog, qmul, sign_continuous
 
 #: cutoff frequency (Hz) and order chosen on validation flights (module docstring)
@@ -50,7 +51,7 @@ def butterworth_sos(cutoff_hz: float, order: int, fps: float) -> np.ndarray:
 
     nyq = 0.5 * fps
     if not 0.0 < cutoff_hz < nyq:
-        raise ValueError(f"lowpass cutoff_hz must be in (0, {nyq:g}) Hz at {fps:g} fps, got {cutoff_hz!r}")
+        raise InputError(None, f"lowpass cutoff_hz must be in (0, {nyq:g}) Hz at {fps:g} fps, got {cutoff_hz!r}")
     return butter(int(order), cutoff_hz / nyq, output="sos")
 
 
