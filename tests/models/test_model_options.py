@@ -39,8 +39,8 @@ def test_the_paper_variant_is_the_papers_model_and_the_default_is_the_offline_on
     assert net.head.lstm.input_size == net.fusion.out_dim
     d = _compose(["model.dim=32"])
     net = build_network(OmegaConf.to_container(d.model, resolve=True))
-    assert net.prior == "plain3d" and net.bank == 4 and net.real_path and net.head.lstm.bidirectional
-    assert net.head.out.smooth_sigma == 6.0 and d.losses.weights.gt_jitter == 30.0 and d.window.prior == "plain3d"
+    assert net.prior == "lowpass" and net.bank == 4 and net.real_path and net.head.lstm.bidirectional
+    assert net.head.out.smooth_sigma == 6.0 and d.losses.weights.gt_jitter == 30.0 and d.window.prior == "lowpass"
 
 
 @pytest.mark.parametrize("mode", ["delay", "stack"])
@@ -104,6 +104,7 @@ def test_prior_alone_is_the_prior():
 def test_prior_path_matches_the_classical_smoothers():
     from fwstab.smoothing.base import qangle_between, qexp
     from fwstab.smoothing.gyroflow import GyroflowDefault
+    from fwstab.smoothing.lowpass import LowPass
     from fwstab.smoothing.plain3d import Plain3D
     from fwstab.training.windows import prior_path
 
@@ -113,8 +114,25 @@ def test_prior_path_matches_the_classical_smoothers():
     assert np.allclose(prior_path("none", t, q), q)
     assert qangle_between(prior_path("plain3d", t, q, 0.25), Plain3D(0.25).smooth(t, q)).max() < 1e-9
     assert qangle_between(prior_path("gyroflow", t, q), GyroflowDefault().smooth(t, q)).max() < 1e-9
+    lp = LowPass(0.6).smooth(t, q)
+    assert qangle_between(prior_path("lowpass", t, q, cutoff_hz=0.6), lp).max() < 1e-9
     with pytest.raises(ValueError, match="unknown prior"):
         prior_path("kalman", t, q)
+
+
+def test_bank_members_are_time_constants_the_gyroflow_path_or_low_passes():
+    from fwstab.training.windows import bank_member
+
+    assert bank_member(0.25, online=False) == ("plain3d", 0.25)
+    assert bank_member(0.25, online=True) == ("causal", 0.25)
+    assert bank_member(-1.0, online=False) == ("gyroflow", 0.0)
+    assert bank_member("lowpass:1.5", online=False) == ("lowpass", 1.5)
+    for bad in ("lowpass:", "lowpass:-1", "lowpas:1", True):
+        with pytest.raises(ValueError, match="window.bank"):
+            bank_member(bad, online=False)
+    for offline_only in (-1.0, "lowpass:1.0"):
+        with pytest.raises(ValueError, match="needs an offline prior"):
+            bank_member(offline_only, online=True)
 
 
 # ------------------------------------------------------------------------- windows and inference, tiny data
