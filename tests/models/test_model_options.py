@@ -128,7 +128,7 @@ def test_bank_members_are_time_constants_the_gyroflow_path_or_low_passes():
     assert bank_member(-1.0, online=False) == ("gyroflow", 0.0)
     assert bank_member("lowpass:1.5", online=False) == ("lowpass", 1.5)
     for bad in ("lowpass:", "lowpass:-1", "lowpas:1", True):
-        with pytest.raises(ValueError, match="window.bank"):
+        with pytest.raises(ValueError, match=r"window\.bank"):
             bank_member(bad, online=False)
     for offline_only in (-1.0, "lowpass:1.0"):
         with pytest.raises(ValueError, match="needs an offline prior"):
