@@ -1,9 +1,12 @@
 #!/usr/bin/env bash
 # Session c rows (issue #12): the shipped recipe (make train-full's data: 32 clips, steps_scale 0.3) + one change,
-# trained in /work/wt-c, then score.py on data/synth-v20 and gen/synth-vt when present (validation only).
+# trained in the worktree $WT (default /work/wt-c; session 9: WT=/work/wt-s9 via s9/run.sh), then score.py on
+# data/synth-v20 and gen/synth-vt when present (validation only).
 set -u
-cd /work/wt-c
-export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 PYTHONPATH=/work/wt-c/src
+WT=${WT:-/work/wt-c}
+cd "$WT"
+mkdir -p logs
+export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 PYTHONPATH=$WT/src
 PY=/work/main/.venv/bin/python
 D32="default_data.out=data/synth-train32 default_data.name=synth-train32 default_data.splits={train:32,val:2,test:0}"
 name=$1; shift

@@ -35,6 +35,19 @@ def lowpass_path(t, q, fc: float, order: int = 2):
     return qmul(ref[None], qexp(filtfilt(b, a_, rv, axis=0, padtype="odd", padlen=min(len(rv) - 1, 3 * 60))))
 
 
+def real_path(clip, cache):
+    """``(t, q_real)``: the gyro-integrated middle-row orientation the training windows use (cached sync offset
+    applied) at the frames' middle-row times."""
+    from fwstab.motion.prepare import PreparedClip
+    from fwstab.training.windows import ClipWindows, WindowConfig
+
+    cw = ClipWindows(clip, PreparedClip(cache / clip.id), WindowConfig())
+    mid = cw.cfg.rows // 2
+    ft = clip.frame_times().t_start
+    t = ft + (np.linspace(0, clip.camera.height - 1, cw.cfg.rows)[mid]) / clip.camera.height * clip.meta.readout
+    return t, cw.q_rows[:, mid]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--data", default="data/synth-train")
@@ -45,9 +58,8 @@ def main() -> None:
     a = ap.parse_args()
 
     from fwstab.data.dataset import Dataset
-    from fwstab.training.windows import ClipWindows, WindowConfig, prior_path
+    from fwstab.training.windows import prior_path
     from fwstab.metrics.evaluate import ground_truth_metrics
-    from fwstab.motion.prepare import PreparedClip
     from fwstab.smoothing.base import qmul
 
     root = Path(a.data)
@@ -63,11 +75,7 @@ def main() -> None:
     rows: dict[str, list[dict]] = {}
     for cid in ids:
         clip = ds.clip(cid)
-        cw = ClipWindows(clip, PreparedClip(cache / cid), WindowConfig())
-        mid = cw.cfg.rows // 2
-        q_real = cw.q_rows[:, mid]
-        ft = clip.frame_times().t_start
-        t = ft + (np.linspace(0, clip.camera.height - 1, cw.cfg.rows)[mid]) / clip.camera.height * clip.meta.readout
+        t, q_real = real_path(clip, cache)
         paths = {}
         for m in a.method:
             if m.startswith("lowpass:"):

@@ -34,13 +34,12 @@ def main():
     ap.add_argument("--method", action="append", default=[])
     ap.add_argument("--max-input", type=float, default=1e9)
     a = ap.parse_args()
-    from score import lowpass_path  # noqa
+    from score import lowpass_path, real_path  # noqa
     from fwstab.data.dataset import Dataset
     from fwstab.geometry.quaternion import quat_conj, quat_log, quat_mul, quat_normalize
     from fwstab.metrics.ground_truth import effective_virtual
-    from fwstab.motion.prepare import PreparedClip
     from fwstab.smoothing.base import qmul
-    from fwstab.training.windows import ClipWindows, WindowConfig, prior_path
+    from fwstab.training.windows import prior_path
     from fwstab.methods.model import ModelMethod
 
     root = Path(a.data)
@@ -50,11 +49,7 @@ def main():
     acc = {}
     for cid in ds.ids("val"):
         clip = ds.clip(cid)
-        cw = ClipWindows(clip, PreparedClip(cache / cid), WindowConfig())
-        mid = cw.cfg.rows // 2
-        q_real = cw.q_rows[:, mid]
-        ft = clip.frame_times().t_start
-        t = ft + (np.linspace(0, clip.camera.height - 1, cw.cfg.rows)[mid]) / clip.camera.height * clip.meta.readout
+        t, q_real = real_path(clip, cache)
         fps = 1.0 / float(np.median(np.diff(t)))
         gt = clip.gt()
         q_true = torch.as_tensor(gt.true_track().at(t, extrapolate=True))
