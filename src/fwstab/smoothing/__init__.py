@@ -7,6 +7,7 @@ file in ``conf/method/`` (through :mod:`fwstab.methods`):
 
 - :class:`GyroflowDefault` (``gyroflow_default``): Gyroflow's default speed-adaptive two-pass smoothing;
 - :class:`Plain3D` (``plain3d``): forward + backward slerp exponential smoothing, one time constant;
+- :class:`LowPass` (``lowpass``): a zero-phase Butterworth low-pass of the path (steeper than the exponential ones);
 - :class:`Fixed` (``fixed``): hold one orientation;
 - :class:`Identity` (``none``): virtual = real;
 - :mod:`fwstab.smoothing.flow_only`: the IMU-free path integrated from optical-flow rotations, then smoothed.
@@ -16,6 +17,7 @@ from fwstab.smoothing.base import Smoother, relative_to_real
 from fwstab.smoothing.fixed import Fixed
 from fwstab.smoothing.flow_only import FlowPath, flow_path, integrate_rotations
 from fwstab.smoothing.gyroflow import GyroflowDefault
+from fwstab.smoothing.lowpass import LowPass
 from fwstab.smoothing.none import Identity
 from fwstab.smoothing.plain3d import Plain3D
 
@@ -24,6 +26,7 @@ __all__ = [
     "FlowPath",
     "GyroflowDefault",
     "Identity",
+    "LowPass",
     "Plain3D",
     "Smoother",
     "flow_path",
