@@ -3,7 +3,10 @@
     PYTHONPATH=src python reports/diagnosis-12/s9/bands.py DATA [--ckpt NAME=path]
 
 The jitter metric is the RMS of the rate of e_t = log(q_int^-1 q_eff); by Parseval the squared jitter is the sum
-of the rate's band powers. Printed: per band the share of each path's squared jitter (deg/s RMS per band).
+of the rate's band powers. Paths: ``lp:<Hz>[:<order>]`` is the shipped ``fwstab.smoothing.lowpass``;
+``lowpass:<Hz>[:<order>]`` is ``score.py``'s diagnostic filtfilt (ends pinned to the real camera, the first
+version's behaviour); ``plain3d:<s>``; checkpoints with ``--ckpt NAME=path``. Printed: per path its mean
+attenuation and, per band, the rate's RMS (deg/s) over the clips.
 """
 import argparse
 import sys

@@ -55,15 +55,14 @@ def butterworth_sos(cutoff_hz: float, order: int, fps: float) -> np.ndarray:
     return butter(int(order), cutoff_hz / nyq, output="sos")
 
 
-def zero_phase_kernel(cutoff_hz: float, order: int, fps: float, support_s: float | None = None) -> np.ndarray:
+def zero_phase_kernel(cutoff_hz: float, order: int, fps: float) -> np.ndarray:
     """The symmetric impulse response ``h (2W + 1,)`` of the Butterworth filter run forward and backward,
-    truncated to ``±W`` frames (default: 16 / (2π f_c) s, where it has decayed to ~1e-5 of its peak) and
+    truncated to ``±W`` frames (16 / (2π f_c) s, where it has decayed to ~1e-5 of its peak) and
     normalised to unit sum (so a constant passes exactly)."""
     from scipy.signal import sosfiltfilt
 
     sos = butterworth_sos(cutoff_hz, order, fps)
-    support = 16.0 / (2.0 * math.pi * cutoff_hz) if support_s is None else float(support_s)
-    w = max(1, int(math.ceil(support * fps)))
+    w = max(1, int(math.ceil(16.0 / (2.0 * math.pi * cutoff_hz) * fps)))
     x = np.zeros(8 * w + 1)
     x[4 * w] = 1.0
     h = sosfiltfilt(sos, x, padtype=None)[3 * w : 5 * w + 1]

@@ -49,6 +49,7 @@ from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel
 from fwstab.geometry.quaternion import quat_conj, quat_mul
 from fwstab.imu.integrate import OrientationTrack
+from fwstab.models.network import PRIORS  # one list of the classical paths a prior can be
 from fwstab.motion.prepare import PreparedClip
 
 
@@ -66,9 +67,6 @@ class WindowConfig:
     bank: tuple[float | str, ...] = ()  # the extra classical paths (``bank``), see :func:`bank_member`: a
     # number is a time constant (s) of plain3d, or of causal (same look-ahead) when the prior is causal; a
     # negative number (offline only) the gyroflow_default path; "lowpass:<Hz>" (offline only) the low-pass
-
-
-PRIORS = ("none", "plain3d", "gyroflow", "causal", "lowpass")
 
 
 def bank_member(entry: float | str, online: bool) -> tuple[str, float]:
@@ -171,7 +169,7 @@ class ClipWindows:
         members = [bank_member(e, online=cfg.prior == "causal") for e in cfg.bank]  # online prior: online bank
         self.q_bank = (
             np.stack(
-                [prior_path(k, mid_t, q_mid, v, cfg.prior_lookahead, v) for k, v in members],
+                [prior_path(k, mid_t, q_mid, tau=v, lookahead=cfg.prior_lookahead, cutoff_hz=v) for k, v in members],
                 axis=1,
             )
             if cfg.bank
