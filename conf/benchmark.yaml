@@ -13,7 +13,7 @@ defaults:
   - synth/foreground: objects
   - synth/flight: fwstab
   - synth/imu: mems500
-  - motion/flow: dis
+  - motion/flow: dis_fast
   - motion/foreground: kmeans
   - motion/prepare: default
   - _self_

@@ -4,7 +4,7 @@
 #   python -m fwstab.prepare -m hydra/launcher=slurm data=... num_shards=64 'shard=range(64)'
 defaults:
   - hydra: default
-  - motion/flow: dis
+  - motion/flow: dis_fast
   - motion/foreground: kmeans
   - motion/prepare: default
   - _self_

@@ -9,7 +9,7 @@ defaults:
   - model/head: lstm
   - training/stages: paper
   - trainer: cpu
-  - motion/flow: dis
+  - motion/flow: dis_fast
   - motion/foreground: kmeans
   - motion/prepare: default
   - synth/camera: walksnail

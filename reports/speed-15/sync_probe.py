@@ -23,7 +23,8 @@ import yaml
 from fwstab.data import Clip
 from fwstab.io.video import iter_luma
 from fwstab.motion.flow.dis import DISFlow
-from fwstab.motion.prepare import flow_rotations, frame_pair_times, working_camera
+from fwstab.motion.prepare import frame_pair_times, working_camera
+from fwstab.motion.rotation import flow_rotations
 from fwstab.motion.sync import estimate_offset
 
 WINDOW_S = float(os.environ.get("WINDOW_S", "10"))

@@ -22,8 +22,9 @@ from fwstab.data.clip import Clip, read_imu_csv, write_meta
 from fwstab.errors import InputError
 from fwstab.io.atomic import atomic_file
 from fwstab.motion.plots import sync_plot
-from fwstab.motion.prepare import clip_flow_rotations, frame_pair_times, working_camera
+from fwstab.motion.prepare import frame_pair_times, working_camera
 from fwstab.motion.readout import ReadoutResult, clip_band_rotations, estimate_readout, readout_summary
+from fwstab.motion.rotation import clip_flow_rotations
 from fwstab.motion.sync import SyncResult, estimate_offset, estimate_orientation
 from fwstab.utils.app import hydra_app
 from fwstab.utils.progress import progress_bar

@@ -174,6 +174,12 @@ def test_configs_instantiate(name):
     assert backend.cache_key() == make_backend(name).cache_key()  # the yaml holds the defaults
 
 
+def test_dis_fast_config_is_the_fast_preset():
+    """``dis_fast`` (the network's preparation) is DIS with every parameter at the fast preset's value."""
+    backend = instantiate(OmegaConf.load(CONF / "dis_fast.yaml"))
+    assert backend.cache_key() == DISFlow("fast").cache_key() != DISFlow("medium").cache_key()
+
+
 def test_raft_config_requires_a_checkpoint(tmp_path):
     cfg = OmegaConf.load(CONF / "raft.yaml")
     assert OmegaConf.is_missing(cfg, "checkpoint")

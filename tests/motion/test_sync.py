@@ -25,13 +25,12 @@ from fwstab.motion.prepare import (
     PrepareConfig,
     PreparedClip,
     SyncConfig,
-    clip_flow_rotations,
     frame_pair_times,
     is_prepared,
     prepare_clip,
     working_camera,
 )
-from fwstab.motion.rotation import rotation_from_flow
+from fwstab.motion.rotation import clip_flow_rotations, rotation_from_flow
 from fwstab.motion.rotational_flow import rotational_flow
 from fwstab.motion.sync import estimate_offset, estimate_orientation
 from fwstab.synth.generate import ClipSpec, VideoConfig, generate_clip

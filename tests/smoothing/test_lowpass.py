@@ -35,6 +35,21 @@ def test_kernel_is_the_forward_backward_butterworth_response():
         assert abs(resp - want) < 2e-3, (f, resp, want)
 
 
+@pytest.mark.parametrize(("fc", "order", "fps"), [(0.75, 2, 60.0), (0.5, 2, 30.0), (2.0, 4, 120.0), (0.75, 2, 59.94)])
+def test_kernel_equals_scipy_forward_backward_butterworth(fc, order, fps):
+    """The FFT-built kernel has the taps of scipy's ``sosfiltfilt`` of an impulse through ``butter`` (what it
+    replaced, to keep scipy.signal's import out of the model's start-up)."""
+    from scipy.signal import butter, sosfiltfilt
+
+    h = zero_phase_kernel(fc, order, fps)
+    w = len(h) // 2
+    assert w == math.ceil(16.0 / (2.0 * math.pi * fc) * fps)
+    x = np.zeros(8 * w + 1)
+    x[4 * w] = 1.0
+    ref = sosfiltfilt(butter(order, fc / (0.5 * fps), output="sos"), x, padtype=None)[3 * w : 5 * w + 1]
+    assert np.abs(h - ref / ref.sum()).max() < 1e-14
+
+
 @pytest.mark.parametrize("f", [0.2, 0.5, 0.75, 1.0, 2.0, 3.0, 5.0])
 def test_single_axis_response_is_butterworth_plus_the_reference_leak(f):
     """About one fixed axis rotations commute and the path's angle is filtered like a signal: the gain of a

@@ -10,7 +10,7 @@ min_contrast: 2.5             # separation / pooled spread along it below this =
 max_splits: 1                 # > 1: split the kept cluster again (several independently moving objects)
 poly_degree: 3                # robust polynomial model of the flow without a prediction (null: off)
 poly_degree_predicted: 1      # robust model of flow - predicted (absorbs small sync / bias errors; null: off)
-max_samples: 4096             # vectors (regular subsample) used for the fit and the 2-means
+max_samples: 1024             # vectors (regular subsample) used for the fit and the 2-means
 min_background_fraction: 0.25 # the prediction-agreeing cluster must hold this much, else keep the larger
 min_texture: 1.0e-4           # textureless (flat sky) below this structure-tensor eigenvalue: no evidence
 open_size: 3                  # px opening kernel (drops isolated outliers; 0 = off)

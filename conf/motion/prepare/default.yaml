@@ -3,7 +3,8 @@ working_width: 320    # optical flow is computed at this width (height by aspect
 store_size: [64, 112] # (H, W) of the cached flow fields and masks (the network's input size)
 frames_size: [64, 112]  # (H, W) of the cached RGB frames for the photometric losses
 rotation_step: 4
-predicted_step: 4
+predicted_step: 8     # px grid of the gyro-predicted flow (upsampled bilinearly: the field is smooth)
+skip_loop_filter: true  # decode without deblocking (~17 % less decoding; sub-pixel at the working width)
 sync:
   enabled: true
   search_s: [-0.5, 0.5]   # offsets searched (t_video = t_imu + offset)

@@ -156,40 +156,74 @@ def iter_luma(
     ``INTER_AREA`` when given. Decoding and resizing run in a background thread, ``prefetch`` frames ahead
     (:func:`fwstab.utils.prefetch.prefetched`), beside the consumer's work. Bad input raises as
     :func:`iter_frames` does."""
-    import cv2
-
     from fwstab.utils.prefetch import prefetched
 
-    path = Path(path)
+    return prefetched((g for g, _ in _luma_frames(Path(path), size, stop, None, "AUTO", True, False)), prefetch)
 
-    def frames() -> Iterator[np.ndarray]:
-        c = _open(path)
-        try:
-            s = c.streams.video[0]
-            s.thread_type = "AUTO"
-            fps = float(s.average_rate or s.guessed_rate or 0)
-            n, last_t = 0, float("nan")
-            for frame in _decode(path, c, s, fps):
-                if stop is not None and n >= stop:
-                    return
-                n += 1
-                if frame.pts is not None:
-                    last_t = float(frame.pts * s.time_base)
-                if frame.format.name in _LUMA_FORMATS:
-                    y = plane_views(frame)[0]
-                    full = frame.format.name.startswith("yuvj") or frame.format.name == "gray"
-                    full = full or frame.color_range == 2  # AVCOL_RANGE_JPEG
-                else:
-                    y, full = frame.to_ndarray(format="gray"), True
+
+def iter_luma_rgb(
+    path: str | os.PathLike[str],
+    size: tuple[int, int] | None,
+    rgb_size: tuple[int, int] | None,
+    stop: int | None = None,
+    prefetch: int = 8,
+    threads: str = "AUTO",
+    skip_loop_filter: bool = False,
+) -> Iterator[tuple[np.ndarray, np.ndarray | None]]:
+    """``(gray, rgb)`` per frame, for motion analysis: ``gray`` the luma plane resized to ``size = (w, h)``
+    (``INTER_AREA``), then mapped to full range by :func:`iter_luma`'s table (the resize first: 1 ms less per
+    1080p frame, within one level of FFmpeg's ``gray`` resized); ``rgb`` the frame as RGB ``(h, w, 3)`` uint8
+    resized to ``rgb_size = (w, h)`` (None: not made). ``threads``: the decoder's ``thread_type`` (``"AUTO"``:
+    frame threads; ``"SLICE"``: one thread, the cheapest in CPU when the consumer keeps the other core busy).
+    ``skip_loop_filter``: the decoder skips H.264/HEVC deblocking (~17 % less decoding; the block edges it
+    leaves are sub-pixel at a flow working size a few times smaller than the video)."""
+    from fwstab.utils.prefetch import prefetched
+
+    frames = _luma_frames(Path(path), size, stop, rgb_size, threads, False, skip_loop_filter)
+    return prefetched(frames, prefetch)
+
+
+def _luma_frames(
+    path: Path, size, stop, rgb_size, threads: str, lut_first: bool, skip_loop_filter: bool
+) -> Iterator[tuple[np.ndarray, np.ndarray | None]]:
+    import cv2
+
+    c = _open(path)
+    try:
+        s = c.streams.video[0]
+        s.thread_type = threads
+        if threads != "AUTO":
+            s.codec_context.thread_count = 1
+        if skip_loop_filter:
+            s.codec_context.options = {"skip_loop_filter": "all"}
+        fps = float(s.average_rate or s.guessed_rate or 0)
+        n, last_t = 0, float("nan")
+        for frame in _decode(path, c, s, fps):
+            if stop is not None and n >= stop:
+                return
+            n += 1
+            if frame.pts is not None:
+                last_t = float(frame.pts * s.time_base)
+            if frame.format.name in _LUMA_FORMATS:
+                y = plane_views(frame)[0]
+                full = frame.format.name.startswith("yuvj") or frame.format.name == "gray"
+                full = full or frame.color_range == 2  # AVCOL_RANGE_JPEG
+            else:
+                y, full = frame.to_ndarray(format="gray"), True
+            resize = size is not None and (y.shape[1], y.shape[0]) != tuple(size)
+            if lut_first or not resize:
                 y = y.copy() if full else cv2.LUT(y, _LIMITED_TO_FULL)  # FFmpeg's gray, bit for bit
-                if size is not None and (y.shape[1], y.shape[0]) != tuple(size):
-                    y = cv2.resize(y, tuple(int(v) for v in size), interpolation=cv2.INTER_AREA)
-                yield y
-            _check_complete(path, s, n, last_t)
-        finally:
-            c.close()
-
-    return prefetched(frames(), prefetch)
+            if resize:
+                y = cv2.resize(y, tuple(int(v) for v in size), interpolation=cv2.INTER_AREA)
+                if not (lut_first or full):
+                    y = cv2.LUT(y, _LIMITED_TO_FULL)
+            rgb = None
+            if rgb_size is not None:
+                rgb = cv2.resize(frame.to_ndarray(format="rgb24"), tuple(rgb_size), interpolation=cv2.INTER_AREA)
+            yield y, rgb
+        _check_complete(path, s, n, last_t)
+    finally:
+        c.close()
 
 
 def _decode(path: Path, c, s, fps: float) -> Iterator[av.VideoFrame]:

@@ -133,11 +133,16 @@ class Method(ABC):
     prepares_clip: bool = False
 
     def prepared_sync(
-        self, source: Source, progress: Callable[[int], None] | None = None
+        self,
+        source: Source,
+        progress: Callable[[int], None] | None = None,
+        window_s: float | None = 10.0,
+        max_pairs: int | None = 300,
     ) -> tuple[float, float] | None:
         """``(offset s, confidence)`` of the IMU time offset this method's own clip preparation estimates (the
-        model's whole-clip sync, over every frame), which ``sync=auto`` then uses instead of a flow pass of its
-        own; None (the default): the method prepares nothing. ``progress`` counts the frames prepared."""
+        model's sync, from the flow it computes anyway), which ``sync=auto`` then uses instead of a flow pass of
+        its own; None (the default): the method prepares nothing. ``progress`` counts the frames prepared;
+        ``window_s`` and ``max_pairs`` are the app's ``sync_window_s`` and ``sync_pairs``."""
         return None
 
 

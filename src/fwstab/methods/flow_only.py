@@ -13,7 +13,8 @@ from fwstab.errors import InputError
 from fwstab.geometry.rolling_shutter import mid_row_time
 from fwstab.methods.contract import Method, PlanContext, WarpPlan
 from fwstab.motion.flow.dis import DISFlow
-from fwstab.motion.prepare import clip_flow_rotations, working_camera
+from fwstab.motion.prepare import working_camera
+from fwstab.motion.rotation import clip_flow_rotations
 from fwstab.smoothing.base import Smoother
 from fwstab.smoothing.flow_only import FlowPath, flow_path, rescale_to_mid_rows
 from fwstab.smoothing.gyroflow import GyroflowDefault

@@ -38,6 +38,9 @@ from fwstab.training.checkpoint import load_network
 from fwstab.training.windows import ClipWindows, WindowConfig
 from fwstab.weights import shipped_checkpoint
 
+#: ``(sync_window_s, sync_pairs)`` of a temporary preparation's sync when the app gives none (its defaults)
+INFERENCE_SYNC: tuple[float | None, int | None] = (10.0, 300)
+
 
 def _window_weights(T: int) -> np.ndarray:
     x = (np.arange(T) + 0.5) / T
@@ -58,7 +61,11 @@ class ModelMethod(Method):
         self._done: dict[tuple[str, str], PreparedClip] = {}  # clips prepared by this object (temporary ones too)
 
     # ------------------------------------------------------------------------------------------ preparing
-    def _prepared(self, clip: Clip, progress=None) -> PreparedClip:
+    def _prepared(self, clip: Clip, progress=None, sync: tuple[float | None, int | None] | None = None) -> PreparedClip:
+        """The clip's preparation with the checkpoint's motion settings. ``sync = (sync_window_s, sync_pairs)``
+        for a temporary (inference) preparation: what its sync rests on (default: the stabilize app's
+        defaults, :data:`INFERENCE_SYNC`); a dataset's clip gets the complete preparation, synced on every
+        pair."""
         m = self.cfg.get("motion")
         if not isinstance(m, dict) or not all(k in m for k in ("flow", "foreground", "prepare")):
             raise InputError(self.checkpoint, "not a fwstab checkpoint (no motion flow / foreground / prepare)")
@@ -71,22 +78,29 @@ class ModelMethod(Method):
         if done is not None and is_prepared(done.dir, clip, for_training=False):
             return done
         root = dataset_root_of(clip.dir)
+        window, pairs = INFERENCE_SYNC if sync is None else sync
         if root is not None:  # the dataset's cache, shared with training: complete
             d, inference = prepared_clip_dir(prepared_dir(root, key), clip.id), False
+            window = pairs = None
         else:  # a temporary folder: only what the network reads (no backward flow, no frames)
             self._tmp = tempfile.TemporaryDirectory(prefix="fwstab-model-")
             d, inference = Path(self._tmp.name) / clip.id, True
         if not is_prepared(d, clip, for_training=not inference):
-            prepare_clip(clip, d, flow, fg, pcfg, progress, inference_only=inference)
+            prepare_clip(
+                clip, d, flow, fg, pcfg, progress, inference_only=inference, sync_window_s=window, sync_pairs=pairs
+            )
         self._done[(str(clip.dir), key)] = PreparedClip(d)
         return self._done[(str(clip.dir), key)]
 
     prepares_clip = True
 
-    def prepared_sync(self, source, progress=None) -> tuple[float, float] | None:
-        """The preparation's whole-clip sync (the offset the network's inputs use), preparing the clip now."""
+    def prepared_sync(
+        self, source, progress=None, window_s: float | None = 10.0, max_pairs: int | None = 300
+    ) -> tuple[float, float] | None:
+        """The preparation's sync (the offset the network's inputs use), preparing the clip now; ``window_s``,
+        ``max_pairs``: the app's ``sync_window_s``, ``sync_pairs`` (a dataset's clip: every pair)."""
         clip = source.clip
-        s = self._prepared(clip, progress).sync() or {}
+        s = self._prepared(clip, progress, (window_s, max_pairs)).sync() or {}
         if "offset" not in s or s.get("orientation", clip.meta.imu_orientation) != clip.meta.imu_orientation:
             return None
         return float(s["offset"]), float(s.get("confidence", 0.0))

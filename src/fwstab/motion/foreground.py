@@ -114,7 +114,7 @@ class ForegroundParams:
     max_splits: int = 1  # 2-means rounds on the kept cluster (> 1: several independently moving objects)
     poly_degree: int | None = 3  # robust model of the flow subtracted without a prediction (None: off)
     poly_degree_predicted: int | None = 1  # robust model of flow - predicted subtracted (None: off)
-    max_samples: int = 4096  # vectors used for the fit and the 2-means (a regular subsample)
+    max_samples: int = 1024  # vectors used for the fit and the 2-means (a regular subsample)
     min_background_fraction: float = 0.25  # the prediction-agreeing cluster must hold at least this much
     min_texture: float = 1e-4  # structure-tensor min eigenvalue below which a pixel is textureless
     open_size: int = 3  # px, opening kernel (0/1: off)

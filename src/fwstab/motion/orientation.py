@@ -57,7 +57,8 @@ class OrientationSearch:
 
         from fwstab.io.video import iter_frames
         from fwstab.motion.flow.dis import DISFlow
-        from fwstab.motion.prepare import flow_rotations, working_camera
+        from fwstab.motion.prepare import working_camera
+        from fwstab.motion.rotation import flow_rotations
 
         cam = working_camera(camera, int(self.working_width))
         fps = 1.0 / float(np.median(np.diff(t_start))) if len(t_start) > 1 else 30.0

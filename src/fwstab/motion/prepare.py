@@ -30,6 +30,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
+import math
 import os
 import time
 from collections.abc import Callable
@@ -45,12 +46,12 @@ from fwstab.data.clip import Clip
 from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel
 from fwstab.io.atomic import atomic_dir, only_names
+from fwstab.io.video import iter_luma_rgb
 from fwstab.motion.rotation import rotation_from_flow
 from fwstab.motion.rotational_flow import rotational_flow
 from fwstab.motion.sync import SyncResult, estimate_offset, estimate_orientation
-from fwstab.utils.prefetch import prefetched
 
-CACHE_VERSION = 2
+CACHE_VERSION = 3  # 3: gray frames from the luma plane (FFmpeg's gray), was BGR -> gray
 
 
 @dataclass(frozen=True)
@@ -68,7 +69,8 @@ class PrepareConfig:
     store_size: tuple[int, int] = (64, 112)  # (H, W) of the cached flow / mask fields
     frames_size: tuple[int, int] = (64, 112)  # (H, W) of the cached RGB frames
     rotation_step: int = 4  # pixel stride of the samples of the flow-rotation fit
-    predicted_step: int = 4  # coarse grid of the gyro-predicted flow (upsampled)
+    predicted_step: int = 8  # coarse grid of the gyro-predicted flow (upsampled)
+    skip_loop_filter: bool = True  # decode without deblocking (io.video.iter_luma_rgb)
     sync: SyncConfig = field(default_factory=SyncConfig)
 
 
@@ -185,6 +187,19 @@ def run_sync(clip: Clip, rotvec: np.ndarray, rows: np.ndarray, cfg: SyncConfig) 
     return res, note
 
 
+def sync_span(clip: Clip, window_s: float | None, max_pairs: int | None) -> tuple[int, int]:
+    """``(pairs, stride)``: the sync of an inference preparation rests on the first ``pairs`` frame pairs (those
+    of the first ``window_s`` seconds; None: all), every ``stride``-th of them so that at most ~``max_pairs``
+    are measured (None: every one), as the stabilize app's ``sync_window_s`` / ``sync_pairs`` do."""
+    n = clip.n_frames
+    frames = n
+    if window_s is not None:
+        ft = clip.frame_times().t_start
+        frames = min(n, max(3, int(np.searchsorted(ft - ft[0], float(window_s), side="right"))))
+    stride = 1 if max_pairs is None else max(1, math.ceil((frames - 1) / max(int(max_pairs), 1)))
+    return frames - 1, stride
+
+
 def prepare_clip(
     clip: Clip,
     out_dir: str | os.PathLike[str],
@@ -194,16 +209,23 @@ def prepare_clip(
     progress: Callable[[int], None] | None = None,
     overwrite: bool = True,
     inference_only: bool = False,
+    sync_window_s: float | None = None,
+    sync_pairs: int | None = None,
 ) -> PrepareResult:
     """Compute and cache everything for one clip (see the module docstring). ``inference_only``: only what a
     trained network reads at inference (no backward flow, no stored frames: the training losses' inputs),
-    marked so in ``info.yaml``; :func:`is_prepared` does not count such a folder as prepared for training."""
+    marked so in ``info.yaml``; :func:`is_prepared` does not count such a folder as prepared for training.
+
+    The sync rests on every frame pair unless ``sync_window_s`` / ``sync_pairs`` limit it (:func:`sync_span`);
+    as soon as it is known, the foreground pass (which needs the offset for the gyro-predicted flow) catches up
+    on the pairs so far and then runs beside the flow, so a limited sync lets one pass do everything."""
     t_begin = time.perf_counter()
     out_dir = Path(out_dir)
     cam = working_camera(clip.camera, cfg.working_width)
     n = clip.n_frames
     if n < 3:
         raise InputError(clip.video_path, f"clip has {n} frame(s); need at least 3")
+    n_sync, stride = sync_span(clip, sync_window_s, sync_pairs)
     hs, ws = cfg.store_size
     hf, wf = cfg.frames_size
     with atomic_dir(out_dir, overwrite=overwrite, replaceable=only_names(PREPARED_FILES, "source.yaml")) as tmp:
@@ -211,53 +233,57 @@ def prepare_clip(
         fwd = mm("flow_fwd.npy", (n - 1, 2, hs, ws), np.float16)
         bwd = None if inference_only else mm("flow_bwd.npy", (n - 1, 2, hs, ws), np.float16)
         frames = None if inference_only else mm("frames.npy", (n, hf, wf, 3), np.uint8)
-        work = mm(".work_fwd.npy", (n - 1, 2, cam.height, cam.width), np.float16)
-        gray = mm(".work_gray.npy", (n, cam.height, cam.width), np.uint8)
+        clean = mm("flow_clean.npy", (n - 1, 2, hs, ws), np.float16)
+        fgm = mm("fg_mask.npy", (n - 1, hs, ws), np.uint8)
+        # the pairs met before the sync is known wait here for the foreground pass
+        work = mm(".work_fwd.npy", (n_sync, 2, cam.height, cam.width), np.float16)
+        gray = mm(".work_gray.npy", (n_sync, cam.height, cam.width), np.uint8)
         rotvec = np.full((n - 1, 3), np.nan)
         rows = np.full((n - 1, 2), 0.5)
         inl = np.zeros(n - 1)
         resid = np.full(n - 1, np.nan)
+        fg_pass = None
+        sync, note = None, ""
         prev = None
         k = -1
         rgb_size = None if inference_only else (wf, hf)
-        for k, (rgb, g) in enumerate(prefetched(_small_frames(clip, rgb_size, (cam.width, cam.height)), 8)):
+        for k, (g, rgb) in enumerate(
+            iter_luma_rgb(
+                clip.video_path,
+                (cam.width, cam.height),
+                rgb_size,
+                threads="SLICE",
+                skip_loop_filter=cfg.skip_loop_filter,
+            )
+        ):
             if k >= n:
                 raise InputError(clip.video_path, f"video has more frames than frame times ({n})")
             if frames is not None:
                 frames[k] = rgb
-            gray[k] = g
             if prev is not None:
+                i = k - 1
                 f = flow_backend.compute(prev, g)
-                work[k - 1] = f
-                fwd[k - 1] = _resize_flow(f, (hs, ws))
+                fwd[i] = _resize_flow(f, (hs, ws))
                 if bwd is not None:
-                    bwd[k - 1] = _resize_flow(flow_backend.compute(g, prev), (hs, ws))
-                r = rotation_from_flow(cam, f, step=cfg.rotation_step)
-                rotvec[k - 1], inl[k - 1], resid[k - 1] = r.rotvec, r.inliers, r.residual_deg
-                rows[k - 1] = (r.row_a / cam.height, r.row_b / cam.height)
+                    bwd[i] = _resize_flow(flow_backend.compute(g, prev), (hs, ws))
+                if i < n_sync and i % stride == 0:
+                    r = rotation_from_flow(cam, f, step=cfg.rotation_step)
+                    rotvec[i], inl[i], resid[i] = r.rotvec, r.inliers, r.residual_deg
+                    rows[i] = (r.row_a / cam.height, r.row_b / cam.height)
+                if fg_pass is None:
+                    work[i], gray[i] = f, prev
+                    if i == n_sync - 1:  # the sync window is complete: sync, then catch up
+                        sync, note = run_sync(clip, rotvec[:n_sync], rows[:n_sync], cfg.sync)
+                        fg_pass = _ForegroundPass(clip, cam, sync, foreground, cfg, clean, fgm)
+                        for j in range(n_sync):
+                            fg_pass(j, np.asarray(work[j], dtype=np.float32), np.asarray(gray[j]))
+                else:
+                    fg_pass(i, f, prev)
             prev = g
             if progress is not None:
                 progress(1)
         if k + 1 != n:
             raise InputError(clip.video_path, f"decoded {k + 1} frames but the clip has {n} frame times")
-
-        sync, note = run_sync(clip, rotvec, rows, cfg.sync)
-
-        clean = mm("flow_clean.npy", (n - 1, 2, hs, ws), np.float16)
-        fgm = mm("fg_mask.npy", (n - 1, hs, ws), np.uint8)
-        predicted_rows = _predicted_rows(clip, cam, sync)
-        for i in range(n - 1):
-            f = np.asarray(work[i], dtype=np.float32)
-            if foreground is None:
-                mask, fc = np.zeros(f.shape[1:], bool), f
-            else:
-                pred = None
-                if predicted_rows is not None:
-                    pred = _dense_predicted(cam, predicted_rows[i], predicted_rows[i + 1], cfg.predicted_step)
-                res = foreground(f, pred, image=np.asarray(gray[i]))
-                mask, fc = res.mask, res.flow_clean
-            clean[i] = _resize_flow(fc, (hs, ws))
-            fgm[i] = np.clip(cv2.resize(mask.astype(np.float32), (ws, hs), interpolation=cv2.INTER_AREA) * 255, 0, 255)
         for a in (fwd, bwd, frames, clean, fgm):
             if a is not None:
                 a.flush()
@@ -265,12 +291,7 @@ def prepare_clip(
         (tmp / ".work_fwd.npy").unlink()
         (tmp / ".work_gray.npy").unlink()
         np.savez(
-            tmp / "rotations.npz",
-            rotvec=rotvec,
-            row_a=rows[:, 0],
-            row_b=rows[:, 1],
-            inliers=inl,
-            residual_deg=resid,
+            tmp / "rotations.npz", rotvec=rotvec, row_a=rows[:, 0], row_b=rows[:, 1], inliers=inl, residual_deg=resid
         )
         sync_d: dict[str, Any] = {"status": note}
         if sync is not None:
@@ -293,21 +314,35 @@ def prepare_clip(
         }
         if inference_only:
             info["inference_only"] = True
+        if n_sync < n - 1 or stride > 1:
+            info["sync_pairs"] = {"first": n_sync, "stride": stride}
         (tmp / "info.yaml").write_text(yaml.safe_dump(info, sort_keys=False))
         (tmp / "source.yaml").write_text(yaml.safe_dump(source_fingerprint(clip)))
     return PrepareResult(clip.id, out_dir, n, sync, note, seconds)
 
 
-def _small_frames(clip: Clip, rgb_size: tuple[int, int] | None, gray_size: tuple[int, int]):
-    """Per frame ``(RGB at rgb_size (None: not made), gray at gray_size)``, both ``INTER_AREA`` from the decoded
-    BGR frame; run ahead in a thread by :func:`prepare_clip` (decoding and OpenCV release the GIL: they overlap
-    the flow)."""
-    for img in clip.frames():
-        rgb = None
-        if rgb_size is not None:
-            rgb = cv2.cvtColor(cv2.resize(img, rgb_size, interpolation=cv2.INTER_AREA), cv2.COLOR_BGR2RGB)
-        g = cv2.cvtColor(cv2.resize(img, gray_size, interpolation=cv2.INTER_AREA), cv2.COLOR_BGR2GRAY)
-        yield rgb, g
+class _ForegroundPass:
+    """The foreground step of :func:`prepare_clip` for one pair at a time, once the sync is known: the
+    gyro-predicted flow of the pair, the foreground removal, the cleaned flow and mask stored at the store
+    size."""
+
+    def __init__(self, clip, cam, sync, foreground, cfg: PrepareConfig, clean, fgm) -> None:
+        self.cam, self.foreground, self.cfg, self.clean, self.fgm = cam, foreground, cfg, clean, fgm
+        self.rows = _predicted_rows(clip, cam, sync) if foreground is not None else None
+
+    def __call__(self, i: int, f: np.ndarray, image: np.ndarray) -> None:
+        hs, ws = self.cfg.store_size
+        if self.foreground is None:
+            mask, fc = np.zeros(f.shape[1:], bool), f
+        else:
+            pred = None
+            if self.rows is not None:
+                pred = _dense_predicted(self.cam, self.rows[i], self.rows[i + 1], self.cfg.predicted_step)
+            res = self.foreground(f, pred, image=image)
+            mask, fc = res.mask, res.flow_clean
+        self.clean[i] = _resize_flow(fc, (hs, ws))
+        m = cv2.resize(mask.astype(np.float32), (ws, hs), interpolation=cv2.INTER_AREA)
+        self.fgm[i] = np.clip(m * 255, 0, 255)
 
 
 def _predicted_rows(clip: Clip, cam: CameraModel, sync: SyncResult | None, n_rows: int = 9) -> np.ndarray | None:
@@ -374,57 +409,3 @@ class PreparedClip:
         """Prepared for inference only (no backward flow, no frames: :func:`prepare_clip`)."""
         info = yaml.safe_load((self.dir / "info.yaml").read_text()) or {}
         return bool(info.get("inference_only", False))
-
-
-def clip_flow_rotations(
-    clip: Clip,
-    flow_backend: Any,
-    cam: CameraModel,
-    step: int = 4,
-    progress: Callable[[int], None] | None = None,
-    stop: int | None = None,
-    pair_stride: int = 1,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Forward flow rotations of every frame pair (``(N-1, 3)``) and the mean rows they rest on (``(N-1, 2)``,
-    fractions of the height), streaming the clip once (what sync needs, without caching anything); ``stop``:
-    only the first ``stop`` frames; ``pair_stride``: see :func:`flow_rotations`."""
-    frames = clip.gray_frames((cam.width, cam.height), stop)
-    return flow_rotations(frames, flow_backend, cam, step, progress, pair_stride)
-
-
-def flow_rotations(
-    frames: Any,
-    flow_backend: Any,
-    cam: CameraModel,
-    step: int = 4,
-    progress: Callable[[int], None] | None = None,
-    pair_stride: int = 1,
-) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`clip_flow_rotations` of any stream of gray frames (resized to ``cam``'s size). ``pair_stride =
-    s > 1``: only the pairs ``(i, i + 1)`` with ``i % s == 0`` are measured, the others are NaN (rotation and
-    rows: what the sync and its checks already skip), so a long window costs ``1 / s`` of the flow."""
-    s = max(1, int(pair_stride))
-    rv, rows, prev = [], [], None
-    nan = np.full(3, np.nan)
-    for i, img in enumerate(frames):
-        if s > 1 and i % s > 1:  # neither starts nor ends a measured pair
-            if i > 0:
-                rv.append(nan)
-                rows.append((np.nan, np.nan))
-            prev = None
-            if progress is not None:
-                progress(1)
-            continue
-        same = img.shape[:2] == (cam.height, cam.width)
-        g = img if same else cv2.resize(img, (cam.width, cam.height), interpolation=cv2.INTER_AREA)
-        if i > 0 and (prev is None or (i - 1) % s):
-            rv.append(nan)
-            rows.append((np.nan, np.nan))
-        elif prev is not None:
-            r = rotation_from_flow(cam, flow_backend.compute(prev, g), step=step)
-            rv.append(r.rotvec)
-            rows.append((r.row_a / cam.height, r.row_b / cam.height))
-        prev = g
-        if progress is not None:
-            progress(1)
-    return np.asarray(rv).reshape(-1, 3), np.asarray(rows).reshape(-1, 2)

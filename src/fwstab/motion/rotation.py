@@ -18,12 +18,18 @@ what :mod:`fwstab.motion.sync` compares against the gyro.
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
+import cv2
 import numpy as np
 import torch
 
 from fwstab.geometry.camera import CameraModel
+
+if TYPE_CHECKING:
+    from fwstab.data.clip import Clip
 from fwstab.geometry.quaternion import matrix_to_quat, quat_log
 
 
@@ -110,3 +116,57 @@ def rotation_from_flow(
         row_a=float((w * ya).sum() / w.sum()),
         row_b=float((w * yb_ok).sum() / w.sum()),
     )
+
+
+def clip_flow_rotations(
+    clip: Clip,
+    flow_backend: Any,
+    cam: CameraModel,
+    step: int = 4,
+    progress: Callable[[int], None] | None = None,
+    stop: int | None = None,
+    pair_stride: int = 1,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Forward flow rotations of every frame pair (``(N-1, 3)``) and the mean rows they rest on (``(N-1, 2)``,
+    fractions of the height), streaming the clip once (what sync needs, without caching anything); ``stop``:
+    only the first ``stop`` frames; ``pair_stride``: see :func:`flow_rotations`."""
+    frames = clip.gray_frames((cam.width, cam.height), stop)
+    return flow_rotations(frames, flow_backend, cam, step, progress, pair_stride)
+
+
+def flow_rotations(
+    frames: Any,
+    flow_backend: Any,
+    cam: CameraModel,
+    step: int = 4,
+    progress: Callable[[int], None] | None = None,
+    pair_stride: int = 1,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`clip_flow_rotations` of any stream of gray frames (resized to ``cam``'s size). ``pair_stride =
+    s > 1``: only the pairs ``(i, i + 1)`` with ``i % s == 0`` are measured, the others are NaN (rotation and
+    rows: what the sync and its checks already skip), so a long window costs ``1 / s`` of the flow."""
+    s = max(1, int(pair_stride))
+    rv, rows, prev = [], [], None
+    nan = np.full(3, np.nan)
+    for i, img in enumerate(frames):
+        if s > 1 and i % s > 1:  # neither starts nor ends a measured pair
+            if i > 0:
+                rv.append(nan)
+                rows.append((np.nan, np.nan))
+            prev = None
+            if progress is not None:
+                progress(1)
+            continue
+        same = img.shape[:2] == (cam.height, cam.width)
+        g = img if same else cv2.resize(img, (cam.width, cam.height), interpolation=cv2.INTER_AREA)
+        if i > 0 and (prev is None or (i - 1) % s):
+            rv.append(nan)
+            rows.append((np.nan, np.nan))
+        elif prev is not None:
+            r = rotation_from_flow(cam, flow_backend.compute(prev, g), step=step)
+            rv.append(r.rotvec)
+            rows.append((r.row_a / cam.height, r.row_b / cam.height))
+        prev = g
+        if progress is not None:
+            progress(1)
+    return np.asarray(rv).reshape(-1, 3), np.asarray(rows).reshape(-1, 2)

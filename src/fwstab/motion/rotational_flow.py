@@ -25,15 +25,16 @@ Tensor = torch.Tensor
 
 
 def _row_matrices(q_rows: Tensor, y: Tensor) -> Tensor:
-    """Rotation matrices at fractional rows ``y`` (any shape) from per-row quaternions ``(R, 4)``."""
-    n = q_rows.shape[0]
+    """Rotation matrices at fractional rows ``y`` ``(B, ...)`` from per-row quaternions ``(B, R, 4)``."""
+    B, n = q_rows.shape[:2]
     y = y.clamp(0, n - 1)
-    i0 = y.floor().long().clamp(max=n - 2) if n > 1 else torch.zeros_like(y, dtype=torch.long)
-    a = (y - i0.to(y.dtype)).unsqueeze(-1)
     if n == 1:
-        q = q_rows[0].expand(*y.shape, 4)
+        q = q_rows[:, 0].reshape(B, *([1] * (y.dim() - 1)), 4).expand(*y.shape, 4)
     else:
-        q0, q1 = q_rows[i0], q_rows[i0 + 1]
+        i0 = y.floor().long().clamp(max=n - 2)
+        a = (y - i0.to(y.dtype)).unsqueeze(-1)
+        b = torch.arange(B).reshape(B, *([1] * (y.dim() - 1)))
+        q0, q1 = q_rows[b, i0], q_rows[b, i0 + 1]
         q1 = torch.where((q0 * q1).sum(-1, keepdim=True) < 0, -q1, q1)
         q = quat_normalize(q0 * (1 - a) + q1 * a)
     return quat_to_matrix(q)
@@ -54,20 +55,30 @@ def rotational_flow(
     step: int = 1,
     iterations: int = 3,
 ) -> np.ndarray:
-    """Flow ``(2, Hs, Ws)`` from frame ``a`` to frame ``b`` for per-row orientations ``(H, 4)`` of each
-    (a single row ``(1, 4)`` means a global shutter)."""
+    """Flow ``(..., 2, Hs, Ws)`` from frame ``a`` to frame ``b`` for per-row orientations ``(..., R, 4)`` of
+    each (a single row ``(..., 1, 4)`` means a global shutter); leading dims (one per frame pair, the same for
+    ``a`` and ``b``) are computed in one batch, each pair exactly as alone."""
     qa = torch.as_tensor(np.asarray(q_rows_a), dtype=torch.float64)
     qb = torch.as_tensor(np.asarray(q_rows_b), dtype=torch.float64)
-    H = camera.height
-    scale_a = (qa.shape[0] - 1) / max(H - 1, 1)
-    scale_b = (qb.shape[0] - 1) / max(H - 1, 1)
+    lead = qa.shape[:-2]
+    if qb.shape[:-2] != lead:
+        raise ValueError(
+            f"rotational_flow: leading dims of q_rows_a {tuple(qa.shape)} and q_rows_b {tuple(qb.shape)} differ"
+        )
+    qa, qb = qa.reshape(-1, *qa.shape[-2:]), qb.reshape(-1, *qb.shape[-2:])
+    B, H = qa.shape[0], camera.height
+    scale_a = (qa.shape[1] - 1) / max(H - 1, 1)
+    scale_b = (qb.shape[1] - 1) / max(H - 1, 1)
     grid, rays = _grid_rays(camera, int(step))  # (Hs, Ws, 2), (Hs, Ws, 3)
-    Ra = _row_matrices(qa, grid[..., 1] * scale_a)
-    d = (Ra @ rays.unsqueeze(-1)).squeeze(-1)
-    y = torch.full_like(grid[..., 1], (H - 1) / 2.0)
+    # a grid row shares one orientation in frame a, and the first guess in frame b is the middle row: those
+    # matrices are made once per row / once and broadcast (the same values as per point)
+    gy = grid[:, :1, 1].expand(B, -1, 1)  # (B, Hs, 1)
+    Ra = _row_matrices(qa, gy * scale_a)  # (B, Hs, 1, 3, 3)
+    d = (Ra @ rays.unsqueeze(-1)).squeeze(-1)  # (B, Hs, Ws, 3)
+    y = torch.full((B, 1, 1), (H - 1) / 2.0, dtype=torch.float64)
     for _ in range(iterations):
         Rb = _row_matrices(qb, y * scale_b)
         p = camera.project((Rb.transpose(-1, -2) @ d.unsqueeze(-1)).squeeze(-1))
         y = p[..., 1]
-    flow = (p - grid).permute(2, 0, 1)
-    return flow.to(torch.float32).numpy()
+    flow = (p - grid).permute(0, 3, 1, 2)
+    return flow.to(torch.float32).numpy().reshape(*lead, *flow.shape[1:])

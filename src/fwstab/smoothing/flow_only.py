@@ -52,7 +52,7 @@ def rescale_to_mid_rows(
     """Rotations between the frames' mid-row times from rotations fitted between read-out times.
 
     A flow fit relies on rows ``rows[k] = (row_a, row_b)`` (fractions of the height, from
-    :func:`fwstab.motion.prepare.clip_flow_rotations`), i.e. spans ``t_k + row_a readout`` to
+    :func:`fwstab.motion.rotation.clip_flow_rotations`), i.e. spans ``t_k + row_a readout`` to
     ``t_{k+1} + row_b readout``; assuming a constant rate over the pair it is rescaled to the mid-row span.
     ``rows=None`` or ``readout=0`` returns the input.
     """

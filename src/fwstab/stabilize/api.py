@@ -237,7 +237,8 @@ def _auto_sync(
     if method is not None and method.prepares_clip and not offset_known and src.orientation_known:
         if src.readout_known:  # the method's whole-clip sync replaces the flow pass (a readout fit needs it)
             with progress_bar(f"preparing {src.video.name} for {method.name}", src.n_frames) as adv:
-                got = method.prepared_sync(src, adv)
+                pairs = None if opts.sync_pairs is None else int(opts.sync_pairs)
+                got = method.prepared_sync(src, adv, window, pairs)
             prepared = lambda: got  # noqa: E731
     with progress_bar("gyro-video sync", sync_frames(src, window)) as adv:
         src = auto_sync(

@@ -24,8 +24,9 @@ from fwstab.errors import InputError
 from fwstab.io.safety import read_text
 from fwstab.motion.flow.dis import DISFlow
 from fwstab.motion.orientation import choose_orientation
-from fwstab.motion.prepare import clip_flow_rotations, frame_pair_times, working_camera
+from fwstab.motion.prepare import frame_pair_times, working_camera
 from fwstab.motion.readout import clip_band_rotations, estimate_readout, readout_summary
+from fwstab.motion.rotation import clip_flow_rotations
 from fwstab.motion.sync import estimate_offset, gyro_rates_at
 from fwstab.stabilize.options import check_sync_pairs
 
