@@ -226,6 +226,34 @@ def test_iter_luma_is_ffmpegs_gray_bit_for_bit_then_resized(tmp_path):
     assert threading.active_count() == before
 
 
+def test_iter_luma_rgb_gray_is_resized_then_mapped_and_rgb_is_the_frame(tmp_path):
+    """``iter_luma_rgb``: the gray frame is the luma plane resized, then range-mapped (within one level of
+    ``iter_luma``'s map-then-resize); the RGB frame is ``fmt="rgb24"`` resized; one decoding thread and no
+    deblocking both decode every frame (the deblocked and undeblocked gray agree to a few levels)."""
+    import cv2
+
+    from fwstab.io.video import _LIMITED_TO_FULL, iter_luma_rgb
+
+    p = tmp_path / "v.mp4"
+    rng = np.random.default_rng(4)
+    base = cv2.resize(rng.integers(0, 256, (12, 16, 3), np.uint8), (64, 48), interpolation=cv2.INTER_CUBIC)
+    write_video(p, 10, frames=[np.roll(base, k, axis=1) for k in range(10)])
+    ref = list(iter_luma(p, (32, 24)))
+    rgb = [f for _, _, f in iter_frames(p, fmt="rgb24")]
+    luma = [f for _, _, f in iter_frames(p, fmt="yuv420p")]  # planar: the first 48 rows are Y
+    got = list(iter_luma_rgb(p, (32, 24), (16, 12)))
+    assert len(got) == 10
+    for (g, c), r, full, y in zip(got, ref, rgb, luma, strict=True):
+        assert g.shape == (24, 32) and c.shape == (12, 16, 3)
+        want = cv2.LUT(cv2.resize(y[:48], (32, 24), interpolation=cv2.INTER_AREA), _LIMITED_TO_FULL)
+        np.testing.assert_array_equal(g, want)
+        assert np.abs(g.astype(int) - r).max() <= 1
+        np.testing.assert_array_equal(c, cv2.resize(full, (16, 12), interpolation=cv2.INTER_AREA))
+    fast = list(iter_luma_rgb(p, (32, 24), None, threads="SLICE", skip_loop_filter=True))
+    assert len(fast) == 10 and all(c is None for _, c in fast)
+    assert max(np.abs(a.astype(int) - b).mean() for (a, _), (b, _) in zip(fast, got, strict=True)) < 3.0
+
+
 def test_iter_luma_reports_a_truncated_video_from_its_thread(tmp_path):
     p = tmp_path / "v.mp4"
     rng = np.random.default_rng(3)

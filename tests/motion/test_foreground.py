@@ -241,3 +241,40 @@ def test_configs_instantiate(data):
     r = off(p["flow"], p["pred"], p["image"])
     assert not r.mask.any() and np.array_equal(r.flow_clean, p["flow"])
     assert off.cache_key() != fg.cache_key()
+
+
+def test_poly_model_on_a_grid_is_every_pixels_model_indexed():
+    """``poly_model`` on a grid (what the removal evaluates before any split) has exactly the values of the
+    every-pixel model at those pixels, and ``robust_poly_fit`` recovers a planted quadratic under outliers."""
+    from fwstab.motion.foreground_ops import poly_fit, poly_model, robust_poly_fit
+
+    H, W = 90, 160
+    y, x = np.mgrid[0:H, 0:W].astype(np.float64)
+    xn, yn = (x - (W - 1) / 2) / 80.0, (y - (H - 1) / 2) / 80.0
+    field = np.stack([1.0 + 2.0 * xn - 0.5 * yn**2, -1.0 + xn * yn]).astype(np.float32)
+    field[:, 10:30, 20:60] += 9.0  # an object the trimmed fit must ignore
+    model, inl = robust_poly_fit(field, 2, max_samples=1024)
+    assert np.abs(model - field)[:, 40:, 80:].max() < 1e-4 and 0.85 < inl < 0.98
+    ys, xs = np.arange(1, H, 4), np.arange(2, W, 4)
+    use = np.ones((len(ys), len(xs)), bool)
+    coef, _ = poly_fit(field[:, ys[:, None], xs[None, :]], (ys, xs, use), (H, W), 2)
+    full = poly_model(coef, 2, (H, W))
+    np.testing.assert_array_equal(poly_model(coef, 2, (H, W), ys, xs), full[:, ys[:, None], xs[None, :]])
+
+
+def test_rotational_flow_batches_leading_dims_exactly():
+    """A batch of frame pairs gives each pair's flow exactly as alone (rolling shutter: 9 rows; global: 1)."""
+    from fwstab.geometry.camera import camera_from_dict
+
+    lens = {"model": "fisheye", "width": 160, "height": 90, "fx": 80, "fy": 80, "cx": 80, "cy": 45}
+    cam = camera_from_dict({**lens, "dist": [0.02, -0.01, 0, 0]})
+    rng = np.random.default_rng(5)
+    for rows in (9, 1):
+        q = rng.normal(size=(2, 4, rows, 4))
+        q[..., 0] += 30
+        q /= np.linalg.norm(q, axis=-1, keepdims=True)
+        batch = rotational_flow(cam, q[0], q[1], step=8)
+        assert batch.shape == (4, 2, 13, 21)  # every 8th pixel, the last row and column included
+        for i in range(4):
+            np.testing.assert_array_equal(batch[i], rotational_flow(cam, q[0, i], q[1, i], step=8))
+        assert np.abs(batch).max() > 1.0  # the rotations move pixels

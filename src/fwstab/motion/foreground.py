@@ -64,6 +64,8 @@ from fwstab.motion.foreground_ops import (
     drop_occluded,
     fill_masked,
     leaving_pixels,
+    poly_fit,
+    poly_model,
     restrict_to_texture,
     robust_poly_fit,
     texture_map,
@@ -145,12 +147,10 @@ def remove_foreground(
         raise ValueError(f"remove_foreground: flow must be (2, H, W), got {f.shape}")
     _, H, W = f.shape
     pred = None
-    resid0 = f
     if predicted is not None:
         pred = np.asarray(predicted, dtype=np.float32)
         if pred.shape != f.shape:
             raise ValueError(f"predicted flow {pred.shape} differs from flow {f.shape}")
-        resid0 = f - pred
     textured = None
     if image is not None:
         if np.asarray(image).shape[:2] != (H, W):
@@ -163,7 +163,12 @@ def remove_foreground(
     step = max(1, int(np.ceil(np.sqrt(H * W / max(p.max_samples, 16)))))
     ys = np.arange(step // 2, H, step)
     xs = np.arange(step // 2, W, step)
-    sel = np.isfinite(resid0[:, ys[:, None], xs[None, :]]).all(0)
+    # the residual (flow - predicted - model) is made at the samples first; every pixel's only once a split
+    # needs it (the same values)
+    r0s = f[:, ys[:, None], xs[None, :]]
+    if pred is not None:
+        r0s = r0s - pred[:, ys[:, None], xs[None, :]]
+    sel = np.isfinite(r0s).all(0)
     if textured is not None:
         sel &= textured[ys[:, None], xs[None, :]]
         stats["textured_fraction"] = float(textured.mean())
@@ -171,14 +176,14 @@ def remove_foreground(
     leaving = leaving_pixels(pred if pred is not None else f, p.edge_margin)
     sel &= ~leaving[ys[:, None], xs[None, :]]
     stats["leaving_fraction"] = float(leaving.mean())
-    resid = resid0
-    degree = p.poly_degree if pred is None else p.poly_degree_predicted
+    rs, coef = r0s, None
+    degree = int((p.poly_degree if pred is None else p.poly_degree_predicted) or 0)
     if degree:
-        model, inl = robust_poly_fit(resid0, int(degree), sample=(ys, xs, sel))
-        resid = resid0 - model
+        coef, inl = poly_fit(r0s, (ys, xs, sel), (H, W), degree)
+        rs = r0s - poly_model(coef, degree, (H, W), ys, xs)
         stats["poly_inlier_fraction"] = inl
-    sample = resid[:, ys[:, None], xs[None, :]][:, sel].T  # (n, 2)
-    agree = np.hypot(*resid0[:, ys[:, None], xs[None, :]][:, sel]) if pred is not None else None
+    sample = rs[:, sel].T  # (n, 2)
+    agree = np.hypot(*r0s[:, sel]) if pred is not None else None
     if len(sample) < 16:
         return ForegroundResult(empty, f.copy(), -1, {**stats, "reason": "too few reliable vectors"})
 
@@ -231,6 +236,9 @@ def remove_foreground(
         stats["reason"] = "clusters not distinct"
         return ForegroundResult(empty, f.copy(), -1, stats)
 
+    resid = f if pred is None else f - pred
+    if coef is not None:
+        resid = resid - poly_model(coef, degree, (H, W))
     raw = np.zeros((H, W), bool)
     for cb, cf in splits:  # a pixel is foreground when any split put it on the far side
         db = (resid[0] - cb[0]) ** 2 + (resid[1] - cb[1]) ** 2

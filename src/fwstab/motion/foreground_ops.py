@@ -81,18 +81,34 @@ def robust_poly_fit(
     (each pass keeps the vectors within twice the median distance to the previous fit, at least
     ``min_inlier_px``: strict enough that a moving object does not bend a cubic towards itself).
     ``sample = (rows, cols, use)`` gives the subsample grid and which of its points to use.
-    Returns ``(model (2, H, W) float32, inlier fraction of the last pass)``."""
+    Returns ``(model (2, H, W) float32, inlier fraction of the last pass)`` (:func:`poly_fit` then
+    :func:`poly_model`)."""
     _, H, W = field.shape
     if sample is None:
         step = max(1, int(np.ceil(np.sqrt(H * W / max(max_samples, 16)))))
         ys, xs = np.arange(step // 2, H, step), np.arange(step // 2, W, step)
-        use = np.ones((len(ys), len(xs)), bool)
-    else:
-        ys, xs, use = sample
+        sample = (ys, xs, np.ones((len(ys), len(xs)), bool))
+    ys, xs, _ = sample
+    coef, inl = poly_fit(field[:, ys[:, None], xs[None, :]], sample, (H, W), degree, iterations, min_inlier_px)
+    return poly_model(coef, degree, (H, W)), inl
+
+
+def poly_fit(
+    values: np.ndarray,
+    sample: tuple[np.ndarray, np.ndarray, np.ndarray],
+    size: tuple[int, int],
+    degree: int = 3,
+    iterations: int = 8,
+    min_inlier_px: float = 0.5,
+) -> tuple[np.ndarray, float]:
+    """The fit of :func:`robust_poly_fit` from the values ``(2, len(rows), len(cols))`` of a field of ``size =
+    (H, W)`` on the grid ``sample = (rows, cols, use)``: ``(coefficients (K, 2), inlier fraction)``."""
+    ys, xs, use = sample
+    H, W = size
     s = max(H, W) / 2.0
     gy, gx = np.meshgrid((ys - (H - 1) / 2) / s, (xs - (W - 1) / 2) / s, indexing="ij")
     A = _poly_basis(gx[use], gy[use], degree).astype(np.float64)
-    b = field[:, ys[:, None], xs[None, :]][:, use].T.astype(np.float64)  # (n, 2)
+    b = values[:, use].T.astype(np.float64)  # (n, 2)
     keep = np.isfinite(b).all(1)
     b = np.where(np.isfinite(b), b, 0.0)
     coef = np.zeros((A.shape[1], 2))
@@ -105,12 +121,22 @@ def robust_poly_fit(
         if np.array_equal(new, keep):
             break
         keep = new
+    return coef, float(keep.mean()) if keep.size else 0.0
+
+
+def poly_model(
+    coef: np.ndarray, degree: int, size: tuple[int, int], rows: np.ndarray | None = None, cols: np.ndarray | None = None
+) -> np.ndarray:
+    """The polynomial of :func:`poly_fit` evaluated at every pixel of a field of ``size = (H, W)``, or on the
+    grid ``rows x cols`` only (the same values): ``(2, h, w)`` float32."""
+    H, W = size
+    s = max(H, W) / 2.0
     # evaluate separably: model_c = Vy @ C @ Vx^T, Vy[:, j] = y^j, Vx[:, i] = x^i, C[j, i] = coef of x^i y^j
-    xn = (np.arange(W) - (W - 1) / 2) / s
-    yn = (np.arange(H) - (H - 1) / 2) / s
+    xn = ((np.arange(W) if cols is None else cols) - (W - 1) / 2) / s
+    yn = ((np.arange(H) if rows is None else rows) - (H - 1) / 2) / s
     Vx = np.stack([xn**i for i in range(degree + 1)], 1)
     Vy = np.stack([yn**j for j in range(degree + 1)], 1)
-    model = np.empty((2, H, W), np.float32)
+    model = np.empty((2, len(yn), len(xn)), np.float32)
     for c in range(2):
         C = np.zeros((degree + 1, degree + 1))
         k = 0
@@ -119,7 +145,7 @@ def robust_poly_fit(
                 C[j, i] = coef[k, c]
                 k += 1
         model[c] = Vy @ C @ Vx.T
-    return model, float(keep.mean()) if keep.size else 0.0
+    return model
 
 
 def two_means(x: np.ndarray, iterations: int = 30) -> tuple[np.ndarray, np.ndarray]:

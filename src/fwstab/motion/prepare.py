@@ -324,20 +324,28 @@ def prepare_clip(
 class _ForegroundPass:
     """The foreground step of :func:`prepare_clip` for one pair at a time, once the sync is known: the
     gyro-predicted flow of the pair, the foreground removal, the cleaned flow and mask stored at the store
-    size."""
+    size. The predicted flow's coarse grids are made ``batch`` pairs at a time (the same values as one by one:
+    :func:`~fwstab.motion.rotational_flow.rotational_flow` batches leading dims)."""
 
-    def __init__(self, clip, cam, sync, foreground, cfg: PrepareConfig, clean, fgm) -> None:
+    def __init__(self, clip, cam, sync, foreground, cfg: PrepareConfig, clean, fgm, batch: int = 32) -> None:
         self.cam, self.foreground, self.cfg, self.clean, self.fgm = cam, foreground, cfg, clean, fgm
         self.rows = _predicted_rows(clip, cam, sync) if foreground is not None else None
+        self.batch, self._coarse, self._first = int(batch), None, 0
+
+    def _predicted(self, i: int) -> np.ndarray:
+        if self._coarse is None or not self._first <= i < self._first + len(self._coarse):
+            j = min(i + self.batch, len(self.rows) - 1)
+            self._coarse = rotational_flow(self.cam, self.rows[i:j], self.rows[i + 1 : j + 1], self.cfg.predicted_step)
+            self._first = i
+        size = (self.cam.width, self.cam.height)
+        return np.stack([cv2.resize(c, size, interpolation=cv2.INTER_LINEAR) for c in self._coarse[i - self._first]])
 
     def __call__(self, i: int, f: np.ndarray, image: np.ndarray) -> None:
         hs, ws = self.cfg.store_size
         if self.foreground is None:
             mask, fc = np.zeros(f.shape[1:], bool), f
         else:
-            pred = None
-            if self.rows is not None:
-                pred = _dense_predicted(self.cam, self.rows[i], self.rows[i + 1], self.cfg.predicted_step)
+            pred = self._predicted(i) if self.rows is not None else None
             res = self.foreground(f, pred, image=image)
             mask, fc = res.mask, res.flow_clean
         self.clean[i] = _resize_flow(fc, (hs, ws))
@@ -361,11 +369,6 @@ def _predicted_rows(clip: Clip, cam: CameraModel, sync: SyncResult | None, n_row
     rows = np.linspace(0, cam.height - 1, n_rows)
     times = ft.t_start[:, None] + rows[None, :] / cam.height * clip.meta.readout
     return track.at(times, extrapolate=True)
-
-
-def _dense_predicted(cam: CameraModel, qa: np.ndarray, qb: np.ndarray, step: int) -> np.ndarray:
-    coarse = rotational_flow(cam, qa, qb, step=step)
-    return np.stack([cv2.resize(c, (cam.width, cam.height), interpolation=cv2.INTER_LINEAR) for c in coarse])
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,7 @@
 1. **Input**: a clip folder (SPEC 3) or a bare video with ``options.imu`` and ``options.lens``
    (:func:`fwstab.data.source.load_source`), or an already loaded :class:`~fwstab.data.source.Source`.
 2. **Sync** (IMU methods, ``sync="auto"``, no ``time_offset``): the offset from the prepare cache, from the
-   method's own whole-clip preparation (:attr:`~fwstab.methods.contract.Method.prepares_clip`: the model), or
+   method's own preparation (:attr:`~fwstab.methods.contract.Method.prepares_clip`: the model), or
    estimated from optical flow (:mod:`fwstab.stabilize.autosync`); then the IMU must cover the frames
    (``allow_partial`` stabilizes the covered ones and says so).
 3. **Path**: ``method.plan(ctx)`` (:class:`~fwstab.methods.contract.Method`) gives the virtual camera and the
@@ -235,7 +235,7 @@ def _auto_sync(
     n = len(notes)
     prepared = None
     if method is not None and method.prepares_clip and not offset_known and src.orientation_known:
-        if src.readout_known:  # the method's whole-clip sync replaces the flow pass (a readout fit needs it)
+        if src.readout_known:  # the method's own sync replaces the flow pass (a readout fit needs it)
             with progress_bar(f"preparing {src.video.name} for {method.name}", src.n_frames) as adv:
                 pairs = None if opts.sync_pairs is None else int(opts.sync_pairs)
                 got = method.prepared_sync(src, adv, window, pairs)

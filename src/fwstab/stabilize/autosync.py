@@ -129,13 +129,13 @@ def auto_sync(
     is given (only the orientation search and the EIS check run). ``max_pairs``: at most about this many frame
     pairs measured, spread evenly over the window (every ``s``-th pair, :func:`fwstab.motion.prepare.
     flow_rotations`); None: every pair. The per-band path of a readout fit measures every pair.
-    ``prepared``: a callable giving the method's own whole-clip sync (:meth:`fwstab.methods.contract.Method.
+    ``prepared``: a callable giving the method's own sync (:meth:`fwstab.methods.contract.Method.
     prepared_sync`, e.g. the model's preparation), used like the prepare cache (no EIS check then) when the
     orientation and the readout are known."""
     got = None if (offset_known or not src.orientation_known) else cached_offset(src)
     how = "from the prepare cache"
     if got is None and prepared is not None and not offset_known and src.orientation_known and src.readout_known:
-        got, how = prepared(), "from the method's whole-clip preparation"
+        got, how = prepared(), "from the method's preparation"
     if got is None:
         cam = working_camera(src.camera, 320)
         stop = sync_frames(src, window_s)
