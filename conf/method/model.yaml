@@ -4,3 +4,4 @@
 _target_: fwstab.methods.model.ModelMethod
 checkpoint: null
 device: cpu
+zoom_guard: true      # where the network's path needs more zoom than its prior's, its residual is scaled down

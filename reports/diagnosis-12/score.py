@@ -64,7 +64,7 @@ def main() -> None:
 
     root = Path(a.data)
     ds = Dataset.load(root)
-    cache = sorted((root / "cache").glob("prepare-*"))[0]
+    caches = sorted((root / "cache").glob("prepare-*"))
     ids = ds.ids(a.split)
     models = {}
     for spec in a.ckpt:
@@ -75,6 +75,10 @@ def main() -> None:
     rows: dict[str, list[dict]] = {}
     for cid in ids:
         clip = ds.clip(cid)
+        if models:  # the first checkpoint's preparation (made now when missing) gives the real path's sync
+            cache = next(iter(models.values()))._prepared(clip).dir.parent
+        else:
+            cache = caches[0]
         t, q_real = real_path(clip, cache)
         paths = {}
         for m in a.method:

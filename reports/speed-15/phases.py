@@ -29,6 +29,7 @@ import fwstab.smoothing.plots as plots
 import fwstab.stabilize.api as api
 import fwstab.stabilize.autosync as autosync
 import fwstab.warp.zoom as zoom
+from fwstab.methods.model import ModelMethod
 from fwstab.stabilize.app import main
 
 marks.append(("imports", 0.0, time.perf_counter() - T0, time.process_time()))
@@ -40,6 +41,9 @@ wrap(zoom.AdaptiveZoom, "__call__", "zoom")
 wrap(plots, "path_plot", "path_plot")
 wrap(api, "_save_path", "save_path")
 wrap(smoother.SmootherMethod, "plan", "plan")
+wrap(api, "guard_zoom", "zoom guard")  # method=model (issue 12): its preparation, network and guard
+wrap(ModelMethod, "_prepared", "model prep")
+wrap(ModelMethod, "corrections", "network")
 sys.argv = ["fwstab.stabilize", *sys.argv[1:]]
 try:
     main()

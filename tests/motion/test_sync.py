@@ -246,6 +246,22 @@ def test_prepare_app_caches_skips_and_reports_failures(dataset, tmp_path):
     assert len(list((dataset.root / "cache").glob("prepare-*"))) == 2
 
 
+def test_the_sync_rests_on_dis_medium_whatever_the_flow(dataset, tmp_path):
+    """With DIS fast as the flow, the sync pairs' rotations (and so the offset) are DIS medium's: the same as a
+    preparation whose flow is medium, not a fast one's; the network's flow stays fast."""
+    c = dataset.clip("b")
+    cfg = PrepareConfig(store_size=(18, 32), frames_size=(18, 32))
+    prepare_clip(c, tmp_path / "fast", DISFlow(preset="fast"), None, cfg)
+    prepare_clip(c, tmp_path / "medium", DISFlow(), None, cfg)
+    prepare_clip(c, tmp_path / "own", DISFlow(preset="fast"), None, replace(cfg, sync_dis_preset=None))
+    fast, medium, own = (PreparedClip(tmp_path / k) for k in ("fast", "medium", "own"))
+    np.testing.assert_array_equal(fast.rotations()["rotvec"], medium.rotations()["rotvec"])
+    assert fast.sync()["offset"] == medium.sync()["offset"]
+    assert not np.array_equal(own.rotations()["rotvec"], fast.rotations()["rotvec"])
+    np.testing.assert_array_equal(fast.flow_fwd, own.flow_fwd)
+    assert not np.array_equal(fast.flow_fwd, medium.flow_fwd)
+
+
 def test_sync_disabled_and_low_confidence_flag(dataset, tmp_path):
     c = dataset.clip("b")
     cfg = PrepareConfig(store_size=(18, 32), frames_size=(18, 32), sync=SyncConfig(enabled=False))

@@ -156,3 +156,37 @@ def test_any_imu_method_follows_the_real_camera_closer_where_the_limit_is_exceed
     held = stabilize(_cfg([*base, f"out={tmp_path / 'b.mp4'}", f"warp.zoom.max_zoom={limit}"]))
     assert any(n.startswith("zoom limit: FixedLag smoothed less on") for n in held.notes)
     assert not any("need more zoom" in n for n in held.notes) and held.zoom.max() <= limit + 1e-9
+
+
+def test_the_zoom_guard_keeps_the_fallbacks_zoom(ctx):
+    """A plan = a smooth fallback (gyroflow_default's path) with its correction enlarged over frames 15..30:
+    guarded, its crop (mean 1 / zoom) is back to the fallback's and the enlargement is cut there; a plan that
+    costs no crop, or one without a fallback, is kept."""
+    from dataclasses import replace
+
+    from fwstab.smoothing.base import qconj, qlog, qmul
+    from fwstab.stabilize.zoom_limit import guard_zoom
+
+    cam = ctx.source.camera
+    size, fps = (cam.width, cam.height), float(ctx.source.fps)
+    fb_plan = GyroflowDefaultMethod().plan(ctx)
+    n = len(fb_plan.q_virtual)
+    real = ctx.real_path().q_mid
+    gain = np.ones(n)
+    gain[15:30] += 1.5 * np.sin(np.linspace(0, np.pi, 15))  # the correction from the real camera up to 2.5x
+    q_v = qmul(real, qexp(gain[:, None] * qlog(qmul(qconj(real), fb_plan.q_virtual))))
+    plan = replace(fb_plan.with_virtual(q_v), q_fallback=fb_plan.q_virtual)
+    zoom = lambda p: AdaptiveZoom()(cam, p.q_virtual, p.q_rows, *size, fps)  # noqa: E731
+    z_fb, z_plan = zoom(fb_plan), zoom(plan)
+    crop = lambda z: float(np.mean(1.0 / z))  # noqa: E731
+    assert (z_plan - z_fb).max() > 0.01 and crop(z_plan) < crop(z_fb) - 0.003  # the swing costs zoom
+    guarded, lowered = guard_zoom(plan, AdaptiveZoom(), cam, size, fps)
+    assert guarded.q_fallback is None and 0 < lowered < n
+    assert crop(zoom(guarded)) >= crop(z_fb) - 1e-3 - 1e-9
+    # a plan that costs no crop (here the fallback itself) is kept
+    kept, k0 = guard_zoom(replace(fb_plan, q_fallback=fb_plan.q_virtual), AdaptiveZoom(), cam, size, fps)
+    assert k0 == 0 and np.array_equal(kept.q_virtual, fb_plan.q_virtual)
+    moved = qangle_between(guarded.q_virtual, plan.q_virtual)
+    assert moved[15:30].max() > 0.3 * qangle_between(plan.q_virtual, fb_plan.q_virtual).max()  # cut there
+    same, k = guard_zoom(replace(plan, q_fallback=None), AdaptiveZoom(), cam, size, fps)
+    assert k == 0 and same.q_virtual is plan.q_virtual

@@ -88,7 +88,10 @@ class WarpPlan:
     """The warp's inputs for frames ``[start, stop)``: ``q_virtual (N, 4)`` and the real per-row orientations
     ``q_rows (N, R, 4)`` (same world frame; rows as :attr:`PlanContext.rows`); for the plot and the saved
     path, the mid-row times ``t (N,)`` and the real / virtual paths in a common frame (``plot_intended`` on
-    synthetic clips)."""
+    synthetic clips). ``q_fallback (N, 4)``: a path the method accepts in place of its own, frame by frame (the
+    learned model: its classical prior, the network's residual zeroed), toward which the zoom guard moves
+    ``q_virtual`` where it would need more zoom than the fallback (:func:`fwstab.stabilize.zoom_limit.guard_zoom`);
+    None: no guard."""
 
     t: np.ndarray
     q_virtual: np.ndarray
@@ -96,6 +99,7 @@ class WarpPlan:
     plot_real: np.ndarray
     plot_virtual: np.ndarray
     plot_intended: np.ndarray | None = None
+    q_fallback: np.ndarray | None = None
 
     def with_virtual(self, q_virtual: np.ndarray) -> WarpPlan:
         """This plan with the virtual camera ``q_virtual``; the plot's virtual path (in the plot's frame) gets the

@@ -105,4 +105,7 @@ def lock_horizon(
         np.asarray(plan.q_rows, dtype=np.float64), np.asarray(ctx.rows, float), ctx.source.camera.height
     )
     g_world = gravity_world(ctx, np.asarray(plan.t), q_mid, g_cam)
-    return plan.with_virtual(level_path(plan.q_virtual, g_world, horizon_lock, pitch_lock))
+    out = plan.with_virtual(level_path(plan.q_virtual, g_world, horizon_lock, pitch_lock))
+    if plan.q_fallback is None:
+        return out
+    return replace(out, q_fallback=level_path(plan.q_fallback, g_world, horizon_lock, pitch_lock))

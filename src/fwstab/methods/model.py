@@ -14,7 +14,9 @@ correction ``Δ_t`` of the virtual camera relative to the real one (``v_t = r_t 
 3. the last frame (no outgoing flow) reuses the correction of the one before.
 
 The warp gets the real per-row orientations from the gyro (:meth:`~fwstab.methods.contract.PlanContext.real_path`)
-and ``v = r ⊗ Δ`` per frame.
+and ``v = r ⊗ Δ`` per frame. With ``zoom_guard`` (the default) the plan carries the prior path as its fallback:
+where the network's path would need more zoom than the prior's, the residual is scaled down there
+(:func:`fwstab.stabilize.zoom_limit.guard_zoom`), so the network never costs field of view its prior keeps.
 """
 
 from __future__ import annotations
@@ -53,8 +55,9 @@ class ModelMethod(Method):
 
     uses_imu = True
 
-    def __init__(self, checkpoint: str | None = None, device: str = "cpu") -> None:
+    def __init__(self, checkpoint: str | None = None, device: str = "cpu", zoom_guard: bool = True) -> None:
         self.checkpoint = Path(checkpoint) if checkpoint else shipped_checkpoint()
+        self.zoom_guard = bool(zoom_guard)
         self.net, self.cfg = load_network(self.checkpoint)
         self.device = torch.device(device)
         self.net.to(self.device)
@@ -159,6 +162,13 @@ class ModelMethod(Method):
         return qmul(q_real, self.corrections(clip)[a:b])
 
     def plan(self, ctx: PlanContext) -> WarpPlan:
-        real = ctx.real_path()
-        q_v = self.smooth_with(ctx.source.clip, real.q_mid, ctx.frames)
-        return WarpPlan(real.t, q_v, real.q_rows, real.q_mid, q_v, ctx.intended(real.t, real.q_mid))
+        """``v = r ⊗ Δ``; with ``zoom_guard`` and a prior, the prior path (``r ⊗ r_w^-1 ⊗ p``, the network's
+        residual zeroed) as the plan's fallback (:func:`fwstab.stabilize.zoom_limit.guard_zoom`)."""
+        real, clip, (a, b) = ctx.real_path(), ctx.source.clip, ctx.frames
+        cw = self.clip_windows(clip, ctx.progress)
+        q_v = qmul(real.q_mid, self.corrections(clip, windows=cw)[a:b])
+        fallback = None
+        if self.zoom_guard and self.net.prior != "none":
+            fallback = qmul(real.q_mid, qmul(qconj(cw.q_rows[:, cw.cfg.rows // 2]), cw.q_prior)[a:b])
+        intended = ctx.intended(real.t, real.q_mid)
+        return WarpPlan(real.t, q_v, real.q_rows, real.q_mid, q_v, intended, q_fallback=fallback)

@@ -2,13 +2,17 @@
 
 For each clip, streaming its frames once:
 
-1. frames are converted to grey at the working resolution (``working_width``, height by aspect) and to small
-   RGB frames (``frames_size``) for the photometric losses;
-2. forward and backward optical flow between consecutive frames (the configured backend);
-3. the camera rotation explaining each forward flow (:mod:`fwstab.motion.rotation`);
-4. gyro–video sync (:mod:`fwstab.motion.sync`) when the clip has an IMU, else "sync skipped";
-5. a second pass over the cached working-resolution flow: the gyro-predicted rotational flow (with the
-   estimated offset) and foreground-motion removal, giving the foreground mask and the cleaned flow.
+1. frames are decoded to grey from the luma plane at the working resolution (``working_width``, height by
+   aspect) and, unless ``inference_only``, to small RGB frames (``frames_size``) for the photometric losses;
+2. forward (and, for training, backward) optical flow between consecutive frames (the configured backend);
+3. the camera rotation explaining each forward flow (:mod:`fwstab.motion.rotation`), on the pairs the sync
+   rests on (every pair, or the sync window's: :func:`sync_span`), from DIS at ``sync_dis_preset`` (medium)
+   when the configured flow is another;
+4. gyro–video sync (:mod:`fwstab.motion.sync`) when the clip has an IMU, else "sync skipped", as soon as those
+   pairs are in;
+5. the gyro-predicted rotational flow (with the estimated offset) and foreground-motion removal, giving the
+   foreground mask and the cleaned flow: it catches up on the pairs held back until the sync was known, then
+   runs beside the flow, so the clip is decoded once.
 
 Everything is written to ``<root>/cache/prepare-<key>/<clip id>/`` (the layout: :mod:`fwstab.data.cache`)
 atomically (a temporary folder renamed at the end), where ``key`` hashes every parameter that changes the
@@ -71,6 +75,8 @@ class PrepareConfig:
     rotation_step: int = 4  # pixel stride of the samples of the flow-rotation fit
     predicted_step: int = 8  # coarse grid of the gyro-predicted flow (upsampled)
     skip_loop_filter: bool = True  # decode without deblocking (io.video.iter_luma_rgb)
+    # the sync pairs' rotations from OpenCV DIS at this preset (None: from the preparation's own flow)
+    sync_dis_preset: str | None = "medium"
     sync: SyncConfig = field(default_factory=SyncConfig)
 
 
@@ -226,6 +232,7 @@ def prepare_clip(
     if n < 3:
         raise InputError(clip.video_path, f"clip has {n} frame(s); need at least 3")
     n_sync, stride = sync_span(clip, sync_window_s, sync_pairs)
+    sync_flow = _sync_flow(flow_backend, cfg.sync_dis_preset)
     hs, ws = cfg.store_size
     hf, wf = cfg.frames_size
     with atomic_dir(out_dir, overwrite=overwrite, replaceable=only_names(PREPARED_FILES, "source.yaml")) as tmp:
@@ -267,7 +274,8 @@ def prepare_clip(
                 if bwd is not None:
                     bwd[i] = _resize_flow(flow_backend.compute(g, prev), (hs, ws))
                 if i < n_sync and i % stride == 0:
-                    r = rotation_from_flow(cam, f, step=cfg.rotation_step)
+                    fs = f if sync_flow is None else sync_flow.compute(prev, g)
+                    r = rotation_from_flow(cam, fs, step=cfg.rotation_step)
                     rotvec[i], inl[i], resid[i] = r.rotvec, r.inliers, r.residual_deg
                     rows[i] = (r.row_a / cam.height, r.row_b / cam.height)
                 if fg_pass is None:
@@ -319,6 +327,20 @@ def prepare_clip(
         (tmp / "info.yaml").write_text(yaml.safe_dump(info, sort_keys=False))
         (tmp / "source.yaml").write_text(yaml.safe_dump(source_fingerprint(clip)))
     return PrepareResult(clip.id, out_dir, n, sync, note, seconds)
+
+
+def _sync_flow(flow_backend: Any, preset: str | None) -> Any:
+    """The flow the sync pairs' rotations rest on: DIS at ``preset``, or None (the preparation's own flow,
+    also when it is that DIS already). The sync is sensitive to it: on 20 validation flights DIS fast's offsets
+    were 0.26 ms off on average against medium's 0.20, which cost every gyro path ~1 dB of attenuation
+    (``reports/speed-12``)."""
+    if preset is None:
+        return None
+    from fwstab.motion.flow.dis import DISFlow
+
+    dis = DISFlow(preset=preset)
+    key = getattr(flow_backend, "cache_key", None)
+    return None if key is not None and key() == dis.cache_key() else dis
 
 
 class _ForegroundPass:

@@ -49,7 +49,7 @@ from fwstab.smoothing.base import PathStream
 from fwstab.stabilize.options import INPUT_KEYS, StabilizeOptions
 from fwstab.stabilize.pipeline import MAP_RING, TranscodeStats, transcode
 from fwstab.stabilize.stream import Lock, path_stream, streamed_grids
-from fwstab.stabilize.zoom_limit import ZoomFit, fit_zoom_limit, toward_real
+from fwstab.stabilize.zoom_limit import ZoomFit, fit_zoom_limit, guard_zoom, toward_real
 from fwstab.utils.progress import progress_bar
 from fwstab.utils.ranges import frame_ranges
 from fwstab.warp.backends import prepare_stream, resolve_backend, resolve_kernel
@@ -272,7 +272,11 @@ def _zoom_fit(
     elif method.uses_imu:  # any other IMU method: its correction scaled toward the real camera
         replan = lambda c: toward_real(plan, ctx.rows, src.camera.height, c)  # noqa: E731
     lens = output_lens(src.camera, float(opts.warp.lens_correction))  # the range was checked by WarpOptions
-    return fit_zoom_limit(plan, replan, _zoom_policy(opts), src.camera, size, float(src.fps), lens)
+    policy, guarded = _zoom_policy(opts), 0
+    if isinstance(policy, AdaptiveZoom):  # the model: its residual never needs more zoom than its prior
+        plan, guarded = guard_zoom(plan, policy, src.camera, size, float(src.fps), lens)
+    fit = fit_zoom_limit(plan, replan, policy, src.camera, size, float(src.fps), lens)
+    return replace(fit, guarded=guarded)
 
 
 @dataclass(frozen=True)

@@ -17,6 +17,16 @@ the frames whose crop would still leave the source get their smoothing lowered a
    ``gyroflow_default`` the max velocity of the frame is scaled by ``c_k``, for ``plain3d`` the time
    constant), re-zoom; repeat from 2 until no frame is over the limit or after ``limit_iterations`` re-plans.
 
+Before the limit, a plan that carries a fallback path (:attr:`~fwstab.methods.contract.WarpPlan.q_fallback`:
+the learned model's classical prior) is guarded by :func:`guard_zoom`: while the crop the plan's adaptive zoom
+leaves (mean ``1 / zoom``) is below the fallback's, the frames within the zoom's reach (``±2W``,
+:func:`~fwstab.warp.zoom.smooth_zoom`) of one zoomed more than the fallback, whose crop needs more zoom than the
+fallback's, have the plan's offset from the fallback scaled down (by :data:`GUARD_STEP` per round, spread as in
+step 3). So the network's residual does not cost the clip field of view its prior would have kept, and is kept
+whole on a clip where it costs none. (A per-frame bound, the plan's zoom nowhere above the fallback's, was
+tried first: on validation flights it cut the residual on clips whose mean crop was already above the prior's,
+and lost up to 1.3 dB; ``reports/diagnosis-12/s10``.)
+
 Frames still over the limit afterwards are reported by the stabilize note as before (their crop shows
 borders). Any other IMU method (the learned model, ``causal``, ``optimal``: no
 :attr:`~fwstab.methods.contract.Method.limits_smoothing`) is re-planned by :func:`toward_real` instead: its
@@ -27,7 +37,7 @@ follows the real camera closer there; the IMU-free methods (``flow_only``) keep 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -36,7 +46,7 @@ from fwstab.methods.contract import WarpPlan
 from fwstab.methods.horizon import mid_row_real
 from fwstab.smoothing.base import alpha_from_tau, ema, qconj, qexp, qlog, qmul, sign_continuous, step_dt
 from fwstab.warp.core import OutputLens
-from fwstab.warp.zoom import AdaptiveZoom, ZoomPolicy, required_zoom, running_extreme
+from fwstab.warp.zoom import AdaptiveZoom, ZoomPolicy, required_zoom, running_extreme, smoothing_window
 
 #: the lowest factor each iteration applies at least (Gyroflow's ``[0.95, 0.9, 0.85, 0.8]``, the last repeated)
 THRESHOLDS = (0.95, 0.9, 0.85, 0.8)
@@ -70,6 +80,15 @@ def spread_limit(t: np.ndarray, limit: np.ndarray, spread_s: float = SPREAD_S) -
     return np.clip(ema(c, alpha_from_tau(step_dt(t, reverse=True), spread_s), reverse=True), 1e-6, 1.0)
 
 
+#: the factor the zoom guard applies per round to the offset from the fallback on the frames over its zoom
+GUARD_STEP = 0.7
+#: the zoom guard's rounds at most (0.7^8 = 0.06 of the offset left on a frame lowered every round)
+GUARD_ROUNDS = 8
+#: by how much the guarded plan's crop (mean 1 / zoom) may be below the fallback's, and a frame's zoom or need
+#: above the fallback's before it counts as more
+GUARD_TOL = 1e-3
+
+
 @dataclass(frozen=True)
 class ZoomFit:
     """The plan the zoom limit left, its zoom per frame, the number of re-plans and the frames lowered."""
@@ -78,14 +97,60 @@ class ZoomFit:
     zoom: np.ndarray
     replans: int = 0
     lowered: int = 0
+    guarded: int = 0
 
     def note(self, method: str, max_zoom: float) -> str | None:
-        if not self.replans:
-            return None
-        return (
-            f"zoom limit: {method} smoothed less on {self.lowered} frames to stay within max_zoom={max_zoom:g} "
-            f"({self.replans} re-plans)"
-        )
+        lines = []
+        if self.guarded:
+            lines.append(f"zoom guard: {method} moved toward its fallback path on {self.guarded} frames")
+        if self.replans:
+            lines.append(
+                f"zoom limit: {method} smoothed less on {self.lowered} frames to stay within max_zoom={max_zoom:g} "
+                f"({self.replans} re-plans)"
+            )
+        return "; ".join(lines) or None
+
+
+def guard_zoom(
+    plan: WarpPlan,
+    policy: AdaptiveZoom,
+    camera: CameraModel,
+    size: tuple[int, int],
+    fps: float,
+    lens: OutputLens | None = None,
+    rounds: int = GUARD_ROUNDS,
+) -> tuple[WarpPlan, int]:
+    """``(plan, frames lowered)``: ``plan`` moved toward its ``q_fallback`` until the crop its adaptive zoom under
+    ``policy`` leaves (mean ``1 / zoom``) is no more than :data:`GUARD_TOL` below the fallback's, or after
+    ``rounds`` rounds (module docstring); unchanged without a fallback. ``q_fallback`` is dropped from the
+    returned plan (used up)."""
+    if plan.q_fallback is None:
+        return plan, 0
+    w, h = size
+    fb = sign_continuous(np.asarray(plan.q_fallback, dtype=np.float64))
+    q0 = np.asarray(plan.q_virtual, dtype=np.float64)
+    rows = np.asarray(plan.q_rows)
+    solve = lambda q, exact: policy.solve(camera, q, rows, w, h, float(fps), lens=lens, exact_required=exact)  # noqa: E731
+    z_fb = solve(fb, False)[0]
+    reach = 2 * smoothing_window(float(fps), policy.smoothing_s)  # a frame's zoom sees the needs this far
+    offset = qlog(qmul(qconj(fb), q0))
+    c = np.ones(len(q0))
+    out, req_fb = plan, None
+    for _ in range(max(0, int(rounds))):
+        zoom, req, _ = solve(out.q_virtual, req_fb is not None)
+        if np.mean(1.0 / zoom) >= np.mean(1.0 / z_fb) - GUARD_TOL:  # the crop (mean 1 / zoom) kept
+            break
+        if req_fb is None:  # acting: every frame's need from now on (the zoom alone is exact without)
+            req_fb, req = solve(fb, True)[1], solve(out.q_virtual, True)[1]
+        excess = (zoom > z_fb + GUARD_TOL).astype(np.float64)
+        # lowered: the frames that need more than the fallback does, within reach of a frame zoomed more
+        over = (running_extreme(excess, reach, op=np.max) > 0) & (req > req_fb + GUARD_TOL)
+        if not np.any(over):
+            break
+        c[over] *= GUARD_STEP
+        q = qmul(fb, qexp(spread_limit(plan.t, c)[:, None] * offset))
+        out = plan.with_virtual(sign_continuous(q))
+    return replace(out, q_fallback=None), int(np.count_nonzero(c < 1.0))
 
 
 def fit_zoom_limit(

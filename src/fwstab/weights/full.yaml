@@ -1,7 +1,7 @@
 file: full.ckpt
 source: outputs/train-full/checkpoints/last.ckpt
 command: make train-full
-commit: 6262d17
+commit: 2bcacb7
 torch_threads: 1
 run:
   data: null
