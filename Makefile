@@ -25,7 +25,7 @@ run: venv
 ## The shipped weights (src/fwstab/weights/full.ckpt + full.yaml): the default (offline) model trained on a
 ## larger embedded dataset (32 train clips of 4 s, data seed 0, the same 2 val clips) at steps_scale=0.3 (the
 ## paper's 3-stage shape, 300 iterations: longer schedules scored no better on validation, see
-## reports/diagnosis-12), then exported weights-only. Measured here: dataset ~15 min, training + export 4 min.
+## reports/diagnosis-12), then exported weights-only. Measured here: ~10 min in all on a fresh machine (session 11).
 TRAIN_FULL := default_data.out=data/synth-train32 default_data.name=synth-train32 \
   'default_data.splits={train: 32, val: 2, test: 0}' default_data.seed=0 seed=0 steps_scale=0.3
 train-full: venv
