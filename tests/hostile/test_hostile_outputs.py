@@ -96,6 +96,7 @@ for _name, _extra, _mention in [
     ("zoom_limit_out_of_range", "warp.zoom.limit_iterations=31", "limit_iterations"),
     ("max_zoom_not_a_number", "warp.zoom.max_zoom=abc", "max_zoom"),
     ("method_option_not_a_number", "method=plain3d method.time_constant=abc", "time_constant"),
+    ("method_flag_not_a_bool", "method=gyroflow_default method.second_pass=abc", "second_pass"),
     ("lowpass_cutoff_not_positive", "method=lowpass method.cutoff_hz=0", "cutoff_hz"),
     ("lowpass_cutoff_above_nyquist", "method=lowpass method.cutoff_hz=40 time_offset=0", "cutoff_hz"),
 ]:

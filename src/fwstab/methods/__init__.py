@@ -60,7 +60,9 @@ def build_method(node: Any) -> Method | ExternalMethod:
 
 def _check_numbers(node: Any) -> None:
     """Refuse, naming the key, a method option given as text where the method's constructor takes a number
-    (``method.time_constant=abc``), before the constructor turns it into an anonymous conversion error."""
+    (``method.time_constant=abc``), before the constructor turns it into an anonymous conversion error, or
+    anything but true / false where it takes a flag (``method.zoom_guard=abc``, which ``bool()`` would read as
+    true)."""
     import inspect
 
     from hydra.utils import get_class
@@ -76,6 +78,8 @@ def _check_numbers(node: Any) -> None:
         return
     for key, value in node.items():
         p = params.get(str(key))
+        if p is not None and isinstance(p.default, bool) and not isinstance(value, bool):
+            raise InputError(None, f"method.{key} must be true or false, got {value!r}")
         if p is None or isinstance(p.default, bool) or not isinstance(p.default, (int, float)):
             continue
         if isinstance(value, bool) or not isinstance(value, (int, float)):
