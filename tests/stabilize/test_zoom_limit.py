@@ -181,7 +181,7 @@ def test_the_zoom_guard_keeps_the_fallbacks_zoom(ctx):
     crop = lambda z: float(np.mean(1.0 / z))  # noqa: E731
     assert (z_plan - z_fb).max() > 0.01 and crop(z_plan) < crop(z_fb) - 0.003  # the swing costs zoom
     guarded, lowered = guard_zoom(plan, AdaptiveZoom(), cam, size, fps)
-    assert guarded.q_fallback is None and 0 < lowered < n
+    assert guarded.q_fallback is None and 0 < lowered <= n
     assert crop(zoom(guarded)) >= crop(z_fb) - 1e-3 - 1e-9
     # a plan that costs no crop (here the fallback itself) is kept
     kept, k0 = guard_zoom(replace(fb_plan, q_fallback=fb_plan.q_virtual), AdaptiveZoom(), cam, size, fps)

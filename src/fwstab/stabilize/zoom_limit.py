@@ -18,14 +18,16 @@ the frames whose crop would still leave the source get their smoothing lowered a
    constant), re-zoom; repeat from 2 until no frame is over the limit or after ``limit_iterations`` re-plans.
 
 Before the limit, a plan that carries a fallback path (:attr:`~fwstab.methods.contract.WarpPlan.q_fallback`:
-the learned model's classical prior) is guarded by :func:`guard_zoom`: while the crop the plan's adaptive zoom
-leaves (mean ``1 / zoom``) is below the fallback's, the frames within the zoom's reach (``±2W``,
-:func:`~fwstab.warp.zoom.smooth_zoom`) of one zoomed more than the fallback, whose crop needs more zoom than the
-fallback's, have the plan's offset from the fallback scaled down (by :data:`GUARD_STEP` per round, spread as in
-step 3). So the network's residual does not cost the clip field of view its prior would have kept, and is kept
-whole on a clip where it costs none. (A per-frame bound, the plan's zoom nowhere above the fallback's, was
-tried first: on validation flights it cut the residual on clips whose mean crop was already above the prior's,
-and lost up to 1.3 dB; ``reports/diagnosis-12/s10``.)
+the learned model's classical prior) is guarded by :func:`guard_zoom`: when the crop the plan's adaptive zoom
+leaves (mean ``1 / zoom``) is below the fallback's, the plan's offset from the fallback is scaled by one factor
+``k`` on the frames within the zoom's reach (``±2W``, :func:`~fwstab.warp.zoom.smooth_zoom`) of one zoomed more
+than the fallback (spread as in step 3), ``k`` the largest that keeps the fallback's crop (bisected). So the
+network's residual does not cost the clip field of view its prior would have kept, and is kept whole on a clip
+where it costs none. (A per-frame bound, the plan's zoom nowhere above the fallback's, was tried first: on
+validation flights it cut the residual on clips whose mean crop was already above the prior's and lost up to
+1.3 dB; then a per-frame factor lowered round by round on the frames needing more than the fallback: the same
+scores, but 8 rounds of every frame's bisected need took seconds per 240 frames;
+``reports/diagnosis-12/s10``.)
 
 Frames still over the limit afterwards are reported by the stabilize note as before (their crop shows
 borders). Any other IMU method (the learned model, ``causal``, ``optimal``: no
@@ -80,10 +82,8 @@ def spread_limit(t: np.ndarray, limit: np.ndarray, spread_s: float = SPREAD_S) -
     return np.clip(ema(c, alpha_from_tau(step_dt(t, reverse=True), spread_s), reverse=True), 1e-6, 1.0)
 
 
-#: the factor the zoom guard applies per round to the offset from the fallback on the frames over its zoom
-GUARD_STEP = 0.7
-#: the zoom guard's rounds at most (0.7^8 = 0.06 of the offset left on a frame lowered every round)
-GUARD_ROUNDS = 8
+#: the zoom guard's bisection steps of its factor (1/32 resolution: an adaptive zoom each)
+GUARD_ROUNDS = 5
 #: by how much the guarded plan's crop (mean 1 / zoom) may be below the fallback's, and a frame's zoom or need
 #: above the fallback's before it counts as more
 GUARD_TOL = 1e-3
@@ -121,35 +121,39 @@ def guard_zoom(
     rounds: int = GUARD_ROUNDS,
 ) -> tuple[WarpPlan, int]:
     """``(plan, frames lowered)``: ``plan`` moved toward its ``q_fallback`` until the crop its adaptive zoom under
-    ``policy`` leaves (mean ``1 / zoom``) is no more than :data:`GUARD_TOL` below the fallback's, or after
-    ``rounds`` rounds (module docstring); unchanged without a fallback. ``q_fallback`` is dropped from the
-    returned plan (used up)."""
+    ``policy`` leaves (mean ``1 / zoom``) is no more than :data:`GUARD_TOL` below the fallback's (module
+    docstring; ``rounds`` bisection steps); unchanged without a fallback or when its crop is already kept.
+    ``q_fallback`` is dropped from the returned plan (used up)."""
     if plan.q_fallback is None:
         return plan, 0
     w, h = size
     fb = sign_continuous(np.asarray(plan.q_fallback, dtype=np.float64))
     q0 = np.asarray(plan.q_virtual, dtype=np.float64)
     rows = np.asarray(plan.q_rows)
-    solve = lambda q, exact: policy.solve(camera, q, rows, w, h, float(fps), lens=lens, exact_required=exact)  # noqa: E731
-    z_fb = solve(fb, False)[0]
-    reach = 2 * smoothing_window(float(fps), policy.smoothing_s)  # a frame's zoom sees the needs this far
+    zoom_of = lambda q: policy.solve(camera, q, rows, w, h, float(fps), lens=lens)[0]  # noqa: E731
+    crop_fb = float(np.mean(1.0 / (z_fb := zoom_of(fb))))
+    zoom = zoom_of(q0)
+    if np.mean(1.0 / zoom) >= crop_fb - GUARD_TOL:  # the crop (mean 1 / zoom) kept: the plan as it is
+        return replace(plan, q_fallback=None), 0
+    # the frames within reach of one zoomed more than the fallback (a frame's zoom sees the needs ±2W away)
+    reach = 2 * smoothing_window(float(fps), policy.smoothing_s)
+    near = running_extreme((zoom > z_fb + GUARD_TOL).astype(np.float64), reach, op=np.max) > 0
     offset = qlog(qmul(qconj(fb), q0))
-    c = np.ones(len(q0))
-    out, req_fb = plan, None
+
+    def scaled(k: float) -> WarpPlan:  # the offset scaled by k there (spread as the zoom limit's factor)
+        c = spread_limit(plan.t, np.where(near, k, 1.0))
+        return plan.with_virtual(sign_continuous(qmul(fb, qexp(c[:, None] * offset))))
+
+    lo, out = 0.0, scaled(0.0)  # the largest k keeping the fallback's crop, bisected (k = 0: the fallback there)
+    hi = 1.0
     for _ in range(max(0, int(rounds))):
-        zoom, req, _ = solve(out.q_virtual, req_fb is not None)
-        if np.mean(1.0 / zoom) >= np.mean(1.0 / z_fb) - GUARD_TOL:  # the crop (mean 1 / zoom) kept
-            break
-        if req_fb is None:  # acting: every frame's need from now on (the zoom alone is exact without)
-            req_fb, req = solve(fb, True)[1], solve(out.q_virtual, True)[1]
-        excess = (zoom > z_fb + GUARD_TOL).astype(np.float64)
-        # lowered: the frames that need more than the fallback does, within reach of a frame zoomed more
-        over = (running_extreme(excess, reach, op=np.max) > 0) & (req > req_fb + GUARD_TOL)
-        if not np.any(over):
-            break
-        c[over] *= GUARD_STEP
-        q = qmul(fb, qexp(spread_limit(plan.t, c)[:, None] * offset))
-        out = plan.with_virtual(sign_continuous(q))
+        k = 0.5 * (lo + hi)
+        cand = scaled(k)
+        if np.mean(1.0 / zoom_of(cand.q_virtual)) >= crop_fb - GUARD_TOL:
+            lo, out = k, cand
+        else:
+            hi = k
+    c = np.where(near, lo, 1.0)
     return replace(out, q_fallback=None), int(np.count_nonzero(c < 1.0))
 
 
