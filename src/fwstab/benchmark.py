@@ -120,7 +120,9 @@ def ensure_models(cfg: DictConfig) -> dict[str, str | None]:
         if name == "full" and cfg.get("use_shipped", False):
             from fwstab.weights import shipped_checkpoint
 
-            out[name] = str(shipped_checkpoint())
+            shipped = shipped_checkpoint().resolve()
+            here = Path.cwd().resolve()
+            out[name] = str(shipped.relative_to(here) if shipped.is_relative_to(here) else shipped)
             continue
         run = Path(cfg.work_dir) / "models" / str(name)
         last = run / "checkpoints" / "last.ckpt"
