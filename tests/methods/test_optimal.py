@@ -113,3 +113,32 @@ def test_the_default_margin_scales_with_the_source_width(ctx, monkeypatch):
     OptimalMethod().plan(ctx)
     OptimalMethod(margin_px=2.0).plan(ctx)
     assert seen == [0.5 * ctx.source.camera.width / 640, 2.0]
+
+
+def test_the_default_is_the_lowpass_path_where_the_budget_holds_it(ctx):
+    """relative + velocity only, follow_path lowpass (session 12's defaults): with a budget wide enough for the
+    low-pass path, the output's deviation from it does not change from frame to frame (the low-pass path up to one
+    constant rotation, which the cost does not see), while the real camera's deviation does; the Grundmann-style
+    costs on the camera (relative false) give another path. On this 1 s clip the low-pass path needs zoom 1.028,
+    yet one constant rotation of it fits 1.005: the constraints choose the constant."""
+    from fwstab.smoothing.base import qconj, qlog, qmul
+    from fwstab.smoothing.lowpass import LowPass
+
+    real = ctx.real_path()
+    target = LowPass().smooth(real.t, real.q_mid)
+    z_target, _ = required_zoom(ctx.source.camera, target, real.q_rows, max_zoom=3.0, samples_per_side=32)
+    wide = float(z_target.max()) + 0.2
+
+    def jitter_deg(q):  # RMS frame-to-frame change of the deviation from the low-pass path
+        d = qlog(qmul(qconj(target), q))
+        return float(np.degrees(np.sqrt((np.diff(d, axis=0) ** 2).sum(-1).mean())))
+
+    loose = OptimalMethod(max_zoom=wide).plan(ctx)
+    tight = OptimalMethod(max_zoom=1.005).plan(ctx)
+    camera = OptimalMethod(max_zoom=wide, relative=False, velocity=0.0, acceleration=10.0, jerk=1e5).plan(ctx)
+    paths = (real.q_mid, loose.q_virtual, tight.q_virtual, camera.q_virtual)
+    j_real, j_loose, j_tight, j_cam = (jitter_deg(q) for q in paths)
+    assert j_loose < 0.01 * j_real
+    assert z_target.max() > 1.02 and j_tight < 0.01 * j_real and j_cam > 0.1 * j_real
+    z, _ = required_zoom(ctx.source.camera, tight.q_virtual, tight.q_rows, max_zoom=3.0, samples_per_side=32)
+    assert z.max() <= 1.005 + 2e-3

@@ -2,6 +2,17 @@
 virtual path (weighted angular velocity, acceleration and jerk, L2 or L1) whose output frame, at the zoom
 ``max_zoom``, stays inside the source for every row of every frame.
 
+The defaults (session 12, chosen on validation flights, ``reports/optimal-16/``): ``relative`` with velocity
+weight 1 and no other term, the target ``follow_path: lowpass`` — the path inside the budget whose *deviation*
+from the zero-phase low-pass path changes least from frame to frame. That is the SPEC's residual-jitter metric
+with the low-pass path standing in for the intended one: where the budget holds the low-pass path, the output is
+that path up to one constant rotation (the cost does not see it; the constraints choose it, so a constant offset
+can hold what the path as is would not); where it cannot, the output leaves it by the least jitter the budget
+allows. (On the 8 validation
+flights whose shake the budget cannot hold it is 0.23 dB on average below the same problem solved against the
+ground-truth intended path, the bound no path inside the budget can beat; ``reports/optimal-16/oracle_bound.py``.)
+``relative: false`` gives the Grundmann-style costs on the camera itself.
+
 The constraints (:func:`crop_constraints`): the output border at ``max_zoom`` (``samples_per_side`` points per
 side, corners included, :func:`fwstab.warp.zoom.border_points`) is mapped through the shared warp's geometry
 (:func:`fwstab.warp.core.output_to_source`: virtual camera -> the real camera at the row the ray lands on,
@@ -34,12 +45,16 @@ from fwstab.methods.contract import Method, PlanContext, WarpPlan
 from fwstab.methods.horizon import gravity_world, level_path
 from fwstab.smoothing.base import qexp, qmul
 from fwstab.smoothing.gyroflow import GyroflowDefault
+from fwstab.smoothing.lowpass import LowPass
 from fwstab.smoothing.optimal_path import ConstraintFn, OptimalPathOptions, optimal_path
 from fwstab.utils.ranges import frame_ranges
 from fwstab.warp.core import OutputLens, output_K, output_lens, output_to_source
 from fwstab.warp.zoom import border_points
 
 _FD_EPS = 1e-6
+
+#: ``follow_path`` -> the smoother whose path (default options) is the target; None = the real camera
+_FOLLOW = {"gyroflow_default": GyroflowDefault, "lowpass": LowPass, "real": None}
 
 
 #: px per 640 px of source width the border points keep by default (``margin_px: null``): the border bulges
@@ -103,12 +118,12 @@ class OptimalMethod(Method):
         self,
         *,
         max_zoom: float = 1.1,
-        velocity: float = 0.0,
-        acceleration: float = 10.0,
-        jerk: float = 1.0e5,
-        follow: float = 0.01,
-        follow_path: str = "gyroflow_default",
-        relative: bool = False,
+        velocity: float = 1.0,
+        acceleration: float = 0.0,
+        jerk: float = 0.0,
+        follow: float = 0.0,
+        follow_path: str = "lowpass",
+        relative: bool = True,
         lock_weight: float = 1.0,
         norm: str = "l2",
         window_s: float = 4.0,
@@ -120,8 +135,8 @@ class OptimalMethod(Method):
     ) -> None:
         if not float(max_zoom) >= 1.0:
             raise InputError(None, f"method.max_zoom must be >= 1 (1 = no crop), got {max_zoom}")
-        if follow_path not in ("gyroflow_default", "real"):
-            raise InputError(None, f"method.follow_path must be gyroflow_default or real, got {follow_path!r}")
+        if follow_path not in _FOLLOW:
+            raise InputError(None, f"method.follow_path must be one of {', '.join(_FOLLOW)}, got {follow_path!r}")
         if norm not in ("l1", "l2"):
             raise InputError(None, f"method.norm must be l1 or l2, got {norm!r}")
         for k, val in (("velocity", velocity), ("acceleration", acceleration), ("jerk", jerk), ("follow", follow)):
@@ -185,8 +200,9 @@ class OptimalMethod(Method):
         hl, pl = float(ctx.horizon_lock), float(ctx.pitch_lock)
         locking = hl > 0 or pl > 0
         target = None
-        if self.follow_path == "gyroflow_default" and (self.follow > 0 or self.relative or locking):
-            target = GyroflowDefault().smooth(real.t, real.q_mid)
+        smoother = _FOLLOW[self.follow_path]
+        if smoother is not None and (self.follow > 0 or self.relative or locking):
+            target = smoother().smooth(real.t, real.q_mid)
         opts = self.options(float(src.fps))
         if locking:  # the levelled follow path, strongly weighted on the locked axes (below the crop budget)
             base = real.q_mid if target is None else target
