@@ -26,7 +26,7 @@ from fwstab.methods.horizon import lock_horizon, plan_levelled
 from fwstab.metrics.evaluate import ground_truth_metrics
 from fwstab.metrics.ground_truth import effective_virtual, horizon_roll_deg
 from fwstab.stabilize.app import method_and_options
-from fwstab.stabilize.zoom_limit import fit_zoom_limit
+from fwstab.stabilize.zoom_limit import fit_zoom_limit, toward_real
 from fwstab.warp.zoom import AdaptiveZoom
 
 
@@ -58,11 +58,11 @@ def main(argv: list[str]) -> None:
             plan = plan_levelled(method, ctx, float(opts.horizon_lock), float(opts.pitch_lock))
         zp = opts.warp.zoom or AdaptiveZoom()
         lock = (float(opts.horizon_lock), float(opts.pitch_lock))
-        replan = (
-            (lambda c: plan_levelled(method, replace(ctx, smoothing_limit=c), *lock))
-            if method.limits_smoothing
-            else None
-        )
+        replan = None  # as fwstab.stabilize.api._zoom_fit (session 12: the toward_real re-plans too)
+        if method.limits_smoothing:
+            replan = lambda c: plan_levelled(method, replace(ctx, smoothing_limit=c), *lock)  # noqa: E731
+        elif method.uses_imu:
+            replan = lambda c, p=plan: toward_real(p, rows, src.camera.height, c)  # noqa: E731
         size = (src.camera.width, src.camera.height)
         fit = fit_zoom_limit(plan, replan, zp, src.camera, size, float(src.fps))
         plan, z = fit.plan, fit.zoom

@@ -190,3 +190,31 @@ def test_the_zoom_guard_keeps_the_fallbacks_zoom(ctx):
     assert moved[15:30].max() > 0.3 * qangle_between(plan.q_virtual, fb_plan.q_virtual).max()  # cut there
     same, k = guard_zoom(replace(plan, q_fallback=None), AdaptiveZoom(), cam, size, fps)
     assert k == 0 and same.q_virtual is plan.q_virtual
+
+
+def test_a_frame_the_real_camera_cannot_hold_is_not_pulled_toward_it(ctx):
+    """Frame 20 rolled +-20 deg across its rows (a rolling-shutter wobble the real camera itself needs zoom 1.24
+    for): gyroflow_default's path needs 1.14 there, over max_zoom 1.1 but below that floor; moving it toward the
+    real camera (Gyroflow's loop) would only raise its need, so no re-plan is made and the path is kept, the one
+    frame named over the limit."""
+    from dataclasses import replace
+
+    from fwstab.smoothing.base import qmul
+    from fwstab.stabilize.zoom_limit import toward_real
+
+    cam = ctx.source.camera
+    size, fps = (cam.width, cam.height), float(ctx.source.fps)
+    plan = GyroflowDefaultMethod().plan(ctx)
+    q_rows = np.array(plan.q_rows)
+    skew = np.zeros((*q_rows.shape[:2], 3))
+    skew[20, :, 2] = np.radians(40.0) * (ctx.rows - 44.5) / 89.0
+    plan = replace(plan, q_rows=qmul(q_rows, qexp(skew)))
+    need = lambda p: required_zoom(cam, p.q_virtual[20:21], p.q_rows[20:21], max_zoom=3.0)[0][0]  # noqa: E731
+    floor = need(plan.with_virtual(np.asarray(plan.plot_real)))
+    assert 1.1 < need(plan) < floor - 0.05
+    pulled = toward_real(plan, ctx.rows, cam.height, np.full(len(plan.t), 0.5))
+    assert need(pulled) > need(plan) + 0.02  # halfway to the real camera costs more zoom, not less
+    policy = AdaptiveZoom(max_zoom=1.1, limit_iterations=30)
+    fit = fit_zoom_limit(plan, lambda c: toward_real(plan, ctx.rows, cam.height, c), policy, cam, size, fps)
+    assert fit.replans == 0 and fit.plan is plan
+    assert list(policy.last_infeasible_frames) == [20]

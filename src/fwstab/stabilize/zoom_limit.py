@@ -7,8 +7,13 @@ the frames whose crop would still leave the source get their smoothing lowered a
 1. ``c = 1`` per frame; plan the path; run the adaptive zoom (:class:`fwstab.warp.zoom.AdaptiveZoom`,
    ``max_zoom``); the frames infeasible at ``max_zoom`` are the ones over the limit.
 2. For each of them, its need ``z_k > max_zoom`` (bisected up to :data:`NEED_CAP` times ``max_zoom``), and
-   ``c_k <- c_k min(max_zoom / z_k, θ_i)`` with ``θ = 0.95, 0.9, 0.85, 0.8, 0.8, ...`` at iteration ``i``
-   (Gyroflow's thresholds: every iteration lowers by at least 5-20 %).
+   ``c_k <- c_k min(m_k / z_k, θ_i)`` with ``θ = 0.95, 0.9, 0.85, 0.8, 0.8, ...`` at iteration ``i``
+   (Gyroflow's thresholds: every iteration lowers by at least 5-20 %). ``m_k = max(max_zoom, r_k)``, ``r_k``
+   the need of the real camera itself at frame ``k`` (a path at the real camera, the end of smoothing less):
+   a frame whose own shake (or rolling shutter) needs more than ``max_zoom`` even unsmoothed is lowered only
+   while it needs more than that floor (:data:`FLOOR_TOL`), and not at all once it is there (Gyroflow's loop
+   would keep pulling it to the real camera, costing the stabilization without freeing any border); a frame
+   the real camera holds is lowered as long as it is over, as in Gyroflow.
 3. Spread ``c`` in time (:func:`spread_limit`: a running minimum over ``±`` :data:`SPREAD_S`, then a
    forward + backward moving average with that time constant), so the smoothing changes gradually: lowered
    at single frames, it would pull the virtual camera to the real one there and back, a kink in the output
@@ -56,14 +61,20 @@ THRESHOLDS = (0.95, 0.9, 0.85, 0.8)
 SPREAD_S = 0.1
 #: a frame's need above ``max_zoom`` is bisected up to this multiple of it (above: taken as this)
 NEED_CAP = 3.0
+#: a frame over the limit whose real camera itself needs more than ``max_zoom`` (by more than this fraction) is
+#: re-planned only while its need exceeds that floor by more than this fraction
+FLOOR_TOL = 1e-3
 
 
-def lower_limit(limit: np.ndarray, frames: np.ndarray, need: np.ndarray, max_zoom: float, iteration: int) -> np.ndarray:
+def lower_limit(
+    limit: np.ndarray, frames: np.ndarray, need: np.ndarray, max_zoom: float | np.ndarray, iteration: int
+) -> np.ndarray:
     """Step 2 (module docstring): a copy of ``limit (N,)`` with ``limit[frames] *= min(max_zoom / need,
-    θ_iteration)``."""
+    θ_iteration)``; ``max_zoom``: one value or the target per frame of ``frames``."""
     c = np.array(limit, dtype=np.float64)
     theta = THRESHOLDS[min(int(iteration), len(THRESHOLDS) - 1)]
-    ratio = float(max_zoom) / np.maximum(np.asarray(need, dtype=np.float64), float(max_zoom))
+    target = np.asarray(max_zoom, dtype=np.float64)
+    ratio = target / np.maximum(np.asarray(need, dtype=np.float64), target)
     c[frames] *= np.minimum(ratio, theta)
     return c
 
@@ -180,13 +191,24 @@ def fit_zoom_limit(
     if replan is None or not isinstance(policy, AdaptiveZoom) or runs <= 0 or not policy.last_infeasible:
         return ZoomFit(plan, zoom)
     limit = np.ones(len(plan.q_virtual))
+    floor = np.full(len(plan.q_virtual), np.nan)  # the real camera's own need, where asked (a path at it)
+    at_real = plan.with_virtual(np.asarray(plan.plot_real, dtype=np.float64))
     replans = 0
     for i in range(runs):
         bad = np.asarray(policy.last_infeasible_frames, dtype=np.int64)
+        new = bad[np.isnan(floor[bad])]
+        if new.size:
+            floor[new] = _need(policy, camera, at_real, new, w, h, lens)
+        need = _need(policy, camera, plan, bad, w, h, lens) if bad.size else np.zeros(0)
+        mz = float(policy.max_zoom)
+        target = np.maximum(mz, floor[bad])
+        # a frame the real camera itself holds at max_zoom stays movable (as Gyroflow's loop); one it cannot, only
+        # while its need is over and above the real camera's own there
+        movable = (floor[bad] <= mz * (1.0 + FLOOR_TOL)) | (need > target * (1.0 + FLOOR_TOL))
+        bad, need, target = bad[movable], need[movable], target[movable]
         if not bad.size:
             break
-        need = _need(policy, camera, plan, bad, w, h, lens)
-        limit = lower_limit(limit, bad, need, policy.max_zoom, i)
+        limit = lower_limit(limit, bad, need, target, i)
         plan = replan(spread_limit(plan.t, limit))
         zoom = zoom_of(plan)
         replans += 1
