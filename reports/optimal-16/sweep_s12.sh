@@ -22,20 +22,19 @@ for set in data/synth-v20 data/synth-footage-val; do
   echo "## $set :: method=gyroflow_default (unlimited zoom)"
   $PY reports/optimal-16/quick_eval.py $set/clips/val-* -- method=gyroflow_default 2>/dev/null
 done
-# second round (after the first's rows): the follow weight with the lowpass target
-for set in data/synth-v20 data/synth-footage-val; do
-  for f in 0.001 0.003; do
-    r="method=optimal method.relative=true method.velocity=1 method.acceleration=0 method.jerk=0 method.follow=$f method.follow_path=lowpass"
-    echo "## $set :: $r"
-    $PY reports/optimal-16/quick_eval.py $set/clips/val-* -- $r $Z 2>/dev/null
+# later rounds: the lowpass target, velocity 1, with one more term (`round <key> <values...>`)
+round() {
+  local key=$1; shift
+  local base="method=optimal method.relative=true method.velocity=1 method.acceleration=0 method.jerk=0 method.follow=0 method.follow_path=lowpass"
+  for set in data/synth-v20 data/synth-footage-val; do
+    for x in "$@"; do
+      r="${base/method.$key=0 /method.$key=$x }"
+      echo "## $set :: $r"
+      $PY reports/optimal-16/quick_eval.py $set/clips/val-* -- $r $Z 2>/dev/null
+    done
   done
-done
+}
+round follow 0.001 0.003  # second round (after the first's rows)
 # third round: a little acceleration with the velocity term (re-run on regenerated data at the start of session 13:
 # v20 on the session-12 code, footage-val with the zoom limit's floor so that optimal is not re-planned, as above)
-for set in data/synth-v20 data/synth-footage-val; do
-  for a in 0.1 1; do
-    r="method=optimal method.relative=true method.velocity=1 method.acceleration=$a method.jerk=0 method.follow=0 method.follow_path=lowpass"
-    echo "## $set :: $r"
-    $PY reports/optimal-16/quick_eval.py $set/clips/val-* -- $r $Z 2>/dev/null
-  done
-done
+round acceleration 0.1 1
