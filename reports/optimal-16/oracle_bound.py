@@ -34,7 +34,7 @@ from fwstab.smoothing.optimal_path import OptimalPathOptions, optimal_path
 from fwstab.warp.zoom import AdaptiveZoom
 
 
-def zoom_need(plan_q: np.ndarray, q_rows: np.ndarray, q_mid: np.ndarray, src) -> tuple[float, float]:
+def zoom_need(plan_q: np.ndarray, q_rows: np.ndarray, src) -> tuple[float, float]:
     """(max need, mean crop) of the default adaptive zoom for the virtual path."""
     zp = AdaptiveZoom()
     z = zp(src.camera, plan_q, q_rows, src.camera.width, src.camera.height, float(src.fps))
@@ -69,13 +69,13 @@ def main() -> None:
         res = optimal_path(real.q_mid, fn, o, target)
         held = int((res.violation * src.camera.fx > 0.5).sum())
         out = {}
-        for name, q in (("oracle", res.q_virtual), ("target", target)):
-            out[name] = ground_truth_metrics(src.clip, {"t": real.t, "q_virtual": q, "q_real": real.q_mid})
-            out[name]["need"] = zoom_need(q, real.q_rows, real.q_mid, src)
+        plan = {"t": real.t, "q_virtual": res.q_virtual, "q_real": real.q_mid}
+        out["oracle"] = ground_truth_metrics(src.clip, plan)
+        out["oracle"]["need"] = zoom_need(res.q_virtual, real.q_rows, src)
         for name, m in (("gyroflow", GyroflowDefaultMethod()), ("optimal", OptimalMethod(max_zoom=a.max_zoom))):
             p = m.plan(ctx)
             out[name] = ground_truth_metrics(src.clip, {"t": p.t, "q_virtual": p.q_virtual, "q_real": p.plot_real})
-            out[name]["need"] = zoom_need(p.q_virtual, real.q_rows, real.q_mid, src)
+            out[name]["need"] = zoom_need(p.q_virtual, real.q_rows, src)
         row = [out[k]["attenuation_db"] for k in ("gyroflow", "optimal", "oracle")]
         rows_all.append(row)
         cells = "  ".join(

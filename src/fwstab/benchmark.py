@@ -53,8 +53,9 @@ MODEL_PREFIX = "model:"
 #: part of every stored result's key: bump when the stabilize or metrics outputs change meaning, so older
 #: results are recomputed (``rerun=true`` forces it at any time)
 # 2: flow_only paths saved in one frame (its ground truth was wrong); 3: method=model's last frame;
-# 4: x264 on frame threads (the SIFT metrics move with the bitstream)
-RESULTS_VERSION = 4
+# 4: x264 on frame threads (the SIFT metrics move with the bitstream); 5: the zoom limit's floor (paths held to
+# max_zoom change where the real camera itself needs more)
+RESULTS_VERSION = 5
 
 
 # ------------------------------------------------------------------------------------------- clips

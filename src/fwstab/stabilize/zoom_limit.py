@@ -67,13 +67,13 @@ FLOOR_TOL = 1e-3
 
 
 def lower_limit(
-    limit: np.ndarray, frames: np.ndarray, need: np.ndarray, max_zoom: float | np.ndarray, iteration: int
+    limit: np.ndarray, frames: np.ndarray, need: np.ndarray, target: float | np.ndarray, iteration: int
 ) -> np.ndarray:
-    """Step 2 (module docstring): a copy of ``limit (N,)`` with ``limit[frames] *= min(max_zoom / need,
-    θ_iteration)``; ``max_zoom``: one value or the target per frame of ``frames``."""
+    """Step 2 (module docstring): a copy of ``limit (N,)`` with ``limit[frames] *= min(target / need,
+    θ_iteration)``; ``target``: ``max_zoom``, or ``m_k`` per frame of ``frames``."""
     c = np.array(limit, dtype=np.float64)
     theta = THRESHOLDS[min(int(iteration), len(THRESHOLDS) - 1)]
-    target = np.asarray(max_zoom, dtype=np.float64)
+    target = np.asarray(target, dtype=np.float64)
     ratio = target / np.maximum(np.asarray(need, dtype=np.float64), target)
     c[frames] *= np.minimum(ratio, theta)
     return c
@@ -193,14 +193,16 @@ def fit_zoom_limit(
     limit = np.ones(len(plan.q_virtual))
     floor = np.full(len(plan.q_virtual), np.nan)  # the real camera's own need, where asked (a path at it)
     at_real = plan.with_virtual(np.asarray(plan.plot_real, dtype=np.float64))
+    mz = float(policy.max_zoom)
     replans = 0
     for i in range(runs):
         bad = np.asarray(policy.last_infeasible_frames, dtype=np.int64)
+        if not bad.size:
+            break
         new = bad[np.isnan(floor[bad])]
         if new.size:
             floor[new] = _need(policy, camera, at_real, new, w, h, lens)
-        need = _need(policy, camera, plan, bad, w, h, lens) if bad.size else np.zeros(0)
-        mz = float(policy.max_zoom)
+        need = _need(policy, camera, plan, bad, w, h, lens)
         target = np.maximum(mz, floor[bad])
         # a frame the real camera itself holds at max_zoom stays movable (as Gyroflow's loop); one it cannot, only
         # while its need is over and above the real camera's own there
