@@ -20,7 +20,7 @@ $(STAMP): pyproject.toml setup.py src/fwstab/warp/_kernel.c
 ## dataset first when data/synth-train does not exist); it ends with the model before / after training beside
 ## gyroflow_default and plain3d on the val and test clips.
 run: venv
-	$(BIN)/python -m fwstab.train
+	$(BIN)/fwstab train
 
 ## The shipped weights (src/fwstab/weights/full.ckpt + full.yaml): the default (offline) model trained on a
 ## larger embedded dataset (32 train clips of 4 s, data seed 0, the same 2 val clips) at steps_scale=0.3 (the
@@ -29,8 +29,8 @@ run: venv
 TRAIN_FULL := default_data.out=data/synth-train32 default_data.name=synth-train32 \
   'default_data.splits={train: 32, val: 2, test: 0}' default_data.seed=0 seed=0 steps_scale=0.3
 train-full: venv
-	OMP_NUM_THREADS=1 $(BIN)/python -m fwstab.train $(TRAIN_FULL) +out_dir=outputs/train-full
-	$(BIN)/python -m fwstab.export_weights ckpt=outputs/train-full/checkpoints/last.ckpt \
+	OMP_NUM_THREADS=1 $(BIN)/fwstab train $(TRAIN_FULL) +out_dir=outputs/train-full
+	$(BIN)/fwstab export-weights ckpt=outputs/train-full/checkpoints/last.ckpt \
 	  out=src/fwstab/weights/full.ckpt '+provenance.command="make train-full"' \
 	  +provenance.commit=$$(git rev-parse --short HEAD) +provenance.torch_threads=1
 
@@ -45,18 +45,18 @@ test-slow: venv
 ## The committed benchmark report (reports/benchmark/): every method + the model and its ablations over the
 ## synthetic test split (trains the models when outputs/benchmark/models has none; ~30 min on 2 cores).
 report: venv
-	$(BIN)/python -m fwstab.benchmark
+	$(BIN)/fwstab benchmark
 
 ## The same on the shared real clips (../shared/data/real: GoPro Karma, phone), imported into data/real first.
 REAL := ../shared/data/real
 report-real: venv
-	test -d data/real/clips/karma || $(BIN)/python -m fwstab.data.import_app import_format=telemetry \
+	test -d data/real/clips/karma || $(BIN)/fwstab import import_format=telemetry \
 	  video=$(REAL)/gopro-karma/karma.mp4 'lens={model: fisheye, fx: 300, fy: 300, cx: 426.5, cy: 239.5, dist: [0, 0, 0, 0]}' \
 	  out=data/real/clips/karma category=open_space
-	test -d data/real/clips/phone || $(BIN)/python -m fwstab.data.import_app import_format=csv imu=$(REAL)/phone-lhaippp/gyro.csv \
+	test -d data/real/clips/phone || $(BIN)/fwstab import import_format=csv imu=$(REAL)/phone-lhaippp/gyro.csv \
 	  video=$(REAL)/phone-lhaippp/video.mp4 import_format.frames=$(REAL)/phone-lhaippp/frames.csv \
 	  'lens={model: pinhole, fx: 573.85, fy: 575.04, cx: 406.01, cy: 309.01}' orientation=yxz out=data/real/clips/phone category=pan
-	$(BIN)/python -m fwstab.benchmark 'clips=[data/real/clips/karma,data/real/clips/phone]' \
+	$(BIN)/fwstab benchmark 'clips=[data/real/clips/karma,data/real/clips/phone]' \
 	  report_dir=reports/benchmark-real figures.category=open_space 'figures.frames=[30,60,90]'
 
 ## Run the walkthrough notebook top to bottom (as its slow test does); the executed copy is

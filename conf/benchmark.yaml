@@ -1,8 +1,8 @@
-# python -m fwstab.benchmark [data=<dataset root> | clips=[<clip dir>,...]] [workers=2]
+# fwstab benchmark [data=<dataset root> | clips=[<clip dir>,...]] [workers=2]
 #   Every method (conf/method/) and the trained model with its ablations over the test clips ->
 #   <report_dir>/README.md (the paper's Table 2 shape + ground truth + fps, per category), figures, TensorBoard.
 # Parallel clips over a Hydra launcher, then one plain run (everything cached) writes the report:
-#   python -m fwstab.benchmark -m hydra/launcher=joblib num_shards=2 shard=0,1 && python -m fwstab.benchmark
+#   fwstab benchmark -m hydra/launcher=joblib num_shards=2 shard=0,1 && fwstab benchmark
 # Your own model: checkpoints.full=outputs/train/<run>/checkpoints/last.ckpt (else full = the shipped weights);
 # fewer: models=[full] methods=[none]
 defaults:

@@ -1,4 +1,4 @@
-# python -m fwstab.benchmark_training [any fwstab.train override, e.g. +ablation=fc_head model.prior=plain3d]
+# fwstab benchmark training [any fwstab.train override, e.g. +ablation=fc_head model.prior=plain3d]
 #   Training speed as a tracked figure: iterations/s of the training step (data, forward, losses, backward,
 #   optimizer) with every loss on (the paper's last stage), and each part's share of the step's time.
 defaults:

@@ -1,4 +1,4 @@
-# python -m fwstab.export_weights ckpt=<run>/checkpoints/last.ckpt [out=...] [provenance.command="..."]
+# fwstab export-weights ckpt=<run>/checkpoints/last.ckpt [out=...] [provenance.command="..."]
 defaults:
   - hydra: default
   - _self_

@@ -1,7 +1,7 @@
-# python -m fwstab.data.import_app import_format=<gcsv|telemetry|deepfvs|fwstab_log|csv> imu=... video=... lens=... out=...
-# e.g.  python -m fwstab.data.import_app import_format=gcsv imu=flight.gcsv video=flight.mp4 lens=walksnail.json \
+# fwstab import import_format=<gcsv|telemetry|deepfvs|fwstab_log|csv> imu=... video=... lens=... out=...
+# e.g.  fwstab import import_format=gcsv imu=flight.gcsv video=flight.mp4 lens=walksnail.json \
 #           out=data/flights/clips/flight-001
-#       python -m fwstab.data.import_app import_format=telemetry video=../shared/data/real/gopro-karma/karma.mp4 \
+#       fwstab import import_format=telemetry video=../shared/data/real/gopro-karma/karma.mp4 \
 #           'lens={model: fisheye, fx: 300, fy: 300, cx: 426.5, cy: 239.5, dist: [0, 0, 0, 0]}' out=clips/karma
 defaults:
   - hydra: default

@@ -1,4 +1,4 @@
-# python -m fwstab.lens search="gopro hero5 black" [width=1920 height=1080 fps=59.94] [limit=10]
+# fwstab lens search="gopro hero5 black" [width=1920 height=1080 fps=59.94] [limit=10]
 # The shipped Gyroflow lens-profile database (fwstab/io/lens_profiles.json.xz): list the candidates for a camera,
 # best first, as lens=auto would rank them; build=<gyroflow tarball> rebuilds the index from the database.
 defaults:

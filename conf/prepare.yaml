@@ -1,7 +1,7 @@
-# python -m fwstab.prepare data=<dataset root>   (SPEC 5.1-5.4: flow, foreground removal, sync; cached)
+# fwstab prepare data=<dataset root>   (SPEC 5.1-5.4: flow, foreground removal, sync; cached)
 # Parallel: workers=N (processes on this machine), or a Hydra launcher over shards, e.g.
-#   python -m fwstab.prepare -m hydra/launcher=joblib data=... num_shards=4 shard=0,1,2,3
-#   python -m fwstab.prepare -m hydra/launcher=slurm data=... num_shards=64 'shard=range(64)'
+#   fwstab prepare -m hydra/launcher=joblib data=... num_shards=4 shard=0,1,2,3
+#   fwstab prepare -m hydra/launcher=slurm data=... num_shards=64 'shard=range(64)'
 defaults:
   - hydra: default
   - motion/flow: dis_fast

@@ -1,4 +1,4 @@
-# python -m fwstab.stabilize input=<clip dir | video> method=<name> out=<file.mp4>   (SPEC 5.8, 9)
+# fwstab stabilize input=<clip dir | video> method=<name> out=<file.mp4>   (SPEC 5.8, 9)
 #   a bare video also needs imu=<csv t,gx,gy,gz (SI, camera axes) | .gcsv> lens=<Gyroflow lens .json | {...}>
 #   methods: gyroflow_default plain3d lowpass causal optimal fixed none flow_only model vidstab (conf/method/); zoom: warp/zoom=adaptive|fixed
 defaults:
@@ -16,7 +16,7 @@ imu: null                 # bare video: the IMU log (.gcsv, plain csv, Betafligh
                           # null = the video's own motion data (GoPro, Sony, Insta360, DJI, ... via telemetry-parser)
 lens: null                # bare video: Gyroflow lens-profile .json, auto (the shipped lens database, for the camera
                           # the file's metadata names; else a default 75 deg field of view, with a warning),
-                          # db:<file> (python -m fwstab.lens search=...), or {model, fx, fy, cx, cy, dist};
+                          # db:<file> (fwstab lens search=...), or {model, fx, fy, cx, cy, dist};
                           # null = auto when the metadata names the camera (IMU-free methods: always)
 orientation: null         # IMU-to-camera axes (Gyroflow string); null = meta.yaml's, the format's / camera's own,
                           # else chosen by the sync search over the 24 orientations (refused when none is clearly best)

@@ -1,4 +1,4 @@
-# python -m fwstab.sync clip=<clip folder>   (SPEC 5.2: IMU time offset and orientation from optical flow)
+# fwstab sync clip=<clip folder>   (SPEC 5.2: IMU time offset and orientation from optical flow)
 defaults:
   - hydra: default
   - motion/flow: dis

@@ -1,4 +1,4 @@
-# python -m fwstab.synthesize out=<folder>   (SPEC 4: synthetic FWStab-like data with ground truth)
+# fwstab synthesize out=<folder>   (SPEC 4: synthetic FWStab-like data with ground truth)
 defaults:
   - hydra: default
   - synth/camera: walksnail

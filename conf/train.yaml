@@ -1,5 +1,5 @@
-# python -m fwstab.train [data=<dataset root>] [+ablation=fc_head|concat_fusion|no_fg_removal|single_stage]
-# Sweep: python -m fwstab.train -m +ablation=fc_head,concat_fusion,no_fg_removal,single_stage
+# fwstab train [data=<dataset root>] [+ablation=fc_head|concat_fusion|no_fg_removal|single_stage]
+# Sweep: fwstab train -m +ablation=fc_head,concat_fusion,no_fg_removal,single_stage
 # With data=null it synthesizes (default_data) and prepares the embedded default dataset first.
 defaults:
   - hydra: default

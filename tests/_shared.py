@@ -28,8 +28,8 @@ def tiny_prepared_dataset(root: Path, synth_overrides: list[str]) -> tuple[Path,
     it with small cached sizes and Farneback flow; returns ``(root, the prepare config)``."""
     from hydra import compose, initialize_config_module
 
-    from fwstab.prepare import prepare
-    from fwstab.synthesize import synthesize
+    from fwstab.apps.prepare import prepare
+    from fwstab.apps.synthesize import synthesize
 
     with initialize_config_module("fwstab.conf", version_base="1.3"):
         video = ["synth.video.width=160", "synth.video.height=90"]

@@ -12,7 +12,7 @@ import yaml
 from hydra import compose, initialize_config_module
 from hydra.core.global_hydra import GlobalHydra
 
-from fwstab.benchmark import benchmark
+from fwstab.benchmark.suite import benchmark
 from fwstab.metrics.report import aggregate, category_table, flat_metrics, markdown_table, table_rows
 
 
@@ -89,7 +89,7 @@ def bench_cfg(tmp_path_factory):
                 ],
             )
 
-    from fwstab.benchmark import default_dataset
+    from fwstab.benchmark.suite import default_dataset
 
     default_dataset(make([]))  # every test below can rely on the data, in any order
     return d, make
@@ -146,7 +146,7 @@ def test_a_corrupt_clip_is_reported_and_the_others_finish(bench_cfg, tmp_path):
 
 
 def test_models_and_checkpoints_are_checked(bench_cfg, tmp_path):
-    from fwstab.benchmark import ensure_models
+    from fwstab.benchmark.suite import ensure_models
     from fwstab.errors import InputError
 
     _, make = bench_cfg
@@ -160,7 +160,7 @@ def test_models_and_checkpoints_are_checked(bench_cfg, tmp_path):
 
 def test_full_is_the_shipped_weights_and_variants_train_as_their_group(bench_cfg, tmp_path, monkeypatch):
     from fwstab import weights
-    from fwstab.benchmark import _model_overrides, ensure_models
+    from fwstab.benchmark.suite import _model_overrides, ensure_models
     from fwstab.errors import InputError
 
     _, make = bench_cfg
@@ -177,7 +177,7 @@ def test_full_is_the_shipped_weights_and_variants_train_as_their_group(bench_cfg
 def test_throughput_overrides_survive_the_child_command_line():
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
-    from fwstab.benchmark_throughput import _quoted
+    from fwstab.benchmark.throughput import _quoted
 
     items = ["warp.map_step=32", "encoder.preset='fast'"]
     arg = "stabilize_overrides=[" + ",".join(_quoted(s) for s in items) + "]"
@@ -195,7 +195,7 @@ def test_sharded_runs_then_one_collects(bench_cfg, monkeypatch):
     with pytest.raises(Exception, match="not trained yet"):
         benchmark(make([*sh, "shard=0", "train_models=true"]))
     # after a change that invalidates the stored results, a shard does not count the other's stale ones
-    import fwstab.benchmark as B
+    import fwstab.benchmark.suite as B
 
     monkeypatch.setattr(B, "RESULTS_VERSION", B.RESULTS_VERSION + 100)
     again = benchmark(make([*sh, "shard=0", f"report_dir={d / 'sharded-2'}"]))

@@ -1,4 +1,4 @@
-"""``python -m fwstab.benchmark_training``: iterations/s and the cost / value share of each loss term."""
+"""``fwstab benchmark training``: iterations/s and the cost / value share of each loss term."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ def tiny(tmp_path_factory):
 
 
 def test_benchmark_training_times_every_active_term(tiny, capsys, tmp_path):
-    from fwstab.benchmark_training import benchmark_training
+    from fwstab.benchmark.training import benchmark_training
 
     root, pcfg = tiny
     over = ["model.dim=16", "bench.steps=2", "bench.warmup=1", "losses.weights.reconstruction=0"]

@@ -14,10 +14,10 @@ from hydra.errors import ConfigCompositionException
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
+from fwstab.apps.synthesize import clip_specs, synthesize
 from fwstab.data import Dataset
 from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel
-from fwstab.synthesize import clip_specs, synthesize
 
 CONF = importlib.resources.files("fwstab.conf")
 
@@ -126,13 +126,13 @@ def test_cli_errors_are_one_line(tmp_path):
 @pytest.mark.parametrize(
     ("app", "override", "expect"),
     [
-        ("fwstab.synthesize", "no_such_key=1", "Could not override 'no_such_key'"),
-        ("fwstab.synthesize", "synth/video=huge", "Could not find 'synth/video/huge'"),
-        ("fwstab.data.import", "orientaton=XYZ", "Could not override 'orientaton'"),
+        (["fwstab.synthesize"], "no_such_key=1", "Could not override 'no_such_key'"),
+        (["fwstab", "synthesize"], "synth/video=huge", "Could not find 'synth/video/huge'"),
+        (["fwstab", "import"], "orientaton=XYZ", "Could not override 'orientaton'"),
     ],
 )
 def test_config_typos_are_one_line_errors(tmp_path, app, override, expect):
-    r = subprocess.run([sys.executable, "-m", app, override], capture_output=True, text=True, cwd=tmp_path)
+    r = subprocess.run([sys.executable, "-m", *app, override], capture_output=True, text=True, cwd=tmp_path)
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: config: ") and expect in lines[0]

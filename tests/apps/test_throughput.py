@@ -1,11 +1,11 @@
-"""python -m fwstab.benchmark_throughput on a tiny clip: one stabilize job per warp kernel against the baseline."""
+"""fwstab benchmark throughput on a tiny clip: one stabilize job per warp kernel against the baseline."""
 
 from __future__ import annotations
 
 import pytest
 from hydra import compose, initialize_config_module
 
-from fwstab.benchmark_throughput import benchmark
+from fwstab.benchmark.throughput import benchmark
 from fwstab.errors import InputError
 from fwstab.synth.generate import ClipSpec, VideoConfig
 from fwstab.warp.backends import native
@@ -66,7 +66,7 @@ def test_a_process_job_reports_its_own_peak_memory(tmp_path):
     directly counts its pages up to the exec)."""
     import sys
 
-    from fwstab.benchmark_process import _timed
+    from fwstab.benchmark.process import _timed
 
     ballast = bytearray(400 * 2**20)
     ballast[::4096] = b"x" * len(ballast[::4096])  # touched: resident in this process

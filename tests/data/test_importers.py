@@ -17,7 +17,7 @@ from hydra.errors import ConfigCompositionException
 from hydra.utils import instantiate
 
 from _shared import shared_dir
-from fwstab.data import import_app
+from fwstab.apps import import_recording as import_app
 from fwstab.data.clip import Clip, read_imu_csv
 from fwstab.data.importers import (
     LOADERS,
@@ -348,14 +348,14 @@ def test_run_import_in_process(rec):
         import_app.run_import(_compose([f"imu={gcsv}"]))
 
 
-@pytest.mark.parametrize("module", ["fwstab.data.import_app", "fwstab.data.import"])  # the app, its old name
+@pytest.mark.parametrize("module", [["fwstab.apps.import_recording"], ["fwstab", "import"]])  # the app, the command
 def test_cli_error_is_one_line(rec, module):
     d, video, gcsv, _ = rec
     r = subprocess.run(
         [
             sys.executable,
             "-m",
-            module,
+            *module,
             "import_format=gcsv",
             f"imu={gcsv}",
             f"video={video}",

@@ -16,10 +16,10 @@ import pytest
 import torch
 import yaml
 
+from fwstab.apps.hydra_app import check_overrides, compose_config
 from fwstab.data.clip import read_imu_csv
 from fwstab.errors import cli_errors
 from fwstab.io.gcsv import write_gcsv
-from fwstab.utils.app import check_overrides, compose_config
 from fwstab.weights import shipped_checkpoint
 
 W, H, FPS, N = 640, 360, 30.0, 15
@@ -27,19 +27,19 @@ W, H, FPS, N = 640, 360, 30.0, 15
 
 def _app(name: str) -> Callable:
     if name == "stabilize":
-        from fwstab.stabilize.app import stabilize as fn
+        from fwstab.apps.stabilize import stabilize as fn
     elif name == "import":
-        from fwstab.data.import_app import run_import as fn
+        from fwstab.apps.import_recording import run_import as fn
     elif name == "prepare":
-        from fwstab.prepare import prepare as fn
+        from fwstab.apps.prepare import prepare as fn
     elif name == "evaluate":
-        from fwstab.evaluate import evaluate as fn
+        from fwstab.apps.evaluate import evaluate as fn
     elif name == "train":
-        from fwstab.train import train as fn
+        from fwstab.apps.train import train as fn
     elif name == "sync":
-        from fwstab.sync import sync as fn
+        from fwstab.apps.sync import sync as fn
     elif name == "export_weights":
-        from fwstab.export_weights import export_weights as fn
+        from fwstab.apps.export_weights import export_weights as fn
     else:
         raise KeyError(name)
     return fn

@@ -94,8 +94,8 @@ def test_build_index_keeps_supported_profiles_only(tmp_path):
 
 
 def test_lens_app_lists_candidates(capsys):
-    from fwstab.lens import lens
-    from fwstab.utils.app import compose_config
+    from fwstab.apps.hydra_app import compose_config
+    from fwstab.apps.lens import lens
 
     found = lens(
         compose_config("lens", ["search=walksnail avatar", "width=1920", "height=1080", "limit=3", "show=true"])

@@ -400,7 +400,7 @@ def test_ground_truth_metrics(clip_dir, tmp_path):
 
 
 def test_evaluate_app_writes_json_and_table(clip_dir, zoomed, tmp_path, shared_cache, capsys):
-    from fwstab.evaluate import evaluate
+    from fwstab.apps.evaluate import evaluate
 
     _, t, q_true, _ = _truth_path(clip_dir)
     out = tmp_path / "zoom.mp4"

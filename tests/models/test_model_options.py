@@ -179,9 +179,9 @@ def test_windows_carry_the_prior_relative_to_the_reference(tiny):
 
 def test_model_method_with_the_network_zeroed_is_the_prior(tiny, tmp_path):
     """Inference (overlapping windows, blending) of an untrained prior network = the classical prior."""
+    from fwstab.apps.train import train
     from fwstab.methods.model import ModelMethod
     from fwstab.smoothing.base import qangle_between, qmul
-    from fwstab.train import train
 
     root, pcfg = tiny
     cfg = tiny_train_cfg(

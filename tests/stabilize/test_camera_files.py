@@ -112,8 +112,8 @@ def test_a_log_missing_frames_at_the_end(clip, tmp_path, missing):
 
 
 def test_the_import_chooses_an_unknown_orientation(clip, tmp_path, capsys):
-    from fwstab.data.import_app import run_import
-    from fwstab.utils.app import compose_config
+    from fwstab.apps.hydra_app import compose_config
+    from fwstab.apps.import_recording import run_import
 
     lens = "{" + ", ".join(f"{k}: {v}" for k, v in _lens(clip).items()) + "}"
     cfg = compose_config(

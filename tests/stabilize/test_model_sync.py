@@ -21,8 +21,8 @@ def clip_dir(synthetic_clip) -> Path:
 
 def test_the_models_preparation_gives_the_offset(clip_dir, tmp_path, monkeypatch):
     import fwstab.stabilize.autosync as autosync
+    from fwstab.apps.stabilize import method_and_options
     from fwstab.stabilize.api import stabilize_source
-    from fwstab.stabilize.app import method_and_options
 
     def no_flow_pass(*_a, **_k):
         raise AssertionError("sync=auto ran its own flow pass")
@@ -47,9 +47,9 @@ def test_the_preparation_syncs_on_the_apps_window_and_pairs(clip_dir, tmp_path):
     import numpy as np
     import yaml
 
+    from fwstab.apps.stabilize import method_and_options
     from fwstab.motion.prepare import PreparedClip
     from fwstab.stabilize.api import stabilize_source
-    from fwstab.stabilize.app import method_and_options
 
     method, opts = method_and_options(["method=model", "sync_window_s=1", "sync_pairs=10"])
     res = stabilize_source(clip_dir, method, tmp_path / "m.mp4", replace(opts, path_plot=False))

@@ -16,6 +16,7 @@ import yaml
 from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
 
+from fwstab.apps.stabilize import stabilize
 from fwstab.data import Clip
 from fwstab.errors import InputError
 from fwstab.geometry.quaternion import quat_to_matrix
@@ -23,7 +24,6 @@ from fwstab.geometry.rolling_shutter import mid_row_time
 from fwstab.methods.contract import Method, WarpPlan
 from fwstab.methods.vidstab import vidstab_available
 from fwstab.stabilize import stabilize_source
-from fwstab.stabilize.app import stabilize
 from fwstab.stabilize.options import options_from_config
 from fwstab.stabilize.pipeline import transcode
 from fwstab.synth.generate import ClipSpec, VideoConfig
@@ -410,7 +410,7 @@ def test_auto_sync_finds_the_unknown_imu_offset(clip_dir, tmp_path):
 
 def test_options_defaults_are_the_app_config_defaults():
     """StabilizeOptions() (the Python API) and the app's composed config (conf/stabilize.yaml) agree."""
-    from fwstab.stabilize.app import method_and_options
+    from fwstab.apps.stabilize import method_and_options
     from fwstab.stabilize.options import StabilizeOptions, WarpOptions
     from fwstab.warp.zoom import AdaptiveZoom
 

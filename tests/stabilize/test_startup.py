@@ -21,7 +21,7 @@ def test_a_classical_run_imports_nothing_it_does_not_need(clip_dir, tmp_path):
     shapes, pulled in by torch.broadcast_shapes on first use: ~0.45 s) or sklearn; matplotlib only for the plot."""
     code = (
         "import sys\n"
-        "from fwstab.stabilize.app import method_and_options\n"
+        "from fwstab.apps.stabilize import method_and_options\n"
         "from fwstab.stabilize.api import stabilize_source\n"
         "from dataclasses import replace\n"
         f"m, o = method_and_options(['method=gyroflow_default', 'time_offset=0.0'])\n"

@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 from hydra import compose, initialize_config_module
 
+from fwstab.apps.stabilize import stabilize
 from fwstab.data.source import load_source
 from fwstab.methods import PlanContext
 from fwstab.methods.causal import CausalMethod
 from fwstab.methods.gyroflow_default import GyroflowDefaultMethod
 from fwstab.methods.optimal import OptimalMethod
-from fwstab.stabilize.app import stabilize
 from fwstab.stabilize.stream import path_stream, streamed_grids
 from fwstab.synth.generate import ClipSpec, VideoConfig
 from fwstab.warp.grid import GridOptions

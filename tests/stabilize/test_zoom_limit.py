@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from hydra import compose, initialize_config_module
 
+from fwstab.apps.stabilize import stabilize
 from fwstab.data.source import load_source
 from fwstab.errors import InputError
 from fwstab.methods import PlanContext
@@ -15,7 +16,6 @@ from fwstab.methods.gyroflow_default import GyroflowDefaultMethod
 from fwstab.methods.plain3d import Plain3DMethod
 from fwstab.smoothing import GyroflowDefault, Plain3D
 from fwstab.smoothing.base import qangle_between, qexp
-from fwstab.stabilize.app import stabilize
 from fwstab.stabilize.zoom_limit import THRESHOLDS, fit_zoom_limit, lower_limit, spread_limit
 from fwstab.synth.generate import ClipSpec, VideoConfig
 from fwstab.warp.zoom import AdaptiveZoom, required_zoom

@@ -15,7 +15,7 @@ from fwstab.errors import InputError
 
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
-    from fwstab.train import train
+    from fwstab.apps.train import train
 
     base = tmp_path_factory.mktemp("export")
     root, pcfg = tiny_one_second_dataset(tmp_path_factory, "export-ds")
@@ -37,8 +37,8 @@ def trained(tmp_path_factory):
 
 
 def test_export_is_weights_only_smaller_and_gives_the_same_corrections(trained, tmp_path):
+    from fwstab.apps.export_weights import export_weights
     from fwstab.data.dataset import Dataset
-    from fwstab.export_weights import export_weights
     from fwstab.methods.model import ModelMethod
 
     root, ckpt = trained
@@ -81,8 +81,8 @@ def test_model_method_without_a_checkpoint_uses_the_shipped_weights(monkeypatch,
 def test_path_scores_put_the_model_beside_the_classical_smoothers(trained):
     """What `make run` prints after training: on whole clips, the zeroed network (here its gyroflow prior)
     scores exactly as gyroflow_default, the input attenuates 0 dB, and the model is scored by the same code."""
+    from fwstab.apps.final_eval import format_path_scores, path_scores
     from fwstab.data.dataset import Dataset
-    from fwstab.final_eval import format_path_scores, path_scores
 
     root, ckpt = trained
     ids = Dataset.load(root).ids("val")

@@ -73,8 +73,8 @@ def test_stage_schedule_boundaries():
 
 
 def test_steps_scale_shrinks_every_stage():
+    from fwstab.apps.train import schedule_from
     from fwstab.errors import InputError
-    from fwstab.train import schedule_from
 
     s = schedule_from(_compose(["steps_scale=0.05"]))
     assert [st.steps for st in s.stages] == [10, 15, 25] and s.total_steps == 50
@@ -106,7 +106,7 @@ def _short_stages(n=(4, 4, 4)):
 
 @pytest.mark.parametrize("ablation", [None, *ABLATIONS])
 def test_each_ablation_trains_a_few_steps(tiny_data, tmp_path, ablation):
-    from fwstab.train import train
+    from fwstab.apps.train import train
 
     root, pcfg = tiny_data
     extra = [] if ablation is None else [f"+ablation={ablation}"]
@@ -129,7 +129,7 @@ def test_each_ablation_trains_a_few_steps(tiny_data, tmp_path, ablation):
 def test_tiny_run_loss_falls_and_checkpoint_loads(tiny_data, tmp_path):
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-    from fwstab.train import train
+    from fwstab.apps.train import train
 
     root, pcfg = tiny_data
     stages = "training.stages=[{name: s, steps: 60, lr: 3.0e-3, losses: [smoothness]}]"
@@ -166,7 +166,7 @@ def test_tiny_run_loss_falls_and_checkpoint_loads(tiny_data, tmp_path):
 def test_resume_reproduces_the_uninterrupted_run(tiny_data, tmp_path):
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-    from fwstab.train import train
+    from fwstab.apps.train import train
 
     root, pcfg = tiny_data
     stages = _short_stages((10, 10, 15))  # 15 steps per epoch: the resumed run covers steps 15..34
@@ -258,8 +258,8 @@ def test_full_default_run(tmp_path):
 
 
 def test_embedded_default_data_is_synthesized_and_prepared(tmp_path):
+    from fwstab.apps.train import ensure_dataset
     from fwstab.data import Dataset
-    from fwstab.train import ensure_dataset
 
     cfg = _compose(
         [
@@ -313,7 +313,7 @@ def test_tiny_run_of_the_default_model_lowers_the_ground_truth_jitter(tiny_data,
     term it trains on is lower after a short run than at that start."""
     import torch.utils.data as tud
 
-    from fwstab.train import build_module, train
+    from fwstab.apps.train import build_module, train
     from fwstab.training.checkpoint import load_network
 
     root, pcfg = tiny_data
@@ -341,7 +341,7 @@ def test_gt_jitter_log_form_is_the_log_of_each_windows_mse(tiny_data, tmp_path):
     calm window counts by its ratio (as the dB metric), not by its share of the squared rate."""
     import torch.utils.data as tud
 
-    from fwstab.train import build_module
+    from fwstab.apps.train import build_module
 
     root, pcfg = tiny_data
     _, dm, m_mse = build_module(tiny_train_cfg(root, pcfg, tmp_path / "a", []))

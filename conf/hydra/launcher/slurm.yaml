@@ -1,5 +1,5 @@
 # SLURM via submitit (pip install hydra-submitit-launcher); use with -m, e.g.
-#   python -m fwstab.prepare -m hydra/launcher=slurm data=... num_shards=32 'shard=range(32)'
+#   fwstab prepare -m hydra/launcher=slurm data=... num_shards=32 'shard=range(32)'
 defaults:
   - submitit_slurm
 timeout_min: 120

@@ -1,5 +1,5 @@
 """The dataset layout (SPEC 3): clips and datasets; where everything lives is :mod:`fwstab.data.cache`, the
-importers are :mod:`fwstab.data.importers` (command line: :mod:`fwstab.data.import_app`)."""
+importers are :mod:`fwstab.data.importers` (command line: :mod:`fwstab.apps.import_recording`)."""
 
 from fwstab.data.clip import (
     Clip,

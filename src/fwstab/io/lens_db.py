@@ -130,7 +130,7 @@ def load_index(path: str | os.PathLike[str] = INDEX) -> dict[str, Any]:
     """The index document ``{"source", "licence", "profiles": [...]}`` (cached)."""
     p = Path(path)
     if not p.is_file():
-        raise InputError(p, "lens database index not found (python -m fwstab.lens build=<gyroflow tarball>)")
+        raise InputError(p, "lens database index not found (fwstab lens build=<gyroflow tarball>)")
     try:
         return json.loads(lzma.decompress(p.read_bytes()))
     except (lzma.LZMAError, json.JSONDecodeError, UnicodeDecodeError) as err:
@@ -278,8 +278,8 @@ def default_camera(width: int, height: int) -> PinholeCamera:
 
 
 def profile_by_file(name: str) -> LensProfile:
-    """The database profile whose ``file`` is ``name`` (as ``python -m fwstab.lens`` lists it)."""
+    """The database profile whose ``file`` is ``name`` (as ``fwstab lens`` lists it)."""
     for e in load_index()["profiles"]:
         if e["file"] == name:
             return lens_profile_from_dict(e, f"lens database: {name}")
-    raise InputError(None, f"lens=db:{name}: no such profile in the lens database (python -m fwstab.lens search=...)")
+    raise InputError(None, f"lens=db:{name}: no such profile in the lens database (fwstab lens search=...)")

@@ -1,5 +1,5 @@
 """Score a stabilized video against its input (SPEC 7): the paper's metrics and, on synthetic clips, the
-ground-truth metrics. The library behind ``python -m fwstab.evaluate``.
+ground-truth metrics. The library behind ``fwstab evaluate``.
 
 **Frame pairing.** Output frame ``k`` is paired with input frame ``k`` for cropping / distortion (the
 homography input -> output of the same frame), or with input frame ``frames[k]`` when the virtual-path file

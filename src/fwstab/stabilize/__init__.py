@@ -1,10 +1,10 @@
-"""Stabilize a flight (SPEC 5.8, 9): ``python -m fwstab.stabilize input=... method=... out=...``.
+"""Stabilize a flight (SPEC 5.8, 9): ``fwstab stabilize input=... method=... out=...``.
 
 - :mod:`fwstab.stabilize.api`: :func:`stabilize_source`, the library API (input, sync, method, zoom, warp,
   outputs, bad-input rules);
 - :mod:`fwstab.stabilize.options`: its typed options (:class:`StabilizeOptions`, :class:`WarpOptions`;
   :class:`~fwstab.io.encoder.EncoderSettings`);
-- :mod:`fwstab.stabilize.app`: the Hydra app composing them from ``conf/stabilize.yaml``;
+- :mod:`fwstab.apps.stabilize`: the Hydra app composing them from ``conf/stabilize.yaml``;
 - :mod:`fwstab.stabilize.autosync`: the IMU offset when none is given;
 - :mod:`fwstab.stabilize.pipeline`: streaming decode -> warp -> encode in threads (YUV 4:2:0 planes warped
   directly, audio remuxed, atomic output).

@@ -1,6 +1,6 @@
-"""``python -m fwstab.stabilize``: see :mod:`fwstab.stabilize.app`."""
+"""``python -m fwstab.stabilize``: the same as ``fwstab stabilize`` (:mod:`fwstab.apps.stabilize`)."""
 
-from fwstab.stabilize.app import main
+from fwstab.apps.stabilize import main
 
 if __name__ == "__main__":
     main()

@@ -1,4 +1,4 @@
-"""``stabilize_source(source, method, out, options)``: the library API behind ``python -m fwstab.stabilize``.
+"""``stabilize_source(source, method, out, options)``: the library API behind ``fwstab stabilize``.
 
 1. **Input**: a clip folder (SPEC 3) or a bare video with ``options.imu`` and ``options.lens``
    (:func:`fwstab.data.source.load_source`), or an already loaded :class:`~fwstab.data.source.Source`.

@@ -88,7 +88,7 @@ class WindowDataModule(L.LightningDataModule):
             for cid in self.split_ids[split]:
                 d = prepared_clip_dir(self.cache, cid)
                 if not (d / "source.yaml").exists():
-                    raise InputError(d, "clip is not prepared (run python -m fwstab.prepare first)")
+                    raise InputError(d, "clip is not prepared (run fwstab prepare first)")
                 windows.append(ClipWindows(self.ds.clip(cid), PreparedClip(d), self.window_cfg))
             self._sets[split] = WindowDataset(windows)
         return self._sets[split]

@@ -17,7 +17,7 @@ Formats (:data:`LOADERS`; ``conf/import_format/<fmt>.yaml`` names the loader and
 Modules: :mod:`~fwstab.data.importers.core` (the types, the resolution rules, writing),
 :mod:`~fwstab.data.importers.loaders` (the formats with a known layout),
 :mod:`~fwstab.data.importers.plain_csv` (the ``csv`` format). The command line is
-:mod:`fwstab.data.import_app`.
+:mod:`fwstab.apps.import_recording`.
 """
 
 from fwstab.data.importers.core import (

@@ -325,7 +325,7 @@ def write_recording(
     if str(rec.extra.get("orientation_source", "")).startswith("default"):
         print(
             f"warning: {rec.imu_path}: the IMU orientation is unknown ({rec.orientation} recorded): fwstab.stabilize "
-            f"chooses it by the sync search; python -m fwstab.sync clip={out} orientations=true write_meta=true "
+            f"chooses it by the sync search; fwstab sync clip={out} orientations=true write_meta=true "
             "stores it",
             file=sys.stderr,
         )

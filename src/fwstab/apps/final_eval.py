@@ -27,10 +27,10 @@ KEYS = {
 
 def evaluate_clips(checkpoint: Path, clip_dirs: list[Path], out_dir: Path) -> dict[str, Any]:
     """Per-clip scores and their means; a clip that fails is reported with its error."""
+    from fwstab.apps.stabilize import options_for
     from fwstab.methods.model import ModelMethod
     from fwstab.metrics.evaluate import evaluate_videos
     from fwstab.stabilize.api import stabilize_source
-    from fwstab.stabilize.app import options_for
 
     method = ModelMethod(str(checkpoint))
     options = options_for(["overwrite=true", "path_plot=false"])

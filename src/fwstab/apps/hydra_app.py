@@ -10,6 +10,7 @@ value of each swept key); then Hydra runs as usual (multirun, launchers, output 
 from __future__ import annotations
 
 import functools
+import inspect
 import os
 import sys
 from collections.abc import Callable
@@ -67,6 +68,20 @@ def compose_config(config_name: str, overrides: list[str]) -> DictConfig:
         return compose(config_name, overrides=overrides)
 
 
+#: Hydra's options that take a value (the next argument is not an override)
+_VALUE_OPTIONS = {"--cfg", "-c", "--package", "-p", "--config-path", "-cp", "--config-name", "-cn", "--config-dir"}
+_VALUE_OPTIONS |= {"-cd", "--experimental-rerun", "--info", "-i"}
+
+
+def _overrides_start(argv: list[str]) -> int:
+    """Where an extra override goes in ``argv``: beside the others (argparse takes the overrides as one run of
+    positionals, so ``<override> -m <override>`` or ``<override> --help`` plus one more at the end fail)."""
+    for i in range(1, len(argv)):
+        if not argv[i].startswith("-") and argv[i - 1] not in _VALUE_OPTIONS:
+            return i
+    return len(argv)
+
+
 def hydra_app(
     config_name: str, torch_threads: int | None = 1
 ) -> Callable[[Callable[[DictConfig], Any]], Callable[[], None]]:
@@ -98,7 +113,10 @@ def hydra_app(
                     raise SystemExit(2)
             if not any(a.startswith("hydra.job.name=") for a in sys.argv[1:]):
                 # the task function lives here, so Hydra would name every app "app"
-                sys.argv.append(f"hydra.job.name={config_name}")
+                sys.argv.insert(_overrides_start(sys.argv), f"hydra.job.name={config_name}")
+            if any(a in ("--help", "-h") for a in sys.argv[1:]):
+                doc = sys.modules[fn.__module__].__doc__ or ""
+                print(inspect.cleandoc(doc) + "\n" if doc else "", end="")
             _run()
 
         return main

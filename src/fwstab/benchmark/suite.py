@@ -1,15 +1,15 @@
-"""``python -m fwstab.benchmark``: every stabilization method and the trained model with its ablations over
+"""``fwstab benchmark``: every stabilization method and the trained model with its ablations over
 the test clips -> the paper's Table 2 (plus ground-truth columns and fps), its figures, and TensorBoard.
 
 Examples::
 
-    python -m fwstab.benchmark                                    # the synthetic FWStab-like test split
-    python -m fwstab.benchmark data=data/mine                     # a dataset's test split
-    python -m fwstab.benchmark clips=[data/gopro/clips/gopro]     # clip folders (e.g. imported real clips)
-    python -m fwstab.benchmark checkpoints.full=outputs/train/<run>/checkpoints/last.ckpt models=[full]
-    python -m fwstab.benchmark workers=2                          # clips in parallel processes
-    python -m fwstab.benchmark -m hydra/launcher=joblib num_shards=2 shard=0,1   # clips over a launcher,
-    python -m fwstab.benchmark                                    # ... then one run collects the table
+    fwstab benchmark                                    # the synthetic FWStab-like test split
+    fwstab benchmark data=data/mine                     # a dataset's test split
+    fwstab benchmark clips=[data/gopro/clips/gopro]     # clip folders (e.g. imported real clips)
+    fwstab benchmark checkpoints.full=outputs/train/<run>/checkpoints/last.ckpt models=[full]
+    fwstab benchmark workers=2                          # clips in parallel processes
+    fwstab benchmark -m hydra/launcher=joblib num_shards=2 shard=0,1   # clips over a launcher,
+    fwstab benchmark                                    # ... then one run collects the table
 
 Steps:
 
@@ -43,10 +43,10 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
+from fwstab.apps.hydra_app import compose_config, hydra_app
 from fwstab.data.cache import cache_dir, clip_dir, dataset_file, dataset_root_of, prepared_files
 from fwstab.errors import FwstabError, InputError
 from fwstab.io.atomic import write_text_atomic
-from fwstab.utils.app import compose_config, hydra_app
 from fwstab.utils.progress import progress_bar
 
 MODEL_PREFIX = "model:"
@@ -61,7 +61,7 @@ RESULTS_VERSION = 5
 # ------------------------------------------------------------------------------------------- clips
 def default_dataset(cfg: DictConfig) -> Path:
     """The embedded default test split, synthesized once into ``default_data.out``."""
-    from fwstab.synthesize import ensure_synthesized
+    from fwstab.apps.synthesize import ensure_synthesized
 
     root = Path(cfg.default_data.out)
     if not (dataset_file(root)).exists() and int(cfg.num_shards) > 1:
@@ -94,7 +94,7 @@ def benchmark_clips(cfg: DictConfig) -> list[tuple[Path, str]]:
         raise InputError(dataset_file(root), f"no clips in split {cfg.split!r}")
     mine = [e.id for i, e in enumerate(entries) if i % int(cfg.num_shards) == int(cfg.shard)]
     if cfg.prepare and mine:
-        from fwstab.prepare import prepare_dataset
+        from fwstab.apps.prepare import prepare_dataset
 
         try:
             prepare_dataset(root, cfg.motion, mine, int(cfg.workers))
@@ -138,9 +138,9 @@ def ensure_models(cfg: DictConfig) -> dict[str, str | None]:
             raise InputError(
                 run,
                 f"model {name!r} is not trained yet: train the models before a sharded run (one run with "
-                "num_shards=1, or python -m fwstab.train into this folder), or pass checkpoints / train_models=false",
+                "num_shards=1, or fwstab train into this folder), or pass checkpoints / train_models=false",
             )
-        from fwstab.train import train
+        from fwstab.apps.train import train
 
         overrides = [*_model_overrides(name), f"+out_dir={run}"]
         overrides += [str(o) for o in cfg.train_overrides]
@@ -230,12 +230,12 @@ def run_one(
     """Stabilize + evaluate one clip with one method; the result dict (status ok or failed, never raises
     for bad input or a failing method). A stored result is reused while its :func:`run_key` holds (a failed
     one is always retried)."""
+    from fwstab.apps.stabilize import method_and_options, options_for
     from fwstab.config import to_dataclass
     from fwstab.metrics.evaluate import evaluate_videos
     from fwstab.metrics.features import FeatureConfig
     from fwstab.metrics.report import flat_metrics
     from fwstab.stabilize.api import stabilize_source
-    from fwstab.stabilize.app import method_and_options, options_for
 
     res_file, video = result_paths(work_dir, clip, method)
     try:
@@ -252,7 +252,7 @@ def run_one(
                 return old
         except (OSError, ValueError):
             pass
-    from fwstab.benchmark_report import git_commit
+    from fwstab.benchmark.report import git_commit
 
     r: dict[str, Any] = {"clip": clip.name, "category": category, "method": method, "key": key, "commit": git_commit()}
     t0 = time.perf_counter()
@@ -352,7 +352,7 @@ def benchmark(cfg: DictConfig) -> dict[str, Any]:
     title = f"benchmark: {len(agg['clips'])} clips, {len(methods)} methods ({len(results)}/{n_all} runs)"
     print_table(agg, title)
     if len(results) == n_all:
-        from fwstab.benchmark_report import write_report
+        from fwstab.benchmark.report import write_report
 
         write_report(cfg, agg, results, clips)
     else:

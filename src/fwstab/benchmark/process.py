@@ -1,6 +1,6 @@
-"""Whole-process timing (issue 15): complete ``python -m fwstab.stabilize`` processes against the ``ffmpeg``
+"""Whole-process timing (issue 15): complete ``fwstab stabilize`` processes against the ``ffmpeg``
 CLI re-encoding the same clip with the same encoder settings (what a user compares with), alternating, with
-medians over repeats. Called by ``python -m fwstab.benchmark_throughput process=true`` (this table first,
+medians over repeats. Called by ``fwstab benchmark throughput process=true`` (this table first,
 then the decode -> warp -> encode loop table).
 
 Jobs (each a fresh process, wall clock from fork to exit, peak RSS of the process from ``wait4`` in a small
@@ -8,7 +8,7 @@ launcher process, so it is the job's own):
 
 - ``ffmpeg``: ``ffmpeg -y -loglevel error -i <video> -an -c:v libx264 -preset P -crf C <out>`` (no audio:
   the synthetic clips have none);
-- ``stabilize (offset known)``: ``python -m fwstab.stabilize input=<clip> method=<m> time_offset=<the clip's
+- ``stabilize (offset known)``: ``fwstab stabilize input=<clip> method=<m> time_offset=<the clip's
   meta.yaml offset> encoder.preset=P encoder.crf=C`` (everything else the app's defaults: path plot on);
 - ``stabilize (sync=auto)``: the same without ``time_offset`` (the offset estimated from optical flow);
 - ``stabilize (method=model)``: the shipped weights, ``sync=auto``.

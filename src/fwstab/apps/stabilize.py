@@ -1,12 +1,12 @@
-"""``python -m fwstab.stabilize input=<clip dir | video> method=<name> out=<file.mp4>`` (SPEC 5.8, 9).
+r"""``fwstab stabilize input=<clip dir | video> method=<name> out=<file.mp4>`` (SPEC 5.8, 9).
 
 Examples::
 
-    python -m fwstab.stabilize input=data/synth-small/clips/roll-0000 out=roll.mp4
-    python -m fwstab.stabilize input=data/synth-small/clips/roll-0000 method=plain3d warp/zoom=fixed \
+    fwstab stabilize input=data/synth-small/clips/roll-0000 out=roll.mp4
+    fwstab stabilize input=data/synth-small/clips/roll-0000 method=plain3d warp/zoom=fixed \
         side_by_side=true out=roll-plain3d.mp4
-    python -m fwstab.stabilize input=flight.mp4 imu=gyro.csv lens=walksnail.json out=flight-stab.mp4
-    python -m fwstab.stabilize input=flight.mp4 method=vidstab out=flight-vidstab.mp4   # needs ffmpeg
+    fwstab stabilize input=flight.mp4 imu=gyro.csv lens=walksnail.json out=flight-stab.mp4
+    fwstab stabilize input=flight.mp4 method=vidstab out=flight-vidstab.mp4   # needs ffmpeg
 
 The app only composes: ``cfg.method`` -> a method (:func:`fwstab.methods.build_method`), the other keys ->
 :class:`~fwstab.stabilize.options.StabilizeOptions`, then :func:`~fwstab.stabilize.api.stabilize_source`
@@ -19,11 +19,11 @@ import gc
 
 from omegaconf import DictConfig, OmegaConf
 
+from fwstab.apps.hydra_app import compose_config, hydra_app
 from fwstab.errors import InputError
 from fwstab.methods import ExternalMethod, Method, build_method
 from fwstab.stabilize.api import StabilizeResult, stabilize_source
 from fwstab.stabilize.options import StabilizeOptions, options_from_config
-from fwstab.utils.app import compose_config, hydra_app
 
 
 def stabilize(cfg: DictConfig) -> StabilizeResult:

@@ -295,7 +295,7 @@ def _command() -> str:
         args = list(HydraConfig.get().overrides.task)
     except (ImportError, ValueError):
         args = []
-    return " ".join(["python -m fwstab.benchmark", *args])
+    return " ".join(["fwstab benchmark", *args])
 
 
 def _public(cfg: DictConfig) -> DictConfig:

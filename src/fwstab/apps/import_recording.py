@@ -1,20 +1,19 @@
-"""``python -m fwstab.data.import_app``: import one recording (video + IMU log) as a clip folder (SPEC 3).
+r"""``fwstab import``: import one recording (video + IMU log) as a clip folder (SPEC 3).
 
 Examples::
 
-    python -m fwstab.data.import_app import_format=gcsv imu=flight.gcsv video=flight.mp4 lens=lens.json \
+    fwstab import import_format=gcsv imu=flight.gcsv video=flight.mp4 lens=lens.json \
         out=data/flights/clips/flight-001
-    python -m fwstab.data.import_app import_format=telemetry video=../shared/data/real/gopro-karma/karma.mp4 \
+    fwstab import import_format=telemetry video=../shared/data/real/gopro-karma/karma.mp4 \
         'lens={model: fisheye, fx: 300, fy: 300, cx: 426.5, cy: 239.5, dist: [0, 0, 0, 0]}' out=clips/karma
-    python -m fwstab.data.import_app import_format=csv imu=gyro.csv import_format.gyro_unit=deg/s video=v.mp4 ...
+    fwstab import import_format=csv imu=gyro.csv import_format.gyro_unit=deg/s video=v.mp4 ...
 
 The format group (``conf/import_format/``) names the loader (``_target_``, a ``load_<fmt>`` of
 :mod:`fwstab.data.importers`, partially applied with the format's own options); the common options are in
 ``conf/import.yaml``: ``video, lens, orientation, readout, time_offset`` become the
 :class:`~fwstab.data.importers.RecordingOptions`, the others go to
 :func:`~fwstab.data.importers.import_recording`. Unknown keys are refused.
-Config and input errors are one line on stderr, exit status 2 (:mod:`fwstab.utils.app`).
-``python -m fwstab.data.import`` is the same command under its older name.
+Config and input errors are one line on stderr, exit status 2 (:mod:`fwstab.apps.hydra_app`).
 """
 
 from __future__ import annotations
@@ -26,9 +25,9 @@ from typing import Any
 from hydra.utils import instantiate
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
+from fwstab.apps.hydra_app import hydra_app
 from fwstab.data.importers import RecordingOptions, import_recording
 from fwstab.errors import InputError
-from fwstab.utils.app import hydra_app
 
 #: the other keys of ``conf/import.yaml`` passed on to :func:`import_recording`
 IMPORT_KEYS = ("imu", "category", "licence", "overwrite", "coverage_tolerance")
