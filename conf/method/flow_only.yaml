@@ -3,7 +3,7 @@
 # fwstab/smoothing/flow_only.py.
 _target_: fwstab.methods.flow_only.FlowOnly
 inner:
-  _target_: fwstab.smoothing.gyroflow.GyroflowDefault
+  _target_: fwstab.smoothing.gyroflow_default.GyroflowDefault
 flow:
   _target_: fwstab.motion.flow.dis.DISFlow
   preset: medium

@@ -1,2 +1,2 @@
 # No stabilization: virtual = real (the warp still removes lens distortion and rolling-shutter skew).
-_target_: fwstab.methods.none.NoneMethod
+_target_: fwstab.smoothing.none.None_

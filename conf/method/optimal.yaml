@@ -8,7 +8,7 @@
 # metric with lowpass for the intended path); v20 24.04 -> 25.87 dB, footage-val 9.88 -> 11.36 dB at 1.1.
 # Session 8's (Grundmann-style, on the camera): relative=false velocity=0 acceleration=10 jerk=1e5 follow=0.01
 # follow_path=gyroflow_default.
-_target_: fwstab.methods.optimal.OptimalMethod
+_target_: fwstab.methods.optimal.Optimal
 max_zoom: 1.1             # the crop budget (>= 1; 1.1 = linear crop 0.91)
 velocity: 1.0             # weight of |omega|^2 (rad/frame; relative: of the deviation from follow_path), l1: |omega|
 acceleration: 0.0         # weight of the per-frame change of omega (0.1: v20 25.86, 1: 25.77 dB; footage-val 11.35, 11.17)

@@ -7,11 +7,12 @@ import numpy as np
 import pytest
 
 from fwstab.errors import InputError
+from fwstab.geometry.rotations import qconj, qexp, qmul
 from fwstab.imu.data import ImuData
 from fwstab.imu.gravity import gravity_in_camera, roll_pitch_to_gravity
 from fwstab.methods.horizon import check_lock, level_path
-from fwstab.methods.none import NoneMethod
-from fwstab.smoothing.base import qconj, qexp, qmul
+from fwstab.methods.smoother import SmootherMethod
+from fwstab.smoothing.none import None_
 from fwstab.stabilize.options import StabilizeOptions
 
 
@@ -73,7 +74,7 @@ def test_a_method_without_an_imu_and_bad_values_are_refused():
     with pytest.raises(InputError, match=r"need an IMU .* method FlowOnly has none"):
         check_lock(flow_only, 1.0, 0.0)
     check_lock(flow_only, 0.0, 0.0)  # no lock asked: fine
-    check_lock(NoneMethod(), 1.0, 0.5)  # an IMU method: fine
+    check_lock(SmootherMethod(None_()), 1.0, 0.5)  # an IMU method: fine
     with pytest.raises(InputError, match=r"horizon_lock must be in \[0, 1\], got 1.5"):
         StabilizeOptions(horizon_lock=1.5)
     with pytest.raises(InputError, match=r"pitch_lock must be in \[0, 1\], got -0.1"):
@@ -84,16 +85,16 @@ def test_the_lock_on_a_clip_turns_the_virtual_camera_about_its_optical_axis_only
     """On a synthetic roll clip (accelerometer with gravity): the locked plan differs from the plain one by a
     rotation about the camera z axis, and its roll against the estimated gravity is gone."""
     from fwstab.data.source import load_source
+    from fwstab.geometry.rotations import qlog
     from fwstab.methods import PlanContext
-    from fwstab.methods.gyroflow_default import GyroflowDefaultMethod
     from fwstab.methods.horizon import lock_horizon, mid_row_real
-    from fwstab.smoothing.base import qlog
+    from fwstab.smoothing.gyroflow_default import GyroflowDefault
     from fwstab.synth.generate import ClipSpec, VideoConfig
 
     d = synthetic_clip(ClipSpec("roll", 21, VideoConfig(width=160, height=90, fps=30.0, duration_s=1.0)))
     src = load_source(d, time_offset=0.0)
     ctx = PlanContext(src, (0, src.n_frames), np.linspace(0.0, 89.0, 9))
-    plan = GyroflowDefaultMethod().plan(ctx)
+    plan = SmootherMethod(GyroflowDefault()).plan(ctx)
     locked = lock_horizon(plan, ctx, 1.0)
     r = qlog(qmul(qconj(plan.q_virtual), locked.q_virtual))
     assert np.abs(r[:, :2]).max() < 1e-9 and np.abs(r[:, 2]).max() > np.deg2rad(2.0)

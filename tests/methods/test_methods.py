@@ -7,16 +7,15 @@ import importlib.resources
 
 import numpy as np
 import pytest
-from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
 from fwstab.data.source import load_source
 from fwstab.errors import InputError
+from fwstab.geometry.rotations import qexp, qmul
 from fwstab.methods import ExternalMethod, Method, PlanContext, build_method
 from fwstab.methods.flow_only import FlowOnly
 from fwstab.methods.smoother import SmootherMethod
-from fwstab.smoothing import Fixed, GyroflowDefault, Identity, Plain3D, Smoother
-from fwstab.smoothing.base import qexp, qmul
+from fwstab.smoothing import Fixed, GyroflowDefault, None_, Plain3D, Smoother
 from fwstab.smoothing.lowpass import LowPass
 from fwstab.synth.generate import ClipSpec, VideoConfig
 
@@ -39,12 +38,12 @@ def _random_quats(n: int, seed: int = 0) -> np.ndarray:
         ("plain3d", Plain3D),
         ("lowpass", LowPass),
         ("fixed", Fixed),
-        ("none", Identity),
+        ("none", None_),
         ("flow_only", GyroflowDefault),
     ],
 )
 def test_method_configs_instantiate(name, cls):
-    m = instantiate(OmegaConf.load(CONF / "method" / f"{name}.yaml"))
+    m = build_method(OmegaConf.load(CONF / "method" / f"{name}.yaml"))
     assert isinstance(m, Method)
     # an IMU smoother behind the adapter, or flow_only's inner smoother
     sm = m.inner if isinstance(m, FlowOnly) else m.smoother
@@ -57,19 +56,31 @@ def test_method_configs_instantiate(name, cls):
     assert sm.smooth(t, q).shape == (30, 4)
 
 
-def test_smoother_method_wraps_a_built_smoother_or_builds_its_own():
+def test_a_smoother_config_builds_the_smoother_behind_the_adapter():
     assert SmootherMethod(Plain3D(0.5)).smoother.time_constant == 0.5
-    with pytest.raises(TypeError, match="needs a smoother"):
-        SmootherMethod()
-    with pytest.raises(TypeError, match="given with a built smoother"):
-        SmootherMethod(Plain3D(), time_constant=1.0)
+    with pytest.raises(TypeError, match="needs a Smoother, got float"):
+        SmootherMethod(0.5)
+    m = build_method({"_target_": "fwstab.smoothing.plain3d.Plain3D", "time_constant": 0.5})
+    assert isinstance(m, SmootherMethod) and isinstance(m.smoother, Plain3D) and m.smoother.time_constant == 0.5
+
+
+@pytest.mark.parametrize("path", sorted((CONF / "method").glob("*.yaml")), ids=lambda p: p.stem)
+def test_config_class_and_file_names_agree(path):
+    """``method=<name>``: the target is ``<Name>`` (CamelCase; a keyword with PEP 8's trailing underscore) in a
+    module named ``<name>`` (``fwstab/smoothing/<name>.py`` or ``fwstab/methods/<name>.py``)."""
+    module, cls = OmegaConf.load(path)["_target_"].rsplit(".", 1)
+    name = path.stem
+    camel = {"plain3d": "Plain3D", "lowpass": "LowPass", "vidstab": "VidStab", "none": "None_"}.get(
+        name, "".join(w.capitalize() for w in name.split("_"))
+    )
+    assert module.rsplit(".", 1)[-1] == name and module.split(".")[1] in ("smoothing", "methods") and cls == camel
 
 
 def test_method_config_defaults_are_the_class_defaults():
     cfg = OmegaConf.to_container(OmegaConf.load(CONF / "method" / "gyroflow_default.yaml"))
     cfg.pop("_target_")
     assert vars(GyroflowDefault(**cfg)) == vars(GyroflowDefault())
-    assert instantiate(OmegaConf.load(CONF / "method" / "plain3d.yaml")).smoother.time_constant == 0.25
+    assert build_method(OmegaConf.load(CONF / "method" / "plain3d.yaml")).smoother.time_constant == 0.25
     lp = OmegaConf.to_container(OmegaConf.load(CONF / "method" / "lowpass.yaml"))
     lp.pop("_target_")
     assert vars(LowPass(**lp)) == vars(LowPass())
@@ -77,9 +88,9 @@ def test_method_config_defaults_are_the_class_defaults():
 
 def test_build_method_refuses_what_is_not_a_method():
     assert isinstance(build_method(OmegaConf.load(CONF / "method" / "vidstab.yaml")), ExternalMethod)
-    assert isinstance(build_method({"_target_": "fwstab.methods.plain3d.Plain3DMethod"}), Method)
+    assert isinstance(build_method({"_target_": "fwstab.smoothing.plain3d.Plain3D"}), Method)
     with pytest.raises(InputError, match="neither a Method nor an ExternalMethod"):
-        build_method({"_target_": "fwstab.smoothing.plain3d.Plain3D"})  # a smoother, not a method
+        build_method({"_target_": "fwstab.io.encoder.EncoderSettings"})  # neither a method nor a smoother
     from fwstab.stabilize.api import stabilize_source
 
     with pytest.raises(InputError, match="Plain3D is neither a Method"):  # refused before the input is read

@@ -8,9 +8,9 @@ import pytest
 
 from fwstab.data.source import load_source
 from fwstab.errors import InputError
+from fwstab.geometry.rotations import qangle_between
 from fwstab.methods import PlanContext
-from fwstab.methods.optimal import OptimalMethod
-from fwstab.smoothing.base import qangle_between
+from fwstab.methods.optimal import Optimal
 from fwstab.synth.generate import ClipSpec, VideoConfig
 from fwstab.warp.zoom import required_zoom
 
@@ -23,7 +23,7 @@ def ctx(synthetic_clip):
 
 
 def test_the_path_keeps_every_border_point_inside_at_max_zoom(ctx):
-    m = OptimalMethod(max_zoom=1.1)
+    m = Optimal(max_zoom=1.1)
     plan = m.plan(ctx)
     z, bad = required_zoom(ctx.source.camera, plan.q_virtual, plan.q_rows, max_zoom=3.0, samples_per_side=32)
     assert z.max() <= 1.1 + 2e-3 and not bad.any()
@@ -36,7 +36,7 @@ def test_the_path_keeps_every_border_point_inside_at_max_zoom(ctx):
 
 
 def test_a_budget_that_cannot_hold_names_the_frames(ctx, capsys):
-    m = OptimalMethod(max_zoom=1.0, margin_px=20.0)  # 20 px inside at no zoom: impossible everywhere
+    m = Optimal(max_zoom=1.0, margin_px=20.0)  # 20 px inside at no zoom: impossible everywhere
     plan = m.plan(ctx)
     err = capsys.readouterr().err
     assert m.last_infeasible.size == ctx.source.n_frames
@@ -55,7 +55,7 @@ def test_a_budget_that_cannot_hold_names_the_frames(ctx, capsys):
 )
 def test_bad_options_are_one_line(kw, msg):
     with pytest.raises(InputError, match=msg):
-        OptimalMethod(**kw)
+        Optimal(**kw)
 
 
 def test_an_unknown_option_is_one_line():
@@ -63,10 +63,10 @@ def test_an_unknown_option_is_one_line():
 
     from fwstab.methods import build_method
 
-    with pytest.raises(InputError, match=r"method.foo: not an option of OptimalMethod"):
-        build_method(OmegaConf.create({"_target_": "fwstab.methods.optimal.OptimalMethod", "foo": 1}))
-    m = build_method(OmegaConf.create({"_target_": "fwstab.methods.optimal.OptimalMethod", "max_zoom": 1.2}))
-    assert isinstance(m, OptimalMethod) and m.max_zoom == 1.2
+    with pytest.raises(InputError, match=r"method.foo: not an option of Optimal"):
+        build_method(OmegaConf.create({"_target_": "fwstab.methods.optimal.Optimal", "foo": 1}))
+    m = build_method(OmegaConf.create({"_target_": "fwstab.methods.optimal.Optimal", "max_zoom": 1.2}))
+    assert isinstance(m, Optimal) and m.max_zoom == 1.2
 
 
 def test_the_horizon_lock_inside_the_budget(synthetic_clip):
@@ -74,14 +74,14 @@ def test_the_horizon_lock_inside_the_budget(synthetic_clip):
     -> 0.1 deg RMS on this banked turn) while the crop budget still holds; the post-step breaks it (1.17)."""
     from dataclasses import replace
 
+    from fwstab.geometry.rotations import qconj, qmul
     from fwstab.imu.gravity import roll_pitch_to_gravity
     from fwstab.methods.horizon import gravity_world, lock_horizon, mid_row_real, plan_levelled
-    from fwstab.smoothing.base import qconj, qmul
 
     d = synthetic_clip(ClipSpec("open_space", 5, VideoConfig(width=160, height=90, fps=30.0, duration_s=1.0)))
     src = load_source(d, time_offset=0.0)
     ctx = PlanContext(src, (0, src.n_frames), np.linspace(0.0, 89.0, 9))
-    m = OptimalMethod(max_zoom=1.1)
+    m = Optimal(max_zoom=1.1)
     plain = m.plan(ctx)
     locked = plan_levelled(m, ctx, 1.0)
     g = gravity_world(ctx, plain.t, mid_row_real(plain.q_rows, ctx.rows, 90))
@@ -110,8 +110,8 @@ def test_the_default_margin_scales_with_the_source_width(ctx, monkeypatch):
         return real(camera, q_rows, max_zoom, samples, margin, **kw)
 
     monkeypatch.setattr(opt, "crop_constraints", spy)
-    OptimalMethod().plan(ctx)
-    OptimalMethod(margin_px=2.0).plan(ctx)
+    Optimal().plan(ctx)
+    Optimal(margin_px=2.0).plan(ctx)
     assert seen == [0.5 * ctx.source.camera.width / 640, 2.0]
 
 
@@ -121,7 +121,7 @@ def test_the_default_is_the_lowpass_path_where_the_budget_holds_it(ctx):
     constant rotation, which the cost does not see), while the real camera's deviation does; the Grundmann-style
     costs on the camera (relative false) give another path. On this 1 s clip the low-pass path needs zoom 1.028,
     yet one constant rotation of it fits 1.005: the constraints choose the constant."""
-    from fwstab.smoothing.base import qconj, qlog, qmul
+    from fwstab.geometry.rotations import qconj, qlog, qmul
     from fwstab.smoothing.lowpass import LowPass
 
     real = ctx.real_path()
@@ -133,9 +133,9 @@ def test_the_default_is_the_lowpass_path_where_the_budget_holds_it(ctx):
         d = qlog(qmul(qconj(target), q))
         return float(np.degrees(np.sqrt((np.diff(d, axis=0) ** 2).sum(-1).mean())))
 
-    loose = OptimalMethod(max_zoom=wide).plan(ctx)
-    tight = OptimalMethod(max_zoom=1.005).plan(ctx)
-    camera = OptimalMethod(max_zoom=wide, relative=False, velocity=0.0, acceleration=10.0, jerk=1e5).plan(ctx)
+    loose = Optimal(max_zoom=wide).plan(ctx)
+    tight = Optimal(max_zoom=1.005).plan(ctx)
+    camera = Optimal(max_zoom=wide, relative=False, velocity=0.0, acceleration=10.0, jerk=1e5).plan(ctx)
     paths = (real.q_mid, loose.q_virtual, tight.q_virtual, camera.q_virtual)
     j_real, j_loose, j_tight, j_cam = (jitter_deg(q) for q in paths)
     assert j_loose < 0.01 * j_real

@@ -102,8 +102,8 @@ def test_prior_alone_is_the_prior():
 
 
 def test_prior_path_matches_the_classical_smoothers():
-    from fwstab.smoothing.base import qangle_between, qexp
-    from fwstab.smoothing.gyroflow import GyroflowDefault
+    from fwstab.geometry.rotations import qangle_between, qexp
+    from fwstab.smoothing.gyroflow_default import GyroflowDefault
     from fwstab.smoothing.lowpass import LowPass
     from fwstab.smoothing.plain3d import Plain3D
     from fwstab.training.windows import prior_path
@@ -153,7 +153,7 @@ def _clip_windows(root, prior):
 
 
 def test_windows_carry_the_prior_relative_to_the_reference(tiny):
-    from fwstab.smoothing.base import qangle_between
+    from fwstab.geometry.rotations import qangle_between
     from fwstab.smoothing.plain3d import Plain3D
 
     root, _ = tiny
@@ -180,8 +180,8 @@ def test_windows_carry_the_prior_relative_to_the_reference(tiny):
 def test_model_method_with_the_network_zeroed_is_the_prior(tiny, tmp_path):
     """Inference (overlapping windows, blending) of an untrained prior network = the classical prior."""
     from fwstab.apps.train import train
-    from fwstab.methods.model import ModelMethod
-    from fwstab.smoothing.base import qangle_between, qmul
+    from fwstab.geometry.rotations import qangle_between, qmul
+    from fwstab.methods.model import Model
 
     root, pcfg = tiny
     cfg = tiny_train_cfg(
@@ -198,7 +198,7 @@ def test_model_method_with_the_network_zeroed_is_the_prior(tiny, tmp_path):
         ],
     )
     train(cfg)
-    mm = ModelMethod(str(tmp_path / "checkpoints" / "last.ckpt"))
+    mm = Model(str(tmp_path / "checkpoints" / "last.ckpt"))
     with torch.no_grad():
         torch.nn.init.zeros_(mm.net.head.out.lin.weight)
         torch.nn.init.zeros_(mm.net.head.out.lin.bias)
@@ -252,7 +252,7 @@ def test_windows_carry_the_bank_relative_to_the_reference(tiny):
     from dataclasses import replace
 
     from fwstab.geometry.quaternion import quat_conj, quat_mul
-    from fwstab.smoothing.base import qangle_between
+    from fwstab.geometry.rotations import qangle_between
     from fwstab.smoothing.plain3d import Plain3D
 
     root, _ = tiny
@@ -275,8 +275,8 @@ def test_a_negative_bank_entry_is_the_gyroflow_path(tiny):
     """``window.bank`` entry < 0: that member is the gyroflow_default path (offline priors only)."""
     from dataclasses import replace
 
-    from fwstab.smoothing.base import qangle_between
-    from fwstab.smoothing.gyroflow import GyroflowDefault
+    from fwstab.geometry.rotations import qangle_between
+    from fwstab.smoothing.gyroflow_default import GyroflowDefault
     from fwstab.smoothing.plain3d import Plain3D
 
     root, _ = tiny

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fwstab.smoothing.base import qangle_between, qexp
-from fwstab.smoothing.causal import FixedLag
+from fwstab.geometry.rotations import qangle_between, qexp
+from fwstab.smoothing.causal import Causal
 from fwstab.smoothing.plain3d import Plain3D
 
 
@@ -21,46 +21,47 @@ def _path(n=240, seed=0):
 @pytest.mark.parametrize("L", [0, 1, 3, 8])
 def test_output_at_t_never_depends_on_frames_after_t_plus_L(L):
     t, q = _path()
-    out = FixedLag(0.2, L).smooth(t, q)
+    out = Causal(0.2, L).smooth(t, q)
     q2 = q.copy()
     k = 100
     q2[k + L + 1 :] = qexp(np.random.default_rng(1).normal(0, 0.3, (len(q) - k - L - 1, 3)))
-    out2 = FixedLag(0.2, L).smooth(t, q2)
+    out2 = Causal(0.2, L).smooth(t, q2)
     assert qangle_between(out[: k + 1], out2[: k + 1]).max() < 1e-12
     q3 = q.copy()
     q3[k + L] = qexp(np.array([0.2, 0.0, 0.0]))  # the last frame frame k may wait for does change it
-    assert qangle_between(FixedLag(0.2, L).smooth(t, q3)[k], out[k]) > 1e-4
+    assert qangle_between(Causal(0.2, L).smooth(t, q3)[k], out[k]) > 1e-4
 
 
 def test_zero_lookahead_is_the_forward_pass_and_a_long_one_is_plain3d():
     t, q = _path()
-    assert qangle_between(FixedLag(0.2, 0).smooth(t, q), Plain3D(0.2).forward(t, q)).max() < 1e-12
+    assert qangle_between(Causal(0.2, 0).smooth(t, q), Plain3D(0.2).forward(t, q)).max() < 1e-12
     # with L >> tau * fps, the truncated backward pass equals Plain 3D's away from the clip's end
     full = Plain3D(0.1).smooth(t, q)
-    assert qangle_between(FixedLag(0.1, 120).smooth(t, q)[:100], full[:100]).max() < 1e-6
+    assert qangle_between(Causal(0.1, 120).smooth(t, q)[:100], full[:100]).max() < 1e-6
 
 
 def test_lookahead_attenuates_the_shake_more_than_the_forward_pass_with_less_lag():
     t, q = _path()
-    from fwstab.smoothing.base import angular_speed
+    from fwstab.geometry.rotations import angular_speed
 
     def shake(x):  # residual 9 Hz content: rate of the path minus its heavily smoothed version
         return angular_speed(t, x)[30:-30].std()
 
-    f0, f3 = FixedLag(0.1, 0).smooth(t, q), FixedLag(0.1, 3).smooth(t, q)
+    f0, f3 = Causal(0.1, 0).smooth(t, q), Causal(0.1, 3).smooth(t, q)
     assert shake(f3) < shake(f0)
-    assert qangle_between(FixedLag(0.0, 3).smooth(t, q), q).max() < 1e-12
+    assert qangle_between(Causal(0.0, 3).smooth(t, q), q).max() < 1e-12
     with pytest.raises(ValueError, match="lookahead"):
-        FixedLag(0.1, -1)
+        Causal(0.1, -1)
 
 
 def test_causal_method_config():
     from hydra import compose, initialize_config_module
-    from hydra.utils import instantiate
+
+    from fwstab.methods import build_method
 
     with initialize_config_module("fwstab.conf", version_base="1.3"):
         cfg = compose("stabilize", overrides=["method=causal"])
-    m = instantiate(cfg.method)
+    m = build_method(cfg.method)
     assert m.uses_imu and m.smoother.lookahead == 3 and m.smoother.time_constant == 0.25
 
 
@@ -68,10 +69,10 @@ def test_causal_method_config():
 def test_the_stream_fed_any_chunks_is_the_whole_path_smoothing_bit_for_bit(tau, L):
     t, q = _path(n=200, seed=3)
     q[3::5] *= -1.0  # sign flips in the input (the same rotations)
-    ref = FixedLag(tau, L).smooth(t, q)
+    ref = Causal(tau, L).smooth(t, q)
     rng = np.random.default_rng(L)
     for sizes in ([200], [1] * 200, list(rng.integers(1, 40, 30))):
-        st = FixedLag(tau, L).stream()
+        st = Causal(tau, L).stream()
         outs, i = [], 0
         for k in sizes:
             if i >= 200:
@@ -87,9 +88,9 @@ def test_the_stream_fed_any_chunks_is_the_whole_path_smoothing_bit_for_bit(tau, 
 
 def test_the_stream_refuses_time_going_back_and_returns_a_one_frame_path():
     t, q = _path(n=10)
-    st = FixedLag(0.2, 3).stream()
+    st = Causal(0.2, 3).stream()
     st.push(t[:5], q[:5])
     with pytest.raises(ValueError, match="strictly increasing"):
         st.push(t[4:6], q[4:6])
-    one = FixedLag(0.2, 3).stream()
-    assert len(one.push(t[:1], q[:1])) == 0 and np.array_equal(one.finish(), FixedLag(0.2, 3).smooth(t[:1], q[:1]))
+    one = Causal(0.2, 3).stream()
+    assert len(one.push(t[:1], q[:1])) == 0 and np.array_equal(one.finish(), Causal(0.2, 3).smooth(t[:1], q[:1]))

@@ -9,7 +9,7 @@ import pytest
 from scipy.signal import butter, sosfiltfilt
 
 from fwstab.errors import InputError
-from fwstab.smoothing.base import qangle_between, qexp, qlog, qmul
+from fwstab.geometry.rotations import qangle_between, qexp, qlog, qmul
 from fwstab.smoothing.lowpass import LowPass, lowpass_path, zero_phase_kernel
 
 FPS = 60.0

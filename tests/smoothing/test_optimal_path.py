@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fwstab.smoothing.base import qconj, qexp, qlog, qmul
+from fwstab.geometry.rotations import qconj, qexp, qlog, qmul
 from fwstab.smoothing.optimal_path import OptimalPathOptions, optimal_path, velocity_operator
 
 

@@ -21,22 +21,10 @@ from scipy.signal import butter, sosfiltfilt
 from fwstab.data import Clip
 from fwstab.geometry.quaternion import quat_exp, quat_log, quat_mul, quat_slerp
 from fwstab.geometry.rolling_shutter import mid_row_time
+from fwstab.geometry.rotations import body_rates, qangle_between, qconj, qexp, qlog, qmul, relative_to_real
 from fwstab.methods.flow_only import FlowOnly
-from fwstab.smoothing import Fixed, GyroflowDefault, Identity, Plain3D
-from fwstab.smoothing.base import (
-    alpha_from_tau,
-    as_path,
-    axis_pass,
-    body_rates,
-    qangle_between,
-    qconj,
-    qexp,
-    qlog,
-    qmul,
-    relative_to_real,
-    slerp_pass,
-    step_dt,
-)
+from fwstab.smoothing import Fixed, GyroflowDefault, None_, Plain3D
+from fwstab.smoothing.base import alpha_from_tau, as_path, axis_pass, slerp_pass, step_dt
 from fwstab.smoothing.flow_only import flow_row_orientations, integrate_rotations
 from fwstab.smoothing.plots import path_angles, path_plot
 from fwstab.synth.flight import FlightConfig, FlightModel
@@ -138,9 +126,9 @@ def test_identity_returns_the_input():
     fm = FlightModel("architecture", FlightConfig(), np.random.default_rng(0), 3.0)
     t = _times(120)
     q = fm.true(t)
-    out = Identity().smooth(t, q)
+    out = None_().smooth(t, q)
     np.testing.assert_allclose(out, q, atol=1e-15)
-    np.testing.assert_allclose(Identity().corrections(t, q), np.tile([1.0, 0, 0, 0], (120, 1)), atol=1e-15)
+    np.testing.assert_allclose(None_().corrections(t, q), np.tile([1.0, 0, 0, 0], (120, 1)), atol=1e-15)
 
 
 def test_fixed_holds_exactly_one_orientation():

@@ -19,7 +19,7 @@ from fwstab.stabilize.options import StabilizeOptions
 from fwstab.synth.generate import ClipSpec, VideoConfig
 
 W, H, FPS, N = 320, 180, 30.0, 60
-PLAIN3D = {"_target_": "fwstab.methods.plain3d.Plain3DMethod"}
+PLAIN3D = {"_target_": "fwstab.smoothing.plain3d.Plain3D"}
 
 
 @pytest.fixture(scope="module")
@@ -71,7 +71,7 @@ def test_no_clear_orientation_is_refused(clip, tmp_path):
 def test_in_camera_stabilized_video_is_refused(clip, tmp_path):
     # the EIS look-alike: the clip's own video stabilized (virtual camera held still), with the shaky gyro
     eis = Path(shutil.copytree(clip, tmp_path / "eis"))
-    fixed = {"_target_": "fwstab.methods.fixed.FixedMethod"}
+    fixed = {"_target_": "fwstab.smoothing.fixed.Fixed"}
     stabilize_source(clip, build_method(fixed), tmp_path / "held.mp4", _opts(time_offset=None))
     shutil.copy2(tmp_path / "held.mp4", eis / "video.mp4")
     with pytest.raises(InputError, match="looks stabilized in the camera"):

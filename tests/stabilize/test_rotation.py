@@ -47,12 +47,12 @@ def test_rotation_tag_is_carried_to_the_output(synthetic_clip, tmp_path, degrees
     assert video_rotation(base / "video.mp4") == 0
     out = tmp_path / "o.mp4"
     opts = StabilizeOptions(time_offset=0.0, path_plot=False, side_by_side=True)
-    stabilize_source(clip, build_method({"_target_": "fwstab.methods.plain3d.Plain3DMethod"}), out, opts)
+    stabilize_source(clip, build_method({"_target_": "fwstab.smoothing.plain3d.Plain3D"}), out, opts)
     rot, img = _first_frame(out)
     assert rot == degrees
     assert img.shape == (H, W)  # the coded frame, not a rotated one
     assert _first_frame(out.with_name("o.sbs.mp4"))[0] == degrees
     ref = tmp_path / "ref.mp4"  # the untagged clip gives the same pixels: only the tag differs
-    stabilize_source(base, build_method({"_target_": "fwstab.methods.plain3d.Plain3DMethod"}), ref, opts)
+    stabilize_source(base, build_method({"_target_": "fwstab.smoothing.plain3d.Plain3D"}), ref, opts)
     r0, img0 = _first_frame(ref)
     assert r0 == 0 and np.abs(img.astype(int) - img0.astype(int)).mean() < 1.0

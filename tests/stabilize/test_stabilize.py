@@ -22,6 +22,7 @@ from fwstab.errors import InputError
 from fwstab.geometry.quaternion import quat_to_matrix
 from fwstab.geometry.rolling_shutter import mid_row_time
 from fwstab.methods.contract import Method, WarpPlan
+from fwstab.methods.smoother import SmootherMethod
 from fwstab.methods.vidstab import vidstab_available
 from fwstab.stabilize import stabilize_source
 from fwstab.stabilize.options import options_from_config
@@ -211,8 +212,8 @@ def test_warp_kernels_agree_end_to_end(clip_dir, tmp_path):
 def test_saved_path_implies_the_correction_the_warp_used(clip_dir, tmp_path, method):
     """``<out>.path.npz`` holds real and virtual in one frame: ``q_real^-1 q_virtual`` is the per-frame
     correction of the warp (for flow_only the warp's input *is* that correction, in each frame's own camera)."""
+    from fwstab.geometry.rotations import qangle, relative_to_real
     from fwstab.metrics.evaluate import default_path_file, load_virtual_path
-    from fwstab.smoothing.base import qangle, relative_to_real
 
     out = tmp_path / f"{method}.mp4"
     res = stabilize(_cfg([f"input={clip_dir}", f"out={out}", f"method={method}", "path_plot=false"]))
@@ -415,7 +416,7 @@ def test_options_defaults_are_the_app_config_defaults():
     from fwstab.warp.zoom import AdaptiveZoom
 
     method, opts = method_and_options()
-    assert type(method).__name__ == "GyroflowDefaultMethod"
+    assert type(method.smoother).__name__ == "GyroflowDefault"
     assert type(opts.warp.zoom) is AdaptiveZoom and vars(opts.warp.zoom) == vars(AdaptiveZoom())
     assert opts == StabilizeOptions(warp=WarpOptions(zoom=opts.warp.zoom))
     # a typo in the options is one error naming the key; an unknown sync mode too
@@ -427,12 +428,14 @@ def test_options_defaults_are_the_app_config_defaults():
 
 def test_a_loaded_source_refuses_input_options(clip_dir, tmp_path):
     from fwstab.data.source import load_source
-    from fwstab.methods.none import NoneMethod
+    from fwstab.smoothing.none import None_
     from fwstab.stabilize.options import StabilizeOptions
 
     src = load_source(clip_dir, time_offset=0.0)
     with pytest.raises(InputError, match="carries its own lens, time_offset: drop them"):
-        stabilize_source(src, NoneMethod(), tmp_path / "o.mp4", StabilizeOptions(time_offset=0.1, lens={"fx": 1}))
+        stabilize_source(
+            src, SmootherMethod(None_()), tmp_path / "o.mp4", StabilizeOptions(time_offset=0.1, lens={"fx": 1})
+        )
     assert not (tmp_path / "o.mp4").exists()
 
 

@@ -13,9 +13,10 @@ from hydra import compose, initialize_config_module
 from fwstab.apps.stabilize import stabilize
 from fwstab.data.source import load_source
 from fwstab.methods import PlanContext
-from fwstab.methods.causal import CausalMethod
-from fwstab.methods.gyroflow_default import GyroflowDefaultMethod
-from fwstab.methods.optimal import OptimalMethod
+from fwstab.methods.optimal import Optimal
+from fwstab.methods.smoother import SmootherMethod
+from fwstab.smoothing.causal import Causal
+from fwstab.smoothing.gyroflow_default import GyroflowDefault
 from fwstab.stabilize.stream import path_stream, streamed_grids
 from fwstab.synth.generate import ClipSpec, VideoConfig
 from fwstab.warp.grid import GridOptions
@@ -72,7 +73,7 @@ def test_the_first_grid_comes_after_the_look_ahead_not_the_whole_path(clip):
     src = load_source(clip, time_offset=0.0)
     ctx = PlanContext(src, (0, src.n_frames), np.linspace(0.0, 89.0, 9))
     L, chunk, fps = 3, 8, float(src.fps)
-    stream = _Counting(CausalMethod(lookahead=L).path_stream())
+    stream = _Counting(SmootherMethod(Causal(lookahead=L)).path_stream())
     zs = ZoomStream(AdaptiveZoom(smoothing_s=0.2), src.camera, 160, 90, fps)
     grids, got = streamed_grids(ctx, stream, zs, (160, 90), GridOptions(batch=4), chunk=chunk)
     next(grids)
@@ -82,8 +83,12 @@ def test_the_first_grid_comes_after_the_look_ahead_not_the_whole_path(clip):
 
 
 def test_only_bounded_look_ahead_methods_stream():
-    assert path_stream(CausalMethod(lookahead=3), AdaptiveZoom(), 0.0, 0.0) is not None
-    assert path_stream(GyroflowDefaultMethod(), AdaptiveZoom(), 0.0, 0.0) is None  # forward-backward, global max
-    assert path_stream(CausalMethod(lookahead=3), AdaptiveZoom(), 0.5, 0.0) is not None  # the lock streams too
-    assert path_stream(OptimalMethod(), AdaptiveZoom(), 0.0, 0.0) is None  # a whole-clip solve
-    assert path_stream(CausalMethod(lookahead=3), FixedZoom(), 0.0, 0.0) is None
+    assert path_stream(SmootherMethod(Causal(lookahead=3)), AdaptiveZoom(), 0.0, 0.0) is not None
+    assert (
+        path_stream(SmootherMethod(GyroflowDefault()), AdaptiveZoom(), 0.0, 0.0) is None
+    )  # forward-backward, global max
+    assert (
+        path_stream(SmootherMethod(Causal(lookahead=3)), AdaptiveZoom(), 0.5, 0.0) is not None
+    )  # the lock streams too
+    assert path_stream(Optimal(), AdaptiveZoom(), 0.0, 0.0) is None  # a whole-clip solve
+    assert path_stream(SmootherMethod(Causal(lookahead=3)), FixedZoom(), 0.0, 0.0) is None

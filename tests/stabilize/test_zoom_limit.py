@@ -10,12 +10,11 @@ from hydra import compose, initialize_config_module
 from fwstab.apps.stabilize import stabilize
 from fwstab.data.source import load_source
 from fwstab.errors import InputError
+from fwstab.geometry.rotations import qangle_between, qexp
 from fwstab.methods import PlanContext
-from fwstab.methods.causal import CausalMethod
-from fwstab.methods.gyroflow_default import GyroflowDefaultMethod
-from fwstab.methods.plain3d import Plain3DMethod
+from fwstab.methods.smoother import SmootherMethod
 from fwstab.smoothing import GyroflowDefault, Plain3D
-from fwstab.smoothing.base import qangle_between, qexp
+from fwstab.smoothing.causal import Causal
 from fwstab.stabilize.zoom_limit import THRESHOLDS, fit_zoom_limit, lower_limit, spread_limit
 from fwstab.synth.generate import ClipSpec, VideoConfig
 from fwstab.warp.zoom import AdaptiveZoom, required_zoom
@@ -77,7 +76,7 @@ def _fit(method, ctx, policy):
     return plan, fit_zoom_limit(plan, replan, policy, cam, (cam.width, cam.height), float(ctx.source.fps))
 
 
-@pytest.mark.parametrize("method", [GyroflowDefaultMethod(), Plain3DMethod(time_constant=1.0)])
+@pytest.mark.parametrize("method", [SmootherMethod(GyroflowDefault()), SmootherMethod(Plain3D(time_constant=1.0))])
 def test_the_re_plans_bring_the_crop_inside_the_limit(ctx, method):
     cam = ctx.source.camera
     unlimited, _ = _fit(method, ctx, AdaptiveZoom())
@@ -103,7 +102,7 @@ def test_the_re_plans_bring_the_crop_inside_the_limit(ctx, method):
 
 
 def test_nothing_over_the_limit_means_no_re_plan(ctx):
-    plan, fit = _fit(GyroflowDefaultMethod(), ctx, AdaptiveZoom(max_zoom=3.0))
+    plan, fit = _fit(SmootherMethod(GyroflowDefault()), ctx, AdaptiveZoom(max_zoom=3.0))
     assert fit.replans == 0 and fit.plan is plan and fit.note("x", 3.0) is None
 
 
@@ -146,7 +145,7 @@ def test_any_imu_method_follows_the_real_camera_closer_where_the_limit_is_exceed
     clip = synthetic_clip(ClipSpec("roll", 21, VideoConfig(width=160, height=90, fps=30.0, duration_s=1.5)))
     src = load_source(clip, time_offset=0.0)
     ctx = PlanContext(src, (0, src.n_frames), np.linspace(0.0, 89.0, 9))
-    plan = CausalMethod(lookahead=3).plan(ctx)
+    plan = SmootherMethod(Causal(lookahead=3)).plan(ctx)
     same = toward_real(plan, ctx.rows, 90, np.ones(len(plan.t)))
     assert np.allclose(same.q_virtual, plan.q_virtual, atol=1e-12)
     base = [f"input={clip}", "time_offset=0.0", "sync=meta", "path_plot=false", "method=causal"]
@@ -154,7 +153,7 @@ def test_any_imu_method_follows_the_real_camera_closer_where_the_limit_is_exceed
     limit = round(1.0 + 0.6 * (float(free.zoom.max()) - 1.0), 4)
     assert limit > 1.01
     held = stabilize(_cfg([*base, f"out={tmp_path / 'b.mp4'}", f"warp.zoom.max_zoom={limit}"]))
-    assert any(n.startswith("zoom limit: FixedLag smoothed less on") for n in held.notes)
+    assert any(n.startswith("zoom limit: Causal smoothed less on") for n in held.notes)
     assert not any("need more zoom" in n for n in held.notes) and held.zoom.max() <= limit + 1e-9
 
 
@@ -164,12 +163,12 @@ def test_the_zoom_guard_keeps_the_fallbacks_zoom(ctx):
     costs no crop, or one without a fallback, is kept."""
     from dataclasses import replace
 
-    from fwstab.smoothing.base import qconj, qlog, qmul
+    from fwstab.geometry.rotations import qconj, qlog, qmul
     from fwstab.stabilize.zoom_limit import guard_zoom
 
     cam = ctx.source.camera
     size, fps = (cam.width, cam.height), float(ctx.source.fps)
-    fb_plan = GyroflowDefaultMethod().plan(ctx)
+    fb_plan = SmootherMethod(GyroflowDefault()).plan(ctx)
     n = len(fb_plan.q_virtual)
     real = ctx.real_path().q_mid
     gain = np.ones(n)
@@ -199,12 +198,12 @@ def test_a_frame_the_real_camera_cannot_hold_is_not_pulled_toward_it(ctx):
     frame named over the limit."""
     from dataclasses import replace
 
-    from fwstab.smoothing.base import qmul
+    from fwstab.geometry.rotations import qmul
     from fwstab.stabilize.zoom_limit import toward_real
 
     cam = ctx.source.camera
     size, fps = (cam.width, cam.height), float(ctx.source.fps)
-    plan = GyroflowDefaultMethod().plan(ctx)
+    plan = SmootherMethod(GyroflowDefault()).plan(ctx)
     q_rows = np.array(plan.q_rows)
     skew = np.zeros((*q_rows.shape[:2], 3))
     skew[20, :, 2] = np.radians(40.0) * (ctx.rows - 44.5) / 89.0

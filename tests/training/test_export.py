@@ -39,7 +39,7 @@ def trained(tmp_path_factory):
 def test_export_is_weights_only_smaller_and_gives_the_same_corrections(trained, tmp_path):
     from fwstab.apps.export_weights import export_weights
     from fwstab.data.dataset import Dataset
-    from fwstab.methods.model import ModelMethod
+    from fwstab.methods.model import Model
 
     root, ckpt = trained
     out = tmp_path / "w" / "full.ckpt"
@@ -52,7 +52,7 @@ def test_export_is_weights_only_smaller_and_gives_the_same_corrections(trained, 
     side = OmegaConf.load(out.with_suffix(".yaml"))
     assert side.command == "make x" and side.file == "full.ckpt"
     clip = Dataset.load(root).clip(Dataset.load(root).ids("val")[0])
-    a, b = ModelMethod(str(ckpt)).corrections(clip), ModelMethod(str(out)).corrections(clip)
+    a, b = Model(str(ckpt)).corrections(clip), Model(str(out)).corrections(clip)
     np.testing.assert_allclose(a, b, atol=1e-12)
     assert np.abs(1.0 - np.abs(a[:, 0])).max() > 1e-9  # the trained network does correct something
 

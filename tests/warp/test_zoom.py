@@ -14,8 +14,8 @@ from omegaconf import OmegaConf
 
 from fwstab.geometry.camera import WALKSNAIL_AVATAR_PRO, PinholeCamera
 from fwstab.geometry.rolling_shutter import mid_row_time, row_times
+from fwstab.geometry.rotations import qexp, qmul
 from fwstab.smoothing import Plain3D
-from fwstab.smoothing.base import qexp, qmul
 from fwstab.synth.flight import FlightConfig, FlightModel
 from fwstab.warp.core import output_K, output_to_source
 from fwstab.warp.zoom import (
@@ -282,7 +282,7 @@ def test_the_adaptive_zoom_names_its_infeasible_frames():
     which; a max_zoom below min_zoom is one error line."""
     from fwstab.errors import InputError
     from fwstab.geometry.camera import PinholeCamera
-    from fwstab.smoothing.base import qexp
+    from fwstab.geometry.rotations import qexp
     from fwstab.warp.zoom import AdaptiveZoom
 
     cam = PinholeCamera(160, 90, 100.0, 100.0, 79.5, 44.5)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from fwstab.geometry.camera import WALKSNAIL_AVATAR_PRO
-from fwstab.smoothing.base import qexp
+from fwstab.geometry.rotations import qexp
 from fwstab.warp.zoom import AdaptiveZoom
 from fwstab.warp.zoom_stream import ZoomStream
 

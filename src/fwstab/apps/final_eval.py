@@ -28,11 +28,11 @@ KEYS = {
 def evaluate_clips(checkpoint: Path, clip_dirs: list[Path], out_dir: Path) -> dict[str, Any]:
     """Per-clip scores and their means; a clip that fails is reported with its error."""
     from fwstab.apps.stabilize import options_for
-    from fwstab.methods.model import ModelMethod
+    from fwstab.methods.model import Model
     from fwstab.metrics.evaluate import evaluate_videos
     from fwstab.stabilize.api import stabilize_source
 
-    method = ModelMethod(str(checkpoint))
+    method = Model(str(checkpoint))
     options = options_for(["overwrite=true", "path_plot=false"])
     per_clip: dict[str, Any] = {}
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -59,12 +59,12 @@ def path_scores(checkpoint: Path, root: Path, clip_ids: list[str]) -> dict[str, 
     real path (the gyro-integrated middle row, cached sync applied), scored by
     :func:`fwstab.metrics.evaluate.ground_truth_metrics` (jitter deg/s, attenuation dB, deviation deg)."""
     from fwstab.data.dataset import Dataset
-    from fwstab.methods.model import ModelMethod
+    from fwstab.geometry.rotations import qmul
+    from fwstab.methods.model import Model
     from fwstab.metrics.evaluate import ground_truth_metrics
-    from fwstab.smoothing.base import qmul
     from fwstab.training.windows import prior_path
 
-    method = ModelMethod(str(checkpoint))
+    method = Model(str(checkpoint))
     ds = Dataset.load(root)
     rows: dict[str, list[dict[str, Any]]] = {}
     for cid in clip_ids:

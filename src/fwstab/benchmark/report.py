@@ -57,7 +57,7 @@ def _path_npz(r: dict[str, Any] | None) -> dict[str, np.ndarray] | None:
 
 def _intended(clip_dir: Path, t: np.ndarray, q_real: np.ndarray) -> np.ndarray | None:
     from fwstab.data.clip import Clip
-    from fwstab.smoothing.base import qconj, qmul
+    from fwstab.geometry.rotations import qconj, qmul
 
     clip = Clip.load(clip_dir)
     if not clip.has_gt:

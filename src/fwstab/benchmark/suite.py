@@ -267,10 +267,10 @@ def run_one(
         else:
             if checkpoint is None:
                 raise InputError(None, f"no checkpoint for model {name!r} (train_models=false)")
-            from fwstab.methods.model import ModelMethod
+            from fwstab.methods.model import Model
 
             options = options_for([*base, *stabilize_overrides])
-            obj = ModelMethod(checkpoint)
+            obj = Model(checkpoint)
         sres = stabilize_source(clip, obj, video, options)
         seconds = time.perf_counter() - t0
         frames = sres.stats.frames

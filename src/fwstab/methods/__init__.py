@@ -1,8 +1,10 @@
 """Stabilization methods, one module per ``conf/method/<name>.yaml`` (SPEC 9), each behind the contract of
 :mod:`fwstab.methods.contract`:
 
-- IMU smoothers through one adapter (:class:`~fwstab.methods.smoother.SmootherMethod`): ``gyroflow_default``,
-  ``plain3d``, ``lowpass``, ``fixed``, ``none``;
+- the classical IMU smoothers (``gyroflow_default``, ``plain3d``, ``lowpass``, ``causal``, ``fixed``, ``none``):
+  each config targets its :class:`~fwstab.smoothing.base.Smoother` in ``fwstab/smoothing/<name>.py`` and
+  :func:`build_method` puts it behind the contract through the one adapter,
+  :class:`~fwstab.methods.smoother.SmootherMethod`;
 - ``flow_only`` (no IMU: the path from optical flow), ``model`` (a trained fusion-network checkpoint),
   ``optimal`` (the crop-budgeted path, :mod:`fwstab.methods.optimal`);
 - the horizon lock, a post-step on any IMU method's plan (:mod:`fwstab.methods.horizon`);
@@ -29,6 +31,8 @@ from fwstab.methods.contract import (
     WarpPlan,
     require_method,
 )
+from fwstab.methods.smoother import SmootherMethod
+from fwstab.smoothing.base import Smoother
 
 
 def build_method(node: Any) -> Method | ExternalMethod:
@@ -55,6 +59,8 @@ def build_method(node: Any) -> Method | ExternalMethod:
             target = str(getattr(node, "get", lambda *_: None)("_target_") or "the method").rsplit(".", 1)[-1]
             raise InputError(None, f"method ({target}): {cause}") from None
         raise
+    if isinstance(obj, Smoother):
+        obj = SmootherMethod(obj)
     return require_method(obj)
 
 
@@ -71,7 +77,6 @@ def _check_numbers(node: Any) -> None:
         cls = get_class(str(node.get("_target_")))
     except Exception:  # an unknown target is reported by instantiate itself
         return
-    cls = getattr(cls, "smoother_class", None) or cls
     try:
         params = inspect.signature(cls.__init__).parameters
     except (TypeError, ValueError):
@@ -86,4 +91,13 @@ def _check_numbers(node: Any) -> None:
             raise InputError(None, f"method.{key} must be a number, got {value!r}")
 
 
-__all__ = ["ExternalJob", "ExternalMethod", "Method", "PlanContext", "RealPath", "WarpPlan", "build_method"]
+__all__ = [
+    "ExternalJob",
+    "ExternalMethod",
+    "Method",
+    "PlanContext",
+    "RealPath",
+    "SmootherMethod",
+    "WarpPlan",
+    "build_method",
+]

@@ -24,8 +24,9 @@ import numpy as np
 from fwstab.data.source import Source
 from fwstab.errors import InputError
 from fwstab.geometry.rolling_shutter import mid_row_time
+from fwstab.geometry.rotations import qconj, qmul, sign_continuous
 from fwstab.io.encoder import EncoderSettings
-from fwstab.smoothing.base import PathStream, qconj, qmul, sign_continuous
+from fwstab.smoothing.base import PathStream
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ from fwstab.motion.prepare import working_camera
 from fwstab.motion.rotation import clip_flow_rotations
 from fwstab.smoothing.base import Smoother
 from fwstab.smoothing.flow_only import FlowPath, flow_path, rescale_to_mid_rows
-from fwstab.smoothing.gyroflow import GyroflowDefault
+from fwstab.smoothing.gyroflow_default import GyroflowDefault
 
 
 class FlowOnly(Method):

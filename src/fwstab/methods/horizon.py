@@ -18,9 +18,9 @@ from dataclasses import replace
 import numpy as np
 
 from fwstab.errors import InputError
+from fwstab.geometry.rotations import qconj, qexp, qmul, sign_continuous
 from fwstab.imu.gravity import gravity_in_camera, roll_pitch_to_gravity
 from fwstab.methods.contract import Method, PlanContext, WarpPlan
-from fwstab.smoothing.base import qconj, qexp, qmul, sign_continuous
 
 
 def check_lock(method: object, horizon_lock: float, pitch_lock: float) -> None:

@@ -33,9 +33,9 @@ from fwstab.data.cache import dataset_root_of, prepared_clip_dir, prepared_dir
 from fwstab.data.clip import Clip
 from fwstab.errors import InputError
 from fwstab.geometry.quaternion import quat_conj, quat_mul
+from fwstab.geometry.rotations import qconj, qmul
 from fwstab.methods.contract import Method, PlanContext, WarpPlan
 from fwstab.motion.prepare import PrepareConfig, PreparedClip, cache_key, is_prepared, prepare_clip
-from fwstab.smoothing.base import qconj, qmul
 from fwstab.training.checkpoint import load_network
 from fwstab.training.windows import ClipWindows, WindowConfig
 from fwstab.weights import shipped_checkpoint
@@ -49,7 +49,7 @@ def _window_weights(T: int) -> np.ndarray:
     return np.maximum(1e-3, 1.0 - np.abs(2 * x - 1))
 
 
-class ModelMethod(Method):
+class Model(Method):
     """Virtual camera from a trained checkpoint (``fwstab.train``'s ``checkpoints/last.ckpt``); without one,
     the shipped weights (:func:`fwstab.weights.shipped_checkpoint`)."""
 

@@ -41,10 +41,10 @@ import torch
 
 from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel
+from fwstab.geometry.rotations import qexp, qmul
 from fwstab.methods.contract import Method, PlanContext, WarpPlan
 from fwstab.methods.horizon import gravity_world, level_path
-from fwstab.smoothing.base import qexp, qmul
-from fwstab.smoothing.gyroflow import GyroflowDefault
+from fwstab.smoothing.gyroflow_default import GyroflowDefault
 from fwstab.smoothing.lowpass import LowPass
 from fwstab.smoothing.optimal_path import ConstraintFn, OptimalPathOptions, optimal_path
 from fwstab.utils.ranges import frame_ranges
@@ -107,7 +107,7 @@ def crop_constraints(
     return fn
 
 
-class OptimalMethod(Method):
+class Optimal(Method):
     """Config target (``conf/method/optimal.yaml``); the keys are :class:`OptimalPathOptions`' (windows in
     seconds here) plus the crop budget ``max_zoom`` and the constraint sampling."""
 
@@ -229,4 +229,4 @@ class OptimalMethod(Method):
 
     def __repr__(self) -> str:
         v, a, j = self.weights
-        return f"OptimalMethod(max_zoom={self.max_zoom}, velocity={v}, acceleration={a}, jerk={j}, norm={self.norm!r})"
+        return f"Optimal(max_zoom={self.max_zoom}, velocity={v}, acceleration={a}, jerk={j}, norm={self.norm!r})"

@@ -1,12 +1,11 @@
 """The adapter that makes a classical IMU smoother (:class:`fwstab.smoothing.base.Smoother`) a
 :class:`~fwstab.methods.contract.Method`: ``smooth(t, q_real)`` on the frames' mid-row times and the
 gyro-integrated real orientations there; the warp uses the real orientation of every sampled row (rolling
-shutter). Each ``conf/method/<name>.yaml`` of such a method targets a subclass in ``methods/<name>.py`` that
-names its smoother class; the config keys are the smoother's constructor arguments."""
+shutter). Each ``conf/method/<name>.yaml`` of such a method targets the smoother class itself
+(``fwstab.smoothing.<name>.<Name>``, its keys the constructor's arguments) and
+:func:`fwstab.methods.build_method` wraps the built smoother in :class:`SmootherMethod`."""
 
 from __future__ import annotations
-
-from typing import Any, ClassVar
 
 import numpy as np
 
@@ -15,19 +14,13 @@ from fwstab.smoothing.base import PathStream, Smoother
 
 
 class SmootherMethod(Method):
-    """``plan``: the real path from the gyro, ``q_virtual = smoother.smooth(t, q_mid)``. Subclasses set
-    :attr:`smoother_class`; ``SmootherMethod(smoother=obj)`` wraps an already built smoother."""
+    """``plan``: the real path from the gyro, ``q_virtual = smoother.smooth(t, q_mid)``."""
 
-    smoother_class: ClassVar[type[Smoother] | None] = None
     uses_imu = True
 
-    def __init__(self, smoother: Smoother | None = None, **options: Any) -> None:
-        if smoother is None:
-            if self.smoother_class is None:
-                raise TypeError(f"{type(self).__name__} needs a smoother")
-            smoother = self.smoother_class(**options)
-        elif options:
-            raise TypeError(f"{type(self).__name__}: options {sorted(options)} given with a built smoother")
+    def __init__(self, smoother: Smoother) -> None:
+        if not isinstance(smoother, Smoother):
+            raise TypeError(f"SmootherMethod needs a Smoother, got {type(smoother).__name__}")
         self.smoother = smoother
 
     @property

@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from fwstab.geometry.rotations import sign_continuous
 from fwstab.io.atomic import atomic_file
-from fwstab.smoothing.base import sign_continuous
 from fwstab.smoothing.plots import path_angles
 
 PAPER_METRICS = (("stability", "stability"), ("distortion", "distortion"), ("cropping", "crop"))

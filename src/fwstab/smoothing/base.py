@@ -30,87 +30,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-# ----------------------------------------------------------------------------------- numpy quaternions
-
-
-def qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product ``a ⊗ b`` of ``(..., 4)`` arrays (broadcasting)."""
-    aw, ax, ay, az = np.moveaxis(np.asarray(a, dtype=np.float64), -1, 0)
-    bw, bx, by, bz = np.moveaxis(np.asarray(b, dtype=np.float64), -1, 0)
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=-1,
-    )
-
-
-def qconj(q: np.ndarray) -> np.ndarray:
-    """Conjugate (the inverse of a unit quaternion)."""
-    q = np.asarray(q, dtype=np.float64)
-    return np.concatenate([q[..., :1], -q[..., 1:]], axis=-1)
-
-
-def qexp(r: np.ndarray) -> np.ndarray:
-    """Quaternion of rotation vectors ``(..., 3)`` (axis * angle, rad)."""
-    r = np.asarray(r, dtype=np.float64)
-    a = np.linalg.norm(r, axis=-1, keepdims=True)
-    small = a < 1e-8
-    s = np.where(small, 0.5 - a * a / 48.0, np.sin(0.5 * a) / np.where(small, 1.0, a))
-    return np.concatenate([np.cos(0.5 * a), r * s], axis=-1)
-
-
-def qlog(q: np.ndarray) -> np.ndarray:
-    """Rotation vectors ``(..., 3)`` (angle in [0, pi]) of unit quaternions."""
-    q = np.asarray(q, dtype=np.float64)
-    q = np.where(q[..., :1] < 0, -q, q)
-    n = np.linalg.norm(q[..., 1:], axis=-1, keepdims=True)
-    ang = 2.0 * np.arctan2(n, q[..., :1])
-    small = n < 1e-12
-    scale = np.where(small, 2.0 / np.maximum(q[..., :1], 1e-300), ang / np.where(small, 1.0, n))
-    return q[..., 1:] * scale
-
-
-def qangle(q: np.ndarray) -> np.ndarray:
-    """Rotation angle (rad, [0, pi]) of unit quaternions ``(..., 4)``."""
-    q = np.asarray(q, dtype=np.float64)
-    return 2.0 * np.arctan2(np.linalg.norm(q[..., 1:], axis=-1), np.abs(q[..., 0]))
-
-
-def qangle_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Angle (rad) of the rotation taking ``b`` to ``a``."""
-    return qangle(qmul(qconj(b), a))
-
-
-def sign_continuous(q: np.ndarray) -> np.ndarray:
-    """Flip signs so consecutive quaternions (along axis 0) have a non-negative dot product."""
-    q = np.array(q, dtype=np.float64, copy=True)
-    if len(q) < 2:
-        return q
-    d = np.einsum("...i,...i->...", q[1:], q[:-1])
-    flips = np.concatenate([np.zeros((1, *d.shape[1:]), bool), d < 0], axis=0)
-    parity = np.cumsum(flips, axis=0) % 2 == 1
-    q[parity] *= -1.0
-    return q
-
-
-class SignCarry:
-    """Sign continuity across chunks of a path: each chunk already sign-continuous, flipped whole when its first
-    row turns against the last row before it, so the chunks' concatenation equals :func:`sign_continuous` of
-    the whole (for a :class:`PathStream`)."""
-
-    def __init__(self) -> None:
-        self.last: np.ndarray | None = None
-
-    def __call__(self, q: np.ndarray) -> np.ndarray:
-        if len(q) and self.last is not None and float(np.dot(q[0], self.last)) < 0:
-            q = -q
-        if len(q):
-            self.last = q[-1]
-        return q
+from fwstab.geometry.rotations import relative_to_real, sign_continuous
 
 
 def as_path(t: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -130,28 +50,6 @@ def as_path(t: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if np.any(n < 1e-9):
         raise ValueError("zero quaternion in path")
     return t, sign_continuous(q / n)
-
-
-def relative_to_real(q_real: np.ndarray, q_virtual: np.ndarray) -> np.ndarray:
-    """Per-frame correction ``Δ = q_real^-1 ⊗ q_virtual`` (``w >= 0``): the virtual camera in the real
-    camera's frame (identity = no correction), what the network head predicts and what the warp needs when
-    the real camera is taken as the reference (``q_rows`` relative to the frame's mid row)."""
-    d = qmul(qconj(q_real), q_virtual)
-    return np.where(d[..., :1] < 0, -d, d)
-
-
-def angular_speed(t: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Angular speed ``(N,)`` (rad/s) of a path: ``angle(q_{k-1}^-1 ⊗ q_k) / Δt_k``, with ``speed_0 =
-    speed_1`` (one sample: 0)."""
-    if len(q) < 2:
-        return np.zeros(len(q))
-    v = qangle(qmul(qconj(q[:-1]), q[1:])) / np.diff(t)
-    return np.concatenate([v[:1], v])
-
-
-def body_rates(t: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Body-frame angular velocity ``(N-1, 3)`` (rad/s) between consecutive samples."""
-    return qlog(qmul(qconj(q[:-1]), q[1:])) / np.diff(t)[:, None]
 
 
 # ------------------------------------------------------------------------------- exponential smoothing

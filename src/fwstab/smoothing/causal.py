@@ -6,16 +6,17 @@ causal). The forward pass is :class:`~fwstab.smoothing.plain3d.Plain3D`'s (``s_k
 backward pass of Plain 3D runs over the ``L`` frames ``t + L -> t`` only, starting from the forward state at
 ``t + L``. ``L = 0`` is the one-sided exponential low-pass (lags by about ``τ``); as ``L`` grows it tends to
 Plain 3D itself. Changing the real path after frame ``t + L`` never changes the output at ``t``
-(tested). :meth:`FixedLag.stream` computes the same output fed the path in chunks (a live mode's interface,
+(tested). :meth:`Causal.stream` computes the same output fed the path in chunks (a live mode's interface,
 :class:`~fwstab.smoothing.base.PathStream`): frame ``t`` is returned once frame ``t + L`` has arrived,
-bit-identical to :meth:`FixedLag.smooth` on the whole path (tested for any chunking).
+bit-identical to :meth:`Causal.smooth` on the whole path (tested for any chunking).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from fwstab.smoothing.base import PathStream, SignCarry, Smoother, alpha_from_tau, as_path, slerp_pass, step_dt
+from fwstab.geometry.rotations import SignCarry
+from fwstab.smoothing.base import PathStream, Smoother, alpha_from_tau, as_path, slerp_pass, step_dt
 
 
 def _slerp_rows(a: np.ndarray, b: np.ndarray, alpha: np.ndarray) -> np.ndarray:
@@ -30,7 +31,7 @@ def _slerp_rows(a: np.ndarray, b: np.ndarray, alpha: np.ndarray) -> np.ndarray:
     return out / np.linalg.norm(out, axis=1, keepdims=True)
 
 
-class FixedLag(Smoother):
+class Causal(Smoother):
     """Forward slerp smoothing with time constant ``time_constant`` (s), then a backward pass over the
     ``lookahead`` frames each output may wait for; ``time_constant <= 0`` returns the input."""
 
@@ -47,11 +48,11 @@ class FixedLag(Smoother):
         fwd = slerp_pass(q, alpha_from_tau(step_dt(t), self.time_constant))
         return _backward(t, fwd, np.arange(n), self.lookahead, self.time_constant, n)
 
-    def stream(self) -> FixedLagStream:
-        return FixedLagStream(self.time_constant, self.lookahead)
+    def stream(self) -> CausalStream:
+        return CausalStream(self.time_constant, self.lookahead)
 
     def __repr__(self) -> str:
-        return f"FixedLag(time_constant={self.time_constant}, lookahead={self.lookahead})"
+        return f"Causal(time_constant={self.time_constant}, lookahead={self.lookahead})"
 
 
 def _backward(t: np.ndarray, fwd: np.ndarray, idx: np.ndarray, L: int, tau: float, n: int) -> np.ndarray:
@@ -70,8 +71,8 @@ def _backward(t: np.ndarray, fwd: np.ndarray, idx: np.ndarray, L: int, tau: floa
     return s
 
 
-class FixedLagStream(PathStream):
-    """:class:`FixedLag` fed the path in chunks (:class:`~fwstab.smoothing.base.PathStream`): the forward
+class CausalStream(PathStream):
+    """:class:`Causal` fed the path in chunks (:class:`~fwstab.smoothing.base.PathStream`): the forward
     state carries over, the last ``lookahead + 1`` forward frames and their times are kept."""
 
     def __init__(self, time_constant: float, lookahead: int) -> None:

@@ -9,7 +9,7 @@ error (noise, parallax from translation, moving objects, rolling shutter) accumu
 bias when the scene is not at infinity. There is no absolute reference (no gravity, no gyro) to pull it back.
 
 **Virtual path.** ``v = smoother.smooth(t, q_flow)`` with any IMU smoother (``flow_only`` defaults to
-:class:`~fwstab.smoothing.gyroflow.GyroflowDefault`, so ``flow_only`` and ``gyroflow_default`` differ only in
+:class:`~fwstab.smoothing.gyroflow_default.GyroflowDefault`, so ``flow_only`` and ``gyroflow_default`` differ only in
 where the real path comes from). ``v`` lives in the same
 drifting frame as ``q_flow``; neither is meaningful on its own.
 
@@ -32,8 +32,9 @@ import numpy as np
 import torch
 
 from fwstab.geometry.rolling_shutter import mid_row_time, row_times
+from fwstab.geometry.rotations import qexp, relative_to_real, sign_continuous
 from fwstab.imu.integrate import cumulative_quat_product
-from fwstab.smoothing.base import Smoother, qexp, relative_to_real, sign_continuous
+from fwstab.smoothing.base import Smoother
 
 
 def integrate_rotations(rotvecs: np.ndarray, q0: np.ndarray | None = None) -> np.ndarray:

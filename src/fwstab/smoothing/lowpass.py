@@ -38,7 +38,8 @@ import math
 import numpy as np
 
 from fwstab.errors import InputError
-from fwstab.smoothing.base import Smoother, as_path, forward_backward, qconj, qexp, qlog, qmul, sign_continuous
+from fwstab.geometry.rotations import qconj, qexp, qlog, qmul, sign_continuous
+from fwstab.smoothing.base import Smoother, as_path, forward_backward
 
 #: cutoff frequency (Hz) and order chosen on validation flights (module docstring)
 DEFAULT_CUTOFF_HZ = 0.75

@@ -9,11 +9,12 @@ import numpy as np
 from fwstab.smoothing.base import Smoother, as_path
 
 
-class Identity(Smoother):
-    """``q_virtual = q_real`` (normalised, sign-continuous copy)."""
+class None_(Smoother):
+    """``method=none``: ``q_virtual = q_real`` (normalised, sign-continuous copy). The trailing underscore is
+    PEP 8's for a name that is a keyword (config ``none``, file ``none.py``)."""
 
     def smooth(self, t: np.ndarray, q_real: np.ndarray) -> np.ndarray:
         return as_path(t, q_real)[1]
 
     def __repr__(self) -> str:
-        return "Identity()"
+        return "None_()"

@@ -49,7 +49,7 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
-from fwstab.smoothing.base import qconj, qexp, qlog, qmul, sign_continuous
+from fwstab.geometry.rotations import qconj, qexp, qlog, qmatrix, qmul, right_jacobian_inv, sign_continuous
 
 #: internal unit of the rotation vectors and constraint values: mrad (keeps the solver's numbers O(1))
 _SCALE = 1000.0
@@ -101,37 +101,13 @@ class OptimalPathResult:
     windows: int
 
 
-def _rotmat(q: np.ndarray) -> np.ndarray:
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        -2,
-    )
-
-
-def _jr_inv(r: np.ndarray) -> np.ndarray:
-    """Inverse right Jacobian of SO(3) at rotation vectors ``r (m, 3)``: ``log(exp(r) exp(d)) ≈ r + J_r^-1 d``."""
-    th = np.linalg.norm(r, axis=-1)[:, None, None]
-    K = np.zeros((len(r), 3, 3))
-    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -r[:, 2], r[:, 1], -r[:, 0]
-    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = r[:, 2], -r[:, 1], r[:, 0]
-    small = th < 1e-6
-    ts = np.where(small, 1.0, th)
-    c = np.where(small, 1.0 / 12.0, 1.0 / ts**2 - (1 + np.cos(ts)) / (2 * ts * np.sin(ts)))
-    return np.eye(3)[None] + 0.5 * K + c * (K @ K)
-
-
 def velocity_operator(ref: np.ndarray) -> tuple[sp.csr_matrix, np.ndarray]:
     """``(A, r)`` with ``ω ≈ r + A x`` (module docstring): ``A`` is ``3(n-1) x 3n`` sparse, ``r`` the
     reference's per-frame rotation vectors flattened (rad / frame)."""
     n = len(ref)
     r = qlog(qmul(qconj(ref[:-1]), ref[1:]))  # (n-1, 3)
-    Jinv = _jr_inv(r)
-    prev = -Jinv @ np.swapaxes(_rotmat(qexp(r)), -1, -2)  # (n-1, 3, 3)
+    Jinv = right_jacobian_inv(r)
+    prev = -Jinv @ np.swapaxes(qmatrix(qexp(r)), -1, -2)  # (n-1, 3, 3)
     k = np.arange(n - 1)
     rows = (3 * k[:, None, None] + np.arange(3)[None, :, None]).repeat(3, 2)
     cols = (3 * k[:, None, None] + np.arange(3)[None, None, :]).repeat(3, 1)
@@ -153,7 +129,7 @@ def _terms(ref: np.ndarray, real: np.ndarray, o: OptimalPathOptions) -> list[tup
     n = len(ref)
     d0 = qlog(qmul(qconj(real), ref))  # follow: log(target^-1 ref exp(x)) ~ d0 + J_r^-1(d0) x
     if o.relative:
-        blocks = _jr_inv(d0)
+        blocks = right_jacobian_inv(d0)
         F = sp.block_diag(list(blocks), format="csr")
     else:
         F = sp.identity(3 * n, format="csr")

@@ -15,8 +15,8 @@ import os
 
 import numpy as np
 
+from fwstab.geometry.rotations import qangle_between, qconj, qlog, qmul, sign_continuous
 from fwstab.io.atomic import atomic_file
-from fwstab.smoothing.base import qangle_between, qconj, qlog, qmul, sign_continuous
 
 
 def path_angles(q_ref: np.ndarray, q: np.ndarray) -> np.ndarray:

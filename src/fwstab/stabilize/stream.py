@@ -40,9 +40,10 @@ import numpy as np
 import torch
 
 from fwstab.geometry.rolling_shutter import mid_row_time
+from fwstab.geometry.rotations import SignCarry
 from fwstab.methods.contract import Method, PlanContext, WarpPlan
 from fwstab.methods.horizon import gravity_camera, lock_horizon
-from fwstab.smoothing.base import PathStream, SignCarry
+from fwstab.smoothing.base import PathStream
 from fwstab.warp.core import OutputLens, output_K
 from fwstab.warp.grid import CoarseGrid, GridOptions, iter_grids
 from fwstab.warp.zoom import AdaptiveZoom, ZoomPolicy

@@ -49,9 +49,10 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from fwstab.geometry.camera import CameraModel
+from fwstab.geometry.rotations import qconj, qexp, qlog, qmul, sign_continuous
 from fwstab.methods.contract import WarpPlan
 from fwstab.methods.horizon import mid_row_real
-from fwstab.smoothing.base import alpha_from_tau, ema, qconj, qexp, qlog, qmul, sign_continuous, step_dt
+from fwstab.smoothing.base import alpha_from_tau, ema, step_dt
 from fwstab.warp.core import OutputLens
 from fwstab.warp.zoom import AdaptiveZoom, ZoomPolicy, required_zoom, running_extreme, smoothing_window
 

@@ -98,22 +98,22 @@ def prior_path(name: str, t, q, tau: float = 0.25, lookahead: int = 3, cutoff_hz
         raise ValueError(f"unknown prior {name!r} (known: {PRIORS})")
     if name == "none":
         return np.asarray(q, dtype=np.float64)
-    from fwstab.smoothing.base import sign_continuous
+    from fwstab.geometry.rotations import sign_continuous
 
     if name == "plain3d":
         from fwstab.smoothing.plain3d import Plain3D
 
         out = Plain3D(tau).smooth(t, q)
     elif name == "causal":
-        from fwstab.smoothing.causal import FixedLag
+        from fwstab.smoothing.causal import Causal
 
-        out = FixedLag(tau, lookahead).smooth(t, q)
+        out = Causal(tau, lookahead).smooth(t, q)
     elif name == "lowpass":
         from fwstab.smoothing.lowpass import LowPass
 
         out = LowPass(cutoff_hz).smooth(t, q)
     else:
-        from fwstab.smoothing.gyroflow import GyroflowDefault
+        from fwstab.smoothing.gyroflow_default import GyroflowDefault
 
         out = GyroflowDefault().smooth(t, q)
     # as_path made the input sign-continuous: keep the prior on the input's own hemisphere per frame

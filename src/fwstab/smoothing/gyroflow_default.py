@@ -48,19 +48,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from fwstab.smoothing.base import (
-    Smoother,
-    alpha_from_tau,
-    as_path,
-    axis_pass,
-    check_limit,
-    ema,
-    qconj,
-    qlog,
-    qmul,
-    slerp_pass,
-    step_dt,
-)
+from fwstab.geometry.rotations import qconj, qlog, qmul
+from fwstab.smoothing.base import Smoother, alpha_from_tau, as_path, axis_pass, check_limit, ema, slerp_pass, step_dt
 
 MAX_VELOCITY_DEG_S = 500.0
 
