@@ -103,3 +103,34 @@ def test_a_wrong_way_import_breaks_the_layers(tmp_path):
     )
     r = _lint_imports(tmp_path, tmp_path / "src")
     assert r.returncode != 0 and "toy.low is not allowed to import toy.high" in r.stdout
+
+
+#: where printing is the job: the command line (apps, benchmarks, the dispatcher), the error contract, the console
+PRINTERS = ("apps/", "benchmark/", "cli.py", "errors.py", "utils/console.py")
+
+
+def test_library_code_logs_instead_of_printing():
+    bad = []
+    for path in _modules():
+        rel = str(path.relative_to(SRC))
+        if rel.startswith(PRINTERS):
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "print":
+                bad.append(f"{rel}:{node.lineno}")
+    assert not bad, "print() in library code (use logging.getLogger(__name__)): " + ", ".join(bad)
+
+
+def test_library_messages_reach_a_caller_through_logging(caplog):
+    """A Python caller captures (or silences) what the library says; the apps' console prints it."""
+    import logging
+
+    from fwstab.utils.console import console_logging
+
+    log = logging.getLogger("fwstab.some.module")
+    with caplog.at_level(logging.INFO, logger="fwstab"):
+        log.warning("a library warning")
+    assert [r.getMessage() for r in caplog.records] == ["a library warning"]
+    with console_logging():
+        assert logging.getLogger("fwstab").propagate is False
+    assert logging.getLogger("fwstab").propagate is True  # restored

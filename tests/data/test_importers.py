@@ -230,7 +230,7 @@ def test_csv_frame_times_must_count_the_videos_frames(rec):
 
 
 # --------------------------------------------------------------------------------------- bad input
-def test_imu_not_covering_the_video(rec, capsys):
+def test_imu_not_covering_the_video(rec, caplog):
     d, video, _, _ = rec
     half = write_gcsv(d / "half.gcsv", synth_imu(0.0, 0.5), "XYZ", gscale=0.001)
     with pytest.raises(InputError, match=r"covers \[0\.000, 0\.49") as e:
@@ -243,8 +243,8 @@ def test_imu_not_covering_the_video(rec, capsys):
     late = write_gcsv(d / "late.gcsv", synth_imu(0.037, 1.1), "XYZ", gscale=0.001)
     import_recording(load_gcsv, d / "c", RecordingOptions(video=video, lens=LENS), imu=late)
     assert (d / "c" / "imu.csv").exists()
-    err = capsys.readouterr().err
-    assert "warning:" in err and "checked again once the sync has found the offset" in err
+    warned = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
+    assert any("checked again once the sync has found the offset" in w for w in warned)
 
 
 def test_missing_lens_video_and_files(rec):

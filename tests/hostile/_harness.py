@@ -20,6 +20,7 @@ from fwstab.apps.hydra_app import check_overrides, compose_config
 from fwstab.data.clip import read_imu_csv
 from fwstab.errors import cli_errors
 from fwstab.io.gcsv import write_gcsv
+from fwstab.utils.console import console_logging
 from fwstab.weights import shipped_checkpoint
 
 W, H, FPS, N = 640, 360, 30.0, 15
@@ -52,7 +53,7 @@ def run_app(name: str, overrides: list[str], capsys) -> tuple[int, str]:
         return 2, f"error: {problem}\n"
     cfg = compose_config(name, overrides)
     try:
-        with cli_errors():
+        with console_logging(), cli_errors():
             _app(name)(cfg)
     except SystemExit as e:
         return int(e.code), capsys.readouterr().err

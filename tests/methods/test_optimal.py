@@ -27,7 +27,7 @@ def test_the_path_keeps_every_border_point_inside_at_max_zoom(ctx):
     plan = m.plan(ctx)
     z, bad = required_zoom(ctx.source.camera, plan.q_virtual, plan.q_rows, max_zoom=3.0, samples_per_side=32)
     assert z.max() <= 1.1 + 2e-3 and not bad.any()
-    assert m.last_infeasible.size == 0
+    assert plan.unheld.size == 0
     # it did smooth: the virtual camera turns less from frame to frame than the real one
     real = ctx.real_path()
     step_v = qangle_between(plan.q_virtual[1:], plan.q_virtual[:-1])
@@ -35,12 +35,12 @@ def test_the_path_keeps_every_border_point_inside_at_max_zoom(ctx):
     assert np.sqrt((np.diff(step_v) ** 2).mean()) < 0.5 * np.sqrt((np.diff(step_r) ** 2).mean())
 
 
-def test_a_budget_that_cannot_hold_names_the_frames(ctx, capsys):
+def test_a_budget_that_cannot_hold_names_the_frames(ctx, caplog):
     m = Optimal(max_zoom=1.0, margin_px=20.0)  # 20 px inside at no zoom: impossible everywhere
     plan = m.plan(ctx)
-    err = capsys.readouterr().err
-    assert m.last_infeasible.size == ctx.source.n_frames
-    assert f"cannot keep frame(s) 0-{ctx.source.n_frames - 1} inside the source" in err
+    assert plan.unheld.tolist() == list(range(ctx.source.n_frames))
+    warned = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
+    assert any(f"cannot keep frame(s) 0-{ctx.source.n_frames - 1} inside the source" in w for w in warned)
     assert np.all(np.isfinite(plan.q_virtual))
 
 

@@ -111,7 +111,7 @@ def test_a_log_missing_frames_at_the_end(clip, tmp_path, missing):
         assert "allow_partial=true" in str(e.value)
 
 
-def test_the_import_chooses_an_unknown_orientation(clip, tmp_path, capsys):
+def test_the_import_chooses_an_unknown_orientation(clip, tmp_path, caplog):
     from fwstab.apps.hydra_app import compose_config
     from fwstab.apps.import_recording import run_import
 
@@ -130,7 +130,7 @@ def test_the_import_chooses_an_unknown_orientation(clip, tmp_path, capsys):
     meta = yaml.safe_load((tmp_path / "c" / "meta.yaml").read_text())
     assert meta["imu_orientation"] == "yXZ"
     assert meta["import"]["orientation_source"].startswith("IMU orientation yXZ chosen by the sync search")
-    assert "chosen by the sync search" in capsys.readouterr().err
+    assert any("chosen by the sync search" in r.getMessage() for r in caplog.records)
 
 
 def test_an_import_that_did_not_know_the_orientation_is_searched_at_stabilize(clip, tmp_path, capsys):

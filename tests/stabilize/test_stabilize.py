@@ -271,14 +271,14 @@ def test_imu_shorter_than_video(clip_dir, tmp_path):
     assert len(frames) == b - a and t[0] == pytest.approx(0.0, abs=1e-4)
 
 
-def test_fps_mismatch_warns_and_uses_the_container(clip_dir, tmp_path, capsys):
+def test_fps_mismatch_warns_and_uses_the_container(clip_dir, tmp_path, caplog):
     d = _copy_clip(clip_dir, tmp_path / "fps")
     meta = yaml.safe_load((d / "meta.yaml").read_text())
     meta["fps"] = 25.0
     (d / "meta.yaml").write_text(yaml.safe_dump(meta))
     res = stabilize(_cfg([f"input={d}", f"out={tmp_path / 'f.mp4'}", "path_plot=false"]))
     assert any("fps 25" in n and "container" in n for n in res.notes)
-    assert "warning:" in capsys.readouterr().err
+    assert any("fps 25" in r.getMessage() for r in caplog.records if r.levelname == "WARNING")
     assert _frames(res.out)[2] == pytest.approx(FPS)
 
 

@@ -84,15 +84,15 @@ def test_the_re_plans_bring_the_crop_inside_the_limit(ctx, method):
     limit = 1.0 + 0.5 * (float(need.max()) - 1.0)  # half the zoom the free path needs
     off = AdaptiveZoom(max_zoom=limit, limit_iterations=0)
     _, clamped = _fit(method, ctx, off)
-    over_clamped = off.last_infeasible
+    over_clamped = int(clamped.infeasible.sum())
     assert over_clamped > 0 and clamped.replans == 0  # limit_iterations=0: the path is kept, borders show
     assert np.array_equal(clamped.plan.q_virtual, unlimited.q_virtual)
     on = AdaptiveZoom(max_zoom=limit, limit_iterations=30)
     _, fit = _fit(method, ctx, on)
     assert fit.replans >= 1 and fit.lowered >= over_clamped
-    assert on.last_infeasible < 0.25 * over_clamped
+    assert fit.infeasible.sum() < 0.25 * over_clamped
     need2, _ = required_zoom(cam, fit.plan.q_virtual, fit.plan.q_rows)
-    assert np.count_nonzero(need2 > limit + 1e-3) == on.last_infeasible
+    assert np.count_nonzero(need2 > limit + 1e-3) == fit.infeasible.sum()
     assert fit.zoom.max() <= limit + 1e-9
     # it still smooths: the virtual camera turns less from frame to frame than the real one
     real = ctx.real_path()
@@ -175,7 +175,7 @@ def test_the_zoom_guard_keeps_the_fallbacks_zoom(ctx):
     gain[15:30] += 1.5 * np.sin(np.linspace(0, np.pi, 15))  # the correction from the real camera up to 2.5x
     q_v = qmul(real, qexp(gain[:, None] * qlog(qmul(qconj(real), fb_plan.q_virtual))))
     plan = replace(fb_plan.with_virtual(q_v), q_fallback=fb_plan.q_virtual)
-    zoom = lambda p: AdaptiveZoom()(cam, p.q_virtual, p.q_rows, *size, fps)  # noqa: E731
+    zoom = lambda p: AdaptiveZoom()(cam, p.q_virtual, p.q_rows, *size, fps).zoom  # noqa: E731
     z_fb, z_plan = zoom(fb_plan), zoom(plan)
     crop = lambda z: float(np.mean(1.0 / z))  # noqa: E731
     assert (z_plan - z_fb).max() > 0.01 and crop(z_plan) < crop(z_fb) - 0.003  # the swing costs zoom
@@ -216,4 +216,4 @@ def test_a_frame_the_real_camera_cannot_hold_is_not_pulled_toward_it(ctx):
     policy = AdaptiveZoom(max_zoom=1.1, limit_iterations=30)
     fit = fit_zoom_limit(plan, lambda c: toward_real(plan, ctx.rows, cam.height, c), policy, cam, size, fps)
     assert fit.replans == 0 and fit.plan is plan
-    assert list(policy.last_infeasible_frames) == [20]
+    assert np.flatnonzero(fit.infeasible).tolist() == [20]

@@ -186,8 +186,9 @@ def test_infeasible_frames_are_clamped_and_reported():
     z, bad = required_zoom(PIN, qv, _still(n), max_zoom=3.0)
     assert bad.all() and np.all(z == 3.0)
     az = AdaptiveZoom(max_zoom=3.0, smoothing_s=0.0)
-    np.testing.assert_array_equal(az(PIN, qv, _still(n)), 3.0)
-    assert az.last_infeasible == n
+    got = az(PIN, qv, _still(n))
+    np.testing.assert_array_equal(got.zoom, 3.0)
+    assert got.infeasible.sum() == n
     with pytest.warns(UserWarning, match="max_zoom"):
         adaptive_zoom(PIN, qv, _still(n), smoothing_s=0.0)
     with pytest.raises(ValueError, match="fps"):
@@ -243,7 +244,7 @@ def test_the_decisive_window_gives_the_same_smoothed_zoom_with_fewer_evaluations
     print(f"evaluated {n_part} of {n_full} frame-steps; {(part > full).sum()} of {len(full)} frames stopped early")
     assert n_part < 0.6 * n_full
     az = AdaptiveZoom(smoothing_s=W / fps)
-    np.testing.assert_array_equal(az(FISH, qv, q_rows, fps=fps), smooth_zoom(full, fps, W / fps))
+    np.testing.assert_array_equal(az(FISH, qv, q_rows, fps=fps).zoom, smooth_zoom(full, fps, W / fps))
     # the stopped frames' values keep their crop inside (feasible upper bounds)
     stopped = part > full
     assert _outside_px(FISH, _map(FISH, part, qv, q_rows, 160, 90, 32))[stopped].max() < 1e-6
@@ -253,11 +254,14 @@ def test_zoom_configs_instantiate_and_run(fisheye_flight):
     fps, qv, q_rows = fisheye_flight
     fz = instantiate(OmegaConf.load(CONF / "warp" / "zoom" / "fixed.yaml"))
     assert isinstance(fz, FixedZoom) and fz.zoom == pytest.approx(1 / 0.85)
-    np.testing.assert_allclose(fz(FISH, qv, q_rows, fps=fps), 1 / 0.85)
+    fixed = fz(FISH, qv, q_rows, fps=fps)
+    np.testing.assert_allclose(fixed.zoom, 1 / 0.85)
+    assert fixed.required is None and not fixed.infeasible.any()
     az = instantiate(OmegaConf.load(CONF / "warp" / "zoom" / "adaptive.yaml"))
     assert isinstance(az, AdaptiveZoom)
-    z = az(FISH, qv[:60], q_rows[:60], fps=fps)
-    assert z.shape == (60,) and np.all(z >= az.last_required) and az.last_infeasible == 0
+    got = az(FISH, qv[:60], q_rows[:60], fps=fps)
+    z = got.zoom
+    assert z.shape == (60,) and np.all(z >= got.required) and not got.infeasible.any()
     np.testing.assert_allclose(z, adaptive_zoom(FISH, qv[:60], q_rows[:60], fps=fps))
 
 
@@ -290,8 +294,7 @@ def test_the_adaptive_zoom_names_its_infeasible_frames():
     q_rows = np.tile(np.array([1.0, 0.0, 0.0, 0.0]), (n, 3, 1))
     qv = np.tile(np.array([1.0, 0.0, 0.0, 0.0]), (n, 1))
     qv[3:6] = qexp([0.0, np.deg2rad(15.0), 0.0])
-    z = AdaptiveZoom(max_zoom=1.05, smoothing_s=0.0)
-    z(cam, qv, q_rows, fps=30.0)
-    assert z.last_infeasible == 3 and z.last_infeasible_frames == (3, 4, 5)
+    got = AdaptiveZoom(max_zoom=1.05, smoothing_s=0.0)(cam, qv, q_rows, fps=30.0)
+    assert got.infeasible.sum() == 3 and got.infeasible_frames.tolist() == [3, 4, 5]
     with pytest.raises(InputError, match="max_zoom"):
         AdaptiveZoom(max_zoom=0.9)

@@ -20,6 +20,7 @@ import hydra
 from omegaconf import DictConfig
 
 from fwstab.errors import cli_errors
+from fwstab.utils.console import install_console
 
 CONFIG_MODULE = "fwstab.conf"
 
@@ -96,6 +97,7 @@ def hydra_app(
     def deco(fn: Callable[[DictConfig], Any]) -> Callable[[], None]:
         @hydra.main(version_base="1.3", config_path=f"pkg://{CONFIG_MODULE}", config_name=config_name)
         def _run(cfg: DictConfig) -> None:
+            install_console()  # after Hydra has configured logging for the job
             with cli_errors():
                 fn(cfg)
 

@@ -317,7 +317,7 @@ def method_list(cfg: DictConfig, models: dict[str, str | None]) -> list[tuple[st
 # ------------------------------------------------------------------------------------------ driver
 def benchmark(cfg: DictConfig) -> dict[str, Any]:
     """Run the benchmark as configured (``conf/benchmark.yaml``); returns the aggregated results."""
-    from fwstab.metrics.report import aggregate, print_table
+    from fwstab.metrics.report import aggregate, rich_table
 
     if int(cfg.num_shards) < 1 or not 0 <= int(cfg.shard) < int(cfg.num_shards):
         raise InputError(None, f"shard must be in [0, num_shards), got shard={cfg.shard} num_shards={cfg.num_shards}")
@@ -350,7 +350,9 @@ def benchmark(cfg: DictConfig) -> dict[str, Any]:
     agg["models"] = models
     n_all = len(clips) * len(methods)
     title = f"benchmark: {len(agg['clips'])} clips, {len(methods)} methods ({len(results)}/{n_all} runs)"
-    print_table(agg, title)
+    from rich.console import Console
+
+    Console(width=200).print(rich_table(agg, title))
     if len(results) == n_all:
         from fwstab.benchmark.report import write_report
 

@@ -101,6 +101,8 @@ class WarpPlan:
     plot_virtual: np.ndarray
     plot_intended: np.ndarray | None = None
     q_fallback: np.ndarray | None = None
+    #: frames (absolute indices) the method itself says it could not hold inside its own budget (``optimal``)
+    unheld: np.ndarray | None = None
 
     def with_virtual(self, q_virtual: np.ndarray) -> WarpPlan:
         """This plan with the virtual camera ``q_virtual``; the plot's virtual path (in the plot's frame) gets the

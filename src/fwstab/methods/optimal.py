@@ -32,7 +32,7 @@ camera closer; they are named in a warning, and the shared adaptive zoom (``warp
 
 from __future__ import annotations
 
-import sys
+import logging
 import time
 from dataclasses import replace
 
@@ -50,6 +50,8 @@ from fwstab.smoothing.optimal_path import ConstraintFn, OptimalPathOptions, opti
 from fwstab.utils.ranges import frame_ranges
 from fwstab.warp.core import OutputLens, output_K, output_lens, output_to_source
 from fwstab.warp.zoom import border_points
+
+log = logging.getLogger(__name__)
 
 _FD_EPS = 1e-6
 
@@ -165,8 +167,6 @@ class Optimal(Method):
         self.margin_px = None if margin_px is None else float(margin_px)
         self.slack_weight = float(slack_weight)
         #: after :meth:`plan`: solver seconds, frames the budget could not hold (clip indices)
-        self.last_seconds = 0.0
-        self.last_infeasible: np.ndarray = np.zeros(0, dtype=np.int64)
 
     @property
     def name(self) -> str:
@@ -210,22 +210,18 @@ class Optimal(Method):
             w = self.lock_weight
             opts = replace(opts, follow_axes=(w if pl > 0 else 0.0, 0.0, w if hl > 0 else 0.0))
         res = optimal_path(real.q_mid, fn, opts, target)
-        self.last_seconds = time.perf_counter() - t0
+        seconds = time.perf_counter() - t0
         bad = np.flatnonzero(res.violation * src.camera.fx > 0.5) + ctx.frames[0]
-        self.last_infeasible = bad
         n = len(real.t)
-        print(
-            f"optimal: {n} frames in {res.windows} window(s), {1e3 * self.last_seconds / max(n, 1):.1f} ms per frame",
-            file=sys.stderr,
-        )
+        log.info(f"optimal: {n} frames in {res.windows} window(s), {1e3 * seconds / max(n, 1):.1f} ms per frame")
         if bad.size:
-            print(
-                f"warning: optimal: max_zoom={self.max_zoom:g} cannot keep frame(s) {frame_ranges(bad)} inside the "
-                "source: the path follows the real camera closer there and the adaptive zoom crops more",
-                file=sys.stderr,
+            log.warning(
+                f"optimal: max_zoom={self.max_zoom:g} cannot keep frame(s) {frame_ranges(bad)} inside the "
+                "source: the path follows the real camera closer there and the adaptive zoom crops more"
             )
         q_v = res.q_virtual
-        return WarpPlan(real.t, q_v, real.q_rows, real.q_mid, q_v, ctx.intended(real.t, real.q_mid))
+        plan = WarpPlan(real.t, q_v, real.q_rows, real.q_mid, q_v, ctx.intended(real.t, real.q_mid))
+        return replace(plan, unheld=bad)
 
     def __repr__(self) -> str:
         v, a, j = self.weights

@@ -162,8 +162,8 @@ def category_table(agg: dict[str, Any], key: str = "stability", decimals: int = 
     return "\n".join(lines)
 
 
-def print_table(agg: dict[str, Any], title: str) -> None:
-    from rich.console import Console
+def rich_table(agg: dict[str, Any], title: str) -> Any:
+    """The overall rows as a ``rich.table.Table`` (for a console)."""
     from rich.table import Table
 
     t = Table(title=title)
@@ -172,4 +172,4 @@ def print_table(agg: dict[str, Any], title: str) -> None:
         t.add_column(h, justify="right")
     for r in table_rows(agg):
         t.add_row(*r)
-    Console(width=200).print(t)
+    return t

@@ -28,8 +28,8 @@ video. A ``meta.yaml`` fps that disagrees with the container is reported and the
 
 from __future__ import annotations
 
+import logging
 import os
-import sys
 from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -58,6 +58,8 @@ from fwstab.warp.grid import CoarseGrid, GridOptions, iter_grids
 from fwstab.warp.zoom import AdaptiveZoom, ZoomPolicy
 from fwstab.warp.zoom_stream import ZoomStream
 
+log = logging.getLogger(__name__)
+
 
 @dataclass
 class StabilizeResult:
@@ -72,7 +74,7 @@ class StabilizeResult:
 
 def _note(notes: list[str], msg: str) -> None:
     notes.append(msg)
-    print(f"warning: {msg}", file=sys.stderr)
+    log.warning(msg)
 
 
 def derived_outputs(out: Path, side_by_side: bool, path_plot: bool) -> tuple[Path | None, Path | None]:
@@ -173,7 +175,7 @@ def stabilize_source(
         if note:
             _note(notes, note)
         plan = fit.plan
-        zoom, stats = _warp(src, plan, fit.zoom, frames, job)
+        zoom, stats = _warp(src, plan, fit, frames, job)
     if png is not None:
         from fwstab.smoothing.plots import path_plot
 
@@ -182,7 +184,7 @@ def stabilize_source(
     _save_path(out, plan, rows, frames)
     a, b = frames
     part = "" if frames == (0, src.n_frames) else f" (frames {a}..{b - 1} of {src.n_frames})"
-    print(
+    log.info(
         f"wrote {out}: {stats.frames} frames{part} at {stats.fps:.1f} fps, zoom mean {zoom.mean():.3f} "
         f"max {zoom.max():.3f}" + (f"; {sbs}" if sbs else "") + (f"; {png}" if png else "")
     )
@@ -222,7 +224,7 @@ def _external(source: Any, method: ExternalMethod, out: Path, sbs: Path | None, 
     stats = method.stabilize_video(ExternalJob(video, out, opts.encoder, opts.overwrite, sbs, opts.audio))
     if opts.path_plot:
         _note(notes, f"{method.name} has no camera path to plot (path_plot skipped)")
-    print(f"wrote {out} ({stats.frames} frames, {stats.fps:.1f} fps)")
+    log.info(f"wrote {out} ({stats.frames} frames, {stats.fps:.1f} fps)")
     return StabilizeResult(out, (0, stats.frames), stats, notes=notes)
 
 
@@ -232,7 +234,6 @@ def _auto_sync(
     from fwstab.stabilize.autosync import auto_sync, sync_frames
 
     window = None if opts.sync_window_s is None else float(opts.sync_window_s)
-    n = len(notes)
     prepared = None
     if method is not None and method.prepares_clip and not offset_known and src.orientation_known:
         if src.readout_known:  # the method's own sync replaces the flow pass (a readout fit needs it)
@@ -251,8 +252,6 @@ def _auto_sync(
             max_pairs=None if opts.sync_pairs is None else int(opts.sync_pairs),
             prepared=prepared,
         )
-    for line in notes[n:]:
-        print(line, file=sys.stderr)
     return src
 
 
@@ -292,15 +291,15 @@ class _Job:
     notes: list[str]
 
 
-def _warp(src: Source, plan: WarpPlan, zoom: np.ndarray, frames: tuple[int, int], job: _Job):
-    """Coarse maps and the streaming transcode of ``frames`` at ``zoom`` (per frame, from :func:`_zoom_fit`,
-    whose policy's ``last_*`` attributes describe it): ``(zoom, TranscodeStats)``."""
+def _warp(src: Source, plan: WarpPlan, fit: ZoomFit, frames: tuple[int, int], job: _Job):
+    """Coarse maps and the streaming transcode of ``frames`` at the zoom :func:`_zoom_fit` found:
+    ``(zoom, TranscodeStats)``."""
     w, (out_w, out_h) = job.opts.warp, job.size
-    zoom_policy = _zoom_policy(job.opts)
     lens = output_lens(src.camera, float(w.lens_correction))
-    idx = np.asarray(getattr(zoom_policy, "last_infeasible_frames", ()), dtype=np.int64)
-    limit = getattr(zoom_policy, "max_zoom", None)
-    _zoom_note(job.notes, int(zoom_policy.last_infeasible), idx + frames[0], limit)
+    idx = np.flatnonzero(fit.infeasible).astype(np.int64)
+    limit = getattr(_zoom_policy(job.opts), "max_zoom", None)
+    _zoom_note(job.notes, len(idx), idx + frames[0], limit)
+    zoom = fit.zoom
     K = output_K(src.camera, torch.as_tensor(zoom), out_w, out_h)
     opt = GridOptions.from_config(w)
     grids = iter_grids(src.camera, K, plan.q_virtual, plan.q_rows, width=out_w, height=out_h, options=opt, lens=lens)

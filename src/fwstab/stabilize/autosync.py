@@ -11,6 +11,7 @@ motion, not all of a long flight). A result below ``min_confidence`` is reported
 
 from __future__ import annotations
 
+import logging
 import math
 import warnings
 from dataclasses import replace
@@ -29,6 +30,8 @@ from fwstab.motion.readout import clip_band_rotations, estimate_readout, readout
 from fwstab.motion.rotation import clip_flow_rotations
 from fwstab.motion.sync import estimate_offset, gyro_rates_at
 from fwstab.stabilize.options import check_sync_pairs
+
+log = logging.getLogger(__name__)
 
 
 def cached_offset(src: Source) -> tuple[float, float] | None:
@@ -75,6 +78,16 @@ def rotation_ratio(imu, s_a: np.ndarray, s_b: np.ndarray, rotvec: np.ndarray, of
     return float(np.median(f[ok]) / np.median(g[ok]))
 
 
+def _tell(notes: list[str], msg: str, level: int = logging.INFO) -> None:
+    """A line of the run's notes, logged as it is added."""
+    notes.append(msg)
+    log.log(level, msg)
+
+
+def _warn(notes: list[str], msg: str) -> None:
+    _tell(notes, msg, logging.WARNING)
+
+
 def _orientation(src: Source, s_a, s_b, rv, notes: list[str]) -> tuple[Source, object]:
     """Choose the IMU orientation by the sync search over the 24 proper orientations
     (:func:`fwstab.motion.orientation.choose_orientation`: refused when none is clearly best)."""
@@ -82,7 +95,7 @@ def _orientation(src: Source, s_a, s_b, rv, notes: list[str]) -> tuple[Source, o
     if raw is None:
         raise InputError(src.imu_path, "the IMU orientation is unknown: pass orientation=<string> (e.g. YxZ)")
     best, note = choose_orientation(raw, s_a, s_b, rv, src.imu_path)
-    notes.append(note)
+    _tell(notes, note)
     clip = src.clip.with_meta(imu_orientation=best.orientation)
     return replace(src, clip=clip, imu=raw.oriented(best.orientation), orientation_known=True), best
 
@@ -97,15 +110,16 @@ def _fit_readout(src: Source, bands, offset: float, offset_known: bool, notes: l
     try:
         res = estimate_readout(src.imu, src.t_start, bands[0], bands[1], offset)
     except InputError as err:
-        notes.append(f"readout unknown and not estimable ({err.problem}): 0 assumed (global shutter)")
+        _warn(notes, f"readout unknown and not estimable ({err.problem}): 0 assumed (global shutter)")
         return src, offset
     if res.confidence < READOUT_MIN_CONFIDENCE or res.uncertainty > READOUT_MAX_UNCERTAINTY:
-        notes.append(
+        _warn(
+            notes,
             f"readout unknown; the fit is unclear ({readout_summary(res)}): 0 assumed (global shutter); give "
-            "readout=<s> (a lens profile with frame_readout_time also has it)"
+            "readout=<s> (a lens profile with frame_readout_time also has it)",
         )
         return src, offset
-    notes.append(f"readout unknown: fitted from the flow and the gyro, {readout_summary(res)}")
+    _tell(notes, f"readout unknown: fitted from the flow and the gyro, {readout_summary(res)}")
     clip = src.clip.with_meta(readout=float(res.readout))
     new = replace(src, clip=clip, readout=float(res.readout), readout_known=True)
     return new, (offset if offset_known else res.offset)
@@ -159,7 +173,7 @@ def auto_sync(
         except InputError as err:  # e.g. an IMU log too short to sync: the coverage check reports it next
             if not src.orientation_known or "orientation" in err.problem:
                 raise
-            notes.append(f"sync skipped ({err.problem}); kept time_offset {src.time_offset} s")
+            _warn(notes, f"sync skipped ({err.problem}); kept time_offset {src.time_offset} s")
             return src
         offset = src.time_offset if offset_known else r.offset
         if bands is not None:
@@ -175,17 +189,18 @@ def auto_sync(
             )
         turn = "" if ratio is None else f"; the video turns {ratio:.2f}x the gyro's rotation"
         if offset_known:
-            notes.append(f"sync: time_offset {src.time_offset:g} s given{turn}")
+            _tell(notes, f"sync: time_offset {src.time_offset:g} s given{turn}")
             return src
         span = "" if stop >= src.n_frames else f", first {stop} of {src.n_frames} frames"
         span += "" if stride == 1 or not src.readout_known else f", 1 frame pair in {stride}"
         got, how = (r.offset, r.confidence), f"estimated from optical flow{span}{turn}"
     offset, conf = got
     if conf < min_confidence:
-        notes.append(
+        _warn(
+            notes,
             f"sync: offset {offset * 1e3:+.1f} ms {how} has low confidence {conf:.2f}; kept {src.time_offset} s"
-            + ("" if "first" not in how else " (sync_window_s=null syncs on the whole video)")
+            + ("" if "first" not in how else " (sync_window_s=null syncs on the whole video)"),
         )
         return src
-    notes.append(f"sync: IMU offset {offset * 1e3:+.2f} ms {how} (confidence {conf:.2f})")
+    _tell(notes, f"sync: IMU offset {offset * 1e3:+.2f} ms {how} (confidence {conf:.2f})")
     return replace(src, time_offset=float(offset))

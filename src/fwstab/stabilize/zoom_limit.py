@@ -54,7 +54,14 @@ from fwstab.methods.contract import WarpPlan
 from fwstab.methods.horizon import mid_row_real
 from fwstab.smoothing.base import alpha_from_tau, ema, step_dt
 from fwstab.warp.core import OutputLens
-from fwstab.warp.zoom import AdaptiveZoom, ZoomPolicy, required_zoom, running_extreme, smoothing_window
+from fwstab.warp.zoom import (
+    AdaptiveZoom,
+    ZoomPolicy,
+    ZoomResult,
+    required_zoom,
+    running_extreme,
+    smoothing_window,
+)
 
 #: the lowest factor each iteration applies at least (Gyroflow's ``[0.95, 0.9, 0.85, 0.8]``, the last repeated)
 THRESHOLDS = (0.95, 0.9, 0.85, 0.8)
@@ -107,6 +114,7 @@ class ZoomFit:
 
     plan: WarpPlan
     zoom: np.ndarray
+    infeasible: np.ndarray  # (N,) bool: the frames over the policy's reach (their crop shows borders)
     replans: int = 0
     lowered: int = 0
     guarded: int = 0
@@ -142,7 +150,7 @@ def guard_zoom(
     fb = sign_continuous(np.asarray(plan.q_fallback, dtype=np.float64))
     q0 = np.asarray(plan.q_virtual, dtype=np.float64)
     rows = np.asarray(plan.q_rows)
-    zoom_of = lambda q: policy.solve(camera, q, rows, w, h, float(fps), lens=lens)[0]  # noqa: E731
+    zoom_of = lambda q: policy.solve(camera, q, rows, w, h, float(fps), lens=lens).zoom  # noqa: E731
     crop_fb = float(np.mean(1.0 / (z_fb := zoom_of(fb))))
     zoom = zoom_of(q0)
     if np.mean(1.0 / zoom) >= crop_fb - GUARD_TOL:  # the crop (mean 1 / zoom) kept: the plan as it is
@@ -180,24 +188,23 @@ def fit_zoom_limit(
 ) -> ZoomFit:
     """The zoom of ``plan`` under ``policy``, and with an :class:`AdaptiveZoom` whose ``limit_iterations > 0``
     and a ``replan(limit) -> WarpPlan`` (None: the method cannot lower its smoothing), the feedback of the
-    module docstring. ``size``: the output ``(width, height)``. ``policy``'s ``last_*`` attributes describe
-    the returned zoom."""
+    module docstring. ``size``: the output ``(width, height)``."""
     w, h = size
 
-    def zoom_of(p: WarpPlan) -> np.ndarray:
-        return np.asarray(policy(camera, p.q_virtual, p.q_rows, w, h, float(fps), lens=lens), dtype=np.float64)
+    def zoom_of(p: WarpPlan) -> ZoomResult:
+        return policy(camera, p.q_virtual, p.q_rows, w, h, float(fps), lens=lens)
 
-    zoom = zoom_of(plan)
+    got = zoom_of(plan)
     runs = int(getattr(policy, "limit_iterations", 0))
-    if replan is None or not isinstance(policy, AdaptiveZoom) or runs <= 0 or not policy.last_infeasible:
-        return ZoomFit(plan, zoom)
+    if replan is None or not isinstance(policy, AdaptiveZoom) or runs <= 0 or not got.infeasible.any():
+        return ZoomFit(plan, np.asarray(got.zoom, dtype=np.float64), got.infeasible)
     limit = np.ones(len(plan.q_virtual))
     floor = np.full(len(plan.q_virtual), np.nan)  # the real camera's own need, where asked (a path at it)
     at_real = plan.with_virtual(np.asarray(plan.plot_real, dtype=np.float64))
     mz = float(policy.max_zoom)
     replans = 0
     for i in range(runs):
-        bad = np.asarray(policy.last_infeasible_frames, dtype=np.int64)
+        bad = got.infeasible_frames
         if not bad.size:
             break
         new = bad[np.isnan(floor[bad])]
@@ -213,9 +220,10 @@ def fit_zoom_limit(
             break
         limit = lower_limit(limit, bad, need, target, i)
         plan = replan(spread_limit(plan.t, limit))
-        zoom = zoom_of(plan)
+        got = zoom_of(plan)
         replans += 1
-    return ZoomFit(plan, zoom, replans, int(np.count_nonzero(limit < 1.0)))
+    zoom = np.asarray(got.zoom, dtype=np.float64)
+    return ZoomFit(plan, zoom, got.infeasible, replans, int(np.count_nonzero(limit < 1.0)))
 
 
 def toward_real(plan: WarpPlan, rows: np.ndarray, height: int, limit: np.ndarray) -> WarpPlan:

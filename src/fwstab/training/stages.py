@@ -8,9 +8,12 @@ The active stage is a pure function of the global step, so a resumed run continu
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 
 import lightning as L
+
+log = logging.getLogger(__name__)
 
 LOSS_NAMES = ("smoothness", "distortion", "protrusion", "flow_consistency", "reconstruction")
 
@@ -74,7 +77,7 @@ class StageCallback(L.Callback):
         pl_module.grad_clip = stage.grad_clip
         if i != self._last:
             if trainer.is_global_zero:
-                print(
+                log.info(
                     f"[stage {i + 1}/{len(self.schedule.stages)}] {stage.name} from step {trainer.global_step}: "
                     f"losses {', '.join(stage.losses)}, lr {stage.lr:g}, grad clip {stage.grad_clip}"
                 )

@@ -20,7 +20,7 @@ straight edges: the corners decide. Through a fisheye a border edge bows out bet
 output edge is a curve in the source): the overshoot falls quickly with ``samples_per_side`` (32, the
 default, keeps it to a fraction of a pixel at 1080p) and ``margin_px`` absorbs the rest. ``iterations`` is
 the row fixed-point count of the warp (use the warp's own). Frames infeasible even at ``max_zoom`` get
-``max_zoom`` and are counted (``AdaptiveZoom.last_infeasible``).
+``max_zoom`` and are marked (:attr:`ZoomResult.infeasible`).
 
 **Temporal smoothing** (:func:`smooth_zoom`), never below the requirement ``z``: with
 ``W = round(smoothing_s * fps)`` frames,
@@ -39,7 +39,7 @@ from __future__ import annotations
 import math
 import warnings
 from abc import ABC, abstractmethod
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -307,15 +307,27 @@ def adaptive_zoom(
     return (z, req) if return_required else z
 
 
+class ZoomResult(NamedTuple):
+    """A zoom policy's answer for a path of ``N`` frames: ``zoom (N,)``; ``required (N,)`` the per-frame
+    requirement it was smoothed from (None for a fixed zoom; with smoothing exact where a ``±W`` running max can
+    see it, else an upper bound that no window's max reaches: :func:`required_zoom`'s ``decisive_window``);
+    ``infeasible (N,)`` bool, the frames whose crop could not be kept inside the source (borders show)."""
+
+    zoom: np.ndarray
+    required: np.ndarray | None
+    infeasible: np.ndarray
+
+    @property
+    def infeasible_frames(self) -> np.ndarray:
+        """The indices (into the path given) of the infeasible frames, ``int64``."""
+        return np.flatnonzero(self.infeasible).astype(np.int64)
+
+
 class ZoomPolicy(ABC):
     """A zoom per output frame for a virtual path (``conf/warp/zoom/``): called with the camera, the virtual
     path ``(N, 4)``, the real per-row orientations ``(N, R, 4)``, the output size and the frame rate, it
-    returns the zooms ``(N,)`` (``lens``: the output projection, :class:`~fwstab.warp.core.OutputLens`; None =
-    rectilinear); afterwards ``last_infeasible`` is the number of frames whose crop could not be kept inside the
-    source and ``last_infeasible_frames`` their indices (a tuple, into the path given)."""
-
-    last_infeasible: int = 0
-    last_infeasible_frames: tuple[int, ...] = ()
+    returns a :class:`ZoomResult` (``lens``: the output projection, :class:`~fwstab.warp.core.OutputLens`;
+    None = rectilinear). A policy keeps no state between calls."""
 
     @abstractmethod
     def __call__(
@@ -328,7 +340,7 @@ class ZoomPolicy(ABC):
         fps: float | None = None,
         *,
         lens: OutputLens | None = None,
-    ) -> np.ndarray: ...
+    ) -> ZoomResult: ...
 
 
 class FixedZoom(ZoomPolicy):
@@ -339,8 +351,9 @@ class FixedZoom(ZoomPolicy):
         fixed_zoom(1, zoom)  # validates
         self.zoom = float(zoom)
 
-    def __call__(self, camera: CameraModel, q_virtual: Any, *_: Any, **__: Any) -> np.ndarray:
-        return fixed_zoom(len(q_virtual), self.zoom)
+    def __call__(self, camera: CameraModel, q_virtual: Any, *_: Any, **__: Any) -> ZoomResult:
+        n = len(q_virtual)
+        return ZoomResult(fixed_zoom(n, self.zoom), None, np.zeros(n, dtype=bool))
 
     def __repr__(self) -> str:
         return f"FixedZoom(zoom={self.zoom})"
@@ -357,12 +370,10 @@ def _check_number(name: str, v: Any, integer: bool) -> None:
 
 
 class AdaptiveZoom(ZoomPolicy):
-    """Config target (``conf/warp/zoom/adaptive.yaml``): :func:`adaptive_zoom` with stored parameters.
-    After a call, ``last_required`` is the per-frame requirement (with smoothing, exact where a ``±W`` running
-    max can see it, else an upper bound that no window's max reaches: :func:`required_zoom`'s
-    ``decisive_window``), ``last_infeasible`` the number of frames that needed more than ``max_zoom`` and
-    ``last_infeasible_frames`` their indices. ``limit_iterations``: how often a smoother that can is re-run
-    with less smoothing where frames need more than ``max_zoom`` (:mod:`fwstab.stabilize.zoom_limit`)."""
+    """Config target (``conf/warp/zoom/adaptive.yaml``): :func:`adaptive_zoom` with stored parameters; a call
+    returns the :class:`ZoomResult` (the infeasible frames are those that needed more than ``max_zoom``).
+    ``limit_iterations``: how often a smoother that can is re-run with less smoothing where frames need more
+    than ``max_zoom`` (:mod:`fwstab.stabilize.zoom_limit`)."""
 
     def __init__(
         self,
@@ -389,13 +400,10 @@ class AdaptiveZoom(ZoomPolicy):
         if not 0 <= limit_iterations <= 30:
             raise InputError(None, f"warp.zoom.limit_iterations must be in 0..30, got {limit_iterations}")
         self.limit_iterations = int(limit_iterations)  # fwstab.stabilize.zoom_limit's re-plans
-        self.last_required: np.ndarray | None = None
-        self.last_infeasible = 0
-        self.last_infeasible_frames: tuple[int, ...] = ()
 
-    def __call__(self, camera: CameraModel, q_virtual: Any, q_rows: Any, *args: Any, **kw: Any) -> np.ndarray:
-        """``solve(...)[0]``: the zoom per frame (arguments as :meth:`solve`)."""
-        return self.solve(camera, q_virtual, q_rows, *args, **kw)[0]
+    def __call__(self, camera: CameraModel, q_virtual: Any, q_rows: Any, *args: Any, **kw: Any) -> ZoomResult:
+        """:meth:`solve` (the same arguments)."""
+        return self.solve(camera, q_virtual, q_rows, *args, **kw)
 
     def solve(
         self,
@@ -408,10 +416,10 @@ class AdaptiveZoom(ZoomPolicy):
         *,
         lens: OutputLens | None = None,
         exact_required: bool = False,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(zoom, requirement, infeasible)`` per frame (the ``last_*`` attributes set too);
-        ``exact_required``: every frame's requirement bisected to the end (else only where a ``±W`` running
-        max can see it, :func:`required_zoom`'s ``decisive_window``: the zoom is the same)."""
+    ) -> ZoomResult:
+        """The :class:`ZoomResult` ``(zoom, required, infeasible)``; ``exact_required``: every frame's
+        requirement bisected to the end (else only where a ``±W`` running max can see it, :func:`required_zoom`'s
+        ``decisive_window``: the zoom is the same)."""
         if self.smoothing_s > 0 and (fps is None or not fps > 0):
             raise ValueError("adaptive zoom: fps is required when smoothing_s > 0")
         req, bad = required_zoom(
@@ -429,9 +437,7 @@ class AdaptiveZoom(ZoomPolicy):
             decisive_window=None if exact_required else smoothing_window(fps, self.smoothing_s),
             lens=lens,
         )
-        self.last_required, self.last_infeasible = req, int(bad.sum())
-        self.last_infeasible_frames = tuple(int(i) for i in np.flatnonzero(bad))
-        return smooth_zoom(req, fps or 1.0, self.smoothing_s), req, bad
+        return ZoomResult(smooth_zoom(req, fps or 1.0, self.smoothing_s), req, np.asarray(bad, dtype=bool))
 
     def __repr__(self) -> str:
         return (

@@ -26,8 +26,8 @@ Rules, each value's source recorded in ``meta.import``:
 from __future__ import annotations
 
 import inspect
+import logging
 import os
-import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -44,6 +44,8 @@ from fwstab.io.atomic import atomic_file
 from fwstab.io.frames import FrameTimes
 from fwstab.io.gcsv import check_orientation
 from fwstab.io.video import probe_video
+
+log = logging.getLogger(__name__)
 
 PathLike = str | os.PathLike[str]
 
@@ -291,7 +293,7 @@ def _searched_orientation(rec: Recording, find: Callable[..., tuple[str, str]]) 
 
     t_start = rec.frame_times.t_start if rec.frame_times is not None else container_frame_times(rec.video)[0]
     orient, note = find(rec.video, rec.imu, rec.camera, rec.readout, t_start)
-    print(f"{rec.imu_path}: {note}", file=sys.stderr)
+    log.info(f"{rec.imu_path}: {note}")
     return replace(rec, orientation=orient, extra={**rec.extra, "orientation_source": note})
 
 
@@ -319,15 +321,14 @@ def write_recording(
         )
     note = lens_note(str(rec.extra.get("camera_source") or ""))
     if note is not None:
-        print(f"warning: {rec.video}: {note}", file=sys.stderr)
+        log.warning(f"{rec.video}: {note}")
     if str(rec.extra.get("orientation_source", "")).startswith("default") and find_orientation is not None:
         rec = _searched_orientation(rec, find_orientation)
     if str(rec.extra.get("orientation_source", "")).startswith("default"):
-        print(
-            f"warning: {rec.imu_path}: the IMU orientation is unknown ({rec.orientation} recorded): fwstab.stabilize "
+        log.warning(
+            f"{rec.imu_path}: the IMU orientation is unknown ({rec.orientation} recorded): fwstab.stabilize "
             f"chooses it by the sync search; fwstab sync clip={out} orientations=true write_meta=true "
-            "stores it",
-            file=sys.stderr,
+            "stores it"
         )
     n, _, _ = video_frame_span(rec.video)
     if rec.frame_times is not None and len(rec.frame_times) != n:
@@ -346,10 +347,9 @@ def write_recording(
                 f"{err.problem}; no offset within +-{SYNC_SEARCH_S:g} s makes it cover the video (pass "
                 "coverage_tolerance=<s> to import it anyway)",
             ) from None
-        print(
-            f"warning: {rec.imu_path}: {err.problem} at time_offset {rec.time_offset:g} s: imported; coverage is "
-            "checked again once the sync has found the offset",
-            file=sys.stderr,
+        log.warning(
+            f"{rec.imu_path}: {err.problem} at time_offset {rec.time_offset:g} s: imported; coverage is "
+            "checked again once the sync has found the offset"
         )
     info = probe_video(rec.video)
     ext = rec.video.suffix.lower() or ".mp4"
