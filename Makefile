@@ -34,8 +34,8 @@ train-full: venv
 	  out=src/fwstab/weights/full.ckpt '+provenance.command="make train-full"' \
 	  +provenance.commit=$$(git rev-parse --short HEAD) +provenance.torch_threads=1
 
-## Default test suite (slow tests excluded); `.ci/run` calls exactly this.
-test: venv
+## Default test suite (slow tests excluded), after the lint; `.ci/run` calls exactly this.
+test: venv lint
 	OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q -n 2
 
 ## Slow tests only (long synthetic clips, real-data end-to-end runs).

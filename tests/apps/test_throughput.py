@@ -42,10 +42,12 @@ def test_one_stabilize_job_per_kernel(clip_dir, tmp_path, capsys):
 
 
 def test_whole_processes_against_the_ffmpeg_cli(clip_dir, tmp_path, capsys):
-    import shutil
 
-    if shutil.which("ffmpeg") is None:
-        pytest.skip("the ffmpeg CLI is not installed (apt-get install ffmpeg)")
+    from fwstab.io.ffmpeg import find_ffmpeg
+
+    exe, why = find_ffmpeg()
+    if exe is None:
+        pytest.skip(f"no ffmpeg CLI: {why}")
     base = [f"clip={clip_dir}", f"work_dir={tmp_path}", "process=true", "loop=false", "repeats=2"]
     s = _run([*base, "process_jobs=[offset_known]"])["process"]
     assert set(s) == {"ffmpeg", "offset_known", "runs"} and len(s["runs"]["offset_known"]) == 2

@@ -19,7 +19,6 @@ launcher process, so it is the job's own):
 
 from __future__ import annotations
 
-import shutil
 import statistics
 import subprocess
 import sys
@@ -29,6 +28,7 @@ from typing import Any
 import yaml
 
 from fwstab.errors import InputError
+from fwstab.io.ffmpeg import find_ffmpeg
 
 JOBS = ("ffmpeg", "offset_known", "sync_auto", "model")
 LABELS = {
@@ -75,9 +75,9 @@ def _timed(args: list[str], cwd: Path) -> tuple[float, float, float]:
 def job_args(job: str, clip: Path, out: Path, work: Path, cfg: Any) -> list[str]:
     """The command line of one job."""
     if job == "ffmpeg":
-        exe = shutil.which("ffmpeg")
+        exe, why = find_ffmpeg("ffmpeg", ("scale",))
         if exe is None:
-            raise InputError(None, "process=true needs the ffmpeg CLI on PATH (apt-get install ffmpeg)")
+            raise InputError(None, f"process=true needs the ffmpeg CLI: {why}")
         video = str(clip / "video.mp4")
         enc = ["-c:v", "libx264", "-preset", str(cfg.preset), "-crf", str(cfg.crf)]
         return [exe, "-y", "-loglevel", "error", "-i", video, "-an", *enc, str(out)]

@@ -10,7 +10,6 @@ passthrough``) and the audio copied. The output is written under a temporary nam
 
 from __future__ import annotations
 
-import shutil
 import subprocess
 import tempfile
 import time
@@ -19,6 +18,7 @@ from pathlib import Path
 
 from fwstab.errors import FwstabError
 from fwstab.io.atomic import atomic_file
+from fwstab.io.ffmpeg import find_ffmpeg
 from fwstab.io.video import container_frame_times
 from fwstab.methods.contract import ExternalJob, ExternalMethod
 
@@ -40,17 +40,10 @@ class VidStabStats:
 
 
 def vidstab_available(ffmpeg: str = "ffmpeg") -> tuple[bool, str]:
-    """``(available, reason)``: is there an ``ffmpeg`` with the vid.stab filters?"""
-    exe = shutil.which(ffmpeg)
-    if exe is None:
-        return False, f"{ffmpeg!r} not found on the PATH"
-    try:
-        r = subprocess.run([exe, "-hide_banner", "-filters"], capture_output=True, text=True, timeout=30)
-    except (OSError, subprocess.TimeoutExpired) as err:
-        return False, f"{exe} -filters failed ({err})"
-    if "vidstabdetect" not in r.stdout or "vidstabtransform" not in r.stdout:
-        return False, f"{exe} was built without libvidstab (no vidstabdetect/vidstabtransform filters)"
-    return True, exe
+    """``(available, executable or reason)``: is there an ``ffmpeg`` with the vid.stab filters (the system one,
+    else the bundled build, :func:`fwstab.io.ffmpeg.find_ffmpeg`)?"""
+    exe, why = find_ffmpeg(ffmpeg, ("vidstabdetect", "vidstabtransform"))
+    return (True, exe) if exe else (False, why)
 
 
 class VidStab(ExternalMethod):
