@@ -8,6 +8,7 @@ The numbers are checked against OpenCV's own ``cv2.projectPoints`` / ``cv2.undis
 from __future__ import annotations
 
 import math
+import re
 
 import cv2
 import numpy as np
@@ -19,6 +20,8 @@ from fwstab.geometry.camera import (
     FisheyeCamera,
     PinholeCamera,
     camera_from_dict,
+    implausibility,
+    readout_problem,
 )
 from fwstab.geometry.homography import rotation_homography
 from fwstab.geometry.quaternion import quat_exp, quat_normalize, quat_to_matrix
@@ -240,6 +243,58 @@ def test_camera_from_dict_forms_and_errors():
         camera_from_dict({**FISHEYE.to_dict(), "dist": [0.1, 0.2]})
     with pytest.raises(ValueError, match="up to 5"):
         PinholeCamera(10, 10, 1.0, 1.0, 5.0, 5.0, (0.1,) * 6)
+
+
+# --------------------------------------------------------------------------------- plausibility
+@pytest.mark.parametrize(
+    "change, problem",
+    [
+        ({"fx": 1e12}, r"fx=1e\+12 is 5\.21e\+08 x the image width 1920"),
+        ({"fx": 1e-9, "fy": 1e-9}, r"fx=1e-09 is 5\.21e-13 x the image width"),
+        ({"fy": 90.0}, r"fx / fy = 940 / 90 = 10\.4 \(a lens has 0\.1\.\.10\)"),
+        ({"cx": 1e6}, r"principal point cx=1e\+06 lies outside the 1920x1080 frame"),
+        ({"cy": -200.0}, r"principal point cy=-200 lies outside"),
+        ({"dist": (1e6, 0, 0, 0)}, r"distortion coefficient k1=1e\+06: its term is"),
+        ({"dist": (-1e6, 0, 0, 0)}, r"fold the image: theta_d stops increasing at radius 0\.000367, short of"),
+        ({"dist": (-1e6,) * 4}, r"fold the image"),
+        ({"dist": (1e6,) * 4}, r"distortion coefficient k1=1e\+06: its term is 114 x"),
+        ({"dist": (0, 0, 0, 1e12)}, r"distortion coefficient k4=1e\+12: its term is 24\.9 x"),
+    ],
+)
+def test_implausible_fisheye(change, problem):
+    from dataclasses import replace
+
+    got = implausibility(replace(WALKSNAIL_AVATAR_PRO, **change))
+    assert got is not None and re.search(problem, got), got
+
+
+def test_plausible_lenses_pass():
+    assert implausibility(WALKSNAIL_AVATAR_PRO) is None and implausibility(PINHOLE_IDEAL) is None
+    # a long lens leaves its high orders unconstrained: k4 = 1e4 is harmless over a 13 deg field; on a wide lens
+    # a lone k4 = 1e6 makes its term 4.5x at the corner (the database's profiles reach 4.8x): within the bounds
+    assert implausibility(FisheyeCamera(1920, 1080, 940.0, 940.0, 959.5, 539.5, (0.0, 0.0, 0.0, 1e6))) is None
+    tele = FisheyeCamera(3840, 2160, 3.0 * 3840, 3.0 * 3840, 1919.5, 1079.5, (0.2, -3.0, 50.0, 1e4))
+    assert implausibility(tele) is None
+    # the margin: a principal point 5 % outside the frame (an asymmetric crop) passes, 15 % does not
+    assert implausibility(PinholeCamera(1000, 500, 800, 800, -50.0, 250.0)) is None
+    assert "outside" in implausibility(PinholeCamera(1000, 500, 800, 800, -150.0, 250.0))
+    assert "k1=-50" in implausibility(PinholeCamera(1000, 500, 800, 800, 499.5, 249.5, (-50.0, 0, 0, 0, 0)))
+
+
+def test_camera_from_dict_refuses_implausible_intrinsics():
+    with pytest.raises(ValueError, match="principal point cx=900 lies outside the 160x90 frame"):
+        camera_from_dict({**PINHOLE_IDEAL.to_dict(), "cx": 900.0})
+    with pytest.raises(ValueError, match="K must be a 3x3 matrix"):
+        camera_from_dict({"width": 160, "height": 90, "K": [1, 2]})
+
+
+def test_readout_problem():
+    assert readout_problem(0.0) is None and readout_problem(0.033, 29.97) is None
+    assert readout_problem(0.0345, 29.97) is None  # within 5 % of the frame period
+    assert readout_problem(-0.001, 30.0) == "is negative (0 = global shutter)"
+    assert readout_problem(1e6, 29.97) == "is longer than a frame (33.37 ms at 29.97 fps)"
+    assert readout_problem(2.0) == "is longer than any camera's (1 s)"
+    assert readout_problem(float("nan")) == "is not a finite number"
 
 
 # --------------------------------------------------------------------- broadcasting, gradients

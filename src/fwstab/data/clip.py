@@ -33,7 +33,7 @@ import numpy as np
 import yaml
 
 from fwstab.errors import InputError
-from fwstab.geometry.camera import CameraModel, camera_from_dict
+from fwstab.geometry.camera import CameraModel, camera_from_dict, readout_problem
 from fwstab.imu.axes import parse_orientation
 from fwstab.imu.data import ImuData
 from fwstab.imu.integrate import OrientationTrack
@@ -190,12 +190,20 @@ def meta_from_dict(d: dict[str, Any], path: str | os.PathLike[str] | None = None
     except ValueError as err:
         raise InputError(path, str(err)) from None
     known = {k: d.pop(k) for k in list(d) if k in _META_KEYS}
-    for key in ("readout", "time_offset"):
-        if key in known:
-            v = float(known[key] if known[key] is not None else 0.0)
+    for key in ("readout", "time_offset", "fps"):
+        if key in known and (key != "fps" or known[key] is not None):
+            try:
+                v = float(known[key] if known[key] is not None else 0.0)
+            except (TypeError, ValueError):
+                raise InputError(path, f"{key} must be a number, got {known[key]!r}") from None
             if not math.isfinite(v):
                 raise InputError(path, f"{key} is not a finite number")
             known[key] = v
+    if known.get("fps") is not None and known["fps"] <= 0:
+        raise InputError(path, f"fps must be positive, got {known['fps']:g}")
+    problem = readout_problem(known.get("readout", 0.0), known.get("fps"))
+    if problem is not None:
+        raise InputError(path, f"readout {known['readout']:g} s {problem}")
     return ClipMeta(camera=camera, extra=d, **known)
 
 

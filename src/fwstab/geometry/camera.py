@@ -238,7 +238,8 @@ def camera_from_dict(d: dict[str, Any]) -> CameraModel:
     """Camera from a ``meta.yaml``-style dict: ``model`` (pinhole | fisheye), ``width``, ``height``,
     ``fx``, ``fy``, ``cx``, ``cy``, optional ``dist``; or ``K`` (3x3) in place of fx..cy.
 
-    Raises ``ValueError`` with the offending key; callers wrap it into an :class:`InputError` naming the file.
+    Raises ``ValueError`` with the offending key (also for intrinsics no lens has, :func:`implausibility`);
+    callers wrap it into an :class:`InputError` naming the file.
     """
     d = dict(d)
     model = str(d.pop("model", "pinhole")).lower()
@@ -247,7 +248,12 @@ def camera_from_dict(d: dict[str, Any]) -> CameraModel:
     if model not in _MODELS:
         raise ValueError(f"unknown camera model {model!r} (known: {', '.join(sorted(_MODELS))})")
     if "K" in d:
-        K = np.asarray(d.pop("K"), dtype=float)
+        try:
+            K = np.asarray(d.pop("K"), dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError("K must be a 3x3 matrix of numbers") from None
+        if K.shape != (3, 3):
+            raise ValueError(f"K must be a 3x3 matrix, got shape {K.shape}")
         d.update(fx=K[0, 0], fy=K[1, 1], cx=K[0, 2], cy=K[1, 2])
     allowed = {"width", "height", "fx", "fy", "cx", "cy", "dist"}
     unknown = set(d) - allowed
@@ -269,4 +275,130 @@ def camera_from_dict(d: dict[str, Any]) -> CameraModel:
         kwargs["dist"] = tuple(float(v) for v in d["dist"])
         if not all(math.isfinite(v) for v in kwargs["dist"]):
             raise ValueError("distortion coefficients must be finite numbers")
-    return _MODELS[model](**kwargs)
+    cam = _MODELS[model](**kwargs)
+    problem = implausibility(cam)
+    if problem is not None:
+        raise ValueError(problem)
+    return cam
+
+
+# ------------------------------------------------------------------------------------------- plausibility
+# Bounds for a lens wherever one enters (a Gyroflow lens profile, an inline ``lens={...}``, a ``meta.yaml``
+# camera), taken from the spread of the whole Gyroflow lens-profile database (gyroflow/lens_profiles@886fc616,
+# the 9,580 OpenCV-fisheye profiles fwstab parses) with a margin, so that real calibrations pass and numbers
+# no lens has are refused:
+#
+# - fx, fy span 0.065 .. 139 x the image width (a 3.5 mm fisheye on a GH4 .. a 300 mm lens on a RED);
+#   fx / fy spans 0.18 .. 1.67 (anamorphic lenses and a few poor calibrations);
+# - the principal point lies inside the frame for 9,506 profiles; 61 put it more than 10 % of the frame outside
+#   (up to 190 %), all of them long-lens calibrations where it is barely observable (Gyroflow itself ignores the
+#   calibrated point of such profiles): those are refused, and left out of the shipped index;
+# - the raw distortion coefficients span |k1| <= 247, |k2| <= 2.5e6, |k3| <= 1.5e10, |k4| <= 2.5e13 (long
+#   lenses, whose small field leaves the high orders unconstrained), so a bound on the coefficients themselves
+#   would refuse real profiles or nothing. What matters is their effect inside the image: each term of
+#   theta_d = theta (1 + k1 theta^2 + ... + k4 theta^8), relative to 1, at the ray angle of the farthest image
+#   corner, stays below 4.8 over the database (median 0.15), and the polynomial reaches at least 1 / 2.13 of
+#   the corner's distorted radius before it stops increasing (542 profiles fold a little before the corner).
+FOCAL_RANGE = (0.03, 300.0)  # fx, fy as multiples of the image width
+FOCAL_RATIO_RANGE = (0.1, 10.0)  # fx / fy
+PRINCIPAL_MARGIN = 0.1  # cx, cy within the frame widened by this share of its width / height
+DISTORTION_TERM_MAX = 10.0  # each distortion term at the farthest corner, relative to the undistorted radius
+DISTORTION_REACH_MIN = 0.2  # the polynomial's largest radius before it folds, relative to the corner's radius
+
+
+def _corner_radius(cam: CameraModel) -> float:
+    """The distorted normalized radius of the image corner farthest from the principal point."""
+    xs = ((-0.5 - cam.cx) / cam.fx, (cam.width - 0.5 - cam.cx) / cam.fx)
+    ys = ((-0.5 - cam.cy) / cam.fy, (cam.height - 0.5 - cam.cy) / cam.fy)
+    return max(math.hypot(x, y) for x in xs for y in ys)
+
+
+def _fisheye_reach(dist: tuple[float, ...], r_c: float) -> tuple[float, float]:
+    """``(largest theta_d before the polynomial stops increasing, the ray angle that reaches min(r_c, it))``."""
+    k1, k2, k3, k4 = dist
+    th = np.linspace(0.0, math.pi, 20001)
+    t2 = th * th
+    with np.errstate(all="ignore"):
+        dtd = 1 + t2 * (3 * k1 + t2 * (5 * k2 + t2 * (7 * k3 + t2 * 9 * k4)))
+        td = th * (1 + t2 * (k1 + t2 * (k2 + t2 * (k3 + t2 * k4))))
+    bad = np.flatnonzero(~(dtd > 0) | ~np.isfinite(td))
+    n = len(th) if bad.size == 0 else int(bad[0])
+    if n < 2:
+        return 0.0, 0.0
+    reach = float(td[n - 1])
+    return reach, float(np.interp(min(r_c, reach), td[:n], th[:n]))
+
+
+def implausibility(cam: CameraModel) -> str | None:
+    """What makes ``cam`` no real lens (one line naming the key and its value), or None when its intrinsics
+    and distortion are within the ranges above."""
+    w, h = cam.width, cam.height
+    lo, hi = FOCAL_RANGE
+    for key, f in (("fx", cam.fx), ("fy", cam.fy)):
+        if not (math.isfinite(f) and lo * w <= f <= hi * w):
+            return f"{key}={f:g} is {f / w:.3g} x the image width {w} (a lens has {lo:g}..{hi:g} x)"
+    lo, hi = FOCAL_RATIO_RANGE
+    if not lo <= cam.fx / cam.fy <= hi:
+        return f"fx / fy = {cam.fx:g} / {cam.fy:g} = {cam.fx / cam.fy:.3g} (a lens has {lo:g}..{hi:g})"
+    m = PRINCIPAL_MARGIN
+    for key, c, n in (("cx", cam.cx, w), ("cy", cam.cy, h)):
+        if not (math.isfinite(c) and -m * n <= c + 0.5 <= (1 + m) * n):
+            return (
+                f"principal point {key}={c:g} lies outside the {w}x{h} frame (at {(c + 0.5) / n:.3g} of its "
+                f"{'width' if key == 'cx' else 'height'}; a lens has it inside, {m:.0%} margin)"
+            )
+    dist = tuple(getattr(cam, "dist", ()))
+    if not all(math.isfinite(v) for v in dist):
+        return f"distortion coefficients {list(dist)} are not finite"
+    if not any(dist):
+        return None
+    r_c = _corner_radius(cam)
+    if isinstance(cam, FisheyeCamera):
+        reach, theta = _fisheye_reach(cam.dist, r_c)
+        if reach < DISTORTION_REACH_MIN * r_c:
+            return (
+                f"distortion coefficients {list(dist)} fold the image: theta_d stops increasing at radius "
+                f"{reach:.3g}, short of the corner's {r_c:.3g}"
+            )
+        terms = [(f"k{i + 1}", k, abs(k) * theta ** (2 * i + 2)) for i, k in enumerate(dist)]
+    else:
+        k1, k2, p1, p2, k3 = dist
+        r = r_c
+        terms = [
+            ("k1", k1, abs(k1) * r**2),
+            ("k2", k2, abs(k2) * r**4),
+            ("p1", p1, 2 * abs(p1) * r),
+            ("p2", p2, 2 * abs(p2) * r),
+            ("k3", k3, abs(k3) * r**6),
+        ]
+    key, k, size = max(terms, key=lambda t: t[2])
+    if not size < DISTORTION_TERM_MAX:
+        return (
+            f"distortion coefficient {key}={k:g}: its term is {size:.3g} x the undistorted radius at the image "
+            f"corner (a lens stays below {DISTORTION_TERM_MAX:g} x)"
+        )
+    return None
+
+
+#: a readout longer than the frame period by more than this share is no measurement error (the database's
+#: plausible readouts exceed 1 / fps by up to 4.4 %, e.g. 8.7 ms at 4K 120 fps; 13 of its profiles state
+#: 1.1 .. 6 frame periods, typing slips: the shipped index keeps those profiles without their readout)
+READOUT_SLACK = 0.05
+#: the longest readout without a frame rate to compare with (no video camera reads a frame out slower)
+READOUT_MAX_S = 1.0
+
+
+def readout_problem(readout: float, fps: float | None = None) -> str | None:
+    """What is wrong with a rolling-shutter frame ``readout`` (s) at ``fps`` (None: unknown), as a phrase to
+    follow the value (``f"readout {r} s {problem}"``), or None: it must be finite, >= 0 and at most one frame
+    period (:data:`READOUT_SLACK`; :data:`READOUT_MAX_S` without a frame rate)."""
+    if not math.isfinite(readout):
+        return "is not a finite number"
+    if readout < 0:
+        return "is negative (0 = global shutter)"
+    if fps is not None and math.isfinite(fps) and fps > 0:
+        if readout > (1.0 + READOUT_SLACK) / fps:
+            return f"is longer than a frame ({1e3 / fps:.2f} ms at {fps:g} fps)"
+    elif readout > READOUT_MAX_S:
+        return f"is longer than any camera's ({READOUT_MAX_S:g} s)"
+    return None

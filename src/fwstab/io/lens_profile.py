@@ -19,6 +19,9 @@ A Gyroflow lens profile (``gyroflow/lens_profiles`` on GitHub; written by Gyrofl
   which is what SPEC 4 quotes for the Walksnail profile); ``principal_point="gyroflow"`` reproduces Gyroflow's
   rule (``cx, cy = w / 2, h / 2`` taken literally, as its code does, unless ``asymmetrical``).
 
+Intrinsics, distortion and readout must be those of a real lens (:func:`fwstab.geometry.camera.implausibility`,
+:func:`~fwstab.geometry.camera.readout_problem` against the profile's ``fps``): else one line naming the key.
+
 Intrinsics are returned for ``calib_dimension``; use :meth:`CameraModel.scaled` for another resolution of the
 same aspect ratio.
 """
@@ -33,7 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from fwstab.errors import InputError
-from fwstab.geometry.camera import CameraModel, FisheyeCamera, PinholeCamera
+from fwstab.geometry.camera import CameraModel, FisheyeCamera, PinholeCamera, implausibility, readout_problem
 from fwstab.io.safety import unreadable
 
 SUPPORTED_MODELS = ("opencv_fisheye", "opencv_standard")
@@ -83,6 +86,17 @@ def _model_name(path: Path, d: dict[str, Any]) -> str:
             path, f"distortion_model {model!r} is not supported (supported: {', '.join(SUPPORTED_MODELS)})"
         )
     return model
+
+
+def profile_fps(path: Path, d: dict[str, Any]) -> float | None:
+    """The frame rate a profile was calibrated at (``fps``), None when it gives none (or 0)."""
+    v = d.get("fps")
+    if v is None:
+        return None
+    f = _num(path, v, "fps")
+    if f < 0:
+        raise InputError(path, f"fps must be >= 0, got {v!r}")
+    return f or None
 
 
 def lens_profile_from_dict(
@@ -136,10 +150,16 @@ def lens_profile_from_dict(
             camera = PinholeCamera(int(w), int(h), fx, fy, cx, cy, dist=tuple(dist[:5]))
     except ValueError as err:
         raise InputError(p, str(err)) from None
+    problem = implausibility(camera)
+    if problem is not None:
+        raise InputError(p, f"{problem} (calib_dimension {int(w)}x{int(h)})")
+    fps = profile_fps(p, d)
     ro_ms = d.get("frame_readout_time")
     readout = 0.0 if ro_ms is None else _num(p, ro_ms, "frame_readout_time") / 1000.0
-    if readout < 0:
-        raise InputError(p, f"frame_readout_time must be >= 0 ms, got {ro_ms}")
+    problem = readout_problem(readout, fps)
+    if problem is not None:
+        unrated = "" if fps or readout < 0 else " (the profile gives no fps)"
+        raise InputError(p, f"frame_readout_time {ro_ms} ms {problem}{unrated}")
     direction = d.get("frame_readout_direction")
     if direction not in (None, 0, "0", "TopToBottom"):
         raise InputError(p, f"frame_readout_direction {direction!r}: only top-to-bottom readout is supported")
@@ -167,4 +187,6 @@ def read_lens_profile(path: str | os.PathLike[str], principal_point: str = "cali
         d = json.loads(text)
     except json.JSONDecodeError as err:
         raise InputError(p, f"invalid JSON (line {err.lineno}, column {err.colno}: {err.msg})") from None
+    except RecursionError:
+        raise InputError(p, "invalid lens profile: JSON nested too deeply") from None
     return lens_profile_from_dict(d, p, principal_point=principal_point)
