@@ -1,22 +1,26 @@
-"""Real recordings in one command (issue 13): the IMU orientation found by the sync search when nobody gives
+"""Real recordings in one command: the IMU orientation found by the sync search when nobody gives
 it, in-camera-stabilized video refused (by its motion, and by its metadata), a log missing a few frames at an
 end bridged (more: an error saying which offset would cover it), and a camera file's own motion data."""
 
 from __future__ import annotations
 
+import logging
 import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
+from omegaconf import OmegaConf
 
+from _shared import SHARED
 from fwstab.data.clip import read_imu_csv, write_imu_csv
 from fwstab.errors import InputError
 from fwstab.methods import build_method
 from fwstab.stabilize import stabilize_source
 from fwstab.stabilize.options import StabilizeOptions
 from fwstab.synth.generate import ClipSpec, VideoConfig
+from fwstab.utils.app import compose_config
 
 W, H, FPS, N = 320, 180, 30.0, 60
 PLAIN3D = {"_target_": "fwstab.methods.plain3d.Plain3DMethod"}
@@ -145,14 +149,39 @@ def test_an_import_that_did_not_know_the_orientation_is_searched_at_stabilize(cl
     assert any(n.startswith("readout unknown") for n in res.notes), res.notes
 
 
-KARMA = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real" / "gopro-karma" / "karma.mp4"
+KARMA = SHARED / "data" / "real" / "gopro-karma" / "karma.mp4"
+needs_karma = pytest.mark.skipif(not KARMA.exists(), reason=f"{KARMA} is absent (the ../shared folder)")
+KARMA_LENS = "GoPro/GoPro_HERO5 Black__Medium_2.7k_16by9_2704x1520-23.98fps.json"
 
 
-@pytest.mark.skipif(not KARMA.exists(), reason="../shared/data/real/gopro-karma/karma.mp4 is absent")
-def test_one_command_from_a_gopro_file(tmp_path):
-    """IMU, orientation, lens and settings from the file itself (GPMF via telemetry-parser)."""
+@needs_karma
+def test_one_command_from_a_gopro_file(tmp_path, caplog):
+    """IMU, orientation, lens and settings from the file itself (GPMF via telemetry-parser); the lens is a match
+    of the file's metadata (HERO5 Black, lens setting Medium = VFOV M, EIS off = EISA N), stated as
+    information with its runner-up, not a warning."""
     opts = _opts(output_size=(426, 240), sync_window_s=3.0)
-    res = stabilize_source(KARMA, build_method(PLAIN3D), tmp_path / "k.mp4", opts)
-    lens = [n for n in res.notes if "lens=auto chose lens database: GoPro HERO5 Black Medium" in n]
-    assert lens, res.notes  # the metadata says HERO5 Black, lens setting Medium (VFOV M), EIS off (EISA N)
+    with caplog.at_level(logging.INFO, logger="fwstab.data.importers.lens"):
+        res = stabilize_source(KARMA, build_method(PLAIN3D), tmp_path / "k.mp4", opts)
+    chosen = [r.getMessage() for r in caplog.records if "lens=auto: " in r.getMessage()]
+    assert len(chosen) == 1 and f"({KARMA_LENS}) for the GoPro HERO5 Black: lens setting Medium" in chosen[0]
+    assert "runner-up: GoPro HERO5 Black Medium 2704x1520 @59.94fps" in chosen[0]
+    assert not [n for n in res.notes if "lens" in n and "readout" not in n], res.notes  # no lens warning
     assert res.frames[1] - res.frames[0] >= 360 and (tmp_path / "k.mp4").stat().st_size > 10_000
+
+
+@needs_karma
+def test_the_gopro_file_gets_an_eis_off_profile_that_needs_no_zoom(tmp_path):
+    """karma.mp4 (a HERO5 Black on the Karma gimbal, EIS off): lens=auto's profile is a Medium calibration not
+    made with EIS on, and the app's default method needs almost no zoom with it (the EIS-Y Medium profile, its
+    principal point 13 % off-centre, needed a mean of 1.33). Takes ~10 s (426x240 output, whole clip)."""
+    from fwstab.data.source import load_source
+    from fwstab.io import lens_db
+    from fwstab.io.lens_profile import lens_profile_from_dict
+
+    src = load_source(KARMA)
+    prof = next(e for e in lens_db.load_index()["profiles"] if e["file"] == KARMA_LENS)
+    assert not lens_db.says_stabilized(" ".join(str(prof.get(k) or "") for k in ("note", "name", "file")))
+    assert src.camera == lens_profile_from_dict(prof).camera.scaled(854, 480)
+    method = build_method(OmegaConf.to_container(compose_config("stabilize", ["input=x", "out=y"]).method))
+    res = stabilize_source(src, method, tmp_path / "k.mp4", _opts(output_size=(426, 240)))
+    assert float(res.zoom.mean()) <= 1.05, float(res.zoom.mean())

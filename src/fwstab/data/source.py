@@ -13,7 +13,6 @@ spacing or length disagrees with the container.
 
 from __future__ import annotations
 
-import math
 import os
 from dataclasses import dataclass, field, replace
 from fractions import Fraction
@@ -25,7 +24,7 @@ import numpy as np
 from fwstab.data.clip import Clip, ClipMeta
 from fwstab.data.importers.lens import lens_note
 from fwstab.errors import InputError
-from fwstab.geometry.camera import CameraModel
+from fwstab.geometry.camera import CameraModel, readout_problem
 from fwstab.imu.data import ImuData
 from fwstab.imu.integrate import OrientationTrack
 from fwstab.io.frames import FrameTimes
@@ -240,8 +239,15 @@ def load_source(
         raise InputError(
             video, f"the camera is for {cam.width}x{cam.height} but the video is {info.width}x{info.height}"
         )
-    if not math.isfinite(meta.readout) or meta.readout < 0:
-        raise InputError(None, f"readout must be >= 0 s, got {meta.readout}")
+    problem = readout_problem(float(meta.readout), float(rate) if rate else None)
+    if problem is not None:
+        if readout is not None:
+            where = "readout"
+        elif path.is_dir():
+            where = path / "meta.yaml"
+        else:
+            where = lens if isinstance(lens, (str, os.PathLike)) and lens != "auto" else (imu or path)
+        raise InputError(where, f"readout {meta.readout:g} s {problem}")
     if path.is_dir():
         # an imported clip whose import did not know its orientation / readout (meta.yaml's import block)
         # gets them chosen by the sync search / fitted, as a bare recording would (unless given now)

@@ -38,7 +38,7 @@ import numpy as np
 from fwstab.data.clip import ClipMeta, write_clip
 from fwstab.data.importers.lens import CameraHint, LensSpec, _fit_camera, _seconds, lens_note, resolve_lens
 from fwstab.errors import InputError
-from fwstab.geometry.camera import CameraModel
+from fwstab.geometry.camera import CameraModel, readout_problem
 from fwstab.imu.data import ImuData
 from fwstab.io.atomic import atomic_file
 from fwstab.io.frames import FrameTimes
@@ -147,14 +147,20 @@ def yaml_safe(v: Any) -> Any:
 
 
 def camera_hint(log: FormatLog, video: Path | None) -> CameraHint:
-    """The camera a log's metadata names (telemetry-parser: ``camera`` = brand, ``model``) and the video's
-    frame rate, for ``lens=auto``."""
+    """The camera a log's metadata names (telemetry-parser: ``camera`` = brand, ``model``; the lens setting
+    and in-camera stabilization it records) and the video's frame rate, for ``lens=auto``."""
     fps = None
     if video is not None and Path(video).is_file():
         fps = float(probe_video(video).fps) or None
     setting = log.extra.get("lens_setting")
+    eis = log.extra.get("in_camera_stabilization")
     return CameraHint(
-        str(log.extra.get("camera") or ""), str(log.extra.get("model") or ""), fps, str(setting) if setting else None
+        str(log.extra.get("camera") or ""),
+        str(log.extra.get("model") or ""),
+        fps,
+        str(setting) if setting else None,
+        str(eis) if eis is not None else None,
+        str(log.path),
     )
 
 
@@ -194,6 +200,11 @@ def resolve_recording(log: FormatLog, options: RecordingOptions) -> Recording:
         ro, r_src = float(lens_ro), "lens"
     else:
         ro, r_src = 0.0, "unknown (0 = global shutter assumed)"
+    problem = readout_problem(ro, hint.fps)
+    if problem is not None:
+        lens_name = lens if isinstance(lens, (str, os.PathLike)) else "lens"
+        where = {"argument": "readout", "lens": lens_name}.get(r_src, path)
+        raise InputError(where, f"readout {ro:g} s ({r_src}) {problem}")
     info = {
         "format": fmt,
         "imu_file": str(path),

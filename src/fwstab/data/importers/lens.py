@@ -4,6 +4,7 @@ the video's size (:func:`resolve_lens`)."""
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 from collections.abc import Mapping
@@ -12,9 +13,10 @@ from pathlib import Path
 from typing import Any
 
 from fwstab.errors import InputError
-from fwstab.geometry.camera import CameraModel, camera_from_dict
+from fwstab.geometry.camera import CameraModel, camera_from_dict, readout_problem
 
 LensSpec = str | os.PathLike | Mapping[str, Any] | CameraModel | None
+log = logging.getLogger(__name__)
 
 
 def _seconds(v: Any, what: str) -> float:
@@ -41,12 +43,15 @@ def _fit_camera(cam: CameraModel, size: tuple[int, int] | None, where: Any) -> C
 
 @dataclass(frozen=True)
 class CameraHint:
-    """What a file's metadata says about the camera, for ``lens=auto``: brand, model, frame rate."""
+    """What a file's metadata says about the camera, for ``lens=auto``: brand, model, frame rate, the lens
+    setting, whether in-camera stabilization was on, and the file that says so (named in errors)."""
 
     brand: str = ""
     model: str = ""
     fps: float | None = None
     setting: str | None = None  # the lens setting the metadata names (GoPro: Wide, Medium, Linear, ...)
+    eis: str | None = None  # in-camera stabilization: "off", the raw on value (GoPro EISA "Y", "HS Boost"), None
+    source: str | None = None  # the file whose metadata this is
 
 
 def resolve_lens(
@@ -54,8 +59,10 @@ def resolve_lens(
 ) -> tuple[CameraModel | None, float | None, str]:
     """``(camera at the video size, readout from the lens or None, description)``; ``(None, None, "")`` when
     ``lens`` is None. ``lens="auto"``: the best profile of the shipped lens database for the camera ``hint``
-    names (:func:`fwstab.io.lens_db.auto_lens`), else a default field of view (the description then starts
-    with ``default``: the caller warns); ``lens="db:<file>"``: that database profile."""
+    names (:func:`fwstab.io.lens_db.choose_lens`; a match is logged as information), else a fallback, a
+    default field of view or a profile of another lens setting (the description then starts with ``no ...``:
+    the caller warns, :func:`lens_note`), or an :class:`InputError` where no default makes sense;
+    ``lens="db:<file>"``: that database profile."""
     if lens is None:
         return None, None, ""
     if isinstance(lens, str) and (lens == "auto" or lens.startswith("db:")):
@@ -67,13 +74,13 @@ def resolve_lens(
         if video_size is None:
             raise InputError("lens", "lens=auto needs the video (its size picks the profile)")
         w, h = video_size
-        prof, why = (None, "the input names no camera")
-        if hint is not None and (hint.brand or hint.model):
-            prof, why = lens_db.auto_lens(hint.brand, hint.model, w, h, hint.fps, hint.setting)
-        if prof is not None:
-            return _fit_camera(prof.camera, video_size, "lens=auto"), prof.readout, why
-        fov = lens_db.DEFAULT_HFOV_DEG
-        return lens_db.default_camera(w, h), None, f"default {fov:g} deg horizontal field of view (lens=auto: {why})"
+        hint = hint if hint is not None else CameraHint()
+        got = lens_db.choose_lens(hint.brand, hint.model, w, h, hint.fps, hint.setting, hint.eis, hint.source)
+        if not got.warning:
+            log.info("%s%s", f"{hint.source}: " if hint.source else "", got.message)
+        if got.profile is None:
+            return lens_db.default_camera(w, h), None, got.desc
+        return _fit_camera(got.profile.camera, video_size, "lens=auto"), got.readout, got.desc
     if isinstance(lens, CameraModel):
         return _fit_camera(lens, video_size, "lens"), None, "camera model"
     if isinstance(lens, (str, os.PathLike)):
@@ -90,6 +97,9 @@ def resolve_lens(
         readout = d.pop("readout", None)
         if readout is not None:
             readout = _seconds(readout, "lens.readout")
+            problem = readout_problem(readout, hint.fps if hint is not None else None)
+            if problem is not None:
+                raise InputError("lens", f"lens.readout {readout:g} s {problem}")
         if "lens_profile" in d:
             cam, ro, desc = resolve_lens(str(d.pop("lens_profile")), video_size)
             if d:
@@ -103,16 +113,13 @@ def resolve_lens(
         try:
             cam = camera_from_dict(d)
         except (ValueError, TypeError) as err:
-            raise InputError("lens", str(err)) from None
+            raise InputError("lens", f"lens={{...}}: {err}") from None
         return _fit_camera(cam, video_size, "lens"), readout, "intrinsics"
     raise InputError("lens", f"lens must be a lens-profile path or a dict of intrinsics, got {type(lens).__name__}")
 
 
 def lens_note(desc: str) -> str | None:
-    """What to tell the user about a resolved lens (:func:`resolve_lens`'s description): the default field of
-    view is a warning, a database choice is reported; None for a lens the user gave."""
-    if desc.startswith("default"):
-        return desc
-    if desc.startswith("lens database"):
-        return f"lens=auto chose {desc}"
-    return None
+    """The warning to give about a resolved lens (:func:`resolve_lens`'s description): a fallback of
+    ``lens=auto`` (no profile of the camera, or none of its lens setting: the description says ``no ...``);
+    None for a database match (logged as information when chosen) and for a lens the user gave."""
+    return desc if desc.startswith("no ") else None
