@@ -40,6 +40,8 @@ def _app(name: str) -> Callable:
         from fwstab.sync import sync as fn
     elif name == "export_weights":
         from fwstab.export_weights import export_weights as fn
+    elif name == "lens":
+        from fwstab.lens import lens as fn
     else:
         raise KeyError(name)
     return fn
