@@ -41,6 +41,8 @@ def _app(name: str) -> Callable:
         from fwstab.apps.sync import sync as fn
     elif name == "export_weights":
         from fwstab.apps.export_weights import export_weights as fn
+    elif name == "lens":
+        from fwstab.apps.lens import lens as fn
     else:
         raise KeyError(name)
     return fn

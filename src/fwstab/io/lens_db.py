@@ -1,9 +1,13 @@
 """Gyroflow's lens-profile database, shipped as one compressed index, and a lookup by camera and setting.
 
 The database (gyroflow/lens_profiles, CC0 1.0; ``../shared/data/lens-profiles/``) is 9,810 JSON profiles.
-:func:`build_index` reduces each supported one (the distortion models :mod:`fwstab.io.lens_profile` reads)
-to the keys that parser uses and writes them all into :data:`INDEX` (``lens_profiles.json.xz``, beside this
-module, ~0.4 MB), with the source commit and licence. :func:`search` ranks profiles for a query:
+:func:`build_index` reduces each supported, plausible one (the distortion models :mod:`fwstab.io.lens_profile`
+reads, intrinsics a lens can have) to the keys that parser uses and writes them all into :data:`INDEX`
+(``lens_profiles.json.xz``, beside this module, ~0.4 MB), with the source commit and licence.
+
+``lens=auto`` (the camera a file names, ranked by what the file says) is :mod:`fwstab.io.lens_auto`.
+
+:func:`search` is the free-text lookup of ``fwstab lens search=...``:
 
 - **text**: every word of ``query`` (and of ``brand`` / ``model`` / ``lens`` / ``setting`` when given) must
   appear in the profile's brand, model, lens, setting, note or file name (case-insensitive; ``hero 5`` also
@@ -13,8 +17,6 @@ module, ~0.4 MB), with the source commit and licence. :func:`search` ranks profi
 - **fps**: closer frame rates rank higher (a setting's readout and crop can differ by fps);
 - ties: profiles whose note does not say stabilization (EIS, HyperSmooth, RockSteady) was on, official ones
   (``official: true``), then the file name.
-
-:func:`auto_lens` picks the best profile for a camera named by a file's metadata (``lens=auto``).
 """
 
 from __future__ import annotations
@@ -27,12 +29,13 @@ import math
 import os
 import re
 import tarfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from fwstab.errors import InputError
-from fwstab.geometry.camera import PinholeCamera
+from fwstab.geometry.camera import readout_problem
 from fwstab.io.lens_profile import LensProfile, lens_profile_from_dict
 
 INDEX = Path(__file__).with_name("lens_profiles.json.xz")
@@ -57,15 +60,6 @@ KEEP = (
     "official",
 )
 _PARAMS = ("camera_matrix", "distortion_coeffs")
-_STAB_WORD = re.compile(
-    r"(?<![a-z])(no[-_ ]?)?(eis|hypersmooth|rocksteady|flowstate|stabili[sz]\w*)([-_ :=]?(off|no|n|0)\b)?", re.I
-)
-
-
-def says_stabilized(text: str) -> bool:
-    """Whether a profile's note / setting / name says in-camera stabilization was on (``EIS-Y``,
-    ``HyperSmooth``; not ``NO-EIS`` or ``EIS off``)."""
-    return any(m.group(1) is None and m.group(3) is None for m in _STAB_WORD.finditer(text))
 
 
 def _reduce(d: dict[str, Any]) -> dict[str, Any]:
@@ -87,42 +81,68 @@ def _rounded(v: Any) -> Any:
     return v
 
 
+def _readout_is_impossible(d: dict[str, Any]) -> bool:
+    """Whether a profile's ``frame_readout_time`` is a number no camera reads out in (longer than a frame at
+    its ``fps``), a slip the index drops rather than the profile's calibration."""
+    try:
+        ro, fps = float(d["frame_readout_time"]) / 1000.0, float(d.get("fps") or 0.0)
+    except (KeyError, TypeError, ValueError):
+        return False
+    return ro >= 0 and readout_problem(ro, fps or None) is not None
+
+
 def build_index(tar_path: str | os.PathLike[str], out: str | os.PathLike[str] = INDEX, source: str = "") -> dict:
-    """Read every profile of Gyroflow's database tarball ``tar_path``; write the supported ones to ``out``.
-    Returns counts (read, kept, skipped by reason)."""
+    """Read every profile of Gyroflow's database tarball ``tar_path``; write the supported, plausible ones
+    (:func:`fwstab.io.lens_profile.lens_profile_from_dict`) to ``out``; an impossible readout (longer than a
+    frame) is dropped from a profile that is otherwise kept. Returns counts (read, kept, skipped by reason,
+    readouts dropped)."""
     from fwstab.io.atomic import atomic_file
 
-    rows, skipped, n = [], {}, 0
-    with tarfile.open(tar_path, "r:*") as tar:
-        for m in tar:
-            if not (m.isfile() and m.name.lower().endswith(".json")):
-                continue
-            n += 1
-            f = tar.extractfile(m)
-            try:
-                d = json.loads(f.read().decode("utf-8-sig")) if f is not None else None
-            except (UnicodeDecodeError, json.JSONDecodeError):
-                skipped["unparsable"] = skipped.get("unparsable", 0) + 1
-                continue
-            if not isinstance(d, dict):
-                skipped["not an object"] = skipped.get("not an object", 0) + 1
-                continue
-            r = _reduce(d)
-            try:
-                lens_profile_from_dict(r, m.name)
-            except InputError as err:
-                key = re.sub(r"[-+]?\d[\d.e+-]*", "#", err.problem.split(":")[0])[:60]
-                skipped[key] = skipped.get(key, 0) + 1
-                continue
-            r["file"] = m.name.removeprefix("./")
-            rows.append(_rounded(r))
+    path = Path(tar_path)
+    if not path.is_file():
+        raise InputError(path, "lens database tarball not found")
+    rows, skipped, n, dropped = [], {}, 0, 0
+    try:
+        with tarfile.open(path, "r:*") as tar:
+            for m in tar:
+                if not (m.isfile() and m.name.lower().endswith(".json")):
+                    continue
+                n += 1
+                f = tar.extractfile(m)
+                try:
+                    d = json.loads(f.read().decode("utf-8-sig")) if f is not None else None
+                except (UnicodeDecodeError, json.JSONDecodeError, RecursionError):
+                    skipped["unparsable"] = skipped.get("unparsable", 0) + 1
+                    continue
+                if not isinstance(d, dict):
+                    skipped["not an object"] = skipped.get("not an object", 0) + 1
+                    continue
+                r = _reduce(d)
+                if _readout_is_impossible(r):
+                    del r["frame_readout_time"]
+                    dropped += 1
+                try:
+                    lens_profile_from_dict(r, m.name)
+                except InputError as err:
+                    key = re.sub(r"[-+]?\d[\d.e+-]*", "#", err.problem.split(":")[0])[:60]
+                    skipped[key] = skipped.get(key, 0) + 1
+                    continue
+                r["file"] = m.name.removeprefix("./")
+                rows.append(_rounded(r))
+    except tarfile.ReadError:
+        raise InputError(path, "not a tar archive of lens profiles (plain, gzip, bz2 or xz)") from None
+    except (tarfile.TarError, lzma.LZMAError, EOFError, zlib.error, OSError) as err:
+        raise InputError(path, f"damaged tar archive of lens profiles ({type(err).__name__}: {err})") from None
+    if not rows:
+        raise InputError(path, f"no usable lens profile in it ({n} JSON files read): the index is left as it was")
     rows.sort(key=lambda r: r["file"])
     doc = {"source": source, "licence": "CC0-1.0", "profiles": rows}
     with atomic_file(out) as tmp:
         tmp.write_bytes(lzma.compress(json.dumps(doc, separators=(",", ":")).encode(), preset=9 | lzma.PRESET_EXTREME))
     load_index.cache_clear()
     _tokens.cache_clear()
-    return {"read": n, "kept": len(rows), "skipped": skipped}
+    _model_keys.cache_clear()
+    return {"read": n, "kept": len(rows), "skipped": skipped, "readout_dropped": dropped}
 
 
 @functools.lru_cache(maxsize=2)
@@ -149,7 +169,7 @@ class Match:
         parts = [e.get(k) for k in ("camera_brand", "camera_model", "lens_model", "camera_setting")]
         text = " ".join(str(p) for p in parts if p)
         fps = e.get("fps")
-        return f"{text} {dim.get('w')}x{dim.get('h')}" + (f" @{float(fps):g}fps" if fps else "")
+        return f"{text} {dim.get('w')}x{dim.get('h')}" + (f" @{float(fps):.5g}fps" if fps else "")
 
     def profile(self) -> LensProfile:
         return lens_profile_from_dict(self.entry, f"lens database: {self.entry['file']}")
@@ -243,38 +263,53 @@ def search(
     return out[: max(0, int(limit))] if limit else out
 
 
-def auto_lens(
-    camera: str, model: str, width: int, height: int, fps: float | None = None, setting: str | None = None
-) -> tuple[LensProfile | None, str]:
-    """The best profile for a camera named by metadata (``camera`` = brand, ``model``, the lens ``setting``
-    when the metadata says it, e.g. GoPro's Wide / Medium / Linear), for this video's size and rate;
-    ``(None, why)`` when the database has none of that camera at this aspect ratio."""
-    brand_words = _words(camera)
-    model_words = [w for w in _words(model) if w not in brand_words]
-    if not brand_words and not model_words:
-        return None, "the file's metadata names no camera"
-    found = []
-    if setting:
-        found = search(
-            brand=camera or None, model=" ".join(model_words), setting=setting, width=width, height=height, fps=fps
-        )[:1]
-    if not found:
-        found = search(brand=camera or None, model=" ".join(model_words), width=width, height=height, fps=fps, limit=1)
-    if not found:
-        return None, f"no {camera} {model} profile at {width}x{height} in the lens database"
-    m = found[0]
-    return m.profile(), f"lens database: {m.label} ({m.entry['file']})"
+# ------------------------------------------------------------------------------------------------ lens=auto
+_SEP = re.compile(r"[-_:=/,;()\[\]]+|\s+")
+_EIS_OFF = re.compile(
+    r"\bno ?eis\b|\beis ?(?:off|no|n|0)\b|\boff ?eis\b|\bnon ?eis\b"
+    r"|\b(?:stab\w*|hs|hypersmooth|rocksteady|flowstate|ois) ?(?:off|no|n|0)\b"
+    r"|\b(?:without|no|off) (?:stab\w*|hypersmooth|rocksteady|flowstate)\b"
+)
+_EIS_ON = re.compile(r"\beis\b|\bhs\b|hypersmooth|rocksteady|flowstate|\bstab\w*|\bboost\b")
 
 
-#: The field of view ``lens=auto`` assumes for a camera the database does not know (a typical phone's main
-#: camera in 16:9 video; action and FPV cameras are wider: give their profile).
-DEFAULT_HFOV_DEG = 75.0
+def eis_state(text: str) -> str | None:
+    """What a profile's note / setting / name says about in-camera stabilization: ``"off"`` (``NO-EIS``,
+    ``OFF EIS``, ``EIS-N``, ``stab off``), ``"on"`` (``EIS-Y``, ``HS EIS``, ``HS Boost``, ``HyperSmooth``,
+    ``RockSteady``, ``Stab ON``), None when it says neither."""
+    t = " " + _SEP.sub(" ", str(text or "").lower()) + " "
+    if _EIS_OFF.search(t):
+        return "off"
+    return "on" if _EIS_ON.search(t) else None
 
 
-def default_camera(width: int, height: int) -> PinholeCamera:
-    """An undistorted pinhole camera of :data:`DEFAULT_HFOV_DEG` horizontal field of view, centred."""
-    fx = 0.5 * width / math.tan(math.radians(DEFAULT_HFOV_DEG) / 2.0)
-    return PinholeCamera(int(width), int(height), fx, fx, (width - 1) / 2.0, (height - 1) / 2.0)
+def says_stabilized(text: str) -> bool:
+    """Whether a profile's note / setting / name says in-camera stabilization was on (:func:`eis_state`)."""
+    return eis_state(text) == "on"
+
+
+def file_eis_state(value: Any) -> str | None:
+    """A file's metadata on in-camera stabilization (``in_camera_stabilization``: ``"off"``, GoPro's raw
+    ``EISA`` such as ``Y`` / ``HS Boost``) as ``"off"`` / ``"on"``; None when it says nothing."""
+    if value is None or not str(value).strip():
+        return None
+    v = str(value).strip().lower()
+    return "off" if v in ("off", "n", "no", "n/a", "false", "0") else "on"
+
+
+def _model_key(brand: str | None, model: str | None) -> str:
+    """The model's name without the brand's words, normalized (``GoPro HERO5 Black`` -> ``hero5black``)."""
+    brand_words = set(_words(brand))
+    return "".join(w for w in _words(model) if w not in brand_words)
+
+
+@functools.lru_cache(maxsize=2)
+def _model_keys(index: str) -> list[tuple[str, str]]:
+    """Per profile: its brand normalized and its :func:`_model_key` (cached per index)."""
+    return [
+        (_norm(e.get("camera_brand")), _model_key(e.get("camera_brand"), e.get("camera_model")))
+        for e in load_index(index)["profiles"]
+    ]
 
 
 def profile_by_file(name: str) -> LensProfile:
