@@ -29,6 +29,13 @@ default_data:
   categories: [architecture, sky, open_space, pan, roll]
   imu_orientation: XYZ
   workers: 1
+tensorboard:
+  root: logs/tensorboard    # every run (single or a sweep's) logs under this root: tensorboard --logdir logs/tensorboard
+  name: null                # the run's folder; null = its overrides (ablation=fc_head; default for none)
+hydra:
+  callbacks:
+    sweep_summary:          # a -m sweep ends with a table of each run's validation figures (<sweep dir>/summary.md)
+      _target_: fwstab.apps.train_runs.SweepSummary
 ablation: full              # a name for the run (set by +ablation=...), shown in TensorBoard's hparams
 seed: 0
 steps_scale: 0.3            # every stage's iterations x this: 0.3 = 60 + 90 + 150 iterations, the paper's 3-stage shape;

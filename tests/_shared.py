@@ -87,4 +87,10 @@ def tiny_train_cfg(
     OmegaConf.set_struct(cfg, False)
     cfg.motion = pcfg.motion
     cfg.out_dir = str(out)
+    cfg.tensorboard.root, cfg.tensorboard.name = str(out / "tb"), "run"
     return cfg
+
+
+def tb_dir(out: Path) -> Path:
+    """The TensorBoard folder of a :func:`tiny_train_cfg` run writing to ``out``."""
+    return out / "tb" / "run" / out.name

@@ -12,7 +12,7 @@ import yaml
 from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
 
-from _shared import tiny_prepared_dataset, tiny_train_cfg
+from _shared import tb_dir, tiny_prepared_dataset, tiny_train_cfg
 from fwstab.errors import InputError
 from fwstab.geometry.quaternion import quat_angle_between, quat_exp
 from fwstab.training.checkpoint import build_network, load_network, read_checkpoint
@@ -123,7 +123,7 @@ def test_each_ablation_trains_a_few_steps(tiny_data, tmp_path, ablation):
     assert all(torch.isfinite(torch.tensor(v)) for v in val.values())
     assert "val/jitter_deg_s" in val and "val/flow_consistency" in val
     assert (tmp_path / "checkpoints" / "last.ckpt").exists()
-    assert list((tmp_path / "tb").glob("events.out.tfevents.*"))
+    assert list(tb_dir(tmp_path).glob("events.out.tfevents.*"))
 
 
 def test_tiny_run_loss_falls_and_checkpoint_loads(tiny_data, tmp_path):
@@ -139,7 +139,7 @@ def test_tiny_run_loss_falls_and_checkpoint_loads(tiny_data, tmp_path):
     fe = metrics["final_eval"]["mean"]
     assert 0 < fe["stability"] <= 1 and 0 < fe["distortion"] <= 1 and 0 < fe["cropping"] <= 1
     assert fe["attenuation_db"] > 0
-    ea = EventAccumulator(str(tmp_path / "tb"))
+    ea = EventAccumulator(str(tb_dir(tmp_path)))
     ea.Reload()
     losses = [e.value for e in ea.Scalars("train/smoothness")]
     assert len(losses) >= 50
@@ -172,7 +172,7 @@ def test_resume_reproduces_the_uninterrupted_run(tiny_data, tmp_path):
     stages = _short_stages((10, 10, 15))  # 15 steps per epoch: the resumed run covers steps 15..34
 
     def curve(d):
-        ea = EventAccumulator(str(d / "tb"))
+        ea = EventAccumulator(str(tb_dir(d)))
         ea.Reload()
         return {e.step: e.value for e in ea.Scalars("train/loss")}
 

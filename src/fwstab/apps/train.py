@@ -26,6 +26,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from fwstab.apps.hydra_app import hydra_app
+from fwstab.apps.train_runs import hydra_overrides, record_sweep_job, run_name
 from fwstab.config import to_dataclass
 from fwstab.data.cache import clip_dir
 from fwstab.errors import InputError
@@ -94,7 +95,9 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     schedule = schedule_from(cfg)
     from lightning.pytorch.loggers import TensorBoardLogger
 
-    logger = TensorBoardLogger(save_dir=str(out), name="tb", version="", default_hp_metric=False)
+    name = str(cfg.tensorboard.name or run_name(hydra_overrides()))
+    # <root>/<name>/<run folder's name>: a resumed run (same out_dir) continues its curves
+    logger = TensorBoardLogger(str(cfg.tensorboard.root), name=name, version=out.name, default_hp_metric=False)
     trainer: L.Trainer = instantiate(
         cfg.trainer,
         max_steps=schedule.total_steps,
@@ -146,7 +149,9 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         logger.experiment.flush()
     if trainer.is_global_zero:
         write_text_atomic(out / "metrics.yaml", yaml.safe_dump(metrics, sort_keys=False))
+        record_sweep_job(name, out, out / "metrics.yaml")
         _print_metrics(metrics, out)
+        print(f"tensorboard: {logger.log_dir} (tensorboard --logdir {cfg.tensorboard.root})")
     return metrics
 
 
