@@ -6,6 +6,13 @@ Examples::
     python -m fwstab.synthesize out=data/synth-360p synth/video=medium splits.train=20
     python -m fwstab.synthesize out=data/karma synth/scene=footage \
         synth.scene.path=../shared/data/real/gopro-karma/karma.mp4 synth/foreground=objects
+    python -m fwstab.synthesize plan=benchmark synth/faults=saturation \
+        out=data/synth-faults-saturation name=synth-faults-saturation   # the benchmark's clips, faulted
+
+``synth/faults`` (``conf/synth/faults/``, :mod:`fwstab.synth.faults`) injects sensor and video faults; ``none``
+writes exactly the clean clips (and a clean dataset's index lists no ``faults``). ``plan`` (``conf/plan/``)
+picks which clips: ``default`` (this file's sizes) or ``benchmark`` (the clips of ``python -m fwstab.benchmark``'s
+embedded test split, seed for seed).
 """
 
 from __future__ import annotations
@@ -20,6 +27,7 @@ from omegaconf import DictConfig, OmegaConf
 from fwstab.config import to_dataclass
 from fwstab.data.cache import clip_dir, clips_dir, dataset_file
 from fwstab.errors import InputError
+from fwstab.synth.faults import FaultsConfig
 from fwstab.synth.flight import FlightConfig
 from fwstab.synth.foreground import ForegroundConfig
 from fwstab.synth.generate import ClipSpec, VideoConfig, generate_clip, plan_dataset, write_dataset_index
@@ -34,11 +42,13 @@ def clip_specs(cfg: DictConfig) -> list[tuple[object, ClipSpec]]:
     flight = to_dataclass(FlightConfig, s.flight, "synth.flight")
     imu = to_dataclass(ImuSynthConfig, s.imu, "synth.imu")
     fg = to_dataclass(ForegroundConfig, s.foreground, "synth.foreground")
+    faults = to_dataclass(FaultsConfig, s.get("faults"), "synth.faults")
     try:
         plan = plan_dataset(OmegaConf.to_container(cfg.splits), list(cfg.categories), int(cfg.seed))
     except ValueError as err:
         raise InputError(None, str(err)) from None
-    return [(e, ClipSpec(e.category, seed, video, flight, imu, fg, str(cfg.imu_orientation))) for e, seed in plan]
+    orient = str(cfg.imu_orientation)
+    return [(e, ClipSpec(e.category, seed, video, flight, imu, fg, orient, faults)) for e, seed in plan]
 
 
 def _one(root: Path, entry, spec: ClipSpec, camera_cfg, scene_cfg, overwrite: bool) -> str:
@@ -69,7 +79,10 @@ def synthesize(cfg: DictConfig) -> Path:
             )
             for _, (_, sp) in zip(Parallel(n_jobs=workers, return_as="generator")(jobs), specs, strict=True):
                 advance(int(round(sp.video.duration_s * sp.video.fps)))
-    info = {"seed": int(cfg.seed), "config": OmegaConf.to_container(cfg.synth, resolve=True)}
+    synth = OmegaConf.to_container(cfg.synth, resolve=True)
+    if not to_dataclass(FaultsConfig, synth.get("faults"), "synth.faults").any:
+        synth.pop("faults", None)  # a clean dataset's index is the same with or without the faults group
+    info = {"seed": int(cfg.seed), "config": synth}
     write_dataset_index(root, str(cfg.name), [e for e, _ in specs], info)
     print(f"wrote {len(specs)} clips to {root}")
     return root
