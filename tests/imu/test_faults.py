@@ -32,7 +32,7 @@ DT = 1.0 / RATE
 
 def _runs(flag: np.ndarray) -> list[tuple[int, int]]:
     out, start = [], None
-    for i, f in enumerate(flag.tolist() + [False]):
+    for i, f in enumerate([*flag.tolist(), False]):
         if f and start is None:
             start = i
         elif not f and start is not None:
