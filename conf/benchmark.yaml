@@ -27,6 +27,9 @@ split: test                    # the dataset split benchmarked (all = every clip
 clips: null                    # clip folders instead of a dataset, e.g. [data/real/clips/gopro]
 prepare: true                  # prepare the dataset's clips first (flow, foreground, IMU sync; cached)
 default_data:                  # the synthetic FWStab-like test split: one clip per category
+                               # (conf/plan/benchmark.yaml repeats it for fwstab.synthesize: a faulted copy is
+                               #  python -m fwstab.synthesize plan=benchmark synth/faults=<family>
+                               #  out=data/synth-faults-<family> name=synth-faults-<family>, then data=<that>)
   out: data/synth-bench
   name: synth-bench
   seed: 100
