@@ -73,6 +73,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -82,6 +83,7 @@ import yaml
 
 from fwstab.errors import InputError
 from fwstab.imu.data import ImuData
+from fwstab.synth.imu import SynthImu
 
 #: RNG stream per family (and for the samples a longer, drifting log adds): fixed numbers, never reused.
 STREAMS = {
@@ -311,7 +313,7 @@ class TimeMap:
         return float(lo.min()), float(hi.max())
 
 
-def draw_time_map_factory(cfg: ClockConfig, seed: int, video_span: tuple[float, float]):
+def draw_time_map_factory(cfg: ClockConfig, seed: int, video_span: tuple[float, float]) -> Callable[[float], TimeMap]:
     """A function ``offset -> TimeMap`` for :func:`~fwstab.synth.imu.synthesize_imu` (the drift and steps are
     drawn here, from the clock stream; the constant offset is the clean generator's)."""
     rng = fault_rng(seed, "clock")
@@ -383,7 +385,7 @@ def _r(x: float, nd: int = 6) -> float:
 
 
 def apply_imu_faults(
-    simu: Any, cfg: FaultsConfig, M: np.ndarray, seed: int, video_span: tuple[float, float], rate_hz: float
+    simu: SynthImu, cfg: FaultsConfig, M: np.ndarray, seed: int, video_span: tuple[float, float], rate_hz: float
 ) -> FaultedImu:
     """The logged IMU of a clip with ``cfg``'s IMU faults (``simu``: the clean
     :class:`~fwstab.synth.imu.SynthImu` in camera axes, already sampled through the clock's time map; ``M``: the

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 import torch
@@ -23,9 +23,6 @@ import torch
 from fwstab.geometry.quaternion import quat_conj, quat_rotate
 from fwstab.imu.data import ImuData
 from fwstab.synth.flight import FlightModel
-
-if TYPE_CHECKING:
-    from fwstab.synth.faults import TimeMap
 
 GRAVITY = 9.80665
 
@@ -40,6 +37,14 @@ class ImuSynthConfig:
     accel_bias: float = 0.05  # m/s^2
     time_offset_s: tuple[float, float] = (-0.2, 0.2)  # the clip's true offset, drawn uniformly
     margin_s: float = 0.5  # IMU log extends this far beyond the video on both sides
+
+
+class ClockMap(Protocol):
+    """IMU clock -> video clock (:class:`fwstab.synth.faults.TimeMap`)."""
+
+    def __call__(self, t_imu: np.ndarray) -> np.ndarray: ...
+
+    def imu_span(self, video_span: tuple[float, float]) -> tuple[float, float]: ...
 
 
 @dataclass(frozen=True)
@@ -71,7 +76,7 @@ def synthesize_imu(
     cfg: ImuSynthConfig,
     rng: np.random.Generator,
     video_span: tuple[float, float],
-    time_map: Callable[[float], TimeMap] | None = None,
+    time_map: Callable[[float], ClockMap] | None = None,
     extra_rng: np.random.Generator | None = None,
 ) -> SynthImu:
     """The clip's IMU. ``time_map(offset)``: the clock fault's :class:`~fwstab.synth.faults.TimeMap` built
