@@ -5,7 +5,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | sha1sum | cut -c1-12)
 
-.PHONY: venv run test test-slow test-all lint report report-real notebook clean train-full
+.PHONY: venv run test test-slow test-all lint report report-real report-footage notebook clean train-full
 
 venv: $(STAMP)
 
@@ -57,7 +57,19 @@ report-real: venv
 	  video=$(REAL)/phone-lhaippp/video.mp4 import_format.frames=$(REAL)/phone-lhaippp/frames.csv \
 	  'lens={model: pinhole, fx: 573.85, fy: 575.04, cx: 406.01, cy: 309.01}' orientation=yxz out=data/real/clips/phone category=pan
 	$(BIN)/fwstab benchmark 'clips=[data/real/clips/karma,data/real/clips/phone]' \
-	  report_dir=reports/benchmark-real figures.category=open_space 'figures.frames=[30,60,90]'
+	  report_dir=reports/benchmark-real work_dir=outputs/benchmark-real figures.category=open_space \
+	  'figures.frames=[30,60,90]' 'regenerate=make report-real'
+
+## The footage benchmark (reports/benchmark-footage/): the shared GoPro Karma clip re-rendered with injected jitter
+## (2 test clips, seed 200), every method and the offline + online models.
+report-footage: venv
+	test -d data/synth-footage || $(BIN)/fwstab synthesize out=data/synth-footage name=synth-footage seed=200 \
+	  synth/scene=footage synth.scene.path=$(REAL)/gopro-karma/karma.mp4 synth/video=medium synth.video.duration_s=4.0 \
+	  'splits={train: 0, val: 0, test: 2}' 'categories=[open_space, pan]'
+	$(BIN)/fwstab benchmark data=data/synth-footage \
+	  'methods=[none,plain3d,lowpass,gyroflow_default,causal,flow_only,optimal,vidstab]' 'models=[full,online]' \
+	  report_dir=reports/benchmark-footage work_dir=outputs/benchmark-footage 'figures.frames=[30,60,90]' \
+	  'regenerate=make report-footage'
 
 ## Run the walkthrough notebook top to bottom (as its slow test does); the executed copy is
 ## notebooks/walkthrough.executed.ipynb (not committed), its files are under outputs/notebook/.

@@ -68,6 +68,7 @@ num_shards: 1
 rerun: false                   # redo runs whose stored result is still valid
 work_dir: outputs/benchmark    # videos, per-run results, trained models, TensorBoard (tb/)
 report_dir: reports/benchmark  # README.md, results.json, table.csv, figures
+regenerate: make report     # the command the report names for rebuilding it (make report-real, make report-footage)
 tensorboard: true
 figures:
   clip: null                   # clip id for the trajectory / stage / IMU / frame figures; null = by category

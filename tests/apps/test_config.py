@@ -200,3 +200,37 @@ def test_typed_options_check_scalar_types():
     ]:
         with pytest.raises(InputError, match=msg):
             to_dataclass(C, bad, "c")
+
+
+def _makefile_commands() -> list[list[str]]:
+    """Every ``$(BIN)/fwstab ...`` command of the Makefile's recipes, split as the shell would (variables kept)."""
+    import re
+    import shlex
+
+    from _shared import REPO
+
+    text = (REPO / "Makefile").read_text().replace("\\\n", " ")
+    for name, value in re.findall(r"^([A-Z_]+) :?= (.*)$", text, re.M):
+        if name not in ("BIN", "VENV", "PYTHON", "STAMP"):
+            text = text.replace(f"$({name})", value)
+    cmds = []
+    for line in text.splitlines():
+        if "$(BIN)/fwstab " in line:
+            part = line.split("$(BIN)/fwstab ", 1)[1]
+            part = re.sub(r"\$\$\([^)]*\)", "x", part)  # a shell substitution ($$(git rev-parse ...))
+            cmds.append(shlex.split(part.replace("$(REAL)", "../shared/data/real").split(" && ")[0]))
+    return cmds
+
+
+@pytest.mark.parametrize("args", _makefile_commands(), ids=lambda a: " ".join(a[:2]))
+def test_the_makefiles_commands_compose(args):
+    """`make run / train-full / report / report-real / report-footage` pass configs the apps accept."""
+    from fwstab.apps.hydra_app import check_overrides
+    from fwstab.cli import resolve
+
+    name, module, rest = resolve(args)
+    config = {"fwstab.benchmark.suite": "benchmark", "fwstab.apps.import_recording": "import"}.get(
+        module, module.rsplit(".", 1)[-1]
+    )
+    rest = [a.replace('"', "") if a.startswith("+provenance.") else a for a in rest]
+    assert check_overrides(config, rest) is None, (name, rest)

@@ -234,7 +234,7 @@ def _markdown(cfg: DictConfig, agg, results, clips, fig_names: list[str], notes:
     lines = [
         "# Benchmark report",
         "",
-        f"Regenerate with `make report`; this one came from `{_command()}`.",
+        f"Regenerate with `{cfg.get('regenerate') or _command()}`; this one came from `{_command()}`.",
         "",
         f"- runs computed at commit(s) {', '.join(f'`{c}`' for c in sorted({str(r.get('commit')) for r in results}))}",
         f"- report written at commit `{git_commit()}`, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} on "
