@@ -172,7 +172,7 @@ def test_truncated_mp4(tmp_path):
     cut = tmp_path / "cut.mp4"
     cut.write_bytes(data[: len(data) // 2])  # moov at the end (the writer's layout): the index is gone
     for fn in (probe_video, lambda q: list(iter_frames(q))):
-        with pytest.raises(InputError, match=f"^{cut}: unreadable video"):
+        with pytest.raises(InputError, match=f"^{cut}: not a readable video"):
             fn(cut)
 
 
@@ -260,7 +260,7 @@ def test_iter_luma_reports_a_truncated_video_from_its_thread(tmp_path):
     write_video(p, 30, frames=[rng.integers(0, 256, (48, 64, 3), np.uint8) for _ in range(30)])
     cut = tmp_path / "cut.mp4"
     cut.write_bytes(p.read_bytes()[: p.stat().st_size // 2])
-    with pytest.raises(InputError, match=f"^{cut}: unreadable video"):
+    with pytest.raises(InputError, match=f"^{cut}: not a readable video"):
         list(iter_luma(cut, (32, 24)))
 
 

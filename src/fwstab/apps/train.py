@@ -31,7 +31,7 @@ from fwstab.config import to_dataclass
 from fwstab.data.cache import clip_dir
 from fwstab.errors import InputError
 from fwstab.io.atomic import write_text_atomic
-from fwstab.training.checkpoint import build_network, read_checkpoint
+from fwstab.training.checkpoint import build_network, read_training_checkpoint
 from fwstab.training.datamodule import LoaderConfig, WindowDataModule
 from fwstab.training.module import LossConfig, StabModule
 from fwstab.training.stages import EpochStartCheckpoint, Stage, StageCallback, StageSchedule
@@ -87,8 +87,8 @@ def build_module(cfg: DictConfig) -> tuple[Path, WindowDataModule, StabModule]:
 
 def train(cfg: DictConfig) -> dict[str, Any]:
     """Train as configured; returns the final validation (and test) metrics."""
-    if cfg.ckpt_path:  # a truncated / foreign file is one clear line, before any data is made or read
-        read_checkpoint(str(cfg.ckpt_path))
+    if cfg.ckpt_path:  # a truncated / foreign / weights-only file is one clear line, before any data is made or read
+        read_training_checkpoint(str(cfg.ckpt_path))
     L.seed_everything(int(cfg.seed), workers=True, verbose=False)
     root, dm, module = build_module(cfg)
     out = run_dir(cfg)

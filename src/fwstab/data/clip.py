@@ -39,7 +39,7 @@ from fwstab.imu.data import ImuData
 from fwstab.imu.integrate import OrientationTrack
 from fwstab.io.atomic import only_names
 from fwstab.io.frames import FrameTimes
-from fwstab.io.safety import loadtxt_problem, read_text
+from fwstab.io.safety import load_yaml, loadtxt_problem, read_text
 from fwstab.io.video import VideoInfo, iter_frames, iter_luma, probe_video
 
 IMU_COLUMNS = ("t", "gx", "gy", "gz", "ax", "ay", "az")
@@ -211,10 +211,7 @@ def read_meta(path: str | os.PathLike[str]) -> ClipMeta:
     path = Path(path)
     if not path.exists():
         raise InputError(path, "meta.yaml not found")
-    try:
-        d = yaml.safe_load(read_text(path))
-    except yaml.YAMLError as err:
-        raise InputError(path, f"invalid YAML ({str(err).splitlines()[0]})") from None
+    d = load_yaml(path)
     if not isinstance(d, dict):
         raise InputError(path, "meta.yaml must be a mapping")
     return meta_from_dict(d, path)
@@ -366,7 +363,7 @@ class Clip:
             raise InputError(p, "clip has no ground truth")
         z = np.load(p, allow_pickle=False)
         info_p = self.dir / "gt" / "info.yaml"
-        info = yaml.safe_load(read_text(info_p)) if info_p.exists() else {}
+        info = load_yaml(info_p) if info_p.exists() else {}
         masks = self.dir / "gt" / "masks"
         return GroundTruth(
             z["t"],

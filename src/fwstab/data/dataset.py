@@ -13,7 +13,7 @@ import yaml
 from fwstab.data.cache import cache_dir, clip_dir, dataset_file
 from fwstab.data.clip import Clip
 from fwstab.errors import InputError
-from fwstab.io.safety import check_name
+from fwstab.io.safety import check_name, load_yaml
 
 SPLITS = ("train", "val", "test")
 
@@ -38,14 +38,7 @@ class Dataset:
         p = dataset_file(root)
         if not p.exists():
             raise InputError(p, "dataset.yaml not found (is this a dataset folder?)")
-        try:
-            d = yaml.safe_load(p.read_text()) or {}
-        except UnicodeDecodeError:
-            raise InputError(p, "not a text file (undecodable bytes)") from None
-        except OSError as err:
-            raise InputError(p, f"cannot read it ({err.strerror})") from None
-        except yaml.YAMLError as err:
-            raise InputError(p, f"invalid YAML ({str(err).splitlines()[0]})") from None
+        d = load_yaml(p) or {}
         if not isinstance(d, dict):
             raise InputError(p, "dataset.yaml must be a mapping (name, clips, ...)")
         entries: list[ClipEntry] = []

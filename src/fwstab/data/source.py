@@ -283,6 +283,7 @@ def load_source(
 def _load_flight(video: Path, imu: Path, lens, orientation, readout, time_offset):
     from fwstab.data import importers
 
+    probe_video(video)  # not a readable video at all: say that, not "no motion data"
     off = 0.0 if time_offset is None else float(time_offset)
     options = importers.RecordingOptions(
         video=video, lens=lens, orientation=orientation, readout=readout, time_offset=off
@@ -323,6 +324,7 @@ def _load_embedded(video: Path, lens, orientation, readout, time_offset):
     """The motion data a camera file carries itself (telemetry-parser), as a recording of that video."""
     from fwstab.data import importers
 
+    probe_video(video)  # not a readable video at all: say that, not "no motion data"
     off = 0.0 if time_offset is None else float(time_offset)
     options = importers.RecordingOptions(
         video=video, lens=lens, orientation=orientation, readout=readout, time_offset=off

@@ -158,10 +158,10 @@ def read_gcsv(
             ) from None
         if not math.isfinite(ro_ms) or ro_ms < 0:
             raise InputError(path, f"frame_readout_time must be >= 0 ms, got {meta['frame_readout_time']!r}")
-        direction = meta.get("frame_readout_direction", "0").strip()
-        if direction != "0":
-            raise InputError(path, f"frame_readout_direction {direction}: only 0 (top to bottom) is supported")
         readout = ro_ms / 1000.0
+    direction = meta.get("frame_readout_direction", "0").strip()  # checked with or without a readout line
+    if direction != "0":
+        raise InputError(path, f"frame_readout_direction {direction}: only 0 (top to bottom) is supported")
     return GcsvLog(imu=imu, orientation=orient, readout=readout, metadata=meta, mag=mag, path=path)
 
 

@@ -6,6 +6,9 @@
 - **An output is never an input**: :func:`check_not_inputs` compares each output with each input by resolved
   path and by inode (hard links), and refuses an output folder that holds an input.
 - **Video outputs have a video extension** the encoder writes (:data:`VIDEO_SUFFIXES`).
+- **YAML without bombs**: the project's YAML files (``dataset.yaml``, ``meta.yaml``, caches) are read by
+  :func:`load_yaml`: safe types only, at most :data:`YAML_MAX_ALIASES` alias uses and :data:`YAML_MAX_DEPTH`
+  levels of nesting (a few hundred bytes of nested aliases would otherwise expand to gigabytes downstream).
 
 Everything raises :class:`~fwstab.errors.InputError` (one ``error:`` line in the apps) before anything is
 written.
@@ -17,6 +20,7 @@ import os
 import re
 from collections.abc import Iterable
 from pathlib import Path
+from typing import Any
 
 from fwstab.errors import InputError
 
@@ -108,6 +112,42 @@ def read_text(path: PathLike, encoding: str = "utf-8") -> str:
         raise InputError(path, "is a folder, a file was expected") from None
     except OSError as err:
         raise InputError(path, f"cannot read it ({err.strerror or err})") from None
+
+
+#: limits of :func:`load_yaml`: alias uses (``*name``) and nesting depth
+YAML_MAX_ALIASES, YAML_MAX_DEPTH = 32, 64
+
+
+def load_yaml(path: PathLike, text: str | None = None) -> Any:
+    """The YAML document of ``path`` (or ``text``, read from it otherwise) with :func:`yaml.safe_load`'s types;
+    more than :data:`YAML_MAX_ALIASES` aliases, nesting deeper than :data:`YAML_MAX_DEPTH`, or invalid YAML is
+    one :class:`InputError` naming ``path``."""
+    import yaml
+
+    class Limited(yaml.SafeLoader):
+        aliases = 0
+
+        def compose_node(self, parent: Any, index: Any) -> Any:
+            if self.check_event(yaml.AliasEvent):
+                self.aliases += 1
+                if self.aliases > YAML_MAX_ALIASES:
+                    raise InputError(path, f"more than {YAML_MAX_ALIASES} YAML aliases: refused (a YAML bomb?)")
+            self.depth = getattr(self, "depth", 0) + 1
+            try:
+                if self.depth > YAML_MAX_DEPTH:
+                    raise InputError(path, f"YAML nested deeper than {YAML_MAX_DEPTH} levels: refused")
+                return super().compose_node(parent, index)
+            finally:
+                self.depth -= 1
+
+    text = read_text(path) if text is None else text
+    loader = Limited(text)
+    try:
+        return loader.get_single_data()
+    except yaml.YAMLError as err:
+        raise InputError(path, f"invalid YAML ({str(err).splitlines()[0]})") from None
+    finally:
+        loader.dispose()
 
 
 def loadtxt_problem(err: ValueError) -> str:

@@ -36,10 +36,15 @@ class VideoInfo:
 def _open(path: Path) -> av.container.InputContainer:
     if not path.exists():
         raise InputError(path, "video file not found")
+    if path.is_dir():
+        raise InputError(path, "is a folder, a video file was expected")
+    if path.stat().st_size == 0:
+        raise InputError(path, "not a video: the file is empty")
     try:
         c = av.open(str(path))
     except (av.error.FFmpegError, OSError, UnicodeDecodeError) as err:
-        raise InputError(path, f"unreadable video ({err.__class__.__name__}: {err})") from None
+        what = getattr(err, "strerror", None) or str(err)
+        raise InputError(path, f"not a readable video ({what})") from None
     if not c.streams.video:
         c.close()
         raise InputError(path, "no video stream in the file")

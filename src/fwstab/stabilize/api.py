@@ -132,6 +132,7 @@ def stabilize_source(
     out = Path(out)
     check_video_suffix(out)
     resolve_kernel(opts.warp.kernel)  # a typo is refused before anything slow (sync, path)
+    opts.encoder.check()  # a codec or option FFmpeg refuses, before any frame is decoded
     sbs, png = derived_outputs(out, opts.side_by_side, opts.path_plot)
     check_lock(require_method(method), opts.horizon_lock, opts.pitch_lock)  # before anything slow
     if isinstance(method, ExternalMethod):
@@ -164,6 +165,12 @@ def stabilize_source(
     stream = None
     if opts.stream_path:
         stream = path_stream(method, _zoom_policy(opts), float(opts.horizon_lock), float(opts.pitch_lock))
+        if stream is None:
+            _note(
+                notes,
+                f"stream_path: {method.name} with this zoom cannot be streamed (it needs the whole clip: a "
+                "forward-backward smoother, a whole-clip solve or a fixed zoom); planned on the whole clip",
+            )
     if stream is not None:
         plan, zoom, stats = _warp_streamed(ctx, stream, job)
     else:

@@ -17,12 +17,11 @@ import warnings
 from dataclasses import replace
 
 import numpy as np
-import yaml
 
 from fwstab.data.cache import dataset_root_of, prepared_files
 from fwstab.data.source import Source
 from fwstab.errors import InputError
-from fwstab.io.safety import read_text
+from fwstab.io.safety import load_yaml
 from fwstab.motion.flow.dis import DISFlow
 from fwstab.motion.orientation import choose_orientation
 from fwstab.motion.prepare import frame_pair_times, working_camera
@@ -40,7 +39,7 @@ def cached_offset(src: Source) -> tuple[float, float] | None:
         return None
     found = sorted(prepared_files(d, "sync.yaml"), key=lambda p: p.stat().st_mtime)
     for p in reversed(found):
-        s = yaml.safe_load(read_text(p)) or {}
+        s = load_yaml(p) or {}
         if "offset" in s and s.get("orientation", src.clip.meta.imu_orientation) == src.clip.meta.imu_orientation:
             return float(s["offset"]), float(s.get("confidence", 0.0))
     return None

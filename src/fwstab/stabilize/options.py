@@ -41,6 +41,14 @@ class WarpOptions:
     def __post_init__(self) -> None:
         if not 0.0 <= float(self.lens_correction) <= 1.0:
             raise InputError(None, f"warp.lens_correction must be in [0, 1], got {self.lens_correction}")
+        if not _is_int(self.rows) or self.rows < 2:
+            raise InputError(None, f"warp.rows must be an integer >= 2 (rows sampled per frame), got {self.rows!r}")
+        if self.map_step != "auto" and (not _is_int(self.map_step) or self.map_step <= 0 or self.map_step % 4):
+            raise InputError(None, f"warp.map_step must be auto or a positive multiple of 4, got {self.map_step!r}")
+        if self.map_sparse != "auto" and (not _is_int(self.map_sparse) or self.map_sparse < 1):
+            raise InputError(None, f"warp.map_sparse must be auto or an integer >= 1, got {self.map_sparse!r}")
+        if not _is_int(self.batch) or self.batch < 1:
+            raise InputError(None, f"warp.batch must be an integer >= 1, got {self.batch!r}")
 
 
 @dataclass(frozen=True)
@@ -81,10 +89,19 @@ class StabilizeOptions:
         if self.sync not in SYNC_MODES:
             raise InputError(None, f"sync must be auto or meta, got {self.sync!r}")
         check_sync_pairs(self.sync_pairs)
+        scale = self.side_by_side_scale
+        if isinstance(scale, bool) or not isinstance(scale, int | float) or not 0.05 <= float(scale) <= 4.0:
+            raise InputError(None, f"side_by_side_scale must be in [0.05, 4], got {scale!r}")
+        if not _is_int(self.queue_size) or self.queue_size < 1:
+            raise InputError(None, f"queue_size must be an integer >= 1, got {self.queue_size!r}")
         for name in ("horizon_lock", "pitch_lock"):
             v = getattr(self, name)
             if not isinstance(v, int | float) or not 0.0 <= float(v) <= 1.0:
                 raise InputError(None, f"{name} must be in [0, 1], got {v!r}")
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
 
 
 def check_sync_pairs(max_pairs: Any) -> None:

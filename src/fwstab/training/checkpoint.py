@@ -67,18 +67,41 @@ def build_network(model_cfg: Any, path: str | os.PathLike[str] | None = None) ->
         raise InputError(path, f"model: {err}") from None
 
 
+def _clipped(text: str, limit: int = 160) -> str:
+    """``text`` on one line, cut at a word boundary within ``limit`` characters (with an ellipsis)."""
+    text = " ".join(str(text).split())
+    if len(text) <= limit:
+        return text
+    return text[:limit].rsplit(" ", 1)[0].rstrip(",;:") + " ..."
+
+
 def read_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
     path = Path(path)
+    if path.is_dir():
+        raise InputError(path, "is a folder, not a checkpoint file (e.g. <run>/checkpoints/last.ckpt)")
     if not path.is_file():
         raise InputError(path, "checkpoint not found")
     try:
         ckpt = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # torch raises several types for truncated / foreign files
         raise InputError(
-            path, f"corrupt or unreadable checkpoint ({err.__class__.__name__}: {str(err)[:120]})"
+            path, f"corrupt or unreadable checkpoint ({err.__class__.__name__}: {_clipped(str(err))})"
         ) from None
     if not isinstance(ckpt, dict) or "state_dict" not in ckpt or "hyper_parameters" not in ckpt:
         raise InputError(path, "not a fwstab checkpoint (no state_dict / hyper_parameters)")
+    return ckpt
+
+
+def read_training_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """:func:`read_checkpoint` of a file training can resume from (Lightning's full checkpoint: optimizer and
+    loop states); a weights-only file (the shipped weights, an export) is one line saying what to do instead."""
+    ckpt = read_checkpoint(path)
+    if "pytorch-lightning_version" not in ckpt or "optimizer_states" not in ckpt:
+        raise InputError(
+            path,
+            "holds network weights only (an exported or shipped model), not a training state: stabilize with "
+            "it through method.checkpoint=<file>, or resume from a training checkpoint (<run>/checkpoints/last.ckpt)",
+        )
     return ckpt
 
 
