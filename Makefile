@@ -5,7 +5,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | sha1sum | cut -c1-12)
 
-.PHONY: venv run test test-slow test-all lint report report-real notebook clean train-full
+.PHONY: venv run test test-slow test-all lint report report-real report-footage notebook clean train-full
 
 venv: $(STAMP)
 
@@ -24,8 +24,8 @@ run: venv
 
 ## The shipped weights (src/fwstab/weights/full.ckpt + full.yaml): the default (offline) model trained on a
 ## larger embedded dataset (32 train clips of 4 s, data seed 0, the same 2 val clips) at steps_scale=0.3 (the
-## paper's 3-stage shape, 300 iterations: longer schedules scored no better on validation, see
-## reports/diagnosis-12), then exported weights-only. Measured here: ~10 min in all on a fresh machine (session 11).
+## paper's 3-stage shape, 300 iterations: longer schedules scored no better on validation,
+## docs/research/training-schedule.md), then exported weights-only; about ten minutes on two cores.
 TRAIN_FULL := default_data.out=data/synth-train32 default_data.name=synth-train32 \
   'default_data.splits={train: 32, val: 2, test: 0}' default_data.seed=0 seed=0 steps_scale=0.3
 train-full: venv
@@ -58,6 +58,16 @@ report-real: venv
 	  'lens={model: pinhole, fx: 573.85, fy: 575.04, cx: 406.01, cy: 309.01}' orientation=yxz out=data/real/clips/phone category=pan
 	$(BIN)/fwstab benchmark 'clips=[data/real/clips/karma,data/real/clips/phone]' \
 	  report_dir=reports/benchmark-real figures.category=open_space 'figures.frames=[30,60,90]'
+
+## The same on 2 clips re-rendered from the shared GoPro Karma footage with injected wing-beat jitter
+## (data/synth-footage, synthesized first), the methods that apply to footage and the two main models.
+FOOTAGE := data/synth-footage
+report-footage: venv
+	test -d $(FOOTAGE) || $(BIN)/fwstab synthesize out=$(FOOTAGE) name=synth-footage seed=200 synth/scene=footage \
+	  synth.scene.path=$(REAL)/gopro-karma/karma.mp4 synth/video=medium synth.video.duration_s=4.0 \
+	  'splits={train: 0, val: 0, test: 2}' 'categories=[open_space, pan]'
+	$(BIN)/fwstab benchmark data=$(FOOTAGE) 'methods=[none,plain3d,lowpass,gyroflow_default,causal,flow_only,optimal,vidstab]' \
+	  'models=[full,online]' report_dir=reports/benchmark-footage work_dir=outputs/benchmark-footage 'figures.frames=[30,60,90]'
 
 ## Run the walkthrough notebook top to bottom (as its slow test does); the executed copy is
 ## notebooks/walkthrough.executed.ipynb (not committed), its files are under outputs/notebook/.
