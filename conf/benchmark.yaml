@@ -3,7 +3,7 @@
 #   <report_dir>/README.md (the paper's Table 2 shape + ground truth + fps, per category), figures, TensorBoard.
 # Parallel clips over a Hydra launcher, then one plain run (everything cached) writes the report:
 #   fwstab benchmark -m hydra/launcher=joblib num_shards=2 shard=0,1 && fwstab benchmark
-# Your own model: checkpoints.full=outputs/train/<run>/checkpoints/last.ckpt (else full = the shipped weights);
+# Your own model: +checkpoints.full=outputs/train/<run>/checkpoints/last.ckpt (else full = the shipped weights);
 # fewer: models=[full] methods=[none]
 defaults:
   - hydra: default

@@ -6,7 +6,7 @@ Examples::
     fwstab benchmark                                    # the synthetic FWStab-like test split
     fwstab benchmark data=data/mine                     # a dataset's test split
     fwstab benchmark clips=[data/gopro/clips/gopro]     # clip folders (e.g. imported real clips)
-    fwstab benchmark checkpoints.full=outputs/train/<run>/checkpoints/last.ckpt models=[full]
+    fwstab benchmark +checkpoints.full=outputs/train/<run>/checkpoints/last.ckpt models=[full]
     fwstab benchmark workers=2                          # clips in parallel processes
     fwstab benchmark -m hydra/launcher=joblib num_shards=2 shard=0,1   # clips over a launcher,
     fwstab benchmark                                    # ... then one run collects the table
