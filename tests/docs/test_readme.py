@@ -385,3 +385,18 @@ def test_the_quickstart_stabilizes_a_video_with_its_log(tmp_path):
     path = np.load(ws / "flight-stab.path.npz")
     assert path["q_virtual"].shape == (120, 4)
     assert "sync: IMU offset" in r.stdout + r.stderr
+
+
+@pytest.mark.slow
+def test_the_quickstart_stabilizes_a_camera_file(tmp_path):
+    """The quickstart's first line, as the README prints it, on the shared GoPro recording: the IMU, its axes and
+    the lens (lens=auto) come from the file itself."""
+    from _shared import shared_dir
+    from fwstab.io.video import probe_video
+
+    shutil.copy2(shared_dir("data", "real", "gopro-karma", "karma.mp4"), tmp_path / "GX010001.MP4")
+    argv = quickstart_line("input=GX010001.MP4")
+    r = subprocess.run([sys.executable, "-m", *argv], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "lens=auto: GoPro HERO5 Black" in r.stdout + r.stderr
+    assert probe_video(tmp_path / "GX010001-stab.mp4").n_frames == probe_video(tmp_path / "GX010001.MP4").n_frames
