@@ -71,16 +71,6 @@ report-footage: venv
 	  report_dir=reports/benchmark-footage work_dir=outputs/benchmark-footage 'figures.frames=[30,60,90]' \
 	  'regenerate=make report-footage'
 
-## The same on 2 clips re-rendered from the shared GoPro Karma footage with injected wing-beat jitter
-## (data/synth-footage, synthesized first), the methods that apply to footage and the two main models.
-FOOTAGE := data/synth-footage
-report-footage: venv
-	test -d $(FOOTAGE) || $(BIN)/fwstab synthesize out=$(FOOTAGE) name=synth-footage seed=200 synth/scene=footage \
-	  synth.scene.path=$(REAL)/gopro-karma/karma.mp4 synth/video=medium synth.video.duration_s=4.0 \
-	  'splits={train: 0, val: 0, test: 2}' 'categories=[open_space, pan]'
-	$(BIN)/fwstab benchmark data=$(FOOTAGE) 'methods=[none,plain3d,lowpass,gyroflow_default,causal,flow_only,optimal,vidstab]' \
-	  'models=[full,online]' report_dir=reports/benchmark-footage work_dir=outputs/benchmark-footage 'figures.frames=[30,60,90]'
-
 ## Run the walkthrough notebook top to bottom (as its slow test does); the executed copy is
 ## notebooks/walkthrough.executed.ipynb (not committed), its files are under outputs/notebook/.
 notebook: venv
