@@ -1,6 +1,6 @@
 # fwstab benchmark throughput [clip=<clip folder>] [synth.video.duration_s=5] [repeats=3]
 # Stabilize (gyroflow_default) fps vs a plain PyAV decode + encode of the same 1080p60 clip, same encoder settings,
-# measured in the same run, and each job's peak memory (issue 5 targets: >= 0.75x, <= 1.5 GB on 20 s).
+# measured in the same run, and each job's peak memory.
 defaults:
   - hydra: default
   - synth/camera: walksnail
@@ -28,7 +28,7 @@ repeats: 1                   # alternate baseline / stabilize this many times; m
 isolate: true                # each job in its own subprocess (its own peak RSS)
 kernels: [auto]              # one stabilize job per warp.kernel (auto | native | opencv), e.g. [native, opencv]
 stabilize_overrides: []      # extra overrides for the stabilize jobs (loop and process), e.g. [warp.fixed_point=true]
-process: false               # first time whole processes: fwstab stabilize vs the ffmpeg CLI (issue 15)
+process: false               # first time whole processes: fwstab stabilize vs the ffmpeg CLI
 process_jobs: null           # which (ffmpeg always): [offset_known, sync_auto, model]; null = all
 loop: true                   # also the decode -> warp -> encode loop table (below the process table)
 job: null                    # internal: run one job (baseline | stabilize) and print its result

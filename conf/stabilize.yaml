@@ -25,7 +25,7 @@ time_offset: null         # s, t_video = t_imu + time_offset; null = see sync
 sync: auto                # auto: offset from the prepare cache or estimated from optical flow; meta: meta.yaml's
 sync_window_s: 10         # sync=auto estimating: from the first this many seconds of video; null = all of it
 sync_pairs: 300           # ... measuring at most ~this many frame pairs, spread evenly (every 2nd at 60 fps over 10 s:
-                          # as accurate on 20 s clips, half the flow; reports/speed-15); null = every pair
+                          # as accurate on 20 s clips, half the flow; docs/research/sync-and-flow-preset.md); null = every pair
 out: ???                  # the stabilized video (H.264); refused if it exists unless overwrite=true
 overwrite: false
 allow_partial: false      # IMU shorter than the video: stabilize only the covered frames (else an error)

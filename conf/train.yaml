@@ -39,7 +39,7 @@ hydra:
 ablation: full              # a name for the run (set by +ablation=...), shown in TensorBoard's hparams
 seed: 0
 steps_scale: 0.3            # every stage's iterations x this: 0.3 = 60 + 90 + 150 iterations, the paper's 3-stage shape;
-                            # 1.0 = the paper's 1000 (it scored lower on validation: reports/diagnosis-12, rows x09, x16)
+                            # 1.0 = the paper's 1000 (it scored lower on validation: docs/research/training-schedule.md)
 ckpt_path: null             # resume from this checkpoint (e.g. <run>/checkpoints/last.ckpt)
 checkpoints:
   keep: 3                   # per-epoch checkpoints kept (the newest; null = all, 0 = none); last.ckpt is always
@@ -53,7 +53,7 @@ model:
                             # per frame around the prior (needs a prior; [] = off), e.g. [0.1, 0.5, 1.0];
                             # "lowpass:<Hz>" members are zero-phase low-passes (fwstab.smoothing.lowpass)
   bank_per_axis: false      # true: the head outputs K weights per rotation axis (3K) and mixes each axis of the
-                            # bank's log-offsets separately (issue 12, session c; false = one weight per member)
+                            # bank's log-offsets separately (false = one weight per member)
   inputs:
     real_path: true         # feed the head the window's real path (log r_t) and the prior's correction
     path_scale: 4.0         # those rotation vectors (rad) times this
@@ -75,7 +75,7 @@ loader:
   fold: 0
   seed: ${seed}
 losses:
-  # the paper's five terms, and the supervised ground-truth rate term (synthetic clips only; issue 12)
+  # the paper's five terms, and the supervised ground-truth rate term (synthetic clips only)
   weights: {smoothness: 1.0, distortion: 1.0, protrusion: 1.0, flow_consistency: 1.0, reconstruction: 0.1, gt_jitter: 30.0}
   lambda_c0: 1.0
   lambda_c1: 4.0

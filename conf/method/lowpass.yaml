@@ -2,5 +2,5 @@
 # from a smooth reference, filtered forward and backward in the tangent space at each output frame. A sharper
 # band split than plain3d: the wing beat (3-12 Hz) is removed, maneuvers below the cutoff pass.
 _target_: fwstab.smoothing.lowpass.LowPass
-cutoff_hz: 0.75           # Hz; chosen on 20 validation flights (reports/diagnosis-12/s9/)
+cutoff_hz: 0.75           # Hz; chosen on 20 validation flights (docs/research/prior-and-bank.md)
 order: 2                  # Butterworth order of each pass (1..8); the pair's response is 1 / (1 + (f / fc)^(4 order))

@@ -2,11 +2,10 @@
 # (weighted per-frame angular velocity, acceleration, jerk) whose output frame at max_zoom stays inside the source
 # for every row of every frame (rolling shutter, lens), re-linearised `iterations` times, over overlapping windows.
 # Frames the budget cannot hold follow the real camera closer and are named in a warning. See
-# fwstab/methods/optimal.py and fwstab/smoothing/optimal_path.py. The defaults (session 12, chosen on the 20 v20
-# validation flights + 2 footage validation clips, reports/optimal-16/sweep_s12.txt): relative, velocity only, to
-# the lowpass path = the least frame-to-frame change of the deviation from the low-pass path (the SPEC's jitter
-# metric with lowpass for the intended path); v20 24.04 -> 25.87 dB, footage-val 9.88 -> 11.36 dB at 1.1.
-# Session 8's (Grundmann-style, on the camera): relative=false velocity=0 acceleration=10 jerk=1e5 follow=0.01
+# fwstab/methods/optimal.py and fwstab/smoothing/optimal_path.py. The defaults (chosen on validation flights,
+# docs/research/optimal-path.md): relative, velocity only, to the lowpass path = the least frame-to-frame change of
+# the deviation from the low-pass path (the SPEC's jitter metric with lowpass for the intended path). The
+# Grundmann-style costs on the camera: relative=false velocity=0 acceleration=10 jerk=1e5 follow=0.01
 # follow_path=gyroflow_default.
 _target_: fwstab.methods.optimal.Optimal
 max_zoom: 1.1             # the crop budget (>= 1; 1.1 = linear crop 0.91)
@@ -20,7 +19,7 @@ relative: true            # the velocity / acceleration / jerk terms are of the 
 norm: l2                  # l2 (a QP) or l1 (an LP, Grundmann's: piecewise constant / linear / parabolic paths)
 window_s: 4.0             # s per solved window (memory stays flat on long clips)
 overlap_s: 1.0            # s each window solves beyond what it keeps (the next window redoes them)
-iterations: 6             # re-linearisations of the constraints about the last solution (3 before session 8)
+iterations: 6             # re-linearisations of the constraints about the last solution
 samples_per_side: 12      # output border points per side in the constraints (corners included)
 margin_px: null           # px the border points keep from the source border; null = 0.5 px per 640 px of width
 slack_weight: 1.0e8       # penalty per rad of border violation, times the largest weight (the exact-penalty slack)

@@ -1,7 +1,7 @@
 # @package _global_
-# The paper's model exactly (issue #12's starting point): a causal LSTM head predicting the correction of the
+# The paper's model exactly: a causal LSTM head predicting the correction of the
 # real camera, no prior path, no bank, no path inputs, no output smoothing, the unsupervised losses only.
-# It loses to the classical smoothers by 15-20 dB (reports/diagnosis-12/README.md); kept for reproduction.
+# It loses to the classical smoothers by 15-20 dB (docs/research/paper-model.md); kept for reproduction.
 model:
   prior: none
   bank: []

@@ -238,7 +238,7 @@ def test_imu_not_covering_the_video(rec, caplog):
     names_file(e, half)
     assert not (d / "c").exists()
     assert "no offset within +-0.5 s makes it cover the video" in str(e.value)
-    # issue 13: a log whose clock starts 37 ms after the video's (what sync is for) imports, with a warning;
+    # a log whose clock starts 37 ms after the video's (what sync is for) imports, with a warning;
     # coverage is judged again after the sync
     late = write_gcsv(d / "late.gcsv", synth_imu(0.037, 1.1), "XYZ", gscale=0.001)
     import_recording(load_gcsv, d / "c", RecordingOptions(video=video, lens=LENS), imu=late)

@@ -1,4 +1,4 @@
-"""Shared by the hostile-input tests (issue 14): the in-process app runner, the workspace snapshot, the
+"""Shared by the hostile-input tests: the in-process app runner, the workspace snapshot, the
 workspace fixture's layout and the case registry."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Hostile and malformed inputs (issue 14): clip ids that are paths, damaged dataset / clip / log / lens /
+"""Hostile and malformed inputs: clip ids that are paths, damaged dataset / clip / log / lens /
 video files, bad config values. Each case must exit 2 with one ``error:`` line naming the file and change
 nothing on disk (``_harness.check_case``)."""
 

@@ -1,4 +1,4 @@
-"""Hostile outputs and files (issue 14): outputs that are inputs (paths, hard links, symlinks), output
+"""Hostile outputs and files: outputs that are inputs (paths, hard links, symlinks), output
 folders holding the user's files, crafted checkpoints naming callables, corrupt checkpoints. Each case must
 exit 2 with one ``error:`` line naming the file and change nothing on disk (``_harness.check_case``)."""
 

@@ -72,7 +72,7 @@ def test_gcsv_scales_and_tscale_required(tmp_path):
     p = tmp_path / "c.gcsv"
     body = "t,gx,gy,gz,ax,ay,az\n" + "".join(f"{k},2,4,6,4,0,-4\n" for k in range(0, 40, 2))
     p.write_text("GYROFLOW IMU LOG\nversion,1.3\nid,x\norientation,XYZ\nnote,a,b\ngscale,0.5\nascale,0.25\n" + body)
-    with pytest.raises(InputError, match="no 'tscale' line"):  # read as ms it was a 0.5 Hz IMU (issue 14)
+    with pytest.raises(InputError, match="no 'tscale' line"):  # read as ms it was a 0.5 Hz IMU
         read_gcsv(p)
     p.write_text(p.read_text().replace("gscale,0.5", "tscale,0.0005\ngscale,0.5"))
     log = read_gcsv(p)

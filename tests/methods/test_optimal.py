@@ -116,7 +116,7 @@ def test_the_default_margin_scales_with_the_source_width(ctx, monkeypatch):
 
 
 def test_the_default_is_the_lowpass_path_where_the_budget_holds_it(ctx):
-    """relative + velocity only, follow_path lowpass (session 12's defaults): with a budget wide enough for the
+    """relative + velocity only, follow_path lowpass (the defaults): with a budget wide enough for the
     low-pass path, the output's deviation from it does not change from frame to frame (the low-pass path up to one
     constant rotation, which the cost does not see), while the real camera's deviation does; the Grundmann-style
     costs on the camera (relative false) give another path. On this 1 s clip the low-pass path needs zoom 1.028,

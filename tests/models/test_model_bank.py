@@ -1,4 +1,4 @@
-"""Issue #12: the head mixes a bank of classical paths around the prior (``model.bank``) and can low-pass its
+"""The head mixes a bank of classical paths around the prior (``model.bank``) and can low-pass its
 own outputs (``model.head.smooth_sigma``)."""
 
 from __future__ import annotations

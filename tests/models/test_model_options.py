@@ -1,4 +1,4 @@
-"""Issue #12 options: the head's look-ahead, the real path as an input, a classical prior to predict a
+"""The model's options: the head's look-ahead, the real path as an input, a classical prior to predict a
 residual on (the prior alone = the network zeroed reproduces the classical smoother), window length at
 inference."""
 

@@ -1,4 +1,4 @@
-"""The rolling-shutter readout fitted from optical flow and the gyro (issue 13): the synthetic clips'
+"""The rolling-shutter readout fitted from optical flow and the gyro: the synthetic clips'
 10.01 ms recovered within 0.5 ms with the offset, a global-shutter-like flat cost reported as unclear, and
 stabilize using the fit only when neither the log, the lens nor the user gives a readout."""
 

@@ -1,6 +1,6 @@
 """A rotation-tagged video (a phone held upright: coded frames + a display matrix) is stabilized in its coded
 frame (where the lens and IMU axes are) and the output carries the same display rotation, so players show it
-as they show the input (issue 14)."""
+as they show the input."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""What a stabilize process loads: a classical run imports only what it needs (start-up time, issue 15)."""
+"""What a stabilize process loads: a classical run imports only what it needs (start-up time)."""
 
 from __future__ import annotations
 

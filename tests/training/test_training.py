@@ -235,8 +235,8 @@ def test_ddp_cpu_with_two_processes(tiny_data, tmp_path):
 def test_full_default_run(tmp_path):
     """The README's main job (``make run``): embedded default data synthesized and prepared, the paper's 3-stage
     schedule at steps_scale 0.3 (300 iterations; minutes). The network improves on its own start (the zero-phase
-    low-pass prior): validation jitter over the windows below 0.95x the untrained model's (0.89x measured,
-    session 9), and on whole validation clips it attenuates more than gyroflow_default (34.9 vs 33.0 dB)."""
+    low-pass prior): validation jitter over the windows below 0.95x the untrained model's (0.89x measured),
+    and on whole validation clips it attenuates more than gyroflow_default (34.9 vs 33.0 dB)."""
     import subprocess
     import sys
     import time

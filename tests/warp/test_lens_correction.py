@@ -1,4 +1,4 @@
-"""warp.lens_correction (issue 16): 1 = rectilinear output, 0 = the input's own projection, a blend between."""
+"""warp.lens_correction: 1 = rectilinear output, 0 = the input's own projection, a blend between."""
 
 from __future__ import annotations
 

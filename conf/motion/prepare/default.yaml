@@ -6,7 +6,7 @@ rotation_step: 4
 predicted_step: 8     # px grid of the gyro-predicted flow (upsampled bilinearly: the field is smooth)
 skip_loop_filter: true  # decode without deblocking (~17 % less decoding; sub-pixel at the working width)
 sync_dis_preset: medium # the sync pairs' rotations from DIS at this preset (null: the configured flow's); the
-                        # sync needs medium's precision (fast: 0.26 ms mean error, ~1 dB lost; reports/speed-12)
+                        # sync needs medium's precision (fast: 0.26 ms mean error, ~1 dB lost; docs/research/sync-and-flow-preset.md)
 sync:
   enabled: true
   search_s: [-0.5, 0.5]   # offsets searched (t_video = t_imu + offset)

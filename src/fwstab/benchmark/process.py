@@ -1,4 +1,4 @@
-"""Whole-process timing (issue 15): complete ``fwstab stabilize`` processes against the ``ffmpeg``
+"""Whole-process timing: complete ``fwstab stabilize`` processes against the ``ffmpeg``
 CLI re-encoding the same clip with the same encoder settings (what a user compares with), alternating, with
 medians over repeats. Called by ``fwstab benchmark throughput process=true`` (this table first,
 then the decode -> warp -> encode loop table).

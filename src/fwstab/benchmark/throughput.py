@@ -19,7 +19,7 @@ Besides wall-clock fps, each job's CPU time per frame (all threads) is reported:
 other work the wall-clock ratio moves with the load (alternate with ``repeats``), the CPU cost does not.
 
 Each job runs in its own subprocess (``isolate=true``) so its peak resident memory (``VmHWM``) is its own;
-``repeats`` alternates the two jobs and reports the medians (the machine may be shared). Targets (issue 5):
+``repeats`` alternates the two jobs and reports the medians (the machine may be shared). Targets:
 stabilize fps >= 0.75x the baseline's, peak memory <= 1.5 GB on a 20 s 1080p60 clip.
 """
 

@@ -15,7 +15,7 @@ import numpy as np
 from fwstab.errors import InputError
 from fwstab.imu.axes import apply_orientation
 
-# Plausibility limits (issue 14): beyond them a log has the wrong units or is corrupt, not a flight.
+# Plausibility limits: beyond them a log has the wrong units or is corrupt, not a flight.
 MAX_GYRO = 100.0  # rad/s (~5700 deg/s; FPV rates top out near 2000 deg/s)
 MAX_ACCEL = 2000.0  # m/s^2 (~200 g)
 MIN_RATE_HZ, MAX_RATE_HZ = 20.0, 50_000.0  # median sample rate

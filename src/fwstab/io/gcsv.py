@@ -138,7 +138,7 @@ def read_gcsv(
     if orient is None:
         raise InputError(path, "no 'orientation' line in the header (pass the IMU orientation string explicitly)")
     check_orientation(path, orient)
-    # no default: a log without it was read as ms and stabilized as a 0.5 Hz IMU (issue 14)
+    # no default: a log without it was read as ms and stabilized as a 0.5 Hz IMU
     tscale = _scale(path, meta, "tscale", dflt.get("tscale"))
     gscale = _scale(path, meta, "gscale", dflt.get("gscale"))
     t = data[:, 0] * tscale

@@ -2,15 +2,14 @@
 virtual path (weighted angular velocity, acceleration and jerk, L2 or L1) whose output frame, at the zoom
 ``max_zoom``, stays inside the source for every row of every frame.
 
-The defaults (session 12, chosen on validation flights, ``reports/optimal-16/``): ``relative`` with velocity
+The defaults (chosen on validation flights, ``docs/research/optimal-path.md``): ``relative`` with velocity
 weight 1 and no other term, the target ``follow_path: lowpass`` — the path inside the budget whose *deviation*
 from the zero-phase low-pass path changes least from frame to frame. That is the SPEC's residual-jitter metric
 with the low-pass path standing in for the intended one: where the budget holds the low-pass path, the output is
 that path up to one constant rotation (the cost does not see it; the constraints choose it, so a constant offset
 can hold what the path as is would not); where it cannot, the output leaves it by the least jitter the budget
 allows. (On the 8 validation flights whose shake the budget cannot hold it is 0.23 dB on average below the same
-problem solved against the ground-truth intended path, the bound no path inside the budget can beat;
-``reports/optimal-16/oracle_bound.py``.)
+problem solved against the ground-truth intended path, the bound no path inside the budget can beat.)
 ``relative: false`` gives the Grundmann-style costs on the camera itself.
 
 The constraints (:func:`crop_constraints`): the output border at ``max_zoom`` (``samples_per_side`` points per

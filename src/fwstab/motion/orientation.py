@@ -1,4 +1,4 @@
-"""The IMU orientation of a recording chosen by the sync search (issue 13), when neither the user, the log
+"""The IMU orientation of a recording chosen by the sync search, when neither the user, the log
 nor the camera says it: each of the 24 proper orientation strings is synced against the video's optical-flow
 rotations (:func:`fwstab.motion.sync.estimate_orientation`), and the best is taken only when it is clearly
 best: its fit cost at most :data:`MARGIN` of the runner-up's, at confidence >= :data:`MIN_CONFIDENCE`; else an

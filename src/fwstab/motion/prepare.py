@@ -333,7 +333,7 @@ def _sync_flow(flow_backend: Any, preset: str | None) -> Any:
     """The flow the sync pairs' rotations rest on: DIS at ``preset``, or None (the preparation's own flow,
     also when it is that DIS already). The sync is sensitive to it: on 20 validation flights DIS fast's offsets
     were 0.26 ms off on average against medium's 0.20, which cost every gyro path ~1 dB of attenuation
-    (``reports/speed-12``)."""
+    (``docs/research/sync-and-flow-preset.md``)."""
     if preset is None:
         return None
     from fwstab.motion.flow.dis import DISFlow

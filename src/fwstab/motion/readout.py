@@ -1,4 +1,4 @@
-"""Rolling-shutter readout time estimated from optical flow and the gyro, with the time offset (issue 13).
+"""Rolling-shutter readout time estimated from optical flow and the gyro, with the time offset.
 
 Gyroflow asks the user for the frame readout time. Here it is fitted from the same flow the sync uses. One
 rotation per frame pair cannot tell it: a readout ``ρ`` moves the pair's mid-frame sampling time by about

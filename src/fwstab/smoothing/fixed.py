@@ -2,7 +2,7 @@
 
 Only sensible for short clips of a roughly stationary platform (a tripod shot, a hover): any real pan leaves
 the crop, so expect black borders or a large adaptive zoom. With the *true* orientations on a synthetic clip
-it is the cleanest test of the warp: the output should then show no rotation at all (SPEC 5.8 / issue 5).
+it is the cleanest test of the warp: the output should then show no rotation at all (SPEC 5.8).
 """
 
 from __future__ import annotations

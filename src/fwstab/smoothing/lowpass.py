@@ -5,7 +5,7 @@ The exponential smoothers (:mod:`fwstab.smoothing.plain3d`, Gyroflow's) roll off
 0.25`` s keeps 62 % of a 0.5 Hz maneuver and 1.6 % of a 5 Hz wing beat. The flapping disturbance of these
 platforms sits at 3–12 Hz (SPEC 4) and the intended maneuvers below ~1 Hz, so a filter with a steeper skirt
 keeps more of the intended motion (less residual in 0.5–1.25 Hz) and removes more of the shake. Measured on
-20 validation flights (``reports/diagnosis-12/s9/``): 0.75 Hz, order 2 scores 31.8 dB of ground-truth
+20 validation flights (``docs/research/prior-and-bank.md``): 0.75 Hz, order 2 scores 31.8 dB of ground-truth
 attenuation against ``plain3d`` 28.7 and ``gyroflow_default`` 25.8 (calm flights: 29.4 / 24.2 / 25.9).
 
 Method, on SO(3). A path is split into a smooth reference ``s`` that carries the large rotations (plain3d's

@@ -31,8 +31,7 @@ network's residual does not cost the clip field of view its prior would have kep
 where it costs none. (A per-frame bound, the plan's zoom nowhere above the fallback's, was tried first: on
 validation flights it cut the residual on clips whose mean crop was already above the prior's and lost up to
 1.3 dB; then a per-frame factor lowered round by round on the frames needing more than the fallback: the same
-scores, but 8 rounds of every frame's bisected need took seconds per 240 frames;
-``reports/diagnosis-12/s10``.)
+scores, but 8 rounds of every frame's bisected need took seconds per 240 frames; ``docs/research/zoom-limit.md``.)
 
 Frames still over the limit afterwards are reported by the stabilize note as before (their crop shows
 borders). Any other IMU method (the learned model, ``causal``, ``optimal``: no

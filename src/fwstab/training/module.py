@@ -58,7 +58,7 @@ class LossConfig:
     # attenuation in dB up to a constant -- every window counts by its ratio, as the clip-level metric does
     gt_jitter_form: str = "mse"
     gt_jitter_eps: float = 1e-4  # (rad/s)^2, ~(0.6 deg/s)^2: below the sensing floor (log form only)
-    # supervised terms (synthetic data only, issue #12), each on in every stage whenever its weight is > 0
+    # supervised terms (synthetic data only), each on in every stage whenever its weight is > 0
     # (default off): "gt_jitter", the mean squared rate (rad/s)^2 of the deviation of v from the windows'
     # ``q_target`` (the jitter metric's square); "gt_deviation", the mean squared deviation angle (rad^2). The
     # rate alone leaves a constant offset per window free, and overlapping windows that disagree by a constant

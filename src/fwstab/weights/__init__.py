@@ -1,4 +1,4 @@
-"""Shipped network weights (issue #12): ``full.ckpt``, the offline ``full`` model that ``method=model`` uses
+"""Shipped network weights: ``full.ckpt``, the offline ``full`` model that ``method=model`` uses
 when no ``method.checkpoint`` is given, and ``full.yaml`` beside it (the exact command, commit and data seed
 that produced it). The file holds only the network's state dict and its run config (no optimizer state,
 loadable with ``torch.load(weights_only=True)``); ``make train-full`` rebuilds it."""
