@@ -27,16 +27,43 @@ class InputError(FwstabError):
         super().__init__(self.problem if self.path is None else f"{self.path}: {self.problem}")
 
 
+class Terminated(BaseException):
+    """Raised in the main thread by the apps' SIGTERM handler (:func:`stop_on_sigterm`), so that every
+    ``finally`` / context manager on the way out runs (temporaries removed, nothing half-written left) — a
+    ``BaseException`` like :class:`KeyboardInterrupt`, so ``except Exception`` blocks do not swallow it."""
+
+
+def stop_on_sigterm() -> None:
+    """In the main thread: SIGTERM raises :class:`Terminated` (Python's default would end the process at once,
+    leaving its temporaries)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return
+
+    def handler(signum: int, frame: object) -> None:
+        raise Terminated()
+
+    signal.signal(signal.SIGTERM, handler)
+
+
 @contextlib.contextmanager
 def cli_errors() -> Iterator[None]:
-    """Turn :class:`FwstabError` into a one-line message on stderr and exit status 2."""
+    """Turn :class:`FwstabError` into a one-line message on stderr and exit status 2; an interrupt (Ctrl-C) or
+    SIGTERM into one line and status 130 / 143, after the outputs' temporaries were removed on the way out."""
     try:
         yield
     except FwstabError as err:
         print(f"error: {err}", file=sys.stderr)
         raise SystemExit(2) from None
     except OSError as err:  # a path the user gave that cannot be read or written (permissions, disk full, ...)
-        if err.filename is None:
-            raise
-        print(f"error: {err.filename}: {err.strerror or err}", file=sys.stderr)
+        where = f"{err.filename}: " if err.filename is not None else ""
+        print(f"error: {where}{err.strerror or err}", file=sys.stderr)
         raise SystemExit(2) from None
+    except KeyboardInterrupt:
+        print("error: interrupted (Ctrl-C): stopped; the outputs of this run were not written", file=sys.stderr)
+        raise SystemExit(130) from None
+    except Terminated:
+        print("error: stopped by SIGTERM; the outputs of this run were not written", file=sys.stderr)
+        raise SystemExit(143) from None

@@ -52,6 +52,7 @@ def test_the_preparation_syncs_on_the_apps_window_and_pairs(clip_dir, tmp_path):
     from fwstab.stabilize.api import stabilize_source
 
     method, opts = method_and_options(["method=model", "sync_window_s=1", "sync_pairs=10"])
+    method.scratch = tmp_path / "scratch"  # kept after the run (the run's own scratch folder is removed)
     res = stabilize_source(clip_dir, method, tmp_path / "m.mp4", replace(opts, path_plot=False))
     note = next(n for n in res.notes if n.startswith("sync: IMU offset"))
     est = float(re.search(r"offset ([+-][\d.]+) ms", note).group(1)) / 1e3

@@ -19,7 +19,7 @@ from typing import Any
 import hydra
 from omegaconf import DictConfig
 
-from fwstab.errors import cli_errors
+from fwstab.errors import cli_errors, stop_on_sigterm
 from fwstab.utils.console import install_console
 
 CONFIG_MODULE = "fwstab.conf"
@@ -103,23 +103,25 @@ def hydra_app(
 
         @functools.wraps(fn)
         def main() -> None:
-            if torch_threads is not None and "OMP_NUM_THREADS" not in os.environ:
-                import torch
+            stop_on_sigterm()
+            with cli_errors():  # Ctrl-C / SIGTERM before the job starts: one line too
+                if torch_threads is not None and "OMP_NUM_THREADS" not in os.environ:
+                    import torch
 
-                torch.set_num_threads(torch_threads)
-            args = [a for a in sys.argv[1:] if not a.startswith("-")]
-            if not any(a in ("--help", "-h", "--hydra-help", "--info", "--cfg", "-c") for a in sys.argv[1:]):
-                problem = check_overrides(config_name, args)
-                if problem is not None:
-                    print(f"error: {problem}", file=sys.stderr)
-                    raise SystemExit(2)
-            if not any(a.startswith("hydra.job.name=") for a in sys.argv[1:]):
-                # the task function lives here, so Hydra would name every app "app"
-                sys.argv.insert(_overrides_start(sys.argv), f"hydra.job.name={config_name}")
-            if any(a in ("--help", "-h") for a in sys.argv[1:]):
-                doc = sys.modules[fn.__module__].__doc__ or ""
-                print(inspect.cleandoc(doc) + "\n" if doc else "", end="")
-            _run()
+                    torch.set_num_threads(torch_threads)
+                args = [a for a in sys.argv[1:] if not a.startswith("-")]
+                if not any(a in ("--help", "-h", "--hydra-help", "--info", "--cfg", "-c") for a in sys.argv[1:]):
+                    problem = check_overrides(config_name, args)
+                    if problem is not None:
+                        print(f"error: {problem}", file=sys.stderr)
+                        raise SystemExit(2)
+                if not any(a.startswith("hydra.job.name=") for a in sys.argv[1:]):
+                    # the task function lives here, so Hydra would name every app "app"
+                    sys.argv.insert(_overrides_start(sys.argv), f"hydra.job.name={config_name}")
+                if any(a in ("--help", "-h") for a in sys.argv[1:]):
+                    doc = sys.modules[fn.__module__].__doc__ or ""
+                    print(inspect.cleandoc(doc) + "\n" if doc else "", end="")
+                _run()
 
         return main
 

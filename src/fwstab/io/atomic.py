@@ -156,3 +156,80 @@ def atomic_dir(
 def write_text_atomic(path: str | os.PathLike[str], text: str) -> None:
     with atomic_file(path) as tmp:
         tmp.write_text(text)
+
+
+class OutputSet:
+    """The files one run writes, claimed at the start and committed together at the end.
+
+    ``with OutputSet([out, sbs, png, npz]) as outs:`` claims the set with an exclusive lock file beside the first
+    output (``.<name>.lock``, holding the process id; a lock whose process no longer runs is taken over), so a
+    second run writing the same outputs is refused while this one runs; :meth:`stage` gives each output a
+    temporary beside it, :meth:`scratch` a folder for the run's own temporaries (removed at the end, and by the
+    next run writing the same output if this process was killed); :meth:`commit` moves every staged file into
+    place. Leaving the block without a commit (an error, a signal) removes the temporaries: nothing appears at
+    any target, and a target that existed is left as it was."""
+
+    def __init__(self, targets: list[str | os.PathLike[str] | None]) -> None:
+        self.targets = [Path(t) for t in targets if t is not None]
+        if not self.targets:
+            raise ValueError("OutputSet needs at least one output")
+        self.lock = self.targets[0].with_name(f".{self.targets[0].name}.lock")
+        self._staged: dict[Path, Path] = {}
+        self._scratch: Path | None = None
+        self._locked = False
+
+    def __enter__(self) -> OutputSet:
+        self.lock.parent.mkdir(parents=True, exist_ok=True)
+        for _ in range(2):
+            try:
+                fd = os.open(self.lock, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+            except FileExistsError:
+                try:
+                    pid = int(self.lock.read_text().strip() or 0)
+                except (OSError, ValueError):
+                    pid = 0
+                if pid and pid != os.getpid() and _pid_alive(pid):
+                    raise InputError(
+                        self.targets[0], f"another fwstab run (process {pid}) is writing this output now"
+                    ) from None
+                self.lock.unlink(missing_ok=True)  # a killed run's lock
+                continue
+            with os.fdopen(fd, "w") as f:
+                f.write(str(os.getpid()))
+            self._locked = True
+            return self
+        raise InputError(self.targets[0], "cannot claim the output (its lock file keeps reappearing)")
+
+    def stage(self, target: str | os.PathLike[str]) -> Path:
+        """The temporary that becomes ``target`` at :meth:`commit` (created empty, exclusively)."""
+        target = Path(target)
+        if target not in self._staged:
+            self._staged[target] = tmp_sibling(target, is_dir=False)
+        return self._staged[target]
+
+    def scratch(self) -> Path:
+        """A folder for the run's temporaries, beside the first output (one per run)."""
+        if self._scratch is None:
+            self._scratch = tmp_sibling(self._work_name(), is_dir=True)
+        return self._scratch
+
+    def _work_name(self) -> Path:
+        return self.targets[0].with_name(f"{self.targets[0].name}.work")
+
+    def commit(self) -> None:
+        """Move every staged file that was written into place (an empty stage file is dropped)."""
+        for target, tmp in list(self._staged.items()):
+            if tmp.exists() and tmp.stat().st_size > 0:
+                os.replace(tmp, target)
+            del self._staged[target]
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        for tmp in self._staged.values():
+            tmp.unlink(missing_ok=True)
+        self._staged.clear()
+        if self._scratch is not None:
+            shutil.rmtree(self._scratch, ignore_errors=True)
+        remove_stale(self._work_name(), is_dir=True)
+        if self._locked:
+            self.lock.unlink(missing_ok=True)
+            self._locked = False

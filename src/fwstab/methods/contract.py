@@ -117,6 +117,9 @@ class Method(ABC):
 
     #: whether the source must bring an IMU log covering the frames (False: the method estimates motion)
     uses_imu: bool = True
+    #: a folder the run owns for the method's temporaries (set by the stabilize run: beside its output, removed
+    #: at its end and, after a killed run, by the next one); None: the method uses the system's temporary folder
+    scratch: Path | None = None
     #: whether ``plan`` applies ``ctx.horizon_lock`` / ``ctx.pitch_lock`` itself (else a post-step does)
     levels_itself: bool = False
     #: whether ``plan`` follows ``ctx.smoothing_limit`` (smooths less where the zoom limit is exceeded)

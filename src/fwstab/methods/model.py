@@ -86,8 +86,11 @@ class Model(Method):
             d, inference = prepared_clip_dir(prepared_dir(root, key), clip.id), False
             window = pairs = None
         else:  # a temporary folder: only what the network reads (no backward flow, no frames)
-            self._tmp = tempfile.TemporaryDirectory(prefix="fwstab-model-")
-            d, inference = Path(self._tmp.name) / clip.id, True
+            if self.scratch is not None:  # the run's own folder beside its output
+                d, inference = Path(self.scratch) / "model" / clip.id, True
+            else:
+                self._tmp = tempfile.TemporaryDirectory(prefix="fwstab-model-")
+                d, inference = Path(self._tmp.name) / clip.id, True
         if not is_prepared(d, clip, for_training=not inference):
             prepare_clip(
                 clip, d, flow, fg, pcfg, progress, inference_only=inference, sync_window_s=window, sync_pairs=pairs

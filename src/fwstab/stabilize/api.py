@@ -42,6 +42,7 @@ from fwstab.data.cache import dataset_root_of
 from fwstab.data.clip import Clip
 from fwstab.data.source import Source, load_source
 from fwstab.errors import InputError
+from fwstab.io.atomic import OutputSet
 from fwstab.io.safety import check_not_inputs, check_video_suffix, inputs_in_folder
 from fwstab.methods.contract import ExternalJob, ExternalMethod, Method, PlanContext, WarpPlan, require_method
 from fwstab.methods.horizon import check_lock, plan_levelled
@@ -145,6 +146,16 @@ def stabilize_source(
     inputs = run_inputs(source, src, opts, method)
     check_outputs(src.video, [out, sbs, png], opts.overwrite, inputs)
     check_not_inputs([npz], inputs)
+    with OutputSet([out, sbs, png, npz]) as outs:  # claimed now, written together at the end
+        given = method.scratch  # a caller's own folder stays; else the method's temporaries go beside the output
+        method.scratch = given if given is not None else outs.scratch()
+        try:
+            return _stabilize(src, method, out, sbs, png, npz, opts, notes, outs)
+        finally:
+            method.scratch = given
+
+
+def _stabilize(src, method, out, sbs, png, npz, opts, notes, outs) -> StabilizeResult:
     out_w, out_h = _output_size(src, opts.output_size)
     frames = (0, src.n_frames)
     if method.uses_imu:
@@ -161,7 +172,8 @@ def stabilize_source(
         src, frames = _coverage(src, opts.allow_partial, opts.coverage_tolerance, notes)
     rows = np.linspace(0.0, src.camera.height - 1.0, max(1, int(opts.warp.rows)))
     ctx = PlanContext(src, frames, rows, lens_correction=float(opts.warp.lens_correction))
-    job = _Job(out, sbs, (out_w, out_h), opts, method.name, notes)
+    staged_sbs = outs.stage(sbs) if sbs is not None else None
+    job = _Job(outs.stage(out), staged_sbs, (out_w, out_h), opts, method.name, notes)
     stream = None
     if opts.stream_path:
         stream = path_stream(method, _zoom_policy(opts), float(opts.horizon_lock), float(opts.pitch_lock))
@@ -187,8 +199,9 @@ def stabilize_source(
         from fwstab.smoothing.plots import path_plot
 
         title = f"{src.video.name}: {method.name}"
-        path_plot(png, plan.t, plan.plot_real, plan.plot_virtual, plan.plot_intended, title=title)
-    _save_path(out, plan, rows, frames)
+        path_plot(outs.stage(png), plan.t, plan.plot_real, plan.plot_virtual, plan.plot_intended, title=title)
+    _save_path(outs.stage(npz), plan, rows, frames)
+    outs.commit()
     a, b = frames
     part = "" if frames == (0, src.n_frames) else f" (frames {a}..{b - 1} of {src.n_frames})"
     log.info(
@@ -356,7 +369,7 @@ def _transcode(src: Source, grids: Iterable[CoarseGrid], frames: tuple[int, int]
             audio=opts.audio,
             side_by_side=job.sbs,
             side_by_side_scale=float(opts.side_by_side_scale),
-            overwrite=opts.overwrite,
+            overwrite=True,  # the staged files of the run's OutputSet (existing outputs were checked)
             queue_size=int(opts.queue_size),
             progress=adv,
             audio_window=window,
@@ -368,15 +381,15 @@ def _transcode(src: Source, grids: Iterable[CoarseGrid], frames: tuple[int, int]
     return stats
 
 
-def _save_path(out: Path, plan: WarpPlan, rows: np.ndarray, frames: tuple[int, int]) -> None:
+def _save_path(npz: Path, plan: WarpPlan, rows: np.ndarray, frames: tuple[int, int]) -> None:
     """The camera path beside the video (``<stem>.path.npz``) for ``fwstab.evaluate``'s ground-truth metrics:
     real and virtual in one world frame (the plot's pair; an IMU-free method's warp input ``q_virtual`` is
     instead a per-frame correction relative to its real camera)."""
-    from fwstab.metrics.evaluate import default_path_file, save_virtual_path
+    from fwstab.metrics.evaluate import save_virtual_path
 
     a, b = frames
     save_virtual_path(
-        default_path_file(out),
+        npz,
         plan.t,
         plan.plot_virtual,
         q_real=plan.plot_real,
