@@ -40,6 +40,7 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "suite": ("fwstab.benchmark.suite", "every method on a dataset split -> reports/ (the default)"),
     "throughput": ("fwstab.benchmark.throughput", "whole stabilize processes against the ffmpeg CLI"),
     "training": ("fwstab.benchmark.training", "training-step speed and each loss term's share"),
+    "paths": ("fwstab.benchmark.paths", "ground truth of planned paths per clip (no video): attenuation, crop, zoom"),
 }
 
 

@@ -144,22 +144,9 @@ def stabilize_source(
     inputs = run_inputs(source, src, opts, method)
     check_outputs(src.video, [out, sbs, png], opts.overwrite, inputs)
     check_not_inputs([npz], inputs)
-    out_w, out_h = _output_size(src, opts.output_size)
-    frames = (0, src.n_frames)
-    if method.uses_imu:
-        eis = src.in_camera_stabilization
-        if eis not in (None, "off") and not opts.allow_eis:
-            raise InputError(
-                src.video,
-                f"the file's metadata says in-camera stabilization was on ({eis}): its frames no longer follow "
-                "the gyro. Record with it off, or use method=flow_only; allow_eis=true goes on anyway",
-            )
-        known = opts.time_offset is not None or opts.sync != "auto"
-        if src.imu is not None and (not known or not src.orientation_known or not src.readout_known):
-            src = _auto_sync(src, opts, notes, offset_known=known, method=method)
-        src, frames = _coverage(src, opts.allow_partial, opts.coverage_tolerance, notes)
-    rows = np.linspace(0.0, src.camera.height - 1.0, max(1, int(opts.warp.rows)))
-    ctx = PlanContext(src, frames, rows, lens_correction=float(opts.warp.lens_correction))
+    out_w, out_h = output_size(src, opts.output_size)
+    src, frames = synced_source(src, method, opts, notes)
+    ctx = plan_context(src, frames, opts)
     job = _Job(out, sbs, (out_w, out_h), opts, method.name, notes)
     stream = None
     if opts.stream_path:
@@ -169,8 +156,7 @@ def stabilize_source(
     else:
         with progress_bar("estimating the camera path", None) as adv:
             ctx = replace(ctx, progress=adv)
-            plan = plan_levelled(method, ctx, float(opts.horizon_lock), float(opts.pitch_lock))
-            fit = _zoom_fit(src, method, ctx, plan, (out_w, out_h), opts)
+            fit = plan_with_zoom(method, ctx, (out_w, out_h), opts)
         note = fit.note(method.name, float(getattr(opts.warp.zoom, "max_zoom", 0.0) or 0.0))
         if note:
             _note(notes, note)
@@ -181,7 +167,7 @@ def stabilize_source(
 
         title = f"{src.video.name}: {method.name}"
         path_plot(png, plan.t, plan.plot_real, plan.plot_virtual, plan.plot_intended, title=title)
-    _save_path(out, plan, rows, frames)
+    _save_path(out, plan, ctx.rows, frames)
     a, b = frames
     part = "" if frames == (0, src.n_frames) else f" (frames {a}..{b - 1} of {src.n_frames})"
     log.info(
@@ -189,6 +175,36 @@ def stabilize_source(
         f"max {zoom.max():.3f}" + (f"; {sbs}" if sbs else "") + (f"; {png}" if png else "")
     )
     return StabilizeResult(out, frames, stats, zoom, plan, png, notes)
+
+
+def synced_source(
+    src: Source, method: Method, opts: StabilizeOptions, notes: list[str]
+) -> tuple[Source, tuple[int, int]]:
+    """Step 2 for an IMU method: ``(src, frames)`` after the refusal of an in-camera stabilized video, the sync
+    (unless ``opts`` give the offset or ``sync="meta"``: then only an unknown orientation or readout is
+    estimated) and the IMU's coverage of the frames (a few missing frames bridged, ``allow_partial``'s span);
+    an IMU-free method gets ``src`` and all its frames. The run's messages are appended to ``notes``."""
+    frames = (0, src.n_frames)
+    if not method.uses_imu:
+        return src, frames
+    eis = src.in_camera_stabilization
+    if eis not in (None, "off") and not opts.allow_eis:
+        raise InputError(
+            src.video,
+            f"the file's metadata says in-camera stabilization was on ({eis}): its frames no longer follow "
+            "the gyro. Record with it off, or use method=flow_only; allow_eis=true goes on anyway",
+        )
+    known = opts.time_offset is not None or opts.sync != "auto"
+    if src.imu is not None and (not known or not src.orientation_known or not src.readout_known):
+        src = _auto_sync(src, opts, notes, offset_known=known, method=method)
+    return _coverage(src, opts.allow_partial, opts.coverage_tolerance, notes)
+
+
+def plan_context(src: Source, frames: tuple[int, int], opts: StabilizeOptions) -> PlanContext:
+    """The :class:`PlanContext` of ``frames``: ``opts.warp.rows`` source rows spread over the frame height, the
+    warp's lens correction."""
+    rows = np.linspace(0.0, src.camera.height - 1.0, max(1, int(opts.warp.rows)))
+    return PlanContext(src, frames, rows, lens_correction=float(opts.warp.lens_correction))
 
 
 def _load(source: Any, opts: StabilizeOptions, need_imu: bool) -> Source:
@@ -259,12 +275,14 @@ def _zoom_policy(opts: StabilizeOptions) -> ZoomPolicy:
     return AdaptiveZoom() if opts.warp.zoom is None else opts.warp.zoom
 
 
-def _zoom_fit(
-    src: Source, method: Method, ctx: PlanContext, plan: WarpPlan, size: tuple[int, int], opts: StabilizeOptions
-) -> ZoomFit:
-    """The zoom of ``plan``, after the zoom limit's re-plans where the method can smooth less
-    (:mod:`fwstab.stabilize.zoom_limit`)."""
+def plan_with_zoom(method: Method, ctx: PlanContext, size: tuple[int, int], opts: StabilizeOptions) -> ZoomFit:
+    """Steps 3-4 on the whole of ``ctx.frames``: ``method``'s plan levelled by the options' horizon / pitch lock
+    (:func:`~fwstab.methods.horizon.plan_levelled`), the zoom guard of a plan with a fallback path, then its
+    zoom at the output ``size`` after the zoom limit's re-plans where the method can smooth less
+    (:mod:`fwstab.stabilize.zoom_limit`); the final plan is the fit's ``plan``."""
+    src = ctx.source
     lock = (float(opts.horizon_lock), float(opts.pitch_lock))
+    plan = plan_levelled(method, ctx, *lock)
     replan = None
     if method.limits_smoothing:
         replan = lambda c: plan_levelled(method, replace(ctx, smoothing_limit=c), *lock)  # noqa: E731
@@ -292,7 +310,7 @@ class _Job:
 
 
 def _warp(src: Source, plan: WarpPlan, fit: ZoomFit, frames: tuple[int, int], job: _Job):
-    """Coarse maps and the streaming transcode of ``frames`` at the zoom :func:`_zoom_fit` found:
+    """Coarse maps and the streaming transcode of ``frames`` at the zoom :func:`plan_with_zoom` found:
     ``(zoom, TranscodeStats)``."""
     w, (out_w, out_h) = job.opts.warp, job.size
     lens = output_lens(src.camera, float(w.lens_correction))
@@ -405,7 +423,8 @@ def _coverage(src: Source, allow_partial: bool, tolerance, notes: list[str]) -> 
     return src, (a, b)
 
 
-def _output_size(src: Source, size) -> tuple[int, int]:
+def output_size(src: Source, size) -> tuple[int, int]:
+    """The output ``(width, height)``: ``size`` checked (even, the input's aspect), or the input's own."""
     if size is None:
         w, h = src.info.width, src.info.height
         if w % 2 or h % 2:

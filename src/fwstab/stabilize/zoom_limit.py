@@ -118,6 +118,9 @@ class ZoomFit:
     replans: int = 0
     lowered: int = 0
     guarded: int = 0
+    #: (N,) the final plan's per-frame zoom need the zoom was smoothed from (:class:`~fwstab.warp.zoom.ZoomResult`'s
+    #: ``required``, at most ``max_zoom``); None for a fixed zoom
+    required: np.ndarray | None = None
 
     def note(self, method: str, max_zoom: float) -> str | None:
         lines = []
@@ -197,7 +200,7 @@ def fit_zoom_limit(
     got = zoom_of(plan)
     runs = int(getattr(policy, "limit_iterations", 0))
     if replan is None or not isinstance(policy, AdaptiveZoom) or runs <= 0 or not got.infeasible.any():
-        return ZoomFit(plan, np.asarray(got.zoom, dtype=np.float64), got.infeasible)
+        return ZoomFit(plan, np.asarray(got.zoom, dtype=np.float64), got.infeasible, required=got.required)
     limit = np.ones(len(plan.q_virtual))
     floor = np.full(len(plan.q_virtual), np.nan)  # the real camera's own need, where asked (a path at it)
     at_real = plan.with_virtual(np.asarray(plan.plot_real, dtype=np.float64))
@@ -223,7 +226,8 @@ def fit_zoom_limit(
         got = zoom_of(plan)
         replans += 1
     zoom = np.asarray(got.zoom, dtype=np.float64)
-    return ZoomFit(plan, zoom, got.infeasible, replans, int(np.count_nonzero(limit < 1.0)))
+    lowered = int(np.count_nonzero(limit < 1.0))
+    return ZoomFit(plan, zoom, got.infeasible, replans, lowered, required=got.required)
 
 
 def toward_real(plan: WarpPlan, rows: np.ndarray, height: int, limit: np.ndarray) -> WarpPlan:
