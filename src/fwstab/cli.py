@@ -41,6 +41,7 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "throughput": ("fwstab.benchmark.throughput", "whole stabilize processes against the ffmpeg CLI"),
     "training": ("fwstab.benchmark.training", "training-step speed and each loss term's share"),
     "paths": ("fwstab.benchmark.paths", "ground truth of planned paths per clip (no video): attenuation, crop, zoom"),
+    "oracle": ("fwstab.benchmark.oracle", "the best ground-truth attenuation any path inside a crop budget reaches"),
 }
 
 
