@@ -42,6 +42,8 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "training": ("fwstab.benchmark.training", "training-step speed and each loss term's share"),
     "paths": ("fwstab.benchmark.paths", "ground truth of planned paths per clip (no video): attenuation, crop, zoom"),
     "oracle": ("fwstab.benchmark.oracle", "the best ground-truth attenuation any path inside a crop budget reaches"),
+    "bands": ("fwstab.benchmark.bands", "each path's residual rate per frequency band (no video)"),
+    "floor": ("fwstab.benchmark.floor", "the sensing floor: the jitter a perfect smoother leaves on the gyro path"),
 }
 
 

@@ -24,12 +24,14 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from typing import Any
 
 from omegaconf import DictConfig
 
 from fwstab.apps.hydra_app import hydra_app
 from fwstab.benchmark.pathlevel import (
+    Planned,
     PostLevelled,
     calm_clips,
     checkpoint_method,
@@ -44,8 +46,12 @@ from fwstab.benchmark.pathlevel import (
     spec_method,
     write_results,
 )
+from fwstab.data.clip import Clip
 from fwstab.errors import FwstabError, InputError
 from fwstab.methods import Method, build_method
+
+#: a row's scores on one planned clip
+Scorer = Callable[[Clip, Planned], dict[str, Any]]
 
 log = logging.getLogger(__name__)
 
@@ -101,8 +107,9 @@ def path_methods(cfg: DictConfig) -> list[tuple[str, Method]]:
     return rows
 
 
-def benchmark_paths(cfg: DictConfig) -> dict[str, Any]:
-    """Score every row on every clip (module docstring); returns the results written as JSON."""
+def score_rows(cfg: DictConfig, score: Scorer = plan_scores) -> dict[str, Any]:
+    """Every row of ``cfg`` (:func:`path_methods`) planned on every clip and scored by ``score(clip, planned)``
+    (a row failing on a clip with bad input is recorded with its error); the results of the module docstring."""
     opts = path_options(cfg)
     rows = path_methods(cfg)
     clips, skipped = calm_clips(select_clips(cfg), cfg.max_input_jitter)
@@ -112,34 +119,47 @@ def benchmark_paths(cfg: DictConfig) -> dict[str, Any]:
     t0 = time.perf_counter()
     with quiet("fwstab.stabilize", "fwstab.methods"):
         for clip in clips:
+            head = {"clip": clip.id, "category": clip.meta.category}
             try:
                 src = clip_source(clip, str(cfg.sync))
             except FwstabError as err:
                 for name, _ in rows:
-                    per[name].append({"clip": clip.id, "category": clip.meta.category, "error": str(err)})
+                    per[name].append({**head, "error": str(err)})
                 log.warning(f"{clip.id}: {err}")
                 continue
             cells = []
             for name, method in rows:
                 try:
-                    scores = plan_scores(clip, plan_clip(src, method, opts))
-                    per[name].append({"clip": clip.id, "category": clip.meta.category, **scores})
+                    scores = score(clip, plan_clip(src, method, opts))
+                    per[name].append({**head, **scores})
                     cells.append(f"{name} {scores['attenuation_db']:.2f} dB")
                 except FwstabError as err:
-                    per[name].append({"clip": clip.id, "category": clip.meta.category, "error": str(err)})
+                    per[name].append({**head, "error": str(err)})
                     cells.append(f"{name} failed")
                     log.warning(f"{clip.id}, {name}: {err}")
             log.info(f"{clip.id}: " + ", ".join(cells))
-    result = {
+    return {
         "sync": str(cfg.sync),
         "clips": [c.id for c in clips],
         "skipped": skipped,
         "seconds": time.perf_counter() - t0,
         "paths": {name: {"mean": mean_of(rs), "clips": rs} for name, rs in per.items()},
     }
+
+
+def benchmark_paths(cfg: DictConfig) -> dict[str, Any]:
+    """Score every row on every clip (module docstring); returns the results written as JSON."""
+    result = score_rows(cfg)
     _print(result)
     write_results(cfg, "benchmark_paths", result)
     return result
+
+
+def row_count(p: dict[str, Any]) -> str:
+    """``"<clips ok>"``, with ``" (<n> failed)"`` when the row failed on some."""
+    ok = sum("error" not in r for r in p["clips"])
+    failed = len(p["clips"]) - ok
+    return f"{ok}" + (f" ({failed} failed)" if failed else "")
 
 
 def _print(result: dict[str, Any]) -> None:
@@ -147,9 +167,7 @@ def _print(result: dict[str, Any]) -> None:
     header = ["path", "clips", *(h for h, _ in COLUMNS)]
     body = []
     for name, p in paths.items():
-        ok = sum("error" not in r for r in p["clips"])
-        failed = len(p["clips"]) - ok
-        count = f"{ok}" + (f" ({failed} failed)" if failed else "")
+        count = row_count(p)
         cells = [p["mean"].get(k) for _, k in COLUMNS]
         cells[[k for _, k in COLUMNS].index("over")] = sum(r.get("over", 0) for r in p["clips"])
         body.append([name, count, *cells])

@@ -141,6 +141,12 @@ def quat_angle_between(a: Tensor, b: Tensor) -> Tensor:
     return quat_angle(quat_mul(a, quat_conj(b)))
 
 
+def quat_mean(q: Tensor) -> Tensor:
+    """Chordal mean ``(4,)`` of nearby unit quaternions ``(N, 4)`` (signs aligned to the first, renormalised)."""
+    s = torch.where((q * q[:1]).sum(-1, keepdim=True) < 0, -q, q).sum(0)
+    return s / s.norm()
+
+
 def quat_slerp(q0: Tensor, q1: Tensor, t: Tensor | float) -> Tensor:
     """Spherical linear interpolation along the shorter arc; ``t`` broadcasts as ``(...,)``.
 

@@ -225,16 +225,10 @@ def paper_metrics(series: dict[str, Any]) -> dict[str, Any]:
 
 
 # -------------------------------------------------------------------------------------- ground truth
-def _qmean(q: torch.Tensor) -> torch.Tensor:
-    """Chordal mean of nearby unit quaternions (signs aligned to the first)."""
-    s = torch.where((q * q[:1]).sum(-1, keepdim=True) < 0, -q, q).sum(0)
-    return s / s.norm()
-
-
 def ground_truth_metrics(clip, vpath: dict[str, np.ndarray], fps: float | None = None) -> dict[str, Any]:
     """Residual jitter, attenuation, deviation and rolling-shutter wobble (module docstring) of the virtual
     path ``vpath`` (:func:`load_virtual_path`) on the synthetic ``clip`` (a :class:`~fwstab.data.Clip`)."""
-    from fwstab.geometry.quaternion import quat_conj, quat_mul, quat_normalize
+    from fwstab.geometry.quaternion import quat_conj, quat_mean, quat_mul, quat_normalize
 
     gt = clip.gt()
     notes: list[str] = []
@@ -250,7 +244,7 @@ def ground_truth_metrics(clip, vpath: dict[str, np.ndarray], fps: float | None =
         q_eff = effective_virtual(q_true, q_real, qv)
         alignment = "exact (q_real)"
     else:
-        A = _qmean(quat_mul(q_int, quat_conj(qv)))
+        A = quat_mean(quat_mul(q_int, quat_conj(qv)))
         q_eff = quat_mul(A.expand_as(qv), qv)
         alignment = "best constant rotation to the intended path (no q_real)"
         notes.append(
