@@ -44,6 +44,8 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "oracle": ("fwstab.benchmark.oracle", "the best ground-truth attenuation any path inside a crop budget reaches"),
     "bands": ("fwstab.benchmark.bands", "each path's residual rate per frequency band (no video)"),
     "floor": ("fwstab.benchmark.floor", "the sensing floor: the jitter a perfect smoother leaves on the gyro path"),
+    "sync": ("fwstab.benchmark.sync", "the sync's offset error against the truth by DIS preset, window, pairs"),
+    "phases": ("fwstab.benchmark.phases", "wall and CPU time of each phase of one fwstab stabilize run"),
 }
 
 
