@@ -46,6 +46,11 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "floor": ("fwstab.benchmark.floor", "the sensing floor: the jitter a perfect smoother leaves on the gyro path"),
     "sync": ("fwstab.benchmark.sync", "the sync's offset error against the truth by DIS preset, window, pairs"),
     "phases": ("fwstab.benchmark.phases", "wall and CPU time of each phase of one fwstab stabilize run"),
+    "exact-stability": (
+        "fwstab.benchmark.exact_stability",
+        "the paper's stability from exact homographies of rendered paths beside SIFT's",
+    ),
+    "objective": ("fwstab.benchmark.objective", "the training losses of candidate paths against their ground truth"),
 }
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -10,12 +11,18 @@ from _shared import tiny_prepared_dataset
 
 
 @pytest.fixture(scope="session")
-def path_data(tmp_path_factory) -> Path:
-    """Two 1 s val clips (architecture, sky; 160x90, 60 fps), prepared (the sync in the prepare cache). Shared:
-    a test that changes it copies it first."""
+def path_dataset(tmp_path_factory) -> tuple[Path, Any]:
+    """``(root, prepare config)``: two 1 s val clips (architecture, sky; 160x90, 60 fps), prepared (the sync in
+    the prepare cache). Shared: a test that changes it copies it first."""
     root = tmp_path_factory.mktemp("pathlevel") / "ds"
     overrides = ["splits.train=0", "splits.val=2", "splits.test=0", "synth.video.duration_s=1.0"]
-    return tiny_prepared_dataset(root, overrides)[0]
+    return tiny_prepared_dataset(root, overrides)
+
+
+@pytest.fixture
+def path_data(path_dataset) -> Path:
+    """The root of :func:`path_dataset`."""
+    return path_dataset[0]
 
 
 @pytest.fixture
