@@ -20,6 +20,7 @@ methods: null                # path specs: a conf/method name, plain3d:<tau s>, 
                              # lowpass-pinned:<Hz>[:<order>] (scipy's filtfilt, ends pinned: a diagnostic);
                              # null = [none, gyroflow_default, plain3d, lowpass] unless checkpoints or method= are given
 checkpoints: null            # row name -> fwstab train checkpoint (method=model, zoom guard on)
+checkpoint_overrides: []     # method.* overrides of the checkpoints' rows, e.g. ["method.zoom_guard=false"]
 label: null                  # the method= row's name; null = its conf/method option
 horizon_lock: 0.0            # as fwstab stabilize: 0..1 of the roll against gravity removed
 pitch_lock: 0.0

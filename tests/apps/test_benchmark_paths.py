@@ -103,3 +103,11 @@ def test_a_checkpoint_is_planned_as_method_model(path_cfg):
     assert [r["clip"] for r in full["clips"]] == res["clips"] and _mean(res, "full") > 10
     with pytest.raises(InputError, match="not found"):
         benchmark_paths(path_cfg("benchmark_paths", ["checkpoints={x: missing.ckpt}"]))
+    from fwstab.benchmark.paths import path_methods
+
+    (name, guard), (_, plain) = path_methods(path_cfg("benchmark_paths", [ckpt, "method=model", "label=m"]))
+    assert (name, guard.zoom_guard) == ("full", True) and plain.checkpoint == shipped_checkpoint()
+    off = path_methods(path_cfg("benchmark_paths", [ckpt, """checkpoint_overrides=["method.zoom_guard=false"]"""]))
+    assert off[0][1].zoom_guard is False
+    with pytest.raises(InputError, match="not a method"):
+        path_methods(path_cfg("benchmark_paths", [ckpt, """checkpoint_overrides=["zoom_guard=false"]"""]))

@@ -206,11 +206,15 @@ def spec_method(spec: str) -> Method:
     return conf_method([f"method={name}", *sets], f"methods: {spec!r}")
 
 
-def checkpoint_method(name: str, ckpt: Any) -> Method:
-    """``method=model`` with the checkpoint ``ckpt`` (its other options the defaults, the zoom guard on)."""
+def checkpoint_method(name: str, ckpt: Any, overrides: Sequence[str] = ()) -> Method:
+    """``method=model`` with the checkpoint ``ckpt`` and the ``method.*`` ``overrides`` (else its defaults: the
+    zoom guard on)."""
     if not Path(str(ckpt)).is_file():
         raise InputError(ckpt, f"checkpoint for {name!r} not found")
-    return conf_method(["method=model", f"method.checkpoint={ckpt}"], f"checkpoints.{name}")
+    for o in overrides:
+        if not str(o).startswith("method."):
+            raise InputError(None, f"checkpoint_overrides: {o!r} is not a method.<key>=<value> override")
+    return conf_method(["method=model", f"method.checkpoint={ckpt}", *map(str, overrides)], f"checkpoints.{name}")
 
 
 # ------------------------------------------------------------------------------------------------- planning

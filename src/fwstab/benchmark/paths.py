@@ -9,11 +9,14 @@ Examples::
 
 The rows: each path spec of ``methods`` (a ``conf/method`` name, ``plain3d:<τ>``, ``lowpass:<Hz>[:<order>]``,
 ``causal:<τ>:<lookahead>``, ``lowpass-pinned:<Hz>`` ..., :func:`fwstab.benchmark.pathlevel.spec_method`), each
-checkpoint of ``checkpoints`` (``method=model`` with it) and the one ``method=`` with its ``method.*`` options
-(named ``label``, else its option name). Every row is planned as ``fwstab stabilize`` plans it, with this run's
-``horizon_lock`` / ``pitch_lock``, ``warp.zoom.*`` (zoom limit, re-plans) and ``warp.rows``: the clips, the sync
-(``sync=prepared|truth``) and the scores are :mod:`fwstab.benchmark.pathlevel`'s. A row that fails on a clip
-(bad input: one error line) is reported as failed there and the others go on; its mean is over the clips it ran on.
+checkpoint of ``checkpoints`` (``method=model`` with it and ``checkpoint_overrides``) and the one ``method=``
+with its ``method.*`` options (named ``label``, else its option name). Every row is planned as ``fwstab
+stabilize`` plans it, with this run's ``horizon_lock`` / ``pitch_lock``, ``warp.zoom.*`` (zoom limit, re-plans)
+and ``warp.rows``: the clips, the sync (``sync=prepared|truth``) and the scores are
+:mod:`fwstab.benchmark.pathlevel`'s. With ``sync=truth`` a checkpoint's network still reads the inputs of its own
+preparation (synced by its estimate); the plan applies its correction to the real path at the true offset. A row
+that fails on a clip (bad input: one error line) is reported as failed there and the others go on; its mean is
+over the clips it ran on.
 
 Output: a rich table of the means (and one of the per-clip attenuation), and the JSON ``{"clips", "skipped",
 "sync", "paths": {row: {"mean": {...}, "clips": [{"clip", "category", scores...} | {"clip", "error"}]}}}``
@@ -90,7 +93,8 @@ def path_methods(cfg: DictConfig) -> list[tuple[str, Method]]:
     if isinstance(specs, str):
         specs = [specs]
     rows += [(str(s), spec_method(str(s))) for s in specs]
-    rows += [(str(name), checkpoint_method(str(name), ckpt)) for name, ckpt in (cfg.checkpoints or {}).items()]
+    extra = list(cfg.get("checkpoint_overrides") or [])
+    rows += [(str(n), checkpoint_method(str(n), ckpt, extra)) for n, ckpt in (cfg.checkpoints or {}).items()]
     if cfg.get("method") is not None:
         m = build_method(cfg.method)
         if not isinstance(m, Method):

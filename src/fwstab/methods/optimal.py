@@ -10,7 +10,7 @@ that path up to one constant rotation (the cost does not see it; the constraints
 can hold what the path as is would not); where it cannot, the output leaves it by the least jitter the budget
 allows. (On the 8 validation flights whose shake the budget cannot hold it is 0.23 dB on average below the same
 problem solved against the ground-truth intended path, the bound no path inside the budget can beat;
-``reports/optimal-16/oracle_bound.py``.)
+``fwstab benchmark oracle``.)
 ``relative: false`` gives the Grundmann-style costs on the camera itself.
 
 The constraints (:func:`crop_constraints`): the output border at ``max_zoom`` (``samples_per_side`` points per
