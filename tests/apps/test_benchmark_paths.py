@@ -111,3 +111,16 @@ def test_a_checkpoint_is_planned_as_method_model(path_cfg):
     assert off[0][1].zoom_guard is False
     with pytest.raises(InputError, match="not a method"):
         path_methods(path_cfg("benchmark_paths", [ckpt, """checkpoint_overrides=["zoom_guard=false"]"""]))
+
+
+def test_without_a_prepare_cache_the_flow_sync_runs_once_per_clip(path_data, path_cfg, tmp_path, monkeypatch):
+    import fwstab.stabilize.autosync as autosync
+
+    root = shutil.copytree(path_data, tmp_path / "ds", ignore=shutil.ignore_patterns("cache"))
+    calls = []
+    real = autosync.clip_flow_rotations
+    monkeypatch.setattr(autosync, "clip_flow_rotations", lambda *a, **k: calls.append(1) or real(*a, **k))
+    res = benchmark_paths(path_cfg("benchmark_paths", [f"data={root}", "methods=[none,plain3d,lowpass]"]))
+    assert len(calls) == 2  # one estimate per clip, shared by the rows
+    truth = benchmark_paths(path_cfg("benchmark_paths", [f"data={root}", "methods=[plain3d]", "sync=truth"]))
+    assert _mean(res, "plain3d") == pytest.approx(_mean(truth, "plain3d"), abs=1.5)  # the estimate is close

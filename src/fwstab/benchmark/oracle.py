@@ -115,9 +115,9 @@ def benchmark_oracle(cfg: DictConfig) -> dict[str, Any]:
         for clip in clips:
             src = clip_source(clip, str(cfg.sync))
             row: dict[str, Any] = {"clip": clip.id, "category": clip.meta.category}
-            planned = None
+            planned, memo = None, {}
             for name, method in methods.items():
-                planned = plan_clip(src, method, opts)
+                planned = plan_clip(src, method, opts, memo=memo)
                 row[name] = plan_scores(clip, planned)
             assert planned is not None
             q_v, unheld = oracle_path(planned, max_zoom, iterations)

@@ -244,10 +244,20 @@ class Planned:
     fit: ZoomFit
 
 
-def plan_clip(src: Source, method: Method, opts: StabilizeOptions, notes: list[str] | None = None) -> Planned:
-    """``method``'s plan of ``src`` as ``fwstab stabilize`` makes it (module docstring)."""
+def plan_clip(
+    src: Source, method: Method, opts: StabilizeOptions, notes: list[str] | None = None, memo: dict | None = None
+) -> Planned:
+    """``method``'s plan of ``src`` as ``fwstab stabilize`` makes it (module docstring). ``memo``: a dict shared by
+    the rows of one clip, keeping the synced source of the IMU methods that prepare nothing themselves (their
+    sync is the same: one flow estimate per clip where nothing is cached)."""
     notes = [] if notes is None else notes
-    synced, frames = synced_source(src, method, opts, notes)
+    key = "shared sync" if method.uses_imu and not method.prepares_clip else None
+    if memo is not None and key in memo:
+        synced, frames = memo[key]
+    else:
+        synced, frames = synced_source(src, method, opts, notes)
+        if memo is not None and key is not None:
+            memo[key] = (synced, frames)
     ctx = plan_context(synced, frames, opts)
     return Planned(ctx, plan_with_zoom(method, ctx, output_size(synced, opts.output_size), opts))
 

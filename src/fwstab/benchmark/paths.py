@@ -131,10 +131,10 @@ def score_rows(cfg: DictConfig, score: Scorer = plan_scores) -> dict[str, Any]:
                     per[name].append({**head, "error": str(err)})
                 log.warning(f"{clip.id}: {err}")
                 continue
-            cells = []
+            cells, memo = [], {}
             for name, method in rows:
                 try:
-                    scores = score(clip, plan_clip(src, method, opts))
+                    scores = score(clip, plan_clip(src, method, opts, memo=memo))
                     per[name].append({**head, **scores})
                     cells.append(f"{name} {scores['attenuation_db']:.2f} dB")
                 except FwstabError as err:
