@@ -55,7 +55,7 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
 
 
 def usage() -> str:
-    width = max(map(len, COMMANDS)) + 2
+    width = max(map(len, [*COMMANDS, *BENCHMARKS])) + 2
     lines = ["usage: fwstab <command> [overrides ...] [-m] [--help]", "", "commands:"]
     lines += [f"  {name:<{width}}{text}" for name, (_, text) in COMMANDS.items()]
     lines += ["", "fwstab benchmark <name>:"]
