@@ -40,11 +40,22 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "suite": ("fwstab.benchmark.suite", "every method on a dataset split -> reports/ (the default)"),
     "throughput": ("fwstab.benchmark.throughput", "whole stabilize processes against the ffmpeg CLI"),
     "training": ("fwstab.benchmark.training", "training-step speed and each loss term's share"),
+    "paths": ("fwstab.benchmark.paths", "ground truth of planned paths per clip (no video): attenuation, crop, zoom"),
+    "oracle": ("fwstab.benchmark.oracle", "the best ground-truth attenuation any path inside a crop budget reaches"),
+    "bands": ("fwstab.benchmark.bands", "each path's residual rate per frequency band (no video)"),
+    "floor": ("fwstab.benchmark.floor", "the sensing floor: the jitter a perfect smoother leaves on the gyro path"),
+    "sync": ("fwstab.benchmark.sync", "the sync's offset error against the truth by DIS preset, window, pairs"),
+    "phases": ("fwstab.benchmark.phases", "wall and CPU time of each phase of one fwstab stabilize run"),
+    "exact-stability": (
+        "fwstab.benchmark.exact_stability",
+        "the paper's stability from exact homographies of rendered paths beside SIFT's",
+    ),
+    "objective": ("fwstab.benchmark.objective", "the training losses of candidate paths against their ground truth"),
 }
 
 
 def usage() -> str:
-    width = max(map(len, COMMANDS)) + 2
+    width = max(map(len, [*COMMANDS, *BENCHMARKS])) + 2
     lines = ["usage: fwstab <command> [overrides ...] [-m] [--help]", "", "commands:"]
     lines += [f"  {name:<{width}}{text}" for name, (_, text) in COMMANDS.items()]
     lines += ["", "fwstab benchmark <name>:"]

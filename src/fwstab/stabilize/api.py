@@ -38,16 +38,16 @@ from typing import Any
 import numpy as np
 import torch
 
-from fwstab.data.cache import dataset_root_of
 from fwstab.data.clip import Clip
 from fwstab.data.source import Source, load_source
 from fwstab.errors import InputError
 from fwstab.io.atomic import OutputSet
-from fwstab.io.safety import check_not_inputs, check_video_suffix, inputs_in_folder
+from fwstab.io.safety import check_not_inputs, check_video_suffix
 from fwstab.methods.contract import ExternalJob, ExternalMethod, Method, PlanContext, WarpPlan, require_method
 from fwstab.methods.horizon import check_lock, plan_levelled
 from fwstab.smoothing.base import PathStream
 from fwstab.stabilize.options import INPUT_KEYS, StabilizeOptions
+from fwstab.stabilize.outputs import check_outputs, derived_outputs, run_inputs
 from fwstab.stabilize.pipeline import MAP_RING, TranscodeStats, transcode
 from fwstab.stabilize.stream import Lock, path_stream, streamed_grids
 from fwstab.stabilize.zoom_limit import ZoomFit, fit_zoom_limit, guard_zoom, toward_real
@@ -76,48 +76,6 @@ class StabilizeResult:
 def _note(notes: list[str], msg: str) -> None:
     notes.append(msg)
     log.warning(msg)
-
-
-def derived_outputs(out: Path, side_by_side: bool, path_plot: bool) -> tuple[Path | None, Path | None]:
-    """``(<stem>.sbs<suffix>, <stem>.path.png)`` beside ``out`` (None when not asked for)."""
-    sbs = out.with_name(f"{out.stem}.sbs{out.suffix or '.mp4'}") if side_by_side else None
-    png = out.with_name(f"{out.stem}.path.png") if path_plot else None
-    return sbs, png
-
-
-def check_outputs(video: Path, outs: list[Path | None], overwrite: bool, inputs: list[Path | None] = ()) -> None:
-    """Refuse outputs that are the input video or any other input of the run (by path and by inode: links),
-    that exist without ``overwrite``, or that are folders."""
-    for o in outs:
-        if o is None:
-            continue
-        if o.resolve() == video.resolve() or (o.exists() and os.path.samefile(o, video)):
-            raise InputError(o, "the output path is the input video: choose another out=")
-    check_not_inputs(outs, [video, *inputs])
-    for o in outs:
-        if o is None:
-            continue
-        if o.exists() and o.is_dir():
-            raise InputError(o, "the output path is a folder")
-        if o.exists() and not overwrite:
-            raise InputError(o, "output exists (pass overwrite=true to replace it)")
-
-
-def run_inputs(source: Any, src: Source | None, opts: StabilizeOptions, method: Any) -> list[Path | None]:
-    """Every file this run reads, none of which an output may replace: a clip folder's files (and its
-    dataset's ``dataset.yaml``), the IMU log, a lens file, the method's checkpoint."""
-    ins: list[Path | None] = []
-    if src is not None:
-        ins += [src.video, src.imu_path]
-        if not isinstance(source, Source) and Path(source).is_dir():
-            ins += inputs_in_folder(src.clip.dir)
-            root = dataset_root_of(src.clip.dir)
-            ins += [root / "dataset.yaml"] if root is not None else []
-    for p in (opts.imu, opts.lens if isinstance(opts.lens, str | os.PathLike) else None):
-        ins.append(Path(p) if p is not None else None)
-    ckpt = getattr(method, "checkpoint", None)
-    ins.append(Path(ckpt) if isinstance(ckpt, str | os.PathLike) else None)
-    return ins
 
 
 def stabilize_source(
@@ -156,22 +114,9 @@ def stabilize_source(
 
 
 def _stabilize(src, method, out, sbs, png, npz, opts, notes, outs) -> StabilizeResult:
-    out_w, out_h = _output_size(src, opts.output_size)
-    frames = (0, src.n_frames)
-    if method.uses_imu:
-        eis = src.in_camera_stabilization
-        if eis not in (None, "off") and not opts.allow_eis:
-            raise InputError(
-                src.video,
-                f"the file's metadata says in-camera stabilization was on ({eis}): its frames no longer follow "
-                "the gyro. Record with it off, or use method=flow_only; allow_eis=true goes on anyway",
-            )
-        known = opts.time_offset is not None or opts.sync != "auto"
-        if src.imu is not None and (not known or not src.orientation_known or not src.readout_known):
-            src = _auto_sync(src, opts, notes, offset_known=known, method=method)
-        src, frames = _coverage(src, opts.allow_partial, opts.coverage_tolerance, notes)
-    rows = np.linspace(0.0, src.camera.height - 1.0, max(1, int(opts.warp.rows)))
-    ctx = PlanContext(src, frames, rows, lens_correction=float(opts.warp.lens_correction))
+    out_w, out_h = output_size(src, opts.output_size)
+    src, frames = synced_source(src, method, opts, notes)
+    ctx = plan_context(src, frames, opts)
     staged_sbs = outs.stage(sbs) if sbs is not None else None
     job = _Job(outs.stage(out), staged_sbs, (out_w, out_h), opts, method.name, notes)
     stream = None
@@ -188,8 +133,7 @@ def _stabilize(src, method, out, sbs, png, npz, opts, notes, outs) -> StabilizeR
     else:
         with progress_bar("estimating the camera path", None) as adv:
             ctx = replace(ctx, progress=adv)
-            plan = plan_levelled(method, ctx, float(opts.horizon_lock), float(opts.pitch_lock))
-            fit = _zoom_fit(src, method, ctx, plan, (out_w, out_h), opts)
+            fit = plan_with_zoom(method, ctx, (out_w, out_h), opts)
         note = fit.note(method.name, float(getattr(opts.warp.zoom, "max_zoom", 0.0) or 0.0))
         if note:
             _note(notes, note)
@@ -200,7 +144,7 @@ def _stabilize(src, method, out, sbs, png, npz, opts, notes, outs) -> StabilizeR
 
         title = f"{src.video.name}: {method.name}"
         path_plot(outs.stage(png), plan.t, plan.plot_real, plan.plot_virtual, plan.plot_intended, title=title)
-    _save_path(outs.stage(npz), plan, rows, frames)
+    _save_path(outs.stage(npz), plan, ctx.rows, frames)
     outs.commit()
     a, b = frames
     part = "" if frames == (0, src.n_frames) else f" (frames {a}..{b - 1} of {src.n_frames})"
@@ -209,6 +153,36 @@ def _stabilize(src, method, out, sbs, png, npz, opts, notes, outs) -> StabilizeR
         f"max {zoom.max():.3f}" + (f"; {sbs}" if sbs else "") + (f"; {png}" if png else "")
     )
     return StabilizeResult(out, frames, stats, zoom, plan, png, notes)
+
+
+def synced_source(
+    src: Source, method: Method, opts: StabilizeOptions, notes: list[str]
+) -> tuple[Source, tuple[int, int]]:
+    """Step 2 for an IMU method: ``(src, frames)`` after the refusal of an in-camera stabilized video, the sync
+    (unless ``opts`` give the offset or ``sync="meta"``: then only an unknown orientation or readout is
+    estimated) and the IMU's coverage of the frames (a few missing frames bridged, ``allow_partial``'s span);
+    an IMU-free method gets ``src`` and all its frames. The run's messages are appended to ``notes``."""
+    frames = (0, src.n_frames)
+    if not method.uses_imu:
+        return src, frames
+    eis = src.in_camera_stabilization
+    if eis not in (None, "off") and not opts.allow_eis:
+        raise InputError(
+            src.video,
+            f"the file's metadata says in-camera stabilization was on ({eis}): its frames no longer follow "
+            "the gyro. Record with it off, or use method=flow_only; allow_eis=true goes on anyway",
+        )
+    known = opts.time_offset is not None or opts.sync != "auto"
+    if src.imu is not None and (not known or not src.orientation_known or not src.readout_known):
+        src = _auto_sync(src, opts, notes, offset_known=known, method=method)
+    return _coverage(src, opts.allow_partial, opts.coverage_tolerance, notes)
+
+
+def plan_context(src: Source, frames: tuple[int, int], opts: StabilizeOptions) -> PlanContext:
+    """The :class:`PlanContext` of ``frames``: ``opts.warp.rows`` source rows spread over the frame height, the
+    warp's lens correction."""
+    rows = np.linspace(0.0, src.camera.height - 1.0, max(1, int(opts.warp.rows)))
+    return PlanContext(src, frames, rows, lens_correction=float(opts.warp.lens_correction))
 
 
 def _load(source: Any, opts: StabilizeOptions, need_imu: bool) -> Source:
@@ -279,12 +253,14 @@ def _zoom_policy(opts: StabilizeOptions) -> ZoomPolicy:
     return AdaptiveZoom() if opts.warp.zoom is None else opts.warp.zoom
 
 
-def _zoom_fit(
-    src: Source, method: Method, ctx: PlanContext, plan: WarpPlan, size: tuple[int, int], opts: StabilizeOptions
-) -> ZoomFit:
-    """The zoom of ``plan``, after the zoom limit's re-plans where the method can smooth less
-    (:mod:`fwstab.stabilize.zoom_limit`)."""
+def plan_with_zoom(method: Method, ctx: PlanContext, size: tuple[int, int], opts: StabilizeOptions) -> ZoomFit:
+    """Steps 3-4 on the whole of ``ctx.frames``: ``method``'s plan levelled by the options' horizon / pitch lock
+    (:func:`~fwstab.methods.horizon.plan_levelled`), the zoom guard of a plan with a fallback path, then its
+    zoom at the output ``size`` after the zoom limit's re-plans where the method can smooth less
+    (:mod:`fwstab.stabilize.zoom_limit`); the final plan is the fit's ``plan``."""
+    src = ctx.source
     lock = (float(opts.horizon_lock), float(opts.pitch_lock))
+    plan = plan_levelled(method, ctx, *lock)
     replan = None
     if method.limits_smoothing:
         replan = lambda c: plan_levelled(method, replace(ctx, smoothing_limit=c), *lock)  # noqa: E731
@@ -312,7 +288,7 @@ class _Job:
 
 
 def _warp(src: Source, plan: WarpPlan, fit: ZoomFit, frames: tuple[int, int], job: _Job):
-    """Coarse maps and the streaming transcode of ``frames`` at the zoom :func:`_zoom_fit` found:
+    """Coarse maps and the streaming transcode of ``frames`` at the zoom :func:`plan_with_zoom` found:
     ``(zoom, TranscodeStats)``."""
     w, (out_w, out_h) = job.opts.warp, job.size
     lens = output_lens(src.camera, float(w.lens_correction))
@@ -425,7 +401,8 @@ def _coverage(src: Source, allow_partial: bool, tolerance, notes: list[str]) -> 
     return src, (a, b)
 
 
-def _output_size(src: Source, size) -> tuple[int, int]:
+def output_size(src: Source, size) -> tuple[int, int]:
+    """The output ``(width, height)``: ``size`` checked (even, the input's aspect), or the input's own."""
     if size is None:
         w, h = src.info.width, src.info.height
         if w % 2 or h % 2:
