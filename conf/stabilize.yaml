@@ -1,6 +1,14 @@
 # fwstab stabilize input=<clip dir | video> method=<name> out=<file.mp4>   (SPEC 5.8, 9)
 #   a bare video also needs imu=<csv t,gx,gy,gz (SI, camera axes) | .gcsv> lens=<Gyroflow lens .json | {...}>
 #   methods: gyroflow_default plain3d lowpass causal optimal fixed none flow_only model vidstab (conf/method/); zoom: warp/zoom=adaptive|fixed
+# Many flights: fwstab stabilize input=<folder | 'glob'> out=<folder> [hydra/launcher=joblib hydra.launcher.n_jobs=2 | hydra/launcher=slurm]
+#   a folder without meta.yaml (videos + logs beside them, clip folders, a dataset root) or a glob ('flights/*.mp4',
+#   '**' recursive) is a batch: one Hydra job per flight (-m implied; the basic launcher runs them one after
+#   another) -> <out>/<name>.mp4 (+ .path.npz/.png, .sbs.mp4) each, <out>/summary.csv + summary.md, a table;
+#   exit status 1 when any flight failed (its row has the one-line error; the others go on).
+#   a video's log: beside it, same stem, .gcsv .csv .bbl .bfl .bin .log (flight1.mp4 + flight1.gcsv); none = the
+#   video's own motion data; two = that flight fails. imu= is refused in a batch; lens= applies to every video
+#   (refused with clip folders); every other key applies to every flight. Rules: fwstab.stabilize.batch
 defaults:
   - hydra: default
   - method: gyroflow_default
@@ -11,7 +19,8 @@ hydra:
   job:
     name: stabilize
 
-input: ???                # a clip folder (SPEC 3), or a video file (then imu= and lens=)
+input: ???                # a clip folder (SPEC 3), or a video file (then imu= and lens=); a batch: any other
+                          # folder, or a glob (see the top)
 imu: null                 # bare video: the IMU log (.gcsv, plain csv, Betaflight .bbl/.bfl/.csv, ArduPilot .bin/.log);
                           # null = the video's own motion data (GoPro, Sony, Insta360, DJI, ... via telemetry-parser)
 lens: null                # bare video: Gyroflow lens-profile .json, auto (the shipped lens database, for the camera
@@ -26,7 +35,8 @@ sync: auto                # auto: offset from the prepare cache or estimated fro
 sync_window_s: 10         # sync=auto estimating: from the first this many seconds of video; null = all of it
 sync_pairs: 300           # ... measuring at most ~this many frame pairs, spread evenly (every 2nd at 60 fps over 10 s:
                           # as accurate on 20 s clips, half the flow; reports/speed-15); null = every pair
-out: ???                  # the stabilized video (H.264); refused if it exists unless overwrite=true
+out: ???                  # the stabilized video (H.264); refused if it exists unless overwrite=true; a batch:
+                          # the output folder (created; refused when it holds an input)
 overwrite: false
 allow_partial: false      # IMU shorter than the video: stabilize only the covered frames (else an error)
 allow_eis: false          # go on although the video looks stabilized in the camera (flow turns far less than the gyro)
@@ -66,3 +76,6 @@ encoder:
   preset: veryfast        # x264 preset (ultrafast .. veryslow)
   crf: 18                 # x264 constant rate factor (lower = better)
   threads: 0              # 0 = the encoder's default (all cores)
+batch:                    # set by the batch mode's multirun, not by hand: the batch (its plan under
+  id: null                # <out>/.fwstab-batch/<id>/) and the index of the flight this job stabilizes
+  item: null

@@ -58,15 +58,16 @@ def check_overrides(config_name: str, args: list[str]) -> str | None:
     return None
 
 
-def compose_config(config_name: str, overrides: list[str]) -> DictConfig:
-    """An app's config composed in-process (Hydra's compose API), inside a running app or outside one."""
+def compose_config(config_name: str, overrides: list[str], return_hydra_config: bool = False) -> DictConfig:
+    """An app's config composed in-process (Hydra's compose API), inside a running app or outside one;
+    ``return_hydra_config``: with its ``hydra`` node (``hydra.runtime.choices``: the group options chosen)."""
     from hydra import compose, initialize_config_module
     from hydra.core.global_hydra import GlobalHydra
 
     if GlobalHydra.instance().is_initialized():
-        return compose(config_name, overrides=overrides)
+        return compose(config_name, overrides=overrides, return_hydra_config=return_hydra_config)
     with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
-        return compose(config_name, overrides=overrides)
+        return compose(config_name, overrides=overrides, return_hydra_config=return_hydra_config)
 
 
 #: Hydra's options that take a value (the next argument is not an override)
@@ -97,16 +98,17 @@ def hydra_app(
     def deco(fn: Callable[[DictConfig], Any]) -> Callable[[], None]:
         @hydra.main(version_base="1.3", config_path=f"pkg://{CONFIG_MODULE}", config_name=config_name)
         def _run(cfg: DictConfig) -> None:
+            # here, in the job: a launcher's job may run in a process of its own (joblib, Slurm)
+            if torch_threads is not None and "OMP_NUM_THREADS" not in os.environ:
+                import torch
+
+                torch.set_num_threads(torch_threads)
             install_console()  # after Hydra has configured logging for the job
             with cli_errors():
                 fn(cfg)
 
         @functools.wraps(fn)
         def main() -> None:
-            if torch_threads is not None and "OMP_NUM_THREADS" not in os.environ:
-                import torch
-
-                torch.set_num_threads(torch_threads)
             args = [a for a in sys.argv[1:] if not a.startswith("-")]
             if not any(a in ("--help", "-h", "--hydra-help", "--info", "--cfg", "-c") for a in sys.argv[1:]):
                 problem = check_overrides(config_name, args)

@@ -48,6 +48,7 @@ class Source:
     orientation_known: bool = True  # False: no orientation was given and the format does not know it
     in_camera_stabilization: str | None = None  # what the file's metadata says (None: unknown; "off")
     readout_known: bool = True  # False: neither the log, the lens nor the user gave it (0 assumed until fitted)
+    sync_confidence: float | None = None  # the estimated offset's confidence (0..1); None: not estimated
 
     @property
     def n_frames(self) -> int:
@@ -319,6 +320,19 @@ def _is_blackbox_csv(path: Path) -> bool:
     return '"Product","Blackbox' in head or "gyroADC[0]" in head
 
 
+class NoMotionDataError(InputError):
+    """A bare video given without ``imu=`` carries no motion data telemetry-parser reads; ``reason`` is the
+    reader's own one-line problem."""
+
+    def __init__(self, video: Path, reason: str) -> None:
+        self.reason = reason
+        super().__init__(
+            video,
+            f"no imu= given and the video carries no motion data telemetry-parser reads ({reason}): pass "
+            "imu=<log> (.gcsv, blackbox, plain csv) or use method=flow_only",
+        )
+
+
 def _load_embedded(video: Path, lens, orientation, readout, time_offset):
     """The motion data a camera file carries itself (telemetry-parser), as a recording of that video."""
     from fwstab.data import importers
@@ -330,8 +344,4 @@ def _load_embedded(video: Path, lens, orientation, readout, time_offset):
     try:
         return importers.load_recording(importers.load_telemetry, None, options)
     except InputError as err:
-        raise InputError(
-            video,
-            f"no imu= given and the video carries no motion data telemetry-parser reads ({err.problem}): pass "
-            "imu=<log> (.gcsv, blackbox, plain csv) or use method=flow_only",
-        ) from None
+        raise NoMotionDataError(video, err.problem) from None

@@ -5,6 +5,8 @@
 - :mod:`fwstab.stabilize.options`: its typed options (:class:`StabilizeOptions`, :class:`WarpOptions`;
   :class:`~fwstab.io.encoder.EncoderSettings`);
 - :mod:`fwstab.apps.stabilize`: the Hydra app composing them from ``conf/stabilize.yaml``;
+- :mod:`fwstab.stabilize.batch`: many flights in one run (``input=<folder | glob> out=<folder>``): which
+  inputs, their logs, their outputs (the summary's rows: :mod:`fwstab.stabilize.summary`);
 - :mod:`fwstab.stabilize.autosync`: the IMU offset when none is given;
 - :mod:`fwstab.stabilize.pipeline`: streaming decode -> warp -> encode in threads (YUV 4:2:0 planes warped
   directly, audio remuxed, atomic output).

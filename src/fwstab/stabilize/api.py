@@ -70,6 +70,10 @@ class StabilizeResult:
     plan: WarpPlan | None = None
     path_png: Path | None = None
     notes: list[str] = field(default_factory=list)
+    #: s, the IMU offset the warp used (``t_video = t_imu + time_offset``); None: no IMU (IMU-free method)
+    time_offset: float | None = None
+    #: the estimated offset's confidence (0..1); None: the offset was given, read from meta.yaml, or not needed
+    sync_confidence: float | None = None
 
 
 def _note(notes: list[str], msg: str) -> None:
@@ -188,7 +192,8 @@ def stabilize_source(
         f"wrote {out}: {stats.frames} frames{part} at {stats.fps:.1f} fps, zoom mean {zoom.mean():.3f} "
         f"max {zoom.max():.3f}" + (f"; {sbs}" if sbs else "") + (f"; {png}" if png else "")
     )
-    return StabilizeResult(out, frames, stats, zoom, plan, png, notes)
+    offset, conf = (src.time_offset, src.sync_confidence) if method.uses_imu else (None, None)
+    return StabilizeResult(out, frames, stats, zoom, plan, png, notes, offset, conf)
 
 
 def _load(source: Any, opts: StabilizeOptions, need_imu: bool) -> Source:

@@ -136,7 +136,8 @@ def auto_sync(
     max_pairs: int | None = None,
     prepared=None,
 ) -> Source:
-    """``src`` with the estimated offset (or unchanged, with a note, when it cannot be trusted); ``window_s``:
+    """``src`` with the estimated offset and its confidence (``Source.sync_confidence``; a result that cannot
+    be trusted keeps the offset, with a note, and records its low confidence); ``window_s``:
     estimate from the first this many seconds (None: the whole video). An unknown IMU orientation
     (``src.orientation_known`` False) is chosen by the same search over the 24 orientations; an in-camera
     stabilized video is refused (see :data:`EIS_RATIO`) unless ``allow_eis``. ``offset_known``: the offset
@@ -201,6 +202,6 @@ def auto_sync(
             f"sync: offset {offset * 1e3:+.1f} ms {how} has low confidence {conf:.2f}; kept {src.time_offset} s"
             + ("" if "first" not in how else " (sync_window_s=null syncs on the whole video)"),
         )
-        return src
+        return replace(src, sync_confidence=float(conf))
     _tell(notes, f"sync: IMU offset {offset * 1e3:+.2f} ms {how} (confidence {conf:.2f})")
-    return replace(src, time_offset=float(offset))
+    return replace(src, time_offset=float(offset), sync_confidence=float(conf))

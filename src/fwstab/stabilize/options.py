@@ -96,7 +96,7 @@ def check_sync_pairs(max_pairs: Any) -> None:
 #: the options that describe the input (given to :func:`~fwstab.data.source.load_source`)
 INPUT_KEYS = ("imu", "lens", "orientation", "readout", "time_offset")
 #: the app's config keys that are not options
-APP_KEYS = ("input", "out", "method", "hydra")
+APP_KEYS = ("input", "out", "method", "hydra", "batch")
 
 
 def options_from_config(cfg: DictConfig) -> StabilizeOptions:
