@@ -76,6 +76,6 @@ encoder:
   preset: veryfast        # x264 preset (ultrafast .. veryslow)
   crf: 18                 # x264 constant rate factor (lower = better)
   threads: 0              # 0 = the encoder's default (all cores)
-batch:                    # set by the batch mode's multirun, not by hand: the batch (its plan under
-  id: null                # <out>/.fwstab-batch/<id>/) and the index of the flight this job stabilizes
-  item: null
+batch:                    # set by the batch mode's multirun: the batch (its plan under <out>/.fwstab-batch/<id>/)
+  id: null                # and the index of the flight this job stabilizes. By hand, batch.id=<id> alone writes
+  item: null              # the summary of a batch whose launching process died (its finished flights' rows)

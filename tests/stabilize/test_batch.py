@@ -216,7 +216,13 @@ def test_planned_failures_and_rows_without_a_result(clip, tmp_path):
     assert batch.collect(interrupted=True)[2].status == "interrupted"
     batch.record(2, FlightRow(c.input, status="ok", frames=7))
     assert batch.collect()[2].frames == 7
-    batch.discard()
+    # the launching process died: the same command with batch.id=<id> collects what finished
+    again = [f"input={f}", f"out={out}", f"batch.id={batch.id}"]
+    planned = launch_plan(again)
+    assert planned is not None and planned[1] is False and planned[0].id == batch.id
+    summary = stabilize(compose_config("stabilize", again))
+    assert [r.status for r in summary.rows] == ["failed", "failed", "ok"] and summary.rows[2].frames == 7
+    assert [r["status"] for r in read_summary(out / "summary.csv")] == ["failed", "failed", "ok"]
     assert not (out / STATE_DIR).exists() and (out / "a.mp4").read_bytes() == b"earlier"
     with pytest.raises(InputError, match="manifest cannot be read"):
         Batch.load(out, batch.id)
@@ -281,6 +287,32 @@ def test_flights_over_the_joblib_launcher(clip, tmp_path, lens):
     assert nolog["status"] == "failed" and "nolog.mp4: no log beside it (nolog.gcsv / .csv" in nolog["error"]
     assert _frames(tmp_path / "stab" / "good.mp4") == N
     assert not (tmp_path / "stab" / "nolog.mp4").exists()
+
+
+@pytest.mark.slow
+def test_flights_over_submitit(clip, tmp_path, lens):
+    """Slurm's launcher code (submitit), here through its local executor (``hydra/launcher=submitit_local``): the
+    jobs run in processes of their own, their output in submitit's logs, the rows collected after them."""
+    pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
+    f = tmp_path / "flights"
+    _flight(clip, f, "good")
+    _flight(clip, f, "nolog", log=False)
+    r = _cli(
+        f"input={f}",
+        "out=stab",
+        f"lens={lens}",
+        "path_plot=false",
+        "time_offset=0.1269",
+        "hydra/launcher=submitit_local",
+        "hydra.sweep.dir=sweep",
+        cwd=tmp_path,
+    )
+    assert r.returncode == 1, r.stderr[-2000:]
+    rows = _rows(tmp_path / "stab")
+    assert rows["good.mp4"]["status"] == "ok" and rows["good.mp4"]["frames"] == str(N)
+    assert "no log beside it" in rows["nolog.mp4"]["error"]
+    assert list((tmp_path / "sweep" / ".submitit").glob("*/*_result.pkl"))
+    assert _frames(tmp_path / "stab" / "good.mp4") == N
 
 
 def test_a_glob_and_a_folder_of_clip_folders(clip, tmp_path, lens, capsys):

@@ -25,7 +25,9 @@ when the batch holds clip folders). A flight that fails (an unreadable video, no
 its one-line error and the others go on. At the end ``<out>/summary.csv`` and ``<out>/summary.md`` (input, log,
 output, method, status, frames, zoom mean / max, sync offset and confidence, notes, seconds, error) and a table
 on the console; exit status 0 when every flight is ok, 1 when any failed, 130 when interrupted (Ctrl-C: the
-flights in progress leave no partial output), 2 when the command itself is refused. The rules in detail:
+flights in progress leave no partial output), 2 when the command itself is refused. Should the launching process
+die (a cluster login session lost), the finished flights' rows stay in ``<out>/.fwstab-batch/<id>/`` and the same
+command with ``batch.id=<id>`` (Hydra prints it with each job) writes their summary. The rules in detail:
 :mod:`fwstab.stabilize.batch`.
 
 The app only composes: ``cfg.method`` -> a method (:func:`fwstab.methods.build_method`), the other keys ->
@@ -56,13 +58,18 @@ log = logging.getLogger(__name__)
 def stabilize(cfg: DictConfig) -> StabilizeResult | BatchSummary | FlightRow:
     """Stabilize ``cfg.input`` to ``cfg.out`` (see ``conf/stabilize.yaml``): one clip folder or video, or a
     batch (then one flight after another in this process, and its :class:`BatchSummary`); with ``batch.id`` /
-    ``batch.item`` set (by the batch mode's multirun) the one flight of that batch, and its row."""
+    ``batch.item`` set (by the batch mode's multirun) the one flight of that batch, and its row; with
+    ``batch.id`` alone, the summary of that batch's finished flights (its launching process died)."""
     for key in ("input", "out"):
         if OmegaConf.is_missing(cfg, key) or cfg[key] in (None, ""):
             raise InputError(None, f"{key}=<path> is required")
     job = cfg.get("batch") or {}
     if job.get("item") is not None:
         return stabilize_batch_item(cfg)
+    if batch_kind(str(cfg.input)) is not None and job.get("id") is not None:
+        summary = finish_batch(Batch.load(cfg.out, str(job["id"])))  # a batch whose launching process died
+        show_summary(summary)
+        return summary
     if batch_kind(str(cfg.input)) is not None:
         return stabilize_batch(cfg)
     options = options_from_config(cfg)
@@ -114,7 +121,11 @@ def _run_flight(cfg: DictConfig, batch: Batch, flight: Flight) -> FlightRow:
 def stabilize_batch_item(cfg: DictConfig) -> FlightRow:
     """One flight of a planned batch (``batch.id``, ``batch.item``: a job of the batch's multirun); its row is
     recorded in the batch's state whatever happens to the other jobs."""
-    batch = Batch.load(cfg.out, str(cfg.batch.id))
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.utils import to_absolute_path
+
+    out = to_absolute_path(str(cfg.out)) if HydraConfig.initialized() else str(cfg.out)  # hydra.job.chdir=true
+    batch = Batch.load(out, str(cfg.batch.id))
     item = int(cfg.batch.item)
     if not 0 <= item < len(batch.flights):
         raise InputError(None, f"batch.item {item} is not a flight of batch {batch.id} ({len(batch.flights)} flights)")
@@ -193,9 +204,10 @@ _hydra_main = hydra_app("stabilize")(stabilize)
 _PRINT_ONLY = {"--help", "-h", "--hydra-help", "--info", "-i", "--cfg", "-c", "--shell-completion", "-sc"}
 
 
-def launch_plan(argv: list[str]) -> Batch | None:
-    """The batch the command line ``argv`` (without the program name) asks for, planned; None when it asks for
-    one clip folder or video (or its config does not compose: the app reports that as ever)."""
+def launch_plan(argv: list[str]) -> tuple[Batch, bool] | None:
+    """``(batch, run)``: the batch the command line ``argv`` (without the program name) asks for, planned
+    (``run`` True), or, with ``batch.id`` given, an earlier batch to collect (``run`` False); None when it asks
+    for one clip folder or video (or its config does not compose: the app reports that as ever)."""
     if any(a in _PRINT_ONLY for a in argv):
         return None
     args = [a for a in argv if not a.startswith("-")]
@@ -210,6 +222,8 @@ def launch_plan(argv: list[str]) -> Batch | None:
         return None
     if cfg.batch.item is not None or batch_kind(str(cfg.input)) is None:
         return None
+    if cfg.batch.id is not None:
+        return Batch.load(cfg.out, str(cfg.batch.id)), False
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
     for o in OverridesParser.create().parse_overrides(args):
@@ -219,20 +233,21 @@ def launch_plan(argv: list[str]) -> Batch | None:
                 f"{o.get_key_element()}: a batch (input=<folder | glob>) runs one job per flight and cannot be "
                 "swept as well: run one command per value",
             )
-    return plan(cfg, label)
+    return plan(cfg, label), True
 
 
 def main() -> None:
     """``fwstab stabilize``: one input as a Hydra run; a batch as a multirun over its flights (one job each,
     through whatever launcher ``hydra/launcher=`` names), then the summary."""
     with cli_errors():
-        batch = launch_plan(sys.argv[1:])
-    if batch is None:
+        planned = launch_plan(sys.argv[1:])
+    if planned is None:
         _hydra_main()
         return
+    batch, run = planned
     install_console()
     code, interrupted = 0, False
-    if batch.pending:
+    if run and batch.pending:
         argv = sys.argv
         if not any(a in ("-m", "--multirun") for a in argv[1:]):
             argv.insert(1, "--multirun")

@@ -307,8 +307,8 @@ def plan_batch(input: str, out: str | os.PathLike[str], options: StabilizeOption
         if k == "video":
             try:
                 probe_video(p)
-            except InputError as err:
-                error = str(err)
+            except Exception as err:  # any file the probe cannot read is this flight's failure, not the batch's
+                error = one_line(err) if isinstance(err, FwstabError) else f"{p}: unreadable video ({one_line(err)})"
         if error is None and target.exists() and not options.overwrite:
             error = str(InputError(target, "output exists (pass overwrite=true to replace it)"))
         shown = str(Path(out_shown) / f"{name}.mp4")
