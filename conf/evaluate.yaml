@@ -1,7 +1,7 @@
 # fwstab evaluate input=<original video | clip dir> output=<stabilized video> [path=<npz>] [json=<file>]
 #   (SPEC 7: stability, distortion, cropping from SIFT homographies; ground-truth metrics on synthetic clips)
 defaults:
-  - hydra: default
+  - hydra: tool
   - _self_
 
 hydra:

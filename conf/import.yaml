@@ -4,7 +4,7 @@
 #       fwstab import import_format=telemetry video=../shared/data/real/gopro-karma/karma.mp4 \
 #           'lens={model: fisheye, fx: 300, fy: 300, cx: 426.5, cy: 239.5, dist: [0, 0, 0, 0]}' out=clips/karma
 defaults:
-  - hydra: default
+  - hydra: tool
   - import_format: gcsv
   - _self_
 

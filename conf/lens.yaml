@@ -3,7 +3,7 @@
 # width= height= (or input=<camera file>) the profiles of exactly that camera, as lens=auto ranks them;
 # build=<gyroflow tarball> rebuilds the index from the database.
 defaults:
-  - hydra: default
+  - hydra: tool
   - _self_
 
 hydra:

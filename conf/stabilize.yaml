@@ -10,7 +10,7 @@
 #   video's own motion data; two = that flight fails. imu= is refused in a batch; lens= applies to every video
 #   (refused with clip folders); every other key applies to every flight. Rules: fwstab.stabilize.batch
 defaults:
-  - hydra: default
+  - hydra: tool
   - method: gyroflow_default
   - warp/zoom: adaptive
   - _self_

@@ -1,6 +1,6 @@
 # fwstab sync clip=<clip folder>   (SPEC 5.2: IMU time offset and orientation from optical flow)
 defaults:
-  - hydra: default
+  - hydra: tool
   - motion/flow: dis
   - _self_
 
@@ -11,5 +11,5 @@ search_s: [-0.5, 0.5]
 coarse_step_s: 0.002
 orientations: false     # score the 24 proper orientation strings (for a log whose axes are unknown)
 readout: false          # also fit the rolling-shutter readout time (s) with the offset, from per-band flow
-plot: null              # PNG path; null = sync.png in the run's output folder
+plot: null              # PNG path of the sync plot; null = none
 write_meta: false       # store the offset (and orientation) in the clip's meta.yaml (atomically)

@@ -14,14 +14,15 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
-from hydra.core.hydra_config import HydraConfig
 from hydra.utils import instantiate
 from omegaconf import DictConfig
 
 from fwstab.apps.hydra_app import hydra_app
+from fwstab.data.cache import dataset_root_of
 from fwstab.data.clip import Clip, read_imu_csv, write_meta
 from fwstab.errors import InputError
 from fwstab.io.atomic import atomic_file
+from fwstab.io.safety import check_inside
 from fwstab.motion.plots import sync_plot
 from fwstab.motion.prepare import frame_pair_times, working_camera
 from fwstab.motion.readout import ReadoutResult, clip_band_rotations, estimate_readout, readout_summary
@@ -39,6 +40,9 @@ def estimate_clip_readout(clip: Clip, imu, offset: float, flow, cam) -> ReadoutR
 
 def sync(cfg: DictConfig) -> SyncResult:
     clip = Clip.load(cfg.clip)
+    if cfg.write_meta:  # before anything is computed or written: the meta.yaml to rewrite lies inside its dataset
+        root = dataset_root_of(clip.dir)
+        check_inside(clip.dir / "meta.yaml", root if root is not None else clip.dir, "the clip's meta.yaml")
     if not clip.has_imu:
         raise InputError(clip.imu_path, "the clip has no IMU log: nothing to synchronize")
     flow = instantiate(cfg.motion.flow)
@@ -63,9 +67,10 @@ def sync(cfg: DictConfig) -> SyncResult:
         f"{best.confidence:.3f}, residual {best.rms_residual_deg:.4f} deg per frame pair, "
         f"orientation {best.orientation}, {best.n_pairs} frame pairs"
     )
-    plot = Path(cfg.plot) if cfg.plot else Path(HydraConfig.get().runtime.output_dir) / "sync.png"
-    sync_plot(plot, imu, s_a, s_b, rotvec, best, before=clip.meta.time_offset, title=f"sync: {clip.dir}")
-    print(f"plot: {plot}")
+    if cfg.plot:
+        plot = Path(cfg.plot)
+        sync_plot(plot, imu, s_a, s_b, rotvec, best, before=clip.meta.time_offset, title=f"sync: {clip.dir}")
+        print(f"plot: {plot}")
     ro = None
     if cfg.readout:
         ro = estimate_clip_readout(clip, imu, best.offset, flow, cam)

@@ -18,7 +18,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from fwstab.io.safety import child
+from fwstab.io.safety import check_inside, child
 
 DATASET_FILE = "dataset.yaml"
 CLIPS = "clips"
@@ -49,7 +49,10 @@ def cache_dir(root: str | os.PathLike[str]) -> Path:
 def prepared_dir(root: str | os.PathLike[str], key: str) -> Path:
     """``<root>/cache/prepare-<key>``: the prepare cache of one parameter set (``key`` from
     :func:`fwstab.motion.prepare.cache_key`)."""
-    return cache_dir(root) / f"{PREPARE_PREFIX}{key}"
+    cache = cache_dir(root)
+    if cache.exists() or cache.is_symlink():  # a crafted dataset must not make a run write elsewhere
+        check_inside(cache, root, "the cache folder")
+    return cache / f"{PREPARE_PREFIX}{key}"
 
 
 def prepared_clip_dir(prepared: str | os.PathLike[str], clip_id: str) -> Path:

@@ -39,7 +39,7 @@ from fwstab.imu.data import ImuData
 from fwstab.imu.integrate import OrientationTrack
 from fwstab.io.atomic import only_names
 from fwstab.io.frames import FrameTimes
-from fwstab.io.safety import load_yaml, loadtxt_problem, read_text
+from fwstab.io.safety import check_member, load_yaml, loadtxt_problem, read_text
 from fwstab.io.video import VideoInfo, iter_frames, iter_luma, probe_video
 
 IMU_COLUMNS = ("t", "gx", "gy", "gz", "ax", "ay", "az")
@@ -268,8 +268,9 @@ class Clip:
         if not d.is_dir():
             raise InputError(d, "clip folder not found")
         meta = read_meta(d / "meta.yaml")
-        if not (d / meta.video).exists():
-            raise InputError(d / meta.video, "video file not found")
+        video = check_member(d, meta.video, d / "meta.yaml")
+        if not video.exists():
+            raise InputError(video, "video file not found")
         return cls(d, meta)
 
     @property

@@ -5,6 +5,10 @@
   is checked to lie inside its root (:func:`child`).
 - **An output is never an input**: :func:`check_not_inputs` compares each output with each input by resolved
   path and by inode (hard links), and refuses an output folder that holds an input.
+- **Writes stay inside their root**: a folder the project writes into a dataset (its cache, a clip's
+  ``meta.yaml``) must resolve inside the dataset root (:func:`check_inside`): a symbolic link that leads out of
+  it is refused, so a crafted dataset cannot make a run write elsewhere; a clip's ``meta.yaml`` names its video
+  as a file inside the clip folder (:func:`check_member`).
 - **Video outputs have a video extension** the encoder writes (:data:`VIDEO_SUFFIXES`).
 - **YAML without bombs**: the project's YAML files (``dataset.yaml``, ``meta.yaml``, caches) are read by
   :func:`load_yaml`: safe types only, at most :data:`YAML_MAX_ALIASES` alias uses and :data:`YAML_MAX_DEPTH`
@@ -63,6 +67,31 @@ def _holds(folder: Path, p: Path) -> bool:
     """Whether ``p`` lies (after resolving links) inside ``folder``."""
     f, q = folder.resolve(), p.resolve()
     return f == q or f in q.parents
+
+
+def check_inside(path: PathLike, root: PathLike, what: str = "output") -> Path:
+    """``path``'s real location (symbolic links resolved) when it lies inside ``root``'s, else an
+    :class:`InputError` naming ``path``: a link on the way leads out of the root."""
+    real, base = Path(path).resolve(), Path(root).resolve()
+    if real != base and base not in real.parents:
+        raise InputError(
+            path,
+            f"{what} resolves to {real}, outside {base} (a symbolic link leads out of it): refusing to write there",
+        )
+    return real
+
+
+def check_member(folder: PathLike, name: object, where: PathLike, what: str = "video") -> Path:
+    """``folder / name`` when ``name`` is one file name (no separator, not ``.`` / ``..``, not absolute) whose
+    real location is inside ``folder``, else an :class:`InputError` naming ``where``."""
+    s = str(name)
+    if not isinstance(name, str) or not s or s in (".", "..") or "/" in s or "\\" in s or "\x00" in s:
+        raise InputError(where, f"{what} {s!r} must be the name of a file inside the clip folder")
+    p = Path(folder) / s
+    real, base = p.resolve(), Path(folder).resolve()
+    if base not in real.parents:
+        raise InputError(where, f"{what} {s!r} resolves to {real}, outside the clip folder: refused")
+    return p
 
 
 def check_not_inputs(outputs: Iterable[PathLike | None], inputs: Iterable[PathLike | None]) -> None:
