@@ -229,3 +229,55 @@ def test_a_signal_ends_the_run_with_one_line_and_nothing_left(long_clip, tmp_pat
     ]
     assert "Traceback" not in err
     assert sorted(os.listdir(tmp_path)) == [], os.listdir(tmp_path)
+
+
+# ------------------------------------------------------------------------- readers that used to crash
+BLACKBOX_CSV = """"Product","Blackbox flight data recorder by Nicholas Sherlock"
+"firmwareType","Cleanflight"
+"Firmware revision","Betaflight 4.3.0"
+"looptime","125"
+"gyro_scale","0x3f800000"
+"loopIteration","time","gyroADC[0]","gyroADC[1]","gyroADC[2]"
+0,100000,1,2,3
+1,100125,2,3,4
+"""
+
+
+def _vfr_mkv(ws) -> Path:
+    """The workspace video re-muxed with two frames on one timestamp (a variable-frame-rate file)."""
+    from fractions import Fraction
+
+    import av
+
+    dst = ws.root / "bare" / "vfr.mkv"
+    with av.open(str(ws.video)) as inp, av.open(str(dst), "w") as out:
+        st = out.add_stream("libx264", rate=30)
+        vin = inp.streams.video[0]
+        st.width, st.height, st.pix_fmt, st.time_base = vin.width, vin.height, "yuv420p", Fraction(1, 1000)
+        for i, fr in enumerate(inp.decode(vin)):
+            f = fr.reformat(format="yuv420p")
+            f.pts, f.time_base = int((i if i != 5 else 4) * 1000 / 30), Fraction(1, 1000)
+            for p in st.encode(f):
+                out.mux(p)
+        for p in st.encode():
+            out.mux(p)
+    return dst
+
+
+def test_readers_that_used_to_crash_are_one_line(ws, capsys, monkeypatch):
+    """A Betaflight CSV export with its header lines (a panic inside telemetry-parser, whose Rust backtrace must
+    not reach the terminal) and a video whose frames share a timestamp."""
+    bf, short = ws.root / "bare" / "flight.csv", ws.root / "bare" / "short.csv"
+    bf.write_text(BLACKBOX_CSV)
+    short.write_text(BLACKBOX_CSV.replace('"gyro_scale","0x3f800000"\n', ""))  # two samples: a log far too short
+    vfr = _vfr_mkv(ws)
+    for args, mention in [
+        ([f"input={ws.video}", f"imu={bf}", f"lens={ws.lens}", f"out={ws.out}", "time_offset=0"], "flight.csv"),
+        ([f"input={vfr}", f"imu={ws.gcsv}", f"lens={ws.lens}", f"out={ws.out}", "time_offset=0"], "share a timestamp"),
+        ([f"input={ws.video}", f"imu={short}", f"lens={ws.lens}", f"out={ws.out}"], "short.csv"),
+    ]:
+        r = subprocess.run([sys.executable, "-m", "fwstab", "stabilize", *args], capture_output=True, text=True)
+        assert r.returncode == 2 and "Traceback" not in r.stderr and "panicked" not in r.stderr, r.stderr[-2000:]
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("error:") and mention in lines[0], r.stderr
+    assert not ws.out.exists()

@@ -28,7 +28,11 @@ Units returned: seconds, rad/s, m/s^2 (``ImuData``), raw (normalized-output) axe
 
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
+import tempfile
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -167,6 +171,28 @@ def camera_settings(parser: Any) -> dict[str, Any]:
     return out
 
 
+@contextlib.contextmanager
+def native_stderr_captured() -> Iterator[list[str]]:
+    """Native code's writes to file descriptor 2 (a Rust panic's message and backtrace) kept off the terminal
+    for the block; the list yielded holds the captured lines once the block has ended."""
+    lines: list[str] = []
+    try:
+        saved = os.dup(2)
+    except OSError:  # no descriptor 2 (an embedded interpreter): nothing to capture
+        yield lines
+        return
+    with tempfile.TemporaryFile() as tmp:
+        sys.stderr.flush()
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield lines
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            lines += [ln for ln in tmp.read().decode(errors="replace").splitlines() if ln.strip()]
+
+
 def read_telemetry(path: str | os.PathLike[str], orientation: str | None = None) -> TelemetryLog:
     """Read gyro + accelerometer with ``telemetry-parser`` (gyro timestamps; accelerometer interpolated
     onto them, ``None`` when the file has none). ``orientation`` overrides :data:`KNOWN_ORIENTATIONS`."""
@@ -178,10 +204,18 @@ def read_telemetry(path: str | os.PathLike[str], orientation: str | None = None)
     if path.stat().st_size == 0:
         raise InputError(path, "file is empty")
     try:
-        parser = telemetry_parser.Parser(str(path))
-        rows = parser.normalized_imu()
+        with native_stderr_captured() as said:
+            parser = telemetry_parser.Parser(str(path))
+            rows = parser.normalized_imu()
     except (OSError, ValueError, RuntimeError) as err:
         raise InputError(path, f"telemetry-parser cannot read IMU data from it ({err})") from None
+    except BaseException as err:  # a panic inside the Rust reader (pyo3's PanicException is a BaseException)
+        if type(err).__name__ != "PanicException":
+            raise
+        why = " ".join(str(err).split())[:160] or (said[0] if said else "")
+        raise InputError(
+            path, f"telemetry-parser failed on this file (a malformed or unsupported log: {why})"
+        ) from None
     if not rows:
         raise InputError(path, "no IMU samples in the file's telemetry")
     t, g_deg, a = _rows_to_arrays(path, rows)

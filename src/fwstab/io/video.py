@@ -383,4 +383,13 @@ def container_frame_times(path: str | os.PathLike[str]) -> tuple[np.ndarray, Fra
         rate = Fraction(s.average_rate or s.guessed_rate or 0)
     if not pts:
         raise InputError(path, "no video frames")
-    return np.asarray(pts, dtype=np.float64) * float(tb), rate
+    t = np.asarray(pts, dtype=np.float64) * float(tb)
+    dup = np.flatnonzero(np.diff(t) <= 0)
+    if dup.size:
+        raise InputError(
+            path,
+            f"{dup.size} frame(s) share a timestamp with the frame before (first: frame {int(dup[0]) + 1} at "
+            f"{t[dup[0]]:.4f} s): a variable-frame-rate file fwstab cannot time; re-encode it at a constant rate "
+            "(e.g. ffmpeg -i in.mp4 -fps_mode cfr out.mp4)",
+        )
+    return t, rate

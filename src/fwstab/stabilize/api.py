@@ -240,17 +240,22 @@ def _auto_sync(
                 pairs = None if opts.sync_pairs is None else int(opts.sync_pairs)
                 got = method.prepared_sync(src, adv, window, pairs)
             prepared = lambda: got  # noqa: E731
-    with progress_bar("gyro-video sync", sync_frames(src, window)) as adv:
-        src = auto_sync(
-            src,
-            notes,
-            progress=adv,
-            window_s=window,
-            allow_eis=opts.allow_eis,
-            offset_known=offset_known,
-            max_pairs=None if opts.sync_pairs is None else int(opts.sync_pairs),
-            prepared=prepared,
-        )
+    try:
+        with progress_bar("gyro-video sync", sync_frames(src, window)) as adv:
+            src = auto_sync(
+                src,
+                notes,
+                progress=adv,
+                window_s=window,
+                allow_eis=opts.allow_eis,
+                offset_known=offset_known,
+                max_pairs=None if opts.sync_pairs is None else int(opts.sync_pairs),
+                prepared=prepared,
+            )
+    except InputError as err:
+        if err.path is not None or src.imu_path is None:
+            raise
+        raise InputError(src.imu_path, err.problem) from None  # the sync's problem is the log's: name it
     return src
 
 
