@@ -72,3 +72,6 @@ def test_a_sweep_logs_beside_single_runs_and_ends_with_its_table(sweep_data, tmp
         len(summary) == 4 and "ablation=fc_head | ok |" in summary[2] and "ablation=concat_fusion | ok |" in summary[3]
     )
     assert "val dB" in summary[0] and "val dB" in r.stdout
+    said = r.stdout + r.stderr  # the dependencies' noise is filtered, the bar's total is the schedule's
+    assert "litlogger" not in said and "GPU available" not in said and "is deprecated" not in said, said[-3000:]
+    assert "Epoch 0/-" not in said

@@ -84,6 +84,22 @@ def _overrides_start(argv: list[str]) -> int:
     return len(argv)
 
 
+#: the dependencies whose deprecation notices and routine information are noise to a user of the apps
+NOISY = r"(lightning|lightning_fabric|pytorch_lightning|torch|kornia|hydra|omegaconf|matplotlib)(\..*)?"
+
+
+def quiet_dependencies() -> None:
+    """The apps' filter of their dependencies' noise: deprecation / future warnings raised inside them, and
+    Lightning's information lines (GPU / TPU availability, tips); their warnings proper still show."""
+    import logging
+    import warnings
+
+    for category in (DeprecationWarning, FutureWarning, PendingDeprecationWarning):
+        warnings.filterwarnings("ignore", category=category, module=NOISY)
+    for name in ("lightning.pytorch", "lightning.fabric", "lightning_fabric", "pytorch_lightning"):
+        logging.getLogger(name).setLevel(logging.WARNING)
+
+
 def hydra_app(
     config_name: str, torch_threads: int | None = 1
 ) -> Callable[[Callable[[DictConfig], Any]], Callable[[], None]]:
@@ -104,6 +120,7 @@ def hydra_app(
 
                 torch.set_num_threads(torch_threads)
             install_console()  # after Hydra has configured logging for the job
+            quiet_dependencies()
             with cli_errors():
                 fn(cfg)
 

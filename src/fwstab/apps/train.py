@@ -34,6 +34,7 @@ from fwstab.io.atomic import write_text_atomic
 from fwstab.training.checkpoint import build_network, read_training_checkpoint
 from fwstab.training.datamodule import LoaderConfig, WindowDataModule
 from fwstab.training.module import LossConfig, StabModule
+from fwstab.training.progress import TrainingBar
 from fwstab.training.stages import EpochStartCheckpoint, Stage, StageCallback, StageSchedule
 from fwstab.training.windows import WindowConfig
 
@@ -101,7 +102,11 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     trainer: L.Trainer = instantiate(
         cfg.trainer,
         max_steps=schedule.total_steps,
-        callbacks=[StageCallback(schedule), EpochStartCheckpoint(out / "checkpoints", keep=cfg.checkpoints.keep)],
+        callbacks=[
+            StageCallback(schedule),
+            EpochStartCheckpoint(out / "checkpoints", keep=cfg.checkpoints.keep),
+            *([TrainingBar()] if cfg.trainer.get("enable_progress_bar", True) else []),
+        ],
         logger=logger,
         default_root_dir=str(out),
     )
