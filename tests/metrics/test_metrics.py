@@ -429,3 +429,15 @@ def test_evaluate_app_writes_json_and_table(clip_dir, zoomed, tmp_path, shared_c
         bad = compose("evaluate", overrides=[f"input={tmp_path / 'nope'}", f"output={zoomed}"])
     with pytest.raises(InputError, match="input not found"):
         evaluate(bad)
+
+
+def test_the_input_scored_as_its_own_output_matches_its_own_scores(clip_dir, shared_cache):
+    """The input's own stability and motion (printed beside the output's so the gain shows) are the output
+    metrics of the input itself: evaluated against itself, the two columns agree exactly."""
+    from fwstab.data import Clip
+
+    video = Clip.load(clip_dir).video_path
+    res = evaluate_videos(clip_dir, video, FeatureConfig(cache_dir=str(shared_cache)))
+    own = res["input_scores"]
+    assert own["stability"]["min"] == pytest.approx(res["stability"]["min"], abs=1e-12)
+    assert own["motion_px"] == pytest.approx(res["motion_px"], abs=1e-9) and own["motion_px"] > 0.5

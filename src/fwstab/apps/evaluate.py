@@ -72,47 +72,57 @@ def _fmt(v: Any, digits: int = 3) -> str:
 
 
 def print_table(res: dict[str, Any]) -> None:
+    """The scores as a table: the output's, and the input's own where the metric applies to one video (its
+    stability and frame-to-frame motion; the ground truth's input columns), so the gain shows."""
     from rich.console import Console
     from rich.table import Table
 
     t = Table(title=f"{res['output']} vs {res['input']}")
-    t.add_column("metric")
-    t.add_column("value", justify="right")
-    t.add_column("detail")
+    for name, just in (("metric", "left"), ("output", "right"), ("input", "right"), ("detail", "left")):
+        t.add_column(name, justify=just)  # type: ignore[arg-type]
     s, d, c, f = res["stability"], res["distortion"], res["cropping"], res["failed_pairs"]
+    own = res.get("input_scores") or {}
+    own_s = own.get("stability") or {}
     t.add_row(
         "stability (paper: min)",
         _fmt(s["min"]),
+        _fmt(own_s.get("min")),
         f"translation {_fmt(s['translation'])}, rotation {_fmt(s['rotation'])}",
     )
-    t.add_row("stability (mean)", _fmt(s["mean"]), "DIFRINT / ModelScope average")
-    t.add_row("distortion (min)", _fmt(d["min"]), f"mean {_fmt(d['mean'])}")
-    t.add_row("cropping (mean)", _fmt(c["mean"]), f"min {_fmt(c['min'])}")
+    t.add_row("stability (mean)", _fmt(s["mean"]), _fmt(own_s.get("mean")), "DIFRINT / ModelScope average")
+    t.add_row(
+        "motion (px / frame)", _fmt(res.get("motion_px"), 2), _fmt(own.get("motion_px"), 2), "median corner shift"
+    )
+    t.add_row("distortion (min)", _fmt(d["min"]), "", f"mean {_fmt(d['mean'])}")
+    t.add_row("cropping (mean)", _fmt(c["mean"]), "", f"min {_fmt(c['min'])}")
     t.add_row(
         "failed pairs",
         str(f["total"]),
+        "",
         f"input->output {f['input_output']['count']}/"
         f"{f['input_output']['of']}, consecutive {f['consecutive']['count']}/{f['consecutive']['of']}",
     )
     g = res.get("ground_truth")
     if g:
-        t.add_row("jitter (deg/s)", _fmt(g["jitter_deg_s"]), f"input {_fmt(g['input_jitter_deg_s'])}")
-        t.add_row("attenuation (dB)", _fmt(g["attenuation_db"], 2), "vs the input")
+        t.add_row("jitter (deg/s)", _fmt(g["jitter_deg_s"]), _fmt(g["input_jitter_deg_s"]), "vs the intended path")
+        t.add_row("attenuation (dB)", _fmt(g["attenuation_db"], 2), "", "of the input's jitter")
         t.add_row(
             "deviation (deg)",
             _fmt(g["deviation_deg"]),
-            f"input {_fmt(g['input_deviation_deg'])}; alignment {g['alignment']}",
+            _fmt(g["input_deviation_deg"]),
+            f"alignment {g['alignment']}",
         )
         t.add_row(
             "RS wobble (deg)",
             _fmt(g["wobble_deg"]),
-            f"max {_fmt(g['wobble_max_deg'])}; input "
-            f"{_fmt(g['input_wobble_deg'])} (max {_fmt(g['input_wobble_max_deg'])})",
+            _fmt(g["input_wobble_deg"]),
+            f"max {_fmt(g['wobble_max_deg'])} (input {_fmt(g['input_wobble_max_deg'])})",
         )
     ev = res["eval_size"]
     t.add_row(
         "frames",
         str(res["frames"]["paired"]),
+        "",
         f"input {res['frames']['input']}, output "
         f"{res['frames']['output']}; eval {ev['input'][0]}x{ev['input'][1]} / {ev['output'][0]}x"
         f"{ev['output'][1]}",
@@ -120,10 +130,11 @@ def print_table(res: dict[str, Any]) -> None:
     t.add_row(
         "seconds",
         _fmt(res["seconds"]["total"], 1),
+        "",
         "input features "
         + ("cached" if res["input_features_cached"] else f"{_fmt(res['seconds']['input_features'], 1)} s"),
     )
-    con = Console(width=140)
+    con = Console(width=150)
     con.print(t)
     for n in res.get("notes", []):
         con.print(f"note: {n}", markup=False, highlight=False)

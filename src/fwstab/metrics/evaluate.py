@@ -35,6 +35,7 @@ max over frames) of the output and of the input (``gt/rows.npy``: what an uncorr
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import time
@@ -170,13 +171,22 @@ def homography_series(
                 in_out.append(pool.submit(estimate_homography, fin.frame(j), cur, cfg))
             else:
                 skipped_in_out.append(k)
+        # the input's own consecutive pairs (the frames the output's are paired with): its stability and motion,
+        # printed beside the output's so the gain shows
+        paired = [
+            int(pair_frames[k]) if pair_frames is not None and k < len(pair_frames) else k for k in range(len(outs))
+        ]
+        paired = [j for j in paired if 0 <= j < len(fin)]
+        ii = [pool.submit(estimate_homography, fin.frame(a), fin.frame(b), cfg) for a, b in itertools.pairwise(paired)]
         res_io = [f.result() for f in in_out]
         res_oo = [f.result() for f in consec]
+        res_ii = [f.result() for f in ii]
     if out_size is None:
         raise InputError(output_video, "no video frames")
     return {
         "in_out": res_io,
         "consecutive": res_oo,
+        "input_consecutive": res_ii,
         "input_cached": cached,
         "n_input": len(fin),
         "n_output": len(res_oo) + 1,
@@ -192,13 +202,38 @@ def _f(x: float) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
 
+def frame_motion_px(H_consecutive: list[np.ndarray | None], size: tuple[int, int]) -> float | None:
+    """Median over consecutive pairs of the mean displacement (px, evaluation size) of the frame's four corners
+    under the pair's homography: how much the picture moves from frame to frame (failed pairs left out)."""
+    w, h = size
+    c = np.array([[0, 0, 1], [w - 1, 0, 1], [w - 1, h - 1, 1], [0, h - 1, 1]], dtype=np.float64).T
+    moves = []
+    for H in H_consecutive:
+        if H is None:
+            continue
+        m = H @ c
+        if np.any(np.abs(m[2]) < 1e-9):
+            continue
+        moves.append(float(np.linalg.norm(m[:2] / m[2] - c[:2], axis=0).mean()))
+    return float(np.median(moves)) if moves else None
+
+
 def paper_metrics(series: dict[str, Any]) -> dict[str, Any]:
-    """Stability / distortion / cropping and the failed pairs, from :func:`homography_series`' result."""
+    """Stability / distortion / cropping and the failed pairs, from :func:`homography_series`' result; the
+    input's own stability and frame-to-frame motion beside the output's (``input_scores``)."""
     H_io = [r.H for r in series["in_out"]]
     H_oo = [r.H for r in series["consecutive"]]
+    H_ii = [r.H for r in series.get("input_consecutive", [])]
     crop, dist, stab = cropping_score(H_io), distortion_score(H_io), stability_score(H_oo)
     f_io, f_oo = _fail_list(series["in_out"]), _fail_list(series["consecutive"])
+    own = stability_score(H_ii) if len(H_ii) > 1 else None
+    inp = {
+        "stability": None if own is None else {"min": _f(own.min), "mean": _f(own.mean)},
+        "motion_px": frame_motion_px(H_ii, tuple(series["eval_size_input"])),
+    }
     return {
+        "input_scores": inp,
+        "motion_px": frame_motion_px(H_oo, tuple(series["eval_size_output"])),
         "stability": {
             "min": _f(stab.min),
             "mean": _f(stab.mean),
