@@ -23,6 +23,7 @@ input: ???                # a clip folder (SPEC 3), or a video file (then imu= a
                           # folder, or a glob (see the top)
 imu: null                 # bare video: the IMU log (.gcsv, plain csv, Betaflight .bbl/.bfl/.csv, ArduPilot .bin/.log);
                           # null = the video's own motion data (GoPro, Sony, Insta360, DJI, ... via telemetry-parser)
+frames: null              # with a plain csv imu=: its frames.csv (frame index, start time on the log's clock), e.g. a phone's
 lens: null                # bare video: Gyroflow lens-profile .json, auto (the shipped lens database, for the camera
                           # the file's metadata names; else a default 75 deg field of view, with a warning),
                           # db:<file> (fwstab lens search=...), or {model, fx, fy, cx, cy, dist};

@@ -185,3 +185,27 @@ def test_the_gopro_file_gets_an_eis_off_profile_that_needs_no_zoom(tmp_path):
     method = build_method(OmegaConf.to_container(compose_config("stabilize", ["input=x", "out=y"]).method))
     res = stabilize_source(src, method, tmp_path / "k.mp4", _opts(output_size=(426, 240)))
     assert float(res.zoom.mean()) <= 1.05, float(res.zoom.mean())
+
+
+def test_the_phone_clip_in_one_command(tmp_path):
+    """A phone video, its gyro log and its frame times (on the log's clock, ~4.3e6 s from the container's):
+    ``input= imu= frames= lens=`` stabilizes it; the orientation is the phone's landscape axes and the offset the
+    one its sync has always found (+21 ms, readout unknown)."""
+    from _shared import shared_dir
+    from fwstab.apps.stabilize import method_and_options
+    from fwstab.stabilize.api import stabilize_source
+
+    phone = shared_dir("data", "real", "phone-lhaippp")
+    method, opts = method_and_options(
+        [
+            f"imu={phone / 'gyro.csv'}",
+            f"frames={phone / 'frames.csv'}",
+            "lens={model: pinhole, fx: 573.85, fy: 575.04, cx: 406.01, cy: 309.01}",
+            "path_plot=false",
+        ]
+    )
+    res = stabilize_source(phone / "video.mp4", method, tmp_path / "p.mp4", opts)
+    assert res.stats.frames == 103 and res.zoom.max() < 1.3
+    sync = next(n for n in res.notes if n.startswith("sync: IMU offset"))
+    assert 15.0 < float(sync.split("offset ")[1].split(" ms")[0]) < 27.0, sync
+    assert any("IMU orientation yxz chosen by the sync search" in n for n in res.notes), res.notes

@@ -151,17 +151,22 @@ def load_source(
     readout: float | None = None,
     time_offset: float | None = None,
     need_imu: bool = True,
+    frames: str | os.PathLike[str] | None = None,
 ) -> Source:
     """A clip folder (``imu``/``lens`` must then be None; ``orientation``, ``readout`` and ``time_offset``
     override ``meta.yaml``), or a video file with ``imu`` (a plain ``t,gx,gy,gz[,ax,ay,az]`` csv in SI units,
     or a Gyroflow ``.gcsv``) and ``lens`` (Gyroflow lens-profile JSON, or a dict of intrinsics), read with
     :mod:`fwstab.data.importers` (nothing is written); without ``need_imu`` a bare video may come without
-    ``imu`` (IMU-free methods), then ``Source.imu`` is None."""
+    ``imu`` (IMU-free methods), then ``Source.imu`` is None. ``frames``: with a plain csv ``imu``, a
+    ``frame index, start time`` table on the log's clock (a phone's ``frames.csv``): the frames are timed by it,
+    so the sync starts from the log's own clock however far it is from the container's."""
     path = Path(input)
     notes: list[str] = []
     if path.is_dir():
-        if imu is not None or lens is not None:
-            raise InputError(path, "a clip folder has its own imu.csv and camera: drop imu= and lens=")
+        if imu is not None or lens is not None or frames is not None:
+            raise InputError(
+                path, "a clip folder has its own imu.csv, camera and frames.csv: drop imu=, lens=, frames="
+            )
         clip = Clip.load(path)
         meta = clip.meta
         changes: dict[str, Any] = {}
@@ -186,8 +191,10 @@ def load_source(
         if not path.exists():
             raise InputError(path, "input not found (a clip folder, or a video with imu=<log> lens=<lens>)")
         flight = None
+        if frames is not None and imu is None:
+            raise InputError(Path(frames), "frames= times the frames of a log's clock: give the log too (imu=)")
         if imu is not None:
-            flight = _load_flight(path, Path(imu), lens, orientation, readout, time_offset)
+            flight = _load_flight(path, Path(imu), lens, orientation, readout, time_offset, frames)
         elif need_imu:  # a camera file with its own motion data (GoPro GPMF, Sony, Insta360, DJI, ...)
             flight = _load_embedded(path, lens, orientation, readout, time_offset)
         if flight is not None:
@@ -220,6 +227,8 @@ def load_source(
                 path, "a lens is needed: lens=<Gyroflow lens profile .json> or lens={model, fx, fy, cx, cy, dist}"
             )
         t_start, rate = _frame_times(None, path, notes)
+        if flight is not None and flight.frame_times is not None:  # the log's own frame times (frames=)
+            t_start = np.asarray(flight.frame_times.t_start, dtype=np.float64)
         meta = ClipMeta(
             camera=camera,
             readout=ro,
@@ -281,7 +290,9 @@ def load_source(
     )
 
 
-def _load_flight(video: Path, imu: Path, lens, orientation, readout, time_offset):
+def _load_flight(video: Path, imu: Path, lens, orientation, readout, time_offset, frames=None):
+    import functools
+
     from fwstab.data import importers
 
     probe_video(video)  # not a readable video at all: say that, not "no motion data"
@@ -289,7 +300,12 @@ def _load_flight(video: Path, imu: Path, lens, orientation, readout, time_offset
     options = importers.RecordingOptions(
         video=video, lens=lens, orientation=orientation, readout=readout, time_offset=off
     )
-    return importers.load_recording(loader_for(imu), imu, options)
+    load = loader_for(imu)
+    if frames is not None:
+        if load is not importers.load_csv:
+            raise InputError(Path(frames), f"frames= goes with a plain t,gx,gy,gz csv log, not {imu.name}")
+        load = functools.partial(importers.load_csv, frames=frames)
+    return importers.load_recording(load, imu, options)
 
 
 #: logs read through telemetry-parser (Betaflight blackbox, ArduPilot, camera files with motion data)

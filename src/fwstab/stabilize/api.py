@@ -206,6 +206,7 @@ def _load(source: Any, opts: StabilizeOptions, need_imu: bool) -> Source:
         readout=opts.readout,
         time_offset=opts.time_offset,
         need_imu=need_imu,
+        frames=opts.frames,
     )
 
 

@@ -60,6 +60,7 @@ class StabilizeOptions:
     and ``sync`` then decides whether its offset is kept (``"meta"``) or estimated (``"auto"``)."""
 
     imu: str | None = None
+    frames: str | None = None
     lens: Any = None
     orientation: str | None = None
     readout: float | None = None
@@ -111,7 +112,7 @@ def check_sync_pairs(max_pairs: Any) -> None:
 
 
 #: the options that describe the input (given to :func:`~fwstab.data.source.load_source`)
-INPUT_KEYS = ("imu", "lens", "orientation", "readout", "time_offset")
+INPUT_KEYS = ("imu", "frames", "lens", "orientation", "readout", "time_offset")
 #: the app's config keys that are not options
 APP_KEYS = ("input", "out", "method", "hydra", "batch")
 
