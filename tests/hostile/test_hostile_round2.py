@@ -281,3 +281,14 @@ def test_readers_that_used_to_crash_are_one_line(ws, capsys, monkeypatch):
         lines = r.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("error:") and mention in lines[0], r.stderr
     assert not ws.out.exists()
+
+
+def test_the_model_runs_on_a_bare_video_and_its_log(ws, capsys):
+    """``method=model`` on a video + a log of any importable format (its preparation beside the output, gone
+    after the run), not only on a clip folder."""
+    for log in (ws.csv, ws.gcsv):
+        out = ws.root / "out" / f"m-{log.suffix[1:]}.mp4"
+        args = [f"input={ws.video}", f"imu={log}", f"lens={ws.lens}", f"out={out}", "method=model", "path_plot=false"]
+        code, err = run_app("stabilize", args, capsys)
+        assert code == 0 and out.stat().st_size > 1000, err
+    assert sorted(os.listdir(ws.root / "out")) == ["m-csv.mp4", "m-csv.path.npz", "m-gcsv.mp4", "m-gcsv.path.npz"]
