@@ -1,4 +1,4 @@
-"""Detect what a real IMU log gets wrong: gyro saturation, dropouts, non-physical timestamp holes.
+"""Detect what a real IMU log gets wrong: gyro saturation, dropouts, non-physical timestamp holes, vibration bursts.
 
 Pure numpy on the arrays of an :class:`~fwstab.imu.data.ImuData` (or any ``t``, ``gyro``): ``t`` float64 seconds on
 whatever clock the caller passes (spans come back on that clock; a log's own clock for ``imu.csv``), ``gyro``
@@ -235,3 +235,67 @@ def fault_warning(report: FaultReport, name: str = "imu.csv") -> str | None:
             f"(longest {longest.t1 - longest.t0 + 2 * report.period:.2f} s after {_s(longest.t0 - report.period)} s)"
         )
     return f"{name}: " + "; ".join(parts)
+
+
+def gyro_noise(gyro: np.ndarray, valid: np.ndarray | None = None) -> np.ndarray:
+    """Per axis the white-noise level (rad/s per sample, 1 sigma) of a regularly sampled gyro: the robust
+    scale of its fourth differences over ``sqrt(70)`` (white noise: ``var(Δ⁴x) = 70 σ²``; motion below a
+    tenth of the sample rate contributes < 1e-3 of its amplitude). ``valid`` ``(N, 3)`` bool: samples to use
+    (a difference touching an invalid one is skipped); nan where an axis has fewer than 10 differences."""
+    g = np.asarray(gyro, dtype=np.float64)
+    ok = np.ones(g.shape, bool) if valid is None else np.asarray(valid, bool)
+    d4 = g[4:] - 4 * g[3:-1] + 6 * g[2:-2] - 4 * g[1:-3] + g[:-4]
+    m4 = ok[4:] & ok[3:-1] & ok[2:-2] & ok[1:-3] & ok[:-4]
+    out = np.full(g.shape[1], np.nan)
+    for a in range(g.shape[1]):
+        d = d4[m4[:, a], a]
+        if d.size >= 10:
+            out[a] = 1.4826 * float(np.median(np.abs(d))) / math.sqrt(70.0)
+    return out
+
+
+def detect_vibration(
+    t: np.ndarray,
+    gyro: np.ndarray,
+    *,
+    window_s: float = 0.04,
+    ratio: float = 6.0,
+    min_s: float = 0.02,
+    pad_s: float = 0.02,
+) -> tuple[Span, ...]:
+    """Vibration bursts: spans where the gyro's high-frequency energy (the RMS over ``window_s`` of its second
+    differences, all axes) exceeds ``ratio`` times its median over the log, lasting at least ``min_s``,
+    widened by ``pad_s`` each side (a burst's ramps). Motion itself (wing beats, manoeuvres below ~50 Hz at
+    500 Hz) barely shows in second differences; white gyro noise sets the median. ``Span.level``: the burst's
+    noise RMS per axis estimated as that energy over ``sqrt(6)`` (rad/s), its maximum over the span."""
+    t = np.asarray(t, dtype=np.float64)
+    g = np.asarray(gyro, dtype=np.float64)
+    if t.size < 8:
+        return ()
+    period = median_period(t)
+    d2 = np.zeros(t.size)
+    d2[1:-1] = ((g[2:] - 2 * g[1:-1] + g[:-2]) ** 2).mean(axis=1)
+    gap = np.diff(t) > 1.5 * period  # no difference across a dropout
+    d2[1:-1][gap[1:] | gap[:-1]] = 0.0
+    w = max(3, int(round(window_s / period)))
+    energy = np.sqrt(np.convolve(d2, np.ones(w) / w, mode="same"))
+    base = float(np.median(energy))
+    if not base > 0:
+        return ()
+    pad = int(round(pad_s / period))
+    out = []
+    for i, j in _runs(energy > ratio * base):
+        if (j - i + 1) * period < min_s:
+            continue
+        i, j = max(0, i - pad), min(t.size - 1, j + pad)
+        level = float(energy[i : j + 1].max()) / math.sqrt(6.0)
+        out.append(Span(float(t[i]), float(t[j]), i, j, j - i + 1, (j - i + 1) * period, level))
+    merged: list[Span] = []
+    for s in out:  # padded neighbours may overlap
+        if merged and s.i0 <= merged[-1].i1 + 1:
+            m = merged[-1]
+            n = s.i1 - m.i0 + 1
+            merged[-1] = Span(m.t0, s.t1, m.i0, s.i1, n, n * period, max(m.level or 0.0, s.level or 0.0))
+        else:
+            merged.append(s)
+    return tuple(merged)

@@ -1,0 +1,163 @@
+"""The gyro repair against the ground truth of faulted synthetic clips: ``python -m fwstab.benchmark.repair
+<dataset> [<dataset> ...] [--out table.md]`` (datasets from ``fwstab synthesize plan=benchmark
+synth/faults=<family>``).
+
+Per clip, the IMU is put on the video clock by the clip's *true* time map (``gt/faults.npz``; the constant
+offset of ``gt/trajectory.npz`` for a clean clip), so the sync's error is not measured; a negative clock step's
+remeasured samples are dropped (the first reading of each instant is kept). Three real camera paths at the
+frames' mid rows: the raw gyro, the repaired gyro (:func:`fwstab.motion.repair_source.repair_source`), and the
+flow-only path (the ``flow_only`` method's chained flow rotations). Scores against ``q_true``:
+
+- ``rate``: RMS over frame pairs of the error of the per-frame rotation rate ``log(q_k^-1 q_{k+1}) / Δt``
+  (deg/s);
+- ``span``: the largest orientation error over the repaired spans, each measured from the frame before it
+  (``angle((q_a^-1 q_k)^-1 (q_true,a^-1 q_true,k))`` for the span's frames ``k``; deg; the report's spans);
+- ``att``: the ground-truth attenuation (dB) of ``gyroflow_default`` planned on that path
+  (:func:`fwstab.metrics.evaluate.ground_truth_metrics`, the warp's effective camera, no rendering).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fwstab.data.source import load_source
+from fwstab.geometry.rolling_shutter import mid_row_time
+from fwstab.geometry.rotations import qangle, qconj, qlog, qmul
+from fwstab.imu.data import ImuData
+from fwstab.imu.integrate import OrientationTrack
+from fwstab.methods.flow_only import FlowOnly
+from fwstab.metrics.evaluate import ground_truth_metrics
+from fwstab.motion.repair import RepairConfig
+from fwstab.motion.repair_source import repair_source
+from fwstab.smoothing.flow_only import integrate_rotations
+from fwstab.smoothing.gyroflow_default import GyroflowDefault
+from fwstab.synth.faults import read_fault_truth
+
+
+def true_clock_source(clip_dir: Path):
+    """The clip's Source with its IMU on the video clock by the true time map (module docstring)."""
+    src = load_source(clip_dir)
+    truth = read_fault_truth(clip_dir)
+    gt = src.clip.gt()
+    if truth is None:
+        return replace(src, time_offset=float(gt.time_offset))
+    tmap = truth.time_map
+    tv = tmap(src.imu.t)
+    keep = tv > np.maximum.accumulate(np.r_[-np.inf, tv[:-1]])
+    off = float(tmap.offset)
+    imu = ImuData(tv[keep] - off, src.imu.gyro[keep], None if src.imu.accel is None else src.imu.accel[keep])
+    clip = replace(src.clip, _cache={**src.clip._cache, "imu": imu})
+    return replace(src, imu=imu, time_offset=off, clip=clip)
+
+
+def _path(src, frame_t: np.ndarray) -> np.ndarray:
+    off = src.time_offset
+    imu = src.imu.padded_to(float(frame_t[0]) - off - 0.01, float(frame_t[-1]) - off + 0.01)
+    return OrientationTrack.from_imu(imu, off).at(frame_t)
+
+
+def _rate_err(t: np.ndarray, q: np.ndarray, q_true: np.ndarray) -> float:
+    dt = np.diff(t)[:, None]
+    e = qlog(qmul(qconj(q[:-1]), q[1:])) / dt - qlog(qmul(qconj(q_true[:-1]), q_true[1:])) / dt
+    return math.degrees(math.sqrt(float(np.mean((e**2).sum(axis=1)))))
+
+
+def _span_err(q: np.ndarray, q_true: np.ndarray, spans) -> float:
+    worst = 0.0
+    for a, b in spans:
+        rel = qmul(qconj(q[a])[None], q[a : b + 1])
+        rel_t = qmul(qconj(q_true[a])[None], q_true[a : b + 1])
+        worst = max(worst, math.degrees(float(qangle(qmul(qconj(rel), rel_t)).max())))
+    return worst
+
+
+def score_clip(clip_dir: Path, config: RepairConfig | None = None, always: bool = False) -> dict[str, Any]:
+    src = true_clock_source(clip_dir)
+    clip = src.clip
+    H, ro = src.camera.height, src.readout
+    frame_t = mid_row_time(src.t_start, H, ro)
+    q_true = clip.gt().true_track().at(frame_t, extrapolate=True)
+    t0 = time.perf_counter()
+    fixed, report = repair_source(src, config=config, always=always)
+    took = time.perf_counter() - t0
+    rv, _ = FlowOnly.rotations_from_clip(clip)
+    rv = np.where(np.isfinite(rv), rv, 0.0)
+    paths = {"raw": _path(src, frame_t), "repaired": _path(fixed, frame_t), "flow_only": integrate_rotations(rv)}
+    spans = [s.frames for s in report.spans if s.frames is not None]
+    smoother = GyroflowDefault()
+    out: dict[str, Any] = {
+        "clip": clip.id,
+        "identical": fixed is src,
+        "spans": len(report.spans),
+        "unrepaired": len(report.unrepaired),
+        "pairs": report.pairs_used,
+        "seconds": took,
+        "bias_deg_s": np.degrees(report.bias).round(3).tolist() if report.bias.size else None,
+    }
+    for name, q in paths.items():
+        g = ground_truth_metrics(clip, {"t": frame_t, "q_virtual": smoother.smooth(frame_t, q), "q_real": q})
+        out[name] = {
+            "rate": _rate_err(frame_t, q, q_true),
+            "span": _span_err(q, q_true, spans) if spans else math.nan,
+            "att": float(g["attenuation_db"]),
+        }
+    return out
+
+
+def family_table(rows: dict[str, list[dict[str, Any]]]) -> str:
+    head = (
+        "| family | clips | spans (unrepaired) | rate err deg/s raw / repaired / flow | max span err deg raw / "
+        "repaired / flow | gyroflow_default att dB raw / repaired / flow | repair s/clip |"
+    )
+    lines = [head, "|" + "---|" * 7]
+    for fam, rs in rows.items():
+
+        def m(path: str, key: str, rs=rs) -> float:
+            v = [r[path][key] for r in rs if math.isfinite(r[path][key])]
+            return float(np.mean(v)) if v else math.nan
+
+        def mx(path: str, rs=rs) -> float:
+            v = [r[path]["span"] for r in rs if math.isfinite(r[path]["span"])]
+            return float(np.max(v)) if v else math.nan
+
+        sp = sum(r["spans"] for r in rs)
+        un = sum(r["unrepaired"] for r in rs)
+        lines.append(
+            f"| {fam} | {len(rs)} | {sp} ({un}) | {m('raw', 'rate'):.3f} / {m('repaired', 'rate'):.3f} / "
+            f"{m('flow_only', 'rate'):.3f} | {mx('raw'):.3f} / {mx('repaired'):.3f} / {mx('flow_only'):.3f} | "
+            f"{m('raw', 'att'):.2f} / {m('repaired', 'att'):.2f} / {m('flow_only', 'att'):.2f} | "
+            f"{np.mean([r['seconds'] for r in rs]):.1f} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("datasets", nargs="+", type=Path)
+    ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--bias", action="store_true", help="take the gyro-vs-video offset as the gyro's bias")
+    ap.add_argument("--misalignment", action="store_true", help="take the gyro-vs-video 3x3 as the gyro's")
+    ap.add_argument("--always", action="store_true", help="repair fault-free logs too (with --bias/--misalignment)")
+    a = ap.parse_args(argv)
+    cfg = RepairConfig(bias=a.bias, misalignment=a.misalignment)
+    rows: dict[str, list[dict[str, Any]]] = {}
+    for root in a.datasets:
+        for d in sorted((root / "clips").iterdir()):
+            r = score_clip(d, cfg, a.always)
+            print(r, flush=True)
+            rows.setdefault(root.name, []).append(r)
+    table = family_table(rows)
+    print(table)
+    if a.out is not None:
+        a.out.write_text(table + "\n")
+
+
+if __name__ == "__main__":
+    main()

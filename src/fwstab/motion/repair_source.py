@@ -1,0 +1,159 @@
+"""The gyro repair (:mod:`fwstab.motion.repair`) for a whole :class:`~fwstab.data.source.Source`.
+
+:func:`repair_source` detects the log's faults on the video clock (``t_video = t_imu + time_offset``; saturation,
+dropouts, holes: :func:`fwstab.imu.faults.detect_faults`; vibration bursts: :func:`~fwstab.imu.faults.
+detect_vibration`), measures flow rotations only for the frame pairs it needs (those over and around each fault,
+plus ``spread_pairs`` pairs spread over the clip for the bias), repairs, and returns the Source with the repaired
+IMU (camera axes, IMU clock again; every original sample keeps its exact timestamp) in both ``Source.imu`` and
+its clip's cached ``imu()``, so the gyro methods (``Source.track``) and clip-based ones (the trained model's
+windows) integrate the repaired log. A log with no fault in the video comes back as the same Source object and
+no frame is decoded.
+
+The flow measurement is one call, ``measure(src, pairs, progress) -> PairRotations`` (default
+:func:`measure_pair_rotations`: DIS at a 320 px working width, as the sync; it decodes the clip up to the last
+pair it needs), so a ranged decoder can replace it.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from dataclasses import replace
+from typing import Any
+
+import cv2
+import numpy as np
+
+from fwstab.data.clip import Clip
+from fwstab.data.source import Source
+from fwstab.geometry.rolling_shutter import mid_row_time
+from fwstab.imu.data import ImuData
+from fwstab.imu.faults import detect_faults, detect_vibration
+from fwstab.motion.prepare import working_camera
+from fwstab.motion.repair import PairRotations, RepairConfig, RepairReport, pair_sigma, repair_imu
+from fwstab.motion.rotation import rotation_from_flow
+
+log = logging.getLogger(__name__)
+
+Measure = Callable[[Source, np.ndarray, Callable[[int], None] | None], PairRotations]
+
+#: a flow sample rests on texture when the local mean (7x7) of its squared Sobel gradient is at least this
+#: (uint8 grey levels: ~4x what the synthetic clips' pixel noise alone gives at 320 px); flow in blank sky is
+#: interpolated by DIS, not measured
+TEXTURE_MIN = 200.0
+
+
+def measure_pair_rotations(
+    src: Source,
+    pairs: np.ndarray,
+    progress: Callable[[int], None] | None = None,
+    *,
+    width: int = 320,
+    flow: Any = None,
+    step: int = 4,
+    texture_min: float = TEXTURE_MIN,
+) -> PairRotations:
+    """Flow rotations of the frame pairs ``(k, k + 1)`` for ``k`` in ``pairs`` (DIS ``medium`` unless ``flow`` is
+    given; frames at ``width`` px; samples every ``step`` px that rest on texture), with their read-out times on
+    the video clock (the rows the fit rests on, :mod:`fwstab.motion.rotation`) and :func:`~fwstab.motion.repair.
+    pair_sigma` weights. ``progress`` is called with 1 per decoded frame."""
+    if flow is None:
+        from fwstab.motion.flow.dis import DISFlow
+
+        flow = DISFlow()
+    want = np.unique(np.asarray(pairs, dtype=np.int64))
+    want = want[(want >= 0) & (want < src.n_frames - 1)]
+    cam = working_camera(src.camera, width)
+    H, ro = cam.height, float(src.readout)
+    res = {}
+    if want.size:
+        wanted = set(want.tolist())
+        prev = None
+        for i, img in enumerate(src.clip.gray_frames((cam.width, cam.height), int(want[-1]) + 2)):
+            if prev is not None and (i - 1) in wanted:
+                gx = cv2.Sobel(prev, cv2.CV_32F, 1, 0, ksize=3)
+                gy = cv2.Sobel(prev, cv2.CV_32F, 0, 1, ksize=3)
+                blank = cv2.boxFilter(gx * gx + gy * gy, -1, (7, 7)) < texture_min
+                res[i - 1] = rotation_from_flow(cam, flow.compute(prev, img), mask=blank, step=step)
+            prev = img
+            if progress is not None:
+                progress(1)
+    k = np.array(sorted(res), dtype=np.int64)
+    fr = [res[j] for j in k.tolist()]
+    ts = np.asarray(src.t_start, dtype=np.float64)
+    row_a = np.array([r.row_a for r in fr]) / H
+    row_b = np.array([r.row_b for r in fr]) / H
+    return PairRotations(
+        frame=k,
+        s_a=ts[k] + row_a * ro if k.size else np.zeros(0),
+        s_b=ts[k + 1] + row_b * ro if k.size else np.zeros(0),
+        rotvec=np.array([r.rotvec for r in fr]).reshape(-1, 3),
+        sigma=pair_sigma([r.inliers for r in fr], [r.residual_deg for r in fr], [r.n for r in fr]).reshape(-1),
+    )
+
+
+def pairs_needed(frame_t: np.ndarray, spans: list[tuple[float, float]], margin: float, spread: int) -> np.ndarray:
+    """Frame pairs ``k`` (between mid-row times ``frame_t[k]`` and ``frame_t[k + 1]``) within ``margin`` s plus one
+    pair of a span ``[t0, t1]``, and ``spread`` pairs evenly over the clip."""
+    n = len(frame_t) - 1
+    if n < 1:
+        return np.zeros(0, np.int64)
+    lo, hi = frame_t[:-1], frame_t[1:]
+    dt = float(np.median(np.diff(frame_t)))
+    need = np.zeros(n, bool)
+    for t0, t1 in spans:
+        need |= (hi >= t0 - margin - dt) & (lo <= t1 + margin + dt)
+    if spread > 0:
+        need[np.unique(np.linspace(0, n - 1, min(spread, n)).round().astype(np.int64))] = True
+    return np.flatnonzero(need)
+
+
+def repair_source(
+    src: Source,
+    time_offset: float | None = None,
+    *,
+    config: RepairConfig | None = None,
+    measure: Measure = measure_pair_rotations,
+    full_scale: float | np.ndarray | None = None,
+    always: bool = False,
+    spread_pairs: int = 300,
+    progress: Callable[[int], None] | None = None,
+) -> tuple[Source, RepairReport]:
+    """``(source, report)``: ``src`` with its gyro repaired (module docstring), or ``src`` itself when its log has
+    no fault inside the video (``always``: estimate and remove the bias even then, measuring the spread pairs).
+    ``time_offset``: default ``src.time_offset`` (the sync's); ``full_scale``: the gyro's range (rad/s) when the
+    format states it (else saturation is found from the log). The report's :meth:`~RepairReport.summary` and
+    :meth:`~RepairReport.warning` lines are logged here."""
+    cfg = config or RepairConfig()
+    if src.imu is None:
+        return src, RepairReport()
+    off = float(src.time_offset if time_offset is None else time_offset)
+    imu = src.imu
+    tv = imu.t + off
+    frame_t = mid_row_time(np.asarray(src.t_start, dtype=np.float64), src.camera.height, float(src.readout))
+    video = float(frame_t[0]) - cfg.margin_s, float(frame_t[-1]) + cfg.margin_s
+    duration = float(src.t_start[-1] - src.t_start[0]) if src.n_frames > 1 else None
+    faults = detect_faults(tv, imu.gyro, full_scale, video_duration=duration)
+    vib = detect_vibration(tv, imu.gyro)
+    spans = [(s.t0, s.t1) for ax in faults.saturated for s in ax]
+    spans += [(s.t0, s.t1) for s in (*faults.dropouts, *faults.holes) if s.duration <= cfg.max_bridge_s]
+    spans += [(s.t0, s.t1) for s in vib]
+    spans = [(a, b) for a, b in spans if b >= video[0] and a <= video[1]]
+    if not spans and not always:
+        return src, RepairReport(source_index=np.arange(len(imu)))
+    want = pairs_needed(frame_t, spans, cfg.margin_s, spread_pairs if (cfg.calibrate or always) else 0)
+    pairs = measure(src, want, progress)
+    imu_v = ImuData(tv, imu.gyro, imu.accel)
+    fixed, report = repair_imu(imu_v, pairs, faults, vibration=vib, frame_t=frame_t, config=cfg)
+    if fixed is imu_v:
+        return src, report
+    idx = report.source_index
+    t = np.where(idx >= 0, imu.t[np.maximum(idx, 0)], fixed.t - off)  # original stamps kept bit for bit
+    new = ImuData(t, fixed.gyro, fixed.accel)
+    clip = Clip(src.clip.dir, src.clip.meta, {**src.clip._cache, "imu": new})
+    name = str(src.imu_path or "imu")
+    log.info(f"{name}: {report.summary()}")
+    warn = report.warning(name)
+    if warn:
+        log.warning(warn)
+    return replace(src, imu=new, clip=clip), report
