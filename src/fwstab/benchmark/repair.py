@@ -10,8 +10,9 @@ flow-only path (the ``flow_only`` method's chained flow rotations). Scores again
 
 - ``rate``: RMS over frame pairs of the error of the per-frame rotation rate ``log(q_k^-1 q_{k+1}) / Δt``
   (deg/s);
-- ``span``: the largest orientation error over the repaired spans, each measured from the frame before it
+- ``span``: per repaired span, the largest orientation error over it measured from the frame before it
   (``angle((q_a^-1 q_k)^-1 (q_true,a^-1 q_true,k))`` for the span's frames ``k``; deg; the report's spans);
+  the table gives their maximum and median over the family;
 - ``att``: the ground-truth attenuation (dB) of ``gyroflow_default`` planned on that path
   (:func:`fwstab.metrics.evaluate.ground_truth_metrics`, the warp's effective camera, no rendering).
 """
@@ -19,6 +20,7 @@ flow-only path (the ``flow_only`` method's chained flow rotations). Scores again
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import time
 from dataclasses import replace
@@ -35,7 +37,7 @@ from fwstab.imu.integrate import OrientationTrack
 from fwstab.methods.flow_only import FlowOnly
 from fwstab.metrics.evaluate import ground_truth_metrics
 from fwstab.motion.repair import RepairConfig
-from fwstab.motion.repair_source import repair_source
+from fwstab.motion.repair_source import measure_pair_rotations, repair_source
 from fwstab.smoothing.flow_only import integrate_rotations
 from fwstab.smoothing.gyroflow_default import GyroflowDefault
 from fwstab.synth.faults import read_fault_truth
@@ -69,23 +71,26 @@ def _rate_err(t: np.ndarray, q: np.ndarray, q_true: np.ndarray) -> float:
     return math.degrees(math.sqrt(float(np.mean((e**2).sum(axis=1)))))
 
 
-def _span_err(q: np.ndarray, q_true: np.ndarray, spans) -> float:
-    worst = 0.0
+def _span_errs(q: np.ndarray, q_true: np.ndarray, spans) -> list[float]:
+    out = []
     for a, b in spans:
         rel = qmul(qconj(q[a])[None], q[a : b + 1])
         rel_t = qmul(qconj(q_true[a])[None], q_true[a : b + 1])
-        worst = max(worst, math.degrees(float(qangle(qmul(qconj(rel), rel_t)).max())))
-    return worst
+        out.append(math.degrees(float(qangle(qmul(qconj(rel), rel_t)).max())))
+    return out
 
 
-def score_clip(clip_dir: Path, config: RepairConfig | None = None, always: bool = False) -> dict[str, Any]:
+def score_clip(
+    clip_dir: Path, config: RepairConfig | None = None, always: bool = False, width: int = 320
+) -> dict[str, Any]:
     src = true_clock_source(clip_dir)
     clip = src.clip
     H, ro = src.camera.height, src.readout
     frame_t = mid_row_time(src.t_start, H, ro)
     q_true = clip.gt().true_track().at(frame_t, extrapolate=True)
     t0 = time.perf_counter()
-    fixed, report = repair_source(src, config=config, always=always)
+    measure = functools.partial(measure_pair_rotations, width=width)
+    fixed, report = repair_source(src, config=config, always=always, measure=measure)
     took = time.perf_counter() - t0
     rv, _ = FlowOnly.rotations_from_clip(clip)
     rv = np.where(np.isfinite(rv), rv, 0.0)
@@ -103,9 +108,11 @@ def score_clip(clip_dir: Path, config: RepairConfig | None = None, always: bool 
     }
     for name, q in paths.items():
         g = ground_truth_metrics(clip, {"t": frame_t, "q_virtual": smoother.smooth(frame_t, q), "q_real": q})
+        errs = _span_errs(q, q_true, spans)
         out[name] = {
             "rate": _rate_err(frame_t, q, q_true),
-            "span": _span_err(q, q_true, spans) if spans else math.nan,
+            "span": max(errs) if errs else math.nan,
+            "spans": errs,
             "att": float(g["attenuation_db"]),
         }
     return out
@@ -113,8 +120,8 @@ def score_clip(clip_dir: Path, config: RepairConfig | None = None, always: bool 
 
 def family_table(rows: dict[str, list[dict[str, Any]]]) -> str:
     head = (
-        "| family | clips | spans (unrepaired) | rate err deg/s raw / repaired / flow | max span err deg raw / "
-        "repaired / flow | gyroflow_default att dB raw / repaired / flow | repair s/clip |"
+        "| family | clips | spans (unrepaired) | rate err deg/s raw / repaired / flow | span err deg, max (median): "
+        "raw / repaired / flow | gyroflow_default att dB raw / repaired / flow | repair s/clip |"
     )
     lines = [head, "|" + "---|" * 7]
     for fam, rs in rows.items():
@@ -123,15 +130,15 @@ def family_table(rows: dict[str, list[dict[str, Any]]]) -> str:
             v = [r[path][key] for r in rs if math.isfinite(r[path][key])]
             return float(np.mean(v)) if v else math.nan
 
-        def mx(path: str, rs=rs) -> float:
-            v = [r[path]["span"] for r in rs if math.isfinite(r[path]["span"])]
-            return float(np.max(v)) if v else math.nan
+        def mx(path: str, rs=rs) -> str:
+            v = [e for r in rs for e in r[path]["spans"]]
+            return f"{np.max(v):.2f} ({np.median(v):.2f})" if v else "–"
 
         sp = sum(r["spans"] for r in rs)
         un = sum(r["unrepaired"] for r in rs)
         lines.append(
             f"| {fam} | {len(rs)} | {sp} ({un}) | {m('raw', 'rate'):.3f} / {m('repaired', 'rate'):.3f} / "
-            f"{m('flow_only', 'rate'):.3f} | {mx('raw'):.3f} / {mx('repaired'):.3f} / {mx('flow_only'):.3f} | "
+            f"{m('flow_only', 'rate'):.3f} | {mx('raw')} / {mx('repaired')} / {mx('flow_only')} | "
             f"{m('raw', 'att'):.2f} / {m('repaired', 'att'):.2f} / {m('flow_only', 'att'):.2f} | "
             f"{np.mean([r['seconds'] for r in rs]):.1f} |"
         )
@@ -145,12 +152,13 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--bias", action="store_true", help="take the gyro-vs-video offset as the gyro's bias")
     ap.add_argument("--misalignment", action="store_true", help="take the gyro-vs-video 3x3 as the gyro's")
     ap.add_argument("--always", action="store_true", help="repair fault-free logs too (with --bias/--misalignment)")
+    ap.add_argument("--width", type=int, default=320, help="flow working width for the repair (px)")
     a = ap.parse_args(argv)
     cfg = RepairConfig(bias=a.bias, misalignment=a.misalignment)
     rows: dict[str, list[dict[str, Any]]] = {}
     for root in a.datasets:
         for d in sorted((root / "clips").iterdir()):
-            r = score_clip(d, cfg, a.always)
+            r = score_clip(d, cfg, a.always, a.width)
             print(r, flush=True)
             rows.setdefault(root.name, []).append(r)
     table = family_table(rows)

@@ -5,38 +5,47 @@ offset`` already applied; camera axes; it may have gaps), the flow rotations of 
 (:class:`PairRotations`: body rotation ``r_k`` from read-out time ``s_a`` to ``s_b``, ``q(s_b) = q(s_a) ⊗
 exp(r_k)``, with a per-axis 1-sigma ``sigma_k`` from the flow fit's quality, :func:`pair_sigma`), and what
 :func:`fwstab.imu.faults.detect_faults` / :func:`~fwstab.imu.faults.detect_vibration` found. Output: a repaired
-``ImuData`` (every original sample kept at its time, the samples a gap misses inserted at the log's period; the
-clipped axes of saturated samples and every sample of a vibration burst replaced; a slowly varying bias removed
-from all samples) and a :class:`RepairReport`. Downstream integrates it as any log
-(:mod:`fwstab.imu.integrate`: ``q_{k+1} = q_k ⊗ exp((ω_k + ω_{k+1}) / 2 · Δt)``, slerp between samples).
+``ImuData`` (every original sample kept at its time, the samples a gap misses inserted evenly at the log's
+period; the clipped axes of saturated samples and every sample of a vibration burst replaced; everything else
+untouched unless the gyro-vs-video offset / 3x3 is taken as the gyro's, ``bias`` / ``misalignment``) and a
+:class:`RepairReport`. Downstream integrates it as any log (:mod:`fwstab.imu.integrate`: ``q_{k+1} = q_k ⊗
+exp((ω_k + ω_{k+1}) / 2 · Δt)``, slerp between samples).
 
-**Model** (a batch maximum a posteriori estimate: what an error-state Kalman filter with an RTS smoother computes
-over each affected span, solved by Gauss–Newton on sparse normal equations).
+**Model** (a batch maximum a posteriori estimate, what an error-state Kalman filter with an RTS smoother computes,
+solved by Gauss–Newton on sparse normal equations; :mod:`fwstab.motion.repair_solve` has the numerics).
 
-1. *Bias* ``b(t)``: piecewise linear on knots every ``bias_knot_s``; prior ``b_0 ~ N(0, bias_prior²)`` on the first
-   knot and a random walk ``b_{j+1} - b_j ~ N(0, bias_walk² Δ)``. Measurements: on frame pairs with no fault, the
-   gyro-minus-vision residual ``log(q_g(s_a)^-1 q_g(s_b)) - r_k = ∫ b dt + n``, ``n ~ N(0, sigma_k²)`` (Huber
-   weights). Optionally (``misalignment``) also ``(M - I) θ_k`` with ``θ_k`` the gyro's pair rotation: a small
-   scale / axis matrix, ``ω = M^-1 (g - b)``, prior ``N(0, misalignment_prior²)`` per entry.
+1. *Calibration* (``calibrate``, on the valid frame pairs at least ``margin_s`` from any fault, when there are
+   ``min_pairs``): ``log(q_g(s_a)^-1 q_g(s_b)) - r_k = ∫ b dt + E θ_k + n``, ``n ~ N(0, sigma_k²)`` (Huber
+   weights), ``θ_k`` the gyro's pair rotation, ``b(t)`` piecewise linear on knots every ``bias_knot_s`` (prior
+   ``b_0 ~ N(0, bias_prior²)``, random walk ``b_{j+1} - b_j ~ N(0, bias_walk² Δ)``), ``E`` a 3x3 (prior
+   ``N(0, scale_prior²)`` per entry). Gyro and video disagree by ``b`` and ``E``; which of the two is wrong the
+   data cannot say. By default both are taken as the *video's* (flow rotations on the synthetic benchmark
+   clips read 2-7 % short and drift by 0.3-1.3 deg/s, from parallax and the flow itself, more than a MEMS
+   gyro's bias): vision is corrected to ``r_k + E r_k + ∫ b dt`` before it is used, so a repaired span joins
+   the gyro around it seamlessly. ``bias=True`` takes ``b`` as the gyro's (removed from every sample),
+   ``misalignment=True`` takes ``E`` as the gyro's (``ω = (I - E) g``) and vision is left as measured there.
 2. *Rate* ``ω_i`` at every sample of a window around each fault (the fault widened by ``margin_s`` and to the
    whole frame pairs over it; faults closer than that share a window). Measurements, per axis:
-   - gyro ``y_i = g_i - b(t_i) = ω_i + n``, ``n ~ N(0, σ_g²)``, where the sample is trustworthy; ``σ_g`` the
-     log's own white noise (:func:`fwstab.imu.faults.gyro_noise`); in a vibration burst ``σ_i`` = the burst's
-     noise RMS there (vision dominates); no gyro term on a clipped axis or an inserted sample;
+   - gyro ``y_i = ω_i + n``, ``n ~ N(0, σ_g²)``, where the sample is trustworthy; ``σ_g`` the log's own white
+     noise (:func:`fwstab.imu.faults.gyro_noise`); no gyro term on a clipped axis or an inserted sample;
+   - in a vibration burst: ``y_i`` with the burst's narrowband carrier above 50 Hz removed and low-passed
+     there (:func:`~fwstab.motion.repair_solve.notch_burst`), ``σ_i`` the broadband noise left (local; the
+     orientation integrates its low frequencies, which the low-pass keeps);
    - prior: second differences ``ω_{i+1} - 2 ω_i + ω_{i-1} ~ N(0, σ_d²)`` (white angular jerk: the smoothest
      continuation is a cubic spline, which declips a sinusoid's peak to < 0.3 % when under a third of its period
      is clipped). ``σ_d²`` per axis = the mean square of the trustworthy samples' second differences minus
-     their noise's ``6 σ_g²`` (the log's own motion sets how fast the rate may change);
+     their noise's ``6 σ_g²`` (the log's own motion sets how fast the rate may change); ``burst_prior_scale``
+     times looser in a burst (a stationary prior against 1 rad/s of noise would flatten the wing beat);
    - saturation: a clipped sample read its full scale ``L``, so ``sign(L) (ω + b) >= |L|``: a one-sided
-     penalty (active set, weight ``1/σ_g``) and a final clamp;
+     penalty (active set, weight ``1/σ_g``) and a final clamp (not in a burst: there the noise clipped);
    - vision: ``log(q_ω(s_a)^-1 q_ω(s_b)) - r_k ~ N(0, sigma_k²)`` on every valid pair inside the window (Huber
      weights, ``huber_k`` sigmas), linearised with ``∂ log / ∂ω_i = J_r^-1(θ_k) R(q_b)^T R(q_i) · w_i`` (``w_i``
      the sample's trapezoid weight inside ``[s_a, s_b]``).
    Where vision is weak (large ``sigma_k``) the gyro and the prior dominate; where the gyro lies vision does.
 3. *Uncertainty*: the posterior covariance of each fault span's rotation ``∫ ω dt`` (inverse normal matrix).
-   A span whose rotation is known worse than ``max_sigma_deg`` (no valid frame rotation over it, or a gap
-   longer than the video can bridge) is reported unrepaired (it keeps the spline fill); gaps longer than
-   ``max_bridge_s`` are left as they are.
+   A span whose rotation is known worse than ``max_sigma_deg`` (no valid frame rotation over it, or weak
+   vision over a long gap) is reported unrepaired (it keeps the estimate); gaps longer than ``max_bridge_s``
+   and faults outside the video are left as they are.
 """
 
 from __future__ import annotations

@@ -4,6 +4,7 @@ covariance. Pure numpy / scipy on arrays; times on the video clock, rates rad/s 
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -55,20 +56,22 @@ class PairRotations:
 
 @dataclass(frozen=True)
 class RepairConfig:
+    """Settings of :func:`fwstab.motion.repair.repair_imu` (its docstring states the model they belong to)."""
+
     margin_s: float = 0.04  # clean gyro each side of a fault in its window
     calibrate: bool = True  # fit the gyro-vs-vision offset and 3x3 scale on fault-free pairs (>= min_pairs)
     min_pairs: int = 30
     bias: bool = False  # the offset is the gyro's bias: removed from the log (else vision is shifted to the gyro)
     misalignment: bool = False  # the 3x3 is the gyro's: corrected in the log (else vision is corrected)
     bias_knot_s: float = 0.5
-    bias_prior: float = 0.02  # rad/s per knot, 1 sigma (a consumer MEMS gyro's turn-on bias)
+    bias_prior: float = 0.02  # rad/s, 1 sigma of the first knot (a consumer MEMS gyro's turn-on bias)
     bias_walk: float = 0.01  # rad/s/√s between knots
     scale_prior: float = 0.05  # per entry of the 3x3, 1 sigma
-    max_bridge_s: float = 1.0
-    max_sigma_deg: float = 0.5
+    max_bridge_s: float = 1.0  # longer gaps are left as they are
+    max_sigma_deg: float = 0.5  # a span's rotation known worse than this (1 sigma): reported unrepaired
     huber_k: float = 2.5
     burst_prior_scale: float = 3.0  # the prior's sigma_d times this in a vibration burst
-    iterations: int = 8
+    iterations: int = 8  # Gauss-Newton steps at most
 
 
 # ------------------------------------------------------------------------------------------------ helpers
@@ -114,23 +117,28 @@ def fill_gaps(imu: ImuData, gaps: list[Span]) -> tuple[np.ndarray, np.ndarray, n
     return te, ge, ae, src
 
 
-def _hat_integrals(knots: np.ndarray, s_a: np.ndarray, s_b: np.ndarray) -> np.ndarray:
-    """``(K_pairs, K_knots)``: ``∫_{s_a}^{s_b}`` of each knot's piecewise-linear hat (held flat beyond the ends)."""
-    lo, hi = knots[0] - 1.0, knots[-1] + 1.0
-    grid = np.unique(np.concatenate([np.arange(lo, hi, 1e-3), knots, [hi]]))
-    out = np.zeros((len(s_a), len(knots)))
-    for j in range(len(knots)):
-        e = np.zeros(len(knots))
-        e[j] = 1.0
-        h = np.interp(grid, knots, e)
-        cum = np.concatenate([[0.0], np.cumsum(0.5 * (h[1:] + h[:-1]) * np.diff(grid))])
-        out[:, j] = np.interp(s_b, grid, cum) - np.interp(s_a, grid, cum)
-    return out
-
-
 def hat_integrals(knots: np.ndarray, s_a: np.ndarray, s_b: np.ndarray) -> np.ndarray:
-    """``(K_pairs, K_knots)``: ``∫_{s_a}^{s_b}`` of each knot's piecewise-linear hat (held flat beyond the ends)."""
-    return _hat_integrals(knots, s_a, s_b)
+    """``(K_pairs, K_knots)``: ``∫_{s_a}^{s_b}`` of each knot's piecewise-linear hat (held flat beyond the end
+    knots), exactly: the trapezoid rule on the pieces between the knots inside each span."""
+    knots = np.asarray(knots, dtype=np.float64)
+    K = len(knots)
+    out = np.zeros((len(s_a), K))
+
+    def add(p: int, x: float, weight: float) -> None:
+        if K == 1:
+            out[p, 0] += weight
+            return
+        j = int(np.clip(np.searchsorted(knots, x, side="right") - 1, 0, K - 2))
+        lam = float(np.clip((x - knots[j]) / (knots[j + 1] - knots[j]), 0.0, 1.0))
+        out[p, j] += weight * (1.0 - lam)
+        out[p, j + 1] += weight * lam
+
+    for p, (a, b) in enumerate(zip(np.asarray(s_a, float), np.asarray(s_b, float), strict=True)):
+        pts = np.concatenate([[a], knots[(knots > a) & (knots < b)], [b]])
+        for x0, x1 in itertools.pairwise(pts):
+            add(p, x0, 0.5 * (x1 - x0))
+            add(p, x1, 0.5 * (x1 - x0))
+    return out
 
 
 def fit_calibration(
@@ -142,7 +150,7 @@ def fit_calibration(
     span = max(t_span[1] - t_span[0], 1e-3)
     k = max(2, int(math.ceil(span / cfg.bias_knot_s)) + 1)
     knots = np.linspace(t_span[0], t_span[1], k)
-    B = _hat_integrals(knots, pairs.s_a, pairs.s_b)  # (P, K)
+    B = hat_integrals(knots, pairs.s_a, pairs.s_b)  # (P, K)
     D = np.diff(np.eye(k), axis=0) / (cfg.bias_walk * np.sqrt(np.diff(knots)))[:, None]
     prior = np.vstack(
         [
