@@ -33,6 +33,8 @@ orientation: null         # IMU-to-camera axes (Gyroflow string); null = meta.ya
 readout: null             # s, rolling-shutter frame readout; null = meta.yaml's / the lens profile's
 time_offset: null         # s, t_video = t_imu + time_offset; null = see sync
 sync: auto                # auto: offset from the prepare cache or estimated from optical flow; meta: meta.yaml's
+repair: auto              # auto: gyro faults inside the video (saturation, dropouts, vibration bursts) repaired from the
+                          # video's frame rotations, repaired spans shaded in the path plot; off: the gyro as logged
 sync_window_s: 10         # sync=auto estimating: from the first this many seconds of video; null = all of it
 sync_pairs: 300           # ... measuring at most ~this many frame pairs, spread evenly (every 2nd at 60 fps over 10 s:
                           # as accurate on 20 s clips, half the flow; docs/research/sync-and-flow-preset.md); null = every pair

@@ -11,7 +11,6 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from scipy.signal import butter, filtfilt
 
 from fwstab.geometry.rotations import qconj, qlog, qmatrix, qmul, right_jacobian_inv
 from fwstab.imu.data import ImuData
@@ -218,6 +217,8 @@ def notch_burst(g: np.ndarray, period: float, floor: float) -> tuple[np.ndarray,
     w = max(3, int(round(0.02 / period)))
     level = np.sqrt(np.convolve(d2, np.ones(w) / w, mode="same") / 6.0)
     if MOTION_HZ < 0.5 / period and n > 27:
+        from scipy.signal import butter, filtfilt  # here: scipy.signal pulls in scipy.ndimage (start-up)
+
         b, a = butter(4, MOTION_HZ * 2.0 * period)
         out = filtfilt(b, a, out, axis=0)
     return np.ascontiguousarray(out), np.maximum(level, floor)

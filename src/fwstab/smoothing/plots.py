@@ -31,8 +31,10 @@ def path_plot(
     q_virtual: np.ndarray,
     q_intended: np.ndarray | None = None,
     title: str | None = None,
+    marked: tuple[tuple[float, float], ...] = (),
 ) -> None:
-    """Write the path plot (see the module docstring) to ``path_png`` atomically."""
+    """Write the path plot (see the module docstring) to ``path_png`` atomically; ``marked``: spans
+    ``(t0, t1)`` (s, the plot's clock) shaded on every axis, labelled as the gyro repaired from the video."""
     from matplotlib.figure import Figure  # object API: no pyplot, no global backend switch
 
     t = np.asarray(t, dtype=np.float64)
@@ -59,6 +61,13 @@ def path_plot(
         qi = curves[2][1]
         ax.plot(t, np.degrees(qangle_between(q_real, qi)), color="tab:gray", label="real vs intended")
         ax.plot(t, np.degrees(qangle_between(q_virtual, qi)), color="tab:green", label="virtual vs intended")
+    for i, (a, b) in enumerate(marked):
+        for k, axk in enumerate(axes):
+            axk.axvspan(
+                a, b, color="tab:orange", alpha=0.2, lw=0, label="gyro repaired from video" if i == k == 0 else None
+            )
+    if marked:
+        axes[0].legend(loc="upper right", fontsize=8)
     ax.set_ylabel("angle (deg)")
     ax.set_xlabel("time (s)")
     ax.grid(alpha=0.3)

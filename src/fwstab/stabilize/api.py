@@ -46,6 +46,7 @@ from fwstab.io.safety import check_not_inputs, check_video_suffix
 from fwstab.methods.contract import ExternalJob, ExternalMethod, Method, PlanContext, WarpPlan, require_method
 from fwstab.methods.horizon import check_lock, plan_levelled
 from fwstab.smoothing.base import PathStream
+from fwstab.stabilize.faults import repaired
 from fwstab.stabilize.options import INPUT_KEYS, StabilizeOptions
 from fwstab.stabilize.outputs import check_outputs, derived_outputs, run_inputs
 from fwstab.stabilize.pipeline import MAP_RING, TranscodeStats, transcode
@@ -147,7 +148,15 @@ def _stabilize(src, method, out, sbs, png, npz, opts, notes, outs) -> StabilizeR
         from fwstab.smoothing.plots import path_plot
 
         title = f"{src.video.name}: {method.name}"
-        path_plot(outs.stage(png), plan.t, plan.plot_real, plan.plot_virtual, plan.plot_intended, title=title)
+        path_plot(
+            outs.stage(png),
+            plan.t,
+            plan.plot_real,
+            plan.plot_virtual,
+            plan.plot_intended,
+            title=title,
+            marked=src.repaired_spans,
+        )
     _save_path(outs.stage(npz), plan, ctx.rows, frames)
     outs.commit()
     a, b = frames
@@ -180,6 +189,8 @@ def synced_source(
     known = opts.time_offset is not None or opts.sync != "auto"
     if src.imu is not None and (not known or not src.orientation_known or not src.readout_known):
         src = _auto_sync(src, opts, notes, offset_known=known, method=method)
+    if src.imu is not None and opts.repair != "off":
+        src = repaired(src, notes)
     return _coverage(src, opts.allow_partial, opts.coverage_tolerance, notes)
 
 

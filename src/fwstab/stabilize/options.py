@@ -66,6 +66,7 @@ class StabilizeOptions:
     readout: float | None = None
     time_offset: float | None = None
     sync: str = "auto"
+    repair: str = "auto"
     sync_window_s: float | None = 10.0
     sync_pairs: int | None = 300
     overwrite: bool = False
@@ -89,6 +90,8 @@ class StabilizeOptions:
     def __post_init__(self) -> None:
         if self.sync not in SYNC_MODES:
             raise InputError(None, f"sync must be auto or meta, got {self.sync!r}")
+        if self.repair not in ("auto", "off"):
+            raise InputError(None, f"repair must be auto or off, got {self.repair!r}")
         check_sync_pairs(self.sync_pairs)
         scale = self.side_by_side_scale
         if isinstance(scale, bool) or not isinstance(scale, int | float) or not 0.05 <= float(scale) <= 4.0:
