@@ -204,26 +204,34 @@ def _luma_frames(
             n += 1
             if frame.pts is not None:
                 last_t = float(frame.pts * s.time_base)
-            if frame.format.name in _LUMA_FORMATS:
-                y = plane_views(frame)[0]
-                full = frame.format.name.startswith("yuvj") or frame.format.name == "gray"
-                full = full or frame.color_range == 2  # AVCOL_RANGE_JPEG
-            else:
-                y, full = frame.to_ndarray(format="gray"), True
-            resize = size is not None and (y.shape[1], y.shape[0]) != tuple(size)
-            if lut_first or not resize:
-                y = y.copy() if full else cv2.LUT(y, _LIMITED_TO_FULL)  # FFmpeg's gray, bit for bit
-            if resize:
-                y = cv2.resize(y, tuple(int(v) for v in size), interpolation=cv2.INTER_AREA)
-                if not (lut_first or full):
-                    y = cv2.LUT(y, _LIMITED_TO_FULL)
             rgb = None
             if rgb_size is not None:
                 rgb = cv2.resize(frame.to_ndarray(format="rgb24"), tuple(rgb_size), interpolation=cv2.INTER_AREA)
-            yield y, rgb
+            yield luma_of(frame, size, lut_first), rgb
         _check_complete(path, s, n, last_t)
     finally:
         c.close()
+
+
+def luma_of(frame: av.VideoFrame, size: tuple[int, int] | None, lut_first: bool = True) -> np.ndarray:
+    """A decoded frame's gray image as :func:`iter_luma` (``lut_first``) or :func:`iter_luma_rgb` make it:
+    the luma plane mapped to full range by a table and resized to ``size = (w, h)`` (``INTER_AREA``)."""
+    import cv2
+
+    if frame.format.name in _LUMA_FORMATS:
+        y = plane_views(frame)[0]
+        full = frame.format.name.startswith("yuvj") or frame.format.name == "gray"
+        full = full or frame.color_range == 2  # AVCOL_RANGE_JPEG
+    else:
+        y, full = frame.to_ndarray(format="gray"), True
+    resize = size is not None and (y.shape[1], y.shape[0]) != tuple(size)
+    if lut_first or not resize:
+        y = y.copy() if full else cv2.LUT(y, _LIMITED_TO_FULL)  # FFmpeg's gray, bit for bit
+    if resize:
+        y = cv2.resize(y, tuple(int(v) for v in size), interpolation=cv2.INTER_AREA)
+        if not (lut_first or full):
+            y = cv2.LUT(y, _LIMITED_TO_FULL)
+    return y
 
 
 def _decode(path: Path, c, s, fps: float) -> Iterator[av.VideoFrame]:

@@ -18,7 +18,8 @@ what :mod:`fwstab.motion.sync` compares against the gyro.
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable
+import itertools
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -170,3 +171,41 @@ def flow_rotations(
         if progress is not None:
             progress(1)
     return np.asarray(rv).reshape(-1, 3), np.asarray(rows).reshape(-1, 2)
+
+
+def ranged_flow_rotations(
+    video: Any,
+    ranges: Sequence[tuple[int, int]],
+    flow_backend: Any,
+    cam: CameraModel,
+    step: int = 4,
+    progress: Callable[[int], None] | None = None,
+    pair_stride: int = 1,
+    index: Any = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`flow_rotations` of the frame ranges ``[start, stop)`` of ``video`` only (decoded by
+    :func:`fwstab.io.video_ranges.iter_luma_ranges`: seeking, nothing decoded twice; overlapping or touching
+    ranges are joined): ``(pair (M,), rotvec (M, 3), rows (M, 2))`` for every pair ``(i, i + 1)`` inside a
+    range, ``pair`` its first frame ``i``; ``pair_stride`` counts from each joined range's start (NaN where
+    not measured, as :func:`flow_rotations`). ``index``: the file's :func:`~fwstab.io.video_ranges.packet_index`."""
+    from fwstab.io.video_ranges import iter_luma_ranges
+
+    frames = iter_luma_ranges(video, ranges, (cam.width, cam.height), index=index)
+    pairs, rvs, rws = [], [], []
+    for _, run in itertools.groupby(enumerate(frames), key=lambda x: x[1][0] - x[0]):  # runs of consecutive frames
+        first: list[int] = []
+        rv, rows = flow_rotations(_first_noted(run, first), flow_backend, cam, step, progress, pair_stride)
+        pairs.append(first[0] + np.arange(len(rv), dtype=np.int64))
+        rvs.append(rv)
+        rws.append(rows)
+    if not pairs:
+        return np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 2))
+    return np.concatenate(pairs), np.concatenate(rvs), np.concatenate(rws)
+
+
+def _first_noted(run: Any, first: list[int]) -> Any:
+    """The gray frames of ``(k, (index, gray))`` items, noting the first index in ``first``."""
+    for _, (i, g) in run:
+        if not first:
+            first.append(i)
+        yield g

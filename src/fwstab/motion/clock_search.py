@@ -1,0 +1,224 @@
+"""The offset searches of the whole-flight sync (:mod:`fwstab.motion.clock_sync`): per chunk of frame pairs
+a coarse cost curve, a path through the chunks, the exact refinement, and where a step happens.
+
+- :func:`coarse_curves`: per chunk of pairs the cost of :func:`fwstab.motion.sync.estimate_offset`'s coarse
+  search (trimmed mean of ``|g_k(τ) - r_k|²`` with the small-angle gyro integral) on a grid of offsets.
+  A pair whose gyro span leaves the log sees the held end (no rotation) and so costs more: no pair is dropped,
+  so the curves of one chunk are comparable across the grid.
+- :func:`offset_path`: the offsets of consecutive chunks chosen together (Viterbi): each chunk's
+  log-likelihood ``-1.5 w n log cost(τ)`` (``n`` pairs of 3 axes, Gaussian residuals of unknown variance,
+  each pair weighted ``w`` = :data:`EVIDENCE`), moving
+  freely by drift between chunks (``DRIFT_BAND``) and paying ``JUMP`` nats for a larger change (a step). One
+  chunk whose motion aliases (a periodic wing beat) cannot pull the path away from its neighbours' offset
+  unless its evidence beats two jumps.
+- :func:`refine`: the exact refinement of :func:`~fwstab.motion.sync.estimate_offset` (integrated orientation,
+  golden section to 0.05 ms) within ±2 grid steps of the path's offset, and a standard error from the cost's
+  curvature (:func:`offset_sigma`).
+- :func:`locate_step`: the frame pair where the offset changes from ``a`` to ``b``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+
+from fwstab.errors import InputError
+from fwstab.geometry.quaternion import quat_conj, quat_log, quat_mul
+from fwstab.imu.data import ImuData
+from fwstab.imu.integrate import OrientationTrack
+from fwstab.motion.sync import _cumulative, estimate_offset
+
+#: free change of the offset between chunks ``dt`` s apart: ``band[0] + band[1] * dt`` s (5000 ppm covers any
+#: crystal); a larger change costs JUMP nats
+DRIFT_BAND, JUMP = (0.004, 0.005), 20.0
+#: the weight of a chunk's log-likelihood: neighbouring pairs' residuals are far from independent (a periodic
+#: motion makes an offset one period off nearly as good), so a pair counts as a quarter of one
+EVIDENCE = 0.25
+
+
+def coarse_curves(
+    imu: ImuData,
+    s_a: np.ndarray,
+    s_b: np.ndarray,
+    rv: np.ndarray,
+    chunks: list[np.ndarray],
+    taus: np.ndarray,
+    keep: float = 0.9,
+) -> np.ndarray:
+    """``(C, T)`` trimmed-mean cost of each chunk (index arrays into the pairs) at each offset ``taus``."""
+    cum = _cumulative(imu)
+    out = np.full((len(chunks), len(taus)), np.nan)
+    for c, idx in enumerate(chunks):
+        idx = idx[np.isfinite(rv[idx]).all(axis=1)]
+        if idx.size == 0:
+            continue
+        ta, tb = s_a[idx][None, :] - taus[:, None], s_b[idx][None, :] - taus[:, None]
+        g = np.stack([np.interp(tb, imu.t, cum[:, i]) - np.interp(ta, imu.t, cum[:, i]) for i in range(3)], -1)
+        e2 = ((g - rv[idx][None]) ** 2).sum(-1)
+        k = max(1, int(math.ceil(keep * e2.shape[1])))
+        out[c] = np.sort(e2, axis=1)[:, :k].mean(axis=1)
+    return out
+
+
+def offset_path(
+    curves: np.ndarray,
+    n_pairs: np.ndarray,
+    t_mid: np.ndarray,
+    taus: np.ndarray,
+    first: tuple[float, float] | None = None,
+    last: tuple[float, float] | None = None,
+    jump: float = JUMP,
+    band: tuple[float, float] = DRIFT_BAND,
+    weight: float = EVIDENCE,
+) -> np.ndarray:
+    """Grid index of the offset of each chunk (Viterbi, see the module docstring); a chunk without pairs
+    (NaN curve) follows its neighbours. ``first`` / ``last``: ``(lo, hi)`` the first / last chunk's offset
+    must lie in (chunks at the two ends of a step's interval)."""
+    C, T = curves.shape
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ll = np.where(np.isfinite(curves), 1.5 * weight * n_pairs[:, None] * np.log(np.maximum(curves, 1e-300)), 0.0)
+    ll = ll - np.nanmin(ll, axis=1, keepdims=True)
+    for where, rng in ((0, first), (C - 1, last)):
+        if rng is not None:
+            ll[where] = np.where((taus >= rng[0]) & (taus <= rng[1]), ll[where], np.inf)
+    step = float(taus[1] - taus[0]) if T > 1 else 1.0
+    score, back = ll[0].copy(), np.zeros((C, T), dtype=np.int64)
+    ar = np.arange(T)
+    for c in range(1, C):
+        w = int(math.ceil((band[0] + band[1] * abs(t_mid[c] - t_mid[c - 1])) / step))
+        # best predecessor within the free band (a sliding minimum) or anywhere for a jump
+        pad = np.pad(score, w, constant_values=np.inf)
+        win = np.lib.stride_tricks.sliding_window_view(pad, 2 * w + 1)
+        near = win.argmin(axis=1)
+        near_val = win[ar, near]
+        far = int(np.argmin(score))
+        take_far = score[far] + jump < near_val
+        back[c] = np.where(take_far, far, ar + near - w)
+        score = np.where(take_far, score[far] + jump, near_val) + ll[c]
+    path = np.zeros(C, dtype=np.int64)
+    path[-1] = int(np.argmin(score))
+    for c in range(C - 1, 0, -1):
+        path[c - 1] = back[c, path[c]]
+    return path
+
+
+def offset_sigma(imu: ImuData, s_a: np.ndarray, s_b: np.ndarray, rotvec: np.ndarray, tau: float, cost: float) -> float:
+    """Standard error (s) of an offset ``tau`` from the cost's curvature: ``sqrt(σ_r² / Σ_k |dg_k/dτ|²)``,
+    ``σ_r² = cost / 3`` the residual variance per axis, ``dg_k/dτ = ω(s_a - τ) - ω(s_b - τ)``."""
+    ok = np.isfinite(rotvec).all(axis=1)
+    w = lambda t: np.stack([np.interp(t, imu.t, imu.gyro[:, i]) for i in range(3)], -1)  # noqa: E731
+    dg = w(s_a[ok] - tau) - w(s_b[ok] - tau)
+    info = float((dg**2).sum())
+    return math.sqrt(max(cost, 1e-12) / 3.0 / info) if info > 0 else math.inf
+
+
+def refine(imu: ImuData, s_a, s_b, rv, tau: float, grid: float) -> tuple[float, float, float, int] | None:
+    """``(offset, sigma, cost, pairs)``: the exact refinement within ±2 grid steps of ``tau`` (None when fewer
+    than 5 pairs are covered there)."""
+    ok = np.isfinite(rv).all(axis=1)
+    if ok.sum() < 5:
+        return None
+    lo, hi = tau - 2 * grid, tau + 2 * grid
+    sub = imu.slice(float(s_a[ok].min()) - hi - 0.05, float(s_b[ok].max()) - lo + 0.05)
+    if len(sub) < 4:
+        return None
+    try:
+        r = estimate_offset(sub, s_a, s_b, rv, search=(lo, hi), coarse_step=grid)
+    except InputError:
+        return None
+    return r.offset, offset_sigma(sub, s_a, s_b, rv, r.offset, r.cost), r.cost, r.n_pairs
+
+
+def imu_time(s: np.ndarray, a: float, d: float, t_ref: float) -> np.ndarray:
+    """IMU time that the segment ``offset = a + d (t - t_ref)`` maps to video time ``s``."""
+    return (np.asarray(s, dtype=np.float64) - a + d * t_ref) / (1.0 + d)
+
+
+def _pair_costs(track: OrientationTrack, s_a, s_b, rv, a: float, d: float, t_ref: float) -> np.ndarray:
+    """``|g_k - r_k|²`` per pair: the gyro's rotation between the pair's read-out times on one segment vs the
+    flow's."""
+    qa = torch.as_tensor(track.at(imu_time(s_a, a, d, t_ref), extrapolate=True))
+    qb = torch.as_tensor(track.at(imu_time(s_b, a, d, t_ref), extrapolate=True))
+    g = quat_log(quat_mul(quat_conj(qa), qb)).numpy()
+    return ((g - rv) ** 2).sum(-1)
+
+
+def locate_step(imu: ImuData, s_a, s_b, rv, a: float, b: float, d: float, t_ref: float) -> tuple[int, float] | None:
+    """Where the offset changes from ``a`` to ``b`` (each ``+ d (t - t_ref)``) among pairs ``(s_a, s_b, rv)``:
+    ``(k, T)``, the pair it happens in (index into the arrays) and its video time ``T`` (the pair's middle),
+    minimising the cost of the pairs before it on ``a`` and those after on ``b``; for ``b > a`` the pairs in
+    the gap ``[T, T + (b - a))`` that no sample measures cost their own ``|r|²`` (unexplained). None without
+    pairs. (For ``b < a`` the pairs a stretch of the log measures twice fit both; :func:`~fwstab.imu.clock.
+    to_video_clock` keeps the earlier stretch, which makes any split inside them right.)"""
+    ok = np.flatnonzero(np.isfinite(rv).all(axis=1))
+    if ok.size < 3:
+        return None
+    order = ok[np.argsort(0.5 * (s_a[ok] + s_b[ok]))]
+    sa, sb, r = s_a[order], s_b[order], rv[order]
+    p = 0.5 * (sa + sb)
+    track = OrientationTrack.from_imu(imu)
+    ca, cb = _pair_costs(track, sa, sb, r, a, d, t_ref), _pair_costs(track, sa, sb, r, b, d, t_ref)
+    cap = 25.0 * float(np.median(np.minimum(ca, cb))) + 1e-12  # a foreground blip weighs no more than this
+    ca, cb, cg = np.minimum(ca, cap), np.minimum(cb, cap), np.minimum((r**2).sum(-1), cap)
+    CA, CB, CG = (np.r_[0.0, np.cumsum(c)] for c in (ca, cb, cg))
+    m = len(p)
+    k = np.arange(m)
+    end = np.maximum(np.searchsorted(p, p + max(b - a, 0.0), side="left"), k + 1)  # the first pair after the gap
+    cost = CA[k] + (CG[end] - CG[k + 1]) + (CB[m] - CB[end])
+    j = int(np.argmin(cost))
+    return int(order[j]), float(p[j])
+
+
+def middle_level(
+    imu: ImuData, s_a, s_b, rv, a: float, b: float, d: float, t_ref: float, grid: float, min_pairs: int = 5
+) -> tuple[float, int, int] | None:
+    """A segment between ``a`` and ``b`` (two steps closer together than the windows): pairs ``(s_a, s_b, rv)``
+    in time order, ``(c, j1, j2)`` its offset (at ``t_ref``, on the coarse grid) and the pairs it spans
+    ``(j1, j2)``, or None when one step explains them as well. Per-pair costs with the small-angle gyro
+    integral, capped like :func:`locate_step`'s; for each ``c`` on a grid the best two splits come from prefix
+    sums (pairs before ``j1`` on ``a``, between on ``c``, after ``j2`` on ``b``); kept when the
+    log-likelihood gain ``1.5 w m log(cost_1 / cost_2)`` (``m`` pairs, ``w = 2`` :data:`EVIDENCE`) beats
+    :data:`JUMP`."""
+    m = len(s_a)
+    if m < 2 * min_pairs + 3:
+        return None
+    cum = _cumulative(imu)
+    p = 0.5 * (s_a + s_b)
+
+    def costs(off: np.ndarray) -> np.ndarray:  # (L, m) for offsets (L,) at t_ref
+        o = off[:, None] + d * (p[None, :] - off[:, None] - t_ref)
+        g = np.stack(
+            [np.interp(s_b - o, imu.t, cum[:, i]) - np.interp(s_a - o, imu.t, cum[:, i]) for i in range(3)], -1
+        )
+        return ((g - rv[None]) ** 2).sum(-1)
+
+    ca, cb = costs(np.array([a]))[0], costs(np.array([b]))[0]
+    cap = 25.0 * float(np.median(np.minimum(ca, cb))) + 1e-12
+    ca, cb = np.minimum(ca, cap), np.minimum(cb, cap)
+    k = np.arange(m)
+    CA, CB = np.r_[0.0, np.cumsum(ca)], np.r_[0.0, np.cumsum(cb)]
+    one = float(np.min(CA[k] + CB[m] - CB[k + 1]))
+    lo, hi = min(a, b) - 0.4, max(a, b) + 0.4
+    levels = np.arange(lo, hi + 0.5 * grid, grid)
+    best = None
+    for chunk in np.array_split(levels, max(1, len(levels) // 64)):
+        cc = np.minimum(costs(chunk), cap)
+        CC = np.concatenate([np.zeros((len(chunk), 1)), np.cumsum(cc, axis=1)], axis=1)
+        # j1 + min_pairs < j2: head[j1] = CA[j1] - CC[j1 + 1], best over j1 <= j2 - min_pairs - 1
+        head = CA[None, : m - 1] - CC[:, 1:m]
+        run = np.minimum.accumulate(head, axis=1)
+        j2 = np.arange(min_pairs + 1, m)
+        tot = run[:, j2 - min_pairs - 1] + CC[:, j2] + (CB[m] - CB[j2 + 1])[None]
+        i, jj = np.unravel_index(int(np.argmin(tot)), tot.shape)
+        if best is None or tot[i, jj] < best[0]:
+            J2 = int(j2[jj])
+            J1 = int(np.argmin(head[i, : J2 - min_pairs]))
+            best = (float(tot[i, jj]), float(chunk[i]), J1, J2)
+    two, c, j1, j2 = best
+    if 1.5 * 2 * EVIDENCE * m * math.log(max(one, 1e-300) / max(two, 1e-300)) <= JUMP:
+        return None
+    if abs(c - a) < 2 * DRIFT_BAND[0] or abs(c - b) < 2 * DRIFT_BAND[0]:
+        return None
+    return c, j1, j2

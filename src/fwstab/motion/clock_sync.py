@@ -1,0 +1,330 @@
+"""Gyro-video sync over the whole flight: the IMU clock as a :class:`~fwstab.imu.clock.ClockModel`.
+
+A drifting log (20-30 ms per minute) or a joined one (steps of ~300 ms) has no single offset. So the frame
+budget of one sync window (``budget_frames`` decoded, ``budget_pairs`` frame pairs measured) is spread over the
+video as ``K`` windows instead (:func:`plan_windows`):
+
+- a window is ``L = max(MIN_WINDOW_S · fps, budget_frames / MAX_WINDOWS)`` frames; ``K = budget_frames // L``
+  of them (fewer in a shorter video: ``n_frames // L``); each measures every ``s``-th pair so that all of them
+  together measure at most ``budget_pairs`` (``s = ceil((L - 1) / (budget_pairs // K))``);
+- in a video longer than the budget the windows are spread evenly, each moved back to start at a keyframe
+  (:func:`fwstab.io.video_ranges.window_starts`: the seek decodes nothing outside the windows); a video within
+  the budget is measured whole, exactly as one window over it (the same pairs), and cut into ``K`` windows;
+- a video shorter than ``3 L`` is not split (:data:`MIN_WINDOWS`): the caller keeps the single offset.
+
+Per window, :func:`fwstab.motion.sync.estimate_offset`'s search (±``search_s`` around the search centre, then
+the exact refinement) gives an offset, its confidence and a standard error from the cost's curvature
+(:func:`offset_sigma`); :func:`fwstab.motion.clock_fit.fit_windows` chooses constant / drift / steps. A
+constant result is re-estimated on all the windows' pairs together (one offset, as the single-window sync
+would on them). Each step is then placed at the frame pair where it happens (:func:`locate_step`): every pair
+between the two windows that disagree is measured (that interval decoded only) and split between the two
+segments' offsets. The search centre is 0, or, when the log's clock is nowhere near the video's (a phone's
+epoch or boot time), the offset that aligns their starts.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from fwstab.errors import InputError
+from fwstab.imu.clock import ClockModel
+from fwstab.imu.data import ImuData
+from fwstab.motion.clock_fit import WindowFit, fit_windows, sigma_floor, step_interval
+from fwstab.motion.clock_search import EVIDENCE, coarse_curves, imu_time, locate_step, middle_level, refine
+from fwstab.motion.sync import estimate_offset
+
+log = logging.getLogger(__name__)
+
+#: at most this many windows; each at least MIN_WINDOW_S long; fewer than MIN_WINDOWS: no clock model
+MAX_WINDOWS, MIN_WINDOW_S, MIN_WINDOWS = 8, 1.0, 3
+#: offsets searched within ±SEARCH_S of the centre; a constant within ±SINGLE_S of it is re-estimated over that
+#: range as the single-window sync does; a step's interval is searched in chunks of CHUNK_PAIRS pairs
+SEARCH_S, SINGLE_S, CHUNK_PAIRS = 1.0, 0.5, 10
+#: a window's candidate offsets: the deepest local minima of its coarse cost, at most CANDIDATES, each costing at
+#: most CANDIDATE_RATIO x the deepest (:func:`fwstab.motion.clock_fit.fit_windows` chooses among them)
+CANDIDATES, CANDIDATE_RATIO = 3, 4.0
+
+
+@dataclass(frozen=True)
+class WindowPlan:
+    """Frame ranges ``[start, stop)`` of the windows, the pair stride inside each, and whether they tile the
+    whole video (measured in one pass)."""
+
+    windows: list[tuple[int, int]]
+    stride: int
+    whole: bool
+
+
+def plan_windows(
+    n_frames: int, fps: float, budget_frames: int, budget_pairs: int | None, keyframes: Any = None
+) -> WindowPlan | None:
+    """The windows of the rule in the module docstring, or None when the video is shorter than
+    :data:`MIN_WINDOWS` windows. ``keyframes``: a :class:`~fwstab.io.video_ranges.PacketIndex` (None: starts
+    as wanted)."""
+    from fwstab.io.video_ranges import window_starts
+
+    F = min(int(budget_frames), n_frames)
+    L = max(int(math.ceil(MIN_WINDOW_S * fps)), int(budget_frames) // MAX_WINDOWS, 2)
+    if n_frames < MIN_WINDOWS * L:
+        return None
+    if n_frames <= budget_frames:
+        K = min(MAX_WINDOWS, n_frames // L)
+        edges = np.linspace(0, n_frames, K + 1).round().astype(int)
+        stride = 1 if budget_pairs is None else max(1, math.ceil((n_frames - 1) / int(budget_pairs)))
+        return WindowPlan([(int(a), int(b)) for a, b in itertools.pairwise(edges)], stride, True)
+    K = max(1, F // L)
+    wanted = np.linspace(0, n_frames - L, K).round().astype(int)
+    starts = [int(w) for w in wanted] if keyframes is None else window_starts(keyframes, wanted)
+    wins = [(a, min(a + L, n_frames, b)) for a, b in zip(starts, [*starts[1:], n_frames], strict=True)]
+    per = None if budget_pairs is None else max(1, int(budget_pairs) // len(wins))
+    stride = 1 if per is None else max(1, math.ceil((L - 1) / per))
+    return WindowPlan(wins, stride, False)
+
+
+def pair_times(t_start: np.ndarray, readout: float, pair: np.ndarray, rows: np.ndarray):
+    """Read-out times ``(s_a, s_b)`` of the rows the rotation of pair ``(i, i + 1)`` rests on (video clock)."""
+    i = np.asarray(pair, dtype=np.int64)
+    return t_start[i] + rows[:, 0] * readout, t_start[i + 1] + rows[:, 1] * readout
+
+
+def search_centre(imu: ImuData, t_start: np.ndarray, half: float = 0.5) -> float:
+    """0, or, when the log and the video lie apart by more than the search (a log stamped on epoch or boot
+    time), the offset that aligns their starts."""
+    if imu.t[-1] + half < t_start[0] or imu.t[0] - half > t_start[-1]:
+        return float(t_start[0] - imu.t[0])
+    return 0.0
+
+
+@dataclass(frozen=True)
+class SyncWindow:
+    """One window: frames ``[start, stop)``, its centre on the video and the IMU clock, the offset measured
+    there (s), its standard error, confidence and pairs; after the fit its residual (s), weight and segment."""
+
+    start: int
+    stop: int
+    t_video: float
+    t_imu: float
+    offset: float
+    sigma: float
+    confidence: float
+    n_pairs: int
+    candidate: int = 0  # which of the window's cost minima the fit chose (0: the deepest)
+    residual: float = math.nan
+    weight: float = 0.0
+    segment: int = 0
+
+
+@dataclass(frozen=True)
+class ClockStep:
+    """A step of the IMU clock: between frames ``pair`` and ``pair + 1``, at IMU time ``t_imu`` (video time
+    ``t_video`` just before it), changing the offset by ``size`` s."""
+
+    pair: int
+    t_imu: float
+    t_video: float
+    size: float
+
+
+@dataclass(frozen=True)
+class ClockSync:
+    model: ClockModel
+    windows: tuple[SyncWindow, ...]
+    steps: tuple[ClockStep, ...]
+    confidence: float
+    kind: str  # constant | drift | [drift + ]N step(s)
+    stride: int
+    frames_decoded: int
+    pairs_measured: int
+    pairs: tuple[np.ndarray, np.ndarray, np.ndarray] = field(repr=False)  # (s_a, s_b, rotvec) of the windows
+
+    def table(self) -> str:
+        """The per-window table (offsets in ms, times in s)."""
+        head = " win   frames        t_video   offset (ms)  ± (ms)  conf  pairs  residual (ms)  weight  seg"
+        rows = [head]
+        for k, w in enumerate(self.windows):
+            off = f"{w.offset * 1e3:+11.2f}" if math.isfinite(w.offset) else f"{'-':>11}"
+            sig = f"{w.sigma * 1e3:6.2f}" if math.isfinite(w.sigma) else f"{'-':>6}"
+            res = f"{w.residual * 1e3:+13.2f}" if math.isfinite(w.residual) else f"{'-':>13}"
+            rows.append(
+                f"{k:4d}  {w.start:5d}-{w.stop - 1:<5d}  {w.t_video:8.2f}  {off}  {sig}  {w.confidence:4.2f}  "
+                f"{w.n_pairs:5d}  {res}  {w.weight:6.1f}  {w.segment:3d}"
+            )
+        return "\n".join(rows)
+
+
+def _chunks_of(pair: np.ndarray, ranges: list[tuple[int, int]], whole: bool) -> list[np.ndarray]:
+    """Indices of the pairs of each window (tiled: a pair belongs to its first frame's window)."""
+    return [np.flatnonzero((pair >= a) & (pair < (b if whole else b - 1))) for a, b in ranges]
+
+
+def _centres(s_a, s_b, chunks, fallback: np.ndarray) -> np.ndarray:
+    """Mean video time of each chunk's measured pairs (``fallback`` where none is)."""
+    out = np.array(fallback, dtype=np.float64)
+    for c, idx in enumerate(chunks):
+        m = 0.5 * (s_a[idx] + s_b[idx])
+        if np.isfinite(m).any():
+            out[c] = float(np.nanmean(m))
+    return out
+
+
+def _minima(curve: np.ndarray, taus: np.ndarray) -> list[float]:
+    """The offsets of the deepest local minima of a coarse cost curve (at most :data:`CANDIDATES`, each within
+    :data:`CANDIDATE_RATIO` of the deepest), deepest first."""
+    c = np.where(np.isfinite(curve), curve, np.inf)
+    if not np.isfinite(c).any():
+        return []
+    pad = np.r_[np.inf, c, np.inf]
+    loc = np.flatnonzero((c <= pad[:-2]) & (c < pad[2:]))
+    loc = loc[np.argsort(c[loc])][:CANDIDATES]
+    return [float(taus[i]) for i in loc if c[i] <= CANDIDATE_RATIO * c[loc[0]]]
+
+
+def _grid(centre: float, half: float, step: float) -> np.ndarray:
+    return centre + np.arange(-round(half / step), round(half / step) + 1) * step
+
+
+def clock_sync(
+    video: Any,
+    t_start: np.ndarray,
+    readout: float,
+    imu: ImuData,
+    cam: Any,
+    flow: Any,
+    budget_frames: int,
+    budget_pairs: int | None,
+    fps: float,
+    progress: Callable[[int], None] | None = None,
+    search_s: float = SEARCH_S,
+    grid_s: float = 0.002,
+    step: int = 4,
+) -> ClockSync | None:
+    """The IMU clock of ``video`` (frames at ``t_start``, video clock; rolling-shutter ``readout`` s) against
+    ``imu`` (camera axes, its own clock), from flow at ``cam``'s size; None when the video is too short to
+    split (:func:`plan_windows`). ``progress`` counts the windows' frames decoded."""
+    from fwstab.io.video_ranges import packet_index
+    from fwstab.motion.rotation import ranged_flow_rotations
+
+    n = len(t_start)
+    index = packet_index(video)
+    plan = plan_windows(n, fps, budget_frames, budget_pairs, index)
+    if plan is None:
+        return None
+    ranges = [(0, n)] if plan.whole else plan.windows
+    pair, rv, rows = ranged_flow_rotations(video, ranges, flow, cam, step, progress, plan.stride, index)
+    s_a, s_b = pair_times(t_start, readout, pair, rows)
+    centre = search_centre(imu, t_start)
+    taus = _grid(centre, search_s, grid_s)
+    chunks = _chunks_of(pair, plan.windows, plan.whole)
+    ok = np.isfinite(rv).all(axis=1)
+    n_ok = np.array([int(ok[c].sum()) for c in chunks])
+    mids = _centres(s_a, s_b, chunks, np.array([t_start[(a + b - 1) // 2] for a, b in plan.windows]))
+    curves = coarse_curves(imu, s_a, s_b, rv, chunks, taus)
+    O, S, Cost = (np.full((len(chunks), CANDIDATES), np.nan) for _ in range(3))
+    for c in range(len(chunks)):
+        idx = chunks[c]
+        for m, tau in enumerate(_minima(curves[c], taus) if n_ok[c] >= 5 else []):
+            got = refine(imu, s_a[idx], s_b[idx], rv[idx], tau, grid_s)
+            if got is not None:
+                O[c, m], S[c, m], Cost[c, m] = got[0], got[1], got[2]
+        order = np.argsort(np.where(np.isfinite(Cost[c]), Cost[c], np.inf))  # by refined cost
+        O[c], S[c], Cost[c] = O[c, order], S[c, order], Cost[c, order]
+    with np.errstate(divide="ignore", invalid="ignore"):  # the prior of each candidate (χ² units)
+        P = 3.0 * EVIDENCE * n_ok[:, None] * np.log(Cost / Cost[:, :1])
+    if not np.isfinite(O[:, 0]).any():
+        raise InputError(video, "sync: no window has 5 frame pairs covered by the IMU")
+    fit = fit_windows(mids, O, sigma_floor(S), P)
+    wins = []
+    for c, (a, b) in enumerate(plan.windows):
+        off, k = float(fit.offset[c]), int(fit.candidate[c])
+        med = float(np.nanmedian(curves[c])) if np.isfinite(curves[c]).any() else math.nan
+        conf = max(0.0, 1.0 - float(Cost[c, k]) / med) if math.isfinite(off) and med > 0 else 0.0
+        tu = float(mids[c] - (off if math.isfinite(off) else centre))
+        wins.append(
+            SyncWindow(
+                a,
+                b,
+                float(mids[c]),
+                tu,
+                off,
+                float(S[c, k]),
+                conf,
+                int(n_ok[c]),
+                k,
+                float(fit.residual[c]),
+                float(fit.weight[c]),
+                int(fit.segment[c]),
+            )
+        )
+    decoded, measured = sum(b - a for a, b in ranges), int(ok.sum())
+    offsets, steps = [float(fit.offsets[0])], []
+    for j in range(len(fit.breaks)):
+        wa, wb = step_interval(fit, j)
+        lo, hi = wins[wa].start, wins[wb].stop
+        dp, drv, drows = ranged_flow_rotations(video, [(lo, hi)], flow, cam, step, None, 1, index)
+        decoded, measured = decoded + (hi - lo), measured + int(np.isfinite(drv).all(axis=1).sum())
+        ds_a, ds_b = pair_times(t_start, readout, dp, drows)
+        more = _interval_steps(imu, ds_a, ds_b, drv, dp, float(fit.offsets[j]), float(fit.offsets[j + 1]), fit, grid_s)
+        if not more:
+            raise InputError(video, f"sync: the clock step between windows {wa} and {wb} has no measurable frame pair")
+        for st, after in more:
+            steps.append(st)
+            offsets.append(after)
+            log.info(f"clock step {st.size * 1e3:+.1f} ms at frame pair {st.pair} ({st.t_video:.3f} s)")
+    if not fit.breaks and not fit.with_drift:  # one offset, from every pair of the windows together
+        near = (centre - search_s, centre + search_s) if abs(offsets[0] - centre) < SINGLE_S else None
+        try:
+            sr = estimate_offset(imu, s_a, s_b, rv, search=near or (offsets[0] - 0.01, offsets[0] + 0.01))
+            offsets = [sr.offset]
+        except InputError:
+            pass
+    model = ClockModel(tuple(offsets), fit.drift, tuple(s.t_imu for s in steps), fit.t_ref)
+    conf = float(np.mean([w.confidence * w.weight for w in wins]))
+    kind = _kind(fit.with_drift, len(steps))
+    return ClockSync(model, tuple(wins), tuple(steps), conf, kind, plan.stride, decoded, measured, (s_a, s_b, rv))
+
+
+def _kind(drift: bool, steps: int) -> str:
+    if steps:
+        return ("drift + " if drift else "") + f"{steps} step" + "s" * (steps > 1)
+    return "drift" if drift else "constant"
+
+
+def _interval_steps(imu, s_a, s_b, rv, pair, a: float, b: float, fit: WindowFit, grid: float):
+    """The step(s) from segment offset ``a`` to ``b`` (at ``fit.t_ref``) among densely measured pairs: one, or
+    two around a segment in between (:func:`~fwstab.motion.clock_search.middle_level`: steps closer together
+    than the windows), each placed at its frame pair by :func:`~fwstab.motion.clock_search.locate_step`.
+    ``[(ClockStep, offset after it at t_ref)]``."""
+    d, t_ref = fit.drift, fit.t_ref
+    ok = np.flatnonzero(np.isfinite(rv).all(axis=1))
+    if ok.size < 3:
+        return []
+    ok = ok[np.argsort(0.5 * (s_a[ok] + s_b[ok]))]
+    sa, sb, r = s_a[ok], s_b[ok], rv[ok]
+    levels, spans = [a, b], [(0, len(ok))]
+    mid = middle_level(imu, sa, sb, r, a, b, d, t_ref, grid)
+    if mid is not None:
+        c, j1, j2 = mid
+        got = refine(
+            imu, sa[j1 + 1 : j2], sb[j1 + 1 : j2], r[j1 + 1 : j2], c + d * (0.5 * (sa[j1] + sb[j2]) - c - t_ref), grid
+        )
+        if got is not None:
+            t_mid = float(np.mean(0.5 * (sa[j1 + 1 : j2] + sb[j1 + 1 : j2])))
+            levels, spans = [a, got[0] - d * (t_mid - got[0] - t_ref), b], [(0, j2), (j1 + 1, len(ok))]
+            log.debug(f"a segment between the windows: offset {levels[1] * 1e3:+.2f} ms over pairs {j1 + 1}..{j2 - 1}")
+    out = []
+    for j, (lo, hi) in enumerate(spans):
+        idx = ok[lo:hi]
+        got = locate_step(imu, s_a[idx], s_b[idx], rv[idx], levels[j], levels[j + 1], d, t_ref)
+        if got is None:
+            continue
+        k, T = got
+        tau = float(imu_time(np.array([T]), levels[j], d, t_ref)[0])
+        out.append((ClockStep(int(pair[idx[k]]), tau, T, levels[j + 1] - levels[j]), levels[j + 1]))
+    return out
