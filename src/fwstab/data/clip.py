@@ -13,7 +13,9 @@ Conventions stated once here and relied on everywhere:
 - ``imu.csv`` axes become camera axes by ``meta.imu_orientation`` (a Gyroflow string, "XYZ" when the file is
   already in camera axes; importers record the mapping rather than rewrite the samples, so a later sync can
   correct it in ``meta.yaml`` alone);
-- ``meta.time_offset`` moves IMU time onto the video clock: ``t_video = t_imu + time_offset``;
+- ``meta.time_offset`` moves IMU time onto the video clock: ``t_video = t_imu + time_offset``; a log whose
+  clock drifts or steps has ``meta.clock`` instead (:class:`~fwstab.imu.clock.ClockModel`, ``time_offset`` 0):
+  :meth:`Clip.imu` then returns the samples already on the video clock;
 - frames are streamed (:meth:`Clip.frames`), never loaded whole.
 """
 
@@ -35,6 +37,7 @@ import yaml
 from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel, camera_from_dict, readout_problem
 from fwstab.imu.axes import parse_orientation
+from fwstab.imu.clock import ClockModel, to_video_clock
 from fwstab.imu.data import ImuData
 from fwstab.imu.integrate import OrientationTrack
 from fwstab.io.atomic import only_names
@@ -147,11 +150,16 @@ class ClipMeta:
     source: str = ""
     licence: str = ""
     video: str = "video.mp4"
+    clock: ClockModel | None = None  # drift / steps of imu.csv's clock (time_offset 0 then); None: constant
     extra: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
         d["camera"] = self.camera.to_dict()
+        if self.clock is None:
+            d.pop("clock")
+        else:
+            d["clock"] = self.clock.to_dict()
         extra = d.pop("extra")
         d.update({k: v for k, v in extra.items() if k not in d})  # fields win over same-named extras
         return d
@@ -190,6 +198,10 @@ def meta_from_dict(d: dict[str, Any], path: str | os.PathLike[str] | None = None
     except ValueError as err:
         raise InputError(path, str(err)) from None
     known = {k: d.pop(k) for k in list(d) if k in _META_KEYS}
+    if known.get("clock") is not None:
+        known["clock"] = ClockModel.from_dict(known["clock"], path)
+        if float(known.get("time_offset") or 0.0) != 0.0:
+            raise InputError(path, "a clock model and a non-zero time_offset: the clock's offsets include it")
     for key in ("readout", "time_offset", "fps"):
         if key in known and (key != "fps" or known[key] is not None):
             try:
@@ -301,9 +313,11 @@ class Clip:
         return self._cache["info"]
 
     def imu(self) -> ImuData:
-        """IMU samples in camera axes (``imu_orientation`` applied), IMU clock (no offset applied)."""
+        """IMU samples in camera axes (``imu_orientation`` applied), IMU clock (no offset applied); with a
+        ``meta.clock`` model on the video clock instead (:func:`fwstab.imu.clock.to_video_clock`)."""
         if "imu" not in self._cache:
-            self._cache["imu"] = read_imu_csv(self.imu_path).oriented(self.meta.imu_orientation)
+            imu = read_imu_csv(self.imu_path).oriented(self.meta.imu_orientation)
+            self._cache["imu"] = imu if self.meta.clock is None else to_video_clock(imu, self.meta.clock)
         return self._cache["imu"]
 
     def frame_times(self) -> FrameTimes:

@@ -90,7 +90,7 @@ def _fit(tv, O, S, P, seg, n_seg, with_drift, t_ref, cap, iterations=8):
     """Truncated least squares of one model structure with a candidate chosen per window: ``(offsets, drift,
     chosen candidate, inlier mask, score)``, or None when a segment keeps fewer than two inliers."""
     K = O.shape[0]
-    X = tv[:, None] - O - t_ref  # each candidate's IMU time, from t_ref
+    X = tv - O - t_ref  # each candidate's IMU time, from t_ref
     rows = np.arange(K)
     best = None
     for d0 in _starts(X[:, 0], O[:, 0], seg, with_drift):
@@ -136,13 +136,15 @@ def fit_windows(
     step_penalty: float = STEP_PENALTY,
     max_steps: int = MAX_STEPS,
 ) -> WindowFit:
-    """The penalised choice among constant, drift, and steps (with or without drift) between windows centred
-    at video times ``t_video`` (increasing), for their offsets ``offset`` and standard errors ``sigma`` (s):
-    ``(K,)``, or ``(K, M)`` candidates per window (NaN: none) with ``prior`` ``(K, M)`` the cost (χ² units) of
-    choosing each (0 for the best). A window's IMU time is ``t_video - offset``. ``t_ref`` (IMU clock): where
+    """The penalised choice among constant, drift, and steps (with or without drift) between windows at video
+    times ``t_video`` (increasing), for their offsets ``offset`` and standard errors ``sigma`` (s): ``(K,)``,
+    or ``(K, M)`` candidates per window (NaN: none; ``t_video`` and ``sigma`` ``(K,)`` or per candidate) with
+    ``prior`` ``(K, M)`` the cost (χ² units) of choosing each (0 for the best). A window's IMU time is
+    ``t_video - offset``. ``t_ref`` (IMU clock): where
     the offsets are given (default the first window's)."""
-    tv = np.asarray(t_video, dtype=np.float64)
-    O = np.asarray(offset, dtype=np.float64).reshape(len(tv), -1)
+    O = np.asarray(offset, dtype=np.float64)
+    O = O.reshape(len(O), -1)
+    tv = np.broadcast_to(np.asarray(t_video, dtype=np.float64).reshape(len(O), -1), O.shape).copy()
     S = np.broadcast_to(np.asarray(sigma, dtype=np.float64).reshape(len(tv), -1), O.shape).copy()
     P = np.zeros(O.shape) if prior is None else np.asarray(prior, dtype=np.float64).reshape(O.shape)
     bad = ~(np.isfinite(O) & np.isfinite(S) & (S > 0))
@@ -151,7 +153,7 @@ def fit_windows(
     if ok.sum() == 0:
         raise ValueError("no window has an offset estimate")
     K = len(tv)
-    t_ref = float(tv[ok][0] - O[ok][0, 0]) if t_ref is None else float(t_ref)
+    t_ref = float(tv[ok][0, 0] - O[ok][0, 0]) if t_ref is None else float(t_ref)
     idx = np.flatnonzero(ok)
     best = None
     for n_steps in range(0, min(max_steps, len(idx) // 2 - 1) + 1):
@@ -177,7 +179,9 @@ def fit_windows(
     seg[~ok] = np.maximum.accumulate(np.where(ok, seg, 0))[~ok]  # a window without estimate: the segment so far
     chosen = np.full(K, np.nan)
     chosen[ok] = O[ok][np.arange(len(idx)), pick]
-    res = chosen - a[seg] - d * (tv - chosen - t_ref)
+    t_chosen = np.full(K, np.nan)
+    t_chosen[ok] = tv[ok][np.arange(len(idx)), pick]
+    res = chosen - a[seg] - d * (t_chosen - chosen - t_ref)
     weight = np.zeros(K)
     weight[ok] = inl.astype(float)
     cand = np.zeros(K, dtype=np.int64)
@@ -195,7 +199,7 @@ def step_interval(fit: WindowFit, j: int) -> tuple[int, int]:
     return int(before[-1]), int(after[0])
 
 
-def sigma_floor(sigma: np.ndarray, floor: float = 1e-4, scale: float = 2.0) -> np.ndarray:
+def sigma_floor(sigma: np.ndarray, floor: float = 2.5e-4, scale: float = 3.0) -> np.ndarray:
     """Window standard errors for the fit: ``scale`` x the estimate (flow noise is not white) and at least
     ``floor`` s."""
     s = np.asarray(sigma, dtype=np.float64) * scale

@@ -104,19 +104,28 @@ def offset_path(
     return path
 
 
-def offset_sigma(imu: ImuData, s_a: np.ndarray, s_b: np.ndarray, rotvec: np.ndarray, tau: float, cost: float) -> float:
-    """Standard error (s) of an offset ``tau`` from the cost's curvature: ``sqrt(σ_r² / Σ_k |dg_k/dτ|²)``,
-    ``σ_r² = cost / 3`` the residual variance per axis, ``dg_k/dτ = ω(s_a - τ) - ω(s_b - τ)``."""
+def offset_sigma(
+    imu: ImuData, s_a: np.ndarray, s_b: np.ndarray, rotvec: np.ndarray, tau: float, cost: float
+) -> tuple[float, float]:
+    """``(standard error (s), time (s))`` of an offset ``tau``: the error from the cost's curvature,
+    ``sqrt(σ_r² / Σ_k I_k)`` with ``σ_r² = cost / 3`` the residual variance per axis and ``I_k = |dg_k/dτ|²``
+    (``dg_k/dτ = ω(s_a - τ) - ω(s_b - τ)``); the time is the pairs' video time weighted by ``I_k``, where the
+    offset of a drifting clock is measured (the pairs with more angular acceleration weigh more)."""
     ok = np.isfinite(rotvec).all(axis=1)
     w = lambda t: np.stack([np.interp(t, imu.t, imu.gyro[:, i]) for i in range(3)], -1)  # noqa: E731
     dg = w(s_a[ok] - tau) - w(s_b[ok] - tau)
-    info = float((dg**2).sum())
-    return math.sqrt(max(cost, 1e-12) / 3.0 / info) if info > 0 else math.inf
+    ik = (dg**2).sum(-1)
+    info = float(ik.sum())
+    mid = 0.5 * (s_a[ok] + s_b[ok])
+    if not info > 0:
+        return math.inf, float(mid.mean()) if mid.size else math.nan
+    return math.sqrt(max(cost, 1e-12) / 3.0 / info), float((ik * mid).sum() / info)
 
 
-def refine(imu: ImuData, s_a, s_b, rv, tau: float, grid: float) -> tuple[float, float, float, int] | None:
-    """``(offset, sigma, cost, pairs)``: the exact refinement within ±2 grid steps of ``tau`` (None when fewer
-    than 5 pairs are covered there)."""
+def refine(imu: ImuData, s_a, s_b, rv, tau: float, grid: float) -> tuple[float, float, float, float] | None:
+    """``(offset, sigma, cost, time)``: the exact refinement within ±2 grid steps of ``tau``, its standard
+    error and the video time it applies at (:func:`offset_sigma`); None when fewer than 5 pairs are covered
+    there."""
     ok = np.isfinite(rv).all(axis=1)
     if ok.sum() < 5:
         return None
@@ -128,7 +137,8 @@ def refine(imu: ImuData, s_a, s_b, rv, tau: float, grid: float) -> tuple[float, 
         r = estimate_offset(sub, s_a, s_b, rv, search=(lo, hi), coarse_step=grid)
     except InputError:
         return None
-    return r.offset, offset_sigma(sub, s_a, s_b, rv, r.offset, r.cost), r.cost, r.n_pairs
+    sigma, t = offset_sigma(sub, s_a, s_b, rv, r.offset, r.cost)
+    return r.offset, sigma, r.cost, t
 
 
 def imu_time(s: np.ndarray, a: float, d: float, t_ref: float) -> np.ndarray:

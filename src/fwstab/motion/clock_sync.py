@@ -226,31 +226,32 @@ def clock_sync(
     n_ok = np.array([int(ok[c].sum()) for c in chunks])
     mids = _centres(s_a, s_b, chunks, np.array([t_start[(a + b - 1) // 2] for a, b in plan.windows]))
     curves = coarse_curves(imu, s_a, s_b, rv, chunks, taus)
-    O, S, Cost = (np.full((len(chunks), CANDIDATES), np.nan) for _ in range(3))
+    O, S, Cost, Tm = (np.full((len(chunks), CANDIDATES), np.nan) for _ in range(4))
     for c in range(len(chunks)):
         idx = chunks[c]
         for m, tau in enumerate(_minima(curves[c], taus) if n_ok[c] >= 5 else []):
             got = refine(imu, s_a[idx], s_b[idx], rv[idx], tau, grid_s)
             if got is not None:
-                O[c, m], S[c, m], Cost[c, m] = got[0], got[1], got[2]
+                O[c, m], S[c, m], Cost[c, m], Tm[c, m] = got
         order = np.argsort(np.where(np.isfinite(Cost[c]), Cost[c], np.inf))  # by refined cost
-        O[c], S[c], Cost[c] = O[c, order], S[c, order], Cost[c, order]
+        O[c], S[c], Cost[c], Tm[c] = O[c, order], S[c, order], Cost[c, order], Tm[c, order]
+    Tm = np.where(np.isfinite(Tm), Tm, mids[:, None])
     with np.errstate(divide="ignore", invalid="ignore"):  # the prior of each candidate (χ² units)
         P = 3.0 * EVIDENCE * n_ok[:, None] * np.log(Cost / Cost[:, :1])
     if not np.isfinite(O[:, 0]).any():
         raise InputError(video, "sync: no window has 5 frame pairs covered by the IMU")
-    fit = fit_windows(mids, O, sigma_floor(S), P)
+    fit = fit_windows(Tm, O, sigma_floor(S), P)
     wins = []
     for c, (a, b) in enumerate(plan.windows):
         off, k = float(fit.offset[c]), int(fit.candidate[c])
         med = float(np.nanmedian(curves[c])) if np.isfinite(curves[c]).any() else math.nan
         conf = max(0.0, 1.0 - float(Cost[c, k]) / med) if math.isfinite(off) and med > 0 else 0.0
-        tu = float(mids[c] - (off if math.isfinite(off) else centre))
+        tu = float(Tm[c, k] - (off if math.isfinite(off) else centre))
         wins.append(
             SyncWindow(
                 a,
                 b,
-                float(mids[c]),
+                float(Tm[c, k]),
                 tu,
                 off,
                 float(S[c, k]),

@@ -65,3 +65,52 @@ def sync_plot(
     with atomic_file(path) as tmp:
         fig.savefig(tmp, dpi=100)
     plt.close(fig)
+
+
+def clock_plot(path: str | os.PathLike[str], res, t_video: tuple[float, float], title: str = "", truth=None) -> None:
+    """The IMU clock over the video (a :class:`~fwstab.motion.clock_sync.ClockSync`): each window's offset
+    (ms, ``t_video = t_imu + offset``) with its standard error (outliers hollow), the fitted model along
+    the video ``t_video = (first, last)`` (a gap where a positive step leaves no sample), its steps, and below
+    each window's residual. ``truth``: a function IMU time -> video time (a synthetic clip's) drawn too."""
+    model = res.model
+    tv = np.linspace(t_video[0], t_video[1], 2000)
+    ti = model.to_imu(tv)
+    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(11, 7), sharex=True, gridspec_kw={"height_ratios": [2.2, 1]})
+    ax.plot(tv, (tv - ti) * 1e3, lw=1.2, color="k", label=f"fitted: {res.kind}")
+    if truth is not None:
+        tt = np.linspace(float(np.nanmin(ti)) - 1.0, float(np.nanmax(ti)) + 1.0, 20000)
+        tvt = truth(tt)
+        ax.plot(tvt, (tvt - tt) * 1e3, lw=0.8, ls="--", color="tab:green", label="truth")
+    for inl, style in ((True, dict(fmt="o", color="tab:blue")), (False, dict(fmt="o", mfc="none", color="tab:red"))):
+        w = [x for x in res.windows if (x.weight > 0) == inl and np.isfinite(x.offset)]
+        if w:
+            ax.errorbar(
+                [x.t_video for x in w],
+                [x.offset * 1e3 for x in w],
+                yerr=[2 * x.sigma * 1e3 for x in w],
+                capsize=3,
+                label="windows (±2σ)" if inl else "outlier windows",
+                **style,
+            )
+            ax2.errorbar(
+                [x.t_video for x in w],
+                [x.residual * 1e3 for x in w],
+                yerr=[2 * x.sigma * 1e3 for x in w],
+                capsize=3,
+                **style,
+            )
+    for st in res.steps:
+        for a in (ax, ax2):
+            a.axvline(st.t_video, color="tab:orange", lw=0.8, ls=":")
+    ax.set_ylabel("offset (ms)")
+    ax.legend(fontsize=8, loc="best")
+    ax.set_title(f"{len(res.windows)} windows, confidence {res.confidence:.2f}")
+    ax2.axhline(0.0, color="k", lw=0.6)
+    ax2.set_ylabel("residual (ms)")
+    ax2.set_xlabel("video time (s)")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    with atomic_file(path) as tmp:
+        fig.savefig(tmp, dpi=100)
+    plt.close(fig)

@@ -231,14 +231,15 @@ def _external(source: Any, method: ExternalMethod, out: Path, sbs: Path | None, 
 def _auto_sync(
     src: Source, opts: StabilizeOptions, notes: list[str], offset_known: bool = False, method: Method | None = None
 ) -> Source:
-    from fwstab.stabilize.autosync import auto_sync, sync_frames
+    from fwstab.stabilize.autosync import auto_sync, splits, sync_frames
 
     window = None if opts.sync_window_s is None else float(opts.sync_window_s)
+    pairs = None if opts.sync_pairs is None else int(opts.sync_pairs)
     prepared = None
-    if method is not None and method.prepares_clip and not offset_known and src.orientation_known:
+    whole = not offset_known and src.orientation_known and src.readout_known and splits(src, window, pairs)
+    if method is not None and method.prepares_clip and not offset_known and src.orientation_known and not whole:
         if src.readout_known:  # the method's own sync replaces the flow pass (a readout fit needs it)
             with progress_bar(f"preparing {src.video.name} for {method.name}", src.n_frames) as adv:
-                pairs = None if opts.sync_pairs is None else int(opts.sync_pairs)
                 got = method.prepared_sync(src, adv, window, pairs)
             prepared = lambda: got  # noqa: E731
     with progress_bar("gyro-video sync", sync_frames(src, window)) as adv:
@@ -249,7 +250,7 @@ def _auto_sync(
             window_s=window,
             allow_eis=opts.allow_eis,
             offset_known=offset_known,
-            max_pairs=None if opts.sync_pairs is None else int(opts.sync_pairs),
+            max_pairs=pairs,
             prepared=prepared,
         )
     return src

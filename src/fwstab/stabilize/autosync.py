@@ -20,9 +20,12 @@ import numpy as np
 import yaml
 
 from fwstab.data.cache import dataset_root_of, prepared_files
+from fwstab.data.clip import Clip
 from fwstab.data.source import Source
 from fwstab.errors import InputError
+from fwstab.imu.clock import to_video_clock
 from fwstab.io.safety import read_text
+from fwstab.motion.clock_sync import ClockSync, clock_sync, plan_windows, search_centre
 from fwstab.motion.flow.dis import DISFlow
 from fwstab.motion.orientation import choose_orientation
 from fwstab.motion.prepare import frame_pair_times, working_camera
@@ -65,6 +68,10 @@ def pair_stride(frames: int, max_pairs: int | None) -> int:
 #: EIS check: the video's rotation from optical flow below this fraction of the gyro's means the frames were
 #: already stabilized in the camera (EIS, HyperSmooth, RockSteady): warping them with the gyro adds shake.
 EIS_RATIO = 0.35
+EIS_MESSAGE = (
+    "the video turns {ratio:.2f}x as much as its gyro says: it looks stabilized in the camera (EIS / HyperSmooth "
+    "/ RockSteady). Record with in-camera stabilization off, or use method=flow_only; allow_eis=true goes on anyway"
+)
 
 
 def rotation_ratio(imu, s_a: np.ndarray, s_b: np.ndarray, rotvec: np.ndarray, offset: float) -> float | None:
@@ -148,6 +155,10 @@ def auto_sync(
     orientation and the readout are known."""
     got = None if (offset_known or not src.orientation_known) else cached_offset(src)
     how = "from the prepare cache"
+    if got is None and not offset_known and src.orientation_known and src.readout_known:
+        clock = whole_flight(src, window_s, max_pairs, progress)
+        if clock is not None:
+            return _clocked(src, clock, notes, min_confidence, allow_eis)
     if got is None and prepared is not None and not offset_known and src.orientation_known and src.readout_known:
         got, how = prepared(), "from the method's preparation"
     if got is None:
@@ -169,7 +180,8 @@ def auto_sync(
             if not src.orientation_known:
                 src, r = _orientation(src, s_a, s_b, rv, notes)
             else:
-                r = estimate_offset(src.imu, s_a, s_b, rv)
+                c = search_centre(src.imu, src.t_start)
+                r = estimate_offset(src.imu, s_a, s_b, rv, search=(c - 0.5, c + 0.5))
         except InputError as err:  # e.g. an IMU log too short to sync: the coverage check reports it next
             if not src.orientation_known or "orientation" in err.problem:
                 raise
@@ -181,12 +193,7 @@ def auto_sync(
             r = replace(r, offset=offset)
         ratio = rotation_ratio(src.imu, s_a, s_b, rv, offset)
         if ratio is not None and ratio < EIS_RATIO and not allow_eis:
-            raise InputError(
-                src.video,
-                f"the video turns {ratio:.2f}x as much as its gyro says: it looks stabilized in the camera "
-                "(EIS / HyperSmooth / RockSteady). Record with in-camera stabilization off, or use "
-                "method=flow_only; allow_eis=true goes on anyway",
-            )
+            raise InputError(src.video, EIS_MESSAGE.format(ratio=ratio))
         turn = "" if ratio is None else f"; the video turns {ratio:.2f}x the gyro's rotation"
         if offset_known:
             _tell(notes, f"sync: time_offset {src.time_offset:g} s given{turn}")
@@ -204,3 +211,65 @@ def auto_sync(
         return src
     _tell(notes, f"sync: IMU offset {offset * 1e3:+.2f} ms {how} (confidence {conf:.2f})")
     return replace(src, time_offset=float(offset))
+
+
+def _fps(src: Source) -> float:
+    return float(src.fps) if src.fps else float(1.0 / np.median(np.diff(src.t_start)))
+
+
+def splits(src: Source, window_s: float | None, max_pairs: int | None) -> bool:
+    """Whether ``sync=auto`` estimates the clock over the whole video (:func:`whole_flight`): the video is long
+    enough to split into windows (:func:`fwstab.motion.clock_sync.plan_windows`)."""
+    check_sync_pairs(max_pairs)
+    return plan_windows(src.n_frames, _fps(src), sync_frames(src, window_s), max_pairs) is not None
+
+
+def whole_flight(src: Source, window_s: float | None, max_pairs: int | None, progress=None) -> ClockSync | None:
+    """The IMU clock over the whole video (:mod:`fwstab.motion.clock_sync`) within the budget of one sync window
+    (:func:`sync_frames` frames decoded, ``max_pairs`` measured); None when the video is too short to split."""
+    if not splits(src, window_s, max_pairs):
+        return None
+    cam = working_camera(src.camera, 320)
+    budget = sync_frames(src, window_s)
+    try:
+        return clock_sync(
+            src.video, src.t_start, src.readout, src.imu, cam, DISFlow(), budget, max_pairs, _fps(src), progress
+        )
+    except InputError as err:
+        log.warning(f"whole-flight sync skipped ({err.problem}); syncing on the first window")
+        return None
+
+
+def clock_note(res: ClockSync, t_video0: float) -> str:
+    """``IMU offset +21.20 ms (drift +520 ppm, 2 steps: +120.3 ms at 14.02 s, -41.0 ms at 33.50 s; 8 windows,
+    confidence 0.93)``: the offset where the video starts, the steps' sizes and video times."""
+    off, parts = res.model.describe(t_video0)
+    used = int(sum(w.weight > 0 for w in res.windows))
+    n = f"{len(res.windows)} windows" + ("" if used == len(res.windows) else f", {len(res.windows) - used} outliers")
+    return f"IMU offset {off * 1e3:+.2f} ms ({'; '.join([', '.join(parts), n])}, confidence {res.confidence:.2f})"
+
+
+def _clocked(src: Source, res: ClockSync, notes: list[str], min_confidence: float, allow_eis: bool) -> Source:
+    """``src`` synced by a whole-flight result: a constant one sets ``time_offset`` (as a single-window sync);
+    a drifting or stepped one maps the IMU to the video clock (``time_offset`` 0, the clip's ``meta.clock``)."""
+    model = res.model
+    s_a, s_b, rv = res.pairs
+    imu = src.imu if model.is_constant else to_video_clock(src.imu, model)
+    ratio = rotation_ratio(imu, s_a, s_b, rv, model.offsets[0] if model.is_constant else 0.0)
+    if ratio is not None and ratio < EIS_RATIO and not allow_eis:
+        raise InputError(src.video, EIS_MESSAGE.format(ratio=ratio))
+    turn = "" if ratio is None else f"; the video turns {ratio:.2f}x the gyro's rotation"
+    t0 = float(src.t_start[0])
+    if res.confidence < min_confidence:
+        _warn(notes, f"sync: {clock_note(res, t0)} has low confidence; kept {src.time_offset} s")
+        return src
+    if model.is_constant:
+        L = res.windows[0].stop - res.windows[0].start
+        how = f"estimated from optical flow, {len(res.windows)} windows of {L} frames over the video"
+        how += "" if res.stride == 1 else f", 1 frame pair in {res.stride}"
+        _tell(notes, f"sync: IMU offset {model.offsets[0] * 1e3:+.2f} ms {how}{turn} (confidence {res.confidence:.2f})")
+        return replace(src, time_offset=float(model.offsets[0]))
+    _tell(notes, f"sync: {clock_note(res, t0)}{turn}")
+    meta = replace(src.clip.meta, time_offset=0.0, clock=model)
+    clip = Clip(src.clip.dir, meta, {**src.clip._cache, "imu": imu})
+    return replace(src, clip=clip, imu=imu, time_offset=0.0)
