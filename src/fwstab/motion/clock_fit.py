@@ -170,9 +170,8 @@ def fit_windows(
                     best = (score, got, brk, seg, with_drift)
     if best is None:  # fewer than two windows agree on anything: the best-supported constant, all weight 0
         o = float(np.median(O[ok, 0]))
-        return WindowFit(
-            np.array([o]), 0.0, (), t_ref, np.zeros(K, np.int64), O[:, 0] - o, np.zeros(K), math.inf, False
-        )
+        z = np.zeros(K, np.int64)
+        return WindowFit(np.array([o]), 0.0, (), t_ref, z, O[:, 0] - o, np.zeros(K), math.inf, False, O[:, 0], z)
     score, (a, d, pick, inl, _), brk, seg_o, with_drift = best
     seg = np.zeros(K, dtype=np.int64)
     seg[ok] = seg_o
@@ -192,11 +191,18 @@ def fit_windows(
 
 def step_interval(fit: WindowFit, j: int) -> tuple[int, int]:
     """The windows bounding step ``j``: the last inlier of the segment before it and the first inlier of the
-    segment after it (indices into the windows)."""
+    segment after it (indices into the windows), each moved outward past a run of outlier windows next to it
+    (an outlier beside a step may be a segment too short for two windows: the interval then holds it), but
+    not past the segments' other inliers."""
     inl = fit.weight > 0
     before = np.flatnonzero(inl & (fit.segment == j))
     after = np.flatnonzero(inl & (fit.segment == j + 1))
-    return int(before[-1]), int(after[0])
+    wa, wb = int(before[-1]), int(after[0])
+    if wa > 0 and not inl[wa - 1] and len(before) > 2:
+        wa = int(before[before < wa][-1])
+    if wb + 1 < len(inl) and not inl[wb + 1] and len(after) > 2:
+        wb = int(after[after > wb][0])
+    return wa, wb
 
 
 def sigma_floor(sigma: np.ndarray, floor: float = 2.5e-4, scale: float = 3.0) -> np.ndarray:

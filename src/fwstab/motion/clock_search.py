@@ -232,3 +232,33 @@ def middle_level(
     if abs(c - a) < 2 * DRIFT_BAND[0] or abs(c - b) < 2 * DRIFT_BAND[0]:
         return None
     return c, j1, j2
+
+
+def refine_step(
+    imu: ImuData, s_a, s_b, rv, a: float, b: float, d: float, t_ref: float, T0: float, half: float, step: float = 2.5e-4
+) -> float:
+    """The video time ``T`` where segment ``a`` ends, to ``step`` s within ``T0 ± half`` (a frame pair, from
+    :func:`locate_step`): for each candidate the log near it is moved onto the video clock as
+    :func:`~fwstab.imu.clock.to_video_clock` would (a gap's motion then interpolated, as any consumer
+    integrating it sees it) and the pairs near it compared with their flow; the least squared difference wins.
+    With a gap, its start decides which samples belong to which segment, so it is placed finely."""
+    from fwstab.imu.clock import ClockModel, to_video_clock
+
+    gap = max(b - a, 0.0)
+    near = np.flatnonzero(np.isfinite(rv).all(axis=1) & (s_b >= T0 - half - 0.1) & (s_a <= T0 + half + gap + 0.1))
+    if near.size == 0:
+        return T0
+    sa, sb, r = s_a[near], s_b[near], rv[near]
+    sub = imu.slice(float(sa.min()) - max(a, b) - 0.2, float(sb.max()) - min(a, b) + 0.2)
+    best, best_T = math.inf, T0
+    for T in np.arange(T0 - half, T0 + half + 0.5 * step, step):
+        tau = float(imu_time(np.array([T]), a, d, t_ref)[0])
+        mapped = to_video_clock(sub, ClockModel((a, b), d, (tau,), t_ref))
+        if len(mapped) < 2:
+            continue
+        track = OrientationTrack.from_imu(mapped)
+        qa, qb = (torch.as_tensor(track.at(x, extrapolate=True)) for x in (sa, sb))
+        cost = float(((quat_log(quat_mul(quat_conj(qa), qb)).numpy() - r) ** 2).sum())
+        if cost < best:
+            best, best_T = cost, float(T)
+    return best_T

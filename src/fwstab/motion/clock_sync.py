@@ -4,13 +4,14 @@ A drifting log (20-30 ms per minute) or a joined one (steps of ~300 ms) has no s
 budget of one sync window (``budget_frames`` decoded, ``budget_pairs`` frame pairs measured) is spread over the
 video as ``K`` windows instead (:func:`plan_windows`):
 
-- a window is ``L = max(MIN_WINDOW_S · fps, budget_frames / MAX_WINDOWS)`` frames; ``K = budget_frames // L``
-  of them (fewer in a shorter video: ``n_frames // L``); each measures every ``s``-th pair so that all of them
-  together measure at most ``budget_pairs`` (``s = ceil((L - 1) / (budget_pairs // K))``);
+- a window is ``L = max(MIN_WINDOW_S · fps, F / MAX_WINDOWS)`` frames, ``F = min(budget_frames, n_frames)``;
+  ``K = F // L`` of them; each measures every ``s``-th pair so that all of them together measure at most
+  ``budget_pairs`` (``s = ceil((L - 1) / (budget_pairs // K))``);
 - in a video longer than the budget the windows are spread evenly, each moved back to start at a keyframe
   (:func:`fwstab.io.video_ranges.window_starts`: the seek decodes nothing outside the windows); a video within
   the budget is measured whole, exactly as one window over it (the same pairs), and cut into ``K`` windows;
-- a video shorter than ``3 L`` is not split (:data:`MIN_WINDOWS`): the caller keeps the single offset.
+  so are the first ``budget_frames`` frames of a video with too few keyframes to start ``MIN_WINDOWS`` at;
+- a video shorter than ``MIN_WINDOWS · MIN_WINDOW_S`` (3 s) is not split: the caller keeps the single offset.
 
 Per window, :func:`fwstab.motion.sync.estimate_offset`'s search (±``search_s`` around the search centre, then
 the exact refinement) gives an offset, its confidence and a standard error from the cost's curvature
@@ -37,7 +38,7 @@ from fwstab.errors import InputError
 from fwstab.imu.clock import ClockModel
 from fwstab.imu.data import ImuData
 from fwstab.motion.clock_fit import WindowFit, fit_windows, sigma_floor, step_interval
-from fwstab.motion.clock_search import EVIDENCE, coarse_curves, imu_time, locate_step, middle_level, refine
+from fwstab.motion.clock_search import EVIDENCE, coarse_curves, imu_time, locate_step, middle_level, refine, refine_step
 from fwstab.motion.sync import estimate_offset
 
 log = logging.getLogger(__name__)
@@ -54,12 +55,17 @@ CANDIDATES, CANDIDATE_RATIO = 3, 4.0
 
 @dataclass(frozen=True)
 class WindowPlan:
-    """Frame ranges ``[start, stop)`` of the windows, the pair stride inside each, and whether they tile the
-    whole video (measured in one pass)."""
+    """Frame ranges ``[start, stop)`` of the windows, the pair stride inside each, and whether they tile one
+    stretch of the video (measured in one pass, a pair belonging to its first frame's window)."""
 
     windows: list[tuple[int, int]]
     stride: int
     whole: bool
+
+    @property
+    def ranges(self) -> list[tuple[int, int]]:
+        """The frame ranges decoded."""
+        return [(self.windows[0][0], self.windows[-1][1])] if self.whole else self.windows
 
 
 def plan_windows(
@@ -71,21 +77,24 @@ def plan_windows(
     from fwstab.io.video_ranges import window_starts
 
     F = min(int(budget_frames), n_frames)
-    L = max(int(math.ceil(MIN_WINDOW_S * fps)), int(budget_frames) // MAX_WINDOWS, 2)
-    if n_frames < MIN_WINDOWS * L:
+    shortest = max(int(math.ceil(MIN_WINDOW_S * fps)), 2)
+    if n_frames < MIN_WINDOWS * shortest:
         return None
-    if n_frames <= budget_frames:
-        K = min(MAX_WINDOWS, n_frames // L)
-        edges = np.linspace(0, n_frames, K + 1).round().astype(int)
-        stride = 1 if budget_pairs is None else max(1, math.ceil((n_frames - 1) / int(budget_pairs)))
-        return WindowPlan([(int(a), int(b)) for a, b in itertools.pairwise(edges)], stride, True)
-    K = max(1, F // L)
-    wanted = np.linspace(0, n_frames - L, K).round().astype(int)
-    starts = [int(w) for w in wanted] if keyframes is None else window_starts(keyframes, wanted)
-    wins = [(a, min(a + L, n_frames, b)) for a, b in zip(starts, [*starts[1:], n_frames], strict=True)]
-    per = None if budget_pairs is None else max(1, int(budget_pairs) // len(wins))
-    stride = 1 if per is None else max(1, math.ceil((L - 1) / per))
-    return WindowPlan(wins, stride, False)
+    L = max(shortest, F // MAX_WINDOWS)
+    if n_frames > budget_frames:
+        K = max(1, F // L)
+        wanted = np.linspace(0, n_frames - L, K).round().astype(int)
+        starts = [int(w) for w in wanted] if keyframes is None else window_starts(keyframes, wanted)
+        if len(starts) >= MIN_WINDOWS:
+            wins = [(a, min(a + L, n_frames, b)) for a, b in zip(starts, [*starts[1:], n_frames], strict=True)]
+            per = None if budget_pairs is None else max(1, int(budget_pairs) // len(wins))
+            stride = 1 if per is None else max(1, math.ceil((L - 1) / per))
+            return WindowPlan(wins, stride, False)
+        # too few keyframes to spread the windows: they tile the first budget_frames frames
+    K = min(MAX_WINDOWS, F // L)
+    edges = np.linspace(0, F, K + 1).round().astype(int)
+    stride = 1 if budget_pairs is None else max(1, math.ceil((F - 1) / int(budget_pairs)))
+    return WindowPlan([(int(a), int(b)) for a, b in itertools.pairwise(edges)], stride, True)
 
 
 def pair_times(t_start: np.ndarray, readout: float, pair: np.ndarray, rows: np.ndarray):
@@ -216,7 +225,7 @@ def clock_sync(
     plan = plan_windows(n, fps, budget_frames, budget_pairs, index)
     if plan is None:
         return None
-    ranges = [(0, n)] if plan.whole else plan.windows
+    ranges = plan.ranges
     pair, rv, rows = ranged_flow_rotations(video, ranges, flow, cam, step, progress, plan.stride, index)
     s_a, s_b = pair_times(t_start, readout, pair, rows)
     centre = search_centre(imu, t_start)
@@ -326,6 +335,8 @@ def _interval_steps(imu, s_a, s_b, rv, pair, a: float, b: float, fit: WindowFit,
         if got is None:
             continue
         k, T = got
+        frame = float(s_b[idx[k]] - s_a[idx[k]])
+        T = refine_step(imu, s_a[idx], s_b[idx], rv[idx], levels[j], levels[j + 1], d, t_ref, T, frame)
         tau = float(imu_time(np.array([T]), levels[j], d, t_ref)[0])
         out.append((ClockStep(int(pair[idx[k]]), tau, T, levels[j + 1] - levels[j]), levels[j + 1]))
     return out

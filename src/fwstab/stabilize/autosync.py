@@ -245,7 +245,9 @@ def clock_note(res: ClockSync, t_video0: float) -> str:
     confidence 0.93)``: the offset where the video starts, the steps' sizes and video times."""
     off, parts = res.model.describe(t_video0)
     used = int(sum(w.weight > 0 for w in res.windows))
-    n = f"{len(res.windows)} windows" + ("" if used == len(res.windows) else f", {len(res.windows) - used} outliers")
+    n = f"{len(res.windows)} windows" + (
+        "" if used == len(res.windows) else f", {len(res.windows) - used} outlier" + "s" * (len(res.windows) - used > 1)
+    )
     return f"IMU offset {off * 1e3:+.2f} ms ({'; '.join([', '.join(parts), n])}, confidence {res.confidence:.2f})"
 
 

@@ -1,0 +1,146 @@
+"""The whole-flight sync's pieces on constructed data: the window fit (constant / drift / drift + 2 steps / an
+outlier window / an aliased window), and a step placed at its frame pair among exact flow rotations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from fwstab.geometry.quaternion import quat_conj, quat_log, quat_mul
+from fwstab.imu.clock import ClockModel
+from fwstab.imu.data import ImuData
+from fwstab.imu.integrate import integrate_gyro
+from fwstab.motion.clock_fit import fit_windows, sigma_floor, step_interval
+from fwstab.motion.clock_search import locate_step, middle_level, refine_step
+
+T = np.arange(8) * 8.0 + 1.0  # 8 windows over a minute of video
+SIG = np.full(8, 1e-4)  # each measured to 0.1 ms
+
+
+def _fit(offsets, noise=0.0, seed=0, **kw):
+    o = np.asarray(offsets, float) + np.random.default_rng(seed).normal(0.0, noise, len(T))
+    return fit_windows(T, o, sigma_floor(SIG), **kw)
+
+
+def test_a_constant_stays_constant_and_noise_makes_no_drift_or_step():
+    for seed in range(40):
+        f = _fit(np.full(8, 0.050), noise=1e-4, seed=seed)
+        assert f.kind == "constant" and f.weight.sum() == 8, (seed, f.kind)
+        assert abs(f.offsets[0] - 0.050) < 1e-4
+    # windows that scatter 3x their error do not grow steps either
+    assert all(_fit(np.full(8, 0.05), noise=3e-4, seed=s).breaks == () for s in range(40))
+
+
+def test_a_drift_is_a_line():
+    u = T - 0.05
+    for seed in range(20):
+        f = _fit(0.050 + 500e-6 * u, noise=1e-4, seed=seed)
+        assert f.kind == "drift" and f.drift == pytest.approx(500e-6, abs=1e-5)
+        assert np.abs(f.residual).max() < 4e-4
+    assert _fit(0.05 + 20e-6 * u).kind == "drift"  # 1.1 ms over the minute is still found
+    assert _fit(0.05 + 2e-6 * u).kind == "constant"  # 0.1 ms is not worth a parameter
+
+
+def test_drift_and_two_steps():
+    off = 0.020 + 520e-6 * T + np.where(T > 20, 0.1203, 0.0) + np.where(T > 45, -0.0410, 0.0)
+    f = _fit(off, noise=1e-4, seed=3)
+    assert f.kind == "drift + 2 steps" and f.breaks == (3, 6)
+    assert f.drift == pytest.approx(520e-6, abs=2e-5)
+    np.testing.assert_allclose(np.diff(f.offsets), [0.1203, -0.0410], atol=5e-4)
+    assert step_interval(f, 0) == (2, 3) and step_interval(f, 1) == (5, 6)
+    assert f.segment.tolist() == [0, 0, 0, 1, 1, 1, 2, 2]
+
+
+def test_an_outlier_window_is_an_outlier_not_a_step():
+    off = np.full(8, 0.050)
+    off[4] += 0.080
+    f = _fit(off, noise=1e-4, seed=1)
+    assert f.kind == "constant" and f.weight.tolist() == [1, 1, 1, 1, 0, 1, 1, 1]
+    assert f.residual[4] == pytest.approx(0.080, abs=3e-4)
+    # one window alone after a step is an outlier too: a segment needs two
+    off = np.full(8, 0.050)
+    off[7] -= 0.2
+    assert _fit(off).kind == "constant" and _fit(off).weight[7] == 0
+    off[6] -= 0.2
+    assert _fit(off).breaks == (6,)
+
+
+def test_an_aliased_window_takes_its_second_minimum():
+    """A periodic motion made window 3's deepest cost minimum one period (92 ms) off; its second minimum
+    is the clock's, and the fit chooses it (paying its prior) over calling the window an outlier."""
+    u = T - 0.05
+    truth = 0.050 + 500e-6 * u
+    O = np.stack([truth, np.full(8, np.nan)], axis=1)
+    O[3] = [truth[3] - 0.092, truth[3]]
+    P = np.zeros((8, 2))
+    P[3, 1] = 6.0
+    f = fit_windows(T, O, sigma_floor(SIG), P)
+    assert f.kind == "drift" and f.weight.sum() == 8 and f.candidate.tolist() == [0, 0, 0, 1, 0, 0, 0, 0]
+    assert f.offset[3] == truth[3] and np.abs(f.residual).max() < 1e-9
+
+
+# --------------------------------------------------------------------------------------- step placement
+FPS, RATE = 30.0, 500.0
+
+
+def _rate(t: np.ndarray) -> np.ndarray:
+    """A smooth, non-periodic body rate (rad/s) on the video clock."""
+    return np.stack(
+        [
+            0.6 * np.sin(2.1 * t) + 0.3 * np.sin(5.3 * t + 1),
+            0.5 * np.cos(3.7 * t),
+            0.4 * np.sin(1.3 * t + 2 * np.sin(0.7 * t)),
+        ],
+        -1,
+    )
+
+
+def _scene(model: ClockModel):
+    """An IMU logging ``_rate`` through the clock ``model``, and exact flow rotations of every frame pair."""
+    ti = np.arange(-1.0, 12.0, 1.0 / RATE)
+    imu = ImuData(ti, _rate(model.to_video(ti)))
+    tv = np.arange(-0.5, 11.0, 1e-3)  # the true orientation, integrated finely on the video clock
+    q = torch.as_tensor(integrate_gyro(tv, _rate(tv)))
+    frames = np.arange(0.0, 10.0, 1.0 / FPS)
+    s_a, s_b = frames[:-1] + 0.004, frames[1:] + 0.004  # the rows the rotations rest on
+    ia, ib = np.searchsorted(tv, s_a - 1e-9), np.searchsorted(tv, s_b - 1e-9)
+    rv = quat_log(quat_mul(quat_conj(q[ia]), q[ib])).numpy()
+    return imu, s_a, tv[ia], tv[ib], rv
+
+
+@pytest.mark.parametrize("size", [0.06, -0.06])
+def test_a_step_is_placed_at_its_frame_pair_then_finely(size):
+    model = ClockModel((0.03, 0.03 + size), 400e-6, (5.0,), 0.0)
+    imu, _, s_a, s_b, rv = _scene(model)
+    got = locate_step(imu, s_a, s_b, rv, 0.03, 0.03 + size, 400e-6, 0.0)
+    assert got is not None
+    k, T0 = got
+    end = model.step_t_video()[0]  # the last video time the earlier segment measures
+    if size > 0:  # the gap's start: the pair that holds it
+        assert s_a[k] - 1 / FPS <= end <= s_b[k] + 1 / FPS
+    else:  # anywhere in the stretch measured twice (the earlier one is kept)
+        assert end - abs(size) - 1 / FPS <= T0 <= end + 1 / FPS
+    T = refine_step(imu, s_a, s_b, rv, 0.03, 0.03 + size, 400e-6, 0.0, T0, 1 / FPS)
+    if size > 0:
+        assert T == pytest.approx(end, abs=2e-3)
+    found = ClockModel((0.03, 0.03 + size), 400e-6, ((T - 0.03) / (1 + 400e-6),), 0.0)
+    tv = np.arange(0.1, 9.9, 1e-3)
+    ti = found.to_imu(tv)
+    ok = np.isfinite(ti)
+    assert (~ok).sum() == pytest.approx(max(size, 0) * 1e3, abs=1)  # only the gap lacks samples
+    err = model.to_video(ti[ok]) - tv[ok]
+    assert (np.abs(err) > 1e-6).sum() <= 2  # every video time but those the ms grid splits gets its own sample
+
+
+def test_two_steps_closer_than_the_windows_make_a_middle_segment():
+    model = ClockModel((0.03, 0.13, 0.08), 0.0, (4.0, 4.6), 0.0)
+    imu, _, s_a, s_b, rv = _scene(model)
+    got = middle_level(imu, s_a, s_b, rv, 0.03, 0.08, 0.0, 0.0, 0.002)
+    assert got is not None
+    c, j1, j2 = got
+    assert c == pytest.approx(0.13, abs=0.0021)
+    assert s_b[j1] == pytest.approx(4.03, abs=2 / FPS) and s_a[j2] == pytest.approx(4.73, abs=0.2)
+    one = ClockModel((0.03, 0.08), 0.0, (4.3,), 0.0)
+    imu1, _, s_a1, s_b1, rv1 = _scene(one)
+    assert middle_level(imu1, s_a1, s_b1, rv1, 0.03, 0.08, 0.0, 0.0, 0.002) is None
