@@ -143,6 +143,10 @@ class ClockStep:
 
 @dataclass(frozen=True)
 class ClockSync:
+    """The result: the model, the windows (fitted), the steps, and a confidence: a constant's is the single
+    offset's over all the windows' pairs (:func:`fwstab.motion.sync.estimate_offset`'s), otherwise the mean
+    over the windows of confidence x weight (an outlier window counts 0)."""
+
     model: ClockModel
     windows: tuple[SyncWindow, ...]
     steps: tuple[ClockStep, ...]
@@ -287,15 +291,15 @@ def clock_sync(
             steps.append(st)
             offsets.append(after)
             log.info(f"clock step {st.size * 1e3:+.1f} ms at frame pair {st.pair} ({st.t_video:.3f} s)")
+    conf = float(np.mean([w.confidence * w.weight for w in wins]))
     if not fit.breaks and not fit.with_drift:  # one offset, from every pair of the windows together
-        near = (centre - search_s, centre + search_s) if abs(offsets[0] - centre) < SINGLE_S else None
+        near = (centre - SINGLE_S, centre + SINGLE_S) if abs(offsets[0] - centre) < SINGLE_S else None
         try:
             sr = estimate_offset(imu, s_a, s_b, rv, search=near or (offsets[0] - 0.01, offsets[0] + 0.01))
-            offsets = [sr.offset]
+            offsets, conf = [sr.offset], min(conf, sr.confidence) if near is None else sr.confidence
         except InputError:
             pass
     model = ClockModel(tuple(offsets), fit.drift, tuple(s.t_imu for s in steps), fit.t_ref)
-    conf = float(np.mean([w.confidence * w.weight for w in wins]))
     kind = _kind(fit.with_drift, len(steps))
     return ClockSync(model, tuple(wins), tuple(steps), conf, kind, plan.stride, decoded, measured, (s_a, s_b, rv))
 
