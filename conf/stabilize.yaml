@@ -22,8 +22,10 @@ orientation: null         # IMU-to-camera axes (Gyroflow string); null = meta.ya
                           # else chosen by the sync search over the 24 orientations (refused when none is clearly best)
 readout: null             # s, rolling-shutter frame readout; null = meta.yaml's / the lens profile's
 time_offset: null         # s, t_video = t_imu + time_offset; null = see sync
-sync: auto                # auto: offset from the prepare cache or estimated from optical flow; meta: meta.yaml's
-sync_window_s: 10         # sync=auto estimating: from the first this many seconds of video; null = all of it
+sync: auto                # auto: offset from the prepare cache or estimated from optical flow over the whole flight
+                          # (drift and steps of the log's clock too: fwstab.motion.clock_sync); meta: meta.yaml's
+sync_window_s: 10         # sync=auto estimating: decode this many seconds of frames, as windows spread over the video
+                          # (a video under 3 s: its first this many seconds); null = all of it
 sync_pairs: 300           # ... measuring at most ~this many frame pairs, spread evenly (every 2nd at 60 fps over 10 s:
                           # as accurate on 20 s clips, half the flow; reports/speed-15); null = every pair
 out: ???                  # the stabilized video (H.264); refused if it exists unless overwrite=true

@@ -29,7 +29,7 @@ import itertools
 import logging
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -37,7 +37,7 @@ import numpy as np
 from fwstab.errors import InputError
 from fwstab.imu.clock import ClockModel
 from fwstab.imu.data import ImuData
-from fwstab.motion.clock_fit import WindowFit, fit_windows, sigma_floor, step_interval
+from fwstab.motion.clock_fit import CAP, WindowFit, fit_windows, sigma_floor, step_interval
 from fwstab.motion.clock_search import EVIDENCE, coarse_curves, imu_time, locate_step, middle_level, refine, refine_step
 from fwstab.motion.sync import estimate_offset
 
@@ -291,6 +291,9 @@ def clock_sync(
             steps.append(st)
             offsets.append(after)
             log.info(f"clock step {st.size * 1e3:+.1f} ms at frame pair {st.pair} ({st.t_video:.3f} s)")
+    if steps:  # each window against the final model, on the segment its IMU time falls in
+        probe = ClockModel(tuple(offsets), fit.drift, tuple(s.t_imu for s in steps), fit.t_ref)
+        wins = [_against(w, probe) for w in wins]
     conf = float(np.mean([w.confidence * w.weight for w in wins]))
     if not fit.breaks and not fit.with_drift:  # one offset, from every pair of the windows together
         near = (centre - SINGLE_S, centre + SINGLE_S) if abs(offsets[0] - centre) < SINGLE_S else None
@@ -302,6 +305,15 @@ def clock_sync(
     model = ClockModel(tuple(offsets), fit.drift, tuple(s.t_imu for s in steps), fit.t_ref)
     kind = _kind(fit.with_drift, len(steps))
     return ClockSync(model, tuple(wins), tuple(steps), conf, kind, plan.stride, decoded, measured, (s_a, s_b, rv))
+
+
+def _against(w: SyncWindow, model: ClockModel) -> SyncWindow:
+    """A window's segment, residual and weight (inlier within CAP of its fit error) against ``model``."""
+    if not math.isfinite(w.offset):
+        return w
+    res = float(w.offset - model.offset(w.t_imu))
+    inlier = abs(res) <= CAP * float(sigma_floor(np.array([w.sigma]))[0])
+    return replace(w, residual=res, weight=float(inlier), segment=int(model.segment(w.t_imu)))
 
 
 def _kind(drift: bool, steps: int) -> str:

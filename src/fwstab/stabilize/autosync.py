@@ -4,9 +4,16 @@ A synthetic or freshly imported clip has ``meta.time_offset = 0`` although its I
 milliseconds; warping with that path would add shake instead of removing it. So, unless ``time_offset=`` is
 given or ``sync=meta``, the offset comes from (in order): the prepare cache's sync result for this clip
 (``<root>/cache/prepare-*/<id>/sync.yaml``, the newest; :mod:`fwstab.data.cache`), else a sync run now (DIS
-flow at 320 px wide, :mod:`fwstab.motion.sync`) over the first ``window_s`` seconds of the video (the flow of
-a 1080p frame pair costs about as much as its warp and encode; one constant offset needs a few seconds of
-motion, not all of a long flight). A result below ``min_confidence`` is reported and not used.
+flow at 320 px wide). With the orientation and the readout known, that sync covers the whole flight
+(:func:`whole_flight`, :mod:`fwstab.motion.clock_sync`): the frames of ``window_s`` seconds decoded as windows
+spread over the video, and the log's clock fitted as a constant, a drift or drift and steps. A constant sets
+``time_offset`` as before; a drifting or stepped clock moves the IMU onto the video clock
+(:func:`fwstab.imu.clock.to_video_clock`): the Source then carries that log with ``time_offset`` 0 and the
+clip's ``meta.clock`` (so every IMU method, the model's preparation included, reads it through
+:meth:`fwstab.data.clip.Clip.imu`), and the coverage check runs on it. A video too short to split (under 3 s),
+an unknown orientation (the search over the 24) or an unknown readout (fitted per row band) keeps the single
+offset over the first ``window_s`` seconds (:mod:`fwstab.motion.sync`; the flow of a 1080p frame pair costs
+about as much as its warp and encode). A result below ``min_confidence`` is reported and not used.
 """
 
 from __future__ import annotations
