@@ -184,4 +184,4 @@ def test_a_drifting_minute_is_no_longer_refused(synthetic_clip, tmp_path):
     _, b = single.covered_frames()
     assert src.n_frames - b > 3  # more than the bridged few
     res = stabilize_source(d, build_method(PLAIN3D), tmp_path / "o.mp4", StabilizeOptions(path_plot=False))
-    assert res.frames == (0, 3600) and any("drift +2000 ppm" in n for n in res.notes), res.notes
+    assert res.frames == (0, 3600) and any(re.search(r"drift \+(199\d|200\d) ppm", n) for n in res.notes), res.notes

@@ -13,14 +13,18 @@ video as ``K`` windows instead (:func:`plan_windows`):
   so are the first ``budget_frames`` frames of a video with too few keyframes to start ``MIN_WINDOWS`` at;
 - a video shorter than ``MIN_WINDOWS · MIN_WINDOW_S`` (3 s) is not split: the caller keeps the single offset.
 
-Per window, :func:`fwstab.motion.sync.estimate_offset`'s search (±``search_s`` around the search centre, then
-the exact refinement) gives an offset, its confidence and a standard error from the cost's curvature
-(:func:`offset_sigma`); :func:`fwstab.motion.clock_fit.fit_windows` chooses constant / drift / steps. A
-constant result is re-estimated on all the windows' pairs together (one offset, as the single-window sync
-would on them). Each step is then placed at the frame pair where it happens (:func:`locate_step`): every pair
-between the two windows that disagree is measured (that interval decoded only) and split between the two
-segments' offsets. The search centre is 0, or, when the log's clock is nowhere near the video's (a phone's
-epoch or boot time), the offset that aligns their starts.
+Per window the coarse cost of :func:`fwstab.motion.sync.estimate_offset` on a grid of ±``SEARCH_S`` (1 s: a step
+of 300 ms on an offset of 200 ms is still inside) around the search centre gives up to ``CANDIDATES`` local
+minima (a flapping flight is periodic: an offset one wing beat off can be nearly as good, or better, in one
+window), each refined exactly with a standard error and the time it applies at (:mod:`fwstab.motion.
+clock_search`); :func:`fwstab.motion.clock_fit.fit_windows` chooses constant / drift / steps and a candidate
+per window. A constant result is re-estimated on all the windows' pairs together (one offset, the single-window
+sync's over them, ±``SINGLE_S``). Each step is then placed where it happens: every pair between the two
+windows that disagree is measured (that interval decoded only, widened over outlier windows beside it), a
+segment between two close steps is looked for (:func:`~fwstab.motion.clock_search.middle_level`), each change
+is put at its frame pair (:func:`~fwstab.motion.clock_search.locate_step`) and then to 0.25 ms
+(:func:`~fwstab.motion.clock_search.refine_step`). The search centre is 0, or, when the log's clock is nowhere
+near the video's (a phone's epoch or boot time), the offset that aligns their starts.
 """
 
 from __future__ import annotations
@@ -199,6 +203,20 @@ def _minima(curve: np.ndarray, taus: np.ndarray) -> list[float]:
     return [float(taus[i]) for i in loc if c[i] <= CANDIDATE_RATIO * c[loc[0]]]
 
 
+def _candidates(imu, s_a, s_b, rv, chunks, n_ok, curves, taus, grid, mids):
+    """Per window its candidate offsets refined (:func:`~fwstab.motion.clock_search.refine`), by refined cost:
+    ``(offset, sigma, cost, time)``, each ``(K, CANDIDATES)`` (NaN: none; the time defaults to ``mids``)."""
+    O, S, Cost, Tm = (np.full((len(chunks), CANDIDATES), np.nan) for _ in range(4))
+    for c, idx in enumerate(chunks):
+        for m, tau in enumerate(_minima(curves[c], taus) if n_ok[c] >= 5 else []):
+            got = refine(imu, s_a[idx], s_b[idx], rv[idx], tau, grid)
+            if got is not None:
+                O[c, m], S[c, m], Cost[c, m], Tm[c, m] = got
+        order = np.argsort(np.where(np.isfinite(Cost[c]), Cost[c], np.inf))
+        O[c], S[c], Cost[c], Tm[c] = O[c, order], S[c, order], Cost[c, order], Tm[c, order]
+    return O, S, Cost, np.where(np.isfinite(Tm), Tm, mids[:, None])
+
+
 def _grid(centre: float, half: float, step: float) -> np.ndarray:
     return centre + np.arange(-round(half / step), round(half / step) + 1) * step
 
@@ -239,16 +257,7 @@ def clock_sync(
     n_ok = np.array([int(ok[c].sum()) for c in chunks])
     mids = _centres(s_a, s_b, chunks, np.array([t_start[(a + b - 1) // 2] for a, b in plan.windows]))
     curves = coarse_curves(imu, s_a, s_b, rv, chunks, taus)
-    O, S, Cost, Tm = (np.full((len(chunks), CANDIDATES), np.nan) for _ in range(4))
-    for c in range(len(chunks)):
-        idx = chunks[c]
-        for m, tau in enumerate(_minima(curves[c], taus) if n_ok[c] >= 5 else []):
-            got = refine(imu, s_a[idx], s_b[idx], rv[idx], tau, grid_s)
-            if got is not None:
-                O[c, m], S[c, m], Cost[c, m], Tm[c, m] = got
-        order = np.argsort(np.where(np.isfinite(Cost[c]), Cost[c], np.inf))  # by refined cost
-        O[c], S[c], Cost[c], Tm[c] = O[c, order], S[c, order], Cost[c, order], Tm[c, order]
-    Tm = np.where(np.isfinite(Tm), Tm, mids[:, None])
+    O, S, Cost, Tm = _candidates(imu, s_a, s_b, rv, chunks, n_ok, curves, taus, grid_s, mids)
     with np.errstate(divide="ignore", invalid="ignore"):  # the prior of each candidate (χ² units)
         P = 3.0 * EVIDENCE * n_ok[:, None] * np.log(Cost / Cost[:, :1])
     if not np.isfinite(O[:, 0]).any():
@@ -260,22 +269,8 @@ def clock_sync(
         med = float(np.nanmedian(curves[c])) if np.isfinite(curves[c]).any() else math.nan
         conf = max(0.0, 1.0 - float(Cost[c, k]) / med) if math.isfinite(off) and med > 0 else 0.0
         tu = float(Tm[c, k] - (off if math.isfinite(off) else centre))
-        wins.append(
-            SyncWindow(
-                a,
-                b,
-                float(Tm[c, k]),
-                tu,
-                off,
-                float(S[c, k]),
-                conf,
-                int(n_ok[c]),
-                k,
-                float(fit.residual[c]),
-                float(fit.weight[c]),
-                int(fit.segment[c]),
-            )
-        )
+        fitted = (float(fit.residual[c]), float(fit.weight[c]), int(fit.segment[c]))
+        wins.append(SyncWindow(a, b, float(Tm[c, k]), tu, off, float(S[c, k]), conf, int(n_ok[c]), k, *fitted))
     decoded, measured = sum(b - a for a, b in ranges), int(ok.sum())
     offsets, steps = [float(fit.offsets[0])], []
     for j in range(len(fit.breaks)):
@@ -291,6 +286,8 @@ def clock_sync(
             steps.append(st)
             offsets.append(after)
             log.info(f"clock step {st.size * 1e3:+.1f} ms at frame pair {st.pair} ({st.t_video:.3f} s)")
+    if any(b <= a for a, b in itertools.pairwise([s.t_imu for s in steps])):
+        raise InputError(video, "sync: the clock steps found between the windows are out of order")
     if steps:  # each window against the final model, on the segment its IMU time falls in
         probe = ClockModel(tuple(offsets), fit.drift, tuple(s.t_imu for s in steps), fit.t_ref)
         wins = [_against(w, probe) for w in wins]
