@@ -89,7 +89,7 @@ def test_the_dict_form_round_trips_and_bad_ones_are_one_line_errors():
     np.testing.assert_allclose(back.to_video(np.arange(40.0)), STEPPED.to_video(np.arange(40.0)), atol=1e-15)
     arr = ClockModel.from_dict({k: np.asarray(v) for k, v in d.items()})  # as read back from an npz
     assert arr == back
-    with pytest.raises(InputError, match="meta.yaml: clock must be a mapping"):
+    with pytest.raises(InputError, match=r"meta\.yaml: clock must be a mapping"):
         ClockModel.from_dict([1, 2], "meta.yaml")
     with pytest.raises(InputError, match="unknown key"):
         ClockModel.from_dict({"offsets_s": [0.1], "drift": 1.0})

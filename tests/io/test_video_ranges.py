@@ -90,5 +90,5 @@ def test_a_missing_or_unreadable_video_is_one_line(tmp_path):
         packet_index(tmp_path / "nope.mp4")
     bad = tmp_path / "bad.mp4"
     bad.write_bytes(b"not a video at all")
-    with pytest.raises(InputError, match="bad.mp4"):
+    with pytest.raises(InputError, match=r"bad\.mp4"):
         list(iter_luma_ranges(bad, [(0, 3)]))
