@@ -81,6 +81,8 @@ def test_gcsv_scales_and_tscale_required(tmp_path):
     np.testing.assert_allclose(log.imu.accel[0], [G, 0, -G])  # 4 * 0.25 g
     assert log.metadata["note"] == "a,b"
     assert read_gcsv(p, orientation="yXZ").orientation == "yXZ"  # override
+    p.write_text(p.read_text().replace("orientation,XYZ\n", ""))
+    assert read_gcsv(p).orientation is None  # no orientation line: unknown (the sync searches it)
 
 
 ROWS = "0,1,2,3\n1,1,2,3\n"
@@ -99,7 +101,6 @@ GOOD_HDR = "GYROFLOW IMU LOG\nversion,1.3\nid,x\norientation,XYZ\ntscale,0.001\n
         (GOOD_HDR + "0,1,2,3\n1,1,x,3\n", "unparsable"),
         (GOOD_HDR + "0,1,2,3\n1,1,2\n", "unparsable|columns"),
         (GOOD_HDR.replace("orientation,XYZ", "orientation,XYQ") + ROWS, "orientation"),
-        (GOOD_HDR.replace("orientation,XYZ\n", "") + ROWS, "orientation"),
         (GOOD_HDR.replace("gscale,1\n", "") + ROWS, "gscale"),
         (GOOD_HDR.replace("t,gx,gy,gz", "t,gx,gz,gy") + ROWS, "column header"),
         (

@@ -190,7 +190,8 @@ def test_the_gopro_file_gets_an_eis_off_profile_that_needs_no_zoom(tmp_path):
 def test_the_phone_clip_in_one_command(tmp_path):
     """A phone video, its gyro log and its frame times (on the log's clock, ~4.3e6 s from the container's):
     ``input= imu= frames= lens=`` stabilizes it; the orientation is the phone's landscape axes and the offset the
-    one its sync has always found (+21 ms, readout unknown)."""
+    one its sync finds (+21 ms at readout 0; the readout unknown, the joint fit's broad best ~18 ms moves it to
+    ~+29 ms, the same mid-row timing)."""
     from _shared import shared_dir
     from fwstab.apps.stabilize import method_and_options
     from fwstab.stabilize.api import stabilize_source
@@ -207,5 +208,6 @@ def test_the_phone_clip_in_one_command(tmp_path):
     res = stabilize_source(phone / "video.mp4", method, tmp_path / "p.mp4", opts)
     assert res.stats.frames == 103 and res.zoom.max() < 1.3
     sync = next(n for n in res.notes if n.startswith("sync: IMU offset"))
-    assert 15.0 < float(sync.split("offset ")[1].split(" ms")[0]) < 27.0, sync
+    assert 15.0 < float(sync.split("offset ")[1].split(" ms")[0]) < 35.0, sync
+    assert any(n.startswith("readout unknown; the fit is broad") for n in res.notes), res.notes
     assert any("IMU orientation yxz chosen by the sync search" in n for n in res.notes), res.notes

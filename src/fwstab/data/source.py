@@ -49,6 +49,9 @@ class Source:
     in_camera_stabilization: str | None = None  # what the file's metadata says (None: unknown; "off")
     readout_known: bool = True  # False: neither the log, the lens nor the user gave it (0 assumed until fitted)
     repaired_spans: tuple[tuple[float, float], ...] = ()  # video-clock spans whose gyro was repaired from the video
+    flow_pairs: tuple[np.ndarray, np.ndarray] | None = (
+        None  # the sync's measured pairs: first frame (M,), rotvec (M, 3)
+    )
     sync_confidence: float | None = None  # the estimated offset's confidence (0..1); None: not estimated
 
     @property

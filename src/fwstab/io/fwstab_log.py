@@ -139,7 +139,7 @@ def read_fwstab_log(
         raise InputError(path, "IMU log is empty")
     if lines[0].strip() in HEADER_LINES:
         log = read_gcsv(path, default_scales={"tscale": tscale, "gscale": gscale, "ascale": ascale})
-        return FwstabLog(log.imu, log.orientation, log.readout, {"format": "gcsv", **log.metadata})
+        return FwstabLog(log.imu, log.orientation or orientation, log.readout, {"format": "gcsv", **log.metadata})
 
     first = _split(lines[0], delimiter)
     cols = [str(c).strip().lower() for c in columns]

@@ -51,7 +51,7 @@ class GcsvLog:
     the file does not say) and every header ``key,value`` as strings in ``metadata``."""
 
     imu: ImuData
-    orientation: str
+    orientation: str | None  # None: the header has no orientation line (unknown)
     readout: float | None
     metadata: dict[str, str] = field(default_factory=dict)
     mag: np.ndarray | None = None  # (N, 3) gauss, raw axes
@@ -86,7 +86,7 @@ def read_gcsv(
     orientation: str | None = None,
     default_scales: dict[str, float] | None = None,
 ) -> GcsvLog:
-    """Read and validate a ``.gcsv``. ``orientation`` overrides the file's (needed when the file has none);
+    """Read and validate a ``.gcsv``. ``orientation`` overrides the file's (without either it is None: unknown);
     ``default_scales`` (e.g. ``{"gscale": ..., "ascale": ...}``) fills scale lines the file lacks."""
     dflt = dict(default_scales or {})
     path = Path(path)
@@ -135,9 +135,8 @@ def read_gcsv(
     if data.shape[1] != len(cols):
         raise InputError(path, f"sample rows have {data.shape[1]} columns, the header has {len(cols)}")
     orient = orientation if orientation is not None else meta.get("orientation")
-    if orient is None:
-        raise InputError(path, "no 'orientation' line in the header (pass the IMU orientation string explicitly)")
-    check_orientation(path, orient)
+    if orient is not None:  # a header without one: unknown (the stabilizer's sync searches the 24 orientations)
+        check_orientation(path, orient)
     # no default: a log without it was read as ms and stabilized as a 0.5 Hz IMU
     tscale = _scale(path, meta, "tscale", dflt.get("tscale"))
     gscale = _scale(path, meta, "gscale", dflt.get("gscale"))

@@ -51,6 +51,7 @@ from fwstab.stabilize.options import INPUT_KEYS, StabilizeOptions
 from fwstab.stabilize.outputs import check_outputs, derived_outputs, run_inputs
 from fwstab.stabilize.pipeline import MAP_RING, TranscodeStats, transcode
 from fwstab.stabilize.stream import Lock, path_stream, streamed_grids
+from fwstab.stabilize.sync_checks import shake_check
 from fwstab.stabilize.zoom_limit import ZoomFit, fit_zoom_limit, guard_zoom, toward_real
 from fwstab.utils.progress import progress_bar
 from fwstab.utils.ranges import frame_ranges
@@ -144,6 +145,10 @@ def _stabilize(src, method, out, sbs, png, npz, opts, notes, outs) -> StabilizeR
             _note(notes, note)
         plan = fit.plan
         zoom, stats = _warp(src, plan, fit, frames, job)
+    if method.uses_imu and src.flow_pairs is not None:  # the gyro path against what the video itself shows
+        said = shake_check(*src.flow_pairs, plan.plot_real, plan.plot_virtual, frames[0])
+        if said is not None:
+            _note(notes, said)
     if png is not None:
         from fwstab.smoothing.plots import path_plot
 

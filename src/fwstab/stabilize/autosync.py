@@ -39,6 +39,7 @@ from fwstab.motion.readout import clip_band_rotations, estimate_readout, readout
 from fwstab.motion.rotation import clip_flow_rotations
 from fwstab.motion.sync import estimate_offset, gyro_rates_at
 from fwstab.stabilize.options import check_sync_pairs
+from fwstab.stabilize.sync_checks import declared_orientation, units_problem
 
 log = logging.getLogger(__name__)
 
@@ -101,6 +102,23 @@ def _warn(notes: list[str], msg: str) -> None:
     _tell(notes, msg, logging.WARNING)
 
 
+def _checked(src: Source, s_a, s_b, rv, offset: float, notes: list[str], declared: bool) -> Source:
+    """The sync's pairs checked against the time and axis model (:mod:`fwstab.stabilize.sync_checks`): the gyro's
+    units / scale (an error naming the log), a ``declared`` orientation against the 24 when the log's raw axes
+    are known (a warning naming a far better one, an error when the declared one cannot be right); ``src`` with
+    the measured pairs kept for the output's shake check."""
+    problem = units_problem(src.imu, s_a, s_b, rv, offset)
+    if problem is not None:
+        raise InputError(src.imu_path, problem)
+    if declared and src.imu_raw is not None:
+        said, _ = declared_orientation(src.imu_raw, src.clip.meta.imu_orientation, s_a, s_b, rv, src.imu_path)
+        if said is not None:
+            _warn(notes, said)
+    ok = np.isfinite(rv).all(axis=1)
+    first = np.searchsorted(src.t_start, np.asarray(s_a)[ok], side="right") - 1
+    return replace(src, flow_pairs=(first.astype(np.int64), np.asarray(rv)[ok]))
+
+
 def _orientation(src: Source, s_a, s_b, rv, notes: list[str]) -> tuple[Source, object]:
     """Choose the IMU orientation by the sync search over the 24 proper orientations
     (:func:`fwstab.motion.orientation.choose_orientation`: refused when none is clearly best)."""
@@ -113,8 +131,9 @@ def _orientation(src: Source, s_a, s_b, rv, notes: list[str]) -> tuple[Source, o
     return replace(src, clip=clip, imu=raw.oriented(best.orientation), orientation_known=True), best
 
 
-#: a fitted readout is used when at least this confident and within +-READOUT_MAX_UNCERTAINTY s
-READOUT_MIN_CONFIDENCE, READOUT_MAX_UNCERTAINTY = 0.3, 1e-3
+#: a fitted readout is used as it is when its band (the readouts within 5 % of the best cost) is at most this
+#: fraction of the frame period either side; a wider band's best value is used with a warning when plausible
+READOUT_BAND_OF_FRAME = 0.1
 
 
 def _fit_readout(src: Source, bands, offset: float, offset_known: bool, notes: list[str]) -> tuple[Source, float]:
@@ -125,14 +144,22 @@ def _fit_readout(src: Source, bands, offset: float, offset_known: bool, notes: l
     except InputError as err:
         _warn(notes, f"readout unknown and not estimable ({err.problem}): 0 assumed (global shutter)")
         return src, offset
-    if res.confidence < READOUT_MIN_CONFIDENCE or res.uncertainty > READOUT_MAX_UNCERTAINTY:
+    period = float(np.median(np.diff(src.t_start))) if src.n_frames > 1 else 1.0 / 30.0
+    if res.uncertainty > READOUT_BAND_OF_FRAME * period:
+        if not 0.0 < res.readout <= period:
+            _warn(
+                notes,
+                f"readout unknown; the fit is unclear ({readout_summary(res)}): 0 assumed (global shutter); give "
+                "readout=<s> (a lens profile with frame_readout_time also has it)",
+            )
+            return src, offset
         _warn(
             notes,
-            f"readout unknown; the fit is unclear ({readout_summary(res)}): 0 assumed (global shutter); give "
-            "readout=<s> (a lens profile with frame_readout_time also has it)",
+            f"readout unknown; the fit is broad ({readout_summary(res)}): its best value used; give readout=<s> "
+            "when known (a lens profile with frame_readout_time also has it)",
         )
-        return src, offset
-    _tell(notes, f"readout unknown: fitted from the flow and the gyro, {readout_summary(res)}")
+    else:
+        _tell(notes, f"readout unknown: fitted from the flow and the gyro, {readout_summary(res)}")
     clip = src.clip.with_meta(readout=float(res.readout))
     new = replace(src, clip=clip, readout=float(res.readout), readout_known=True)
     return new, (offset if offset_known else res.offset)
@@ -159,6 +186,7 @@ def auto_sync(
     ``prepared``: a callable giving the method's own sync (:meth:`fwstab.methods.contract.Method.
     prepared_sync`, e.g. the model's preparation), used like the prepare cache (no EIS check then) when the
     orientation and the readout are known."""
+    declared = src.orientation_known  # an orientation the log, the camera or the user gave: verified below
     got = None if (offset_known or not src.orientation_known) else cached_offset(src)
     how = "from the prepare cache"
     if got is None and not offset_known and src.orientation_known and src.readout_known:
@@ -197,6 +225,7 @@ def auto_sync(
         if bands is not None:
             src, offset = _fit_readout(src, bands, offset, offset_known, notes)
             r = replace(r, offset=offset)
+        src = _checked(src, s_a, s_b, rv, offset, notes, declared)
         ratio = rotation_ratio(src.imu, s_a, s_b, rv, offset)
         if ratio is not None and ratio < EIS_RATIO and not allow_eis:
             raise InputError(src.video, EIS_MESSAGE.format(ratio=ratio))
@@ -263,7 +292,10 @@ def _clocked(src: Source, res: ClockSync, notes: list[str], min_confidence: floa
     model = res.model
     s_a, s_b, rv = res.pairs
     imu = src.imu if model.is_constant else to_video_clock(src.imu, model)
-    ratio = rotation_ratio(imu, s_a, s_b, rv, model.offsets[0] if model.is_constant else 0.0)
+    offset = model.offsets[0] if model.is_constant else 0.0
+    checked = _checked(replace(src, imu=imu), s_a, s_b, rv, offset, notes, True)
+    src = replace(src, flow_pairs=checked.flow_pairs)
+    ratio = rotation_ratio(imu, s_a, s_b, rv, offset)
     if ratio is not None and ratio < EIS_RATIO and not allow_eis:
         raise InputError(src.video, EIS_MESSAGE.format(ratio=ratio))
     turn = "" if ratio is None else f"; the video turns {ratio:.2f}x the gyro's rotation"

@@ -1,0 +1,103 @@
+"""The time and axis model checked against the video: gyro units and scale, a declared orientation, an output
+that shakes more than its input (constructed rotations with known answers, and one synthetic clip)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fwstab.errors import InputError
+from fwstab.geometry.rotations import qexp, qmul, sign_continuous
+from fwstab.imu.data import ImuData
+from fwstab.stabilize.sync_checks import declared_orientation, shake_check, units_problem
+
+FPS, RATE = 30.0, 400.0
+
+
+def _motion(seconds: float = 4.0):
+    """A gyro log of a shaking camera (body rates, rad/s) and its frame pairs' true rotations."""
+    t = np.arange(0.0, seconds, 1.0 / RATE)
+    w = np.stack([0.8 * np.sin(2 * np.pi * 1.3 * t), 0.5 * np.cos(2 * np.pi * 0.7 * t), 0.3 * np.sin(5 * t)], 1)
+    imu = ImuData(t, w)
+    s_a = np.arange(0.2, seconds - 0.3, 1.0 / FPS)
+    s_b = s_a + 1.0 / FPS
+    mid = 0.5 * (s_a + s_b)
+    rv = np.stack([np.interp(mid, t, w[:, i]) for i in range(3)], 1) / FPS  # small-angle: rate x dt
+    return imu, s_a, s_b, rv
+
+
+def test_units_and_scale_mistakes_are_named():
+    imu, s_a, s_b, rv = _motion()
+    assert units_problem(imu, s_a, s_b, rv, 0.0) is None
+    deg = ImuData(imu.t, np.degrees(imu.gyro))
+    assert "deg/s given as rad/s?" in units_problem(deg, s_a, s_b, rv, 0.0)
+    rad = ImuData(imu.t, np.radians(imu.gyro))
+    assert "rad/s given as deg/s?" in units_problem(rad, s_a, s_b, rv, 0.0)
+    tiny = ImuData(imu.t, imu.gyro * 1e-9)
+    assert "the gyro hardly turns" in units_problem(tiny, s_a, s_b, rv, 0.0)
+    assert units_problem(imu, s_a, s_b, rv * 1e-6, 0.0) is None  # a still video: nothing to judge
+
+
+def test_a_declared_orientation_is_verified_against_the_24():
+    imu, s_a, s_b, rv = _motion()
+    # the log's raw axes: y and x swapped with x negated relative to the camera (a board turned about z)
+    raw = ImuData(imu.t, np.stack([imu.gyro[:, 1], -imu.gyro[:, 0], imu.gyro[:, 2]], 1))
+    truth = next(o for o in _orientations() if np.allclose(raw.oriented(o).gyro, imu.gyro))
+    said, fits = declared_orientation(raw, truth, s_a, s_b, rv, "log.gcsv")
+    assert said is None and fits[0].orientation == truth
+    with pytest.raises(InputError, match=rf"^log.gcsv: {truth} fits the video far better .* pass orientation={truth}"):
+        declared_orientation(raw, "XYZ", s_a, s_b, rv, "log.gcsv")
+
+
+def _orientations():
+    from fwstab.imu.axes import all_orientations
+
+    return all_orientations(proper_only=True)
+
+
+def _path(rv: np.ndarray) -> np.ndarray:
+    q = [np.array([1.0, 0, 0, 0])]
+    for r in rv:
+        q.append(qmul(q[-1], qexp(r)))
+    return sign_continuous(np.array(q))
+
+
+def test_an_output_that_shakes_more_than_its_input_is_said():
+    rng = np.random.default_rng(0)
+    n = 120
+    rv = np.zeros((n - 1, 3))
+    rv[:, 1] = 0.01 + 0.004 * np.sin(np.arange(n - 1) * 2.1)  # a pan with shake
+    q_real = _path(rv)
+    smooth = _path(np.tile([0.0, 0.01, 0.0], (n - 1, 1)))  # the pan without the shake
+    frames = np.arange(10, 10 + n - 1)
+    assert shake_check(frames, rv, q_real, smooth, 10) is None
+    worse = _path(rv + rng.normal(0.0, 0.01, rv.shape))  # a correction adding its own noise
+    said = shake_check(frames, rv, q_real, worse, 10)
+    assert said is not None and said.startswith("the output shakes more than its input")
+    assert shake_check(frames[:10], rv[:10], q_real, worse, 10) is None  # too few pairs to judge
+
+
+@pytest.mark.parametrize(
+    ("readout", "interval", "used", "said"),
+    [
+        (0.01928, (0.0178, 0.0210), 0.01928, "readout unknown: fitted"),  # a band narrow against 33 ms: taken
+        (0.01823, (0.0014, 0.0334), 0.01823, "readout unknown; the fit is broad"),  # broad: its best, with a warning
+        (0.0500, (0.0014, 0.0900), None, "readout unknown; the fit is unclear"),  # longer than a frame: kept
+    ],
+)
+def test_an_unknown_readout_is_taken_from_the_joint_fit(monkeypatch, synthetic_clip, readout, interval, used, said):
+    from dataclasses import replace
+
+    from fwstab.data.source import load_source
+    from fwstab.motion.readout import ReadoutResult
+    from fwstab.stabilize import autosync
+    from fwstab.synth.generate import ClipSpec, VideoConfig
+
+    clip = synthetic_clip(ClipSpec("pan", 3, VideoConfig(width=160, height=90, fps=30.0, duration_s=0.5)))
+    src = replace(load_source(clip), readout_known=False)
+    fit = ReadoutResult(readout=readout, offset=-0.037, confidence=0.51, interval=interval, n_pairs=100)
+    monkeypatch.setattr(autosync, "estimate_readout", lambda *a, **k: fit)
+    notes: list[str] = []
+    got, offset = autosync._fit_readout(src, (None, None), 0.0, False, notes)
+    assert got.readout == pytest.approx(src.readout if used is None else used) and notes[0].startswith(said), notes
+    assert offset == (0.0 if used is None else pytest.approx(-0.037))
