@@ -69,7 +69,7 @@ def path_plot(
     if marked:
         axes[0].legend(loc="upper right", fontsize=8)
     ax.set_ylabel("angle (deg)")
-    ax.set_xlabel("time (s)")
+    ax.set_xlabel("video time (s)")
     ax.grid(alpha=0.3)
     ax.legend(loc="upper right", fontsize=8)
     fig.suptitle(title or "camera path (relative to the first real frame, camera axes)")

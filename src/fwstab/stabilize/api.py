@@ -153,14 +153,15 @@ def _stabilize(src, method, out, sbs, png, npz, opts, notes, outs) -> StabilizeR
         from fwstab.smoothing.plots import path_plot
 
         title = f"{src.video.name}: {method.name}"
+        t0 = float(src.t_start[0])  # video time: from the first frame (a log's own clock may be epoch time)
         path_plot(
             outs.stage(png),
-            plan.t,
+            plan.t - t0,
             plan.plot_real,
             plan.plot_virtual,
             plan.plot_intended,
             title=title,
-            marked=src.repaired_spans,
+            marked=tuple((a - t0, b - t0) for a, b in src.repaired_spans),
         )
     _save_path(outs.stage(npz), plan, ctx.rows, frames)
     outs.commit()
