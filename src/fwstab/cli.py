@@ -40,6 +40,7 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "suite": ("fwstab.benchmark.suite", "every method on a dataset split -> reports/ (the default)"),
     "throughput": ("fwstab.benchmark.throughput", "whole stabilize processes against the ffmpeg CLI"),
     "training": ("fwstab.benchmark.training", "training-step speed and each loss term's share"),
+    "repair": ("fwstab.benchmark.repair", "the gyro repair against the ground truth of faulted clips"),
     "paths": ("fwstab.benchmark.paths", "ground truth of planned paths per clip (no video): attenuation, crop, zoom"),
     "oracle": ("fwstab.benchmark.oracle", "the best ground-truth attenuation any path inside a crop budget reaches"),
     "bands": ("fwstab.benchmark.bands", "each path's residual rate per frequency band (no video)"),

@@ -1,6 +1,6 @@
-"""The gyro repair against the ground truth of faulted synthetic clips: ``python -m fwstab.benchmark.repair
-<dataset> [<dataset> ...] [--out table.md]`` (datasets from ``fwstab synthesize plan=benchmark
-synth/faults=<family>``).
+"""The gyro repair against the ground truth of faulted synthetic clips: ``fwstab benchmark repair
+'data=[<dataset>, ...]' [out=table.md] [width=640] [bias=true always=true]`` (datasets from ``fwstab synthesize
+plan=benchmark synth/faults=<family>``).
 
 Per clip, the IMU is put on the video clock by the clip's *true* time map (``gt/faults.npz``; the constant
 offset of ``gt/trajectory.npz`` for a clean clip), so the sync's error is not measured; a negative clock step's
@@ -19,8 +19,8 @@ flow-only path (the ``flow_only`` method's chained flow rotations). Scores again
 
 from __future__ import annotations
 
-import argparse
 import functools
+import logging
 import math
 import time
 from dataclasses import replace
@@ -28,12 +28,16 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from omegaconf import DictConfig
 
+from fwstab.apps.hydra_app import hydra_app
 from fwstab.data.source import load_source
+from fwstab.errors import InputError
 from fwstab.geometry.rolling_shutter import mid_row_time
 from fwstab.geometry.rotations import qangle, qconj, qlog, qmul
 from fwstab.imu.data import ImuData
 from fwstab.imu.integrate import OrientationTrack
+from fwstab.io.atomic import write_text_atomic
 from fwstab.methods.flow_only import FlowOnly
 from fwstab.metrics.evaluate import ground_truth_metrics
 from fwstab.motion.repair import RepairConfig
@@ -41,6 +45,8 @@ from fwstab.motion.repair_source import measure_pair_rotations, repair_source
 from fwstab.smoothing.flow_only import integrate_rotations
 from fwstab.smoothing.gyroflow_default import GyroflowDefault
 from fwstab.synth.faults import read_fault_truth
+
+log = logging.getLogger(__name__)
 
 
 def true_clock_source(clip_dir: Path):
@@ -145,27 +151,29 @@ def family_table(rows: dict[str, list[dict[str, Any]]]) -> str:
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("datasets", nargs="+", type=Path)
-    ap.add_argument("--out", type=Path, default=None)
-    ap.add_argument("--bias", action="store_true", help="take the gyro-vs-video offset as the gyro's bias")
-    ap.add_argument("--misalignment", action="store_true", help="take the gyro-vs-video 3x3 as the gyro's")
-    ap.add_argument("--always", action="store_true", help="repair fault-free logs too (with --bias/--misalignment)")
-    ap.add_argument("--width", type=int, default=320, help="flow working width for the repair (px)")
-    a = ap.parse_args(argv)
-    cfg = RepairConfig(bias=a.bias, misalignment=a.misalignment)
+def benchmark_repair(cfg: DictConfig) -> str:
+    """The per-family table of ``cfg.data`` (see ``conf/benchmark_repair.yaml``); printed, written to ``cfg.out``."""
+    data = [Path(str(d)) for d in (cfg.data or [])]
+    if not data:
+        raise InputError(None, "data=[<dataset>, ...] is required (fwstab synthesize plan=benchmark synth/faults=...)")
+    rcfg = RepairConfig(bias=bool(cfg.bias), misalignment=bool(cfg.misalignment))
     rows: dict[str, list[dict[str, Any]]] = {}
-    for root in a.datasets:
-        for d in sorted((root / "clips").iterdir()):
-            r = score_clip(d, cfg, a.always, a.width)
-            print(r, flush=True)
+    for root in data:
+        clips = root / "clips"
+        if not clips.is_dir():
+            raise InputError(root, "not a dataset folder (no clips/)")
+        for d in sorted(clips.iterdir()):
+            r = score_clip(d, rcfg, bool(cfg.always), int(cfg.width))
+            log.info(str(r))
             rows.setdefault(root.name, []).append(r)
     table = family_table(rows)
     print(table)
-    if a.out is not None:
-        a.out.write_text(table + "\n")
+    if cfg.out:
+        write_text_atomic(cfg.out, table + "\n")
+    return table
 
+
+main = hydra_app("benchmark_repair")(benchmark_repair)
 
 if __name__ == "__main__":
     main()

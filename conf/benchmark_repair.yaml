@@ -1,0 +1,18 @@
+# fwstab benchmark repair 'data=[data/synth-faults-saturation, data/synth-faults-dropouts]' [out=table.md]
+#   The gyro repair against the ground truth of faulted synthetic clips (the IMU on the video clock by the true time
+#   map): per family the real path's rate error, the repaired spans' orientation error and gyroflow_default's
+#   attenuation for the raw gyro, the repaired one and the flow-only path (docs/research/gyro-repair.md).
+defaults:
+  - hydra: default
+  - _self_
+
+hydra:
+  job:
+    name: benchmark_repair
+
+data: []                  # dataset roots (fwstab synthesize plan=benchmark synth/faults=<family> out=...)
+width: 320                # px, the flow's working width for the repair
+bias: false               # true: the gyro-vs-video offset taken as the gyro's bias and removed from the log
+misalignment: false       # true: the gyro-vs-video 3x3 taken as the gyro's
+always: false             # repair fault-free logs too (with bias / misalignment)
+out: null                 # the table (Markdown) written here too
