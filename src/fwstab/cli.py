@@ -24,6 +24,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "fwstab.apps.stabilize",
         "stabilize a video (with its IMU log) or a clip folder -> video, plots, path",
     ),
+    "live": ("fwstab.apps.live", "stabilize a live video + IMU stream frame by frame (bounded latency)"),
     "sync": ("fwstab.apps.sync", "the IMU-video time offset (and orientation) of a clip, with a plot"),
     "import": ("fwstab.apps.import_recording", "import a recording (video + log) as a clip folder"),
     "lens": ("fwstab.apps.lens", "search the shipped Gyroflow lens-profile database"),

@@ -1,0 +1,70 @@
+# fwstab live source=<file | clip folder | - | udp/rtp/rtsp URL | /dev/videoN> imu=<udp://host:port | serial device | - |
+#   mavlink:<connection> | log file> out=<file.mp4|.mkv|.mov|.ts | - | udp://host:port> lens=<profile>
+# Stabilizes a live video + IMU stream frame by frame with a bounded latency (fwstab.live): each frame is output
+# L = method.lookahead frames after it arrived (plus the work), at one fixed zoom.
+#   IMU packets: one sample per line / datagram, "t,gx,gy,gz[,ax,ay,az]" (s on the sender's clock, rad/s, m/s^2).
+#   Replay: source=<video or clip folder> imu=<its log> (or a clip folder alone) realtime=true feeds the recording
+#   and its log at their real pace; without realtime as fast as it goes.
+defaults:
+  - hydra: tool
+  - method: causal        # the live path's time constant and look-ahead (method.lookahead = L frames)
+  - _self_
+
+hydra:
+  job:
+    name: live
+
+source: ???               # the video: a file or clip folder (a replay), - (stdin), a URL, a V4L2 device
+source_format: null       # FFmpeg's input format when it cannot be probed (e.g. mpegts, v4l2)
+imu: null                 # the IMU: udp://host:port (listen), /dev/ttyUSB0 or serial:///dev/ttyACM0?baud=921600,
+                          # - (stdin), mavlink:<pymavlink connection, e.g. udpin:0.0.0.0:14550>, a log file;
+                          # null = the clip folder's own imu.csv (replay)
+out: ???                  # a file (.mp4 .mov .mkv .ts: finalised at the end, on Ctrl-C or SIGTERM too), - (MPEG-TS
+                          # on stdout) or udp://host:port (MPEG-TS)
+overwrite: false
+lens: null                # live source: Gyroflow lens profile .json, db:<file>, or {model, fx, fy, cx, cy, dist}
+                          # (required); replay: as fwstab stabilize (a clip folder has its own)
+orientation: null         # IMU-to-camera axes (Gyroflow string); null = XYZ live, the clip's / format's on replay
+readout: null             # s, rolling-shutter readout; null = the lens profile's / the clip's (0 when unknown)
+time_offset: null         # s, t_video = t_imu + time_offset (the start value with sync=auto); null = 0 / meta.yaml's
+realtime: false           # replay: feed the recording and its log at their real pace (else as fast as it goes)
+stall_s: 2.0              # a live source silent this long has ended (the output is closed)
+output_size: null         # [width, height]; null = the input's
+zoom: 1.15                # the fixed zoom of the output (> 1 crops in); no whole-clip zoom pass exists live
+path: adaptive            # adaptive: the causal smoother with a speed-adaptive time constant and a crop-aware pull
+                          # toward the real camera (the output stays inside the source at this zoom); plain: the
+                          # method's own stream (replayed: the same path as fwstab stabilize stream_path=true
+                          # warp/zoom=fixed with this zoom; frames whose crop leaves the source only counted)
+speed_ref: 1.0            # rad/s: the time constant is divided by 1 + |pan speed| / speed_ref (0 = fixed)
+speed_tau: 0.2            # s: the pan speed is the real camera's angular velocity low-passed over this
+pull: 0.8                 # the filter's own state keeps within this share of the crop budget (feedback)
+safety: 0.9               # share of the crop's slack the (linearised) budget uses
+imu_wait_s: 0.02          # s after a frame arrives to wait for the IMU to cover it; then its orientation is held
+rows: 17                  # real-camera rows sampled per frame (rolling shutter)
+lens_correction: 1.0      # 0..1, as fwstab stabilize's warp.lens_correction
+kernel: auto              # warp kernel: auto | native | opencv
+map_step: auto            # as fwstab stabilize's warp.map_step / warp.map_sparse
+map_sparse: auto
+path_file: true           # a file output also gets <out stem>.path.npz (t, q_real, q_virtual: fwstab evaluate)
+status: null              # the live status line: null = on a terminal (or FWSTAB_PROGRESS=1), true, false
+encoder:
+  codec: libx264          # tune=zerolatency: no B-frames, one packet per frame at once
+  preset: ultrafast
+  crf: 20
+  threads: 0
+sync:
+  mode: config            # config: time_offset (or meta.yaml's) throughout; auto: estimated from optical flow after
+                          # startup_s, then re-estimated every every_s on the last window_s (clock drift tracked)
+  startup_s: 2.0
+  search_s: 0.3           # s, the start-up search around time_offset
+  every_s: 2.0
+  window_s: 4.0
+  track_s: 0.03           # s, the tracking search around the offset in use
+  slew: 0.005             # s per s of video: how fast the offset in use follows a new estimate
+  min_confidence: 0.5     # estimates below it are kept out
+  width: 320              # px, the flow's working width
+  stride: 2               # every stride-th frame pair is measured
+mavlink:                  # imu=mavlink:...: which IMU, and RAW_IMU's scales (without them RAW_IMU is skipped)
+  imu_id: 0
+  raw_gyro_scale: null    # rad/s per unit
+  raw_accel_scale: null   # m/s^2 per unit

@@ -1,0 +1,129 @@
+"""Replays: a recording fed to the live loop at its real pace, and senders that play one to a socket or a pipe.
+
+:func:`imu_replay` feeds a loaded log (:class:`~fwstab.imu.data.ImuData`) into an
+:class:`~fwstab.live.imu.ImuBuffer` from a thread: with ``realtime`` sample ``k`` at ``clock0 + t_k + offset -
+t_video0`` (the video clock's first frame at ``clock0``, as :class:`~fwstab.live.video.FrameReader` paces the
+frames; samples before it at once), else all at once.
+
+The senders play a recording to a live ``fwstab live`` (the tests, the benchmark, a demo without a camera):
+:func:`send_video` remuxes a video's packets (no re-encoding) into MPEG-TS to ``udp://host:port`` or a binary
+stream (a pipe), at their real pace; :func:`send_imu` sends a log's samples as ``t,gx,gy,gz[,ax,ay,az]``
+datagrams, one sample each, on the sender's own clock (``t + clock_shift``), at their real pace.
+"""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+from typing import Any, BinaryIO
+
+import av
+import numpy as np
+
+from fwstab.imu.data import ImuData
+from fwstab.live.imu import ImuBuffer, Reader, udp_address
+
+
+def _wait_until(due: float, stop: threading.Event) -> bool:
+    """Sleep until the monotonic time ``due``; True when ``stop`` was set meanwhile."""
+    delay = due - time.monotonic()
+    return stop.wait(delay) if delay > 0 else stop.is_set()
+
+
+def imu_replay(
+    imu: ImuData, buffer: ImuBuffer, offset: float, t_video0: float, clock0: float | None, realtime: bool
+) -> Reader:
+    """A thread feeding ``imu`` into ``buffer`` (module docstring); ``clock0`` None: not paced."""
+    t = np.asarray(imu.t, dtype=np.float64)
+    g = np.asarray(imu.gyro, dtype=np.float64)
+    a = None if imu.accel is None else np.asarray(imu.accel, dtype=np.float64)
+
+    def run(stop: threading.Event) -> None:
+        due = (t + offset - t_video0) if realtime and clock0 is not None else None
+        k, n = 0, len(t)
+        while k < n and not stop.is_set():
+            if due is not None:
+                now = time.monotonic() - clock0  # type: ignore[operator]
+                j = int(np.searchsorted(due, now, side="right"))
+                if j <= k:
+                    if _wait_until(clock0 + float(due[k]), stop):  # type: ignore[operator]
+                        return
+                    continue
+            else:
+                j = n
+            for i in range(k, j):
+                buffer.add(t[i], g[i], None if a is None else a[i])
+            k = j
+
+    return Reader("imu replay", buffer, run)
+
+
+def send_video(
+    src: str, dst: str | BinaryIO, realtime: bool = True, stop: threading.Event | None = None, frames: int | None = None
+) -> int:
+    """Remux ``src``'s video packets into MPEG-TS to ``dst`` (a URL or a writable binary stream) at their real
+    pace (decode order, each packet at its decode time); ``frames``: stop after that many packets (a stall
+    follows when the caller keeps the stream open). Returns the packets sent."""
+    stop = stop or threading.Event()
+    target: Any = dst
+    if isinstance(dst, str) and dst.startswith("udp://") and "pkt_size" not in dst:
+        target = f"{dst}{'&' if '?' in dst else '?'}pkt_size=1316"
+    sent = 0
+    with av.open(src) as ic, av.open(target, "w", format="mpegts") as oc:
+        s = ic.streams.video[0]
+        o = oc.add_stream_from_template(s)
+        clock0, t0 = time.monotonic(), None
+        for pkt in ic.demux(s):
+            if pkt.dts is None or stop.is_set():
+                continue
+            t = float(pkt.dts * pkt.time_base)
+            t0 = t if t0 is None else t0
+            if realtime and _wait_until(clock0 + (t - t0), stop):
+                break
+            pkt.stream = o
+            oc.mux(pkt)
+            sent += 1
+            if frames is not None and sent >= frames:
+                break
+    return sent
+
+
+def send_imu(
+    imu: ImuData,
+    addr: str,
+    offset: float,
+    t_video0: float,
+    clock0: float,
+    clock_shift: float = 0.0,
+    stop: threading.Event | None = None,
+    mangle: Any = None,
+) -> int:
+    """Send ``imu`` to ``udp://host:port`` paced as :func:`imu_replay` (``clock_shift`` added to each timestamp:
+    the sender's clock). ``mangle(i, line) -> list of (delay s, line)``: a test's packet loss, reordering and
+    delay (None: each line at once). Returns the datagrams sent."""
+    stop = stop or threading.Event()
+    host, port = udp_address(addr)
+    acc = imu.accel
+    held: list[tuple[float, bytes]] = []
+    sent = 0
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        for i in range(len(imu)):
+            due = clock0 + float(imu.t[i]) + offset - t_video0
+            if _wait_until(due, stop):
+                break
+            vals = [float(imu.t[i]) + clock_shift, *map(float, imu.gyro[i])]
+            if acc is not None:
+                vals += list(map(float, acc[i]))
+            line = ",".join(f"{v:.9g}" if j else f"{v:.9f}" for j, v in enumerate(vals))
+            out = [(0.0, line)] if mangle is None else mangle(i, line)
+            now = time.monotonic()
+            held += [(now + d, ln.encode()) for d, ln in out]
+            held.sort(key=lambda x: x[0])
+            while held and held[0][0] <= now:
+                sock.sendto(held.pop(0)[1], (host, port))
+                sent += 1
+        for _, data in held:
+            sock.sendto(data, (host, port))
+            sent += 1
+    return sent

@@ -1,0 +1,165 @@
+"""The live IMU time offset: a short sync at start-up, then tracked on a sliding window (clock drift).
+
+``sync=auto``: a thread measures frame-pair rotations from optical flow as frames arrive (DIS on the luma
+plane at ``width`` px, every ``stride``-th pair; :func:`fwstab.motion.rotation.rotation_from_flow`), and the
+live loop hands it the IMU's recent rates when an estimate is due. After ``startup_s`` of video the offset is
+searched over ``initial ± search_s`` (:func:`fwstab.motion.sync.estimate_offset`); then every ``every_s`` over
+the last ``window_s`` within ``± track_s`` of the offset in use. An estimate below ``min_confidence`` is kept
+out (counted). The loop moves the offset it uses toward the estimate at most ``slew`` seconds per second of
+video (the first estimate at once), so the path sees no jump while a drifting clock is followed.
+``sync=config``: the offset of the config (or the replayed clip's ``meta.yaml``) throughout.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+from collections import deque
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from fwstab.errors import InputError
+from fwstab.geometry.camera import CameraModel
+from fwstab.imu.data import ImuData
+from fwstab.motion.flow.dis import DISFlow
+from fwstab.motion.prepare import working_camera
+from fwstab.motion.rotation import rotation_from_flow
+from fwstab.motion.sync import estimate_offset
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class SyncOptions:
+    mode: str = "config"  # config | auto
+    startup_s: float = 2.0
+    search_s: float = 0.3
+    every_s: float = 2.0
+    window_s: float = 4.0
+    track_s: float = 0.03
+    slew: float = 0.005  # s per s of video (5000 ppm: far beyond any clock's drift)
+    min_confidence: float = 0.5
+    width: int = 320
+    stride: int = 2
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("config", "auto"):
+            raise InputError(None, f"sync must be config or auto, got {self.mode!r}")
+
+
+class LiveSync(threading.Thread):
+    """The sync thread (module docstring). The live loop calls :meth:`frame` with every frame's luma plane,
+    :meth:`due` / :meth:`request` when an estimate is due, and reads :meth:`offset_for` per frame."""
+
+    def __init__(self, opts: SyncOptions, camera: CameraModel, readout: float, initial: float) -> None:
+        super().__init__(name="sync", daemon=True)
+        self.opts, self.readout = opts, float(readout)
+        self.cam = working_camera(camera, opts.width)
+        self.target = self.used = float(initial)
+        self.initial = float(initial)
+        self.estimates: list[tuple[float, float, float]] = []  # (video time, offset, confidence)
+        self.rejected = 0
+        self._frames: queue.Queue = queue.Queue(maxsize=8)
+        self._jobs: queue.Queue = queue.Queue(maxsize=1)
+        self._pairs: deque = deque()  # (s_a, s_b, rotvec)
+        self._prev: tuple[float, np.ndarray] | None = None
+        self._n = 0
+        self._first: float | None = None
+        self._next_due: float | None = None
+        self._last_t: float | None = None
+        self.stopping = threading.Event()
+        self.skipped = 0  # frames the flow had no time for
+
+    # ------------------------------------------------------------------ the live loop's side
+    def frame(self, t_start: float, luma: np.ndarray) -> None:
+        if self._first is None:
+            self._first = t_start
+            self._next_due = t_start + self.opts.startup_s
+        self._n += 1
+        if (self._n - 1) % self.opts.stride > 1:
+            return
+        small = cv2.resize(luma, (self.cam.width, self.cam.height), interpolation=cv2.INTER_AREA)
+        try:
+            self._frames.put_nowait((self._n - 1, t_start, small))
+        except queue.Full:
+            self.skipped += 1
+
+    def due(self, t_video: float) -> bool:
+        return self._next_due is not None and t_video >= self._next_due and self._jobs.empty()
+
+    def request(self, t_video: float, imu: ImuData | None) -> None:
+        """Estimate now (in the thread) from the pairs so far and ``imu`` (camera axes, IMU clock)."""
+        self._next_due = t_video + self.opts.every_s
+        if imu is None:
+            return
+        wide = not self.estimates
+        c = self.initial if wide else self.used
+        span = self.opts.search_s if wide else self.opts.track_s
+        try:
+            self._jobs.put_nowait((imu, (c - span, c + span), t_video))
+        except queue.Full:
+            pass
+
+    def offset_for(self, t_video: float) -> float:
+        """The offset to use at the frame ``t_video``: the last estimate approached at the slew rate."""
+        if self._last_t is not None and self.estimates:
+            step = self.opts.slew * max(0.0, t_video - self._last_t)
+            self.used += float(np.clip(self.target - self.used, -step, step))
+        self._last_t = t_video
+        return self.used
+
+    # ------------------------------------------------------------------ the thread
+    def run(self) -> None:
+        flow = DISFlow(preset="ultrafast")
+        while not self.stopping.is_set():
+            try:
+                job = self._jobs.get_nowait()
+            except queue.Empty:
+                job = None
+            if job is not None:
+                self._estimate(*job)
+                continue
+            try:
+                i, t, img = self._frames.get(timeout=0.05)
+            except queue.Empty:
+                continue
+            prev, self._prev = self._prev, (i, t, img)
+            if prev is None or prev[0] != i - 1 or prev[0] % self.opts.stride:
+                continue
+            r = rotation_from_flow(self.cam, flow.compute(prev[2], img), step=4)
+            if not np.isfinite(r.rotvec).all():
+                continue
+            h = self.cam.height
+            self._pairs.append((prev[1] + r.row_a / h * self.readout, t + r.row_b / h * self.readout, r.rotvec))
+            while self._pairs and self._pairs[0][1] < t - self.opts.window_s:
+                self._pairs.popleft()
+
+    def _estimate(self, imu: ImuData, search: tuple[float, float], t_video: float) -> None:
+        pairs = list(self._pairs)
+        if len(pairs) < 10:
+            return
+        s_a = np.array([p[0] for p in pairs])
+        s_b = np.array([p[1] for p in pairs])
+        rv = np.array([p[2] for p in pairs])
+        try:
+            res = estimate_offset(imu, s_a, s_b, rv, search=search, coarse_step=0.001)
+        except InputError:
+            return
+        first = not self.estimates
+        if res.confidence < self.opts.min_confidence:
+            self.rejected += 1
+            return
+        self.estimates.append((t_video, res.offset, res.confidence))
+        self.target = res.offset
+        if first:
+            self.used = res.offset
+            log.info(
+                f"sync: IMU offset {res.offset * 1e3:.1f} ms (confidence {res.confidence:.2f}, {res.n_pairs} frame "
+                f"pairs); tracked every {self.opts.every_s:g} s"
+            )
+
+    def stop(self) -> None:
+        self.stopping.set()
