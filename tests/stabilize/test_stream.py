@@ -91,4 +91,20 @@ def test_only_bounded_look_ahead_methods_stream():
         path_stream(SmootherMethod(Causal(lookahead=3)), AdaptiveZoom(), 0.5, 0.0) is not None
     )  # the lock streams too
     assert path_stream(Optimal(), AdaptiveZoom(), 0.0, 0.0) is None  # a whole-clip solve
-    assert path_stream(SmootherMethod(Causal(lookahead=3)), FixedZoom(), 0.0, 0.0) is None
+    assert path_stream(SmootherMethod(Causal(lookahead=3)), FixedZoom(), 0.0, 0.0) is not None  # the live zoom
+
+
+def test_a_fixed_zoom_streams_to_the_whole_clip_output(clip, tmp_path):
+    base = [f"input={clip}", "time_offset=0.0", "sync=meta", "path_plot=false", "method=causal", "encoder.crf=0"]
+    base += ["warp/zoom=fixed", "warp.zoom.zoom=1.15"]
+    runs = {
+        sp: stabilize(_cfg([*base, f"out={tmp_path / f'{sp}.mp4'}", f"stream_path={sp}"])) for sp in ("true", "false")
+    }
+    a, b = (np.load(tmp_path / f"{sp}.path.npz") for sp in ("true", "false"))
+    assert all(np.array_equal(a[k], b[k]) for k in a.files)
+    assert np.array_equal(runs["true"].zoom, np.full(90, 1.15)) and np.array_equal(
+        runs["false"].zoom, runs["true"].zoom
+    )
+    assert not any("cannot be streamed" in n for n in runs["true"].notes)
+    fa, fb = _frames(tmp_path / "true.mp4"), _frames(tmp_path / "false.mp4")
+    assert len(fa) == 90 and all(np.array_equal(x, y) for x, y in zip(fa, fb, strict=True))

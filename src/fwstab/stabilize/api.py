@@ -58,8 +58,8 @@ from fwstab.utils.ranges import frame_ranges
 from fwstab.warp.backends import prepare_stream, resolve_backend, resolve_kernel
 from fwstab.warp.core import output_K, output_lens
 from fwstab.warp.grid import CoarseGrid, GridOptions, iter_grids
-from fwstab.warp.zoom import AdaptiveZoom, ZoomPolicy
-from fwstab.warp.zoom_stream import ZoomStream
+from fwstab.warp.zoom import AdaptiveZoom, FixedZoom, ZoomPolicy
+from fwstab.warp.zoom_stream import FixedZoomStream, ZoomStream
 
 log = logging.getLogger(__name__)
 
@@ -132,7 +132,7 @@ def _stabilize(src, method, out, sbs, png, npz, opts, notes, outs) -> StabilizeR
             _note(
                 notes,
                 f"stream_path: {method.name} with this zoom cannot be streamed (it needs the whole clip: a "
-                "forward-backward smoother, a whole-clip solve or a fixed zoom); planned on the whole clip",
+                "forward-backward smoother or a whole-clip solve); planned on the whole clip",
             )
     if stream is not None:
         plan, zoom, stats = _warp_streamed(ctx, stream, job)
@@ -335,7 +335,11 @@ def _warp_streamed(ctx: PlanContext, stream: PathStream, job: _Job) -> tuple[War
     """The streaming path (:mod:`fwstab.stabilize.stream`): plan, zoom and maps inside the transcode."""
     src, policy, opts = ctx.source, _zoom_policy(job.opts), job.opts
     lens = output_lens(src.camera, float(opts.warp.lens_correction))
-    zs = ZoomStream(policy, src.camera, job.size[0], job.size[1], float(src.fps), lens)  # type: ignore[arg-type]
+    zs: ZoomStream | FixedZoomStream
+    if isinstance(policy, FixedZoom):
+        zs = FixedZoomStream(policy)
+    else:
+        zs = ZoomStream(policy, src.camera, job.size[0], job.size[1], float(src.fps), lens)  # type: ignore[arg-type]
     lock = Lock(float(opts.horizon_lock), float(opts.pitch_lock))
     grids, got = streamed_grids(ctx, stream, zs, job.size, GridOptions.from_config(opts.warp), lens, lock=lock)
     stats = _transcode(src, grids, ctx.frames, job)

@@ -25,9 +25,11 @@ fast as the whole-clip path offline (18.4 s against 18.0 s for a 20 s
 1080p clip with ``method=causal``): the streamed zoom prunes its bisection as the whole-clip one does
 (:mod:`fwstab.warp.zoom_stream`).
 
-Not streamed (the whole-clip plan first, as before): smoothers that need the whole future (``plain3d`` and
-``gyroflow_default`` are forward-backward filters; Gyroflow's also normalises by the clip's maximum), the
-learned model, ``optimal``, a fixed zoom policy. A horizon lock streams too: the post-step is per frame, and
+A fixed zoom (``warp/zoom=fixed``) streams too, its stage returning each frame's zoom at once
+(:class:`~fwstab.warp.zoom_stream.FixedZoomStream`): the live mode's zoom, so a replay through ``fwstab live
+path=plain`` has this plan's path. Not streamed (the whole-clip plan first, as before): smoothers that need the
+whole future (``plain3d`` and ``gyroflow_default`` are forward-backward filters; Gyroflow's also normalises by
+the clip's maximum), the learned model, ``optimal``. A horizon lock streams too: the post-step is per frame, and
 its gravity (VQF, a causal filter) is computed for all frames at once, which equals computing it as they come.
 """
 
@@ -46,8 +48,8 @@ from fwstab.methods.horizon import gravity_camera, lock_horizon
 from fwstab.smoothing.base import PathStream
 from fwstab.warp.core import OutputLens, output_K
 from fwstab.warp.grid import CoarseGrid, GridOptions, iter_grids
-from fwstab.warp.zoom import AdaptiveZoom, ZoomPolicy
-from fwstab.warp.zoom_stream import ZoomStream
+from fwstab.warp.zoom import AdaptiveZoom, FixedZoom, ZoomPolicy
+from fwstab.warp.zoom_stream import FixedZoomStream, ZoomStream
 
 #: frames per chunk of real path pushed (2 s at 60 fps: fewer, larger bisection rounds in the zoom; a live feed
 #: pushes what it has)
@@ -58,7 +60,7 @@ def path_stream(method: Method, policy: ZoomPolicy, horizon_lock: float, pitch_l
     """The method's :class:`PathStream` when the streaming path applies (module docstring), else None."""
     if method.levels_itself and (horizon_lock > 0 or pitch_lock > 0):
         return None
-    return method.path_stream() if isinstance(policy, AdaptiveZoom) else None
+    return method.path_stream() if isinstance(policy, AdaptiveZoom | FixedZoom) else None
 
 
 @dataclass
@@ -96,7 +98,7 @@ class Lock:
 def streamed_grids(
     ctx: PlanContext,
     stream: PathStream,
-    zoom: ZoomStream,
+    zoom: ZoomStream | FixedZoomStream,
     size: tuple[int, int],
     options: GridOptions,
     lens: OutputLens | None = None,

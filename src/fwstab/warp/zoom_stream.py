@@ -31,6 +31,7 @@ from fwstab.geometry.quaternion import quat_normalize
 from fwstab.warp.core import OutputLens
 from fwstab.warp.zoom import (
     AdaptiveZoom,
+    FixedZoom,
     bisect_step,
     border_points,
     crop_inside,
@@ -42,6 +43,20 @@ from fwstab.warp.zoom import (
 
 #: steps a frame not yet needed takes ahead (its bracket's lower end then certifies its neighbours)
 PRESTEPS = 4
+
+
+class FixedZoomStream:
+    """:class:`~fwstab.warp.zoom.FixedZoom` fed frame chunks: every frame's zoom at once (no look-ahead; never
+    infeasible, as the whole-clip fixed zoom)."""
+
+    def __init__(self, policy: FixedZoom) -> None:
+        self.zoom, self.lookahead, self.infeasible = float(policy.zoom), 0, []
+
+    def push(self, q_virtual: Any, q_rows: Any) -> np.ndarray:
+        return np.full(len(q_virtual), self.zoom)
+
+    def finish(self) -> np.ndarray:
+        return np.empty(0)
 
 
 class ZoomStream:
