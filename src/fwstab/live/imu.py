@@ -235,7 +235,7 @@ class Reader(threading.Thread):
 
 def udp_address(url: str) -> tuple[str, int]:
     u = urlparse(url)
-    if u.scheme != "udp" or not u.port:
+    if u.scheme != "udp" or u.port is None:
         raise InputError(url, "an IMU socket is udp://host:port")
     return u.hostname or "0.0.0.0", int(u.port)
 
@@ -264,7 +264,9 @@ def udp_reader(url: str, buffer: ImuBuffer) -> Reader:
                 except UnicodeDecodeError:
                     buffer.malformed(f"{len(data)} bytes that are not ASCII text")
 
-    return Reader(f"imu {url}", buffer, run)
+    reader = Reader(f"imu {url}", buffer, run)
+    reader.address = sock.getsockname()  # type: ignore[attr-defined]  # (port 0: the one chosen)
+    return reader
 
 
 def stream_reader(name: str, stream: BinaryIO, buffer: ImuBuffer) -> Reader:

@@ -125,8 +125,8 @@ def _toward(q_real: np.ndarray, q_virtual: np.ndarray, share: float) -> np.ndarr
 
 @dataclass
 class PathCounts:
-    """What a live path did: frames emitted, pulled toward the real camera (output clamp), whose crop does not
-    fit even at the real camera (borders show)."""
+    """What a live path did: frames emitted, pulled toward the real camera (its filter state or its output), whose
+    crop does not fit even at the real camera (borders show; for the plain path: every frame that does not fit)."""
 
     frames: int = 0
     pulled: int = 0
@@ -190,7 +190,7 @@ class AdaptivePath(LivePath):
         self.tau, self.lookahead = float(time_constant), int(lookahead)
         self.speed_ref, self.speed_tau, self.budget, self.pull = float(speed_ref), float(speed_tau), budget, float(pull)
         self.counts = PathCounts()
-        self._win: list[tuple[float, np.ndarray, np.ndarray, np.ndarray, float]] = []  # t, q, rows, fwd, tau
+        self._win: list[tuple] = []  # per frame: t, q, rows, forward state, tau, whether the state was pulled
         self._s: np.ndarray | None = None
         self._w = np.zeros(3)
         self._prev: tuple[float, np.ndarray] | None = None
@@ -214,10 +214,12 @@ class AdaptivePath(LivePath):
             self._w = self._w + self._alpha(dt, self.speed_tau) * (w - self._w)
             tau = self.tau / (1.0 + float(np.linalg.norm(self._w)) / self.speed_ref) if self.speed_ref > 0 else self.tau
             s = slerp_pass(np.stack([self._s, q]), np.array([0.0, self._alpha(dt, tau)]))[1]
+        share = 1.0
         if self.budget is not None:
-            s = _toward(q, s, self.budget.share(q, s, rows, keep=self.pull))
+            share = self.budget.share(q, s, rows, keep=self.pull)
+            s = _toward(q, s, share)
         self._s, self._prev = s, (t, q)
-        self._win.append((t, q, rows, s, tau))
+        self._win.append((t, q, rows, s, tau, share < 1.0))
         return [self._emit(len(self._win) - 1)] if len(self._win) > self.lookahead else []
 
     def _emit(self, last: int) -> np.ndarray:
@@ -227,15 +229,14 @@ class AdaptivePath(LivePath):
         for i in range(last - 1, -1, -1):
             a = self._alpha(win[i + 1][0] - win[i][0], win[i][4])
             s = slerp_pass(np.stack([s, win[i][3]]), np.array([0.0, a]))[1]
-        _, q, rows, _, _ = win.pop(0)
+        _, q, rows, _, _, pulled = win.pop(0)
         self.counts.frames += 1
         if self.budget is not None:
             share = self.budget.share(q, s, rows)
-            if share < 1.0:
-                self.counts.pulled += 1
-                if share <= 0.0:
-                    self.counts.outside += 1
-                s = _toward(q, s, share)
+            pulled |= share < 1.0
+            self.counts.outside += share <= 0.0
+            s = _toward(q, s, share)
+        self.counts.pulled += pulled
         return self._signs(s[None])[0]
 
     def finish(self) -> list[np.ndarray]:

@@ -209,7 +209,8 @@ class _Warper(threading.Thread):
             need = fr.t + ro - self.offset  # the last row, IMU clock
             buf = self.feed.buffer
             if not buf.covers(need) and not buf.closed:
-                buf.wait_for(need, max(0.0, fr.arrival + self.opts.imu_wait_s - time.monotonic()))
+                now = time.monotonic()  # (a loop running late still gives the IMU a moment: its thread may lag too)
+                buf.wait_for(need, max(fr.arrival + self.opts.imu_wait_s - now, min(0.002, self.opts.imu_wait_s)))
             self.track.extend_to(need)
             t_mid, q_mid, q_rows, held = self.track.frame(fr.t, H, ro, self.rows, self.offset)
             if held and buf.closed and not self._imu_quiet_said:

@@ -1,0 +1,86 @@
+"""Live IMU packets: the line format, the ordering buffer's counts (reordered, late, duplicate, gaps, malformed)
+and the UDP reader on the loopback interface."""
+
+from __future__ import annotations
+
+import logging
+import socket
+import time
+
+import numpy as np
+import pytest
+
+from fwstab.live.imu import ImuBuffer, parse_sample, udp_reader
+from fwstab.live.track import LiveTrack
+
+
+def test_a_sample_line_parses_and_bad_ones_say_why():
+    assert parse_sample("1.5,0.1,-0.2,0.3") == (1.5, (0.1, -0.2, 0.3), None)
+    assert parse_sample(" 2, 0, 0, 1, 0, 0, 9.81\n")[2] == (0.0, 0.0, 9.81)
+    for bad, why in [("1,2,3", "3 fields"), ("1,a,0,0", "could not convert"), ("1,nan,0,0", "non-finite"),
+                     ("1,500,0,0", "rad/s")]:  # fmt: skip
+        with pytest.raises(ValueError, match=why):
+            parse_sample(bad)
+
+
+def _feed(buf, times):
+    for t in times:
+        buf.add(t, (0.1, 0.0, 0.0))
+
+
+def test_reordered_samples_are_used_in_order_late_and_repeated_ones_dropped():
+    buf = ImuBuffer()
+    _feed(buf, [0.0, 0.002, 0.006, 0.004, 0.008])  # 0.004 comes after 0.006: reordered, still in time
+    ts, _ = buf.take_until(0.005)
+    assert list(ts) == [0.0, 0.002, 0.004, 0.006]  # up to the first at or after 0.005
+    _feed(buf, [0.003, 0.006, 0.010])  # 0.003: older than what is integrated (late); 0.006 again (duplicate)
+    ts, _ = buf.take_until(1.0)
+    assert list(ts) == [0.008, 0.010]
+    c = buf.counts
+    assert (c.received, c.used, c.reordered, c.late, c.duplicate) == (8, 6, 1, 1, 1)
+
+
+def test_gaps_are_counted_and_bridged_by_the_integrator():
+    buf = ImuBuffer()
+    t = np.r_[np.arange(40) * 0.002, 0.2 + np.arange(10) * 0.002]  # 40 samples, then 122 ms lost
+    for ti in t:
+        buf.add(ti, (1.0, 0.0, 0.0))
+    track = LiveTrack(buf)
+    track.extend_to(1.0)
+    assert buf.counts.gaps == 1 and buf.counts.gap_s == pytest.approx(0.2 - 0.078 - 0.002, abs=1e-9)
+    # a constant 1 rad/s about x across the gap: the bridged orientation turned by the whole span
+    angle = 2 * np.arccos(np.clip(track.q[-1][0], -1, 1))
+    assert angle == pytest.approx(t[-1] - t[0], abs=1e-9)
+
+
+def test_malformed_packets_are_counted_skipped_and_warned_about_once(caplog):
+    buf = ImuBuffer(name="udp://test")
+    with caplog.at_level(logging.WARNING, logger="fwstab"):
+        buf.add_text("t,gx,gy,gz\n0.0,0,0,0")  # a header first: ignored
+        buf.add_text("0.002,0,0\n0.004,0,0,0")  # 3 fields: malformed
+        buf.add_text("garbage")
+        buf.add_text("# a comment\n0.006,1e9,0,0")
+    warnings = [r for r in caplog.records if r.levelno == logging.WARNING]
+    assert len(warnings) == 1 and "udp://test: malformed IMU packet" in warnings[0].getMessage()
+    assert "3 fields" in warnings[0].getMessage()
+    assert (buf.counts.malformed, buf.counts.received) == (3, 5)
+    ts, _ = buf.take_until(1.0)
+    assert list(ts) == [0.0, 0.004]
+
+
+def test_the_udp_reader_takes_datagrams_from_the_loopback():
+    buf = ImuBuffer(orientation="yXZ")
+    reader = udp_reader("udp://127.0.0.1:0", buf)
+    reader.start()
+    host, port = reader.address
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        for i in range(20):
+            s.sendto(f"{i * 0.005:.3f},0.5,0.25,0,0,0,9.8".encode(), (host, port))
+        s.sendto(b"\xff\xfe", (host, port))
+    assert buf.wait_for(19 * 0.005, 2.0)
+    time.sleep(0.1)
+    reader.stop()
+    reader.join(2.0)
+    ts, g = buf.take_until(1.0)
+    assert len(ts) == 20 and np.allclose(g[0], [-0.25, 0.5, 0.0])  # yXZ: camera = (-imu_y, imu_x, imu_z)
+    assert buf.counts.malformed == 1 and buf.closed
