@@ -17,8 +17,12 @@ from fwstab.live.track import LiveTrack
 def test_a_sample_line_parses_and_bad_ones_say_why():
     assert parse_sample("1.5,0.1,-0.2,0.3") == (1.5, (0.1, -0.2, 0.3), None)
     assert parse_sample(" 2, 0, 0, 1, 0, 0, 9.81\n")[2] == (0.0, 0.0, 9.81)
-    for bad, why in [("1,2,3", "3 fields"), ("1,a,0,0", "could not convert"), ("1,nan,0,0", "non-finite"),
-                     ("1,500,0,0", "rad/s")]:  # fmt: skip
+    for bad, why in [
+        ("1,2,3", "3 fields"),
+        ("1,a,0,0", "could not convert"),
+        ("1,nan,0,0", "non-finite"),
+        ("1,500,0,0", "rad/s"),
+    ]:
         with pytest.raises(ValueError, match=why):
             parse_sample(bad)
 

@@ -59,11 +59,27 @@ def imu_replay(
     return Reader("imu replay", buffer, run)
 
 
+def mpegts_shift(src: str) -> float:
+    """Seconds the MPEG-TS muxer adds to ``src``'s timestamps (its first decode time moved to 0: B-frames)."""
+    with av.open(src) as ic:
+        s = ic.streams.video[0]
+        for pkt in ic.demux(s):
+            if pkt.dts is not None:
+                return max(0.0, -float(pkt.dts * pkt.time_base))
+    return 0.0
+
+
 def send_video(
-    src: str, dst: str | BinaryIO, realtime: bool = True, stop: threading.Event | None = None, frames: int | None = None
+    src: str,
+    dst: str | BinaryIO,
+    realtime: bool = True,
+    stop: threading.Event | None = None,
+    frames: int | None = None,
+    clock0: float | None = None,
 ) -> int:
     """Remux ``src``'s video packets into MPEG-TS to ``dst`` (a URL or a writable binary stream) at their real
-    pace (decode order, each packet at its decode time); ``frames``: stop after that many packets (a stall
+    pace (decode order, packet ``i`` at ``clock0 + dts_i - dts_0``; ``clock0`` default now); the receiver's
+    clock is the recording's plus :func:`mpegts_shift`. ``frames``: stop after that many packets (a stall
     follows when the caller keeps the stream open). Returns the packets sent."""
     stop = stop or threading.Event()
     target: Any = dst
@@ -73,7 +89,7 @@ def send_video(
     with av.open(src) as ic, av.open(target, "w", format="mpegts") as oc:
         s = ic.streams.video[0]
         o = oc.add_stream_from_template(s)
-        clock0, t0 = time.monotonic(), None
+        clock0, t0 = (time.monotonic() if clock0 is None else clock0), None
         for pkt in ic.demux(s):
             if pkt.dts is None or stop.is_set():
                 continue

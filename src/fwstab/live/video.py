@@ -64,7 +64,8 @@ def open_source(spec: str, stall_s: float, fmt: str | None = None) -> Any:
     if kind == "pipe":
         url = "pipe:0" if spec == "-" else spec
     if kind in ("network", "pipe"):
-        options.update({"fflags": "nobuffer", "flags": "low_delay", "probesize": "500000", "analyzeduration": "500000"})
+        # (no fflags=nobuffer: it drops the packets read while probing, the stream's first keyframe with them)
+        options.update({"flags": "low_delay", "probesize": "500000", "analyzeduration": "500000"})
         if spec.startswith("udp://"):
             options.update({"overrun_nonfatal": "1", "fifo_size": "1000000"})
     if kind == "device":
@@ -112,6 +113,7 @@ class FrameReader(threading.Thread):
         self.stream = container.streams.video[0]
         self.stream.thread_type = "SLICE"
         self.decoded = 0
+        self._t0: float | None = None
 
     def _put(self, item: Frame | None) -> None:
         while not self.stopping.is_set():
@@ -122,7 +124,6 @@ class FrameReader(threading.Thread):
                 continue
 
     def run(self) -> None:
-        i, t0 = 0, None
         try:
             for pkt in self.c.demux(self.stream):
                 if self.stopping.is_set():
@@ -133,38 +134,56 @@ class FrameReader(threading.Thread):
                 except av.error.FFmpegError as err:  # a damaged packet of a live feed: skip it
                     log.warning(f"{self.name_}: undecodable packet skipped ({err})")
                     continue
-                for f in frames:
-                    if self.times is not None:
-                        if i >= len(self.times):
-                            break
-                        t = float(self.times[i])
-                    else:
-                        rate = float(self.stream.average_rate or 30)
-                        t = float(f.pts * f.time_base) if f.pts is not None else i / rate
-                    if f.format.name not in ("yuv420p", "yuvj420p"):
-                        f = f.reformat(format="yuv420p")
-                    if self.realtime:
-                        t0 = t if t0 is None else t0
-                        if self.clock0 is None:
-                            self.clock0 = time.monotonic() - self.readout
-                        due = self.clock0 + (t - t0) + self.readout
-                        delay = due - time.monotonic()
-                        if delay > 0 and self.stopping.wait(delay):
-                            return
-                        arrived = due
-                    elif self.times is not None:
-                        arrived = time.monotonic()
-                    self._put(Frame(i, f, t, arrived))
-                    i += 1
-                    self.decoded = i
-        except av.error.TimeoutError:
-            self.end = "stall"
+                if not self._frames(frames, arrived):
+                    break
+            else:
+                self._flush()
         except av.error.FFmpegError as err:
-            self.end = "stall" if "timed out" in str(err).lower() or "Immediate exit" in str(err) else f"error: {err}"
+            timed_out = isinstance(err, av.error.TimeoutError) or "Immediate exit" in str(err)
+            self.end = "stall" if timed_out else f"error: {err}"
+            if timed_out:
+                self._flush()
         except BaseException as err:  # handed to the live loop
             self.end = f"error: {err}"
         finally:
             self._put(None)
+
+    def _flush(self) -> None:
+        """The frames the decoder still holds (its reorder delay), at the end of the stream."""
+        if self.stopping.is_set():
+            return
+        try:
+            self._frames(self.stream.decode(None), time.monotonic())
+        except av.error.FFmpegError:
+            pass
+
+    def _frames(self, frames: Any, arrived: float) -> bool:
+        """Queue decoded frames (paced when replaying); False when the reader is to stop."""
+        for f in frames:
+            i = self.decoded
+            if self.times is not None:
+                if i >= len(self.times):
+                    return False
+                t = float(self.times[i])
+            else:
+                rate = float(self.stream.average_rate or 30)
+                t = float(f.pts * f.time_base) if f.pts is not None else i / rate
+            if f.format.name not in ("yuv420p", "yuvj420p"):
+                f = f.reformat(format="yuv420p")
+            if self.realtime:
+                self._t0 = t if self._t0 is None else self._t0
+                if self.clock0 is None:
+                    self.clock0 = time.monotonic() - self.readout
+                due = self.clock0 + (t - self._t0) + self.readout
+                delay = due - time.monotonic()
+                if delay > 0 and self.stopping.wait(delay):
+                    return False
+                arrived = due
+            elif self.times is not None:
+                arrived = time.monotonic()
+            self._put(Frame(i, f, t, arrived))
+            self.decoded = i + 1
+        return True
 
     def stop(self) -> None:
         self.stopping.set()

@@ -1,0 +1,201 @@
+"""fwstab live on live feeds over the loopback interface and a pipe: a video and its IMU streamed at their real
+pace; IMU packets lost, reordered, late and malformed; the IMU stopping; the source stalling or ending;
+SIGINT / SIGTERM finalising the output."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import av
+import numpy as np
+
+from fwstab.data.clip import Clip
+from fwstab.geometry.rotations import qconj, qmul
+from fwstab.live.feed import live_feed, replay_feed
+from fwstab.live.replay import imu_replay, mpegts_shift, send_imu, send_video
+from fwstab.live.run import LiveOptions, causal_stream, run_live
+from fwstab.live.sync import SyncOptions
+
+SHIFT = 100.0  # the IMU sender's clock runs this far ahead of the recording's
+
+
+def _port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _lens(clip: Path) -> dict:
+    d = Clip.load(clip).meta.camera.to_dict()
+    return {k: d[k] for k in ("model", "fx", "fy", "cx", "cy", "dist")}
+
+
+def _frames(path: Path) -> int:
+    with av.open(str(path)) as c:
+        return sum(1 for _ in c.decode(video=0))
+
+
+def _senders(clip: Path, video_dst, imu_port: int, clock0: float, mangle=None, frames=None, imu_until=None):
+    """Threads playing the clip's video and log from ``clock0``."""
+    meta, imu = Clip.load(clip).meta, Clip.load(clip).imu()
+    if imu_until is not None:
+        imu = imu.slice(imu.t[0], imu_until)
+    video = str(Clip.load(clip).video_path)
+    v = threading.Thread(target=send_video, args=(video, video_dst), kwargs={"clock0": clock0, "frames": frames})
+    i = threading.Thread(
+        target=send_imu,
+        args=(imu, f"udp://127.0.0.1:{imu_port}", meta.time_offset, 0.0, clock0),
+        kwargs={"clock_shift": SHIFT, "mangle": mangle},
+    )
+    return [v, i]
+
+
+def _live_udp(clip, tmp_path, name, mangle=None, frames=None, sync=None, offset=None):
+    vport, iport = _port(), _port()
+    if offset is None:  # meta.yaml's (0), on the receiver's clocks: t_video = t_imu + offset
+        offset = mpegts_shift(str(Clip.load(clip).video_path)) - SHIFT
+    got: dict = {}
+
+    def receive():
+        feed = live_feed(
+            f"udp://127.0.0.1:{vport}",
+            f"udp://127.0.0.1:{iport}",
+            lens=_lens(clip),
+            readout=Clip.load(clip).meta.readout,
+            time_offset=offset,
+            stall_s=0.7,
+        )
+        got["res"] = run_live(
+            feed, causal_stream(0.25, 3), str(tmp_path / name), LiveOptions(status=False, sync=sync or SyncOptions())
+        )
+
+    rx = threading.Thread(target=receive)
+    rx.start()
+    time.sleep(0.5)  # the receiver listening
+    senders = _senders(clip, f"udp://127.0.0.1:{vport}", iport, time.monotonic() + 0.05, mangle, frames)
+    for s in senders:
+        s.start()
+    for s in senders:
+        s.join()
+    rx.join(20)
+    return got["res"]
+
+
+def _mangle(i, line):
+    if 300 <= i < 306 or i % 41 == 0:  # lost (300..305: a 14 ms gap)
+        return []
+    if i % 29 == 0:
+        return [(0.003, line)]  # 3 ms late: overtaken by the next one (reordered)
+    if i % 97 == 0:
+        return [(0.25, line)]  # far too late: its frames were made without it
+    if i == 124:
+        return [(0.0, line), (0.0, "not,a,sample")]
+    return [(0.0, line)]
+
+
+def test_a_udp_video_and_imu_at_their_real_pace_with_imu_packets_lost_reordered_late(live_clip, tmp_path, caplog):
+    res = _live_udp(live_clip, tmp_path, "udp.mp4", mangle=_mangle)
+    s, c = res.summary(), res.imu
+    assert s["frames_in"] == s["frames_out"] == 90 and s["dropped"] == 0 and s["end"] == "stall"
+    assert c.reordered > 5 and c.late > 0 and c.malformed == 1 and c.gaps >= 1
+    assert c.received > 600 and c.used < c.received
+    said = [r.getMessage() for r in caplog.records if "malformed" in r.getMessage()]
+    assert len(said) == 1 and "not,a,sample" in said[0]
+    assert _frames(tmp_path / "udp.mp4") == 90
+    # the IMU on its own clock (+100 s) mapped by the offset: the path follows the truth as the replay does
+    rep = run_live(
+        replay_feed(str(live_clip), None), causal_stream(0.25, 3), str(tmp_path / "rep.mp4"), LiveOptions(status=False)
+    )
+    shift = mpegts_shift(str(Clip.load(live_clip).video_path))
+    assert np.allclose(res.t - shift, rep.t, atol=1e-4)
+    corr, corr_rep = (qmul(qconj(r.q_real), r.q_virtual) for r in (res, rep))  # (their world frames differ)
+    dev = np.degrees(2 * np.arccos(np.clip(np.abs(np.sum(corr * corr_rep, axis=1)), 0, 1)))
+    assert np.median(dev) < 0.05 and dev.max() < 1.0  # lost / late samples move the path a little only
+
+
+def test_a_source_that_stops_sending_ends_the_output_after_stall_s(live_clip, tmp_path):
+    t0 = time.monotonic()
+    res = _live_udp(live_clip, tmp_path, "stall.mp4", frames=40)
+    assert res.stats.end == "stall" and time.monotonic() - t0 < 10
+    assert res.stats.frames_out == res.stats.frames_in >= 30  # (the decoder's reorder delay holds a few back)
+    assert _frames(tmp_path / "stall.mp4") == res.stats.frames_out
+
+
+def test_the_startup_sync_finds_the_offset_and_tracks_it(live_clip, tmp_path):
+    sync = SyncOptions(mode="auto", startup_s=0.8, every_s=0.3, window_s=1.2, search_s=0.1, min_confidence=0.3)
+    truth = Clip.load(live_clip).gt().time_offset + mpegts_shift(str(Clip.load(live_clip).video_path)) - SHIFT
+    res = _live_udp(live_clip, tmp_path, "sync.mp4", sync=sync, offset=truth + 0.04)  # started 40 ms off
+    assert res.sync and abs(res.sync[0][1] - truth) < 0.004
+    assert abs(res.offsets[0] - truth) > 0.035 and abs(res.offsets[-1] - truth) < 0.004
+
+
+def test_an_imu_that_stops_holds_the_last_orientation(live_clip, tmp_path):
+    feed = replay_feed(str(live_clip), None, realtime=True)
+    imu = Clip.load(live_clip).imu()
+    feed.readers = [imu_replay(imu.slice(imu.t[0], 0.8), feed.buffer, 0.0, 0.0, feed.clock0, True)]
+    res = run_live(feed, causal_stream(0.25, 3), str(tmp_path / "held.mp4"), LiveOptions(status=False))
+    assert res.stats.frames_out == 90 and 35 <= res.held <= 45  # the frames after 0.8 s (of 1.5)
+    assert _frames(tmp_path / "held.mp4") == 90
+
+
+def _cli(*args, stdin=None):
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    cmd = [sys.executable, "-m", "fwstab", "live", "status=false", *args]
+    return subprocess.Popen(cmd, stdin=stdin, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+
+
+def test_a_pipe_source_ends_with_its_stream(live_clip, tmp_path):
+    iport = _port()
+    offset = mpegts_shift(str(Clip.load(live_clip).video_path)) - SHIFT
+    lens = _lens(live_clip)
+    lens_arg = "lens={" + ", ".join(f"{k}: {v}" for k, v in lens.items()) + "}"
+    proc = _cli(
+        "source=-",
+        f"imu=udp://127.0.0.1:{iport}",
+        f"out={tmp_path / 'pipe.mkv'}",
+        lens_arg,
+        f"time_offset={offset!r}",
+        f"readout={Clip.load(live_clip).meta.readout}",
+        stdin=subprocess.PIPE,
+    )
+    time.sleep(4.0)  # the process up and listening (its imports)
+    senders = _senders(live_clip, proc.stdin, iport, time.monotonic() + 0.05)
+    for s in senders:
+        s.start()
+    senders[0].join()
+    proc.stdin.close()
+    senders[1].join()
+    proc.wait(timeout=30)
+    out, err = proc.stdout.read().decode(), proc.stderr.read().decode()
+    assert proc.returncode == 0, err
+    assert "wrote" in out and "ended: end" in out and "90 of 90 frames (0 dropped)" in out
+    assert _frames(tmp_path / "pipe.mkv") == 90
+
+
+def _interrupted(clip, tmp_path, sig):
+    out = tmp_path / f"{sig.name}.mp4"
+    proc = _cli(f"source={clip}", "realtime=true", f"out={out}")
+    deadline = time.monotonic() + 30
+    while not list(tmp_path.glob(f".{sig.name}.tmp-*")) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.6)
+    proc.send_signal(sig)
+    stdout, err = proc.communicate(timeout=30)
+    return proc.returncode, stdout.decode(), err.decode(), out
+
+
+def test_sigint_and_sigterm_finalise_a_playable_output(live_clip, tmp_path):
+    for sig, code in ((signal.SIGINT, 130), (signal.SIGTERM, 143)):
+        rc, stdout, err, out = _interrupted(live_clip, tmp_path, sig)
+        assert rc == code, err
+        assert f"ended: interrupted ({sig.name})" in stdout
+        n = _frames(out)
+        assert 5 < n < 90 and f"wrote {out}: {n} of" in stdout
+        assert not list(tmp_path.glob(f".{sig.name}.tmp-*"))
