@@ -40,6 +40,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
 BENCHMARKS: dict[str, tuple[str, str]] = {
     "suite": ("fwstab.benchmark.suite", "every method on a dataset split -> reports/ (the default)"),
     "throughput": ("fwstab.benchmark.throughput", "whole stabilize processes against the ffmpeg CLI"),
+    "live": ("fwstab.benchmark.live", "fwstab live's latency on replayed 720p60 / 1080p60 clips, its path quality"),
     "training": ("fwstab.benchmark.training", "training-step speed and each loss term's share"),
     "paths": ("fwstab.benchmark.paths", "ground truth of planned paths per clip (no video): attenuation, crop, zoom"),
     "oracle": ("fwstab.benchmark.oracle", "the best ground-truth attenuation any path inside a crop budget reaches"),

@@ -25,21 +25,23 @@ _G = 9.80665
 def sample(msg, raw_gyro_scale: float | None = None, raw_accel_scale: float | None = None):
     """``(imu id, t s, gyro rad/s, accel m/s^2)`` of one message, or None (RAW_IMU without its scales)."""
     kind = msg.get_type()
+    fields = msg.get_fieldnames()  # (``msg.id`` is the message's own id unless the dialect has an ``id`` field)
+    field_id = int(msg.id) if "id" in fields else None
     if kind == "HIGHRES_IMU":
         g, a = (msg.xgyro, msg.ygyro, msg.zgyro), (msg.xacc, msg.yacc, msg.zacc)
-        return int(getattr(msg, "id", 0)), msg.time_usec * 1e-6, g, a
+        return field_id or 0, msg.time_usec * 1e-6, g, a
     if kind.startswith("SCALED_IMU"):
         ident = {"SCALED_IMU": 0, "SCALED_IMU2": 1, "SCALED_IMU3": 2}[kind]
         g = (msg.xgyro * 1e-3, msg.ygyro * 1e-3, msg.zgyro * 1e-3)
         a = (msg.xacc * 1e-3 * _G, msg.yacc * 1e-3 * _G, msg.zacc * 1e-3 * _G)
-        return int(getattr(msg, "id", ident) or ident), msg.time_boot_ms * 1e-3, g, a
+        return ident if field_id is None else field_id, msg.time_boot_ms * 1e-3, g, a
     if kind == "RAW_IMU":
         if raw_gyro_scale is None:
             return None
         s, sa = float(raw_gyro_scale), float(raw_accel_scale or 0.0)
         g = (msg.xgyro * s, msg.ygyro * s, msg.zgyro * s)
         a = (msg.xacc * sa, msg.yacc * sa, msg.zacc * sa) if raw_accel_scale else None
-        return int(getattr(msg, "id", 0)), msg.time_usec * 1e-6, g, a
+        return field_id or 0, msg.time_usec * 1e-6, g, a
     return None
 
 
@@ -57,7 +59,7 @@ def mavlink_reader(
         raise InputError(spec, "MAVLink input needs pymavlink: pip install 'fwstab[live]'") from None
     conn_str = spec.split(":", 1)[1]
     try:
-        conn = mavutil.mavlink_connection(conn_str, autoreconnect=True)
+        conn = mavutil.mavlink_connection(conn_str)
     except Exception as err:  # pymavlink raises several kinds
         raise InputError(spec, f"cannot open the MAVLink connection ({err})") from None
 

@@ -1,0 +1,36 @@
+# fwstab benchmark live [sizes=[[1280,720]]] [synth.video.duration_s=8] [quality=true]
+# The live mode's latency per frame (arrival to output) on synthetic clips replayed at their real pace, and
+# (quality=true) its paths beside the offline ones at path level (fwstab.benchmark.live).
+defaults:
+  - hydra: default
+  - synth/camera: walksnail
+  - synth/video: hd          # 60 fps; the size from sizes
+  - synth/scene: procedural
+  - synth/foreground: none
+  - synth/flight: fwstab
+  - synth/imu: mems500
+  - _self_
+
+hydra:
+  job:
+    name: benchmark_live
+
+synth:
+  video:
+    duration_s: 8.0
+cache_dir: data/bench        # where the clips are rendered (once) and the outputs written (deleted after)
+category: architecture
+seed: 1
+sizes: [[1280, 720], [1920, 1080]]
+latency: true
+lookahead: 3                 # method=causal's look-ahead (frames)
+time_constant: 0.25          # s
+path: adaptive               # the live path: adaptive | plain
+zoom: 1.15
+preset: ultrafast            # x264 preset (tune=zerolatency)
+crf: 20
+quality: false               # also the path-level quality table
+quality_clips: 10            # synthetic clips, over the categories
+categories: [architecture, sky, open_space, pan, roll]
+quality_video: {width: 320, height: 180, duration_s: 4.0}
+lookaheads: [0, 3, 6]

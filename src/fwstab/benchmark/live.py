@@ -1,0 +1,162 @@
+"""``fwstab benchmark live``: the live mode's latency on replayed 720p60 and 1080p60 clips, and its path quality.
+
+**Latency** (``latency=true``): for each entry of ``sizes`` a synthetic clip (``synth/video=hd`` settings at
+that size, ``synth.video.duration_s`` long, rendered once into ``cache_dir`` as ``fwstab benchmark
+throughput`` renders its clip) is replayed through the live loop at its real pace (``realtime``: each frame
+arrives when its readout ends, each IMU sample at its time), with the ``method`` (``causal``: ``lookahead``
+frames) and the live ``path`` at ``zoom``; per frame the latency from arrival to output is measured. The
+table: frames in / out (dropped), the output rate against the source's, the latency median / p99 / max
+against the target (the look-ahead + 15 ms), and the process's CPU time per frame (all threads: on a shared
+machine the wall-clock figures move with the load, the CPU cost much less; the load average is printed).
+
+**Quality** (``quality=true``): path level, no video (as ``fwstab benchmark paths``): on ``quality_clips``
+synthetic clips (``quality_video`` size; the true IMU offset, so only the paths differ), offline
+``gyroflow_default`` and ``causal`` (lookahead 3) with the adaptive zoom beside the live paths (``plain`` and
+``adaptive``) at look-aheads ``lookaheads`` and the fixed ``zoom``: residual jitter and attenuation against
+the ground truth (:func:`fwstab.metrics.evaluate.ground_truth_metrics`), the mean crop, and the frames whose
+crop leaves the source (exact :func:`fwstab.warp.zoom.crop_inside`).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from fwstab.apps.hydra_app import hydra_app
+from fwstab.benchmark.pathlevel import (
+    GT_KEYS,
+    clip_source,
+    conf_method,
+    path_options,
+    plan_clip,
+    plan_scores,
+    print_table,
+    quiet,
+)
+from fwstab.benchmark.throughput import synthetic_clip
+from fwstab.io.encoder import EncoderSettings
+from fwstab.live.feed import replay_feed
+from fwstab.live.path import AdaptivePath, CropBudget, PlainPath
+from fwstab.live.run import LiveOptions, causal_stream, run_live
+from fwstab.methods.contract import PlanContext
+from fwstab.smoothing.causal import Causal
+from fwstab.warp.zoom import border_points, crop_inside, lens_valid
+
+log = logging.getLogger(__name__)
+
+
+def latency_rows(cfg: DictConfig) -> list[dict[str, Any]]:
+    rows = []
+    for w, h in cfg.sizes:
+        c = OmegaConf.to_container(cfg, resolve=True)
+        c["synth"]["video"].update(width=int(w), height=int(h))
+        clip = synthetic_clip(OmegaConf.create(c))
+        with tempfile.TemporaryDirectory(dir=cfg.cache_dir) as tmp:
+            feed = replay_feed(str(clip), None, realtime=True)
+            enc = EncoderSettings(preset=str(cfg.preset), crf=int(cfg.crf))
+            opts = LiveOptions(zoom=float(cfg.zoom), path=str(cfg.path), status=False, overwrite=True, encoder=enc)
+            load0, c0 = os.getloadavg()[0], time.process_time()
+            res = run_live(feed, causal_stream(float(cfg.time_constant), int(cfg.lookahead)), f"{tmp}/o.mp4", opts)
+            cpu = time.process_time() - c0
+        s = res.summary()
+        s.update(size=f"{w}x{h}", fps_in=res.stats.fps, cpu_ms=cpu / max(s["frames_out"], 1) * 1e3)
+        s["load"] = (load0 + os.getloadavg()[0]) / 2
+        rows.append(s)
+    return rows
+
+
+def _live_virtual(kind: str, L: int, tau: float, zoom: float, ctx: PlanContext) -> tuple[np.ndarray, Any, Any]:
+    src = ctx.source
+    real = ctx.real_path()
+    budget = CropBudget(src.camera, zoom, src.camera.width, src.camera.height, ctx.rows)
+    path = PlainPath(Causal(tau, L).stream(), budget) if kind == "plain" else AdaptivePath(tau, L, budget=budget)
+    out = [v for i in range(len(real.t)) for v in path.push(real.t[i], real.q_mid[i], real.q_rows[i])]
+    return np.asarray(out + path.finish()), real, path.counts
+
+
+def quality_rows(cfg: DictConfig) -> list[tuple[str, dict[str, float]]]:
+    from fwstab.data.clip import Clip
+    from fwstab.geometry.camera import WALKSNAIL_AVATAR_PRO
+    from fwstab.metrics.evaluate import ground_truth_metrics
+    from fwstab.synth.generate import ClipSpec, VideoConfig, generate_clip
+    from fwstab.synth.scene import procedural_scene
+
+    root = Path(cfg.cache_dir) / "live-quality"
+    v = cfg.quality_video
+    clips = []
+    for i in range(int(cfg.quality_clips)):
+        cat = cfg.categories[i % len(cfg.categories)]
+        d = root / f"{cat}-{i}-{v.width}x{v.height}-{v.duration_s:g}s"
+        if not (d / "meta.yaml").exists():
+            spec = ClipSpec(
+                cat, 1000 + i, VideoConfig(width=v.width, height=v.height, fps=60.0, duration_s=v.duration_s)
+            )
+            generate_clip(d, spec, WALKSNAIL_AVATAR_PRO, procedural_scene)
+        clips.append(d)
+    opts = path_options(OmegaConf.create({"sync": "truth"}))
+    table: dict[str, list[dict[str, float]]] = {}
+    zoom, tau = float(cfg.zoom), float(cfg.time_constant)
+    for d in clips:
+        clip = Clip.load(d)
+        src = clip_source(clip, "truth")
+        with quiet("fwstab"):
+            for name, over in (("offline gyroflow_default", ["method=gyroflow_default"]),
+                               ("offline causal L=3", ["method=causal", "method.lookahead=3"])):  # fmt: skip
+                planned = plan_clip(src, conf_method(over, name), opts)
+                table.setdefault(name, []).append(plan_scores(clip, planned))
+        ctx = PlanContext(src, (0, src.n_frames), np.linspace(0, src.camera.height - 1.0, 17))
+        for kind in ("plain", "adaptive"):
+            for L in cfg.lookaheads:
+                qv, real, counts = _live_virtual(kind, int(L), tau, zoom, ctx)
+                path = {"t": real.t, "q_virtual": qv, "q_real": real.q_mid, "frames": np.arange(len(qv))}
+                g = ground_truth_metrics(clip, path)
+                w, h = src.camera.width, src.camera.height
+                inside = crop_inside(src.camera, torch.full((len(qv),), zoom, dtype=torch.float64),
+                                     torch.as_tensor(qv), torch.as_tensor(real.q_rows), width=w, height=h,
+                                     points=border_points(w, h, 32), valid=lens_valid(src.camera))  # fmt: skip
+                row = {k: float(g[k]) for k in GT_KEYS}
+                row.update(crop=1.0 / zoom, over=int((~inside).sum().item()), pulled=counts.pulled)
+                table.setdefault(f"live {kind} L={L} zoom {zoom:g}", []).append(row)
+    return [(k, {c: float(np.mean([r[c] for r in rs])) for c in rs[0]}) for k, rs in table.items()]
+
+
+def benchmark_live(cfg: DictConfig) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    if cfg.latency:
+        rows = latency_rows(cfg)
+        out["latency"] = rows
+        head = ["size", "frames in/out", "dropped", "fps out/in", "median ms", "p99 ms", "max ms", "target ms", "ok",
+                "CPU ms/frame", "load"]  # fmt: skip
+        print_table(
+            f"fwstab live, realtime replay, method=causal lookahead={cfg.lookahead}, path={cfg.path}, zoom {cfg.zoom}",
+            head,
+            [[r["size"], f"{r['frames_in']}/{r['frames_out']}", r["dropped"], f"{r['fps_out']:.1f}/{r['fps_in']:g}",
+              r["latency_median_ms"], r["latency_p99_ms"], r["latency_max_ms"], r["budget_ms"],
+              "yes" if r["within_budget"] and not r["dropped"] else "no", r["cpu_ms"], r["load"]] for r in rows],
+            digits=1,
+        )  # fmt: skip
+    if cfg.quality:
+        rows_q = quality_rows(cfg)
+        out["quality"] = rows_q
+        head = ["path", "attenuation dB", "jitter deg/s", "input jitter", "deviation deg", "crop", "frames outside"]
+        print_table(
+            f"path quality on {cfg.quality_clips} synthetic clips (true offset)",
+            head,
+            [[k, r["attenuation_db"], r["jitter_deg_s"], r["input_jitter_deg_s"], r["deviation_deg"], r["crop"],
+              r.get("over", 0.0)] for k, r in rows_q],
+        )  # fmt: skip
+    return out
+
+
+main = hydra_app("benchmark_live")(benchmark_live)
+
+if __name__ == "__main__":
+    main()
