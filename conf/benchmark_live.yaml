@@ -30,7 +30,10 @@ zoom: 1.15
 preset: ultrafast            # x264 preset (tune=zerolatency)
 crf: 20
 quality: false               # also the path-level quality table
-quality_clips: 10            # synthetic clips, over the categories
+quality_clips: 5             # synthetic clips, over the categories (seeds quality_seed..; the live path's defaults
+quality_seed: 1005           # were chosen on seeds 1000..1004)
 categories: [architecture, sky, open_space, pan, roll]
 quality_video: {width: 320, height: 180, duration_s: 4.0}
+quality_zooms: [1.15, 1.25]  # the live rows' fixed zooms
+paths: [plain, adaptive]
 lookaheads: [0, 3, 6]

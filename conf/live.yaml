@@ -35,9 +35,10 @@ path: adaptive            # adaptive: the causal smoother with a speed-adaptive 
                           # toward the real camera (the output stays inside the source at this zoom); plain: the
                           # method's own stream (replayed: the same path as fwstab stabilize stream_path=true
                           # warp/zoom=fixed with this zoom; frames whose crop leaves the source only counted)
-speed_ref: 1.0            # rad/s: the time constant is divided by 1 + |pan speed| / speed_ref (0 = fixed)
-speed_tau: 0.2            # s: the pan speed is the real camera's angular velocity low-passed over this
-pull: 0.8                 # the filter's own state keeps within this share of the crop budget (feedback)
+speed_ref: 3.0            # rad/s: the time constant is divided by 1 + |pan speed| / speed_ref (0 = fixed)
+speed_tau: 0.5            # s: the pan speed is the real camera's angular velocity low-passed over this
+pull: 1.0                 # the filter's own state keeps within this share of the crop budget (feedback; a
+                          # smaller share leaves the output more room and follows the real camera's jitter more)
 safety: 0.9               # share of the crop's slack the (linearised) budget uses
 imu_wait_s: 0.02          # s after a frame arrives to wait for the IMU to cover it; then its orientation is held
 rows: 17                  # real-camera rows sampled per frame (rolling shutter)

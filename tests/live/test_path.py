@@ -74,7 +74,7 @@ def test_the_pull_keeps_a_fast_pan_inside_where_the_plain_causal_path_leaves():
     budget = CropBudget(CAM, 1.15, W, H, ROWS)
     plain = PlainPath(Causal(0.25, 3).stream(), budget)
     pulled = AdaptivePath(0.25, 3, speed_ref=0.0, budget=budget)  # the time constant kept: only the pull helps
-    adaptive = AdaptivePath(0.25, 3, budget=budget)  # 1.5 rad/s: the time constant falls to 40 %
+    adaptive = AdaptivePath(0.25, 3, budget=budget)  # 1.5 rad/s: the time constant falls to 2/3
     got = {}
     for name, path in (("plain", plain), ("pulled", pulled), ("adaptive", adaptive)):
         got[name] = np.asarray([v for i in range(len(t)) for v in path.push(t[i], q[i], rows[i])] + path.finish())

@@ -93,38 +93,39 @@ def quality_rows(cfg: DictConfig) -> list[tuple[str, dict[str, float]]]:
     v = cfg.quality_video
     clips = []
     for i in range(int(cfg.quality_clips)):
-        cat = cfg.categories[i % len(cfg.categories)]
-        d = root / f"{cat}-{i}-{v.width}x{v.height}-{v.duration_s:g}s"
+        cat, seed = cfg.categories[i % len(cfg.categories)], int(cfg.quality_seed) + i
+        d = root / f"{cat}-{seed}-{v.width}x{v.height}-{v.duration_s:g}s"
         if not (d / "meta.yaml").exists():
-            spec = ClipSpec(
-                cat, 1000 + i, VideoConfig(width=v.width, height=v.height, fps=60.0, duration_s=v.duration_s)
-            )
-            generate_clip(d, spec, WALKSNAIL_AVATAR_PRO, procedural_scene)
+            video = VideoConfig(width=v.width, height=v.height, fps=60.0, duration_s=v.duration_s)
+            generate_clip(d, ClipSpec(cat, seed, video), WALKSNAIL_AVATAR_PRO, procedural_scene)
         clips.append(d)
     opts = path_options(OmegaConf.create({"sync": "truth"}))
     table: dict[str, list[dict[str, float]]] = {}
-    zoom, tau = float(cfg.zoom), float(cfg.time_constant)
+    tau = float(cfg.time_constant)
+    live_rows = [(float(z), str(k), int(n)) for z in cfg.quality_zooms for k in cfg.paths for n in cfg.lookaheads]
     for d in clips:
         clip = Clip.load(d)
         src = clip_source(clip, "truth")
         with quiet("fwstab"):
-            for name, over in (("offline gyroflow_default", ["method=gyroflow_default"]),
-                               ("offline causal L=3", ["method=causal", "method.lookahead=3"])):  # fmt: skip
+            for name, over in (
+                ("offline gyroflow_default", ["method=gyroflow_default"]),
+                ("offline causal L=3", ["method=causal", "method.lookahead=3"]),
+            ):
                 planned = plan_clip(src, conf_method(over, name), opts)
                 table.setdefault(name, []).append(plan_scores(clip, planned))
         ctx = PlanContext(src, (0, src.n_frames), np.linspace(0, src.camera.height - 1.0, 17))
-        for kind in ("plain", "adaptive"):
-            for L in cfg.lookaheads:
-                qv, real, counts = _live_virtual(kind, int(L), tau, zoom, ctx)
-                path = {"t": real.t, "q_virtual": qv, "q_real": real.q_mid, "frames": np.arange(len(qv))}
-                g = ground_truth_metrics(clip, path)
-                w, h = src.camera.width, src.camera.height
-                inside = crop_inside(src.camera, torch.full((len(qv),), zoom, dtype=torch.float64),
-                                     torch.as_tensor(qv), torch.as_tensor(real.q_rows), width=w, height=h,
-                                     points=border_points(w, h, 32), valid=lens_valid(src.camera))  # fmt: skip
-                row = {k: float(g[k]) for k in GT_KEYS}
-                row.update(crop=1.0 / zoom, over=int((~inside).sum().item()), pulled=counts.pulled)
-                table.setdefault(f"live {kind} L={L} zoom {zoom:g}", []).append(row)
+        w, h = src.camera.width, src.camera.height
+        for zoom, kind, L in live_rows:
+            qv, real, counts = _live_virtual(kind, L, tau, zoom, ctx)
+            path = {"t": real.t, "q_virtual": qv, "q_real": real.q_mid, "frames": np.arange(len(qv))}
+            g = ground_truth_metrics(clip, path)
+            z = torch.full((len(qv),), zoom, dtype=torch.float64)
+            pts, valid = border_points(w, h, 32), lens_valid(src.camera)
+            qv_t, qr_t = torch.as_tensor(qv), torch.as_tensor(real.q_rows)
+            inside = crop_inside(src.camera, z, qv_t, qr_t, width=w, height=h, points=pts, valid=valid)
+            row = {k: float(g[k]) for k in GT_KEYS}
+            row.update(crop=1.0 / zoom, over=int((~inside).sum().item()), pulled=counts.pulled)
+            table.setdefault(f"live {kind} L={L} zoom {zoom:g}", []).append(row)
     return [(k, {c: float(np.mean([r[c] for r in rs])) for c in rs[0]}) for k, rs in table.items()]
 
 

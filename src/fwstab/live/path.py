@@ -99,21 +99,25 @@ class CropBudget:
         x0, x1, y0, y1 = self._bounds
         return np.stack([s[..., 0] - x0, x1 - s[..., 0], s[..., 1] - y0, y1 - s[..., 1]], axis=-1)
 
-    def share(self, q_mid: np.ndarray, q_virtual: np.ndarray, q_rows: np.ndarray, keep: float = 1.0) -> float:
-        """The largest ``λ`` in ``[0, 1]`` such that ``q_mid ⊗ exp(λ e)``, ``e = log(q_mid^-1 q_virtual)``, fits
-        with ``keep`` of each slack used (the rows ``q_rows (R, 4)``: the frame's real cameras); 0 when even the
-        real camera does not fit."""
+    def usage(self, q_mid: np.ndarray, q_virtual: np.ndarray, q_rows: np.ndarray) -> float:
+        """The share of the budget the correction ``e = log(q_mid^-1 q_virtual)`` uses: ``1 / λ`` for the largest
+        fitting share ``λ`` of it (<= 1: it fits; ``inf`` when even the real camera does not; the rows ``q_rows
+        (R, 4)``: the frame's real cameras)."""
         e = qlog(qmul(qconj(q_mid), q_virtual))
         d = qlog(qmul(qconj(q_mid)[None], q_rows))  # (R, 3): each row's rotation from the mid row
         k1 = np.minimum(self._rk + 1, len(d) - 1)
         dp = d[self._rk] * (1.0 - self._rw)[:, None] + d[k1] * self._rw[:, None]  # (C, 3)
-        rhs = keep * self.safety * self.b + np.einsum("cj,cj->c", self.a_mid, dp)
+        rhs = self.safety * self.b + np.einsum("cj,cj->c", self.a_mid, dp)
+        if (rhs <= 0).any():
+            return float("inf")
         a = np.where(e > 0, self.a_plus, self.a_minus) @ e
-        if (rhs < 0).any():
-            return 0.0
-        with np.errstate(divide="ignore", invalid="ignore"):
-            lam = np.where(a > 1e-15, rhs / a, np.inf).min()
-        return float(min(1.0, max(0.0, lam)))
+        return float(max(0.0, (a / rhs).max()))
+
+    def share(self, q_mid: np.ndarray, q_virtual: np.ndarray, q_rows: np.ndarray, keep: float = 1.0) -> float:
+        """The largest ``λ`` in ``[0, 1]`` such that ``q_mid ⊗ exp(λ e)`` fits with ``keep`` of the budget used
+        (:meth:`usage`); 0 when even the real camera does not fit."""
+        u = self.usage(q_mid, q_virtual, q_rows)
+        return 1.0 if u <= keep else float(keep / u)
 
 
 def _toward(q_real: np.ndarray, q_virtual: np.ndarray, share: float) -> np.ndarray:
@@ -180,10 +184,10 @@ class AdaptivePath(LivePath):
         self,
         time_constant: float = 0.25,
         lookahead: int = 3,
-        speed_ref: float = 1.0,
-        speed_tau: float = 0.2,
+        speed_ref: float = 3.0,
+        speed_tau: float = 0.5,
         budget: CropBudget | None = None,
-        pull: float = 0.8,
+        pull: float = 1.0,
     ) -> None:
         if int(lookahead) < 0:
             raise ValueError(f"lookahead must be >= 0 frames, got {lookahead}")

@@ -59,9 +59,9 @@ class LiveOptions:
 
     zoom: float = 1.15
     path: str = "adaptive"
-    speed_ref: float = 1.0
-    speed_tau: float = 0.2
-    pull: float = 0.8
+    speed_ref: float = 3.0
+    speed_tau: float = 0.5
+    pull: float = 1.0
     safety: float = 0.9
     imu_wait_s: float = 0.02
     rows: int = 17
