@@ -74,7 +74,8 @@ def report(res: LiveResult) -> None:
         f"wrote {res.out}: {s['frames_out']} of {s['frames_in']} frames ({s['dropped']} dropped) in "
         f"{s['seconds']:.1f} s "
         f"({s['fps_out']:.1f} fps); latency median {s['latency_median_ms']:.1f} ms, p99 {s['latency_p99_ms']:.1f} ms, "
-        f"max {s['latency_max_ms']:.1f} ms (target {s['budget_ms']:.0f} ms: the look-ahead + 15 ms); ended: {s['end']}"
+        f"max {s['latency_max_ms']:.1f} ms (target {s['budget_ms']:.0f} ms: the look-ahead + 15 ms); CPU "
+        f"{s['cpu_ms_per_frame']:.1f} ms per frame; ended: {s['end']}"
     )
     log.info(f"IMU: {s['imu']}; frames with the orientation held: {s['imu_held_frames']}")
     log.info(f"path: {s['path_pulled']} frames pulled toward the real camera, {s['path_outside']} beyond the crop")

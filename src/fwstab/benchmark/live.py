@@ -22,7 +22,6 @@ from __future__ import annotations
 import logging
 import os
 import tempfile
-import time
 from pathlib import Path
 from typing import Any
 
@@ -63,11 +62,10 @@ def latency_rows(cfg: DictConfig) -> list[dict[str, Any]]:
             feed = replay_feed(str(clip), None, realtime=True)
             enc = EncoderSettings(preset=str(cfg.preset), crf=int(cfg.crf))
             opts = LiveOptions(zoom=float(cfg.zoom), path=str(cfg.path), status=False, overwrite=True, encoder=enc)
-            load0, c0 = os.getloadavg()[0], time.process_time()
+            load0 = os.getloadavg()[0]
             res = run_live(feed, causal_stream(float(cfg.time_constant), int(cfg.lookahead)), f"{tmp}/o.mp4", opts)
-            cpu = time.process_time() - c0
         s = res.summary()
-        s.update(size=f"{w}x{h}", fps_in=res.stats.fps, cpu_ms=cpu / max(s["frames_out"], 1) * 1e3)
+        s.update(size=f"{w}x{h}", fps_in=res.stats.fps, cpu_ms=s["cpu_ms_per_frame"])
         s["load"] = (load0 + os.getloadavg()[0]) / 2
         rows.append(s)
     return rows

@@ -316,6 +316,7 @@ def run_live(
         )
 
     threads = [*feed.readers, *([sync] if sync else []), reader, warper]
+    stats.started, stats.cpu0 = time.monotonic(), time.process_time()
     try:
         for th in threads:
             th.start()
@@ -347,7 +348,7 @@ def run_live(
             if th is not None:
                 th.stop()
         warper.stopping.set()
-        stats.ended = time.monotonic()
+        stats.ended, stats.cpu_s = time.monotonic(), time.process_time() - stats.cpu0
         path_out = output.close()
         for th in (reader, warper):
             th.join(timeout=2.0)

@@ -28,6 +28,8 @@ class LiveStats:
     frames_out: int = 0
     started: float = field(default_factory=time.monotonic)
     ended: float | None = None
+    cpu0: float = field(default_factory=time.process_time)
+    cpu_s: float | None = None  # the process's CPU time (all threads) over the run
     end: str = "end"  # end | stall | interrupted (SIGINT) | interrupted (SIGTERM) | error: ...
     offsets: list[float] = field(default_factory=list)  # s, the offset each frame used
     sync_notes: list[str] = field(default_factory=list)
@@ -70,6 +72,7 @@ class LiveStats:
             "latency_p99_ms": p99 * 1e3,
             "latency_max_ms": worst * 1e3,
             "budget_ms": self.budget_s * 1e3,
+            "cpu_ms_per_frame": (self.cpu_s or time.process_time() - self.cpu0) / max(self.frames_out, 1) * 1e3,
             "within_budget": bool(p99 <= self.budget_s) if len(lat) else False,
             "end": self.end,
         }
