@@ -23,6 +23,7 @@ The machinery: :mod:`fwstab.live`.
 from __future__ import annotations
 
 import logging
+from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
@@ -34,6 +35,7 @@ from fwstab.io.encoder import EncoderSettings
 from fwstab.live.feed import is_replay, live_feed, replay_feed
 from fwstab.live.run import LiveOptions, LiveResult, run_live
 from fwstab.live.sync import SyncOptions
+from fwstab.live.video import check_output, source_kind
 from fwstab.methods import build_method
 
 log = logging.getLogger(__name__)
@@ -94,6 +96,7 @@ def live(cfg: DictConfig) -> LiveResult:
     if stream is None:
         raise InputError(None, f"live needs a method with a bounded look-ahead (method=causal), not {method.name}")
     source, imu = str(cfg.source), None if cfg.imu is None else str(cfg.imu)
+    check_output(str(cfg.out), opts.overwrite, (source, imu))
     kw: dict[str, Any] = dict(
         lens=_plain(cfg.lens),
         orientation=cfg.orientation,
@@ -104,6 +107,8 @@ def live(cfg: DictConfig) -> LiveResult:
     )
     if is_replay(source, imu):
         feed = replay_feed(source, imu, **kw)
+    elif imu is None and source_kind(source) == "file" and not Path(source).exists():
+        raise InputError(source, "source not found (a video file or clip folder, -, a URL or a /dev/video device)")
     elif imu is None:
         raise InputError(None, "a live source needs imu=<udp://host:port | serial device | - | mavlink:... | log>")
     else:
@@ -129,8 +134,6 @@ def _plain(v: Any) -> Any:
 
 
 def _save_path(res: LiveResult, opts: LiveOptions, out: str) -> None:
-    from pathlib import Path
-
     from fwstab.live.video import output_kind
     from fwstab.metrics.evaluate import save_virtual_path
 

@@ -199,6 +199,19 @@ def output_kind(spec: str) -> str:
     return "file"
 
 
+def check_output(spec: str, overwrite: bool, inputs: tuple[str | None, ...] = ()) -> None:
+    """One error line, before anything is opened, for an ``out=`` that cannot be written: not a video name, an
+    existing file without ``overwrite``, one of the inputs."""
+    if output_kind(spec) != "file":
+        return
+    p = Path(spec)
+    for i in inputs:
+        if i is not None and Path(i).exists() and p.exists() and p.resolve() == Path(i).resolve():
+            raise InputError(p, "the output is one of the inputs")
+    if p.exists() and not overwrite:
+        raise InputError(p, "output exists (pass overwrite=true to replace it)")
+
+
 class LiveOutput:
     """The encoder and muxer of the live output (module docstring); :meth:`close` finalises it."""
 
