@@ -151,7 +151,7 @@ def _cli(*args, stdin=None):
     return subprocess.Popen(cmd, stdin=stdin, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
 
 
-def test_a_pipe_source_ends_with_its_stream(live_clip, tmp_path):
+def test_a_pipe_source_ends_with_its_stream_and_a_pipe_output_carries_the_video(live_clip, tmp_path):
     iport = _port()
     offset = mpegts_shift(str(Clip.load(live_clip).video_path)) - SHIFT
     lens = _lens(live_clip)
@@ -159,12 +159,15 @@ def test_a_pipe_source_ends_with_its_stream(live_clip, tmp_path):
     proc = _cli(
         "source=-",
         f"imu=udp://127.0.0.1:{iport}",
-        f"out={tmp_path / 'pipe.mkv'}",
+        "out=-",
         lens_arg,
         f"time_offset={offset!r}",
         f"readout={Clip.load(live_clip).meta.readout}",
         stdin=subprocess.PIPE,
     )
+    piped: list[bytes] = []  # the video on stdout (read as it comes: the pipe holds only so much)
+    drain = threading.Thread(target=lambda: piped.append(proc.stdout.read()))
+    drain.start()
     time.sleep(4.0)  # the process up and listening (its imports)
     senders = _senders(live_clip, proc.stdin, iport, time.monotonic() + 0.05)
     for s in senders:
@@ -173,10 +176,12 @@ def test_a_pipe_source_ends_with_its_stream(live_clip, tmp_path):
     proc.stdin.close()
     senders[1].join()
     proc.wait(timeout=30)
-    out, err = proc.stdout.read().decode(), proc.stderr.read().decode()
+    drain.join(10)
+    out, err = piped[0], proc.stderr.read().decode()  # the messages on stderr
     assert proc.returncode == 0, err
-    assert "wrote" in out and "ended: end" in out and "90 of 90 frames (0 dropped)" in out
-    assert _frames(tmp_path / "pipe.mkv") == 90
+    assert "wrote -: 90 of 90 frames (0 dropped)" in err and "ended: end" in err
+    (tmp_path / "piped.ts").write_bytes(out)
+    assert _frames(tmp_path / "piped.ts") == 90
 
 
 def _interrupted(clip, tmp_path, sig):

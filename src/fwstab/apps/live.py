@@ -23,6 +23,7 @@ The machinery: :mod:`fwstab.live`.
 from __future__ import annotations
 
 import logging
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -91,6 +92,8 @@ def live(cfg: DictConfig) -> LiveResult:
         if OmegaConf.is_missing(cfg, key) or cfg[key] in (None, ""):
             raise InputError(None, f"{key}=<...> is required")
     opts = live_options(cfg)
+    if str(cfg.out) == "-":  # the video goes to standard output: the messages to standard error
+        sys.stdout = sys.stderr
     method = build_method(cfg.method)
     stream = method.path_stream() if hasattr(method, "path_stream") else None
     if stream is None:
