@@ -88,3 +88,19 @@ def test_the_udp_reader_takes_datagrams_from_the_loopback():
     ts, g = buf.take_until(1.0)
     assert len(ts) == 20 and np.allclose(g[0], [-0.25, 0.5, 0.0])  # yXZ: camera = (-imu_y, imu_x, imu_z)
     assert buf.counts.malformed == 1 and buf.closed
+
+
+def test_a_line_stream_is_read_until_it_ends(tmp_path):
+    import os
+
+    from fwstab.live.imu import stream_reader
+
+    r, w = os.pipe()  # a pipe / fifo / serial device: a byte stream of lines
+    buf = ImuBuffer()
+    reader = stream_reader("pipe", os.fdopen(r, "rb"), buf)
+    reader.start()
+    with os.fdopen(w, "wb") as f:
+        f.write(b"t,gx,gy,gz\n" + b"".join(f"{i * 0.002:.3f},0,0,1\n".encode() for i in range(50)) + b"0.1,x,0,0\n")
+    reader.join(2.0)
+    ts, g = buf.take_until(10.0)
+    assert len(ts) == 50 and np.allclose(g[:, 2], 1.0) and buf.counts.malformed == 1 and buf.closed
