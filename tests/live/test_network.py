@@ -15,6 +15,7 @@ from pathlib import Path
 
 import av
 import numpy as np
+import pytest
 
 from fwstab.data.clip import Clip
 from fwstab.geometry.rotations import qconj, qmul
@@ -22,6 +23,7 @@ from fwstab.live.feed import live_feed, replay_feed
 from fwstab.live.replay import imu_replay, mpegts_shift, send_imu, send_video
 from fwstab.live.run import LiveOptions, causal_stream, run_live
 from fwstab.live.sync import SyncOptions
+from fwstab.synth.generate import ClipSpec, VideoConfig
 
 SHIFT = 100.0  # the IMU sender's clock runs this far ahead of the recording's
 
@@ -42,22 +44,20 @@ def _frames(path: Path) -> int:
         return sum(1 for _ in c.decode(video=0))
 
 
-def _senders(clip: Path, video_dst, imu_port: int, clock0: float, mangle=None, frames=None, imu_until=None):
+def _senders(clip: Path, video_dst, imu_port: int, clock0: float, mangle=None, frames=None, rate=1.0):
     """Threads playing the clip's video and log from ``clock0``."""
     meta, imu = Clip.load(clip).meta, Clip.load(clip).imu()
-    if imu_until is not None:
-        imu = imu.slice(imu.t[0], imu_until)
     video = str(Clip.load(clip).video_path)
     v = threading.Thread(target=send_video, args=(video, video_dst), kwargs={"clock0": clock0, "frames": frames})
     i = threading.Thread(
         target=send_imu,
         args=(imu, f"udp://127.0.0.1:{imu_port}", meta.time_offset, 0.0, clock0),
-        kwargs={"clock_shift": SHIFT, "mangle": mangle},
+        kwargs={"clock_shift": SHIFT, "mangle": mangle, "clock_rate": rate},
     )
     return [v, i]
 
 
-def _live_udp(clip, tmp_path, name, mangle=None, frames=None, sync=None, offset=None):
+def _live_udp(clip, tmp_path, name, mangle=None, frames=None, sync=None, offset=None, rate=1.0):
     vport, iport = _port(), _port()
     if offset is None:  # meta.yaml's (0), on the receiver's clocks: t_video = t_imu + offset
         offset = mpegts_shift(str(Clip.load(clip).video_path)) - SHIFT
@@ -79,7 +79,7 @@ def _live_udp(clip, tmp_path, name, mangle=None, frames=None, sync=None, offset=
     rx = threading.Thread(target=receive)
     rx.start()
     time.sleep(0.5)  # the receiver listening
-    senders = _senders(clip, f"udp://127.0.0.1:{vport}", iport, time.monotonic() + 0.05, mangle, frames)
+    senders = _senders(clip, f"udp://127.0.0.1:{vport}", iport, time.monotonic() + 0.05, mangle, frames, rate)
     for s in senders:
         s.start()
     for s in senders:
@@ -134,6 +134,18 @@ def test_the_startup_sync_finds_the_offset_and_tracks_it(live_clip, tmp_path):
     res = _live_udp(live_clip, tmp_path, "sync.mp4", sync=sync, offset=truth + 0.04)  # started 40 ms off
     assert res.sync and abs(res.sync[0][1] - truth) < 0.004
     assert abs(res.offsets[0] - truth) > 0.035 and abs(res.offsets[-1] - truth) < 0.004
+
+
+@pytest.mark.slow
+def test_a_drifting_imu_clock_is_tracked(synthetic_clip, tmp_path):
+    clip = synthetic_clip(ClipSpec("pan", 23, VideoConfig(width=192, height=108, fps=60.0, duration_s=6.0)))
+    drift = 0.004  # the sender's clock gains 4 ms per second: 24 ms over the clip
+    sync = SyncOptions(mode="auto", startup_s=1.0, every_s=0.5, window_s=1.5, search_s=0.25, min_confidence=0.3)
+    truth0 = Clip.load(clip).gt().time_offset + mpegts_shift(str(Clip.load(clip).video_path)) - SHIFT
+    res = _live_udp(clip, tmp_path, "drift.mp4", sync=sync, offset=truth0, rate=1.0 + drift)
+    truth = truth0 - drift * (res.t - res.t[0])  # t_video = (t_imu - shift) / rate: the offset falls with time
+    assert abs(res.offsets[-1] - truth[-1]) < 0.004 and res.offsets[0] - res.offsets[-1] > 0.015  # (2.3 ms here)
+    assert len(res.sync) >= 6
 
 
 def test_an_imu_that_stops_holds_the_last_orientation(live_clip, tmp_path):

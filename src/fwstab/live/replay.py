@@ -114,10 +114,12 @@ def send_imu(
     clock_shift: float = 0.0,
     stop: threading.Event | None = None,
     mangle: Any = None,
+    clock_rate: float = 1.0,
 ) -> int:
-    """Send ``imu`` to ``udp://host:port`` paced as :func:`imu_replay` (``clock_shift`` added to each timestamp:
-    the sender's clock). ``mangle(i, line) -> list of (delay s, line)``: a test's packet loss, reordering and
-    delay (None: each line at once). Returns the datagrams sent."""
+    """Send ``imu`` to ``udp://host:port`` paced as :func:`imu_replay`, each timestamp on the sender's clock
+    ``t * clock_rate + clock_shift`` (a rate other than 1: a drifting clock). ``mangle(i, line) -> list of
+    (delay s, line)``: a test's packet loss, reordering and delay (None: each line at once). Returns the
+    datagrams sent."""
     stop = stop or threading.Event()
     host, port = udp_address(addr)
     acc = imu.accel
@@ -128,7 +130,7 @@ def send_imu(
             due = clock0 + float(imu.t[i]) + offset - t_video0
             if _wait_until(due, stop):
                 break
-            vals = [float(imu.t[i]) + clock_shift, *map(float, imu.gyro[i])]
+            vals = [float(imu.t[i]) * clock_rate + clock_shift, *map(float, imu.gyro[i])]
             if acc is not None:
                 vals += list(map(float, acc[i]))
             line = ",".join(f"{v:.9g}" if j else f"{v:.9f}" for j, v in enumerate(vals))

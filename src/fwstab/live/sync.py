@@ -5,8 +5,9 @@ plane at ``width`` px, every ``stride``-th pair; :func:`fwstab.motion.rotation.r
 live loop hands it the IMU's recent rates when an estimate is due. After ``startup_s`` of video the offset is
 searched over ``initial ± search_s`` (:func:`fwstab.motion.sync.estimate_offset`); then every ``every_s`` over
 the last ``window_s`` within ``± track_s`` of the offset in use. An estimate below ``min_confidence`` is kept
-out (counted). The loop moves the offset it uses toward the estimate at most ``slew`` seconds per second of
-video (the first estimate at once), so the path sees no jump while a drifting clock is followed.
+out (counted). Each estimate holds for its window's middle; a line through the last few gives the offset now
+(a drifting clock followed without the window's lag). The loop moves the offset it uses toward it at most
+``slew`` seconds per second of video (the first estimate at once), so the path sees no jump.
 ``sync=config``: the offset of the config (or the replayed clip's ``meta.yaml``) throughout.
 """
 
@@ -30,6 +31,10 @@ from fwstab.motion.rotation import rotation_from_flow
 from fwstab.motion.sync import estimate_offset
 
 log = logging.getLogger(__name__)
+
+#: estimates the drift line is fitted to, and the largest drift it follows (s per s)
+DRIFT_FIT = 4
+MAX_DRIFT = 0.01
 
 
 @dataclass(frozen=True)
@@ -60,7 +65,7 @@ class LiveSync(threading.Thread):
         self.cam = working_camera(camera, opts.width)
         self.target = self.used = float(initial)
         self.initial = float(initial)
-        self.estimates: list[tuple[float, float, float]] = []  # (video time, offset, confidence)
+        self.estimates: list[tuple[float, float, float]] = []  # (its window's middle, offset, confidence)
         self.rejected = 0
         self._frames: queue.Queue = queue.Queue(maxsize=8)
         self._jobs: queue.Queue = queue.Queue(maxsize=1)
@@ -103,11 +108,22 @@ class LiveSync(threading.Thread):
         except queue.Full:
             pass
 
+    def target_at(self, t_video: float) -> float:
+        """The offset the estimates say for ``t_video``: a line through the last few (each at its window's middle:
+        a drifting clock is followed without the window's lag), or the last one."""
+        est = self.estimates[-DRIFT_FIT:]
+        if len(est) < 3:
+            return self.target
+        t, o = np.array([e[0] for e in est]), np.array([e[1] for e in est])
+        rate, _ = np.polyfit(t - t[-1], o, 1)
+        rate = float(np.clip(rate, -MAX_DRIFT, MAX_DRIFT))
+        return float(o.mean() + rate * (t_video - t.mean()))
+
     def offset_for(self, t_video: float) -> float:
-        """The offset to use at the frame ``t_video``: the last estimate approached at the slew rate."""
+        """The offset to use at the frame ``t_video``: :meth:`target_at` approached at the slew rate."""
         if self._last_t is not None and self.estimates:
             step = self.opts.slew * max(0.0, t_video - self._last_t)
-            self.used += float(np.clip(self.target - self.used, -step, step))
+            self.used += float(np.clip(self.target_at(t_video) - self.used, -step, step))
         self._last_t = t_video
         return self.used
 
@@ -152,7 +168,7 @@ class LiveSync(threading.Thread):
         if res.confidence < self.opts.min_confidence:
             self.rejected += 1
             return
-        self.estimates.append((t_video, res.offset, res.confidence))
+        self.estimates.append((0.5 * (float(s_a.min()) + float(s_b.max())), res.offset, res.confidence))
         self.target = res.offset
         if first:
             self.used = res.offset
