@@ -101,3 +101,27 @@ def test_an_unknown_readout_is_taken_from_the_joint_fit(monkeypatch, synthetic_c
     got, offset = autosync._fit_readout(src, (None, None), 0.0, False, notes)
     assert got.readout == pytest.approx(src.readout if used is None else used) and notes[0].startswith(said), notes
     assert offset == (0.0 if used is None else pytest.approx(-0.037))
+
+
+def test_an_unknown_orientation_needs_a_clear_margin_or_stretches_that_agree(monkeypatch):
+    """A clear best (cost at most half the runner-up's) is taken; a narrower one only when each stretch of the
+    video picks it on its own; otherwise the refusal says what each stretch chose."""
+    from fwstab.motion import orientation as O
+    from fwstab.motion.sync import SyncResult
+
+    imu, s_a, s_b, rv = _motion()
+
+    def fits(costs):
+        return [SyncResult(0.0, 0.9, c, 0.1, 100, orientation=o) for o, c in costs]
+
+    monkeypatch.setattr(O, "estimate_orientation", lambda *a, **k: fits([("yXZ", 0.4), ("XYZ", 1.0)]))
+    best, note = O.choose_orientation(imu, s_a, s_b, rv)
+    assert best.orientation == "yXZ" and "fit cost 0.40" in note and "stretches" not in note
+    calls = iter([fits([("yXZ", 0.7), ("XYZ", 1.0)])] + [fits([("yXZ", 0.5), ("XYZ", 1.0)])] * 3)
+    monkeypatch.setattr(O, "estimate_orientation", lambda *a, **k: next(calls))
+    best, note = O.choose_orientation(imu, s_a, s_b, rv)
+    assert best.orientation == "yXZ" and "the best on each of 3 stretches" in note
+    calls = iter([fits([("yXZ", 0.7), ("XYZ", 1.0)]), *[fits([(o, 0.5), ("ZYX", 1.0)]) for o in ("yXZ", "XYZ", "yXZ")]])
+    monkeypatch.setattr(O, "estimate_orientation", lambda *a, **k: next(calls))
+    with pytest.raises(InputError, match="the 3 stretches of the video chose yXZ, XYZ, yXZ"):
+        O.choose_orientation(imu, s_a, s_b, rv, "gyro.csv")
