@@ -20,6 +20,7 @@ the gyro, on the video clock), printed with its uncertainty and confidence.
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import replace
 from pathlib import Path
@@ -33,6 +34,7 @@ from fwstab.data.cache import dataset_root_of
 from fwstab.data.clip import Clip, read_imu_csv, write_meta
 from fwstab.errors import InputError
 from fwstab.imu.clock import ClockModel, to_video_clock
+from fwstab.imu.faults import detect_faults, fault_warning
 from fwstab.io.atomic import atomic_file
 from fwstab.io.safety import check_inside
 from fwstab.motion.clock_sync import ClockSync, clock_sync
@@ -43,6 +45,8 @@ from fwstab.motion.rotation import clip_flow_rotations
 from fwstab.motion.sync import SyncResult, estimate_offset, estimate_orientation
 from fwstab.stabilize.autosync import clock_note
 from fwstab.utils.progress import progress_bar
+
+log = logging.getLogger(__name__)
 
 
 def estimate_clip_readout(clip: Clip, imu, offset: float, flow, cam) -> ReadoutResult:
@@ -97,6 +101,10 @@ def sync(cfg: DictConfig) -> SyncResult | ClockSync:
             print(f"{r.orientation:>11}  {r.offset * 1e3:+11.3f}  {r.confidence:10.3f}  {r.rms_residual_deg:.4f}")
         orientation = ranked[0].orientation
     imu = raw.oriented(orientation)
+    span = clip.video_span()
+    faults = fault_warning(detect_faults(raw.t, raw.gyro, video_duration=span[1] - span[0]), str(clip.imu_path))
+    if faults is not None:  # times on the log's clock; fwstab stabilize (repair=auto) repairs them from the video
+        log.warning(f"{faults} (the log's clock; fwstab stabilize repairs them from the video, repair=auto)")
     plot = Path(cfg.plot) if cfg.plot else None  # a plot only when asked (nothing written beside the user's files)
     res = clock(cfg, clip, imu, flow, cam) if cfg.get("clock", True) else None
     if res is not None:
