@@ -136,6 +136,44 @@ def _(ws):
     return "stabilize", _stab(ws), "meta.yaml"
 
 
+# ----------------------------------------------------------------------- the time and axis model, checked
+def _gcsv_variant(ws, name: str, old: str, new: str) -> Path:
+    p = ws.root / "bare" / name
+    p.write_text(ws.gcsv.read_text().replace(old, new))
+    return p
+
+
+@case("gcsv_gscale_tiny")
+def _(ws):
+    p = _gcsv_variant(ws, "tiny.gcsv", "gscale,0.0001", "gscale,1e-12")  # the gyro reads ~0
+    return "stabilize", [f"input={ws.video}", f"imu={p}", f"lens={ws.lens}", f"out={ws.out}"], "tiny.gcsv: the gyro"
+
+
+@case("gcsv_declares_impossible_orientation")
+def _(ws):
+    p = _gcsv_variant(ws, "turned.gcsv", "orientation,XYZ", "orientation,yXZ")  # the board turned about the axis
+    return "stabilize", [f"input={ws.video}", f"imu={p}", f"lens={ws.lens}", f"out={ws.out}"], "turned.gcsv"
+
+
+@case("gcsv_readout_1e9_ms")
+def _(ws):
+    p = _gcsv_variant(ws, "ro.gcsv", "gscale,0.0001", "gscale,0.0001\nframe_readout_time,1e9")
+    return "stabilize", [f"input={ws.video}", f"imu={p}", f"lens={ws.lens}", f"out={ws.out}"], "ro.gcsv"
+
+
+@case("gopro_file_cut_in_half_without_imu")
+def _(ws):
+    from _shared import SHARED
+
+    karma = SHARED / "data" / "real" / "gopro-karma" / "karma.mp4"
+    if not karma.exists():
+        pytest.skip(f"{karma} is absent (the ../shared folder)")
+    cut = ws.root / "bare" / "cut.mp4"
+    data = karma.read_bytes()
+    cut.write_bytes(data[: len(data) // 2])
+    return "stabilize", [f"input={cut}", f"out={ws.out}"], "cut.mp4: not a readable video"
+
+
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_hostile_input_round2_is_refused_and_changes_nothing(name, ws, capsys, monkeypatch):
     check_case(CASES[name], name, ws, capsys, monkeypatch)
