@@ -5,7 +5,8 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | sha1sum | cut -c1-12)
 
-.PHONY: venv run test test-slow test-all lint report report-real report-footage notebook clean train-full
+.PHONY: venv run test test-slow test-all lint report report-real report-footage report-robustness notebook clean \
+	train-full
 
 venv: $(STAMP)
 
@@ -70,6 +71,13 @@ report-footage: venv
 	  'methods=[none,plain3d,lowpass,gyroflow_default,causal,flow_only,optimal,vidstab]' 'models=[full,online]' \
 	  report_dir=reports/benchmark-footage work_dir=outputs/benchmark-footage 'figures.frames=[30,60,90]' \
 	  'regenerate=make report-footage'
+
+## The robustness report (reports/robustness/): every fault family (conf/synth/faults/) on the benchmark's test
+## clips against the methods, scored on the ground truth without rendering; each family's split is synthesized once
+## under data/ (the footage recipe's families too: the shared GoPro Karma clip); ~2 h on 2 shared cores.
+report-robustness: venv
+	$(BIN)/fwstab benchmark robustness 'sets=[synth,footage]' footage_video=$(REAL)/gopro-karma/karma.mp4 \
+	  'regenerate=make report-robustness'
 
 ## Run the walkthrough notebook top to bottom (as its slow test does); the executed copy is
 ## notebooks/walkthrough.executed.ipynb (not committed), its files are under outputs/notebook/.

@@ -51,6 +51,10 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
         "the paper's stability from exact homographies of rendered paths beside SIFT's",
     ),
     "objective": ("fwstab.benchmark.objective", "the training losses of candidate paths against their ground truth"),
+    "robustness": (
+        "fwstab.benchmark.robustness",
+        "every fault family against the methods: ground-truth attenuation, crop, failures -> reports/robustness",
+    ),
 }
 
 

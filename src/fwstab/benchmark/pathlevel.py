@@ -7,8 +7,9 @@ residual rate against the intended path at the frames' mid-row times) is below i
 
 **Sync** (:func:`clip_source`, :func:`plan_clip`): ``prepared`` takes the IMU time offset exactly as
 ``fwstab stabilize sync=auto`` does (:func:`fwstab.stabilize.api.synced_source`: the prepare cache's estimate,
-else the method's own preparation, else a flow estimate); ``truth`` uses the synthetic clip's true offset, so
-what is left is the gyro's own noise and bias, and the method.
+else the method's own preparation, else a flow estimate); ``truth`` puts the IMU on the synthetic clip's true
+clock (:func:`clip_source`: the fault truth's time map where the clock drifts or steps, else the true offset),
+so what is left is the gyro's own noise, bias and faults, and the method.
 
 **Plans** (:func:`plan_clip`): as ``fwstab stabilize`` plans them (:func:`fwstab.stabilize.api.plan_with_zoom`):
 the method's plan levelled by ``horizon_lock`` / ``pitch_lock``, the zoom guard, the shared zoom (``warp.zoom``)
@@ -42,6 +43,7 @@ from fwstab.data.source import Source, load_source
 from fwstab.errors import InputError
 from fwstab.geometry.rolling_shutter import mid_row_time
 from fwstab.geometry.rotations import qconj, qexp, qlog, qmul
+from fwstab.imu.clock import ClockModel, to_video_clock
 from fwstab.io.atomic import write_text_atomic
 from fwstab.methods import ExternalMethod, Method, PlanContext, SmootherMethod, build_method
 from fwstab.metrics.ground_truth import effective_virtual, horizon_roll_deg, jitter_deg_s
@@ -229,11 +231,33 @@ def path_options(cfg: DictConfig) -> StabilizeOptions:
     return replace(opts, sync="auto" if cfg.sync == "prepared" else "meta", path_plot=False)
 
 
+def true_clock(clip: Clip) -> ClockModel:
+    """The synthetic clip's true IMU clock: its fault truth's time map (``gt/faults.npz``: drift and steps) as a
+    :class:`~fwstab.imu.clock.ClockModel`, else the constant offset of ``gt/trajectory.npz``."""
+    from fwstab.synth.faults import read_fault_truth
+
+    truth = read_fault_truth(clip.dir)
+    if truth is None:
+        return ClockModel.constant(float(clip.gt().time_offset))
+    tm = truth.time_map  # t_video = (1 + d) t + offset + sum of the steps passed: segment j's offset at t_ref 0
+    offsets = float(tm.offset) + np.concatenate([[0.0], np.cumsum(tm.step_size)])
+    return ClockModel(tuple(offsets.tolist()), float(tm.drift), tuple(tm.step_t_imu), 0.0)
+
+
 def clip_source(clip: Clip, sync: str) -> Source:
-    """The clip as ``fwstab stabilize`` loads it; with ``sync="truth"`` carrying the true IMU offset."""
-    if sync == "truth":
-        return load_source(clip.dir, time_offset=float(clip.gt().time_offset))
-    return load_source(clip.dir)
+    """The clip as ``fwstab stabilize`` loads it; with ``sync="truth"`` on the true IMU clock
+    (:func:`true_clock`): a constant offset as ``time_offset``, a drifting or stepped clock as the synced
+    Source of a whole-flight sync carries it (the IMU mapped onto the video clock, ``time_offset`` 0, the clip's
+    ``meta.clock``), so every IMU method, a model's preparation included, reads the log on the true clock."""
+    if sync != "truth":
+        return load_source(clip.dir)
+    clock = true_clock(clip)
+    if clock.is_constant:
+        return load_source(clip.dir, time_offset=clock.offsets[0])
+    src = load_source(clip.dir, time_offset=0.0)
+    imu = to_video_clock(src.imu, clock)
+    meta = replace(src.clip.meta, time_offset=0.0, clock=clock)
+    return replace(src, clip=Clip(src.clip.dir, meta, {**src.clip._cache, "imu": imu}), imu=imu, time_offset=0.0)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,144 @@
+"""``fwstab benchmark robustness`` on tiny faulted data: two families (``none``, ``dropouts``), one 160x90 clip
+each (1.5 s), synthesized by the command itself; the tables carry real numbers and the report's files are written."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_module
+from omegaconf import open_dict
+
+from fwstab.benchmark.pathlevel import clip_source, true_clock
+from fwstab.benchmark.robustness import build_rows, fault_split
+from fwstab.data.clip import Clip
+from fwstab.errors import InputError
+from fwstab.synth.faults import read_fault_truth
+
+TINY = [
+    "splits={train: 0, val: 0, test: 1}",
+    "categories=[sky]",
+    "seed=5",
+    "synth.video.width=160",
+    "synth.video.height=90",
+    "synth.video.duration_s=1.5",  # room for the dropouts family's 4 dropouts
+]
+ROWS = {
+    "none": {"method": "none"},
+    "trusted": {"method": "gyroflow_default", "repair": "off"},
+    "repaired": {"method": "gyroflow_default"},
+    "flow_only": {"method": "flow_only"},
+    "prior": {"checkpoint": "src/fwstab/weights/full.ckpt", "prior": True},
+}
+
+
+def _cfg(tmp, *extra: str, rows: dict | None = None, truth_rows: tuple[str, ...] = ("repaired",)):
+    """The command's config on the tiny set (``extra``: more overrides)."""
+    with initialize_config_module("fwstab.conf", version_base="1.3"):
+        cfg = compose(
+            "benchmark_robustness",
+            overrides=["families=[none,dropouts]", f"work_dir={tmp}/work", f"report_dir={tmp}/report", *extra],
+        )
+    with open_dict(cfg):
+        cfg.datasets.synth = {"root": f"{tmp}/data/tiny-{{family}}", "name": "tiny-{family}", "overrides": TINY}
+        cfg.rows = ROWS if rows is None else rows
+        cfg.truth_rows = list(truth_rows)
+        cfg.comparisons = [["repaired", "trusted"], ["prior", "repaired"]]
+    return cfg
+
+
+@pytest.fixture(scope="module")
+def ran(tmp_path_factory):
+    from fwstab.benchmark.robustness import benchmark_robustness
+
+    tmp = tmp_path_factory.mktemp("robust")
+    cfg = _cfg(tmp)
+    return tmp, cfg, benchmark_robustness(cfg)
+
+
+def _att(results, family: str, row: str) -> float:
+    (clip,) = results["sets"]["synth"][family]["rows"][row]["clips"]
+    assert "error" not in clip, clip
+    return clip["attenuation_db"]
+
+
+def test_the_grid_scores_every_family_and_row(ran):
+    tmp, _, res = ran
+    fams = res["sets"]["synth"]
+    assert list(fams) == ["none", "dropouts"]
+    assert res["rows"] == ["none", "trusted", "repaired", "flow_only", "prior", "repaired @ sync=truth"]
+    for fam in fams.values():
+        assert fam["clips"] == ["test-000-sky"]
+        assert _att(res, "none", "none") == pytest.approx(0.0, abs=1e-9)  # the real camera itself
+    # the faulted split is the clean one's clip with the dropouts: rows are missing from its log
+    truth = read_fault_truth(tmp / "data" / "tiny-dropouts" / "clips" / "test-000-sky")
+    assert truth is not None and len(truth.events["imu"]["dropouts"]) > 0
+    # the gyro trusted through its dropouts loses most of its attenuation; repaired from the video, far less
+    trusted, repaired = _att(res, "dropouts", "trusted"), _att(res, "dropouts", "repaired")
+    assert repaired > trusted + 3.0, (repaired, trusted)
+    assert any("dropout" in n for n in fams["dropouts"]["rows"]["repaired"]["clips"][0]["notes"])
+    assert not any("dropout" in n for n in fams["dropouts"]["rows"]["trusted"]["clips"][0]["notes"])
+    assert fams["none"]["rows"]["repaired"]["clips"][0]["repaired_spans"] == 0
+    # the sync is scored against the true clock: an estimate's error is small, the truth's nil
+    for fam in fams.values():
+        c = fam["rows"]["repaired"]["clips"][0]
+        assert 0.0 <= c["sync_ms"] < 5.0
+        assert fam["rows"]["repaired @ sync=truth"]["clips"][0]["sync_ms"] == pytest.approx(0.0, abs=1e-6)
+        assert "sync_ms" not in fam["rows"]["flow_only"]["clips"][0]  # no IMU: no sync
+        assert 0.5 < c["crop"] <= 1.0 and math.isfinite(c["deviation_deg"])
+    # the flow-only path does not read the log: the same on both splits (the same flight, the video encoded again)
+    assert _att(res, "dropouts", "flow_only") == pytest.approx(_att(res, "none", "flow_only"), abs=0.1)
+
+
+def test_the_report_has_the_tables(ran):
+    tmp, _, res = ran
+    readme = (tmp / "report" / "README.md").read_text()
+    for head in ("(a) Scores per family", "(b) Change against clean", "(c) `repaired` minus `trusted`"):
+        assert head in readme
+    assert "(d) `prior` minus `repaired`" in readme and "Failed clips" in readme
+    change = _att(res, "dropouts", "trusted") - _att(res, "none", "trusted")
+    assert f"{change:+.2f}" in readme  # table (b): the faulted split's attenuation minus the clean one's
+    assert (tmp / "report" / "attenuation.png").stat().st_size > 10_000
+    rows = list(csv.DictReader((tmp / "report" / "table.csv").open()))
+    assert len(rows) == 2 * 6 and {r["family"] for r in rows} == {"none", "dropouts"}
+    kept = json.loads((tmp / "report" / "results.json").read_text())
+    assert kept["sets"]["synth"]["dropouts"]["rows"]["trusted"]["mean"]["attenuation_db"] == pytest.approx(
+        _att(res, "dropouts", "trusted")
+    )
+
+
+def test_a_second_run_reuses_the_kept_families(ran, monkeypatch):
+    from fwstab.benchmark import robustness
+
+    _, cfg, res = ran
+    monkeypatch.setattr(robustness, "run_family", lambda *a, **k: pytest.fail("a kept family was scored again"))
+    again = robustness.benchmark_robustness(cfg)
+    assert again["sets"]["synth"]["dropouts"]["rows"] == res["sets"]["synth"]["dropouts"]["rows"]
+
+
+def test_sync_truth_maps_a_drifting_stepped_log_by_the_time_map(tmp_path):
+    cfg = _cfg(tmp_path, "families=[clock]")
+    root = fault_split(cfg, "synth", "clock")
+    d = root / "clips" / "test-000-sky"
+    clip, tm = Clip.load(d), read_fault_truth(d).time_map
+    assert tm.drift != 0 and len(tm.step_t_imu) == 1
+    src = clip_source(clip, "truth")
+    raw = clip_source(clip, "prepared").imu
+    assert src.time_offset == 0.0 and src.clip.meta.clock == true_clock(clip)
+    tv = tm(raw.t)
+    keep = np.r_[True, tv[1:] > np.maximum.accumulate(tv)[:-1]]  # a negative step: the first reading kept
+    np.testing.assert_allclose(src.imu.t, tv[keep], atol=1e-12)
+    np.testing.assert_array_equal(src.imu.gyro, raw.gyro[keep])
+    assert src.clip.imu() is src.imu  # the clip-based methods (the model's windows) read the same log
+
+
+def test_bad_rows_are_one_clear_error(tmp_path):
+    with pytest.raises(InputError, match="truth_rows: 'flow_only' uses no IMU"):
+        build_rows(_cfg(tmp_path, truth_rows=("flow_only",)))
+    with pytest.raises(InputError, match=r"rows\.bad: give method"):
+        build_rows(_cfg(tmp_path, rows={"bad": {"repair": "auto"}}, truth_rows=()))
+    with pytest.raises(InputError, match="repair must be auto or off"):
+        build_rows(_cfg(tmp_path, rows={"x": {"method": "none", "repair": "maybe"}}, truth_rows=()))
