@@ -41,6 +41,7 @@ rows:                        # name -> {method: <path spec> | checkpoint: <ckpt>
   model prior: {checkpoint: src/fwstab/weights/full.ckpt, prior: true}   # the network zeroed
 truth_rows: [gyroflow_default]          # also planned on the true IMU clock ("<row> @ sync=truth")
 comparisons: [[model, model prior], [model, gyroflow_default]]          # tables (c), (d): a minus b
+sync_rows: [gyroflow_default (repair off), gyroflow_default, model]      # table (e): their sync error, spans
 target_loss_db: 1.0          # table (b): the best row loses at most this against clean
 
 horizon_lock: 0.0            # as fwstab stabilize

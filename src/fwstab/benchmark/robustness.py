@@ -64,6 +64,7 @@ from fwstab.benchmark.pathlevel import (
     spec_method,
     true_clock,
 )
+from fwstab.benchmark.robustness_report import TRUTH
 from fwstab.data.clip import Clip
 from fwstab.data.dataset import Dataset, dataset_file
 from fwstab.data.source import Source
@@ -77,7 +78,6 @@ from fwstab.stabilize.options import StabilizeOptions
 
 log = logging.getLogger(__name__)
 
-TRUTH = " @ sync=truth"
 REPAIRS = ("auto", "off")
 
 

@@ -5,8 +5,8 @@ commit and machine they came from), ``results.json``, ``table.csv`` (one line pe
 The tables, per set: (a) attenuation / deviation / crop per family and row; (b) each row's change against
 clean (its attenuation on the faulted split minus on ``clean``, paired by clip) with the best row of each family
 against the ``target_loss_db`` target; (c), (d) the ``comparisons`` (row minus row, paired by clip: the model
-against its prior, the model against ``gyroflow_default``); (e) the sync's error and the repaired spans; the
-failed clips with their errors.
+against its prior, the model against ``gyroflow_default``); (e) the sync's error and the repaired spans of
+``sync_rows``, and each ``@ sync=truth`` row against its ``sync=auto`` twin; the failed clips with their errors.
 """
 
 from __future__ import annotations
@@ -25,6 +25,8 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from fwstab.io.atomic import write_text_atomic
+
+TRUTH = " @ sync=truth"  # the name suffix of a row planned on the true clock (fwstab.benchmark.robustness)
 
 #: the CSV's score columns
 CSV_KEYS = ("attenuation_db", "deviation_deg", "crop", "jitter_deg_s", "input_jitter_deg_s", "zoom_max", "sync_ms")
@@ -76,7 +78,7 @@ def loss_table(fams: dict[str, Any], rows: list[str], clean: str, target: float)
     if clean not in fams:
         return [f"(no `{clean}` family in this run: no loss against clean)", ""]
     base = fams[clean]["rows"]
-    real = [r for r in rows if not r.endswith(" @ sync=truth")]
+    real = [r for r in rows if not r.endswith(TRUTH)]
     head = ["family", *rows, "best row (its atten dB)", "best's change", f"target (>= -{target:g} dB)"]
     body = []
     for fam, res in fams.items():
@@ -107,19 +109,45 @@ def comparison_table(fams: dict[str, Any], a: str, b: str) -> list[str]:
     return [*_md(head, body), ""]
 
 
-def sync_table(fams: dict[str, Any], rows: list[str]) -> list[str]:
-    """(e): the sync's RMS error (ms) and the repaired spans per clip of every IMU row."""
-    imu = [r for r in rows if any("sync_ms" in c for res in fams.values() for c in res["rows"][r]["clips"])]
-    head = ["family", *(f"{r}: sync ms / spans" for r in imu)]
+def sync_table(fams: dict[str, Any], rows: list[str], show: list[str]) -> list[str]:
+    """(e): per family the sync's RMS error (ms) and the repaired spans per clip of the rows ``show``, and each
+    ``@ sync=truth`` row's attenuation minus its ``sync=auto`` twin's (paired: the sync's share of the loss)."""
+    show = [r for r in show if r in rows]
+    twins = [(r, r[: -len(TRUTH)]) for r in rows if r.endswith(TRUTH) and r[: -len(TRUTH)] in rows]
+    head = ["family", *(f"{r}: sync ms / spans" for r in show), *(f"`{r}` minus `{a}` dB" for r, a in twins)]
     body = []
     for fam, res in fams.items():
         cells = []
-        for r in imu:
+        for r in show:
             m = res["rows"][r]["mean"]
-            s, sp = m.get("sync_ms", math.nan), m.get("repaired_spans", math.nan)
-            cells.append(f"{_f(s, 1)} / {_f(sp, 1)}")
+            cells.append(f"{_f(m.get('sync_ms', math.nan), 2)} / {_f(m.get('repaired_spans', math.nan), 1)}")
+        for r, a in twins:
+            cells.append(_f(paired(res["rows"][r]["clips"], res["rows"][a]["clips"], "attenuation_db")[0], sign=True))
         body.append([fam, *cells])
     return [*_md(head, body), ""]
+
+
+def summary(fams: dict[str, Any], rows: list[str], clean: str, target: float) -> list[str]:
+    """The lines under a set's title: where the best row met the loss target, and the failed clips."""
+    out = []
+    if clean in fams:
+        base, met, missed = fams[clean]["rows"], [], []
+        for fam, res in fams.items():
+            means = {r: res["rows"][r]["mean"].get("attenuation_db", math.nan) for r in rows if not r.endswith(TRUTH)}
+            means = {r: v for r, v in means.items() if math.isfinite(v)}
+            if fam == clean or not means:
+                continue
+            best = max(means, key=means.get)
+            ch = paired(res["rows"][best]["clips"], base[best]["clips"], "attenuation_db")[0]
+            (met if ch >= -target else missed).append(f"{fam} ({best} {ch:+.2f} dB)")
+        out.append(
+            f"- the best row loses at most {target:g} dB against `{clean}` in {len(met)} of {len(met) + len(missed)}"
+            f" families; missed in: {', '.join(missed) or 'none'}"
+        )
+    n = sum(len(r["clips"]) for res in fams.values() for r in res["rows"].values())
+    bad = sum("error" in c for res in fams.values() for r in res["rows"].values() for c in r["clips"])
+    out.append(f"- failed: {bad} of {n} row-clip plans (listed at the end of the set)")
+    return [*out, ""]
 
 
 def failures(fams: dict[str, Any]) -> list[str]:
@@ -196,7 +224,7 @@ SCORE_TEXT = (
 def markdown(cfg: DictConfig, results: dict[str, Any]) -> str:
     from fwstab.benchmark.report import git_commit
 
-    rows = results["rows"]
+    rows, show = results["rows"], [str(r) for r in cfg.sync_rows or []]
     commits = sorted({str(res.get("commit")) for f in results["sets"].values() for res in f.values()})
     secs = sum(res.get("seconds", 0.0) for f in results["sets"].values() for res in f.values())
     lines = [
@@ -221,10 +249,12 @@ def markdown(cfg: DictConfig, results: dict[str, Any]) -> str:
         lines += [
             f"## Set `{name}`",
             "",
-            f"Data: `fwstab synthesize {over} synth/faults=<family> out={ds.root} name={ds.name}`, split "
+            f"Data: `fwstab synthesize {over} synth/faults=<family> out={ds.root} name={ds.name}` (`{{family}}`: "
+            "the family), split "
             f"`{cfg.split}`, {len(first.get('clips', []))} clips per family ({', '.join(first.get('clips', []))}); "
             f"families: {', '.join(fams)}.",
             "",
+            *summary(fams, rows, str(cfg.clean), float(cfg.target_loss_db)),
             "### (a) Scores per family and row",
             "",
             *score_tables(fams, rows),
@@ -238,7 +268,7 @@ def markdown(cfg: DictConfig, results: dict[str, Any]) -> str:
         for k, (a, b) in enumerate(cfg.comparisons or []):
             if a in rows and b in rows:
                 lines += [f"### ({chr(ord('c') + k)}) `{a}` minus `{b}`", "", *comparison_table(fams, a, b)]
-        lines += ["### Sync error and repaired spans", "", *sync_table(fams, rows)]
+        lines += ["### (e) Sync error, repaired spans, the sync's share", "", *sync_table(fams, rows, show)]
         failed = failures(fams)
         lines += ["### Failed clips", "", *(failed or ["none"]), ""]
     if fig_ok:
