@@ -14,7 +14,10 @@ with its ``method.*`` options (named ``label``, else its option name). Every row
 stabilize`` plans it, with this run's ``horizon_lock`` / ``pitch_lock``, ``warp.zoom.*`` (zoom limit, re-plans)
 and ``warp.rows``: the clips, the sync (``sync=prepared|truth``) and the scores are
 :mod:`fwstab.benchmark.pathlevel`'s. With ``sync=truth`` a checkpoint's network still reads the inputs of its own
-preparation (synced by its estimate); the plan applies its correction to the real path at the true offset. A row
+preparation (synced by its estimate); the plan applies its correction to the real path at the true offset. On a
+clip whose IMU clock drifts or steps, ``sync=truth`` maps the log onto the true clock, and a preparation cached from
+the raw log (``fwstab prepare``) applies its constant offset to the mapped one: its network inputs are then off by
+that offset (``fwstab benchmark robustness`` prepares every clip afresh from the synced log instead). A row
 that fails on a clip (bad input: one error line) is reported as failed there and the others go on; its mean is
 over the clips it ran on.
 
