@@ -100,7 +100,7 @@ def test_the_report_has_the_tables(ran):
         assert head in readme
     assert "(d) `prior` minus `repaired`" in readme and "Failed clips" in readme
     assert "(e) Sync error" in readme and "- failed: 0 of 12 row-clip plans" in readme
-    assert "the best row loses at most 1 dB against `none` in" in readme
+    assert "- the best row of a family within 1 dB of the best on `none`" in readme
     change = _att(res, "dropouts", "trusted") - _att(res, "none", "trusted")
     assert f"{change:+.2f}" in readme  # table (b): the faulted split's attenuation minus the clean one's
     assert (tmp / "report" / "attenuation.png").stat().st_size > 10_000

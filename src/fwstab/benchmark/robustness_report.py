@@ -73,28 +73,46 @@ def score_tables(fams: dict[str, Any], rows: list[str]) -> list[str]:
     return out
 
 
+def best_row(res: dict[str, Any], rows: list[str]) -> str | None:
+    """The row of the highest mean attenuation on a family's split (``@ sync=truth`` rows left out: no recording
+    has the truth); None when none ran."""
+    means = {r: res["rows"][r]["mean"].get("attenuation_db", math.nan) for r in rows if not r.endswith(TRUTH)}
+    means = {r: v for r, v in means.items() if math.isfinite(v)}
+    return max(means, key=means.get) if means else None
+
+
+def best_change(fams: dict[str, Any], fam: str, rows: list[str], clean: str) -> tuple[str, float, float] | None:
+    """``(best row, its own change against clean, its attenuation minus the clean split's best row's)`` (dB,
+    paired by clip), or None when no row ran on the family."""
+    best, top = best_row(fams[fam], rows), best_row(fams[clean], rows)
+    if best is None or top is None:
+        return None
+    got = fams[fam]["rows"][best]["clips"]
+    own = paired(got, fams[clean]["rows"][best]["clips"], "attenuation_db")[0]
+    return best, own, paired(got, fams[clean]["rows"][top]["clips"], "attenuation_db")[0]
+
+
 def loss_table(fams: dict[str, Any], rows: list[str], clean: str, target: float) -> list[str]:
     """(b): each row's attenuation on the family minus on ``clean`` (paired), and the best row's."""
     if clean not in fams:
         return [f"(no `{clean}` family in this run: no loss against clean)", ""]
     base = fams[clean]["rows"]
-    real = [r for r in rows if not r.endswith(TRUTH)]
-    head = ["family", *rows, "best row (its atten dB)", "best's change", f"target (>= -{target:g} dB)"]
+    top = best_row(fams[clean], rows)
+    head = ["family", *rows, "best row (atten dB)", "its own change", f"minus `{top}` on clean"]
+    head.append(f"target {-target:g} dB")
     body = []
     for fam, res in fams.items():
         if fam == clean:
             continue
         cells = [_f(paired(res["rows"][r]["clips"], base[r]["clips"], "attenuation_db")[0], sign=True) for r in rows]
-        means = {r: res["rows"][r]["mean"].get("attenuation_db", math.nan) for r in real}
-        means = {r: v for r, v in means.items() if math.isfinite(v)}
-        if means:
-            best = max(means, key=means.get)
-            ch = paired(res["rows"][best]["clips"], base[best]["clips"], "attenuation_db")[0]
-            met = "met" if ch >= -target else f"missed by {-ch - target:.2f} dB"
-            tail = [f"{best} ({means[best]:.2f})", _f(ch, sign=True), met]
-        else:
-            tail = ["–", "–", "–"]
-        body.append([fam, *cells, *tail])
+        got = best_change(fams, fam, rows, clean)
+        if got is None:
+            body.append([fam, *cells, "–", "–", "–", "–"])
+            continue
+        best, own, vs = got
+        met = "met" if vs >= -target else f"missed by {-vs - target:.2f} dB"
+        mean = res["rows"][best]["mean"]["attenuation_db"]
+        body.append([fam, *cells, f"{best} ({mean:.2f})", _f(own, sign=True), _f(vs, sign=True), met])
     return [*_md(head, body), ""]
 
 
@@ -131,18 +149,15 @@ def summary(fams: dict[str, Any], rows: list[str], clean: str, target: float) ->
     """The lines under a set's title: where the best row met the loss target, and the failed clips."""
     out = []
     if clean in fams:
-        base, met, missed = fams[clean]["rows"], [], []
-        for fam, res in fams.items():
-            means = {r: res["rows"][r]["mean"].get("attenuation_db", math.nan) for r in rows if not r.endswith(TRUTH)}
-            means = {r: v for r, v in means.items() if math.isfinite(v)}
-            if fam == clean or not means:
-                continue
-            best = max(means, key=means.get)
-            ch = paired(res["rows"][best]["clips"], base[best]["clips"], "attenuation_db")[0]
-            (met if ch >= -target else missed).append(f"{fam} ({best} {ch:+.2f} dB)")
+        met, missed = [], []
+        for fam in fams:
+            got = None if fam == clean else best_change(fams, fam, rows, clean)
+            if got is not None:
+                (met if got[2] >= -target else missed).append(f"{fam} ({got[0]} {got[2]:+.2f} dB)")
+        top = best_row(fams[clean], rows)
         out.append(
-            f"- the best row loses at most {target:g} dB against `{clean}` in {len(met)} of {len(met) + len(missed)}"
-            f" families; missed in: {', '.join(missed) or 'none'}"
+            f"- the best row of a family within {target:g} dB of the best on `{clean}` (`{top}`): {len(met)} of "
+            f"{len(met) + len(missed)} families; missed in: {', '.join(missed) or 'none'}"
         )
     n = sum(len(r["clips"]) for res in fams.values() for r in res["rows"].values())
     bad = sum("error" in c for res in fams.values() for r in res["rows"].values() for c in r["clips"])
@@ -260,8 +275,9 @@ def markdown(cfg: DictConfig, results: dict[str, Any]) -> str:
             *score_tables(fams, rows),
             "### (b) Change against clean (dB: the faulted split's attenuation minus the clean one's)",
             "",
-            f"Negative: lost. The best row is the highest mean attenuation on the faulted split (`@ sync=truth` "
-            f"rows excluded: no recording has the truth); the target is a loss of at most {cfg.target_loss_db:g} dB.",
+            "Negative: lost. The best row is the highest mean attenuation on the faulted split (`@ sync=truth` "
+            "rows excluded: no recording has the truth); its own change, and its attenuation minus the best row's on "
+            f"the clean split: the target is at most {cfg.target_loss_db:g} dB lost there.",
             "",
             *loss_table(fams, rows, str(cfg.clean), float(cfg.target_loss_db)),
         ]
