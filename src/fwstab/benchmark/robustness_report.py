@@ -187,15 +187,21 @@ def figure(results: dict[str, Any]):
     for ax, (name, fams) in zip(axes, sets, strict=True):
         x = np.arange(len(fams))
         for i, r in enumerate(rows):
-            v = [res["rows"][r]["mean"].get("attenuation_db", np.nan) for res in fams.values()]
+            v = [_att(res, r) for res in fams.values()]
             ax.bar(x + (i - (len(rows) - 1) / 2) * width, v, width, label=r, color=colors[i])
         ax.set_xticks(x, list(fams), rotation=30, ha="right")
         ax.set_ylabel("attenuation dB")
         ax.set_title(f"{name}: ground-truth attenuation per fault family")
         ax.grid(axis="y", alpha=0.3)
-        ax.legend(fontsize=7, ncol=4)
+        top = max([v for res in fams.values() for r in rows if (v := _att(res, r)) == v] or [1.0])
+        ax.set_ylim(top=1.3 * top)  # room for the legend above the bars
+        ax.legend(fontsize=7, ncol=4, loc="upper center")
     fig.tight_layout()
     return fig
+
+
+def _att(res: dict[str, Any], row: str) -> float:
+    return float(res["rows"][row]["mean"].get("attenuation_db", np.nan))
 
 
 def table_csv(results: dict[str, Any]) -> str:
