@@ -166,11 +166,14 @@ def summary(fams: dict[str, Any], rows: list[str], clean: str, target: float) ->
 
 
 def failures(fams: dict[str, Any]) -> list[str]:
-    out = []
+    """One line per family, clip and error: the rows that failed with it."""
+    by: dict[tuple[str, str, str], list[str]] = {}
     for fam, res in fams.items():
         for row, r in res["rows"].items():
-            out += [f"- {fam} / {row} / {c['clip']}: {c['error']}" for c in r["clips"] if "error" in c]
-    return out
+            for c in r["clips"]:
+                if "error" in c:
+                    by.setdefault((fam, c["clip"], c["error"]), []).append(row)
+    return [f"- {fam} / {clip} / {', '.join(f'`{r}`' for r in rows)}: {err}" for (fam, clip, err), rows in by.items()]
 
 
 def figure(results: dict[str, Any]):
