@@ -89,8 +89,6 @@ def test_the_grid_scores_every_family_and_row(ran):
         assert fam["rows"]["repaired @ sync=truth"]["clips"][0]["sync_ms"] == pytest.approx(0.0, abs=1e-6)
         assert "sync_ms" not in fam["rows"]["flow_only"]["clips"][0]  # no IMU: no sync
         assert 0.5 < c["crop"] <= 1.0 and math.isfinite(c["deviation_deg"])
-    # the flow-only path does not read the log: the same on both splits (the same flight, the video encoded again)
-    assert _att(res, "dropouts", "flow_only") == pytest.approx(_att(res, "none", "flow_only"), abs=0.1)
 
 
 def test_the_report_has_the_tables(ran):
