@@ -229,8 +229,9 @@ def test_the_makefiles_commands_compose(args):
     from fwstab.cli import resolve
 
     name, module, rest = resolve(args)
-    config = {"fwstab.benchmark.suite": "benchmark", "fwstab.apps.import_recording": "import"}.get(
-        module, module.rsplit(".", 1)[-1]
-    )
+    leaf = module.rsplit(".", 1)[-1]
+    if module.startswith("fwstab.benchmark.") and leaf != "suite":
+        leaf = f"benchmark_{leaf}"
+    config = {"fwstab.benchmark.suite": "benchmark", "fwstab.apps.import_recording": "import"}.get(module, leaf)
     rest = [a.replace('"', "") if a.startswith("+provenance.") else a for a in rest]
     assert check_overrides(config, rest) is None, (name, rest)
