@@ -76,6 +76,20 @@ def test_drift_and_two_steps_are_recovered_at_every_frame(stepped):
     assert (np.diff(src.imu.t) > 0).all()
 
 
+def test_a_cached_single_offset_does_not_hide_the_drifting_clock(stepped, monkeypatch):
+    # a prepared dataset's sync.yaml holds one offset; on a video long enough to split the whole flight wins
+    import fwstab.stabilize.autosync as autosync
+
+    monkeypatch.setattr(autosync, "cached_offset", lambda src: (-0.1, 0.99))
+    src = auto_sync(load_source(stepped), [], window_s=10.0, max_pairs=300)
+    assert src.clip.meta.clock is not None and len(src.clip.meta.clock.steps) == 2
+    assert np.abs(frame_errors(src, stepped)).max() < 1e-3
+    # a video too short to split still takes the cache's offset
+    monkeypatch.setattr(autosync, "splits", lambda src, window_s, max_pairs: False)
+    short = auto_sync(load_source(stepped), [], window_s=10.0, max_pairs=300)
+    assert short.clip.meta.clock is None and short.time_offset == -0.1
+
+
 def test_stabilize_syncs_the_whole_flight_and_the_coverage_is_judged_on_the_mapped_log(stepped, tmp_path):
     # a log that covers the video only just (as a real one): a single offset would leave frames uncovered
     clip = tmp_path / "tight"

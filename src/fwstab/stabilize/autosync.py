@@ -2,10 +2,11 @@
 
 A synthetic or freshly imported clip has ``meta.time_offset = 0`` although its IMU is off by up to hundreds of
 milliseconds; warping with that path would add shake instead of removing it. So, unless ``time_offset=`` is
-given or ``sync=meta``, the offset comes from (in order): the prepare cache's sync result for this clip
-(``<root>/cache/prepare-*/<id>/sync.yaml``, the newest; :mod:`fwstab.data.cache`), else a sync run now (DIS
-flow at 320 px wide). With the orientation and the readout known, that sync covers the whole flight
-(:func:`whole_flight`, :mod:`fwstab.motion.clock_sync`): the frames of ``window_s`` seconds decoded as windows
+given or ``sync=meta``, the offset comes from (in order): with the orientation and the readout known and a
+video long enough to split, a sync over the whole flight (:func:`whole_flight`, :mod:`fwstab.motion.clock_sync`,
+before any cache: a single cached offset would hide a drifting clock); else the prepare cache's sync result for
+this clip (``<root>/cache/prepare-*/<id>/sync.yaml``, the newest; :mod:`fwstab.data.cache`); else a sync run now
+(DIS flow at 320 px wide) on the first window. The whole-flight sync: the frames of ``window_s`` seconds decoded as windows
 spread over the video, and the log's clock fitted as a constant, a drift or drift and steps. A constant sets
 ``time_offset`` as before; a drifting or stepped clock moves the IMU onto the video clock
 (:func:`fwstab.imu.clock.to_video_clock`): the Source then carries that log with ``time_offset`` 0 and the
@@ -187,12 +188,14 @@ def auto_sync(
     prepared_sync`, e.g. the model's preparation), used like the prepare cache (no EIS check then) when the
     orientation and the readout are known."""
     declared = src.orientation_known  # an orientation the log, the camera or the user gave: verified below
-    got = None if (offset_known or not src.orientation_known) else cached_offset(src)
-    how = "from the prepare cache"
-    if got is None and not offset_known and src.orientation_known and src.readout_known:
+    if not offset_known and src.orientation_known and src.readout_known:
+        # first: a video long enough to split gets its clock (drift, steps) over the whole flight, which the
+        # prepare cache's single offset would hide
         clock = whole_flight(src, window_s, max_pairs, progress)
         if clock is not None:
             return _clocked(src, clock, notes, min_confidence, allow_eis)
+    got = None if (offset_known or not src.orientation_known) else cached_offset(src)
+    how = "from the prepare cache"
     if got is None and prepared is not None and not offset_known and src.orientation_known and src.readout_known:
         got, how = prepared(), "from the method's preparation"
     if got is None:
