@@ -6,9 +6,9 @@ given or ``sync=meta``, the offset comes from (in order): with the orientation a
 video long enough to split, a sync over the whole flight (:func:`whole_flight`, :mod:`fwstab.motion.clock_sync`,
 before any cache: a single cached offset would hide a drifting clock); else the prepare cache's sync result for
 this clip (``<root>/cache/prepare-*/<id>/sync.yaml``, the newest; :mod:`fwstab.data.cache`); else a sync run now
-(DIS flow at 320 px wide) on the first window. The whole-flight sync: the frames of ``window_s`` seconds decoded as windows
-spread over the video, and the log's clock fitted as a constant, a drift or drift and steps. A constant sets
-``time_offset`` as before; a drifting or stepped clock moves the IMU onto the video clock
+(DIS flow at 320 px wide) on the first window. The whole-flight sync: the frames of ``window_s`` seconds
+decoded as windows spread over the video, and the log's clock fitted as a constant, a drift or drift and
+steps. A constant sets ``time_offset`` as before; a drifting or stepped clock moves the IMU onto the video clock
 (:func:`fwstab.imu.clock.to_video_clock`): the Source then carries that log with ``time_offset`` 0 and the
 clip's ``meta.clock`` (so every IMU method, the model's preparation included, reads it through
 :meth:`fwstab.data.clip.Clip.imu`), and the coverage check runs on it. A video too short to split (under 3 s),
