@@ -8,7 +8,6 @@ import time
 
 import numpy as np
 import pytest
-import torch
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
@@ -32,8 +31,6 @@ from fwstab.warp.zoom import (
     smooth_zoom,
 )
 
-torch.set_num_threads(1)
-
 CONF = importlib.resources.files("fwstab.conf")
 PIN = PinholeCamera(160, 90, 100.0, 100.0, 79.5, 44.5)
 FISH = WALKSNAIL_AVATAR_PRO.scaled(160, 90)
@@ -48,10 +45,8 @@ def _map(camera, zoom, qv, qr, w, h, per_side):
     """Source pixels and camera-frame validity of dense border samples of every frame."""
     pts = border_points(w, h, per_side)
     n = len(qv)
-    K = output_K(camera, torch.as_tensor(np.asarray(zoom, dtype=np.float64)), w, h)
-    qv_t, qr_t = torch.as_tensor(qv), torch.as_tensor(qr)
-    p = output_to_source(pts.unsqueeze(0).expand(n, -1, -1), K, qv_t, qr_t, camera)
-    return p.numpy()
+    K = output_K(camera, np.asarray(zoom, dtype=np.float64), w, h)
+    return output_to_source(np.broadcast_to(pts, (n, *pts.shape)), K, qv, qr, camera)
 
 
 def _outside_px(camera, p: np.ndarray) -> np.ndarray:
@@ -62,7 +57,7 @@ def _outside_px(camera, p: np.ndarray) -> np.ndarray:
 
 
 def test_border_points_cover_the_frame_border():
-    p = border_points(160, 90, 8).numpy()
+    p = border_points(160, 90, 8)
     assert len(p) == 4 * 8 - 4
     assert {(0.0, 0.0), (159.0, 0.0), (0.0, 89.0), (159.0, 89.0)} <= {tuple(x) for x in p}
     on_border = (p[:, 0] == 0) | (p[:, 0] == 159) | (p[:, 1] == 0) | (p[:, 1] == 89)
@@ -168,15 +163,15 @@ def test_smooth_zoom_never_goes_below_the_requirement():
 
 def test_lens_validity_rejects_rays_the_lens_cannot_see():
     ok_pin = lens_valid(PIN)
-    rays = torch.tensor([[0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [1.0, 0.0, 1e-3]], dtype=torch.float64)
+    rays = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [1.0, 0.0, 1e-3]])
     assert ok_pin(rays).tolist() == [True, False, True]
     barrel = PinholeCamera(160, 90, 100.0, 100.0, 79.5, 44.5, dist=(-0.3, 0.0, 0.0, 0.0, 0.0))
     # r (1 - 0.3 r²) stops increasing at r = 1/sqrt(0.9) ≈ 1.054
-    edge = torch.tensor([[1.0, 0.0, 1.0], [1.1, 0.0, 1.0]], dtype=torch.float64)
+    edge = np.array([[1.0, 0.0, 1.0], [1.1, 0.0, 1.0]])
     assert lens_valid(barrel)(edge).tolist() == [True, False]
     ok_fish = lens_valid(FISH)
     assert FISH.theta_max == pytest.approx(math.pi)  # this profile's polynomial increases up to pi
-    fish_rays = torch.tensor([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]], dtype=torch.float64)
+    fish_rays = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
     assert ok_fish(fish_rays).tolist() == [True, True, False]
 
 

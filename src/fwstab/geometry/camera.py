@@ -6,7 +6,8 @@ Conventions:
   top-left pixel at ``(0, 0)`` (OpenCV's convention, what ``cv2.remap`` expects);
 - ``project`` takes points or ray directions ``(..., 3)`` in the camera frame and returns pixels
   ``(..., 2)``; ``unproject`` takes pixels and returns unit rays ``(..., 3)``;
-- both are pure torch functions broadcasting over leading dims and differentiable; use float64 where
+- both take numpy arrays or torch tensors and return the same kind (one implementation,
+  :mod:`fwstab.geometry.xp`), broadcast over leading dims and are differentiable on tensors; use float64 where
   accuracy matters (round trips are exact to ~1e-9 px in float64, ~1e-3 px in float32);
 - intrinsics are for the stated ``width x height``; :meth:`CameraModel.scaled` gives the same lens at another
   resolution (intrinsics scale with the image, distortion coefficients are unit-free and unchanged).
@@ -19,15 +20,20 @@ increasing; :attr:`FisheyeCamera.theta_max` is where it stops increasing (or pi)
 
 from __future__ import annotations
 
+import functools
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import torch
 
-Tensor = torch.Tensor
+from fwstab.geometry import xp
+
+if TYPE_CHECKING:
+    import torch
+
+Tensor = Any  # a numpy array or a torch tensor
 
 
 @dataclass(frozen=True)
@@ -48,8 +54,10 @@ class CameraModel(ABC):
         """3x3 camera matrix (float64)."""
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
-    def K_tensor(self, dtype: torch.dtype = torch.float64) -> Tensor:
-        return torch.tensor(self.K, dtype=dtype)
+    def K_tensor(self, dtype: torch.dtype | None = None) -> torch.Tensor:
+        import torch
+
+        return torch.tensor(self.K, dtype=torch.float64 if dtype is None else dtype)
 
     def scaled(self, width: int, height: int) -> CameraModel:
         """The same lens imaging onto ``width x height`` pixels (pixel-centre-aware scaling)."""
@@ -68,8 +76,12 @@ class CameraModel(ABC):
         """Focal length multiplied by ``zoom`` (> 1 crops in), centre unchanged."""
         return replace(self, fx=self.fx * zoom, fy=self.fy * zoom)
 
-    def pixel_grid(self, step: int = 1, dtype: torch.dtype = torch.float32) -> Tensor:
-        """Pixel coordinates ``(Hs, Ws, 2)`` of every ``step``-th pixel, the last row/column included."""
+    def pixel_grid(self, step: int = 1, dtype: torch.dtype | None = None) -> torch.Tensor:
+        """Pixel coordinates ``(Hs, Ws, 2)`` of every ``step``-th pixel, the last row/column included (a
+        tensor, default float32)."""
+        import torch
+
+        dtype = torch.float32 if dtype is None else dtype
         xs = _grid_axis(self.width, step, dtype)
         ys = _grid_axis(self.height, step, dtype)
         gy, gx = torch.meshgrid(ys, xs, indexing="ij")
@@ -79,7 +91,7 @@ class CameraModel(ABC):
         return (pixels[..., 0] - self.cx) / self.fx, (pixels[..., 1] - self.cy) / self.fy
 
     def _from_normalized(self, x: Tensor, y: Tensor) -> Tensor:
-        return torch.stack([self.fx * x + self.cx, self.fy * y + self.cy], dim=-1)
+        return xp.stack([self.fx * x + self.cx, self.fy * y + self.cy], axis=-1)
 
     @abstractmethod
     def project(self, points: Tensor) -> Tensor:
@@ -105,7 +117,9 @@ class CameraModel(ABC):
         }
 
 
-def _grid_axis(n: int, step: int, dtype: torch.dtype) -> Tensor:
+def _grid_axis(n: int, step: int, dtype: torch.dtype) -> torch.Tensor:
+    import torch
+
     ax = torch.arange(0, n, step, dtype=dtype)
     if ax[-1] != n - 1:
         ax = torch.cat([ax, torch.tensor([n - 1], dtype=dtype)])
@@ -160,8 +174,8 @@ class PinholeCamera(CameraModel):
                 det = j11 * j22 - j12 * j21
                 x = x - (j22 * ex - j12 * ey) / det
                 y = y - (-j21 * ex + j11 * ey) / det
-        ray = torch.stack([x, y, torch.ones_like(x)], dim=-1)
-        return ray / ray.norm(dim=-1, keepdim=True)
+        ray = xp.stack([x, y, xp.namespace(x).ones_like(x)], axis=-1)
+        return ray / xp.norm(ray, axis=-1, keepdims=True)
 
     def to_dict(self) -> dict[str, Any]:
         return {**self._base_dict(), "dist": [float(v) for v in self.dist]}
@@ -193,36 +207,48 @@ class FisheyeCamera(CameraModel):
     @property
     def theta_max(self) -> float:
         """Largest ray angle (rad) where the distortion polynomial is still increasing (at most pi)."""
-        th = torch.linspace(0.0, math.pi, 20001, dtype=torch.float64)
-        bad = torch.nonzero(self._dtheta_d(th) <= 0)
-        return math.pi if bad.numel() == 0 else float(th[bad[0, 0] - 1])
+        return _theta_max(self.dist)
 
     def project(self, points: Tensor) -> Tensor:
-        x, y, z = points.unbind(-1)
+        x, y, z = points[..., 0], points[..., 1], points[..., 2]
+        ns = xp.namespace(points)
         r2 = x * x + y * y
         tiny = r2 < 1e-24
-        r = torch.sqrt(torch.where(tiny, torch.ones_like(r2), r2))
-        theta = torch.atan2(r, z)
+        r = ns.sqrt(ns.where(tiny, ns.ones_like(r2), r2))
+        theta = ns.atan2(r, z)
         # theta_d / r, with its limit 1 / z on the axis
-        scale = torch.where(tiny, 1.0 / z, self._theta_d(theta) / r)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            scale = ns.where(tiny, 1.0 / z, self._theta_d(theta) / r)
         return self._from_normalized(x * scale, y * scale)
 
     def unproject(self, pixels: Tensor) -> Tensor:
         xd, yd = self._to_normalized(pixels)
+        ns = xp.namespace(xd)
         rd2 = xd * xd + yd * yd
         tiny = rd2 < 1e-24
-        rd = torch.sqrt(torch.where(tiny, torch.ones_like(rd2), rd2))
+        rd = ns.sqrt(ns.where(tiny, ns.ones_like(rd2), rd2))
         th_max = self.theta_max
-        theta = rd.clamp(max=th_max)
+        theta = xp.clip(rd, hi=th_max)
         for _ in range(12):  # Newton on theta_d(theta) = rd
-            theta = (theta - (self._theta_d(theta) - rd) / self._dtheta_d(theta)).clamp(0.0, th_max)
-        s = torch.where(tiny, torch.ones_like(rd), torch.sin(theta) / rd)
-        c = torch.where(tiny, torch.ones_like(rd), torch.cos(theta))
-        ray = torch.stack([xd * s, yd * s, c], dim=-1)
-        return ray / ray.norm(dim=-1, keepdim=True)
+            theta = xp.clip(theta - (self._theta_d(theta) - rd) / self._dtheta_d(theta), 0.0, th_max)
+        s = ns.where(tiny, ns.ones_like(rd), ns.sin(theta) / rd)
+        c = ns.where(tiny, ns.ones_like(rd), ns.cos(theta))
+        ray = xp.stack([xd * s, yd * s, c], axis=-1)
+        return ray / xp.norm(ray, axis=-1, keepdims=True)
 
     def to_dict(self) -> dict[str, Any]:
         return {**self._base_dict(), "dist": [float(v) for v in self.dist]}
+
+
+@functools.lru_cache(maxsize=64)
+def _theta_max(dist: tuple[float, float, float, float]) -> float:
+    """:attr:`FisheyeCamera.theta_max` of the coefficients ``dist``: the last of 20001 angles evenly spaced on
+    ``[0, pi]`` before the polynomial's derivative first turns non-positive (pi when it never does)."""
+    th = np.linspace(0.0, math.pi, 20001)
+    k1, k2, k3, k4 = dist
+    t2 = th * th
+    bad = np.flatnonzero(1 + t2 * (3 * k1 + t2 * (5 * k2 + t2 * (7 * k3 + t2 * 9 * k4))) <= 0)
+    return math.pi if bad.size == 0 else float(th[bad[0] - 1])
 
 
 #: SPEC 4: the Walksnail Avatar Pro 1080p 16:9 wide profile (OpenCV fisheye), frame readout 10.01 ms.

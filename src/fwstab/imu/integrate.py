@@ -3,17 +3,19 @@
 ``dq/dt = 0.5 q ⊗ (0, ω)`` with ``ω`` the body-frame (camera-frame) angular velocity. Between samples ``k``
 and ``k + 1`` the rate is taken as the mean of the two samples (exact for a constant rate, second order
 otherwise), so ``q_{k+1} = q_k ⊗ exp((ω_k + ω_{k+1}) / 2 · dt)``. The running product is computed as a
-parallel prefix scan (log2(N) vectorised steps), in float64. Orientation between samples is slerp.
+parallel prefix scan (log2(N) vectorised steps), in float64. Orientation between samples is slerp. numpy
+throughout (:mod:`fwstab.geometry.quaternion` on arrays); :func:`cumulative_quat_product` also takes tensors.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
-import torch
 
 from fwstab.errors import InputError
+from fwstab.geometry import xp
 from fwstab.geometry.quaternion import (
     quat_canonical,
     quat_conj,
@@ -27,13 +29,13 @@ from fwstab.geometry.rolling_shutter import row_times
 from fwstab.imu.data import ImuData
 
 
-def cumulative_quat_product(dq: torch.Tensor) -> torch.Tensor:
-    """Prefix products ``dq_0 ⊗ dq_1 ⊗ ... ⊗ dq_i`` along dim 0 (Hillis-Steele scan)."""
-    out = dq.clone()
+def cumulative_quat_product(dq: Any) -> Any:
+    """Prefix products ``dq_0 ⊗ dq_1 ⊗ ... ⊗ dq_i`` along dim 0 (Hillis-Steele scan; an array or a tensor)."""
+    out = dq
     n = out.shape[0]
     k = 1
     while k < n:
-        out = torch.cat([out[:k], quat_mul(out[:-k], out[k:])], dim=0)
+        out = xp.cat([out[:k], quat_mul(out[:-k], out[k:])], axis=0)
         k *= 2
     return quat_normalize(out)
 
@@ -42,16 +44,11 @@ def integrate_gyro(t: np.ndarray, gyro: np.ndarray, q0: np.ndarray | None = None
     """Orientations ``(N, 4)`` at the sample times ``t`` (``(N,)``) from body rates ``gyro`` (``(N, 3)``,
     rad/s), starting at ``q0`` (default identity) at ``t[0]``."""
     t = np.asarray(t, dtype=np.float64)
-    w = torch.as_tensor(np.asarray(gyro, dtype=np.float64))
-    dt = torch.as_tensor(np.diff(t))
+    w = np.asarray(gyro, dtype=np.float64)
+    dt = np.diff(t)
     steps = quat_exp(0.5 * (w[1:] + w[:-1]) * dt[:, None])
-    start = (
-        torch.tensor([1.0, 0.0, 0.0, 0.0], dtype=torch.float64)
-        if q0 is None
-        else torch.as_tensor(np.asarray(q0, dtype=np.float64))
-    )
-    q = cumulative_quat_product(torch.cat([start[None], steps], dim=0))
-    return q.numpy()
+    start = np.array([1.0, 0.0, 0.0, 0.0]) if q0 is None else np.asarray(q0, dtype=np.float64)
+    return cumulative_quat_product(np.concatenate([start[None], steps], axis=0))
 
 
 @dataclass(frozen=True)
@@ -87,9 +84,8 @@ class OrientationTrack:
         k = np.clip(np.searchsorted(self.t, flat, side="right") - 1, 0, len(self.t) - 2)
         span = self.t[k + 1] - self.t[k]
         a = (flat - self.t[k]) / span
-        q = torch.as_tensor(self.q)
-        out = quat_slerp(q[k], q[k + 1], torch.as_tensor(a))
-        return quat_canonical(out).numpy().reshape(*times.shape, 4)
+        out = quat_slerp(self.q[k], self.q[k + 1], a)
+        return quat_canonical(out).reshape(*times.shape, 4)
 
     def per_frame_rows(
         self, t_start: np.ndarray, height: int, readout: float, rows: np.ndarray | None = None, **kw
@@ -100,11 +96,9 @@ class OrientationTrack:
 
     def angular_velocity(self) -> np.ndarray:
         """Body-frame rates ``(N-1, 3)`` between consecutive samples (at the interval midpoints)."""
-        q = torch.as_tensor(self.q)
-        rel = quat_mul(quat_conj(q[:-1]), q[1:])
-        return (quat_log(rel) / torch.as_tensor(np.diff(self.t))[:, None]).numpy()
+        rel = quat_mul(quat_conj(self.q[:-1]), self.q[1:])
+        return quat_log(rel) / np.diff(self.t)[:, None]
 
     def relative_to(self, other: OrientationTrack) -> np.ndarray:
         """``other^-1 ⊗ self`` at this track's times (both on the same clock)."""
-        q_o = torch.as_tensor(other.at(self.t, extrapolate=True))
-        return quat_mul(quat_conj(q_o), torch.as_tensor(self.q)).numpy()
+        return quat_mul(quat_conj(other.at(self.t, extrapolate=True)), self.q)

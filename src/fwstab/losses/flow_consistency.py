@@ -69,7 +69,7 @@ def stabilized_flows(
         )
     dtype, device = v.dtype, v.device
     cam = camera if (camera.width, camera.height) == (w, h) else camera.scaled(w, h)
-    K = (output_K(cam, 1.0) if K_out is None else K_out).to(dtype=dtype, device=device)
+    K = torch.as_tensor(output_K(cam, 1.0) if K_out is None else K_out).to(dtype=dtype, device=device)
     ff = flow_fwd.to(dtype).movedim(-3, -1)  # (..., h, w, 2)
     x = pixel_grid(h, w, dtype, device).expand_as(ff)
     y = x + ff

@@ -60,7 +60,7 @@ def crop_window_points(K_out: Tensor, alpha: float) -> Tensor:
 
 def _default_K(camera: CameraModel, K_out: Tensor | None, like: Tensor) -> Tensor:
     if K_out is None:
-        K_out = output_K(camera, 1.0)
+        K_out = output_K(camera, 1.0, dtype=torch.float64)
     return K_out.to(dtype=like.dtype, device=like.device)
 
 

@@ -52,7 +52,7 @@ Tensor = torch.Tensor
 def _setup(frames: Tensor, camera: CameraModel, K_out: Tensor | None, like: Tensor):
     h, w = frames.shape[-2:]
     cam = camera if (camera.width, camera.height) == (w, h) else camera.scaled(w, h)
-    K = (output_K(cam, 1.0) if K_out is None else K_out).to(dtype=like.dtype, device=like.device)
+    K = torch.as_tensor(output_K(cam, 1.0) if K_out is None else K_out).to(dtype=like.dtype, device=like.device)
     K0 = K.reshape(-1, 3, 3)[0]
     W_o, H_o = round(2 * float(K0[0, 2]) + 1), round(2 * float(K0[1, 2]) + 1)
     return cam, K, H_o, W_o

@@ -37,7 +37,6 @@ import time
 from dataclasses import replace
 
 import numpy as np
-import torch
 
 from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel
@@ -83,8 +82,8 @@ def crop_constraints(
     W, H, m, f = camera.width, camera.height, float(margin_px), float(camera.fx)
     eye = np.eye(3) * _FD_EPS
 
-    def values(p: torch.Tensor) -> np.ndarray:
-        x, y = p[..., 0].numpy(), p[..., 1].numpy()
+    def values(p: np.ndarray) -> np.ndarray:
+        x, y = p[..., 0], p[..., 1]
         return np.concatenate([x - m, W - 1 - m - x, y - m, H - 1 - m - y], axis=-1) / f
 
     def fn(a: int, b: int, q_v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -94,8 +93,8 @@ def crop_constraints(
         src = output_to_source(
             pts,
             K,
-            torch.as_tensor(qv.reshape(4 * n, 4)),
-            torch.as_tensor(qr.reshape(4 * n, *qr.shape[2:])),
+            qv.reshape(4 * n, 4),
+            qr.reshape(4 * n, *qr.shape[2:]),
             camera,
             iterations,
             extrapolate_rows=True,

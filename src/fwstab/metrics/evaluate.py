@@ -46,7 +46,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 
 from fwstab.errors import InputError
 from fwstab.io.atomic import atomic_file
@@ -58,13 +57,6 @@ from fwstab.metrics.features import (
     eval_size,
     iter_video_features,
     video_features,
-)
-from fwstab.metrics.ground_truth import (
-    attenuation_db,
-    deviation_deg,
-    effective_virtual,
-    jitter_deg_s,
-    rs_wobble_deg,
 )
 from fwstab.metrics.scores import cropping_score, distortion_score, stability_score
 
@@ -263,7 +255,16 @@ def paper_metrics(series: dict[str, Any]) -> dict[str, Any]:
 def ground_truth_metrics(clip, vpath: dict[str, np.ndarray], fps: float | None = None) -> dict[str, Any]:
     """Residual jitter, attenuation, deviation and rolling-shutter wobble (module docstring) of the virtual
     path ``vpath`` (:func:`load_virtual_path`) on the synthetic ``clip`` (a :class:`~fwstab.data.Clip`)."""
+    import torch
+
     from fwstab.geometry.quaternion import quat_conj, quat_mean, quat_mul, quat_normalize
+    from fwstab.metrics.ground_truth import (
+        attenuation_db,
+        deviation_deg,
+        effective_virtual,
+        jitter_deg_s,
+        rs_wobble_deg,
+    )
 
     gt = clip.gt()
     notes: list[str] = []

@@ -22,7 +22,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import torch
 
 from fwstab.errors import InputError
 from fwstab.geometry.quaternion import quat_conj, quat_log, quat_mul
@@ -149,9 +148,9 @@ def imu_time(s: np.ndarray, a: float, d: float, t_ref: float) -> np.ndarray:
 def _pair_costs(track: OrientationTrack, s_a, s_b, rv, a: float, d: float, t_ref: float) -> np.ndarray:
     """``|g_k - r_k|²`` per pair: the gyro's rotation between the pair's read-out times on one segment vs the
     flow's."""
-    qa = torch.as_tensor(track.at(imu_time(s_a, a, d, t_ref), extrapolate=True))
-    qb = torch.as_tensor(track.at(imu_time(s_b, a, d, t_ref), extrapolate=True))
-    g = quat_log(quat_mul(quat_conj(qa), qb)).numpy()
+    qa = track.at(imu_time(s_a, a, d, t_ref), extrapolate=True)
+    qb = track.at(imu_time(s_b, a, d, t_ref), extrapolate=True)
+    g = quat_log(quat_mul(quat_conj(qa), qb))
     return ((g - rv) ** 2).sum(-1)
 
 
@@ -257,8 +256,8 @@ def refine_step(
         if len(mapped) < 2:
             continue
         track = OrientationTrack.from_imu(mapped)
-        qa, qb = (torch.as_tensor(track.at(x, extrapolate=True)) for x in (sa, sb))
-        cost = float(((quat_log(quat_mul(quat_conj(qa), qb)).numpy() - r) ** 2).sum())
+        qa, qb = (track.at(x, extrapolate=True) for x in (sa, sb))
+        cost = float(((quat_log(quat_mul(quat_conj(qa), qb)) - r) ** 2).sum())
         if cost < best:
             best, best_T = cost, float(T)
     return best_T

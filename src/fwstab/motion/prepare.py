@@ -52,7 +52,6 @@ from fwstab.geometry.camera import CameraModel
 from fwstab.io.atomic import atomic_dir, only_names
 from fwstab.io.video import iter_luma_rgb
 from fwstab.motion.rotation import rotation_from_flow
-from fwstab.motion.rotational_flow import rotational_flow
 from fwstab.motion.sync import SyncResult, estimate_offset, estimate_orientation
 
 CACHE_VERSION = 3  # 3: gray frames from the luma plane (FFmpeg's gray), was BGR -> gray
@@ -356,6 +355,8 @@ class _ForegroundPass:
 
     def _predicted(self, i: int) -> np.ndarray:
         if self._coarse is None or not self._first <= i < self._first + len(self._coarse):
+            from fwstab.motion.rotational_flow import rotational_flow  # torch: only for a foreground pass
+
             j = min(i + self.batch, len(self.rows) - 1)
             self._coarse = rotational_flow(self.cam, self.rows[i:j], self.rows[i + 1 : j + 1], self.cfg.predicted_step)
             self._first = i

@@ -24,7 +24,6 @@ from typing import Any
 
 import cv2
 import numpy as np
-import torch
 
 from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel
@@ -61,9 +60,8 @@ def band_rotations(
     u, v = flow[0, ys, xs], flow[1, ys, xs]
     xb, yb = xs + u, ys + v
     ok = np.isfinite(u) & np.isfinite(v) & (xb >= 0) & (xb <= W - 1) & (yb >= 0) & (yb <= H - 1)
-    ra_all = _grid_rays(camera, step, border).numpy()[ok.reshape(-1)]
-    pb = torch.as_tensor(np.stack([xb[ok], yb[ok]], -1), dtype=torch.float64)
-    rb_all = camera.unproject(pb).numpy()
+    ra_all = _grid_rays(camera, step, border)[ok.reshape(-1)]
+    rb_all = camera.unproject(np.stack([xb[ok], yb[ok]], -1).astype(np.float64))
     ya, ybk = ys[ok].astype(np.float64), yb[ok].astype(np.float64)
     edges = np.linspace(0, H, bands + 1)
     rv = np.full((bands, 3), np.nan)
@@ -73,8 +71,7 @@ def band_rotations(
         if m.sum() < 8:
             continue
         R, w = robust_rotation(ra_all[m], rb_all[m], iterations)
-        q = matrix_to_quat(torch.as_tensor(R))
-        rv[k] = quat_log(q).numpy()
+        rv[k] = quat_log(matrix_to_quat(R))
         rows[k] = ((w * ya[m]).sum() / w.sum() / H, (w * ybk[m]).sum() / w.sum() / H)
     return rv, rows
 

@@ -25,7 +25,6 @@ from typing import TYPE_CHECKING, Any
 
 import cv2
 import numpy as np
-import torch
 
 from fwstab.geometry.camera import CameraModel
 
@@ -67,11 +66,13 @@ def robust_rotation(ra: np.ndarray, rb: np.ndarray, iterations: int = 4) -> tupl
 
 
 @functools.lru_cache(maxsize=8)
-def _grid_rays(camera: CameraModel, step: int, border: int) -> torch.Tensor:
-    """Rays ``(N, 3)`` of the sample grid (the same for every frame pair of a camera; not to be modified)."""
+def _grid_rays(camera: CameraModel, step: int, border: int) -> np.ndarray:
+    """Rays ``(N, 3)`` of the sample grid (the same for every frame pair of a camera; read-only)."""
     H, W = camera.height, camera.width
     ys, xs = np.mgrid[border : H - border : step, border : W - border : step]
-    return camera.unproject(torch.as_tensor(np.stack([xs.reshape(-1), ys.reshape(-1)], -1), dtype=torch.float64))
+    rays = camera.unproject(np.stack([xs.reshape(-1), ys.reshape(-1)], -1).astype(np.float64))
+    rays.flags.writeable = False
+    return rays
 
 
 def rotation_from_flow(
@@ -102,15 +103,15 @@ def rotation_from_flow(
         mid = (H - 1) / 2.0
         return FlowRotation(nan, np.full(4, np.nan), 0.0, float("nan"), int(ok.sum()), mid, mid)
     ya, yb_ok = ys[ok].astype(np.float64), yb[ok].astype(np.float64)
-    ra = _grid_rays(camera, step, border).numpy()[ok.reshape(-1)]
-    rb = camera.unproject(torch.as_tensor(np.stack([xb[ok], yb_ok], -1), dtype=torch.float64)).numpy()
+    ra = _grid_rays(camera, step, border)[ok.reshape(-1)]
+    rb = camera.unproject(np.stack([xb[ok], yb_ok], -1).astype(np.float64))
     R, w = robust_rotation(ra, rb, iterations)
     res = np.linalg.norm(rb - ra @ R, axis=-1)
     scale = max(1.4826 * float(np.median(res)), 1e-5)
-    q = matrix_to_quat(torch.as_tensor(R))
+    q = matrix_to_quat(R)
     return FlowRotation(
-        rotvec=quat_log(q).numpy(),
-        quat=q.numpy(),
+        rotvec=quat_log(q),
+        quat=q,
         inliers=float((res < 3 * scale).mean()),
         residual_deg=float(np.degrees(np.median(res))),
         n=int(ra.shape[0]),

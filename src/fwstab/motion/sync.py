@@ -23,7 +23,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-import torch
 
 from fwstab.errors import InputError
 from fwstab.geometry.quaternion import quat_conj, quat_log, quat_mul
@@ -96,9 +95,9 @@ def estimate_offset(
 
     def exact(tau: float) -> float:
         if tau not in qa_cache:
-            qa = torch.as_tensor(track.at(sa - tau, extrapolate=True))
-            qb = torch.as_tensor(track.at(sb - tau, extrapolate=True))
-            g = quat_log(quat_mul(quat_conj(qa), qb)).numpy()
+            qa = track.at(sa - tau, extrapolate=True)
+            qb = track.at(sb - tau, extrapolate=True)
+            g = quat_log(quat_mul(quat_conj(qa), qb))
             qa_cache[tau] = float(_trimmed_mean(((g - r) ** 2).sum(-1), keep))
         return qa_cache[tau]
 

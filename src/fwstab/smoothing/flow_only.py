@@ -29,7 +29,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import torch
 
 from fwstab.geometry.rolling_shutter import mid_row_time, row_times
 from fwstab.geometry.rotations import qexp, relative_to_real, sign_continuous
@@ -43,7 +42,7 @@ def integrate_rotations(rotvecs: np.ndarray, q0: np.ndarray | None = None) -> np
     r = np.asarray(rotvecs, dtype=np.float64).reshape(-1, 3)
     start = np.array([1.0, 0.0, 0.0, 0.0]) if q0 is None else np.asarray(q0, dtype=np.float64).reshape(4)
     steps = np.concatenate([start[None] / np.linalg.norm(start), qexp(r)], axis=0)
-    q = cumulative_quat_product(torch.as_tensor(steps)).numpy()
+    q = cumulative_quat_product(np.asarray(steps, dtype=np.float64))
     return sign_continuous(q)
 
 

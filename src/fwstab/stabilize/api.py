@@ -36,7 +36,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 
 from fwstab.data.clip import Clip
 from fwstab.data.source import Source, load_source
@@ -325,7 +324,7 @@ def _warp(src: Source, plan: WarpPlan, fit: ZoomFit, frames: tuple[int, int], jo
     limit = getattr(_zoom_policy(job.opts), "max_zoom", None)
     _zoom_note(job.notes, len(idx), idx + frames[0], limit)
     zoom = fit.zoom
-    K = output_K(src.camera, torch.as_tensor(zoom), out_w, out_h)
+    K = output_K(src.camera, np.asarray(zoom, dtype=np.float64), out_w, out_h)
     opt = GridOptions.from_config(w)
     grids = iter_grids(src.camera, K, plan.q_virtual, plan.q_rows, width=out_w, height=out_h, options=opt, lens=lens)
     return zoom, _transcode(src, grids, frames, job)

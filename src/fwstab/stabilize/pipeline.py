@@ -5,7 +5,7 @@ Threads (PyAV's decode / encode / mux and OpenCV's remap / resize release the GI
 1. **decode**: demuxes the input (video and, when kept, audio packets in file order) and decodes the video
    with FFmpeg's own frame threads; frames stay 4:2:0 (``yuv420p`` / ``yuvj420p`` as decoded; other formats
    are converted to ``yuv420p``);
-2. **maps**: computes each frame's coarse map in torch ahead of the warp (and, for the OpenCV kernel, upsamples
+2. **maps**: computes each frame's coarse map (numpy) ahead of the warp (and, for the OpenCV kernel, upsamples
    it to the dense ``cv2.remap`` maps; see :mod:`fwstab.warp.backends`);
 3. **warp**: warps the Y, U, V planes straight from the decoded frame's buffers into a new frame's buffers
    (no BGR conversion, no extra copies): the native kernel from the coarse map (:mod:`fwstab.warp.backends`),
@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import contextlib
 import queue
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
@@ -256,15 +257,15 @@ def transcode(
     the audio packets kept, ``[t0, t1)`` s presentation time (default all: for a partial run, the span of
     the frames written). ``opencv_threads``: OpenCV's thread count while transcoding (restored after);
     1 by default: the stages already run in parallel, and OpenCV's own pool only competes with them (None:
-    leave it); ``torch_threads`` likewise for torch's intra-op threads (the maps stage's tensor programs:
-    OpenMP threads spin-waiting beside a busy decoder and encoder cost more CPU than they save)."""
+    leave it); ``torch_threads`` likewise for torch's intra-op threads when torch is loaded (a learned method's
+    process; the maps are numpy): OpenMP threads spin-waiting beside a busy decoder and encoder cost more CPU
+    than they save."""
     src, dst = Path(src), Path(dst)
     encoder = EncoderSettings() if encoder is None else encoder
-    import torch
-
+    torch = sys.modules.get("torch")  # not imported here: a classical run never loads it
     with (
         _threads(cv2.getNumThreads, cv2.setNumThreads, opencv_threads),
-        _threads(torch.get_num_threads, torch.set_num_threads, torch_threads),
+        _threads(torch.get_num_threads, torch.set_num_threads, torch_threads) if torch else contextlib.nullcontext(),
     ):
         start, stop_at = frames
         out_w, out_h = out_size

@@ -37,7 +37,6 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
-import torch
 
 from fwstab.geometry.rolling_shutter import mid_row_time
 from fwstab.geometry.rotations import SignCarry
@@ -160,7 +159,7 @@ def _grids(ctx, stream, zoom, size, options, lens, chunk, got: StreamedPath, loc
         while n_ready >= batch or (final and n_ready > 0):
             m = min(batch, n_ready)
             qv, qr, z = (_take(q, m) for q in ready)
-            K = output_K(src.camera, torch.as_tensor(z), size[0], size[1])
+            K = output_K(src.camera, np.asarray(z, dtype=np.float64), size[0], size[1])
             yield from iter_grids(src.camera, K, qv, qr, width=size[0], height=size[1], options=options, lens=lens)
             n_ready -= m
 

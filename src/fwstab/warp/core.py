@@ -1,4 +1,4 @@
-"""The stabilizing warp's geometry (SPEC 5.8) as torch functions, and its differentiable ``grid_sample`` warp.
+"""The stabilizing warp's geometry (SPEC 5.8), and its differentiable ``grid_sample`` warp.
 
 Conventions: orientations are camera-to-world unit quaternions ``(w, x, y, z)``; the *real* camera of a
 frame is given per row, ``q_rows (..., R, 4)`` for ``R`` rows spread evenly from the top (row 0) to the
@@ -15,20 +15,26 @@ OpenCV: the centre of the top-left pixel is ``(0, 0)``.
 - :func:`warp_torch`: images warped by ``grid_sample`` at :func:`output_to_source`'s points (training).
 
 Rows between the given ones are interpolated linearly in quaternion space and renormalised (rows are
-tens of microseconds apart; the error is far below 1e-6 rad). All functions broadcast over leading dims.
+tens of microseconds apart; the error is far below 1e-6 rad). All functions broadcast over leading dims, and
+(but :func:`warp_torch`) take numpy arrays (the stabilize path: no torch in the process) or torch tensors
+(training, differentiable) and return the same kind (:mod:`fwstab.geometry.xp`).
 """
 
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import torch
 
+from fwstab.geometry import xp
 from fwstab.geometry.camera import CameraModel, FisheyeCamera, PinholeCamera
 from fwstab.geometry.quaternion import broadcast_shapes, quat_normalize, quat_to_matrix
 
-Tensor = torch.Tensor
+if TYPE_CHECKING:
+    pass
+
+Tensor = Any  # a numpy array or a torch tensor
 
 
 def output_K(
@@ -36,16 +42,24 @@ def output_K(
     zoom: float | Tensor = 1.0,
     width: int | None = None,
     height: int | None = None,
-    dtype: torch.dtype = torch.float64,
+    dtype: Any = None,
 ) -> Tensor:
     """Pinhole ``K_out`` for an output of ``width x height`` (default: the source size) whose focal length is
-    the source's (``fx``, ``fy`` scaled to the output size) times ``zoom`` (> 1 crops in), centred."""
+    the source's (``fx``, ``fy`` scaled to the output size) times ``zoom`` (> 1 crops in), centred. A tensor
+    when ``zoom`` is one or ``dtype`` is a torch dtype, else a numpy array; float64 unless ``dtype`` says."""
     w = camera.width if width is None else int(width)
     h = camera.height if height is None else int(height)
-    zoom = torch.as_tensor(zoom, dtype=dtype)
+    if xp.is_torch(zoom) or xp.is_torch_dtype(dtype):
+        import torch
+
+        ns, dtype = torch, torch.float64 if dtype is None else dtype
+        zoom = torch.as_tensor(zoom, dtype=dtype)
+    else:
+        ns, dtype = np, np.float64 if dtype is None else dtype
+        zoom = np.asarray(zoom, dtype=dtype)
     fx = camera.fx * w / camera.width * zoom
     fy = camera.fy * h / camera.height * zoom
-    K = torch.zeros(*zoom.shape, 3, 3, dtype=dtype)
+    K = ns.zeros((*zoom.shape, 3, 3), dtype=dtype)
     K[..., 0, 0] = fx
     K[..., 1, 1] = fy
     K[..., 0, 2] = (w - 1) / 2.0
@@ -58,22 +72,33 @@ def interp_rows(q_rows: Tensor, y: Tensor, height: int) -> Tensor:
     """Orientations ``(..., N, 4)`` at source rows ``y`` (``(..., N)``, px) from ``q_rows (..., R, 4)``."""
     R = q_rows.shape[-2]
     if R == 1:
-        return q_rows.expand(*y.shape, 4)
-    pos = (y * ((R - 1) / max(height - 1, 1))).clamp(0, R - 1)
-    i0 = pos.detach().floor().long().clamp(max=R - 2)
-    a = (pos - i0.to(pos.dtype)).unsqueeze(-1)
-    idx = i0.unsqueeze(-1).expand(*i0.shape, 4)
+        return xp.expand(q_rows, *y.shape, 4)
+    pos = xp.clip(y * ((R - 1) / max(height - 1, 1)), 0, R - 1)
     batch = broadcast_shapes(q_rows.shape[:-2], y.shape[:-1])
-    qr = q_rows.expand(*batch, R, 4)
-    idx = idx.expand(*batch, *idx.shape[-2:])
-    q0 = torch.gather(qr, -2, idx)
-    q1 = torch.gather(qr, -2, idx + 1)
-    q1 = torch.where((q0 * q1).sum(-1, keepdim=True) < 0, -q1, q1)
+    if xp.is_torch(q_rows, y):
+        import torch
+
+        i0 = pos.detach().floor().long().clamp(max=R - 2)
+        a = (pos - i0.to(pos.dtype)).unsqueeze(-1)
+        idx = i0.unsqueeze(-1).expand(*i0.shape, 4)
+        qr = q_rows.expand(*batch, R, 4)
+        idx = idx.expand(*batch, *idx.shape[-2:])
+        q0 = torch.gather(qr, -2, idx)
+        q1 = torch.gather(qr, -2, idx + 1)
+        q1 = torch.where((q0 * q1).sum(-1, keepdim=True) < 0, -q1, q1)
+    else:
+        i0 = np.minimum(np.floor(pos).astype(np.int64), R - 2)
+        a = (pos - i0.astype(pos.dtype))[..., None]
+        qr = np.broadcast_to(q_rows, (*batch, R, 4))
+        idx = np.broadcast_to(i0[..., None], (*batch, i0.shape[-1], 1))
+        q0 = np.take_along_axis(qr, idx, axis=-2)
+        q1 = np.take_along_axis(qr, idx + 1, axis=-2)
+        q1 = np.where(np.sum(q0 * q1, axis=-1, keepdims=True) < 0, -q1, q1)
     return quat_normalize(q0 * (1 - a) + q1 * a)
 
 
 def _apply(R: Tensor, v: Tensor) -> Tensor:
-    return (R @ v.unsqueeze(-1)).squeeze(-1)
+    return (R @ v[..., None])[..., 0]
 
 
 class OutputLens:
@@ -102,7 +127,7 @@ class OutputLens:
     def _radius(self, th: Tensor) -> tuple[Tensor, Tensor]:
         """``(ρ(θ), dρ/dθ)``."""
         cam, c = self.camera, self.correction
-        t = torch.tan(th)
+        t = xp.namespace(th).tan(th)
         sec2 = 1.0 + t * t
         if isinstance(cam, FisheyeCamera):
             d, dd = cam._theta_d(th), cam._dtheta_d(th)
@@ -115,13 +140,14 @@ class OutputLens:
 
     def rays(self, x: Tensor, y: Tensor) -> Tensor:
         """Unit rays ``(..., 3)`` through normalised output coordinates ``x, y``."""
-        rho = torch.sqrt(x * x + y * y)
-        th = torch.atan(rho).clamp(max=self.theta_lim)
+        ns = xp.namespace(x)
+        rho = ns.sqrt(x * x + y * y)
+        th = xp.clip(ns.atan(rho), hi=self.theta_lim)
         for _ in range(12):
             r, dr = self._radius(th)
-            th = (th - (r - rho) / dr.clamp_min(1e-9)).clamp(0.0, self.theta_lim)
-        s = torch.where(rho > 1e-12, torch.sin(th) / rho.clamp_min(1e-12), torch.ones_like(rho))
-        return torch.stack([x * s, y * s, torch.cos(th)], dim=-1)
+            th = xp.clip(th - (r - rho) / xp.clip(dr, lo=1e-9), 0.0, self.theta_lim)
+        s = ns.where(rho > 1e-12, ns.sin(th) / xp.clip(rho, lo=1e-12), ns.ones_like(rho))
+        return xp.stack([x * s, y * s, ns.cos(th)], axis=-1)
 
     def __repr__(self) -> str:
         return f"OutputLens({self.camera.kind}, correction={self.correction})"
@@ -137,7 +163,7 @@ def output_lens(camera: CameraModel, correction: float) -> OutputLens | None:
 
 def _rays(x: Tensor, y: Tensor, lens: OutputLens | None) -> Tensor:
     """Rays through normalised output coordinates: rectilinear ``(x, y, 1)`` (not unit) or ``lens``'s."""
-    return torch.stack([x, y, torch.ones_like(x)], dim=-1) if lens is None else lens.rays(x, y)
+    return xp.stack([x, y, xp.namespace(x).ones_like(x)], axis=-1) if lens is None else lens.rays(x, y)
 
 
 def output_rays(p_out: Tensor, K_out: Tensor, lens: OutputLens | None = None) -> Tensor:
@@ -148,13 +174,18 @@ def output_rays(p_out: Tensor, K_out: Tensor, lens: OutputLens | None = None) ->
     x = (p_out[..., 0] - cx) / fx
     y = (p_out[..., 1] - cy) / fy
     ray = _rays(x, y, lens)
-    return ray / ray.norm(dim=-1, keepdim=True)
+    return ray / xp.norm(ray, axis=-1, keepdims=True)
 
 
 def _continuous(q: Tensor) -> Tensor:
     """Flip signs along the rows so neighbouring quaternions are in the same hemisphere."""
-    sign = torch.cumprod(torch.where((q[..., 1:, :] * q[..., :-1, :]).sum(-1) < 0, -1.0, 1.0), dim=-1)
-    return torch.cat([q[..., :1, :], q[..., 1:, :] * sign[..., None].to(q.dtype)], dim=-2)
+    if xp.is_torch(q):
+        import torch
+
+        sign = torch.cumprod(torch.where((q[..., 1:, :] * q[..., :-1, :]).sum(-1) < 0, -1.0, 1.0), dim=-1)
+        return torch.cat([q[..., :1, :], q[..., 1:, :] * sign[..., None].to(q.dtype)], dim=-2)
+    sign = np.cumprod(np.where(np.sum(q[..., 1:, :] * q[..., :-1, :], axis=-1) < 0, -1.0, 1.0), axis=-1)
+    return np.concatenate([q[..., :1, :], q[..., 1:, :] * sign[..., None].astype(q.dtype)], axis=-2)
 
 
 def _lerp(a: Tensor, b: Tensor, t: Tensor) -> Tensor:
@@ -172,10 +203,10 @@ def output_to_source(
     rows0: Tensor | None = None,
     secant: bool = False,
     extrapolate_rows: bool = False,
-    dtype: torch.dtype | None = None,
+    dtype: Any = None,
     lens: OutputLens | None = None,
 ) -> Tensor:
-    """Source pixels ``(..., N, 2)`` sampled by output pixels ``p_out (..., N, 2)`` (differentiable).
+    """Source pixels ``(..., N, 2)`` sampled by output pixels ``p_out (..., N, 2)`` (differentiable on tensors).
 
     The landing row is found by fixed-point iteration ``y <- project(R(q_real(y))^T d).y`` from the middle
     row, ``iterations`` projections in all. The plain iteration contracts by the row sensitivity ``rho ~ f
@@ -185,35 +216,50 @@ def output_to_source(
     orientation is held (``extrapolate_rows=False``) or extrapolated linearly (True: what the coarse warp
     grids and the zoom use, so the map stays smooth across the source border; a kink there cost 0.16 px of
     interpolation error). Element-wise ops (no per-point 3x3 products): several times faster than matrix
-    products on a coarse grid. ``dtype``: the computation's (default the inputs'; numpy inputs: float64).
-    ``lens``: the output projection (:class:`OutputLens`; None = rectilinear, ``K_out^-1 p``).
+    products on a coarse grid. A tensor when any input is one (computed in torch), else a numpy array.
+    ``dtype``: the computation's (a torch or numpy dtype; default the inputs' promoted, float64 for integer
+    inputs). ``lens``: the output projection (:class:`OutputLens`; None = rectilinear, ``K_out^-1 p``).
     """
-    ts = [torch.as_tensor(a) for a in (p_out, K_out, q_virtual, q_rows)]
-    if dtype is None:
-        dtype = ts[0].dtype
-        for t in ts[1:]:
-            dtype = torch.promote_types(dtype, t.dtype)
-        dtype = dtype if dtype.is_floating_point else torch.float64
-    dev = ts[3].device
-    p, K, qv, qr = (t.to(dtype=dtype, device=dev) for t in ts)
+    if xp.is_torch(p_out, K_out, q_virtual, q_rows, rows0) or xp.is_torch_dtype(dtype):
+        import torch
+
+        ts = [torch.as_tensor(a) for a in (p_out, K_out, q_virtual, q_rows)]
+        if dtype is None:
+            dtype = ts[0].dtype
+            for t in ts[1:]:
+                dtype = torch.promote_types(dtype, t.dtype)
+            dtype = dtype if dtype.is_floating_point else torch.float64
+        dev = ts[3].device
+        p, K, qv, qr = (t.to(dtype=dtype, device=dev) for t in ts)
+    else:
+        arrs = [np.asarray(a) for a in (p_out, K_out, q_virtual, q_rows)]
+        if dtype is None:
+            dtype = np.result_type(*arrs)
+            dtype = dtype if np.issubdtype(dtype, np.floating) else np.dtype(np.float64)
+        p, K, qv, qr = (a.astype(dtype, copy=False) for a in arrs)
+    ns = xp.namespace(p)
     N, R = p.shape[-2], qr.shape[-2]
     batch = broadcast_shapes(p.shape[:-2], K.shape[:-2], qv.shape[:-1], qr.shape[:-2])
     B = math.prod(batch)
-    p = p.reshape(1, N, 2) if math.prod(p.shape[:-2]) == 1 else p.expand(*batch, N, 2).reshape(B, N, 2)
-    K = K.expand(*batch, 3, 3).reshape(B, 3, 3)
-    qv = qv.expand(*batch, 4).reshape(B, 4)
-    qr = _continuous(qr.expand(*batch, R, 4).reshape(B, R, 4))
+    p = p.reshape(1, N, 2) if math.prod(p.shape[:-2]) == 1 else xp.expand(p, *batch, N, 2).reshape(B, N, 2)
+    K = xp.expand(K, *batch, 3, 3).reshape(B, 3, 3)
+    qv = xp.expand(qv, *batch, 4).reshape(B, 4)
+    qr = _continuous(xp.expand(qr, *batch, R, 4).reshape(B, R, 4))
     fx, fy, cx, cy = K[:, 0, 0, None], K[:, 1, 1, None], K[:, 0, 2, None], K[:, 1, 2, None]
     x = (p[..., 0] - cx) / fx
     y = (p[..., 1] - cy) / fy
     rays = _rays(x, y, lens)  # (B, N, 3); norm irrelevant for a projection
-    d = rays @ quat_to_matrix(qv).transpose(-1, -2)  # world directions, v_world = R(q_v) v
+    d = rays @ xp.swap_last(quat_to_matrix(qv))  # world directions, v_world = R(q_v) v
     H = camera.height
     if R == 1:
         return camera.project(d @ quat_to_matrix(qr[:, 0])).reshape(*batch, N, 2)
-    comps = [qr[..., k].reshape(-1).contiguous() for k in range(4)]
-    base = (torch.arange(B, device=dev) * R)[:, None]
-    dx, dy, dz = d.unbind(-1)
+    if ns is np:
+        comps = [np.ascontiguousarray(qr[..., k].reshape(-1)) for k in range(4)]
+        base = (np.arange(B) * R)[:, None]
+    else:
+        comps = [qr[..., k].reshape(-1).contiguous() for k in range(4)]
+        base = (ns.arange(B, device=p.device) * R)[:, None]
+    dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
     scale = (R - 1) / max(H - 1, 1)
 
     def project_at(yrow: Tensor | None) -> Tensor:
@@ -222,13 +268,13 @@ def output_to_source(
             pos = (H - 1) / 2.0 * scale
             i0 = min(int(math.floor(pos)), R - 2)
             q = _lerp(qr[:, i0], qr[:, i0 + 1], pos - i0)
-            return camera.project(d @ quat_to_matrix(q / q.norm(dim=-1, keepdim=True)))
-        pos = yrow * scale if extrapolate_rows else (yrow * scale).clamp(0, R - 1)
-        i0t = pos.floor().clamp(0, R - 2)
+            return camera.project(d @ quat_to_matrix(q / xp.norm(q, axis=-1, keepdims=True)))
+        pos = yrow * scale if extrapolate_rows else xp.clip(yrow * scale, 0, R - 1)
+        i0t = xp.clip(ns.floor(pos), 0, R - 2)
         at = pos - i0t
-        idx = i0t.long() + base
-        w, qx, qy, qz = (_lerp(torch.take(c, idx), torch.take(c, idx + 1), at) for c in comps)
-        inv = torch.rsqrt(w * w + qx * qx + qy * qy + qz * qz)
+        idx = xp.to_int(i0t) + base
+        w, qx, qy, qz = (_lerp(ns.take(c, idx), ns.take(c, idx + 1), at) for c in comps)
+        inv = xp.rsqrt(w * w + qx * qx + qy * qy + qz * qz)
         w, qx, qy, qz = w * inv, qx * inv, qy * inv, qz * inv
         # R(q)^T d = rotate by conj(q): t = 2 (u x d) with u = -(x, y, z); v = d + w t + u x t
         tx = -2.0 * (qy * dz - qz * dy)
@@ -237,12 +283,15 @@ def output_to_source(
         vx = dx + w * tx - (qy * tz - qz * ty)
         vy = dy + w * ty - (qz * tx - qx * tz)
         vz = dz + w * tz - (qx * ty - qy * tx)
-        return camera.project(torch.stack([vx, vy, vz], dim=-1))
+        return camera.project(xp.stack([vx, vy, vz], axis=-1))
 
     yr = None
     if rows0 is not None:
-        r0 = torch.as_tensor(rows0).to(dtype=dtype, device=dev)
-        yr = r0.reshape(B, N) if r0.numel() == B * N else r0.expand(*batch, N).reshape(B, N)
+        if ns is np:
+            r0 = np.asarray(rows0, dtype=dtype)
+        else:
+            r0 = ns.as_tensor(rows0).to(dtype=dtype, device=p.device)
+        yr = r0.reshape(B, N) if math.prod(r0.shape) == B * N else xp.expand(r0, *batch, N).reshape(B, N)
     y_prev = f_prev = None
     n_iter = max(1, int(iterations))
     for k in range(n_iter):
@@ -258,8 +307,9 @@ def output_to_source(
                 y_new = g
             else:
                 den = f - f_prev
-                ok = den.abs() > 1e-9
-                y_new = torch.where(ok, yr - f * (yr - y_prev) / torch.where(ok, den, torch.ones_like(den)), g)
+                ok = ns.abs(den) > 1e-9
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    y_new = ns.where(ok, yr - f * (yr - y_prev) / ns.where(ok, den, ns.ones_like(den)), g)
             y_prev, f_prev = yr, f
         yr = y_new
     return src.reshape(*batch, N, 2)
@@ -269,10 +319,10 @@ def source_to_output(p_src: Tensor, camera: CameraModel, q_rows: Tensor, q_virtu
     """Output pixels ``(..., N, 2)`` where source pixels ``p_src (..., N, 2)`` land (closed form)."""
     Rr = quat_to_matrix(interp_rows(q_rows, p_src[..., 1], camera.height))
     d = _apply(Rr, camera.unproject(p_src))
-    v = _apply(quat_to_matrix(q_virtual).transpose(-1, -2).unsqueeze(-3), d)
+    v = _apply(xp.swap_last(quat_to_matrix(q_virtual))[..., None, :, :], d)
     x = K_out[..., 0, 0, None] * v[..., 0] / v[..., 2] + K_out[..., 0, 2, None]
     y = K_out[..., 1, 1, None] * v[..., 1] / v[..., 2] + K_out[..., 1, 2, None]
-    return torch.stack([x, y], dim=-1)
+    return xp.stack([x, y], axis=-1)
 
 
 def warp_torch(
@@ -297,6 +347,8 @@ def warp_torch(
     landing-row fixed point) defaults to 6, not :func:`output_to_source`'s 3: 3 plain steps leave up to
     ~0.4 px at a flapping wing's rotation rates, 6 leave < 0.001 px.
     """
+    import torch
+
     B, _, H, W = images.shape
     dt = torch.float64
     ys, xs = torch.meshgrid(
@@ -305,7 +357,7 @@ def warp_torch(
         indexing="ij",
     )
     p = torch.stack([xs, ys], dim=-1).reshape(1, -1, 2)
-    K = K_out.to(dt)
+    K = torch.as_tensor(K_out).to(dt)
     K = K.expand(B, 3, 3) if K.dim() == 2 else K
     src = output_to_source(p, K, q_virtual.to(dt), q_rows.to(dt), camera, iterations)  # (B, N, 2)
     u = (src[..., 0] + 0.5) * (W / camera.width) - 0.5

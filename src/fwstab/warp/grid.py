@@ -2,7 +2,7 @@
 
 A warp backend (:mod:`fwstab.warp.backends`) turns a :class:`CoarseGrid` into pixels: OpenCV upsamples it to
 dense ``cv2.remap`` maps, the native kernel interpolates it on the fly. :func:`iter_grids` streams the grids
-of a clip, a batch of frames per small tensor program. Geometry: :func:`fwstab.warp.core.output_to_source`.
+of a clip, a batch of frames per numpy program. Geometry: :func:`fwstab.warp.core.output_to_source`.
 
 - Nodes: output pixel ``(x_j, y_i) = (j * step - 0.5, i * step - 0.5)``, ``j = 0 .. ceil((W - 0.5) / step)``
   (pixel centres as OpenCV: the top-left pixel's centre is ``(0, 0)``). The grid covers the whole image (last
@@ -27,12 +27,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import torch
 
+from fwstab.geometry import xp
 from fwstab.geometry.camera import CameraModel
 from fwstab.warp.core import OutputLens, output_to_source
-
-Tensor = torch.Tensor
 
 
 # ---------------------------------------------------------------------------------------- the nodes
@@ -91,7 +89,7 @@ class CoarseGrid:
 @dataclass(frozen=True)
 class GridOptions:
     """How :func:`iter_grids` builds the grids: ``step`` (px, a multiple of 4; None: :func:`auto_step`),
-    ``sparse`` (None: :func:`auto_sparse`), ``batch`` frames per tensor program."""
+    ``sparse`` (None: :func:`auto_sparse`), ``batch`` frames per numpy program."""
 
     step: int | None = None
     sparse: int | None = None
@@ -128,12 +126,31 @@ def lagrange_matrix(n_out: int, factor: int) -> np.ndarray:
     return m
 
 
-@torch.no_grad()
+def _np_dtype(dtype: Any) -> np.dtype:
+    """A numpy dtype of ``dtype`` (a numpy or torch float dtype)."""
+    return np.dtype(str(dtype).removeprefix("torch.")) if xp.is_torch_dtype(dtype) else np.dtype(dtype)
+
+
+def upsample2(a: np.ndarray, rows: int, cols: int) -> np.ndarray:
+    """``(B, h, w)`` interpolated bilinearly to the nodes halfway between (``(B, 2h - 1, 2w - 1)``, cropped to
+    ``rows x cols``) with the arithmetic of ``interpolate(..., mode="bilinear", align_corners=True)``: the four
+    neighbours weighted and summed in order, ``((a w00 + b w01) + c w10) + d w11``."""
+    B, h, w = a.shape
+    half, quarter = a.dtype.type(0.5), a.dtype.type(0.25)
+    out = np.empty((B, 2 * h - 1, 2 * w - 1), a.dtype)
+    out[:, ::2, ::2] = a
+    out[:, ::2, 1::2] = a[..., :-1] * half + a[..., 1:] * half
+    out[:, 1::2, ::2] = a[:, :-1] * half + a[:, 1:] * half
+    nw, ne, sw, se = a[:, :-1, :-1], a[:, :-1, 1:], a[:, 1:, :-1], a[:, 1:, 1:]
+    out[:, 1::2, 1::2] = ((nw * quarter + ne * quarter) + sw * quarter) + se * quarter
+    return out[:, :rows, :cols]
+
+
 def coarse_source_map(
     camera: CameraModel,
-    K_out: np.ndarray | Tensor,
-    q_virtual: np.ndarray | Tensor,
-    q_rows: np.ndarray | Tensor,
+    K_out: Any,
+    q_virtual: Any,
+    q_rows: Any,
     *,
     width: int,
     height: int,
@@ -141,13 +158,13 @@ def coarse_source_map(
     sparse: int = 1,
     iterations: int = 3,
     two_level: bool = True,
-    dtype: torch.dtype = torch.float32,
+    dtype: Any = np.float32,
     lens: OutputLens | None = None,
 ) -> np.ndarray:
     """Source pixels on the coarse grid, ``(B, Hc, Wc, 2)`` float32, of ``B`` frames: ``K_out (B, 3, 3)`` or
-    ``(3, 3)``, ``q_virtual (B, 4)``, ``q_rows (B, R, 4)`` (a single frame may pass ``(4,)`` and ``(R, 4)``).
-    The geometry is :func:`~fwstab.warp.core.output_to_source` with the row orientation extrapolated beyond
-    the sensor rows (smooth across the source border).
+    ``(3, 3)``, ``q_virtual (B, 4)``, ``q_rows (B, R, 4)`` (a single frame may pass ``(4,)`` and ``(R, 4)``;
+    arrays or tensors, computed in numpy). The geometry is :func:`~fwstab.warp.core.output_to_source` with the
+    row orientation extrapolated beyond the sensor rows (smooth across the source border).
 
     ``sparse > 1``: evaluated (landing rows converged by ``max(iterations, 4)`` secant steps) only on every
     ``sparse``-th node, with a margin, and interpolated to the grid by separable cubic Lagrange interpolation
@@ -158,18 +175,21 @@ def coarse_source_map(
     interpolated bilinearly to the full grid and refined there by one projection: a quarter of the points
     search, and the result converges where 3 plain steps do not (fast rotation), at an added ``rho`` x (row
     interpolation error ~0.2 px) <~ 0.02 px. Else ``iterations`` plain steps. ``dtype``: float32 (default)
-    is faster and within 1e-3 px of float64. ``lens``: the output projection (None: rectilinear).
+    is faster and within 1e-3 px of float64 (a numpy or torch dtype). ``lens``: the output projection (None:
+    rectilinear).
     """
+    K_out, q_virtual, q_rows = (np.asarray(xp.to_numpy(a), dtype=np.float64) for a in (K_out, q_virtual, q_rows))
+    dtype = _np_dtype(dtype)
     pts = coarse_points(width, height, step)
     hc, wc = pts.shape[:2]
 
-    def project(p: np.ndarray, n_iter: int, dt: torch.dtype, **kw: Any) -> Tensor:
+    def project(p: np.ndarray, n_iter: int, dt: np.dtype, **kw: Any) -> np.ndarray:
         p = p.reshape(-1, 2)
         return output_to_source(
             p, K_out, q_virtual, q_rows, camera, n_iter, extrapolate_rows=True, dtype=dt, lens=lens, **kw
         )
 
-    def searched(gx: np.ndarray, gy: np.ndarray, dt: torch.dtype) -> Tensor:
+    def searched(gx: np.ndarray, gy: np.ndarray, dt: np.dtype) -> np.ndarray:
         """Source points of output pixels ``(gx, gy)``, landing rows converged by secant steps."""
         return project(np.stack([gx, gy], -1), max(iterations, 4), dt, secant=True)
 
@@ -177,26 +197,25 @@ def coarse_source_map(
         my, mx = lagrange_matrix(hc, sparse), lagrange_matrix(wc, sparse)
         s = step * sparse
         gx, gy = np.meshgrid((np.arange(mx.shape[1]) - 1.0) * s - 0.5, (np.arange(my.shape[1]) - 1.0) * s - 0.5)
-        src = searched(gx, gy, torch.float64 if dtype == torch.float64 else torch.float32).to(torch.float64)
-        g = src.reshape(-1, my.shape[1], mx.shape[1], 2)
-        out = torch.einsum("iy,byxc,jx->bijc", torch.as_tensor(my), g, torch.as_tensor(mx))
-        return out.to(torch.float32).numpy()
+        src = searched(gx, gy, np.dtype(np.float64) if dtype == np.float64 else np.dtype(np.float32))
+        g = src.astype(np.float64).reshape(-1, my.shape[1], mx.shape[1], 2)
+        out = np.einsum("iy,byxc,jx->bijc", my, g, mx, optimize=True)
+        return out.astype(np.float32)
     if not two_level or min(hc, wc) < 4:
-        return project(pts, iterations, dtype).reshape(-1, *pts.shape).to(torch.float32).numpy()
+        return project(pts, iterations, dtype).reshape(-1, *pts.shape).astype(np.float32)
     ha, wa = hc // 2 + 1, wc // 2 + 1  # every other point, one beyond the end when the count is even
     gx, gy = np.meshgrid(np.arange(wa) * 2.0 * step - 0.5, np.arange(ha) * 2.0 * step - 0.5)
     coarse_a = searched(gx, gy, dtype)
-    ya = coarse_a[..., 1].reshape(-1, 1, ha, wa)
-    y0 = torch.nn.functional.interpolate(ya, size=(2 * ha - 1, 2 * wa - 1), mode="bilinear", align_corners=True)
-    y0 = y0[:, 0, :hc, :wc].reshape(ya.shape[0], -1)
-    return project(pts, 1, dtype, rows0=y0).reshape(-1, *pts.shape).to(torch.float32).numpy()
+    ya = coarse_a[..., 1].reshape(-1, ha, wa)
+    y0 = upsample2(ya, hc, wc).reshape(ya.shape[0], -1)
+    return project(pts, 1, dtype, rows0=y0).reshape(-1, *pts.shape).astype(np.float32)
 
 
 def iter_grids(
     camera: CameraModel,
-    K_out: np.ndarray | Tensor,
-    q_virtual: np.ndarray | Tensor,
-    q_rows: np.ndarray | Tensor,
+    K_out: Any,
+    q_virtual: Any,
+    q_rows: Any,
     *,
     width: int,
     height: int,
@@ -209,9 +228,9 @@ def iter_grids(
     ``options.batch`` frames at a time; holds one batch (a few hundred kB at 1080p)."""
     step, sparse = options.resolve(width)
     batch = max(1, int(options.batch))
-    qv, qr, K = (torch.as_tensor(np.asarray(a), dtype=torch.float64) for a in (q_virtual, q_rows, K_out))
+    qv, qr, K = (np.asarray(xp.to_numpy(a), dtype=np.float64) for a in (q_virtual, q_rows, K_out))
     n = qv.shape[0]
-    K = K.expand(n, 3, 3) if K.dim() == 2 else K
+    K = np.broadcast_to(K, (n, 3, 3)) if K.ndim == 2 else K
     for s in range(0, n, batch):
         e = min(n, s + batch)
         coarse = coarse_source_map(

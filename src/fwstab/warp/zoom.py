@@ -42,9 +42,9 @@ from abc import ABC, abstractmethod
 from typing import Any, NamedTuple
 
 import numpy as np
-import torch
 
 from fwstab.errors import InputError
+from fwstab.geometry import xp
 from fwstab.geometry.camera import CameraModel, FisheyeCamera, PinholeCamera
 from fwstab.geometry.quaternion import quat_normalize, quat_to_matrix
 from fwstab.warp.core import OutputLens, interp_rows, output_K, output_rays, output_to_source
@@ -83,16 +83,16 @@ def crop_report(zoom: np.ndarray) -> dict[str, float]:
     }
 
 
-def border_points(width: int, height: int, samples_per_side: int = 32) -> torch.Tensor:
+def border_points(width: int, height: int, samples_per_side: int = 32) -> np.ndarray:
     """``(S, 2)`` float64 output pixels on the frame border: ``samples_per_side`` per side, corners once."""
     n = max(2, int(samples_per_side))
-    xs = torch.linspace(0.0, width - 1.0, n, dtype=torch.float64)
-    ys = torch.linspace(0.0, height - 1.0, n, dtype=torch.float64)
-    top = torch.stack([xs, torch.zeros_like(xs)], -1)
-    bottom = torch.stack([xs, torch.full_like(xs, height - 1.0)], -1)
-    left = torch.stack([torch.zeros_like(ys[1:-1]), ys[1:-1]], -1)
-    right = torch.stack([torch.full_like(ys[1:-1], width - 1.0), ys[1:-1]], -1)
-    return torch.cat([top, bottom, left, right], 0)
+    xs = np.linspace(0.0, width - 1.0, n)
+    ys = np.linspace(0.0, height - 1.0, n)
+    top = np.stack([xs, np.zeros_like(xs)], -1)
+    bottom = np.stack([xs, np.full_like(xs, height - 1.0)], -1)
+    left = np.stack([np.zeros_like(ys[1:-1]), ys[1:-1]], -1)
+    right = np.stack([np.full_like(ys[1:-1], width - 1.0), ys[1:-1]], -1)
+    return np.concatenate([top, bottom, left, right], 0)
 
 
 def _pinhole_r_max(dist: tuple[float, ...]) -> float:
@@ -110,54 +110,54 @@ def lens_valid(camera: CameraModel):
     if isinstance(camera, FisheyeCamera):
         th_max = camera.theta_max
 
-        def ok(v: torch.Tensor) -> torch.Tensor:
-            return torch.atan2(v[..., :2].norm(dim=-1), v[..., 2]) < th_max - 1e-9
+        def ok(v: np.ndarray) -> np.ndarray:
+            return np.arctan2(np.sqrt(np.sum(v[..., :2] ** 2, axis=-1)), v[..., 2]) < th_max - 1e-9
 
         return ok
     r_max = _pinhole_r_max(camera.dist) if isinstance(camera, PinholeCamera) else math.inf
 
-    def ok_pinhole(v: torch.Tensor) -> torch.Tensor:
+    def ok_pinhole(v: np.ndarray) -> np.ndarray:
         z = v[..., 2]
         good = z > 1e-9
         if math.isfinite(r_max):
-            good = good & (v[..., :2].norm(dim=-1) < r_max * z.clamp_min(1e-9))
+            good = good & (np.sqrt(np.sum(v[..., :2] ** 2, axis=-1)) < r_max * np.maximum(z, 1e-9))
         return good
 
     return ok_pinhole
 
 
-def _as_t(x: Any) -> torch.Tensor:
-    return torch.as_tensor(np.asarray(x, dtype=np.float64))
+def _as_f64(x: Any) -> np.ndarray:
+    return np.asarray(xp.to_numpy(x), dtype=np.float64)
 
 
-@torch.no_grad()
 def crop_inside(
     camera: CameraModel,
-    zoom: torch.Tensor,
-    q_virtual: torch.Tensor,
-    q_rows: torch.Tensor,
+    zoom: np.ndarray,
+    q_virtual: np.ndarray,
+    q_rows: np.ndarray,
     *,
     width: int,
     height: int,
-    points: torch.Tensor,
+    points: np.ndarray,
     margin_px: float = 0.0,
     iterations: int = 3,
     valid=None,
     lens: OutputLens | None = None,
-) -> torch.Tensor:
+) -> np.ndarray:
     """``(N,)`` bool: every output ``points (S, 2)`` of each frame maps inside the source and the lens
-    (``lens``: the output projection, None = rectilinear)."""
+    (``lens``: the output projection, None = rectilinear). Arrays (or tensors), computed in numpy."""
+    zoom, q_virtual, q_rows, points = (_as_f64(a) for a in (zoom, q_virtual, q_rows, points))
     n = q_virtual.shape[0]
     K = output_K(camera, zoom, width, height)  # (N, 3, 3)
-    p_out = points.unsqueeze(0).expand(n, -1, -1)
+    p_out = np.broadcast_to(points[None], (n, *points.shape))
     p = output_to_source(points, K, q_virtual, q_rows, camera, iterations, extrapolate_rows=True, lens=lens)
     W, H, m = camera.width, camera.height, float(margin_px) - _EPS_PX
     inside = (p[..., 0] >= m) & (p[..., 0] <= W - 1 - m) & (p[..., 1] >= m) & (p[..., 1] <= H - 1 - m)
-    inside = inside & torch.isfinite(p).all(-1)
+    inside = inside & np.isfinite(p).all(-1)
     # the ray in the real camera at the row it lands on (the last fixed-point row)
-    d = (quat_to_matrix(q_virtual).unsqueeze(-3) @ output_rays(p_out, K, lens).unsqueeze(-1)).squeeze(-1)
-    Rr = quat_to_matrix(interp_rows(q_rows, torch.nan_to_num(p[..., 1]), camera.height))
-    v = (Rr.transpose(-1, -2) @ d.unsqueeze(-1)).squeeze(-1)
+    d = (quat_to_matrix(q_virtual)[..., None, :, :] @ output_rays(p_out, K, lens)[..., None])[..., 0]
+    Rr = quat_to_matrix(interp_rows(q_rows, np.nan_to_num(p[..., 1]), camera.height))
+    v = (np.swapaxes(Rr, -1, -2) @ d[..., None])[..., 0]
     ok = (valid or lens_valid(camera))(v)
     return (inside & ok).all(-1)
 
@@ -197,8 +197,8 @@ def required_zoom(
         raise ValueError(f"need 0 < min_zoom <= max_zoom, got {min_zoom}, {max_zoom}")
     w = camera.width if width is None else int(width)
     h = camera.height if height is None else int(height)
-    qv = quat_normalize(_as_t(q_virtual))
-    qr = quat_normalize(_as_t(q_rows))
+    qv = quat_normalize(_as_f64(q_virtual))
+    qr = quat_normalize(_as_f64(q_rows))
     if qv.ndim != 2 or qr.ndim != 3 or qr.shape[0] != qv.shape[0]:
         raise ValueError(f"q_virtual must be (N, 4) and q_rows (N, R, 4), got {tuple(qv.shape)}, {tuple(qr.shape)}")
     pts = border_points(w, h, samples_per_side)
@@ -206,9 +206,9 @@ def required_zoom(
     steps = max(1, math.ceil(math.log2(max((max_zoom - min_zoom) / tol, 1.0))))
     n = qv.shape[0]
 
-    def feasible(z: torch.Tensor, idx: torch.Tensor | None = None) -> torch.Tensor:
+    def feasible(z: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
         """Feasibility of zoom ``z`` for the frames ``idx`` (None: all), ``chunk`` frames at a time."""
-        sel = torch.arange(n) if idx is None else idx
+        sel = np.arange(n) if idx is None else idx
         out = []
         for s in range(0, sel.shape[0], chunk):
             k = sel[s : s + chunk]
@@ -227,25 +227,24 @@ def required_zoom(
                     lens=lens,
                 )
             )
-        return torch.cat(out) if out else torch.zeros(0, dtype=torch.bool)
+        return np.concatenate(out) if out else np.zeros(0, dtype=bool)
 
-    lo = torch.full((n,), float(min_zoom), dtype=torch.float64)
-    hi = torch.full((n,), float(max_zoom), dtype=torch.float64)
+    lo = np.full(n, float(min_zoom))
+    hi = np.full(n, float(max_zoom))
     ok_lo = feasible(lo)
     bad = ~feasible(hi)
     settled = ok_lo | bad
-    value = torch.where(ok_lo & ~bad, lo, hi)  # the settled frames' values
-    active = ~settled if max_zoom > min_zoom else torch.zeros(n, dtype=torch.bool)
+    value = np.where(ok_lo & ~bad, lo, hi)  # the settled frames' values
+    active = ~settled if max_zoom > min_zoom else np.zeros(n, dtype=bool)
     W = None if decisive_window is None or int(decisive_window) <= 0 else int(decisive_window)
     for _ in range(steps if max_zoom > min_zoom else 0):
-        idx = torch.nonzero(active).flatten()
-        if idx.numel() == 0:
+        idx = np.flatnonzero(active)
+        if idx.size == 0:
             break
         bisect_step(lo, hi, idx, feasible)
         if W is not None:
             active &= ~undecisive(settled, value, lo, hi, W)
-    z = torch.where(settled, value, hi)
-    return z.numpy(), bad.numpy()
+    return np.where(settled, value, hi), bad
 
 
 def smoothing_window(fps: float | None, smoothing_s: float) -> int:

@@ -5,24 +5,23 @@ one step, and the rule by which a frame stops early (its requirement can no long
 from __future__ import annotations
 
 import numpy as np
-import torch
 
 
-def bisect_step(lo: torch.Tensor, hi: torch.Tensor, idx: torch.Tensor, feasible) -> None:
+def bisect_step(lo: np.ndarray, hi: np.ndarray, idx: np.ndarray, feasible) -> None:
     """One bisection step of the frames ``idx`` in place: ``hi`` to the midpoint where it is feasible
     (``feasible(z, idx)``), else ``lo``."""
     mid = 0.5 * (lo[idx] + hi[idx])
     f = feasible(mid, idx)
-    hi[idx] = torch.where(f, mid, hi[idx])
-    lo[idx] = torch.where(f, lo[idx], mid)
+    hi[idx] = np.where(f, mid, hi[idx])
+    lo[idx] = np.where(f, lo[idx], mid)
 
 
-def undecisive(settled: torch.Tensor, value: torch.Tensor, lo: torch.Tensor, hi: torch.Tensor, W: int) -> torch.Tensor:
+def undecisive(settled: np.ndarray, value: np.ndarray, lo: np.ndarray, hi: np.ndarray, W: int) -> np.ndarray:
     """The frames whose bracket's upper end is at most every ``±W`` window's certain maximum (of the others'
     lower ends and settled values): no running max can see them any more (:func:`fwstab.warp.zoom.required_zoom`)."""
-    low = torch.where(settled, value, lo).numpy()
-    upper = torch.where(settled, value, hi).numpy()
-    return torch.as_tensor(upper <= running_extreme(running_extreme(low, W, np.max), W, np.min))
+    low = np.where(settled, value, lo)
+    upper = np.where(settled, value, hi)
+    return upper <= running_extreme(running_extreme(low, W, np.max), W, np.min)
 
 
 def running_extreme(x: np.ndarray, W: int, op=np.max) -> np.ndarray:

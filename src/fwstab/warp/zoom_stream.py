@@ -24,7 +24,6 @@ import math
 from typing import Any
 
 import numpy as np
-import torch
 
 from fwstab.geometry.camera import CameraModel
 from fwstab.geometry.quaternion import quat_normalize
@@ -68,14 +67,14 @@ class ZoomStream:
         self._points = border_points(width, height, policy.samples_per_side)
         self._valid = lens_valid(camera)
         # per frame of [base, pushed): the cameras, the bracket, settled (a final value), active (bisecting)
-        self._qv = torch.empty((0, 4), dtype=torch.float64)
-        self._qr: torch.Tensor | None = None
-        self._lo = torch.empty(0, dtype=torch.float64)
-        self._hi = torch.empty(0, dtype=torch.float64)
-        self._value = torch.empty(0, dtype=torch.float64)
-        self._settled = torch.empty(0, dtype=torch.bool)
-        self._active = torch.empty(0, dtype=torch.bool)
-        self._done = torch.empty(0, dtype=torch.int64)  # bisection steps taken
+        self._qv = np.empty((0, 4))
+        self._qr: np.ndarray | None = None
+        self._lo = np.empty(0)
+        self._hi = np.empty(0)
+        self._value = np.empty(0)
+        self._settled = np.empty(0, dtype=bool)
+        self._active = np.empty(0, dtype=bool)
+        self._done = np.empty(0, dtype=np.int64)  # bisection steps taken
         self._base = 0
         self._next = 0  # the first frame not returned
         self.infeasible: list[int] = []
@@ -84,10 +83,10 @@ class ZoomStream:
     def pushed(self) -> int:
         return self._base + len(self._lo)
 
-    def _feasible(self, z: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
+    def _feasible(self, z: np.ndarray, idx: np.ndarray) -> np.ndarray:
         """Feasibility of zoom ``z`` for the buffered frames ``idx`` (as :func:`required_zoom`'s)."""
-        if not idx.numel():
-            return torch.zeros(0, dtype=torch.bool)
+        if not idx.size:
+            return np.zeros(0, dtype=bool)
         p = self.policy
         return crop_inside(
             self.camera,
@@ -106,22 +105,22 @@ class ZoomStream:
     def push(self, q_virtual: Any, q_rows: Any) -> np.ndarray:
         if not len(q_virtual):
             return np.empty(0)
-        qv = quat_normalize(torch.as_tensor(np.asarray(q_virtual), dtype=torch.float64))
-        qr = quat_normalize(torch.as_tensor(np.asarray(q_rows), dtype=torch.float64))
+        qv = quat_normalize(np.asarray(q_virtual, dtype=np.float64))
+        qr = quat_normalize(np.asarray(q_rows, dtype=np.float64))
         n, p = qv.shape[0], self.policy
-        new = torch.arange(len(self._lo), len(self._lo) + n)
-        self._qv = torch.cat([self._qv, qv])
-        self._qr = qr if self._qr is None else torch.cat([self._qr, qr])
-        lo = torch.full((n,), float(p.min_zoom), dtype=torch.float64)
-        hi = torch.full((n,), float(p.max_zoom), dtype=torch.float64)
+        new = np.arange(len(self._lo), len(self._lo) + n)
+        self._qv = np.concatenate([self._qv, qv])
+        self._qr = qr if self._qr is None else np.concatenate([self._qr, qr])
+        lo = np.full(n, float(p.min_zoom))
+        hi = np.full(n, float(p.max_zoom))
         ok_lo, bad = self._feasible(lo, new), ~self._feasible(hi, new)
         settled = ok_lo | bad
-        self.infeasible += [self.pushed + int(i) for i in torch.nonzero(bad).flatten()]
-        self._lo, self._hi = torch.cat([self._lo, lo]), torch.cat([self._hi, hi])
-        self._value = torch.cat([self._value, torch.where(ok_lo & ~bad, lo, hi)])
-        self._settled = torch.cat([self._settled, settled])
-        self._active = torch.cat([self._active, ~settled if self._steps else torch.zeros(n, dtype=torch.bool)])
-        self._done = torch.cat([self._done, torch.zeros(n, dtype=torch.int64)])
+        self.infeasible += [self.pushed + int(i) for i in np.flatnonzero(bad)]
+        self._lo, self._hi = np.concatenate([self._lo, lo]), np.concatenate([self._hi, hi])
+        self._value = np.concatenate([self._value, np.where(ok_lo & ~bad, lo, hi)])
+        self._settled = np.concatenate([self._settled, settled])
+        self._active = np.concatenate([self._active, ~settled if self._steps else np.zeros(n, dtype=bool)])
+        self._done = np.concatenate([self._done, np.zeros(n, dtype=np.int64)])
         return self._emit(self.pushed - self.lookahead, final=False)
 
     def finish(self) -> np.ndarray:
@@ -132,8 +131,8 @@ class ZoomStream:
         end is the requirement) or stopped (no window it is in can have it as its maximum). The frames after
         ``b`` take at most :data:`PRESTEPS` steps meanwhile (their lower ends certify the others)."""
         W, n = self.W, len(self._lo)
-        slots = torch.arange(n)
-        may_stop = torch.ones(n, dtype=torch.bool) if final else slots + 2 * W < n  # windows wholly pushed
+        slots = np.arange(n)
+        may_stop = np.ones(n, dtype=bool) if final else slots + 2 * W < n  # windows wholly pushed
         if self._base > 0:
             may_stop &= slots >= 2 * W  # (windows reaching before the buffer: already final frames only)
         needed = slots < b
@@ -141,7 +140,7 @@ class ZoomStream:
             live = self._active & (self._done < self._steps)
             if not bool((live & needed).any()):
                 break
-            idx = torch.nonzero(live & (needed | (self._done < PRESTEPS))).flatten()
+            idx = np.flatnonzero(live & (needed | (self._done < PRESTEPS)))
             bisect_step(self._lo, self._hi, idx, self._feasible)
             self._done[idx] += 1
             if W > 0:
@@ -153,7 +152,7 @@ class ZoomStream:
         if stop <= self._next:
             return np.empty(0)
         self._bisect(min(stop + 2 * self.W - self._base, len(self._lo)), final)
-        req = torch.where(self._settled, self._value, self._hi).numpy()
+        req = np.where(self._settled, self._value, self._hi)
         z = smooth_zoom(req, self.fps, self.policy.smoothing_s)  # the kept window [base, pushed)
         out = z[self._next - self._base : stop - self._base]
         self._next = stop
