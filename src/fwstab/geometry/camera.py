@@ -76,9 +76,13 @@ class CameraModel(ABC):
         """Focal length multiplied by ``zoom`` (> 1 crops in), centre unchanged."""
         return replace(self, fx=self.fx * zoom, fy=self.fy * zoom)
 
-    def pixel_grid(self, step: int = 1, dtype: torch.dtype | None = None) -> torch.Tensor:
-        """Pixel coordinates ``(Hs, Ws, 2)`` of every ``step``-th pixel, the last row/column included (a
-        tensor, default float32)."""
+    def pixel_grid(self, step: int = 1, dtype: Any = None) -> Tensor:
+        """Pixel coordinates ``(Hs, Ws, 2)`` of every ``step``-th pixel, the last row/column included: a tensor
+        (default float32), or a numpy array when ``dtype`` is a numpy dtype."""
+        if dtype is not None and not xp.is_torch_dtype(dtype):
+            xs, ys = (_grid_axis_np(n, step).astype(dtype) for n in (self.width, self.height))
+            gx, gy = np.meshgrid(xs, ys)
+            return np.stack([gx, gy], axis=-1)
         import torch
 
         dtype = torch.float32 if dtype is None else dtype
@@ -115,6 +119,11 @@ class CameraModel(ABC):
             "cx": float(self.cx),
             "cy": float(self.cy),
         }
+
+
+def _grid_axis_np(n: int, step: int) -> np.ndarray:
+    ax = np.arange(0, n, step, dtype=np.float64)
+    return ax if ax[-1] == n - 1 else np.append(ax, float(n - 1))
 
 
 def _grid_axis(n: int, step: int, dtype: torch.dtype) -> torch.Tensor:

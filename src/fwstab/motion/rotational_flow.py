@@ -16,50 +16,58 @@ from __future__ import annotations
 import functools
 
 import numpy as np
-import torch
 
 from fwstab.geometry.camera import CameraModel
 from fwstab.geometry.quaternion import quat_normalize, quat_to_matrix
 
-Tensor = torch.Tensor
 
-
-def _row_matrices(q_rows: Tensor, y: Tensor) -> Tensor:
+def _row_matrices(q_rows: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Rotation matrices at fractional rows ``y`` ``(B, ...)`` from per-row quaternions ``(B, R, 4)``."""
     B, n = q_rows.shape[:2]
-    y = y.clamp(0, n - 1)
+    y = np.clip(y, 0, n - 1)
     if n == 1:
-        q = q_rows[:, 0].reshape(B, *([1] * (y.dim() - 1)), 4).expand(*y.shape, 4)
+        q = np.broadcast_to(q_rows[:, 0].reshape(B, *([1] * (y.ndim - 1)), 4), (*y.shape, 4))
     else:
-        i0 = y.floor().long().clamp(max=n - 2)
-        a = (y - i0.to(y.dtype)).unsqueeze(-1)
-        b = torch.arange(B).reshape(B, *([1] * (y.dim() - 1)))
+        i0 = np.minimum(np.floor(y).astype(np.int64), n - 2)
+        a = (y - i0)[..., None]
+        b = np.arange(B).reshape(B, *([1] * (y.ndim - 1)))
         q0, q1 = q_rows[b, i0], q_rows[b, i0 + 1]
-        q1 = torch.where((q0 * q1).sum(-1, keepdim=True) < 0, -q1, q1)
+        q1 = np.where(np.sum(q0 * q1, axis=-1, keepdims=True) < 0, -q1, q1)
         q = quat_normalize(q0 * (1 - a) + q1 * a)
     return quat_to_matrix(q)
 
 
+def _apply(R: np.ndarray, v: np.ndarray, transpose: bool = False) -> np.ndarray:
+    """``R v`` (or ``R^T v``) of matrices ``(..., 3, 3)`` and vectors ``(..., 3)``, element by element (the sum
+    of each row's three products in order, as a 3x3 matrix product)."""
+    M = np.swapaxes(R, -1, -2) if transpose else R
+    return np.stack(
+        [M[..., i, 0] * v[..., 0] + M[..., i, 1] * v[..., 1] + M[..., i, 2] * v[..., 2] for i in range(3)], -1
+    )
+
+
 @functools.lru_cache(maxsize=8)
-def _grid_rays(camera: CameraModel, step: int) -> tuple[Tensor, Tensor]:
+def _grid_rays(camera: CameraModel, step: int) -> tuple[np.ndarray, np.ndarray]:
     """The pixel grid ``(Hs, Ws, 2)`` and its unprojected rays (float64), once per (camera, step): the
-    fisheye unprojection is iterative and was most of a call's cost. Callers must not modify them."""
-    grid = camera.pixel_grid(step, torch.float64)
-    return grid, camera.unproject(grid)
+    fisheye unprojection is iterative and was most of a call's cost. Read-only."""
+    grid = camera.pixel_grid(step, np.float64)
+    rays = camera.unproject(grid)
+    grid.flags.writeable = rays.flags.writeable = False
+    return grid, rays
 
 
 def rotational_flow(
     camera: CameraModel,
-    q_rows_a: np.ndarray | Tensor,
-    q_rows_b: np.ndarray | Tensor,
+    q_rows_a: np.ndarray,
+    q_rows_b: np.ndarray,
     step: int = 1,
     iterations: int = 3,
 ) -> np.ndarray:
     """Flow ``(..., 2, Hs, Ws)`` from frame ``a`` to frame ``b`` for per-row orientations ``(..., R, 4)`` of
     each (a single row ``(..., 1, 4)`` means a global shutter); leading dims (one per frame pair, the same for
-    ``a`` and ``b``) are computed in one batch, each pair exactly as alone."""
-    qa = torch.as_tensor(np.asarray(q_rows_a), dtype=torch.float64)
-    qb = torch.as_tensor(np.asarray(q_rows_b), dtype=torch.float64)
+    ``a`` and ``b``) are computed in one batch, each pair exactly as alone. numpy (float64, the flow float32)."""
+    qa = np.asarray(q_rows_a, dtype=np.float64)
+    qb = np.asarray(q_rows_b, dtype=np.float64)
     lead = qa.shape[:-2]
     if qb.shape[:-2] != lead:
         raise ValueError(
@@ -72,13 +80,13 @@ def rotational_flow(
     grid, rays = _grid_rays(camera, int(step))  # (Hs, Ws, 2), (Hs, Ws, 3)
     # a grid row shares one orientation in frame a, and the first guess in frame b is the middle row: those
     # matrices are made once per row / once and broadcast (the same values as per point)
-    gy = grid[:, :1, 1].expand(B, -1, 1)  # (B, Hs, 1)
+    gy = np.broadcast_to(grid[None, :, :1, 1], (B, grid.shape[0], 1))  # (B, Hs, 1)
     Ra = _row_matrices(qa, gy * scale_a)  # (B, Hs, 1, 3, 3)
-    d = (Ra @ rays.unsqueeze(-1)).squeeze(-1)  # (B, Hs, Ws, 3)
-    y = torch.full((B, 1, 1), (H - 1) / 2.0, dtype=torch.float64)
+    d = _apply(Ra, rays)  # (B, Hs, Ws, 3)
+    y = np.full((B, 1, 1), (H - 1) / 2.0)
     for _ in range(iterations):
         Rb = _row_matrices(qb, y * scale_b)
-        p = camera.project((Rb.transpose(-1, -2) @ d.unsqueeze(-1)).squeeze(-1))
+        p = camera.project(_apply(Rb, d, transpose=True))
         y = p[..., 1]
-    flow = (p - grid).permute(0, 3, 1, 2)
-    return flow.to(torch.float32).numpy().reshape(*lead, *flow.shape[1:])
+    flow = np.moveaxis(p - grid, -1, 1)
+    return flow.astype(np.float32).reshape(*lead, *flow.shape[1:])
