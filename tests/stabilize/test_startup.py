@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -25,17 +26,18 @@ def _run(code: str) -> str:
     return r.stdout
 
 
-def _stabilize_code(clip: Path, out: Path, overrides: list[str], path_plot: bool = False) -> str:
+def _app_code(clip: Path, out: Path, overrides: list[str]) -> str:
+    """``fwstab stabilize`` as its command line runs it (``python -m fwstab.stabilize``, Hydra and all), printing at
+    exit the modules of ``sys.argv[1:]`` it loaded."""
+    argv = ["fwstab.stabilize", f"input={clip}", f"out={out}", "path_plot=false", "hydra.output_subdir=null"]
+    argv += [f"hydra.run.dir={out.parent / 'hydra'}", *overrides]
     return (
-        "import sys\n"
-        "from dataclasses import replace\n"
-        "from fwstab.apps.stabilize import method_and_options\n"
-        "from fwstab.stabilize.api import stabilize_source\n"
-        f"m, o = method_and_options({overrides!r})\n"
-        f"r = stabilize_source({str(clip)!r}, m, {str(out)!r}, replace(o, path_plot={path_plot}))\n"
-        "print('FRAMES', r.stats.frames)\n"
-        "print('IMPORTED', sorted({k.split('.')[0] for k in sys.modules} & set(sys.argv[1:])), "
-        "[k for k in ('scipy.ndimage', 'matplotlib') if k in sys.modules])\n"
+        "import atexit, runpy, sys\n"
+        "heavy = sys.argv[1:]\n"
+        "atexit.register(lambda: print('IMPORTED', sorted({k.split('.')[0] for k in sys.modules} & set(heavy)), "
+        "[k for k in ('scipy.ndimage', 'matplotlib') if k in sys.modules]))\n"
+        f"sys.argv = {argv!r}\n"
+        "runpy.run_module('fwstab.stabilize', run_name='__main__')\n"
     )
 
 
@@ -48,13 +50,16 @@ def _stabilize_code(clip: Path, out: Path, overrides: list[str], path_plot: bool
     ids=["gyroflow_default", "causal-streamed"],
 )
 def test_a_classical_run_imports_nothing_it_does_not_need(clip_dir, tmp_path, overrides):
-    """A classical run (the whole-clip path and the streamed one) warps without torch: the camera models, the
-    gyro integration, the coarse maps, the zoom are numpy (:mod:`fwstab.geometry.xp`). Nor lightning, kornia,
-    sympy (torch's symbolic shapes) or sklearn, scipy.ndimage; matplotlib only for the plot."""
-    code = _stabilize_code(clip_dir, tmp_path / "o.mp4", overrides)
-    r = subprocess.run([sys.executable, "-c", code, *HEAVY], capture_output=True, text=True, timeout=120)
+    """A classical run (the whole-clip path and the streamed one, through the app's command line) warps without
+    torch: the camera models, the gyro integration, the coarse maps, the zoom are numpy
+    (:mod:`fwstab.geometry.xp`), and the app's one torch thread is set only if torch is ever imported. Nor
+    lightning, kornia, sympy (torch's symbolic shapes) or sklearn, scipy.ndimage; matplotlib only for the plot."""
+    out = tmp_path / "o.mp4"
+    env = {k: v for k, v in os.environ.items() if k != "OMP_NUM_THREADS"}  # the app then sets torch's threads
+    code = _app_code(clip_dir, out, overrides)
+    r = subprocess.run([sys.executable, "-c", code, *HEAVY], capture_output=True, text=True, timeout=120, env=env)
     assert r.returncode == 0, r.stderr[-2000:]
-    assert "FRAMES 15" in r.stdout, r.stdout
+    assert out.exists() and out.with_name("o.path.npz").exists()
     assert "IMPORTED [] []" in r.stdout, r.stdout
 
 

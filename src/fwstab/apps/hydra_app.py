@@ -21,6 +21,7 @@ from omegaconf import DictConfig
 
 from fwstab.errors import cli_errors, stop_on_sigterm
 from fwstab.utils.console import install_console
+from fwstab.utils.torch_threads import limit_torch_threads
 
 CONFIG_MODULE = "fwstab.conf"
 
@@ -108,7 +109,8 @@ def hydra_app(
     ``torch_threads``: the data-processing apps run many small torch ops (geometry on a few thousand
     points), for which intra-op threads only add overhead, and on a loaded machine OpenMP's spinning threads
     make them many times slower (README, "Setting up"). So these apps use one thread unless
-    ``OMP_NUM_THREADS`` says otherwise; ``None`` keeps torch's default (training).
+    ``OMP_NUM_THREADS`` says otherwise (set when torch is first imported: :mod:`fwstab.utils.torch_threads`);
+    ``None`` keeps torch's default (training).
     """
 
     def deco(fn: Callable[[DictConfig], Any]) -> Callable[[], None]:
@@ -116,9 +118,7 @@ def hydra_app(
         def _run(cfg: DictConfig) -> None:
             # here, in the job: a launcher's job may run in a process of its own (joblib, Slurm)
             if torch_threads is not None and "OMP_NUM_THREADS" not in os.environ:
-                import torch
-
-                torch.set_num_threads(torch_threads)
+                limit_torch_threads(torch_threads)  # now, or when torch is first imported (a classical run: never)
             install_console()  # after Hydra has configured logging for the job
             quiet_dependencies()
             with cli_errors():
