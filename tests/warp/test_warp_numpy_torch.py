@@ -10,7 +10,7 @@ import torch
 from fwstab.geometry.camera import WALKSNAIL_AVATAR_PRO, PinholeCamera
 from fwstab.geometry.rotations import qexp
 from fwstab.warp.core import OutputLens, interp_rows, output_K, output_rays, output_to_source, source_to_output
-from fwstab.warp.grid import upsample2
+from fwstab.warp.grid import lagrange_apply, lagrange_matrix, upsample2
 
 CAMS = {
     "fisheye": WALKSNAIL_AVATAR_PRO.scaled(640, 360),
@@ -103,3 +103,15 @@ def test_upsample2_is_torchs_bilinear_align_corners():
     )
     np.testing.assert_array_equal(upsample2(a, 17, 27), ref[:, 0].numpy())
     np.testing.assert_array_equal(upsample2(a, 16, 26), ref[:, 0, :16, :26].numpy())
+
+
+def test_lagrange_apply_is_the_matrix_product():
+    """The sparse grid's interpolation, four weights a row element by element (no BLAS), is ``lagrange_matrix @``."""
+    rng = np.random.default_rng(6)
+    for axis, n, factor in ((1, 69, 4), (2, 121, 4), (2, 133, 5)):
+        m = lagrange_matrix(n, factor)
+        shape = [3, 21, 34, 2]
+        shape[axis] = m.shape[1]
+        g = rng.normal(size=shape) * 500.0
+        want = np.moveaxis(np.tensordot(m, np.moveaxis(g, axis, 0), 1), 0, axis)
+        np.testing.assert_allclose(lagrange_apply(g, n, factor, axis=axis), want, rtol=1e-13, atol=1e-10)

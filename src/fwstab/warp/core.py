@@ -101,6 +101,18 @@ def _apply(R: Tensor, v: Tensor) -> Tensor:
     return (R @ v[..., None])[..., 0]
 
 
+def _times(v: Tensor, M: Tensor) -> Tensor:
+    """Row vectors ``v (B, N, 3)`` times matrices ``M (B, 3, 3)``: a batched product on tensors; on arrays
+    element by element (each entry the sum of its three products in order), so no BLAS call (whose threads
+    spin on a machine whose cores the decoder and encoder already keep busy)."""
+    if xp.is_torch(v, M):
+        return v @ M
+    return np.stack(
+        [v[..., 0] * M[:, None, 0, i] + v[..., 1] * M[:, None, 1, i] + v[..., 2] * M[:, None, 2, i] for i in range(3)],
+        -1,
+    )
+
+
 class OutputLens:
     """The output's projection for a lens-correction amount ``correction`` in ``[0, 1)`` (Gyroflow's slider;
     1 = the rectilinear output of :func:`output_K`, which needs no object: ``None`` everywhere).
@@ -249,10 +261,10 @@ def output_to_source(
     x = (p[..., 0] - cx) / fx
     y = (p[..., 1] - cy) / fy
     rays = _rays(x, y, lens)  # (B, N, 3); norm irrelevant for a projection
-    d = rays @ xp.swap_last(quat_to_matrix(qv))  # world directions, v_world = R(q_v) v
+    d = _times(rays, xp.swap_last(quat_to_matrix(qv)))  # world directions, v_world = R(q_v) v
     H = camera.height
     if R == 1:
-        return camera.project(d @ quat_to_matrix(qr[:, 0])).reshape(*batch, N, 2)
+        return camera.project(_times(d, quat_to_matrix(qr[:, 0]))).reshape(*batch, N, 2)
     if ns is np:
         comps = [np.ascontiguousarray(qr[..., k].reshape(-1)) for k in range(4)]
         base = (np.arange(B) * R)[:, None]
@@ -268,7 +280,7 @@ def output_to_source(
             pos = (H - 1) / 2.0 * scale
             i0 = min(int(math.floor(pos)), R - 2)
             q = _lerp(qr[:, i0], qr[:, i0 + 1], pos - i0)
-            return camera.project(d @ quat_to_matrix(q / xp.norm(q, axis=-1, keepdims=True)))
+            return camera.project(_times(d, quat_to_matrix(q / xp.norm(q, axis=-1, keepdims=True))))
         pos = yrow * scale if extrapolate_rows else xp.clip(yrow * scale, 0, R - 1)
         i0t = xp.clip(ns.floor(pos), 0, R - 2)
         at = pos - i0t

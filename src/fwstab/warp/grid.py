@@ -126,6 +126,22 @@ def lagrange_matrix(n_out: int, factor: int) -> np.ndarray:
     return m
 
 
+def lagrange_apply(g: np.ndarray, n_out: int, factor: int, axis: int) -> np.ndarray:
+    """``g`` interpolated along ``axis`` to ``n_out`` samples as :func:`lagrange_matrix` ``@ g`` does (its four
+    non-zero weights per row, summed in order): element by element, no BLAS call."""
+    i = np.arange(n_out)
+    k0 = i // factor
+    t = (i - k0 * factor) / factor
+    a, b, c, d = t + 1, t, t - 1, t - 2
+    w = (-b * c * d / 6, a * c * d / 2, -a * b * d / 2, a * b * c / 6)
+    shape = [1] * g.ndim
+    shape[axis] = n_out
+    out = np.take(g, k0, axis=axis) * w[0].reshape(shape)
+    for j in range(1, 4):
+        out += np.take(g, k0 + j, axis=axis) * w[j].reshape(shape)
+    return out
+
+
 def _np_dtype(dtype: Any) -> np.dtype:
     """A numpy dtype of ``dtype`` (a numpy or torch float dtype)."""
     return np.dtype(str(dtype).removeprefix("torch.")) if xp.is_torch_dtype(dtype) else np.dtype(dtype)
@@ -194,13 +210,12 @@ def coarse_source_map(
         return project(np.stack([gx, gy], -1), max(iterations, 4), dt, secant=True)
 
     if sparse > 1:
-        my, mx = lagrange_matrix(hc, sparse), lagrange_matrix(wc, sparse)
+        ny, nx = (hc - 1) // sparse + 4, (wc - 1) // sparse + 4  # the nodes of lagrange_matrix
         s = step * sparse
-        gx, gy = np.meshgrid((np.arange(mx.shape[1]) - 1.0) * s - 0.5, (np.arange(my.shape[1]) - 1.0) * s - 0.5)
+        gx, gy = np.meshgrid((np.arange(nx) - 1.0) * s - 0.5, (np.arange(ny) - 1.0) * s - 0.5)
         src = searched(gx, gy, np.dtype(np.float64) if dtype == np.float64 else np.dtype(np.float32))
-        g = src.astype(np.float64).reshape(-1, my.shape[1], mx.shape[1], 2)
-        out = np.einsum("iy,byxc,jx->bijc", my, g, mx, optimize=True)
-        return out.astype(np.float32)
+        g = src.astype(np.float64).reshape(-1, ny, nx, 2)
+        return lagrange_apply(lagrange_apply(g, wc, sparse, axis=2), hc, sparse, axis=1).astype(np.float32)
     if not two_level or min(hc, wc) < 4:
         return project(pts, iterations, dtype).reshape(-1, *pts.shape).astype(np.float32)
     ha, wa = hc // 2 + 1, wc // 2 + 1  # every other point, one beyond the end when the count is even
