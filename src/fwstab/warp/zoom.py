@@ -126,6 +126,13 @@ def lens_valid(camera: CameraModel):
     return ok_pinhole
 
 
+def _matvec(R: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``R v`` of matrices ``(..., 3, 3)`` and vectors ``(..., 3)`` element by element (no BLAS call)."""
+    return np.stack(
+        [R[..., i, 0] * v[..., 0] + R[..., i, 1] * v[..., 1] + R[..., i, 2] * v[..., 2] for i in range(3)], -1
+    )
+
+
 def _as_f64(x: Any) -> np.ndarray:
     return np.asarray(xp.to_numpy(x), dtype=np.float64)
 
@@ -155,9 +162,9 @@ def crop_inside(
     inside = (p[..., 0] >= m) & (p[..., 0] <= W - 1 - m) & (p[..., 1] >= m) & (p[..., 1] <= H - 1 - m)
     inside = inside & np.isfinite(p).all(-1)
     # the ray in the real camera at the row it lands on (the last fixed-point row)
-    d = (quat_to_matrix(q_virtual)[..., None, :, :] @ output_rays(p_out, K, lens)[..., None])[..., 0]
+    d = _matvec(quat_to_matrix(q_virtual)[..., None, :, :], output_rays(p_out, K, lens))
     Rr = quat_to_matrix(interp_rows(q_rows, np.nan_to_num(p[..., 1]), camera.height))
-    v = (np.swapaxes(Rr, -1, -2) @ d[..., None])[..., 0]
+    v = _matvec(np.swapaxes(Rr, -1, -2), d)
     ok = (valid or lens_valid(camera))(v)
     return (inside & ok).all(-1)
 
