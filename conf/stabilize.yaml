@@ -60,10 +60,10 @@ horizon_lock: 0.0         # 0..1: remove this share of the virtual camera's roll
                           # gravity (accelerometer + gyro, VQF); 1 = a level horizon. IMU methods only
 pitch_lock: 0.0           # 0..1: likewise the optical axis' elevation (1 = always looking at the horizon)
 opencv_threads: 1         # OpenCV threads while transcoding (the pipeline's stages already overlap); null = leave
-torch_threads: 1          # torch's intra-op threads while transcoding (the coarse maps): the app already runs torch on
-                          # 1 thread unless OMP_NUM_THREADS is set; this holds it for the transcode whatever the
-                          # caller set (2 spinning OpenMP threads beside the decoder and encoder: +10 s CPU on a
-                          # 20 s 1080p clip here); null = leave
+torch_threads: 1          # torch's intra-op threads while transcoding, where torch is loaded (method=model; the coarse
+                          # maps are numpy, a classical run never imports torch): the app already runs torch on 1
+                          # thread unless OMP_NUM_THREADS is set; this holds it for the transcode whatever the caller
+                          # set (spinning OpenMP threads beside the decoder and encoder cost CPU); null = leave
 warp:
   kernel: auto            # native: C kernel warping from the coarse map (AVX2; ~3x faster than dense maps +
                           # remap); opencv: dense maps + cv2.remap; auto: native when built with AVX2, else opencv
