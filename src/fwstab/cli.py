@@ -24,6 +24,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "fwstab.apps.stabilize",
         "stabilize a video (with its IMU log) or a clip folder -> video, plots, path",
     ),
+    "live": ("fwstab.apps.live", "stabilize a live video + IMU stream frame by frame (bounded latency)"),
     "sync": ("fwstab.apps.sync", "the IMU-video time offset (and orientation) of a clip, with a plot"),
     "import": ("fwstab.apps.import_recording", "import a recording (video + log) as a clip folder"),
     "lens": ("fwstab.apps.lens", "search the shipped Gyroflow lens-profile database"),
@@ -39,6 +40,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
 BENCHMARKS: dict[str, tuple[str, str]] = {
     "suite": ("fwstab.benchmark.suite", "every method on a dataset split -> reports/ (the default)"),
     "throughput": ("fwstab.benchmark.throughput", "whole stabilize processes against the ffmpeg CLI"),
+    "live": ("fwstab.benchmark.live", "fwstab live's latency on replayed 720p60 / 1080p60 clips, its path quality"),
     "training": ("fwstab.benchmark.training", "training-step speed and each loss term's share"),
     "repair": ("fwstab.benchmark.repair", "the gyro repair against the ground truth of faulted clips"),
     "paths": ("fwstab.benchmark.paths", "ground truth of planned paths per clip (no video): attenuation, crop, zoom"),
@@ -52,6 +54,10 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
         "the paper's stability from exact homographies of rendered paths beside SIFT's",
     ),
     "objective": ("fwstab.benchmark.objective", "the training losses of candidate paths against their ground truth"),
+    "robustness": (
+        "fwstab.benchmark.robustness",
+        "every fault family against the methods: ground-truth attenuation, crop, failures -> reports/robustness",
+    ),
 }
 
 
