@@ -4,7 +4,6 @@ output inside the source, the plain path equal to the causal smoother."""
 from __future__ import annotations
 
 import numpy as np
-import torch
 
 from fwstab.geometry.camera import WALKSNAIL_AVATAR_PRO
 from fwstab.geometry.rotations import qexp, qmul
@@ -18,10 +17,10 @@ ROWS = np.linspace(0, H - 1, 9)
 
 
 def _inside(zoom, qv, qr):
-    z = torch.full((len(qv),), zoom, dtype=torch.float64)
+    z = np.full((len(qv),), zoom, dtype=np.float64)
     pts = border_points(W, H, 32)
-    qv, qr = torch.as_tensor(np.asarray(qv)), torch.as_tensor(np.asarray(qr))
-    return crop_inside(CAM, z, qv, qr, width=W, height=H, points=pts, valid=lens_valid(CAM)).numpy()
+    qv, qr = np.asarray(qv, dtype=np.float64), np.asarray(qr, dtype=np.float64)
+    return np.asarray(crop_inside(CAM, z, qv, qr, width=W, height=H, points=pts, valid=lens_valid(CAM)))
 
 
 def _rows(q_mid, rate, readout=0.01):

@@ -30,7 +30,6 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
-import torch
 
 from fwstab.geometry.camera import CameraModel
 from fwstab.geometry.rotations import SignCarry, qconj, qexp, qlog, qmul
@@ -59,8 +58,8 @@ class CropBudget:
     ) -> None:
         self.zoom, self.safety = float(zoom), float(safety)
         self._camera, self._lens = camera, lens
-        self._pts = border_points(width, height, samples_per_side).to(torch.float64)
-        self._K = output_K(camera, torch.tensor([self.zoom], dtype=torch.float64), width, height)
+        self._pts = border_points(width, height, samples_per_side)
+        self._K = output_K(camera, np.array([self.zoom]), width, height)
         m = float(margin_px)
         self._bounds = (m, camera.width - 1.0 - m, m, camera.height - 1.0 - m)
         s0 = self._source(np.zeros((1, 3)))[0]  # (S, 2)
@@ -81,21 +80,20 @@ class CropBudget:
         minus = (self.b - self._slack(self._source(-lim[1][:, None] * eye)).reshape(3, -1)) / lim[1][:, None]
         self.a_plus, self.a_minus, self.a_mid = -plus.T, -minus.T, -loc.T  # (C, 3): a·e <= b
         # the row each border point lands on (still camera), to shift its e by that row's rolling shutter
-        y = np.clip(s0[:, 1].numpy(), 0.0, camera.height - 1.0)
+        y = np.clip(s0[:, 1], 0.0, camera.height - 1.0)
         r = np.asarray(rows, dtype=np.float64)
         k = np.clip(np.searchsorted(r, y) - 1, 0, max(len(r) - 2, 0))
         w = np.where(len(r) > 1, (y - r[k]) / np.maximum(r[np.minimum(k + 1, len(r) - 1)] - r[k], 1e-9), 0.0)
         self._rk, self._rw = np.repeat(k, 4), np.repeat(np.clip(w, 0.0, 1.0), 4)
         self.fits_still = bool((self.b >= 0).all())
 
-    def _source(self, e: np.ndarray) -> torch.Tensor:
+    def _source(self, e: np.ndarray) -> np.ndarray:
         """Source points ``(B, S, 2)`` of the border for corrections ``e (B, 3)`` (a still camera)."""
-        qv = torch.as_tensor(qexp(np.asarray(e, dtype=np.float64)))
-        qr = torch.as_tensor(np.tile(_ID, (qv.shape[0], 2, 1)))
+        qv = qexp(np.asarray(e, dtype=np.float64))
+        qr = np.tile(_ID, (qv.shape[0], 2, 1))
         return output_to_source(self._pts, self._K, qv, qr, self._camera, 3, extrapolate_rows=True, lens=self._lens)
 
-    def _slack(self, s: torch.Tensor) -> np.ndarray:
-        s = s.numpy()
+    def _slack(self, s: np.ndarray) -> np.ndarray:
         x0, x1, y0, y1 = self._bounds
         return np.stack([s[..., 0] - x0, x1 - s[..., 0], s[..., 1] - y0, y1 - s[..., 1]], axis=-1)
 

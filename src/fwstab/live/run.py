@@ -30,7 +30,6 @@ from fractions import Fraction
 from typing import Any
 
 import numpy as np
-import torch
 
 from fwstab.errors import InputError, Terminated
 from fwstab.geometry.camera import CameraModel
@@ -164,7 +163,7 @@ class _Warper(threading.Thread):
         self.size = size
         self.rows = np.linspace(0.0, cam.height - 1.0, max(2, int(opts.rows)))
         self.track = LiveTrack(feed.buffer)
-        self.K = output_K(cam, torch.tensor([float(opts.zoom)], dtype=torch.float64), *size)
+        self.K = output_K(cam, np.array([float(opts.zoom)]), *size)
         self.lens = output_lens(cam, float(opts.lens_correction))
         self.backend, self.note = resolve_backend(opts.kernel)
         opt = lambda v: None if v is None or str(v) == "auto" else int(v)  # noqa: E731
