@@ -21,6 +21,9 @@ defaults:
   - _self_
 
 data: null                  # dataset root; null = the embedded default (default_data)
+extra_data: []              # more training clips: each a dataset root, or a mapping like default_data plus
+                            # faults: <conf/synth/faults option> (synthesized once with this run's synth settings
+                            # and that fault family); their train clips join the training split
 default_data:
   out: data/synth-train
   name: synth-train
@@ -57,6 +60,11 @@ model:
   inputs:
     real_path: true         # feed the head the window's real path (log r_t) and the prior's correction
     path_scale: 4.0         # those rotation vectors (rad) times this
+    repaired: false         # feed the head, per frame, the fraction of its interval whose gyro the repair rebuilt
+                            # from the video (stabilize's repaired spans; in training loader.repair's)
+  correction: false         # also predict a per-frame correction c_t of the real camera (r ⊗ c, not low-passed;
+                            # the warp maps from it): the gyro path's error no smoother removes (losses gt_real)
+  correction_max_deg: 3.0   # its bound per axis (deg)
 window:
   length: 32                # T frames per training window
   stride: 16
@@ -74,9 +82,11 @@ loader:
   folds: 1                  # k-fold cross-validation over the training clips (the paper: 8)
   fold: 0
   seed: ${seed}
+  repair: false             # repair every clip's gyro from its video first, as fwstab stabilize does (repair=auto)
 losses:
   # the paper's five terms, and the supervised ground-truth rate term (synthetic clips only)
-  weights: {smoothness: 1.0, distortion: 1.0, protrusion: 1.0, flow_consistency: 1.0, reconstruction: 0.1, gt_jitter: 30.0}
+  weights: {smoothness: 1.0, distortion: 1.0, protrusion: 1.0, flow_consistency: 1.0, reconstruction: 0.1, gt_jitter: 30.0,
+    gt_real: 0.0}           # gt_real: the corrected real camera's error rate (needs model.correction)
   lambda_c0: 1.0
   lambda_c1: 4.0
   beta0_deg: 6.0

@@ -5,3 +5,5 @@ _target_: fwstab.methods.model.Model
 checkpoint: null
 device: cpu
 zoom_guard: true      # where the network's path needs more zoom than its prior's, its residual is scaled down
+residual: 1.0         # the network's outputs scaled on the rotation's log: 0 = its prior alone (the network
+                      # zeroed; no real-camera correction either), 1 = the model

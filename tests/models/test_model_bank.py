@@ -100,14 +100,14 @@ def test_zero_weight_losses_are_not_computed(monkeypatch):
     net, _ = _net()
     m = mod.StabModule(net, None, None, mod.LossConfig(weights={"smoothness": 1.0, "reconstruction": 0.0}))
     seen = {}
-    monkeypatch.setattr(m, "compute_losses", lambda batch, v, names: seen.setdefault("n", names) and {})
+    monkeypatch.setattr(m, "compute_losses", lambda batch, v, names, corr=None: seen.setdefault("n", names) and {})
 
     class _T:
         def __init__(self) -> None:
             self.optimizers = [torch.optim.SGD([torch.zeros(1, requires_grad=True)], lr=0.1)]
 
     monkeypatch.setattr(mod.StabModule, "trainer", _T(), raising=False)
-    monkeypatch.setattr(m, "forward", lambda b: torch.zeros(1, 3, 4, requires_grad=True))
+    monkeypatch.setattr(m, "outputs", lambda b: (torch.zeros(1, 3, 4, requires_grad=True), None))
     monkeypatch.setattr(m, "log", lambda *a, **k: None)
     monkeypatch.setattr(m, "_log_step_scalars", lambda s: None)
     m.active_losses = ("smoothness", "reconstruction")

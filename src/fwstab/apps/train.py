@@ -49,6 +49,38 @@ def ensure_dataset(cfg: DictConfig) -> tuple[Path, Path]:
     return root, prepare_dataset(root, cfg.motion)
 
 
+def faults_config(family: str) -> dict[str, Any]:
+    """The ``conf/synth/faults/<family>.yaml`` option as a plain mapping (an unknown family: one line)."""
+    from importlib.resources import files
+
+    folder = files("fwstab.conf") / "synth" / "faults"
+    known = sorted(p.name[: -len(".yaml")] for p in folder.iterdir() if p.name.endswith(".yaml"))
+    if family not in known:
+        raise InputError(None, f"extra_data: unknown faults {family!r} (known: {', '.join(known)})")
+    return yaml.safe_load((folder / f"{family}.yaml").read_text()) or {}
+
+
+def ensure_extra(cfg: DictConfig) -> list[tuple[Path, Path]]:
+    """``(root, prepare cache)`` of each ``extra_data`` entry: a dataset root, or a mapping over ``default_data``
+    (``out``, ``name``, ``seed``, ``splits`` ... and ``faults: <family>``) synthesized once with the run's synth
+    settings and that fault family; each prepared as the main one."""
+    from fwstab.apps.prepare import prepare_dataset
+    from fwstab.apps.synthesize import ensure_synthesized
+
+    out = []
+    for entry in cfg.get("extra_data") or []:
+        if isinstance(entry, str):
+            root = Path(entry)
+        else:
+            base = OmegaConf.to_container(cfg.default_data, resolve=True)  # categories, orientation, workers
+            spec = {**base, **OmegaConf.to_container(entry, resolve=True)}
+            synth = OmegaConf.to_container(cfg.synth, resolve=True)
+            synth["faults"] = faults_config(str(spec.pop("faults", "none")))
+            root = ensure_synthesized(OmegaConf.create(spec), OmegaConf.create(synth))
+        out.append((root, prepare_dataset(root, cfg.motion)))
+    return out
+
+
 def schedule_from(cfg: DictConfig) -> StageSchedule:
     """The stage schedule of ``cfg.training.stages``, each stage's steps scaled by ``cfg.steps_scale``."""
     scale = float(cfg.get("steps_scale", 1.0))
@@ -77,9 +109,10 @@ def build_module(cfg: DictConfig) -> tuple[Path, WindowDataModule, StabModule]:
     """The dataset root (synthesized / prepared as needed), its windows and the module (network + losses,
     the resolved config as hyperparameters) that ``cfg`` describes."""
     root, cache = ensure_dataset(cfg)
+    extra = ensure_extra(cfg)
     window = to_dataclass(WindowConfig, cfg.window, "window")
     loader = to_dataclass(LoaderConfig, cfg.loader, "loader")
-    dm = WindowDataModule(root, cache, window, loader)
+    dm = WindowDataModule(root, cache, window, loader, extra)
     resolved = OmegaConf.to_container(cfg, resolve=True)
     net = build_network(resolved["model"])
     module = StabModule(net, dm.flow_camera, dm.frame_camera, to_dataclass(LossConfig, cfg.losses, "losses"), resolved)

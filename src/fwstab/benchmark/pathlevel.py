@@ -44,6 +44,7 @@ from fwstab.geometry.rolling_shutter import mid_row_time
 from fwstab.geometry.rotations import qconj, qexp, qlog, qmul
 from fwstab.io.atomic import write_text_atomic
 from fwstab.methods import ExternalMethod, Method, PlanContext, SmootherMethod, build_method
+from fwstab.methods.contract import RealPath
 from fwstab.metrics.ground_truth import effective_virtual, horizon_roll_deg, jitter_deg_s
 from fwstab.smoothing.base import Smoother
 from fwstab.stabilize.api import output_size, plan_context, plan_with_zoom, synced_source
@@ -63,6 +64,8 @@ SPEC_OPTIONS: dict[str, tuple[str, ...]] = {
 }
 #: the diagnostic low-pass with its ends pinned to the real camera (:class:`PinnedLowPass`)
 PINNED = "lowpass-pinned"
+#: a path spec's prefix: that method planned on the true camera path (:class:`OnTruePath`)
+TRUTH = "truth:"
 
 
 # ------------------------------------------------------------------------------------------------- clips
@@ -170,6 +173,45 @@ class PostLevelled(Method):
         return self.inner.prepared_sync(source, progress, window_s, max_pairs)
 
 
+@dataclass(frozen=True)
+class TrueContext(PlanContext):
+    """A plan context whose real path is the synthetic clip's *true* camera (``gt/trajectory.npz``) at the
+    frames' rows: what a perfect gyro, sync and repair would give."""
+
+    def real_path(self) -> RealPath:
+        src = self.source
+        a, b = self.frames
+        H, ro = src.camera.height, src.readout
+        track = src.clip.gt().true_track()
+        t_mid = mid_row_time(src.t_start[a:b], H, ro)
+        rows = track.per_frame_rows(src.t_start[a:b], H, ro, self.rows, extrapolate=True)
+        return RealPath(t_mid, track.at(t_mid, extrapolate=True), rows)
+
+
+class OnTruePath(Method):
+    """A diagnostic row (path spec ``truth:<spec>``): ``method`` planned on the true camera path
+    (:class:`TrueContext`), the bound of a perfect repair: the warp's real camera is then exact, so the output
+    shakes by the smoother's residual alone. Only for methods that read their path from the context (the
+    classical smoothers, not the model: its windows integrate the log)."""
+
+    def __init__(self, method: Method) -> None:
+        if method.prepares_clip:
+            raise InputError(None, f"methods: truth:<spec> plans a classical path, not {method.name}")
+        self.inner = method
+        self.uses_imu, self.limits_smoothing = method.uses_imu, method.limits_smoothing
+        self.levels_itself = method.levels_itself
+
+    @property
+    def name(self) -> str:
+        return f"truth:{self.inner.name}"
+
+    def plan(self, ctx: PlanContext):
+        if not ctx.source.clip.has_gt:
+            raise InputError(ctx.source.clip.dir / "gt", "truth:<spec> needs a synthetic clip's ground truth")
+        fields = {f: getattr(ctx, f) for f in PlanContext.__dataclass_fields__}
+        return self.inner.plan(TrueContext(**fields))
+
+
 def conf_method(overrides: Sequence[str], what: str) -> Method:
     """The in-house method ``fwstab stabilize`` builds for the overrides (``method=<name>``, ``method.<key>=...``)."""
     from fwstab.apps.hydra_app import compose_config
@@ -187,8 +229,10 @@ def conf_method(overrides: Sequence[str], what: str) -> Method:
 
 def spec_method(spec: str) -> Method:
     """The method of a path spec: a ``conf/method`` name, ``<name>:<value>[:<value>]`` (:data:`SPEC_OPTIONS`:
-    ``plain3d:<τ s>``, ``lowpass:<Hz>[:<order>]``, ``causal:<τ s>:<lookahead frames>``, ...), or
-    ``lowpass-pinned:<Hz>[:<order>]`` (:class:`PinnedLowPass`)."""
+    ``plain3d:<τ s>``, ``lowpass:<Hz>[:<order>]``, ``causal:<τ s>:<lookahead frames>``, ...),
+    ``lowpass-pinned:<Hz>[:<order>]`` (:class:`PinnedLowPass`), or ``truth:<spec>`` (:class:`OnTruePath`)."""
+    if str(spec).startswith(TRUTH):
+        return OnTruePath(spec_method(str(spec)[len(TRUTH) :]))
     name, *values = str(spec).split(":")
     if name == PINNED:
         if len(values) > 2:

@@ -17,6 +17,12 @@ The warp gets the real per-row orientations from the gyro (:meth:`~fwstab.method
 and ``v = r ⊗ Δ`` per frame. With ``zoom_guard`` (the default) the plan carries the prior path as its fallback:
 where the network's path would need more zoom than the prior's, the residual is scaled down there
 (:func:`fwstab.stabilize.zoom_limit.guard_zoom`), so the network never costs field of view its prior keeps.
+
+The windows carry the source's repaired spans (:attr:`~fwstab.data.source.Source.repaired_spans`) for a network
+that reads them (``model.inputs.repaired``). A network that corrects the real camera (``model.correction``) also
+gives, per frame, ``c_t`` (blended over the windows as ``Δ``): the warp then maps from ``r_t ⊗ c_t`` (every row of
+the frame corrected alike), the virtual camera is unchanged. ``residual`` scales the network's outputs (its
+residual on the prior and ``c``) on the rotation's log: 0 is the prior alone (the network zeroed), 1 the model.
 """
 
 from __future__ import annotations
@@ -32,7 +38,7 @@ from fwstab.config import build_component, to_dataclass
 from fwstab.data.cache import dataset_root_of, prepared_clip_dir, prepared_dir
 from fwstab.data.clip import Clip
 from fwstab.errors import InputError
-from fwstab.geometry.quaternion import quat_conj, quat_mul
+from fwstab.geometry.quaternion import quat_conj, quat_exp, quat_log, quat_mul
 from fwstab.geometry.rotations import qconj, qmul
 from fwstab.methods.contract import Method, PlanContext, WarpPlan
 from fwstab.motion.prepare import PrepareConfig, PreparedClip, cache_key, is_prepared, prepare_clip
@@ -55,9 +61,14 @@ class Model(Method):
 
     uses_imu = True
 
-    def __init__(self, checkpoint: str | None = None, device: str = "cpu", zoom_guard: bool = True) -> None:
+    def __init__(
+        self, checkpoint: str | None = None, device: str = "cpu", zoom_guard: bool = True, residual: float = 1.0
+    ) -> None:
         self.checkpoint = Path(checkpoint) if checkpoint else shipped_checkpoint()
         self.zoom_guard = bool(zoom_guard)
+        if not 0.0 <= float(residual) <= 1.0:
+            raise InputError(None, f"method.residual must be in [0, 1] (0: the prior alone), got {residual}")
+        self.residual = float(residual)
         self.net, self.cfg = load_network(self.checkpoint)
         self.device = torch.device(device)
         self.net.to(self.device)
@@ -112,38 +123,54 @@ class Model(Method):
         return float(s["offset"]), float(s.get("confidence", 0.0))
 
     # ------------------------------------------------------------------------------------- corrections
-    def clip_windows(self, clip: Clip, progress=None) -> ClipWindows:
+    def clip_windows(self, clip: Clip, progress=None, repaired_spans=()) -> ClipWindows:
         """The clip's windows as the network was trained on them (the checkpoint's window config; the length
-        capped at the clip's ``n - 1`` intervals), prepared (flow, foreground) first when needed."""
+        capped at the clip's ``n - 1`` intervals), prepared (flow, foreground) first when needed;
+        ``repaired_spans``: the video-clock spans whose gyro was repaired (the windows' ``repaired``)."""
         prep = self._prepared(clip, progress)
         wcfg = to_dataclass(WindowConfig, self.cfg["window"], "checkpoint window")
-        return ClipWindows(clip, prep, replace(wcfg, length=min(wcfg.length, clip.n_frames - 1)))
+        return ClipWindows(clip, prep, replace(wcfg, length=min(wcfg.length, clip.n_frames - 1)), repaired_spans)
 
-    @torch.no_grad()
     def corrections(self, clip: Clip, progress=None, windows: ClipWindows | None = None) -> np.ndarray:
         """``Δ (N, 4)`` per frame of ``clip`` (float64); ``windows``: its :meth:`clip_windows`, when the caller
         already has them."""
+        return self.outputs(clip, progress, windows)[0]
+
+    @torch.no_grad()
+    def outputs(self, clip: Clip, progress=None, windows: ClipWindows | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``(Δ, c)``, each ``(N, 4)`` per frame of ``clip`` (float64): the virtual camera relative to the real
+        one, and the real camera's correction (the identity without ``model.correction``), both scaled by
+        ``residual``."""
         cw = windows if windows is not None else self.clip_windows(clip, progress)
         n, T = clip.n_frames, cw.cfg.length
         starts = list(range(0, n - T, max(1, T // 2)))
         if starts[-1] != n - 1 - T:
             starts.append(n - 1 - T)
-        acc = np.zeros((n - 1, 4))
+        acc, acc_c = np.zeros((n - 1, 4)), np.zeros((n - 1, 4))
         wsum = np.zeros(n - 1)
         w = _window_weights(T)
         ref = np.array([1.0, 0.0, 0.0, 0.0])
+        dev = self.device
         for s in starts:
             b = cw.window(s)
-            r, p = b["r"][None, :T].to(self.device), b["prior"][None, :T].to(self.device)
-            bank = b["bank"][None, :T].to(self.device) if "bank" in b else None
-            d = self.net(b["flow"][None].to(self.device), b["imu"][None].to(self.device), r=r, prior=p, bank=bank)
+            r, p = b["r"][None, :T].to(dev), b["prior"][None, :T].to(dev)
+            bank = b["bank"][None, :T].to(dev) if "bank" in b else None
+            rep = b["repaired"][None].to(dev)
+            d, c = self.net.outputs(b["flow"][None].to(dev), b["imu"][None].to(dev), r, p, bank, rep)
+            if self.residual != 1.0:
+                d, c = quat_exp(self.residual * quat_log(d)), quat_exp(self.residual * quat_log(c))
             d = quat_mul(quat_conj(r), quat_mul(self.net.base(r, p), d))[0].double().cpu().numpy()
             d = np.where((d @ ref)[:, None] < 0, -d, d)
+            c = c[0].double().cpu().numpy()
+            c = np.where((c @ ref)[:, None] < 0, -c, c)
             acc[s : s + T] += w[:, None] * d
+            acc_c[s : s + T] += w[:, None] * c
             wsum[s : s + T] += w
-        delta = acc / wsum[:, None]
+        delta, corr = acc / wsum[:, None], acc_c / wsum[:, None]
         delta /= np.linalg.norm(delta, axis=1, keepdims=True)
-        return np.concatenate([delta, self._last_correction(cw, delta[-1])[None]], axis=0)
+        corr /= np.linalg.norm(corr, axis=1, keepdims=True)
+        last = self._last_correction(cw, delta[-1])[None]
+        return np.concatenate([delta, last], axis=0), np.concatenate([corr, corr[-1:]], axis=0)
 
     def _last_correction(self, cw: ClipWindows, prev: np.ndarray) -> np.ndarray:
         """The last frame has no network output (a window's last step needs the flow to the next frame). It
@@ -168,10 +195,15 @@ class Model(Method):
         """``v = r ⊗ Δ``; with ``zoom_guard`` and a prior, the prior path (``r ⊗ r_w^-1 ⊗ p``, the network's
         residual zeroed) as the plan's fallback (:func:`fwstab.stabilize.zoom_limit.guard_zoom`)."""
         real, clip, (a, b) = ctx.real_path(), ctx.source.clip, ctx.frames
-        cw = self.clip_windows(clip, ctx.progress)
-        q_v = qmul(real.q_mid, self.corrections(clip, windows=cw)[a:b])
+        cw = self.clip_windows(clip, ctx.progress, ctx.source.repaired_spans)
+        delta, corr = self.outputs(clip, windows=cw)
+        q_v = qmul(real.q_mid, delta[a:b])
         fallback = None
         if self.zoom_guard and self.net.prior != "none":
             fallback = qmul(real.q_mid, qmul(qconj(cw.q_rows[:, cw.cfg.rows // 2]), cw.q_prior)[a:b])
-        intended = ctx.intended(real.t, real.q_mid)
-        return WarpPlan(real.t, q_v, real.q_rows, real.q_mid, q_v, intended, q_fallback=fallback)
+        q_mid, q_rows = real.q_mid, real.q_rows
+        if self.net.correction:  # the warp maps from the corrected real camera
+            c = corr[a:b]
+            q_mid, q_rows = qmul(q_mid, c), qmul(q_rows, np.broadcast_to(c[:, None], q_rows.shape))
+        intended = ctx.intended(real.t, q_mid)
+        return WarpPlan(real.t, q_v, q_rows, q_mid, q_v, intended, q_fallback=fallback)

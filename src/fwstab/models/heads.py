@@ -19,6 +19,10 @@ with a Gaussian before they become a rotation: the correction cannot add frame-t
 per-frame output of 0.001 rad of noise is already ~3.4 deg/s of jitter at 60 fps). The Gaussian reaches
 ``3 sigma`` steps ahead (offline); ``smooth_mode = "causal"`` uses a past-only exponential kernel (time
 constant ``smooth_sigma`` steps) instead, which adds no look-ahead (the online setting).
+
+``raw = R`` (set by the network when it corrects the real path, ``model.correction``) appends ``R`` more outputs
+that are *not* low-passed (zero-initialised, bounded to ``±raw_max``): the correction of the real camera itself
+must follow the gyro's errors, which change from one frame to the next.
 """
 
 from __future__ import annotations
@@ -59,25 +63,38 @@ def gaussian_smooth(x: torch.Tensor, sigma: float) -> torch.Tensor:
 
 class _ToQuat(nn.Module):
     def __init__(
-        self, dim: int, max_angle: float = 0.5, extra: int = 0, smooth_sigma: float = 0.0, smooth_mode: str = "gaussian"
+        self,
+        dim: int,
+        max_angle: float = 0.5,
+        extra: int = 0,
+        smooth_sigma: float = 0.0,
+        smooth_mode: str = "gaussian",
+        raw: int = 0,
+        raw_max: float = 0.05,
     ) -> None:
         super().__init__()
-        if extra < 0 or smooth_sigma < 0:
-            raise ValueError(f"extra and smooth_sigma must be >= 0, got {extra}, {smooth_sigma}")
+        if extra < 0 or smooth_sigma < 0 or raw < 0 or not raw_max > 0:
+            raise ValueError(f"extra, smooth_sigma, raw must be >= 0 and raw_max > 0, got {extra}, {smooth_sigma}")
         if smooth_mode not in ("gaussian", "causal"):
             raise ValueError(f"smooth_mode must be 'gaussian' or 'causal', got {smooth_mode!r}")
         self.smooth = gaussian_smooth if smooth_mode == "gaussian" else causal_smooth
-        self.lin = nn.Linear(dim, 3 + extra)
+        self.lin = nn.Linear(dim, 3 + extra + raw)
         nn.init.zeros_(self.lin.weight)
         nn.init.zeros_(self.lin.bias)
         self.max_angle, self.extra, self.smooth_sigma = max_angle, int(extra), float(smooth_sigma)
+        self.raw, self.raw_max = int(raw), float(raw_max)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        y = self.smooth(self.lin(x), self.smooth_sigma)
+        z = self.lin(x)
+        n = 3 + self.extra
+        y = self.smooth(z[..., :n], self.smooth_sigma)
         rotvec = self.max_angle * torch.tanh(y[..., :3] / self.max_angle)
-        if not self.extra:
-            return quat_exp(rotvec)
-        return torch.cat([quat_exp(rotvec), 2.0 * torch.tanh(y[..., 3:] / 2.0)], dim=-1)
+        parts = [quat_exp(rotvec)]
+        if self.extra:
+            parts.append(2.0 * torch.tanh(y[..., 3:] / 2.0))
+        if self.raw:
+            parts.append(self.raw_max * torch.tanh(z[..., n:] / self.raw_max))
+        return parts[0] if len(parts) == 1 else torch.cat(parts, dim=-1)
 
 
 class LstmHead(nn.Module):
@@ -92,6 +109,8 @@ class LstmHead(nn.Module):
         extra: int = 0,
         smooth_sigma: float = 0.0,
         smooth_mode: str = "gaussian",
+        raw: int = 0,
+        raw_max: float = 0.05,
     ) -> None:
         super().__init__()
         if lookahead < 0:
@@ -106,7 +125,12 @@ class LstmHead(nn.Module):
             in_dim * (1 + stack), hidden, num_layers=layers, batch_first=True, bidirectional=bidirectional
         )
         self.out = _ToQuat(
-            hidden * (2 if bidirectional else 1), extra=extra, smooth_sigma=smooth_sigma, smooth_mode=smooth_mode
+            hidden * (2 if bidirectional else 1),
+            extra=extra,
+            smooth_sigma=smooth_sigma,
+            smooth_mode=smooth_mode,
+            raw=raw,
+            raw_max=raw_max,
         )
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -130,6 +154,8 @@ class FcHead(nn.Module):
         extra: int = 0,
         smooth_sigma: float = 0.0,
         smooth_mode: str = "gaussian",
+        raw: int = 0,
+        raw_max: float = 0.05,
     ) -> None:
         super().__init__()
         mods: list[nn.Module] = []
@@ -138,7 +164,7 @@ class FcHead(nn.Module):
             mods += [nn.Linear(d, hidden), nn.ReLU(inplace=True)]
             d = hidden
         self.net = nn.Sequential(*mods)
-        self.out = _ToQuat(d, extra=extra, smooth_sigma=smooth_sigma, smooth_mode=smooth_mode)
+        self.out = _ToQuat(d, extra=extra, smooth_sigma=smooth_sigma, smooth_mode=smooth_mode, raw=raw, raw_max=raw_max)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.out(self.net(x))

@@ -17,9 +17,21 @@ than the prior (``w = 0``: the prior). Every ``b_k`` is smooth, so the mixture i
 one per member and rotation axis ``a`` (x pitch, y yaw, z roll of the prior's frame), and each axis of the
 log-offset is mixed separately: ``exp(Σ_k w_k ⊙ log(p^-1 ⊗ b_k))`` (equal weights on the three axes: the
 scalar mixture).
+
+``inputs.repaired = True`` (``model.inputs.repaired``) appends, per step, the fraction of the frame interval
+whose gyro the repair rebuilt from the video (the windows' ``repaired``) to the head's input: where the IMU was
+rebuilt, the network can lean on the flow.
+
+``correction = True`` (``model.correction``): besides ``Δ`` the head outputs, per step, a correction ``c_t`` of
+the *real* camera, ``r̂_t = r_t ⊗ c_t`` (a rotation vector, each axis bounded to ``correction_max_deg``, not
+low-passed): the gyro path's own error, which passes into the output whatever the smoother does.
+:meth:`outputs` returns both; ``method=model`` warps from the corrected real camera (``c = 1``, zero-initialised:
+the real camera as it is).
 """
 
 from __future__ import annotations
+
+import math
 
 import torch
 from torch import nn
@@ -45,6 +57,9 @@ class StabNet(nn.Module):
         path_scale: float = 4.0,
         bank: int = 0,
         bank_per_axis: bool = False,
+        repaired_input: bool = False,
+        correction: bool = False,
+        correction_max_deg: float = 3.0,
     ) -> None:
         super().__init__()
         if prior not in PRIORS:
@@ -59,10 +74,16 @@ class StabNet(nn.Module):
         self.imu_encoder = imu_encoder
         self.fusion = fusion(dim=dim) if callable(fusion) and not isinstance(fusion, nn.Module) else fusion
         self.prior, self.real_path, self.path_scale = prior, bool(real_path), float(path_scale)
-        in_dim = self.fusion.out_dim + (6 + 3 * self.bank if self.real_path else 0)
+        self.repaired_input, self.correction = bool(repaired_input), bool(correction)
+        if not correction_max_deg > 0:
+            raise ValueError(f"model.correction_max_deg must be > 0, got {correction_max_deg}")
+        self.correction_max = math.radians(float(correction_max_deg))
+        in_dim = self.fusion.out_dim + (6 + 3 * self.bank if self.real_path else 0) + int(self.repaired_input)
         if callable(head) and not isinstance(head, nn.Module):
-            extra = self.bank * (3 if self.bank_per_axis else 1)
-            head = head(in_dim=in_dim, extra=extra) if self.bank else head(in_dim=in_dim)
+            kw: dict = {"extra": self.bank * (3 if self.bank_per_axis else 1)} if self.bank else {}
+            if self.correction:
+                kw |= {"raw": 3, "raw_max": self.correction_max}
+            head = head(in_dim=in_dim, **kw)
         self.head = head
 
     def path_features(
@@ -88,22 +109,45 @@ class StabNet(nn.Module):
         r: torch.Tensor | None = None,
         prior: torch.Tensor | None = None,
         bank: torch.Tensor | None = None,
+        repaired: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """Corrections ``Δ (B, T, 4)`` relative to :meth:`base` from flow ``(B, T, 2, h, w)`` and IMU
         ``(B, T, K, 6)``; with ``real_path`` also the window's real path ``r (B, T, 4)`` and ``prior (B, T, 4)``
-        (both relative to the window's reference); with a bank, ``bank (B, T, K, 4)`` (same reference)."""
+        (both relative to the window's reference); with a bank, ``bank (B, T, K, 4)`` (same reference); with
+        ``inputs.repaired``, ``repaired (B, T, 1)`` (None: nothing repaired)."""
+        return self.outputs(flow, imu, r, prior, bank, repaired)[0]
+
+    def outputs(
+        self,
+        flow: torch.Tensor,
+        imu: torch.Tensor,
+        r: torch.Tensor | None = None,
+        prior: torch.Tensor | None = None,
+        bank: torch.Tensor | None = None,
+        repaired: torch.Tensor | None = None,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(Δ, c)``: :meth:`forward`'s ``Δ`` and the real camera's correction ``c (B, T, 4)`` (the identity
+        without ``correction``)."""
         offsets = self.bank_offsets(prior, bank) if self.bank else None
         x = self.fusion(self.flow_encoder(flow), self.imu_encoder(imu))
         if self.real_path:
             if r is None:
                 raise ValueError("this network takes the real path as an input (real_path=True): pass r")
             x = torch.cat([x, self.path_features(r, prior, offsets).to(x.dtype)], dim=-1)
+        if self.repaired_input:
+            rep = x.new_zeros(*x.shape[:-1], 1) if repaired is None else repaired.to(x.dtype)
+            x = torch.cat([x, rep], dim=-1)
         y = self.head(x)
+        if self.correction:
+            c, y = quat_exp(y[..., -3:]), y[..., :-3]
+        else:
+            c = torch.zeros_like(y[..., :4])
+            c[..., 0] = 1.0
         if offsets is None:
-            return y
+            return y, c
         w = y[..., 4:].unflatten(-1, (self.bank, 3)) if self.bank_per_axis else y[..., 4:, None]
         mix = (w * offsets.to(y.dtype)).sum(-2)
-        return quat_mul(quat_exp(mix), y[..., :4])
+        return quat_mul(quat_exp(mix), y[..., :4]), c
 
     def base(self, r: torch.Tensor, prior: torch.Tensor | None) -> torch.Tensor:
         """The path the correction applies to: ``r`` or, with a prior, ``prior``."""

@@ -52,8 +52,11 @@ def build_network(model_cfg: Any, path: str | os.PathLike[str] | None = None) ->
             float(inputs.get("path_scale", 4.0)),
         )
         per_axis = model_cfg.get("bank_per_axis", False)
-        if not isinstance(per_axis, bool):
-            raise TypeError(f"bank_per_axis must be a bool, got {per_axis!r}")
+        correction = model_cfg.get("correction", False)
+        repaired = inputs.get("repaired", False)
+        for key, v in (("bank_per_axis", per_axis), ("correction", correction), ("inputs.repaired", repaired)):
+            if not isinstance(v, bool):
+                raise TypeError(f"{key} must be a bool, got {v!r}")
         return StabNet(
             *parts,
             dim=dim,
@@ -62,6 +65,9 @@ def build_network(model_cfg: Any, path: str | os.PathLike[str] | None = None) ->
             path_scale=path_scale,
             bank=len(bank),
             bank_per_axis=per_axis,
+            repaired_input=repaired,
+            correction=correction,
+            correction_max_deg=float(model_cfg.get("correction_max_deg", 3.0)),
         )
     except (TypeError, ValueError, KeyError) as err:
         raise InputError(path, f"model: {err}") from None

@@ -3,7 +3,14 @@
 
 Splits come from ``dataset.yaml``; with ``folds > 1`` the training clips are split into that many folds
 (scikit-learn ``KFold``, shuffled by ``seed``) and fold ``fold`` becomes the validation set (the paper used
-8-fold cross-validation), the dataset's own val clips are then not used.
+8-fold cross-validation), the dataset's own val clips are then not used. ``extra`` datasets (``(root, cache)``
+pairs, the train app's ``extra_data``) add their ``train`` clips to the training split (e.g. clips with sensor
+faults beside the clean ones).
+
+``repair = True`` (``loader.repair``): each clip's gyro is first repaired from its video exactly as ``fwstab
+stabilize`` repairs it before a method plans (:func:`fwstab.motion.repair_source.repair_source`, at the
+preparation's sync offset), and the windows carry the repaired spans (``repaired``): the network trains on the
+real path it will see at inference. A clean log comes back untouched.
 """
 
 from __future__ import annotations
@@ -16,6 +23,7 @@ import torch
 from sklearn.model_selection import KFold
 
 from fwstab.data.cache import dataset_file, prepared_clip_dir
+from fwstab.data.clip import Clip
 from fwstab.data.dataset import Dataset
 from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel
@@ -30,6 +38,7 @@ class LoaderConfig:
     folds: int = 1
     fold: int = 0
     seed: int = 0
+    repair: bool = False  # repair each clip's gyro from its video first (module docstring)
 
 
 class EpochShuffleSampler(torch.utils.data.Sampler[int]):
@@ -53,15 +62,41 @@ class EpochShuffleSampler(torch.utils.data.Sampler[int]):
         return self.n
 
 
+def repaired_clip(clip: Clip, prep: PreparedClip) -> tuple[Clip, tuple[tuple[float, float], ...]]:
+    """``(clip, spans)``: ``clip`` with its gyro repaired from its video at the preparation's sync offset (its
+    cached ``imu()`` replaced), and the video-clock spans repaired; the clip itself and ``()`` for a clean log."""
+    from fwstab.data.source import load_source
+    from fwstab.motion.repair_source import repair_source
+
+    sync = prep.sync() or {}
+    src = load_source(clip.dir, time_offset=float(sync.get("offset", clip.meta.time_offset)))
+    fixed, report = repair_source(src)
+    if fixed is src:
+        return clip, ()
+    return fixed.clip, tuple((float(s.t0), float(s.t1)) for s in report.spans if s.repaired)
+
+
 class WindowDataModule(L.LightningDataModule):
-    def __init__(self, root: str | Path, cache: str | Path, window: WindowConfig, loader: LoaderConfig) -> None:
+    def __init__(
+        self,
+        root: str | Path,
+        cache: str | Path,
+        window: WindowConfig,
+        loader: LoaderConfig,
+        extra: list[tuple[str | Path, str | Path]] | tuple = (),
+    ) -> None:
         super().__init__()
         self.root, self.cache = Path(root), Path(cache)
         self.window_cfg, self.loader_cfg = window, loader
         self.ds = Dataset.load(self.root)
         self._sets: dict[str, WindowDataset] = {}
         self.split_ids = self._split_ids()
+        self.extra = [(Dataset.load(Path(r)), Path(c)) for r, c in extra]
+        for ds, _ in self.extra:
+            if not ds.ids("train"):
+                raise InputError(dataset_file(ds.root), "an extra training dataset has no train clips")
         clips = [self.ds.clip(i) for ids in self.split_ids.values() for i in ids]
+        clips += [ds.clip(i) for ds, _ in self.extra for i in ds.ids("train")]
         if not clips:
             raise InputError(dataset_file(self.root), "no clips to train on")
         info = read_prepare_info(prepared_clip_dir(self.cache, clips[0].id))
@@ -84,12 +119,18 @@ class WindowDataModule(L.LightningDataModule):
 
     def dataset(self, split: str) -> WindowDataset:
         if split not in self._sets:
+            items = [(self.ds, self.cache, cid) for cid in self.split_ids[split]]
+            if split == "train":
+                items += [(ds, cache, cid) for ds, cache in self.extra for cid in ds.ids("train")]
             windows = []
-            for cid in self.split_ids[split]:
-                d = prepared_clip_dir(self.cache, cid)
+            for ds, cache, cid in items:
+                d = prepared_clip_dir(cache, cid)
                 if not (d / "source.yaml").exists():
                     raise InputError(d, "clip is not prepared (run fwstab prepare first)")
-                windows.append(ClipWindows(self.ds.clip(cid), PreparedClip(d), self.window_cfg))
+                clip, prep, spans = ds.clip(cid), PreparedClip(d), ()
+                if self.loader_cfg.repair:
+                    clip, spans = repaired_clip(clip, prep)
+                windows.append(ClipWindows(clip, prep, self.window_cfg, spans))
             self._sets[split] = WindowDataset(windows)
         return self._sets[split]
 

@@ -62,10 +62,13 @@ class LossConfig:
     # (default off): "gt_jitter", the mean squared rate (rad/s)^2 of the deviation of v from the windows'
     # ``q_target`` (the jitter metric's square); "gt_deviation", the mean squared deviation angle (rad^2). The
     # rate alone leaves a constant offset per window free, and overlapping windows that disagree by a constant
-    # are blended at inference into a ramp (new jitter): the deviation term anchors every window to the target
+    # are blended at inference into a ramp (new jitter): the deviation term anchors every window to the target;
+    # "gt_real" (with ``model.correction``), the mean squared rate (rad/s)^2 of the corrected real camera's
+    # world-frame error ``q_true ⊗ (r ⊗ c)^-1`` (the part of the gyro's error no smoother can remove), plus the
+    # squared window mean of ``log c`` times (fps / T)^2 (the rate alone leaves the correction's constant free)
 
 
-GT_LOSSES = ("gt_jitter", "gt_deviation")
+GT_LOSSES = ("gt_jitter", "gt_deviation", "gt_real")
 
 
 class StabModule(L.LightningModule):
@@ -84,6 +87,8 @@ class StabModule(L.LightningModule):
         unknown = set(losses.weights) - set(LOSS_NAMES) - set(GT_LOSSES)
         if unknown:
             raise ValueError(f"unknown loss weight(s) {sorted(unknown)} (known: {LOSS_NAMES + GT_LOSSES})")
+        if losses.weights.get("gt_real", 0.0) > 0 and not net.correction:
+            raise ValueError("losses.weights.gt_real trains the real camera's correction: set model.correction=true")
         self.active_losses: tuple[str, ...] = LOSS_NAMES
         self.grad_clip: float | None = None
         self.save_hyperparameters(hparams or {}, logger=False)
@@ -93,17 +98,40 @@ class StabModule(L.LightningModule):
     def forward(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         """Virtual orientations ``(B, T, 4)`` (relative to the window's reference, like ``r``): the network's
         correction applied to the real path, or to the prior path (``model.prior``)."""
+        return self.outputs(batch)[0]
+
+    def outputs(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """``(v, c)``: :meth:`forward`'s virtual orientations and, with ``model.correction``, the real camera's
+        correction ``c (B, T, 4)`` (else None)."""
         r = batch["r"][:, :-1]
         prior = batch["prior"][:, :-1] if "prior" in batch else None
         bank = batch["bank"][:, :-1] if "bank" in batch else None
-        delta = self.net(batch["flow"], batch["imu"], r=r, prior=prior, bank=bank)
-        return StabNet.virtual(self.net.base(r, prior), delta)
+        rep = batch.get("repaired")
+        delta, c = self.net.outputs(batch["flow"], batch["imu"], r=r, prior=prior, bank=bank, repaired=rep)
+        return StabNet.virtual(self.net.base(r, prior), delta), (c if self.net.correction else None)
 
-    def compute_losses(self, batch: dict[str, torch.Tensor], v: torch.Tensor, names) -> dict[str, torch.Tensor]:
+    @staticmethod
+    def corrected_target(batch: dict[str, torch.Tensor], c: torch.Tensor | None, T: int) -> torch.Tensor:
+        """The windows' ``q_target`` for the real camera ``r ⊗ c`` (``c`` None: ``r``): ``r̂ ⊗ q_true^-1 ⊗ q_int =
+        r ⊗ c ⊗ r^-1 ⊗ q_target``, the virtual camera whose warp from ``r̂`` shows the intended path."""
+        target = batch["q_target"][:, :T]
+        if c is None:
+            return target
+        r = batch["r"][:, :T]
+        return quat_mul(quat_mul(r, c), quat_mul(quat_conj(r), target))
+
+    def compute_losses(
+        self, batch: dict[str, torch.Tensor], v: torch.Tensor, names, corr: torch.Tensor | None = None
+    ) -> dict[str, torch.Tensor]:
+        """The terms ``names`` for the virtual path ``v``; ``corr``: the real camera's correction (the image and
+        path terms then see the corrected real camera ``r ⊗ c``, every row of a frame corrected alike)."""
         c = self.loss_cfg
         T = v.shape[1]
         q_rows = batch["q_rows"][:, :T]
         r = batch["r"][:, :T]
+        if corr is not None:
+            q_rows = quat_mul(q_rows, corr[:, :, None].expand_as(q_rows))
+            r = quat_mul(r, corr)
         out: dict[str, torch.Tensor] = {}
         if "smoothness" in names:
             out["smoothness"] = smoothness_loss(v, c.lambda_c0, c.lambda_c1)
@@ -133,9 +161,20 @@ class StabModule(L.LightningModule):
         gt_terms = [n for n in GT_LOSSES if n in names]
         if gt_terms and "q_target" in batch:
             gt = batch["has_gt"] > 0
-            e = quat_log(quat_mul(quat_conj(batch["q_target"][:, :T]), v))  # deviation from the target (rad)
+            fps = batch["fps"].reshape(-1, 1, 1)
+            target = self.corrected_target(batch, corr, T)
+            e = quat_log(quat_mul(quat_conj(target), v))  # deviation from the target (rad)
+            if "gt_real" in gt_terms and "q_true" in batch:
+                # the corrected real camera's world-frame error E = q_true ⊗ r̂^-1, as its rate: what reaches the
+                # output; plus the correction's window mean spread over the window (fps / T per rad): the rate leaves
+                # a constant free, and overlapping windows that disagree by one are blended into a ramp
+                err = quat_log(quat_mul(batch["q_true"][:, :T], quat_conj(r)))
+                per = ((err[:, 1:] - err[:, :-1]) * fps.to(err.dtype)).pow(2).sum(-1).mean(-1)
+                if corr is not None:
+                    per = per + (quat_log(corr).mean(1) * fps[:, 0].to(err.dtype) / T).pow(2).sum(-1)
+                out["gt_real"] = (per * gt).sum() / gt.sum().clamp_min(1)
             if "gt_jitter" in gt_terms:
-                rate = (e[:, 1:] - e[:, :-1]) * batch["fps"].reshape(-1, 1, 1).to(e.dtype)
+                rate = (e[:, 1:] - e[:, :-1]) * fps.to(e.dtype)
                 per = rate.pow(2).sum(-1).mean(-1)
                 if c.gt_jitter_form == "log":
                     per = torch.log(per + c.gt_jitter_eps)
@@ -171,8 +210,8 @@ class StabModule(L.LightningModule):
 
     # ----------------------------------------------------------------------------------------- training
     def training_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
-        v = self(batch)
-        terms = self.compute_losses(batch, v, self.training_terms(self.active_losses))
+        v, corr = self.outputs(batch)
+        terms = self.compute_losses(batch, v, self.training_terms(self.active_losses), corr)
         loss = self.weighted_total(terms) if terms else v.sum() * 0.0
         self.log("loss", loss, on_step=True, on_epoch=False, prog_bar=True, logger=False, batch_size=v.shape[0])
         scalars = {f"train/{k}": t for k, t in terms.items()} | {"train/loss": loss}
@@ -199,9 +238,9 @@ class StabModule(L.LightningModule):
 
     # --------------------------------------------------------------------------------------- validation
     def _eval_step(self, batch: dict[str, torch.Tensor], prefix: str) -> None:
-        v = self(batch)
+        v, corr = self.outputs(batch)
         T = v.shape[1]
-        terms = self.compute_losses(batch, v, LOSS_NAMES)
+        terms = self.compute_losses(batch, v, LOSS_NAMES, corr)
         bs = v.shape[0]
         for k, t in terms.items():
             self.log(f"{prefix}/{k}", t, on_step=False, on_epoch=True, batch_size=bs)
@@ -210,9 +249,9 @@ class StabModule(L.LightningModule):
         if gt.any():
             # the intended path in the gyro world (``q_target``: what a perfect stabilizer would render), as the
             # clip-level ground-truth metrics compare the effective camera with it
-            qi = batch["q_target"][gt][:, :T]
+            qi = self.corrected_target(batch, corr, T)[gt]
             j_out = jitter_deg_s(v[gt], qi, batch["fps"][gt])
-            j_in = jitter_deg_s(batch["r"][gt][:, :T], qi, batch["fps"][gt])
+            j_in = jitter_deg_s(batch["r"][gt][:, :T], batch["q_target"][gt][:, :T], batch["fps"][gt])
             n = int(gt.sum())
             self.log(f"{prefix}/jitter_deg_s", j_out.mean(), on_epoch=True, batch_size=n)
             self.log(f"{prefix}/jitter_input_deg_s", j_in.mean(), on_epoch=True, batch_size=n)

@@ -27,7 +27,13 @@ A window of ``T`` steps starting at frame ``s`` holds, for each step ``t`` (fram
   predict a residual on top of it (``model.prior``). Whole clip: the prior of frame ``t`` depends on frames
   beyond the window, as the classical smoothers' output does (offline, except ``causal``: frames ``..t+L``);
 - ``bank`` (with ``WindowConfig.bank``): ``(T + 1, K, 4)`` K more classical paths of other time constants
-  (plain3d, or causal with the causal prior) or cutoffs (``"lowpass:<Hz>"`` members), same reference.
+  (plain3d, or causal with the causal prior) or cutoffs (``"lowpass:<Hz>"`` members), same reference;
+- ``repaired``: ``(T, 1)`` per step the fraction of its interval (``mid_t[t] .. mid_t[t + 1]``) inside the
+  video-clock spans whose gyro the repair rebuilt from the video (``repaired_spans``: at inference the
+  stabilize run's :attr:`~fwstab.data.source.Source.repaired_spans`, in training the datamodule's own repair);
+  zeros where nothing was repaired;
+- synthetic clips also carry ``q_true`` ``(T + 1, 4)``: the true camera at the middle rows relative to its own
+  first frame (the ground-truth world); the supervised ``gt_real`` loss compares the corrected real path with it.
 
 ``imu`` is scaled for the network by the module, not here. The window needs frames ``s .. s + T`` (the flow
 of the last step reaches frame ``s + T``). Windows are built from a prepared clip
@@ -126,7 +132,13 @@ def prior_path(name: str, t, q, tau: float = 0.25, lookahead: int = 3, cutoff_hz
 class ClipWindows:
     """Per-clip arrays computed once (orientations, IMU resampling); windows are views into them."""
 
-    def __init__(self, clip: Clip, prepared: PreparedClip, cfg: WindowConfig) -> None:
+    def __init__(
+        self,
+        clip: Clip,
+        prepared: PreparedClip,
+        cfg: WindowConfig,
+        repaired_spans: tuple[tuple[float, float], ...] = (),
+    ) -> None:
         if cfg.rows % 2 == 0:
             raise ValueError("WindowConfig.rows must be odd (the middle row is the frame's reference)")
         self.clip, self.prep, self.cfg = clip, prepared, cfg
@@ -156,11 +168,13 @@ class ClipWindows:
         t_imu = imu.t + offset
         sig = np.concatenate([imu.gyro, acc], axis=1)
         self.imu = np.stack([np.interp(ts, t_imu, sig[:, j]) for j in range(6)], axis=-1).astype(np.float32)
-        self.q_int = self.q_target = None
+        self.repaired = interval_coverage(mid_t, repaired_spans)[:, None].astype(np.float32)  # (N-1, 1)
+        self.q_int = self.q_target = self.q_true = None
         if clip.has_gt:
             gt = clip.gt()
             self.q_int = gt.intended_track().at(mid_t, extrapolate=True)
             q_true = gt.true_track().at(mid_t, extrapolate=True)
+            self.q_true = q_true
             q_mid = torch.as_tensor(self.q_rows[:, cfg.rows // 2])
             self.q_target = quat_mul(q_mid, quat_mul(quat_conj(torch.as_tensor(q_true)), torch.as_tensor(self.q_int)))
             self.q_target = self.q_target.numpy()
@@ -187,6 +201,7 @@ class ClipWindows:
         out = {
             "flow": torch.from_numpy(np.asarray(flow_src[s : s + T], dtype=np.float32)),
             "imu": torch.from_numpy(self.imu[s : s + T]),
+            "repaired": torch.from_numpy(self.repaired[s : s + T]),
             "q_rows": q_rows.float(),
             "r": q_rows[:, self.cfg.rows // 2].float(),
             "prior": quat_mul(inv, torch.as_tensor(self.q_prior[s : s + T + 1])).float(),
@@ -202,10 +217,32 @@ class ClipWindows:
         if self.q_int is not None:
             out["q_intended"] = quat_mul(inv, torch.as_tensor(self.q_int[s : s + T + 1])).float()
             out["q_target"] = quat_mul(inv, torch.as_tensor(self.q_target[s : s + T + 1])).float()
+            qt = torch.as_tensor(self.q_true[s : s + T + 1])
+            out["q_true"] = quat_mul(quat_conj(qt[0]), qt).float()
         else:
             out["q_intended"] = out["r"].clone()
             out["q_target"] = out["r"].clone()
+            out["q_true"] = out["r"].clone()
         return out
+
+
+def interval_coverage(t: np.ndarray, spans) -> np.ndarray:
+    """``(N - 1,)`` in [0, 1]: the fraction of each interval ``[t[i], t[i + 1]]`` covered by the union of the
+    ``spans`` ``[(t0, t1), ...]`` (same clock; overlapping spans count once)."""
+    t = np.asarray(t, dtype=np.float64)
+    out = np.zeros(max(len(t) - 1, 0))
+    if not len(spans) or len(t) < 2:
+        return out
+    merged: list[list[float]] = []
+    for a, b in sorted((float(a), float(b)) for a, b in spans):
+        if merged and a <= merged[-1][1]:
+            merged[-1][1] = max(merged[-1][1], b)
+        else:
+            merged.append([a, b])
+    lo, hi = t[:-1], t[1:]
+    for a, b in merged:
+        out += np.clip(np.minimum(hi, b) - np.maximum(lo, a), 0.0, None)
+    return np.clip(out / np.maximum(hi - lo, 1e-12), 0.0, 1.0)
 
 
 def _reoriented(clip: Clip, orientation: str):
