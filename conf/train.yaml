@@ -60,8 +60,8 @@ model:
   inputs:
     real_path: true         # feed the head the window's real path (log r_t) and the prior's correction
     path_scale: 4.0         # those rotation vectors (rad) times this
-    repaired: false         # feed the head, per frame, the fraction of its interval whose gyro the repair rebuilt
-                            # from the video (stabilize's repaired spans; in training loader.repair's)
+    repaired: false         # feed the head, per frame, the fractions of its interval whose gyro the repair rebuilt
+                            # from the video / could not vouch for (stabilize's spans; in training loader.repair's)
   correction: false         # also predict a per-frame correction c_t of the real camera (r ⊗ c, not low-passed;
                             # the warp maps from it): the gyro path's error no smoother removes (losses gt_real)
   correction_max_deg: 3.0   # its bound per axis (deg)

@@ -64,7 +64,7 @@ def test_correction_starts_at_the_identity_and_the_repaired_input_is_read():
     assert torch.allclose(c, torch.tensor([1.0, 0, 0, 0]).expand_as(c))
     assert torch.allclose(net(flow, imu, r, p, bank), d)
     torch.nn.init.normal_(net.head.out.lin.weight, std=0.5)
-    rep = torch.zeros(B, T, 1)
+    rep = torch.zeros(B, T, 2)
     _, c0 = net.outputs(flow, imu, r, p, bank, rep)
     _, c1 = net.outputs(flow, imu, r, p, bank, rep + 1.0)
     assert float(quat_angle_between(c0, c1).max()) > 1e-4
@@ -80,7 +80,9 @@ def _gt_real_case():
     B, T = 2, 8
     torch.manual_seed(1)
     q_true = quat_exp(0.1 * torch.randn(B, T + 1, 3))
-    err = quat_exp(0.01 * torch.randn(B, T + 1, 3))  # the gyro path's error, body frame: r = q_true ⊗ err
+    e = 0.01 * torch.randn(B, T + 1, 3)
+    err = quat_exp(e - e[:, :T].mean(1, keepdim=True))  # the gyro path's error (body frame, r = q_true ⊗ err), its
+    # window mean zero: the exact correction then carries no constant either
     r = quat_mul(q_true, err)
     batch = {"q_true": q_true, "r": r, "q_rows": r[:, :, None], "q_target": r, "has_gt": torch.ones(B)}
     batch["fps"] = torch.full((B,), 60.0)
@@ -97,6 +99,10 @@ def test_gt_real_is_zero_for_the_exact_correction_and_refused_without_one():
     ident[..., 0] = 1.0
     none = module.compute_losses(batch, v, ("gt_real",), ident)["gt_real"]
     assert float(exact) < 1e-8 and float(none) > 0.1  # (rad/s)^2: 0.01 rad of frame-to-frame error at 60 fps
+    still = {**batch, "q_true": ident.repeat(1, 2, 1)[:, : T + 1], "r": ident.repeat(1, 2, 1)[:, : T + 1]}
+    k = quat_exp(torch.tensor([0.01, 0.0, 0.0])).expand(2, T, 4)  # a constant correction of a still camera
+    anchored = module.compute_losses(still, v, ("gt_real",), k)["gt_real"]
+    assert abs(float(anchored) - (0.01 * 60.0 / T) ** 2) < 1e-3 * (0.01 * 60.0 / T) ** 2  # costs (0.01 fps / T)^2
     with pytest.raises(ValueError, match=r"model\.correction"):
         StabModule(_net(), None, None, LossConfig(weights={"gt_real": 1.0}))
 
@@ -140,11 +146,12 @@ def test_training_repairs_the_faulted_clips_and_the_model_method_reads_them(faul
     _, dm, _ = build_module(cfg)
     _, dm_raw, _ = build_module(raw)
     train_cw, raw_cw = dm.dataset("train").clips[0], dm_raw.dataset("train").clips[0]
-    assert train_cw.repaired.max() > 0.5 and raw_cw.repaired.max() == 0.0
+    assert train_cw.repaired[:, 0].max() > 0.5 and raw_cw.repaired.max() == 0.0
     assert qangle_between(train_cw.q_rows, raw_cw.q_rows).max() > 1e-3  # the repaired log, not the raw one
-    assert dm.dataset("val").clips[0].repaired.max() == 0.0  # a clean log: nothing repaired
+    val = dm.dataset("val").clips[0].repaired  # this clip's four dropouts: the repair vouched for none of them
+    assert val[:, 1].max() > 0.5 and val[:, 0].max() == 0.0
     w = dm.dataset("train")[0]
-    assert w["repaired"].shape == (12, 1) and w["q_true"].shape == (13, 4)
+    assert w["repaired"].shape == (12, 2) and w["q_true"].shape == (13, 4)
     train(cfg)
     ckpt = str(tmp_path / "checkpoints" / "last.ckpt")
     opts = path_options(OmegaConf.create({"sync": "prepared", "warp": {"rows": 5}}))

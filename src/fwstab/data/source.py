@@ -49,6 +49,8 @@ class Source:
     in_camera_stabilization: str | None = None  # what the file's metadata says (None: unknown; "off")
     readout_known: bool = True  # False: neither the log, the lens nor the user gave it (0 assumed until fitted)
     repaired_spans: tuple[tuple[float, float], ...] = ()  # video-clock spans whose gyro was repaired from the video
+    unrepaired_spans: tuple[tuple[float, float], ...] = ()  # fault spans the repair could not vouch for (its estimate
+    # kept: the rotation known only to more than its bound)
     flow_pairs: tuple[np.ndarray, np.ndarray] | None = (
         None  # the sync's measured pairs: first frame (M,), rotvec (M, 3)
     )

@@ -18,7 +18,8 @@ and ``v = r ⊗ Δ`` per frame. With ``zoom_guard`` (the default) the plan carri
 where the network's path would need more zoom than the prior's, the residual is scaled down there
 (:func:`fwstab.stabilize.zoom_limit.guard_zoom`), so the network never costs field of view its prior keeps.
 
-The windows carry the source's repaired spans (:attr:`~fwstab.data.source.Source.repaired_spans`) for a network
+The windows carry the source's repaired and unrepaired spans (:attr:`~fwstab.data.source.Source.repaired_spans`)
+for a network
 that reads them (``model.inputs.repaired``). A network that corrects the real camera (``model.correction``) also
 gives, per frame, ``c_t`` (blended over the windows as ``Δ``): the warp then maps from ``r_t ⊗ c_t`` (every row of
 the frame corrected alike), the virtual camera is unchanged. ``residual`` scales the network's outputs (its
@@ -123,13 +124,15 @@ class Model(Method):
         return float(s["offset"]), float(s.get("confidence", 0.0))
 
     # ------------------------------------------------------------------------------------- corrections
-    def clip_windows(self, clip: Clip, progress=None, repaired_spans=()) -> ClipWindows:
+    def clip_windows(self, clip: Clip, progress=None, repaired_spans=(), unrepaired_spans=()) -> ClipWindows:
         """The clip's windows as the network was trained on them (the checkpoint's window config; the length
         capped at the clip's ``n - 1`` intervals), prepared (flow, foreground) first when needed;
-        ``repaired_spans``: the video-clock spans whose gyro was repaired (the windows' ``repaired``)."""
+        ``repaired_spans``, ``unrepaired_spans``: the video-clock spans whose gyro was repaired, or could not be
+        vouched for (the windows' ``repaired``)."""
         prep = self._prepared(clip, progress)
         wcfg = to_dataclass(WindowConfig, self.cfg["window"], "checkpoint window")
-        return ClipWindows(clip, prep, replace(wcfg, length=min(wcfg.length, clip.n_frames - 1)), repaired_spans)
+        wcfg = replace(wcfg, length=min(wcfg.length, clip.n_frames - 1))
+        return ClipWindows(clip, prep, wcfg, repaired_spans, unrepaired_spans)
 
     def corrections(self, clip: Clip, progress=None, windows: ClipWindows | None = None) -> np.ndarray:
         """``Δ (N, 4)`` per frame of ``clip`` (float64); ``windows``: its :meth:`clip_windows`, when the caller
@@ -195,7 +198,7 @@ class Model(Method):
         """``v = r ⊗ Δ``; with ``zoom_guard`` and a prior, the prior path (``r ⊗ r_w^-1 ⊗ p``, the network's
         residual zeroed) as the plan's fallback (:func:`fwstab.stabilize.zoom_limit.guard_zoom`)."""
         real, clip, (a, b) = ctx.real_path(), ctx.source.clip, ctx.frames
-        cw = self.clip_windows(clip, ctx.progress, ctx.source.repaired_spans)
+        cw = self.clip_windows(clip, ctx.progress, ctx.source.repaired_spans, ctx.source.unrepaired_spans)
         delta, corr = self.outputs(clip, windows=cw)
         q_v = qmul(real.q_mid, delta[a:b])
         fallback = None

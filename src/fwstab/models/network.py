@@ -18,9 +18,9 @@ one per member and rotation axis ``a`` (x pitch, y yaw, z roll of the prior's fr
 log-offset is mixed separately: ``exp(Σ_k w_k ⊙ log(p^-1 ⊗ b_k))`` (equal weights on the three axes: the
 scalar mixture).
 
-``inputs.repaired = True`` (``model.inputs.repaired``) appends, per step, the fraction of the frame interval
-whose gyro the repair rebuilt from the video (the windows' ``repaired``) to the head's input: where the IMU was
-rebuilt, the network can lean on the flow.
+``inputs.repaired = True`` (``model.inputs.repaired``) appends, per step, the fractions of the frame interval
+whose gyro the repair rebuilt from the video and whose fault it could not vouch for (the windows' ``repaired``,
+2 channels) to the head's input: where the IMU was rebuilt, the network can lean on the flow.
 
 ``correction = True`` (``model.correction``): besides ``Δ`` the head outputs, per step, a correction ``c_t`` of
 the *real* camera, ``r̂_t = r_t ⊗ c_t`` (a rotation vector, each axis bounded to ``correction_max_deg``, not
@@ -78,7 +78,7 @@ class StabNet(nn.Module):
         if not correction_max_deg > 0:
             raise ValueError(f"model.correction_max_deg must be > 0, got {correction_max_deg}")
         self.correction_max = math.radians(float(correction_max_deg))
-        in_dim = self.fusion.out_dim + (6 + 3 * self.bank if self.real_path else 0) + int(self.repaired_input)
+        in_dim = self.fusion.out_dim + (6 + 3 * self.bank if self.real_path else 0) + 2 * int(self.repaired_input)
         if callable(head) and not isinstance(head, nn.Module):
             kw: dict = {"extra": self.bank * (3 if self.bank_per_axis else 1)} if self.bank else {}
             if self.correction:
@@ -114,7 +114,7 @@ class StabNet(nn.Module):
         """Corrections ``Δ (B, T, 4)`` relative to :meth:`base` from flow ``(B, T, 2, h, w)`` and IMU
         ``(B, T, K, 6)``; with ``real_path`` also the window's real path ``r (B, T, 4)`` and ``prior (B, T, 4)``
         (both relative to the window's reference); with a bank, ``bank (B, T, K, 4)`` (same reference); with
-        ``inputs.repaired``, ``repaired (B, T, 1)`` (None: nothing repaired)."""
+        ``inputs.repaired``, ``repaired (B, T, 2)`` (None: no fault)."""
         return self.outputs(flow, imu, r, prior, bank, repaired)[0]
 
     def outputs(
@@ -135,7 +135,7 @@ class StabNet(nn.Module):
                 raise ValueError("this network takes the real path as an input (real_path=True): pass r")
             x = torch.cat([x, self.path_features(r, prior, offsets).to(x.dtype)], dim=-1)
         if self.repaired_input:
-            rep = x.new_zeros(*x.shape[:-1], 1) if repaired is None else repaired.to(x.dtype)
+            rep = x.new_zeros(*x.shape[:-1], 2) if repaired is None else repaired.to(x.dtype)
             x = torch.cat([x, rep], dim=-1)
         y = self.head(x)
         if self.correction:

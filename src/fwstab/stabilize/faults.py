@@ -13,7 +13,8 @@ from fwstab.utils.progress import progress_bar
 def repaired(src: Source, notes: list[str]) -> Source:
     """``src`` with its gyro's faults (saturation, dropouts, vibration bursts) repaired from the video's frame
     rotations (:func:`fwstab.motion.repair_source.repair_source`; the same object when the log has none inside
-    the video), the repaired spans kept for the path plot, the report's lines in ``notes`` (already logged)."""
+    the video), the repaired spans kept for the path plot (and the unrepaired ones, for the model's input), the
+    report's lines in ``notes`` (already logged)."""
     from fwstab.motion.repair_source import repair_source
 
     try:
@@ -32,4 +33,5 @@ def repaired(src: Source, notes: list[str]) -> Source:
         notes.append(warning)
     notes.extend(report.skipped)
     spans = tuple((float(s.t0), float(s.t1)) for s in report.spans if s.repaired)
-    return replace(fixed, repaired_spans=spans)
+    bad = tuple((float(s.t0), float(s.t1)) for s in report.spans if not s.repaired)
+    return replace(fixed, repaired_spans=spans, unrepaired_spans=bad)

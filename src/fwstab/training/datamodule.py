@@ -62,9 +62,13 @@ class EpochShuffleSampler(torch.utils.data.Sampler[int]):
         return self.n
 
 
-def repaired_clip(clip: Clip, prep: PreparedClip) -> tuple[Clip, tuple[tuple[float, float], ...]]:
-    """``(clip, spans)``: ``clip`` with its gyro repaired from its video at the preparation's sync offset (its
-    cached ``imu()`` replaced), and the video-clock spans repaired; the clip itself and ``()`` for a clean log."""
+Spans = tuple[tuple[float, float], ...]
+
+
+def repaired_clip(clip: Clip, prep: PreparedClip) -> tuple[Clip, Spans, Spans]:
+    """``(clip, repaired, unrepaired)``: ``clip`` with its gyro repaired from its video at the preparation's sync
+    offset (its cached ``imu()`` replaced), the video-clock spans repaired and those the repair could not vouch
+    for; the clip itself and no spans for a clean log."""
     from fwstab.data.source import load_source
     from fwstab.motion.repair_source import repair_source
 
@@ -72,8 +76,9 @@ def repaired_clip(clip: Clip, prep: PreparedClip) -> tuple[Clip, tuple[tuple[flo
     src = load_source(clip.dir, time_offset=float(sync.get("offset", clip.meta.time_offset)))
     fixed, report = repair_source(src)
     if fixed is src:
-        return clip, ()
-    return fixed.clip, tuple((float(s.t0), float(s.t1)) for s in report.spans if s.repaired)
+        return clip, (), ()
+    spans = [tuple((float(s.t0), float(s.t1)) for s in report.spans if s.repaired is ok) for ok in (True, False)]
+    return fixed.clip, spans[0], spans[1]
 
 
 class WindowDataModule(L.LightningDataModule):
@@ -127,10 +132,10 @@ class WindowDataModule(L.LightningDataModule):
                 d = prepared_clip_dir(cache, cid)
                 if not (d / "source.yaml").exists():
                     raise InputError(d, "clip is not prepared (run fwstab prepare first)")
-                clip, prep, spans = ds.clip(cid), PreparedClip(d), ()
+                clip, prep, spans = ds.clip(cid), PreparedClip(d), ((), ())
                 if self.loader_cfg.repair:
-                    clip, spans = repaired_clip(clip, prep)
-                windows.append(ClipWindows(clip, prep, self.window_cfg, spans))
+                    clip, *spans = repaired_clip(clip, prep)
+                windows.append(ClipWindows(clip, prep, self.window_cfg, *spans))
             self._sets[split] = WindowDataset(windows)
         return self._sets[split]
 

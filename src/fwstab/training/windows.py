@@ -28,10 +28,11 @@ A window of ``T`` steps starting at frame ``s`` holds, for each step ``t`` (fram
   beyond the window, as the classical smoothers' output does (offline, except ``causal``: frames ``..t+L``);
 - ``bank`` (with ``WindowConfig.bank``): ``(T + 1, K, 4)`` K more classical paths of other time constants
   (plain3d, or causal with the causal prior) or cutoffs (``"lowpass:<Hz>"`` members), same reference;
-- ``repaired``: ``(T, 1)`` per step the fraction of its interval (``mid_t[t] .. mid_t[t + 1]``) inside the
-  video-clock spans whose gyro the repair rebuilt from the video (``repaired_spans``: at inference the
-  stabilize run's :attr:`~fwstab.data.source.Source.repaired_spans`, in training the datamodule's own repair);
-  zeros where nothing was repaired;
+- ``repaired``: ``(T, 2)`` per step the fraction of its interval (``mid_t[t] .. mid_t[t + 1]``) inside the
+  video-clock spans whose gyro the repair rebuilt from the video, and inside the fault spans it could not vouch
+  for (its estimate kept) (``repaired_spans``, ``unrepaired_spans``: at inference the stabilize run's
+  :attr:`~fwstab.data.source.Source.repaired_spans` / ``unrepaired_spans``, in training the datamodule's own
+  repair); zeros where the log had no fault;
 - synthetic clips also carry ``q_true`` ``(T + 1, 4)``: the true camera at the middle rows relative to its own
   first frame (the ground-truth world); the supervised ``gt_real`` loss compares the corrected real path with it.
 
@@ -138,6 +139,7 @@ class ClipWindows:
         prepared: PreparedClip,
         cfg: WindowConfig,
         repaired_spans: tuple[tuple[float, float], ...] = (),
+        unrepaired_spans: tuple[tuple[float, float], ...] = (),
     ) -> None:
         if cfg.rows % 2 == 0:
             raise ValueError("WindowConfig.rows must be odd (the middle row is the frame's reference)")
@@ -168,7 +170,8 @@ class ClipWindows:
         t_imu = imu.t + offset
         sig = np.concatenate([imu.gyro, acc], axis=1)
         self.imu = np.stack([np.interp(ts, t_imu, sig[:, j]) for j in range(6)], axis=-1).astype(np.float32)
-        self.repaired = interval_coverage(mid_t, repaired_spans)[:, None].astype(np.float32)  # (N-1, 1)
+        cover = [interval_coverage(mid_t, spans) for spans in (repaired_spans, unrepaired_spans)]
+        self.repaired = np.stack(cover, axis=1).astype(np.float32)  # (N-1, 2)
         self.q_int = self.q_target = self.q_true = None
         if clip.has_gt:
             gt = clip.gt()
