@@ -62,6 +62,8 @@ model:
     path_scale: 4.0         # those rotation vectors (rad) times this
     repaired: false         # feed the head, per frame, the fractions of its interval whose gyro the repair rebuilt
                             # from the video / could not vouch for (stabilize's spans; in training loader.repair's)
+    vision: false           # feed the head, per frame pair, the flow-fitted rotation minus the gyro's (rad/s)
+    vision_scale: 0.5       # and that rate times this
   correction: false         # also predict a per-frame correction c_t of the real camera (r ⊗ c, not low-passed;
                             # the warp maps from it): the gyro path's error no smoother removes (losses gt_real)
   correction_max_deg: 3.0   # its bound per axis (deg)

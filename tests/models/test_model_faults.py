@@ -64,6 +64,8 @@ def test_correction_starts_at_the_identity_and_the_repaired_input_is_read():
     assert torch.allclose(c, torch.tensor([1.0, 0, 0, 0]).expand_as(c))
     assert torch.allclose(net(flow, imu, r, p, bank), d)
     torch.nn.init.normal_(net.head.out.lin.weight, std=0.5)
+    vis = _net(["model.inputs.vision=true"])
+    assert vis.head.lstm.input_size == net.head.lstm.input_size - 2 + 4  # 4 vision channels, no repaired ones
     rep = torch.zeros(B, T, 2)
     _, c0 = net.outputs(flow, imu, r, p, bank, rep)
     _, c1 = net.outputs(flow, imu, r, p, bank, rep + 1.0)
@@ -151,7 +153,13 @@ def test_training_repairs_the_faulted_clips_and_the_model_method_reads_them(faul
     val = dm.dataset("val").clips[0].repaired  # this clip's four dropouts: the repair vouched for none of them
     assert val[:, 1].max() > 0.5 and val[:, 0].max() == 0.0
     w = dm.dataset("train")[0]
-    assert w["repaired"].shape == (12, 2) and w["q_true"].shape == (13, 4)
+    assert w["repaired"].shape == (12, 2) and w["q_true"].shape == (13, 4) and w["vision"].shape == (12, 4)
+    # vision: the flow's rotation of a pair minus the gyro's between the same rows (a rate); measured pairs flagged
+    vis = train_cw.vision
+    assert set(np.unique(vis[:, 3])) <= {0.0, 1.0} and vis[:, 3].sum() > 0.9 * len(vis)
+    rv = train_cw.prep.rotations()["rotvec"]
+    ok = vis[:, 3] > 0
+    assert np.abs(vis[ok, :3] / train_cw.fps).max() < 0.5 * np.abs(rv[ok]).max() + 0.02  # a residual, not the motion
     train(cfg)
     ckpt = str(tmp_path / "checkpoints" / "last.ckpt")
     opts = path_options(OmegaConf.create({"sync": "prepared", "warp": {"rows": 5}}))

@@ -81,10 +81,12 @@ def path_scores(checkpoint: Path, root: Path, clip_ids: list[str]) -> dict[str, 
             "plain3d": prior_path("plain3d", t, q_real),
             "lowpass": prior_path("lowpass", t, q_real),
             "model (untrained: network zeroed)": q_real if method.net.prior == "none" else cw.q_prior,
-            "model": qmul(q_real, method.corrections(clip, windows=cw)),
         }
+        delta, corr = method.outputs(clip, windows=cw)
+        paths["model"] = qmul(q_real, delta)
         for name, qv in paths.items():
-            g = ground_truth_metrics(clip, {"t": t, "q_virtual": qv, "q_real": q_real})
+            real = qmul(q_real, corr) if name == "model" else q_real  # a correcting network's real camera
+            g = ground_truth_metrics(clip, {"t": t, "q_virtual": qv, "q_real": real})
             rows.setdefault(name, []).append(
                 {"clip": cid, **{k: float(g[k]) for k in ("jitter_deg_s", "attenuation_db", "deviation_deg")}}
             )

@@ -158,8 +158,8 @@ class Model(Method):
             b = cw.window(s)
             r, p = b["r"][None, :T].to(dev), b["prior"][None, :T].to(dev)
             bank = b["bank"][None, :T].to(dev) if "bank" in b else None
-            rep = b["repaired"][None].to(dev)
-            d, c = self.net.outputs(b["flow"][None].to(dev), b["imu"][None].to(dev), r, p, bank, rep)
+            rep, vis = b["repaired"][None].to(dev), b["vision"][None].to(dev)
+            d, c = self.net.outputs(b["flow"][None].to(dev), b["imu"][None].to(dev), r, p, bank, rep, vis)
             if self.residual != 1.0:
                 d, c = quat_exp(self.residual * quat_log(d)), quat_exp(self.residual * quat_log(c))
             d = quat_mul(quat_conj(r), quat_mul(self.net.base(r, p), d))[0].double().cpu().numpy()

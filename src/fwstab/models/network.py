@@ -21,6 +21,9 @@ scalar mixture).
 ``inputs.repaired = True`` (``model.inputs.repaired``) appends, per step, the fractions of the frame interval
 whose gyro the repair rebuilt from the video and whose fault it could not vouch for (the windows' ``repaired``,
 2 channels) to the head's input: where the IMU was rebuilt, the network can lean on the flow.
+``inputs.vision = True`` appends the windows' ``vision`` (4 channels: the flow-fitted rotation of each frame
+pair minus the gyro's, as a rate in rad/s times ``vision_scale``, and whether the pair was measured): the
+video's own say on the gyro, which the flow encoder would otherwise have to learn to read.
 
 ``correction = True`` (``model.correction``): besides ``Δ`` the head outputs, per step, a correction ``c_t`` of
 the *real* camera, ``r̂_t = r_t ⊗ c_t`` (a rotation vector, each axis bounded to ``correction_max_deg``, not
@@ -58,6 +61,8 @@ class StabNet(nn.Module):
         bank: int = 0,
         bank_per_axis: bool = False,
         repaired_input: bool = False,
+        vision_input: bool = False,
+        vision_scale: float = 0.5,
         correction: bool = False,
         correction_max_deg: float = 3.0,
     ) -> None:
@@ -75,10 +80,12 @@ class StabNet(nn.Module):
         self.fusion = fusion(dim=dim) if callable(fusion) and not isinstance(fusion, nn.Module) else fusion
         self.prior, self.real_path, self.path_scale = prior, bool(real_path), float(path_scale)
         self.repaired_input, self.correction = bool(repaired_input), bool(correction)
+        self.vision_input, self.vision_scale = bool(vision_input), float(vision_scale)
         if not correction_max_deg > 0:
             raise ValueError(f"model.correction_max_deg must be > 0, got {correction_max_deg}")
         self.correction_max = math.radians(float(correction_max_deg))
-        in_dim = self.fusion.out_dim + (6 + 3 * self.bank if self.real_path else 0) + 2 * int(self.repaired_input)
+        in_dim = self.fusion.out_dim + (6 + 3 * self.bank if self.real_path else 0)
+        in_dim += 2 * int(self.repaired_input) + 4 * int(self.vision_input)
         if callable(head) and not isinstance(head, nn.Module):
             kw: dict = {"extra": self.bank * (3 if self.bank_per_axis else 1)} if self.bank else {}
             if self.correction:
@@ -110,12 +117,14 @@ class StabNet(nn.Module):
         prior: torch.Tensor | None = None,
         bank: torch.Tensor | None = None,
         repaired: torch.Tensor | None = None,
+        vision: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """Corrections ``Δ (B, T, 4)`` relative to :meth:`base` from flow ``(B, T, 2, h, w)`` and IMU
         ``(B, T, K, 6)``; with ``real_path`` also the window's real path ``r (B, T, 4)`` and ``prior (B, T, 4)``
         (both relative to the window's reference); with a bank, ``bank (B, T, K, 4)`` (same reference); with
-        ``inputs.repaired``, ``repaired (B, T, 2)`` (None: no fault)."""
-        return self.outputs(flow, imu, r, prior, bank, repaired)[0]
+        ``inputs.repaired``, ``repaired (B, T, 2)`` (None: no fault); with ``inputs.vision``, ``vision (B, T, 4)``
+        (None: no pair measured)."""
+        return self.outputs(flow, imu, r, prior, bank, repaired, vision)[0]
 
     def outputs(
         self,
@@ -125,6 +134,7 @@ class StabNet(nn.Module):
         prior: torch.Tensor | None = None,
         bank: torch.Tensor | None = None,
         repaired: torch.Tensor | None = None,
+        vision: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """``(Δ, c)``: :meth:`forward`'s ``Δ`` and the real camera's correction ``c (B, T, 4)`` (the identity
         without ``correction``)."""
@@ -137,6 +147,9 @@ class StabNet(nn.Module):
         if self.repaired_input:
             rep = x.new_zeros(*x.shape[:-1], 2) if repaired is None else repaired.to(x.dtype)
             x = torch.cat([x, rep], dim=-1)
+        if self.vision_input:
+            vis = x.new_zeros(*x.shape[:-1], 4) if vision is None else vision.to(x.dtype)
+            x = torch.cat([x, vis[..., :3] * self.vision_scale, vis[..., 3:]], dim=-1)
         y = self.head(x)
         if self.correction:
             c, y = quat_exp(y[..., -3:]), y[..., :-3]

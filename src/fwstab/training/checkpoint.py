@@ -53,8 +53,9 @@ def build_network(model_cfg: Any, path: str | os.PathLike[str] | None = None) ->
         )
         per_axis = model_cfg.get("bank_per_axis", False)
         correction = model_cfg.get("correction", False)
-        repaired = inputs.get("repaired", False)
-        for key, v in (("bank_per_axis", per_axis), ("correction", correction), ("inputs.repaired", repaired)):
+        repaired, vision = inputs.get("repaired", False), inputs.get("vision", False)
+        flags = (("bank_per_axis", per_axis), ("correction", correction), ("inputs.repaired", repaired))
+        for key, v in (*flags, ("inputs.vision", vision)):
             if not isinstance(v, bool):
                 raise TypeError(f"{key} must be a bool, got {v!r}")
         return StabNet(
@@ -66,6 +67,8 @@ def build_network(model_cfg: Any, path: str | os.PathLike[str] | None = None) ->
             bank=len(bank),
             bank_per_axis=per_axis,
             repaired_input=repaired,
+            vision_input=vision,
+            vision_scale=float(inputs.get("vision_scale", 0.5)),
             correction=correction,
             correction_max_deg=float(model_cfg.get("correction_max_deg", 3.0)),
         )

@@ -106,8 +106,8 @@ class StabModule(L.LightningModule):
         r = batch["r"][:, :-1]
         prior = batch["prior"][:, :-1] if "prior" in batch else None
         bank = batch["bank"][:, :-1] if "bank" in batch else None
-        rep = batch.get("repaired")
-        delta, c = self.net.outputs(batch["flow"], batch["imu"], r=r, prior=prior, bank=bank, repaired=rep)
+        rep, vis = batch.get("repaired"), batch.get("vision")
+        delta, c = self.net.outputs(batch["flow"], batch["imu"], r, prior, bank, rep, vis)
         return StabNet.virtual(self.net.base(r, prior), delta), (c if self.net.correction else None)
 
     @staticmethod

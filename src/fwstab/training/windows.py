@@ -33,6 +33,9 @@ A window of ``T`` steps starting at frame ``s`` holds, for each step ``t`` (fram
   for (its estimate kept) (``repaired_spans``, ``unrepaired_spans``: at inference the stabilize run's
   :attr:`~fwstab.data.source.Source.repaired_spans` / ``unrepaired_spans``, in training the datamodule's own
   repair); zeros where the log had no fault;
+- ``vision``: ``(T, 4)`` per step the preparation's flow rotation of the pair (DIS at the sync's preset, the
+  rows it rests on: ``rotations.npz``) minus the gyro's rotation between those rows (rotation vectors, as a rate
+  in rad/s), and 1 where the pair was measured (0 and zeros where not): what the video says the gyro missed;
 - synthetic clips also carry ``q_true`` ``(T + 1, 4)``: the true camera at the middle rows relative to its own
   first frame (the ground-truth world); the supervised ``gt_real`` loss compares the corrected real path with it.
 
@@ -54,7 +57,7 @@ import yaml
 from fwstab.data.clip import Clip
 from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel
-from fwstab.geometry.quaternion import quat_conj, quat_mul
+from fwstab.geometry.quaternion import quat_conj, quat_log, quat_mul
 from fwstab.imu.integrate import OrientationTrack
 from fwstab.models.network import PRIORS  # one list of the classical paths a prior can be
 from fwstab.motion.prepare import PreparedClip
@@ -170,6 +173,7 @@ class ClipWindows:
         t_imu = imu.t + offset
         sig = np.concatenate([imu.gyro, acc], axis=1)
         self.imu = np.stack([np.interp(ts, t_imu, sig[:, j]) for j in range(6)], axis=-1).astype(np.float32)
+        self.vision = _vision_residual(clip, prepared, track, self.fps)  # (N-1, 4)
         cover = [interval_coverage(mid_t, spans) for spans in (repaired_spans, unrepaired_spans)]
         self.repaired = np.stack(cover, axis=1).astype(np.float32)  # (N-1, 2)
         self.q_int = self.q_target = self.q_true = None
@@ -205,6 +209,7 @@ class ClipWindows:
             "flow": torch.from_numpy(np.asarray(flow_src[s : s + T], dtype=np.float32)),
             "imu": torch.from_numpy(self.imu[s : s + T]),
             "repaired": torch.from_numpy(self.repaired[s : s + T]),
+            "vision": torch.from_numpy(self.vision[s : s + T]),
             "q_rows": q_rows.float(),
             "r": q_rows[:, self.cfg.rows // 2].float(),
             "prior": quat_mul(inv, torch.as_tensor(self.q_prior[s : s + T + 1])).float(),
@@ -227,6 +232,21 @@ class ClipWindows:
             out["q_target"] = out["r"].clone()
             out["q_true"] = out["r"].clone()
         return out
+
+
+def _vision_residual(clip: Clip, prep: PreparedClip, track: OrientationTrack, fps: float) -> np.ndarray:
+    """``(N - 1, 4)`` float32: per frame pair, (flow rotation - gyro rotation) x ``fps`` (rad/s) between the rows
+    the flow fit rests on, and whether the pair was measured (the window's ``vision``)."""
+    from fwstab.motion.prepare import frame_pair_times
+
+    rot = prep.rotations()
+    rv = np.asarray(rot["rotvec"], dtype=np.float64)
+    s_a, s_b = frame_pair_times(clip, np.stack([rot["row_a"], rot["row_b"]], axis=1))
+    qa, qb = (torch.as_tensor(track.at(s, extrapolate=True)) for s in (s_a, s_b))
+    gyro = quat_log(quat_mul(quat_conj(qa), qb)).numpy()
+    ok = np.isfinite(rv).all(axis=1)
+    res = np.where(ok[:, None], np.nan_to_num(rv) - gyro, 0.0) * fps
+    return np.concatenate([res, ok[:, None]], axis=1).astype(np.float32)
 
 
 def interval_coverage(t: np.ndarray, spans) -> np.ndarray:
