@@ -203,3 +203,22 @@ def test_truth_row_plans_on_the_true_camera(faulted):
     assert spec_method("truth:plain3d:0.1").inner.smoother.time_constant == 0.1
     with pytest.raises(InputError, match="classical"):
         spec_method("truth:model")
+
+
+def test_extra_data_synthesizes_faulted_clips_that_join_the_training_split(faulted, tmp_path):
+    from fwstab.apps.train import build_module
+    from fwstab.errors import InputError
+
+    root, pcfg = faulted
+    extra = tmp_path / "extra"
+    spec = f"{{out: {extra}, name: extra, seed: 5, splits: {{train: 1}}, faults: saturation}}"
+    small = ["synth.video.width=160", "synth.video.height=90", "synth.video.duration_s=1.0"]
+    cfg = tiny_train_cfg(root, pcfg, tmp_path / "run", [f"extra_data=[{spec}]", *small])
+    _, dm, _ = build_module(cfg)
+    train = dm.dataset("train")
+    assert [c.clip.dir.parent.parent for c in train.clips] == [root, extra]
+    assert "family: saturation" in (extra / "clips" / "train-000-architecture" / "gt" / "faults.yaml").read_text()
+    assert len(train) == sum(len(c.starts) for c in train.clips)
+    bad = tiny_train_cfg(root, pcfg, tmp_path / "bad", ["extra_data=[{out: x, faults: lava}]"])
+    with pytest.raises(InputError, match="unknown faults 'lava'"):
+        build_module(bad)
