@@ -22,8 +22,9 @@ defaults:
 
 data: null                  # dataset root; null = the embedded default (default_data)
 extra_data: []              # more training clips: each a dataset root, or a mapping like default_data plus
-                            # faults: <conf/synth/faults option> (synthesized once with this run's synth settings
-                            # and that fault family); their train clips join the training split
+                            # faults: <conf/synth/faults option> [faults_off: [<part>, ...], e.g. mixed's clock]
+                            # (synthesized once with this run's synth settings and those faults); their train
+                            # clips join the training split
 default_data:
   out: data/synth-train
   name: synth-train

@@ -222,3 +222,6 @@ def test_extra_data_synthesizes_faulted_clips_that_join_the_training_split(fault
     bad = tiny_train_cfg(root, pcfg, tmp_path / "bad", ["extra_data=[{out: x, faults: lava}]"])
     with pytest.raises(InputError, match="unknown faults 'lava'"):
         build_module(bad)
+    bad = tiny_train_cfg(root, pcfg, tmp_path / "bad", ["extra_data=[{out: x, faults: dropouts, faults_off: [clock]}]"])
+    with pytest.raises(InputError, match="faults_off names 'clock'"):
+        build_module(bad)

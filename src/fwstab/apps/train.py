@@ -62,8 +62,9 @@ def faults_config(family: str) -> dict[str, Any]:
 
 def ensure_extra(cfg: DictConfig) -> list[tuple[Path, Path]]:
     """``(root, prepare cache)`` of each ``extra_data`` entry: a dataset root, or a mapping over ``default_data``
-    (``out``, ``name``, ``seed``, ``splits`` ... and ``faults: <family>``) synthesized once with the run's synth
-    settings and that fault family; each prepared as the main one."""
+    (``out``, ``name``, ``seed``, ``splits`` ... and ``faults: <family>``, optionally ``faults_off: [<family>,
+    ...]``: those parts of a combined option left out) synthesized once with the run's synth settings and those
+    faults; each prepared as the main one."""
     from fwstab.apps.prepare import prepare_dataset
     from fwstab.apps.synthesize import ensure_synthesized
 
@@ -76,6 +77,9 @@ def ensure_extra(cfg: DictConfig) -> list[tuple[Path, Path]]:
             spec = {**base, **OmegaConf.to_container(entry, resolve=True)}
             synth = OmegaConf.to_container(cfg.synth, resolve=True)
             synth["faults"] = faults_config(str(spec.pop("faults", "none")))
+            for name in spec.pop("faults_off", None) or []:  # e.g. mixed without its clock faults
+                if synth["faults"].pop(str(name), None) is None:
+                    raise InputError(None, f"extra_data: faults_off names {name!r}, not a family of that option")
             root = ensure_synthesized(OmegaConf.create(spec), OmegaConf.create(synth))
         out.append((root, prepare_dataset(root, cfg.motion)))
     return out
