@@ -299,3 +299,26 @@ def test_gt_deviation_loss_is_the_mean_squared_angle_to_the_target():
     terms = module.compute_losses(batch, shifted, ("gt_jitter", "gt_deviation"))
     assert float(terms["gt_jitter"]) < 1e-8
     assert abs(float(terms["gt_deviation"]) - 0.02**2) < 1e-7
+
+
+def test_windows_read_a_clip_on_the_video_clock_as_it_is(tiny):
+    """A whole-flight sync moves the IMU onto the video clock (``meta.clock``, ``time_offset`` 0); the dataset's
+    preparation still holds the raw log's single offset, which must not be applied a second time."""
+    from dataclasses import replace
+
+    from fwstab.data.clip import Clip
+    from fwstab.imu.clock import ClockModel, to_video_clock
+
+    root, _ = tiny
+    ref = _clip_windows(root, "none")
+    clip = ref.clip
+    offset = float(ref.prep.sync()["offset"])
+    assert abs(offset) > 1e-3  # the synthetic clip's log is off: the case is not trivial
+    clock = ClockModel((offset,), 0.0, (), 0.0)
+    imu = to_video_clock(clip.imu(), clock)
+    mapped = Clip(clip.dir, replace(clip.meta, time_offset=0.0, clock=clock), {**clip._cache, "imu": imu})
+    from fwstab.training.windows import ClipWindows
+
+    got = ClipWindows(mapped, ref.prep, ref.cfg)
+    np.testing.assert_allclose(got.q_rows, ref.q_rows, atol=1e-9)
+    np.testing.assert_allclose(got.imu, ref.imu, atol=1e-5)

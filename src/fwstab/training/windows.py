@@ -8,7 +8,7 @@ A window of ``T`` steps starting at frame ``s`` holds, for each step ``t`` (fram
   ``inference_only`` one has what the network reads, not the losses' inputs);
 - ``imu``: ``(T, K, 6)`` gyro (rad/s) and accelerometer (m/s^2) resampled at ``K`` evenly spaced instants of
   the interval between the middle rows of frames ``t`` and ``t + 1`` (camera axes, video clock after the
-  cached sync offset);
+  cached sync offset, or as the clip's ``meta.clock`` mapped it);
 - ``q_rows``: ``(T + 1, R, 4)`` the real camera (gyro-integrated) at ``R`` rows top to bottom for frames
   ``s .. s + T``; ``r``: ``(T + 1, 4)`` at the middle row. Both are expressed relative to the window's first
   middle-row orientation (``r[0]`` is the identity), so absolute heading never reaches the network or losses;
@@ -149,7 +149,9 @@ class ClipWindows:
         self.clip, self.prep, self.cfg = clip, prepared, cfg
         n = clip.n_frames
         self.n = n
-        sync = prepared.sync()
+        # a clip whose IMU a whole-flight sync moved onto the video clock (``meta.clock``) is read as it is: the
+        # preparation's sync may be a single offset of the raw log (a dataset's cache), which would apply twice
+        sync = prepared.sync() if clip.meta.clock is None else None
         offset = float(sync.get("offset", clip.meta.time_offset)) if sync else clip.meta.time_offset
         orientation = sync.get("orientation", clip.meta.imu_orientation) if sync else clip.meta.imu_orientation
         if not clip.has_imu:
