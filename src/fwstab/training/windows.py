@@ -8,7 +8,7 @@ A window of ``T`` steps starting at frame ``s`` holds, for each step ``t`` (fram
   ``inference_only`` one has what the network reads, not the losses' inputs);
 - ``imu``: ``(T, K, 6)`` gyro (rad/s) and accelerometer (m/s^2) resampled at ``K`` evenly spaced instants of
   the interval between the middle rows of frames ``t`` and ``t + 1`` (camera axes, video clock after the
-  cached sync offset);
+  cached sync offset, or as the clip's ``meta.clock`` mapped it);
 - ``q_rows``: ``(T + 1, R, 4)`` the real camera (gyro-integrated) at ``R`` rows top to bottom for frames
   ``s .. s + T``; ``r``: ``(T + 1, 4)`` at the middle row. Both are expressed relative to the window's first
   middle-row orientation (``r[0]`` is the identity), so absolute heading never reaches the network or losses;
@@ -27,7 +27,17 @@ A window of ``T`` steps starting at frame ``s`` holds, for each step ``t`` (fram
   predict a residual on top of it (``model.prior``). Whole clip: the prior of frame ``t`` depends on frames
   beyond the window, as the classical smoothers' output does (offline, except ``causal``: frames ``..t+L``);
 - ``bank`` (with ``WindowConfig.bank``): ``(T + 1, K, 4)`` K more classical paths of other time constants
-  (plain3d, or causal with the causal prior) or cutoffs (``"lowpass:<Hz>"`` members), same reference.
+  (plain3d, or causal with the causal prior) or cutoffs (``"lowpass:<Hz>"`` members), same reference;
+- ``repaired``: ``(T, 2)`` per step the fraction of its interval (``mid_t[t] .. mid_t[t + 1]``) inside the
+  video-clock spans whose gyro the repair rebuilt from the video, and inside the fault spans it could not vouch
+  for (its estimate kept) (``repaired_spans``, ``unrepaired_spans``: at inference the stabilize run's
+  :attr:`~fwstab.data.source.Source.repaired_spans` / ``unrepaired_spans``, in training the datamodule's own
+  repair); zeros where the log had no fault;
+- ``vision``: ``(T, 4)`` per step the preparation's flow rotation of the pair (DIS at the sync's preset, the
+  rows it rests on: ``rotations.npz``) minus the gyro's rotation between those rows (rotation vectors, as a rate
+  in rad/s), and 1 where the pair was measured (0 and zeros where not): what the video says the gyro missed;
+- synthetic clips also carry ``q_true`` ``(T + 1, 4)``: the true camera at the middle rows relative to its own
+  first frame (the ground-truth world); the supervised ``gt_real`` loss compares the corrected real path with it.
 
 ``imu`` is scaled for the network by the module, not here. The window needs frames ``s .. s + T`` (the flow
 of the last step reaches frame ``s + T``). Windows are built from a prepared clip
@@ -47,7 +57,7 @@ import yaml
 from fwstab.data.clip import Clip
 from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel
-from fwstab.geometry.quaternion import quat_conj, quat_mul
+from fwstab.geometry.quaternion import quat_conj, quat_log, quat_mul
 from fwstab.imu.integrate import OrientationTrack
 from fwstab.models.network import PRIORS  # one list of the classical paths a prior can be
 from fwstab.motion.prepare import PreparedClip
@@ -126,13 +136,22 @@ def prior_path(name: str, t, q, tau: float = 0.25, lookahead: int = 3, cutoff_hz
 class ClipWindows:
     """Per-clip arrays computed once (orientations, IMU resampling); windows are views into them."""
 
-    def __init__(self, clip: Clip, prepared: PreparedClip, cfg: WindowConfig) -> None:
+    def __init__(
+        self,
+        clip: Clip,
+        prepared: PreparedClip,
+        cfg: WindowConfig,
+        repaired_spans: tuple[tuple[float, float], ...] = (),
+        unrepaired_spans: tuple[tuple[float, float], ...] = (),
+    ) -> None:
         if cfg.rows % 2 == 0:
             raise ValueError("WindowConfig.rows must be odd (the middle row is the frame's reference)")
         self.clip, self.prep, self.cfg = clip, prepared, cfg
         n = clip.n_frames
         self.n = n
-        sync = prepared.sync()
+        # a clip whose IMU a whole-flight sync moved onto the video clock (``meta.clock``) is read as it is: the
+        # preparation's sync may be a single offset of the raw log (a dataset's cache), which would apply twice
+        sync = prepared.sync() if clip.meta.clock is None else None
         offset = float(sync.get("offset", clip.meta.time_offset)) if sync else clip.meta.time_offset
         orientation = sync.get("orientation", clip.meta.imu_orientation) if sync else clip.meta.imu_orientation
         if not clip.has_imu:
@@ -156,11 +175,15 @@ class ClipWindows:
         t_imu = imu.t + offset
         sig = np.concatenate([imu.gyro, acc], axis=1)
         self.imu = np.stack([np.interp(ts, t_imu, sig[:, j]) for j in range(6)], axis=-1).astype(np.float32)
-        self.q_int = self.q_target = None
+        self.vision = _vision_residual(clip, prepared, track, self.fps)  # (N-1, 4)
+        cover = [interval_coverage(mid_t, spans) for spans in (repaired_spans, unrepaired_spans)]
+        self.repaired = np.stack(cover, axis=1).astype(np.float32)  # (N-1, 2)
+        self.q_int = self.q_target = self.q_true = None
         if clip.has_gt:
             gt = clip.gt()
             self.q_int = gt.intended_track().at(mid_t, extrapolate=True)
             q_true = gt.true_track().at(mid_t, extrapolate=True)
+            self.q_true = q_true
             q_mid = torch.as_tensor(self.q_rows[:, cfg.rows // 2])
             self.q_target = quat_mul(q_mid, quat_mul(quat_conj(torch.as_tensor(q_true)), torch.as_tensor(self.q_int)))
             self.q_target = self.q_target.numpy()
@@ -187,6 +210,8 @@ class ClipWindows:
         out = {
             "flow": torch.from_numpy(np.asarray(flow_src[s : s + T], dtype=np.float32)),
             "imu": torch.from_numpy(self.imu[s : s + T]),
+            "repaired": torch.from_numpy(self.repaired[s : s + T]),
+            "vision": torch.from_numpy(self.vision[s : s + T]),
             "q_rows": q_rows.float(),
             "r": q_rows[:, self.cfg.rows // 2].float(),
             "prior": quat_mul(inv, torch.as_tensor(self.q_prior[s : s + T + 1])).float(),
@@ -202,10 +227,47 @@ class ClipWindows:
         if self.q_int is not None:
             out["q_intended"] = quat_mul(inv, torch.as_tensor(self.q_int[s : s + T + 1])).float()
             out["q_target"] = quat_mul(inv, torch.as_tensor(self.q_target[s : s + T + 1])).float()
+            qt = torch.as_tensor(self.q_true[s : s + T + 1])
+            out["q_true"] = quat_mul(quat_conj(qt[0]), qt).float()
         else:
             out["q_intended"] = out["r"].clone()
             out["q_target"] = out["r"].clone()
+            out["q_true"] = out["r"].clone()
         return out
+
+
+def _vision_residual(clip: Clip, prep: PreparedClip, track: OrientationTrack, fps: float) -> np.ndarray:
+    """``(N - 1, 4)`` float32: per frame pair, (flow rotation - gyro rotation) x ``fps`` (rad/s) between the rows
+    the flow fit rests on, and whether the pair was measured (the window's ``vision``)."""
+    from fwstab.motion.prepare import frame_pair_times
+
+    rot = prep.rotations()
+    rv = np.asarray(rot["rotvec"], dtype=np.float64)
+    s_a, s_b = frame_pair_times(clip, np.stack([rot["row_a"], rot["row_b"]], axis=1))
+    qa, qb = (torch.as_tensor(track.at(s, extrapolate=True)) for s in (s_a, s_b))
+    gyro = quat_log(quat_mul(quat_conj(qa), qb)).numpy()
+    ok = np.isfinite(rv).all(axis=1)
+    res = np.where(ok[:, None], np.nan_to_num(rv) - gyro, 0.0) * fps
+    return np.concatenate([res, ok[:, None]], axis=1).astype(np.float32)
+
+
+def interval_coverage(t: np.ndarray, spans) -> np.ndarray:
+    """``(N - 1,)`` in [0, 1]: the fraction of each interval ``[t[i], t[i + 1]]`` covered by the union of the
+    ``spans`` ``[(t0, t1), ...]`` (same clock; overlapping spans count once)."""
+    t = np.asarray(t, dtype=np.float64)
+    out = np.zeros(max(len(t) - 1, 0))
+    if not len(spans) or len(t) < 2:
+        return out
+    merged: list[list[float]] = []
+    for a, b in sorted((float(a), float(b)) for a, b in spans):
+        if merged and a <= merged[-1][1]:
+            merged[-1][1] = max(merged[-1][1], b)
+        else:
+            merged.append([a, b])
+    lo, hi = t[:-1], t[1:]
+    for a, b in merged:
+        out += np.clip(np.minimum(hi, b) - np.maximum(lo, a), 0.0, None)
+    return np.clip(out / np.maximum(hi - lo, 1e-12), 0.0, 1.0)
 
 
 def _reoriented(clip: Clip, orientation: str):
