@@ -322,3 +322,28 @@ def test_windows_read_a_clip_on_the_video_clock_as_it_is(tiny):
     got = ClipWindows(mapped, ref.prep, ref.cfg)
     np.testing.assert_allclose(got.q_rows, ref.q_rows, atol=1e-9)
     np.testing.assert_allclose(got.imu, ref.imu, atol=1e-5)
+
+
+def test_a_log_made_in_memory_is_prepared_outside_the_datasets_cache(tiny, tmp_path):
+    """A repaired or clock-mapped log (``Clip.with_imu``) is the run's: the model prepares it in a folder of its
+    own, so the dataset's cache (read by training against imu.csv) never holds a preparation of it."""
+    from fwstab.apps.train import train
+    from fwstab.data.dataset import Dataset
+    from fwstab.imu.data import ImuData
+    from fwstab.methods.model import Model
+
+    root, pcfg = tiny
+    steps = "training.stages=[{name: s, steps: 1, lr: 0.0, losses: [smoothness]}]"
+    train(tiny_train_cfg(root, pcfg, tmp_path, ["model.dim=16", steps]))
+    mm = Model(str(tmp_path / "checkpoints" / "last.ckpt"))
+    ds = Dataset.load(root)
+    clip = ds.clip(ds.ids("train")[0])
+    before = sorted(p.relative_to(root) for p in (root / "cache").rglob("*"))
+    raw = mm._prepared(clip)
+    assert raw.dir.is_relative_to(root / "cache")  # the clip as loaded: the dataset's preparation
+    imu = clip.imu()
+    derived = clip.with_imu(ImuData(imu.t, imu.gyro * 0.5, imu.accel))
+    assert derived.imu_derived and not clip.imu_derived
+    got = mm._prepared(derived)
+    assert not got.dir.is_relative_to(root) and got.dir != raw.dir
+    assert sorted(p.relative_to(root) for p in (root / "cache").rglob("*")) == before

@@ -301,7 +301,7 @@ def clip_source(clip: Clip, sync: str) -> Source:
     src = load_source(clip.dir, time_offset=0.0)
     imu = to_video_clock(src.imu, clock)
     meta = replace(src.clip.meta, time_offset=0.0, clock=clock)
-    return replace(src, clip=Clip(src.clip.dir, meta, {**src.clip._cache, "imu": imu}), imu=imu, time_offset=0.0)
+    return replace(src, clip=src.clip.with_imu(imu, meta), imu=imu, time_offset=0.0)
 
 
 @dataclass(frozen=True)

@@ -61,7 +61,7 @@ def true_clock_source(clip_dir: Path):
     keep = tv > np.maximum.accumulate(np.r_[-np.inf, tv[:-1]])
     off = float(tmap.offset)
     imu = ImuData(tv[keep] - off, src.imu.gyro[keep], None if src.imu.accel is None else src.imu.accel[keep])
-    clip = replace(src.clip, _cache={**src.clip._cache, "imu": imu})
+    clip = src.clip.with_imu(imu)
     return replace(src, imu=imu, time_offset=off, clip=clip)
 
 

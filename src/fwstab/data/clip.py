@@ -289,6 +289,17 @@ class Clip:
     def id(self) -> str:
         return self.dir.name
 
+    def with_imu(self, imu: ImuData, meta: ClipMeta | None = None) -> Clip:
+        """This clip serving ``imu`` (a log repaired from the video, or moved onto the video clock, with its
+        ``meta``) instead of what its ``imu.csv`` gives; :attr:`imu_derived` then says so."""
+        return Clip(self.dir, self.meta if meta is None else meta, {**self._cache, "imu": imu, "imu_derived": True})
+
+    @property
+    def imu_derived(self) -> bool:
+        """Whether :meth:`imu` is a log made in memory (:meth:`with_imu`), not its ``imu.csv`` as loaded: what is
+        computed from it belongs to this run, never to the dataset's cache."""
+        return bool(self._cache.get("imu_derived", False))
+
     @property
     def video_path(self) -> Path:
         return self.dir / self.meta.video

@@ -89,17 +89,22 @@ class Model(Method):
         fg = build_component(m["foreground"], ("fwstab.motion",), "motion.foreground", self.checkpoint)
         pcfg = to_dataclass(PrepareConfig, m["prepare"], "checkpoint motion.prepare")
         key, _ = cache_key(flow, fg, pcfg)
-        done = self._done.get((str(clip.dir), key))
+        # a log repaired or moved onto the video clock in memory is this run's: its preparation (sync, the
+        # gyro-predicted flow of the foreground pass) never goes into the dataset's cache, where training and
+        # later runs read it against imu.csv
+        memo = (str(clip.dir), key, id(clip.imu()) if clip.imu_derived else None)
+        done = self._done.get(memo)
         if done is not None and is_prepared(done.dir, clip, for_training=False):
             return done
-        root = dataset_root_of(clip.dir)
+        root = None if clip.imu_derived else dataset_root_of(clip.dir)
         window, pairs = INFERENCE_SYNC if sync is None else sync
         if root is not None:  # the dataset's cache, shared with training: complete
             d, inference = prepared_clip_dir(prepared_dir(root, key), clip.id), False
             window = pairs = None
         else:  # a temporary folder: only what the network reads (no backward flow, no frames)
             if self.scratch is not None:  # the run's own folder beside its output
-                d, inference = Path(self.scratch) / "model" / clip.id, True
+                name = clip.id if not clip.imu_derived else f"{clip.id}-{len(self._done)}"  # one per log
+                d, inference = Path(self.scratch) / "model" / name, True
             else:
                 self._tmp = tempfile.TemporaryDirectory(prefix="fwstab-model-")
                 d, inference = Path(self._tmp.name) / clip.id, True
@@ -107,8 +112,8 @@ class Model(Method):
             prepare_clip(
                 clip, d, flow, fg, pcfg, progress, inference_only=inference, sync_window_s=window, sync_pairs=pairs
             )
-        self._done[(str(clip.dir), key)] = PreparedClip(d)
-        return self._done[(str(clip.dir), key)]
+        self._done[memo] = PreparedClip(d)
+        return self._done[memo]
 
     prepares_clip = True
 

@@ -24,7 +24,6 @@ from typing import Any
 import cv2
 import numpy as np
 
-from fwstab.data.clip import Clip
 from fwstab.data.source import Source
 from fwstab.geometry.rolling_shutter import mid_row_time
 from fwstab.imu.data import ImuData
@@ -150,7 +149,7 @@ def repair_source(
     idx = report.source_index
     t = np.where(idx >= 0, imu.t[np.maximum(idx, 0)], fixed.t - off)  # original stamps kept bit for bit
     new = ImuData(t, fixed.gyro, fixed.accel)
-    clip = Clip(src.clip.dir, src.clip.meta, {**src.clip._cache, "imu": new})
+    clip = src.clip.with_imu(new)
     name = str(src.imu_path or "imu")
     log.info(f"{name}: {report.summary()}")
     warn = report.warning(name)

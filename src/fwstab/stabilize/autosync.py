@@ -27,7 +27,6 @@ from dataclasses import replace
 import numpy as np
 
 from fwstab.data.cache import dataset_root_of, prepared_files
-from fwstab.data.clip import Clip
 from fwstab.data.source import Source
 from fwstab.errors import InputError
 from fwstab.imu.clock import to_video_clock
@@ -314,5 +313,5 @@ def _clocked(src: Source, res: ClockSync, notes: list[str], min_confidence: floa
         return replace(src, time_offset=float(model.offsets[0]), sync_confidence=float(res.confidence))
     _tell(notes, f"sync: {clock_note(res, t0)}{turn}")
     meta = replace(src.clip.meta, time_offset=0.0, clock=model)
-    clip = Clip(src.clip.dir, meta, {**src.clip._cache, "imu": imu})
+    clip = src.clip.with_imu(imu, meta)
     return replace(src, clip=clip, imu=imu, time_offset=0.0, sync_confidence=float(res.confidence))
