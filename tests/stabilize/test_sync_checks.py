@@ -9,7 +9,7 @@ import pytest
 from fwstab.errors import InputError
 from fwstab.geometry.rotations import qexp, qmul, sign_continuous
 from fwstab.imu.data import ImuData
-from fwstab.stabilize.sync_checks import declared_orientation, shake_check, units_problem
+from fwstab.stabilize.sync_checks import declared_orientation, eis_check, rotation_tracking, shake_check, units_problem
 
 FPS, RATE = 30.0, 400.0
 
@@ -125,3 +125,26 @@ def test_an_unknown_orientation_needs_a_clear_margin_or_stretches_that_agree(mon
     monkeypatch.setattr(O, "estimate_orientation", lambda *a, **k: next(calls))
     with pytest.raises(InputError, match="the 3 stretches of the video chose yXZ, XYZ, yXZ"):
         O.choose_orientation(imu, s_a, s_b, rv, "gyro.csv")
+
+
+def test_frames_held_still_are_refused_and_flow_that_sees_less_of_the_gyro_is_a_warning():
+    imu, s_a, s_b, rv = _motion()
+    rng = np.random.default_rng(3)
+    ratio, r2 = rotation_tracking(imu, s_a, s_b, rv, 0.0)
+    assert ratio == pytest.approx(1.0, abs=0.02) and r2 > 0.99
+    notes: list[str] = []
+    assert eis_check(imu, s_a, s_b, rv, 0.0, "v.mp4", False, notes) == pytest.approx(ratio) and notes == []
+    # in-camera stabilized: the frames hold still, the flow sees a little noise unrelated to the gyro
+    held = rng.normal(0.0, 3e-4, rv.shape)
+    _, r2_held = rotation_tracking(imu, s_a, s_b, held, 0.0)
+    assert r2_held < 0.1
+    with pytest.raises(InputError, match=r"^v\.mp4: the video turns 0\.\d\dx .* looks stabilized in the camera"):
+        eis_check(imu, s_a, s_b, held, 0.0, "v.mp4", False, notes)
+    assert eis_check(imu, s_a, s_b, held, 0.0, "v.mp4", True, notes) < 0.35 and notes == []  # allow_eis
+    # heavy compression: the flow measures 0.25 of every pair's rotation, pair by pair in step with the gyro
+    weak = 0.25 * rv + rng.normal(0.0, 0.1 * np.abs(rv).mean(), rv.shape)
+    ratio_weak, r2_weak = rotation_tracking(imu, s_a, s_b, weak, 0.0)
+    assert 0.2 < ratio_weak < 0.3 and r2_weak > 0.6
+    assert eis_check(imu, s_a, s_b, weak, 0.0, "v.mp4", False, notes) == pytest.approx(ratio_weak)
+    assert len(notes) == 1 and f"turns {ratio_weak:.2f}x" in notes[0] and "in step with it" in notes[0]
+    assert rotation_tracking(imu, s_a[:5], s_b[:5], rv[:5], 0.0) is None  # too few pairs to judge

@@ -37,9 +37,9 @@ from fwstab.motion.orientation import choose_orientation
 from fwstab.motion.prepare import frame_pair_times, working_camera
 from fwstab.motion.readout import clip_band_rotations, estimate_readout, readout_summary
 from fwstab.motion.rotation import clip_flow_rotations
-from fwstab.motion.sync import estimate_offset, gyro_rates_at
+from fwstab.motion.sync import estimate_offset
 from fwstab.stabilize.options import check_sync_pairs
-from fwstab.stabilize.sync_checks import declared_orientation, units_problem
+from fwstab.stabilize.sync_checks import declared_orientation, eis_check, units_problem
 
 log = logging.getLogger(__name__)
 
@@ -70,26 +70,6 @@ def pair_stride(frames: int, max_pairs: int | None) -> int:
     (1 when they already do, or ``max_pairs`` is None)."""
     check_sync_pairs(max_pairs)
     return 1 if max_pairs is None else max(1, math.ceil((frames - 1) / max_pairs))
-
-
-#: EIS check: the video's rotation from optical flow below this fraction of the gyro's means the frames were
-#: already stabilized in the camera (EIS, HyperSmooth, RockSteady): warping them with the gyro adds shake.
-EIS_RATIO = 0.35
-EIS_MESSAGE = (
-    "the video turns {ratio:.2f}x as much as its gyro says: it looks stabilized in the camera (EIS / HyperSmooth "
-    "/ RockSteady). Record with in-camera stabilization off, or use method=flow_only; allow_eis=true goes on anyway"
-)
-
-
-def rotation_ratio(imu, s_a: np.ndarray, s_b: np.ndarray, rotvec: np.ndarray, offset: float) -> float | None:
-    """Median rotation per frame pair seen by the flow over the gyro's at ``offset`` (pairs where the gyro
-    turns more than 0.1 deg; None when fewer than 10 such pairs: too still to judge)."""
-    g = np.linalg.norm(gyro_rates_at(imu, s_a, s_b, offset) * (s_b - s_a)[:, None], axis=1)
-    f = np.linalg.norm(rotvec, axis=1)
-    ok = np.isfinite(f) & (g > math.radians(0.1))
-    if ok.sum() < 10:
-        return None
-    return float(np.median(f[ok]) / np.median(g[ok]))
 
 
 def _tell(notes: list[str], msg: str, level: int = logging.INFO) -> None:
@@ -179,10 +159,11 @@ def auto_sync(
     """``src`` with the estimated offset (or unchanged, with a note, when it cannot be trusted); ``window_s``:
     estimate from the first this many seconds (None: the whole video). An unknown IMU orientation
     (``src.orientation_known`` False) is chosen by the same search over the 24 orientations; an in-camera
-    stabilized video is refused (see :data:`EIS_RATIO`) unless ``allow_eis``. ``offset_known``: the offset
-    is given (only the orientation search and the EIS check run). ``max_pairs``: at most about this many frame
-    pairs measured, spread evenly over the window (every ``s``-th pair, :func:`fwstab.motion.prepare.
-    flow_rotations`); None: every pair. The per-band path of a readout fit measures every pair.
+    stabilized video is refused (:func:`fwstab.stabilize.sync_checks.eis_check`) unless ``allow_eis``.
+    ``offset_known``: the offset is given (only the orientation search and the EIS check run). ``max_pairs``:
+    at most about this many frame pairs measured, spread evenly over the window (every ``s``-th pair,
+    :func:`fwstab.motion.prepare.flow_rotations`); None: every pair. The per-band path of a readout fit measures
+    every pair.
     ``prepared``: a callable giving the method's own sync (:meth:`fwstab.methods.contract.Method.
     prepared_sync`, e.g. the model's preparation), used like the prepare cache (no EIS check then) when the
     orientation and the readout are known."""
@@ -228,9 +209,7 @@ def auto_sync(
             src, offset = _fit_readout(src, bands, offset, offset_known, notes)
             r = replace(r, offset=offset)
         src = _checked(src, s_a, s_b, rv, offset, notes, declared)
-        ratio = rotation_ratio(src.imu, s_a, s_b, rv, offset)
-        if ratio is not None and ratio < EIS_RATIO and not allow_eis:
-            raise InputError(src.video, EIS_MESSAGE.format(ratio=ratio))
+        ratio = eis_check(src.imu, s_a, s_b, rv, offset, src.video, allow_eis, notes)
         turn = "" if ratio is None else f"; the video turns {ratio:.2f}x the gyro's rotation"
         if offset_known:
             _tell(notes, f"sync: time_offset {src.time_offset:g} s given{turn}")
@@ -285,7 +264,8 @@ def clock_note(res: ClockSync, t_video0: float) -> str:
     n = f"{len(res.windows)} windows" + (
         "" if used == len(res.windows) else f", {len(res.windows) - used} outlier" + "s" * (len(res.windows) - used > 1)
     )
-    return f"IMU offset {off * 1e3:+.2f} ms ({'; '.join([', '.join(parts), n])}, confidence {res.confidence:.2f})"
+    said = "; ".join(p for p in (", ".join(parts), n) if p)
+    return f"IMU offset {off * 1e3:+.2f} ms ({said}, confidence {res.confidence:.2f})"
 
 
 def _clocked(src: Source, res: ClockSync, notes: list[str], min_confidence: float, allow_eis: bool) -> Source:
@@ -297,9 +277,7 @@ def _clocked(src: Source, res: ClockSync, notes: list[str], min_confidence: floa
     offset = model.offsets[0] if model.is_constant else 0.0
     checked = _checked(replace(src, imu=imu), s_a, s_b, rv, offset, notes, True)
     src = replace(src, flow_pairs=checked.flow_pairs)
-    ratio = rotation_ratio(imu, s_a, s_b, rv, offset)
-    if ratio is not None and ratio < EIS_RATIO and not allow_eis:
-        raise InputError(src.video, EIS_MESSAGE.format(ratio=ratio))
+    ratio = eis_check(imu, s_a, s_b, rv, offset, src.video, allow_eis, notes)
     turn = "" if ratio is None else f"; the video turns {ratio:.2f}x the gyro's rotation"
     t0 = float(src.t_start[0])
     if res.confidence < min_confidence:

@@ -7,12 +7,16 @@ and the gyro's), so that a wrong model is said before it becomes an output shaki
 - :func:`declared_orientation`: a declared orientation (the log's, the camera's or the user's) against all 24: a
   clearly better one is named (a warning with the option to use it), a declared one that fits not at all while
   another does is refused;
+- :func:`eis_check`: the video turning much less than its gyro says, frame pair by frame pair: frames already
+  stabilized in the camera are refused; flow that only measured less of the gyro's motion (heavy compression,
+  blur, noise: it still follows the gyro pair by pair) is a warning;
 - :func:`shake_check`: after planning, the output's own frame-to-frame motion (the flow's rotations composed
   with the stabilizing corrections) against the input's: an output that shakes more than its input is said.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 
 import numpy as np
@@ -21,6 +25,8 @@ from fwstab.errors import InputError
 from fwstab.geometry.rotations import qconj, qexp, qlog, qmul
 from fwstab.motion.orientation import MARGIN, MIN_CONFIDENCE
 from fwstab.motion.sync import SyncResult, estimate_orientation, gyro_rates_at
+
+log = logging.getLogger(__name__)
 
 #: another orientation this much better (cost ratio) at this confidence makes the declared one impossible
 DECISIVE_MARGIN, DECISIVE_CONFIDENCE = 0.1, 0.8
@@ -79,6 +85,60 @@ def declared_orientation(
     if mine.confidence < MIN_CONFIDENCE or (margin < DECISIVE_MARGIN and best.confidence >= DECISIVE_CONFIDENCE):
         raise InputError(where, f"{said}: the declared one cannot be right; pass orientation={best.orientation}")
     return f"{said}; orientation={best.orientation} uses it", fits
+
+
+#: the EIS check: the video's rotation from optical flow below EIS_RATIO of the gyro's means the frames were
+#: already stabilized in the camera (EIS, HyperSmooth, RockSteady; warping them with the gyro adds shake), unless
+#: the flow's rotation still follows the gyro's pair by pair: a share TRACKING_R2 or more of its variance
+#: explained by a scaled gyro (an EIS-held video: ~0.04; H.264 at CRF 40, where DIS sees 0.16-0.32x: 0.65-0.82)
+EIS_RATIO, TRACKING_R2 = 0.35, 0.5
+EIS_MESSAGE = (
+    "the video turns {ratio:.2f}x as much as its gyro says: it looks stabilized in the camera (EIS / HyperSmooth "
+    "/ RockSteady). Record with in-camera stabilization off, or use method=flow_only; allow_eis=true goes on anyway"
+)
+
+
+def rotation_tracking(
+    imu, s_a: np.ndarray, s_b: np.ndarray, rotvec: np.ndarray, offset: float
+) -> tuple[float, float] | None:
+    """``(ratio, r2)`` over the frame pairs where the gyro turns more than 0.1 deg at ``offset``: the median
+    rotation the flow sees over the gyro's, and the share of the flow's rotation vectors explained by the gyro's
+    times one least-squares scale (1: a scaled copy; ~0: unrelated). None with fewer than 10 such pairs (too
+    still to judge)."""
+    g = gyro_rates_at(imu, s_a, s_b, offset) * (s_b - s_a)[:, None]
+    gn, f = np.linalg.norm(g, axis=1), np.asarray(rotvec, dtype=np.float64)
+    ok = np.isfinite(f).all(axis=1) & (gn > math.radians(0.1))
+    if ok.sum() < 10:
+        return None
+    f, g, gn = f[ok], g[ok], gn[ok]
+    ratio = float(np.median(np.linalg.norm(f, axis=1)) / np.median(gn))
+    k = float(np.sum(f * g) / np.sum(g * g))
+    ff = float(np.sum(f * f))
+    r2 = 1.0 - float(np.sum((f - k * g) ** 2)) / ff if ff > 0 else 0.0
+    return ratio, r2
+
+
+def eis_check(
+    imu, s_a: np.ndarray, s_b: np.ndarray, rotvec: np.ndarray, offset: float, video, allow_eis: bool, notes: list
+) -> float | None:
+    """The flow-to-gyro rotation ratio (:func:`rotation_tracking`; None: too still to judge) after the EIS check:
+    under :data:`EIS_RATIO` without tracking the gyro an error naming ``video`` (unless ``allow_eis``), with it a
+    warning appended to ``notes``."""
+    got = rotation_tracking(imu, s_a, s_b, rotvec, offset)
+    if got is None:
+        return None
+    ratio, r2 = got
+    if ratio < EIS_RATIO and r2 < TRACKING_R2 and not allow_eis:
+        raise InputError(video, EIS_MESSAGE.format(ratio=ratio))
+    if ratio < EIS_RATIO and r2 >= TRACKING_R2:
+        msg = (
+            f"the video turns {ratio:.2f}x as much as its gyro says, but in step with it (R² {r2:.2f}): the flow "
+            "measures less of the motion (heavy compression, blur, noise), or a weak in-camera stabilization was "
+            "on; going on with the gyro"
+        )
+        notes.append(msg)
+        log.warning(msg)
+    return ratio
 
 
 def _rates(q: np.ndarray) -> np.ndarray:
