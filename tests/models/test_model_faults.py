@@ -225,3 +225,26 @@ def test_extra_data_synthesizes_faulted_clips_that_join_the_training_split(fault
     bad = tiny_train_cfg(root, pcfg, tmp_path / "bad", ["extra_data=[{out: x, faults: dropouts, faults_off: [clock]}]"])
     with pytest.raises(InputError, match="faults_off names 'clock'"):
         build_module(bad)
+
+
+def test_the_robustness_benchmarks_prior_row_plans_the_checkpoints_prior_not_its_network(faulted):
+    """``prior: true`` rows (:class:`fwstab.benchmark.robustness.ModelPrior`): the plan is the checkpoint's prior
+    path, as ``method.residual=0``, not the network's."""
+    from fwstab.benchmark.pathlevel import clip_source, path_options, plan_clip
+    from fwstab.benchmark.robustness import ModelPrior
+    from fwstab.data.dataset import Dataset
+    from fwstab.geometry.rotations import qangle_between
+    from fwstab.methods.model import Model
+
+    root, _ = faulted
+    src = clip_source(Dataset.load(root).clip("train-000-architecture"), "prepared")
+    opts = path_options(OmegaConf.create({"sync": "prepared", "warp": {"rows": 5}}))
+    ckpt = "src/fwstab/weights/full.ckpt"
+    planned = plan_clip(src, Model(ckpt), opts)
+    net = planned.fit.plan
+    prior, zeroed = (plan_clip(src, m, opts).fit.plan for m in (ModelPrior(ckpt), Model(ckpt, residual=0.0)))
+    moved = np.degrees(qangle_between(net.q_virtual, prior.q_virtual).max())
+    assert moved > 0.05, moved  # the network moves the path off its prior
+    assert qangle_between(prior.q_virtual, zeroed.q_virtual).max() < 1e-9
+    p = ModelPrior(ckpt).plan(planned.ctx)
+    assert qangle_between(p.q_virtual, p.q_fallback).max() < 1e-6  # the prior path itself

@@ -69,7 +69,6 @@ from fwstab.data.clip import Clip
 from fwstab.data.dataset import Dataset, dataset_file
 from fwstab.data.source import Source
 from fwstab.errors import FwstabError, InputError
-from fwstab.geometry.rotations import qconj, qmul
 from fwstab.io.atomic import write_text_atomic
 from fwstab.methods import Method
 from fwstab.methods.model import Model
@@ -82,16 +81,12 @@ REPAIRS = ("auto", "off")
 
 
 class ModelPrior(Model):
-    """``method=model`` with its network zeroed: the correction ``Δ`` is the identity on the checkpoint's
-    classical prior (the zero-initialised network's output, :mod:`fwstab.models.network`), so the plan is the
-    prior path ``r ⊗ r_w^-1 ⊗ p`` (the zoom guard's fallback); a network without a prior: the real camera."""
+    """``method=model`` with its network zeroed (``method.residual=0``): the correction ``Δ`` is the identity on
+    the checkpoint's classical prior, so the plan is the prior path ``r ⊗ r_w^-1 ⊗ p`` (the zoom guard's
+    fallback) and the real camera is not corrected; a network without a prior: the real camera."""
 
-    def corrections(self, clip: Clip, progress=None, windows=None) -> np.ndarray:
-        cw = windows if windows is not None else self.clip_windows(clip, progress)
-        if self.net.prior == "none":
-            return np.tile(np.array([1.0, 0.0, 0.0, 0.0]), (clip.n_frames, 1))
-        d = qmul(qconj(cw.q_rows[:, cw.cfg.rows // 2]), cw.q_prior)
-        return np.where(d[:, :1] < 0, -d, d)
+    def __init__(self, checkpoint: str, **kwargs: Any) -> None:
+        super().__init__(checkpoint, **{**kwargs, "residual": 0.0})
 
 
 @dataclass(frozen=True)
