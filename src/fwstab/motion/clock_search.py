@@ -14,7 +14,8 @@ a coarse cost curve, a path through the chunks, the exact refinement, and where 
 - :func:`refine`: the exact refinement of :func:`~fwstab.motion.sync.estimate_offset` (integrated orientation,
   golden section to 0.05 ms) within ±2 grid steps of the path's offset, and a standard error from the cost's
   curvature (:func:`offset_sigma`).
-- :func:`locate_step`: the frame pair where the offset changes from ``a`` to ``b``.
+- :func:`locate_step`: the frame pair where the offset changes from ``a`` to ``b``; :func:`step_gain`: by how
+  much that step explains the pairs better than either offset alone.
 """
 
 from __future__ import annotations
@@ -154,13 +155,10 @@ def _pair_costs(track: OrientationTrack, s_a, s_b, rv, a: float, d: float, t_ref
     return ((g - rv) ** 2).sum(-1)
 
 
-def locate_step(imu: ImuData, s_a, s_b, rv, a: float, b: float, d: float, t_ref: float) -> tuple[int, float] | None:
-    """Where the offset changes from ``a`` to ``b`` (each ``+ d (t - t_ref)``) among pairs ``(s_a, s_b, rv)``:
-    ``(k, T)``, the pair it happens in (index into the arrays) and its video time ``T`` (the pair's middle),
-    minimising the cost of the pairs before it on ``a`` and those after on ``b``; for ``b > a`` the pairs in
-    the gap ``[T, T + (b - a))`` that no sample measures cost their own ``|r|²`` (unexplained). None without
-    pairs. (For ``b < a`` the pairs a stretch of the log measures twice fit both; :func:`~fwstab.imu.clock.
-    to_video_clock` keeps the earlier stretch, which makes any split inside them right.)"""
+def _splits(imu: ImuData, s_a, s_b, rv, a: float, b: float, d: float, t_ref: float):
+    """:func:`locate_step`'s costs: ``(order, p, cost, one_a, one_b)``, the pairs in time order (indices into
+    the arrays) and their middles, the cost of the step in each, and that of every pair on ``a`` / ``b``
+    alone; None with fewer than 3 pairs."""
     ok = np.flatnonzero(np.isfinite(rv).all(axis=1))
     if ok.size < 3:
         return None
@@ -176,8 +174,34 @@ def locate_step(imu: ImuData, s_a, s_b, rv, a: float, b: float, d: float, t_ref:
     k = np.arange(m)
     end = np.maximum(np.searchsorted(p, p + max(b - a, 0.0), side="left"), k + 1)  # the first pair after the gap
     cost = CA[k] + (CG[end] - CG[k + 1]) + (CB[m] - CB[end])
+    return order, p, cost, float(CA[m]), float(CB[m])
+
+
+def locate_step(imu: ImuData, s_a, s_b, rv, a: float, b: float, d: float, t_ref: float) -> tuple[int, float] | None:
+    """Where the offset changes from ``a`` to ``b`` (each ``+ d (t - t_ref)``) among pairs ``(s_a, s_b, rv)``:
+    ``(k, T)``, the pair it happens in (index into the arrays) and its video time ``T`` (the pair's middle),
+    minimising the cost of the pairs before it on ``a`` and those after on ``b``; for ``b > a`` the pairs in
+    the gap ``[T, T + (b - a))`` that no sample measures cost their own ``|r|²`` (unexplained). None without
+    pairs. (For ``b < a`` the pairs a stretch of the log measures twice fit both; :func:`~fwstab.imu.clock.
+    to_video_clock` keeps the earlier stretch, which makes any split inside them right.)"""
+    got = _splits(imu, s_a, s_b, rv, a, b, d, t_ref)
+    if got is None:
+        return None
+    order, p, cost, _, _ = got
     j = int(np.argmin(cost))
     return int(order[j]), float(p[j])
+
+
+def step_gain(imu: ImuData, s_a, s_b, rv, a: float, b: float, d: float, t_ref: float) -> float:
+    """How much better (nats, ``1.5 w m log(cost_level / cost_step)``, ``m`` pairs, ``w = 2`` :data:`EVIDENCE`
+    as :func:`middle_level`) :func:`locate_step`'s step explains the pairs than the better of ``a`` and ``b``
+    alone; -inf without pairs."""
+    got = _splits(imu, s_a, s_b, rv, a, b, d, t_ref)
+    if got is None:
+        return -math.inf
+    _, p, cost, one_a, one_b = got
+    two = float(np.min(cost))
+    return 1.5 * 2 * EVIDENCE * len(p) * math.log(max(min(one_a, one_b), 1e-300) / max(two, 1e-300))
 
 
 def middle_level(

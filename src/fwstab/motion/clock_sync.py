@@ -42,7 +42,17 @@ from fwstab.errors import InputError
 from fwstab.imu.clock import ClockModel
 from fwstab.imu.data import ImuData
 from fwstab.motion.clock_fit import CAP, WindowFit, fit_windows, sigma_floor, step_interval
-from fwstab.motion.clock_search import EVIDENCE, coarse_curves, imu_time, locate_step, middle_level, refine, refine_step
+from fwstab.motion.clock_search import (
+    EVIDENCE,
+    JUMP,
+    coarse_curves,
+    imu_time,
+    locate_step,
+    middle_level,
+    refine,
+    refine_step,
+    step_gain,
+)
 from fwstab.motion.sync import estimate_offset
 
 log = logging.getLogger(__name__)
@@ -262,32 +272,32 @@ def clock_sync(
         P = 3.0 * EVIDENCE * n_ok[:, None] * np.log(Cost / Cost[:, :1])
     if not np.isfinite(O[:, 0]).any():
         raise InputError(video, "sync: no window has 5 frame pairs covered by the IMU")
-    fit = fit_windows(Tm, O, sigma_floor(S), P)
-    wins = []
-    for c, (a, b) in enumerate(plan.windows):
-        off, k = float(fit.offset[c]), int(fit.candidate[c])
-        med = float(np.nanmedian(curves[c])) if np.isfinite(curves[c]).any() else math.nan
-        conf = max(0.0, 1.0 - float(Cost[c, k]) / med) if math.isfinite(off) and med > 0 else 0.0
-        tu = float(Tm[c, k] - (off if math.isfinite(off) else centre))
-        fitted = (float(fit.residual[c]), float(fit.weight[c]), int(fit.segment[c]))
-        wins.append(SyncWindow(a, b, float(Tm[c, k]), tu, off, float(S[c, k]), conf, int(n_ok[c]), k, *fitted))
+    fits = [fit_windows(Tm, O, sigma_floor(S), P)]
+    est = np.flatnonzero(np.isfinite(fits[0].offset))
+    if (fits[0].weight[est[[0, -1]]] == 0).any():  # an outlier at an end may be a segment of one window
+        edge = fit_windows(Tm, O, sigma_floor(S), P, edges=True)
+        if edge.breaks and edge.score < fits[0].score - 1e-9:
+            fits.insert(0, edge)
     decoded, measured = sum(b - a for a, b in ranges), int(ok.sum())
-    offsets, steps = [float(fit.offsets[0])], []
-    for j in range(len(fit.breaks)):
-        wa, wb = step_interval(fit, j)
-        lo, hi = wins[wa].start, wins[wb].stop
-        dp, drv, drows = ranged_flow_rotations(video, [(lo, hi)], flow, cam, step, None, 1, index)
-        decoded, measured = decoded + (hi - lo), measured + int(np.isfinite(drv).all(axis=1).sum())
-        ds_a, ds_b = pair_times(t_start, readout, dp, drows)
-        more = _interval_steps(imu, ds_a, ds_b, drv, dp, float(fit.offsets[j]), float(fit.offsets[j + 1]), fit, grid_s)
-        if not more:
-            raise InputError(video, f"sync: the clock step between windows {wa} and {wb} has no measurable frame pair")
-        for st, after in more:
-            steps.append(st)
-            offsets.append(after)
-            log.info(f"clock step {st.size * 1e3:+.1f} ms at frame pair {st.pair} ({st.t_video:.3f} s)")
-    if any(b <= a for a, b in itertools.pairwise([s.t_imu for s in steps])):
-        raise InputError(video, "sync: the clock steps found between the windows are out of order")
+    dense = (pair, rv, rows) if plan.whole and plan.stride == 1 else None  # every pair measured already
+
+    def measure(lo: int, hi: int):
+        nonlocal decoded, measured
+        if dense is not None:
+            keep = (dense[0] >= lo) & (dense[0] < hi - 1)
+            return tuple(x[keep] for x in dense)
+        got = ranged_flow_rotations(video, [(lo, hi)], flow, cam, step, None, 1, index)
+        decoded, measured = decoded + (hi - lo), measured + int(np.isfinite(got[1]).all(axis=1).sum())
+        return got
+
+    for fit in fits:
+        wins = _windows(fit, plan.windows, Tm, S, Cost, curves, n_ok, centre)
+        placed = _place_steps(fit, wins, measure, imu, t_start, readout, grid_s, confirm=fit is not fits[-1])
+        if placed is not None:
+            break
+    if placed is None:
+        raise InputError(video, "sync: a clock step between the windows has no measurable frame pair")
+    offsets, steps = placed
     if steps:  # each window against the final model, on the segment its IMU time falls in
         probe = ClockModel(tuple(offsets), fit.drift, tuple(s.t_imu for s in steps), fit.t_ref)
         wins = [_against(w, probe) for w in wins]
@@ -302,6 +312,42 @@ def clock_sync(
     model = ClockModel(tuple(offsets), fit.drift, tuple(s.t_imu for s in steps), fit.t_ref)
     kind = _kind(fit.with_drift, len(steps))
     return ClockSync(model, tuple(wins), tuple(steps), conf, kind, plan.stride, decoded, measured, (s_a, s_b, rv))
+
+
+def _windows(fit: WindowFit, ranges, Tm, S, Cost, curves, n_ok, centre: float) -> list[SyncWindow]:
+    """The windows with the candidate ``fit`` chose, their confidence and their fit."""
+    wins = []
+    for c, (a, b) in enumerate(ranges):
+        off, k = float(fit.offset[c]), int(fit.candidate[c])
+        med = float(np.nanmedian(curves[c])) if np.isfinite(curves[c]).any() else math.nan
+        conf = max(0.0, 1.0 - float(Cost[c, k]) / med) if math.isfinite(off) and med > 0 else 0.0
+        tu = float(Tm[c, k] - (off if math.isfinite(off) else centre))
+        fitted = (float(fit.residual[c]), float(fit.weight[c]), int(fit.segment[c]))
+        wins.append(SyncWindow(a, b, float(Tm[c, k]), tu, off, float(S[c, k]), conf, int(n_ok[c]), k, *fitted))
+    return wins
+
+
+def _place_steps(fit: WindowFit, wins, measure, imu, t_start, readout: float, grid: float, confirm: bool):
+    """Each step of ``fit`` placed among the densely measured pairs between the windows that disagree
+    (``measure(lo, hi)``: the pairs of frames ``[lo, hi)``): ``(offsets, steps)``, or None when a step has no
+    measurable pair, or (``confirm``) a step beside a segment of one window does not beat, on those pairs,
+    both levels alone by :data:`~fwstab.motion.clock_search.JUMP` nats."""
+    offsets, steps = [float(fit.offsets[0])], []
+    inl = fit.weight > 0
+    for j in range(len(fit.breaks)):
+        wa, wb = step_interval(fit, j)
+        lone = confirm and min((inl & (fit.segment == j)).sum(), (inl & (fit.segment == j + 1)).sum()) < 2
+        dp, drv, drows = measure(wins[wa].start, wins[wb].stop)
+        ds_a, ds_b = pair_times(t_start, readout, dp, drows)
+        a, b = float(fit.offsets[j]), float(fit.offsets[j + 1])
+        more = _interval_steps(imu, ds_a, ds_b, drv, dp, a, b, fit, grid, JUMP if lone else None)
+        if not more:
+            return None
+        for st, after in more:
+            steps.append(st)
+            offsets.append(after)
+            log.info(f"clock step {st.size * 1e3:+.1f} ms at frame pair {st.pair} ({st.t_video:.3f} s)")
+    return offsets, steps
 
 
 def _against(w: SyncWindow, model: ClockModel) -> SyncWindow:
@@ -319,11 +365,12 @@ def _kind(drift: bool, steps: int) -> str:
     return "drift" if drift else "constant"
 
 
-def _interval_steps(imu, s_a, s_b, rv, pair, a: float, b: float, fit: WindowFit, grid: float):
+def _interval_steps(imu, s_a, s_b, rv, pair, a: float, b: float, fit: WindowFit, grid: float, min_gain=None):
     """The step(s) from segment offset ``a`` to ``b`` (at ``fit.t_ref``) among densely measured pairs: one, or
     two around a segment in between (:func:`~fwstab.motion.clock_search.middle_level`: steps closer together
     than the windows), each placed at its frame pair by :func:`~fwstab.motion.clock_search.locate_step`.
-    ``[(ClockStep, offset after it at t_ref)]``."""
+    ``[(ClockStep, offset after it at t_ref)]``; ``min_gain``: [] unless each step explains its pairs better
+    than either level alone by that many nats (:func:`~fwstab.motion.clock_search.step_gain`)."""
     d, t_ref = fit.drift, fit.t_ref
     ok = np.flatnonzero(np.isfinite(rv).all(axis=1))
     if ok.size < 3:
@@ -347,6 +394,11 @@ def _interval_steps(imu, s_a, s_b, rv, pair, a: float, b: float, fit: WindowFit,
         got = locate_step(imu, s_a[idx], s_b[idx], rv[idx], levels[j], levels[j + 1], d, t_ref)
         if got is None:
             continue
+        if min_gain is not None:
+            gain = step_gain(imu, s_a[idx], s_b[idx], rv[idx], levels[j], levels[j + 1], d, t_ref)
+            log.debug(f"a step beside a segment of one window: {gain:.1f} nats over either level alone")
+            if not gain > min_gain:
+                return []
         k, T = got
         frame = float(s_b[idx[k]] - s_a[idx[k]])
         T = refine_step(imu, s_a[idx], s_b[idx], rv[idx], levels[j], levels[j + 1], d, t_ref, T, frame)
