@@ -20,6 +20,7 @@ a coarse cost curve, a path through the chunks, the exact refinement, and where 
 
 from __future__ import annotations
 
+import logging
 import math
 
 import numpy as np
@@ -29,6 +30,8 @@ from fwstab.geometry.quaternion import quat_conj, quat_log, quat_mul
 from fwstab.imu.data import ImuData
 from fwstab.imu.integrate import OrientationTrack
 from fwstab.motion.sync import _cumulative, estimate_offset
+
+log = logging.getLogger(__name__)
 
 #: free change of the offset between chunks ``dt`` s apart: ``band[0] + band[1] * dt`` s (5000 ppm covers any
 #: crystal); a larger change costs JUMP nats
@@ -211,7 +214,9 @@ def middle_level(
     in time order, ``(c, j1, j2)`` its offset (at ``t_ref``, on the coarse grid) and the pairs it spans
     ``(j1, j2)``, or None when one step explains them as well. Per-pair costs with the small-angle gyro
     integral, capped like :func:`locate_step`'s; for each ``c`` on a grid the best two splits come from prefix
-    sums (pairs before ``j1`` on ``a``, between on ``c``, after ``j2`` on ``b``); kept when the
+    sums (pairs before ``j1`` on ``a``, between on ``c``, after ``j2`` on ``b``; with ``b > a`` the one step's
+    gap, which no sample measures, costs nothing: an offset that matches the motion there by chance (a wing
+    beat one period off) explains nothing the one step leaves unexplained); kept when the
     log-likelihood gain ``1.5 w m log(cost_1 / cost_2)`` (``m`` pairs, ``w = 2`` :data:`EVIDENCE`) beats
     :data:`JUMP`."""
     m = len(s_a)
@@ -232,7 +237,8 @@ def middle_level(
     ca, cb = np.minimum(ca, cap), np.minimum(cb, cap)
     k = np.arange(m)
     CA, CB = np.r_[0.0, np.cumsum(ca)], np.r_[0.0, np.cumsum(cb)]
-    one = float(np.min(CA[k] + CB[m] - CB[k + 1]))
+    end = np.maximum(np.searchsorted(p, p + max(b - a, 0.0), side="left"), k + 1)  # the one step's gap: no cost
+    one = float(np.min(CA[k] + CB[m] - CB[end]))
     lo, hi = min(a, b) - 0.4, max(a, b) + 0.4
     levels = np.arange(lo, hi + 0.5 * grid, grid)
     best = None
@@ -250,7 +256,9 @@ def middle_level(
             J1 = int(np.argmin(head[i, : J2 - min_pairs]))
             best = (float(tot[i, jj]), float(chunk[i]), J1, J2)
     two, c, j1, j2 = best
-    if 1.5 * 2 * EVIDENCE * m * math.log(max(one, 1e-300) / max(two, 1e-300)) <= JUMP:
+    gain = 1.5 * 2 * EVIDENCE * m * math.log(max(one, 1e-300) / max(two, 1e-300))
+    log.debug(f"a middle segment at {c * 1e3:+.1f} ms over pairs {j1}..{j2}: {gain:.1f} nats")
+    if gain <= JUMP:
         return None
     if abs(c - a) < 2 * DRIFT_BAND[0] or abs(c - b) < 2 * DRIFT_BAND[0]:
         return None
