@@ -86,10 +86,9 @@ def _mode(V: np.ndarray, S: np.ndarray, P: np.ndarray, cap: float) -> float:
     return float(vals[int(np.argmin(cost))])
 
 
-def _fit(tv, O, S, P, seg, n_seg, with_drift, t_ref, cap, need, iterations=8):
+def _fit(tv, O, S, P, seg, n_seg, with_drift, t_ref, cap, iterations=8):
     """Truncated least squares of one model structure with a candidate chosen per window: ``(offsets, drift,
-    chosen candidate, inlier mask, score)``, or None when a segment ``j`` keeps fewer than ``need[j]``
-    inliers."""
+    chosen candidate, inlier mask, score)``, or None when a segment keeps fewer than two inliers."""
     K = O.shape[0]
     X = tv - O - t_ref  # each candidate's IMU time, from t_ref
     rows = np.arange(K)
@@ -106,7 +105,7 @@ def _fit(tv, O, S, P, seg, n_seg, with_drift, t_ref, cap, need, iterations=8):
             pick = new
             z = Z[rows, pick]
             inl = np.abs(z) <= cap
-            if any((inl & (seg == j)).sum() < need[j] for j in range(n_seg)):
+            if any((inl & (seg == j)).sum() < 2 for j in range(n_seg)):
                 pick = None
                 break
             o, x, w = O[rows, pick][inl], X[rows, pick][inl], 1.0 / S[rows, pick][inl]
@@ -118,7 +117,7 @@ def _fit(tv, O, S, P, seg, n_seg, with_drift, t_ref, cap, need, iterations=8):
         Z = (O - a[seg][:, None] - d * X) / S
         z = Z[rows, pick]
         inl = np.abs(z) <= cap
-        if any((inl & (seg == j)).sum() < need[j] for j in range(n_seg)) or abs(d) > MAX_DRIFT:
+        if any((inl & (seg == j)).sum() < 2 for j in range(n_seg)) or abs(d) > MAX_DRIFT:
             continue
         score = float((np.minimum(z**2, cap**2) + P[rows, pick]).sum())
         if best is None or score < best[4]:
@@ -136,16 +135,13 @@ def fit_windows(
     drift_penalty: float = DRIFT_PENALTY,
     step_penalty: float = STEP_PENALTY,
     max_steps: int = MAX_STEPS,
-    edges: bool = False,
 ) -> WindowFit:
     """The penalised choice among constant, drift, and steps (with or without drift) between windows at video
     times ``t_video`` (increasing), for their offsets ``offset`` and standard errors ``sigma`` (s): ``(K,)``,
     or ``(K, M)`` candidates per window (NaN: none; ``t_video`` and ``sigma`` ``(K,)`` or per candidate) with
     ``prior`` ``(K, M)`` the cost (χ² units) of choosing each (0 for the best). A window's IMU time is
     ``t_video - offset``. ``t_ref`` (IMU clock): where
-    the offsets are given (default the first window's). ``edges``: the first and the last segment may rest on
-    one inlier window (a step in the first or last window interval; the window fit alone cannot tell it from
-    an outlier window, so the caller confirms such a step on the pairs around it)."""
+    the offsets are given (default the first window's)."""
     O = np.asarray(offset, dtype=np.float64)
     O = O.reshape(len(O), -1)
     tv = np.broadcast_to(np.asarray(t_video, dtype=np.float64).reshape(len(O), -1), O.shape).copy()
@@ -160,17 +156,13 @@ def fit_windows(
     t_ref = float(tv[ok][0, 0] - O[ok][0, 0]) if t_ref is None else float(t_ref)
     idx = np.flatnonzero(ok)
     best = None
-    first, most = (1, len(idx) // 2) if edges else (2, len(idx) // 2 - 1)
-    for n_steps in range(0, min(max_steps, most) + 1):
-        need = [2] * (n_steps + 1)
-        if edges and n_steps:
-            need[0] = need[-1] = 1
-        for brk in itertools.combinations(range(first, len(idx) - first + 1), n_steps):
+    for n_steps in range(0, min(max_steps, len(idx) // 2 - 1) + 1):
+        for brk in itertools.combinations(range(2, len(idx) - 1), n_steps):
             seg = np.searchsorted(np.asarray(brk, dtype=np.int64), np.arange(len(idx)), side="right")
             for with_drift in (False, True):
                 if with_drift and len(idx) < 3:
                     continue
-                got = _fit(tv[ok], O[ok], S[ok], P[ok], seg, n_steps + 1, with_drift, t_ref, cap, need)
+                got = _fit(tv[ok], O[ok], S[ok], P[ok], seg, n_steps + 1, with_drift, t_ref, cap)
                 if got is None:
                     continue
                 score = got[4] + drift_penalty * with_drift + step_penalty * n_steps

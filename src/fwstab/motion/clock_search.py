@@ -14,6 +14,8 @@ a coarse cost curve, a path through the chunks, the exact refinement, and where 
 - :func:`refine`: the exact refinement of :func:`~fwstab.motion.sync.estimate_offset` (integrated orientation,
   golden section to 0.05 ms) within ±2 grid steps of the path's offset, and a standard error from the cost's
   curvature (:func:`offset_sigma`).
+- :func:`edge_level`: an offset that only the pairs at one end of an interval are on (a step in the
+  first or last window).
 - :func:`locate_step`: the frame pair where the offset changes from ``a`` to ``b``; :func:`step_gain`: by how
   much that step explains the pairs better than either offset alone.
 """
@@ -263,6 +265,61 @@ def middle_level(
     if abs(c - a) < 2 * DRIFT_BAND[0] or abs(c - b) < 2 * DRIFT_BAND[0]:
         return None
     return c, j1, j2
+
+
+def edge_level(
+    imu: ImuData,
+    s_a,
+    s_b,
+    rv,
+    a: float,
+    d: float,
+    t_ref: float,
+    levels: np.ndarray,
+    first: bool,
+    known: int,
+    min_pairs: int = 5,
+) -> tuple[float, int] | None:
+    """Another offset that the pairs at the start (``first``) or the end of an interval are on: a step in the
+    first or last window of the video, where one window (or part of one, when the step falls inside it) is
+    all there is of a segment. Pairs ``(s_a, s_b, rv)`` in time order, the ``known`` at the other end on
+    ``a`` (an inlier window's). ``(c, k)``: the offset (at ``t_ref``, from ``levels``) and how many pairs at
+    that end are on it, or None unless the split explains the pairs better than ``a`` alone by :data:`JUMP`
+    nats (``1.5 w m log(cost_a / cost_split)``, ``w = 2`` :data:`EVIDENCE`, as :func:`middle_level`). Per-pair
+    costs with the small-angle gyro integral, each capped at 25x the median of the ``known`` pairs' on
+    ``a``; at least ``min_pairs`` on each side."""
+    m = len(s_a)
+    if m - known < min_pairs:
+        return None
+    order = np.arange(m) if first else np.arange(m)[::-1]  # the other offset's end first
+    sa, sb, r = s_a[order], s_b[order], rv[order]
+    cum = _cumulative(imu)
+    p = 0.5 * (sa + sb)
+
+    def costs(off: np.ndarray) -> np.ndarray:  # (L, m) for offsets (L,) at t_ref
+        o = off[:, None] + d * (p[None, :] - off[:, None] - t_ref)
+        g = np.stack([np.interp(sb - o, imu.t, cum[:, i]) - np.interp(sa - o, imu.t, cum[:, i]) for i in range(3)], -1)
+        return ((g - r[None]) ** 2).sum(-1)
+
+    ca = costs(np.array([a]))[0]
+    cap = 25.0 * float(np.median(ca[m - known :])) + 1e-12
+    ca = np.minimum(ca, cap)
+    CA = np.r_[0.0, np.cumsum(ca)]
+    one = float(CA[m])
+    k = np.arange(min_pairs, m - known + 1)  # pairs on c; pair k (the step's) costs nothing
+    best = None
+    for chunk in np.array_split(levels, max(1, len(levels) // 64)):
+        CC = np.cumsum(np.minimum(costs(chunk), cap), axis=1)
+        tot = CC[:, k - 1] + (one - CA[np.minimum(k + 1, m)])[None]
+        i, j = np.unravel_index(int(np.argmin(tot)), tot.shape)
+        if best is None or tot[i, j] < best[0]:
+            best = (float(tot[i, j]), float(chunk[i]), int(k[j]))
+    two, c, n = best
+    gain = 1.5 * 2 * EVIDENCE * m * math.log(max(one, 1e-300) / max(two, 1e-300))
+    log.debug(f"an offset at the {'start' if first else 'end'}: {c * 1e3:+.1f} ms over {n} pairs, {gain:.1f} nats")
+    if gain <= JUMP or abs(c - a) < 2 * DRIFT_BAND[0]:
+        return None
+    return c, n
 
 
 def refine_step(

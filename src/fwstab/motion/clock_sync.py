@@ -46,6 +46,7 @@ from fwstab.motion.clock_search import (
     EVIDENCE,
     JUMP,
     coarse_curves,
+    edge_level,
     imu_time,
     locate_step,
     middle_level,
@@ -272,29 +273,32 @@ def clock_sync(
         P = 3.0 * EVIDENCE * n_ok[:, None] * np.log(Cost / Cost[:, :1])
     if not np.isfinite(O[:, 0]).any():
         raise InputError(video, "sync: no window has 5 frame pairs covered by the IMU")
-    fits = [fit_windows(Tm, O, sigma_floor(S), P)]
-    est = np.flatnonzero(np.isfinite(fits[0].offset))
-    if (fits[0].weight[est[[0, -1]]] == 0).any():  # an outlier at an end may be a segment of one window
-        edge = fit_windows(Tm, O, sigma_floor(S), P, edges=True)
-        if edge.breaks and edge.score < fits[0].score - 1e-9:
-            fits.insert(0, edge)
+    fit = fit_windows(Tm, O, sigma_floor(S), P)
     decoded, measured = sum(b - a for a, b in ranges), int(ok.sum())
     dense = (pair, rv, rows) if plan.whole and plan.stride == 1 else None  # every pair measured already
+
+    memo: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def measure(lo: int, hi: int):
         nonlocal decoded, measured
         if dense is not None:
             keep = (dense[0] >= lo) & (dense[0] < hi - 1)
             return tuple(x[keep] for x in dense)
-        got = ranged_flow_rotations(video, [(lo, hi)], flow, cam, step, None, 1, index)
-        decoded, measured = decoded + (hi - lo), measured + int(np.isfinite(got[1]).all(axis=1).sum())
-        return got
+        if (lo, hi) not in memo:
+            memo[lo, hi] = ranged_flow_rotations(video, [(lo, hi)], flow, cam, step, None, 1, index)
+            decoded, measured = decoded + (hi - lo), measured + int(np.isfinite(memo[lo, hi][1]).all(axis=1).sum())
+        return memo[lo, hi]
 
-    for fit in fits:
-        wins = _windows(fit, plan.windows, Tm, S, Cost, curves, n_ok, centre)
-        placed = _place_steps(fit, wins, measure, imu, t_start, readout, grid_s, confirm=fit is not fits[-1])
+    placed = None
+    wins = _windows(fit, plan.windows, Tm, S, Cost, curves, n_ok, centre)
+    ends = _end_segments(fit, wins, measure, imu, t_start, readout, taus, grid_s)
+    if ends is not fit:  # a step beside a segment of one window (or part of one): confirmed where placed
+        e_wins = _windows(ends, plan.windows, Tm, S, Cost, curves, n_ok, centre)
+        placed = _place_steps(ends, e_wins, measure, imu, t_start, readout, grid_s, confirm=True)
         if placed is not None:
-            break
+            fit, wins = ends, e_wins
+    if placed is None:
+        placed = _place_steps(fit, wins, measure, imu, t_start, readout, grid_s, confirm=False)
     if placed is None:
         raise InputError(video, "sync: a clock step between the windows has no measurable frame pair")
     offsets, steps = placed
@@ -325,6 +329,45 @@ def _windows(fit: WindowFit, ranges, Tm, S, Cost, curves, n_ok, centre: float) -
         fitted = (float(fit.residual[c]), float(fit.weight[c]), int(fit.segment[c]))
         wins.append(SyncWindow(a, b, float(Tm[c, k]), tu, off, float(S[c, k]), conf, int(n_ok[c]), k, *fitted))
     return wins
+
+
+def _end_segments(fit: WindowFit, wins, measure, imu, t_start, readout: float, taus, grid: float) -> WindowFit:
+    """``fit`` with a segment of its own for the outlier windows at either end of the video when the pairs
+    from there to the nearest inlier window are on another offset at that end (:func:`~fwstab.motion.
+    clock_search.edge_level`: the step in the first or last window interval that a fit needing two windows per
+    segment calls an outlier, even inside the window); ``fit`` itself when there is none."""
+    for first in (True, False):
+        est = np.flatnonzero(np.isfinite(fit.offset))
+        inl = est[fit.weight[est] > 0]
+        if len(inl) < 2 or (est[0] == inl[0] if first else est[-1] == inl[-1]):
+            continue
+        edge, near = (est[0], inl[0]) if first else (est[-1], inl[-1])
+        lo, hi = (wins[edge].start, wins[near].stop) if first else (wins[near].start, wins[edge].stop)
+        dp, drv, drows = measure(lo, hi)
+        s_a, s_b = pair_times(t_start, readout, dp, drows)
+        ok = np.flatnonzero(np.isfinite(drv).all(axis=1))
+        ok = ok[np.argsort(0.5 * (s_a[ok] + s_b[ok]))]
+        sa, sb, r = s_a[ok], s_b[ok], drv[ok]
+        known = int(((dp[ok] >= wins[near].start) & (dp[ok] < wins[near].stop - 1)).sum())
+        j = 0 if first else len(fit.offsets) - 1
+        got = edge_level(imu, sa, sb, r, float(fit.offsets[j]), fit.drift, fit.t_ref, taus, first, known)
+        if got is None:
+            continue
+        c, n = got
+        part = slice(0, n) if first else slice(len(ok) - n, len(ok))
+        t_mid = float(np.mean(0.5 * (sa[part] + sb[part])))
+        exact = refine(imu, sa[part], sb[part], r[part], c + fit.drift * (t_mid - c - fit.t_ref), grid)
+        if exact is None:
+            continue
+        c = exact[0] - fit.drift * (t_mid - exact[0] - fit.t_ref)
+        seg = fit.segment + 1 if first else fit.segment.copy()
+        seg[edge] = 0 if first else len(fit.offsets)
+        offset, weight, res = fit.offset.copy(), fit.weight.copy(), fit.residual.copy()
+        offset[edge], weight[edge], res[edge] = exact[0], 1.0, 0.0
+        offsets = np.r_[c, fit.offsets] if first else np.r_[fit.offsets, c]
+        breaks = (int(edge) + 1, *fit.breaks) if first else (*fit.breaks, int(edge))
+        fit = replace(fit, offsets=offsets, breaks=breaks, segment=seg, offset=offset, weight=weight, residual=res)
+    return fit
 
 
 def _place_steps(fit: WindowFit, wins, measure, imu, t_start, readout: float, grid: float, confirm: bool):
