@@ -1,5 +1,6 @@
 """The whole-flight sync's pieces on constructed data: the window fit (constant / drift / drift + 2 steps / an
-outlier window / an aliased window), and a step placed at its frame pair among exact flow rotations."""
+outlier window / an aliased window), a step placed at its frame pair among exact flow rotations, a segment
+between two close steps (and none from an alias of a step's gap), an offset at one end of an interval."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from fwstab.imu.clock import ClockModel
 from fwstab.imu.data import ImuData
 from fwstab.imu.integrate import integrate_gyro
 from fwstab.motion.clock_fit import fit_windows, sigma_floor, step_interval
-from fwstab.motion.clock_search import locate_step, middle_level, refine_step
+from fwstab.motion.clock_search import edge_level, locate_step, middle_level, refine_step, step_gain
 
 T = np.arange(8) * 8.0 + 1.0  # 8 windows over a minute of video
 SIG = np.full(8, 1e-4)  # each measured to 0.1 ms
@@ -144,3 +145,59 @@ def test_two_steps_closer_than_the_windows_make_a_middle_segment():
     one = ClockModel((0.03, 0.08), 0.0, (4.3,), 0.0)
     imu1, _, s_a1, s_b1, rv1 = _scene(one)
     assert middle_level(imu1, s_a1, s_b1, rv1, 0.03, 0.08, 0.0, 0.0, 0.002) is None
+
+
+def _periodic_scene(model: ClockModel, period: float, noise: float):
+    """A flapping flight (body rate periodic with ``period`` s, a slow drift on top) through the clock ``model``:
+    the IMU and the flow rotations of 2 s of 60 fps video from 1 s, each axis with ``noise`` rad of flow
+    error."""
+
+    def rate(t):
+        w = 2 * np.pi / period
+        slow = np.stack([0.1 * np.sin(1.3 * t), 0.1 * np.cos(0.7 * t), 0.05 * np.sin(0.9 * t)], -1)
+        return slow + np.stack([1.5 * np.sin(w * t), np.cos(w * t), 0.3 * np.sin(w * t + 1)], -1)
+
+    ti = np.arange(-1.0, 7.0, 1.0 / RATE)
+    imu = ImuData(ti, rate(model.to_video(ti)))
+    tv = np.arange(-0.5, 6.0, 1e-3)
+    q = torch.as_tensor(integrate_gyro(tv, rate(tv)))
+    frames = np.arange(1.0, 3.0, 1 / 60.0)
+    ia, ib = np.searchsorted(tv, frames[:-1] + 0.004 - 1e-9), np.searchsorted(tv, frames[1:] + 0.004 - 1e-9)
+    rv = quat_log(quat_mul(quat_conj(q[ia]), q[ib])).numpy()
+    return imu, tv[ia], tv[ib], rv + np.random.default_rng(0).normal(0.0, noise, rv.shape)
+
+
+def test_an_offset_that_only_matches_a_steps_gap_is_no_middle_segment():
+    """A step of +70 ms leaves 4 frame pairs that no sample measures; on a flapping flight an offset a few wing
+    beats off explains them by chance, which must not make two steps (it did while the gap cost the one step
+    as much as an unexplained pair); two real steps 0.5 s apart still make their segment."""
+    one = ClockModel((0.01, 0.08), 0.0, (2.0,), 0.0)
+    imu, s_a, s_b, rv = _periodic_scene(one, 0.25, 1e-3)
+    assert middle_level(imu, s_a, s_b, rv, 0.01, 0.08, 0.0, 0.0, 0.002) is None
+    two = ClockModel((0.01, 0.11, 0.06), 0.0, (1.8, 2.3), 0.0)
+    imu, s_a, s_b, rv = _periodic_scene(two, 0.25, 1e-3)
+    c, j1, j2 = middle_level(imu, s_a, s_b, rv, 0.01, 0.06, 0.0, 0.0, 0.002)
+    assert c == pytest.approx(0.11, abs=0.0021)
+    assert s_b[j1] == pytest.approx(1.81, abs=2 / 60) and s_a[j2] == pytest.approx(2.41, abs=0.1)
+
+
+def test_an_offset_at_the_start_of_an_interval_is_found_inside_a_window():
+    """Frames 1.0-2.0 s around a step of -150 ms at 1.6 s video (the window holding it is neither offset; video
+    1.45-1.6 s is measured twice, a split anywhere there is right) and a known window 2.0-3.0 s on the later
+    offset: the earlier offset and where it ends, from either end; without a step nothing, and the step beats
+    either offset alone by far."""
+    taus = np.arange(-1.0, 1.0005, 0.002)
+    model = ClockModel((0.03, -0.12), 0.0, (1.6 - 0.03,), 0.0)
+    imu, s_a, s_b, rv = _periodic_scene(model, 0.25, 1e-3)
+    known = int((s_a >= 2.0).sum())
+    c, n = edge_level(imu, s_a, s_b, rv, -0.12, 0.0, 0.0, taus, True, known)
+    assert c == pytest.approx(0.03, abs=0.0021)
+    assert 1.45 - 1 / 60 <= 0.5 * (s_a[n] + s_b[n]) <= 1.6 + 1 / 60  # in the stretch of video measured twice
+    assert step_gain(imu, s_a, s_b, rv, 0.03, -0.12, 0.0, 0.0) > 100
+    # the same at the end: the later offset over the last pairs
+    c, n = edge_level(imu, s_a, s_b, rv, 0.03, 0.0, 0.0, taus, False, int((s_b <= 1.5).sum()))
+    assert c == pytest.approx(-0.12, abs=0.0021) and 1.45 - 1 / 60 <= 0.5 * (s_a[-n - 1] + s_b[-n - 1]) <= 1.6 + 1 / 60
+    flat = ClockModel((-0.12,), 0.0, (), 0.0)
+    imu, s_a, s_b, rv = _periodic_scene(flat, 0.25, 1e-3)
+    assert edge_level(imu, s_a, s_b, rv, -0.12, 0.0, 0.0, taus, True, known) is None
+    assert step_gain(imu, s_a, s_b, rv, 0.03, -0.12, 0.0, 0.0) < 5

@@ -76,6 +76,35 @@ def test_drift_and_two_steps_are_recovered_at_every_frame(stepped):
     assert (np.diff(src.imu.t) > 0).all()
 
 
+SHORT = VideoConfig(width=160, height=90, fps=60.0, duration_s=4.0)
+
+
+@pytest.mark.parametrize(
+    ("seed", "size", "at"),
+    [(6, -0.2200, 0.800), (27, 0.2776, 3.150)],
+    ids=["step-inside-the-first-window", "gap-inside-the-last-window"],
+)
+def test_a_step_in_the_first_or_last_window_of_a_short_clip(synthetic_clip, seed, size, at):
+    """4 s at 60 fps, 1000 ppm: 4 windows of 1 s, the step inside the first (-220 ms at 0.80 s video) or the
+    last one (+278 ms at 3.15 s: 0.28 s of video no sample measures), so that no window before (after) it is
+    of its offset alone. Every frame but those the gap leaves unmeasured gets its own sample within 1 ms; the
+    frames given none lie in the gap (give or take a frame)."""
+    d = synthetic_clip(ClipSpec("architecture", seed, SHORT, faults=clock_faults(1, 1000.0)))
+    tm = read_fault_truth(d).time_map
+    assert tm.step_t_video()[0] == pytest.approx(at, abs=1e-3) and tm.step_size[0] == pytest.approx(size, abs=1e-4)
+    notes: list[str] = []
+    src = auto_sync(load_source(d), notes, window_s=10.0, max_pairs=300)
+    clock = src.clip.meta.clock
+    assert clock is not None and len(clock.steps) == 1 and "4 windows" in notes[-1], notes
+    assert clock.step_sizes[0] == pytest.approx(size, abs=2e-3)
+    mid = src.t_start + 0.5 * src.readout
+    gap = (mid >= at) & (mid < at + max(size, 0.0))
+    err = frame_errors(src, d)
+    assert np.abs(err[~gap & np.isfinite(err)]).max() < 1e-3
+    frame = 1 / 60.0
+    assert ((mid[~np.isfinite(err)] >= at - frame) & (mid[~np.isfinite(err)] < at + max(size, 0.0) + frame)).all()
+
+
 def test_a_cached_single_offset_does_not_hide_the_drifting_clock(stepped, monkeypatch):
     # a prepared dataset's sync.yaml holds one offset; on a video long enough to split the whole flight wins
     import fwstab.stabilize.autosync as autosync
