@@ -19,7 +19,7 @@ chosen model minimises
 (χ² units; a step must buy 4 σ at the default, a drift 3 σ), so a clean clip comes out constant and a drifting
 one a line unless the data pay for more. Every segment needs two inlier windows: one window that disagrees
 alone is an outlier, never a segment of its own (so a step in the first or last window interval is not
-found, and the windows there are outliers).
+found here: the windows there are outliers, and :mod:`fwstab.motion.clock_sync` looks for it on the pairs).
 """
 
 from __future__ import annotations

@@ -19,10 +19,15 @@ minima (a flapping flight is periodic: an offset one wing beat off can be nearly
 window), each refined exactly with a standard error and the time it applies at (:mod:`fwstab.motion.
 clock_search`); :func:`fwstab.motion.clock_fit.fit_windows` chooses constant / drift / steps and a candidate
 per window. A constant result is re-estimated on all the windows' pairs together (one offset, the single-window
-sync's over them, ±``SINGLE_S``). Each step is then placed where it happens: every pair between the two
-windows that disagree is measured (that interval decoded only, widened over outlier windows beside it), a
-segment between two close steps is looked for (:func:`~fwstab.motion.clock_search.middle_level`), each change
-is put at its frame pair (:func:`~fwstab.motion.clock_search.locate_step`) and then to 0.25 ms
+sync's over them, ±``SINGLE_S``). Outlier windows at either end of the video get a segment of their own when
+every pair from there to the nearest inlier window, measured, shows another offset at that end
+(:func:`~fwstab.motion.clock_search.edge_level`: a step in the first or last window interval, even inside the
+window, which the fit cannot tell from an outlier); that step is kept only if, where it is placed, it explains
+the pairs better than either offset alone by ``JUMP`` nats (:func:`~fwstab.motion.clock_search.step_gain`).
+Each step is then placed where it happens: every pair between the two windows that disagree is measured (that
+interval decoded only, widened over outlier windows beside it; a video measured whole, every pair, reuses its
+pairs), a segment between two close steps is looked for (:func:`~fwstab.motion.clock_search.middle_level`),
+each change is put at its frame pair (:func:`~fwstab.motion.clock_search.locate_step`) and then to 0.25 ms
 (:func:`~fwstab.motion.clock_search.refine_step`). The search centre is 0, or, when the log's clock is nowhere
 near the video's (a phone's epoch or boot time), the offset that aligns their starts.
 """
@@ -276,8 +281,7 @@ def clock_sync(
     fit = fit_windows(Tm, O, sigma_floor(S), P)
     decoded, measured = sum(b - a for a, b in ranges), int(ok.sum())
     dense = (pair, rv, rows) if plan.whole and plan.stride == 1 else None  # every pair measured already
-
-    memo: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+    memo: dict = {}
 
     def measure(lo: int, hi: int):
         nonlocal decoded, measured
