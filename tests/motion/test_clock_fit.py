@@ -201,3 +201,21 @@ def test_an_offset_at_the_start_of_an_interval_is_found_inside_a_window():
     imu, s_a, s_b, rv = _periodic_scene(flat, 0.25, 1e-3)
     assert edge_level(imu, s_a, s_b, rv, -0.12, 0.0, 0.0, taus, True, known) is None
     assert step_gain(imu, s_a, s_b, rv, 0.03, -0.12, 0.0, 0.0) < 5
+
+
+def test_a_dropout_in_the_log_is_no_offset_of_its_own(monkeypatch):
+    """120 ms of the log missing (video 1.30-1.42 s) on a constant clock: the pairs there see the held
+    interpolation at every offset that puts them across the hole, so they weigh for none (without that an
+    offset that moves them off the hole is taken for a step)."""
+    import fwstab.motion.clock_search as clock_search
+
+    taus = np.arange(-1.0, 1.0005, 0.002)
+    flat = ClockModel((-0.12,), 0.0, (), 0.0)
+    imu, s_a, s_b, rv = _periodic_scene(flat, 0.25, 1e-3)
+    keep = (imu.t < 1.30 + 0.12) | (imu.t > 1.42 + 0.12)
+    holed = ImuData(imu.t[keep], imu.gyro[keep])
+    known = int((s_a >= 2.0).sum())
+    assert clock_search.in_log_gap(holed, s_a + 0.12, s_b + 0.12).sum() == 8
+    assert edge_level(holed, s_a, s_b, rv, -0.12, 0.0, 0.0, taus, True, known) is None
+    monkeypatch.setattr(clock_search, "in_log_gap", lambda imu, t_a, t_b: np.zeros(np.shape(t_a), bool))
+    assert edge_level(holed, s_a, s_b, rv, -0.12, 0.0, 0.0, taus, True, known) is not None

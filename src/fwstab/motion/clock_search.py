@@ -160,10 +160,25 @@ def _pair_costs(track: OrientationTrack, s_a, s_b, rv, a: float, d: float, t_ref
     return ((g - rv) ** 2).sum(-1)
 
 
-def _splits(imu: ImuData, s_a, s_b, rv, a: float, b: float, d: float, t_ref: float):
+def in_log_gap(imu: ImuData, t_a: np.ndarray, t_b: np.ndarray, factor: float = 3.0) -> np.ndarray:
+    """Whether the IMU-time span ``[t_a, t_b]`` of each pair crosses a hole in the log (a sample interval over
+    ``factor`` x the median: a dropout). Such a pair's gyro rotation is an interpolation, whatever the offset
+    that put it there, so it is no evidence for or against that offset."""
+    t = imu.t
+    dt = np.diff(t)
+    if dt.size == 0:
+        return np.zeros(np.shape(t_a), bool)
+    G = np.r_[0, np.cumsum(dt > factor * np.median(dt))]
+    ia = np.clip(np.searchsorted(t, t_a, side="right") - 1, 0, dt.size - 1)
+    ib = np.clip(np.searchsorted(t, t_b, side="right") - 1, 0, dt.size - 1)
+    return G[ib + 1] - G[ia] > 0
+
+
+def _splits(imu: ImuData, s_a, s_b, rv, a: float, b: float, d: float, t_ref: float, holes: bool = False):
     """:func:`locate_step`'s costs: ``(order, p, cost, one_a, one_b)``, the pairs in time order (indices into
     the arrays) and their middles, the cost of the step in each, and that of every pair on ``a`` / ``b``
-    alone; None with fewer than 3 pairs."""
+    alone; None with fewer than 3 pairs. ``holes``: a pair that an offset puts across a hole in the log
+    (:func:`in_log_gap`) costs the median there."""
     ok = np.flatnonzero(np.isfinite(rv).all(axis=1))
     if ok.size < 3:
         return None
@@ -172,6 +187,11 @@ def _splits(imu: ImuData, s_a, s_b, rv, a: float, b: float, d: float, t_ref: flo
     p = 0.5 * (sa + sb)
     track = OrientationTrack.from_imu(imu)
     ca, cb = _pair_costs(track, sa, sb, r, a, d, t_ref), _pair_costs(track, sa, sb, r, b, d, t_ref)
+    if holes:
+        ha, hb = (in_log_gap(imu, imu_time(sa, o, d, t_ref), imu_time(sb, o, d, t_ref)) for o in (a, b))
+        both = np.minimum(ca, cb)[~(ha | hb)]
+        typical = float(np.median(both)) if both.size else float(np.median(np.minimum(ca, cb)))
+        ca, cb = np.where(ha, typical, ca), np.where(hb, typical, cb)
     cap = 25.0 * float(np.median(np.minimum(ca, cb))) + 1e-12  # a foreground blip weighs no more than this
     ca, cb, cg = np.minimum(ca, cap), np.minimum(cb, cap), np.minimum((r**2).sum(-1), cap)
     CA, CB, CG = (np.r_[0.0, np.cumsum(c)] for c in (ca, cb, cg))
@@ -200,8 +220,8 @@ def locate_step(imu: ImuData, s_a, s_b, rv, a: float, b: float, d: float, t_ref:
 def step_gain(imu: ImuData, s_a, s_b, rv, a: float, b: float, d: float, t_ref: float) -> float:
     """How much better (nats, ``1.5 w m log(cost_level / cost_step)``, ``m`` pairs, ``w = 2`` :data:`EVIDENCE`
     as :func:`middle_level`) :func:`locate_step`'s step explains the pairs than the better of ``a`` and ``b``
-    alone; -inf without pairs."""
-    got = _splits(imu, s_a, s_b, rv, a, b, d, t_ref)
+    alone (a pair that either puts across a hole in the log costs the median); -inf without pairs."""
+    got = _splits(imu, s_a, s_b, rv, a, b, d, t_ref, holes=True)
     if got is None:
         return -math.inf
     _, p, cost, one_a, one_b = got
@@ -287,7 +307,8 @@ def edge_level(
     that end are on it, or None unless the split explains the pairs better than ``a`` alone by :data:`JUMP`
     nats (``1.5 w m log(cost_a / cost_split)``, ``w = 2`` :data:`EVIDENCE`, as :func:`middle_level`). Per-pair
     costs with the small-angle gyro integral, each capped at 25x the median of the ``known`` pairs' on
-    ``a``; at least ``min_pairs`` on each side."""
+    ``a``, that median where an offset puts the pair across a hole in the log (:func:`in_log_gap`: a dropout
+    is no step); at least ``min_pairs`` on each side."""
     m = len(s_a)
     if m - known < min_pairs:
         return None
@@ -296,20 +317,25 @@ def edge_level(
     cum = _cumulative(imu)
     p = 0.5 * (sa + sb)
 
-    def costs(off: np.ndarray) -> np.ndarray:  # (L, m) for offsets (L,) at t_ref
+    def costs(off: np.ndarray, typical: float) -> np.ndarray:  # (L, m) for offsets (L,) at t_ref
         o = off[:, None] + d * (p[None, :] - off[:, None] - t_ref)
         g = np.stack([np.interp(sb - o, imu.t, cum[:, i]) - np.interp(sa - o, imu.t, cum[:, i]) for i in range(3)], -1)
-        return ((g - r[None]) ** 2).sum(-1)
+        return np.where(in_log_gap(imu, sa - o, sb - o), typical, ((g - r[None]) ** 2).sum(-1))
 
-    ca = costs(np.array([a]))[0]
-    cap = 25.0 * float(np.median(ca[m - known :])) + 1e-12
+    ca = costs(np.array([a]), math.nan)[0]
+    mine = ca[m - known :][np.isfinite(ca[m - known :])]
+    if mine.size == 0:
+        return None
+    typical = float(np.median(mine))
+    ca = costs(np.array([a]), typical)[0]
+    cap = 25.0 * typical + 1e-12
     ca = np.minimum(ca, cap)
     CA = np.r_[0.0, np.cumsum(ca)]
     one = float(CA[m])
     k = np.arange(min_pairs, m - known + 1)  # pairs on c; pair k (the step's) costs nothing
     best = None
     for chunk in np.array_split(levels, max(1, len(levels) // 64)):
-        CC = np.cumsum(np.minimum(costs(chunk), cap), axis=1)
+        CC = np.cumsum(np.minimum(costs(chunk, typical), cap), axis=1)
         tot = CC[:, k - 1] + (one - CA[np.minimum(k + 1, m)])[None]
         i, j = np.unravel_index(int(np.argmin(tot)), tot.shape)
         if best is None or tot[i, j] < best[0]:
