@@ -100,7 +100,7 @@ def test_a_step_in_the_first_or_last_window_of_a_short_clip(synthetic_clip, seed
     mid = src.t_start + 0.5 * src.readout
     gap = (mid >= at) & (mid < at + max(size, 0.0))
     err = frame_errors(src, d)
-    assert np.abs(err[~gap & np.isfinite(err)]).max() < 1e-3
+    assert np.abs(err[~gap & np.isfinite(err)]).max() < 1e-3, (notes, clock)
     frame = 1 / 60.0
     assert ((mid[~np.isfinite(err)] >= at - frame) & (mid[~np.isfinite(err)] < at + max(size, 0.0) + frame)).all()
 

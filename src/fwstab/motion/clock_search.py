@@ -209,7 +209,7 @@ def locate_step(imu: ImuData, s_a, s_b, rv, a: float, b: float, d: float, t_ref:
     the gap ``[T, T + (b - a))`` that no sample measures cost their own ``|r|²`` (unexplained). None without
     pairs. (For ``b < a`` the pairs a stretch of the log measures twice fit both; :func:`~fwstab.imu.clock.
     to_video_clock` keeps the earlier stretch, which makes any split inside them right.)"""
-    got = _splits(imu, s_a, s_b, rv, a, b, d, t_ref)
+    got = _splits(imu, s_a, s_b, rv, a, b, d, t_ref, holes=True)
     if got is None:
         return None
     order, p, cost, _, _ = got
@@ -238,7 +238,8 @@ def middle_level(
     integral, capped like :func:`locate_step`'s; for each ``c`` on a grid the best two splits come from prefix
     sums (pairs before ``j1`` on ``a``, between on ``c``, after ``j2`` on ``b``; with ``b > a`` the one step's
     gap, which no sample measures, costs nothing: an offset that matches the motion there by chance (a wing
-    beat one period off) explains nothing the one step leaves unexplained); kept when the
+    beat one period off) explains nothing the one step leaves unexplained; a pair that an offset puts across
+    a hole in the log costs the median, :func:`in_log_gap`); kept when the
     log-likelihood gain ``1.5 w m log(cost_1 / cost_2)`` (``m`` pairs, ``w = 2`` :data:`EVIDENCE`) beats
     :data:`JUMP`."""
     m = len(s_a)
@@ -247,14 +248,16 @@ def middle_level(
     cum = _cumulative(imu)
     p = 0.5 * (s_a + s_b)
 
-    def costs(off: np.ndarray) -> np.ndarray:  # (L, m) for offsets (L,) at t_ref
+    def costs(off: np.ndarray, typical: float) -> np.ndarray:  # (L, m) for offsets (L,) at t_ref
         o = off[:, None] + d * (p[None, :] - off[:, None] - t_ref)
         g = np.stack(
             [np.interp(s_b - o, imu.t, cum[:, i]) - np.interp(s_a - o, imu.t, cum[:, i]) for i in range(3)], -1
         )
-        return ((g - rv[None]) ** 2).sum(-1)
+        return np.where(in_log_gap(imu, s_a - o, s_b - o), typical, ((g - rv[None]) ** 2).sum(-1))
 
-    ca, cb = costs(np.array([a]))[0], costs(np.array([b]))[0]
+    both = np.fmin(costs(np.array([a]), math.nan)[0], costs(np.array([b]), math.nan)[0])
+    typical = float(np.nanmedian(both)) if np.isfinite(both).any() else 0.0
+    ca, cb = costs(np.array([a]), typical)[0], costs(np.array([b]), typical)[0]
     cap = 25.0 * float(np.median(np.minimum(ca, cb))) + 1e-12
     ca, cb = np.minimum(ca, cap), np.minimum(cb, cap)
     k = np.arange(m)
@@ -265,7 +268,7 @@ def middle_level(
     levels = np.arange(lo, hi + 0.5 * grid, grid)
     best = None
     for chunk in np.array_split(levels, max(1, len(levels) // 64)):
-        cc = np.minimum(costs(chunk), cap)
+        cc = np.minimum(costs(chunk, typical), cap)
         CC = np.concatenate([np.zeros((len(chunk), 1)), np.cumsum(cc, axis=1)], axis=1)
         # j1 + min_pairs < j2: head[j1] = CA[j1] - CC[j1 + 1], best over j1 <= j2 - min_pairs - 1
         head = CA[None, : m - 1] - CC[:, 1:m]

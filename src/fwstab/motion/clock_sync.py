@@ -46,19 +46,9 @@ import numpy as np
 from fwstab.errors import InputError
 from fwstab.imu.clock import ClockModel
 from fwstab.imu.data import ImuData
-from fwstab.motion.clock_fit import CAP, WindowFit, fit_windows, sigma_floor, step_interval
-from fwstab.motion.clock_search import (
-    EVIDENCE,
-    JUMP,
-    coarse_curves,
-    edge_level,
-    imu_time,
-    locate_step,
-    middle_level,
-    refine,
-    refine_step,
-    step_gain,
-)
+from fwstab.motion.clock_fit import CAP, WindowFit, fit_windows, sigma_floor
+from fwstab.motion.clock_search import EVIDENCE, coarse_curves, refine
+from fwstab.motion.clock_steps import ClockStep, end_segments, pair_times, place_steps
 from fwstab.motion.sync import estimate_offset
 
 log = logging.getLogger(__name__)
@@ -117,12 +107,6 @@ def plan_windows(
     return WindowPlan([(int(a), int(b)) for a, b in itertools.pairwise(edges)], stride, True)
 
 
-def pair_times(t_start: np.ndarray, readout: float, pair: np.ndarray, rows: np.ndarray):
-    """Read-out times ``(s_a, s_b)`` of the rows the rotation of pair ``(i, i + 1)`` rests on (video clock)."""
-    i = np.asarray(pair, dtype=np.int64)
-    return t_start[i] + rows[:, 0] * readout, t_start[i + 1] + rows[:, 1] * readout
-
-
 def search_centre(imu: ImuData, t_start: np.ndarray, half: float = 0.5) -> float:
     """0, or, when the log and the video lie apart by more than the search (a log stamped on epoch or boot
     time), the offset that aligns their starts."""
@@ -148,17 +132,6 @@ class SyncWindow:
     residual: float = math.nan
     weight: float = 0.0
     segment: int = 0
-
-
-@dataclass(frozen=True)
-class ClockStep:
-    """A step of the IMU clock: between frames ``pair`` and ``pair + 1``, at IMU time ``t_imu`` (video time
-    ``t_video`` just before it), changing the offset by ``size`` s."""
-
-    pair: int
-    t_imu: float
-    t_video: float
-    size: float
 
 
 @dataclass(frozen=True)
@@ -295,17 +268,19 @@ def clock_sync(
 
     placed = None
     wins = _windows(fit, plan.windows, Tm, S, Cost, curves, n_ok, centre)
-    ends = _end_segments(fit, wins, measure, imu, t_start, readout, taus, grid_s)
+    ends = end_segments(fit, wins, measure, imu, t_start, readout, taus, grid_s)
     if ends is not fit:  # a step beside a segment of one window (or part of one): confirmed where placed
         e_wins = _windows(ends, plan.windows, Tm, S, Cost, curves, n_ok, centre)
-        placed = _place_steps(ends, e_wins, measure, imu, t_start, readout, grid_s, confirm=True)
-        if placed is not None:
+        placed = place_steps(ends, e_wins, measure, imu, t_start, readout, grid_s, confirm=True)
+        if not isinstance(placed, str):
             fit, wins = ends, e_wins
-    if placed is None:
-        placed = _place_steps(fit, wins, measure, imu, t_start, readout, grid_s, confirm=False)
-    if placed is None:
-        raise InputError(video, "sync: a clock step between the windows has no measurable frame pair")
+    if placed is None or isinstance(placed, str):
+        placed = place_steps(fit, wins, measure, imu, t_start, readout, grid_s, confirm=False)
+    if isinstance(placed, str):
+        raise InputError(video, f"sync: {placed}")
     offsets, steps = placed
+    for st in steps:
+        log.info(f"clock step {st.size * 1e3:+.1f} ms at frame pair {st.pair} ({st.t_video:.3f} s)")
     if steps:  # each window against the final model, on the segment its IMU time falls in
         probe = ClockModel(tuple(offsets), fit.drift, tuple(s.t_imu for s in steps), fit.t_ref)
         wins = [_against(w, probe) for w in wins]
@@ -335,68 +310,6 @@ def _windows(fit: WindowFit, ranges, Tm, S, Cost, curves, n_ok, centre: float) -
     return wins
 
 
-def _end_segments(fit: WindowFit, wins, measure, imu, t_start, readout: float, taus, grid: float) -> WindowFit:
-    """``fit`` with a segment of its own for the outlier windows at either end of the video when the pairs
-    from there to the nearest inlier window are on another offset at that end (:func:`~fwstab.motion.
-    clock_search.edge_level`: the step in the first or last window interval that a fit needing two windows per
-    segment calls an outlier, even inside the window); ``fit`` itself when there is none."""
-    for first in (True, False):
-        est = np.flatnonzero(np.isfinite(fit.offset))
-        inl = est[fit.weight[est] > 0]
-        if len(inl) < 2 or (est[0] == inl[0] if first else est[-1] == inl[-1]):
-            continue
-        edge, near = (est[0], inl[0]) if first else (est[-1], inl[-1])
-        lo, hi = (wins[edge].start, wins[near].stop) if first else (wins[near].start, wins[edge].stop)
-        dp, drv, drows = measure(lo, hi)
-        s_a, s_b = pair_times(t_start, readout, dp, drows)
-        ok = np.flatnonzero(np.isfinite(drv).all(axis=1))
-        ok = ok[np.argsort(0.5 * (s_a[ok] + s_b[ok]))]
-        sa, sb, r = s_a[ok], s_b[ok], drv[ok]
-        known = int(((dp[ok] >= wins[near].start) & (dp[ok] < wins[near].stop - 1)).sum())
-        j = 0 if first else len(fit.offsets) - 1
-        got = edge_level(imu, sa, sb, r, float(fit.offsets[j]), fit.drift, fit.t_ref, taus, first, known)
-        if got is None:
-            continue
-        c, n = got
-        part = slice(0, n) if first else slice(len(ok) - n, len(ok))
-        t_mid = float(np.mean(0.5 * (sa[part] + sb[part])))
-        exact = refine(imu, sa[part], sb[part], r[part], c + fit.drift * (t_mid - c - fit.t_ref), grid)
-        if exact is None:
-            continue
-        c = exact[0] - fit.drift * (t_mid - exact[0] - fit.t_ref)
-        seg = fit.segment + 1 if first else fit.segment.copy()
-        seg[edge] = 0 if first else len(fit.offsets)
-        offset, weight, res = fit.offset.copy(), fit.weight.copy(), fit.residual.copy()
-        offset[edge], weight[edge], res[edge] = exact[0], 1.0, 0.0
-        offsets = np.r_[c, fit.offsets] if first else np.r_[fit.offsets, c]
-        breaks = (int(edge) + 1, *fit.breaks) if first else (*fit.breaks, int(edge))
-        fit = replace(fit, offsets=offsets, breaks=breaks, segment=seg, offset=offset, weight=weight, residual=res)
-    return fit
-
-
-def _place_steps(fit: WindowFit, wins, measure, imu, t_start, readout: float, grid: float, confirm: bool):
-    """Each step of ``fit`` placed among the densely measured pairs between the windows that disagree
-    (``measure(lo, hi)``: the pairs of frames ``[lo, hi)``): ``(offsets, steps)``, or None when a step has no
-    measurable pair, or (``confirm``) a step beside a segment of one window does not beat, on those pairs,
-    both levels alone by :data:`~fwstab.motion.clock_search.JUMP` nats."""
-    offsets, steps = [float(fit.offsets[0])], []
-    inl = fit.weight > 0
-    for j in range(len(fit.breaks)):
-        wa, wb = step_interval(fit, j)
-        lone = confirm and min((inl & (fit.segment == j)).sum(), (inl & (fit.segment == j + 1)).sum()) < 2
-        dp, drv, drows = measure(wins[wa].start, wins[wb].stop)
-        ds_a, ds_b = pair_times(t_start, readout, dp, drows)
-        a, b = float(fit.offsets[j]), float(fit.offsets[j + 1])
-        more = _interval_steps(imu, ds_a, ds_b, drv, dp, a, b, fit, grid, JUMP if lone else None)
-        if not more:
-            return None
-        for st, after in more:
-            steps.append(st)
-            offsets.append(after)
-            log.info(f"clock step {st.size * 1e3:+.1f} ms at frame pair {st.pair} ({st.t_video:.3f} s)")
-    return offsets, steps
-
-
 def _against(w: SyncWindow, model: ClockModel) -> SyncWindow:
     """A window's segment, residual and weight (inlier within CAP of its fit error) against ``model``."""
     if not math.isfinite(w.offset):
@@ -410,45 +323,3 @@ def _kind(drift: bool, steps: int) -> str:
     if steps:
         return ("drift + " if drift else "") + f"{steps} step" + "s" * (steps > 1)
     return "drift" if drift else "constant"
-
-
-def _interval_steps(imu, s_a, s_b, rv, pair, a: float, b: float, fit: WindowFit, grid: float, min_gain=None):
-    """The step(s) from segment offset ``a`` to ``b`` (at ``fit.t_ref``) among densely measured pairs: one, or
-    two around a segment in between (:func:`~fwstab.motion.clock_search.middle_level`: steps closer together
-    than the windows), each placed at its frame pair by :func:`~fwstab.motion.clock_search.locate_step`.
-    ``[(ClockStep, offset after it at t_ref)]``; ``min_gain``: [] unless each step explains its pairs better
-    than either level alone by that many nats (:func:`~fwstab.motion.clock_search.step_gain`)."""
-    d, t_ref = fit.drift, fit.t_ref
-    ok = np.flatnonzero(np.isfinite(rv).all(axis=1))
-    if ok.size < 3:
-        return []
-    ok = ok[np.argsort(0.5 * (s_a[ok] + s_b[ok]))]
-    sa, sb, r = s_a[ok], s_b[ok], rv[ok]
-    levels, spans = [a, b], [(0, len(ok))]
-    mid = middle_level(imu, sa, sb, r, a, b, d, t_ref, grid)
-    if mid is not None:
-        c, j1, j2 = mid
-        got = refine(
-            imu, sa[j1 + 1 : j2], sb[j1 + 1 : j2], r[j1 + 1 : j2], c + d * (0.5 * (sa[j1] + sb[j2]) - c - t_ref), grid
-        )
-        if got is not None:
-            t_mid = float(np.mean(0.5 * (sa[j1 + 1 : j2] + sb[j1 + 1 : j2])))
-            levels, spans = [a, got[0] - d * (t_mid - got[0] - t_ref), b], [(0, j2), (j1 + 1, len(ok))]
-            log.debug(f"a segment between the windows: offset {levels[1] * 1e3:+.2f} ms over pairs {j1 + 1}..{j2 - 1}")
-    out = []
-    for j, (lo, hi) in enumerate(spans):
-        idx = ok[lo:hi]
-        got = locate_step(imu, s_a[idx], s_b[idx], rv[idx], levels[j], levels[j + 1], d, t_ref)
-        if got is None:
-            continue
-        if min_gain is not None:
-            gain = step_gain(imu, s_a[idx], s_b[idx], rv[idx], levels[j], levels[j + 1], d, t_ref)
-            log.debug(f"a step beside a segment of one window: {gain:.1f} nats over either level alone")
-            if not gain > min_gain:
-                return []
-        k, T = got
-        frame = float(s_b[idx[k]] - s_a[idx[k]])
-        T = refine_step(imu, s_a[idx], s_b[idx], rv[idx], levels[j], levels[j + 1], d, t_ref, T, frame)
-        tau = float(imu_time(np.array([T]), levels[j], d, t_ref)[0])
-        out.append((ClockStep(int(pair[idx[k]]), tau, T, levels[j + 1] - levels[j]), levels[j + 1]))
-    return out
