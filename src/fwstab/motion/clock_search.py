@@ -356,9 +356,10 @@ def refine_step(
 ) -> float:
     """The video time ``T`` where segment ``a`` ends, to ``step`` s within ``T0 ± half`` (a frame pair, from
     :func:`locate_step`): for each candidate the log near it is moved onto the video clock as
-    :func:`~fwstab.imu.clock.to_video_clock` would (a gap's motion then interpolated, as any consumer
-    integrating it sees it) and the pairs near it compared with their flow; the least squared difference wins.
-    With a gap, its start decides which samples belong to which segment, so it is placed finely."""
+    :func:`~fwstab.imu.clock.to_video_clock` would and the pairs near it compared with their flow; the least
+    squared difference wins. With a gap, its start decides which samples belong to which segment, so it is
+    placed finely; a pair inside the candidate's gap sees only an interpolation, which fits smooth
+    motion better than any measurement there, and so costs the median of the others."""
     from fwstab.imu.clock import ClockModel, to_video_clock
 
     gap = max(b - a, 0.0)
@@ -375,7 +376,9 @@ def refine_step(
             continue
         track = OrientationTrack.from_imu(mapped)
         qa, qb = (track.at(x, extrapolate=True) for x in (sa, sb))
-        cost = float(((quat_log(quat_mul(quat_conj(qa), qb)) - r) ** 2).sum())
+        e = ((quat_log(quat_mul(quat_conj(qa), qb)) - r) ** 2).sum(-1)
+        hole = (sa >= T) & (sb <= T + gap)  # measured by no sample: each costs what a typical pair does
+        cost = float(e[~hole].sum() + hole.sum() * np.median(e[~hole])) if (~hole).any() else math.inf
         if cost < best:
             best, best_T = cost, float(T)
     return best_T
