@@ -88,7 +88,7 @@ def test_a_step_in_the_first_or_last_window_of_a_short_clip(synthetic_clip, seed
     """4 s at 60 fps, 1000 ppm: 4 windows of 1 s, the step inside the first (-220 ms at 0.80 s video) or the
     last one (+278 ms at 3.15 s: 0.28 s of video no sample measures), so that no window before (after) it is
     of its offset alone. Every frame but those the gap leaves unmeasured gets its own sample within 1 ms; the
-    frames given none lie in the gap (give or take a frame)."""
+    frames given none lie in the gap (give or take a frame), whose start is placed within 8 ms."""
     d = synthetic_clip(ClipSpec("architecture", seed, SHORT, faults=clock_faults(1, 1000.0)))
     tm = read_fault_truth(d).time_map
     assert tm.step_t_video()[0] == pytest.approx(at, abs=1e-3) and tm.step_size[0] == pytest.approx(size, abs=1e-4)
@@ -103,6 +103,8 @@ def test_a_step_in_the_first_or_last_window_of_a_short_clip(synthetic_clip, seed
     assert np.abs(err[~gap & np.isfinite(err)]).max() < 1e-3, (notes, clock)
     frame = 1 / 60.0
     assert ((mid[~np.isfinite(err)] >= at - frame) & (mid[~np.isfinite(err)] < at + max(size, 0.0) + frame)).all()
+    if size > 0:  # the gap's start decides which samples are whose: placed within a few ms
+        assert clock.step_t_video()[0] == pytest.approx(at, abs=8e-3)
 
 
 def test_a_cached_single_offset_does_not_hide_the_drifting_clock(stepped, monkeypatch):
