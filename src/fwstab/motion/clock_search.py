@@ -14,11 +14,15 @@ a coarse cost curve, a path through the chunks, the exact refinement, and where 
 - :func:`refine`: the exact refinement of :func:`~fwstab.motion.sync.estimate_offset` (integrated orientation,
   golden section to 0.05 ms) within ±2 grid steps of the path's offset, and a standard error from the cost's
   curvature (:func:`offset_sigma`).
-- :func:`locate_step`: the frame pair where the offset changes from ``a`` to ``b``.
+- :func:`edge_level`: an offset that only the pairs at one end of an interval are on (a step in the
+  first or last window).
+- :func:`locate_step`: the frame pair where the offset changes from ``a`` to ``b``; :func:`step_gain`: by how
+  much that step explains the pairs better than either offset alone.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 
 import numpy as np
@@ -28,6 +32,8 @@ from fwstab.geometry.quaternion import quat_conj, quat_log, quat_mul
 from fwstab.imu.data import ImuData
 from fwstab.imu.integrate import OrientationTrack
 from fwstab.motion.sync import _cumulative, estimate_offset
+
+log = logging.getLogger(__name__)
 
 #: free change of the offset between chunks ``dt`` s apart: ``band[0] + band[1] * dt`` s (5000 ppm covers any
 #: crystal); a larger change costs JUMP nats
@@ -154,13 +160,25 @@ def _pair_costs(track: OrientationTrack, s_a, s_b, rv, a: float, d: float, t_ref
     return ((g - rv) ** 2).sum(-1)
 
 
-def locate_step(imu: ImuData, s_a, s_b, rv, a: float, b: float, d: float, t_ref: float) -> tuple[int, float] | None:
-    """Where the offset changes from ``a`` to ``b`` (each ``+ d (t - t_ref)``) among pairs ``(s_a, s_b, rv)``:
-    ``(k, T)``, the pair it happens in (index into the arrays) and its video time ``T`` (the pair's middle),
-    minimising the cost of the pairs before it on ``a`` and those after on ``b``; for ``b > a`` the pairs in
-    the gap ``[T, T + (b - a))`` that no sample measures cost their own ``|r|²`` (unexplained). None without
-    pairs. (For ``b < a`` the pairs a stretch of the log measures twice fit both; :func:`~fwstab.imu.clock.
-    to_video_clock` keeps the earlier stretch, which makes any split inside them right.)"""
+def in_log_gap(imu: ImuData, t_a: np.ndarray, t_b: np.ndarray, factor: float = 3.0) -> np.ndarray:
+    """Whether the IMU-time span ``[t_a, t_b]`` of each pair crosses a hole in the log (a sample interval over
+    ``factor`` x the median: a dropout). Such a pair's gyro rotation is an interpolation, whatever the offset
+    that put it there, so it is no evidence for or against that offset."""
+    t = imu.t
+    dt = np.diff(t)
+    if dt.size == 0:
+        return np.zeros(np.shape(t_a), bool)
+    G = np.r_[0, np.cumsum(dt > factor * np.median(dt))]
+    ia = np.clip(np.searchsorted(t, t_a, side="right") - 1, 0, dt.size - 1)
+    ib = np.clip(np.searchsorted(t, t_b, side="right") - 1, 0, dt.size - 1)
+    return G[ib + 1] - G[ia] > 0
+
+
+def _splits(imu: ImuData, s_a, s_b, rv, a: float, b: float, d: float, t_ref: float, holes: bool = False):
+    """:func:`locate_step`'s costs: ``(order, p, cost, one_a, one_b)``, the pairs in time order (indices into
+    the arrays) and their middles, the cost of the step in each, and that of every pair on ``a`` / ``b``
+    alone; None with fewer than 3 pairs. ``holes``: a pair that an offset puts across a hole in the log
+    (:func:`in_log_gap`) costs the median there."""
     ok = np.flatnonzero(np.isfinite(rv).all(axis=1))
     if ok.size < 3:
         return None
@@ -169,6 +187,11 @@ def locate_step(imu: ImuData, s_a, s_b, rv, a: float, b: float, d: float, t_ref:
     p = 0.5 * (sa + sb)
     track = OrientationTrack.from_imu(imu)
     ca, cb = _pair_costs(track, sa, sb, r, a, d, t_ref), _pair_costs(track, sa, sb, r, b, d, t_ref)
+    if holes:
+        ha, hb = (in_log_gap(imu, imu_time(sa, o, d, t_ref), imu_time(sb, o, d, t_ref)) for o in (a, b))
+        both = np.minimum(ca, cb)[~(ha | hb)]
+        typical = float(np.median(both)) if both.size else float(np.median(np.minimum(ca, cb)))
+        ca, cb = np.where(ha, typical, ca), np.where(hb, typical, cb)
     cap = 25.0 * float(np.median(np.minimum(ca, cb))) + 1e-12  # a foreground blip weighs no more than this
     ca, cb, cg = np.minimum(ca, cap), np.minimum(cb, cap), np.minimum((r**2).sum(-1), cap)
     CA, CB, CG = (np.r_[0.0, np.cumsum(c)] for c in (ca, cb, cg))
@@ -176,8 +199,34 @@ def locate_step(imu: ImuData, s_a, s_b, rv, a: float, b: float, d: float, t_ref:
     k = np.arange(m)
     end = np.maximum(np.searchsorted(p, p + max(b - a, 0.0), side="left"), k + 1)  # the first pair after the gap
     cost = CA[k] + (CG[end] - CG[k + 1]) + (CB[m] - CB[end])
+    return order, p, cost, float(CA[m]), float(CB[m])
+
+
+def locate_step(imu: ImuData, s_a, s_b, rv, a: float, b: float, d: float, t_ref: float) -> tuple[int, float] | None:
+    """Where the offset changes from ``a`` to ``b`` (each ``+ d (t - t_ref)``) among pairs ``(s_a, s_b, rv)``:
+    ``(k, T)``, the pair it happens in (index into the arrays) and its video time ``T`` (the pair's middle),
+    minimising the cost of the pairs before it on ``a`` and those after on ``b``; for ``b > a`` the pairs in
+    the gap ``[T, T + (b - a))`` that no sample measures cost their own ``|r|²`` (unexplained). None without
+    pairs. (For ``b < a`` the pairs a stretch of the log measures twice fit both; :func:`~fwstab.imu.clock.
+    to_video_clock` keeps the earlier stretch, which makes any split inside them right.)"""
+    got = _splits(imu, s_a, s_b, rv, a, b, d, t_ref, holes=True)
+    if got is None:
+        return None
+    order, p, cost, _, _ = got
     j = int(np.argmin(cost))
     return int(order[j]), float(p[j])
+
+
+def step_gain(imu: ImuData, s_a, s_b, rv, a: float, b: float, d: float, t_ref: float) -> float:
+    """How much better (nats, ``1.5 w m log(cost_level / cost_step)``, ``m`` pairs, ``w = 2`` :data:`EVIDENCE`
+    as :func:`middle_level`) :func:`locate_step`'s step explains the pairs than the better of ``a`` and ``b``
+    alone (a pair that either puts across a hole in the log costs the median); -inf without pairs."""
+    got = _splits(imu, s_a, s_b, rv, a, b, d, t_ref, holes=True)
+    if got is None:
+        return -math.inf
+    _, p, cost, one_a, one_b = got
+    two = float(np.min(cost))
+    return 1.5 * 2 * EVIDENCE * len(p) * math.log(max(min(one_a, one_b), 1e-300) / max(two, 1e-300))
 
 
 def middle_level(
@@ -187,7 +236,10 @@ def middle_level(
     in time order, ``(c, j1, j2)`` its offset (at ``t_ref``, on the coarse grid) and the pairs it spans
     ``(j1, j2)``, or None when one step explains them as well. Per-pair costs with the small-angle gyro
     integral, capped like :func:`locate_step`'s; for each ``c`` on a grid the best two splits come from prefix
-    sums (pairs before ``j1`` on ``a``, between on ``c``, after ``j2`` on ``b``); kept when the
+    sums (pairs before ``j1`` on ``a``, between on ``c``, after ``j2`` on ``b``; with ``b > a`` the one step's
+    gap, which no sample measures, costs nothing: an offset that matches the motion there by chance (a wing
+    beat one period off) explains nothing the one step leaves unexplained; a pair that an offset puts across
+    a hole in the log costs the median, :func:`in_log_gap`); kept when the
     log-likelihood gain ``1.5 w m log(cost_1 / cost_2)`` (``m`` pairs, ``w = 2`` :data:`EVIDENCE`) beats
     :data:`JUMP`."""
     m = len(s_a)
@@ -196,24 +248,27 @@ def middle_level(
     cum = _cumulative(imu)
     p = 0.5 * (s_a + s_b)
 
-    def costs(off: np.ndarray) -> np.ndarray:  # (L, m) for offsets (L,) at t_ref
+    def costs(off: np.ndarray, typical: float) -> np.ndarray:  # (L, m) for offsets (L,) at t_ref
         o = off[:, None] + d * (p[None, :] - off[:, None] - t_ref)
         g = np.stack(
             [np.interp(s_b - o, imu.t, cum[:, i]) - np.interp(s_a - o, imu.t, cum[:, i]) for i in range(3)], -1
         )
-        return ((g - rv[None]) ** 2).sum(-1)
+        return np.where(in_log_gap(imu, s_a - o, s_b - o), typical, ((g - rv[None]) ** 2).sum(-1))
 
-    ca, cb = costs(np.array([a]))[0], costs(np.array([b]))[0]
+    both = np.fmin(costs(np.array([a]), math.nan)[0], costs(np.array([b]), math.nan)[0])
+    typical = float(np.nanmedian(both)) if np.isfinite(both).any() else 0.0
+    ca, cb = costs(np.array([a]), typical)[0], costs(np.array([b]), typical)[0]
     cap = 25.0 * float(np.median(np.minimum(ca, cb))) + 1e-12
     ca, cb = np.minimum(ca, cap), np.minimum(cb, cap)
     k = np.arange(m)
     CA, CB = np.r_[0.0, np.cumsum(ca)], np.r_[0.0, np.cumsum(cb)]
-    one = float(np.min(CA[k] + CB[m] - CB[k + 1]))
+    end = np.maximum(np.searchsorted(p, p + max(b - a, 0.0), side="left"), k + 1)  # the one step's gap: no cost
+    one = float(np.min(CA[k] + CB[m] - CB[end]))
     lo, hi = min(a, b) - 0.4, max(a, b) + 0.4
     levels = np.arange(lo, hi + 0.5 * grid, grid)
     best = None
     for chunk in np.array_split(levels, max(1, len(levels) // 64)):
-        cc = np.minimum(costs(chunk), cap)
+        cc = np.minimum(costs(chunk, typical), cap)
         CC = np.concatenate([np.zeros((len(chunk), 1)), np.cumsum(cc, axis=1)], axis=1)
         # j1 + min_pairs < j2: head[j1] = CA[j1] - CC[j1 + 1], best over j1 <= j2 - min_pairs - 1
         head = CA[None, : m - 1] - CC[:, 1:m]
@@ -226,11 +281,74 @@ def middle_level(
             J1 = int(np.argmin(head[i, : J2 - min_pairs]))
             best = (float(tot[i, jj]), float(chunk[i]), J1, J2)
     two, c, j1, j2 = best
-    if 1.5 * 2 * EVIDENCE * m * math.log(max(one, 1e-300) / max(two, 1e-300)) <= JUMP:
+    gain = 1.5 * 2 * EVIDENCE * m * math.log(max(one, 1e-300) / max(two, 1e-300))
+    log.debug(f"a middle segment at {c * 1e3:+.1f} ms over pairs {j1}..{j2}: {gain:.1f} nats")
+    if gain <= JUMP:
         return None
     if abs(c - a) < 2 * DRIFT_BAND[0] or abs(c - b) < 2 * DRIFT_BAND[0]:
         return None
     return c, j1, j2
+
+
+def edge_level(
+    imu: ImuData,
+    s_a,
+    s_b,
+    rv,
+    a: float,
+    d: float,
+    t_ref: float,
+    levels: np.ndarray,
+    first: bool,
+    known: int,
+    min_pairs: int = 5,
+) -> tuple[float, int] | None:
+    """Another offset that the pairs at the start (``first``) or the end of an interval are on: a step in the
+    first or last window of the video, where one window (or part of one, when the step falls inside it) is
+    all there is of a segment. Pairs ``(s_a, s_b, rv)`` in time order, the ``known`` at the other end on
+    ``a`` (an inlier window's). ``(c, k)``: the offset (at ``t_ref``, from ``levels``) and how many pairs at
+    that end are on it, or None unless the split explains the pairs better than ``a`` alone by :data:`JUMP`
+    nats (``1.5 w m log(cost_a / cost_split)``, ``w = 2`` :data:`EVIDENCE`, as :func:`middle_level`). Per-pair
+    costs with the small-angle gyro integral, each capped at 25x the median of the ``known`` pairs' on
+    ``a``, that median where an offset puts the pair across a hole in the log (:func:`in_log_gap`: a dropout
+    is no step); at least ``min_pairs`` on each side."""
+    m = len(s_a)
+    if m - known < min_pairs:
+        return None
+    order = np.arange(m) if first else np.arange(m)[::-1]  # the other offset's end first
+    sa, sb, r = s_a[order], s_b[order], rv[order]
+    cum = _cumulative(imu)
+    p = 0.5 * (sa + sb)
+
+    def costs(off: np.ndarray, typical: float) -> np.ndarray:  # (L, m) for offsets (L,) at t_ref
+        o = off[:, None] + d * (p[None, :] - off[:, None] - t_ref)
+        g = np.stack([np.interp(sb - o, imu.t, cum[:, i]) - np.interp(sa - o, imu.t, cum[:, i]) for i in range(3)], -1)
+        return np.where(in_log_gap(imu, sa - o, sb - o), typical, ((g - r[None]) ** 2).sum(-1))
+
+    ca = costs(np.array([a]), math.nan)[0]
+    mine = ca[m - known :][np.isfinite(ca[m - known :])]
+    if mine.size == 0:
+        return None
+    typical = float(np.median(mine))
+    ca = costs(np.array([a]), typical)[0]
+    cap = 25.0 * typical + 1e-12
+    ca = np.minimum(ca, cap)
+    CA = np.r_[0.0, np.cumsum(ca)]
+    one = float(CA[m])
+    k = np.arange(min_pairs, m - known + 1)  # pairs on c; pair k (the step's) costs nothing
+    best = None
+    for chunk in np.array_split(levels, max(1, len(levels) // 64)):
+        CC = np.cumsum(np.minimum(costs(chunk, typical), cap), axis=1)
+        tot = CC[:, k - 1] + (one - CA[np.minimum(k + 1, m)])[None]
+        i, j = np.unravel_index(int(np.argmin(tot)), tot.shape)
+        if best is None or tot[i, j] < best[0]:
+            best = (float(tot[i, j]), float(chunk[i]), int(k[j]))
+    two, c, n = best
+    gain = 1.5 * 2 * EVIDENCE * m * math.log(max(one, 1e-300) / max(two, 1e-300))
+    log.debug(f"an offset at the {'start' if first else 'end'}: {c * 1e3:+.1f} ms over {n} pairs, {gain:.1f} nats")
+    if gain <= JUMP or abs(c - a) < 2 * DRIFT_BAND[0]:
+        return None
+    return c, n
 
 
 def refine_step(
@@ -238,9 +356,10 @@ def refine_step(
 ) -> float:
     """The video time ``T`` where segment ``a`` ends, to ``step`` s within ``T0 ± half`` (a frame pair, from
     :func:`locate_step`): for each candidate the log near it is moved onto the video clock as
-    :func:`~fwstab.imu.clock.to_video_clock` would (a gap's motion then interpolated, as any consumer
-    integrating it sees it) and the pairs near it compared with their flow; the least squared difference wins.
-    With a gap, its start decides which samples belong to which segment, so it is placed finely."""
+    :func:`~fwstab.imu.clock.to_video_clock` would and the pairs near it compared with their flow; the least
+    squared difference wins. With a gap, its start decides which samples belong to which segment, so it is
+    placed finely; a pair inside the candidate's gap sees only an interpolation, which fits smooth
+    motion better than any measurement there, and so costs the median of the others."""
     from fwstab.imu.clock import ClockModel, to_video_clock
 
     gap = max(b - a, 0.0)
@@ -257,7 +376,9 @@ def refine_step(
             continue
         track = OrientationTrack.from_imu(mapped)
         qa, qb = (track.at(x, extrapolate=True) for x in (sa, sb))
-        cost = float(((quat_log(quat_mul(quat_conj(qa), qb)) - r) ** 2).sum())
+        e = ((quat_log(quat_mul(quat_conj(qa), qb)) - r) ** 2).sum(-1)
+        hole = (sa >= T) & (sb <= T + gap)  # measured by no sample: each costs what a typical pair does
+        cost = float(e[~hole].sum() + hole.sum() * np.median(e[~hole])) if (~hole).any() else math.inf
         if cost < best:
             best, best_T = cost, float(T)
     return best_T

@@ -19,10 +19,15 @@ minima (a flapping flight is periodic: an offset one wing beat off can be nearly
 window), each refined exactly with a standard error and the time it applies at (:mod:`fwstab.motion.
 clock_search`); :func:`fwstab.motion.clock_fit.fit_windows` chooses constant / drift / steps and a candidate
 per window. A constant result is re-estimated on all the windows' pairs together (one offset, the single-window
-sync's over them, ±``SINGLE_S``). Each step is then placed where it happens: every pair between the two
-windows that disagree is measured (that interval decoded only, widened over outlier windows beside it), a
-segment between two close steps is looked for (:func:`~fwstab.motion.clock_search.middle_level`), each change
-is put at its frame pair (:func:`~fwstab.motion.clock_search.locate_step`) and then to 0.25 ms
+sync's over them, ±``SINGLE_S``). Outlier windows at either end of the video get a segment of their own when
+every pair from there to the nearest inlier window, measured, shows another offset at that end
+(:func:`~fwstab.motion.clock_search.edge_level`: a step in the first or last window interval, even inside the
+window, which the fit cannot tell from an outlier); that step is kept only if, where it is placed, it explains
+the pairs better than either offset alone by ``JUMP`` nats (:func:`~fwstab.motion.clock_search.step_gain`).
+Each step is then placed where it happens: every pair between the two windows that disagree is measured (that
+interval decoded only, widened over outlier windows beside it; a video measured whole, every pair, reuses its
+pairs), a segment between two close steps is looked for (:func:`~fwstab.motion.clock_search.middle_level`),
+each change is put at its frame pair (:func:`~fwstab.motion.clock_search.locate_step`) and then to 0.25 ms
 (:func:`~fwstab.motion.clock_search.refine_step`). The search centre is 0, or, when the log's clock is nowhere
 near the video's (a phone's epoch or boot time), the offset that aligns their starts.
 """
@@ -41,8 +46,9 @@ import numpy as np
 from fwstab.errors import InputError
 from fwstab.imu.clock import ClockModel
 from fwstab.imu.data import ImuData
-from fwstab.motion.clock_fit import CAP, WindowFit, fit_windows, sigma_floor, step_interval
-from fwstab.motion.clock_search import EVIDENCE, coarse_curves, imu_time, locate_step, middle_level, refine, refine_step
+from fwstab.motion.clock_fit import CAP, WindowFit, fit_windows, sigma_floor
+from fwstab.motion.clock_search import EVIDENCE, coarse_curves, refine
+from fwstab.motion.clock_steps import ClockStep, end_segments, pair_times, place_steps
 from fwstab.motion.sync import estimate_offset
 
 log = logging.getLogger(__name__)
@@ -101,12 +107,6 @@ def plan_windows(
     return WindowPlan([(int(a), int(b)) for a, b in itertools.pairwise(edges)], stride, True)
 
 
-def pair_times(t_start: np.ndarray, readout: float, pair: np.ndarray, rows: np.ndarray):
-    """Read-out times ``(s_a, s_b)`` of the rows the rotation of pair ``(i, i + 1)`` rests on (video clock)."""
-    i = np.asarray(pair, dtype=np.int64)
-    return t_start[i] + rows[:, 0] * readout, t_start[i + 1] + rows[:, 1] * readout
-
-
 def search_centre(imu: ImuData, t_start: np.ndarray, half: float = 0.5) -> float:
     """0, or, when the log and the video lie apart by more than the search (a log stamped on epoch or boot
     time), the offset that aligns their starts."""
@@ -132,17 +132,6 @@ class SyncWindow:
     residual: float = math.nan
     weight: float = 0.0
     segment: int = 0
-
-
-@dataclass(frozen=True)
-class ClockStep:
-    """A step of the IMU clock: between frames ``pair`` and ``pair + 1``, at IMU time ``t_imu`` (video time
-    ``t_video`` just before it), changing the offset by ``size`` s."""
-
-    pair: int
-    t_imu: float
-    t_video: float
-    size: float
 
 
 @dataclass(frozen=True)
@@ -263,31 +252,35 @@ def clock_sync(
     if not np.isfinite(O[:, 0]).any():
         raise InputError(video, "sync: no window has 5 frame pairs covered by the IMU")
     fit = fit_windows(Tm, O, sigma_floor(S), P)
-    wins = []
-    for c, (a, b) in enumerate(plan.windows):
-        off, k = float(fit.offset[c]), int(fit.candidate[c])
-        med = float(np.nanmedian(curves[c])) if np.isfinite(curves[c]).any() else math.nan
-        conf = max(0.0, 1.0 - float(Cost[c, k]) / med) if math.isfinite(off) and med > 0 else 0.0
-        tu = float(Tm[c, k] - (off if math.isfinite(off) else centre))
-        fitted = (float(fit.residual[c]), float(fit.weight[c]), int(fit.segment[c]))
-        wins.append(SyncWindow(a, b, float(Tm[c, k]), tu, off, float(S[c, k]), conf, int(n_ok[c]), k, *fitted))
     decoded, measured = sum(b - a for a, b in ranges), int(ok.sum())
-    offsets, steps = [float(fit.offsets[0])], []
-    for j in range(len(fit.breaks)):
-        wa, wb = step_interval(fit, j)
-        lo, hi = wins[wa].start, wins[wb].stop
-        dp, drv, drows = ranged_flow_rotations(video, [(lo, hi)], flow, cam, step, None, 1, index)
-        decoded, measured = decoded + (hi - lo), measured + int(np.isfinite(drv).all(axis=1).sum())
-        ds_a, ds_b = pair_times(t_start, readout, dp, drows)
-        more = _interval_steps(imu, ds_a, ds_b, drv, dp, float(fit.offsets[j]), float(fit.offsets[j + 1]), fit, grid_s)
-        if not more:
-            raise InputError(video, f"sync: the clock step between windows {wa} and {wb} has no measurable frame pair")
-        for st, after in more:
-            steps.append(st)
-            offsets.append(after)
-            log.info(f"clock step {st.size * 1e3:+.1f} ms at frame pair {st.pair} ({st.t_video:.3f} s)")
-    if any(b <= a for a, b in itertools.pairwise([s.t_imu for s in steps])):
-        raise InputError(video, "sync: the clock steps found between the windows are out of order")
+    dense = (pair, rv, rows) if plan.whole and plan.stride == 1 else None  # every pair measured already
+    memo: dict = {}
+
+    def measure(lo: int, hi: int):
+        nonlocal decoded, measured
+        if dense is not None:
+            keep = (dense[0] >= lo) & (dense[0] < hi - 1)
+            return tuple(x[keep] for x in dense)
+        if (lo, hi) not in memo:
+            memo[lo, hi] = ranged_flow_rotations(video, [(lo, hi)], flow, cam, step, None, 1, index)
+            decoded, measured = decoded + (hi - lo), measured + int(np.isfinite(memo[lo, hi][1]).all(axis=1).sum())
+        return memo[lo, hi]
+
+    placed = None
+    wins = _windows(fit, plan.windows, Tm, S, Cost, curves, n_ok, centre)
+    ends = end_segments(fit, wins, measure, imu, t_start, readout, taus, grid_s)
+    if ends is not fit:  # a step beside a segment of one window (or part of one): confirmed where placed
+        e_wins = _windows(ends, plan.windows, Tm, S, Cost, curves, n_ok, centre)
+        placed = place_steps(ends, e_wins, measure, imu, t_start, readout, grid_s, confirm=True)
+        if not isinstance(placed, str):
+            fit, wins = ends, e_wins
+    if placed is None or isinstance(placed, str):
+        placed = place_steps(fit, wins, measure, imu, t_start, readout, grid_s, confirm=False)
+    if isinstance(placed, str):
+        raise InputError(video, f"sync: {placed}")
+    offsets, steps = placed
+    for st in steps:
+        log.info(f"clock step {st.size * 1e3:+.1f} ms at frame pair {st.pair} ({st.t_video:.3f} s)")
     if steps:  # each window against the final model, on the segment its IMU time falls in
         probe = ClockModel(tuple(offsets), fit.drift, tuple(s.t_imu for s in steps), fit.t_ref)
         wins = [_against(w, probe) for w in wins]
@@ -304,6 +297,19 @@ def clock_sync(
     return ClockSync(model, tuple(wins), tuple(steps), conf, kind, plan.stride, decoded, measured, (s_a, s_b, rv))
 
 
+def _windows(fit: WindowFit, ranges, Tm, S, Cost, curves, n_ok, centre: float) -> list[SyncWindow]:
+    """The windows with the candidate ``fit`` chose, their confidence and their fit."""
+    wins = []
+    for c, (a, b) in enumerate(ranges):
+        off, k = float(fit.offset[c]), int(fit.candidate[c])
+        med = float(np.nanmedian(curves[c])) if np.isfinite(curves[c]).any() else math.nan
+        conf = max(0.0, 1.0 - float(Cost[c, k]) / med) if math.isfinite(off) and med > 0 else 0.0
+        tu = float(Tm[c, k] - (off if math.isfinite(off) else centre))
+        fitted = (float(fit.residual[c]), float(fit.weight[c]), int(fit.segment[c]))
+        wins.append(SyncWindow(a, b, float(Tm[c, k]), tu, off, float(S[c, k]), conf, int(n_ok[c]), k, *fitted))
+    return wins
+
+
 def _against(w: SyncWindow, model: ClockModel) -> SyncWindow:
     """A window's segment, residual and weight (inlier within CAP of its fit error) against ``model``."""
     if not math.isfinite(w.offset):
@@ -317,39 +323,3 @@ def _kind(drift: bool, steps: int) -> str:
     if steps:
         return ("drift + " if drift else "") + f"{steps} step" + "s" * (steps > 1)
     return "drift" if drift else "constant"
-
-
-def _interval_steps(imu, s_a, s_b, rv, pair, a: float, b: float, fit: WindowFit, grid: float):
-    """The step(s) from segment offset ``a`` to ``b`` (at ``fit.t_ref``) among densely measured pairs: one, or
-    two around a segment in between (:func:`~fwstab.motion.clock_search.middle_level`: steps closer together
-    than the windows), each placed at its frame pair by :func:`~fwstab.motion.clock_search.locate_step`.
-    ``[(ClockStep, offset after it at t_ref)]``."""
-    d, t_ref = fit.drift, fit.t_ref
-    ok = np.flatnonzero(np.isfinite(rv).all(axis=1))
-    if ok.size < 3:
-        return []
-    ok = ok[np.argsort(0.5 * (s_a[ok] + s_b[ok]))]
-    sa, sb, r = s_a[ok], s_b[ok], rv[ok]
-    levels, spans = [a, b], [(0, len(ok))]
-    mid = middle_level(imu, sa, sb, r, a, b, d, t_ref, grid)
-    if mid is not None:
-        c, j1, j2 = mid
-        got = refine(
-            imu, sa[j1 + 1 : j2], sb[j1 + 1 : j2], r[j1 + 1 : j2], c + d * (0.5 * (sa[j1] + sb[j2]) - c - t_ref), grid
-        )
-        if got is not None:
-            t_mid = float(np.mean(0.5 * (sa[j1 + 1 : j2] + sb[j1 + 1 : j2])))
-            levels, spans = [a, got[0] - d * (t_mid - got[0] - t_ref), b], [(0, j2), (j1 + 1, len(ok))]
-            log.debug(f"a segment between the windows: offset {levels[1] * 1e3:+.2f} ms over pairs {j1 + 1}..{j2 - 1}")
-    out = []
-    for j, (lo, hi) in enumerate(spans):
-        idx = ok[lo:hi]
-        got = locate_step(imu, s_a[idx], s_b[idx], rv[idx], levels[j], levels[j + 1], d, t_ref)
-        if got is None:
-            continue
-        k, T = got
-        frame = float(s_b[idx[k]] - s_a[idx[k]])
-        T = refine_step(imu, s_a[idx], s_b[idx], rv[idx], levels[j], levels[j + 1], d, t_ref, T, frame)
-        tau = float(imu_time(np.array([T]), levels[j], d, t_ref)[0])
-        out.append((ClockStep(int(pair[idx[k]]), tau, T, levels[j + 1] - levels[j]), levels[j + 1]))
-    return out
