@@ -142,3 +142,26 @@ def test_bad_rows_are_one_clear_error(tmp_path):
         build_rows(_cfg(tmp_path, rows={"bad": {"repair": "auto"}}, truth_rows=()))
     with pytest.raises(InputError, match="repair must be auto or off"):
         build_rows(_cfg(tmp_path, rows={"x": {"method": "none", "repair": "maybe"}}, truth_rows=()))
+
+
+def test_the_sync_error_is_what_the_chosen_sample_measures(monkeypatch):
+    """A negative step makes the log cover a stretch of video twice: a sync that switches to the later stretch a
+    little early picks samples measuring the same instants, so its error is ~0 there, not the step's size."""
+    from types import SimpleNamespace
+
+    import fwstab.benchmark.robustness as R
+    from fwstab.imu.clock import ClockModel
+
+    t = np.arange(0.0, 4.0, 1 / 60)
+    truth = ClockModel((0.1, -0.1), 0.0, (2.0,), 0.0)  # -200 ms at IMU time 2.0 s: video 1.9..2.1 s twice
+    early = ClockModel((0.1, -0.1), 0.0, (1.95,), 0.0)  # switched 50 ms early, inside the twice-covered stretch
+    monkeypatch.setattr(R, "mid_row_times", lambda clip: t)
+    monkeypatch.setattr(R, "true_clock", lambda clip: truth)
+    src = lambda clock, offset=0.0: SimpleNamespace(
+        clip=SimpleNamespace(meta=SimpleNamespace(clock=clock)), time_offset=offset
+    )  # noqa: E731,E501
+    assert R.sync_error_ms(src(truth), None) == pytest.approx(0.0, abs=1e-9)
+    assert R.sync_error_ms(src(early), None) == pytest.approx(0.0, abs=1e-9)
+    # a single offset right for the first half is 200 ms off on the second: RMS over the frames
+    one = R.sync_error_ms(src(None, 0.1), None)
+    assert one == pytest.approx(200.0 * np.sqrt(np.mean(truth.to_imu(t) > 2.0 - 1e-12)), rel=0.02)

@@ -185,12 +185,15 @@ def flights(root: Path, split: str, n: int | None, link_dir: Path) -> list[Clip]
 
 # ------------------------------------------------------------------------------------------------ scoring
 def sync_error_ms(src: Source, clip: Clip) -> float:
-    """RMS (ms) over the frames' mid-row times of the IMU time ``src``'s sync maps each to, against the true
-    clock's (frames either leaves unmeasured, in a step's gap, left out; NaN when none is left)."""
+    """RMS (ms) over the frames' mid-row times ``t`` of the sync's error: the true video time of the IMU sample
+    ``src``'s sync maps each frame to, minus ``t`` (where a negative step makes the log cover a stretch of video
+    twice, either of the two samples measures the frame; frames in a step's gap, unmeasured, are left out; NaN
+    when none is left)."""
     t = mid_row_times(clip)
     clock = src.clip.meta.clock
     est = clock.to_imu(t) if clock is not None else t - float(src.time_offset)
-    err = est - true_clock(clip).to_imu(t)
+    truth = true_clock(clip)
+    err = np.where(np.isfinite(truth.to_imu(t)), truth.to_video(est) - t, np.nan)
     err = err[np.isfinite(err)]
     return float(np.sqrt(np.mean(err**2)) * 1e3) if err.size else math.nan
 
