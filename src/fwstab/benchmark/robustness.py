@@ -25,8 +25,8 @@ zeroed (:class:`ModelPrior`). ``truth_rows`` are planned a second time on the tr
 ``<row> @ sync=truth``: against the ``sync=auto`` row this separates the sync's error from the repair's.
 
 **Scores** per clip: :func:`fwstab.benchmark.pathlevel.plan_scores` (``attenuation_db``, ``deviation_deg``,
-``crop``, ...), and for an IMU row ``sync_ms``: the RMS over the frames' mid-row times of the IMU time the sync
-maps each to against the true clock's (frames either leaves unmeasured are left out) and ``repaired_spans``. A
+``crop``, ...), and for an IMU row ``sync_ms`` (:func:`sync_error_ms`: the RMS over the frames' mid-row times
+of the true video time of the IMU sample the sync puts at each, minus the frame's) and ``repaired_spans``. A
 row failing on a clip (bad input: one error line) is counted and its error kept; its means are over the clips
 it ran on. Differences between rows or families are paired by clip (the clips both ran on).
 

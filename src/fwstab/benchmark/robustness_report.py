@@ -240,7 +240,8 @@ ROW_TEXT = (
 SCORE_TEXT = (
     "Scores (mean over clips): ground-truth attenuation (dB) of the output's jitter against the input's, "
     "deviation (deg RMS) of the output camera from the intended path, crop (mean 1/zoom); sync ms: RMS over "
-    "the frames of the synced IMU time against the true clock's; spans: gyro spans repaired per clip. "
+    "the frames of the true video time of the IMU sample the sync puts at each, minus the frame's; spans: gyro "
+    "spans repaired per clip. "
     "Differences are paired by clip (the same flight in every family of a set)."
 )
 
