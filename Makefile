@@ -5,7 +5,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | sha1sum | cut -c1-12)
 
-.PHONY: venv run test test-slow test-all lint report report-real report-footage report-robustness notebook clean \
+.PHONY: venv run test test-slow test-all lint report report-real report-footage report-robustness report-live notebook clean \
 	train-full
 
 venv: $(STAMP)
@@ -75,6 +75,11 @@ report-footage: venv
 ## The robustness report (reports/robustness/): every fault family (conf/synth/faults/) on the benchmark's test
 ## clips against the methods, scored on the ground truth without rendering; each family's split is synthesized once
 ## under data/ (the footage recipe's families too: the shared GoPro Karma clip); ~2 h on 2 shared cores.
+## The live mode's report (reports/live/): latency of 720p60 / 1080p60 realtime replays and the live paths'
+## quality against offline at path level (fwstab benchmark live).
+report-live: venv
+	$(BIN)/fwstab benchmark live quality=true report_dir=reports/live 'regenerate=make report-live'
+
 report-robustness: venv
 	$(BIN)/fwstab benchmark robustness 'sets=[synth,footage]' footage_video=$(REAL)/gopro-karma/karma.mp4 \
 	  'regenerate=make report-robustness'

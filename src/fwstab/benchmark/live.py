@@ -15,6 +15,9 @@ synthetic clips (``quality_video`` size; the true IMU offset, so only the paths 
 ``adaptive``) at look-aheads ``lookaheads`` and the fixed ``zoom``: residual jitter and attenuation against
 the ground truth (:func:`fwstab.metrics.evaluate.ground_truth_metrics`), the mean crop, and the frames whose
 crop leaves the source (exact :func:`fwstab.warp.zoom.crop_inside`).
+
+**Report** (``report_dir=<dir>``; ``make report-live`` writes ``reports/live/``): both tables as markdown with the
+command, commit and machine, and ``results.json`` (:mod:`fwstab.benchmark.live_report`).
 """
 
 from __future__ import annotations
@@ -152,7 +155,21 @@ def benchmark_live(cfg: DictConfig) -> dict[str, Any]:
             [[k, r["attenuation_db"], r["jitter_deg_s"], r["input_jitter_deg_s"], r["deviation_deg"], r["crop"],
               r.get("over", 0.0)] for k, r in rows_q],
         )  # fmt: skip
+    if cfg.get("report_dir"):
+        from fwstab.benchmark.live_report import write_report
+
+        print(f"report: {write_report(cfg, out, _command())}")
     return out
+
+
+def _command() -> str:
+    try:
+        from hydra.core.hydra_config import HydraConfig
+
+        args = list(HydraConfig.get().overrides.task)
+    except (ImportError, ValueError):
+        args = []
+    return " ".join(["fwstab benchmark live", *args])
 
 
 main = hydra_app("benchmark_live")(benchmark_live)

@@ -1,0 +1,94 @@
+"""The generated report of ``fwstab benchmark live report_dir=<dir>`` (``make report-live`` writes
+``reports/live/``): ``README.md`` with the latency and path-quality tables and where they came from (the command,
+the commit, the machine and its load), and ``results.json`` with every figure, written atomically."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+import platform
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig
+
+from fwstab.benchmark.report import git_commit
+from fwstab.io.atomic import write_text_atomic
+
+LATENCY_HEAD = ["size", "frames in/out", "dropped", "fps out/in", "median ms", "p99 ms", "max ms", "target ms",
+                "within target", "CPU ms/frame", "load"]  # fmt: skip
+QUALITY_HEAD = ["path", "attenuation dB", "jitter deg/s", "deviation deg", "crop", "frames outside"]
+
+
+def _md(head: list[str], body: list[list[Any]]) -> list[str]:
+    rows = ("| " + " | ".join(map(str, r)) + " |" for r in body)
+    return ["| " + " | ".join(head) + " |", "|" + "---|" * len(head), *rows]
+
+
+def latency_lines(rows: list[dict[str, Any]]) -> list[str]:
+    body = [
+        [r["size"], f"{r['frames_in']}/{r['frames_out']}", r["dropped"], f"{r['fps_out']:.1f}/{r['fps_in']:g}",
+         f"{r['latency_median_ms']:.1f}", f"{r['latency_p99_ms']:.1f}", f"{r['latency_max_ms']:.1f}",
+         f"{r['budget_ms']:.1f}", "yes" if r["within_budget"] and not r["dropped"] else "no", f"{r['cpu_ms']:.1f}",
+         f"{r['load']:.1f}"]
+        for r in rows
+    ]  # fmt: skip
+    return _md(LATENCY_HEAD, body)
+
+
+def quality_lines(rows: list[tuple[str, dict[str, float]]]) -> list[str]:
+    body = [
+        [k, f"{r['attenuation_db']:.2f}", f"{r['jitter_deg_s']:.2f}", f"{r['deviation_deg']:.2f}", f"{r['crop']:.3f}",
+         f"{r.get('over', 0.0):.1f}"]
+        for k, r in rows
+    ]  # fmt: skip
+    return _md(QUALITY_HEAD, body)
+
+
+def markdown(cfg: DictConfig, results: dict[str, Any], command: str) -> str:
+    now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    lines = [
+        "# Live mode: latency and path quality",
+        "",
+        f"Regenerate with `{cfg.regenerate or command}`; this one came from `{command}`.",
+        "",
+        f"- written at commit `{git_commit()}`, {now} on {platform.machine()} with {os.cpu_count()} CPU cores",
+        f"- `method=causal` look-ahead {cfg.lookahead} frames, live path `{cfg.path}`, fixed zoom {cfg.zoom}, "
+        f"x264 {cfg.preset} CRF {cfg.crf} (tune zerolatency)",
+        "",
+    ]
+    if "latency" in results:
+        lines += [
+            "## Latency (realtime replay of synthetic clips)",
+            "",
+            f"Each frame arrives when its readout ends, each IMU sample at its time ({cfg.synth.video.duration_s:g} s "
+            "at 60 fps); latency from arrival to output; the target is the look-ahead plus 15 ms. CPU per frame is "
+            "the process's (all threads); the load average is the machine's during the run.",
+            "",
+            *latency_lines(results["latency"]),
+            "",
+        ]
+    if "quality" in results:
+        lines += [
+            "## Path quality against offline (path level, true IMU offset)",
+            "",
+            f"{cfg.quality_clips} synthetic clips ({cfg.quality_video.width}x{cfg.quality_video.height}, "
+            f"{cfg.quality_video.duration_s:g} s, seeds from {cfg.quality_seed}); offline rows with the adaptive zoom, "
+            "live rows at their fixed zoom; ground-truth attenuation and residual jitter, deviation from the intended "
+            "path, crop (1/zoom), frames whose crop leaves the source.",
+            "",
+            *quality_lines(results["quality"]),
+            "",
+        ]
+    return "\n".join(lines)
+
+
+def write_report(cfg: DictConfig, results: dict[str, Any], command: str) -> Path:
+    """``README.md`` and ``results.json`` under ``cfg.report_dir``; returns the README's path."""
+    out = Path(str(cfg.report_dir))
+    out.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(out / "results.json", json.dumps({**results, "command": command}, indent=1, default=str) + "\n")
+    readme = out / "README.md"
+    write_text_atomic(readme, markdown(cfg, results, command))
+    return readme
