@@ -157,9 +157,10 @@ def test_the_sync_error_is_what_the_chosen_sample_measures(monkeypatch):
     early = ClockModel((0.1, -0.1), 0.0, (1.95,), 0.0)  # switched 50 ms early, inside the twice-covered stretch
     monkeypatch.setattr(R, "mid_row_times", lambda clip: t)
     monkeypatch.setattr(R, "true_clock", lambda clip: truth)
-    src = lambda clock, offset=0.0: SimpleNamespace(
-        clip=SimpleNamespace(meta=SimpleNamespace(clock=clock)), time_offset=offset
-    )  # noqa: E731,E501
+
+    def src(clock, offset=0.0):
+        return SimpleNamespace(clip=SimpleNamespace(meta=SimpleNamespace(clock=clock)), time_offset=offset)
+
     assert R.sync_error_ms(src(truth), None) == pytest.approx(0.0, abs=1e-9)
     assert R.sync_error_ms(src(early), None) == pytest.approx(0.0, abs=1e-9)
     # a single offset right for the first half is 200 ms off on the second: RMS over the frames
