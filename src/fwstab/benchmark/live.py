@@ -157,19 +157,10 @@ def benchmark_live(cfg: DictConfig) -> dict[str, Any]:
         )  # fmt: skip
     if cfg.get("report_dir"):
         from fwstab.benchmark.live_report import write_report
+        from fwstab.benchmark.report import command
 
-        print(f"report: {write_report(cfg, out, _command())}")
+        print(f"report: {write_report(cfg, out, command('fwstab benchmark live'))}")
     return out
-
-
-def _command() -> str:
-    try:
-        from hydra.core.hydra_config import HydraConfig
-
-        args = list(HydraConfig.get().overrides.task)
-    except (ImportError, ValueError):
-        args = []
-    return " ".join(["fwstab benchmark live", *args])
 
 
 main = hydra_app("benchmark_live")(benchmark_live)

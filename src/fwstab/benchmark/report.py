@@ -234,7 +234,7 @@ def _markdown(cfg: DictConfig, agg, results, clips, fig_names: list[str], notes:
     lines = [
         "# Benchmark report",
         "",
-        f"Regenerate with `{cfg.get('regenerate') or _command()}`; this one came from `{_command()}`.",
+        f"Regenerate with `{cfg.get('regenerate') or command()}`; this one came from `{command()}`.",
         "",
         f"- runs computed at commit(s) {', '.join(f'`{c}`' for c in sorted({str(r.get('commit')) for r in results}))}",
         f"- report written at commit `{git_commit()}`, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} on "
@@ -288,14 +288,15 @@ def _trained_with(models: dict[str, str | None]) -> str:
     return "; ".join(out)
 
 
-def _command() -> str:
+def command(prefix: str = "fwstab benchmark") -> str:
+    """The command line that ran: ``prefix`` and the Hydra run's overrides (none outside a Hydra run)."""
     try:
         from hydra.core.hydra_config import HydraConfig
 
         args = list(HydraConfig.get().overrides.task)
     except (ImportError, ValueError):
         args = []
-    return " ".join(["fwstab benchmark", *args])
+    return " ".join([prefix, *args])
 
 
 def _public(cfg: DictConfig) -> DictConfig:

@@ -221,13 +221,9 @@ def table_csv(results: dict[str, Any]) -> str:
 
 
 def command() -> str:
-    try:
-        from hydra.core.hydra_config import HydraConfig
+    from fwstab.benchmark.report import command as report_command
 
-        args = list(HydraConfig.get().overrides.task)
-    except (ImportError, ValueError):
-        args = []
-    return " ".join(["fwstab benchmark robustness", *args])
+    return report_command("fwstab benchmark robustness")
 
 
 ROW_TEXT = (
