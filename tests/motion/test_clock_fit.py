@@ -1,6 +1,7 @@
 """The whole-flight sync's pieces on constructed data: the window fit (constant / drift / drift + 2 steps / an
 outlier window / an aliased window), a step placed at its frame pair among exact flow rotations, a segment
-between two close steps (and none from an alias of a step's gap), an offset at one end of an interval."""
+between two close steps (and none from an alias of a step's gap), an offset at one end of an interval (also
+one found on the pairs after a step, before a quiet end)."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from fwstab.imu.clock import ClockModel
 from fwstab.imu.data import ImuData
 from fwstab.imu.integrate import integrate_gyro
 from fwstab.motion.clock_fit import fit_windows, sigma_floor, step_interval
-from fwstab.motion.clock_search import edge_level, locate_step, middle_level, refine_step, step_gain
+from fwstab.motion.clock_search import edge_level, edge_offset, locate_step, middle_level, refine_step, step_gain
 
 T = np.arange(8) * 8.0 + 1.0  # 8 windows over a minute of video
 SIG = np.full(8, 1e-4)  # each measured to 0.1 ms
@@ -219,3 +220,44 @@ def test_a_dropout_in_the_log_is_no_offset_of_its_own(monkeypatch):
     assert edge_level(holed, s_a, s_b, rv, -0.12, 0.0, 0.0, taus, True, known) is None
     monkeypatch.setattr(clock_search, "in_log_gap", lambda imu, t_a, t_b: np.zeros(np.shape(t_a), bool))
     assert edge_level(holed, s_a, s_b, rv, -0.12, 0.0, 0.0, taus, True, known) is not None
+
+
+def _quiet_end_scene(model: ClockModel, noise: float, quiet_from: float = 2.45):
+    """2 s of 60 fps video from 1 s through the clock ``model``: a body rate of incommensurate sines, 0.4x of it
+    from video ``quiet_from`` on, where the flow errs by ``noise`` rad per axis (1 mrad before)."""
+    f = np.array([[1.3, 2.1, 3.7], [1.9, 2.9, 4.3], [0.7, 3.1, 5.3]])
+    phase = np.random.default_rng(0).uniform(0.0, 2 * np.pi, f.shape)
+
+    def rate(t):
+        w = np.sin(2 * np.pi * f * t[..., None, None] + phase).sum(-1) * np.array([0.6, 0.5, 0.3])
+        return w * np.where(t > quiet_from, 0.4, 1.0)[..., None]
+
+    ti = np.arange(-1.0, 7.0, 1.0 / RATE)
+    imu = ImuData(ti, rate(model.to_video(ti)))
+    tv = np.arange(-0.5, 6.0, 1e-3)
+    q = torch.as_tensor(integrate_gyro(tv, rate(tv)))
+    frames = np.arange(1.0, 3.0, 1 / 60.0)
+    ia, ib = np.searchsorted(tv, frames[:-1] + 0.004 - 1e-9), np.searchsorted(tv, frames[1:] + 0.004 - 1e-9)
+    rv = quat_log(quat_mul(quat_conj(q[ia]), q[ib])).numpy()
+    sd = np.where((tv[ia] > quiet_from)[:, None], noise, 1e-3)
+    return imu, tv[ia], tv[ib], rv + np.random.default_rng(1).normal(0.0, 1.0, rv.shape) * sd
+
+
+def test_an_offset_at_the_end_found_on_the_pairs_after_the_step_when_the_end_is_quiet():
+    """A +74 ms step at video 2.3 s, 0.15 s of strong motion after it, then a quiet end whose flow errs 5 mrad:
+    every pair after the step costs more than edge_level's cap at any offset, so its split gains nothing;
+    the offset estimated on the pairs after a change point makes the step, near its frame pair; without a step
+    neither finds one."""
+    taus = np.arange(-1.0, 1.0005, 0.002)
+    step = ClockModel((0.01, 0.084), 0.0, (2.3 - 0.01,), 0.0)
+    imu, s_a, s_b, rv = _quiet_end_scene(step, 0.005)
+    known = int((s_b <= 1.5).sum())
+    assert edge_level(imu, s_a, s_b, rv, 0.01, 0.0, 0.0, taus, False, known) is None
+    c, n = edge_offset(imu, s_a, s_b, rv, 0.01, 0.0, 0.0, (-1.0, 1.0), False, known)
+    assert c == pytest.approx(0.084, abs=0.006)
+    assert 0.5 * (s_a[-n - 1] + s_b[-n - 1]) == pytest.approx(2.3, abs=1.5 / 60)
+    assert step_gain(imu, s_a, s_b, rv, 0.01, c, 0.0, 0.0) > 30
+    flat = ClockModel((0.01,), 0.0, (), 0.0)
+    imu, s_a, s_b, rv = _quiet_end_scene(flat, 0.005)
+    assert edge_level(imu, s_a, s_b, rv, 0.01, 0.0, 0.0, taus, False, known) is None
+    assert edge_offset(imu, s_a, s_b, rv, 0.01, 0.0, 0.0, (-1.0, 1.0), False, known) is None

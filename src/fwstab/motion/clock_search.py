@@ -16,6 +16,7 @@ a coarse cost curve, a path through the chunks, the exact refinement, and where 
   curvature (:func:`offset_sigma`).
 - :func:`edge_level`: an offset that only the pairs at one end of an interval are on (a step in the
   first or last window).
+- :func:`edge_offset`: the same where the pairs at that end fit no offset well (each measured on them alone).
 - :func:`locate_step`: the frame pair where the offset changes from ``a`` to ``b``; :func:`step_gain`: by how
   much that step explains the pairs better than either offset alone.
 """
@@ -348,6 +349,71 @@ def edge_level(
     log.debug(f"an offset at the {'start' if first else 'end'}: {c * 1e3:+.1f} ms over {n} pairs, {gain:.1f} nats")
     if gain <= JUMP or abs(c - a) < 2 * DRIFT_BAND[0]:
         return None
+    return c, n
+
+
+def edge_offset(
+    imu: ImuData,
+    s_a,
+    s_b,
+    rv,
+    a: float,
+    d: float,
+    t_ref: float,
+    search: tuple[float, float],
+    first: bool,
+    known: int,
+    stride: int = 5,
+    min_pairs: int = 10,
+) -> tuple[float, int] | None:
+    """:func:`edge_level` where the pairs at that end fit no offset well (little motion, or flow that the gyro
+    explains poorly: every pair there costs more than :func:`edge_level`'s cap at any offset, so its split
+    gains nothing): ``(c, n)`` as there, the offset :func:`~fwstab.motion.sync.estimate_offset` finds (within
+    ``search``) on the first (``first``) or last ``n`` pairs, every ``stride`` of ``n`` from ``min_pairs`` up
+    to all but the ``known`` on ``a``, whichever of those makes the step that beats either offset alone by most
+    (:func:`step_gain`, exact rotations, each pair capped at 25x the median); None unless that beats
+    :data:`JUMP` nats."""
+    m = len(s_a)
+    if m - known < min_pairs:
+        return None
+    p = 0.5 * (s_a + s_b)
+    sub = imu.slice(float(s_a.min()) - search[1] - 0.05, float(s_b.max()) - search[0] + 0.05)
+    best, tried = None, []  # (gain, offset at t_ref, the two levels)
+    for n in range(min_pairs, m - known + 1, stride):
+        sel = slice(0, n) if first else slice(m - n, m)
+        try:
+            got = estimate_offset(sub, s_a[sel], s_b[sel], rv[sel], search=search)
+        except InputError:
+            continue
+        c = got.offset - d * (float(np.mean(p[sel])) - got.offset - t_ref)
+        if abs(c - a) < 2 * DRIFT_BAND[0] or any(abs(c - x) < DRIFT_BAND[0] for x in tried):
+            continue
+        tried.append(c)
+        lv = (c, a) if first else (a, c)
+        gain = step_gain(sub, s_a, s_b, rv, *lv, d, t_ref)
+        log.debug(
+            f"an offset at the {'start' if first else 'end'}: {c * 1e3:+.1f} ms over the pairs from {n}, "
+            f"{gain:.1f} nats"
+        )
+        if best is None or gain > best[0]:
+            best = (gain, c, lv)
+    if best is None or best[0] <= JUMP:
+        return None
+    gain, c, lv = best
+    at = locate_step(sub, s_a, s_b, rv, *lv, d, t_ref)
+    n = 0 if at is None else (at[0] if first else m - 1 - at[0])
+    if at is None or n < 5:
+        return None
+    frame = float(np.median(s_b - s_a))  # again on the pairs clear of the step (and of its gap), within ±10 ms
+    clear = (p < at[1] - frame) if first else (p > at[1] + max(lv[1] - lv[0], 0.0) + frame)
+    if clear.sum() >= min_pairs:
+        t_mid = float(np.mean(p[clear]))
+        local = c + d * (t_mid - c - t_ref)
+        try:
+            got = estimate_offset(sub, s_a[clear], s_b[clear], rv[clear], search=(local - 0.01, local + 0.01))
+            c = got.offset - d * (t_mid - got.offset - t_ref)
+        except InputError:
+            pass
     return c, n
 
 

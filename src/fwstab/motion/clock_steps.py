@@ -14,6 +14,7 @@ from fwstab.motion.clock_fit import WindowFit, step_interval
 from fwstab.motion.clock_search import (
     JUMP,
     edge_level,
+    edge_offset,
     imu_time,
     locate_step,
     middle_level,
@@ -46,7 +47,8 @@ def end_segments(fit: WindowFit, wins, measure, imu, t_start, readout: float, ta
     """``fit`` with a segment of its own for the outlier windows at either end of the video when the pairs
     from there to the nearest inlier window are on another offset at that end (:func:`~fwstab.motion.
     clock_search.edge_level`: the step in the first or last window interval that a fit needing two windows per
-    segment calls an outlier, even inside the window); ``fit`` itself when there is none."""
+    segment calls an outlier, even inside the window; failing that :func:`~fwstab.motion.clock_search.
+    edge_offset`, the offset estimated on the pairs after a change point); ``fit`` itself when there is none."""
     for first in (True, False):
         est = np.flatnonzero(np.isfinite(fit.offset))
         inl = est[fit.weight[est] > 0]
@@ -62,6 +64,9 @@ def end_segments(fit: WindowFit, wins, measure, imu, t_start, readout: float, ta
         known = int(((dp[ok] >= wins[near].start) & (dp[ok] < wins[near].stop - 1)).sum())
         j = 0 if first else len(fit.offsets) - 1
         got = edge_level(imu, sa, sb, r, float(fit.offsets[j]), fit.drift, fit.t_ref, taus, first, known)
+        if got is None:
+            search = (float(taus[0]), float(taus[-1]))
+            got = edge_offset(imu, sa, sb, r, float(fit.offsets[j]), fit.drift, fit.t_ref, search, first, known)
         if got is None:
             continue
         c, n = got

@@ -22,7 +22,8 @@ per window. A constant result is re-estimated on all the windows' pairs together
 sync's over them, ±``SINGLE_S``). Outlier windows at either end of the video get a segment of their own when
 every pair from there to the nearest inlier window, measured, shows another offset at that end
 (:func:`~fwstab.motion.clock_search.edge_level`: a step in the first or last window interval, even inside the
-window, which the fit cannot tell from an outlier); that step is kept only if, where it is placed, it explains
+window, which the fit cannot tell from an outlier; :func:`~fwstab.motion.clock_search.edge_offset` where the
+pairs at that end fit no offset well, a quiet end); that step is kept only if, where it is placed, it explains
 the pairs better than either offset alone by ``JUMP`` nats (:func:`~fwstab.motion.clock_search.step_gain`).
 Each step is then placed where it happens: every pair between the two windows that disagree is measured (that
 interval decoded only, widened over outlier windows beside it; a video measured whole, every pair, reuses its
