@@ -94,3 +94,40 @@ def tiny_train_cfg(
 def tb_dir(out: Path) -> Path:
     """The TensorBoard folder of a :func:`tiny_train_cfg` run writing to ``out``."""
     return out / "tb" / "run" / out.name
+
+
+def lens_json(clip: Path, readout_ms: float | None = None) -> dict:
+    """The synthetic clip's camera (``meta.yaml``) as a Gyroflow lens profile; ``readout_ms``: its
+    ``frame_readout_time`` (None: no readout line)."""
+    import yaml
+
+    m = yaml.safe_load((clip / "meta.yaml").read_text())["camera"]
+    k = [[m["fx"], 0, m["cx"]], [0, m["fy"], m["cy"]], [0, 0, 1]]
+    out = {
+        "calib_dimension": {"w": m["width"], "h": m["height"]},
+        "fisheye_params": {"camera_matrix": k, "distortion_coeffs": list(m["dist"])},
+        "distortion_model": "opencv_fisheye",
+    }
+    if readout_ms is not None:
+        out["frame_readout_time"] = readout_ms
+    return out
+
+
+def reencode_with_keyframes(video: Path, out: Path, gop: int, crf: int = 18, bframes: int | None = None) -> None:
+    """``video`` re-encoded (H.264, 30 fps, 160x90) with a keyframe every ``gop`` frames (and ``bframes`` B-frames:
+    display order differs from decode order), so the frames can be read in ranges."""
+    import av
+
+    from fwstab.io.video import iter_frames
+
+    with av.open(str(out), "w") as c:
+        s = c.add_stream("libx264", rate=30)
+        s.width, s.height, s.pix_fmt = 160, 90, "yuv420p"
+        s.options = {"crf": str(crf), "preset": "veryfast", "g": str(gop), "keyint_min": str(gop)}
+        if bframes is not None:
+            s.options = {**s.options, "bf": str(bframes)}
+        for _, _, img in iter_frames(video):
+            for pkt in s.encode(av.VideoFrame.from_ndarray(img, format="bgr24")):
+                c.mux(pkt)
+        for pkt in s.encode():
+            c.mux(pkt)

@@ -31,9 +31,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
-from _shared import REPO
+from _shared import REPO, lens_json
 
 GUIDES = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
 SHIPPED = REPO / "src" / "fwstab" / "weights" / "full.ckpt"
@@ -298,15 +297,6 @@ def test_no_history_in_the_guides():
 
 
 # ------------------------------------------------------------------------------------------ python blocks
-def lens_json(clip: Path) -> dict:
-    """The clip's camera as a Gyroflow lens profile."""
-    m = yaml.safe_load((clip / "meta.yaml").read_text())["camera"]
-    k = [[m["fx"], 0, m["cx"]], [0, m["fy"], m["cy"]], [0, 0, 1]]
-    return {
-        "calib_dimension": {"w": m["width"], "h": m["height"]},
-        "fisheye_params": {"camera_matrix": k, "distortion_coeffs": list(m["dist"])},
-        "distortion_model": "opencv_fisheye",
-    }
 
 
 def make_workspace(root: Path, duration_s: float) -> Path:

@@ -16,6 +16,7 @@ import pytest
 import torch
 import yaml
 
+from _shared import lens_json
 from fwstab.apps.hydra_app import check_overrides, compose_config
 from fwstab.data.clip import read_imu_csv
 from fwstab.errors import cli_errors
@@ -96,14 +97,7 @@ class Ws:
 
 
 def _lens_json(clip: Path) -> dict:
-    m = yaml.safe_load((clip / "meta.yaml").read_text())["camera"]
-    k = [[m["fx"], 0, m["cx"]], [0, m["fy"], m["cy"]], [0, 0, 1]]
-    return {
-        "calib_dimension": {"w": m["width"], "h": m["height"]},
-        "fisheye_params": {"camera_matrix": k, "distortion_coeffs": list(m["dist"])},
-        "distortion_model": "opencv_fisheye",
-        "frame_readout_time": 10.01,
-    }
+    return lens_json(clip, readout_ms=10.01)
 
 
 def make_ws(base_clip: Path, tmp_path: Path) -> Ws:

@@ -3,12 +3,12 @@ flow rotations over them the same as over the whole decode's frames."""
 
 from __future__ import annotations
 
-import av
 import numpy as np
 import pytest
 
+from _shared import reencode_with_keyframes
 from fwstab.errors import InputError
-from fwstab.io.video import iter_frames, iter_luma
+from fwstab.io.video import iter_luma
 from fwstab.io.video_ranges import iter_luma_ranges, merged_ranges, packet_index, window_starts
 from fwstab.motion.flow.dis import DISFlow
 from fwstab.motion.prepare import working_camera
@@ -24,15 +24,7 @@ def video(synthetic_clip, tmp_path_factory):
     order), 90 frames."""
     clip = synthetic_clip(ClipSpec("sky", 3, VideoConfig(width=160, height=90, fps=30.0, duration_s=3.0)))
     out = tmp_path_factory.mktemp("ranges") / "gop12.mp4"
-    with av.open(str(out), "w") as c:
-        s = c.add_stream("libx264", rate=30)
-        s.width, s.height, s.pix_fmt = 160, 90, "yuv420p"
-        s.options = {"crf": "18", "preset": "veryfast", "g": str(GOP), "keyint_min": str(GOP), "bf": "2"}
-        for _, _, img in iter_frames(clip / "video.mp4"):
-            for pkt in s.encode(av.VideoFrame.from_ndarray(img, format="bgr24")):
-                c.mux(pkt)
-        for pkt in s.encode():
-            c.mux(pkt)
+    reencode_with_keyframes(clip / "video.mp4", out, GOP, crf=18, bframes=2)
     return clip, out
 
 

@@ -9,18 +9,17 @@ import re
 import shutil
 from dataclasses import replace
 
-import av
 import numpy as np
 import pytest
 import yaml
 
+from _shared import reencode_with_keyframes
 from fwstab.apps.hydra_app import compose_config
 from fwstab.config import to_dataclass
 from fwstab.data import Clip
 from fwstab.data.clip import read_imu_csv, write_imu_csv
 from fwstab.data.source import load_source
 from fwstab.imu.data import ImuData
-from fwstab.io.video import iter_frames
 from fwstab.methods import build_method
 from fwstab.motion.flow.dis import DISFlow
 from fwstab.motion.prepare import frame_pair_times, working_camera
@@ -153,15 +152,7 @@ def clean(synthetic_clip, tmp_path_factory):
     gop = tmp_path_factory.mktemp("clean") / "gop30"
     shutil.copytree(d, gop)
     (gop / "video.mp4").unlink()
-    with av.open(str(gop / "video.mp4"), "w") as c:
-        s = c.add_stream("libx264", rate=30)
-        s.width, s.height, s.pix_fmt = 160, 90, "yuv420p"
-        s.options = {"crf": "16", "preset": "veryfast", "g": "30", "keyint_min": "30"}
-        for _, _, img in iter_frames(d / "video.mp4"):
-            for pkt in s.encode(av.VideoFrame.from_ndarray(img, format="bgr24")):
-                c.mux(pkt)
-        for pkt in s.encode():
-            c.mux(pkt)
+    reencode_with_keyframes(d / "video.mp4", gop / "video.mp4", 30, crf=16)
     return d, gop
 
 

@@ -260,23 +260,20 @@ def test_a_folder_of_flights_with_a_broken_one(clip, tmp_path, lens, true_offset
     assert _digest(f) == before
 
 
-def test_flights_over_the_joblib_launcher(clip, tmp_path, lens):
-    """``hydra/launcher=joblib hydra.launcher.n_jobs=2``: one job per flight in two worker processes; a video
-    without a log (nor motion data of its own) fails alone."""
+def _good_and_nolog(clip, tmp_path, lens, *launcher: str):
+    """``fwstab stabilize`` over a folder of two flights, one without a log, through ``launcher``'s overrides
+    (sweep folder ``sweep``, outputs in ``stab``)."""
     f = tmp_path / "flights"
     _flight(clip, f, "good")
     _flight(clip, f, "nolog", log=False)
-    r = _cli(
-        f"input={f}",
-        "out=stab",
-        f"lens={lens}",
-        "path_plot=false",
-        "time_offset=0.1269",
-        "hydra/launcher=joblib",
-        "hydra.launcher.n_jobs=2",
-        "hydra.sweep.dir=sweep",
-        cwd=tmp_path,
-    )
+    args = [f"input={f}", "out=stab", f"lens={lens}", "path_plot=false", "time_offset=0.1269"]
+    return _cli(*args, *launcher, "hydra.sweep.dir=sweep", cwd=tmp_path)
+
+
+def test_flights_over_the_joblib_launcher(clip, tmp_path, lens):
+    """``hydra/launcher=joblib hydra.launcher.n_jobs=2``: one job per flight in two worker processes; a video
+    without a log (nor motion data of its own) fails alone."""
+    r = _good_and_nolog(clip, tmp_path, lens, "hydra/launcher=joblib", "hydra.launcher.n_jobs=2")
     assert r.returncode == 1, r.stderr[-2000:]
     assert "Joblib.Parallel(n_jobs=2" in r.stdout + r.stderr
     assert sorted(p.name for p in (tmp_path / "sweep").iterdir()) == ["0", "1", "multirun.yaml"]
@@ -294,19 +291,7 @@ def test_flights_over_submitit(clip, tmp_path, lens):
     """Slurm's launcher code (submitit), here through its local executor (``hydra/launcher=submitit_local``): the
     jobs run in processes of their own, their output in submitit's logs, the rows collected after them."""
     pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
-    f = tmp_path / "flights"
-    _flight(clip, f, "good")
-    _flight(clip, f, "nolog", log=False)
-    r = _cli(
-        f"input={f}",
-        "out=stab",
-        f"lens={lens}",
-        "path_plot=false",
-        "time_offset=0.1269",
-        "hydra/launcher=submitit_local",
-        "hydra.sweep.dir=sweep",
-        cwd=tmp_path,
-    )
+    r = _good_and_nolog(clip, tmp_path, lens, "hydra/launcher=submitit_local")
     assert r.returncode == 1, r.stderr[-2000:]
     rows = _rows(tmp_path / "stab")
     assert rows["good.mp4"]["status"] == "ok" and rows["good.mp4"]["frames"] == str(N)
