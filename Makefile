@@ -6,7 +6,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | sha1sum | cut -c1-12)
 
 .PHONY: venv run test test-slow test-all lint report report-real report-footage report-robustness report-live notebook clean \
-	train-full
+	train-full train-online
 
 venv: $(STAMP)
 
@@ -33,6 +33,16 @@ train-full: venv
 	OMP_NUM_THREADS=1 $(BIN)/fwstab train $(TRAIN_FULL) +out_dir=outputs/train-full
 	$(BIN)/fwstab export-weights ckpt=outputs/train-full/checkpoints/last.ckpt \
 	  out=src/fwstab/weights/full.ckpt '+provenance.command="make train-full"' \
+	  +provenance.commit=$$(git rev-parse --short HEAD) +provenance.torch_threads=1
+
+## The shipped online weights (src/fwstab/weights/online.ckpt + online.yaml, `fwstab live method=model`): the
+## same recipe and data as train-full with the online variant (conf/variant/online.yaml: the causal prior and
+## bank with a 3-frame look-ahead, causal attention, a causal LSTM fed steps t..t+2), exported weights-only;
+## about ten minutes on two cores.
+train-online: venv
+	OMP_NUM_THREADS=1 $(BIN)/fwstab train $(TRAIN_FULL) +variant=online +out_dir=outputs/train-online
+	$(BIN)/fwstab export-weights ckpt=outputs/train-online/checkpoints/last.ckpt \
+	  out=src/fwstab/weights/online.ckpt '+provenance.command="make train-online"' \
 	  +provenance.commit=$$(git rev-parse --short HEAD) +provenance.torch_threads=1
 
 ## Default test suite (slow tests excluded), after the lint; `.ci/run` calls exactly this.

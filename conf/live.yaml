@@ -7,7 +7,9 @@
 #   and its log at their real pace; without realtime as fast as it goes.
 defaults:
   - hydra: tool
-  - method: causal        # the live path's time constant and look-ahead (method.lookahead = L frames)
+  - method: causal        # the live path's time constant and look-ahead (method.lookahead = L frames); method=model:
+                          # the online network frame by frame (the shipped online weights unless method.checkpoint=;
+                          # an offline network is refused), L = model_lookahead
   - _self_
 
 hydra:
@@ -35,6 +37,11 @@ path: adaptive            # adaptive: the causal smoother with a speed-adaptive 
                           # toward the real camera (the output stays inside the source at this zoom); plain: the
                           # method's own stream (replayed: the same path as fwstab stabilize stream_path=true
                           # warp/zoom=fixed with this zoom; frames whose crop leaves the source only counted)
+model_lookahead: null     # method=model: frames each output waits (null = the network's least: 3 for the online
+                          # weights, its flow / IMU look-ahead, the prior's values at its two look-ahead steps then
+                          # provisional; 5: every input final, the offline method=model path, fwstab.live.model);
+                          # path=adaptive pulls its output toward the real camera where the crop would leave the
+                          # source, path=plain only counts those frames
 speed_ref: 3.0            # rad/s: the time constant is divided by 1 + |pan speed| / speed_ref (0 = fixed)
 speed_tau: 0.5            # s: the pan speed is the real camera's angular velocity low-passed over this
 pull: 1.0                 # the filter's own state keeps within this share of the crop budget (feedback; a

@@ -3,8 +3,10 @@ r"""``fwstab live source=<file | clip | - | URL | device> imu=<udp://... | seria
 Stabilizes a live video and IMU stream with a bounded latency: each frame's real camera from the IMU as it
 arrives, its virtual camera ``L = method.lookahead`` frames later (the causal smoother, speed-adaptive, pulled
 toward the real camera so the crop stays inside the source at the fixed ``zoom``), warped by the stabilize
-warp (rolling shutter, lens) and encoded or sent at once. Per frame the latency from arrival to output is
-measured; a status line shows it live, the end of the run its median / p99.
+warp (rolling shutter, lens) and encoded or sent at once. ``method=model``: the online network instead (the
+shipped ``online`` weights unless ``method.checkpoint=``; an offline network is refused), run frame by frame
+(:mod:`fwstab.live.model`), each frame output ``model_lookahead`` frames after it arrived. Per frame the
+latency from arrival to output is measured; a status line shows it live, the end of the run its median / p99.
 
 Examples::
 
@@ -12,6 +14,7 @@ Examples::
     fwstab live source=/dev/video0 imu=/dev/ttyACM0 lens=cam.json out=udp://192.168.1.10:5602
     fwstab live source=data/synth-small/clips/roll-0000 realtime=true out=roll-live.mp4   # a replay
     fwstab live source=flight.mp4 imu=flight.csv lens=walksnail.json sync.mode=auto out=live.mp4
+    fwstab live source=data/synth-small/clips/roll-0000 method=model out=roll-model.mp4   # the online network
 
 IMU packets: one sample per line (serial, pipe) or per UDP datagram: ``t,gx,gy,gz[,ax,ay,az]``, seconds on
 the sender's clock, rad/s, m/s^2. Late, reordered, missing and malformed packets are counted (reported at the
@@ -40,6 +43,7 @@ from fwstab.live.video import check_output, source_kind
 from fwstab.methods import build_method
 
 log = logging.getLogger(__name__)
+MODEL_TARGET = "fwstab.methods.model.Model"
 
 APP_KEYS = (
     "source",
@@ -94,10 +98,26 @@ def live(cfg: DictConfig) -> LiveResult:
     opts = live_options(cfg)
     if str(cfg.out) == "-":  # the video goes to standard output: the messages to standard error
         sys.stdout = sys.stderr
-    method = build_method(cfg.method)
-    stream = method.path_stream() if hasattr(method, "path_stream") else None
-    if stream is None:
-        raise InputError(None, f"live needs a method with a bounded look-ahead (method=causal), not {method.name}")
+    model = None
+    if str(cfg.method.get("_target_", "")) == MODEL_TARGET:  # the network frame by frame (fwstab.live.model)
+        node = cfg.method
+        if node.get("checkpoint") in (None, ""):
+            from fwstab.weights import ONLINE_NAME, shipped_checkpoint
+
+            node = OmegaConf.merge(node, {"checkpoint": str(shipped_checkpoint(ONLINE_NAME))})
+        model, stream = build_method(node), None
+        from fwstab.live.model import online_problem
+
+        problem = online_problem(model.net)
+        if problem is not None:
+            raise InputError(model.checkpoint, problem)
+    else:
+        method = build_method(cfg.method)
+        stream = method.path_stream() if hasattr(method, "path_stream") else None
+        if stream is None:
+            raise InputError(
+                None, f"live needs a method with a bounded look-ahead (method=causal | model), not {method.name}"
+            )
     source, imu = str(cfg.source), None if cfg.imu is None else str(cfg.imu)
     check_output(str(cfg.out), opts.overwrite, (source, imu))
     kw: dict[str, Any] = dict(
@@ -119,7 +139,7 @@ def live(cfg: DictConfig) -> LiveResult:
         feed = live_feed(source, imu, source_format=cfg.source_format, mavlink=mav, **kw)
     size = None if cfg.output_size is None else tuple(int(v) for v in cfg.output_size)
     try:
-        res = run_live(feed, stream, str(cfg.out), opts, size)  # type: ignore[arg-type]
+        res = run_live(feed, stream, str(cfg.out), opts, size, model)  # type: ignore[arg-type]
     except (KeyboardInterrupt, Terminated) as err:
         got = getattr(err, "live_result", None)
         if got is None:

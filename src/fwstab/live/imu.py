@@ -173,9 +173,10 @@ class ImuBuffer:
                 self._newest >= t or self._last >= t
             )
 
-    def take_until(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+    def take_until(self, t: float, accel: bool = False) -> tuple[np.ndarray, ...]:
         """The pending samples in time order up to and including the first at or after ``t``: ``(times (n,),
-        camera-axes rates (n, 3))`` (no more is taken, so samples still travelling may be reordered)."""
+        camera-axes rates (n, 3))`` (no more is taken, so samples still travelling may be reordered); ``accel``:
+        also the camera-axes accelerations ``(n, 3)`` (zeros where a sample had none)."""
         out: list[_Sample] = []
         with self._cond:
             while self._heap and (not out or out[-1].t < t):
@@ -185,10 +186,14 @@ class ImuBuffer:
                 self._last = s.t
             self.counts.used += len(out)
         if not out:
-            return np.empty(0), np.empty((0, 3))
+            return (np.empty(0), np.empty((0, 3))) + ((np.empty((0, 3)),) if accel else ())
         ts = np.array([s.t for s in out])
         g = np.array([s.gyro for s in out], dtype=np.float64)
-        return ts, (g if self.orientation == "XYZ" else apply_orientation(g, self.orientation))
+        cam = (lambda v: v) if self.orientation == "XYZ" else (lambda v: apply_orientation(v, self.orientation))
+        if not accel:
+            return ts, cam(g)
+        a = np.array([s.accel if s.accel is not None else (0.0, 0.0, 0.0) for s in out], dtype=np.float64)
+        return ts, cam(g), cam(a)
 
     def _step(self, t: float) -> None:
         if not math.isfinite(self._last):

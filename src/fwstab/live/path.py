@@ -28,6 +28,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -138,6 +139,11 @@ class PathCounts:
 class LivePath(ABC):
     lookahead: int = 0
     counts: PathCounts
+
+    def see(self, frame: Any, t_start: float, track: Any, offset: float) -> None:
+        """The next frame's image and start time, the live track and the offset in use, before its :meth:`push`
+        (a path that reads the video: :class:`~fwstab.live.model.ModelPath`; the classical ones ignore it)."""
+        return None
 
     @abstractmethod
     def push(self, t: float, q: np.ndarray, q_rows: np.ndarray) -> list[np.ndarray]:

@@ -68,6 +68,7 @@ class LiveOptions:
     map_step: int | str = "auto"
     map_sparse: int | str = "auto"
     lens_correction: float = 1.0
+    model_lookahead: int | None = None
     overwrite: bool = False
     status: bool | None = None
     path_file: bool = True
@@ -224,6 +225,7 @@ class _Warper(threading.Thread):
             self.t.append(t_mid)
             self.q_real.append(q_mid)
             self.offsets.append(self.offset)
+            self.path.see(fr.frame, fr.t, self.track, self.offset)
             for v in self.path.push(t_mid, q_mid, q_rows):
                 self._warp(pending.pop(0), v)
         if not self.stopping.is_set():
@@ -258,9 +260,15 @@ class _Warper(threading.Thread):
 
 
 def run_live(
-    feed: LiveFeed, stream: PathStream | None, out: str, opts: LiveOptions, output_size: tuple[int, int] | None = None
+    feed: LiveFeed,
+    stream: PathStream | None,
+    out: str,
+    opts: LiveOptions,
+    output_size: tuple[int, int] | None = None,
+    model: Any = None,
 ) -> LiveResult:
-    """Stabilize ``feed`` into ``out`` with the live path of ``stream`` (module docstring)."""
+    """Stabilize ``feed`` into ``out`` with the live path of ``stream`` (module docstring); ``model``: a
+    ``method=model`` instead (:mod:`fwstab.live.model`: the network frame by frame, ``opts.model_lookahead``)."""
     vs = feed.container.streams.video[0]
     rate = vs.average_rate or vs.guessed_rate or Fraction(30)
     fps = float(rate)
@@ -283,7 +291,12 @@ def run_live(
     )
     if not budget.fits_still:
         log.warning(f"zoom {opts.zoom:g}: even a still camera's crop leaves the source (a larger zoom keeps it in)")
-    path = live_path(stream, opts, budget)
+    if model is not None:
+        from fwstab.live.model import model_path  # torch: only for the model
+
+        path: LivePath = model_path(model, cam, feed.readout, budget, opts)
+    else:
+        path = live_path(stream, opts, budget)
     stats = LiveStats(fps, path.lookahead)
     pix_fmt = "yuvj420p" if (cc.format and cc.format.name == "yuvj420p") else "yuv420p"
     output = LiveOutput(out, size[0], size[1], rate, vs.time_base, pix_fmt, opts.encoder, opts.overwrite)

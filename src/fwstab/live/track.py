@@ -25,6 +25,7 @@ class LiveTrack:
         self.t = np.empty(0)
         self.q = np.empty((0, 4))
         self.g = np.empty((0, 3))
+        self.a = np.empty((0, 3))  # accelerations (zeros where the feed has none)
         self.held = 0  # frames computed with a held orientation
 
     @property
@@ -33,7 +34,7 @@ class LiveTrack:
 
     def extend_to(self, t_imu: float) -> None:
         """Integrate the pending samples up to the first at or after ``t_imu`` (IMU clock)."""
-        ts, g = self.buffer.take_until(t_imu)
+        ts, g, a = self.buffer.take_until(t_imu, accel=True)
         if not len(ts):
             return
         if not len(self.t):
@@ -41,12 +42,13 @@ class LiveTrack:
         else:
             q = integrate_gyro(np.r_[self.t[-1], ts], np.vstack([self.g[-1:], g]), self.q[-1])[1:]
         self.t, self.q, self.g = np.r_[self.t, ts], np.vstack([self.q, q]), np.vstack([self.g, g])
+        self.a = np.vstack([self.a, a])
 
     def prune(self, t_imu: float) -> None:
         """Forget the samples before ``t_imu - keep_s`` (keeping two at least)."""
         k = int(np.searchsorted(self.t, t_imu - self.keep_s)) - 1
         if k > 0 and len(self.t) - k >= 2:
-            self.t, self.q, self.g = self.t[k:], self.q[k:], self.g[k:]
+            self.t, self.q, self.g, self.a = self.t[k:], self.q[k:], self.g[k:], self.a[k:]
 
     def frame(
         self, t_start: float, height: int, readout: float, rows: np.ndarray, offset: float
@@ -65,6 +67,25 @@ class LiveTrack:
             q = track.at(times, extrapolate=True)
         self.held += held
         return t_mid, q[0], q[1:], held
+
+    def at(self, times: np.ndarray, offset: float) -> np.ndarray:
+        """The real camera ``(..., 4)`` at ``times`` (video clock; the ends held), as :meth:`frame` looks it up."""
+        if len(self.t) < 2:
+            q0 = self.q[0] if len(self.t) else np.array([1.0, 0.0, 0.0, 0.0])
+            return np.broadcast_to(q0, (*np.shape(times), 4)).copy()
+        return OrientationTrack(self.t + float(offset), self.q).at(np.asarray(times, float), extrapolate=True)
+
+    def samples(self, times: np.ndarray, offset: float) -> np.ndarray:
+        """``(..., 6)`` float32: the gyro and accelerometer linearly interpolated at ``times`` (video clock; the
+        ends held), as the network's windows resample the log (:class:`~fwstab.training.windows.ClipWindows`)."""
+        times = np.asarray(times, dtype=np.float64)
+        if not len(self.t):
+            return np.zeros((*times.shape, 6), np.float32)
+        t = self.t + float(offset)
+        lo = max(0, int(np.searchsorted(t, times.min(), side="right")) - 1)  # the bracketing samples only
+        hi = int(np.searchsorted(t, times.max(), side="left")) + 1
+        t, sig = t[lo:hi], np.concatenate([self.g[lo:hi], self.a[lo:hi]], axis=1)
+        return np.stack([np.interp(times, t, sig[:, j]) for j in range(6)], axis=-1).astype(np.float32)
 
     def recent(self, t0: float, t1: float) -> ImuData | None:
         """The camera-axes rates on ``[t0, t1]`` (IMU clock), None when fewer than 2 samples are there."""

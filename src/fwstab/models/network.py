@@ -138,8 +138,26 @@ class StabNet(nn.Module):
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """``(Δ, c)``: :meth:`forward`'s ``Δ`` and the real camera's correction ``c (B, T, 4)`` (the identity
         without ``correction``)."""
+        return self.decode(*self.encode(flow, imu), r, prior, bank, repaired, vision)
+
+    def encode(self, flow: torch.Tensor, imu: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The encoders' per-step features ``(f_v, f_i)``, each ``(B, T, dim)``: every step on its own (a live
+        run encodes each step once, as it arrives, and :meth:`decode` s the windows from them)."""
+        return self.flow_encoder(flow), self.imu_encoder(imu)
+
+    def decode(
+        self,
+        f_v: torch.Tensor,
+        f_i: torch.Tensor,
+        r: torch.Tensor | None = None,
+        prior: torch.Tensor | None = None,
+        bank: torch.Tensor | None = None,
+        repaired: torch.Tensor | None = None,
+        vision: torch.Tensor | None = None,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`outputs` from the encoders' features (:meth:`encode`): fusion, path inputs, head."""
         offsets = self.bank_offsets(prior, bank) if self.bank else None
-        x = self.fusion(self.flow_encoder(flow), self.imu_encoder(imu))
+        x = self.fusion(f_v, f_i)
         if self.real_path:
             if r is None:
                 raise ValueError("this network takes the real path as an input (real_path=True): pass r")

@@ -143,7 +143,7 @@ def is_prepared(clip_out: Path, clip: Clip, for_training: bool = True) -> bool:
         return False
 
 
-def _resize_flow(flow: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+def resize_flow(flow: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     """``(2, H, W)`` -> ``(2, h, w)`` with values rescaled to the new pixel units (area averaging)."""
     _, H, W = flow.shape
     h, w = size
@@ -269,9 +269,9 @@ def prepare_clip(
             if prev is not None:
                 i = k - 1
                 f = flow_backend.compute(prev, g)
-                fwd[i] = _resize_flow(f, (hs, ws))
+                fwd[i] = resize_flow(f, (hs, ws))
                 if bwd is not None:
-                    bwd[i] = _resize_flow(flow_backend.compute(g, prev), (hs, ws))
+                    bwd[i] = resize_flow(flow_backend.compute(g, prev), (hs, ws))
                 if i < n_sync and i % stride == 0:
                     fs = f if sync_flow is None else sync_flow.compute(prev, g)
                     r = rotation_from_flow(cam, fs, step=cfg.rotation_step)
@@ -371,7 +371,7 @@ class _ForegroundPass:
             pred = self._predicted(i) if self.rows is not None else None
             res = self.foreground(f, pred, image=image)
             mask, fc = res.mask, res.flow_clean
-        self.clean[i] = _resize_flow(fc, (hs, ws))
+        self.clean[i] = resize_flow(fc, (hs, ws))
         m = cv2.resize(mask.astype(np.float32), (ws, hs), interpolation=cv2.INTER_AREA)
         self.fgm[i] = np.clip(m * 255, 0, 255)
 

@@ -114,6 +114,15 @@ class CausalStream(PathStream):
         self._t, self._fwd = self._t[ready:], self._fwd[ready:]
         return out
 
+    def peek(self) -> np.ndarray:
+        """The frames pushed but not returned yet, as if the path ended now (what :meth:`finish` would return),
+        the state unchanged: a live consumer's provisional values of frames still inside the look-ahead."""
+        if self.time_constant <= 0 or not len(self._t):
+            return np.empty((0, 4))
+        if self._n < 2:
+            return self._raw
+        return _backward(self._t, self._fwd, np.arange(len(self._t)), self.lookahead, self.time_constant, len(self._t))
+
     def finish(self) -> np.ndarray:
         if self.time_constant <= 0 or not len(self._t):
             return np.empty((0, 4))

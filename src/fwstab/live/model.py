@@ -1,0 +1,372 @@
+"""The online network as a live path (``fwstab live method=model``): each frame's virtual camera from the trained
+network, ``L`` frames after it arrived, computed as ``method=model`` computes it offline.
+
+Per frame ``k``, as it arrives (:meth:`ModelPath.see`, then :meth:`ModelPath.push`):
+
+1. its gray image at the network's working size and the flow of the pair it closes (``k - 1 -> k``), cleaned of
+   foreground motion against the gyro-predicted rotational flow, at the store size: as the inference
+   preparation (:func:`fwstab.motion.prepare.prepare_clip`) computes it, with the checkpoint's flow backend,
+   foreground removal and sizes (:class:`LiveFlow`);
+2. the IMU of that interval resampled from the live track (gyro and accelerometer,
+   :meth:`~fwstab.live.track.LiveTrack.samples`), and the step's encoder features (each step encoded once);
+3. the classical prior and bank (the fixed-lag causal smoothers of the checkpoint's window config) fed the
+   frame's real camera: final ``P`` frames behind (``window.prior_lookahead``), provisional since
+   (:meth:`~fwstab.smoothing.causal.CausalStream.peek`: as if the path ended now);
+4. frame ``e = k - L`` is made final: each window the offline method blends at ``e`` (``T`` steps starting at a
+   multiple of ``T / 2``) is re-run over its steps up to ``e + A`` (``A``: the network's own look-ahead in
+   steps, head plus attention; a causal network's output at ``e`` depends on no later step, so this bounded
+   re-run gives the window's own output there, with the newest prior values), blended with the offline
+   triangular weights, and ``v_e = r_e ⊗ Δ_e`` (``Δ = r_w^-1 ⊗ p_w ⊗ δ`` as :class:`~fwstab.methods.model.Model`).
+   ``clamp`` (``path=adaptive``): the output is then pulled toward the real camera the least amount that
+   keeps the crop inside the source at the fixed zoom (the adaptive path's output pull,
+   :class:`~fwstab.live.path.CropBudget`); else frames whose crop leaves the source are only counted.
+
+**Latency and exactness.** The network's flow / IMU look-ahead is ``A + 1`` frames (3 for the online variant:
+its step ``e + 2`` is the flow ``e + 2 -> e + 3``), the prior at ``e`` needs ``P`` (3). Its path inputs at the
+steps ``e + 1 .. e + A`` hold the prior there, final only ``A + P`` frames after ``e`` (5): with ``L`` between
+the two, those values are the provisional ones; with ``L = A + P`` every input is final and the path equals
+offline ``method=model`` (``warp/zoom=fixed``, the same offset) up to float rounding, except near the end of
+the stream: offline, the windows covering the last ``3 T / 2`` frames depend on where the clip ends (one more
+window ends there), which a live stream learns when it ends (the frames still pending then get it).
+
+:func:`online_problem` says why a network cannot run this way (a bidirectional LSTM, attention over the whole
+window, a Gaussian output smoothing, a whole-clip prior, the vision input or the real-camera correction).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import cv2
+import numpy as np
+import torch
+
+from fwstab.config import build_component, to_dataclass
+from fwstab.errors import InputError
+from fwstab.geometry.camera import CameraModel
+from fwstab.geometry.quaternion import quat_conj, quat_exp, quat_log, quat_mul
+from fwstab.geometry.rotations import SignCarry, qconj, qmul
+from fwstab.io.video import luma_of
+from fwstab.live.path import CropBudget, LivePath, PathCounts, _toward
+from fwstab.live.track import LiveTrack
+from fwstab.methods.model import INFERENCE_SYNC, _window_weights
+from fwstab.models.fusion import CrossAttentionFusion
+from fwstab.models.heads import LstmHead, causal_smooth
+from fwstab.models.network import StabNet
+from fwstab.motion.prepare import PrepareConfig, resize_flow, working_camera
+from fwstab.smoothing.causal import Causal
+from fwstab.training.windows import WindowConfig, bank_member
+
+_ID = np.array([1.0, 0.0, 0.0, 0.0])
+
+
+def network_lookahead(net: StabNet) -> int:
+    """``A``: the steps beyond step ``t`` the network's output at ``t`` reads (head plus attention)."""
+    head = net.head
+    a = int(getattr(head, "lookahead", 0) or 0)
+    att = getattr(getattr(net.fusion, "v_from_i", None), "lookahead", None)
+    return a + (int(att) if att is not None else 0)
+
+
+def online_problem(net: StabNet) -> str | None:
+    """Why ``net`` cannot run causally frame by frame (None: it can)."""
+    head, fusion = net.head, net.fusion
+    if isinstance(head, LstmHead) and head.lstm.bidirectional:
+        why = "a bidirectional LSTM head"
+    elif isinstance(fusion, CrossAttentionFusion) and fusion.v_from_i.lookahead is None:
+        why = "attention over the whole window"
+    elif head.out.smooth is not causal_smooth and head.out.smooth_sigma > 0:
+        why = "a two-sided (Gaussian) output smoothing"
+    elif net.prior not in ("none", "causal"):
+        why = f"the whole-clip {net.prior} prior"
+    elif net.vision_input or net.correction:
+        return "the network reads the flow-fitted rotations or corrects the real camera: not available live"
+    else:
+        return None
+    return f"an offline network ({why}): live needs an online one (+variant=online; the shipped online weights)"
+
+
+class LiveFlow:
+    """The network's flow input of each frame pair as the inference preparation computes it (module docstring):
+    the luma at the working size, the checkpoint's flow backend, the foreground removal against the
+    gyro-predicted rotational flow of 9 rows per frame (only when the checkpoint's preparation syncs: without a
+    sync it has no prediction either), resized to the store size and rounded to float16 as stored. Pairs
+    closing within the first ``window_s`` s pass the foreground step rounded to float16 as well (the
+    preparation holds those back until its sync is known)."""
+
+    def __init__(self, cfg: dict[str, Any], camera: CameraModel, readout: float, where: Any = None) -> None:
+        m = cfg.get("motion")
+        if not isinstance(m, dict) or not all(k in m for k in ("flow", "foreground", "prepare")):
+            raise InputError(where, "not a fwstab checkpoint (no motion flow / foreground / prepare)")
+        self.flow = build_component(m["flow"], ("fwstab.motion",), "motion.flow", where)
+        self.fg = build_component(m["foreground"], ("fwstab.motion",), "motion.foreground", where)
+        self.pcfg = to_dataclass(PrepareConfig, m["prepare"], "checkpoint motion.prepare")
+        self.cam = working_camera(camera, self.pcfg.working_width)
+        self.readout = float(readout)
+        self.rows = np.linspace(0, self.cam.height - 1, 9)
+        self.predict = self.fg is not None and self.pcfg.sync.enabled
+        self.window_s = float(INFERENCE_SYNC[0] or math.inf)
+        w = cfg.get("window") or {}
+        self.clean = bool(w.get("use_clean_flow", True))
+
+    def gray(self, frame: Any) -> np.ndarray:
+        return luma_of(frame, (self.cam.width, self.cam.height), lut_first=False)
+
+    def row_times(self, t_start: float) -> np.ndarray:
+        return t_start + self.rows / self.cam.height * self.readout
+
+    def pair(self, a: np.ndarray, b: np.ndarray, rows_a: np.ndarray, rows_b: np.ndarray, early: bool) -> np.ndarray:
+        """``(2, h, w)`` float32: the stored flow of the pair ``a -> b`` (gray images), the real cameras of their
+        9 rows ``rows_a``, ``rows_b`` (used when the preparation predicts); ``early``: within the first
+        ``window_s``."""
+        f = self.flow.compute(a, b)
+        size = tuple(self.pcfg.store_size)
+        if not self.clean:
+            return resize_flow(f, size).astype(np.float16).astype(np.float32)
+        if early:
+            f = f.astype(np.float16).astype(np.float32)
+        if self.fg is None:
+            fc = f
+        else:
+            pred = None
+            if self.predict:
+                from fwstab.motion.rotational_flow import rotational_flow
+
+                c = rotational_flow(self.cam, rows_a[None], rows_b[None], self.pcfg.predicted_step)[0]
+                wh = (self.cam.width, self.cam.height)
+                pred = np.stack([cv2.resize(x, wh, interpolation=cv2.INTER_LINEAR) for x in c])
+            fc = self.fg(f, pred, image=a).flow_clean
+        return resize_flow(fc, size).astype(np.float16).astype(np.float32)
+
+
+class ModelPath(LivePath):
+    """The network's virtual cameras frame by frame (module docstring). ``net``, ``cfg``: a loaded checkpoint
+    (:func:`~fwstab.training.checkpoint.load_network`); ``lookahead``: ``L`` frames (``None``: the smallest,
+    ``max(A + 1, P)``); ``residual``: as ``method.residual``. Memory holds the frames the windows still read."""
+
+    def __init__(
+        self,
+        net: StabNet,
+        cfg: dict[str, Any],
+        camera: CameraModel,
+        readout: float,
+        lookahead: int | None = None,
+        budget: CropBudget | None = None,
+        clamp: bool = True,
+        residual: float = 1.0,
+        where: Any = None,
+    ) -> None:
+        problem = online_problem(net)
+        if problem is not None:
+            raise InputError(where, problem)
+        self.net, self.budget, self.clamp, self.residual = net, budget, bool(clamp), float(residual)
+        wcfg = to_dataclass(WindowConfig, cfg["window"], "checkpoint window")
+        self.T, self.K = int(wcfg.length), int(wcfg.imu_samples)
+        self.A = network_lookahead(net)
+        self.P = int(wcfg.prior_lookahead) if net.prior == "causal" else 0
+        self.min_lookahead = max(self.A + 1, self.P)
+        self.exact_lookahead = max(self.A + 1, self.A + self.P if net.real_path or net.bank else self.P)
+        L = self.min_lookahead if lookahead is None else int(lookahead)
+        if not self.min_lookahead <= L <= self.exact_lookahead:
+            raise InputError(
+                where,
+                f"model_lookahead must be in [{self.min_lookahead}, {self.exact_lookahead}] for this network "
+                f"(its flow / IMU and prior look-ahead; {self.exact_lookahead}: every input final), got {L}",
+            )
+        self.lookahead = L
+        self.flow = LiveFlow(cfg, camera, readout, where)
+        members = [bank_member(e, online=True) for e in wcfg.bank] if net.bank else []
+        taus = [float(wcfg.prior_tau)] + [v for _, v in members] if net.prior == "causal" else []
+        self._streams = [Causal(x, int(wcfg.prior_lookahead)).stream() for x in taus]
+        self.counts = PathCounts()
+        # per frame from global index ``_base`` on: time, mid-row and sampled real cameras, the step's encoder
+        # features (frame k's step: the pair k -> k + 1), each stream's final values
+        self._base = 0
+        self._n = 0
+        self._t: list[float] = []
+        self._q: list[np.ndarray] = []
+        self._rows: list[np.ndarray] = []
+        self._fv: list[torch.Tensor] = []
+        self._fi: list[torch.Tensor] = []
+        self._final: list[list[np.ndarray]] = [[] for _ in taus]
+        self._delta: dict[int, np.ndarray] = {}
+        self._seen: tuple[Any, float, LiveTrack, float] | None = None
+        self._prev: tuple[np.ndarray, np.ndarray | None] | None = None  # last gray image, its 9 rows' cameras
+        self._t0: float | None = None
+        self._emitted = 0
+        self._signs = SignCarry()
+
+    # ------------------------------------------------------------------------------------------ inputs
+    def see(self, frame: Any, t_start: float, track: LiveTrack, offset: float) -> None:
+        """The next frame's image and start time, the live track and the offset in use (before :meth:`push`)."""
+        self._seen = (frame, float(t_start), track, float(offset))
+
+    def _encode_step(self, t_mid: float) -> None:
+        """The frame being pushed closes the previous frame's step: its flow and IMU, encoded."""
+        if self._seen is None:
+            raise RuntimeError("ModelPath.push needs see() of the frame first")
+        frame, t_start, track, offset = self._seen
+        self._seen = None
+        if self._t0 is None:
+            self._t0 = t_start
+        g = self.flow.gray(frame)
+        rows = track.at(self.flow.row_times(t_start), offset) if self.flow.predict else None
+        if self._prev is not None:
+            early = t_start - self._t0 <= self.flow.window_s
+            flow = self.flow.pair(self._prev[0], g, self._prev[1], rows, early)
+            t_a = self._t[-1]
+            imu = track.samples(t_a + (t_mid - t_a) * ((np.arange(self.K) + 0.5) / self.K), offset)
+            with torch.no_grad():
+                f_v, f_i = self.net.encode(torch.from_numpy(flow)[None, None], torch.from_numpy(imu)[None, None])
+            self._fv.append(f_v[0, 0])
+            self._fi.append(f_i[0, 0])
+        self._prev = (g, rows)
+
+    def _priors(self, a: int, b: int) -> list[np.ndarray]:
+        """Per stream, its values at frames ``a .. b - 1``: final where they are, else provisional
+        (:meth:`~fwstab.smoothing.causal.CausalStream.peek`); on the real camera's hemisphere, as the windows'
+        prior (:func:`~fwstab.training.windows.prior_path`)."""
+        out = []
+        q = np.asarray(self._q[a - self._base : b - self._base])
+        for s, fin in zip(self._streams, self._final, strict=True):
+            first = self._base + len(fin)  # the first frame without a final value
+            vals = fin[a - self._base : b - self._base]
+            if b > first:
+                vals = vals + list(s.peek()[max(a, first) - first : b - first])
+            v = np.asarray(vals)
+            out.append(np.where(np.einsum("ij,ij->i", v, q)[:, None] < 0, -v, v))
+        return out
+
+    # ------------------------------------------------------------------------------------------ windows
+    def _window(self, s: int, last: int) -> np.ndarray:
+        """``d (m, 4)`` float64: window ``s``'s corrections relative to the real camera at its steps ``s ..
+        last``, the network run over those steps alone (the tensors as :meth:`ClipWindows.window` makes them)."""
+        i0, i1 = s - self._base, last + 1 - self._base
+        q_abs = torch.as_tensor(np.asarray(self._q[i0:i1]))
+        inv = quat_conj(q_abs[0])
+        r = quat_mul(inv, q_abs).float()[None]
+        p = bank = None
+        pri = self._priors(s, last + 1) if self._streams else []
+        if self.net.prior != "none":
+            p = quat_mul(inv, torch.as_tensor(pri[0])).float()[None]
+        if self.net.bank:
+            bank = torch.stack([quat_mul(inv, torch.as_tensor(x)).float() for x in pri[1:]], dim=1)[None]
+        f_v, f_i = torch.stack(self._fv[i0:i1])[None], torch.stack(self._fi[i0:i1])[None]
+        with torch.no_grad():
+            d, _ = self.net.decode(f_v, f_i, r, p, bank)
+            if self.residual != 1.0:
+                d = quat_exp(self.residual * quat_log(d))
+            d = quat_mul(quat_conj(r), quat_mul(self.net.base(r, p), d))[0].double().numpy()
+        return np.where((d @ _ID)[:, None] < 0, -d, d)
+
+    def _starts(self, e: int, n: int | None) -> list[tuple[int, int]]:
+        """``(start, length)`` of the windows blended at frame ``e``: the regular ones while the stream goes on;
+        ``n`` (its end known): the offline method's own (:meth:`~fwstab.methods.model.Model.outputs`)."""
+        T = self.T if n is None else min(self.T, n - 1)
+        stride = max(1, T // 2)
+        if n is None:
+            top = e // stride * stride
+            return [(s, T) for s in (top - stride, top) if s >= 0]
+        starts = list(range(0, n - T, stride))
+        if starts[-1] != n - 1 - T:
+            starts.append(n - 1 - T)
+        return [(s, T) for s in starts if s <= e < s + T]
+
+    def _delta_at(self, e: int, n: int | None) -> np.ndarray:
+        acc, wsum = np.zeros(4), 0.0
+        for s, T in self._starts(e, n):
+            w = float(_window_weights(T)[e - s])
+            last = s + T - 1 if n is not None else min(e + self.A, s + T - 1)
+            acc += w * self._window(s, last)[e - s]
+            wsum += w
+        d = acc / wsum
+        return d / np.linalg.norm(d)
+
+    def _last_delta(self, n: int) -> np.ndarray:
+        """The last frame (no outgoing flow): :meth:`~fwstab.methods.model.Model._last_correction`."""
+        q = lambda i: self._q[i - self._base]  # noqa: E731
+        v_prev = qmul(q(n - 2), self._delta[n - 2])
+        if self.net.prior == "none":
+            v_last = v_prev
+        else:
+            p = self._priors(n - 2, n)[0]
+            v_last = qmul(p[1], qmul(qconj(p[0]), v_prev))
+        d = qmul(qconj(q(n - 1)), v_last)
+        return d if d[0] >= 0 else -d
+
+    def _emit(self, e: int, delta: np.ndarray) -> np.ndarray:
+        self._delta[e] = delta
+        self._delta.pop(e - 2, None)
+        q, rows = self._q[e - self._base], self._rows[e - self._base]
+        v = qmul(q, delta)
+        self.counts.frames += 1
+        if self.budget is not None:
+            share = self.budget.share(q, v, rows)
+            if self.clamp:
+                self.counts.pulled += share < 1.0
+                self.counts.outside += share <= 0.0
+                v = _toward(q, v, share)
+            else:
+                self.counts.outside += share < 1.0
+        self._emitted = e + 1
+        self._trim()
+        return self._signs(v[None])[0]
+
+    def _trim(self) -> None:
+        """Forget the frames no window of a frame still to come reads (the offline method's last window, known
+        at the end, starts at most ``T + 1`` frames before the end)."""
+        keep = self._emitted - self.T - self.T // 2 - 2
+        if keep - self._base < 64:
+            return
+        k = keep - self._base
+        for xs in (self._t, self._q, self._rows, self._fv, self._fi, *self._final):
+            del xs[:k]
+        self._base = keep
+
+    # ------------------------------------------------------------------------------------------ the path
+    def push(self, t: float, q: np.ndarray, q_rows: np.ndarray) -> list[np.ndarray]:
+        t = float(t)
+        if self._t and not t > self._t[-1]:
+            raise ValueError("frame times must be strictly increasing")
+        self._encode_step(t)
+        q = np.asarray(q, dtype=np.float64)
+        self._t.append(t)
+        self._q.append(q)
+        self._rows.append(np.asarray(q_rows, dtype=np.float64))
+        self._n += 1
+        for s, fin in zip(self._streams, self._final, strict=True):
+            fin.extend(s.push(np.array([t]), q[None]))
+        e = self._n - 1 - self.lookahead
+        return [self._emit(e, self._delta_at(e, None))] if e >= 0 else []
+
+    def finish(self) -> list[np.ndarray]:
+        n = self._n
+        for s, fin in zip(self._streams, self._final, strict=True):
+            fin.extend(s.finish())
+        out = []
+        for e in range(self._emitted, n):
+            if n < 3:  # no network output (the offline method refuses such a clip): the real camera
+                delta = _ID.copy()
+            elif e == n - 1:
+                delta = self._last_delta(n)
+            else:
+                delta = self._delta_at(e, n)
+            out.append(self._emit(e, delta))
+        return out
+
+
+def model_path(method: Any, camera: CameraModel, readout: float, budget: CropBudget | None, opts: Any) -> ModelPath:
+    """The live path of a ``method=model`` (:class:`~fwstab.methods.model.Model`) with the live options
+    (``model_lookahead``; ``path=adaptive``: the clamp)."""
+    return ModelPath(
+        method.net,
+        method.cfg,
+        camera,
+        readout,
+        getattr(opts, "model_lookahead", None),
+        budget,
+        clamp=getattr(opts, "path", "adaptive") == "adaptive",
+        residual=float(getattr(method, "residual", 1.0)),
+        where=method.checkpoint,
+    )
