@@ -16,6 +16,11 @@ synthetic clips (``quality_video`` size; the true IMU offset, so only the paths 
 the ground truth (:func:`fwstab.metrics.evaluate.ground_truth_metrics`), the mean crop, and the frames whose
 crop leaves the source (exact :func:`fwstab.warp.zoom.crop_inside`).
 
+**The model** (``model=true``): the same with ``fwstab live method=model`` (the shipped online weights, or
+``model_checkpoint``): latency rows at ``model_lookaheads[0]`` frames beside the causal ones, and quality rows
+for each of ``model_lookaheads`` (replays through the live loop, not paced) beside offline ``method=model`` with
+the same weights; the plain live rows also get their distance to the offline path (``r ⊗ Δ``, no zoom guard).
+
 **Report** (``report_dir=<dir>``; ``make report-live`` writes ``reports/live/``): both tables as markdown with the
 command, commit and machine, and ``results.json`` (:mod:`fwstab.benchmark.live_report`).
 """
@@ -55,22 +60,37 @@ from fwstab.warp.zoom import border_points, crop_inside, lens_valid
 log = logging.getLogger(__name__)
 
 
+def live_model(cfg: DictConfig) -> Any:
+    """The ``method=model`` of the model rows: ``model_checkpoint`` (null: the shipped online weights)."""
+    from fwstab.methods.model import Model
+    from fwstab.weights import ONLINE_NAME, shipped_checkpoint
+
+    return Model(str(cfg.get("model_checkpoint") or shipped_checkpoint(ONLINE_NAME)))
+
+
 def latency_rows(cfg: DictConfig) -> list[dict[str, Any]]:
     rows = []
+    model = live_model(cfg) if cfg.get("model") else None
     for w, h in cfg.sizes:
         c = OmegaConf.to_container(cfg, resolve=True)
         c["synth"]["video"].update(width=int(w), height=int(h))
         clip = synthetic_clip(OmegaConf.create(c))
-        with tempfile.TemporaryDirectory(dir=cfg.cache_dir) as tmp:
-            feed = replay_feed(str(clip), None, realtime=True)
-            enc = EncoderSettings(preset=str(cfg.preset), crf=int(cfg.crf))
-            opts = LiveOptions(zoom=float(cfg.zoom), path=str(cfg.path), status=False, overwrite=True, encoder=enc)
-            load0 = os.getloadavg()[0]
-            res = run_live(feed, causal_stream(float(cfg.time_constant), int(cfg.lookahead)), f"{tmp}/o.mp4", opts)
-        s = res.summary()
-        s.update(size=f"{w}x{h}", fps_in=res.stats.fps, cpu_ms=s["cpu_ms_per_frame"])
-        s["load"] = (load0 + os.getloadavg()[0]) / 2
-        rows.append(s)
+        for m in (None, model) if model is not None else (None,):
+            with tempfile.TemporaryDirectory(dir=cfg.cache_dir) as tmp:
+                feed = replay_feed(str(clip), None, realtime=True)
+                enc = EncoderSettings(preset=str(cfg.preset), crf=int(cfg.crf))
+                opts = LiveOptions(
+                    zoom=float(cfg.zoom), path=str(cfg.path), status=False, overwrite=True, encoder=enc,
+                    model_lookahead=None if m is None else int(cfg.model_lookaheads[0]),
+                )  # fmt: skip
+                load0 = os.getloadavg()[0]
+                stream = causal_stream(float(cfg.time_constant), int(cfg.lookahead)) if m is None else None
+                res = run_live(feed, stream, f"{tmp}/o.mp4", opts, model=m)
+            s = res.summary()
+            s.update(size=f"{w}x{h}", fps_in=res.stats.fps, cpu_ms=s["cpu_ms_per_frame"])
+            s["method"] = f"causal L={cfg.lookahead}" if m is None else f"model L={res.stats.lookahead}"
+            s["load"] = (load0 + os.getloadavg()[0]) / 2
+            rows.append(s)
     return rows
 
 
@@ -83,10 +103,53 @@ def _live_virtual(kind: str, L: int, tau: float, zoom: float, ctx: PlanContext) 
     return np.asarray(out + path.finish()), real, path.counts
 
 
+def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.degrees(2 * np.arccos(np.clip(np.abs(np.einsum("ij,ij->i", a, b)), 0.0, 1.0)))
+
+
+def _model_rows(cfg: DictConfig, model: Any, clip: Any, src: Any, opts: Any, table: dict) -> None:
+    """The model's rows of one clip: offline ``method=model`` (its plan as ``fwstab stabilize`` makes it, the
+    adaptive zoom), and each live replay (``fwstab live method=model``, not paced) at each zoom, path and
+    look-ahead; a plain live row also gets its distance to the offline path of the same weights (``r ⊗ Δ``,
+    no zoom guard): mean and max over the frames, and max over the frames before the last ``3 T / 2``."""
+    planned = plan_clip(src, model, opts)
+    table.setdefault("offline model (online weights)", []).append(plan_scores(clip, planned))
+    offline = model.plan(planned.ctx).q_virtual
+    T = int(model.cfg["window"]["length"])
+    for zoom in cfg.quality_zooms:
+        for kind in cfg.paths:
+            for L in cfg.model_lookaheads:
+                with tempfile.TemporaryDirectory(dir=cfg.cache_dir) as tmp:
+                    feed = replay_feed(str(clip.dir), None, time_offset=src.time_offset)
+                    o = LiveOptions(zoom=float(zoom), path=str(kind), status=False, model_lookahead=int(L))
+                    res = run_live(feed, None, f"{tmp}/o.mp4", o, model=model)
+                row = _live_scores(clip, src, res.t, res.q_virtual, res.q_real, planned.ctx, float(zoom))
+                row["pulled"] = res.path.pulled
+                if kind == "plain":
+                    d = _angle_deg(res.q_virtual, offline)
+                    row.update(vs_offline_mean=float(d.mean()), vs_offline_max=float(d.max()))
+                    row["vs_offline_max_head"] = float(d[: len(d) - 3 * T // 2].max())
+                table.setdefault(f"live model {kind} L={L} zoom {zoom:g}", []).append(row)
+
+
+def _live_scores(clip, src, t, qv, q_real, ctx: PlanContext, zoom: float) -> dict[str, float]:
+    from fwstab.metrics.evaluate import ground_truth_metrics
+
+    real = ctx.real_path()
+    g = ground_truth_metrics(clip, {"t": t, "q_virtual": qv, "q_real": q_real, "frames": np.arange(len(qv))})
+    w, h = src.camera.width, src.camera.height
+    z = torch.full((len(qv),), zoom, dtype=torch.float64)
+    pts, valid = border_points(w, h, 32), lens_valid(src.camera)
+    qv_t, qr_t = torch.as_tensor(np.asarray(qv)), torch.as_tensor(real.q_rows)
+    inside = crop_inside(src.camera, z, qv_t, qr_t, width=w, height=h, points=pts, valid=valid)
+    row = {k: float(g[k]) for k in GT_KEYS}
+    row.update(crop=1.0 / zoom, over=int((~inside).sum().item()))
+    return row
+
+
 def quality_rows(cfg: DictConfig) -> list[tuple[str, dict[str, float]]]:
     from fwstab.data.clip import Clip
     from fwstab.geometry.camera import WALKSNAIL_AVATAR_PRO
-    from fwstab.metrics.evaluate import ground_truth_metrics
     from fwstab.synth.generate import ClipSpec, VideoConfig, generate_clip
     from fwstab.synth.scene import procedural_scene
 
@@ -104,6 +167,7 @@ def quality_rows(cfg: DictConfig) -> list[tuple[str, dict[str, float]]]:
     table: dict[str, list[dict[str, float]]] = {}
     tau = float(cfg.time_constant)
     live_rows = [(float(z), str(k), int(n)) for z in cfg.quality_zooms for k in cfg.paths for n in cfg.lookaheads]
+    model = live_model(cfg) if cfg.get("model") else None
     for d in clips:
         clip = Clip.load(d)
         src = clip_source(clip, "truth")
@@ -115,18 +179,14 @@ def quality_rows(cfg: DictConfig) -> list[tuple[str, dict[str, float]]]:
                 planned = plan_clip(src, conf_method(over, name), opts)
                 table.setdefault(name, []).append(plan_scores(clip, planned))
         ctx = PlanContext(src, (0, src.n_frames), np.linspace(0, src.camera.height - 1.0, 17))
-        w, h = src.camera.width, src.camera.height
         for zoom, kind, L in live_rows:
             qv, real, counts = _live_virtual(kind, L, tau, zoom, ctx)
-            path = {"t": real.t, "q_virtual": qv, "q_real": real.q_mid, "frames": np.arange(len(qv))}
-            g = ground_truth_metrics(clip, path)
-            z = torch.full((len(qv),), zoom, dtype=torch.float64)
-            pts, valid = border_points(w, h, 32), lens_valid(src.camera)
-            qv_t, qr_t = torch.as_tensor(qv), torch.as_tensor(real.q_rows)
-            inside = crop_inside(src.camera, z, qv_t, qr_t, width=w, height=h, points=pts, valid=valid)
-            row = {k: float(g[k]) for k in GT_KEYS}
-            row.update(crop=1.0 / zoom, over=int((~inside).sum().item()), pulled=counts.pulled)
+            row = _live_scores(clip, src, real.t, qv, real.q_mid, ctx, zoom)
+            row["pulled"] = counts.pulled
             table.setdefault(f"live {kind} L={L} zoom {zoom:g}", []).append(row)
+        if model is not None:
+            with quiet("fwstab"):
+                _model_rows(cfg, model, clip, src, opts, table)
     return [(k, {c: float(np.mean([r[c] for r in rs])) for c in rs[0]}) for k, rs in table.items()]
 
 
@@ -135,12 +195,13 @@ def benchmark_live(cfg: DictConfig) -> dict[str, Any]:
     if cfg.latency:
         rows = latency_rows(cfg)
         out["latency"] = rows
-        head = ["size", "frames in/out", "dropped", "fps out/in", "median ms", "p99 ms", "max ms", "target ms", "ok",
-                "CPU ms/frame", "load"]  # fmt: skip
+        head = ["size", "method", "frames in/out", "dropped", "fps out/in", "median ms", "p99 ms", "max ms",
+                "target ms", "ok", "CPU ms/frame", "load"]  # fmt: skip
         print_table(
-            f"fwstab live, realtime replay, method=causal lookahead={cfg.lookahead}, path={cfg.path}, zoom {cfg.zoom}",
+            f"fwstab live, realtime replay, path={cfg.path}, zoom {cfg.zoom}",
             head,
-            [[r["size"], f"{r['frames_in']}/{r['frames_out']}", r["dropped"], f"{r['fps_out']:.1f}/{r['fps_in']:g}",
+            [[r["size"], r.get("method", "causal"), f"{r['frames_in']}/{r['frames_out']}", r["dropped"],
+              f"{r['fps_out']:.1f}/{r['fps_in']:g}",
               r["latency_median_ms"], r["latency_p99_ms"], r["latency_max_ms"], r["budget_ms"],
               "yes" if r["within_budget"] and not r["dropped"] else "no", r["cpu_ms"], r["load"]] for r in rows],
             digits=1,
@@ -155,6 +216,14 @@ def benchmark_live(cfg: DictConfig) -> dict[str, Any]:
             [[k, r["attenuation_db"], r["jitter_deg_s"], r["input_jitter_deg_s"], r["deviation_deg"], r["crop"],
               r.get("over", 0.0)] for k, r in rows_q],
         )  # fmt: skip
+        near = [(k, r) for k, r in rows_q if "vs_offline_mean" in r]
+        if near:
+            print_table(
+                "live method=model (path=plain) against offline method=model, the same weights (deg)",
+                ["path", "mean", "max", "max before the last 3T/2 frames"],
+                [[k, r["vs_offline_mean"], r["vs_offline_max"], r["vs_offline_max_head"]] for k, r in near],
+                digits=4,
+            )
     if cfg.get("report_dir"):
         from fwstab.benchmark.live_report import write_report
         from fwstab.benchmark.report import command
