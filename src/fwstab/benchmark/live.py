@@ -114,6 +114,11 @@ def _model_rows(cfg: DictConfig, model: Any, clip: Any, src: Any, opts: Any, tab
     no zoom guard): mean and max over the frames, and max over the frames before the last ``3 T / 2``."""
     planned = plan_clip(src, model, opts)
     table.setdefault("offline model (online weights)", []).append(plan_scores(clip, planned))
+    guard, model.zoom_guard = model.zoom_guard, False  # the network's own path (the adaptive zoom follows it)
+    try:
+        table.setdefault("offline model, no zoom guard", []).append(plan_scores(clip, plan_clip(src, model, opts)))
+    finally:
+        model.zoom_guard = guard
     offline = model.plan(planned.ctx).q_virtual
     T = int(model.cfg["window"]["length"])
     for zoom in cfg.quality_zooms:

@@ -196,6 +196,15 @@ class ModelPath(LivePath):
         self._t0: float | None = None
         self._emitted = 0
         self._signs = SignCarry()
+        self._peeked: list[np.ndarray] | None = None
+        # the LSTM head stepped per window (:meth:`_window_at`): its state and last outputs
+        head = net.head
+        fusion_causal = getattr(getattr(net.fusion, "v_from_i", None), "lookahead", 0) == 0
+        stack = isinstance(head, LstmHead) and (not head.lookahead or head.lookahead_mode == "stack")
+        self._stepped = stack and fusion_causal
+        tau = float(head.out.smooth_sigma)
+        self._smooth_steps = max(1, int(math.ceil(4.0 * tau))) + 1 if tau > 0 else 1
+        self._lstm: dict[int, tuple[int, Any, list[torch.Tensor]]] = {}
 
     # ------------------------------------------------------------------------------------------ inputs
     def see(self, frame: Any, t_start: float, track: LiveTrack, offset: float) -> None:
@@ -225,40 +234,80 @@ class ModelPath(LivePath):
 
     def _priors(self, a: int, b: int) -> list[np.ndarray]:
         """Per stream, its values at frames ``a .. b - 1``: final where they are, else provisional
-        (:meth:`~fwstab.smoothing.causal.CausalStream.peek`); on the real camera's hemisphere, as the windows'
-        prior (:func:`~fwstab.training.windows.prior_path`)."""
+        (:meth:`~fwstab.smoothing.causal.CausalStream.peek`, once per frame); on the real camera's hemisphere, as
+        the windows' prior (:func:`~fwstab.training.windows.prior_path`)."""
         out = []
         q = np.asarray(self._q[a - self._base : b - self._base])
-        for s, fin in zip(self._streams, self._final, strict=True):
+        if self._peeked is None:
+            self._peeked = [s.peek() for s in self._streams]
+        for peek, fin in zip(self._peeked, self._final, strict=True):
             first = self._base + len(fin)  # the first frame without a final value
             vals = fin[a - self._base : b - self._base]
             if b > first:
-                vals = vals + list(s.peek()[max(a, first) - first : b - first])
+                vals = vals + list(peek[max(a, first) - first : b - first])
             v = np.asarray(vals)
             out.append(np.where(np.einsum("ij,ij->i", v, q)[:, None] < 0, -v, v))
         return out
 
-    # ------------------------------------------------------------------------------------------ windows
-    def _window(self, s: int, last: int) -> np.ndarray:
-        """``d (m, 4)`` float64: window ``s``'s corrections relative to the real camera at its steps ``s ..
-        last``, the network run over those steps alone (the tensors as :meth:`ClipWindows.window` makes them)."""
+    def _inputs(self, s: int, last: int) -> tuple[torch.Tensor, ...]:
+        """Window ``s``'s tensors at its steps ``s .. last``, as :meth:`ClipWindows.window` makes them: ``r``,
+        ``prior``, ``bank`` relative to the window's first real camera (float32; None where the network has
+        none), the encoders' features ``f_v``, ``f_i``."""
         i0, i1 = s - self._base, last + 1 - self._base
         q_abs = torch.as_tensor(np.asarray(self._q[i0:i1]))
         inv = quat_conj(q_abs[0])
         r = quat_mul(inv, q_abs).float()[None]
         p = bank = None
-        pri = self._priors(s, last + 1) if self._streams else []
-        if self.net.prior != "none":
-            p = quat_mul(inv, torch.as_tensor(pri[0])).float()[None]
-        if self.net.bank:
-            bank = torch.stack([quat_mul(inv, torch.as_tensor(x)).float() for x in pri[1:]], dim=1)[None]
-        f_v, f_i = torch.stack(self._fv[i0:i1])[None], torch.stack(self._fi[i0:i1])[None]
+        if self._streams:
+            rel = quat_mul(inv, torch.as_tensor(np.stack(self._priors(s, last + 1), axis=1))).float()[None]
+            p = rel[:, :, 0] if self.net.prior != "none" else None
+            bank = rel[:, :, 1:] if self.net.bank else None
+        return r, p, bank, torch.stack(self._fv[i0:i1])[None], torch.stack(self._fi[i0:i1])[None]
+
+    def _correction(self, d: torch.Tensor, r: torch.Tensor, p: torch.Tensor | None) -> np.ndarray:
+        """The network's ``δ`` as the correction relative to the real camera (``r^-1 ⊗ p ⊗ δ``, float64)."""
+        if self.residual != 1.0:
+            d = quat_exp(self.residual * quat_log(d))
+        d = quat_mul(quat_conj(r), quat_mul(self.net.base(r, p), d))[0].double().numpy()
+        return np.where((d @ _ID)[:, None] < 0, -d, d)
+
+    # ------------------------------------------------------------------------------------------ windows
+    def _window(self, s: int, last: int) -> np.ndarray:
+        """``d (m, 4)``: window ``s``'s corrections at its steps ``s .. last``, the network run over them alone."""
+        r, p, bank, f_v, f_i = self._inputs(s, last)
         with torch.no_grad():
             d, _ = self.net.decode(f_v, f_i, r, p, bank)
-            if self.residual != 1.0:
-                d = quat_exp(self.residual * quat_log(d))
-            d = quat_mul(quat_conj(r), quat_mul(self.net.base(r, p), d))[0].double().numpy()
-        return np.where((d @ _ID)[:, None] < 0, -d, d)
+        return self._correction(d, r, p)
+
+    def _window_at(self, s: int, e: int) -> np.ndarray:
+        """Window ``s``'s correction at step ``e`` while the stream goes on. The LSTM head is stepped: its state
+        after the last step whose inputs are all final is kept per window, the steps since (whose stacked inputs
+        hold provisional prior values) are run from it; the output smoothing reads the last steps' outputs. The
+        same values as :meth:`_window` up to rounding (tested); other heads are re-run (:meth:`_window`)."""
+        head, T = self.net.head, self.T
+        last = min(e + self.A, s + T - 1)
+        if not self._stepped:
+            return self._window(s, last)[e - s]
+        r, p, bank, f_v, f_i = self._inputs(s, last)
+        Lh = int(head.lookahead)
+        fin = self._n - 1 - self.P  # the newest frame with final prior values
+        upto = e if s + T - 1 <= fin else min(e, fin - Lh)  # the last step whose stacked inputs are all final
+        done, hc, outs = self._lstm.get(s, (s - 1, None, []))
+        keep = self._smooth_steps
+        with torch.no_grad():
+            x, offsets = self.net.head_inputs(f_v, f_i, r, p, bank)
+            S = head.stacked(x) if Lh else x
+            if upto > done:
+                o, hc = head.lstm(S[:, done + 1 - s : upto + 1 - s], hc)
+                outs, done = (outs + list(o.unbind(1)))[-keep:], upto
+                self._lstm[s] = (done, hc, outs)
+            seq = outs
+            if e > done:
+                seq = outs + list(head.lstm(S[:, done + 1 - s : e + 1 - s], hc)[0].unbind(1))
+            y = head.out(torch.stack(seq[-keep:], dim=1))[:, -1:]
+            k = slice(e - s, e - s + 1)
+            d, _ = self.net.head_outputs(y, None if offsets is None else offsets[:, k])
+        return self._correction(d, r[:, k], None if p is None else p[:, k])[0]
 
     def _starts(self, e: int, n: int | None) -> list[tuple[int, int]]:
         """``(start, length)`` of the windows blended at frame ``e``: the regular ones while the stream goes on;
@@ -277,8 +326,7 @@ class ModelPath(LivePath):
         acc, wsum = np.zeros(4), 0.0
         for s, T in self._starts(e, n):
             w = float(_window_weights(T)[e - s])
-            last = s + T - 1 if n is not None else min(e + self.A, s + T - 1)
-            acc += w * self._window(s, last)[e - s]
+            acc += w * (self._window(s, s + T - 1)[e - s] if n is not None else self._window_at(s, e))
             wsum += w
         d = acc / wsum
         return d / np.linalg.norm(d)
@@ -323,6 +371,8 @@ class ModelPath(LivePath):
         for xs in (self._t, self._q, self._rows, self._fv, self._fi, *self._final):
             del xs[:k]
         self._base = keep
+        for s in [s for s in self._lstm if s < keep]:
+            del self._lstm[s]
 
     # ------------------------------------------------------------------------------------------ the path
     def push(self, t: float, q: np.ndarray, q_rows: np.ndarray) -> list[np.ndarray]:
@@ -335,6 +385,7 @@ class ModelPath(LivePath):
         self._q.append(q)
         self._rows.append(np.asarray(q_rows, dtype=np.float64))
         self._n += 1
+        self._peeked = None
         for s, fin in zip(self._streams, self._final, strict=True):
             fin.extend(s.push(np.array([t]), q[None]))
         e = self._n - 1 - self.lookahead
@@ -342,6 +393,7 @@ class ModelPath(LivePath):
 
     def finish(self) -> list[np.ndarray]:
         n = self._n
+        self._peeked = None
         for s, fin in zip(self._streams, self._final, strict=True):
             fin.extend(s.finish())
         out = []

@@ -133,12 +133,16 @@ class LstmHead(nn.Module):
             raw_max=raw_max,
         )
 
+    def stacked(self, x: torch.Tensor) -> torch.Tensor:
+        """The LSTM's input of ``lookahead_mode = "stack"``: step ``t`` holds steps ``t .. t + L`` (zeros beyond)."""
+        L, T = self.lookahead, x.shape[1]
+        xp = torch.cat([x, x.new_zeros(x.shape[0], L, x.shape[2])], dim=1)
+        return torch.cat([xp[:, i : i + T] for i in range(L + 1)], dim=-1)
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         L = self.lookahead
         if L and self.lookahead_mode == "stack":
-            T = x.shape[1]
-            xp = torch.cat([x, x.new_zeros(x.shape[0], L, x.shape[2])], dim=1)
-            return self.out(self.lstm(torch.cat([xp[:, i : i + T] for i in range(L + 1)], dim=-1))[0])
+            return self.out(self.lstm(self.stacked(x))[0])
         if L:
             x = torch.cat([x, x.new_zeros(x.shape[0], L, x.shape[2])], dim=1)
             return self.out(self.lstm(x)[0][:, L:])

@@ -156,6 +156,21 @@ class StabNet(nn.Module):
         vision: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """:meth:`outputs` from the encoders' features (:meth:`encode`): fusion, path inputs, head."""
+        x, offsets = self.head_inputs(f_v, f_i, r, prior, bank, repaired, vision)
+        return self.head_outputs(self.head(x), offsets)
+
+    def head_inputs(
+        self,
+        f_v: torch.Tensor,
+        f_i: torch.Tensor,
+        r: torch.Tensor | None = None,
+        prior: torch.Tensor | None = None,
+        bank: torch.Tensor | None = None,
+        repaired: torch.Tensor | None = None,
+        vision: torch.Tensor | None = None,
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """The head's input ``(B, T, D)`` (fused features, path features, the repaired / vision channels) and the
+        bank's offsets (:meth:`bank_offsets`; None without a bank)."""
         offsets = self.bank_offsets(prior, bank) if self.bank else None
         x = self.fusion(f_v, f_i)
         if self.real_path:
@@ -168,7 +183,10 @@ class StabNet(nn.Module):
         if self.vision_input:
             vis = x.new_zeros(*x.shape[:-1], 4) if vision is None else vision.to(x.dtype)
             x = torch.cat([x, vis[..., :3] * self.vision_scale, vis[..., 3:]], dim=-1)
-        y = self.head(x)
+        return x, offsets
+
+    def head_outputs(self, y: torch.Tensor, offsets: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(Δ, c)`` from the head's raw outputs ``y`` and the bank's offsets at the same steps."""
         if self.correction:
             c, y = quat_exp(y[..., -3:]), y[..., :-3]
         else:
