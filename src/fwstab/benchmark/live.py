@@ -16,7 +16,7 @@ synthetic clips (``quality_video`` size; the true IMU offset, so only the paths 
 the ground truth (:func:`fwstab.metrics.evaluate.ground_truth_metrics`), the mean crop, and the frames whose
 crop leaves the source (exact :func:`fwstab.warp.zoom.crop_inside`).
 
-**The model** (``model=true``): the same with ``fwstab live method=model`` (the shipped online weights, or
+**The model** (``model_rows=true``): the same with ``fwstab live method=model`` (the shipped online weights, or
 ``model_checkpoint``): latency rows at ``model_lookaheads[0]`` frames beside the causal ones, and quality rows
 for each of ``model_lookaheads`` (replays through the live loop, not paced) beside offline ``method=model`` with
 the same weights; the plain live rows also get their distance to the offline path (``r ⊗ Δ``, no zoom guard).
@@ -70,7 +70,7 @@ def live_model(cfg: DictConfig) -> Any:
 
 def latency_rows(cfg: DictConfig) -> list[dict[str, Any]]:
     rows = []
-    model = live_model(cfg) if cfg.get("model") else None
+    model = live_model(cfg) if cfg.get("model_rows") else None
     for w, h in cfg.sizes:
         c = OmegaConf.to_container(cfg, resolve=True)
         c["synth"]["video"].update(width=int(w), height=int(h))
@@ -172,7 +172,7 @@ def quality_rows(cfg: DictConfig) -> list[tuple[str, dict[str, float]]]:
     table: dict[str, list[dict[str, float]]] = {}
     tau = float(cfg.time_constant)
     live_rows = [(float(z), str(k), int(n)) for z in cfg.quality_zooms for k in cfg.paths for n in cfg.lookaheads]
-    model = live_model(cfg) if cfg.get("model") else None
+    model = live_model(cfg) if cfg.get("model_rows") else None
     for d in clips:
         clip = Clip.load(d)
         src = clip_source(clip, "truth")

@@ -16,8 +16,8 @@ from omegaconf import DictConfig
 from fwstab.benchmark.report import git_commit
 from fwstab.io.atomic import write_text_atomic
 
-LATENCY_HEAD = ["size", "frames in/out", "dropped", "fps out/in", "median ms", "p99 ms", "max ms", "target ms",
-                "within target", "CPU ms/frame", "load"]  # fmt: skip
+LATENCY_HEAD = ["size", "method", "frames in/out", "dropped", "fps out/in", "median ms", "p99 ms", "max ms",
+                "target ms", "within target", "CPU ms/frame", "load"]  # fmt: skip
 QUALITY_HEAD = ["path", "attenuation dB", "jitter deg/s", "deviation deg", "crop", "frames outside"]
 
 
@@ -28,7 +28,8 @@ def _md(head: list[str], body: list[list[Any]]) -> list[str]:
 
 def latency_lines(rows: list[dict[str, Any]]) -> list[str]:
     body = [
-        [r["size"], f"{r['frames_in']}/{r['frames_out']}", r["dropped"], f"{r['fps_out']:.1f}/{r['fps_in']:g}",
+        [r["size"], r.get("method", "causal"), f"{r['frames_in']}/{r['frames_out']}", r["dropped"],
+         f"{r['fps_out']:.1f}/{r['fps_in']:g}",
          f"{r['latency_median_ms']:.1f}", f"{r['latency_p99_ms']:.1f}", f"{r['latency_max_ms']:.1f}",
          f"{r['budget_ms']:.1f}", "yes" if r["within_budget"] and not r["dropped"] else "no", f"{r['cpu_ms']:.1f}",
          f"{r['load']:.1f}"]
@@ -46,6 +47,16 @@ def quality_lines(rows: list[tuple[str, dict[str, float]]]) -> list[str]:
     return _md(QUALITY_HEAD, body)
 
 
+def offline_lines(rows: list[tuple[str, dict[str, float]]]) -> list[str]:
+    """The plain live model rows' distance to the offline ``method=model`` path of the same weights."""
+    body = [
+        [k, f"{r['vs_offline_mean']:.4f}", f"{r['vs_offline_max']:.4f}", f"{r['vs_offline_max_head']:.4f}"]
+        for k, r in rows
+        if "vs_offline_mean" in r
+    ]
+    return _md(["live path", "mean deg", "max deg", "max deg before the last 3T/2 frames"], body) if body else []
+
+
 def markdown(cfg: DictConfig, results: dict[str, Any], command: str) -> str:
     now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     lines = [
@@ -56,8 +67,15 @@ def markdown(cfg: DictConfig, results: dict[str, Any], command: str) -> str:
         f"- written at commit `{git_commit()}`, {now} on {platform.machine()} with {os.cpu_count()} CPU cores",
         f"- `method=causal` look-ahead {cfg.lookahead} frames, live path `{cfg.path}`, fixed zoom {cfg.zoom}, "
         f"x264 {cfg.preset} CRF {cfg.crf} (tune zerolatency)",
-        "",
     ]
+    if cfg.get("model_rows"):
+        lines.append(
+            f"- `method=model`: the online network frame by frame ({cfg.get('model_checkpoint') or 'online.ckpt'}), "
+            f"look-ahead {list(cfg.model_lookaheads)} frames (latency rows: {cfg.model_lookaheads[0]}); its adaptive "
+            "path pulls the network's output toward the real camera where the crop would leave the source, its plain "
+            "path only counts those frames"
+        )
+    lines.append("")
     if "latency" in results:
         lines += [
             "## Latency (realtime replay of synthetic clips)",
@@ -81,6 +99,20 @@ def markdown(cfg: DictConfig, results: dict[str, Any], command: str) -> str:
             *quality_lines(results["quality"]),
             "",
         ]
+        near = offline_lines(results["quality"])
+        if near:
+            lines += [
+                "## The live model against offline `method=model` (the same weights)",
+                "",
+                "Angle between the plain live path and the offline network's path (`r ⊗ Δ`, no zoom guard) per frame. "
+                "At look-ahead 3 the prior's values at the network's two look-ahead steps are provisional; at 5 every "
+                "input is final. What remains: the offline preparation's own sync offset (the live run reads the "
+                "true one), its decoding without deblocking, and the last 3T/2 frames, whose offline windows depend "
+                "on where the clip ends.",
+                "",
+                *near,
+                "",
+            ]
     return "\n".join(lines)
 
 
