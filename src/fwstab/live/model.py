@@ -50,7 +50,7 @@ from fwstab.geometry.rotations import SignCarry, qconj, qmul
 from fwstab.io.video import luma_of
 from fwstab.live.path import CropBudget, LivePath, PathCounts, _toward
 from fwstab.live.track import LiveTrack
-from fwstab.methods.model import INFERENCE_SYNC, _window_weights
+from fwstab.methods.model import INFERENCE_SYNC, window_weights
 from fwstab.models.fusion import CrossAttentionFusion
 from fwstab.models.heads import LstmHead, causal_smooth
 from fwstab.models.network import StabNet
@@ -325,7 +325,7 @@ class ModelPath(LivePath):
     def _delta_at(self, e: int, n: int | None) -> np.ndarray:
         acc, wsum = np.zeros(4), 0.0
         for s, T in self._starts(e, n):
-            w = float(_window_weights(T)[e - s])
+            w = float(window_weights(T)[e - s])
             acc += w * (self._window(s, s + T - 1)[e - s] if n is not None else self._window_at(s, e))
             wsum += w
         d = acc / wsum
@@ -410,7 +410,11 @@ class ModelPath(LivePath):
 
 def model_path(method: Any, camera: CameraModel, readout: float, budget: CropBudget | None, opts: Any) -> ModelPath:
     """The live path of a ``method=model`` (:class:`~fwstab.methods.model.Model`) with the live options
-    (``model_lookahead``; ``path=adaptive``: the clamp)."""
+    (``model_lookahead``; ``path=adaptive``: the clamp). The network runs on the CPU on one thread (the loop's
+    decoder, warp and encoder use the others)."""
+    if str(getattr(method, "device", "cpu")) != "cpu":
+        raise InputError(None, f"live method=model runs on the CPU (method.device=cpu), not {method.device}")
+    torch.set_num_threads(1)
     return ModelPath(
         method.net,
         method.cfg,

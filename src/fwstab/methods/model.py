@@ -51,7 +51,8 @@ from fwstab.weights import shipped_checkpoint
 INFERENCE_SYNC: tuple[float | None, int | None] = (10.0, 300)
 
 
-def _window_weights(T: int) -> np.ndarray:
+def window_weights(T: int) -> np.ndarray:
+    """The blend's weight of each of a window's ``T`` steps (triangular, largest mid-window; step 2 above)."""
     x = (np.arange(T) + 0.5) / T
     return np.maximum(1e-3, 1.0 - np.abs(2 * x - 1))
 
@@ -156,7 +157,7 @@ class Model(Method):
             starts.append(n - 1 - T)
         acc, acc_c = np.zeros((n - 1, 4)), np.zeros((n - 1, 4))
         wsum = np.zeros(n - 1)
-        w = _window_weights(T)
+        w = window_weights(T)
         ref = np.array([1.0, 0.0, 0.0, 0.0])
         dev = self.device
         for s in starts:
