@@ -104,3 +104,12 @@ def test_a_line_stream_is_read_until_it_ends(tmp_path):
     reader.join(2.0)
     ts, g = buf.take_until(10.0)
     assert len(ts) == 50 and np.allclose(g[:, 2], 1.0) and buf.counts.malformed == 1 and buf.closed
+
+
+def test_the_accelerometer_comes_with_the_gyro_in_camera_axes_zeros_where_a_sample_has_none():
+    buf = ImuBuffer("yXZ")
+    buf.add(0.0, (0.1, 0.2, 0.3), (1.0, 2.0, 9.8))
+    buf.add(0.002, (0.1, 0.2, 0.3))
+    ts, g, a = buf.take_until(1.0, accel=True)
+    assert list(ts) == [0.0, 0.002] and np.allclose(g[0], [-0.2, 0.1, 0.3]) and np.allclose(g[0], g[1])
+    assert np.allclose(a, [[-2.0, 1.0, 9.8], [0.0, 0.0, 0.0]])

@@ -94,3 +94,15 @@ def test_the_stream_refuses_time_going_back_and_returns_a_one_frame_path():
         st.push(t[4:6], q[4:6])
     one = Causal(0.2, 3).stream()
     assert len(one.push(t[:1], q[:1])) == 0 and np.array_equal(one.finish(), Causal(0.2, 3).smooth(t[:1], q[:1]))
+
+
+def test_peek_is_the_path_ended_now_and_leaves_the_stream_as_it_was():
+    """A live consumer's provisional values: the pending frames smoothed as if the path ended at the newest frame
+    (the whole-path smoothing of the frames so far), the stream going on unchanged."""
+    t, q = _path(n=40, seed=5)
+    st = Causal(0.2, 3).stream()
+    st.push(t[:20], q[:20])
+    peek = st.peek()
+    assert len(peek) == 3 and np.array_equal(peek, Causal(0.2, 3).smooth(t[:20], q[:20])[17:])
+    assert np.array_equal(np.concatenate([st.push(t[20:], q[20:]), st.finish()]), Causal(0.2, 3).smooth(t, q)[17:])
+    assert not np.allclose(peek, Causal(0.2, 3).smooth(t, q)[17:20])  # the later frames do move them
