@@ -143,7 +143,10 @@ class LiveFlow:
 class ModelPath(LivePath):
     """The network's virtual cameras frame by frame (module docstring). ``net``, ``cfg``: a loaded checkpoint
     (:func:`~fwstab.training.checkpoint.load_network`); ``lookahead``: ``L`` frames (``None``: the smallest,
-    ``max(A + 1, P)``); ``residual``: as ``method.residual``. Memory holds the frames the windows still read."""
+    ``max(A + 1, P)``); ``residual``: as ``method.residual``. Memory holds the frames the windows still read.
+    ``reads_video``: the loop warps its frames in a thread of their own (:mod:`fwstab.live.run`)."""
+
+    reads_video = True
 
     def __init__(
         self,

@@ -10,7 +10,9 @@ Threads (PyAV's decode and encode, the warp kernel and OpenCV release the GIL, s
    through the offset in use (:mod:`fwstab.live.sync`), pushes them into the live path
    (:mod:`fwstab.live.path`), and for each frame made final (``L`` behind) computes its coarse grid at the
    fixed zoom (:func:`fwstab.warp.grid.iter_grids`, one frame per batch) and warps its 4:2:0 planes with the
-   shared backend (:mod:`fwstab.warp.backends`: the native kernel where built);
+   shared backend (:mod:`fwstab.warp.backends`: the native kernel where built); for a path that reads the video
+   (``method=model``: :mod:`fwstab.live.model`, the network's work per frame) the warps run in a thread of their
+   own beside it;
 4. the calling thread **encodes** and muxes each warped frame (:class:`~fwstab.live.video.LiveOutput`) and
    records its latency (:mod:`fwstab.live.stats`), refreshing the status line.
 
@@ -175,27 +177,55 @@ class _Warper(threading.Thread):
         self.q_virtual: list[np.ndarray] = []
         self.offsets: list[float] = []
         self._imu_quiet_said = False
+        self.stage: queue.Queue | None = None
 
-    def _put(self, item: Any) -> None:
+    def _put(self, item: Any, q: queue.Queue | None = None) -> None:
+        q = self.out if q is None else q
         while not self.stopping.is_set():
             try:
-                self.out.put(item, timeout=0.1)
+                q.put(item, timeout=0.1)
                 return
             except queue.Full:
                 continue
 
     def run(self) -> None:
+        stage = None
+        if getattr(self.path, "reads_video", False):  # the network's path: the warps in a thread of their own
+            self.stage = queue.Queue(maxsize=4)
+            stage = threading.Thread(target=self._stage, name="warp stage", daemon=True)
+            stage.start()
         try:
             self._loop()
         except BaseException as err:  # handed to the encoder thread
             self.error = err
         finally:
-            self._put(_END)
+            if stage is None:
+                self._put(_END)
+            else:
+                self._put(_END, self.stage)
+                stage.join()
+
+    def _stage(self) -> None:
+        """The warps of a path that reads the video (:class:`~fwstab.live.model.ModelPath`), beside it: the
+        network's next frame overlaps this one's warp."""
+        while not self.stopping.is_set():
+            try:
+                item = self.stage.get(timeout=0.1)
+            except queue.Empty:
+                continue
+            if item is _END:
+                break
+            if self.error is None:  # after an error: the frames still queued are dropped, the loop ends
+                try:
+                    self._warp_now(*item)
+                except BaseException as err:  # handed to the encoder thread
+                    self.error = err
+        self._put(_END)
 
     def _loop(self) -> None:
         pending: list[tuple[Any, np.ndarray, np.ndarray]] = []
         ro, H = self.feed.readout, self.feed.camera.height
-        while not self.stopping.is_set():
+        while not self.stopping.is_set() and self.error is None:
             try:
                 fr = self.reader.q.get(timeout=0.1)
             except queue.Empty:
@@ -228,13 +258,19 @@ class _Warper(threading.Thread):
             self.path.see(fr.frame, fr.t, self.track, self.offset)
             for v in self.path.push(t_mid, q_mid, q_rows):
                 self._warp(pending.pop(0), v)
-        if not self.stopping.is_set():
+        if not self.stopping.is_set() and self.error is None:
             for v in self.path.finish():
                 self._warp(pending.pop(0), v)
 
     def _warp(self, item: tuple[Any, np.ndarray, np.ndarray], q_v: np.ndarray) -> None:
-        fr, _, q_rows = item
         self.q_virtual.append(q_v)
+        if self.stage is not None:
+            self._put((item, q_v), self.stage)
+        else:
+            self._warp_now(item, q_v)
+
+    def _warp_now(self, item: tuple[Any, np.ndarray, np.ndarray], q_v: np.ndarray) -> None:
+        fr, _, q_rows = item
         w, h = self.size
         grid = next(
             iter_grids(
