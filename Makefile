@@ -86,7 +86,8 @@ report-footage: venv
 ## clips against the methods, scored on the ground truth without rendering; each family's split is synthesized once
 ## under data/ (the footage recipe's families too: the shared GoPro Karma clip); ~2 h on 2 shared cores.
 ## The live mode's report (reports/live/): latency of 720p60 / 1080p60 realtime replays and the live paths'
-## quality against offline at path level (fwstab benchmark live).
+## quality against offline at path level (fwstab benchmark live), the classical paths' and the online model's
+## (method=model with the shipped online weights, beside offline method=model).
 report-live: venv
 	$(BIN)/fwstab benchmark live quality=true report_dir=reports/live 'regenerate=make report-live'
 

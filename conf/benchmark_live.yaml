@@ -29,6 +29,9 @@ path: adaptive               # the live path: adaptive | plain
 zoom: 1.15
 preset: ultrafast            # x264 preset (tune=zerolatency)
 crf: 20
+model_rows: true             # also method=model's rows (fwstab live method=model: the online network frame by frame)
+model_checkpoint: null       # null: the shipped online weights (src/fwstab/weights/online.ckpt)
+model_lookaheads: [3, 5]     # its L: the first also for the latency rows (3: the least; 5: every input final)
 quality: false               # also the path-level quality table
 quality_clips: 5             # synthetic clips, over the categories (seeds quality_seed..; the live path's defaults
 quality_seed: 1005           # were chosen on seeds 1000..1004)
