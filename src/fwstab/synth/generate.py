@@ -3,9 +3,10 @@
 A clip is deterministic from its seed: the rendered frames, the IMU log and the truth bit for bit; ``video.mp4``
 up to libx264 itself, which with macroblock-tree rate control and adaptive quantisation on (the ``veryfast``
 preset) reads memory it has not initialised, so a run now and then encodes a few frames a few levels apart
-(``MALLOC_PERTURB_`` shows it; ``no-mbtree`` or ``aq-mode=0`` removes it, and changes every clip). Frame ``i`` starts at ``i / fps``; row ``y`` is rendered with the true
-orientation at ``i / fps + y / H * readout`` (rolling shutter), through the clip's lens model, from the scene.
-Written atomically in the SPEC layout::
+(``MALLOC_PERTURB_`` shows it; ``no-mbtree`` or ``aq-mode=0`` removes it, and changes every clip).
+
+Frame ``i`` starts at ``i / fps``; row ``y`` is rendered with the true orientation at ``i / fps + y / H *
+readout`` (rolling shutter), through the clip's lens model, from the scene. Written atomically in the SPEC layout::
 
     video.mp4, imu.csv (camera axes mapped back by ``imu_orientation``), frames.csv, meta.yaml
     gt/trajectory.npz   t (video clock, dense), q_true, q_intended, time_offset (t_video = t_imu + offset)
