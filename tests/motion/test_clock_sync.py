@@ -21,9 +21,10 @@ from fwstab.data.clip import read_imu_csv, write_imu_csv
 from fwstab.data.source import load_source
 from fwstab.imu.data import ImuData
 from fwstab.methods import build_method
+from fwstab.motion.clock_sync import band_samples, sync_bands
 from fwstab.motion.flow.dis import DISFlow
-from fwstab.motion.prepare import frame_pair_times, working_camera
-from fwstab.motion.rotation import clip_flow_rotations
+from fwstab.motion.prepare import working_camera
+from fwstab.motion.rotation import flow_band_rotations
 from fwstab.motion.sync import estimate_offset
 from fwstab.stabilize import stabilize_source
 from fwstab.stabilize.autosync import auto_sync, pair_stride, sync_frames
@@ -137,12 +138,15 @@ def test_stabilize_syncs_the_whole_flight_and_the_coverage_is_judged_on_the_mapp
 
 
 def _today(src, window_s: float, pairs: int) -> float:
-    """The single-window sync's offset (the first window_s seconds, every s-th pair)."""
+    """The single-window sync's offset (the first window_s seconds, every s-th pair, its band rotations)."""
     cam = working_camera(src.camera, 320)
     stop = sync_frames(src, window_s)
-    rv, rows = clip_flow_rotations(src.clip, DISFlow(), cam, stop=stop, pair_stride=pair_stride(stop, pairs))
-    s_a, s_b = frame_pair_times(src.clip, rows)
-    return estimate_offset(src.imu, s_a, s_b, rv).offset
+    frames = src.clip.gray_frames((cam.width, cam.height), stop)
+    rv, _, *bands = flow_band_rotations(
+        frames, DISFlow(), cam, sync_bands(src.readout), pair_stride=pair_stride(stop, pairs)
+    )
+    s_a, s_b, r = band_samples(src.t_start, src.readout, np.arange(len(rv)), *bands)
+    return estimate_offset(src.imu, s_a, s_b, r, gain=True).offset
 
 
 @pytest.fixture(scope="module")

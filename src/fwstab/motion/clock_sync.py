@@ -19,7 +19,12 @@ minima (a flapping flight is periodic: an offset one wing beat off can be nearly
 window), each refined exactly with a standard error and the time it applies at (:mod:`fwstab.motion.
 clock_search`); :func:`fwstab.motion.clock_fit.fit_windows` chooses constant / drift / steps and a candidate
 per window. A constant result is re-estimated on all the windows' pairs together (one offset, the single-window
-sync's over them, ±``SINGLE_S``). Outlier windows at either end of the video get a segment of their own when
+sync's over them, ±``SINGLE_S``), on each pair's rotations in :data:`FINAL_BANDS` bands of rows (a rolling
+shutter's, :func:`sync_bands`: a rotation fitted to the whole frame blends rows read ~10 ms apart, each band's
+is put at its own rows' read-out time) and with the gyro's gain fitted to the flow per axis
+(:func:`fwstab.motion.sync.estimate_offset` ``gain=True``: blind to a flow that sees only part of the rotation,
+as on noisy, hazy or compressed video); on the synthetic clips this halved the clean offsets' error (RMS 0.27
+-> 0.14 ms). Outlier windows at either end of the video get a segment of their own when
 every pair from there to the nearest inlier window, measured, shows another offset at that end
 (:func:`~fwstab.motion.clock_search.edge_level`: a step in the first or last window interval, even inside the
 window, which the fit cannot tell from an outlier; :func:`~fwstab.motion.clock_search.edge_offset` where the
@@ -59,6 +64,10 @@ MAX_WINDOWS, MIN_WINDOW_S, MIN_WINDOWS = 8, 1.0, 3
 #: offsets searched within ±SEARCH_S of the centre; a constant within ±SINGLE_S of it is re-estimated over that
 #: range as the single-window sync does; a step's interval is searched in chunks of CHUNK_PAIRS pairs
 SEARCH_S, SINGLE_S, CHUNK_PAIRS = 1.0, 0.5, 10
+#: a constant offset's final estimate rests on each pair's rotations in this many horizontal bands (each at its
+#: own rows' read-out time; a rolling shutter's: :func:`sync_bands`), with the gyro scaled per axis to the flow's
+#: amplitude (module docstring)
+FINAL_BANDS = 2
 #: a window's candidate offsets: the deepest local minima of its coarse cost, at most CANDIDATES, each costing at
 #: most CANDIDATE_RATIO x the deepest (:func:`fwstab.motion.clock_fit.fit_windows` chooses among them)
 CANDIDATES, CANDIDATE_RATIO = 3, 4.0
@@ -230,7 +239,7 @@ def clock_sync(
     ``imu`` (camera axes, its own clock), from flow at ``cam``'s size; None when the video is too short to
     split (:func:`plan_windows`). ``progress`` counts the windows' frames decoded."""
     from fwstab.io.video_ranges import packet_index
-    from fwstab.motion.rotation import ranged_flow_rotations
+    from fwstab.motion.rotation import ranged_band_rotations, ranged_flow_rotations
 
     n = len(t_start)
     index = packet_index(video)
@@ -238,7 +247,8 @@ def clock_sync(
     if plan is None:
         return None
     ranges = plan.ranges
-    pair, rv, rows = ranged_flow_rotations(video, ranges, flow, cam, step, progress, plan.stride, index)
+    got = ranged_band_rotations(video, ranges, flow, cam, sync_bands(readout), step, progress, plan.stride, index)
+    pair, rv, rows, band_rv, band_rows = got
     s_a, s_b = pair_times(t_start, readout, pair, rows)
     centre = search_centre(imu, t_start)
     taus = _grid(centre, search_s, grid_s)
@@ -288,14 +298,33 @@ def clock_sync(
     conf = float(np.mean([w.confidence * w.weight for w in wins]))
     if not fit.breaks and not fit.with_drift:  # one offset, from every pair of the windows together
         near = (centre - SINGLE_S, centre + SINGLE_S) if abs(offsets[0] - centre) < SINGLE_S else None
+        b_a, b_b, b_rv = band_samples(t_start, readout, pair, band_rv, band_rows)
         try:
-            sr = estimate_offset(imu, s_a, s_b, rv, search=near or (offsets[0] - 0.01, offsets[0] + 0.01))
+            lim = near or (offsets[0] - 0.01, offsets[0] + 0.01)
+            sr = estimate_offset(imu, b_a, b_b, b_rv, search=lim, gain=True)
             offsets, conf = [sr.offset], min(conf, sr.confidence) if near is None else sr.confidence
         except InputError:
             pass
     model = ClockModel(tuple(offsets), fit.drift, tuple(s.t_imu for s in steps), fit.t_ref)
     kind = _kind(fit.with_drift, len(steps))
     return ClockSync(model, tuple(wins), tuple(steps), conf, kind, plan.stride, decoded, measured, (s_a, s_b, rv))
+
+
+def sync_bands(readout: float) -> int:
+    """How many bands the final offset rests on: :data:`FINAL_BANDS` for a rolling shutter (``readout > 0``),
+    1 (the whole frame) for a global one, or one whose readout is unknown and taken as 0: there the bands would
+    be read at times the model cannot tell apart."""
+    return FINAL_BANDS if readout > 0 else 1
+
+
+def band_samples(t_start: np.ndarray, readout: float, pair: np.ndarray, band_rv: np.ndarray, band_rows: np.ndarray):
+    """The band rotations of the pairs ``pair`` (``(M, B, 3)``, rows ``(M, B, 2)``) as sync samples of their own:
+    ``(s_a, s_b, rv)``, ``(M·B,)`` read-out times of each band's rows (:func:`~fwstab.motion.clock_steps.
+    pair_times`) and ``(M·B, 3)`` rotations (NaN where a band had too few points: the sync skips them)."""
+    B = band_rv.shape[1]
+    i = np.repeat(np.asarray(pair, dtype=np.int64), B)
+    s_a, s_b = pair_times(t_start, readout, i, band_rows.reshape(-1, 2))
+    return s_a, s_b, band_rv.reshape(-1, 3)
 
 
 def _windows(fit: WindowFit, ranges, Tm, S, Cost, curves, n_ok, centre: float) -> list[SyncWindow]:

@@ -120,6 +120,34 @@ def rotation_from_flow(
     )
 
 
+def band_rotations(
+    camera: CameraModel, flow: np.ndarray, bands: int = 3, step: int = 4, iterations: int = 4, border: int = 2
+) -> tuple[np.ndarray, np.ndarray]:
+    """One rotation per horizontal band of ``flow`` (``(2, H, W)``): ``(bands, 3)`` rotation vectors (NaN for
+    a band without enough points) and ``(bands, 2)`` the mean rows (fractions of the height) they rest on in
+    the first and second frame. The same robust fit as :func:`rotation_from_flow`
+    (Kabsch, Cauchy re-weighting), the rays unprojected once for all bands."""
+    _, H, W = flow.shape
+    ys, xs = np.mgrid[border : H - border : step, border : W - border : step]
+    u, v = flow[0, ys, xs], flow[1, ys, xs]
+    xb, yb = xs + u, ys + v
+    ok = np.isfinite(u) & np.isfinite(v) & (xb >= 0) & (xb <= W - 1) & (yb >= 0) & (yb <= H - 1)
+    ra_all = _grid_rays(camera, step, border)[ok.reshape(-1)]
+    rb_all = camera.unproject(np.stack([xb[ok], yb[ok]], -1).astype(np.float64))
+    ya, ybk = ys[ok].astype(np.float64), yb[ok].astype(np.float64)
+    edges = np.linspace(0, H, bands + 1)
+    rv = np.full((bands, 3), np.nan)
+    rows = np.full((bands, 2), np.nan)
+    for k in range(bands):
+        m = (ya >= edges[k]) & (ya < edges[k + 1])
+        if m.sum() < 8:
+            continue
+        R, w = robust_rotation(ra_all[m], rb_all[m], iterations)
+        rv[k] = quat_log(matrix_to_quat(R))
+        rows[k] = ((w * ya[m]).sum() / w.sum() / H, (w * ybk[m]).sum() / w.sum() / H)
+    return rv, rows
+
+
 def clip_flow_rotations(
     clip: Clip,
     flow_backend: Any,
@@ -147,14 +175,53 @@ def flow_rotations(
     """:func:`clip_flow_rotations` of any stream of gray frames (resized to ``cam``'s size). ``pair_stride =
     s > 1``: only the pairs ``(i, i + 1)`` with ``i % s == 0`` are measured, the others are NaN (rotation and
     rows: what the sync and its checks already skip), so a long window costs ``1 / s`` of the flow."""
+    rv, rows, _, _ = _measured(frames, flow_backend, cam, step, progress, pair_stride, 0)
+    return rv, rows
+
+
+def flow_band_rotations(
+    frames: Any,
+    flow_backend: Any,
+    cam: CameraModel,
+    bands: int,
+    step: int = 4,
+    progress: Callable[[int], None] | None = None,
+    pair_stride: int = 1,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`flow_rotations` with each pair's rotations in ``bands`` horizontal bands from the same flow
+    (:func:`band_rotations`): ``(rv (M, 3), rows (M, 2), band_rv (M, bands, 3), band_rows (M, bands, 2))``, a
+    pair's ``rv`` and ``rows`` its bands' mean."""
+    return _measured(frames, flow_backend, cam, step, progress, pair_stride, max(1, int(bands)))
+
+
+def _measured(
+    frames: Any,
+    flow_backend: Any,
+    cam: CameraModel,
+    step: int,
+    progress: Callable[[int], None] | None,
+    pair_stride: int,
+    bands: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`flow_rotations`, and with ``bands > 0`` each measured pair's :func:`band_rotations` from the same
+    flow: ``(rv (M, 3), rows (M, 2), band_rv (M, bands, 3), band_rows (M, bands, 2))`` (NaN where unmeasured);
+    with bands a pair's rotation and rows are then the mean of its bands' (as the readout fit's frame rotation),
+    so the bands cost no second fit."""
     s = max(1, int(pair_stride))
-    rv, rows, prev = [], [], None
+    rv, rows, brv, brows, prev = [], [], [], [], None
     nan = np.full(3, np.nan)
+    skipped = (np.full((bands, 3), np.nan), np.full((bands, 2), np.nan))
+
+    def unmeasured() -> None:
+        rv.append(nan)
+        rows.append((np.nan, np.nan))
+        brv.append(skipped[0])
+        brows.append(skipped[1])
+
     for i, img in enumerate(frames):
         if s > 1 and i % s > 1:  # neither starts nor ends a measured pair
             if i > 0:
-                rv.append(nan)
-                rows.append((np.nan, np.nan))
+                unmeasured()
             prev = None
             if progress is not None:
                 progress(1)
@@ -162,16 +229,37 @@ def flow_rotations(
         same = img.shape[:2] == (cam.height, cam.width)
         g = img if same else cv2.resize(img, (cam.width, cam.height), interpolation=cv2.INTER_AREA)
         if i > 0 and (prev is None or (i - 1) % s):
-            rv.append(nan)
-            rows.append((np.nan, np.nan))
+            unmeasured()
         elif prev is not None:
-            r = rotation_from_flow(cam, flow_backend.compute(prev, g), step=step)
-            rv.append(r.rotvec)
-            rows.append((r.row_a / cam.height, r.row_b / cam.height))
+            flow = flow_backend.compute(prev, g)
+            if bands > 0:  # the pair's rotation: the mean of its bands' (one fit per point, not two)
+                b = band_rotations(cam, flow, bands, step)
+                brv.append(b[0])
+                brows.append(b[1])
+                rv.append(_nanmean(b[0]))
+                rows.append(_nanmean(b[1]))
+            else:
+                r = rotation_from_flow(cam, flow, step=step)
+                rv.append(r.rotvec)
+                rows.append((r.row_a / cam.height, r.row_b / cam.height))
+                brv.append(skipped[0])
+                brows.append(skipped[1])
         prev = g
         if progress is not None:
             progress(1)
-    return np.asarray(rv).reshape(-1, 3), np.asarray(rows).reshape(-1, 2)
+    m = len(rv)
+    return (
+        np.asarray(rv).reshape(-1, 3),
+        np.asarray(rows).reshape(-1, 2),
+        np.asarray(brv).reshape(m, bands, 3),
+        np.asarray(brows).reshape(m, bands, 2),
+    )
+
+
+def _nanmean(x: np.ndarray) -> np.ndarray:
+    """The mean over the rows of ``x`` (``(B, n)``) of those without NaN (all NaN: NaN)."""
+    ok = np.isfinite(x).all(axis=1)
+    return x[ok].mean(axis=0) if ok.any() else np.full(x.shape[1], np.nan)
 
 
 def ranged_flow_rotations(
@@ -189,19 +277,43 @@ def ranged_flow_rotations(
     ranges are joined): ``(pair (M,), rotvec (M, 3), rows (M, 2))`` for every pair ``(i, i + 1)`` inside a
     range, ``pair`` its first frame ``i``; ``pair_stride`` counts from each joined range's start (NaN where
     not measured, as :func:`flow_rotations`). ``index``: the file's :func:`~fwstab.io.video_ranges.packet_index`."""
+    pair, rv, rows, _, _ = ranged_band_rotations(
+        video, ranges, flow_backend, cam, 0, step, progress, pair_stride, index
+    )
+    return pair, rv, rows
+
+
+def ranged_band_rotations(
+    video: Any,
+    ranges: Sequence[tuple[int, int]],
+    flow_backend: Any,
+    cam: CameraModel,
+    bands: int,
+    step: int = 4,
+    progress: Callable[[int], None] | None = None,
+    pair_stride: int = 1,
+    index: Any = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`ranged_flow_rotations` and, from the same flow, each pair's rotations in ``bands`` horizontal
+    bands (:func:`band_rotations`; ``bands`` 0: none): ``(pair (M,), rotvec (M, 3), rows (M, 2), band_rv
+    (M, bands, 3), band_rows (M, bands, 2))``; with bands a pair's ``rotvec`` and ``rows`` are its bands' mean."""
     from fwstab.io.video_ranges import iter_luma_ranges
 
     frames = iter_luma_ranges(video, ranges, (cam.width, cam.height), index=index)
-    pairs, rvs, rws = [], [], []
+    out: list[tuple[np.ndarray, ...]] = []
     for _, run in itertools.groupby(enumerate(frames), key=lambda x: x[1][0] - x[0]):  # runs of consecutive frames
         first: list[int] = []
-        rv, rows = flow_rotations(_first_noted(run, first), flow_backend, cam, step, progress, pair_stride)
-        pairs.append(first[0] + np.arange(len(rv), dtype=np.int64))
-        rvs.append(rv)
-        rws.append(rows)
-    if not pairs:
-        return np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 2))
-    return np.concatenate(pairs), np.concatenate(rvs), np.concatenate(rws)
+        got = _measured(_first_noted(run, first), flow_backend, cam, step, progress, pair_stride, bands)
+        out.append((first[0] + np.arange(len(got[0]), dtype=np.int64), *got))
+    if not out:
+        return (
+            np.zeros(0, np.int64),
+            np.zeros((0, 3)),
+            np.zeros((0, 2)),
+            np.zeros((0, bands, 3)),
+            np.zeros((0, bands, 2)),
+        )
+    return tuple(np.concatenate(parts) for parts in zip(*out, strict=True))  # type: ignore[return-value]
 
 
 def _first_noted(run: Any, first: list[int]) -> Any:

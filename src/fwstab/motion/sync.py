@@ -12,6 +12,13 @@ a robust (trimmed) mean of ``|g_k(τ) - r_k|²``:
 2. refinement by golden-section search on the exact relative rotations (integrated orientation, slerp)
    within ±2 grid steps of the coarse minimum, to ``tol`` (default 0.05 ms).
 
+With ``gain=True`` each candidate's gyro rotations are first scaled per axis by the least-squares gain
+``a_j = max(0, Σ_k g_kj r_kj / Σ_k g_kj²)`` (:func:`fitted_gain`): the cost is then blind to the flow's amplitude.
+Without it a flow that sees only a fraction ``c`` of the rotation (weak texture, heavy compression: ``c`` 0.2-0.9)
+pulls the minimum by ``∝ (1 - c)``: ``|g(τ)|²`` is not flat in ``τ`` over a finite set of pairs, and its slope
+is weighed against the cross term ``2 c g(τ)·g(τ*)`` (on the synthetic clips a flow scaled by 0.5 moved the
+offset by 0.1-0.5 ms).
+
 ``confidence`` is ``1 - cost(τ*) / median(cost over the grid)`` (1 = a sharp, unique minimum; near 0 = the
 gyro does not explain the flow at any offset, e.g. a wrong orientation string or a static clip).
 Candidate orientation strings are scored by the same minimum cost (:func:`estimate_orientation`).
@@ -58,6 +65,14 @@ def _interp3(t: np.ndarray, tp: np.ndarray, fp: np.ndarray) -> np.ndarray:
     return np.stack([np.interp(t, tp, fp[:, i]) for i in range(3)], axis=-1)
 
 
+def fitted_gain(g: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """``g`` (``(..., K, 3)`` gyro rotations) scaled per axis by the non-negative least-squares gain that best
+    matches ``r`` (``(K, 3)``, the flow's): ``a_j = max(0, Σ_k g_kj r_kj / Σ_k g_kj²)``."""
+    den = (g * g).sum(axis=-2, keepdims=True)
+    a = np.maximum((g * r).sum(axis=-2, keepdims=True), 0.0) / np.maximum(den, 1e-300)
+    return g * a
+
+
 def estimate_offset(
     imu: ImuData,
     s_a: np.ndarray,
@@ -68,9 +83,11 @@ def estimate_offset(
     tol: float = 5e-5,
     keep: float = 0.9,
     orientation: str = "XYZ",
+    gain: bool = False,
 ) -> SyncResult:
     """Offset ``τ`` (``t_video = t_imu + τ``) aligning gyro ``imu`` (camera axes) with flow rotations
-    ``rotvec`` (``(K, 3)``) between video times ``s_a`` and ``s_b`` (``(K,)``)."""
+    ``rotvec`` (``(K, 3)``) between video times ``s_a`` and ``s_b`` (``(K,)``); ``gain``: each candidate's gyro
+    rotations scaled per axis to the flow's amplitude first (:func:`fitted_gain`, module docstring)."""
     rotvec = np.asarray(rotvec, dtype=np.float64)
     ok = np.isfinite(rotvec).all(axis=1)
     lo, hi = float(search[0]), float(search[1])
@@ -87,6 +104,7 @@ def estimate_offset(
     costs = np.empty_like(taus)
     for i, tau in enumerate(taus):
         g = _interp3(sb - tau, imu.t, cum) - _interp3(sa - tau, imu.t, cum)
+        g = fitted_gain(g, r) if gain else g
         costs[i] = _trimmed_mean(((g - r) ** 2).sum(-1), keep)
     i0 = int(np.argmin(costs))
 
@@ -98,6 +116,7 @@ def estimate_offset(
             qa = track.at(sa - tau, extrapolate=True)
             qb = track.at(sb - tau, extrapolate=True)
             g = quat_log(quat_mul(quat_conj(qa), qb))
+            g = fitted_gain(g, r) if gain else g
             qa_cache[tau] = float(_trimmed_mean(((g - r) ** 2).sum(-1), keep))
         return qa_cache[tau]
 

@@ -31,12 +31,12 @@ from fwstab.data.source import Source
 from fwstab.errors import InputError
 from fwstab.imu.clock import to_video_clock
 from fwstab.io.safety import load_yaml
-from fwstab.motion.clock_sync import ClockSync, clock_sync, plan_windows, search_centre
+from fwstab.motion.clock_sync import ClockSync, band_samples, clock_sync, plan_windows, search_centre, sync_bands
 from fwstab.motion.flow.dis import DISFlow
 from fwstab.motion.orientation import choose_orientation
 from fwstab.motion.prepare import frame_pair_times, working_camera
 from fwstab.motion.readout import clip_band_rotations, estimate_readout, readout_summary
-from fwstab.motion.rotation import clip_flow_rotations
+from fwstab.motion.rotation import flow_band_rotations
 from fwstab.motion.sync import estimate_offset
 from fwstab.stabilize.options import check_sync_pairs
 from fwstab.stabilize.sync_checks import declared_orientation, eis_check, units_problem
@@ -181,10 +181,13 @@ def auto_sync(
     if got is None:
         cam = working_camera(src.camera, 320)
         stop = sync_frames(src, window_s)
-        bands = None
+        bands, bands_rv = None, []
         stride = pair_stride(stop, max_pairs)
-        if src.readout_known:
-            rv, rows = clip_flow_rotations(src.clip, DISFlow(), cam, progress=progress, stop=stop, pair_stride=stride)
+        if src.readout_known:  # each pair's bands too: the offset rests on them (as the whole-flight sync's)
+            frames = src.clip.gray_frames((cam.width, cam.height), stop)
+            rv, rows, *bands_rv = flow_band_rotations(
+                frames, DISFlow(), cam, sync_bands(src.readout), progress=progress, pair_stride=stride
+            )
         else:  # per-band rotations, to fit the readout too; the frame's rotation is their mean
             bands = clip_band_rotations(
                 src.clip.gray_frames((cam.width, cam.height), stop), DISFlow(), cam, progress=progress
@@ -198,7 +201,8 @@ def auto_sync(
                 src, r = _orientation(src, s_a, s_b, rv, notes)
             else:
                 c = search_centre(src.imu, src.t_start)
-                r = estimate_offset(src.imu, s_a, s_b, rv, search=(c - 0.5, c + 0.5))
+                b_a, b_b, b_rv = _samples(src, s_a, s_b, rv, bands_rv)
+                r = estimate_offset(src.imu, b_a, b_b, b_rv, search=(c - 0.5, c + 0.5), gain=bool(bands_rv))
         except InputError as err:  # e.g. an IMU log too short to sync: the coverage check reports it next
             if not src.orientation_known or "orientation" in err.problem:
                 raise
@@ -227,6 +231,15 @@ def auto_sync(
         return replace(src, sync_confidence=float(conf))
     _tell(notes, f"sync: IMU offset {offset * 1e3:+.2f} ms {how} (confidence {conf:.2f})")
     return replace(src, time_offset=float(offset), sync_confidence=float(conf))
+
+
+def _samples(src: Source, s_a, s_b, rv, bands_rv: list[np.ndarray]):
+    """The single-window sync's samples: the pairs' band rotations (``bands_rv``: ``[band_rv, band_rows]``,
+    :func:`fwstab.motion.clock_sync.band_samples`), else the pairs themselves (``(s_a, s_b, rv)``)."""
+    if not bands_rv:
+        return s_a, s_b, rv
+    pair = np.arange(len(rv), dtype=np.int64)
+    return band_samples(np.asarray(src.t_start, dtype=np.float64), float(src.readout), pair, *bands_rv)
 
 
 def _fps(src: Source) -> float:
