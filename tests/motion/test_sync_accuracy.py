@@ -12,7 +12,7 @@ from fwstab.imu.data import ImuData
 from fwstab.imu.integrate import OrientationTrack
 from fwstab.motion.clock_steps import pair_times
 from fwstab.motion.clock_sync import FINAL_BANDS, band_samples
-from fwstab.motion.rotation import band_rotations, flow_band_rotations, rotation_from_flow
+from fwstab.motion.rotation import flow_band_rotations, rotation_from_flow
 from fwstab.motion.rotational_flow import rotational_flow
 from fwstab.motion.sync import estimate_offset, fitted_gain
 
@@ -70,12 +70,11 @@ def test_band_rotations_at_their_rows_time_recover_the_offset_a_whole_frame_fit_
     q = track.at((row_t - tau0).reshape(-1)).reshape(len(t_start), H, 4)  # t_video = t_imu + tau0
     flows = rotational_flow(cam, q[:-1], q[1:])
     pair = np.arange(len(flows))
-    whole = [rotation_from_flow(cam, fl) for fl in flows]
-    rv = np.array([w.rotvec for w in whole])
-    rows = np.array([(w.row_a / H, w.row_b / H) for w in whole])
+    fits = [rotation_from_flow(cam, fl, bands=FINAL_BANDS) for fl in flows]
+    rv = np.array([w.rotvec for w in fits])
+    rows = np.array([(w.row_a / H, w.row_b / H) for w in fits])
     err_whole = estimate_offset(imu, *pair_times(t_start, readout, pair, rows), rv).offset - tau0
-    bands = [band_rotations(cam, fl, FINAL_BANDS) for fl in flows]
-    b_rv, b_rows = np.array([b[0] for b in bands]), np.array([b[1] for b in bands])
+    b_rv, b_rows = np.array([b.band_rotvec for b in fits]), np.array([b.band_rows for b in fits])
     s_a, s_b, r = band_samples(t_start, readout, pair, b_rv, b_rows)
     assert s_a.shape == (FINAL_BANDS * len(flows),) and r.shape == (FINAL_BANDS * len(flows), 3)
     err_bands = estimate_offset(imu, s_a, s_b, r, gain=True).offset - tau0
@@ -83,7 +82,7 @@ def test_band_rotations_at_their_rows_time_recover_the_offset_a_whole_frame_fit_
     assert abs(err_bands) < 3e-5, err_bands
 
 
-def test_flow_band_rotations_give_each_pair_the_mean_of_its_bands():
+def test_flow_band_rotations_add_the_bands_to_the_whole_frame_fit():
     cam = WALKSNAIL_AVATAR_PRO.scaled(160, 90)
     rng = np.random.default_rng(3)
     frames = [np.clip(rng.normal(128, 40, (90, 160)), 0, 255).astype(np.uint8)]
@@ -95,5 +94,7 @@ def test_flow_band_rotations_give_each_pair_the_mean_of_its_bands():
 
     rv, rows, b_rv, b_rows = flow_band_rotations(frames, Shift(), cam, 2)
     assert rv.shape == (1, 3) and b_rv.shape == (1, 2, 3) and b_rows.shape == (1, 2, 2)
-    assert np.allclose(rv[0], b_rv[0].mean(axis=0)) and np.allclose(rows[0], b_rows[0].mean(axis=0))
+    whole = rotation_from_flow(cam, Shift().compute(frames[0], frames[1]))  # the pair's rotation is unchanged
+    assert np.array_equal(rv[0], whole.rotvec) and rows[0] == pytest.approx([whole.row_a / 90, whole.row_b / 90])
     assert b_rows[0, 0, 0] < 0.5 < b_rows[0, 1, 0]  # the top band's rows above the bottom one's
+    assert b_rv[0, :, 1] == pytest.approx([rv[0, 1]] * 2, abs=1e-3)  # a pan of 2 px: each band sees it

@@ -27,8 +27,9 @@ import numpy as np
 
 from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel
+from fwstab.geometry.quaternion import matrix_to_quat, quat_log
 from fwstab.imu.data import ImuData
-from fwstab.motion.rotation import band_rotations
+from fwstab.motion.rotation import _grid_rays, robust_rotation
 from fwstab.motion.sync import _cumulative, _interp3, _trimmed_mean, estimate_offset
 
 
@@ -45,6 +46,34 @@ class ReadoutResult:
     @property
     def uncertainty(self) -> float:
         return 0.5 * (self.interval[1] - self.interval[0])
+
+
+def band_rotations(
+    camera: CameraModel, flow: np.ndarray, bands: int = 3, step: int = 4, iterations: int = 4, border: int = 2
+) -> tuple[np.ndarray, np.ndarray]:
+    """One rotation per horizontal band of ``flow`` (``(2, H, W)``): ``(bands, 3)`` rotation vectors (NaN for
+    a band without enough points) and ``(bands, 2)`` the mean rows (fractions of the height) they rest on in
+    the first and second frame. The same robust fit as :func:`fwstab.motion.rotation.rotation_from_flow`
+    (Kabsch, Cauchy re-weighting), the rays unprojected once for all bands."""
+    _, H, W = flow.shape
+    ys, xs = np.mgrid[border : H - border : step, border : W - border : step]
+    u, v = flow[0, ys, xs], flow[1, ys, xs]
+    xb, yb = xs + u, ys + v
+    ok = np.isfinite(u) & np.isfinite(v) & (xb >= 0) & (xb <= W - 1) & (yb >= 0) & (yb <= H - 1)
+    ra_all = _grid_rays(camera, step, border)[ok.reshape(-1)]
+    rb_all = camera.unproject(np.stack([xb[ok], yb[ok]], -1).astype(np.float64))
+    ya, ybk = ys[ok].astype(np.float64), yb[ok].astype(np.float64)
+    edges = np.linspace(0, H, bands + 1)
+    rv = np.full((bands, 3), np.nan)
+    rows = np.full((bands, 2), np.nan)
+    for k in range(bands):
+        m = (ya >= edges[k]) & (ya < edges[k + 1])
+        if m.sum() < 8:
+            continue
+        R, w = robust_rotation(ra_all[m], rb_all[m], iterations)
+        rv[k] = quat_log(matrix_to_quat(R))
+        rows[k] = ((w * ya[m]).sum() / w.sum() / H, (w * ybk[m]).sum() / w.sum() / H)
+    return rv, rows
 
 
 def clip_band_rotations(

@@ -42,6 +42,8 @@ class FlowRotation:
     n: int  # samples used
     row_a: float  # weighted mean row (pixels) of the samples in frame a: their mean read-out time
     row_b: float  # ... and of where they land in frame b
+    band_rotvec: np.ndarray | None = None  # (bands, 3) rad: the rotation of each band of rows (NaN: too few points)
+    band_rows: np.ndarray | None = None  # (bands, 2): their weighted mean rows in a and b, fractions of the height
 
 
 def kabsch(ra: np.ndarray, rb: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -82,11 +84,15 @@ def rotation_from_flow(
     step: int = 4,
     iterations: int = 4,
     border: int = 2,
+    bands: int = 0,
 ) -> FlowRotation:
     """Fit the rotation explaining ``flow`` (``(2, H, W)`` at ``camera``'s resolution).
 
     ``mask`` (``(H, W)`` bool) marks pixels to ignore (foreground). Samples every ``step`` pixels, skipping
-    ``border`` pixels at the edges and flow that leaves the frame.
+    ``border`` pixels at the edges and flow that leaves the frame. ``bands > 0``: also the rotation of each of
+    that many horizontal bands of rows (by the rows in frame ``a``): one Kabsch fit of the band's samples with
+    the whole fit's robust weights (``band_rotvec``, ``band_rows``), a rolling shutter's rows read at
+    different times (:func:`band_kabsch`).
     """
     _, H, W = flow.shape
     if (camera.width, camera.height) != (W, H):
@@ -101,7 +107,8 @@ def rotation_from_flow(
     if ok.sum() < 8:
         nan = np.full(3, np.nan)
         mid = (H - 1) / 2.0
-        return FlowRotation(nan, np.full(4, np.nan), 0.0, float("nan"), int(ok.sum()), mid, mid)
+        none = (np.full((bands, 3), np.nan), np.full((bands, 2), np.nan)) if bands > 0 else (None, None)
+        return FlowRotation(nan, np.full(4, np.nan), 0.0, float("nan"), int(ok.sum()), mid, mid, *none)
     ya, yb_ok = ys[ok].astype(np.float64), yb[ok].astype(np.float64)
     ra = _grid_rays(camera, step, border)[ok.reshape(-1)]
     rb = camera.unproject(np.stack([xb[ok], yb_ok], -1).astype(np.float64))
@@ -109,6 +116,7 @@ def rotation_from_flow(
     res = np.linalg.norm(rb - ra @ R, axis=-1)
     scale = max(1.4826 * float(np.median(res)), 1e-5)
     q = matrix_to_quat(R)
+    band = band_kabsch(ra, rb, w, ya, yb_ok, H, bands) if bands > 0 else (None, None)
     return FlowRotation(
         rotvec=quat_log(q),
         quat=q,
@@ -117,34 +125,26 @@ def rotation_from_flow(
         n=int(ra.shape[0]),
         row_a=float((w * ya).sum() / w.sum()),
         row_b=float((w * yb_ok).sum() / w.sum()),
+        band_rotvec=band[0],
+        band_rows=band[1],
     )
 
 
-def band_rotations(
-    camera: CameraModel, flow: np.ndarray, bands: int = 3, step: int = 4, iterations: int = 4, border: int = 2
+def band_kabsch(
+    ra: np.ndarray, rb: np.ndarray, w: np.ndarray, ya: np.ndarray, yb: np.ndarray, height: int, bands: int
 ) -> tuple[np.ndarray, np.ndarray]:
-    """One rotation per horizontal band of ``flow`` (``(2, H, W)``): ``(bands, 3)`` rotation vectors (NaN for
-    a band without enough points) and ``(bands, 2)`` the mean rows (fractions of the height) they rest on in
-    the first and second frame. The same robust fit as :func:`rotation_from_flow`
-    (Kabsch, Cauchy re-weighting), the rays unprojected once for all bands."""
-    _, H, W = flow.shape
-    ys, xs = np.mgrid[border : H - border : step, border : W - border : step]
-    u, v = flow[0, ys, xs], flow[1, ys, xs]
-    xb, yb = xs + u, ys + v
-    ok = np.isfinite(u) & np.isfinite(v) & (xb >= 0) & (xb <= W - 1) & (yb >= 0) & (yb <= H - 1)
-    ra_all = _grid_rays(camera, step, border)[ok.reshape(-1)]
-    rb_all = camera.unproject(np.stack([xb[ok], yb[ok]], -1).astype(np.float64))
-    ya, ybk = ys[ok].astype(np.float64), yb[ok].astype(np.float64)
-    edges = np.linspace(0, H, bands + 1)
-    rv = np.full((bands, 3), np.nan)
-    rows = np.full((bands, 2), np.nan)
+    """Per horizontal band of ``bands`` (by the rows ``ya`` in frame a, of ``height``): the :func:`kabsch`
+    rotation of its rays ``ra``/``rb`` under the weights ``w`` (a whole-frame robust fit's), ``(bands, 3)``
+    rad (NaN with fewer than 8 points), and its weighted mean rows in a and b, ``(bands, 2)`` fractions of
+    the height."""
+    edges = np.linspace(0, height, bands + 1)
+    rv, rows = np.full((bands, 3), np.nan), np.full((bands, 2), np.nan)
     for k in range(bands):
         m = (ya >= edges[k]) & (ya < edges[k + 1])
-        if m.sum() < 8:
+        if m.sum() < 8 or not w[m].sum() > 0:
             continue
-        R, w = robust_rotation(ra_all[m], rb_all[m], iterations)
-        rv[k] = quat_log(matrix_to_quat(R))
-        rows[k] = ((w * ya[m]).sum() / w.sum() / H, (w * ybk[m]).sum() / w.sum() / H)
+        rv[k] = quat_log(matrix_to_quat(kabsch(ra[m], rb[m], w[m])))
+        rows[k] = ((w[m] * ya[m]).sum() / w[m].sum() / height, (w[m] * yb[m]).sum() / w[m].sum() / height)
     return rv, rows
 
 
@@ -188,9 +188,9 @@ def flow_band_rotations(
     progress: Callable[[int], None] | None = None,
     pair_stride: int = 1,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`flow_rotations` with each pair's rotations in ``bands`` horizontal bands from the same flow
-    (:func:`band_rotations`): ``(rv (M, 3), rows (M, 2), band_rv (M, bands, 3), band_rows (M, bands, 2))``, a
-    pair's ``rv`` and ``rows`` its bands' mean."""
+    """:func:`flow_rotations` with each pair's rotations in ``bands`` horizontal bands from the same flow and
+    fit (:func:`rotation_from_flow` ``bands``): ``(rv (M, 3), rows (M, 2), band_rv (M, bands, 3), band_rows
+    (M, bands, 2))``."""
     return _measured(frames, flow_backend, cam, step, progress, pair_stride, max(1, int(bands)))
 
 
@@ -203,10 +203,9 @@ def _measured(
     pair_stride: int,
     bands: int,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`flow_rotations`, and with ``bands > 0`` each measured pair's :func:`band_rotations` from the same
-    flow: ``(rv (M, 3), rows (M, 2), band_rv (M, bands, 3), band_rows (M, bands, 2))`` (NaN where unmeasured);
-    with bands a pair's rotation and rows are then the mean of its bands' (as the readout fit's frame rotation),
-    so the bands cost no second fit."""
+    """:func:`flow_rotations`, and with ``bands > 0`` each measured pair's band rotations from the same
+    flow (:func:`rotation_from_flow` ``bands``): ``(rv (M, 3), rows (M, 2), band_rv (M, bands, 3), band_rows
+    (M, bands, 2))`` (NaN where unmeasured)."""
     s = max(1, int(pair_stride))
     rv, rows, brv, brows, prev = [], [], [], [], None
     nan = np.full(3, np.nan)
@@ -231,19 +230,11 @@ def _measured(
         if i > 0 and (prev is None or (i - 1) % s):
             unmeasured()
         elif prev is not None:
-            flow = flow_backend.compute(prev, g)
-            if bands > 0:  # the pair's rotation: the mean of its bands' (one fit per point, not two)
-                b = band_rotations(cam, flow, bands, step)
-                brv.append(b[0])
-                brows.append(b[1])
-                rv.append(_nanmean(b[0]))
-                rows.append(_nanmean(b[1]))
-            else:
-                r = rotation_from_flow(cam, flow, step=step)
-                rv.append(r.rotvec)
-                rows.append((r.row_a / cam.height, r.row_b / cam.height))
-                brv.append(skipped[0])
-                brows.append(skipped[1])
+            r = rotation_from_flow(cam, flow_backend.compute(prev, g), step=step, bands=bands)
+            rv.append(r.rotvec)
+            rows.append((r.row_a / cam.height, r.row_b / cam.height))
+            brv.append(skipped[0] if r.band_rotvec is None else r.band_rotvec)
+            brows.append(skipped[1] if r.band_rows is None else r.band_rows)
         prev = g
         if progress is not None:
             progress(1)
@@ -254,12 +245,6 @@ def _measured(
         np.asarray(brv).reshape(m, bands, 3),
         np.asarray(brows).reshape(m, bands, 2),
     )
-
-
-def _nanmean(x: np.ndarray) -> np.ndarray:
-    """The mean over the rows of ``x`` (``(B, n)``) of those without NaN (all NaN: NaN)."""
-    ok = np.isfinite(x).all(axis=1)
-    return x[ok].mean(axis=0) if ok.any() else np.full(x.shape[1], np.nan)
 
 
 def ranged_flow_rotations(
@@ -295,8 +280,8 @@ def ranged_band_rotations(
     index: Any = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """:func:`ranged_flow_rotations` and, from the same flow, each pair's rotations in ``bands`` horizontal
-    bands (:func:`band_rotations`; ``bands`` 0: none): ``(pair (M,), rotvec (M, 3), rows (M, 2), band_rv
-    (M, bands, 3), band_rows (M, bands, 2))``; with bands a pair's ``rotvec`` and ``rows`` are its bands' mean."""
+    bands (:func:`rotation_from_flow` ``bands``; 0: none): ``(pair (M,), rotvec (M, 3), rows (M, 2), band_rv
+    (M, bands, 3), band_rows (M, bands, 2))``."""
     from fwstab.io.video_ranges import iter_luma_ranges
 
     frames = iter_luma_ranges(video, ranges, (cam.width, cam.height), index=index)
