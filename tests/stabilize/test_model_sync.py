@@ -27,7 +27,7 @@ def test_the_models_preparation_gives_the_offset(clip_dir, tmp_path, monkeypatch
     def no_flow_pass(*_a, **_k):
         raise AssertionError("sync=auto ran its own flow pass")
 
-    monkeypatch.setattr(autosync, "clip_flow_rotations", no_flow_pass)
+    monkeypatch.setattr(autosync, "flow_band_rotations", no_flow_pass)
     monkeypatch.setattr(autosync, "clip_band_rotations", no_flow_pass)
     method, opts = method_and_options(["method=model"])
     assert method.prepares_clip
