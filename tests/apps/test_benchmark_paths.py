@@ -119,8 +119,8 @@ def test_without_a_prepare_cache_the_flow_sync_runs_once_per_clip(path_data, pat
 
     root = shutil.copytree(path_data, tmp_path / "ds", ignore=shutil.ignore_patterns("cache"))
     calls = []
-    real = autosync.clip_flow_rotations
-    monkeypatch.setattr(autosync, "clip_flow_rotations", lambda *a, **k: calls.append(1) or real(*a, **k))
+    real = autosync.flow_band_rotations
+    monkeypatch.setattr(autosync, "flow_band_rotations", lambda *a, **k: calls.append(1) or real(*a, **k))
     res = benchmark_paths(path_cfg("benchmark_paths", [f"data={root}", "methods=[none,plain3d,lowpass]"]))
     assert len(calls) == 2  # one estimate per clip, shared by the rows
     truth = benchmark_paths(path_cfg("benchmark_paths", [f"data={root}", "methods=[plain3d]", "sync=truth"]))
