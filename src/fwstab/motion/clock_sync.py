@@ -23,9 +23,10 @@ sync's over them, ±``SINGLE_S``), on each pair's rotations in :data:`FINAL_BAND
 shutter's, :func:`sync_bands`: a rotation fitted to the whole frame blends rows read ~10 ms apart, each band's
 is put at its own rows' read-out time) and with the gyro's gain fitted to the flow per axis
 (:func:`fwstab.motion.sync.estimate_offset` ``gain=True``: blind to a flow that sees only part of the rotation,
-as on noisy, hazy or compressed video); on the synthetic clips this halved the clean offsets' error (RMS 0.27
--> 0.14 ms). Outlier windows at either end of the video get a segment of their own when
-every pair from there to the nearest inlier window, measured, shows another offset at that end
+as on noisy, hazy or compressed video): on clean synthetic clips the whole-frame rotations' offsets are off by
+0.27 ms RMS, the bands' with the gain by 0.16 (docs/research/sync-accuracy.md). Outlier windows at either
+end of the video get a segment of their own when every pair from there to the nearest inlier window, measured,
+shows another offset at that end
 (:func:`~fwstab.motion.clock_search.edge_level`: a step in the first or last window interval, even inside the
 window, which the fit cannot tell from an outlier; :func:`~fwstab.motion.clock_search.edge_offset` where the
 pairs at that end fit no offset well, a quiet end); that step is kept only if, where it is placed, it explains

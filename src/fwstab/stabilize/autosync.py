@@ -6,7 +6,8 @@ given or ``sync=meta``, the offset comes from (in order): with the orientation a
 video long enough to split, a sync over the whole flight (:func:`whole_flight`, :mod:`fwstab.motion.clock_sync`,
 before any cache: a single cached offset would hide a drifting clock); else the prepare cache's sync result for
 this clip (``<root>/cache/prepare-*/<id>/sync.yaml``, the newest; :mod:`fwstab.data.cache`); else a sync run now
-(DIS flow at 320 px wide) on the first window. The whole-flight sync: the frames of ``window_s`` seconds
+(DIS flow at 320 px wide) on the first window, its offset resting on each pair's bands of rows with the gyro's
+gain fitted, as the whole-flight sync's final estimate. The whole-flight sync: the frames of ``window_s`` seconds
 decoded as windows spread over the video, and the log's clock fitted as a constant, a drift or drift and
 steps. A constant sets ``time_offset`` as before; a drifting or stepped clock moves the IMU onto the video clock
 (:func:`fwstab.imu.clock.to_video_clock`): the Source then carries that log with ``time_offset`` 0 and the
