@@ -42,6 +42,8 @@ class FlowRotation:
     n: int  # samples used
     row_a: float  # weighted mean row (pixels) of the samples in frame a: their mean read-out time
     row_b: float  # ... and of where they land in frame b
+    band_rotvec: np.ndarray | None = None  # (bands, 3) rad: the rotation of each band of rows (NaN: too few points)
+    band_rows: np.ndarray | None = None  # (bands, 2): their weighted mean rows in a and b, fractions of the height
 
 
 def kabsch(ra: np.ndarray, rb: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -82,11 +84,15 @@ def rotation_from_flow(
     step: int = 4,
     iterations: int = 4,
     border: int = 2,
+    bands: int = 0,
 ) -> FlowRotation:
     """Fit the rotation explaining ``flow`` (``(2, H, W)`` at ``camera``'s resolution).
 
     ``mask`` (``(H, W)`` bool) marks pixels to ignore (foreground). Samples every ``step`` pixels, skipping
-    ``border`` pixels at the edges and flow that leaves the frame.
+    ``border`` pixels at the edges and flow that leaves the frame. ``bands > 0``: also the rotation of each of
+    that many horizontal bands of rows (by the rows in frame ``a``): one Kabsch fit of the band's samples with
+    the whole fit's robust weights (``band_rotvec``, ``band_rows``), a rolling shutter's rows read at
+    different times (:func:`band_kabsch`).
     """
     _, H, W = flow.shape
     if (camera.width, camera.height) != (W, H):
@@ -101,7 +107,8 @@ def rotation_from_flow(
     if ok.sum() < 8:
         nan = np.full(3, np.nan)
         mid = (H - 1) / 2.0
-        return FlowRotation(nan, np.full(4, np.nan), 0.0, float("nan"), int(ok.sum()), mid, mid)
+        none = (np.full((bands, 3), np.nan), np.full((bands, 2), np.nan)) if bands > 0 else (None, None)
+        return FlowRotation(nan, np.full(4, np.nan), 0.0, float("nan"), int(ok.sum()), mid, mid, *none)
     ya, yb_ok = ys[ok].astype(np.float64), yb[ok].astype(np.float64)
     ra = _grid_rays(camera, step, border)[ok.reshape(-1)]
     rb = camera.unproject(np.stack([xb[ok], yb_ok], -1).astype(np.float64))
@@ -109,6 +116,7 @@ def rotation_from_flow(
     res = np.linalg.norm(rb - ra @ R, axis=-1)
     scale = max(1.4826 * float(np.median(res)), 1e-5)
     q = matrix_to_quat(R)
+    band = band_kabsch(ra, rb, w, ya, yb_ok, H, bands) if bands > 0 else (None, None)
     return FlowRotation(
         rotvec=quat_log(q),
         quat=q,
@@ -117,7 +125,27 @@ def rotation_from_flow(
         n=int(ra.shape[0]),
         row_a=float((w * ya).sum() / w.sum()),
         row_b=float((w * yb_ok).sum() / w.sum()),
+        band_rotvec=band[0],
+        band_rows=band[1],
     )
+
+
+def band_kabsch(
+    ra: np.ndarray, rb: np.ndarray, w: np.ndarray, ya: np.ndarray, yb: np.ndarray, height: int, bands: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per horizontal band of ``bands`` (by the rows ``ya`` in frame a, of ``height``): the :func:`kabsch`
+    rotation of its rays ``ra``/``rb`` under the weights ``w`` (a whole-frame robust fit's), ``(bands, 3)``
+    rad (NaN with fewer than 8 points), and its weighted mean rows in a and b, ``(bands, 2)`` fractions of
+    the height."""
+    edges = np.linspace(0, height, bands + 1)
+    rv, rows = np.full((bands, 3), np.nan), np.full((bands, 2), np.nan)
+    for k in range(bands):
+        m = (ya >= edges[k]) & (ya < edges[k + 1])
+        if m.sum() < 8 or not w[m].sum() > 0:
+            continue
+        rv[k] = quat_log(matrix_to_quat(kabsch(ra[m], rb[m], w[m])))
+        rows[k] = ((w[m] * ya[m]).sum() / w[m].sum() / height, (w[m] * yb[m]).sum() / w[m].sum() / height)
+    return rv, rows
 
 
 def clip_flow_rotations(
@@ -147,14 +175,52 @@ def flow_rotations(
     """:func:`clip_flow_rotations` of any stream of gray frames (resized to ``cam``'s size). ``pair_stride =
     s > 1``: only the pairs ``(i, i + 1)`` with ``i % s == 0`` are measured, the others are NaN (rotation and
     rows: what the sync and its checks already skip), so a long window costs ``1 / s`` of the flow."""
+    rv, rows, _, _ = _measured(frames, flow_backend, cam, step, progress, pair_stride, 0)
+    return rv, rows
+
+
+def flow_band_rotations(
+    frames: Any,
+    flow_backend: Any,
+    cam: CameraModel,
+    bands: int,
+    step: int = 4,
+    progress: Callable[[int], None] | None = None,
+    pair_stride: int = 1,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`flow_rotations` with each pair's rotations in ``bands`` horizontal bands from the same flow and
+    fit (:func:`rotation_from_flow` ``bands``): ``(rv (M, 3), rows (M, 2), band_rv (M, bands, 3), band_rows
+    (M, bands, 2))``."""
+    return _measured(frames, flow_backend, cam, step, progress, pair_stride, max(1, int(bands)))
+
+
+def _measured(
+    frames: Any,
+    flow_backend: Any,
+    cam: CameraModel,
+    step: int,
+    progress: Callable[[int], None] | None,
+    pair_stride: int,
+    bands: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`flow_rotations`, and with ``bands > 0`` each measured pair's band rotations from the same
+    flow (:func:`rotation_from_flow` ``bands``): ``(rv (M, 3), rows (M, 2), band_rv (M, bands, 3), band_rows
+    (M, bands, 2))`` (NaN where unmeasured)."""
     s = max(1, int(pair_stride))
-    rv, rows, prev = [], [], None
+    rv, rows, brv, brows, prev = [], [], [], [], None
     nan = np.full(3, np.nan)
+    skipped = (np.full((bands, 3), np.nan), np.full((bands, 2), np.nan))
+
+    def unmeasured() -> None:
+        rv.append(nan)
+        rows.append((np.nan, np.nan))
+        brv.append(skipped[0])
+        brows.append(skipped[1])
+
     for i, img in enumerate(frames):
         if s > 1 and i % s > 1:  # neither starts nor ends a measured pair
             if i > 0:
-                rv.append(nan)
-                rows.append((np.nan, np.nan))
+                unmeasured()
             prev = None
             if progress is not None:
                 progress(1)
@@ -162,16 +228,23 @@ def flow_rotations(
         same = img.shape[:2] == (cam.height, cam.width)
         g = img if same else cv2.resize(img, (cam.width, cam.height), interpolation=cv2.INTER_AREA)
         if i > 0 and (prev is None or (i - 1) % s):
-            rv.append(nan)
-            rows.append((np.nan, np.nan))
+            unmeasured()
         elif prev is not None:
-            r = rotation_from_flow(cam, flow_backend.compute(prev, g), step=step)
+            r = rotation_from_flow(cam, flow_backend.compute(prev, g), step=step, bands=bands)
             rv.append(r.rotvec)
             rows.append((r.row_a / cam.height, r.row_b / cam.height))
+            brv.append(skipped[0] if r.band_rotvec is None else r.band_rotvec)
+            brows.append(skipped[1] if r.band_rows is None else r.band_rows)
         prev = g
         if progress is not None:
             progress(1)
-    return np.asarray(rv).reshape(-1, 3), np.asarray(rows).reshape(-1, 2)
+    m = len(rv)
+    return (
+        np.asarray(rv).reshape(-1, 3),
+        np.asarray(rows).reshape(-1, 2),
+        np.asarray(brv).reshape(m, bands, 3),
+        np.asarray(brows).reshape(m, bands, 2),
+    )
 
 
 def ranged_flow_rotations(
@@ -189,19 +262,43 @@ def ranged_flow_rotations(
     ranges are joined): ``(pair (M,), rotvec (M, 3), rows (M, 2))`` for every pair ``(i, i + 1)`` inside a
     range, ``pair`` its first frame ``i``; ``pair_stride`` counts from each joined range's start (NaN where
     not measured, as :func:`flow_rotations`). ``index``: the file's :func:`~fwstab.io.video_ranges.packet_index`."""
+    pair, rv, rows, _, _ = ranged_band_rotations(
+        video, ranges, flow_backend, cam, 0, step, progress, pair_stride, index
+    )
+    return pair, rv, rows
+
+
+def ranged_band_rotations(
+    video: Any,
+    ranges: Sequence[tuple[int, int]],
+    flow_backend: Any,
+    cam: CameraModel,
+    bands: int,
+    step: int = 4,
+    progress: Callable[[int], None] | None = None,
+    pair_stride: int = 1,
+    index: Any = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`ranged_flow_rotations` and, from the same flow, each pair's rotations in ``bands`` horizontal
+    bands (:func:`rotation_from_flow` ``bands``; 0: none): ``(pair (M,), rotvec (M, 3), rows (M, 2), band_rv
+    (M, bands, 3), band_rows (M, bands, 2))``."""
     from fwstab.io.video_ranges import iter_luma_ranges
 
     frames = iter_luma_ranges(video, ranges, (cam.width, cam.height), index=index)
-    pairs, rvs, rws = [], [], []
+    out: list[tuple[np.ndarray, ...]] = []
     for _, run in itertools.groupby(enumerate(frames), key=lambda x: x[1][0] - x[0]):  # runs of consecutive frames
         first: list[int] = []
-        rv, rows = flow_rotations(_first_noted(run, first), flow_backend, cam, step, progress, pair_stride)
-        pairs.append(first[0] + np.arange(len(rv), dtype=np.int64))
-        rvs.append(rv)
-        rws.append(rows)
-    if not pairs:
-        return np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 2))
-    return np.concatenate(pairs), np.concatenate(rvs), np.concatenate(rws)
+        got = _measured(_first_noted(run, first), flow_backend, cam, step, progress, pair_stride, bands)
+        out.append((first[0] + np.arange(len(got[0]), dtype=np.int64), *got))
+    if not out:
+        return (
+            np.zeros(0, np.int64),
+            np.zeros((0, 3)),
+            np.zeros((0, 2)),
+            np.zeros((0, bands, 3)),
+            np.zeros((0, bands, 2)),
+        )
+    return tuple(np.concatenate(parts) for parts in zip(*out, strict=True))  # type: ignore[return-value]
 
 
 def _first_noted(run: Any, first: list[int]) -> Any:
