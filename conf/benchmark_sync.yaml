@@ -1,6 +1,7 @@
-# fwstab benchmark sync data=<dataset root> [split=val] | clips=[<clip dir>,...] [preset=medium] [window_s=10] [pairs=300]
-#   The sync's offset error against the synthetic clips' true offsets (ms) and its flow pass's cost, per clip and mean:
-#   the estimate fwstab stabilize sync=auto makes when nothing is cached.
+# fwstab benchmark sync data=<dataset root> [split=val] | clips=[<clip dir>,...] [window_s=10] [pairs=300]
+#   The sync's error against the synthetic clips' true clocks (ms) and its cost, per clip and mean: the sync
+#   fwstab stabilize sync=auto runs when nothing is cached (mode=first_window: the single offset over the first
+#   window, DIS preset / width as given).
 defaults:
   - hydra: default
   - _self_
@@ -12,8 +13,10 @@ hydra:
 data: null                # dataset root; the split below
 split: val                # val | train | test | all
 clips: null               # clip folders instead of a dataset
-preset: medium            # DIS preset of the sync's flow: ultrafast | fast | medium (sync=auto's)
-width: 320                # px, the working width of the flow (sync=auto's)
-window_s: 10              # s from the start of the video; null = all of it (fwstab stabilize sync_window_s)
+mode: stabilize           # stabilize: fwstab stabilize's sync (whole flight when the video splits); first_window
+preset: medium            # first_window: DIS preset of the sync's flow: ultrafast | fast | medium (sync=auto's)
+width: 320                # first_window: px, the working width of the flow (sync=auto's)
+window_s: 10              # s of video decoded (stabilize: as windows spread over it; first_window: from the start);
+                          # null = all of it (fwstab stabilize sync_window_s)
 pairs: 300                # at most ~this many frame pairs, spread evenly; null = every pair (sync_pairs)
 out: null                 # the JSON results; null = benchmark_sync.json in the run's folder

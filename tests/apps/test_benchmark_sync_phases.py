@@ -11,16 +11,35 @@ from fwstab.benchmark.sync import benchmark_sync
 from fwstab.errors import InputError
 
 
-def test_the_sync_recovers_the_true_offset(path_cfg, tmp_path):
+def test_stabilizes_sync_scored_against_the_true_clock(path_cfg, tmp_path):
     res = benchmark_sync(path_cfg("benchmark_sync", [f"out={tmp_path / 's.json'}"]))
+    assert res["settings"] == {"mode": "stabilize", "window_s": 10, "pairs": 300} and (tmp_path / "s.json").is_file()
+    for r in res["clips"]:  # 1 s clips: one window (here the prepare cache's offset, as stabilize takes it)
+        assert r["abs_error_ms"] < 1.5 and abs(r["error_ms"]) <= r["abs_error_ms"] + 1e-9
+        assert r["clock"] == "constant" and r["frames"] == 60 and r["sync_cpu_s"] >= 0
+    assert res["max_abs_ms"] == max(r["abs_error_ms"] for r in res["clips"])
+    with pytest.raises(InputError, match="mode must be"):
+        benchmark_sync(path_cfg("benchmark_sync", ["mode=whole"]))
+
+
+def test_the_first_window_sync_recovers_the_true_offset(path_cfg, tmp_path):
+    res = benchmark_sync(path_cfg("benchmark_sync", [f"out={tmp_path / 's.json'}", "mode=first_window"]))
     assert len(res["clips"]) == 2 and (tmp_path / "s.json").is_file()
     for r in res["clips"]:  # offsets drawn in +-200 ms, recovered to a fraction of a millisecond
         assert abs(r["true_offset_ms"]) > 1 and r["abs_error_ms"] < 1.5 and r["confidence"] > 0.9
         assert (r["frames"], r["pair_stride"]) == (60, 1) and r["flow_cpu_s"] > 0
     assert res["max_abs_ms"] == max(r["abs_error_ms"] for r in res["clips"])
-    few = benchmark_sync(path_cfg("benchmark_sync", ["window_s=0.5", "pairs=10", "preset=ultrafast"]))
+    few = benchmark_sync(
+        path_cfg("benchmark_sync", ["mode=first_window", "window_s=0.5", "pairs=10", "preset=ultrafast"])
+    )
     assert [(r["frames"], r["pair_stride"]) for r in few["clips"]] == [(31, 3), (31, 3)]
-    assert few["settings"] == {"preset": "ultrafast", "width": 320, "window_s": 0.5, "pairs": 10}
+    assert few["settings"] == {
+        "mode": "first_window",
+        "preset": "ultrafast",
+        "width": 320,
+        "window_s": 0.5,
+        "pairs": 10,
+    }
     with pytest.raises(InputError, match="preset must be"):
         benchmark_sync(path_cfg("benchmark_sync", ["preset=slow"]))
 

@@ -43,7 +43,7 @@ log = logging.getLogger(__name__)
 PHASES = (
     ("fwstab.stabilize.api", "load_source", "load the source"),
     ("fwstab.stabilize.api", "synced_source", "sync and IMU coverage"),
-    ("fwstab.stabilize.autosync", "clip_flow_rotations", "sync flow pass"),
+    ("fwstab.stabilize.autosync", "flow_band_rotations", "sync flow pass"),
     ("fwstab.methods.model", "Model.prepared_sync", "model preparation"),
     ("fwstab.methods.model", "Model.corrections", "network"),
     ("fwstab.stabilize.api", "plan_levelled", "camera path"),
