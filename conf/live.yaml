@@ -33,20 +33,30 @@ realtime: false           # replay: feed the recording and its log at their real
 stall_s: 2.0              # a live source silent this long has ended (the output is closed)
 output_size: null         # [width, height]; null = the input's
 zoom: 1.15                # the fixed zoom of the output (> 1 crops in); no whole-clip zoom pass exists live
-path: adaptive            # adaptive: the causal smoother with a speed-adaptive time constant and a crop-aware pull
-                          # toward the real camera (the output stays inside the source at this zoom); plain: the
+path: adaptive            # adaptive: the output stays inside the source at this zoom (crop); plain: the
                           # method's own stream (replayed: the same path as fwstab stabilize stream_path=true
                           # warp/zoom=fixed with this zoom; frames whose crop leaves the source only counted)
 model_lookahead: null     # method=model: frames each output waits (null = the network's least: 3 for the online
                           # weights, its flow / IMU look-ahead, the prior's values at its two look-ahead steps then
                           # provisional; 5: every input final, the offline method=model path, fwstab.live.model);
-                          # path=adaptive pulls its output toward the real camera where the crop would leave the
-                          # source, path=plain only counts those frames
-speed_ref: 3.0            # rad/s: the time constant is divided by 1 + |pan speed| / speed_ref (0 = fixed)
+                          # path=adaptive keeps its output inside the crop (crop), path=plain only counts the
+                          # frames whose crop leaves the source
+speed_ref: 3.0            # rad/s, the speed-adaptive filter (crop=clamp: the path; keeper: its anchor): the time
+                          # constant is divided by 1 + |pan speed| / speed_ref (0 = fixed)
 speed_tau: 0.5            # s: the pan speed is the real camera's angular velocity low-passed over this
 pull: 1.0                 # the filter's own state keeps within this share of the crop budget (feedback; a
                           # smaller share leaves the output more room and follows the real camera's jitter more)
 safety: 0.9               # share of the crop's slack the (linearised) budget uses
+crop: keeper              # path=adaptive, how the output is kept inside the crop: keeper (fwstab.live.crop): the
+                          # method's own path (method=model: the network's) pulled toward a crop-aware causal path
+                          # of the real camera (anchor_tau) by a share that rises before the boundary (the L-frame
+                          # look-ahead) and falls back slowly (release_s); clamp: the least pull toward the real
+                          # camera per frame (it passes the shake through at the boundary; method=causal: the
+                          # speed-adaptive filter with its own state feedback). keeper over clamp on seeds
+                          # 1000..1004, zoom 1.15 / 1.25: model +4.7 / +2.5 dB, causal +0.6 / +0.7 dB attenuation
+anchor_tau: 0.25          # s, crop=keeper: the anchor's time constant (speed_ref, speed_tau, pull as the path's)
+keep_share: 1.0           # crop=keeper: the output keeps within this share of the crop budget
+release_s: 0.6            # s, crop=keeper: the time constant the pull falls back with (0: the least pull per frame)
 imu_wait_s: 0.02          # s after a frame arrives to wait for the IMU to cover it; then its orientation is held
 rows: 17                  # real-camera rows sampled per frame (rolling shutter)
 lens_correction: 1.0      # 0..1, as fwstab stabilize's warp.lens_correction

@@ -22,6 +22,7 @@ def test_the_quality_rows_and_the_report(tmp_path):
             "quality_zooms=[1.25]",
             "paths=[adaptive]",
             "lookaheads=[0,6]",
+            "crops=[keeper]",
             "model_rows=false",
             f"cache_dir={tmp_path / 'bench'}",
             f"report_dir={tmp_path / 'report'}",
@@ -30,13 +31,14 @@ def test_the_quality_rows_and_the_report(tmp_path):
     )
     out = benchmark_live(cfg)
     rows = dict(out["quality"])
-    assert set(rows) == {"offline gyroflow_default", "offline causal L=3", "live adaptive L=0 zoom 1.25",
-                         "live adaptive L=6 zoom 1.25"}  # fmt: skip
+    assert set(rows) == {"offline gyroflow_default", "offline causal L=3", "live adaptive (keeper) L=0 zoom 1.25",
+                         "live adaptive (keeper) L=6 zoom 1.25"}  # fmt: skip
     for name, r in rows.items():
         assert r["attenuation_db"] > 3.0, (name, r)  # every path removes shake from a synthetic flight
-    assert rows["live adaptive L=6 zoom 1.25"]["crop"] == pytest.approx(0.8)
+    assert rows["live adaptive (keeper) L=6 zoom 1.25"]["crop"] == pytest.approx(0.8)
     # seeing 6 frames ahead smooths at least as well as seeing none
-    assert rows["live adaptive L=6 zoom 1.25"]["jitter_deg_s"] <= rows["live adaptive L=0 zoom 1.25"]["jitter_deg_s"]
+    l6, l0 = rows["live adaptive (keeper) L=6 zoom 1.25"], rows["live adaptive (keeper) L=0 zoom 1.25"]
+    assert l6["jitter_deg_s"] <= l0["jitter_deg_s"] and l6["over"] == l0["over"] == 0
     readme = (tmp_path / "report" / "README.md").read_text()
     assert "Regenerate with `make report-live`" in readme and "## Path quality against offline" in readme
     att = rows["offline gyroflow_default"]["attenuation_db"]

@@ -12,14 +12,16 @@ machine the wall-clock figures move with the load, the CPU cost much less; the l
 **Quality** (``quality=true``): path level, no video (as ``fwstab benchmark paths``): on ``quality_clips``
 synthetic clips (``quality_video`` size; the true IMU offset, so only the paths differ), offline
 ``gyroflow_default`` and ``causal`` (lookahead 3) with the adaptive zoom beside the live paths (``plain`` and
-``adaptive``) at look-aheads ``lookaheads`` and the fixed ``zoom``: residual jitter and attenuation against
-the ground truth (:func:`fwstab.metrics.evaluate.ground_truth_metrics`), the mean crop, and the frames whose
-crop leaves the source (exact :func:`fwstab.warp.zoom.crop_inside`).
+``adaptive`` with each of ``crops``, the crop keeper's knobs ``keeper``) at look-aheads ``lookaheads`` and the
+fixed ``zoom``: residual jitter and attenuation against the ground truth
+(:func:`fwstab.metrics.evaluate.ground_truth_metrics`), the mean crop, and the frames whose crop leaves the source
+(exact :func:`fwstab.warp.zoom.crop_inside`).
 
 **The model** (``model_rows=true``): the same with ``fwstab live method=model`` (the shipped online weights, or
 ``model_checkpoint``): latency rows at ``model_lookaheads[0]`` frames beside the causal ones, and quality rows
-for each of ``model_lookaheads`` (replays through the live loop, not paced) beside offline ``method=model`` with
-the same weights; the plain live rows also get their distance to the offline path (``r ⊗ Δ``, no zoom guard).
+for each of ``model_lookaheads`` (replays through the live loop, not paced; ``path=adaptive`` with each of
+``crops``: the :class:`~fwstab.live.crop.CropKeeper` and the per-frame clamp) beside offline ``method=model``
+with the same weights; the plain live rows also get their distance to the offline path (``r ⊗ Δ``, no zoom guard).
 
 **Report** (``report_dir=<dir>``; ``make report-live`` writes ``reports/live/``): both tables as markdown with the
 command, commit and machine, and ``results.json`` (:mod:`fwstab.benchmark.live_report`).
@@ -51,8 +53,8 @@ from fwstab.benchmark.pathlevel import (
 from fwstab.benchmark.throughput import synthetic_clip
 from fwstab.io.encoder import EncoderSettings
 from fwstab.live.feed import replay_feed
-from fwstab.live.path import AdaptivePath, CropBudget, PlainPath
-from fwstab.live.run import LiveOptions, causal_stream, run_live
+from fwstab.live.path import CropBudget
+from fwstab.live.run import LiveOptions, causal_stream, live_path, run_live
 from fwstab.methods.contract import PlanContext
 from fwstab.smoothing.causal import Causal
 from fwstab.warp.zoom import border_points, crop_inside, lens_valid
@@ -94,13 +96,24 @@ def latency_rows(cfg: DictConfig) -> list[dict[str, Any]]:
     return rows
 
 
-def _live_virtual(kind: str, L: int, tau: float, zoom: float, ctx: PlanContext) -> tuple[np.ndarray, Any, Any]:
+def _live_virtual(
+    kind: str, crop: str, L: int, tau: float, zoom: float, ctx: PlanContext, keeper: dict
+) -> tuple[np.ndarray, Any, Any]:
     src = ctx.source
     real = ctx.real_path()
     budget = CropBudget(src.camera, zoom, src.camera.width, src.camera.height, ctx.rows)
-    path = PlainPath(Causal(tau, L).stream(), budget) if kind == "plain" else AdaptivePath(tau, L, budget=budget)
+    path = live_path(Causal(tau, L).stream(), LiveOptions(zoom=zoom, path=kind, crop=crop, **keeper), budget)
     out = [v for i in range(len(real.t)) for v in path.push(real.t[i], real.q_mid[i], real.q_rows[i])]
     return np.asarray(out + path.finish()), real, path.counts
+
+
+def _keeper(cfg: DictConfig) -> dict[str, float]:
+    """The crop keeper's knobs of the live rows (``keeper``: :class:`~fwstab.live.run.LiveOptions` keys)."""
+    return {str(k): float(v) for k, v in (cfg.get("keeper") or {}).items()}
+
+
+def _row_name(kind: str, crop: str) -> str:
+    return kind if kind == "plain" else f"{kind} ({crop})"
 
 
 def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -110,7 +123,8 @@ def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def _model_rows(cfg: DictConfig, model: Any, clip: Any, src: Any, opts: Any, table: dict) -> None:
     """The model's rows of one clip: offline ``method=model`` (its plan as ``fwstab stabilize`` makes it, the
     adaptive zoom), and each live replay (``fwstab live method=model``, not paced) at each zoom, path and
-    look-ahead; a plain live row also gets its distance to the offline path of the same weights (``r ⊗ Δ``,
+    look-ahead (``path=adaptive``: each of ``crops``, the crop keeper and the per-frame clamp); a plain
+    live row also gets its distance to the offline path of the same weights (``r ⊗ Δ``,
     no zoom guard): mean and max over the frames, and max over the frames before the last ``3 T / 2``."""
     planned = plan_clip(src, model, opts)
     table.setdefault("offline model (online weights)", []).append(plan_scores(clip, planned))
@@ -121,12 +135,16 @@ def _model_rows(cfg: DictConfig, model: Any, clip: Any, src: Any, opts: Any, tab
         model.zoom_guard = guard
     offline = model.plan(planned.ctx).q_virtual
     T = int(model.cfg["window"]["length"])
+    runs = [(k, c) for k in cfg.paths for c in ([str(c) for c in cfg.crops] if k == "adaptive" else ["keeper"])]
+    keeper = _keeper(cfg)
     for zoom in cfg.quality_zooms:
-        for kind in cfg.paths:
+        for kind, crop in runs:
             for L in cfg.model_lookaheads:
                 with tempfile.TemporaryDirectory(dir=cfg.cache_dir) as tmp:
                     feed = replay_feed(str(clip.dir), None, time_offset=src.time_offset)
-                    o = LiveOptions(zoom=float(zoom), path=str(kind), status=False, model_lookahead=int(L))
+                    o = LiveOptions(
+                        zoom=float(zoom), path=str(kind), crop=crop, status=False, model_lookahead=int(L), **keeper
+                    )
                     res = run_live(feed, None, f"{tmp}/o.mp4", o, model=model)
                 row = _live_scores(clip, src, res.t, res.q_virtual, res.q_real, planned.ctx, float(zoom))
                 row["pulled"] = res.path.pulled
@@ -134,7 +152,7 @@ def _model_rows(cfg: DictConfig, model: Any, clip: Any, src: Any, opts: Any, tab
                     d = _angle_deg(res.q_virtual, offline)
                     row.update(vs_offline_mean=float(d.mean()), vs_offline_max=float(d.max()))
                     row["vs_offline_max_head"] = float(d[: len(d) - 3 * T // 2].max())
-                table.setdefault(f"live model {kind} L={L} zoom {zoom:g}", []).append(row)
+                table.setdefault(f"live model {_row_name(kind, crop)} L={L} zoom {zoom:g}", []).append(row)
 
 
 def _live_scores(clip, src, t, qv, q_real, ctx: PlanContext, zoom: float) -> dict[str, float]:
@@ -171,7 +189,10 @@ def quality_rows(cfg: DictConfig) -> list[tuple[str, dict[str, float]]]:
     opts = path_options(OmegaConf.create({"sync": "truth"}))
     table: dict[str, list[dict[str, float]]] = {}
     tau = float(cfg.time_constant)
-    live_rows = [(float(z), str(k), int(n)) for z in cfg.quality_zooms for k in cfg.paths for n in cfg.lookaheads]
+    crops = [str(c) for c in cfg.crops]
+    runs = [(k, c) for k in cfg.paths for c in (crops if k == "adaptive" else ["keeper"])]
+    live_rows = [(float(z), k, c, int(n)) for z in cfg.quality_zooms for k, c in runs for n in cfg.lookaheads]
+    keeper = _keeper(cfg)
     model = live_model(cfg) if cfg.get("model_rows") else None
     for d in clips:
         clip = Clip.load(d)
@@ -184,11 +205,11 @@ def quality_rows(cfg: DictConfig) -> list[tuple[str, dict[str, float]]]:
                 planned = plan_clip(src, conf_method(over, name), opts)
                 table.setdefault(name, []).append(plan_scores(clip, planned))
         ctx = PlanContext(src, (0, src.n_frames), np.linspace(0, src.camera.height - 1.0, 17))
-        for zoom, kind, L in live_rows:
-            qv, real, counts = _live_virtual(kind, L, tau, zoom, ctx)
+        for zoom, kind, crop, L in live_rows:
+            qv, real, counts = _live_virtual(kind, crop, L, tau, zoom, ctx, keeper)
             row = _live_scores(clip, src, real.t, qv, real.q_mid, ctx, zoom)
             row["pulled"] = counts.pulled
-            table.setdefault(f"live {kind} L={L} zoom {zoom:g}", []).append(row)
+            table.setdefault(f"live {_row_name(kind, crop)} L={L} zoom {zoom:g}", []).append(row)
         if model is not None:
             with quiet("fwstab"):
                 _model_rows(cfg, model, clip, src, opts, table)

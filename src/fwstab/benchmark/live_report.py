@@ -72,8 +72,10 @@ def markdown(cfg: DictConfig, results: dict[str, Any], command: str) -> str:
         lines.append(
             f"- `method=model`: the online network frame by frame ({cfg.get('model_checkpoint') or 'online.ckpt'}), "
             f"look-ahead {list(cfg.model_lookaheads)} frames (latency rows: {cfg.model_lookaheads[0]}); its adaptive "
-            "path pulls the network's output toward the real camera where the crop would leave the source, its plain "
-            "path only counts those frames"
+            "path keeps the crop inside the source: `(keeper)` pulls the network's output toward a crop-aware causal "
+            "path of the real camera by a share that rises before the boundary and falls back slowly "
+            "(`fwstab.live.crop`), `(clamp)` the least amount toward the real camera per frame; its plain path only "
+            "counts the frames whose crop leaves the source"
         )
     lines.append("")
     if "latency" in results:

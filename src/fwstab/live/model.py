@@ -17,9 +17,10 @@ Per frame ``k``, as it arrives (:meth:`ModelPath.see`, then :meth:`ModelPath.pus
    steps, head plus attention; a causal network's output at ``e`` depends on no later step, so this bounded
    re-run gives the window's own output there, with the newest prior values), blended with the offline
    triangular weights, and ``v_e = r_e ⊗ Δ_e`` (``Δ = r_w^-1 ⊗ p_w ⊗ δ`` as :class:`~fwstab.methods.model.Model`).
-   ``clamp`` (``path=adaptive``): the output is then pulled toward the real camera the least amount that
-   keeps the crop inside the source at the fixed zoom (the adaptive path's output pull,
-   :class:`~fwstab.live.path.CropBudget`); else frames whose crop leaves the source are only counted.
+   ``path=adaptive`` keeps the crop inside the source at the fixed zoom: by default (:func:`model_path`) the
+   path passes through a :class:`~fwstab.live.crop.CropKeeper` (no added latency: the same ``L``);
+   ``crop=clamp``: ``clamp``, the output pulled toward the real camera the least amount that fits (the adaptive
+   path's output pull, :class:`~fwstab.live.path.CropBudget`). ``path=plain``: such frames are only counted.
 
 **Latency and exactness.** The network's flow / IMU look-ahead is ``A + 1`` frames (3 for the online variant:
 its step ``e + 2`` is the flow ``e + 2 -> e + 3``), the prior at ``e`` needs ``P`` (3). Its path inputs at the
@@ -48,6 +49,7 @@ from fwstab.geometry.camera import CameraModel
 from fwstab.geometry.quaternion import quat_conj, quat_exp, quat_log, quat_mul
 from fwstab.geometry.rotations import SignCarry, qconj, qmul
 from fwstab.io.video import luma_of
+from fwstab.live.crop import CropKeeper, KeptPath
 from fwstab.live.path import CropBudget, LivePath, PathCounts, _toward
 from fwstab.live.track import LiveTrack
 from fwstab.methods.model import INFERENCE_SYNC, window_weights
@@ -411,21 +413,25 @@ class ModelPath(LivePath):
         return out
 
 
-def model_path(method: Any, camera: CameraModel, readout: float, budget: CropBudget | None, opts: Any) -> ModelPath:
+def model_path(method: Any, camera: CameraModel, readout: float, budget: CropBudget | None, opts: Any) -> LivePath:
     """The live path of a ``method=model`` (:class:`~fwstab.methods.model.Model`) with the live options
-    (``model_lookahead``; ``path=adaptive``: the clamp). The network runs on the CPU on one thread (the loop's
-    decoder, warp and encoder use the others)."""
+    (``model_lookahead``; ``path=adaptive``: kept inside the crop, ``crop=keeper`` by a
+    :class:`~fwstab.live.crop.CropKeeper`, ``crop=clamp`` by the per-frame pull toward the real camera). The
+    network runs on the CPU on one thread (the loop's decoder, warp and encoder use the others)."""
     if str(getattr(method, "device", "cpu")) != "cpu":
         raise InputError(None, f"live method=model runs on the CPU (method.device=cpu), not {method.device}")
     torch.set_num_threads(1)
-    return ModelPath(
+    adaptive = getattr(opts, "path", "adaptive") == "adaptive"
+    kept = adaptive and budget is not None and getattr(opts, "crop", "keeper") == "keeper"
+    path = ModelPath(
         method.net,
         method.cfg,
         camera,
         readout,
         getattr(opts, "model_lookahead", None),
-        budget,
-        clamp=getattr(opts, "path", "adaptive") == "adaptive",
+        None if kept else budget,
+        clamp=adaptive,
         residual=float(getattr(method, "residual", 1.0)),
         where=method.checkpoint,
     )
+    return KeptPath(path, CropKeeper.of(opts, budget, path.lookahead)) if kept else path

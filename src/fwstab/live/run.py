@@ -37,6 +37,7 @@ from fwstab.errors import InputError, Terminated
 from fwstab.geometry.camera import CameraModel
 from fwstab.io.encoder import EncoderSettings
 from fwstab.io.video import plane_views
+from fwstab.live.crop import CropKeeper, KeptPath
 from fwstab.live.imu import ImuBuffer, Reader
 from fwstab.live.path import AdaptivePath, CropBudget, LivePath, PlainPath
 from fwstab.live.stats import LiveStats, StatusLine
@@ -52,6 +53,7 @@ from fwstab.warp.grid import GridOptions, iter_grids
 log = logging.getLogger(__name__)
 _END = object()
 PATHS = ("adaptive", "plain")
+CROPS = ("keeper", "clamp")
 
 
 @dataclass(frozen=True)
@@ -64,6 +66,10 @@ class LiveOptions:
     speed_tau: float = 0.5
     pull: float = 1.0
     safety: float = 0.9
+    crop: str = "keeper"
+    anchor_tau: float = 0.25
+    keep_share: float = 1.0
+    release_s: float = 0.6
     imu_wait_s: float = 0.02
     rows: int = 17
     kernel: str = "auto"
@@ -84,6 +90,10 @@ class LiveOptions:
             raise InputError(None, f"zoom must be a number in [1, 3], got {self.zoom!r}")
         if not 0.0 < float(self.pull) <= 1.0 or not 0.0 < float(self.safety) <= 1.0:
             raise InputError(None, "pull and safety must be in (0, 1]")
+        if self.crop not in CROPS:
+            raise InputError(None, f"crop must be one of {', '.join(CROPS)}, got {self.crop!r}")
+        if not 0.0 < float(self.keep_share) <= 1.0 or float(self.release_s) < 0 or float(self.anchor_tau) < 0:
+            raise InputError(None, "keep_share must be in (0, 1], release_s and anchor_tau >= 0")
 
 
 @dataclass
@@ -130,15 +140,19 @@ class LiveResult:
 
 
 def live_path(stream: PathStream | None, opts: LiveOptions, budget: CropBudget) -> LivePath:
-    """``opts.path``'s live path: ``plain`` = the method's own stream; ``adaptive`` takes a
-    :class:`~fwstab.smoothing.causal.Causal` method's time constant and look-ahead."""
+    """``opts.path``'s live path: ``plain`` = the method's own stream; ``adaptive``, kept inside the crop:
+    ``crop=keeper`` the method's own stream through a :class:`~fwstab.live.crop.CropKeeper`; ``crop=clamp`` the
+    :class:`~fwstab.smoothing.causal.Causal` method's time constant and look-ahead in an
+    :class:`~fwstab.live.path.AdaptivePath` (its own state feedback and output pull)."""
     if stream is None:
         raise InputError(None, "live needs a method with a bounded look-ahead (method=causal)")
     if opts.path == "plain":
         return PlainPath(stream, budget)
+    if opts.crop == "keeper":
+        return KeptPath(PlainPath(stream), CropKeeper.of(opts, budget, int(stream.lookahead)))
     tau = getattr(stream, "time_constant", None)
     if tau is None:
-        raise InputError(None, "path=adaptive takes method=causal's time_constant and lookahead")
+        raise InputError(None, "path=adaptive crop=clamp takes method=causal's time_constant and lookahead")
     return AdaptivePath(float(tau), int(stream.lookahead), opts.speed_ref, opts.speed_tau, budget, opts.pull)
 
 
