@@ -78,7 +78,7 @@ def test_the_keeper_lets_through_less_shake_than_the_clamp():
     kept = _run(KeptPath(PlainPath(Causal(0.25, 3).stream()), CropKeeper(budget, 3)), t, q, rows)
     assert _inside(1.15, clamp, rows).all() and _inside(1.15, kept, rows).all()
     real, s_plain, s_clamp, s_kept = _shake(q), _shake(plain), _shake(clamp), _shake(kept)
-    # real 6.7e-3, plain 1.14e-3, the clamp 1.43e-3 (the shake it lets through), kept 6.0e-4
+    # real 7.0e-3, plain 1.14e-3, the clamp 1.43e-3 (the shake it lets through), kept 6.0e-4
     assert s_plain < 0.2 * real and s_clamp > 1.2 * s_plain and s_kept < 0.6 * s_clamp
 
 

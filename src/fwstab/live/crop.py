@@ -24,19 +24,13 @@ frames near the boundary).
 
 from __future__ import annotations
 
+import itertools
 from typing import Any
 
 import numpy as np
 
 from fwstab.geometry.rotations import SignCarry, qconj, qexp, qlog, qmul
-from fwstab.live.path import AdaptivePath, CropBudget, LivePath, PathCounts, _toward
-
-
-def _slerp(a: np.ndarray, b: np.ndarray, u: float) -> np.ndarray:
-    if u <= 0.0:
-        return a
-    b = b if float(a @ b) >= 0 else -b
-    return qmul(a, qexp(u * qlog(qmul(qconj(a), b))))
+from fwstab.live.path import AdaptivePath, CropBudget, LivePath, PathCounts
 
 
 class CropKeeper:
@@ -61,7 +55,7 @@ class CropKeeper:
         self.release, self.steps = float(release), int(steps)
         self.anchor = AdaptivePath(float(anchor_tau), self.lookahead, speed_ref, speed_tau, budget, anchor_pull)
         self.counts = PathCounts()
-        self._frames: list[tuple[float, np.ndarray, np.ndarray]] = []  # t, q_mid, rows of frames not yet kept
+        self._frames: list[tuple[float, np.ndarray, np.ndarray]] = []  # t, q_mid, slack of frames not yet kept
         self._anchors: list[np.ndarray] = []
         self._mu, self._t = 0.0, None
         self._last: tuple[np.ndarray, np.ndarray] | None = None  # the last frame's v and s
@@ -75,51 +69,72 @@ class CropKeeper:
 
     def push(self, t: float, q: np.ndarray, q_rows: np.ndarray) -> None:
         q, rows = np.asarray(q, float), np.asarray(q_rows, float)
-        self._frames.append((float(t), q, rows))
+        self._frames.append((float(t), q, self.budget.slack(q, rows)))
         self._anchors += self.anchor.push(t, q, rows)
 
     def finish(self) -> None:
         self._anchors += self.anchor.finish()
 
-    def _need(self, q: np.ndarray, rows: np.ndarray, v: np.ndarray, s: np.ndarray) -> float:
-        """The least share toward ``s`` at which ``slerp(v, s, μ)`` uses at most ``keep`` of the budget."""
-        usage, keep = self.budget.usage, self.keep_share
-        if usage(q, v, rows) <= keep:
-            return 0.0
-        if usage(q, s, rows) > keep:
-            return 1.0
-        lo, hi = 0.0, 1.0
-        for _ in range(self.steps):
-            mid = 0.5 * (lo + hi)
-            lo, hi = (lo, mid) if usage(q, _slerp(v, s, mid), rows) <= keep else (mid, hi)
-        return hi
+    def _need(self, q: np.ndarray, rhs: np.ndarray, v: np.ndarray, s: np.ndarray) -> float:
+        """The least share ``μ`` toward ``s`` at which ``q ⊗ exp(e_v + μ (e_s - e_v))`` uses at most ``keep`` of
+        the budget (``e``: the corrections of ``v`` and ``s``; the frame's slack ``rhs``)."""
+        ev, es = _correction(q, v), _correction(q, s)
+        return least_share(self.budget, ev, es - ev, rhs, self.keep_share)
 
     def keep(self, v: np.ndarray) -> np.ndarray:
         """The output of the oldest frame not yet kept, the path's camera there ``v``."""
-        t, q, rows = self._frames.pop(0)
+        t, q, rhs = self._frames.pop(0)
         s = self._anchors.pop(0)
         v = np.asarray(v, float)
-        need = self._need(q, rows, v, s)
+        need = self._need(q, rhs, v, s)
         if self._last is not None:
             wv, ws = qmul(qconj(self._last[0]), v), qmul(qconj(self._last[1]), s)  # one frame's step of each
-            wv, ws = (x if x[0] >= 0 else -x for x in (wv, ws))
             vj, sj = v, s
             for j, (_, qj, rj) in enumerate(self._frames[: self.lookahead], start=1):
                 vj, sj = qmul(vj, wv), qmul(sj, ws)
                 ramp = 1.0 - j / (self.lookahead + 1.0)
-                if ramp * 1.0 > need:
+                if ramp > need:
                     need = max(need, ramp * self._need(qj, rj, vj, sj))
         mu = need
         if self._t is not None and self.release > 0:
             mu = max(need, self._mu * float(np.exp(-(t - self._t) / self.release)))
         mu = mu if mu >= 1e-4 else 0.0  # released: the path's own camera again
         self._mu, self._t, self._last = mu, t, (v, s)
-        o = _slerp(v, s, mu)
-        share = self.budget.share(q, o, rows)
         self.counts.frames += 1
-        self.counts.pulled += mu > 0.0 or share < 1.0
-        self.counts.outside += share <= 0.0
-        return _toward(q, o, share)
+        ev = _correction(q, v)
+        e = ev + mu * (_correction(q, s) - ev) if mu > 0 else ev
+        u = self.budget.usage_of(e, rhs)
+        self.counts.pulled += mu > 0 or u > 1.0
+        self.counts.outside += not np.isfinite(u)
+        if mu == 0 and u <= 1.0:
+            return v
+        return qmul(q, qexp(e if u <= 1.0 else e / u))  # the last guard: toward the real camera
+
+
+def _correction(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    d = qmul(qconj(q), v)
+    return qlog(d if d[0] >= 0 else -d)
+
+
+def least_share(budget: CropBudget, e: np.ndarray, d: np.ndarray, rhs: np.ndarray, keep: float) -> float:
+    """The least ``μ`` in ``[0, 1]`` with ``budget.usage_of(e + μ d, rhs) <= keep`` (1 when none): in closed
+    form, the budget being linear in ``e`` between the points where a component of ``e + μ d`` changes sign."""
+    if (rhs <= 0).any():
+        return 1.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = -e / d
+    cuts = np.unique(np.r_[0.0, 1.0, z[np.isfinite(z) & (z > 0) & (z < 1)]])
+    for m0, m1 in itertools.pairwise(cuts):
+        a = np.where(e + 0.5 * (m0 + m1) * d > 0, budget.a_plus, budget.a_minus)
+        al, be = (a @ e) / rhs - keep, (a @ d) / rhs  # constraint c: al + μ be <= 0
+        if (al[be == 0] > 0).any():
+            continue
+        neg, pos = be < 0, be > 0
+        lo = max(m0, float((-al[neg] / be[neg]).max())) if neg.any() else m0
+        hi = min(m1, float((-al[pos] / be[pos]).min())) if pos.any() else m1
+        if lo <= hi:
+            return float(lo)
+    return 1.0
 
 
 class KeptPath(LivePath):

@@ -103,10 +103,17 @@ class CropBudget:
         fitting share ``λ`` of it (<= 1: it fits; ``inf`` when even the real camera does not; the rows ``q_rows
         (R, 4)``: the frame's real cameras)."""
         e = qlog(qmul(qconj(q_mid), q_virtual))
+        return self.usage_of(e, self.slack(q_mid, q_rows))
+
+    def slack(self, q_mid: np.ndarray, q_rows: np.ndarray) -> np.ndarray:
+        """``(C,)``: each constraint's slack for the frame's real cameras (the rolling-shutter shift taken off)."""
         d = qlog(qmul(qconj(q_mid)[None], q_rows))  # (R, 3): each row's rotation from the mid row
         k1 = np.minimum(self._rk + 1, len(d) - 1)
         dp = d[self._rk] * (1.0 - self._rw)[:, None] + d[k1] * self._rw[:, None]  # (C, 3)
-        rhs = self.safety * self.b + np.einsum("cj,cj->c", self.a_mid, dp)
+        return self.safety * self.b + np.einsum("cj,cj->c", self.a_mid, dp)
+
+    def usage_of(self, e: np.ndarray, rhs: np.ndarray) -> float:
+        """:meth:`usage` of the correction ``e`` (rad) against the frame's :meth:`slack` ``rhs``."""
         if (rhs <= 0).any():
             return float("inf")
         a = np.where(e > 0, self.a_plus, self.a_minus) @ e
