@@ -4,22 +4,25 @@ Pulling each output the least amount that fits toward the *real* camera (the cla
 share ``1 - λ`` of the real camera's shake straight through whenever the path touches the crop's boundary. The
 keeper pulls toward a smooth camera that fits instead, by a share that changes smoothly:
 
-- the **anchor** ``s_k``: a short-time-constant crop-aware live path of the real camera (an
-  :class:`~fwstab.live.path.AdaptivePath` with ``anchor_tau`` and the same look-ahead ``L``, its own state
-  feedback and output pull), so it stays near the real camera, inside the crop, and much smoother than it;
-- the output ``o_k = slerp(v_k, s_k, μ_k)`` (``v_k``: the path's own camera, the network's or the smoother's).
-  ``need_k`` is the least share at which ``o_k`` uses at most ``keep`` of the crop budget
-  (:meth:`~fwstab.live.path.CropBudget.usage`, bisection); the same is asked of frames ``k + 1 .. k + L``, whose
-  real cameras have arrived (``v``, ``s`` carried on at their last angular velocity), ramped down linearly over
-  the look-ahead, so the pull starts before the boundary. ``μ_k`` takes the largest of those at once and
-  otherwise decays with the time constant ``release`` (a slow, smooth release).
-- a last guard: whatever still does not fit (the linearised budget, ``keep = 1``) is pulled toward the real
-  camera as the clamp does; frames that do not fit even there are counted ``outside``.
+- the **anchor** ``s_k``: a crop-aware causal path of the real camera (an :class:`~fwstab.live.path.AdaptivePath`,
+  time constant ``anchor_tau``, the same look-ahead ``L``, its own state feedback and output pull): inside the
+  crop and much smoother than the real camera;
+- the output ``o_k = r_k ⊗ exp(e_v + μ_k (e_s - e_v))`` (``e_v``, ``e_s``: the corrections from the real camera
+  to the path's own camera ``v_k`` and to the anchor; to first order the slerp from ``v_k`` to ``s_k``, the
+  real camera's shake cancelling). ``need_k``: the least ``μ`` at which the output uses at most ``keep`` of the
+  crop budget, in closed form (:func:`least_share`: the linearised budget of
+  :class:`~fwstab.live.path.CropBudget` is linear in ``μ`` between the points where a component of the
+  correction changes sign). The same is asked of frames ``k + 1 .. k + L``, whose real cameras have arrived
+  (``v``, ``s`` carried on at their last step), ramped down linearly over the look-ahead, so the pull starts
+  before the boundary. ``μ_k`` takes the largest of those at once and otherwise falls back with the time
+  constant ``release`` (below 1e-4: 0, the path's own camera again).
+- a last guard: whatever still does not fit is pulled toward the real camera as the clamp does; frames that do
+  not fit even there are counted ``outside``.
 
 A path that never uses more than ``keep`` of the budget (nor will in its look-ahead) is returned unchanged (the
 same array). Latency: nothing beyond the path's ``L`` frames (the anchor has the same look-ahead). Cost per
-frame: the anchor's filter step and a few budget evaluations (``L + 1`` bisections of 12 steps, only for the
-frames near the boundary).
+frame: the anchor's filter step (about 0.3 ms) and ``L + 1`` closed-form shares (about 0.7 ms at ``L = 3``,
+whatever the frame size: the budget has a fixed number of border constraints).
 """
 
 from __future__ import annotations
