@@ -12,7 +12,10 @@ virtual cameras of the frames now final, frame ``k`` once frame ``k + L`` has be
   vector mean, so jitter averages out and a pan does not), so intentional turns are followed with less lag;
   and a **crop-aware pull toward the real camera**: the forward state is pulled so that its crop keeps
   ``pull`` of the budget (feedback: the filter itself stays near the fitting region), and every output is
-  pulled the least amount that makes it fit (a slerp toward the frame's real mid-row camera).
+  pulled the least amount that makes it fit (a slerp toward the frame's real mid-row camera). ``fwstab live
+  path=adaptive`` runs it as ``crop=clamp``; its default ``crop=keeper`` instead passes the method's own path
+  through a :class:`~fwstab.live.crop.CropKeeper`, with this filter as the anchor it pulls toward
+  (:func:`fwstab.live.run.live_path`).
 
 :class:`CropBudget` makes "fits" cheap enough per frame: the crop's border points are mapped to the source for
 a still camera at the zoom and linearised in the correction's rotation vector ``e`` (one-sided secants per
