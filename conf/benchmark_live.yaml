@@ -40,7 +40,7 @@ quality_video: {width: 320, height: 180, duration_s: 4.0}
 quality_zooms: [1.15, 1.25]  # the live rows' fixed zooms
 paths: [plain, adaptive]
 crops: [keeper, clamp]       # the adaptive rows' crop (keeper: fwstab.live.crop; clamp: the per-frame pull)
-keeper: {}                   # the keeper's knobs for those rows (anchor_tau, keep_share, release_s: conf/live.yaml's)
+keeper: {}                   # the keeper's knobs for those rows, e.g. +keeper.release_s=0 (conf/live.yaml's keys)
 lookaheads: [0, 3, 6]
 report_dir: null             # also write the report here (README.md, results.json); make report-live: reports/live
 regenerate: null             # the command the report names to rebuild it (null: the one that ran)
