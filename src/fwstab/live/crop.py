@@ -142,7 +142,8 @@ def least_share(budget: CropBudget, e: np.ndarray, d: np.ndarray, rhs: np.ndarra
 
 class KeptPath(LivePath):
     """A live path whose outputs pass through a :class:`CropKeeper` of the same look-ahead (``see`` and
-    ``reads_video`` forwarded to it)."""
+    ``reads_video`` forwarded to it). Its counts are the keeper's: ``pulled``, the frames whose share toward the
+    anchor is not 0 (it falls back slowly, so most frames after the first pull) or that the last guard pulled."""
 
     def __init__(self, inner: LivePath, keeper: CropKeeper) -> None:
         if keeper.lookahead != inner.lookahead:
