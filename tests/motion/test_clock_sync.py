@@ -221,3 +221,22 @@ def test_a_drifting_minute_is_no_longer_refused(synthetic_clip, tmp_path):
     assert src.n_frames - b > 3  # more than the bridged few
     res = stabilize_source(d, build_method(PLAIN3D), tmp_path / "o.mp4", StabilizeOptions(path_plot=False))
     assert res.frames == (0, 3600) and any(re.search(r"drift \+(199\d|200\d) ppm", n) for n in res.notes), res.notes
+
+
+def test_plan_pairs_are_the_pairs_the_windows_decode_measures(tmp_path, synthetic_clip):
+    """:func:`~fwstab.motion.clock_sync.plan_pairs` names the pairs ``ranged_flow_rotations`` returns for the
+    same ranges and stride (joined where they overlap or touch, a range past the end cut) and which of them it
+    measures."""
+    from fwstab.io.video_ranges import packet_index
+    from fwstab.motion.clock_sync import plan_pairs
+    from fwstab.motion.rotation import ranged_flow_rotations
+
+    clip = Clip.load(synthetic_clip(ClipSpec("pan", 3, SMALL)))
+    cam = working_camera(clip.camera, 160)
+    index = packet_index(clip.video_path)
+    ranges = [(0, 20), (15, 31), (31, 40), (100, 111), (355, 400)]
+    pair, rv, _ = ranged_flow_rotations(clip.video_path, ranges, DISFlow(preset="ultrafast"), cam, 4, None, 3, index)
+    planned, on = plan_pairs(ranges, 3, index.n_frames)
+    assert index.n_frames == 360 and len(pair) == 39 + 10 + 4
+    np.testing.assert_array_equal(planned, pair)
+    np.testing.assert_array_equal(on, np.isfinite(rv).all(axis=1))

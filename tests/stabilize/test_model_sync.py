@@ -65,3 +65,78 @@ def test_the_preparation_syncs_on_the_apps_window_and_pairs(clip_dir, tmp_path):
     assert measured[:30:3].all() and measured.sum() == 10, np.nonzero(measured)
     clean = PreparedClip(prep.dir).flow_clean
     assert np.abs(np.asarray(clean[-5:], dtype=np.float32)).sum() > 0 and np.isfinite(np.asarray(clean)).all()
+
+
+@pytest.fixture(scope="module")
+def long_clip(synthetic_clip) -> Path:
+    """Long enough for the whole-flight sync (8 windows of 1 s)."""
+    return synthetic_clip(ClipSpec("pan", 21, VideoConfig(width=320, height=180, fps=30.0, duration_s=8.0)))
+
+
+def test_the_whole_flight_sync_takes_its_pairs_from_the_models_preparation(long_clip, tmp_path, monkeypatch):
+    """The model's preparation measures the whole-flight sync's pairs, so the sync decodes no frame of its own;
+    the network's inputs are those of a run whose sync decodes its windows itself (the preparation is the
+    same), and the offset moves only by what the sync's gray frames change (the preparation's: no deblocking,
+    the luma resized before its range is mapped): under 0.1 ms here, both within 2 ms of the truth."""
+    import numpy as np
+
+    import fwstab.motion.rotation as rotation
+    from fwstab.apps.stabilize import method_and_options
+    from fwstab.motion.prepare import PreparedClip
+    from fwstab.stabilize.api import stabilize_source
+
+    decoded: list = []
+    real = rotation.ranged_flow_rotations
+    monkeypatch.setattr(rotation, "ranged_flow_rotations", lambda *a, **k: decoded.append(a[1]) or real(*a, **k))
+    runs = {}
+    for merged in (True, False):
+        method, opts = method_and_options(["method=model"])
+        if not merged:
+            monkeypatch.setattr(method, "prepared_pairs", lambda *a, **k: None)
+        method.scratch = tmp_path / f"scratch-{merged}"
+        decoded.clear()
+        res = stabilize_source(long_clip, method, tmp_path / f"m{merged}.mp4", replace(opts, path_plot=False))
+        note = next(n for n in res.notes if n.startswith("sync: IMU offset"))
+        assert "8 windows of 30 frames over the video" in note, note
+        assert (decoded == []) == merged, decoded
+        (prep,) = method._done.values()
+        runs[merged] = (res.time_offset, PreparedClip(prep.dir), method, res)
+    true = Clip.load(long_clip).gt().time_offset
+    (a, pa, method, res), (b, pb, _, _) = runs[True], runs[False]
+    assert abs(a - true) < 2e-3 and abs(b - true) < 2e-3 and abs(a - b) < 1e-4, (a, b, true)
+    for name in ("flow_fwd", "flow_clean"):
+        assert np.array_equal(pa.array(name), pb.array(name)), name
+    assert np.array_equal(pa.rotations()["rotvec"], pb.rotations()["rotvec"], equal_nan=True)
+    # the network over batches of windows gives what it gives one window at a time
+    clip = Clip.load(long_clip)
+    got = method.outputs(clip)
+    method.batch = 1
+    one = method.outputs(clip)
+    assert np.array_equal(got[0], one[0]) and np.array_equal(got[1], one[1])
+
+
+def test_the_preparation_measures_extra_pairs_as_the_sync_would(long_clip, tmp_path):
+    """``prepare_clip(extra_pairs=...)``: the rotations of the pairs asked for are those of DIS medium on the
+    preparation's gray frames, reused where its own sync measured the pair at the same step (pairs 0 and 3:
+    every 3rd of the first 60), measured where not (4, 100, 101, 238: the last pair), NaN for none."""
+    import numpy as np
+
+    from fwstab.config import to_dataclass
+    from fwstab.io.video import iter_luma_rgb
+    from fwstab.methods.model import Model
+    from fwstab.motion.flow.dis import DISFlow
+    from fwstab.motion.prepare import PrepareConfig, prepare_clip, working_camera
+    from fwstab.motion.rotation import flow_rotations
+
+    clip = Clip.load(long_clip)
+    pcfg = to_dataclass(PrepareConfig, Model().cfg["motion"]["prepare"], "prepare")
+    cam = working_camera(clip.camera, pcfg.working_width)
+    want = np.array([0, 3, 4, 100, 101, 238])
+    fast = DISFlow(preset="fast")
+    got = prepare_clip(clip, tmp_path / "p", fast, None, pcfg, None, True, True, 2.0, 20, (want, 4)).pairs
+    size = (cam.width, cam.height)
+    gray = [g for g, _ in iter_luma_rgb(clip.video_path, size, None, threads="SLICE", skip_loop_filter=True)]
+    rv, rows = flow_rotations(gray, DISFlow(), cam, step=4)
+    assert got is not None and got[0].shape == (6, 3)
+    np.testing.assert_array_equal(got[0], rv[want])
+    np.testing.assert_array_equal(got[1], rows[want])

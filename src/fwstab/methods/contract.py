@@ -17,7 +17,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -153,6 +153,13 @@ class Method(ABC):
         model's sync, from the flow it computes anyway), which ``sync=auto`` then uses instead of a flow pass of
         its own; None (the default): the method prepares nothing. ``progress`` counts the frames prepared;
         ``window_s`` and ``max_pairs`` are the app's ``sync_window_s`` and ``sync_pairs``."""
+        return None
+
+    def prepared_pairs(self, source: Source, pairs: Any, step: int, cam: Any, progress=None) -> Any:
+        """``(rotvec (M, 3), rows (M, 2))``: the flow rotations of the whole-flight sync's measured frame pairs
+        (first frames ``pairs``, fitted at ``step``, DIS ``medium`` at ``cam``'s size) from this method's clip
+        preparation, made now, so that the sync decodes no frame of its own; None (the default): the sync
+        decodes its windows. ``progress`` counts the frames prepared."""
         return None
 
 

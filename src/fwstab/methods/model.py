@@ -42,13 +42,24 @@ from fwstab.errors import InputError
 from fwstab.geometry.quaternion import quat_conj, quat_exp, quat_log, quat_mul
 from fwstab.geometry.rotations import qconj, qmul
 from fwstab.methods.contract import Method, PlanContext, WarpPlan
-from fwstab.motion.prepare import PrepareConfig, PreparedClip, cache_key, is_prepared, prepare_clip
+from fwstab.motion.flow.dis import DISFlow
+from fwstab.motion.prepare import (
+    PrepareConfig,
+    PreparedClip,
+    cache_key,
+    is_prepared,
+    prepare_clip,
+    sync_flow_key,
+    working_camera,
+)
 from fwstab.training.checkpoint import load_network
 from fwstab.training.windows import ClipWindows, WindowConfig
 from fwstab.weights import shipped_checkpoint
 
 #: ``(sync_window_s, sync_pairs)`` of a temporary preparation's sync when the app gives none (its defaults)
 INFERENCE_SYNC: tuple[float | None, int | None] = (10.0, 300)
+#: windows stacked into one forward of the network
+WINDOW_BATCH = 4
 
 
 def _window_weights(T: int) -> np.ndarray:
@@ -61,6 +72,8 @@ class Model(Method):
     the shipped weights (:func:`fwstab.weights.shipped_checkpoint`)."""
 
     uses_imu = True
+    batch = WINDOW_BATCH
+    pairs: tuple[np.ndarray, np.ndarray] | None = None  # the last preparation's extra pairs (prepared_pairs)
 
     def __init__(
         self, checkpoint: str | None = None, device: str = "cpu", zoom_guard: bool = True, residual: float = 1.0
@@ -76,11 +89,16 @@ class Model(Method):
         self._done: dict[tuple[str, str], PreparedClip] = {}  # clips prepared by this object (temporary ones too)
 
     # ------------------------------------------------------------------------------------------ preparing
-    def _prepared(self, clip: Clip, progress=None, sync: tuple[float | None, int | None] | None = None) -> PreparedClip:
+    def _prepared(
+        self, clip: Clip, progress=None, sync: tuple[float | None, int | None] | None = None, pairs=None
+    ) -> PreparedClip:
         """The clip's preparation with the checkpoint's motion settings. ``sync = (sync_window_s, sync_pairs)``
         for a temporary (inference) preparation: what its sync rests on (default: the stabilize app's
         defaults, :data:`INFERENCE_SYNC`); a dataset's clip gets the complete preparation, synced on every
-        pair."""
+        pair. ``pairs = (first frames, step, cam)``: a preparation made now also measures these pairs'
+        rotations when its sync's flow is DIS ``medium`` at ``cam`` (the whole-flight sync's), kept in
+        ``self.pairs`` (else None there)."""
+        self.pairs = None
         m = self.cfg.get("motion")
         if not isinstance(m, dict) or not all(k in m for k in ("flow", "foreground", "prepare")):
             raise InputError(self.checkpoint, "not a fwstab checkpoint (no motion flow / foreground / prepare)")
@@ -97,10 +115,10 @@ class Model(Method):
         if done is not None and is_prepared(done.dir, clip, for_training=False):
             return done
         root = None if clip.imu_derived else dataset_root_of(clip.dir)
-        window, pairs = INFERENCE_SYNC if sync is None else sync
+        window, n_pairs = INFERENCE_SYNC if sync is None else sync
         if root is not None:  # the dataset's cache, shared with training: complete
             d, inference = prepared_clip_dir(prepared_dir(root, key), clip.id), False
-            window = pairs = None
+            window = n_pairs = None
         else:  # a temporary folder: only what the network reads (no backward flow, no frames)
             if self.scratch is not None:  # the run's own folder beside its output
                 name = clip.id if not clip.imu_derived else f"{clip.id}-{len(self._done)}"  # one per log
@@ -108,10 +126,24 @@ class Model(Method):
             else:
                 self._tmp = tempfile.TemporaryDirectory(prefix="fwstab-model-")
                 d, inference = Path(self._tmp.name) / clip.id, True
+        if pairs is not None:  # another flow or size than the whole-flight sync's: the sync decodes on its own
+            same = repr(working_camera(clip.camera, pcfg.working_width)) == repr(pairs[2])
+            same = same and sync_flow_key(flow, pcfg.sync_dis_preset) == DISFlow().cache_key()
+            pairs = pairs[:2] if same else None
         if not is_prepared(d, clip, for_training=not inference):
-            prepare_clip(
-                clip, d, flow, fg, pcfg, progress, inference_only=inference, sync_window_s=window, sync_pairs=pairs
+            got = prepare_clip(
+                clip,
+                d,
+                flow,
+                fg,
+                pcfg,
+                progress,
+                inference_only=inference,
+                sync_window_s=window,
+                sync_pairs=n_pairs,
+                extra_pairs=pairs,
             )
+            self.pairs = got.pairs
         self._done[memo] = PreparedClip(d)
         return self._done[memo]
 
@@ -127,6 +159,14 @@ class Model(Method):
         if "offset" not in s or s.get("orientation", clip.meta.imu_orientation) != clip.meta.imu_orientation:
             return None
         return float(s["offset"]), float(s.get("confidence", 0.0))
+
+    def prepared_pairs(self, source, pairs: np.ndarray, step: int, cam, progress=None):
+        """The flow rotations ``(rotvec, rows)`` of the frame pairs ``pairs`` (first frames) fitted at ``step``
+        from DIS ``medium`` on the preparation's gray frames at ``cam``'s size, the preparation made now (the
+        network's own, with :data:`INFERENCE_SYNC`) so that a whole-flight sync decodes no frame of its own;
+        None when the clip is prepared already or the preparation's sync flow or working size is another."""
+        self._prepared(source.clip, progress, None, (np.asarray(pairs, dtype=np.int64), int(step), cam))
+        return self.pairs
 
     # ------------------------------------------------------------------------------------- corrections
     def clip_windows(self, clip: Clip, progress=None, repaired_spans=(), unrepaired_spans=()) -> ClipWindows:
@@ -158,27 +198,33 @@ class Model(Method):
         wsum = np.zeros(n - 1)
         w = _window_weights(T)
         ref = np.array([1.0, 0.0, 0.0, 0.0])
-        dev = self.device
-        for s in starts:
-            b = cw.window(s)
-            r, p = b["r"][None, :T].to(dev), b["prior"][None, :T].to(dev)
-            bank = b["bank"][None, :T].to(dev) if "bank" in b else None
-            rep, vis = b["repaired"][None].to(dev), b["vision"][None].to(dev)
-            d, c = self.net.outputs(b["flow"][None].to(dev), b["imu"][None].to(dev), r, p, bank, rep, vis)
-            if self.residual != 1.0:
-                d, c = quat_exp(self.residual * quat_log(d)), quat_exp(self.residual * quat_log(c))
-            d = quat_mul(quat_conj(r), quat_mul(self.net.base(r, p), d))[0].double().cpu().numpy()
-            d = np.where((d @ ref)[:, None] < 0, -d, d)
-            c = c[0].double().cpu().numpy()
-            c = np.where((c @ ref)[:, None] < 0, -c, c)
-            acc[s : s + T] += w[:, None] * d
-            acc_c[s : s + T] += w[:, None] * c
-            wsum[s : s + T] += w
+        for k in range(0, len(starts), self.batch):  # a batch of windows per forward
+            group = starts[k : k + self.batch]
+            d, c = self._batch(cw, group, T)
+            d = np.where((d @ ref)[..., None] < 0, -d, d)
+            c = np.where((c @ ref)[..., None] < 0, -c, c)
+            for j, s in enumerate(group):
+                acc[s : s + T] += w[:, None] * d[j]
+                acc_c[s : s + T] += w[:, None] * c[j]
+                wsum[s : s + T] += w
         delta, corr = acc / wsum[:, None], acc_c / wsum[:, None]
         delta /= np.linalg.norm(delta, axis=1, keepdims=True)
         corr /= np.linalg.norm(corr, axis=1, keepdims=True)
         last = self._last_correction(cw, delta[-1])[None]
         return np.concatenate([delta, last], axis=0), np.concatenate([corr, corr[-1:]], axis=0)
+
+    def _batch(self, cw: ClipWindows, starts: list[int], T: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(Δ, c)`` of the windows at ``starts``, each ``(B, T, 4)`` float64, in one forward of the network."""
+        bs = [cw.window(s) for s in starts]
+        dev = self.device
+        stack = lambda key, cut=None: torch.stack([b[key][:cut] for b in bs]).to(dev)  # noqa: E731
+        r, p = stack("r", T), stack("prior", T)
+        bank = stack("bank", T) if "bank" in bs[0] else None
+        d, c = self.net.outputs(stack("flow"), stack("imu"), r, p, bank, stack("repaired"), stack("vision"))
+        if self.residual != 1.0:
+            d, c = quat_exp(self.residual * quat_log(d)), quat_exp(self.residual * quat_log(c))
+        d = quat_mul(quat_conj(r), quat_mul(self.net.base(r, p), d))
+        return d.double().cpu().numpy(), c.double().cpu().numpy()
 
     def _last_correction(self, cw: ClipWindows, prev: np.ndarray) -> np.ndarray:
         """The last frame has no network output (a window's last step needs the flow to the next frame). It

@@ -108,6 +108,25 @@ def plan_windows(
     return WindowPlan([(int(a), int(b)) for a, b in itertools.pairwise(edges)], stride, True)
 
 
+def plan_pairs(ranges: list[tuple[int, int]], stride: int, n_frames: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(pair (M,), measured (M,) bool)``: the frame pairs :func:`~fwstab.motion.rotation.ranged_flow_rotations`
+    returns for ``ranges`` of a video of ``n_frames`` (every pair inside a joined range, by its first frame) and
+    which of them it measures (every ``stride``-th from each joined range's start)."""
+    from fwstab.io.video_ranges import merged_ranges
+
+    pairs, on = [], []
+    for a, b in merged_ranges(ranges):
+        b = min(b, n_frames)
+        if b - a < 2:
+            continue
+        k = np.arange(b - a - 1)
+        pairs.append(a + k)
+        on.append(k % max(1, int(stride)) == 0)
+    if not pairs:
+        return np.zeros(0, np.int64), np.zeros(0, bool)
+    return np.concatenate(pairs).astype(np.int64), np.concatenate(on)
+
+
 def search_centre(imu: ImuData, t_start: np.ndarray, half: float = 0.5) -> float:
     """0, or, when the log and the video lie apart by more than the search (a log stamped on epoch or boot
     time), the offset that aligns their starts."""
@@ -225,10 +244,14 @@ def clock_sync(
     search_s: float = SEARCH_S,
     grid_s: float = 0.002,
     step: int = 4,
+    measured: Callable[[np.ndarray, int, Any], tuple[np.ndarray, np.ndarray] | None] | None = None,
 ) -> ClockSync | None:
     """The IMU clock of ``video`` (frames at ``t_start``, video clock; rolling-shutter ``readout`` s) against
     ``imu`` (camera axes, its own clock), from flow at ``cam``'s size; None when the video is too short to
-    split (:func:`plan_windows`). ``progress`` counts the windows' frames decoded."""
+    split (:func:`plan_windows`). ``progress`` counts the windows' frames decoded. ``measured(pairs, step,
+    cam)``: ``flow``'s rotations ``(rotvec (M, 3), rows (M, 2))`` of the windows' measured pairs (first frames
+    ``pairs``, :func:`plan_pairs`) from a pass that decodes the video anyway (the model's preparation), or
+    None: the windows are then decoded here."""
     from fwstab.io.video_ranges import packet_index
     from fwstab.motion.rotation import ranged_flow_rotations
 
@@ -238,7 +261,15 @@ def clock_sync(
     if plan is None:
         return None
     ranges = plan.ranges
-    pair, rv, rows = ranged_flow_rotations(video, ranges, flow, cam, step, progress, plan.stride, index)
+    got = None
+    if measured is not None:
+        pair, on = plan_pairs(ranges, plan.stride, index.n_frames)
+        got = measured(pair[on], step, cam)
+    if got is not None:
+        rv, rows = np.full((len(pair), 3), np.nan), np.full((len(pair), 2), np.nan)
+        rv[on], rows[on] = got
+    else:
+        pair, rv, rows = ranged_flow_rotations(video, ranges, flow, cam, step, progress, plan.stride, index)
     s_a, s_b = pair_times(t_start, readout, pair, rows)
     centre = search_centre(imu, t_start)
     taus = _grid(centre, search_s, grid_s)

@@ -161,6 +161,7 @@ class PrepareResult:
     sync_note: str
     seconds: float
     skipped: bool = False
+    pairs: tuple[np.ndarray, np.ndarray] | None = None  # ``extra_pairs``' (rotvec (M, 3), rows (M, 2))
 
 
 def frame_pair_times(clip: Clip, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -216,6 +217,7 @@ def prepare_clip(
     inference_only: bool = False,
     sync_window_s: float | None = None,
     sync_pairs: int | None = None,
+    extra_pairs: tuple[np.ndarray, int] | None = None,
 ) -> PrepareResult:
     """Compute and cache everything for one clip (see the module docstring). ``inference_only``: only what a
     trained network reads at inference (no backward flow, no stored frames: the training losses' inputs),
@@ -223,7 +225,11 @@ def prepare_clip(
 
     The sync rests on every frame pair unless ``sync_window_s`` / ``sync_pairs`` limit it (:func:`sync_span`);
     as soon as it is known, the foreground pass (which needs the offset for the gyro-predicted flow) catches up
-    on the pairs so far and then runs beside the flow, so a limited sync lets one pass do everything."""
+    on the pairs so far and then runs beside the flow, so a limited sync lets one pass do everything.
+
+    ``extra_pairs = (pairs, step)``: the flow rotations (the sync's flow, fitted at ``step``) of these frame pairs
+    (by first frame) are measured too, for a sync that would otherwise decode the clip again (the whole-flight
+    sync's windows); a pair the sync measured at the same step is reused. Returned as ``PrepareResult.pairs``."""
     t_begin = time.perf_counter()
     out_dir = Path(out_dir)
     cam = working_camera(clip.camera, cfg.working_width)
@@ -250,6 +256,7 @@ def prepare_clip(
         resid = np.full(n - 1, np.nan)
         fg_pass = None
         sync, note = None, ""
+        extra: dict[int, Any] = {} if extra_pairs is None else dict.fromkeys(int(i) for i in extra_pairs[0])
         prev = None
         k = -1
         rgb_size = None if inference_only else (wf, hf)
@@ -272,11 +279,18 @@ def prepare_clip(
                 fwd[i] = _resize_flow(f, (hs, ws))
                 if bwd is not None:
                     bwd[i] = _resize_flow(flow_backend.compute(g, prev), (hs, ws))
+                fs = None
                 if i < n_sync and i % stride == 0:
                     fs = f if sync_flow is None else sync_flow.compute(prev, g)
                     r = rotation_from_flow(cam, fs, step=cfg.rotation_step)
                     rotvec[i], inl[i], resid[i] = r.rotvec, r.inliers, r.residual_deg
                     rows[i] = (r.row_a / cam.height, r.row_b / cam.height)
+                    if i in extra and extra_pairs[1] == cfg.rotation_step:
+                        extra[i] = (r.rotvec, rows[i].copy())
+                if i in extra and extra[i] is None:
+                    fs = fs if fs is not None else (f if sync_flow is None else sync_flow.compute(prev, g))
+                    r = rotation_from_flow(cam, fs, step=extra_pairs[1])
+                    extra[i] = (r.rotvec, np.array([r.row_a, r.row_b]) / cam.height)
                 if fg_pass is None:
                     work[i], gray[i] = f, prev
                     if i == n_sync - 1:  # the sync window is complete: sync, then catch up
@@ -325,7 +339,11 @@ def prepare_clip(
             info["sync_pairs"] = {"first": n_sync, "stride": stride}
         (tmp / "info.yaml").write_text(yaml.safe_dump(info, sort_keys=False))
         (tmp / "source.yaml").write_text(yaml.safe_dump(source_fingerprint(clip)))
-    return PrepareResult(clip.id, out_dir, n, sync, note, seconds)
+    got = None
+    if extra_pairs is not None:
+        rv_rows = [extra[int(i)] or (np.full(3, np.nan), np.full(2, np.nan)) for i in extra_pairs[0]]
+        got = (np.array([a for a, _ in rv_rows]).reshape(-1, 3), np.array([b for _, b in rv_rows]).reshape(-1, 2))
+    return PrepareResult(clip.id, out_dir, n, sync, note, seconds, pairs=got)
 
 
 def _sync_flow(flow_backend: Any, preset: str | None) -> Any:
@@ -340,6 +358,11 @@ def _sync_flow(flow_backend: Any, preset: str | None) -> Any:
     dis = DISFlow(preset=preset)
     key = getattr(flow_backend, "cache_key", None)
     return None if key is not None and key() == dis.cache_key() else dis
+
+
+def sync_flow_key(flow_backend: Any, preset: str | None) -> Any:
+    """The cache key of the flow the sync pairs' rotations rest on (:func:`_sync_flow`)."""
+    return (_sync_flow(flow_backend, preset) or flow_backend).cache_key()
 
 
 class _ForegroundPass:

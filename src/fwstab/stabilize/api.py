@@ -251,15 +251,19 @@ def _auto_sync(
 
     window = None if opts.sync_window_s is None else float(opts.sync_window_s)
     pairs = None if opts.sync_pairs is None else int(opts.sync_pairs)
-    prepared = None
+    prepared = measured = None
     whole = not offset_known and src.orientation_known and src.readout_known and splits(src, window, pairs)
     if method is not None and method.prepares_clip and not offset_known and src.orientation_known and not whole:
         if src.readout_known:  # the method's own sync replaces the flow pass (a readout fit needs it)
             with progress_bar(f"preparing {src.video.name} for {method.name}", src.n_frames) as adv:
                 got = method.prepared_sync(src, adv, window, pairs)
             prepared = lambda: got  # noqa: E731
+    merge = whole and method is not None and method.prepares_clip  # its preparation measures the sync's pairs
+    label = f"gyro-video sync, preparing {src.video.name} for {method.name}" if merge else "gyro-video sync"
     try:
-        with progress_bar("gyro-video sync", sync_frames(src, window)) as adv:
+        with progress_bar(label, src.n_frames if merge else sync_frames(src, window)) as adv:
+            if merge:
+                measured = lambda p, step, cam: method.prepared_pairs(src, p, step, cam, adv)  # noqa: E731
             src = auto_sync(
                 src,
                 notes,
@@ -269,6 +273,7 @@ def _auto_sync(
                 offset_known=offset_known,
                 max_pairs=pairs,
                 prepared=prepared,
+                measured=measured,
             )
     except InputError as err:
         if err.path is not None or src.imu_path is None:

@@ -155,6 +155,7 @@ def auto_sync(
     offset_known: bool = False,
     max_pairs: int | None = None,
     prepared=None,
+    measured=None,
 ) -> Source:
     """``src`` with the estimated offset (or unchanged, with a note, when it cannot be trusted); ``window_s``:
     estimate from the first this many seconds (None: the whole video). An unknown IMU orientation
@@ -166,12 +167,13 @@ def auto_sync(
     every pair.
     ``prepared``: a callable giving the method's own sync (:meth:`fwstab.methods.contract.Method.
     prepared_sync`, e.g. the model's preparation), used like the prepare cache (no EIS check then) when the
-    orientation and the readout are known."""
+    orientation and the readout are known. ``measured``: the whole-flight sync's pair rotations from the method's
+    preparation (:meth:`fwstab.methods.contract.Method.prepared_pairs`), or None."""
     declared = src.orientation_known  # an orientation the log, the camera or the user gave: verified below
     if not offset_known and src.orientation_known and src.readout_known:
         # first: a video long enough to split gets its clock (drift, steps) over the whole flight, which the
         # prepare cache's single offset would hide
-        clock = whole_flight(src, window_s, max_pairs, progress)
+        clock = whole_flight(src, window_s, max_pairs, progress, measured)
         if clock is not None:
             return _clocked(src, clock, notes, min_confidence, allow_eis)
     got = None if (offset_known or not src.orientation_known) else cached_offset(src)
@@ -240,16 +242,29 @@ def splits(src: Source, window_s: float | None, max_pairs: int | None) -> bool:
     return plan_windows(src.n_frames, _fps(src), sync_frames(src, window_s), max_pairs) is not None
 
 
-def whole_flight(src: Source, window_s: float | None, max_pairs: int | None, progress=None) -> ClockSync | None:
+def whole_flight(
+    src: Source, window_s: float | None, max_pairs: int | None, progress=None, measured=None
+) -> ClockSync | None:
     """The IMU clock over the whole video (:mod:`fwstab.motion.clock_sync`) within the budget of one sync window
-    (:func:`sync_frames` frames decoded, ``max_pairs`` measured); None when the video is too short to split."""
+    (:func:`sync_frames` frames decoded, ``max_pairs`` measured); None when the video is too short to split.
+    ``measured``: the windows' pair rotations from a pass decoding the video anyway (``clock_sync``'s)."""
     if not splits(src, window_s, max_pairs):
         return None
     cam = working_camera(src.camera, 320)
     budget = sync_frames(src, window_s)
     try:
         return clock_sync(
-            src.video, src.t_start, src.readout, src.imu, cam, DISFlow(), budget, max_pairs, _fps(src), progress
+            src.video,
+            src.t_start,
+            src.readout,
+            src.imu,
+            cam,
+            DISFlow(),
+            budget,
+            max_pairs,
+            _fps(src),
+            progress,
+            measured=measured,
         )
     except InputError as err:
         log.warning(f"whole-flight sync skipped ({err.problem}); syncing on the first window")
