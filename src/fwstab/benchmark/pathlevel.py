@@ -174,6 +174,9 @@ class PostLevelled(Method):
     def prepared_sync(self, source, progress=None, window_s=10.0, max_pairs=300):
         return self.inner.prepared_sync(source, progress, window_s, max_pairs)
 
+    def prepared_pairs(self, source, pairs, step, cam, progress=None):
+        return self.inner.prepared_pairs(source, pairs, step, cam, progress)
+
 
 @dataclass(frozen=True)
 class TrueContext(PlanContext):

@@ -157,9 +157,9 @@ class Method(ABC):
 
     def prepared_pairs(self, source: Source, pairs: Any, step: int, cam: Any, progress=None) -> Any:
         """``(rotvec (M, 3), rows (M, 2))``: the flow rotations of the whole-flight sync's measured frame pairs
-        (first frames ``pairs``, fitted at ``step``, DIS ``medium`` at ``cam``'s size) from this method's clip
-        preparation, made now, so that the sync decodes no frame of its own; None (the default): the sync
-        decodes its windows. ``progress`` counts the frames prepared."""
+        (first frames ``pairs``, fitted at ``step``, DIS ``medium`` at ``cam``'s size, on the gray frames the sync's
+        own decode makes) from this method's clip preparation, made now, so that the sync decodes no frame; None
+        (the default): the sync decodes its windows. ``progress`` counts the frames prepared."""
         return None
 
 

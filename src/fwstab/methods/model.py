@@ -5,7 +5,9 @@ correction ``Δ_t`` of the virtual camera relative to the real one (``v_t = r_t 
 
 1. the clip is prepared with the motion settings stored in the checkpoint (flow backend, foreground removal,
    sizes), into the dataset's cache when the clip lives in a dataset (``<root>/clips/<id>``), else into a
-   temporary folder;
+   temporary folder; a temporary preparation made during ``sync=auto``'s whole-flight sync also measures that
+   sync's frame pairs (:meth:`Model.prepared_pairs`), so the clip is decoded once for both (with deblocking
+   then: the sync's own gray frames, so its offset is the one it finds decoding its windows itself);
 2. the network runs on overlapping windows of the training length (stride half a window); each frame's
    correction is the weighted mean of the windows covering it (triangular weights, largest mid-window), so
    no frame depends on a window edge. A network with a prior (``model.prior``) predicts a residual on the
@@ -95,7 +97,7 @@ class Model(Method):
         """The clip's preparation with the checkpoint's motion settings. ``sync = (sync_window_s, sync_pairs)``
         for a temporary (inference) preparation: what its sync rests on (default: the stabilize app's
         defaults, :data:`INFERENCE_SYNC`); a dataset's clip gets the complete preparation, synced on every
-        pair. ``pairs = (first frames, step, cam)``: a preparation made now also measures these pairs'
+        pair. ``pairs = (first frames, step, cam)``: a temporary preparation made now also measures these pairs'
         rotations when its sync's flow is DIS ``medium`` at ``cam`` (the whole-flight sync's), kept in
         ``self.pairs`` (else None there)."""
         self.pairs = None
@@ -126,10 +128,10 @@ class Model(Method):
             else:
                 self._tmp = tempfile.TemporaryDirectory(prefix="fwstab-model-")
                 d, inference = Path(self._tmp.name) / clip.id, True
-        if pairs is not None:  # another flow or size than the whole-flight sync's: the sync decodes on its own
+        if pairs is not None:  # a dataset's cache (decoded as its key says), another flow or size: the sync decodes
             same = repr(working_camera(clip.camera, pcfg.working_width)) == repr(pairs[2])
             same = same and sync_flow_key(flow, pcfg.sync_dis_preset) == DISFlow().cache_key()
-            pairs = pairs[:2] if same else None
+            pairs = pairs[:2] if inference and same else None
         if not is_prepared(d, clip, for_training=not inference):
             got = prepare_clip(
                 clip,
@@ -162,9 +164,10 @@ class Model(Method):
 
     def prepared_pairs(self, source, pairs: np.ndarray, step: int, cam, progress=None):
         """The flow rotations ``(rotvec, rows)`` of the frame pairs ``pairs`` (first frames) fitted at ``step``
-        from DIS ``medium`` on the preparation's gray frames at ``cam``'s size, the preparation made now (the
-        network's own, with :data:`INFERENCE_SYNC`) so that a whole-flight sync decodes no frame of its own;
-        None when the clip is prepared already or the preparation's sync flow or working size is another."""
+        from DIS ``medium`` at ``cam``'s size, as the whole-flight sync's own decode gives them, measured by the
+        preparation made now (the network's own, with :data:`INFERENCE_SYNC`) so that the sync decodes no frame
+        of its own; None when the clip is prepared already, lives in a dataset (its cache is decoded as its key
+        says) or the preparation's sync flow or working size is another."""
         self._prepared(source.clip, progress, None, (np.asarray(pairs, dtype=np.int64), int(step), cam))
         return self.pairs
 

@@ -4,7 +4,8 @@
    (:func:`fwstab.data.source.load_source`), or an already loaded :class:`~fwstab.data.source.Source`.
 2. **Sync** (IMU methods, ``sync="auto"``, no ``time_offset``): the offset from the prepare cache, from the
    method's own preparation (:attr:`~fwstab.methods.contract.Method.prepares_clip`: the model), or
-   estimated from optical flow (:mod:`fwstab.stabilize.autosync`); then the IMU must cover the frames
+   estimated from optical flow (:mod:`fwstab.stabilize.autosync`; for the model the whole-flight sync's pairs
+   are measured in its preparation: one decode for both); then the IMU must cover the frames
    (``allow_partial`` stabilizes the covered ones and says so).
 3. **Path**: ``method.plan(ctx)`` (:class:`~fwstab.methods.contract.Method`) gives the virtual camera and the
    real per-row cameras; an :class:`~fwstab.methods.contract.ExternalMethod` (vid.stab) instead writes the
