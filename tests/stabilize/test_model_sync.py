@@ -74,9 +74,10 @@ def long_clip(synthetic_clip) -> Path:
 
 
 def test_the_whole_flight_sync_takes_its_pairs_from_the_models_preparation(long_clip, tmp_path, monkeypatch):
-    """The model's preparation measures the whole-flight sync's pairs, so the sync decodes no frame of its own
-    and finds the offset of a run whose sync decodes its windows itself, bit for bit (the same gray frames: the
-    preparation then decodes with deblocking); the network's flow moves by the deblocking only."""
+    """The model's preparation measures the whole-flight sync's pairs, so the sync decodes no frame of its own;
+    the network's inputs are those of a run whose sync decodes its windows itself (the preparation is the
+    same), and the offset moves only by what the sync's gray frames change (the preparation's: no deblocking,
+    the luma resized before its range is mapped): under 0.1 ms here, both within 2 ms of the truth."""
     import numpy as np
 
     import fwstab.motion.rotation as rotation
@@ -99,11 +100,13 @@ def test_the_whole_flight_sync_takes_its_pairs_from_the_models_preparation(long_
         assert "8 windows of 30 frames over the video" in note, note
         assert (decoded == []) == merged, decoded
         (prep,) = method._done.values()
-        runs[merged] = (res.time_offset, PreparedClip(prep.dir), method)
-    (a, pa, method), (b, pb, _) = runs[True], runs[False]
-    assert a == b and abs(a - Clip.load(long_clip).gt().time_offset) < 2e-3, (a, b)
-    fa, fb = (np.asarray(p.flow_fwd, dtype=np.float32) for p in (pa, pb))
-    assert 0 < np.abs(fa - fb).mean() < 0.05 * np.abs(fb).mean(), (np.abs(fa - fb).mean(), np.abs(fb).mean())
+        runs[merged] = (res.time_offset, PreparedClip(prep.dir), method, res)
+    true = Clip.load(long_clip).gt().time_offset
+    (a, pa, method, res), (b, pb, _, _) = runs[True], runs[False]
+    assert abs(a - true) < 2e-3 and abs(b - true) < 2e-3 and abs(a - b) < 1e-4, (a, b, true)
+    for name in ("flow_fwd", "flow_clean"):
+        assert np.array_equal(pa.array(name), pb.array(name)), name
+    assert np.array_equal(pa.rotations()["rotvec"], pb.rotations()["rotvec"], equal_nan=True)
     # the network over batches of windows gives what it gives one window at a time
     clip = Clip.load(long_clip)
     got = method.outputs(clip)
@@ -113,16 +116,17 @@ def test_the_whole_flight_sync_takes_its_pairs_from_the_models_preparation(long_
 
 
 def test_the_preparation_measures_extra_pairs_as_the_sync_would(long_clip, tmp_path):
-    """``prepare_clip(extra_pairs=...)``: the rotations of the pairs asked for (0, 3, 4, 100, 101 and the last,
-    238) are those the sync's own decode of the clip gives (``ranged_flow_rotations``, DIS medium), bit for bit."""
+    """``prepare_clip(extra_pairs=...)``: the rotations of the pairs asked for are those of DIS medium on the
+    preparation's gray frames, reused where its own sync measured the pair at the same step (pairs 0 and 3:
+    every 3rd of the first 60), measured where not (4, 100, 101, 238: the last pair), NaN for none."""
     import numpy as np
 
     from fwstab.config import to_dataclass
-    from fwstab.io.video_ranges import packet_index
+    from fwstab.io.video import iter_luma_rgb
     from fwstab.methods.model import Model
     from fwstab.motion.flow.dis import DISFlow
     from fwstab.motion.prepare import PrepareConfig, prepare_clip, working_camera
-    from fwstab.motion.rotation import ranged_flow_rotations
+    from fwstab.motion.rotation import flow_rotations
 
     clip = Clip.load(long_clip)
     pcfg = to_dataclass(PrepareConfig, Model().cfg["motion"]["prepare"], "prepare")
@@ -130,19 +134,24 @@ def test_the_preparation_measures_extra_pairs_as_the_sync_would(long_clip, tmp_p
     want = np.array([0, 3, 4, 100, 101, 238])
     fast = DISFlow(preset="fast")
     got = prepare_clip(clip, tmp_path / "p", fast, None, pcfg, None, True, True, 2.0, 20, (want, 4)).pairs
-    index = packet_index(clip.video_path)
-    pair, rv, rows = ranged_flow_rotations(clip.video_path, [(0, 240)], DISFlow(), cam, 4, None, 1, index)
-    assert got is not None and got[0].shape == (6, 3) and np.array_equal(pair, np.arange(239))
+    size = (cam.width, cam.height)
+    gray = [g for g, _ in iter_luma_rgb(clip.video_path, size, None, threads="SLICE", skip_loop_filter=True)]
+    rv, rows = flow_rotations(gray, DISFlow(), cam, step=4)
+    assert got is not None and got[0].shape == (6, 3)
     np.testing.assert_array_equal(got[0], rv[want])
     np.testing.assert_array_equal(got[1], rows[want])
 
 
-def test_a_stepped_clock_found_on_the_preparations_pairs_is_prepared_again_on_the_video_clock(synthetic_clip, tmp_path):
-    """12 s, 500 ppm and two steps: the whole-flight sync, fitted on the pairs the model's preparation measured,
-    finds both steps; the log moved onto the video clock then gets a preparation of its own (its foreground pass
-    and windows read that log), whose own sync finds no offset left."""
+def test_a_stepped_clock_found_on_the_preparations_pairs_is_fitted_on_the_syncs_own_frames(
+    synthetic_clip, tmp_path, monkeypatch
+):
+    """12 s, 500 ppm and two steps: the whole-flight sync on the pairs the model's preparation measured finds a
+    clock that moves, so it is fitted again on the windows decoded by the sync itself (as without the model's
+    pairs) and finds both steps; the log moved onto the video clock then gets a preparation of its own (its
+    foreground pass and windows read that log), whose own sync finds no offset left."""
     import yaml
 
+    import fwstab.motion.rotation as rotation
     from fwstab.apps.hydra_app import compose_config
     from fwstab.apps.stabilize import method_and_options
     from fwstab.config import to_dataclass
@@ -153,11 +162,15 @@ def test_a_stepped_clock_found_on_the_preparations_pairs_is_prepared_again_on_th
     faults = to_dataclass(FaultsConfig, compose_config("synthesize", over).synth.faults, "synth.faults")
     small = VideoConfig(width=160, height=90, fps=30.0, duration_s=12.0)
     d = synthetic_clip(ClipSpec("architecture", 3, small, faults=faults))
+    decoded: list = []
+    real = rotation.ranged_flow_rotations
+    monkeypatch.setattr(rotation, "ranged_flow_rotations", lambda *a, **k: decoded.append(a[1]) or real(*a, **k))
     method, opts = method_and_options(["method=model"])
     method.scratch = tmp_path / "scratch"
     res = stabilize_source(d, method, tmp_path / "m.mp4", replace(opts, path_plot=False))
     note = next(n for n in res.notes if n.startswith("sync: IMU offset"))
     assert "2 steps" in note and "8 windows" in note, note
+    assert decoded[:1] == [[(0, 301)]], decoded  # the sync's windows (too few keyframes: the first 10 s, tiled)
     raw, clocked = method._done.values()
     offsets = [yaml.safe_load((p.dir / "sync.yaml").read_text())["offset"] for p in (raw, clocked)]
     assert raw.dir != clocked.dir and offsets[0] < -0.05 and abs(offsets[1]) < 2e-3, offsets

@@ -174,26 +174,23 @@ def iter_luma_rgb(
     prefetch: int = 8,
     threads: str = "AUTO",
     skip_loop_filter: bool = False,
-    sync_frames: frozenset[int] | None = None,
-) -> Iterator[tuple[np.ndarray, ...]]:
+) -> Iterator[tuple[np.ndarray, np.ndarray | None]]:
     """``(gray, rgb)`` per frame, for motion analysis: ``gray`` the luma plane resized to ``size = (w, h)``
     (``INTER_AREA``), then mapped to full range by :func:`iter_luma`'s table (the resize first: 1 ms less per
     1080p frame, within one level of FFmpeg's ``gray`` resized); ``rgb`` the frame as RGB ``(h, w, 3)`` uint8
     resized to ``rgb_size = (w, h)`` (None: not made). ``threads``: the decoder's ``thread_type`` (``"AUTO"``:
     frame threads; ``"SLICE"``: one thread, the cheapest in CPU when the consumer keeps the other core busy).
     ``skip_loop_filter``: the decoder skips H.264/HEVC deblocking (~17 % less decoding; the block edges it
-    leaves are sub-pixel at a flow working size a few times smaller than the video). ``sync_frames``: the
-    frames (0-based) that also get the gray :func:`iter_luma` makes, as a third item (None for the others): what
-    a sync decoding those frames itself would measure."""
+    leaves are sub-pixel at a flow working size a few times smaller than the video)."""
     from fwstab.utils.prefetch import prefetched
 
-    frames = _luma_frames(Path(path), size, stop, rgb_size, threads, False, skip_loop_filter, sync_frames)
+    frames = _luma_frames(Path(path), size, stop, rgb_size, threads, False, skip_loop_filter)
     return prefetched(frames, prefetch)
 
 
 def _luma_frames(
-    path: Path, size, stop, rgb_size, threads: str, lut_first: bool, skip_loop_filter: bool, sync_frames=None
-) -> Iterator[tuple[np.ndarray, ...]]:
+    path: Path, size, stop, rgb_size, threads: str, lut_first: bool, skip_loop_filter: bool
+) -> Iterator[tuple[np.ndarray, np.ndarray | None]]:
     import cv2
 
     c = _open(path)
@@ -215,10 +212,7 @@ def _luma_frames(
             rgb = None
             if rgb_size is not None:
                 rgb = cv2.resize(frame.to_ndarray(format="rgb24"), tuple(rgb_size), interpolation=cv2.INTER_AREA)
-            if sync_frames is None:
-                yield luma_of(frame, size, lut_first), rgb
-            else:
-                yield luma_of(frame, size, lut_first), rgb, luma_of(frame, size) if n - 1 in sync_frames else None
+            yield luma_of(frame, size, lut_first), rgb
         _check_complete(path, s, n, last_t)
     finally:
         c.close()

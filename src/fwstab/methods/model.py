@@ -128,10 +128,10 @@ class Model(Method):
             else:
                 self._tmp = tempfile.TemporaryDirectory(prefix="fwstab-model-")
                 d, inference = Path(self._tmp.name) / clip.id, True
-        if pairs is not None:  # a dataset's cache (decoded as its key says), another flow or size: the sync decodes
+        if pairs is not None:  # another flow or size than the whole-flight sync's: the sync decodes on its own
             same = repr(working_camera(clip.camera, pcfg.working_width)) == repr(pairs[2])
             same = same and sync_flow_key(flow, pcfg.sync_dis_preset) == DISFlow().cache_key()
-            pairs = pairs[:2] if inference and same else None
+            pairs = pairs[:2] if same else None
         if not is_prepared(d, clip, for_training=not inference):
             got = prepare_clip(
                 clip,

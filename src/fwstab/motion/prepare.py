@@ -228,9 +228,8 @@ def prepare_clip(
     on the pairs so far and then runs beside the flow, so a limited sync lets one pass do everything.
 
     ``extra_pairs = (pairs, step)``: the flow rotations (the sync's flow, fitted at ``step``) of these frame pairs
-    (by first frame) are measured too, on the gray a sync decoding them itself makes (deblocked, the range mapped
-    first: the clip is then decoded with deblocking), so that the whole-flight sync needs no decode of its own.
-    Returned as ``PrepareResult.pairs``."""
+    (by first frame) are measured too, for a sync that would otherwise decode the clip again (the whole-flight
+    sync's windows); a pair the sync measured at the same step is reused. Returned as ``PrepareResult.pairs``."""
     t_begin = time.perf_counter()
     out_dir = Path(out_dir)
     cam = working_camera(clip.camera, cfg.working_width)
@@ -258,18 +257,16 @@ def prepare_clip(
         fg_pass = None
         sync, note = None, ""
         extra: dict[int, Any] = {} if extra_pairs is None else dict.fromkeys(int(i) for i in extra_pairs[0])
-        marked, prev_s = (None if extra_pairs is None else frozenset(extra) | {i + 1 for i in extra}), None
         prev = None
         k = -1
         rgb_size = None if inference_only else (wf, hf)
-        for k, (g, rgb, *sg) in enumerate(
+        for k, (g, rgb) in enumerate(
             iter_luma_rgb(
                 clip.video_path,
                 (cam.width, cam.height),
                 rgb_size,
                 threads="SLICE",
-                skip_loop_filter=cfg.skip_loop_filter and marked is None,
-                sync_frames=marked,
+                skip_loop_filter=cfg.skip_loop_filter,
             )
         ):
             if k >= n:
@@ -282,13 +279,17 @@ def prepare_clip(
                 fwd[i] = _resize_flow(f, (hs, ws))
                 if bwd is not None:
                     bwd[i] = _resize_flow(flow_backend.compute(g, prev), (hs, ws))
+                fs = None
                 if i < n_sync and i % stride == 0:
                     fs = f if sync_flow is None else sync_flow.compute(prev, g)
                     r = rotation_from_flow(cam, fs, step=cfg.rotation_step)
                     rotvec[i], inl[i], resid[i] = r.rotvec, r.inliers, r.residual_deg
                     rows[i] = (r.row_a / cam.height, r.row_b / cam.height)
-                if i in extra and extra_pairs is not None:
-                    r = rotation_from_flow(cam, (sync_flow or flow_backend).compute(prev_s, sg[0]), step=extra_pairs[1])
+                    if i in extra and extra_pairs[1] == cfg.rotation_step:
+                        extra[i] = (r.rotvec, rows[i].copy())
+                if i in extra and extra[i] is None:
+                    fs = fs if fs is not None else (f if sync_flow is None else sync_flow.compute(prev, g))
+                    r = rotation_from_flow(cam, fs, step=extra_pairs[1])
                     extra[i] = (r.rotvec, np.array([r.row_a, r.row_b]) / cam.height)
                 if fg_pass is None:
                     work[i], gray[i] = f, prev
@@ -299,7 +300,7 @@ def prepare_clip(
                             fg_pass(j, np.asarray(work[j], dtype=np.float32), np.asarray(gray[j]))
                 else:
                     fg_pass(i, f, prev)
-            prev, prev_s = g, (sg[0] if sg else None)
+            prev = g
             if progress is not None:
                 progress(1)
         if k + 1 != n:

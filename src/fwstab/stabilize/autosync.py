@@ -247,9 +247,26 @@ def whole_flight(
 ) -> ClockSync | None:
     """The IMU clock over the whole video (:mod:`fwstab.motion.clock_sync`) within the budget of one sync window
     (:func:`sync_frames` frames decoded, ``max_pairs`` measured); None when the video is too short to split.
-    ``measured``: the windows' pair rotations from a pass decoding the video anyway (``clock_sync``'s)."""
+    ``measured``: the windows' pair rotations from a pass decoding the video anyway (``clock_sync``'s, the
+    model's preparation: its gray frames are not deblocked); a clock they find drifting or stepped is fitted
+    again on the windows decoded here, so that every clock but a constant one is the fit of the sync's own
+    frames (the drift and step decisions are sensitive to the gray frames)."""
     if not splits(src, window_s, max_pairs):
         return None
+    used: list[bool] = []
+
+    def from_pass(pairs, step, cam):
+        got = measured(pairs, step, cam)
+        used.append(got is not None)
+        return got
+
+    res = _whole_flight(src, window_s, max_pairs, progress, from_pass if measured is not None else None)
+    if any(used) and (res is None or not res.model.is_constant):  # a failed fit also: on its own frames
+        res = _whole_flight(src, window_s, max_pairs, None, None)
+    return res
+
+
+def _whole_flight(src: Source, window_s, max_pairs, progress, measured) -> ClockSync | None:
     cam = working_camera(src.camera, 320)
     budget = sync_frames(src, window_s)
     try:
