@@ -27,7 +27,7 @@ def test_the_models_preparation_gives_the_offset(clip_dir, tmp_path, monkeypatch
     def no_flow_pass(*_a, **_k):
         raise AssertionError("sync=auto ran its own flow pass")
 
-    monkeypatch.setattr(autosync, "clip_flow_rotations", no_flow_pass)
+    monkeypatch.setattr(autosync, "flow_band_rotations", no_flow_pass)
     monkeypatch.setattr(autosync, "clip_band_rotations", no_flow_pass)
     method, opts = method_and_options(["method=model"])
     assert method.prepares_clip
@@ -118,7 +118,8 @@ def test_the_whole_flight_sync_takes_its_pairs_from_the_models_preparation(long_
 def test_the_preparation_measures_extra_pairs_as_the_sync_would(long_clip, tmp_path):
     """``prepare_clip(extra_pairs=...)``: the rotations of the pairs asked for are those of DIS medium on the
     preparation's gray frames, reused where its own sync measured the pair at the same step (pairs 0 and 3:
-    every 3rd of the first 60), measured where not (4, 100, 101, 238: the last pair), NaN for none."""
+    every 3rd of the first 60), measured where not (4, 100, 101, 238: the last pair), with the rotations of 2
+    bands of rows from the same fit, as the whole-flight sync's own pass makes them."""
     import numpy as np
 
     from fwstab.config import to_dataclass
@@ -126,20 +127,20 @@ def test_the_preparation_measures_extra_pairs_as_the_sync_would(long_clip, tmp_p
     from fwstab.methods.model import Model
     from fwstab.motion.flow.dis import DISFlow
     from fwstab.motion.prepare import PrepareConfig, prepare_clip, working_camera
-    from fwstab.motion.rotation import flow_rotations
+    from fwstab.motion.rotation import flow_band_rotations
 
     clip = Clip.load(long_clip)
     pcfg = to_dataclass(PrepareConfig, Model().cfg["motion"]["prepare"], "prepare")
     cam = working_camera(clip.camera, pcfg.working_width)
     want = np.array([0, 3, 4, 100, 101, 238])
     fast = DISFlow(preset="fast")
-    got = prepare_clip(clip, tmp_path / "p", fast, None, pcfg, None, True, True, 2.0, 20, (want, 4)).pairs
+    got = prepare_clip(clip, tmp_path / "p", fast, None, pcfg, None, True, True, 2.0, 20, (want, 4, 2)).pairs
     size = (cam.width, cam.height)
     gray = [g for g, _ in iter_luma_rgb(clip.video_path, size, None, threads="SLICE", skip_loop_filter=True)]
-    rv, rows = flow_rotations(gray, DISFlow(), cam, step=4)
-    assert got is not None and got[0].shape == (6, 3)
-    np.testing.assert_array_equal(got[0], rv[want])
-    np.testing.assert_array_equal(got[1], rows[want])
+    ref = flow_band_rotations(gray, DISFlow(), cam, 2, step=4)
+    assert got is not None and [a.shape for a in got] == [(6, 3), (6, 2), (6, 2, 3), (6, 2, 2)]
+    for a, b in zip(got, ref, strict=True):
+        np.testing.assert_array_equal(a, b[want])
 
 
 def test_a_stepped_clock_found_on_the_preparations_pairs_is_fitted_on_the_syncs_own_frames(

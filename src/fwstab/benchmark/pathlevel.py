@@ -174,8 +174,8 @@ class PostLevelled(Method):
     def prepared_sync(self, source, progress=None, window_s=10.0, max_pairs=300):
         return self.inner.prepared_sync(source, progress, window_s, max_pairs)
 
-    def prepared_pairs(self, source, pairs, step, cam, progress=None):
-        return self.inner.prepared_pairs(source, pairs, step, cam, progress)
+    def prepared_pairs(self, source, pairs, step, cam, bands=1, progress=None):
+        return self.inner.prepared_pairs(source, pairs, step, cam, bands, progress)
 
 
 @dataclass(frozen=True)

@@ -155,11 +155,12 @@ class Method(ABC):
         ``window_s`` and ``max_pairs`` are the app's ``sync_window_s`` and ``sync_pairs``."""
         return None
 
-    def prepared_pairs(self, source: Source, pairs: Any, step: int, cam: Any, progress=None) -> Any:
-        """``(rotvec (M, 3), rows (M, 2))``: the flow rotations of the whole-flight sync's measured frame pairs
-        (first frames ``pairs``, fitted at ``step``, DIS ``medium`` at ``cam``'s size, on the gray frames the sync's
-        own decode makes) from this method's clip preparation, made now, so that the sync decodes no frame; None
-        (the default): the sync decodes its windows. ``progress`` counts the frames prepared."""
+    def prepared_pairs(self, source: Source, pairs: Any, step: int, cam: Any, bands: int = 1, progress=None) -> Any:
+        """``(rotvec (M, 3), rows (M, 2), band_rotvec (M, bands, 3), band_rows (M, bands, 2))``: the flow
+        rotations of the whole-flight sync's measured frame pairs (first frames ``pairs``, fitted at ``step``, DIS
+        ``medium`` at ``cam``'s size) from this method's clip preparation, made now on its own gray frames, so
+        that the sync decodes no frame; None (the default): the sync decodes its windows. ``progress`` counts
+        the frames prepared."""
         return None
 
 

@@ -5,9 +5,9 @@ correction ``Δ_t`` of the virtual camera relative to the real one (``v_t = r_t 
 
 1. the clip is prepared with the motion settings stored in the checkpoint (flow backend, foreground removal,
    sizes), into the dataset's cache when the clip lives in a dataset (``<root>/clips/<id>``), else into a
-   temporary folder; a temporary preparation made during ``sync=auto``'s whole-flight sync also measures that
-   sync's frame pairs (:meth:`Model.prepared_pairs`), so the clip is decoded once for both (with deblocking
-   then: the sync's own gray frames, so its offset is the one it finds decoding its windows itself);
+   temporary folder; a preparation made during ``sync=auto``'s whole-flight sync also measures that sync's
+   frame pairs on its gray frames (:meth:`Model.prepared_pairs`), so the clip is decoded once for both (a clock
+   found moving is fitted again on the sync's own decode: :func:`fwstab.stabilize.autosync.whole_flight`);
 2. the network runs on overlapping windows of the training length (stride half a window); each frame's
    correction is the weighted mean of the windows covering it (triangular weights, largest mid-window), so
    no frame depends on a window edge. A network with a prior (``model.prior``) predicts a residual on the
@@ -64,7 +64,8 @@ INFERENCE_SYNC: tuple[float | None, int | None] = (10.0, 300)
 WINDOW_BATCH = 4
 
 
-def _window_weights(T: int) -> np.ndarray:
+def window_weights(T: int) -> np.ndarray:
+    """The blend's weight of each of a window's ``T`` steps (triangular, largest mid-window; step 2 above)."""
     x = (np.arange(T) + 0.5) / T
     return np.maximum(1e-3, 1.0 - np.abs(2 * x - 1))
 
@@ -97,7 +98,7 @@ class Model(Method):
         """The clip's preparation with the checkpoint's motion settings. ``sync = (sync_window_s, sync_pairs)``
         for a temporary (inference) preparation: what its sync rests on (default: the stabilize app's
         defaults, :data:`INFERENCE_SYNC`); a dataset's clip gets the complete preparation, synced on every
-        pair. ``pairs = (first frames, step, cam)``: a temporary preparation made now also measures these pairs'
+        pair. ``pairs = (first frames, step, bands, cam)``: a temporary preparation made now also measures these pairs'
         rotations when its sync's flow is DIS ``medium`` at ``cam`` (the whole-flight sync's), kept in
         ``self.pairs`` (else None there)."""
         self.pairs = None
@@ -129,9 +130,9 @@ class Model(Method):
                 self._tmp = tempfile.TemporaryDirectory(prefix="fwstab-model-")
                 d, inference = Path(self._tmp.name) / clip.id, True
         if pairs is not None:  # another flow or size than the whole-flight sync's: the sync decodes on its own
-            same = repr(working_camera(clip.camera, pcfg.working_width)) == repr(pairs[2])
+            same = repr(working_camera(clip.camera, pcfg.working_width)) == repr(pairs[3])
             same = same and sync_flow_key(flow, pcfg.sync_dis_preset) == DISFlow().cache_key()
-            pairs = pairs[:2] if same else None
+            pairs = pairs[:3] if same else None
         if not is_prepared(d, clip, for_training=not inference):
             got = prepare_clip(
                 clip,
@@ -162,13 +163,13 @@ class Model(Method):
             return None
         return float(s["offset"]), float(s.get("confidence", 0.0))
 
-    def prepared_pairs(self, source, pairs: np.ndarray, step: int, cam, progress=None):
-        """The flow rotations ``(rotvec, rows)`` of the frame pairs ``pairs`` (first frames) fitted at ``step``
-        from DIS ``medium`` at ``cam``'s size, as the whole-flight sync's own decode gives them, measured by the
-        preparation made now (the network's own, with :data:`INFERENCE_SYNC`) so that the sync decodes no frame
-        of its own; None when the clip is prepared already, lives in a dataset (its cache is decoded as its key
-        says) or the preparation's sync flow or working size is another."""
-        self._prepared(source.clip, progress, None, (np.asarray(pairs, dtype=np.int64), int(step), cam))
+    def prepared_pairs(self, source, pairs: np.ndarray, step: int, cam, bands: int = 1, progress=None):
+        """The flow rotations ``(rotvec, rows, band_rotvec, band_rows)`` of the frame pairs ``pairs`` (first
+        frames) fitted at ``step`` (and in ``bands`` bands of rows) from DIS ``medium`` at ``cam``'s size on the
+        gray frames of the preparation made now (the network's own, with :data:`INFERENCE_SYNC`), so that the
+        whole-flight sync decodes no frame of its own; None when the clip is prepared already or the
+        preparation's sync flow or working size is another."""
+        self._prepared(source.clip, progress, None, (np.asarray(pairs, dtype=np.int64), int(step), int(bands), cam))
         return self.pairs
 
     # ------------------------------------------------------------------------------------- corrections
@@ -199,7 +200,7 @@ class Model(Method):
             starts.append(n - 1 - T)
         acc, acc_c = np.zeros((n - 1, 4)), np.zeros((n - 1, 4))
         wsum = np.zeros(n - 1)
-        w = _window_weights(T)
+        w = window_weights(T)
         ref = np.array([1.0, 0.0, 0.0, 0.0])
         for k in range(0, len(starts), self.batch):  # a batch of windows per forward
             group = starts[k : k + self.batch]

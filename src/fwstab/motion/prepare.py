@@ -143,7 +143,7 @@ def is_prepared(clip_out: Path, clip: Clip, for_training: bool = True) -> bool:
         return False
 
 
-def _resize_flow(flow: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+def resize_flow(flow: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     """``(2, H, W)`` -> ``(2, h, w)`` with values rescaled to the new pixel units (area averaging)."""
     _, H, W = flow.shape
     h, w = size
@@ -161,7 +161,7 @@ class PrepareResult:
     sync_note: str
     seconds: float
     skipped: bool = False
-    pairs: tuple[np.ndarray, np.ndarray] | None = None  # ``extra_pairs``' (rotvec (M, 3), rows (M, 2))
+    pairs: tuple[np.ndarray, ...] | None = None  # ``extra_pairs``': rotvec (M, 3), rows (M, 2), and per band
 
 
 def frame_pair_times(clip: Clip, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -217,7 +217,7 @@ def prepare_clip(
     inference_only: bool = False,
     sync_window_s: float | None = None,
     sync_pairs: int | None = None,
-    extra_pairs: tuple[np.ndarray, int] | None = None,
+    extra_pairs: tuple[np.ndarray, int, int] | None = None,
 ) -> PrepareResult:
     """Compute and cache everything for one clip (see the module docstring). ``inference_only``: only what a
     trained network reads at inference (no backward flow, no stored frames: the training losses' inputs),
@@ -227,9 +227,8 @@ def prepare_clip(
     as soon as it is known, the foreground pass (which needs the offset for the gyro-predicted flow) catches up
     on the pairs so far and then runs beside the flow, so a limited sync lets one pass do everything.
 
-    ``extra_pairs = (pairs, step)``: the flow rotations (the sync's flow, fitted at ``step``) of these frame pairs
-    (by first frame) are measured too, for a sync that would otherwise decode the clip again (the whole-flight
-    sync's windows); a pair the sync measured at the same step is reused. Returned as ``PrepareResult.pairs``."""
+    ``extra_pairs = (pairs, step, bands)``: these frame pairs' (first frames) rotations too (the sync's flow,
+    ``step``, per band), for the whole-flight sync's windows (no decode of its own): ``PrepareResult.pairs``."""
     t_begin = time.perf_counter()
     out_dir = Path(out_dir)
     cam = working_camera(clip.camera, cfg.working_width)
@@ -252,10 +251,8 @@ def prepare_clip(
         gray = mm(".work_gray.npy", (n_sync, cam.height, cam.width), np.uint8)
         rotvec = np.full((n - 1, 3), np.nan)
         rows = np.full((n - 1, 2), 0.5)
-        inl = np.zeros(n - 1)
-        resid = np.full(n - 1, np.nan)
-        fg_pass = None
-        sync, note = None, ""
+        inl, resid = np.zeros(n - 1), np.full(n - 1, np.nan)
+        fg_pass, sync, note = None, None, ""
         extra: dict[int, Any] = {} if extra_pairs is None else dict.fromkeys(int(i) for i in extra_pairs[0])
         prev = None
         k = -1
@@ -276,21 +273,22 @@ def prepare_clip(
             if prev is not None:
                 i = k - 1
                 f = flow_backend.compute(prev, g)
-                fwd[i] = _resize_flow(f, (hs, ws))
+                fwd[i] = resize_flow(f, (hs, ws))
                 if bwd is not None:
-                    bwd[i] = _resize_flow(flow_backend.compute(g, prev), (hs, ws))
+                    bwd[i] = resize_flow(flow_backend.compute(g, prev), (hs, ws))
                 fs = None
                 if i < n_sync and i % stride == 0:
                     fs = f if sync_flow is None else sync_flow.compute(prev, g)
-                    r = rotation_from_flow(cam, fs, step=cfg.rotation_step)
+                    both = i in extra and extra_pairs[1] == cfg.rotation_step  # its bands from the same fit
+                    r = rotation_from_flow(cam, fs, step=cfg.rotation_step, bands=extra_pairs[2] if both else 0)
                     rotvec[i], inl[i], resid[i] = r.rotvec, r.inliers, r.residual_deg
                     rows[i] = (r.row_a / cam.height, r.row_b / cam.height)
-                    if i in extra and extra_pairs[1] == cfg.rotation_step:
-                        extra[i] = (r.rotvec, rows[i].copy())
+                    if both:
+                        extra[i] = (r.rotvec, rows[i].copy(), r.band_rotvec, r.band_rows)
                 if i in extra and extra[i] is None:
                     fs = fs if fs is not None else (f if sync_flow is None else sync_flow.compute(prev, g))
-                    r = rotation_from_flow(cam, fs, step=extra_pairs[1])
-                    extra[i] = (r.rotvec, np.array([r.row_a, r.row_b]) / cam.height)
+                    r = rotation_from_flow(cam, fs, step=extra_pairs[1], bands=extra_pairs[2])
+                    extra[i] = (r.rotvec, np.array([r.row_a, r.row_b]) / cam.height, r.band_rotvec, r.band_rows)
                 if fg_pass is None:
                     work[i], gray[i] = f, prev
                     if i == n_sync - 1:  # the sync window is complete: sync, then catch up
@@ -341,8 +339,9 @@ def prepare_clip(
         (tmp / "source.yaml").write_text(yaml.safe_dump(source_fingerprint(clip)))
     got = None
     if extra_pairs is not None:
-        rv_rows = [extra[int(i)] or (np.full(3, np.nan), np.full(2, np.nan)) for i in extra_pairs[0]]
-        got = (np.array([a for a, _ in rv_rows]).reshape(-1, 3), np.array([b for _, b in rv_rows]).reshape(-1, 2))
+        nan = tuple(np.full(sh, np.nan) for sh in (3, 2, (extra_pairs[2], 3), (extra_pairs[2], 2)))
+        per = [extra[int(i)] or nan for i in extra_pairs[0]]
+        got = tuple(np.array([p[j] for p in per]).reshape(-1, *nan[j].shape) for j in range(4))
     return PrepareResult(clip.id, out_dir, n, sync, note, seconds, pairs=got)
 
 
@@ -394,7 +393,7 @@ class _ForegroundPass:
             pred = self._predicted(i) if self.rows is not None else None
             res = self.foreground(f, pred, image=image)
             mask, fc = res.mask, res.flow_clean
-        self.clean[i] = _resize_flow(fc, (hs, ws))
+        self.clean[i] = resize_flow(fc, (hs, ws))
         m = cv2.resize(mask.astype(np.float32), (ws, hs), interpolation=cv2.INTER_AREA)
         self.fgm[i] = np.clip(m * 255, 0, 255)
 

@@ -264,7 +264,7 @@ def _auto_sync(
     try:
         with progress_bar(label, src.n_frames if merge else sync_frames(src, window)) as adv:
             if merge:
-                measured = lambda p, step, cam: method.prepared_pairs(src, p, step, cam, adv)  # noqa: E731
+                measured = lambda p, step, cam, b: method.prepared_pairs(src, p, step, cam, b, adv)  # noqa: E731
             src = auto_sync(
                 src,
                 notes,
