@@ -86,8 +86,8 @@ def test_the_whole_flight_sync_takes_its_pairs_from_the_models_preparation(long_
     from fwstab.stabilize.api import stabilize_source
 
     decoded: list = []
-    real = rotation.ranged_flow_rotations
-    monkeypatch.setattr(rotation, "ranged_flow_rotations", lambda *a, **k: decoded.append(a[1]) or real(*a, **k))
+    real = rotation.ranged_band_rotations
+    monkeypatch.setattr(rotation, "ranged_band_rotations", lambda *a, **k: decoded.append(a[1]) or real(*a, **k))
     runs = {}
     for merged in (True, False):
         method, opts = method_and_options(["method=model"])
@@ -164,8 +164,8 @@ def test_a_stepped_clock_found_on_the_preparations_pairs_is_fitted_on_the_syncs_
     small = VideoConfig(width=160, height=90, fps=30.0, duration_s=12.0)
     d = synthetic_clip(ClipSpec("architecture", 3, small, faults=faults))
     decoded: list = []
-    real = rotation.ranged_flow_rotations
-    monkeypatch.setattr(rotation, "ranged_flow_rotations", lambda *a, **k: decoded.append(a[1]) or real(*a, **k))
+    real = rotation.ranged_band_rotations
+    monkeypatch.setattr(rotation, "ranged_band_rotations", lambda *a, **k: decoded.append(a[1]) or real(*a, **k))
     method, opts = method_and_options(["method=model"])
     method.scratch = tmp_path / "scratch"
     res = stabilize_source(d, method, tmp_path / "m.mp4", replace(opts, path_plot=False))
