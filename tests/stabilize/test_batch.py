@@ -351,3 +351,18 @@ def test_ctrl_c_leaves_no_partial_flight(clip, tmp_path, lens, monkeypatch):
     assert _frames(out / "a.mp4") == N and (out / "a.sbs.mp4").is_file() and (out / "a.path.png").is_file()
     assert sorted(p.name for p in out.iterdir() if not p.name.startswith("a.")) == ["summary.csv", "summary.md"]
     assert (out / "summary.md").read_text().startswith("3 flights: 1 ok, 0 failed, 2 interrupted")
+
+
+def test_batch_ids_stay_strings_on_the_command_line(monkeypatch):
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    from fwstab.stabilize import batch as batch_mod
+
+    parse = OverridesParser.create().parse_overrides
+    for digits in ("01234567", "1234e567", "12345678", "deadbeef"):  # numbers, an overflowing float, plain hex
+        monkeypatch.setattr(batch_mod.secrets, "token_hex", lambda n, d=digits: d)
+        made = batch_mod.new_batch_id()
+        (ov,) = parse([f"batch.id={made}"])
+        assert ov.value() == made and isinstance(ov.value(), str)
+    (ov,) = parse(["batch.id=1234e567"])
+    assert ov.value() == float("inf")  # what a bare hex id could become

@@ -260,6 +260,12 @@ class Batch:
             with_state.rmdir()
 
 
+def new_batch_id() -> str:
+    """A fresh batch id: ``b`` and 8 hex digits, so that ``batch.id=<id>`` on the command line stays a string
+    (bare hex digits can read as a number: ``01234567`` as 1234567, ``1234e567`` as inf)."""
+    return f"b{secrets.token_hex(4)}"
+
+
 def plan_batch(input: str, out: str | os.PathLike[str], options: StabilizeOptions, method: str = "") -> Batch:
     """Find the flights of the batch ``input`` and their logs, check the options apply to all of them, create
     the ``out`` folder and save the plan (:meth:`Batch.save`). A flight that cannot run (a file the probe cannot
@@ -300,7 +306,7 @@ def plan_batch(input: str, out: str | os.PathLike[str], options: StabilizeOption
         inputs.append(Path(options.lens))
     check_not_inputs([out], inputs)
     out.mkdir(parents=True, exist_ok=True)
-    batch = Batch(secrets.token_hex(4), out.absolute(), out_shown, str(input), method=method)
+    batch = Batch(new_batch_id(), out.absolute(), out_shown, str(input), method=method)
     for i, ((k, p), name) in enumerate(zip(found, output_names(found), strict=True)):
         target = out / f"{name}.mp4"
         error = None
