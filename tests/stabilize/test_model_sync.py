@@ -176,3 +176,35 @@ def test_a_stepped_clock_found_on_the_preparations_pairs_is_fitted_on_the_syncs_
     offsets = [yaml.safe_load((p.dir / "sync.yaml").read_text())["offset"] for p in (raw, clocked)]
     assert raw.dir != clocked.dir and offsets[0] < -0.05 and abs(offsets[1]) < 2e-3, offsets
     assert res.time_offset == 0.0 and res.stats.frames == Clip.load(d).n_frames
+
+
+def test_the_network_reads_the_log_at_the_runs_offset(clip_dir, tmp_path, monkeypatch):
+    """A given ``time_offset`` (or the run's sync) is the offset the network's windows read the log with, not
+    the preparation's own estimate: two offsets 10 ms apart give windows whose real camera differs by the
+    gyro's rotation over those 10 ms, each equal to the windows built at that offset."""
+    import numpy as np
+
+    from fwstab.apps.stabilize import method_and_options
+    from fwstab.methods.model import Model
+    from fwstab.stabilize.api import stabilize_source
+    from fwstab.training.windows import ClipWindows
+
+    seen, given = [], []
+    orig = Model.clip_windows
+
+    def capture(self, clip, *a, **k):
+        cw = orig(self, clip, *a, **k)
+        at_given = ClipWindows(cw.clip, self._prepared(clip), cw.cfg, offset=given[-1])
+        seen.append((cw.q_rows.copy(), at_given.q_rows))
+        return cw
+
+    monkeypatch.setattr(Model, "clip_windows", capture)
+    true = Clip.load(clip_dir).gt().time_offset
+    for k, off in enumerate((true, true + 0.010)):
+        given.append(off)
+        method, opts = method_and_options(["method=model", f"time_offset={off}"])
+        stabilize_source(clip_dir, method, tmp_path / f"m{k}.mp4", replace(opts, path_plot=False))
+    (a, a_ref), (b, b_ref) = seen
+    moved = np.degrees(2 * np.arccos(np.clip(np.abs((a * b).sum(-1)), 0, 1)))
+    assert moved.max() > 0.05, moved.max()  # the pan turns the camera several deg/s
+    assert np.allclose(a, a_ref, atol=1e-12) and np.allclose(b, b_ref, atol=1e-12)

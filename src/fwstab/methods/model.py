@@ -173,15 +173,18 @@ class Model(Method):
         return self.pairs
 
     # ------------------------------------------------------------------------------------- corrections
-    def clip_windows(self, clip: Clip, progress=None, repaired_spans=(), unrepaired_spans=()) -> ClipWindows:
+    def clip_windows(
+        self, clip: Clip, progress=None, repaired_spans=(), unrepaired_spans=(), offset: float | None = None
+    ) -> ClipWindows:
         """The clip's windows as the network was trained on them (the checkpoint's window config; the length
         capped at the clip's ``n - 1`` intervals), prepared (flow, foreground) first when needed;
         ``repaired_spans``, ``unrepaired_spans``: the video-clock spans whose gyro was repaired, or could not be
-        vouched for (the windows' ``repaired``)."""
+        vouched for (the windows' ``repaired``); ``offset``: the IMU offset the windows read the log with (None:
+        the preparation's sync; :class:`~fwstab.training.windows.ClipWindows`)."""
         prep = self._prepared(clip, progress)
         wcfg = to_dataclass(WindowConfig, self.cfg["window"], "checkpoint window")
         wcfg = replace(wcfg, length=min(wcfg.length, clip.n_frames - 1))
-        return ClipWindows(clip, prep, wcfg, repaired_spans, unrepaired_spans)
+        return ClipWindows(clip, prep, wcfg, repaired_spans, unrepaired_spans, offset)
 
     def corrections(self, clip: Clip, progress=None, windows: ClipWindows | None = None) -> np.ndarray:
         """``Δ (N, 4)`` per frame of ``clip`` (float64); ``windows``: its :meth:`clip_windows`, when the caller
@@ -250,10 +253,15 @@ class Model(Method):
         return qmul(q_real, self.corrections(clip)[a:b])
 
     def plan(self, ctx: PlanContext) -> WarpPlan:
-        """``v = r ⊗ Δ``; with ``zoom_guard`` and a prior, the prior path (``r ⊗ r_w^-1 ⊗ p``, the network's
-        residual zeroed) as the plan's fallback (:func:`fwstab.stabilize.zoom_limit.guard_zoom`)."""
+        """``v = r ⊗ Δ`` (the windows read the log at the source's offset); with ``zoom_guard`` and a prior, the
+        prior path (``r ⊗ r_w^-1 ⊗ p``, the network's residual zeroed) as the plan's fallback
+        (:func:`fwstab.stabilize.zoom_limit.guard_zoom`)."""
         real, clip, (a, b) = ctx.real_path(), ctx.source.clip, ctx.frames
-        cw = self.clip_windows(clip, ctx.progress, ctx.source.repaired_spans, ctx.source.unrepaired_spans)
+        # the network reads the log at the offset the real path uses (the run's sync or the given time_offset),
+        # not its preparation's own estimate; a log on the video clock (meta.clock) as it is
+        offset = float(ctx.source.time_offset) if clip.meta.clock is None else None
+        src = ctx.source
+        cw = self.clip_windows(clip, ctx.progress, src.repaired_spans, src.unrepaired_spans, offset)
         delta, corr = self.outputs(clip, windows=cw)
         q_v = qmul(real.q_mid, delta[a:b])
         fallback = None

@@ -143,7 +143,11 @@ class ClipWindows:
         cfg: WindowConfig,
         repaired_spans: tuple[tuple[float, float], ...] = (),
         unrepaired_spans: tuple[tuple[float, float], ...] = (),
+        offset: float | None = None,
     ) -> None:
+        """``offset``: the IMU time offset to read ``clip``'s log with (``t_video = t_imu + offset``, the clip's
+        orientation), e.g. the one ``fwstab stabilize`` synced; None: the preparation's sync (as training reads
+        a dataset's clips), or the log as it is when ``meta.clock`` put it on the video clock."""
         if cfg.rows % 2 == 0:
             raise ValueError("WindowConfig.rows must be odd (the middle row is the frame's reference)")
         self.clip, self.prep, self.cfg = clip, prepared, cfg
@@ -151,8 +155,9 @@ class ClipWindows:
         self.n = n
         # a clip whose IMU a whole-flight sync moved onto the video clock (``meta.clock``) is read as it is: the
         # preparation's sync may be a single offset of the raw log (a dataset's cache), which would apply twice
-        sync = prepared.sync() if clip.meta.clock is None else None
-        offset = float(sync.get("offset", clip.meta.time_offset)) if sync else clip.meta.time_offset
+        sync = prepared.sync() if clip.meta.clock is None and offset is None else None
+        if offset is None:
+            offset = float(sync.get("offset", clip.meta.time_offset)) if sync else clip.meta.time_offset
         orientation = sync.get("orientation", clip.meta.imu_orientation) if sync else clip.meta.imu_orientation
         if not clip.has_imu:
             raise InputError(clip.imu_path, "training needs the IMU (imu.csv)")
