@@ -131,3 +131,12 @@ def reencode_with_keyframes(video: Path, out: Path, gop: int, crf: int = 18, bfr
                 c.mux(pkt)
         for pkt in s.encode():
             c.mux(pkt)
+
+
+def ctrl_c_default() -> None:
+    """``preexec_fn`` for a child the test interrupts with SIGINT: the default disposition restored. A test run
+    started in the background by a shell inherits SIGINT ignored, and Python then installs no Ctrl-C handler
+    in the child (the signal would be lost and the run end normally)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)

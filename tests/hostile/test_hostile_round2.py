@@ -17,6 +17,7 @@ import pytest
 import yaml
 from _harness import Case, _bare, _stab, check_case, registrar, run_app
 
+from _shared import ctrl_c_default
 from fwstab.weights import shipped_checkpoint
 
 CASES: dict[str, Case] = {}
@@ -208,6 +209,7 @@ def _app_process(args: list[str], cwd: Path) -> subprocess.Popen:
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=ctrl_c_default,
     )
 
 

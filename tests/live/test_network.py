@@ -17,6 +17,7 @@ import av
 import numpy as np
 import pytest
 
+from _shared import ctrl_c_default
 from fwstab.data.clip import Clip
 from fwstab.geometry.rotations import qconj, qmul
 from fwstab.live.feed import live_feed, replay_feed
@@ -160,7 +161,8 @@ def test_an_imu_that_stops_holds_the_last_orientation(live_clip, tmp_path):
 def _cli(*args, stdin=None):
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     cmd = [sys.executable, "-m", "fwstab", "live", "status=false", *args]
-    return subprocess.Popen(cmd, stdin=stdin, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+    pipes = {"stdout": subprocess.PIPE, "stderr": subprocess.PIPE}
+    return subprocess.Popen(cmd, stdin=stdin, env=env, preexec_fn=ctrl_c_default, **pipes)
 
 
 def test_a_pipe_source_ends_with_its_stream_and_a_pipe_output_carries_the_video(live_clip, tmp_path):
