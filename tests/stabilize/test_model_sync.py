@@ -208,3 +208,37 @@ def test_the_network_reads_the_log_at_the_runs_offset(clip_dir, tmp_path, monkey
     moved = np.degrees(2 * np.arccos(np.clip(np.abs((a * b).sum(-1)), 0, 1)))
     assert moved.max() > 0.05, moved.max()  # the pan turns the camera several deg/s
     assert np.allclose(a, a_ref, atol=1e-12) and np.allclose(b, b_ref, atol=1e-12)
+
+
+def test_an_untrusted_sync_leaves_the_network_on_its_preparations_offset(clip_dir, tmp_path, monkeypatch):
+    """A sync that ran and was not trusted (confidence below the bar: the offset kept is no estimate) does not
+    move the network's windows: they read the log at the preparation's own offset."""
+    import numpy as np
+
+    import fwstab.stabilize.api as api
+    from fwstab.apps.stabilize import method_and_options
+    from fwstab.methods.model import Model
+    from fwstab.stabilize.api import stabilize_source
+    from fwstab.training.windows import ClipWindows
+
+    synced = api.synced_source
+
+    def untrusted(src, method, opts, notes):
+        s, frames = synced(src, method, opts, notes)
+        return replace(s, time_offset=0.0, sync_confidence=0.1), frames
+
+    seen = []
+    orig = Model.clip_windows
+
+    def capture(self, clip, *a, **k):
+        cw = orig(self, clip, *a, **k)
+        seen.append((cw.q_rows.copy(), ClipWindows(cw.clip, self._prepared(clip), cw.cfg).q_rows))
+        return cw
+
+    monkeypatch.setattr(api, "synced_source", untrusted)
+    monkeypatch.setattr(Model, "clip_windows", capture)
+    method, opts = method_and_options(["method=model"])
+    stabilize_source(clip_dir, method, tmp_path / "m.mp4", replace(opts, path_plot=False))
+    ((got, prep_offset),) = seen
+    assert np.allclose(got, prep_offset, atol=1e-12)
+    assert abs(Clip.load(clip_dir).gt().time_offset) > 0.02  # offset 0 would read the log far off

@@ -54,6 +54,7 @@ from fwstab.motion.prepare import (
     sync_flow_key,
     working_camera,
 )
+from fwstab.motion.sync import MIN_SYNC_CONFIDENCE
 from fwstab.training.checkpoint import load_network
 from fwstab.training.windows import ClipWindows, WindowConfig
 from fwstab.weights import shipped_checkpoint
@@ -258,9 +259,11 @@ class Model(Method):
         (:func:`fwstab.stabilize.zoom_limit.guard_zoom`)."""
         real, clip, (a, b) = ctx.real_path(), ctx.source.clip, ctx.frames
         # the network reads the log at the offset the real path uses (the run's sync or the given time_offset),
-        # not its preparation's own estimate; a log on the video clock (meta.clock) as it is
-        offset = float(ctx.source.time_offset) if clip.meta.clock is None else None
+        # not its preparation's own estimate, unless that sync ran and was not trusted (the offset kept is no
+        # estimate); a log on the video clock (meta.clock) as it is
         src = ctx.source
+        trusted = src.sync_confidence is None or src.sync_confidence >= MIN_SYNC_CONFIDENCE
+        offset = float(src.time_offset) if clip.meta.clock is None and trusted else None
         cw = self.clip_windows(clip, ctx.progress, src.repaired_spans, src.unrepaired_spans, offset)
         delta, corr = self.outputs(clip, windows=cw)
         q_v = qmul(real.q_mid, delta[a:b])

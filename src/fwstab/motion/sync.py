@@ -37,6 +37,9 @@ from fwstab.imu.axes import all_orientations
 from fwstab.imu.data import ImuData
 from fwstab.imu.integrate import OrientationTrack
 
+#: an estimated offset below this confidence is reported and not used (``fwstab stabilize``'s sync)
+MIN_SYNC_CONFIDENCE = 0.3
+
 
 @dataclass(frozen=True)
 class SyncResult:

@@ -38,7 +38,7 @@ from fwstab.motion.orientation import choose_orientation
 from fwstab.motion.prepare import frame_pair_times, working_camera
 from fwstab.motion.readout import clip_band_rotations, estimate_readout, readout_summary
 from fwstab.motion.rotation import flow_band_rotations
-from fwstab.motion.sync import estimate_offset
+from fwstab.motion.sync import MIN_SYNC_CONFIDENCE, estimate_offset
 from fwstab.stabilize.options import check_sync_pairs
 from fwstab.stabilize.sync_checks import declared_orientation, eis_check, units_problem
 
@@ -149,7 +149,7 @@ def _fit_readout(src: Source, bands, offset: float, offset_known: bool, notes: l
 def auto_sync(
     src: Source,
     notes: list[str],
-    min_confidence: float = 0.3,
+    min_confidence: float = MIN_SYNC_CONFIDENCE,
     progress=None,
     window_s: float | None = None,
     allow_eis: bool = False,
