@@ -184,17 +184,21 @@ def flights(root: Path, split: str, n: int | None, link_dir: Path) -> list[Clip]
 
 
 # ------------------------------------------------------------------------------------------------ scoring
-def sync_error_ms(src: Source, clip: Clip) -> float:
-    """RMS (ms) over the frames' mid-row times ``t`` of the sync's error: the true video time of the IMU sample
-    ``src``'s sync maps each frame to, minus ``t`` (where a negative step makes the log cover a stretch of video
-    twice, either of the two samples measures the frame; frames in a step's gap, unmeasured, are left out; NaN
-    when none is left)."""
+def sync_errors(src: Source, clip: Clip) -> np.ndarray:
+    """Per frame (s), at the frames' mid-row times ``t``, the sync's error: the true video time of the IMU sample
+    ``src``'s sync maps the frame to, minus ``t`` (where a negative step makes the log cover a stretch of video
+    twice, either of the two samples measures the frame); frames in a step's gap, unmeasured, are left out."""
     t = mid_row_times(clip)
     clock = src.clip.meta.clock
     est = clock.to_imu(t) if clock is not None else t - float(src.time_offset)
     truth = true_clock(clip)
     err = np.where(np.isfinite(truth.to_imu(t)), truth.to_video(est) - t, np.nan)
-    err = err[np.isfinite(err)]
+    return err[np.isfinite(err)]
+
+
+def sync_error_ms(src: Source, clip: Clip) -> float:
+    """RMS (ms) of :func:`sync_errors` (NaN when no frame is measured)."""
+    err = sync_errors(src, clip)
     return float(np.sqrt(np.mean(err**2)) * 1e3) if err.size else math.nan
 
 

@@ -25,6 +25,7 @@ JSON ``{"settings", "clips": [...], "mean_abs_ms", "max_abs_ms", "mean_signed_ms
 from __future__ import annotations
 
 import logging
+import math
 import time
 from typing import Any
 
@@ -77,8 +78,8 @@ def sync_error(clip: Clip, preset: str, width: int, window_s: float | None, pair
 
 def stabilize_sync_error(clip: Clip, window_s: float | None, pairs: int | None) -> dict[str, Any]:
     """One clip's ``fwstab stabilize`` sync against its true clock (module docstring, ``mode=stabilize``)."""
-    from fwstab.benchmark.pathlevel import mid_row_times, spec_method, true_clock
-    from fwstab.benchmark.robustness import sync_error_ms
+    from fwstab.benchmark.pathlevel import spec_method
+    from fwstab.benchmark.robustness import sync_errors
     from fwstab.stabilize.api import synced_source
     from fwstab.stabilize.options import StabilizeOptions
 
@@ -88,16 +89,13 @@ def stabilize_sync_error(clip: Clip, window_s: float | None, pairs: int | None) 
     t0, c0 = time.perf_counter(), time.process_time()
     synced, _ = synced_source(src, spec_method("gyroflow_default"), opts, notes)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    t = mid_row_times(clip)
+    err = sync_errors(synced, clip)
     clock = synced.clip.meta.clock
-    est = clock.to_imu(t) if clock is not None else t - float(synced.time_offset)
-    truth = true_clock(clip)
-    err = np.where(np.isfinite(truth.to_imu(t)), truth.to_video(est) - t, np.nan)
     model = "constant" if clock is None else f"{len(clock.steps)} steps, {clock.drift * 1e6:+.1f} ppm"
     return {
         "clip": clip.id,
-        "error_ms": float(np.nanmean(err) * 1e3),
-        "abs_error_ms": sync_error_ms(synced, clip),
+        "error_ms": float(np.mean(err) * 1e3) if err.size else math.nan,
+        "abs_error_ms": float(np.sqrt(np.mean(err**2)) * 1e3) if err.size else math.nan,
         "clock": model,
         "frames": int(src.n_frames),
         "sync_wall_s": wall,
