@@ -54,8 +54,9 @@ MODEL_PREFIX = "model:"
 #: results are recomputed (``rerun=true`` forces it at any time)
 # 2: flow_only paths saved in one frame (its ground truth was wrong); 3: method=model's last frame;
 # 4: x264 on frame threads (the SIFT metrics move with the bitstream); 5: the zoom limit's floor (paths held to
-# max_zoom change where the real camera itself needs more)
-RESULTS_VERSION = 5
+# max_zoom change where the real camera itself needs more); 6: the sync's two-band final estimate and method=model's
+# windows at the run's offset
+RESULTS_VERSION = 6
 
 
 # ------------------------------------------------------------------------------------------- clips
