@@ -24,7 +24,9 @@ shutter's, :func:`sync_bands`: a rotation fitted to the whole frame blends rows 
 is put at its own rows' read-out time) and with the gyro's gain fitted to the flow per axis
 (:func:`fwstab.motion.sync.estimate_offset` ``gain=True``: blind to a flow that sees only part of the rotation,
 as on noisy, hazy or compressed video): on clean synthetic clips the whole-frame rotations' offsets are off by
-0.27 ms RMS, the bands' with the gain by 0.16 (docs/research/sync-accuracy.md). Outlier windows at either
+0.27 ms RMS, the bands' with the gain by 0.16 (docs/research/sync-accuracy.md); a drifting or stepped result's
+segment offsets and drift are refitted the same way, piece by piece (:func:`fwstab.motion.clock_refine.
+refine_clock`; :data:`REFINE`). Outlier windows at either
 end of the video get a segment of their own when every pair from there to the nearest inlier window, measured,
 shows another offset at that end
 (:func:`~fwstab.motion.clock_search.edge_level`: a step in the first or last window interval, even inside the
@@ -54,6 +56,7 @@ from fwstab.errors import InputError
 from fwstab.imu.clock import ClockModel
 from fwstab.imu.data import ImuData
 from fwstab.motion.clock_fit import CAP, WindowFit, fit_windows, sigma_floor
+from fwstab.motion.clock_refine import refine_clock
 from fwstab.motion.clock_search import EVIDENCE, coarse_curves, refine
 from fwstab.motion.clock_steps import ClockStep, end_segments, pair_times, place_steps
 from fwstab.motion.sync import estimate_offset
@@ -72,6 +75,9 @@ FINAL_BANDS = 2
 #: a window's candidate offsets: the deepest local minima of its coarse cost, at most CANDIDATES, each costing at
 #: most CANDIDATE_RATIO x the deepest (:func:`fwstab.motion.clock_fit.fit_windows` chooses among them)
 CANDIDATES, CANDIDATE_RATIO = 3, 4.0
+#: a drifting or stepped clock's segment offsets and drift refitted on the bands with the gain
+#: (:mod:`fwstab.motion.clock_refine`)
+REFINE = True
 
 
 @dataclass(frozen=True)
@@ -340,7 +346,12 @@ def clock_sync(
         except InputError:
             pass
     model = ClockModel(tuple(offsets), fit.drift, tuple(s.t_imu for s in steps), fit.t_ref)
-    kind = _kind(fit.with_drift, len(steps))
+    if not model.is_constant and REFINE:  # each segment's offset and the drift on the bands, with the gain
+        b_a, b_b, b_rv = band_samples(t_start, readout, pair, band_rv, band_rows)
+        got = refine_clock(imu, b_a, b_b, b_rv, model, list(steps), fit.with_drift)
+        if got is not None:
+            model, steps = got
+    kind = _kind(model.drift != 0.0, len(steps))
     return ClockSync(model, tuple(wins), tuple(steps), conf, kind, plan.stride, decoded, measured, (s_a, s_b, rv))
 
 
