@@ -92,3 +92,24 @@ def test_band_samples_near_a_step_or_in_its_gap_are_left_out():
     steps = [ClockStep(60, 0.9, 1.0, 0.1), ClockStep(150, 2.4, 2.5, -0.05)]
     p = np.array([0.5, 0.99, 1.05, 1.11, 1.2, 2.49, 2.51, 2.6, 3.0])
     np.testing.assert_array_equal(segment_of(p, steps, 1 / 60), [0, -1, -1, -1, 1, -1, -1, 2, 2])
+
+
+def test_a_short_clip_with_drift_and_a_step_end_to_end(synthetic_clip, monkeypatch):
+    """4 s at 60 fps (160x90), -1000 ppm and a -220 ms step: every frame's sample within 0.2 ms of its own
+    (RMS 0.10 ms); the window fit's offsets alone leave 0.33 ms (RMS 0.24)."""
+    import fwstab.motion.clock_sync as clock_sync
+    from fwstab.data.source import load_source
+    from fwstab.stabilize.autosync import auto_sync
+    from fwstab.synth.generate import ClipSpec, VideoConfig
+    from motion.test_clock_sync import clock_faults, frame_errors
+
+    short = VideoConfig(width=160, height=90, fps=60.0, duration_s=4.0)
+    d = synthetic_clip(ClipSpec("architecture", 6, short, faults=clock_faults(1, 1000.0)))
+    worst = {}
+    for refine in (False, True):
+        monkeypatch.setattr(clock_sync, "REFINE", refine)
+        src = auto_sync(load_source(d), [], window_s=10.0, max_pairs=300)
+        err = frame_errors(src, d)
+        assert np.isfinite(err).all() and len(src.clip.meta.clock.steps) == 1
+        worst[refine] = float(np.abs(err).max())
+    assert worst[True] < 2e-4 < 2.5e-4 < worst[False], worst

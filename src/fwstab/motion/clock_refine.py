@@ -13,9 +13,10 @@ pieces of at least :data:`PIECE_S` s; on an IMU clock with the current drift tak
 pairs' information-weighted time (:func:`~fwstab.motion.clock_search.offset_sigma`); the segments' offsets
 and the drift are then the weighted least-squares line through the pieces (one intercept per segment, one
 slope; a piece more than :data:`~fwstab.motion.clock_fit.CAP` standard errors off it is dropped and the line
-fitted again), and all of it once more on the drift found. A clock the windows found without drift gets one here when its slope is
-:data:`DRIFT_Z` standard errors from 0 (the standard errors scaled by the pieces' scatter). Each step's IMU time
-then follows from its video time on the new offsets. A segment with fewer than two pieces keeps its offset
+fitted again), and all of it once more on the drift found. A clock the windows found without drift gets one
+here when its slope is :data:`DRIFT_Z` standard errors from 0 (the standard errors scaled by the pieces'
+scatter). Each step keeps its video time (:func:`~fwstab.motion.clock_search.refine_step`'s); its IMU time and
+size follow from the new offsets. A segment with fewer than two pieces keeps its offset
 moved by the new drift only; nothing changes where no segment has two pieces.
 """
 
