@@ -242,3 +242,48 @@ def test_an_untrusted_sync_leaves_the_network_on_its_preparations_offset(clip_di
     ((got, prep_offset),) = seen
     assert np.allclose(got, prep_offset, atol=1e-12)
     assert abs(Clip.load(clip_dir).gt().time_offset) > 0.02  # offset 0 would read the log far off
+
+
+def test_a_video_whose_deblocking_matters_is_synced_on_the_syncs_own_decode(synthetic_clip, tmp_path, monkeypatch):
+    """CRF 40: the preparation's gray frames (no deblocking) differ from the sync's own by 2.1 gray levels (the
+    clean clip's by 0.3), and the whole-flight sync on them finds another offset (-143.73 against -143.65 ms
+    here; on the benchmark's CRF 40 clips 0.1-0.5 ms worse, one confidence below the trust bar). So the model's
+    sync decodes its own windows there and its offset is the classical sync's (``gyroflow_default``'s) to the
+    last bit; the clean clip keeps the preparation's pairs (the whole-flight test above)."""
+    import fwstab.methods.model as model
+    import fwstab.motion.rotation as rotation
+    from fwstab.apps.hydra_app import compose_config
+    from fwstab.apps.stabilize import method_and_options
+    from fwstab.config import to_dataclass
+    from fwstab.data.source import load_source
+    from fwstab.motion.prepare import working_camera
+    from fwstab.stabilize.api import synced_source
+    from fwstab.synth.faults import FaultsConfig
+
+    faults = to_dataclass(FaultsConfig, compose_config("synthesize", ["synth/faults=compression"]).synth.faults, "f")
+    d = synthetic_clip(ClipSpec("pan", 21, VideoConfig(width=320, height=180, fps=30.0, duration_s=4.0), faults=faults))
+    cam = working_camera(Clip.load(d).camera, 320)
+    size = (cam.width, cam.height)
+    gaps = [model.decode_gap(Clip.load(c).video_path, size, True) for c in (d, long_clip_dir(synthetic_clip))]
+    assert gaps[0] > model.MAX_DECODE_GAP > gaps[1], gaps
+    decoded: list = []
+    real = rotation.ranged_band_rotations
+    monkeypatch.setattr(rotation, "ranged_band_rotations", lambda *a, **k: decoded.append(a[1]) or real(*a, **k))
+
+    def synced(name: str, scratch: str):
+        method, opts = method_and_options([f"method={name}"])
+        method.scratch = tmp_path / scratch
+        decoded.clear()
+        src, _ = synced_source(load_source(d), method, opts, [])
+        return src.time_offset, list(decoded)
+
+    classical, _ = synced("gyroflow_default", "g")
+    own, dec = synced("model", "m")
+    assert dec != [] and own == classical, (own, classical, dec)
+    monkeypatch.setattr(model, "MAX_DECODE_GAP", float("inf"))  # the preparation's frames taken anyway
+    merged, dec = synced("model", "m2")
+    assert dec == [] and abs(merged - classical) > 5e-5, (merged, classical)  # 0.08 ms
+
+
+def long_clip_dir(synthetic_clip) -> Path:
+    return synthetic_clip(ClipSpec("pan", 21, VideoConfig(width=320, height=180, fps=30.0, duration_s=8.0)))

@@ -7,7 +7,9 @@ correction ``Δ_t`` of the virtual camera relative to the real one (``v_t = r_t 
    sizes), into the dataset's cache when the clip lives in a dataset (``<root>/clips/<id>``), else into a
    temporary folder; a preparation made during ``sync=auto``'s whole-flight sync also measures that sync's
    frame pairs on its gray frames (:meth:`Model.prepared_pairs`), so the clip is decoded once for both (a clock
-   found moving is fitted again on the sync's own decode: :func:`fwstab.stabilize.autosync.whole_flight`);
+   found moving is fitted again on the sync's own decode: :func:`fwstab.stabilize.autosync.whole_flight`;
+   a video whose deblocking changes the frames, heavy compression, is synced on the sync's own decode:
+   :data:`MAX_DECODE_GAP`);
 2. the network runs on overlapping windows of the training length (stride half a window); each frame's
    correction is the weighted mean of the windows covering it (triangular weights, largest mid-window), so
    no frame depends on a window edge. A network with a prior (``model.prior``) predicts a residual on the
@@ -65,6 +67,26 @@ INFERENCE_SYNC: tuple[float | None, int | None] = (10.0, 300)
 WINDOW_BATCH = 4
 
 
+#: the whole-flight sync takes its pairs from the preparation's gray frames only while these differ from its own
+#: (deblocked, the luma's range mapped before the resize) by at most this many gray levels (mean absolute, over
+#: the first DECODE_GAP_FRAMES frames at the working size; :func:`decode_gap`): 0.3-0.8 on clean, blurred, dark or
+#: hazy 640x360 video and 0.4 on 1080p, 1.6-3.2 under CRF 40, whose block edges the preparation's decode keeps
+#: (their offsets there 0.1-0.5 ms worse, one confidence below the trust bar; docs/research/sync-accuracy.md)
+MAX_DECODE_GAP, DECODE_GAP_FRAMES = 1.0, 6
+
+
+def decode_gap(video, size: tuple[int, int], skip_loop_filter: bool, frames: int = DECODE_GAP_FRAMES) -> float:
+    """Mean absolute difference (gray levels) between the first ``frames`` gray frames at ``size = (w, h)`` of a
+    preparation's decode (:func:`~fwstab.io.video.iter_luma_rgb`, ``skip_loop_filter``) and of the sync's own
+    (:func:`~fwstab.io.video.iter_luma`, as :func:`~fwstab.io.video_ranges.iter_luma_ranges` makes them)."""
+    from fwstab.io.video import iter_luma, iter_luma_rgb
+
+    prep = iter_luma_rgb(video, size, None, frames, threads="SLICE", skip_loop_filter=skip_loop_filter)
+    own = iter_luma(video, size, frames)
+    gaps = [np.abs(a.astype(np.int16) - b).mean() for (a, _), b in zip(prep, own, strict=True)]
+    return float(np.mean(gaps)) if gaps else 0.0
+
+
 def window_weights(T: int) -> np.ndarray:
     """The blend's weight of each of a window's ``T`` steps (triangular, largest mid-window; step 2 above)."""
     x = (np.arange(T) + 0.5) / T
@@ -100,8 +122,8 @@ class Model(Method):
         for a temporary (inference) preparation: what its sync rests on (default: the stabilize app's
         defaults, :data:`INFERENCE_SYNC`); a dataset's clip gets the complete preparation, synced on every
         pair. ``pairs = (first frames, step, bands, cam)``: a temporary preparation made now also measures these pairs'
-        rotations when its sync's flow is DIS ``medium`` at ``cam`` (the whole-flight sync's), kept in
-        ``self.pairs`` (else None there)."""
+        rotations when its sync's flow is DIS ``medium`` at ``cam`` (the whole-flight sync's) and its gray frames
+        are the sync's within :data:`MAX_DECODE_GAP`, kept in ``self.pairs`` (else None there)."""
         self.pairs = None
         m = self.cfg.get("motion")
         if not isinstance(m, dict) or not all(k in m for k in ("flow", "foreground", "prepare")):
@@ -130,11 +152,14 @@ class Model(Method):
             else:
                 self._tmp = tempfile.TemporaryDirectory(prefix="fwstab-model-")
                 d, inference = Path(self._tmp.name) / clip.id, True
-        if pairs is not None:  # another flow or size than the whole-flight sync's: the sync decodes on its own
+        if pairs is not None:  # another flow, size or frames than the whole-flight sync's: it decodes on its own
             same = repr(working_camera(clip.camera, pcfg.working_width)) == repr(pairs[3])
             same = same and sync_flow_key(flow, pcfg.sync_dis_preset) == DISFlow().cache_key()
-            pairs = pairs[:3] if same else None
+            pairs = pairs if same else None
         if not is_prepared(d, clip, for_training=not inference):
+            if pairs is not None:
+                gap = decode_gap(clip.video_path, (pairs[3].width, pairs[3].height), pcfg.skip_loop_filter)
+                pairs = pairs[:3] if gap <= MAX_DECODE_GAP else None
             got = prepare_clip(
                 clip,
                 d,
@@ -168,8 +193,9 @@ class Model(Method):
         """The flow rotations ``(rotvec, rows, band_rotvec, band_rows)`` of the frame pairs ``pairs`` (first
         frames) fitted at ``step`` (and in ``bands`` bands of rows) from DIS ``medium`` at ``cam``'s size on the
         gray frames of the preparation made now (the network's own, with :data:`INFERENCE_SYNC`), so that the
-        whole-flight sync decodes no frame of its own; None when the clip is prepared already or the
-        preparation's sync flow or working size is another."""
+        whole-flight sync decodes no frame of its own; None when the clip is prepared already, the
+        preparation's sync flow or working size is another, or its frames are not the sync's
+        (:func:`decode_gap`)."""
         self._prepared(source.clip, progress, None, (np.asarray(pairs, dtype=np.int64), int(step), int(bands), cam))
         return self.pairs
 
