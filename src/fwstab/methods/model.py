@@ -8,8 +8,8 @@ correction ``Δ_t`` of the virtual camera relative to the real one (``v_t = r_t 
    temporary folder; a preparation made during ``sync=auto``'s whole-flight sync also measures that sync's
    frame pairs on its gray frames (:meth:`Model.prepared_pairs`), so the clip is decoded once for both (a clock
    found moving is fitted again on the sync's own decode: :func:`fwstab.stabilize.autosync.whole_flight`;
-   a video whose deblocking changes the frames, heavy compression, is synced on the sync's own decode:
-   :data:`MAX_DECODE_GAP`);
+   a video whose deblocking changes the frames, heavy compression, or whose frames the sync smooths, a noisy
+   one, is synced on the sync's own decode: :data:`MAX_DECODE_GAP`, :func:`fwstab.motion.rotation.sync_sigma`);
 2. the network runs on overlapping windows of the training length (stride half a window); each frame's
    correction is the weighted mean of the windows covering it (triangular weights, largest mid-window), so
    no frame depends on a window edge. A network with a prior (``model.prior``) predicts a residual on the
@@ -56,6 +56,7 @@ from fwstab.motion.prepare import (
     sync_flow_key,
     working_camera,
 )
+from fwstab.motion.rotation import sync_sigma
 from fwstab.motion.sync import MIN_SYNC_CONFIDENCE
 from fwstab.training.checkpoint import load_network
 from fwstab.training.windows import ClipWindows, WindowConfig
@@ -121,9 +122,10 @@ class Model(Method):
         """The clip's preparation with the checkpoint's motion settings. ``sync = (sync_window_s, sync_pairs)``
         for a temporary (inference) preparation: what its sync rests on (default: the stabilize app's
         defaults, :data:`INFERENCE_SYNC`); a dataset's clip gets the complete preparation, synced on every
-        pair. ``pairs = (first frames, step, bands, cam)``: a temporary preparation made now also measures these pairs'
-        rotations when its sync's flow is DIS ``medium`` at ``cam`` (the whole-flight sync's) and its gray frames
-        are the sync's within :data:`MAX_DECODE_GAP`, kept in ``self.pairs`` (else None there)."""
+        pair. ``pairs = (first frames, step, bands, cam)``: a temporary preparation made now also measures these
+        pairs' rotations when its sync's flow is DIS ``medium`` at ``cam`` (the whole-flight sync's) and its gray
+        frames are the sync's (within :data:`MAX_DECODE_GAP`, not smoothed: :func:`~fwstab.motion.rotation.
+        sync_sigma`), kept in ``self.pairs`` (else None there)."""
         self.pairs = None
         m = self.cfg.get("motion")
         if not isinstance(m, dict) or not all(k in m for k in ("flow", "foreground", "prepare")):
@@ -157,9 +159,10 @@ class Model(Method):
             same = same and sync_flow_key(flow, pcfg.sync_dis_preset) == DISFlow().cache_key()
             pairs = pairs if same else None
         if not is_prepared(d, clip, for_training=not inference):
-            if pairs is not None:
-                gap = decode_gap(clip.video_path, (pairs[3].width, pairs[3].height), pcfg.skip_loop_filter)
-                pairs = pairs[:3] if gap <= MAX_DECODE_GAP else None
+            if pairs is not None:  # the sync's frames: deblocked, and smoothed on a noisy video
+                size = (pairs[3].width, pairs[3].height)
+                same = decode_gap(clip.video_path, size, pcfg.skip_loop_filter) <= MAX_DECODE_GAP
+                pairs = pairs[:3] if same and sync_sigma(clip.video_path, size) == 0 else None
             got = prepare_clip(
                 clip,
                 d,
@@ -195,7 +198,7 @@ class Model(Method):
         gray frames of the preparation made now (the network's own, with :data:`INFERENCE_SYNC`), so that the
         whole-flight sync decodes no frame of its own; None when the clip is prepared already, the
         preparation's sync flow or working size is another, or its frames are not the sync's
-        (:func:`decode_gap`)."""
+        (:func:`decode_gap`, :func:`~fwstab.motion.rotation.sync_sigma`)."""
         self._prepared(source.clip, progress, None, (np.asarray(pairs, dtype=np.int64), int(step), int(bands), cam))
         return self.pairs
 

@@ -13,12 +13,20 @@ the rows the fit actually relied on: ``row_a`` / ``row_b`` are the weighted mean
 two frames (the middle rows for a uniformly textured frame, lower when the sky at the top is blank), so the
 rotation is between read-out times ``t_a + row_a / H * readout`` and ``t_b + row_b / H * readout``; that is
 what :mod:`fwstab.motion.sync` compares against the gyro.
+
+On noisy video (a dark sensor's: :func:`frame_noise` above :data:`MAX_SYNC_NOISE` gray levels) the whole-flight
+sync's flow (:func:`ranged_band_rotations`) rests on the gray frames smoothed by a Gaussian of
+:data:`SYNC_SIGMA` px at the working size (:func:`sync_frame`): on dark validation clips its offsets came 0.199
+-> 0.166 ms RMS from the truth. Other video is taken as it is: the same smoothing gained 0.02-0.04 ms on clean
+synthetic clips but moved a real phone clip's offset by 1.1 ms (docs/research/sync-degraded-video.md).
 """
 
 from __future__ import annotations
 
 import functools
 import itertools
+import math
+import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -31,6 +39,46 @@ from fwstab.geometry.camera import CameraModel
 if TYPE_CHECKING:
     from fwstab.data.clip import Clip
 from fwstab.geometry.quaternion import matrix_to_quat, quat_log
+
+#: σ (px at the working size) of the Gaussian a noisy video's frames are smoothed with before the whole-flight
+#: sync's flow (module docstring)
+SYNC_SIGMA = 2.0
+#: a video is noisy for the sync above this many gray levels of :func:`frame_noise` (the median over its first
+#: NOISE_FRAMES frames at the working size): 1.45-1.49 on the dark validation clips; 0.01-0.21 on clean,
+#: blurred, hazy or compressed 640x360 ones, 0.42 on 1080p, 0.17 and 0.24 on two real clips
+MAX_SYNC_NOISE, NOISE_FRAMES = 1.0, 6
+_NOISE_KERNEL = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
+
+
+def frame_noise(gray: np.ndarray, block: int = 8, flat: float = 10.0) -> float:
+    """The sensor noise of a gray frame (gray levels): Immerkær's estimate (the mean absolute response to a
+    Laplacian difference kernel, times ``sqrt(π / 2) / 6``) over ``block`` x ``block`` tiles, its ``flat``-th
+    percentile over the tiles (the flattest, where texture adds little): about 0.8 of a white noise's σ."""
+    r = np.abs(cv2.filter2D(gray.astype(np.float32), -1, _NOISE_KERNEL)[1:-1, 1:-1]) * (math.sqrt(math.pi / 2) / 6)
+    h, w = (r.shape[0] // block) * block, (r.shape[1] // block) * block
+    if h == 0 or w == 0:
+        return 0.0
+    tiles = r[:h, :w].reshape(h // block, block, w // block, block).mean(axis=(1, 3))
+    return float(np.percentile(tiles, flat))
+
+
+@functools.lru_cache(maxsize=16)
+def _sync_sigma(video: str, mtime_ns: int, size: tuple[int, int]) -> float:
+    from fwstab.io.video import iter_luma
+
+    noise = float(np.median([frame_noise(g) for g in iter_luma(video, size, NOISE_FRAMES)] or [0.0]))
+    return SYNC_SIGMA if noise > MAX_SYNC_NOISE else 0.0
+
+
+def sync_sigma(video: Any, size: tuple[int, int]) -> float:
+    """The σ the whole-flight sync smooths ``video``'s gray frames at ``size = (w, h)`` with: :data:`SYNC_SIGMA`
+    on a noisy video (:func:`frame_noise` above :data:`MAX_SYNC_NOISE`), else 0."""
+    return _sync_sigma(str(video), os.stat(video).st_mtime_ns, (int(size[0]), int(size[1])))
+
+
+def sync_frame(gray: np.ndarray, sigma: float) -> np.ndarray:
+    """A gray frame as the sync's flow sees it: smoothed by a Gaussian of ``sigma`` px (0: as it is)."""
+    return cv2.GaussianBlur(gray, (0, 0), float(sigma)) if sigma > 0 else gray
 
 
 @dataclass(frozen=True)
@@ -175,7 +223,7 @@ def flow_rotations(
     """:func:`clip_flow_rotations` of any stream of gray frames (resized to ``cam``'s size). ``pair_stride =
     s > 1``: only the pairs ``(i, i + 1)`` with ``i % s == 0`` are measured, the others are NaN (rotation and
     rows: what the sync and its checks already skip), so a long window costs ``1 / s`` of the flow."""
-    rv, rows, _, _ = _measured(frames, flow_backend, cam, step, progress, pair_stride, 0)
+    rv, rows, _, _ = _measured(frames, flow_backend, cam, step, progress, pair_stride, 0, 0.0)
     return rv, rows
 
 
@@ -191,7 +239,7 @@ def flow_band_rotations(
     """:func:`flow_rotations` with each pair's rotations in ``bands`` horizontal bands from the same flow and
     fit (:func:`rotation_from_flow` ``bands``): ``(rv (M, 3), rows (M, 2), band_rv (M, bands, 3), band_rows
     (M, bands, 2))``."""
-    return _measured(frames, flow_backend, cam, step, progress, pair_stride, max(1, int(bands)))
+    return _measured(frames, flow_backend, cam, step, progress, pair_stride, max(1, int(bands)), 0.0)
 
 
 def _measured(
@@ -202,10 +250,11 @@ def _measured(
     progress: Callable[[int], None] | None,
     pair_stride: int,
     bands: int,
+    sigma: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """:func:`flow_rotations`, and with ``bands > 0`` each measured pair's band rotations from the same
     flow (:func:`rotation_from_flow` ``bands``): ``(rv (M, 3), rows (M, 2), band_rv (M, bands, 3), band_rows
-    (M, bands, 2))`` (NaN where unmeasured)."""
+    (M, bands, 2))`` (NaN where unmeasured); the frames smoothed by ``sigma`` first (:func:`sync_frame`)."""
     s = max(1, int(pair_stride))
     rv, rows, brv, brows, prev = [], [], [], [], None
     nan = np.full(3, np.nan)
@@ -226,7 +275,7 @@ def _measured(
                 progress(1)
             continue
         same = img.shape[:2] == (cam.height, cam.width)
-        g = img if same else cv2.resize(img, (cam.width, cam.height), interpolation=cv2.INTER_AREA)
+        g = sync_frame(img if same else cv2.resize(img, (cam.width, cam.height), interpolation=cv2.INTER_AREA), sigma)
         if i > 0 and (prev is None or (i - 1) % s):
             unmeasured()
         elif prev is not None:
@@ -256,14 +305,16 @@ def ranged_flow_rotations(
     progress: Callable[[int], None] | None = None,
     pair_stride: int = 1,
     index: Any = None,
+    sigma: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`flow_rotations` of the frame ranges ``[start, stop)`` of ``video`` only (decoded by
     :func:`fwstab.io.video_ranges.iter_luma_ranges`: seeking, nothing decoded twice; overlapping or touching
     ranges are joined): ``(pair (M,), rotvec (M, 3), rows (M, 2))`` for every pair ``(i, i + 1)`` inside a
     range, ``pair`` its first frame ``i``; ``pair_stride`` counts from each joined range's start (NaN where
-    not measured, as :func:`flow_rotations`). ``index``: the file's :func:`~fwstab.io.video_ranges.packet_index`."""
+    not measured, as :func:`flow_rotations`). ``index``: the file's :func:`~fwstab.io.video_ranges.packet_index`;
+    ``sigma``: the frames smoothed so first (:func:`sync_frame`; None: :func:`sync_sigma`'s)."""
     pair, rv, rows, _, _ = ranged_band_rotations(
-        video, ranges, flow_backend, cam, 0, step, progress, pair_stride, index
+        video, ranges, flow_backend, cam, 0, step, progress, pair_stride, index, sigma
     )
     return pair, rv, rows
 
@@ -278,17 +329,20 @@ def ranged_band_rotations(
     progress: Callable[[int], None] | None = None,
     pair_stride: int = 1,
     index: Any = None,
+    sigma: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """:func:`ranged_flow_rotations` and, from the same flow, each pair's rotations in ``bands`` horizontal
     bands (:func:`rotation_from_flow` ``bands``; 0: none): ``(pair (M,), rotvec (M, 3), rows (M, 2), band_rv
-    (M, bands, 3), band_rows (M, bands, 2))``."""
+    (M, bands, 3), band_rows (M, bands, 2))``; ``sigma`` as :func:`ranged_flow_rotations`'."""
     from fwstab.io.video_ranges import iter_luma_ranges
+
+    sigma = sync_sigma(video, (cam.width, cam.height)) if sigma is None else float(sigma)
 
     frames = iter_luma_ranges(video, ranges, (cam.width, cam.height), index=index)
     out: list[tuple[np.ndarray, ...]] = []
     for _, run in itertools.groupby(enumerate(frames), key=lambda x: x[1][0] - x[0]):  # runs of consecutive frames
         first: list[int] = []
-        got = _measured(_first_noted(run, first), flow_backend, cam, step, progress, pair_stride, bands)
+        got = _measured(_first_noted(run, first), flow_backend, cam, step, progress, pair_stride, bands, sigma)
         out.append((first[0] + np.arange(len(got[0]), dtype=np.int64), *got))
     if not out:
         return (
