@@ -1,6 +1,7 @@
 """The gyro repair against the ground truth of faulted synthetic clips: ``fwstab benchmark repair
 'data=[<dataset>, ...]' [out=table.md] [width=640] [bias=true always=true]`` (datasets from ``fwstab synthesize
-plan=benchmark synth/faults=<family>``).
+plan=benchmark synth/faults=<family>``; ``detail_width=0``: the pairs over gaps and bursts at ``width`` too;
+``gap_prior_scale=<x>``: the prior's looseness over a gap).
 
 Per clip, the IMU is put on the video clock by the clip's *true* time map (``gt/faults.npz``; the constant
 offset of ``gt/trajectory.npz`` for a clean clip), so the sync's error is not measured; a negative clock step's
@@ -87,7 +88,7 @@ def _span_errs(q: np.ndarray, q_true: np.ndarray, spans) -> list[float]:
 
 
 def score_clip(
-    clip_dir: Path, config: RepairConfig | None = None, always: bool = False, width: int = 320
+    clip_dir: Path, config: RepairConfig | None = None, always: bool = False, width: int = 320, detail_width: int = 640
 ) -> dict[str, Any]:
     src = true_clock_source(clip_dir)
     clip = src.clip
@@ -96,7 +97,8 @@ def score_clip(
     q_true = clip.gt().true_track().at(frame_t, extrapolate=True)
     t0 = time.perf_counter()
     measure = functools.partial(measure_pair_rotations, width=width)
-    fixed, report = repair_source(src, config=config, always=always, measure=measure)
+    detail = functools.partial(measure_pair_rotations, width=detail_width) if detail_width > 0 else None
+    fixed, report = repair_source(src, config=config, always=always, measure=measure, measure_detail=detail)
     took = time.perf_counter() - t0
     rv, _ = FlowOnly.rotations_from_clip(clip)
     rv = np.where(np.isfinite(rv), rv, 0.0)
@@ -157,13 +159,15 @@ def benchmark_repair(cfg: DictConfig) -> str:
     if not data:
         raise InputError(None, "data=[<dataset>, ...] is required (fwstab synthesize plan=benchmark synth/faults=...)")
     rcfg = RepairConfig(bias=bool(cfg.bias), misalignment=bool(cfg.misalignment))
+    if cfg.gap_prior_scale is not None:
+        rcfg = replace(rcfg, gap_prior_scale=float(cfg.gap_prior_scale))
     rows: dict[str, list[dict[str, Any]]] = {}
     for root in data:
         clips = root / "clips"
         if not clips.is_dir():
             raise InputError(root, "not a dataset folder (no clips/)")
         for d in sorted(clips.iterdir()):
-            r = score_clip(d, rcfg, bool(cfg.always), int(cfg.width))
+            r = score_clip(d, rcfg, bool(cfg.always), int(cfg.width), int(cfg.detail_width))
             log.info(str(r))
             rows.setdefault(root.name, []).append(r)
     table = family_table(rows)

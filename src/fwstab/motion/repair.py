@@ -301,6 +301,8 @@ def repair_imu(
             psig=pairs.sigma[inw],
             burst=vib_sig[sl] > 0,
             burst_prior_scale=cfg.burst_prior_scale,
+            gap=~orig[sl],
+            gap_prior_scale=cfg.gap_prior_scale,
         )
         x, lu = solve_window(w, cfg)
         rep = ~known[sl] | (vib_sig[sl] > 0)[:, None]

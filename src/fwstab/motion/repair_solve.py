@@ -70,6 +70,7 @@ class RepairConfig:
     max_sigma_deg: float = 0.5  # a span's rotation known worse than this (1 sigma): reported unrepaired
     huber_k: float = 2.5
     burst_prior_scale: float = 3.0  # the prior's sigma_d times this in a vibration burst
+    gap_prior_scale: float = 4.0  # the prior's sigma_d times this over a gap's inserted samples (vision carries it)
     iterations: int = 8  # Gauss-Newton steps at most
 
 
@@ -240,6 +241,8 @@ class Window:
     psig: np.ndarray
     burst: np.ndarray | None = None  # (n,) bool: vibration rows (the prior loosened there)
     burst_prior_scale: float = 3.0
+    gap: np.ndarray | None = None  # (n,) bool: inserted rows of a gap (the prior loosened there)
+    gap_prior_scale: float = 1.0
 
 
 def _vision_rows(w: Window, x: np.ndarray, huber_k: float):
@@ -287,7 +290,8 @@ def _fixed_rows(w: Window):
         i = np.repeat(np.arange(1, n - 1), 3)
         a = np.tile(np.arange(3), n - 2)
         rid = r0 + np.arange(i.size)
-        scale = np.where(burst[i], w.burst_prior_scale, 1.0)
+        gap = np.zeros(n, bool) if w.gap is None else w.gap
+        scale = np.where(burst[i], w.burst_prior_scale, np.where(gap[i], w.gap_prior_scale, 1.0))
         for d, c in ((-1, 1.0), (0, -2.0), (1, 1.0)):
             rows.append(rid)
             cols.append(3 * (i + d) + a)

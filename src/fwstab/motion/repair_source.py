@@ -11,7 +11,9 @@ no frame is decoded.
 
 The flow measurement is one call, ``measure(src, pairs, progress) -> PairRotations`` (default
 :func:`measure_pair_rotations`: DIS at a 320 px working width, as the sync; it decodes the clip up to the last
-pair it needs), so a ranged decoder can replace it.
+pair it needs), so a ranged decoder can replace it. The few pairs over and around a gap or a vibration burst,
+where vision alone carries the rotation, are measured by ``measure_detail`` instead (default: the same at
+:data:`DETAIL_WIDTH` px; ``None``: at the working width with the others).
 """
 
 from __future__ import annotations
@@ -40,6 +42,10 @@ Measure = Callable[[Source, np.ndarray, Callable[[int], None] | None], PairRotat
 #: (uint8 grey levels: ~4x what the synthetic clips' pixel noise alone gives at 320 px); flow in blank sky is
 #: interpolated by DIS, not measured
 TEXTURE_MIN = 200.0
+
+
+#: the flow's working width (px) for the frame pairs over a gap or a burst (docs/research/gyro-repair.md)
+DETAIL_WIDTH = 640
 
 
 def measure_pair_rotations(
@@ -91,6 +97,21 @@ def measure_pair_rotations(
     )
 
 
+def measure_detail_rotations(
+    src: Source, pairs: np.ndarray, progress: Callable[[int], None] | None = None
+) -> PairRotations:
+    """:func:`measure_pair_rotations` at :data:`DETAIL_WIDTH` (the default ``measure_detail``)."""
+    return measure_pair_rotations(src, pairs, progress, width=DETAIL_WIDTH)
+
+
+def merge_pairs(a: PairRotations, b: PairRotations) -> PairRotations:
+    """The pairs of ``a`` and ``b`` in frame order (``b``'s where both measured a frame)."""
+    keep = ~np.isin(a.frame, b.frame)
+    fields = [np.concatenate([getattr(a, f)[keep], getattr(b, f)]) for f in ("frame", "s_a", "s_b", "rotvec", "sigma")]
+    order = np.argsort(fields[0], kind="stable")
+    return PairRotations(*(f[order] for f in fields))
+
+
 def pairs_needed(frame_t: np.ndarray, spans: list[tuple[float, float]], margin: float, spread: int) -> np.ndarray:
     """Frame pairs ``k`` (between mid-row times ``frame_t[k]`` and ``frame_t[k + 1]``) within ``margin`` s plus one
     pair of a span ``[t0, t1]``, and ``spread`` pairs evenly over the clip."""
@@ -113,6 +134,7 @@ def repair_source(
     *,
     config: RepairConfig | None = None,
     measure: Measure = measure_pair_rotations,
+    measure_detail: Measure | None = measure_detail_rotations,
     full_scale: float | np.ndarray | None = None,
     always: bool = False,
     spread_pairs: int = 300,
@@ -141,7 +163,12 @@ def repair_source(
     if not spans and not always:
         return src, RepairReport(source_index=np.arange(len(imu)))
     want = pairs_needed(frame_t, spans, cfg.margin_s, spread_pairs if (cfg.calibrate or always) else 0)
-    pairs = measure(src, want, progress)
+    blind = [(s.t0, s.t1) for s in (*faults.dropouts, *faults.holes) if s.duration <= cfg.max_bridge_s]
+    blind = [(a, b) for a, b in [*blind, *((s.t0, s.t1) for s in vib)] if b >= video[0] and a <= video[1]]
+    detail = pairs_needed(frame_t, blind, cfg.margin_s, 0) if measure_detail is not None else np.zeros(0, np.int64)
+    pairs = measure(src, np.setdiff1d(want, detail), progress)
+    if detail.size:
+        pairs = merge_pairs(pairs, measure_detail(src, detail, progress))
     imu_v = ImuData(tv, imu.gyro, imu.accel)
     fixed, report = repair_imu(imu_v, pairs, faults, vibration=vib, frame_t=frame_t, config=cfg)
     if fixed is imu_v:

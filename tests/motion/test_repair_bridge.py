@@ -1,0 +1,117 @@
+"""Bridging a gap from vision (fwstab.motion.repair): the prior loosened over a gap's inserted samples lets a
+sharp turn hidden in a dropout follow the frame rotations, and the pairs over gaps and bursts are measured by
+their own (finer) flow while the rest keep the working width."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fwstab.data.source import load_source
+from fwstab.geometry.rolling_shutter import mid_row_time
+from fwstab.geometry.rotations import qangle, qconj, qlog, qmul
+from fwstab.imu.data import ImuData
+from fwstab.imu.faults import detect_faults
+from fwstab.imu.integrate import OrientationTrack, integrate_gyro
+from fwstab.motion.repair import PairRotations, RepairConfig, repair_imu
+from fwstab.motion.repair_solve import pair_rotations_of
+from fwstab.motion.repair_source import pairs_needed, repair_source
+from fwstab.synth.faults import DropoutConfig, FaultsConfig, SaturationConfig, read_fault_truth
+from fwstab.synth.generate import ClipSpec, VideoConfig
+
+P = 1 / 500.0
+T = np.arange(0.0, 3.0, P)
+MID = np.arange(0.02, 2.98, 1 / 60.0)  # frame mid-row times
+SMALL = VideoConfig(width=320, height=180, fps=60.0, duration_s=2.0)
+FAULTY = FaultsConfig(
+    family="test",
+    saturation=SaturationConfig(clipped_fraction=(0.05, 0.05)),
+    dropouts=DropoutConfig(count=2, length_ms=(120.0, 150.0)),
+)
+
+
+def _pairs(rate: np.ndarray, sigma_deg: float, rng) -> PairRotations:
+    """Frame rotations of the true ``rate`` at 60 fps with white noise ``sigma_deg`` per axis, so declared."""
+    sig = math.radians(sigma_deg)
+    f = pair_rotations_of(T, rate, MID[:-1], MID[1:]) + rng.normal(0.0, sig, (len(MID) - 1, 3))
+    return PairRotations(np.arange(len(MID) - 1), MID[:-1], MID[1:], f, np.full(len(f), sig))
+
+
+def _turn_error_deg(imu: ImuData, rate: np.ndarray, t0: float, t1: float) -> float:
+    """Largest angle between the rotation from ``t0`` to any instant up to ``t1`` from ``imu`` and the truth."""
+    s = np.linspace(t0, t1, 60)
+    est = OrientationTrack(imu.t, integrate_gyro(imu.t, imu.gyro))
+    tru = OrientationTrack(T, integrate_gyro(T, rate))
+    a = qmul(qconj(est.at(np.full_like(s, t0))), est.at(s))
+    b = qmul(qconj(tru.at(np.full_like(s, t0))), tru.at(s))
+    return math.degrees(float(qangle(qmul(qconj(a), b)).max()))
+
+
+def _turn_in_gap(seed: int) -> tuple[ImuData, np.ndarray, PairRotations]:
+    """A 20 degree yaw turn (raised cosine) entirely inside a 150 ms dropout, over a slow 6 / 12 Hz wing beat
+    (0.3 rad/s), the log's noise 0.005 rad/s, frame rotations at 60 fps with 0.1 deg of noise."""
+    rng = np.random.default_rng(seed)
+    s = 2 * np.pi * T
+    rate = np.stack([0.3 * np.sin(6 * s), 0.09 * np.sin(6 * s + 0.5) + 0.2, 0.15 * np.sin(12 * s + 2.0)], 1)
+    gap = (T >= 1.2) & (T < 1.35)
+    x = (T[gap] - 1.2) / 0.15
+    rate[gap, 1] += math.radians(20.0) / 0.15 * (1 - np.cos(2 * np.pi * x))
+    g = rate + rng.normal(0.0, 0.005, rate.shape)
+    return ImuData(T[~gap], g[~gap]), rate, _pairs(rate, 0.1, rng)
+
+
+def test_loose_gap_prior_follows_a_sharp_turn():
+    """Six draws of the turn: with the prior as stiff inside the gap as the log's steady motion sets it
+    (``gap_prior_scale=1``) the bridged turn is 0.87 deg off on average (measured); loosened (the default) 0.60."""
+    stiff, loose = [], []
+    for seed in range(6):
+        imu, rate, pairs = _turn_in_gap(seed)
+        faults = detect_faults(imu.t, imu.gyro)
+        for cfg, out in ((RepairConfig(gap_prior_scale=1.0), stiff), (RepairConfig(), loose)):
+            fixed, rep = repair_imu(imu, pairs, faults, frame_t=MID, config=cfg)
+            assert len(rep.spans) == 1 and rep.spans[0].kinds == ("dropout",)
+            np.testing.assert_array_equal(fixed.gyro[rep.source_index >= 0], imu.gyro)
+            out.append(_turn_error_deg(fixed, rate, 1.15, 1.40))
+    assert RepairConfig().gap_prior_scale > 1.0
+    assert np.mean(stiff) > 0.8
+    assert np.mean(loose) < 0.68
+    assert np.mean(loose) < np.mean(stiff) - 0.15
+
+
+def test_gap_pairs_are_measured_by_the_detail_flow(synthetic_clip):
+    """Two dropouts and 5 % clipping: the pairs over and around the dropouts (not the clipped spans) go to
+    ``measure_detail``, every other needed pair to ``measure`` at the working width, no pair to both, and the
+    solve sees the detail measurement there (stand-ins from the true path: no frame decoded)."""
+    d = synthetic_clip(ClipSpec("architecture", 5, SMALL, faults=FAULTY))
+    truth = read_fault_truth(d)
+    assert truth is not None
+    src = load_source(d, time_offset=float(truth.time_map.offset))
+    frame_t = mid_row_time(np.asarray(src.t_start, float), src.camera.height, float(src.readout))
+    true = src.clip.gt().true_track()
+    asked: dict[str, np.ndarray] = {}
+
+    def stand_in(name: str, sigma_deg: float):
+        def measure(s, pairs, progress=None):
+            k = np.asarray(pairs, dtype=np.int64)
+            asked[name] = k
+            qa, qb = true.at(frame_t[k], extrapolate=True), true.at(frame_t[k + 1], extrapolate=True)
+            rv = qlog(qmul(qconj(qa), qb))
+            return PairRotations(k, frame_t[k], frame_t[k + 1], rv, np.full(k.size, math.radians(sigma_deg)))
+
+        return measure
+
+    fixed, rep = repair_source(src, measure=stand_in("working", 0.2), measure_detail=stand_in("detail", 0.02))
+    assert fixed is not src and not rep.unrepaired
+    gaps = [(s.t0, s.t1) for s in rep.spans if "dropout" in s.kinds]
+    assert len(gaps) == 2 and len(rep.spans) > 2
+    want = pairs_needed(frame_t, gaps, RepairConfig().margin_s, 0)
+    np.testing.assert_array_equal(asked["detail"], want)
+    assert 0 < want.size < 40 and not np.isin(asked["working"], want).any()
+    assert asked["working"].size + want.size == len(frame_t) - 1  # 2 s at 60 fps: the spread covers every pair
+    sig = {s.t0: s.sigma_deg for s in rep.spans if "dropout" in s.kinds}
+    assert max(sig.values()) < 0.1  # the gaps rest on the 0.02 deg detail pairs, not the 0.2 deg ones
+    asked.clear()
+    _, rep2 = repair_source(src, measure=stand_in("working", 0.2), measure_detail=None)
+    assert "detail" not in asked and asked["working"].size == len(frame_t) - 1
+    assert min(s.sigma_deg for s in rep2.spans if "dropout" in s.kinds) > max(sig.values())
