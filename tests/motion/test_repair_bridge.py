@@ -1,6 +1,6 @@
 """Bridging a gap from vision (fwstab.motion.repair): the prior loosened over a gap's inserted samples lets a
 sharp turn hidden in a dropout follow the frame rotations, and the pairs over gaps and bursts are measured by
-their own (finer) flow while the rest keep the working width."""
+their own (finer) flow, when one is given, while the rest keep the working width."""
 
 from __future__ import annotations
 
@@ -112,6 +112,6 @@ def test_gap_pairs_are_measured_by_the_detail_flow(synthetic_clip):
     sig = {s.t0: s.sigma_deg for s in rep.spans if "dropout" in s.kinds}
     assert max(sig.values()) < 0.1  # the gaps rest on the 0.02 deg detail pairs, not the 0.2 deg ones
     asked.clear()
-    _, rep2 = repair_source(src, measure=stand_in("working", 0.2), measure_detail=None)
+    _, rep2 = repair_source(src, measure=stand_in("working", 0.2))  # by default: no detail flow
     assert "detail" not in asked and asked["working"].size == len(frame_t) - 1
     assert min(s.sigma_deg for s in rep2.spans if "dropout" in s.kinds) > max(sig.values())

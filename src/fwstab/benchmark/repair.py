@@ -1,6 +1,6 @@
 """The gyro repair against the ground truth of faulted synthetic clips: ``fwstab benchmark repair
 'data=[<dataset>, ...]' [out=table.md] [width=640] [bias=true always=true]`` (datasets from ``fwstab synthesize
-plan=benchmark synth/faults=<family>``; ``detail_width=0``: the pairs over gaps and bursts at ``width`` too;
+plan=benchmark synth/faults=<family>``; ``detail_width=640``: the pairs over gaps and bursts at 640 px;
 ``gap_prior_scale=<x>``: the prior's looseness over a gap).
 
 Per clip, the IMU is put on the video clock by the clip's *true* time map (``gt/faults.npz``; the constant
@@ -88,7 +88,7 @@ def _span_errs(q: np.ndarray, q_true: np.ndarray, spans) -> list[float]:
 
 
 def score_clip(
-    clip_dir: Path, config: RepairConfig | None = None, always: bool = False, width: int = 320, detail_width: int = 640
+    clip_dir: Path, config: RepairConfig | None = None, always: bool = False, width: int = 320, detail_width: int = 0
 ) -> dict[str, Any]:
     src = true_clock_source(clip_dir)
     clip = src.clip

@@ -11,9 +11,10 @@ no frame is decoded.
 
 The flow measurement is one call, ``measure(src, pairs, progress) -> PairRotations`` (default
 :func:`measure_pair_rotations`: DIS at a 320 px working width, as the sync; it decodes the clip up to the last
-pair it needs), so a ranged decoder can replace it. The few pairs over and around a gap or a vibration burst,
-where vision alone carries the rotation, are measured by ``measure_detail`` instead (default: the same at
-:data:`DETAIL_WIDTH` px; ``None``: at the working width with the others).
+pair it needs), so a ranged decoder can replace it. ``measure_detail`` (e.g. :func:`measure_detail_rotations`,
+the flow at :data:`DETAIL_WIDTH` px) measures the few pairs over and around a gap or a vibration burst, where
+vision alone carries the rotation, instead; off by default (on the validation clips it gains on dropouts and
+bursts what it loses on compressed, blurred video, at twice the time: docs/research/gyro-repair.md).
 """
 
 from __future__ import annotations
@@ -134,7 +135,7 @@ def repair_source(
     *,
     config: RepairConfig | None = None,
     measure: Measure = measure_pair_rotations,
-    measure_detail: Measure | None = measure_detail_rotations,
+    measure_detail: Measure | None = None,
     full_scale: float | np.ndarray | None = None,
     always: bool = False,
     spread_pairs: int = 300,
