@@ -13,6 +13,7 @@ hydra:
 data: []                  # dataset roots (fwstab synthesize plan=benchmark synth/faults=<family> out=...)
 width: 320                # px, the flow's working width for the repair
 detail_width: 0           # px, the working width of the pairs over gaps and bursts (0: at width too)
+spanning: true            # one flow across each gap, from the frame before it to the frame after it
 gap_prior_scale: null     # the prior's sigma_d times this over a gap (null: RepairConfig's)
 bias: false               # true: the gyro-vs-video offset taken as the gyro's bias and removed from the log
 misalignment: false       # true: the gyro-vs-video 3x3 taken as the gyro's

@@ -17,6 +17,7 @@ from fwstab.imu.integrate import OrientationTrack, integrate_gyro
 from fwstab.motion.repair import PairRotations, RepairConfig, repair_imu
 from fwstab.motion.repair_solve import pair_rotations_of
 from fwstab.motion.repair_source import pairs_needed, repair_source
+from fwstab.motion.repair_vision import measure_spanning_rotations, spanning_pairs, stack_pairs
 from fwstab.synth.faults import DropoutConfig, FaultsConfig, SaturationConfig, read_fault_truth
 from fwstab.synth.generate import ClipSpec, VideoConfig
 
@@ -101,7 +102,9 @@ def test_gap_pairs_are_measured_by_the_detail_flow(synthetic_clip):
 
         return measure
 
-    fixed, rep = repair_source(src, measure=stand_in("working", 0.2), measure_detail=stand_in("detail", 0.02))
+    fixed, rep = repair_source(
+        src, measure=stand_in("working", 0.2), measure_detail=stand_in("detail", 0.02), measure_spanning=None
+    )
     assert fixed is not src and not rep.unrepaired
     gaps = [(s.t0, s.t1) for s in rep.spans if "dropout" in s.kinds]
     assert len(gaps) == 2 and len(rep.spans) > 2
@@ -112,6 +115,63 @@ def test_gap_pairs_are_measured_by_the_detail_flow(synthetic_clip):
     sig = {s.t0: s.sigma_deg for s in rep.spans if "dropout" in s.kinds}
     assert max(sig.values()) < 0.1  # the gaps rest on the 0.02 deg detail pairs, not the 0.2 deg ones
     asked.clear()
-    _, rep2 = repair_source(src, measure=stand_in("working", 0.2))  # by default: no detail flow
+    _, rep2 = repair_source(src, measure=stand_in("working", 0.2), measure_spanning=None)  # default: no detail
     assert "detail" not in asked and asked["working"].size == len(frame_t) - 1
     assert min(s.sigma_deg for s in rep2.spans if "dropout" in s.kinds) > max(sig.values())
+
+
+def test_a_flow_across_the_gap_stops_the_pairs_errors_adding_up():
+    """The 20 degree turn in a 150 ms dropout, its ten frame pairs each 0.06 deg off the same way (a moving
+    object, parallax: errors that do not average out) besides 0.02 deg of noise: bridged from the pairs alone
+    the turn is off by their sum; with one flow from the frame before the gap to the frame after it (as far
+    off as one pair) the error drops to a fifth (measured: 0.36 -> 0.07 deg)."""
+    rng = np.random.default_rng(7)
+    imu, rate, _ = _turn_in_gap(7)
+    bias = np.radians([0.0, 0.06, 0.0])
+    sig = math.radians(0.06)
+    k = np.arange(len(MID) - 1)
+    f = pair_rotations_of(T, rate, MID[:-1], MID[1:]) + rng.normal(0.0, math.radians(0.02), (k.size, 3))
+    over = (MID[1:] > 1.2) & (MID[:-1] < 1.35)
+    f[over] += bias
+    pairs = PairRotations(k, MID[:-1], MID[1:], f, np.full(k.size, sig))
+    ab = spanning_pairs(MID, [(1.2, 1.35)])
+    assert ab.tolist() == [[int(np.searchsorted(MID, 1.2)) - 1, int(np.searchsorted(MID, 1.35))]]
+    sa, sb = MID[ab[:, 0]], MID[ab[:, 1]]
+    across = PairRotations(ab[:, 0], sa, sb, pair_rotations_of(T, rate, sa, sb) + bias, np.full(1, sig))
+    faults = detect_faults(imu.t, imu.gyro)
+    plain, _ = repair_imu(imu, pairs, faults, frame_t=MID)
+    both, rep = repair_imu(imu, stack_pairs(pairs, across), faults, frame_t=MID)
+    e_plain, e_both = _turn_error_deg(plain, rate, 1.15, 1.40), _turn_error_deg(both, rate, 1.15, 1.40)
+    assert e_plain > 0.3
+    assert e_both < 0.12
+    assert rep.spans[0].pairs == int(over.sum()) + 1 and rep.spans[0].repaired
+
+
+def test_each_gap_is_spanned_by_one_measured_flow(synthetic_clip):
+    """The clip's two dropouts: repair_source asks ``measure_spanning`` for one pair of frames across each
+    (the frame before, the frame after: 9 and 10 frames apart), and the default measurement's rotations between
+    them match the true path's to 7 % (measured: 0.31 and 0.24 deg of 6.0 and 5.7: the flow's scale error, which
+    the calibration takes out, as large as over the chained pairs)."""
+    d = synthetic_clip(ClipSpec("architecture", 5, SMALL, faults=FAULTY))
+    truth = read_fault_truth(d)
+    assert truth is not None
+    src = load_source(d, time_offset=float(truth.time_map.offset))
+    frame_t = mid_row_time(np.asarray(src.t_start, float), src.camera.height, float(src.readout))
+    got: dict[str, PairRotations] = {}
+
+    def spanning(s, ab, progress=None):
+        got["pairs"] = out = measure_spanning_rotations(s, ab, progress)
+        return out
+
+    _, rep = repair_source(src, measure_spanning=spanning)
+    gaps = [(s.t0, s.t1) for s in rep.spans if "dropout" in s.kinds]
+    ab = spanning_pairs(frame_t, gaps)
+    p = got["pairs"]
+    assert ab.shape == (2, 2) and (ab[:, 1] - ab[:, 0] >= 8).all()
+    np.testing.assert_array_equal(p.frame, ab[:, 0])
+    assert p.valid.all() and (p.s_a < [g[0] for g in gaps]).all() and (p.s_b > [g[1] for g in gaps]).all()
+    true = src.clip.gt().true_track()
+    rv = qlog(qmul(qconj(true.at(p.s_a)), true.at(p.s_b)))
+    err = np.degrees(np.linalg.norm(p.rotvec - rv, axis=1))
+    assert err.max() < 0.4 and (err < 0.07 * np.degrees(np.linalg.norm(rv, axis=1))).all()
+    assert not rep.unrepaired

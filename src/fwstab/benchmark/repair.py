@@ -1,7 +1,7 @@
 """The gyro repair against the ground truth of faulted synthetic clips: ``fwstab benchmark repair
 'data=[<dataset>, ...]' [out=table.md] [width=640] [bias=true always=true]`` (datasets from ``fwstab synthesize
 plan=benchmark synth/faults=<family>``; ``detail_width=640``: the pairs over gaps and bursts at 640 px;
-``gap_prior_scale=<x>``: the prior's looseness over a gap).
+``gap_prior_scale=<x>``: the prior's looseness over a gap; ``spanning=false``: no flow across each gap).
 
 Per clip, the IMU is put on the video clock by the clip's *true* time map (``gt/faults.npz``; the constant
 offset of ``gt/trajectory.npz`` for a clean clip), so the sync's error is not measured; a negative clock step's
@@ -43,6 +43,7 @@ from fwstab.methods.flow_only import FlowOnly
 from fwstab.metrics.evaluate import ground_truth_metrics
 from fwstab.motion.repair import RepairConfig
 from fwstab.motion.repair_source import measure_pair_rotations, repair_source
+from fwstab.motion.repair_vision import measure_spanning_rotations
 from fwstab.smoothing.flow_only import integrate_rotations
 from fwstab.smoothing.gyroflow_default import GyroflowDefault
 from fwstab.synth.faults import read_fault_truth
@@ -88,7 +89,12 @@ def _span_errs(q: np.ndarray, q_true: np.ndarray, spans) -> list[float]:
 
 
 def score_clip(
-    clip_dir: Path, config: RepairConfig | None = None, always: bool = False, width: int = 320, detail_width: int = 0
+    clip_dir: Path,
+    config: RepairConfig | None = None,
+    always: bool = False,
+    width: int = 320,
+    detail_width: int = 0,
+    spanning: bool = True,
 ) -> dict[str, Any]:
     src = true_clock_source(clip_dir)
     clip = src.clip
@@ -98,7 +104,14 @@ def score_clip(
     t0 = time.perf_counter()
     measure = functools.partial(measure_pair_rotations, width=width)
     detail = functools.partial(measure_pair_rotations, width=detail_width) if detail_width > 0 else None
-    fixed, report = repair_source(src, config=config, always=always, measure=measure, measure_detail=detail)
+    fixed, report = repair_source(
+        src,
+        config=config,
+        always=always,
+        measure=measure,
+        measure_detail=detail,
+        measure_spanning=functools.partial(measure_spanning_rotations, width=width) if spanning else None,
+    )
     took = time.perf_counter() - t0
     rv, _ = FlowOnly.rotations_from_clip(clip)
     rv = np.where(np.isfinite(rv), rv, 0.0)
@@ -167,7 +180,7 @@ def benchmark_repair(cfg: DictConfig) -> str:
         if not clips.is_dir():
             raise InputError(root, "not a dataset folder (no clips/)")
         for d in sorted(clips.iterdir()):
-            r = score_clip(d, rcfg, bool(cfg.always), int(cfg.width), int(cfg.detail_width))
+            r = score_clip(d, rcfg, bool(cfg.always), int(cfg.width), int(cfg.detail_width), bool(cfg.spanning))
             log.info(str(r))
             rows.setdefault(root.name, []).append(r)
     table = family_table(rows)

@@ -14,7 +14,10 @@ The flow measurement is one call, ``measure(src, pairs, progress) -> PairRotatio
 pair it needs), so a ranged decoder can replace it. ``measure_detail`` (e.g. :func:`measure_detail_rotations`,
 the flow at :data:`DETAIL_WIDTH` px) measures the few pairs over and around a gap or a vibration burst, where
 vision alone carries the rotation, instead; off by default (on the validation clips it gains on dropouts and
-bursts what it loses on compressed, blurred video, at twice the time: docs/research/gyro-repair.md).
+bursts what it loses on compressed, blurred video, at twice the time: docs/research/gyro-repair.md). Each gap
+is also spanned by one flow from the frame before it to the frame after it (``measure_spanning(src, ab (M, 2),
+progress)``, default :func:`~fwstab.motion.repair_vision.measure_spanning_rotations`; ``None``: off), whose
+error does not add up over the gap's frames as the consecutive pairs' do.
 """
 
 from __future__ import annotations
@@ -24,7 +27,6 @@ from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
-import cv2
 import numpy as np
 
 from fwstab.data.source import Source
@@ -33,16 +35,12 @@ from fwstab.imu.data import ImuData
 from fwstab.imu.faults import detect_faults, detect_vibration
 from fwstab.motion.prepare import working_camera
 from fwstab.motion.repair import PairRotations, RepairConfig, RepairReport, pair_sigma, repair_imu
+from fwstab.motion.repair_vision import TEXTURE_MIN, blank_mask, measure_spanning_rotations, spanning_pairs, stack_pairs
 from fwstab.motion.rotation import rotation_from_flow
 
 log = logging.getLogger(__name__)
 
 Measure = Callable[[Source, np.ndarray, Callable[[int], None] | None], PairRotations]
-
-#: a flow sample rests on texture when the local mean (7x7) of its squared Sobel gradient is at least this
-#: (uint8 grey levels: ~4x what the synthetic clips' pixel noise alone gives at 320 px); flow in blank sky is
-#: interpolated by DIS, not measured
-TEXTURE_MIN = 200.0
 
 
 #: the flow's working width (px) for the frame pairs over a gap or a burst (docs/research/gyro-repair.md)
@@ -77,9 +75,7 @@ def measure_pair_rotations(
         prev = None
         for i, img in enumerate(src.clip.gray_frames((cam.width, cam.height), int(want[-1]) + 2)):
             if prev is not None and (i - 1) in wanted:
-                gx = cv2.Sobel(prev, cv2.CV_32F, 1, 0, ksize=3)
-                gy = cv2.Sobel(prev, cv2.CV_32F, 0, 1, ksize=3)
-                blank = cv2.boxFilter(gx * gx + gy * gy, -1, (7, 7)) < texture_min
+                blank = blank_mask(prev, texture_min)
                 res[i - 1] = rotation_from_flow(cam, flow.compute(prev, img), mask=blank, step=step)
             prev = img
             if progress is not None:
@@ -136,6 +132,7 @@ def repair_source(
     config: RepairConfig | None = None,
     measure: Measure = measure_pair_rotations,
     measure_detail: Measure | None = None,
+    measure_spanning: Measure | None = measure_spanning_rotations,
     full_scale: float | np.ndarray | None = None,
     always: bool = False,
     spread_pairs: int = 300,
@@ -170,6 +167,10 @@ def repair_source(
     pairs = measure(src, np.setdiff1d(want, detail), progress)
     if detail.size:
         pairs = merge_pairs(pairs, measure_detail(src, detail, progress))
+    gaps = [(s.t0, s.t1) for s in (*faults.dropouts, *faults.holes) if s.duration <= cfg.max_bridge_s]
+    ab = spanning_pairs(frame_t, [(a, b) for a, b in gaps if b >= video[0] and a <= video[1]])
+    if measure_spanning is not None and ab.size:
+        pairs = stack_pairs(pairs, measure_spanning(src, ab, progress))
     imu_v = ImuData(tv, imu.gyro, imu.accel)
     fixed, report = repair_imu(imu_v, pairs, faults, vibration=vib, frame_t=frame_t, config=cfg)
     if fixed is imu_v:

@@ -1,0 +1,108 @@
+"""Frame rotations for the gyro repair (:mod:`fwstab.motion.repair_source`) beyond consecutive pairs: the
+rotation *across* each gap, from the last frame before it straight to the first after it.
+
+A gap's rotation bridged from consecutive pairs is their sum, and their errors (parallax of the near scene, the
+flow's own bias, moving objects) add up over the gap's frames; the flow between the gap's two end frames has one
+pair's error instead. It enters the solve as one more vision row (:class:`~fwstab.motion.repair.PairRotations`:
+body rotation from the first frame's read-out time to the last's, with :func:`~fwstab.motion.repair.pair_sigma`
+from its fit), beside the consecutive pairs over the gap, and is corrected to the gyro's terms like them.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from typing import Any
+
+import cv2
+import numpy as np
+
+from fwstab.data.source import Source
+from fwstab.motion.prepare import working_camera
+from fwstab.motion.repair_solve import PairRotations, pair_sigma
+from fwstab.motion.rotation import rotation_from_flow
+
+log = logging.getLogger(__name__)
+
+#: a flow sample rests on texture when the local mean (7x7) of its squared Sobel gradient is at least this
+#: (uint8 grey levels: ~4x what the synthetic clips' pixel noise alone gives at 320 px); flow in blank sky is
+#: interpolated by DIS, not measured
+TEXTURE_MIN = 200.0
+
+#: a gap is spanned by one flow when its end frames are at most this many frames apart (the flow's reach)
+MAX_SPAN_FRAMES = 15
+
+
+def blank_mask(img: np.ndarray, texture_min: float = TEXTURE_MIN) -> np.ndarray:
+    """``(H, W)`` bool: the pixels of the grey image ``img`` without texture (:data:`TEXTURE_MIN`)."""
+    gx = cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=3)
+    return cv2.boxFilter(gx * gx + gy * gy, -1, (7, 7)) < texture_min
+
+
+def spanning_pairs(
+    frame_t: np.ndarray, gaps: list[tuple[float, float]], max_frames: int = MAX_SPAN_FRAMES
+) -> np.ndarray:
+    """``(M, 2)`` frames ``(a, b)`` across each gap ``[t0, t1]`` (video clock): ``a`` the last frame whose mid
+    row ``frame_t`` is before ``t0``, ``b`` the first after ``t1``; only where they are 2 to ``max_frames`` apart
+    (one frame apart, the consecutive pair is already measured)."""
+    out = set()
+    for t0, t1 in gaps:
+        a = int(np.searchsorted(frame_t, t0)) - 1
+        b = int(np.searchsorted(frame_t, t1, side="right"))
+        if a >= 0 and b < len(frame_t) and 2 <= b - a <= max_frames:
+            out.add((a, b))
+    return np.array(sorted(out), dtype=np.int64).reshape(-1, 2)
+
+
+def measure_spanning_rotations(
+    src: Source,
+    ab: np.ndarray,
+    progress: Callable[[int], None] | None = None,
+    *,
+    width: int = 320,
+    flow: Any = None,
+    step: int = 4,
+    texture_min: float = TEXTURE_MIN,
+) -> PairRotations:
+    """Flow rotations from frame ``a`` to frame ``b`` for each row of ``ab (M, 2)`` (DIS ``medium`` unless
+    ``flow`` is given; frames at ``width`` px; samples on texture only), between the read-out times of the rows
+    the fit rests on, with :func:`~fwstab.motion.repair.pair_sigma` weights. ``frame``: each pair's ``a``.
+    ``progress`` is called with 1 per decoded frame."""
+    ab = np.asarray(ab, dtype=np.int64).reshape(-1, 2)
+    ab = ab[(ab[:, 0] >= 0) & (ab[:, 1] < src.n_frames) & (ab[:, 1] > ab[:, 0])]
+    if not ab.size:
+        z = np.zeros(0)
+        return PairRotations(np.zeros(0, np.int64), z, z, np.zeros((0, 3)), z)
+    if flow is None:
+        from fwstab.motion.flow.dis import DISFlow
+
+        flow = DISFlow()
+    cam = working_camera(src.camera, width)
+    H, ro = cam.height, float(src.readout)
+    need = set(ab.ravel().tolist())
+    kept: dict[int, np.ndarray] = {}
+    for i, img in enumerate(src.clip.gray_frames((cam.width, cam.height), int(ab.max()) + 1)):
+        if i in need:
+            kept[i] = img
+        if progress is not None:
+            progress(1)
+    ts = np.asarray(src.t_start, dtype=np.float64)
+    fits = []
+    for a, b in ab.tolist():
+        fits.append(
+            rotation_from_flow(cam, flow.compute(kept[a], kept[b]), mask=blank_mask(kept[a], texture_min), step=step)
+        )
+    return PairRotations(
+        frame=ab[:, 0].copy(),
+        s_a=ts[ab[:, 0]] + np.array([r.row_a for r in fits]) / H * ro,
+        s_b=ts[ab[:, 1]] + np.array([r.row_b for r in fits]) / H * ro,
+        rotvec=np.array([r.rotvec for r in fits]).reshape(-1, 3),
+        sigma=pair_sigma([r.inliers for r in fits], [r.residual_deg for r in fits], [r.n for r in fits]).reshape(-1),
+    )
+
+
+def stack_pairs(a: PairRotations, b: PairRotations) -> PairRotations:
+    """``a``'s rows and then ``b``'s (spanning rows beside the consecutive pairs; frames may repeat)."""
+    fields = ("frame", "s_a", "s_b", "rotvec", "sigma")
+    return PairRotations(*(np.concatenate([getattr(a, f), getattr(b, f)]) for f in fields))
