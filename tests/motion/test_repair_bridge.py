@@ -175,3 +175,13 @@ def test_each_gap_is_spanned_by_one_measured_flow(synthetic_clip):
     err = np.degrees(np.linalg.norm(p.rotvec - rv, axis=1))
     assert err.max() < 0.4 and (err < 0.07 * np.degrees(np.linalg.norm(rv, axis=1))).all()
     assert not rep.unrepaired
+
+
+def test_spanning_pairs_cut_a_long_span_into_even_pieces():
+    """A 0.6 s burst at 60 fps (37 frames between the frames around it): three pieces of 12-13 frames that
+    chain from the frame before it to the frame after it; a span inside one frame interval gets none."""
+    t = np.arange(120) / 60.0
+    ab = spanning_pairs(t, [(1.005, 1.605)])
+    assert ab[0, 0] == 60 and ab[-1, 1] == 97 and (ab[1:, 0] == ab[:-1, 1]).all()
+    assert len(ab) == 3 and set(np.diff(ab, axis=1).ravel().tolist()) <= {12, 13}
+    assert spanning_pairs(t, [(1.001, 1.01)]).shape == (0, 2)

@@ -15,9 +15,10 @@ pair it needs), so a ranged decoder can replace it. ``measure_detail`` (e.g. :fu
 the flow at :data:`DETAIL_WIDTH` px) measures the few pairs over and around a gap or a vibration burst, where
 vision alone carries the rotation, instead; off by default (on the validation clips it gains on dropouts and
 bursts what it loses on compressed, blurred video, at twice the time: docs/research/gyro-repair.md). Each gap
-is also spanned by one flow from the frame before it to the frame after it (``measure_spanning(src, ab (M, 2),
-progress)``, default :func:`~fwstab.motion.repair_vision.measure_spanning_rotations`; ``None``: off), whose
-error does not add up over the gap's frames as the consecutive pairs' do.
+and burst is also spanned by a flow from the frame before it to the frame after it (in pieces of at most 15
+frames; ``measure_spanning(src, ab (M, 2), progress)``, default :func:`~fwstab.motion.repair_vision.
+measure_spanning_rotations`; ``None``: off), whose error does not add up over the frames as the consecutive
+pairs' do.
 """
 
 from __future__ import annotations
@@ -167,8 +168,7 @@ def repair_source(
     pairs = measure(src, np.setdiff1d(want, detail), progress)
     if detail.size:
         pairs = merge_pairs(pairs, measure_detail(src, detail, progress))
-    gaps = [(s.t0, s.t1) for s in (*faults.dropouts, *faults.holes) if s.duration <= cfg.max_bridge_s]
-    ab = spanning_pairs(frame_t, [(a, b) for a, b in gaps if b >= video[0] and a <= video[1]])
+    ab = spanning_pairs(frame_t, blind)
     if measure_spanning is not None and ab.size:
         pairs = stack_pairs(pairs, measure_spanning(src, ab, progress))
     imu_v = ImuData(tv, imu.gyro, imu.accel)

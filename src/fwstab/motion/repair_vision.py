@@ -1,15 +1,17 @@
 """Frame rotations for the gyro repair (:mod:`fwstab.motion.repair_source`) beyond consecutive pairs: the
-rotation *across* each gap, from the last frame before it straight to the first after it.
+rotation *across* each gap or vibration burst, from the last frame before it straight to the first after it (a
+longer span in pieces of at most :data:`MAX_SPAN_FRAMES` frames).
 
-A gap's rotation bridged from consecutive pairs is their sum, and their errors (parallax of the near scene, the
-flow's own bias, moving objects) add up over the gap's frames; the flow between the gap's two end frames has one
-pair's error instead. It enters the solve as one more vision row (:class:`~fwstab.motion.repair.PairRotations`:
+A span's rotation bridged from consecutive pairs is their sum, and their errors (parallax of the near scene, the
+flow's own bias, moving objects) add up over its frames; the flow between its two end frames has one pair's
+error instead. It enters the solve as one more vision row (:class:`~fwstab.motion.repair.PairRotations`:
 body rotation from the first frame's read-out time to the last's, with :func:`~fwstab.motion.repair.pair_sigma`
 from its fit), beside the consecutive pairs over the gap, and is corrected to the gyro's terms like them.
 """
 
 from __future__ import annotations
 
+import itertools
 import logging
 from collections.abc import Callable
 from typing import Any
@@ -29,7 +31,7 @@ log = logging.getLogger(__name__)
 #: interpolated by DIS, not measured
 TEXTURE_MIN = 200.0
 
-#: a gap is spanned by one flow when its end frames are at most this many frames apart (the flow's reach)
+#: one spanning flow covers at most this many frames (the flow's reach); a longer span is cut in pieces
 MAX_SPAN_FRAMES = 15
 
 
@@ -41,17 +43,20 @@ def blank_mask(img: np.ndarray, texture_min: float = TEXTURE_MIN) -> np.ndarray:
 
 
 def spanning_pairs(
-    frame_t: np.ndarray, gaps: list[tuple[float, float]], max_frames: int = MAX_SPAN_FRAMES
+    frame_t: np.ndarray, spans: list[tuple[float, float]], max_frames: int = MAX_SPAN_FRAMES
 ) -> np.ndarray:
-    """``(M, 2)`` frames ``(a, b)`` across each gap ``[t0, t1]`` (video clock): ``a`` the last frame whose mid
-    row ``frame_t`` is before ``t0``, ``b`` the first after ``t1``; only where they are 2 to ``max_frames`` apart
-    (one frame apart, the consecutive pair is already measured)."""
+    """``(M, 2)`` frames ``(a, b)`` across each span ``[t0, t1]`` (video clock): ``a`` the last frame whose mid
+    row ``frame_t`` is before ``t0``, ``b`` the first after ``t1``, cut into pieces of at most ``max_frames``
+    frames (as even as can be); pieces of one frame are left out (the consecutive pair is measured anyway)."""
     out = set()
-    for t0, t1 in gaps:
+    for t0, t1 in spans:
         a = int(np.searchsorted(frame_t, t0)) - 1
         b = int(np.searchsorted(frame_t, t1, side="right"))
-        if a >= 0 and b < len(frame_t) and 2 <= b - a <= max_frames:
-            out.add((a, b))
+        if a < 0 or b >= len(frame_t) or b - a < 2:
+            continue
+        n = -(-(b - a) // max_frames)
+        cuts = np.unique(np.round(np.linspace(a, b, n + 1)).astype(np.int64))
+        out.update((int(x), int(y)) for x, y in itertools.pairwise(cuts.tolist()) if y - x >= 2)
     return np.array(sorted(out), dtype=np.int64).reshape(-1, 2)
 
 
