@@ -150,8 +150,8 @@ def test_training_repairs_the_faulted_clips_and_the_model_method_reads_them(faul
     train_cw, raw_cw = dm.dataset("train").clips[0], dm_raw.dataset("train").clips[0]
     assert train_cw.repaired[:, 0].max() > 0.5 and raw_cw.repaired.max() == 0.0
     assert qangle_between(train_cw.q_rows, raw_cw.q_rows).max() > 1e-3  # the repaired log, not the raw one
-    val = dm.dataset("val").clips[0].repaired  # this clip's four dropouts: the repair vouched for none of them
-    assert val[:, 1].max() > 0.5 and val[:, 0].max() == 0.0
+    val = dm.dataset("val").clips[0].repaired  # this clip's four dropouts: the repair vouches for some, not all
+    assert val[:, 1].max() > 0.5 and val[:, 0].max() > 0.5
     w = dm.dataset("train")[0]
     assert w["repaired"].shape == (12, 2) and w["q_true"].shape == (13, 4) and w["vision"].shape == (12, 4)
     # vision: the flow's rotation of a pair minus the gyro's between the same rows (a rate); measured pairs flagged
