@@ -35,11 +35,13 @@ solved by Gauss–Newton on sparse normal equations; :mod:`fwstab.motion.repair_
      continuation is a cubic spline, which declips a sinusoid's peak to < 0.3 % when under a third of its period
      is clipped). ``σ_d²`` per axis = the mean square of the trustworthy samples' second differences minus
      their noise's ``6 σ_g²`` (the log's own motion sets how fast the rate may change); ``burst_prior_scale``
-     times looser in a burst (a stationary prior against 1 rad/s of noise would flatten the wing beat);
+     times looser in a burst (a stationary prior against 1 rad/s of noise would flatten the wing beat),
+     ``gap_prior_scale`` times over a gap's inserted samples (vision, the only measurement there, sets the shape);
    - saturation: a clipped sample read its full scale ``L``, so ``sign(L) (ω + b) >= |L|``: a one-sided
      penalty (active set, weight ``1/σ_g``) and a final clamp (not in a burst: there the noise clipped);
-   - vision: ``log(q_ω(s_a)^-1 q_ω(s_b)) - r_k ~ N(0, sigma_k²)`` on every valid pair inside the window (Huber
-     weights, ``huber_k`` sigmas), linearised with ``∂ log / ∂ω_i = J_r^-1(θ_k) R(q_b)^T R(q_i) · w_i`` (``w_i``
+   - vision: ``log(q_ω(s_a)^-1 q_ω(s_b)) - r_k ~ N(0, sigma_k²)`` on every valid pair inside the window (the
+     consecutive frames' and those spanning a gap or burst, :mod:`fwstab.motion.repair_vision`; Huber weights,
+     ``huber_k`` sigmas), linearised with ``∂ log / ∂ω_i = J_r^-1(θ_k) R(q_b)^T R(q_i) · w_i`` (``w_i``
      the sample's trapezoid weight inside ``[s_a, s_b]``).
    Where vision is weak (large ``sigma_k``) the gyro and the prior dominate; where the gyro lies vision does.
 3. *Uncertainty*: the posterior covariance of each fault span's rotation ``∫ ω dt`` (inverse normal matrix).
