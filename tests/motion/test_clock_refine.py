@@ -88,6 +88,20 @@ def test_a_clock_without_drift_gets_none():
     np.testing.assert_allclose(model.offsets, truth.offsets, atol=5e-5)
 
 
+def test_a_segment_the_log_does_not_reach_keeps_the_first_model():
+    """The log ends at 1.5 s (IMU clock), before the step: the second segment's pieces have no IMU sample and are
+    left out; the first segment and the drift are refitted on its own pieces, the second keeps its offset."""
+    truth = ClockModel((0.040, 0.160), 1500e-6, (1.9,), 0.0)
+    imu, s_a, s_b, rv = _scene(truth)
+    first = ClockModel((0.0421, 0.1637), 0.0, (1.9,), 0.0)
+    short = ImuData(imu.t[imu.t < 1.5], imu.gyro[imu.t < 1.5])
+    got = refine_clock(short, s_a, s_b, rv, first, [_step(first)], with_drift=False)
+    assert got is not None
+    model, _ = got
+    assert model.offsets[0] == pytest.approx(0.040, abs=1e-4) and model.offsets[1] == 0.1637
+    assert model.drift == pytest.approx(1500e-6, abs=100e-6)
+
+
 def test_band_samples_near_a_step_or_in_its_gap_are_left_out():
     steps = [ClockStep(60, 0.9, 1.0, 0.1), ClockStep(150, 2.4, 2.5, -0.05)]
     p = np.array([0.5, 0.99, 1.05, 1.11, 1.2, 2.49, 2.51, 2.6, 3.0])

@@ -38,13 +38,17 @@ from fwstab.motion.sync import estimate_offset
 
 log = logging.getLogger(__name__)
 
-#: a piece of a segment spans at least this long (s) of video; the last piece of a segment takes the rest
+#: a segment's band samples are cut into pieces of equal length (s of video), at least this long (one piece
+#: where the segment is shorter) and of at least MIN_SAMPLES samples; chosen on validation among 1.0 / 0.5 / 0.25 /
+#: 0.125 s (docs/research/sync-accuracy.md)
 PIECE_S = 0.25
 #: each piece's offset is searched within ±SEARCH_S of the model's (s)
 SEARCH_S = 0.005
-#: band samples within this many frame periods of a step (and of the gap a positive one leaves) are left out
+#: band samples within this many frame periods of a step (and of the gap a positive one leaves) are left out: a
+#: pair spans one frame period, so one that close may straddle the step
 CLEAR_FRAMES = 1.0
-#: a drift not in the window fit is added when its slope is this many standard errors from 0
+#: a drift not in the window fit is added when its slope is this many standard errors from 0 (3 and 2 alike on
+#: validation at PIECE_S 0.25 s: docs/research/sync-accuracy.md)
 DRIFT_Z = 3.0
 #: fewest band samples in a piece
 MIN_SAMPLES = 20
@@ -97,6 +101,8 @@ def _pieces(imu_d, s_a, s_b, rv, seg, offsets: np.ndarray) -> list[Piece]:
             c = float(offsets[j])
             sa, sb, r = s_a[part], s_b[part], rv[part]
             sub = imu_d.slice(float(sa.min()) - c - SEARCH_S - 0.05, float(sb.max()) - c + SEARCH_S + 0.05)
+            if len(sub) < 4:  # the log does not reach this piece (it ends early, or a gap)
+                continue
             try:
                 got = estimate_offset(sub, sa, sb, r, search=(c - SEARCH_S, c + SEARCH_S), gain=True)
             except InputError:
@@ -126,7 +132,6 @@ def _line(pieces: list[Piece], n_seg: int, with_drift: bool, t_ref: float):
         cols = [(g[use] == j).astype(float) for j in segs] + ([x[use]] if with_drift else [])
         A = np.stack(cols, axis=1) / s[use, None]
         sol, *_ = np.linalg.lstsq(A, o[use] / s[use], rcond=None)
-        fit = np.full(len(o), np.nan)
         a = np.full(n_seg, np.nan)
         a[segs] = sol[: len(segs)]
         d = float(sol[len(segs)]) if with_drift else 0.0
