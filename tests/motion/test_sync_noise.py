@@ -62,12 +62,26 @@ def test_a_noisy_videos_sync_rests_on_smoothed_frames(dark, synthetic_clip, monk
     assert errs[0] < 0.08e-3 and errs[1] > 0.12e-3, errs
 
 
-def test_the_models_sync_on_a_noisy_video_is_the_classical_one(dark, tmp_path):
-    """The preparation's frames are not smoothed: on the noisy video the model's sync decodes its own windows,
-    and its offset is ``gyroflow_default``'s to the last bit."""
+def test_a_missing_video_is_one_clear_line(tmp_path):
+    from fwstab.errors import InputError
+    from fwstab.motion.rotation import sync_sigma
+
+    with pytest.raises(InputError, match=r"missing\.mp4: video file not found"):
+        sync_sigma(tmp_path / "missing.mp4", (320, 180))
+
+
+def test_the_models_sync_on_a_noisy_video_is_the_classical_one(dark, tmp_path, monkeypatch):
+    """The preparation's frames are not smoothed: on the noisy video the model's sync decodes its own windows
+    (the decode gap, which could not change that, not decoded), and its offset is ``gyroflow_default``'s to the
+    last bit."""
+    import fwstab.methods.model as model
     from fwstab.apps.stabilize import method_and_options
     from fwstab.data.source import load_source
     from fwstab.stabilize.api import synced_source
+
+    gaps: list = []
+    real = model.decode_gap
+    monkeypatch.setattr(model, "decode_gap", lambda *a, **k: gaps.append(a) or real(*a, **k))
 
     offsets = []
     for name in ("gyroflow_default", "model"):
@@ -76,5 +90,5 @@ def test_the_models_sync_on_a_noisy_video_is_the_classical_one(dark, tmp_path):
         src, _ = synced_source(load_source(dark), method, replace(opts, path_plot=False), [])
         offsets.append(src.time_offset)
         if name == "model":
-            assert method.pairs is None  # the preparation measured no pair for the sync
+            assert method.pairs is None and gaps == []  # the preparation measured no pair for the sync
     assert offsets[0] == offsets[1], offsets

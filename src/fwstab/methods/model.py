@@ -159,10 +159,11 @@ class Model(Method):
             same = same and sync_flow_key(flow, pcfg.sync_dis_preset) == DISFlow().cache_key()
             pairs = pairs if same else None
         if not is_prepared(d, clip, for_training=not inference):
-            if pairs is not None:  # the sync's frames: deblocked, and smoothed on a noisy video
+            if pairs is not None:  # the sync's frames: smoothed on a noisy video (the gap not decoded), deblocked
                 size = (pairs[3].width, pairs[3].height)
-                same = decode_gap(clip.video_path, size, pcfg.skip_loop_filter) <= MAX_DECODE_GAP
-                pairs = pairs[:3] if same and sync_sigma(clip.video_path, size) == 0 else None
+                same = sync_sigma(clip.video_path, size) == 0
+                same = same and decode_gap(clip.video_path, size, pcfg.skip_loop_filter) <= MAX_DECODE_GAP
+                pairs = pairs[:3] if same else None
             got = prepare_clip(
                 clip,
                 d,

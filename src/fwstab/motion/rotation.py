@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING, Any
 import cv2
 import numpy as np
 
+from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel
 
 if TYPE_CHECKING:
@@ -53,7 +54,8 @@ _NOISE_KERNEL = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
 def frame_noise(gray: np.ndarray, block: int = 8, flat: float = 10.0) -> float:
     """The sensor noise of a gray frame (gray levels): Immerkær's estimate (the mean absolute response to a
     Laplacian difference kernel, times ``sqrt(π / 2) / 6``) over ``block`` x ``block`` tiles, its ``flat``-th
-    percentile over the tiles (the flattest, where texture adds little): about 0.8 of a white noise's σ."""
+    percentile over the tiles (the flattest, where texture adds little): about 0.8 of a white noise's σ; 0 for a
+    frame without one whole tile inside its 1 px border."""
     r = np.abs(cv2.filter2D(gray.astype(np.float32), -1, _NOISE_KERNEL)[1:-1, 1:-1]) * (math.sqrt(math.pi / 2) / 6)
     h, w = (r.shape[0] // block) * block, (r.shape[1] // block) * block
     if h == 0 or w == 0:
@@ -73,7 +75,11 @@ def _sync_sigma(video: str, mtime_ns: int, size: tuple[int, int]) -> float:
 def sync_sigma(video: Any, size: tuple[int, int]) -> float:
     """The σ the whole-flight sync smooths ``video``'s gray frames at ``size = (w, h)`` with: :data:`SYNC_SIGMA`
     on a noisy video (:func:`frame_noise` above :data:`MAX_SYNC_NOISE`), else 0."""
-    return _sync_sigma(str(video), os.stat(video).st_mtime_ns, (int(size[0]), int(size[1])))
+    try:
+        mtime = os.stat(video).st_mtime_ns
+    except OSError:
+        raise InputError(video, "video file not found") from None
+    return _sync_sigma(str(video), mtime, (int(size[0]), int(size[1])))
 
 
 def sync_frame(gray: np.ndarray, sigma: float) -> np.ndarray:

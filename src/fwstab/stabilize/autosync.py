@@ -265,8 +265,8 @@ def whole_flight(
     model's preparation: its gray frames are not deblocked); a clock they find drifting or stepped is fitted
     again on the windows decoded here, so that every clock but a constant one is the fit of the sync's own
     frames (the drift and step decisions are sensitive to the gray frames). ``measured`` may also decline (None:
-    the model declines where its undeblocked frames differ from the sync's own decode), and then the windows are
-    decoded here."""
+    the model declines where its frames are not the sync's: undeblocked ones that differ from the sync's own
+    decode, or a noisy video's, which the sync smooths), and then the windows are decoded here."""
     if not splits(src, window_s, max_pairs):
         return None
     used: list[bool] = []
