@@ -1,6 +1,7 @@
 """Bridging a gap from vision (fwstab.motion.repair): the prior loosened over a gap's inserted samples lets a
 sharp turn hidden in a dropout follow the frame rotations, and the pairs over gaps and bursts are measured by
-their own (finer) flow, when one is given, while the rest keep the working width."""
+their own (finer) flow, when one is given, while the rest keep the working width; one flow from the frame before
+each gap to the frame after it (fwstab.motion.repair_vision) keeps the pairs' errors from adding up."""
 
 from __future__ import annotations
 
@@ -10,43 +11,23 @@ import numpy as np
 
 from fwstab.data.source import load_source
 from fwstab.geometry.rolling_shutter import mid_row_time
-from fwstab.geometry.rotations import qangle, qconj, qlog, qmul
+from fwstab.geometry.rotations import qconj, qlog, qmul
 from fwstab.imu.data import ImuData
 from fwstab.imu.faults import detect_faults
-from fwstab.imu.integrate import OrientationTrack, integrate_gyro
 from fwstab.motion.repair import PairRotations, RepairConfig, repair_imu
 from fwstab.motion.repair_solve import pair_rotations_of
 from fwstab.motion.repair_source import pairs_needed, repair_source
 from fwstab.motion.repair_vision import measure_spanning_rotations, spanning_pairs, stack_pairs
 from fwstab.synth.faults import DropoutConfig, FaultsConfig, SaturationConfig, read_fault_truth
 from fwstab.synth.generate import ClipSpec, VideoConfig
+from motion.test_repair import MID, T, _pairs, _turn_error_deg
 
-P = 1 / 500.0
-T = np.arange(0.0, 3.0, P)
-MID = np.arange(0.02, 2.98, 1 / 60.0)  # frame mid-row times
 SMALL = VideoConfig(width=320, height=180, fps=60.0, duration_s=2.0)
 FAULTY = FaultsConfig(
     family="test",
     saturation=SaturationConfig(clipped_fraction=(0.05, 0.05)),
     dropouts=DropoutConfig(count=2, length_ms=(120.0, 150.0)),
 )
-
-
-def _pairs(rate: np.ndarray, sigma_deg: float, rng) -> PairRotations:
-    """Frame rotations of the true ``rate`` at 60 fps with white noise ``sigma_deg`` per axis, so declared."""
-    sig = math.radians(sigma_deg)
-    f = pair_rotations_of(T, rate, MID[:-1], MID[1:]) + rng.normal(0.0, sig, (len(MID) - 1, 3))
-    return PairRotations(np.arange(len(MID) - 1), MID[:-1], MID[1:], f, np.full(len(f), sig))
-
-
-def _turn_error_deg(imu: ImuData, rate: np.ndarray, t0: float, t1: float) -> float:
-    """Largest angle between the rotation from ``t0`` to any instant up to ``t1`` from ``imu`` and the truth."""
-    s = np.linspace(t0, t1, 60)
-    est = OrientationTrack(imu.t, integrate_gyro(imu.t, imu.gyro))
-    tru = OrientationTrack(T, integrate_gyro(T, rate))
-    a = qmul(qconj(est.at(np.full_like(s, t0))), est.at(s))
-    b = qmul(qconj(tru.at(np.full_like(s, t0))), tru.at(s))
-    return math.degrees(float(qangle(qmul(qconj(a), b)).max()))
 
 
 def _turn_in_gap(seed: int) -> tuple[ImuData, np.ndarray, PairRotations]:

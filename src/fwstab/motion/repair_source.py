@@ -35,8 +35,15 @@ from fwstab.geometry.rolling_shutter import mid_row_time
 from fwstab.imu.data import ImuData
 from fwstab.imu.faults import detect_faults, detect_vibration
 from fwstab.motion.prepare import working_camera
-from fwstab.motion.repair import PairRotations, RepairConfig, RepairReport, pair_sigma, repair_imu
-from fwstab.motion.repair_vision import TEXTURE_MIN, blank_mask, measure_spanning_rotations, spanning_pairs, stack_pairs
+from fwstab.motion.repair import PairRotations, RepairConfig, RepairReport, repair_imu
+from fwstab.motion.repair_vision import (
+    TEXTURE_MIN,
+    blank_mask,
+    fitted_pairs,
+    measure_spanning_rotations,
+    spanning_pairs,
+    stack_pairs,
+)
 from fwstab.motion.rotation import rotation_from_flow
 
 log = logging.getLogger(__name__)
@@ -69,7 +76,6 @@ def measure_pair_rotations(
     want = np.unique(np.asarray(pairs, dtype=np.int64))
     want = want[(want >= 0) & (want < src.n_frames - 1)]
     cam = working_camera(src.camera, width)
-    H, ro = cam.height, float(src.readout)
     res = {}
     if want.size:
         wanted = set(want.tolist())
@@ -82,17 +88,7 @@ def measure_pair_rotations(
             if progress is not None:
                 progress(1)
     k = np.array(sorted(res), dtype=np.int64)
-    fr = [res[j] for j in k.tolist()]
-    ts = np.asarray(src.t_start, dtype=np.float64)
-    row_a = np.array([r.row_a for r in fr]) / H
-    row_b = np.array([r.row_b for r in fr]) / H
-    return PairRotations(
-        frame=k,
-        s_a=ts[k] + row_a * ro if k.size else np.zeros(0),
-        s_b=ts[k + 1] + row_b * ro if k.size else np.zeros(0),
-        rotvec=np.array([r.rotvec for r in fr]).reshape(-1, 3),
-        sigma=pair_sigma([r.inliers for r in fr], [r.residual_deg for r in fr], [r.n for r in fr]).reshape(-1),
-    )
+    return fitted_pairs(src, cam, k, k + 1, [res[j] for j in k.tolist()])
 
 
 def measure_detail_rotations(

@@ -84,7 +84,6 @@ def measure_spanning_rotations(
 
         flow = DISFlow()
     cam = working_camera(src.camera, width)
-    H, ro = cam.height, float(src.readout)
     need = set(ab.ravel().tolist())
     kept: dict[int, np.ndarray] = {}
     for i, img in enumerate(src.clip.gray_frames((cam.width, cam.height), int(ab.max()) + 1)):
@@ -92,16 +91,24 @@ def measure_spanning_rotations(
             kept[i] = img
         if progress is not None:
             progress(1)
-    ts = np.asarray(src.t_start, dtype=np.float64)
     fits = []
     for a, b in ab.tolist():
         fits.append(
             rotation_from_flow(cam, flow.compute(kept[a], kept[b]), mask=blank_mask(kept[a], texture_min), step=step)
         )
+    return fitted_pairs(src, cam, ab[:, 0].copy(), ab[:, 1], fits)
+
+
+def fitted_pairs(src: Source, cam: Any, a: np.ndarray, b: np.ndarray, fits: list) -> PairRotations:
+    """The :class:`~fwstab.motion.repair.PairRotations` of flow fits (:class:`~fwstab.motion.rotation.
+    FlowRotation`) from frames ``a`` to frames ``b`` of ``src`` at ``cam``'s size: between the read-out times of
+    the rows each fit rests on (video clock), with :func:`~fwstab.motion.repair.pair_sigma` weights."""
+    H, ro = cam.height, float(src.readout)
+    ts = np.asarray(src.t_start, dtype=np.float64)
     return PairRotations(
-        frame=ab[:, 0].copy(),
-        s_a=ts[ab[:, 0]] + np.array([r.row_a for r in fits]) / H * ro,
-        s_b=ts[ab[:, 1]] + np.array([r.row_b for r in fits]) / H * ro,
+        frame=a,
+        s_a=ts[a] + np.array([r.row_a for r in fits]).reshape(-1) / H * ro,
+        s_b=ts[b] + np.array([r.row_b for r in fits]).reshape(-1) / H * ro,
         rotvec=np.array([r.rotvec for r in fits]).reshape(-1, 3),
         sigma=pair_sigma([r.inliers for r in fits], [r.residual_deg for r in fits], [r.n for r in fits]).reshape(-1),
     )
