@@ -35,7 +35,8 @@ def pair_sigma(inliers: np.ndarray, residual_deg: np.ndarray, n: np.ndarray) -> 
 
 @dataclass(frozen=True)
 class PairRotations:
-    """Flow rotations of frame pairs ``(frame[k], frame[k] + 1)``: body rotation ``rotvec (K, 3)`` (rad) from
+    """Flow rotations of frame pairs ``(frame[k], frame[k] + 1)``, or from ``frame[k]`` to a later frame for a row
+    spanning a gap or burst (:mod:`fwstab.motion.repair_vision`): body rotation ``rotvec (K, 3)`` (rad) from
     video-clock read-out time ``s_a (K,)`` to ``s_b (K,)``; ``sigma (K,)`` per-axis 1-sigma (rad; inf =
     invalid)."""
 
