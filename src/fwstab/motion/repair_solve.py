@@ -71,7 +71,7 @@ class RepairConfig:
     max_sigma_deg: float = 0.5  # a span's rotation known worse than this (1 sigma): reported unrepaired
     huber_k: float = 2.5
     burst_prior_scale: float = 3.0  # the prior's sigma_d times this in a vibration burst
-    gap_prior_scale: float = 4.0  # the prior's sigma_d times this over a gap's inserted samples (vision carries it)
+    gap_prior_scale: float = 4.0  # sigma_d x this over a gap's inserted samples (validation: gyro-repair.md)
     iterations: int = 8  # Gauss-Newton steps at most
 
 
