@@ -94,7 +94,8 @@ def measure_pair_rotations(
 def measure_detail_rotations(
     src: Source, pairs: np.ndarray, progress: Callable[[int], None] | None = None
 ) -> PairRotations:
-    """:func:`measure_pair_rotations` at :data:`DETAIL_WIDTH` (the default ``measure_detail``)."""
+    """:func:`measure_pair_rotations` at :data:`DETAIL_WIDTH`, a ``measure_detail`` for :func:`repair_source` (whose
+    default is none: the detail flow is off)."""
     return measure_pair_rotations(src, pairs, progress, width=DETAIL_WIDTH)
 
 
