@@ -90,7 +90,8 @@ def test_a_clock_without_drift_gets_none():
 
 def test_a_segment_the_log_does_not_reach_keeps_the_first_model():
     """The log ends at 1.5 s (IMU clock), before the step: the second segment's pieces have no IMU sample and are
-    left out; the first segment and the drift are refitted on its own pieces, the second keeps its offset."""
+    left out; the first segment and the drift are refitted on its own pieces, the second keeps its offset (at the
+    middle of its video span)."""
     truth = ClockModel((0.040, 0.160), 1500e-6, (1.9,), 0.0)
     imu, s_a, s_b, rv = _scene(truth)
     first = ClockModel((0.0421, 0.1637), 0.0, (1.9,), 0.0)
@@ -98,8 +99,25 @@ def test_a_segment_the_log_does_not_reach_keeps_the_first_model():
     got = refine_clock(short, s_a, s_b, rv, first, [_step(first)], with_drift=False)
     assert got is not None
     model, _ = got
-    assert model.offsets[0] == pytest.approx(0.040, abs=1e-4) and model.offsets[1] == 0.1637
+    assert model.offsets[0] == pytest.approx(0.040, abs=1e-4)
     assert model.drift == pytest.approx(1500e-6, abs=100e-6)
+    mid = np.array([0.5 * (_step(first).t_video + 0.5 * (s_a[-1] + s_b[-1]))])
+    assert abs(model.to_imu(mid)[0] - first.to_imu(mid)[0]) < 1e-6
+
+
+def test_a_segment_too_short_to_refit_keeps_its_offset_where_it_is():
+    """A step 0.4 s before the end: that segment has one piece, too few for its own intercept, while the first
+    segment's pieces find the drift (1500 ppm) the first model lacks. The short segment keeps its offset at its
+    own time (0.25 ms off the truth at its middle, as in the first model), not its intercept at ``t_ref``, which
+    would move it by the drift times 3.8 s (5.7 ms)."""
+    truth = ClockModel((0.040, 0.160), 1500e-6, (3.6,), 0.0)
+    imu, s_a, s_b, rv = _scene(truth)
+    first = ClockModel((0.040 + 1500e-6 * 1.8, 0.160 + 1500e-6 * 3.8), 0.0, (3.6 - 0.0427,), 0.0)
+    model, _ = refine_clock(imu, s_a, s_b, rv, first, [_step(first)], with_drift=False)
+    assert model.drift == pytest.approx(1500e-6, abs=40e-6)
+    tv = np.array([1.8, 3.8])
+    err = np.abs(truth.to_video(model.to_imu(tv)) - tv)
+    assert err[0] < 1e-4 and err[1] < 5e-4, err
 
 
 def test_band_samples_near_a_step_or_in_its_gap_are_left_out():

@@ -16,8 +16,9 @@ slope; a piece more than :data:`~fwstab.motion.clock_fit.CAP` standard errors of
 fitted again), and all of it once more on the drift found. A clock the windows found without drift gets one
 here when its slope is :data:`DRIFT_Z` standard errors from 0 (the standard errors scaled by the pieces'
 scatter). Each step keeps its video time (:func:`~fwstab.motion.clock_search.refine_step`'s); its IMU time and
-size follow from the new offsets. A segment with fewer than two pieces keeps its offset
-moved by the new drift only; nothing changes where no segment has two pieces.
+size follow from the new offsets. A segment with fewer than two pieces keeps its offset at the middle of its
+video span (:func:`_held`: its intercept moves with the drift's change); nothing changes where no segment has
+two pieces.
 """
 
 from __future__ import annotations
@@ -150,6 +151,15 @@ def _line(pieces: list[Piece], n_seg: int, with_drift: bool, t_ref: float):
     return a, d, d_sigma, use
 
 
+def _held(offsets: np.ndarray, drift: float, new: float, t_ref: float, steps, p: np.ndarray) -> np.ndarray:
+    """Each segment's intercept on the drift ``new`` that keeps its offset (``a + d (τ - t_ref)``, τ IMU time)
+    at the middle of its video span (between its steps, the first and last at the samples' ends ``p``)."""
+    cuts = [float(p.min()), *(st.t_video for st in steps), float(p.max())]
+    mid = 0.5 * (np.array(cuts[:-1]) + np.array(cuts[1:]))
+    tau = np.array([imu_time(np.array([m]), o, drift, t_ref)[0] for m, o in zip(mid, offsets, strict=True)])
+    return offsets + (drift - new) * (tau - t_ref)
+
+
 def refine_clock(
     imu: ImuData, s_a: np.ndarray, s_b: np.ndarray, rv: np.ndarray, model: ClockModel, steps, with_drift: bool
 ) -> tuple[ClockModel, list] | None:
@@ -177,10 +187,11 @@ def refine_clock(
             if it == 0:
                 return None
             break
-        a, dd = got[0], got[1]
-        if not abs(drift + dd * (1.0 + drift)) <= MAX_DRIFT:
+        a, new = got[0], drift + got[1] * (1.0 + drift)
+        if not abs(new) <= MAX_DRIFT:
             return None
-        offsets, drift = np.where(np.isfinite(a), a, offsets), drift + dd * (1.0 + drift)
+        held = _held(offsets, drift, new, t_ref, steps, 0.5 * (sa + sb))
+        offsets, drift = np.where(np.isfinite(a), a, held), new
         if not drifts:
             break
     moved = []
