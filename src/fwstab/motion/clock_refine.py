@@ -16,8 +16,9 @@ slope; a piece more than :data:`~fwstab.motion.clock_fit.CAP` standard errors of
 fitted again), and all of it once more on the drift found. A clock the windows found without drift gets one
 here when its slope is :data:`DRIFT_Z` standard errors from 0 (the standard errors scaled by the pieces'
 scatter). Each step keeps its video time (:func:`~fwstab.motion.clock_search.refine_step`'s); its IMU time and
-size follow from the new offsets. A segment with fewer than two pieces keeps its offset
-moved by the new drift only; nothing changes where no segment has two pieces.
+size follow from the new offsets. A segment with fewer than two pieces keeps its offset at the middle of its
+video span (:func:`_held`: its intercept moves with the drift's change); nothing changes where no segment has
+two pieces.
 """
 
 from __future__ import annotations
@@ -38,13 +39,17 @@ from fwstab.motion.sync import estimate_offset
 
 log = logging.getLogger(__name__)
 
-#: a piece of a segment spans at least this long (s) of video; the last piece of a segment takes the rest
+#: a segment's band samples are cut into pieces of equal length (s of video), at least this long (one piece
+#: where the segment is shorter) and of at least MIN_SAMPLES samples; chosen on validation among 1.0 / 0.5 / 0.25 /
+#: 0.125 s (docs/research/sync-accuracy.md)
 PIECE_S = 0.25
 #: each piece's offset is searched within ±SEARCH_S of the model's (s)
 SEARCH_S = 0.005
-#: band samples within this many frame periods of a step (and of the gap a positive one leaves) are left out
+#: band samples within this many frame periods of a step (and of the gap a positive one leaves) are left out: a
+#: pair spans one frame period, so one that close may straddle the step
 CLEAR_FRAMES = 1.0
-#: a drift not in the window fit is added when its slope is this many standard errors from 0
+#: a drift not in the window fit is added when its slope is this many standard errors from 0 (3 and 2 alike on
+#: validation at PIECE_S 0.25 s: docs/research/sync-accuracy.md)
 DRIFT_Z = 3.0
 #: fewest band samples in a piece
 MIN_SAMPLES = 20
@@ -97,6 +102,8 @@ def _pieces(imu_d, s_a, s_b, rv, seg, offsets: np.ndarray) -> list[Piece]:
             c = float(offsets[j])
             sa, sb, r = s_a[part], s_b[part], rv[part]
             sub = imu_d.slice(float(sa.min()) - c - SEARCH_S - 0.05, float(sb.max()) - c + SEARCH_S + 0.05)
+            if len(sub) < 4:  # the log does not reach this piece (it ends early, or a gap)
+                continue
             try:
                 got = estimate_offset(sub, sa, sb, r, search=(c - SEARCH_S, c + SEARCH_S), gain=True)
             except InputError:
@@ -126,7 +133,6 @@ def _line(pieces: list[Piece], n_seg: int, with_drift: bool, t_ref: float):
         cols = [(g[use] == j).astype(float) for j in segs] + ([x[use]] if with_drift else [])
         A = np.stack(cols, axis=1) / s[use, None]
         sol, *_ = np.linalg.lstsq(A, o[use] / s[use], rcond=None)
-        fit = np.full(len(o), np.nan)
         a = np.full(n_seg, np.nan)
         a[segs] = sol[: len(segs)]
         d = float(sol[len(segs)]) if with_drift else 0.0
@@ -143,6 +149,15 @@ def _line(pieces: list[Piece], n_seg: int, with_drift: bool, t_ref: float):
         cov = np.linalg.pinv(A.T @ A) * scale
         d_sigma = float(math.sqrt(max(cov[-1, -1], 0.0)))
     return a, d, d_sigma, use
+
+
+def _held(offsets: np.ndarray, drift: float, new: float, t_ref: float, steps, p: np.ndarray) -> np.ndarray:
+    """Each segment's intercept on the drift ``new`` that keeps its offset (``a + d (τ - t_ref)``, τ IMU time)
+    at the middle of its video span (between its steps, the first and last at the samples' ends ``p``)."""
+    cuts = [float(p.min()), *(st.t_video for st in steps), float(p.max())]
+    mid = 0.5 * (np.array(cuts[:-1]) + np.array(cuts[1:]))
+    tau = np.array([imu_time(np.array([m]), o, drift, t_ref)[0] for m, o in zip(mid, offsets, strict=True)])
+    return offsets + (drift - new) * (tau - t_ref)
 
 
 def refine_clock(
@@ -172,10 +187,11 @@ def refine_clock(
             if it == 0:
                 return None
             break
-        a, dd = got[0], got[1]
-        if not abs(drift + dd * (1.0 + drift)) <= MAX_DRIFT:
+        a, new = got[0], drift + got[1] * (1.0 + drift)
+        if not abs(new) <= MAX_DRIFT:
             return None
-        offsets, drift = np.where(np.isfinite(a), a, offsets), drift + dd * (1.0 + drift)
+        held = _held(offsets, drift, new, t_ref, steps, 0.5 * (sa + sb))
+        offsets, drift = np.where(np.isfinite(a), a, held), new
         if not drifts:
             break
     moved = []

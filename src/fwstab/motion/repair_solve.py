@@ -35,7 +35,8 @@ def pair_sigma(inliers: np.ndarray, residual_deg: np.ndarray, n: np.ndarray) -> 
 
 @dataclass(frozen=True)
 class PairRotations:
-    """Flow rotations of frame pairs ``(frame[k], frame[k] + 1)``: body rotation ``rotvec (K, 3)`` (rad) from
+    """Flow rotations of frame pairs ``(frame[k], frame[k] + 1)``, or from ``frame[k]`` to a later frame for a row
+    spanning a gap or burst (:mod:`fwstab.motion.repair_vision`): body rotation ``rotvec (K, 3)`` (rad) from
     video-clock read-out time ``s_a (K,)`` to ``s_b (K,)``; ``sigma (K,)`` per-axis 1-sigma (rad; inf =
     invalid)."""
 
@@ -70,7 +71,7 @@ class RepairConfig:
     max_sigma_deg: float = 0.5  # a span's rotation known worse than this (1 sigma): reported unrepaired
     huber_k: float = 2.5
     burst_prior_scale: float = 3.0  # the prior's sigma_d times this in a vibration burst
-    gap_prior_scale: float = 4.0  # the prior's sigma_d times this over a gap's inserted samples (vision carries it)
+    gap_prior_scale: float = 4.0  # sigma_d x this over a gap's inserted samples (validation: gyro-repair.md)
     iterations: int = 8  # Gauss-Newton steps at most
 
 
