@@ -95,7 +95,9 @@ def _mangle(i, line):
     if i % 29 == 0:
         return [(0.003, line)]  # 3 ms late: overtaken by the next one (reordered)
     if i % 97 == 0:
-        return [(0.25, line)]  # far too late: its frames were made without it
+        return [
+            (1.0, line)
+        ]  # far too late (beyond the receiver's lag on a loaded machine): its frames were made without it
     if i == 124:
         return [(0.0, line), (0.0, "not,a,sample")]
     return [(0.0, line)]
