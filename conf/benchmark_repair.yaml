@@ -14,6 +14,10 @@ data: []                  # dataset roots (fwstab synthesize plan=benchmark synt
 width: 320                # px, the flow's working width for the repair
 detail_width: 0           # px, the working width of the pairs over gaps and bursts (0: at width too)
 spanning: true            # one flow across each gap, from the frame before it to the frame after it
+anchored: true            # the flow from each piece's anchor frames to every frame inside a gap or burst too
+span_frames: 10           # frames per piece of a spanning / anchored flow (the flow's reach)
+anchor_max_deg: null      # deg, an anchored flow only where the view turns at most this much (null: any)
+span_width: 0             # px, the working width of the spanning / anchored flows (0: at width too)
 gap_prior_scale: null     # the prior's sigma_d times this over a gap (null: RepairConfig's)
 bias: false               # true: the gyro-vs-video offset taken as the gyro's bias and removed from the log
 misalignment: false       # true: the gyro-vs-video 3x3 taken as the gyro's

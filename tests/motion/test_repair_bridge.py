@@ -163,7 +163,7 @@ def test_each_gap_is_spanned_by_one_measured_flow(synthetic_clip):
         got["pairs"] = out = measure_spanning_rotations(s, ab, progress)
         return out
 
-    _, rep = repair_source(src, measure_spanning=spanning)
+    _, rep = repair_source(src, measure_spanning=spanning, anchored=False)
     gaps = [(s.t0, s.t1) for s in rep.spans if "dropout" in s.kinds]
     ab = spanning_pairs(frame_t, gaps)
     p = got["pairs"]
@@ -178,10 +178,13 @@ def test_each_gap_is_spanned_by_one_measured_flow(synthetic_clip):
 
 
 def test_spanning_pairs_cut_a_long_span_into_even_pieces():
-    """A 0.6 s burst at 60 fps (37 frames between the frames around it): three pieces of 12-13 frames that
-    chain from the frame before it to the frame after it; a span inside one frame interval gets none."""
+    """A 0.6 s burst at 60 fps (37 frames between the frames around it): four pieces of 9-10 frames that chain
+    from the frame before it to the frame after it (three of 12-13 at a reach of 15); a span inside one frame
+    interval gets none."""
     t = np.arange(120) / 60.0
     ab = spanning_pairs(t, [(1.005, 1.605)])
     assert ab[0, 0] == 60 and ab[-1, 1] == 97 and (ab[1:, 0] == ab[:-1, 1]).all()
-    assert len(ab) == 3 and set(np.diff(ab, axis=1).ravel().tolist()) <= {12, 13}
+    assert len(ab) == 4 and set(np.diff(ab, axis=1).ravel().tolist()) <= {9, 10}
+    ab15 = spanning_pairs(t, [(1.005, 1.605)], max_frames=15)
+    assert len(ab15) == 3 and set(np.diff(ab15, axis=1).ravel().tolist()) <= {12, 13}
     assert spanning_pairs(t, [(1.001, 1.01)]).shape == (0, 2)

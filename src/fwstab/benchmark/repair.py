@@ -95,13 +95,17 @@ def score_clip(
     width: int = 320,
     detail_width: int = 0,
     spanning: bool = True,
+    anchored: bool = True,
+    span_frames: int = 10,
+    span_width: int = 0,
+    anchor_max_deg: float | None = None,
 ) -> dict[str, Any]:
     src = true_clock_source(clip_dir)
     clip = src.clip
     H, ro = src.camera.height, src.readout
     frame_t = mid_row_time(src.t_start, H, ro)
     q_true = clip.gt().true_track().at(frame_t, extrapolate=True)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     measure = functools.partial(measure_pair_rotations, width=width)
     detail = functools.partial(measure_pair_rotations, width=detail_width) if detail_width > 0 else None
     fixed, report = repair_source(
@@ -110,9 +114,12 @@ def score_clip(
         always=always,
         measure=measure,
         measure_detail=detail,
-        measure_spanning=functools.partial(measure_spanning_rotations, width=width) if spanning else None,
+        measure_spanning=functools.partial(measure_spanning_rotations, width=span_width or width) if spanning else None,
+        anchored=anchored,
+        span_frames=span_frames,
+        anchor_max_deg=anchor_max_deg,
     )
-    took = time.perf_counter() - t0
+    took, cpu = time.perf_counter() - t0, time.process_time() - c0
     rv, _ = FlowOnly.rotations_from_clip(clip)
     rv = np.where(np.isfinite(rv), rv, 0.0)
     paths = {"raw": _path(src, frame_t), "repaired": _path(fixed, frame_t), "flow_only": integrate_rotations(rv)}
@@ -125,6 +132,7 @@ def score_clip(
         "unrepaired": len(report.unrepaired),
         "pairs": report.pairs_used,
         "seconds": took,
+        "cpu_seconds": cpu,
         "bias_deg_s": np.degrees(report.bias).round(3).tolist() if report.bias.size else None,
     }
     for name, q in paths.items():
@@ -142,7 +150,7 @@ def score_clip(
 def family_table(rows: dict[str, list[dict[str, Any]]]) -> str:
     head = (
         "| family | clips | spans (unrepaired) | rate err deg/s raw / repaired / flow | span err deg, max (median): "
-        "raw / repaired / flow | gyroflow_default att dB raw / repaired / flow | repair s/clip |"
+        "raw / repaired / flow | gyroflow_default att dB raw / repaired / flow | repair CPU s/clip |"
     )
     lines = [head, "|" + "---|" * 7]
     for fam, rs in rows.items():
@@ -161,7 +169,7 @@ def family_table(rows: dict[str, list[dict[str, Any]]]) -> str:
             f"| {fam} | {len(rs)} | {sp} ({un}) | {m('raw', 'rate'):.3f} / {m('repaired', 'rate'):.3f} / "
             f"{m('flow_only', 'rate'):.3f} | {mx('raw')} / {mx('repaired')} / {mx('flow_only')} | "
             f"{m('raw', 'att'):.2f} / {m('repaired', 'att'):.2f} / {m('flow_only', 'att'):.2f} | "
-            f"{np.mean([r['seconds'] for r in rs]):.1f} |"
+            f"{np.mean([r['cpu_seconds'] for r in rs]):.2f} |"
         )
     return "\n".join(lines)
 
@@ -180,7 +188,18 @@ def benchmark_repair(cfg: DictConfig) -> str:
         if not clips.is_dir():
             raise InputError(root, "not a dataset folder (no clips/)")
         for d in sorted(clips.iterdir()):
-            r = score_clip(d, rcfg, bool(cfg.always), int(cfg.width), int(cfg.detail_width), bool(cfg.spanning))
+            r = score_clip(
+                d,
+                rcfg,
+                bool(cfg.always),
+                int(cfg.width),
+                int(cfg.detail_width),
+                bool(cfg.spanning),
+                bool(cfg.anchored),
+                int(cfg.span_frames),
+                int(cfg.span_width),
+                None if cfg.anchor_max_deg is None else float(cfg.anchor_max_deg),
+            )
             log.info(str(r))
             rows.setdefault(root.name, []).append(r)
     table = family_table(rows)

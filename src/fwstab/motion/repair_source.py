@@ -18,7 +18,10 @@ bursts what it loses on compressed, blurred video, at twice the time: docs/resea
 and burst is also spanned by a flow from the frame before it to the frame after it (in pieces of at most 15
 frames; ``measure_spanning(src, ab (M, 2), progress)``, default :func:`~fwstab.motion.repair_vision.
 measure_spanning_rotations`; ``None``: off), whose error does not add up over the frames as the consecutive
-pairs' do.
+pairs' do. ``anchored``: also the flow from each piece's first frame to every frame inside it and from every
+frame inside to its last (:func:`~fwstab.motion.repair_vision.anchored_pairs`; ``anchor_max_deg``: only where
+the consecutive pairs turn by at most that much, :func:`~fwstab.motion.repair_vision.within_reach`), so each
+frame's orientation inside a gap or burst rests on one flow; ``span_frames`` sets the pieces' length.
 """
 
 from __future__ import annotations
@@ -36,7 +39,16 @@ from fwstab.imu.data import ImuData
 from fwstab.imu.faults import detect_faults, detect_vibration
 from fwstab.motion.prepare import working_camera
 from fwstab.motion.repair import PairRotations, RepairConfig, RepairReport, pair_sigma, repair_imu
-from fwstab.motion.repair_vision import TEXTURE_MIN, blank_mask, measure_spanning_rotations, spanning_pairs, stack_pairs
+from fwstab.motion.repair_vision import (
+    MAX_SPAN_FRAMES,
+    TEXTURE_MIN,
+    anchored_pairs,
+    blank_mask,
+    measure_spanning_rotations,
+    spanning_pairs,
+    stack_pairs,
+    within_reach,
+)
 from fwstab.motion.rotation import rotation_from_flow
 
 log = logging.getLogger(__name__)
@@ -134,6 +146,9 @@ def repair_source(
     measure: Measure = measure_pair_rotations,
     measure_detail: Measure | None = None,
     measure_spanning: Measure | None = measure_spanning_rotations,
+    anchored: bool = True,
+    span_frames: int = MAX_SPAN_FRAMES,
+    anchor_max_deg: float | None = None,
     full_scale: float | np.ndarray | None = None,
     always: bool = False,
     spread_pairs: int = 300,
@@ -168,7 +183,10 @@ def repair_source(
     pairs = measure(src, np.setdiff1d(want, detail), progress)
     if detail.size:
         pairs = merge_pairs(pairs, measure_detail(src, detail, progress))
-    ab = spanning_pairs(frame_t, blind)
+    ab = spanning_pairs(frame_t, blind, span_frames)
+    if anchored:
+        wide = anchored_pairs(frame_t, blind, span_frames)
+        ab = wide if anchor_max_deg is None else within_reach(wide, pairs, anchor_max_deg, keep=ab)
     if measure_spanning is not None and ab.size:
         pairs = stack_pairs(pairs, measure_spanning(src, ab, progress))
     imu_v = ImuData(tv, imu.gyro, imu.accel)

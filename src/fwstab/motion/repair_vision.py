@@ -31,8 +31,10 @@ log = logging.getLogger(__name__)
 #: interpolated by DIS, not measured
 TEXTURE_MIN = 200.0
 
-#: one spanning flow covers at most this many frames (the flow's reach); a longer span is cut in pieces
-MAX_SPAN_FRAMES = 15
+#: one spanning (or anchored) flow covers at most this many frames (the flow's reach: on the validation clips
+#: DIS's error from an anchor frame grows slowly up to ~12 frames and breaks down beyond 15); a longer span is cut
+#: in pieces
+MAX_SPAN_FRAMES = 10
 
 
 def blank_mask(img: np.ndarray, texture_min: float = TEXTURE_MIN) -> np.ndarray:
@@ -58,6 +60,42 @@ def spanning_pairs(
         cuts = np.unique(np.round(np.linspace(a, b, n + 1)).astype(np.int64))
         out.update((int(x), int(y)) for x, y in itertools.pairwise(cuts.tolist()) if y - x >= 2)
     return np.array(sorted(out), dtype=np.int64).reshape(-1, 2)
+
+
+def anchored_pairs(
+    frame_t: np.ndarray, spans: list[tuple[float, float]], max_frames: int = MAX_SPAN_FRAMES
+) -> np.ndarray:
+    """``(M, 2)`` frames: the :func:`spanning_pairs` pieces ``(a, b)`` of each span and, inside each piece, the
+    flow from its anchor ``a`` to every frame ``k`` between and from every ``k`` to its anchor ``b`` (each
+    frame's orientation pinned from both ends with one pair's error; pairs of one frame left out)."""
+    out = set()
+    for a, b in spanning_pairs(frame_t, spans, max_frames).tolist():
+        out.add((a, b))
+        for k in range(a + 1, b):
+            if k - a >= 2:
+                out.add((a, k))
+            if b - k >= 2:
+                out.add((k, b))
+    return np.array(sorted(out), dtype=np.int64).reshape(-1, 2)
+
+
+def within_reach(ab: np.ndarray, pairs: PairRotations, max_deg: float, keep: np.ndarray | None = None) -> np.ndarray:
+    """The rows ``(a, b)`` of ``ab`` over which the consecutive pairs ``pairs`` (``frame`` k: k to k + 1) turn by
+    at most ``max_deg`` in all (the sum of their angles; a missing or invalid pair counts as 0), and every row of
+    ``keep``: where the view turns further DIS loses the anchor frame's content."""
+    ab = np.asarray(ab, dtype=np.int64).reshape(-1, 2)
+    if not ab.size:
+        return ab
+    n = int(ab.max()) + 1
+    ang = np.zeros(n)
+    ok = pairs.valid & (pairs.frame < n) & (pairs.frame >= 0)
+    ang[pairs.frame[ok]] = np.degrees(np.linalg.norm(pairs.rotvec[ok], axis=1))
+    cum = np.r_[0.0, np.cumsum(ang)]
+    good = cum[ab[:, 1]] - cum[ab[:, 0]] <= max_deg
+    if keep is not None and len(keep):
+        kept = {tuple(r) for r in np.asarray(keep).reshape(-1, 2).tolist()}
+        good |= np.array([tuple(r) in kept for r in ab.tolist()])
+    return ab[good]
 
 
 def measure_spanning_rotations(
