@@ -17,6 +17,7 @@ spanning: true            # one flow across each gap, from the frame before it t
 anchored: true            # the flow from each piece's anchor frames to every frame inside a gap or burst too
 span_frames: 10           # frames per piece of a spanning / anchored flow (the flow's reach)
 anchor_max_deg: null      # deg, an anchored flow only where the view turns at most this much (null: any)
+anchor_sigma_scale: 1.0   # the anchored flows' (not the pieces') sigma times this
 span_width: 0             # px, the working width of the spanning / anchored flows (0: at width too)
 gap_prior_scale: null     # the prior's sigma_d times this over a gap (null: RepairConfig's)
 bias: false               # true: the gyro-vs-video offset taken as the gyro's bias and removed from the log

@@ -17,7 +17,7 @@ from fwstab.imu.integrate import OrientationTrack, integrate_gyro
 from fwstab.motion.repair import PairRotations, repair_imu
 from fwstab.motion.repair_solve import pair_rotations_of
 from fwstab.motion.repair_source import repair_source
-from fwstab.motion.repair_vision import anchored_pairs, spanning_pairs, stack_pairs
+from fwstab.motion.repair_vision import anchored_pairs, spanning_pairs, stack_pairs, within_reach
 from fwstab.synth.faults import DropoutConfig, FaultsConfig, read_fault_truth
 from fwstab.synth.generate import ClipSpec, VideoConfig
 
@@ -109,7 +109,8 @@ def test_anchored_flows_beat_the_chained_and_spanning_ones_inside_a_gap():
 def test_repair_source_asks_for_the_anchored_flows_and_they_enter_the_solve(synthetic_clip):
     """Two dropouts: by default repair_source asks ``measure_spanning`` for
     :func:`anchored_pairs` of the gaps (``anchored=False``: the pieces across them only), and every one of those
-    rows is counted over its gap (stand-ins from the true path: no frame decoded)."""
+    rows is counted over its gap; they change the estimate (the more, the more they weigh: ``anchor_sigma_scale``)
+    but not the gap's posterior sigma (stand-ins from the true path: no frame decoded)."""
     d = synthetic_clip(ClipSpec("architecture", 5, SMALL, faults=DROPS))
     truth = read_fault_truth(d)
     assert truth is not None
@@ -142,3 +143,26 @@ def test_repair_source_asks_for_the_anchored_flows_and_they_enter_the_solve(synt
         r.pairs for r in plain.spans if "dropout" in r.kinds
     )
     assert extra == len(want) - len(spanning_pairs(frame_t, gaps))
+    loose, _ = repair_source(src, measure=measure, measure_spanning=spanning, anchor_sigma_scale=3.0)
+    gap = fixed.imu.gyro[rep.source_index < 0]
+    assert np.abs(loose.imu.gyro[rep.source_index < 0] - gap).max() > 1e-4  # weighed down, they move it less
+
+    def sig(r):
+        return np.array([s.sigma_deg for s in r.spans if "dropout" in s.kinds])
+
+    # the anchored rows shape the estimate but do not vouch for the span: its sigma as from the pieces alone
+    np.testing.assert_allclose(sig(rep), sig(plain), rtol=0.05)
+
+
+def test_within_reach_keeps_the_anchored_flows_over_a_small_turn():
+    """Consecutive pairs turning 1 deg each: from frame 10, the flows reaching at most 4 frames (4 deg) are kept
+    with a 4.5 deg reach, and a kept row (a piece) stays whatever its turn; invalid pairs count as no turn."""
+    k = np.arange(30)
+    rv = np.tile(np.radians([0.0, 1.0, 0.0]), (30, 1))
+    sig = np.full(30, 0.001)
+    sig[20] = np.inf
+    pairs = PairRotations(k, k / 60.0, (k + 1) / 60.0, rv, sig)
+    ab = np.array([[10, 12], [10, 14], [10, 15], [10, 19], [18, 23], [18, 24]])
+    got = within_reach(ab, pairs, 4.5, keep=np.array([[10, 19]]))
+    assert got.tolist() == [[10, 12], [10, 14], [10, 19], [18, 23]]  # 18-23: 4 valid pairs
+    assert within_reach(ab, pairs, 100.0).tolist() == ab.tolist()

@@ -1,7 +1,10 @@
 """The gyro repair against the ground truth of faulted synthetic clips: ``fwstab benchmark repair
 'data=[<dataset>, ...]' [out=table.md] [width=640] [bias=true always=true]`` (datasets from ``fwstab synthesize
 plan=benchmark synth/faults=<family>``; ``detail_width=640``: the pairs over gaps and bursts at 640 px;
-``gap_prior_scale=<x>``: the prior's looseness over a gap; ``spanning=false``: no flow across each gap).
+``gap_prior_scale=<x>``: the prior's looseness over a gap; ``spanning=false``: no flow across each gap;
+``anchored=false``: the flows across each piece only, not from its anchor frames to every frame inside;
+``span_frames``, ``span_width``, ``anchor_max_deg``, ``anchor_sigma_scale``: those flows' reach, width, turn limit
+and weight). The table's repair time is CPU seconds (``time.process_time``) per clip.
 
 Per clip, the IMU is put on the video clock by the clip's *true* time map (``gt/faults.npz``; the constant
 offset of ``gt/trajectory.npz`` for a clean clip), so the sync's error is not measured; a negative clock step's
@@ -99,6 +102,7 @@ def score_clip(
     span_frames: int = 10,
     span_width: int = 0,
     anchor_max_deg: float | None = None,
+    anchor_sigma_scale: float = 1.0,
 ) -> dict[str, Any]:
     src = true_clock_source(clip_dir)
     clip = src.clip
@@ -118,6 +122,7 @@ def score_clip(
         anchored=anchored,
         span_frames=span_frames,
         anchor_max_deg=anchor_max_deg,
+        anchor_sigma_scale=anchor_sigma_scale,
     )
     took, cpu = time.perf_counter() - t0, time.process_time() - c0
     rv, _ = FlowOnly.rotations_from_clip(clip)
@@ -199,6 +204,7 @@ def benchmark_repair(cfg: DictConfig) -> str:
                 int(cfg.span_frames),
                 int(cfg.span_width),
                 None if cfg.anchor_max_deg is None else float(cfg.anchor_max_deg),
+                float(cfg.anchor_sigma_scale),
             )
             log.info(str(r))
             rows.setdefault(root.name, []).append(r)

@@ -40,7 +40,8 @@ solved by Gauss–Newton on sparse normal equations; :mod:`fwstab.motion.repair_
    - saturation: a clipped sample read its full scale ``L``, so ``sign(L) (ω + b) >= |L|``: a one-sided
      penalty (active set, weight ``1/σ_g``) and a final clamp (not in a burst: there the noise clipped);
    - vision: ``log(q_ω(s_a)^-1 q_ω(s_b)) - r_k ~ N(0, sigma_k²)`` on every valid pair inside the window (the
-     consecutive frames' and those spanning a gap or burst, :mod:`fwstab.motion.repair_vision`; Huber weights,
+     consecutive frames', those spanning a gap or burst and those from its anchor frames to every frame inside,
+     :mod:`fwstab.motion.repair_vision`; Huber weights,
      ``huber_k`` sigmas), linearised with ``∂ log / ∂ω_i = J_r^-1(θ_k) R(q_b)^T R(q_i) · w_i`` (``w_i``
      the sample's trapezoid weight inside ``[s_a, s_b]``).
    Where vision is weak (large ``sigma_k``) the gyro and the prior dominate; where the gyro lies vision does.
@@ -54,7 +55,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -68,6 +69,7 @@ from fwstab.motion.repair_solve import (
     fit_calibration,
     hat_integrals,
     integral_sigma,
+    normal_lu,
     notch_burst,
     pair_rotations_of,
     pair_sigma,
@@ -191,12 +193,15 @@ def repair_imu(
     vibration: tuple[Span, ...] = (),
     frame_t: np.ndarray | None = None,
     config: RepairConfig | None = None,
+    vouch_exclude: np.ndarray | None = None,
 ) -> tuple[ImuData, RepairReport]:
     """The repaired gyro and its report (module docstring). ``imu``: video clock, camera axes; ``faults``:
     :func:`~fwstab.imu.faults.detect_faults` of ``imu.t, imu.gyro`` (its indices are ``imu``'s); ``vibration``:
     :func:`~fwstab.imu.faults.detect_vibration` spans; ``frame_t (N,)``: the frames' mid-row times (video clock;
-    to name the frames a span changes and to limit the repair to the video). Nothing to repair (no fault in the
-    video and no pairs for a bias) returns ``imu`` itself."""
+    to name the frames a span changes and to limit the repair to the video); ``vouch_exclude (K,)``: pairs that
+    shape the estimate but not the span's posterior sigma (the anchored flows, whose errors those from one anchor
+    frame share, so as independent rows they would vouch for a span beyond what they know). Nothing to repair
+    (no fault in the video and no pairs for a bias) returns ``imu`` itself."""
     cfg = config or RepairConfig()
     ok = pairs.valid
     if frame_t is not None and len(frame_t):
@@ -307,6 +312,9 @@ def repair_imu(
             gap_prior_scale=cfg.gap_prior_scale,
         )
         x, lu = solve_window(w, cfg)
+        if vouch_exclude is not None and (inw & vouch_exclude).any():
+            v = inw & ~vouch_exclude
+            lu = normal_lu(replace(w, s_a=pairs.s_a[v], s_b=pairs.s_b[v], rotvec=f_cal[v], psig=pairs.sigma[v]), x, cfg)
         rep = ~known[sl] | (vib_sig[sl] > 0)[:, None]
         out[sl][rep] = x[rep]
         for r0, r1 in bad_runs:

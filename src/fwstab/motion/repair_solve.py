@@ -339,6 +339,24 @@ def solve_window(w: Window, cfg: RepairConfig) -> tuple[np.ndarray, spla.SuperLU
     return x, lu
 
 
+def normal_lu(w: Window, x: np.ndarray, cfg: RepairConfig) -> spla.SuperLU:
+    """The window's factorised normal matrix linearised at the rates ``x (n, 3)`` (for the covariances of a
+    solve whose rows differ from ``w``'s)."""
+    n = len(w.t)
+    J0, _ = _fixed_rows(w)
+    sat = np.isfinite(w.bound)
+    si, sa = np.nonzero(sat)
+    sgn = np.sign(w.bound[si, sa])
+    rv, (vr, vc, vv) = _vision_rows(w, x, cfg.huber_k)
+    act = sgn * x[si, sa] <= np.abs(w.bound[si, sa])
+    k = int(act.sum())
+    Jv = sp.csr_matrix((vv, (vr, vc)), shape=(rv.size, 3 * n))
+    Js = sp.csr_matrix((sgn[act] / w.sigma_g, (np.arange(k), 3 * si[act] + sa[act])), shape=(k, 3 * n))
+    J = sp.vstack([J0, Jv, Js]).tocsc()
+    H = (J.T @ J).tocsc()
+    return spla.splu(H + sp.identity(3 * n, format="csc") * (1e-12 * float(H.diagonal().max())))
+
+
 def integral_sigma(lu: spla.SuperLU, t: np.ndarray, r0: int, r1: int) -> float:
     """Posterior 1-sigma (rad, worst axis) of ``∫ ω dt`` over the intervals touching samples ``r0..r1``."""
     n = len(t)

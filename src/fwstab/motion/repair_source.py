@@ -149,6 +149,7 @@ def repair_source(
     anchored: bool = True,
     span_frames: int = MAX_SPAN_FRAMES,
     anchor_max_deg: float | None = None,
+    anchor_sigma_scale: float = 1.0,
     full_scale: float | np.ndarray | None = None,
     always: bool = False,
     spread_pairs: int = 300,
@@ -184,13 +185,22 @@ def repair_source(
     if detail.size:
         pairs = merge_pairs(pairs, measure_detail(src, detail, progress))
     ab = spanning_pairs(frame_t, blind, span_frames)
+    exclude = None
     if anchored:
         wide = anchored_pairs(frame_t, blind, span_frames)
         ab = wide if anchor_max_deg is None else within_reach(wide, pairs, anchor_max_deg, keep=ab)
     if measure_spanning is not None and ab.size:
-        pairs = stack_pairs(pairs, measure_spanning(src, ab, progress))
+        across = measure_spanning(src, ab, progress)
+        if anchored and anchor_sigma_scale != 1.0 and len(across) == len(ab):  # flows from one anchor share its errors
+            ends = {tuple(r) for r in spanning_pairs(frame_t, blind, span_frames).tolist()}
+            inner = np.array([tuple(r) not in ends for r in ab.tolist()])
+            across = replace(across, sigma=np.where(inner, across.sigma * anchor_sigma_scale, across.sigma))
+        if anchored and len(across) == len(ab):
+            ends = {tuple(r) for r in spanning_pairs(frame_t, blind, span_frames).tolist()}
+            exclude = np.r_[np.zeros(len(pairs), bool), [tuple(r) not in ends for r in ab.tolist()]]
+        pairs = stack_pairs(pairs, across)
     imu_v = ImuData(tv, imu.gyro, imu.accel)
-    fixed, report = repair_imu(imu_v, pairs, faults, vibration=vib, frame_t=frame_t, config=cfg)
+    fixed, report = repair_imu(imu_v, pairs, faults, vibration=vib, frame_t=frame_t, config=cfg, vouch_exclude=exclude)
     if fixed is imu_v:
         return src, report
     idx = report.source_index

@@ -1,6 +1,7 @@
 """Frame rotations for the gyro repair (:mod:`fwstab.motion.repair_source`) beyond consecutive pairs: the
 rotation *across* each gap or vibration burst, from the last frame before it straight to the first after it (a
-longer span in pieces of at most :data:`MAX_SPAN_FRAMES` frames).
+longer span in pieces of at most :data:`MAX_SPAN_FRAMES` frames), and the anchored ones (:func:`anchored_pairs`:
+from each piece's two end frames to every frame inside it).
 
 A span's rotation bridged from consecutive pairs is their sum, and their errors (parallax of the near scene, the
 flow's own bias, moving objects) add up over its frames; the flow between its two end frames has one pair's
