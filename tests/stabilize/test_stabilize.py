@@ -308,6 +308,21 @@ def test_interrupted_run_leaves_no_output(clip_dir, tmp_path):
     assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
+def test_a_signal_while_the_stages_start_is_an_interrupt_not_a_traceback(clip_dir, tmp_path, monkeypatch):
+    """Ctrl-C landing inside a stage's ``start()``: the stage never ran, and the clean-up must not join it (that
+    raised ``RuntimeError: cannot join thread before it is started`` over the interrupt)."""
+    import fwstab.stabilize.pipeline as pipeline
+
+    def interrupted_start(self):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(pipeline._Stage, "start", interrupted_start)
+    out = tmp_path / "never.mp4"
+    with pytest.raises(KeyboardInterrupt):
+        transcode(clip_dir / "video.mp4", out, None, out_size=(W, H), frames=(0, N))
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
 def _with_audio(src: Path, dst: Path) -> int:
     """Remux ``src``'s video with a 1 kHz AAC tone; returns the number of audio packets."""
     n_audio = 0

@@ -413,7 +413,8 @@ def run_live(
         stats.ended, stats.cpu_s = time.monotonic(), time.process_time() - stats.cpu0
         path_out = output.close()
         for th in (reader, warper):
-            th.join(timeout=2.0)
+            if th.ident is not None:  # a signal can land while the threads start
+                th.join(timeout=2.0)
     if interrupted is None:
         stats.end = reader.end
     if warper.error is not None and interrupted is None:

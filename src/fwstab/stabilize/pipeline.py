@@ -352,7 +352,8 @@ def transcode(
                             o.close(ok)
                     stop.set()
                     for s in stages:
-                        s.join(timeout=5.0)
+                        if s.ident is not None:  # a signal can land while the stages start
+                            s.join(timeout=5.0)
         dt, cpu = time.perf_counter() - t0, time.process_time() - c0
         return TranscodeStats(out.frames, dt, n_audio, dst, sbs_path, tuple(notes), cpu)
 
