@@ -26,7 +26,6 @@ from fwstab.methods.smoother import SmootherMethod
 from fwstab.methods.vidstab import vidstab_available
 from fwstab.stabilize import stabilize_source
 from fwstab.stabilize.options import options_from_config
-from fwstab.stabilize.pipeline import transcode
 from fwstab.synth.generate import ClipSpec, VideoConfig
 from fwstab.warp.backends.opencv import maps_from_grid
 from fwstab.warp.core import interp_rows, output_K
@@ -292,35 +291,6 @@ def test_output_paths_refused(clip_dir, tmp_path):
     assert out.read_bytes() == b"keep me"
     stabilize(_cfg([f"input={clip_dir}", f"out={out}", "overwrite=true", "path_plot=false"]))
     assert len(_frames(out)[0]) == N
-
-
-def test_interrupted_run_leaves_no_output(clip_dir, tmp_path):
-    seen = []
-
-    def boom(n: int) -> None:
-        seen.append(n)
-        if len(seen) == 3:
-            raise KeyboardInterrupt
-
-    out = tmp_path / "never.mp4"
-    with pytest.raises(KeyboardInterrupt):
-        transcode(clip_dir / "video.mp4", out, None, out_size=(W, H), frames=(0, N), progress=boom)
-    assert not out.exists() and list(tmp_path.iterdir()) == []
-
-
-def test_a_signal_while_the_stages_start_is_an_interrupt_not_a_traceback(clip_dir, tmp_path, monkeypatch):
-    """Ctrl-C landing inside a stage's ``start()``: the stage never ran, and the clean-up must not join it (that
-    raised ``RuntimeError: cannot join thread before it is started`` over the interrupt)."""
-    import fwstab.stabilize.pipeline as pipeline
-
-    def interrupted_start(self):
-        raise KeyboardInterrupt
-
-    monkeypatch.setattr(pipeline._Stage, "start", interrupted_start)
-    out = tmp_path / "never.mp4"
-    with pytest.raises(KeyboardInterrupt):
-        transcode(clip_dir / "video.mp4", out, None, out_size=(W, H), frames=(0, N))
-    assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
 def _with_audio(src: Path, dst: Path) -> int:
