@@ -8,8 +8,6 @@ import math
 
 import numpy as np
 
-from fwstab.data.source import load_source
-from fwstab.geometry.rolling_shutter import mid_row_time
 from fwstab.geometry.rotations import qangle, qconj, qlog, qmul
 from fwstab.imu.data import ImuData
 from fwstab.imu.faults import detect_faults
@@ -18,8 +16,9 @@ from fwstab.motion.repair import PairRotations, repair_imu
 from fwstab.motion.repair_solve import pair_rotations_of
 from fwstab.motion.repair_source import repair_source
 from fwstab.motion.repair_vision import anchored_pairs, spanning_pairs, stack_pairs, within_reach
-from fwstab.synth.faults import DropoutConfig, FaultsConfig, read_fault_truth
+from fwstab.synth.faults import DropoutConfig, FaultsConfig
 from fwstab.synth.generate import ClipSpec, VideoConfig
+from motion.test_repair_bridge import on_true_clock
 
 P = 1 / 500.0
 T = np.arange(0.0, 3.0, P)
@@ -112,10 +111,7 @@ def test_repair_source_asks_for_the_anchored_flows_and_they_enter_the_solve(synt
     rows is counted over its gap; they change the estimate (the more, the more they weigh: ``anchor_sigma_scale``)
     but not the gap's posterior sigma (stand-ins from the true path: no frame decoded)."""
     d = synthetic_clip(ClipSpec("architecture", 5, SMALL, faults=DROPS))
-    truth = read_fault_truth(d)
-    assert truth is not None
-    src = load_source(d, time_offset=float(truth.time_map.offset))
-    frame_t = mid_row_time(np.asarray(src.t_start, float), src.camera.height, float(src.readout))
+    src, frame_t = on_true_clock(d)
     true = src.clip.gt().true_track()
     asked: list[np.ndarray] = []
 

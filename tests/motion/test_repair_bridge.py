@@ -30,6 +30,14 @@ FAULTY = FaultsConfig(
 )
 
 
+def on_true_clock(d):
+    """A faulted synthetic clip's source with its IMU on the true clock, and its frames' mid-row times."""
+    truth = read_fault_truth(d)
+    assert truth is not None
+    src = load_source(d, time_offset=float(truth.time_map.offset))
+    return src, mid_row_time(np.asarray(src.t_start, float), src.camera.height, float(src.readout))
+
+
 def _turn_in_gap(seed: int) -> tuple[ImuData, np.ndarray, PairRotations]:
     """A 20 degree yaw turn (raised cosine) entirely inside a 150 ms dropout, over a slow 6 / 12 Hz wing beat
     (0.3 rad/s), the log's noise 0.005 rad/s, frame rotations at 60 fps with 0.1 deg of noise."""
@@ -66,10 +74,7 @@ def test_gap_pairs_are_measured_by_the_detail_flow(synthetic_clip):
     ``measure_detail``, every other needed pair to ``measure`` at the working width, no pair to both, and the
     solve sees the detail measurement there (stand-ins from the true path: no frame decoded)."""
     d = synthetic_clip(ClipSpec("architecture", 5, SMALL, faults=FAULTY))
-    truth = read_fault_truth(d)
-    assert truth is not None
-    src = load_source(d, time_offset=float(truth.time_map.offset))
-    frame_t = mid_row_time(np.asarray(src.t_start, float), src.camera.height, float(src.readout))
+    src, frame_t = on_true_clock(d)
     true = src.clip.gt().true_track()
     asked: dict[str, np.ndarray] = {}
 
@@ -134,10 +139,7 @@ def test_each_gap_is_spanned_by_one_measured_flow(synthetic_clip):
     them match the true path's to 7 % (measured: 0.31 and 0.24 deg of 6.0 and 5.7: the flow's scale error, which
     the calibration takes out, as large as over the chained pairs)."""
     d = synthetic_clip(ClipSpec("architecture", 5, SMALL, faults=FAULTY))
-    truth = read_fault_truth(d)
-    assert truth is not None
-    src = load_source(d, time_offset=float(truth.time_map.offset))
-    frame_t = mid_row_time(np.asarray(src.t_start, float), src.camera.height, float(src.readout))
+    src, frame_t = on_true_clock(d)
     got: dict[str, PairRotations] = {}
 
     def spanning(s, ab, progress=None):
