@@ -37,7 +37,8 @@ Each step is then placed where it happens: every pair between the two windows th
 interval decoded only, widened over outlier windows beside it; a video measured whole, every pair, reuses its
 pairs), a segment between two close steps is looked for (:func:`~fwstab.motion.clock_search.middle_level`),
 each change is put at its frame pair (:func:`~fwstab.motion.clock_search.locate_step`) and then to 0.25 ms
-(:func:`~fwstab.motion.clock_search.refine_step`). The search centre is 0, or, when the log's clock is nowhere
+(:func:`~fwstab.motion.clock_search.refine_step`), and finally onto the gyro's own discontinuity within a frame
+period where the log has a decisive one (:mod:`fwstab.motion.clock_edges`; :data:`SHARPEN`). The search centre is 0, or, when the log's clock is nowhere
 near the video's (a phone's epoch or boot time), the offset that aligns their starts.
 """
 
@@ -55,6 +56,7 @@ import numpy as np
 from fwstab.errors import InputError
 from fwstab.imu.clock import ClockModel
 from fwstab.imu.data import ImuData
+from fwstab.motion.clock_edges import sharpen_steps
 from fwstab.motion.clock_fit import CAP, WindowFit, fit_windows, sigma_floor
 from fwstab.motion.clock_refine import refine_clock
 from fwstab.motion.clock_search import EVIDENCE, coarse_curves, refine
@@ -78,6 +80,8 @@ CANDIDATES, CANDIDATE_RATIO = 3, 4.0
 #: a drifting or stepped clock's segment offsets and drift refitted on the bands with the gain
 #: (:mod:`fwstab.motion.clock_refine`)
 REFINE = True
+#: each step then moved onto the gyro's change point within a frame period of it (:mod:`fwstab.motion.clock_edges`)
+SHARPEN = True
 
 
 @dataclass(frozen=True)
@@ -351,6 +355,8 @@ def clock_sync(
         got = refine_clock(imu, b_a, b_b, b_rv, model, list(steps), fit.with_drift)
         if got is not None:
             model, steps = got
+    if steps and SHARPEN:  # each step onto the gyro's own discontinuity near it, where that is decisive
+        model, steps = sharpen_steps(imu, model, list(steps), 1.0 / float(fps))
     kind = _kind(model.drift != 0.0, len(steps))
     return ClockSync(model, tuple(wins), tuple(steps), conf, kind, plan.stride, decoded, measured, (s_a, s_b, rv))
 
