@@ -38,8 +38,9 @@ interval decoded only, widened over outlier windows beside it; a video measured 
 pairs), a segment between two close steps is looked for (:func:`~fwstab.motion.clock_search.middle_level`),
 each change is put at its frame pair (:func:`~fwstab.motion.clock_search.locate_step`) and then to 0.25 ms
 (:func:`~fwstab.motion.clock_search.refine_step`), and finally onto the gyro's own discontinuity within a frame
-period where the log has a decisive one (:mod:`fwstab.motion.clock_edges`; :data:`SHARPEN`). The search centre is 0, or, when the log's clock is nowhere
-near the video's (a phone's epoch or boot time), the offset that aligns their starts.
+period where the log has a decisive one (:mod:`fwstab.motion.clock_edges`; :data:`SHARPEN`). The search centre
+is 0, or, when the log's clock is nowhere near the video's (a phone's epoch or boot time), the offset that
+aligns their starts.
 """
 
 from __future__ import annotations
