@@ -37,7 +37,8 @@ LABELS = {
     "sync_auto": "stabilize, sync=auto",
     "model": "stabilize, method=model (sync=auto)",
 }
-TARGETS = {"offset_known": 0.9, "sync_auto": 0.8, "model": 0.5}
+#: the ratios to the CLI a whole process aims at (offset known, sync=auto, the learned pipeline)
+TARGETS = {"offset_known": 0.75, "sync_auto": 0.68, "model": 0.45}
 
 
 #: runs one job and prints ``wall cpu maxrss_kb``: a small launcher forks it, so the job's peak RSS is its own
