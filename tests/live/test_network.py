@@ -160,9 +160,9 @@ def test_an_imu_that_stops_holds_the_last_orientation(live_clip, tmp_path):
     assert _frames(tmp_path / "held.mp4") == 90
 
 
-def _cli(*args, stdin=None):
+def _cli(*args, stdin=None, module=("fwstab", "live")):
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    cmd = [sys.executable, "-m", "fwstab", "live", "status=false", *args]
+    cmd = [sys.executable, "-m", *module, "status=false", *args]
     pipes = {"stdout": subprocess.PIPE, "stderr": subprocess.PIPE}
     return subprocess.Popen(cmd, stdin=stdin, env=env, preexec_fn=ctrl_c_default, **pipes)
 
@@ -180,6 +180,7 @@ def test_a_pipe_source_ends_with_its_stream_and_a_pipe_output_carries_the_video(
         f"time_offset={offset!r}",
         f"readout={Clip.load(live_clip).meta.readout}",
         stdin=subprocess.PIPE,
+        module=("fwstab.live",),  # python -m fwstab.live: the same app as fwstab live
     )
     piped: list[bytes] = []  # the video on stdout (read as it comes: the pipe holds only so much)
     drain = threading.Thread(target=lambda: piped.append(proc.stdout.read()))
