@@ -5,7 +5,9 @@ messages read: ``HIGHRES_IMU`` (``time_usec``; rad/s, m/s^2), ``SCALED_IMU`` / `
 ``SCALED_IMU3`` (``time_boot_ms``; mrad/s, mG) and ``RAW_IMU`` (``time_usec``; sensor units: scaled by
 ``raw_gyro_scale`` rad/s and ``raw_accel_scale`` m/s^2 per unit, without which they are skipped with one
 warning). Only the first ``imu_id`` (``id`` field; SCALED_IMU2/3 count as 1/2) is used. Times are the
-autopilot's clock, as every live IMU's (the offset maps them, :mod:`fwstab.live.sync`).
+autopilot's clock, as every live IMU's (the offset maps them, :mod:`fwstab.live.sync`). A packet pymavlink
+cannot parse (a bad CRC, a bad prefix or length: its ``BAD_DATA``) is a malformed packet: counted, skipped,
+named in one warning (:meth:`~fwstab.live.imu.ImuBuffer.malformed`).
 """
 
 from __future__ import annotations
@@ -67,17 +69,17 @@ def mavlink_reader(
         said = False
         try:
             while not stop.is_set():
-                msg = conn.recv_match(type=TYPES, blocking=True, timeout=0.1)
+                msg = conn.recv_match(type=[*TYPES, "BAD_DATA"], blocking=True, timeout=0.1)
                 if msg is None:
                     continue
                 if msg.get_type() == "BAD_DATA":
-                    buffer.malformed("a MAVLink packet that does not parse")
+                    buffer.malformed(f"a MAVLink packet that does not parse: {getattr(msg, 'reason', '?')}")
                     continue
                 got = sample(msg, raw_gyro_scale, raw_accel_scale)
                 if got is None:
                     if not said:
                         said = True
-                        log.warning(f"{spec}: RAW_IMU skipped: pass mavlink_raw_gyro_scale (rad/s per unit) to use it")
+                        log.warning(f"{spec}: RAW_IMU skipped: pass mavlink.raw_gyro_scale= (rad/s per unit) to use it")
                     continue
                 ident, t, g, a = got
                 if ident == imu_id:
