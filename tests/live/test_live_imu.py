@@ -113,3 +113,28 @@ def test_the_accelerometer_comes_with_the_gyro_in_camera_axes_zeros_where_a_samp
     ts, g, a = buf.take_until(1.0, accel=True)
     assert list(ts) == [0.0, 0.002] and np.allclose(g[0], [-0.2, 0.1, 0.3]) and np.allclose(g[0], g[1])
     assert np.allclose(a, [[-2.0, 1.0, 9.8], [0.0, 0.0, 0.0]])
+
+
+def test_a_serial_device_is_read_line_by_line_through_its_url():
+    """``imu=serial:///dev/...?baud=`` (a pseudo-terminal standing in for the device: pyserial opens it as it
+    opens a USB serial adapter, or the fallback opens it as a file): the samples as the lines arrive."""
+    import os
+    import pty
+
+    from fwstab.live.feed import open_imu
+
+    master, slave = pty.openpty()
+    buf = ImuBuffer()
+    reader = open_imu(f"serial://{os.ttyname(slave)}?baud=921600", buf)
+    reader.start()
+    os.write(master, b"".join(f"{i * 0.001:.3f},0.5,0,-0.25\n".encode() for i in range(30)) + b"0.03,0.5,0\n")
+    os.write(master, b"0.031,0.5,0,-0.25\n")
+    assert buf.wait_for(0.031, 3.0)
+    reader.stop()
+    ts, g = buf.take_until(1.0)
+    assert len(ts) == 31 and ts[-1] == 0.031 and np.allclose(g, [0.5, 0.0, -0.25])
+    assert buf.counts.malformed == 1 and buf.counts.received == 32
+    os.close(master)  # the device gone: the reader ends, the feed closed
+    reader.join(2.0)
+    os.close(slave)
+    assert not reader.is_alive() and buf.closed

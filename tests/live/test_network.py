@@ -20,6 +20,7 @@ import pytest
 from _shared import ctrl_c_default
 from fwstab.data.clip import Clip
 from fwstab.geometry.rotations import qconj, qmul
+from fwstab.imu.data import ImuData
 from fwstab.live.feed import live_feed, replay_feed
 from fwstab.live.replay import imu_replay, mpegts_shift, send_imu, send_video
 from fwstab.live.run import LiveOptions, causal_stream, run_live
@@ -158,6 +159,32 @@ def test_an_imu_that_stops_holds_the_last_orientation(live_clip, tmp_path):
     res = run_live(feed, causal_stream(0.25, 3), str(tmp_path / "held.mp4"), LiveOptions(status=False))
     assert res.stats.frames_out == 90 and 35 <= res.held <= 45  # the frames after 0.8 s (of 1.5)
     assert _frames(tmp_path / "held.mp4") == 90
+
+
+def test_an_imu_gap_mid_stream_holds_its_frames_and_the_track_goes_on_after_it(live_clip, tmp_path):
+    """The log loses 0.5..0.8 s, replayed at its real pace: the frames the IMU does not reach in time hold the last
+    orientation (counted), the gap is counted once with its length, every frame comes out, and after the gap the
+    real camera moves as the whole log's does (the integral bridged across the gap, only its level shifted)."""
+    imu = Clip.load(live_clip).imu()
+    keep = (imu.t < 0.5) | (imu.t > 0.8)
+    feed = replay_feed(str(live_clip), None, realtime=True)
+    gapped = ImuData(imu.t[keep], imu.gyro[keep], None if imu.accel is None else imu.accel[keep])
+    feed.readers = [imu_replay(gapped, feed.buffer, 0.0, 0.0, feed.clock0, True)]
+    res = run_live(feed, causal_stream(0.25, 3), str(tmp_path / "gap.mp4"), LiveOptions(status=False))
+    whole = run_live(
+        replay_feed(str(live_clip), None),
+        causal_stream(0.25, 3),
+        str(tmp_path / "whole.mp4"),
+        LiveOptions(status=False),
+    )
+    assert res.stats.frames_out == 90 and res.imu.gaps == 1 and res.imu.gap_s == pytest.approx(0.3, abs=0.01)
+    assert 12 <= res.held <= 19 and whole.held == 0  # ~0.3 s at 60 fps less the IMU wait (20 ms): 17 here
+    after = np.flatnonzero(res.t > 0.85)
+    rel = [qmul(qconj(r.q_real[after[0]])[None], r.q_real[after]) for r in (res, whole)]
+    dev = np.degrees(2 * np.arccos(np.clip(np.abs(np.sum(rel[0] * rel[1], axis=1)), 0, 1)))
+    assert len(after) > 30 and dev.max() < 1e-3  # (2e-6 deg here)
+    # (its level: the linear bridge misses the roll inside the gap, 16 deg on this clip; no flow bridge live)
+    assert _frames(tmp_path / "gap.mp4") == 90
 
 
 def _cli(*args, stdin=None, module=("fwstab", "live")):
