@@ -1,0 +1,66 @@
+"""The live offset over a long flight: the start-up estimate and the tracked ones follow a drifting IMU clock
+(the sync thread's estimates driven directly with frame-pair rotations of a known motion plus flow-like noise;
+the optical flow itself is exercised on video by the network tests)."""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+from fwstab.geometry.camera import WALKSNAIL_AVATAR_PRO
+from fwstab.geometry.rotations import qconj, qlog, qmul
+from fwstab.imu.data import ImuData
+from fwstab.imu.integrate import OrientationTrack, integrate_gyro
+from fwstab.live.sync import LiveSync, SyncOptions
+
+FPS, RATE, READOUT = 60.0, 200.0, 0.01
+
+
+def _flight(duration: float, drift: float, shift: float, seed: int = 0):
+    """A camera turning by a few band-limited sines; its IMU timestamps ``t * (1 + drift) + shift`` (a clock
+    running fast by ``drift``), so the true offset is ``t_video - t_imu = -(drift * t + shift)``."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(duration * RATE) + 1) / RATE
+    f, ph, amp = rng.uniform(0.3, 6.0, (6, 3)), rng.uniform(0, 2 * np.pi, (6, 3)), rng.uniform(0.1, 0.5, (6, 3))
+    gyro = (amp[None] * np.sin(2 * np.pi * f[None] * t[:, None, None] + ph[None])).sum(axis=1)
+    track = OrientationTrack(t, integrate_gyro(t, gyro))
+    starts = np.arange(int(duration * FPS) - 1) / FPS
+    mid = starts + 0.5 * READOUT
+    q = track.at(mid)
+    rotvec = qlog(qmul(qconj(q[:-1]), q[1:])) + rng.normal(0, 5e-4, (len(q) - 1, 3))  # ~0.03 deg of flow noise
+    imu = ImuData(t * (1.0 + drift) + shift, gyro)
+    return starts, mid, rotvec, imu
+
+
+def test_a_drifting_imu_clock_is_followed_over_a_long_flight():
+    """Ten minutes with the IMU clock 100 ppm fast (60 ms over the flight, twice the tracking search): the offset
+    in use stays within a fraction of a millisecond of the truth from the first estimate on, where the start-up
+    estimate held would be 60 ms off at the end."""
+    duration, drift, shift = 600.0, 1e-4, 100.0
+    starts, mid, rotvec, imu = _flight(duration, drift, shift)
+    opts = SyncOptions(mode="auto")  # conf/live.yaml's: start-up after 2 s, then every 2 s on the last 4 s
+    truth = lambda tv: -(drift * tv + shift)  # noqa: E731
+    sync = LiveSync(opts, WALKSNAIL_AVATAR_PRO.scaled(640, 360), READOUT, initial=truth(0.0) + 0.1)  # 100 ms off
+    sync._first, sync._next_due = 0.0, opts.startup_s
+    err, k = [], 1
+    for i in range(0, len(starts), 6):  # the live loop at 10 Hz (the slew's steps scale with the time)
+        tv = starts[i]
+        used = sync.offset_for(tv)
+        if sync.estimates:
+            err.append(used - truth(tv))
+        if sync.due(tv):
+            while k < len(mid) and mid[k] <= tv:  # the pairs measured so far, the last window_s of them
+                sync._pairs.append((mid[k - 1], mid[k], rotvec[k - 1]))
+                k += 1
+            sync._pairs = deque(p for p in sync._pairs if p[1] >= tv - opts.window_s)
+            t_imu = tv - used
+            m = (imu.t >= t_imu - opts.window_s - opts.search_s) & (imu.t <= t_imu + 1.0)
+            sync.request(tv, ImuData(imu.t[m], imu.gyro[m]))
+            sync._estimate(*sync._jobs.get_nowait())  # (the thread's job, run here)
+    err = np.abs(np.asarray(err))
+    assert len(sync.estimates) >= 290 and sync.rejected == 0
+    assert abs(sync.estimates[0][1] - truth(sync.estimates[0][0])) < 5e-4  # the start-up search, 100 ms away
+    assert err.max() < 1e-3 and np.median(err) < 2.5e-4  # (0.63 ms and 0.11 ms here)
+    held = abs(sync.estimates[0][1] - truth(starts[-1]))
+    assert held > 0.055  # the start-up estimate held to the end: 59.7 ms off (the drift accumulates)
