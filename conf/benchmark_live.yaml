@@ -37,6 +37,9 @@ quality_clips: 5             # synthetic clips, over the categories (seeds quali
 quality_seed: 1005           # were chosen on seeds 1000..1004)
 categories: [architecture, sky, open_space, pan, roll]
 quality_video: {width: 320, height: 180, duration_s: 4.0}
+quality_data: null           # a dataset root: its quality_split clips instead of the generated ones (e.g. the
+                             # synthetic test split fwstab benchmark renders, data/synth-bench)
+quality_split: test
 quality_zooms: [1.15, 1.25]  # the live rows' fixed zooms
 paths: [plain, adaptive]
 crops: [keeper, clamp]       # the adaptive rows' crop (keeper: fwstab.live.crop; clamp: the per-frame pull)

@@ -71,3 +71,35 @@ def test_the_model_rows_beside_the_classical_ones(tmp_path):
     assert (
         "## The live model against offline `method=model`" in readme and "| live model plain L=3 zoom 1.25 |" in readme
     )
+
+
+def test_the_quality_rows_on_a_datasets_test_split(tmp_path, synthetic_clip):
+    """``quality_data=<dataset>``: the rows on its ``quality_split`` clips only (here the generated quality clip
+    as the test split, another clip as val): the figures of the generated run, and the report names the data."""
+    import shutil
+
+    from fwstab.benchmark.live import benchmark_live
+    from fwstab.data.dataset import ClipEntry, clip_dir, write_dataset_yaml
+    from fwstab.synth.generate import ClipSpec, VideoConfig
+
+    common = ["latency=false", "quality=true", "quality_clips=1", "quality_zooms=[1.25]", "paths=[adaptive]",
+              "lookaheads=[3]", "crops=[keeper]", "model_rows=false", f"cache_dir={tmp_path / 'bench'}",
+              "quality_video={width: 160, height: 90, duration_s: 1.5}"]  # fmt: skip
+    generated = dict(benchmark_live(compose_config("benchmark_live", common))["quality"])
+    root = tmp_path / "ds"
+    (made,) = (tmp_path / "bench" / "live-quality").iterdir()
+    other = synthetic_clip(ClipSpec("roll", 21, VideoConfig(width=192, height=108, fps=60.0, duration_s=1.5)))
+    for cid, src in (("test-000-architecture", made), ("val-000-roll", other)):
+        shutil.copytree(src, clip_dir(root, cid))
+    entries = [ClipEntry("test-000-architecture", "test", "architecture"), ClipEntry("val-000-roll", "val", "roll")]
+    write_dataset_yaml(root, "tiny", entries)
+    over = [*common, f"quality_data={root}", f"report_dir={tmp_path / 'report'}"]
+    out = benchmark_live(compose_config("benchmark_live", over))
+    assert out["quality_clips"] == 1 and dict(out["quality"]) == generated
+    assert generated["offline gyroflow_default"]["attenuation_db"] > 3.0
+    readme = (tmp_path / "report" / "README.md").read_text()
+    assert f"The 1 test clips of `{root}`; offline rows" in readme
+    write_dataset_yaml(root, "tiny", [ClipEntry("val-000-roll", "test", "roll")])  # the other clip as the test split
+    rows = dict(benchmark_live(compose_config("benchmark_live", [*common, f"quality_data={root}"]))["quality"])
+    att = [r["offline gyroflow_default"]["attenuation_db"] for r in (rows, generated)]
+    assert abs(att[0] - att[1]) > 1.0, att  # (15.9 against 26.5 dB here)

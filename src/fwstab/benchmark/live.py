@@ -10,7 +10,8 @@ against the target (the look-ahead + 15 ms), and the process's CPU time per fram
 machine the wall-clock figures move with the load, the CPU cost much less; the load average is printed).
 
 **Quality** (``quality=true``): path level, no video (as ``fwstab benchmark paths``): on ``quality_clips``
-synthetic clips (``quality_video`` size; the true IMU offset, so only the paths differ), offline
+synthetic clips (``quality_video`` size), or ``quality_data``'s ``quality_split`` clips (e.g. the synthetic test
+split; the true IMU offset either way, so only the paths differ), offline
 ``gyroflow_default`` and ``causal`` (lookahead 3) with the adaptive zoom beside the live paths (``plain`` and
 ``adaptive`` with each of ``crops``, the crop keeper's knobs ``keeper``) at look-aheads ``lookaheads`` and the
 fixed ``zoom``: residual jitter and attenuation against the ground truth
@@ -170,6 +171,21 @@ def _live_scores(clip, src, t, qv, q_real, ctx: PlanContext, zoom: float) -> dic
     return row
 
 
+def quality_dataset_clips(cfg: DictConfig) -> list[Path]:
+    """``quality_data``'s clips of ``quality_split`` (e.g. the synthetic test split), or none (then the quality clips
+    are generated); a split without clips is one error line."""
+    if not cfg.get("quality_data"):
+        return []
+    from fwstab.data.dataset import Dataset
+    from fwstab.errors import InputError
+
+    ds = Dataset.load(str(cfg.quality_data))
+    clips = [c.dir for c in ds.clips(str(cfg.quality_split))]
+    if not clips:
+        raise InputError(ds.root, f"the dataset has no {cfg.quality_split} clips (quality_split=)")
+    return clips
+
+
 def quality_rows(cfg: DictConfig) -> list[tuple[str, dict[str, float]]]:
     from fwstab.data.clip import Clip
     from fwstab.geometry.camera import WALKSNAIL_AVATAR_PRO
@@ -178,8 +194,8 @@ def quality_rows(cfg: DictConfig) -> list[tuple[str, dict[str, float]]]:
 
     root = Path(cfg.cache_dir) / "live-quality"
     v = cfg.quality_video
-    clips = []
-    for i in range(int(cfg.quality_clips)):
+    clips = quality_dataset_clips(cfg)
+    for i in range(0 if clips else int(cfg.quality_clips)):
         cat, seed = cfg.categories[i % len(cfg.categories)], int(cfg.quality_seed) + i
         d = root / f"{cat}-{seed}-{v.width}x{v.height}-{v.duration_s:g}s"
         if not (d / "meta.yaml").exists():
@@ -235,9 +251,11 @@ def benchmark_live(cfg: DictConfig) -> dict[str, Any]:
     if cfg.quality:
         rows_q = quality_rows(cfg)
         out["quality"] = rows_q
+        out["quality_clips"] = len(quality_dataset_clips(cfg)) or int(cfg.quality_clips)
+        which = f"{cfg.quality_data} ({cfg.quality_split})" if cfg.get("quality_data") else "synthetic"
         head = ["path", "attenuation dB", "jitter deg/s", "input jitter", "deviation deg", "crop", "frames outside"]
         print_table(
-            f"path quality on {cfg.quality_clips} synthetic clips (true offset)",
+            f"path quality on {out['quality_clips']} {which} clips (true offset)",
             head,
             [[k, r["attenuation_db"], r["jitter_deg_s"], r["input_jitter_deg_s"], r["deviation_deg"], r["crop"],
               r.get("over", 0.0)] for k, r in rows_q],

@@ -57,6 +57,17 @@ def offline_lines(rows: list[tuple[str, dict[str, float]]]) -> list[str]:
     return _md(["live path", "mean deg", "max deg", "max deg before the last 3T/2 frames"], body) if body else []
 
 
+def _quality_clips(cfg: DictConfig, results: dict[str, Any]) -> str:
+    """Which clips the quality rows are on: ``quality_data``'s split, or the generated ones."""
+    if cfg.get("quality_data"):
+        n = results.get("quality_clips", "the")
+        return f"The {n} {cfg.quality_split} clips of `{cfg.quality_data}`"
+    v = cfg.quality_video
+    return (
+        f"{cfg.quality_clips} synthetic clips ({v.width}x{v.height}, {v.duration_s:g} s, seeds from {cfg.quality_seed})"
+    )
+
+
 def markdown(cfg: DictConfig, results: dict[str, Any], command: str) -> str:
     now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     lines = [
@@ -93,8 +104,7 @@ def markdown(cfg: DictConfig, results: dict[str, Any], command: str) -> str:
         lines += [
             "## Path quality against offline (path level, true IMU offset)",
             "",
-            f"{cfg.quality_clips} synthetic clips ({cfg.quality_video.width}x{cfg.quality_video.height}, "
-            f"{cfg.quality_video.duration_s:g} s, seeds from {cfg.quality_seed}); offline rows with the adaptive zoom, "
+            f"{_quality_clips(cfg, results)}; offline rows with the adaptive zoom, "
             "live rows at their fixed zoom; ground-truth attenuation and residual jitter, deviation from the intended "
             "path, crop (1/zoom), frames whose crop leaves the source.",
             "",
