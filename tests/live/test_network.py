@@ -4,6 +4,7 @@ SIGINT / SIGTERM finalising the output."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import socket
@@ -19,6 +20,7 @@ import pytest
 
 from _shared import ctrl_c_default
 from fwstab.data.clip import Clip
+from fwstab.errors import InputError
 from fwstab.geometry.rotations import qconj, qmul
 from fwstab.imu.data import ImuData
 from fwstab.live.feed import live_feed, replay_feed
@@ -185,6 +187,81 @@ def test_an_imu_gap_mid_stream_holds_its_frames_and_the_track_goes_on_after_it(l
     assert len(after) > 30 and dev.max() < 1e-3  # (2e-6 deg here)
     # (its level: the linear bridge misses the roll inside the gap, 16 deg on this clip; no flow bridge live)
     assert _frames(tmp_path / "gap.mp4") == 90
+
+
+def test_a_udp_output_carries_every_frame_as_mpeg_ts(live_clip, tmp_path):
+    """``out=udp://host:port``: the stabilized stream as MPEG-TS datagrams, each frame sent as it is encoded; a
+    receiver on the loopback decodes every frame at the output size."""
+    port, got = _port(), {}
+
+    def receive():
+        with av.open(f"udp://127.0.0.1:{port}", options={"fifo_size": "1000000"}, timeout=(10.0, 1.5)) as c:
+            got["size"] = (c.streams.video[0].codec_context.width, c.streams.video[0].codec_context.height)
+            got["n"] = 0
+            try:
+                for _ in c.decode(video=0):
+                    got["n"] += 1
+            except av.error.FFmpegError:  # silent for 1.5 s: the stream has ended
+                pass
+
+    rx = threading.Thread(target=receive)
+    rx.start()
+    time.sleep(0.5)  # the receiver listening
+    res = run_live(
+        replay_feed(str(live_clip), None, realtime=True),
+        causal_stream(0.25, 3),
+        f"udp://127.0.0.1:{port}",
+        LiveOptions(status=False),
+        output_size=(160, 90),
+    )
+    rx.join(20)
+    assert res.stats.frames_out == 90 and res.out == f"udp://127.0.0.1:{port}"
+    assert got["size"] == (160, 90) and got["n"] == 90
+
+
+def test_a_device_or_stream_that_is_not_there_is_one_error_line(live_clip):
+    """A V4L2 device that does not exist, an RTSP server that refuses: an :class:`InputError` naming the source
+    (the app prints it as one line), the IMU socket already bound is released (not left to the garbage collector:
+    the error's traceback holds the reader while the caller keeps it)."""
+    for source, why in (("/dev/video99", "No such file"), (f"rtsp://127.0.0.1:{_port()}/live", "refused")):
+        iport = _port()
+        with pytest.raises(InputError, match=f"cannot open the video source .*{why}") as err:
+            live_feed(source, f"udp://127.0.0.1:{iport}", lens=_lens(live_clip), stall_s=1.0)
+        assert err.value.path == source
+        _released(iport)
+
+
+def test_a_source_refused_after_it_opened_releases_the_imu_too(live_clip, tmp_path):
+    """A fifo whose video opens but whose readout (``readout=0.1``: beyond a 60 fps frame) is refused: the error
+    names it and the IMU socket is released."""
+    fifo, iport = tmp_path / "video.fifo", _port()
+    os.mkfifo(fifo)
+    video = str(Clip.load(live_clip).video_path)
+
+    def send():
+        with contextlib.suppress(OSError, av.error.FFmpegError), open(fifo, "wb") as f:  # (its reader went away)
+            send_video(video, f, realtime=False)
+
+    tx = threading.Thread(target=send, daemon=True)
+    tx.start()
+    with pytest.raises(InputError, match=r"readout 0\.1 s is longer than a frame") as err:  # (held, as a caller does)
+        live_feed(str(fifo), f"udp://127.0.0.1:{iport}", lens=_lens(live_clip), readout=0.1, stall_s=1.0)
+    assert err.value.path == "readout"
+    _released(iport)
+    tx.join(5)
+
+
+def _released(port: int) -> None:
+    """The UDP port can be bound again within 2 s (the reader that held it closed its socket)."""
+    deadline = time.monotonic() + 2.0
+    while True:
+        try:
+            with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+                s.bind(("127.0.0.1", port))
+            return
+        except OSError:
+            assert time.monotonic() < deadline, "the IMU socket was not released"
+            time.sleep(0.05)
 
 
 def _cli(*args, stdin=None, module=("fwstab", "live")):

@@ -117,20 +117,23 @@ def live_feed(
         raise InputError(None, "a live source needs lens=<Gyroflow lens profile .json | db:<file> | {model, fx, ...}>")
     buffer = ImuBuffer(orientation or "XYZ", name=imu)
     reader = open_imu(imu, buffer, mavlink)  # bound before the video is opened: no early sample is lost
+    container = None
     try:
         container = open_source(source, stall_s, source_format)
-    except BaseException:
+        cc = container.streams.video[0].codec_context
+        fps = float(container.streams.video[0].average_rate or 0) or None
+        camera, lens_ro, _ = resolve_lens(lens, (cc.width, cc.height), CameraHint(fps=fps))
+        if camera is None:
+            raise InputError(source, "the lens could not be resolved for this video (lens=)")
+        ro = float(readout) if readout is not None else float(lens_ro or 0.0)
+        problem = readout_problem(ro, fps)
+        if problem is not None:
+            raise InputError("readout", f"readout {ro:g} s {problem}")
+    except BaseException:  # the IMU reader (its socket, device) and the source released
         reader.stop()
+        if container is not None:
+            container.close()
         raise
-    cc = container.streams.video[0].codec_context
-    fps = float(container.streams.video[0].average_rate or 0) or None
-    camera, lens_ro, _ = resolve_lens(lens, (cc.width, cc.height), CameraHint(fps=fps))
-    if camera is None:
-        raise InputError(source, "the lens could not be resolved for this video (lens=)")
-    ro = float(readout) if readout is not None else float(lens_ro or 0.0)
-    problem = readout_problem(ro, fps)
-    if problem is not None:
-        raise InputError("readout", f"readout {ro:g} s {problem}")
     return LiveFeed(
         container,
         camera,

@@ -219,12 +219,21 @@ class ImuBuffer:
 
 # ---------------------------------------------------------------------------------------------- readers
 class Reader(threading.Thread):
-    """A daemon thread feeding a buffer until :meth:`stop` (or its feed ends: then the buffer is closed)."""
+    """A daemon thread feeding a buffer until :meth:`stop` (or its feed ends: then the buffer is closed).
+    ``close``: releases what the reader holds (its socket, device) when it is stopped without having started
+    (the run closes it itself)."""
 
-    def __init__(self, name: str, buffer: ImuBuffer, run: Callable[[threading.Event], None]) -> None:
+    def __init__(
+        self,
+        name: str,
+        buffer: ImuBuffer,
+        run: Callable[[threading.Event], None],
+        close: Callable[[], Any] | None = None,
+    ) -> None:
         super().__init__(name=name, daemon=True)
         self.buffer, self._run, self.stopping = buffer, run, threading.Event()
         self.error: BaseException | None = None
+        self._close = close
 
     def run(self) -> None:
         try:
@@ -236,6 +245,9 @@ class Reader(threading.Thread):
 
     def stop(self) -> None:
         self.stopping.set()
+        if self.ident is None and self._close is not None:  # never started (the source failed to open)
+            self._close()
+            self.buffer.close()
 
 
 def udp_address(url: str) -> tuple[str, int]:
@@ -269,7 +281,7 @@ def udp_reader(url: str, buffer: ImuBuffer) -> Reader:
                 except UnicodeDecodeError:
                     buffer.malformed(f"{len(data)} bytes that are not ASCII text")
 
-    reader = Reader(f"imu {url}", buffer, run)
+    reader = Reader(f"imu {url}", buffer, run, close=sock.close)
     reader.address = sock.getsockname()  # type: ignore[attr-defined]  # (port 0: the one chosen)
     return reader
 
@@ -287,7 +299,7 @@ def stream_reader(name: str, stream: BinaryIO, buffer: ImuBuffer) -> Reader:
                 except UnicodeDecodeError:
                     buffer.malformed(f"{len(raw)} bytes that are not ASCII text")
 
-    return Reader(f"imu {name}", buffer, run)
+    return Reader(f"imu {name}", buffer, run, close=stream.close)
 
 
 def serial_stream(spec: str) -> BinaryIO:

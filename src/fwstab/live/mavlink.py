@@ -87,4 +87,4 @@ def mavlink_reader(
         finally:
             conn.close()
 
-    return Reader(f"imu {spec}", buffer, run)
+    return Reader(f"imu {spec}", buffer, run, close=conn.close)
