@@ -100,6 +100,9 @@ def test_the_quality_rows_on_a_datasets_test_split(tmp_path, synthetic_clip):
     readme = (tmp_path / "report" / "README.md").read_text()
     assert f"The 1 test clips of `{root}`; offline rows" in readme
     write_dataset_yaml(root, "tiny", [ClipEntry("val-000-roll", "test", "roll")])  # the other clip as the test split
-    rows = dict(benchmark_live(compose_config("benchmark_live", [*common, f"quality_data={root}"]))["quality"])
+    over = [*common, f"quality_data={root}", f"cache_dir={tmp_path / 'fresh'}", "model_rows=true", "paths=[plain]",
+            "model_lookaheads=[3]"]  # fmt: skip
+    rows = dict(benchmark_live(compose_config("benchmark_live", over))["quality"])
+    assert rows["live model plain L=3 zoom 1.25"]["attenuation_db"] > 3.0
     att = [r["offline gyroflow_default"]["attenuation_db"] for r in (rows, generated)]
     assert abs(att[0] - att[1]) > 1.0, att  # (15.9 against 26.5 dB here)

@@ -193,6 +193,7 @@ def quality_rows(cfg: DictConfig) -> list[tuple[str, dict[str, float]]]:
     from fwstab.synth.scene import procedural_scene
 
     root = Path(cfg.cache_dir) / "live-quality"
+    Path(cfg.cache_dir).mkdir(parents=True, exist_ok=True)  # (the model rows' outputs go there)
     v = cfg.quality_video
     clips = quality_dataset_clips(cfg)
     for i in range(0 if clips else int(cfg.quality_clips)):
