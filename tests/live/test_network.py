@@ -150,7 +150,8 @@ def test_a_drifting_imu_clock_is_tracked(synthetic_clip, tmp_path):
     truth0 = Clip.load(clip).gt().time_offset + mpegts_shift(str(Clip.load(clip).video_path)) - SHIFT
     res = _live_udp(clip, tmp_path, "drift.mp4", sync=sync, offset=truth0, rate=1.0 + drift)
     truth = truth0 - drift * (res.t - res.t[0])  # t_video = (t_imu - shift) / rate: the offset falls with time
-    assert abs(res.offsets[-1] - truth[-1]) < 0.004 and res.offsets[0] - res.offsets[-1] > 0.015  # (2.3 ms here)
+    # (here: 2.3 ms off at the end, the offset in use moved by 21.6 ms of the 23.9 ms the clock drifted)
+    assert abs(res.offsets[-1] - truth[-1]) < 0.004 and res.offsets[0] - res.offsets[-1] > 0.015
     assert len(res.sync) >= 6
 
 
