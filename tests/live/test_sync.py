@@ -4,6 +4,7 @@ the optical flow itself is exercised on video by the network tests)."""
 
 from __future__ import annotations
 
+import logging
 from collections import deque
 
 import numpy as np
@@ -33,18 +34,13 @@ def _flight(duration: float, drift: float, shift: float, seed: int = 0):
     return starts, mid, rotvec, imu
 
 
-def test_a_drifting_imu_clock_is_followed_over_a_long_flight():
-    """Ten minutes with the IMU clock 100 ppm fast (60 ms over the flight, twice the tracking search): the offset
-    in use stays within a fraction of a millisecond of the truth from the first estimate on, where the start-up
-    estimate held would be 60 ms off at the end."""
-    duration, drift, shift = 600.0, 1e-4, 100.0
-    starts, mid, rotvec, imu = _flight(duration, drift, shift)
-    opts = SyncOptions(mode="auto")  # conf/live.yaml's: start-up after 2 s, then every 2 s on the last 4 s
-    truth = lambda tv: -(drift * tv + shift)  # noqa: E731
-    sync = LiveSync(opts, WALKSNAIL_AVATAR_PRO.scaled(640, 360), READOUT, initial=truth(0.0) + 0.1)  # 100 ms off
+def _drive(sync: LiveSync, starts, mid, rotvec, imu, truth) -> np.ndarray:
+    """The live loop's side of the sync at 10 Hz (the slew's steps scale with the time), the thread's estimates
+    run in place as they fall due; returns the offset in use minus the truth from the first estimate on."""
+    opts = sync.opts
     sync._first, sync._next_due = 0.0, opts.startup_s
     err, k = [], 1
-    for i in range(0, len(starts), 6):  # the live loop at 10 Hz (the slew's steps scale with the time)
+    for i in range(0, len(starts), 6):
         tv = starts[i]
         used = sync.offset_for(tv)
         if sync.estimates:
@@ -57,10 +53,35 @@ def test_a_drifting_imu_clock_is_followed_over_a_long_flight():
             t_imu = tv - used
             m = (imu.t >= t_imu - opts.window_s - opts.search_s) & (imu.t <= t_imu + 1.0)
             sync.request(tv, ImuData(imu.t[m], imu.gyro[m]))
-            sync._estimate(*sync._jobs.get_nowait())  # (the thread's job, run here)
-    err = np.abs(np.asarray(err))
+            sync._estimate(*sync._jobs.get_nowait())
+    return np.asarray(err)
+
+
+def test_a_drifting_imu_clock_is_followed_over_a_long_flight():
+    """Ten minutes with the IMU clock 100 ppm fast (60 ms over the flight, twice the tracking search): the offset
+    in use stays within a fraction of a millisecond of the truth from the first estimate on, where the start-up
+    estimate held would be 60 ms off at the end."""
+    duration, drift, shift = 600.0, 1e-4, 100.0
+    starts, mid, rotvec, imu = _flight(duration, drift, shift)
+    opts = SyncOptions(mode="auto")  # conf/live.yaml's: start-up after 2 s, then every 2 s on the last 4 s
+    truth = lambda tv: -(drift * tv + shift)  # noqa: E731
+    sync = LiveSync(opts, WALKSNAIL_AVATAR_PRO.scaled(640, 360), READOUT, initial=truth(0.0) + 0.1)  # 100 ms off
+    err = np.abs(_drive(sync, starts, mid, rotvec, imu, truth))
     assert len(sync.estimates) >= 290 and sync.rejected == 0
     assert abs(sync.estimates[0][1] - truth(sync.estimates[0][0])) < 5e-4  # the start-up search, 100 ms away
     assert err.max() < 1e-3 and np.median(err) < 2.5e-4  # (0.63 ms and 0.11 ms here)
     held = abs(sync.estimates[0][1] - truth(starts[-1]))
     assert held > 0.055  # the start-up estimate held to the end: 59.7 ms off (the drift accumulates)
+
+
+def test_an_untrusted_start_up_estimate_keeps_the_offset_and_is_warned_about_once(caplog):
+    """The IMU read in the wrong axes (its y as the camera's x: a wrong ``orientation``): no estimate reaches
+    ``min_confidence`` (0.18 at start-up here), the offset stays the configured one, one warning says so and why."""
+    starts, mid, rotvec, imu = _flight(20.0, 0.0, 100.0)
+    wrong = np.c_[-rotvec[:, 1], rotvec[:, 0], rotvec[:, 2]]
+    sync = LiveSync(SyncOptions(mode="auto"), WALKSNAIL_AVATAR_PRO.scaled(640, 360), READOUT, initial=-100.02)
+    with caplog.at_level(logging.WARNING, logger="fwstab"):
+        err = _drive(sync, starts, mid, wrong, imu, lambda tv: -100.0)
+    assert len(err) == 0 and not sync.estimates and sync.rejected >= 8 and sync.offset_for(20.0) == -100.02
+    said = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
+    assert len(said) == 1 and "start-up estimate is not trusted" in said[0] and "offset stays -100020.0 ms" in said[0]

@@ -5,7 +5,8 @@ plane at ``width`` px, every ``stride``-th pair; :func:`fwstab.motion.rotation.r
 live loop hands it the IMU's recent rates when an estimate is due. After ``startup_s`` of video the offset is
 searched over ``initial ± search_s`` (:func:`fwstab.motion.sync.estimate_offset`); then every ``every_s`` over
 the last ``window_s`` within ``± track_s`` of the offset in use. An estimate below ``min_confidence`` is kept
-out (counted). Each estimate holds for its window's middle; a line through the last few gives the offset now
+out (counted; the first at start-up also warned about once: a wrong ``orientation`` or a still camera). Each
+estimate holds for its window's middle; a line through the last few gives the offset now
 (a drifting clock followed without the window's lag). The loop moves the offset it uses toward it at most
 ``slew`` seconds per second of video (the first estimate at once), so the path sees no jump.
 ``sync=config``: the offset of the config (or the replayed clip's ``meta.yaml``) throughout.
@@ -167,6 +168,13 @@ class LiveSync(threading.Thread):
         first = not self.estimates
         if res.confidence < self.opts.min_confidence:
             self.rejected += 1
+            if first and self.rejected == 1:
+                log.warning(
+                    f"sync: the start-up estimate is not trusted (confidence {res.confidence:.2f} < min_confidence "
+                    f"{self.opts.min_confidence:g}, {res.n_pairs} frame pairs): the offset stays "
+                    f"{self.used * 1e3:.1f} ms and is retried every {self.opts.every_s:g} s; a wrong orientation=, "
+                    "or too little rotation in the video?"
+                )
             return
         self.estimates.append((0.5 * (float(s_a.min()) + float(s_b.max())), res.offset, res.confidence))
         self.target = res.offset
