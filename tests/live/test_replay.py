@@ -14,6 +14,7 @@ from hydra import compose, initialize_config_module
 from fwstab.apps.live import live
 from fwstab.apps.stabilize import stabilize
 from fwstab.data.clip import Clip
+from fwstab.errors import InputError
 from fwstab.live.feed import replay_feed
 from fwstab.live.run import LiveOptions, causal_stream, run_live
 from fwstab.metrics.evaluate import ground_truth_metrics, load_virtual_path
@@ -91,3 +92,12 @@ def test_the_status_line_shows_the_latency_and_the_imu_counts(live_clip, tmp_pat
     assert f"live: {res.stats.frames_out} frames" in err and res.stats.frames_out == 90
     assert f"latency median {med * 1e3:.1f} ms p99 {p99 * 1e3:.1f} ms (budget 65)" in err
     assert f"IMU {res.imu.received} received, {res.imu.used} used" in err and "held 0; offset 0.0 ms" in err
+
+
+def test_the_video_and_the_imu_cannot_both_be_standard_input(tmp_path):
+    over = ["source=-", "imu=-", f"out={tmp_path / 'o.mp4'}", "lens={model: pinhole, fx: 100, fy: 100, cx: 96, cy: 54}"]
+    with initialize_config_module("fwstab.conf", version_base="1.3"):
+        cfg = compose("live", overrides=over)
+    with pytest.raises(InputError, match="source=- and imu=- cannot both read standard input"):
+        live(cfg)
+    assert not (tmp_path / "o.mp4").exists()

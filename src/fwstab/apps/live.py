@@ -119,6 +119,8 @@ def live(cfg: DictConfig) -> LiveResult:
                 None, f"live needs a method with a bounded look-ahead (method=causal | model), not {method.name}"
             )
     source, imu = str(cfg.source), None if cfg.imu is None else str(cfg.imu)
+    if source == "-" and imu == "-":
+        raise InputError(None, "source=- and imu=- cannot both read standard input (imu=udp://, a fifo, a device)")
     check_output(str(cfg.out), opts.overwrite, (source, imu))
     kw: dict[str, Any] = dict(
         lens=_plain(cfg.lens),
