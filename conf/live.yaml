@@ -1,4 +1,4 @@
-# fwstab live source=<file | clip folder | - | udp/rtp/rtsp URL | /dev/videoN> imu=<udp://host:port | serial device | - |
+# fwstab live source=<file | clip folder | - | udp/rtsp URL | RTP .sdp | /dev/videoN> imu=<udp://host:port | serial | - |
 #   mavlink:<connection> | log file> out=<file.mp4|.mkv|.mov|.ts | - | udp://host:port> lens=<profile>
 # Stabilizes a live video + IMU stream frame by frame with a bounded latency (fwstab.live): each frame is output
 # L = method.lookahead frames after it arrived (plus the work), at one fixed zoom.
@@ -16,7 +16,8 @@ hydra:
   job:
     name: live
 
-source: ???               # the video: a file or clip folder (a replay), - (stdin), a URL, a V4L2 device
+source: ???               # the video: a file or clip folder (a replay), - (stdin), a URL, an RTP stream's session
+                          # description (stream.sdp: H.264 over RTP), a V4L2 device
 source_format: null       # FFmpeg's input format when it cannot be probed (e.g. mpegts, v4l2)
 imu: null                 # the IMU: udp://host:port (listen), /dev/ttyUSB0 or serial:///dev/ttyACM0?baud=921600,
                           # - (stdin), mavlink:<pymavlink connection, e.g. udpin:0.0.0.0:14550>, a log file;

@@ -24,7 +24,7 @@ from fwstab.errors import InputError
 from fwstab.geometry.rotations import qconj, qmul
 from fwstab.imu.data import ImuData
 from fwstab.live.feed import live_feed, replay_feed
-from fwstab.live.replay import imu_replay, mpegts_shift, send_imu, send_video
+from fwstab.live.replay import imu_replay, mpegts_shift, rtp_sdp, send_imu, send_video
 from fwstab.live.run import LiveOptions, causal_stream, run_live
 from fwstab.live.sync import SyncOptions
 from fwstab.synth.generate import ClipSpec, VideoConfig
@@ -218,6 +218,35 @@ def test_a_udp_output_carries_every_frame_as_mpeg_ts(live_clip, tmp_path):
     rx.join(20)
     assert res.stats.frames_out == 90 and res.out == f"udp://127.0.0.1:{port}"
     assert got["size"] == (160, 90) and got["n"] == 90
+
+
+def test_an_rtp_stream_described_by_an_sdp_file(live_clip, tmp_path):
+    """``source=stream.sdp``: H.264 over RTP (its parameter sets in the description) with the IMU over UDP, both
+    at their real pace on the loopback: every frame that arrives is stabilized, the stream's silence ends it."""
+    vport, iport = _port() & ~1, _port()  # (RTP on an even port)
+    video = str(Clip.load(live_clip).video_path)
+    sdp = tmp_path / "stream.sdp"
+    sdp.write_text(rtp_sdp(video, f"rtp://127.0.0.1:{vport}"))
+    got: dict = {}
+
+    def receive():
+        feed = live_feed(str(sdp), f"udp://127.0.0.1:{iport}", lens=_lens(live_clip), stall_s=0.7)
+        got["res"] = run_live(feed, causal_stream(0.25, 3), str(tmp_path / "rtp.mp4"), LiveOptions(status=False))
+
+    rx = threading.Thread(target=receive)
+    rx.start()
+    time.sleep(0.5)
+    senders = _senders(live_clip, f"rtp://127.0.0.1:{vport}", iport, time.monotonic() + 0.05)
+    for th in senders:
+        th.start()
+    for th in [*senders, rx]:
+        th.join(20)
+    s = got["res"].summary()
+    assert s["end"] == "stall" and s["frames_out"] == s["frames_in"] >= 85 and s["dropped"] == 0
+    assert _frames(tmp_path / "rtp.mp4") == s["frames_out"]
+    # the frames on the RTP clock at the recording's rate (its origin is the stream's: sync=auto maps the IMU to it;
+    # the first frame's stamp here is 2 frames off, the demuxer's own)
+    assert np.allclose(np.diff(got["res"].t)[1:], 1 / 60, atol=1e-4)
 
 
 def test_a_device_or_stream_that_is_not_there_is_one_error_line(live_clip):

@@ -7,7 +7,8 @@ frames; samples before it at once), else all at once.
 
 The senders play a recording to a live ``fwstab live`` (the tests, the benchmark, a demo without a camera):
 :func:`send_video` remuxes a video's packets (no re-encoding) into MPEG-TS to ``udp://host:port`` or a binary
-stream (a pipe), at their real pace; :func:`send_imu` sends a log's samples as ``t,gx,gy,gz[,ax,ay,az]``
+stream (a pipe), or into RTP to ``rtp://host:port`` (H.264, RFC 6184; :func:`rtp_sdp` is its session
+description for the receiver), at their real pace; :func:`send_imu` sends a log's samples as ``t,gx,gy,gz[,ax,ay,az]``
 datagrams, one sample each, on the sender's own clock (``t + clock_shift``), at their real pace.
 """
 
@@ -83,10 +84,11 @@ def send_video(
     follows when the caller keeps the stream open). Returns the packets sent."""
     stop = stop or threading.Event()
     target: Any = dst
-    if isinstance(dst, str) and dst.startswith("udp://") and "pkt_size" not in dst:
+    if isinstance(dst, str) and dst.split("://")[0] in ("udp", "rtp") and "pkt_size" not in dst:
         target = f"{dst}{'&' if '?' in dst else '?'}pkt_size=1316"
+    fmt = "rtp" if isinstance(dst, str) and dst.startswith("rtp://") else "mpegts"
     sent = 0
-    with av.open(src) as ic, av.open(target, "w", format="mpegts") as oc:
+    with av.open(src) as ic, av.open(target, "w", format=fmt) as oc:
         s = ic.streams.video[0]
         o = oc.add_stream_from_template(s)
         clock0, t0 = (time.monotonic() if clock0 is None else clock0), None
@@ -103,6 +105,30 @@ def send_video(
             if frames is not None and sent >= frames:
                 break
     return sent
+
+
+def rtp_sdp(src: str, dst: str) -> str:
+    """The session description of ``send_video(src, dst)`` to ``rtp://host:port``: H.264 (payload 96), the
+    parameter sets from the recording's ``avcC`` (``sprop-parameter-sets``: the RTP stream does not repeat them)."""
+    import base64
+
+    host, port = udp_address(dst.replace("rtp://", "udp://", 1))
+    with av.open(src) as ic:
+        cc = ic.streams.video[0].codec_context
+        if cc.name != "h264" or not cc.extradata or cc.extradata[0] != 1:
+            raise ValueError(f"{src}: an RTP session description needs H.264 with its avcC parameter sets")
+        ex = bytes(cc.extradata)
+    sets, i = [], 5
+    for count_mask in (0x1F, 0xFF):  # the SPS, then the PPS: a count, then (16-bit length, bytes) each
+        n, i = ex[i] & count_mask, i + 1
+        for _ in range(n):
+            size = int.from_bytes(ex[i : i + 2], "big")
+            sets.append(base64.b64encode(ex[i + 2 : i + 2 + size]).decode())
+            i += 2 + size
+    return (
+        f"v=0\no=- 0 0 IN IP4 {host}\ns=fwstab\nc=IN IP4 {host}\nt=0 0\nm=video {port} RTP/AVP 96\n"
+        f"a=rtpmap:96 H264/90000\na=fmtp:96 packetization-mode=1; sprop-parameter-sets={','.join(sets)}\n"
+    )
 
 
 def send_imu(

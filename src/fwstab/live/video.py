@@ -2,7 +2,8 @@
 
 **In** (:func:`open_source`, :class:`FrameReader`): a file, ``-`` (standard input), a fifo, a network URL
 (``udp://``, ``rtp://``, ``rtsp://``, ``tcp://``, ``srt://``, ``http(s)://``: opened with FFmpeg's low-delay
-flags and no input buffering) or a V4L2 device (``/dev/video0``). The decoder runs in its own thread with
+flags and no input buffering), an RTP stream's session description (``stream.sdp``: e.g. H.264 over RTP, its
+parameter sets in ``sprop-parameter-sets``) or a V4L2 device (``/dev/video0``). The decoder runs in its own thread with
 slice threads only (frame threads would hold frames back). Each frame gets its **arrival** time (monotonic
 clock): when its packet came off the demuxer, or, replaying a file at its real pace (``realtime``), the moment
 its readout ends on the recording's clock (``t_start + readout`` after the first frame). Without ``realtime`` a
@@ -42,11 +43,12 @@ SUFFIX_FORMAT = {".mp4": "mp4", ".m4v": "mp4", ".mov": "mov", ".mkv": "matroska"
 
 
 def source_kind(spec: str) -> str:
-    """``file`` | ``pipe`` | ``network`` | ``device`` of a ``source=`` value."""
+    """``file`` | ``pipe`` | ``network`` | ``device`` of a ``source=`` value (an ``.sdp`` file describes a network
+    stream: RTP)."""
     if spec == "-":
         return "pipe"
     scheme = spec.split("://", 1)[0].lower() if "://" in spec else ""
-    if scheme in NETWORK:
+    if scheme in NETWORK or Path(spec).suffix.lower() == ".sdp":
         return "network"
     if spec.startswith("/dev/video"):
         return "device"
@@ -70,6 +72,11 @@ def open_source(spec: str, stall_s: float, fmt: str | None = None) -> Any:
             options.update({"overrun_nonfatal": "1", "fifo_size": "1000000"})
     if kind == "device":
         fmt = fmt or "v4l2"
+    if Path(spec).suffix.lower() == ".sdp":  # an RTP stream's session description: FFmpeg reads it, then the stream
+        if not Path(spec).is_file():
+            raise InputError(spec, "session description (.sdp) not found")
+        fmt = fmt or "sdp"
+        options["protocol_whitelist"] = "file,udp,rtp,crypto,data"
     if kind == "file" and not Path(spec).is_file():
         raise InputError(spec, "source not found (a video file, -, a udp/rtp/rtsp URL or a /dev/video device)")
     try:
