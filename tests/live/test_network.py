@@ -4,6 +4,7 @@ SIGINT / SIGTERM finalising the output."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import socket
@@ -19,9 +20,11 @@ import pytest
 
 from _shared import ctrl_c_default
 from fwstab.data.clip import Clip
+from fwstab.errors import InputError
 from fwstab.geometry.rotations import qconj, qmul
+from fwstab.imu.data import ImuData
 from fwstab.live.feed import live_feed, replay_feed
-from fwstab.live.replay import imu_replay, mpegts_shift, send_imu, send_video
+from fwstab.live.replay import imu_replay, mpegts_shift, rtp_sdp, send_imu, send_video
 from fwstab.live.run import LiveOptions, causal_stream, run_live
 from fwstab.live.sync import SyncOptions
 from fwstab.synth.generate import ClipSpec, VideoConfig
@@ -147,7 +150,8 @@ def test_a_drifting_imu_clock_is_tracked(synthetic_clip, tmp_path):
     truth0 = Clip.load(clip).gt().time_offset + mpegts_shift(str(Clip.load(clip).video_path)) - SHIFT
     res = _live_udp(clip, tmp_path, "drift.mp4", sync=sync, offset=truth0, rate=1.0 + drift)
     truth = truth0 - drift * (res.t - res.t[0])  # t_video = (t_imu - shift) / rate: the offset falls with time
-    assert abs(res.offsets[-1] - truth[-1]) < 0.004 and res.offsets[0] - res.offsets[-1] > 0.015  # (2.3 ms here)
+    # (here: 2.3 ms off at the end, the offset in use moved by 21.6 ms of the 23.9 ms the clock drifted)
+    assert abs(res.offsets[-1] - truth[-1]) < 0.004 and res.offsets[0] - res.offsets[-1] > 0.015
     assert len(res.sync) >= 6
 
 
@@ -160,9 +164,139 @@ def test_an_imu_that_stops_holds_the_last_orientation(live_clip, tmp_path):
     assert _frames(tmp_path / "held.mp4") == 90
 
 
-def _cli(*args, stdin=None):
+def test_an_imu_gap_mid_stream_holds_its_frames_and_the_track_goes_on_after_it(live_clip, tmp_path):
+    """The log loses 0.5..0.8 s, replayed at its real pace: the frames the IMU does not reach in time hold the last
+    orientation (counted), the gap is counted once with its length, every frame comes out, and after the gap the
+    real camera moves as the whole log's does (the integral bridged across the gap, only its level shifted)."""
+    imu = Clip.load(live_clip).imu()
+    keep = (imu.t < 0.5) | (imu.t > 0.8)
+    feed = replay_feed(str(live_clip), None, realtime=True)
+    gapped = ImuData(imu.t[keep], imu.gyro[keep], None if imu.accel is None else imu.accel[keep])
+    feed.readers = [imu_replay(gapped, feed.buffer, 0.0, 0.0, feed.clock0, True)]
+    res = run_live(feed, causal_stream(0.25, 3), str(tmp_path / "gap.mp4"), LiveOptions(status=False))
+    whole = run_live(
+        replay_feed(str(live_clip), None),
+        causal_stream(0.25, 3),
+        str(tmp_path / "whole.mp4"),
+        LiveOptions(status=False),
+    )
+    assert res.stats.frames_out == 90 and res.imu.gaps == 1 and res.imu.gap_s == pytest.approx(0.3, abs=0.01)
+    assert 12 <= res.held <= 19 and whole.held == 0  # ~0.3 s at 60 fps less the IMU wait (20 ms): 17 here
+    after = np.flatnonzero(res.t > 0.85)
+    rel = [qmul(qconj(r.q_real[after[0]])[None], r.q_real[after]) for r in (res, whole)]
+    dev = np.degrees(2 * np.arccos(np.clip(np.abs(np.sum(rel[0] * rel[1], axis=1)), 0, 1)))
+    assert len(after) > 30 and dev.max() < 1e-3  # (2e-6 deg here)
+    # (its level: the linear bridge misses the roll inside the gap, 16 deg on this clip; no flow bridge live)
+    assert _frames(tmp_path / "gap.mp4") == 90
+
+
+def test_a_udp_output_carries_every_frame_as_mpeg_ts(live_clip, tmp_path):
+    """``out=udp://host:port``: the stabilized stream as MPEG-TS datagrams, each frame sent as it is encoded; a
+    receiver on the loopback decodes every frame at the output size."""
+    port, got = _port(), {}
+
+    def receive():
+        with av.open(f"udp://127.0.0.1:{port}", options={"fifo_size": "1000000"}, timeout=(10.0, 1.5)) as c:
+            got["size"] = (c.streams.video[0].codec_context.width, c.streams.video[0].codec_context.height)
+            got["n"] = 0
+            try:
+                for _ in c.decode(video=0):
+                    got["n"] += 1
+            except av.error.FFmpegError:  # silent for 1.5 s: the stream has ended
+                pass
+
+    rx = threading.Thread(target=receive)
+    rx.start()
+    time.sleep(0.5)  # the receiver listening
+    res = run_live(
+        replay_feed(str(live_clip), None, realtime=True),
+        causal_stream(0.25, 3),
+        f"udp://127.0.0.1:{port}",
+        LiveOptions(status=False),
+        output_size=(160, 90),
+    )
+    rx.join(20)
+    assert res.stats.frames_out == 90 and res.out == f"udp://127.0.0.1:{port}"
+    assert got["size"] == (160, 90) and got["n"] == 90
+
+
+def test_an_rtp_stream_described_by_an_sdp_file(live_clip, tmp_path):
+    """``source=stream.sdp``: H.264 over RTP (its parameter sets in the description) with the IMU over UDP, both
+    at their real pace on the loopback: every frame that arrives is stabilized, the stream's silence ends it."""
+    vport, iport = _port() & ~1, _port()  # (RTP on an even port)
+    video = str(Clip.load(live_clip).video_path)
+    sdp = tmp_path / "stream.sdp"
+    sdp.write_text(rtp_sdp(video, f"rtp://127.0.0.1:{vport}"))
+    got: dict = {}
+
+    def receive():
+        feed = live_feed(str(sdp), f"udp://127.0.0.1:{iport}", lens=_lens(live_clip), stall_s=0.7)
+        got["res"] = run_live(feed, causal_stream(0.25, 3), str(tmp_path / "rtp.mp4"), LiveOptions(status=False))
+
+    rx = threading.Thread(target=receive)
+    rx.start()
+    time.sleep(0.5)
+    senders = _senders(live_clip, f"rtp://127.0.0.1:{vport}", iport, time.monotonic() + 0.05)
+    for th in senders:
+        th.start()
+    for th in [*senders, rx]:
+        th.join(20)
+    s = got["res"].summary()
+    assert s["end"] == "stall" and s["frames_out"] == s["frames_in"] >= 85 and s["dropped"] == 0
+    assert _frames(tmp_path / "rtp.mp4") == s["frames_out"]
+    # the frames on the RTP clock at the recording's rate (its origin is the stream's: sync=auto maps the IMU to it;
+    # the first frame's stamp here is 2 frames off, the demuxer's own)
+    assert np.allclose(np.diff(got["res"].t)[1:], 1 / 60, atol=1e-4)
+
+
+def test_a_device_or_stream_that_is_not_there_is_one_error_line(live_clip):
+    """A V4L2 device that does not exist, an RTSP server that refuses: an :class:`InputError` naming the source
+    (the app prints it as one line), the IMU socket already bound is released (not left to the garbage collector:
+    the error's traceback holds the reader while the caller keeps it)."""
+    for source, why in (("/dev/video99", "No such file"), (f"rtsp://127.0.0.1:{_port()}/live", "refused")):
+        iport = _port()
+        with pytest.raises(InputError, match=f"cannot open the video source .*{why}") as err:
+            live_feed(source, f"udp://127.0.0.1:{iport}", lens=_lens(live_clip), stall_s=1.0)
+        assert err.value.path == source
+        _released(iport)
+
+
+def test_a_source_refused_after_it_opened_releases_the_imu_too(live_clip, tmp_path):
+    """A fifo whose video opens but whose readout (``readout=0.1``: beyond a 60 fps frame) is refused: the error
+    names it and the IMU socket is released."""
+    fifo, iport = tmp_path / "video.fifo", _port()
+    os.mkfifo(fifo)
+    video = str(Clip.load(live_clip).video_path)
+
+    def send():
+        with contextlib.suppress(OSError, av.error.FFmpegError), open(fifo, "wb") as f:  # (its reader went away)
+            send_video(video, f, realtime=False)
+
+    tx = threading.Thread(target=send, daemon=True)
+    tx.start()
+    with pytest.raises(InputError, match=r"readout 0\.1 s is longer than a frame") as err:  # (held, as a caller does)
+        live_feed(str(fifo), f"udp://127.0.0.1:{iport}", lens=_lens(live_clip), readout=0.1, stall_s=1.0)
+    assert err.value.path == "readout"
+    _released(iport)
+    tx.join(5)
+
+
+def _released(port: int) -> None:
+    """The UDP port can be bound again within 2 s (the reader that held it closed its socket)."""
+    deadline = time.monotonic() + 2.0
+    while True:
+        try:
+            with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+                s.bind(("127.0.0.1", port))
+            return
+        except OSError:
+            assert time.monotonic() < deadline, "the IMU socket was not released"
+            time.sleep(0.05)
+
+
+def _cli(*args, stdin=None, module=("fwstab", "live")):
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    cmd = [sys.executable, "-m", "fwstab", "live", "status=false", *args]
+    cmd = [sys.executable, "-m", *module, "status=false", *args]
     pipes = {"stdout": subprocess.PIPE, "stderr": subprocess.PIPE}
     return subprocess.Popen(cmd, stdin=stdin, env=env, preexec_fn=ctrl_c_default, **pipes)
 
@@ -180,6 +314,7 @@ def test_a_pipe_source_ends_with_its_stream_and_a_pipe_output_carries_the_video(
         f"time_offset={offset!r}",
         f"readout={Clip.load(live_clip).meta.readout}",
         stdin=subprocess.PIPE,
+        module=("fwstab.live",),  # python -m fwstab.live: the same app as fwstab live
     )
     piped: list[bytes] = []  # the video on stdout (read as it comes: the pipe holds only so much)
     drain = threading.Thread(target=lambda: piped.append(proc.stdout.read()))
