@@ -89,7 +89,10 @@ report-footage: venv
 ## quality against offline at path level (fwstab benchmark live), the classical paths' and the online model's
 ## (method=model with the shipped online weights, beside offline method=model).
 report-live: venv
-	$(BIN)/fwstab benchmark live quality=true report_dir=reports/live 'regenerate=make report-live'
+	test -d data/synth-faults-none || $(BIN)/fwstab synthesize plan=benchmark synth/faults=none \
+	  out=data/synth-faults-none name=synth-faults-none
+	$(BIN)/fwstab benchmark live quality=true quality_data=data/synth-faults-none report_dir=reports/live \
+	  'regenerate=make report-live'
 
 report-robustness: venv
 	$(BIN)/fwstab benchmark robustness 'sets=[synth,footage]' footage_video=$(REAL)/gopro-karma/karma.mp4 \
