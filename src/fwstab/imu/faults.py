@@ -262,6 +262,7 @@ def detect_vibration(
     ratio: float = 6.0,
     min_s: float = 0.02,
     pad_s: float = 0.02,
+    join_s: float = 0.05,
 ) -> tuple[Span, ...]:
     """Vibration bursts: spans where the gyro's high-frequency energy (the RMS over ``window_s`` of its second
     differences, all axes) exceeds ``ratio`` times its median over the log, lasting at least ``min_s``,
@@ -291,8 +292,9 @@ def detect_vibration(
         level = float(energy[i : j + 1].max()) / math.sqrt(6.0)
         out.append(Span(float(t[i]), float(t[j]), i, j, j - i + 1, (j - i + 1) * period, level))
     merged: list[Span] = []
-    for s in out:  # padded neighbours may overlap
-        if merged and s.i0 <= merged[-1].i1 + 1:
+    join = int(round(join_s / period))
+    for s in out:  # padded neighbours may overlap, or a burst's energy dip for a moment
+        if merged and s.i0 <= merged[-1].i1 + 1 + join:
             m = merged[-1]
             n = s.i1 - m.i0 + 1
             merged[-1] = Span(m.t0, s.t1, m.i0, s.i1, n, n * period, max(m.level or 0.0, s.level or 0.0))

@@ -76,6 +76,7 @@ from fwstab.motion.repair_solve import (
     runs,
     solve_window,
 )
+from fwstab.motion.repair_wingbeat import fit_wingbeat
 
 log = logging.getLogger(__name__)
 
@@ -281,6 +282,20 @@ def repair_imu(
         m = (te >= s.t0) & (te <= s.t1)
         g_use[m], vib_sig[m] = notch_burst(ge[m], faults.period, sigma_g)
     y = g_use - b_t
+    p_mean, burst_sd = np.zeros((n, 3)), np.full((n, 3), np.nan)
+    if cfg.wingbeat:
+        row_sig = np.where(vib_sig > 0, np.maximum(vib_sig, sigma_g), sigma_g)
+        near = np.full(n, np.inf)
+        for s in vib:
+            wb = fit_wingbeat(te, y, clean.all(axis=1), row_sig, (s.t0, s.t1), sigma_g)
+            if wb is None:
+                continue
+            d = np.maximum(np.maximum(s.t0 - te, te - s.t1), 0.0)  # each row takes the nearest burst's beat
+            m = (te >= wb.span[0]) & (te <= wb.span[1]) & (d < near)
+            near[m] = d[m]
+            p_mean[m] = wb.evaluate(te[m])
+            inb = (te >= s.t0) & (te <= s.t1)
+            burst_sd[inb] = np.minimum(wb.sigma_d * cfg.wingbeat_prior_scale, sigma_d * cfg.burst_prior_scale)
     if cfg.misalignment and fitted:
         y = y @ (np.eye(3) - E).T
     f_cal = pairs.rotvec.copy()  # vision in the gyro's terms: what the gyro would read over each pair
@@ -310,6 +325,8 @@ def repair_imu(
             burst_prior_scale=cfg.burst_prior_scale,
             gap=~orig[sl],
             gap_prior_scale=cfg.gap_prior_scale,
+            prior_mean=p_mean[sl] if p_mean[sl].any() else None,
+            burst_sigma_d=burst_sd[sl] if np.isfinite(burst_sd[sl]).any() else None,
         )
         x, lu = solve_window(w, cfg)
         if vouch_exclude is not None and (inw & vouch_exclude).any():

@@ -72,6 +72,8 @@ class RepairConfig:
     huber_k: float = 2.5
     burst_prior_scale: float = 3.0  # the prior's sigma_d times this in a vibration burst
     gap_prior_scale: float = 4.0  # sigma_d x this over a gap's inserted samples (validation: gyro-repair.md)
+    wingbeat: bool = True  # in a burst, the prior on the rate less the wing beat fitted around it
+    wingbeat_prior_scale: float = 6.0  # that prior's sigma: the clean context's residual's times this
     iterations: int = 8  # Gauss-Newton steps at most
 
 
@@ -244,6 +246,8 @@ class Window:
     burst_prior_scale: float = 3.0
     gap: np.ndarray | None = None  # (n,) bool: inserted rows of a gap (the prior loosened there)
     gap_prior_scale: float = 1.0
+    prior_mean: np.ndarray | None = None  # (n, 3): the prior is on the second differences of x - prior_mean
+    burst_sigma_d: np.ndarray | None = None  # (n, 3): the prior's sigma in burst rows (nan: sigma_d x its scale)
 
 
 def _vision_rows(w: Window, x: np.ndarray, huber_k: float):
@@ -293,11 +297,19 @@ def _fixed_rows(w: Window):
         rid = r0 + np.arange(i.size)
         gap = np.zeros(n, bool) if w.gap is None else w.gap
         scale = np.where(burst[i], w.burst_prior_scale, np.where(gap[i], w.gap_prior_scale, 1.0))
+        sd = w.sigma_d[a] * scale
+        if w.burst_sigma_d is not None:
+            own = w.burst_sigma_d[i, a]
+            sd = np.where(burst[i] & np.isfinite(own), own, sd)
         for d, c in ((-1, 1.0), (0, -2.0), (1, 1.0)):
             rows.append(rid)
             cols.append(3 * (i + d) + a)
-            vals.append(c / (w.sigma_d[a] * scale))
-        tgt.append(np.zeros(i.size))
+            vals.append(c / sd)
+        if w.prior_mean is None:
+            tgt.append(np.zeros(i.size))
+        else:
+            p = w.prior_mean
+            tgt.append((p[i - 1, a] - 2 * p[i, a] + p[i + 1, a]) / sd)
         r0 += i.size
     J0 = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(r0, 3 * n))
     return J0, np.concatenate(tgt)
