@@ -37,6 +37,9 @@ solved by Gauss–Newton on sparse normal equations; :mod:`fwstab.motion.repair_
      their noise's ``6 σ_g²`` (the log's own motion sets how fast the rate may change); ``burst_prior_scale``
      times looser in a burst (a stationary prior against 1 rad/s of noise would flatten the wing beat),
      ``gap_prior_scale`` times over a gap's inserted samples (vision, the only measurement there, sets the shape);
+     ``wingbeat``: in a burst whose surroundings show a wing beat, the prior is on ``ω - p`` instead, ``p`` the
+     beat fitted on the clean gyro around the burst and its notched samples, with the fit's residual's sigma
+     (:mod:`fwstab.motion.repair_wingbeat`);
    - saturation: a clipped sample read its full scale ``L``, so ``sign(L) (ω + b) >= |L|``: a one-sided
      penalty (active set, weight ``1/σ_g``) and a final clamp (not in a burst: there the noise clipped);
    - vision: ``log(q_ω(s_a)^-1 q_ω(s_b)) - r_k ~ N(0, sigma_k²)`` on every valid pair inside the window (the

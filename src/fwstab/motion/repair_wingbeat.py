@@ -1,13 +1,15 @@
 """The wing beat around a vibration burst, as the repair's prior mean there (:mod:`fwstab.motion.repair`).
 
 A flapping platform's rotation rate is mostly its wing beat: a few harmonics of a fundamental that drifts slowly
-(on the synthetic benchmark clips 99 % of the gyro's power above 1 Hz sits within ±1 Hz of them; between them
-the spectrum is 2-4 decades lower). Inside a vibration burst the gyro's broadband noise (0.3-1 rad/s per
-sample after the carrier is notched) hides that motion from a smoothness prior, but the beat goes on through
-the burst: :func:`fit_wingbeat` fits it on the clean gyro each side of the burst together with the burst's own
-notched samples (weighted by their noise), and the window's prior then asks only the rest (turbulence, the
-pilot's motion: slow and small) to be smooth: ``D2 (ω - p) ~ N(0, σ_r²)``, ``σ_r`` from the clean context's
-residual.
+(on the validation clips of the vibration family the fitted beat explains 96-99.9 % of the clean gyro's
+variance around each burst, less its trend; between the harmonics the spectrum is 3-4 decades below them).
+Inside a vibration burst the gyro's broadband noise (0.1-0.4 rad/s RMS per axis after the carrier is notched and
+the rest low-passed) hides that motion from a smoothness prior, but the beat goes on through the burst:
+:func:`fit_wingbeat` fits it on the clean gyro each side of the burst together with the burst's own notched
+samples (weighted by their noise), and the window's prior then asks only the rest (turbulence, the pilot's
+motion) to be smooth: ``D2 (ω - p) ~ N(0, σ_r²)`` in the burst, ``σ_r`` the clean context residual's RMS second
+difference (less its white noise) times ``RepairConfig.wingbeat_prior_scale``, at most the smoothness prior's
+own in-burst sigma (docs/research/gyro-repair-vibration.md).
 
 Model per axis over the context ``[t0 - context_s, t1 + context_s]`` (``τ = t - t_c``, ``t_c`` its centre):
 ``p(t) = Σ_h (a_h + a'_h τ) cos(h φ(τ)) + (b_h + b'_h τ) sin(h φ(τ))`` plus a quadratic trend (fitted, not part
