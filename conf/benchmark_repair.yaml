@@ -20,6 +20,9 @@ anchor_max_deg: null      # deg, an anchored flow only where the view turns at m
 anchor_sigma_scale: 1.0   # the anchored flows' (not the pieces') sigma times this
 span_width: 0             # px, the working width of the spanning / anchored flows (0: at width too)
 gap_prior_scale: null     # the prior's sigma_d times this over a gap (null: RepairConfig's)
+wingbeat: null            # false: no wing-beat prior mean in a vibration burst (null: RepairConfig's, on)
+wingbeat_prior_scale: null  # that prior's sigma: the beat fit's residual's times this (null: RepairConfig's)
+burst_join_s: null        # s, detected bursts closer than this are one (null: RepairConfig's)
 bias: false               # true: the gyro-vs-video offset taken as the gyro's bias and removed from the log
 misalignment: false       # true: the gyro-vs-video 3x3 taken as the gyro's
 always: false             # repair fault-free logs too (with bias / misalignment)

@@ -4,7 +4,9 @@ plan=benchmark synth/faults=<family>``; ``detail_width=640``: the pairs over gap
 ``gap_prior_scale=<x>``: the prior's looseness over a gap; ``spanning=false``: no flow across each gap;
 ``anchored=false``: the flows across each piece only, not from its anchor frames to every frame inside;
 ``span_frames``, ``span_width``, ``anchor_max_deg``, ``anchor_sigma_scale``: those flows' reach, width, turn limit
-and weight). The table's repair time is CPU seconds (``time.process_time``) per clip.
+and weight; ``wingbeat=false``, ``wingbeat_prior_scale``, ``burst_join_s``: a burst's wing-beat prior and how
+close bursts are joined, :class:`~fwstab.motion.repair.RepairConfig`). The table's repair time is CPU seconds
+(``time.process_time``) per clip.
 
 Per clip, the IMU is put on the video clock by the clip's *true* time map (``gt/faults.npz``; the constant
 offset of ``gt/trajectory.npz`` for a clean clip), so the sync's error is not measured; a negative clock step's
@@ -187,6 +189,11 @@ def benchmark_repair(cfg: DictConfig) -> str:
     rcfg = RepairConfig(bias=bool(cfg.bias), misalignment=bool(cfg.misalignment))
     if cfg.gap_prior_scale is not None:
         rcfg = replace(rcfg, gap_prior_scale=float(cfg.gap_prior_scale))
+    for key in ("wingbeat_prior_scale", "burst_join_s"):
+        if cfg.get(key) is not None:
+            rcfg = replace(rcfg, **{key: float(cfg[key])})
+    if cfg.get("wingbeat") is not None:
+        rcfg = replace(rcfg, wingbeat=bool(cfg.wingbeat))
     rows: dict[str, list[dict[str, Any]]] = {}
     for root in data:
         clips = root / "clips"

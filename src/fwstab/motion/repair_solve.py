@@ -74,6 +74,7 @@ class RepairConfig:
     gap_prior_scale: float = 4.0  # sigma_d x this over a gap's inserted samples (validation: gyro-repair.md)
     wingbeat: bool = True  # in a burst, the prior on the rate less the wing beat fitted around it
     wingbeat_prior_scale: float = 6.0  # that prior's sigma: the clean context's residual's times this
+    burst_join_s: float = 0.05  # detected bursts closer than this are one (detect_vibration's join_s)
     iterations: int = 8  # Gauss-Newton steps at most
 
 

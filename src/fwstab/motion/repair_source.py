@@ -161,7 +161,7 @@ def repair_source(
     video = float(frame_t[0]) - cfg.margin_s, float(frame_t[-1]) + cfg.margin_s
     duration = float(src.t_start[-1] - src.t_start[0]) if src.n_frames > 1 else None
     faults = detect_faults(tv, imu.gyro, full_scale, video_duration=duration)
-    vib = detect_vibration(tv, imu.gyro)
+    vib = detect_vibration(tv, imu.gyro, join_s=cfg.burst_join_s)
     spans = [(s.t0, s.t1) for ax in faults.saturated for s in ax]
     spans += [(s.t0, s.t1) for s in (*faults.dropouts, *faults.holes) if s.duration <= cfg.max_bridge_s]
     spans += [(s.t0, s.t1) for s in vib]
