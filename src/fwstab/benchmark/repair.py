@@ -21,6 +21,9 @@ flow-only path (the ``flow_only`` method's chained flow rotations). Scores again
   the table gives their maximum and median over the family;
 - ``att``: the ground-truth attenuation (dB) of ``gyroflow_default`` planned on that path
   (:func:`fwstab.metrics.evaluate.ground_truth_metrics`, the warp's effective camera, no rendering).
+
+Clips with vibration bursts (``gt/faults.yaml``) also get the rate error and the attenuation over the frame
+pairs that touch a true burst and over the others (a second table: where a family's loss sits).
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 from omegaconf import DictConfig
 
 from fwstab.apps.hydra_app import hydra_app
@@ -78,10 +82,11 @@ def _path(src, frame_t: np.ndarray) -> np.ndarray:
     return OrientationTrack.from_imu(imu, off).at(frame_t)
 
 
-def _rate_err(t: np.ndarray, q: np.ndarray, q_true: np.ndarray) -> float:
+def _rate_err(t: np.ndarray, q: np.ndarray, q_true: np.ndarray, pairs: np.ndarray | None = None) -> float:
     dt = np.diff(t)[:, None]
     e = qlog(qmul(qconj(q[:-1]), q[1:])) / dt - qlog(qmul(qconj(q_true[:-1]), q_true[1:])) / dt
-    return math.degrees(math.sqrt(float(np.mean((e**2).sum(axis=1)))))
+    e2 = (e**2).sum(axis=1)
+    return math.degrees(math.sqrt(float(np.mean(e2 if pairs is None else e2[pairs]))))
 
 
 def _span_errs(q: np.ndarray, q_true: np.ndarray, spans) -> list[float]:
@@ -142,8 +147,11 @@ def score_clip(
         "cpu_seconds": cpu,
         "bias_deg_s": np.degrees(report.bias).round(3).tolist() if report.bias.size else None,
     }
+    inside = _burst_pairs(clip_dir, frame_t)
+    q_int = clip.gt().intended_track().at(frame_t, extrapolate=True)
     for name, q in paths.items():
-        g = ground_truth_metrics(clip, {"t": frame_t, "q_virtual": smoother.smooth(frame_t, q), "q_real": q})
+        qv = smoother.smooth(frame_t, q)
+        g = ground_truth_metrics(clip, {"t": frame_t, "q_virtual": qv, "q_real": q})
         errs = _span_errs(q, q_true, spans)
         out[name] = {
             "rate": _rate_err(frame_t, q, q_true),
@@ -151,7 +159,31 @@ def score_clip(
             "spans": errs,
             "att": float(g["attenuation_db"]),
         }
+        if inside.any():
+            e = qmul(qmul(q_true, qconj(q)), qv)  # the effective virtual camera (ground_truth_metrics)
+            for part, m in (("in", inside), ("out", ~inside)):
+                ji, jo = _jitter(q_true, q_int, frame_t, m), _jitter(e, q_int, frame_t, m)
+                out[name][f"att_{part}"] = 20.0 * math.log10(ji / max(jo, 1e-12))
+                out[name][f"rate_{part}"] = _rate_err(frame_t, q, q_true, m)
     return out
+
+
+def _burst_pairs(clip_dir: Path, frame_t: np.ndarray) -> np.ndarray:
+    """``(N - 1,)`` bool: the frame pairs that touch one of the clip's true vibration bursts (gt/faults.yaml)."""
+    out = np.zeros(len(frame_t) - 1, bool)
+    f = clip_dir / "gt" / "faults.yaml"
+    events = (yaml.safe_load(f.read_text()) or {}).get("imu") or {} if f.exists() else {}
+    for b in events.get("vibration") or []:
+        out |= (frame_t[1:] >= float(b["t0"])) & (frame_t[:-1] <= float(b["t1"]))
+    return out
+
+
+def _jitter(q: np.ndarray, q_int: np.ndarray, t: np.ndarray, pairs: np.ndarray) -> float:
+    """The jitter (deg/s RMS of the deviation's frame-to-frame rate, :func:`fwstab.metrics.ground_truth.
+    jitter_deg_s`) over the frame pairs ``pairs``."""
+    e = qlog(qmul(qconj(q_int), q))
+    r = np.diff(e, axis=0) / float(np.median(np.diff(t)))
+    return math.degrees(math.sqrt(float((r[pairs] ** 2).sum(axis=1).mean())))
 
 
 def family_table(rows: dict[str, list[dict[str, Any]]]) -> str:
@@ -177,6 +209,25 @@ def family_table(rows: dict[str, list[dict[str, Any]]]) -> str:
             f"{m('flow_only', 'rate'):.3f} | {mx('raw')} / {mx('repaired')} / {mx('flow_only')} | "
             f"{m('raw', 'att'):.2f} / {m('repaired', 'att'):.2f} / {m('flow_only', 'att'):.2f} | "
             f"{np.mean([r['cpu_seconds'] for r in rs]):.2f} |"
+        )
+    burst = {fam: rs for fam, rs in rows.items() if any("att_in" in r["repaired"] for r in rs)}
+    if burst:
+        lines += [
+            "",
+            "| family | rate err deg/s in bursts (outside): raw / repaired | gyroflow_default att dB in bursts "
+            "(outside): raw / repaired |",
+            "|---|---|---|",
+        ]
+    for fam, rs in burst.items():
+
+        def b(path: str, key: str, rs=rs) -> str:
+            v = [r[path] for r in rs if f"{key}_in" in r[path]]
+            if key == "rate":
+                return " (".join(f"{math.sqrt(np.mean([x[f'rate_{p}'] ** 2 for x in v])):.3f}" for p in ("in", "out"))
+            return " (".join(f"{np.mean([x[f'att_{p}'] for x in v]):.2f}" for p in ("in", "out"))
+
+        lines.append(
+            f"| {fam} | {b('raw', 'rate')}) / {b('repaired', 'rate')}) | {b('raw', 'att')}) / {b('repaired', 'att')}) |"
         )
     return "\n".join(lines)
 
