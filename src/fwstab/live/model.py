@@ -39,25 +39,24 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import cv2
 import numpy as np
 import torch
 
-from fwstab.config import build_component, to_dataclass
+from fwstab.config import to_dataclass
 from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel
 from fwstab.geometry.quaternion import quat_conj, quat_exp, quat_log, quat_mul
 from fwstab.geometry.rotations import SignCarry, qconj, qmul
-from fwstab.io.video import luma_of
 from fwstab.live.crop import CropKeeper, KeptPath
+from fwstab.live.model_flow import LiveFlow
+from fwstab.live.model_rows import StepWindows
 from fwstab.live.path import CropBudget, LivePath, PathCounts, _toward
 from fwstab.live.track import LiveTrack
-from fwstab.methods.model import INFERENCE_SYNC, window_weights
+from fwstab.methods.model import window_weights
 from fwstab.models.fusion import CrossAttentionFusion
 from fwstab.models.heads import LstmHead, causal_smooth
 from fwstab.models.network import StabNet
-from fwstab.motion.prepare import PrepareConfig, resize_flow, working_camera
-from fwstab.smoothing.causal import Causal
+from fwstab.smoothing.causal import Causal, peek_many, push_many
 from fwstab.training.windows import WindowConfig, bank_member
 
 _ID = np.array([1.0, 0.0, 0.0, 0.0])
@@ -87,59 +86,6 @@ def online_problem(net: StabNet) -> str | None:
     else:
         return None
     return f"an offline network ({why}): live needs an online one (+variant=online; the shipped online weights)"
-
-
-class LiveFlow:
-    """The network's flow input of each frame pair as the inference preparation computes it (module docstring):
-    the luma at the working size, the checkpoint's flow backend, the foreground removal against the
-    gyro-predicted rotational flow of 9 rows per frame (only when the checkpoint's preparation syncs: without a
-    sync it has no prediction either), resized to the store size and rounded to float16 as stored. Pairs
-    closing within the first ``window_s`` s pass the foreground step rounded to float16 as well (the
-    preparation holds those back until its sync is known)."""
-
-    def __init__(self, cfg: dict[str, Any], camera: CameraModel, readout: float, where: Any = None) -> None:
-        m = cfg.get("motion")
-        if not isinstance(m, dict) or not all(k in m for k in ("flow", "foreground", "prepare")):
-            raise InputError(where, "not a fwstab checkpoint (no motion flow / foreground / prepare)")
-        self.flow = build_component(m["flow"], ("fwstab.motion",), "motion.flow", where)
-        self.fg = build_component(m["foreground"], ("fwstab.motion",), "motion.foreground", where)
-        self.pcfg = to_dataclass(PrepareConfig, m["prepare"], "checkpoint motion.prepare")
-        self.cam = working_camera(camera, self.pcfg.working_width)
-        self.readout = float(readout)
-        self.rows = np.linspace(0, self.cam.height - 1, 9)
-        self.predict = self.fg is not None and self.pcfg.sync.enabled
-        self.window_s = float(INFERENCE_SYNC[0] or math.inf)
-        w = cfg.get("window") or {}
-        self.clean = bool(w.get("use_clean_flow", True))
-
-    def gray(self, frame: Any) -> np.ndarray:
-        return luma_of(frame, (self.cam.width, self.cam.height), lut_first=False)
-
-    def row_times(self, t_start: float) -> np.ndarray:
-        return t_start + self.rows / self.cam.height * self.readout
-
-    def pair(self, a: np.ndarray, b: np.ndarray, rows_a: np.ndarray, rows_b: np.ndarray, early: bool) -> np.ndarray:
-        """``(2, h, w)`` float32: the stored flow of the pair ``a -> b`` (gray images), the real cameras of their
-        9 rows ``rows_a``, ``rows_b`` (used when the preparation predicts); ``early``: within the first
-        ``window_s``."""
-        f = self.flow.compute(a, b)
-        size = tuple(self.pcfg.store_size)
-        if not self.clean:
-            return resize_flow(f, size).astype(np.float16).astype(np.float32)
-        if early:
-            f = f.astype(np.float16).astype(np.float32)
-        if self.fg is None:
-            fc = f
-        else:
-            pred = None
-            if self.predict:
-                from fwstab.motion.rotational_flow import rotational_flow
-
-                c = rotational_flow(self.cam, rows_a[None], rows_b[None], self.pcfg.predicted_step)[0]
-                wh = (self.cam.width, self.cam.height)
-                pred = np.stack([cv2.resize(x, wh, interpolation=cv2.INTER_LINEAR) for x in c])
-            fc = self.fg(f, pred, image=a).flow_clean
-        return resize_flow(fc, size).astype(np.float16).astype(np.float32)
 
 
 class ModelPath(LivePath):
@@ -210,6 +156,7 @@ class ModelPath(LivePath):
         tau = float(head.out.smooth_sigma)
         self._smooth_steps = max(1, int(math.ceil(4.0 * tau))) + 1 if tau > 0 else 1
         self._lstm: dict[int, tuple[int, Any, list[torch.Tensor]]] = {}
+        self._steps = StepWindows(self) if self._stepped else None  # the windows' kept head inputs
 
     # ------------------------------------------------------------------------------------------ inputs
     def see(self, frame: Any, t_start: float, track: LiveTrack, offset: float) -> None:
@@ -233,8 +180,10 @@ class ModelPath(LivePath):
             imu = track.samples(t_a + (t_mid - t_a) * ((np.arange(self.K) + 0.5) / self.K), offset)
             with torch.no_grad():
                 f_v, f_i = self.net.encode(torch.from_numpy(flow)[None, None], torch.from_numpy(imu)[None, None])
-            self._fv.append(f_v[0, 0])
-            self._fi.append(f_i[0, 0])
+                self._fv.append(f_v[0, 0])
+                self._fi.append(f_i[0, 0])
+                if self._steps is not None:
+                    self._steps.step(f_v[0, 0], f_i[0, 0])
         self._prev = (g, rows)
 
     def _priors(self, a: int, b: int) -> list[np.ndarray]:
@@ -244,7 +193,7 @@ class ModelPath(LivePath):
         out = []
         q = np.asarray(self._q[a - self._base : b - self._base])
         if self._peeked is None:
-            self._peeked = [s.peek() for s in self._streams]
+            self._peeked = peek_many(self._streams)
         for peek, fin in zip(self._peeked, self._final, strict=True):
             first = self._base + len(fin)  # the first frame without a final value
             vals = fin[a - self._base : b - self._base]
@@ -252,6 +201,18 @@ class ModelPath(LivePath):
                 vals = vals + list(peek[max(a, first) - first : b - first])
             v = np.asarray(vals)
             out.append(np.where(np.einsum("ij,ij->i", v, q)[:, None] < 0, -v, v))
+        return out
+
+    def _prior_rows(self, ts: list[int]) -> np.ndarray:
+        """``(len(ts), streams, 4)``: :meth:`_priors` at the frames ``ts``."""
+        if self._peeked is None:
+            self._peeked = peek_many(self._streams)
+        q = np.stack([self._q[t - self._base] for t in ts])
+        out = np.empty((len(ts), len(self._streams), 4))
+        for j, (peek, fin) in enumerate(zip(self._peeked, self._final, strict=True)):
+            first = self._base + len(fin)
+            v = np.stack([fin[t - self._base] if t < first else peek[t - first] for t in ts])
+            out[:, j] = np.where(np.einsum("ij,ij->i", v, q)[:, None] < 0, -v, v)
         return out
 
     def _inputs(self, s: int, last: int) -> tuple[torch.Tensor, ...]:
@@ -329,9 +290,19 @@ class ModelPath(LivePath):
 
     def _delta_at(self, e: int, n: int | None) -> np.ndarray:
         acc, wsum = np.zeros(4), 0.0
-        for s, T in self._starts(e, n):
+        starts = self._starts(e, n)
+        rows = None
+        if n is None and self._steps is not None:
+            with torch.no_grad():
+                rows = self._steps.rows([s for s, _ in starts], e)
+                at = self._steps.at(e, rows)
+        for s, T in starts:
             w = float(window_weights(T)[e - s])
-            acc += w * (self._window(s, s + T - 1)[e - s] if n is not None else self._window_at(s, e))
+            if n is not None:
+                d = self._window(s, s + T - 1)[e - s]
+            else:
+                d = at[s] if rows is not None else self._window_at(s, e)
+            acc += w * d
             wsum += w
         d = acc / wsum
         return d / np.linalg.norm(d)
@@ -378,6 +349,8 @@ class ModelPath(LivePath):
         self._base = keep
         for s in [s for s in self._lstm if s < keep]:
             del self._lstm[s]
+        if self._steps is not None:
+            self._steps.drop(k, keep)
 
     # ------------------------------------------------------------------------------------------ the path
     def push(self, t: float, q: np.ndarray, q_rows: np.ndarray) -> list[np.ndarray]:
@@ -391,8 +364,8 @@ class ModelPath(LivePath):
         self._rows.append(np.asarray(q_rows, dtype=np.float64))
         self._n += 1
         self._peeked = None
-        for s, fin in zip(self._streams, self._final, strict=True):
-            fin.extend(s.push(np.array([t]), q[None]))
+        for fin, vals in zip(self._final, push_many(self._streams, np.array([t]), q[None]), strict=True):
+            fin.extend(vals)
         e = self._n - 1 - self.lookahead
         return [self._emit(e, self._delta_at(e, None))] if e >= 0 else []
 

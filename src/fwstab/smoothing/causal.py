@@ -131,3 +131,69 @@ class CausalStream(PathStream):
         out = _backward(self._t, self._fwd, np.arange(len(self._t)), self.lookahead, self.time_constant, len(self._t))
         self._t, self._fwd = self._t[:0], self._fwd[:0]
         return out
+
+
+def _backward_many(
+    t: np.ndarray, fwds: list[np.ndarray], idx: np.ndarray, L: int, taus: list[float], n: float
+) -> list[np.ndarray]:
+    """:func:`_backward` of several forward paths on the same times ``t`` (time constants ``taus``) in one pass:
+    the rows of all paths stepped together, the same values (row-wise arithmetic)."""
+    if not L:
+        return [f[idx] for f in fwds]
+    m, last = len(idx), len(t) - 1
+    a_bwd = [alpha_from_tau(step_dt(t, reverse=True), tau) for tau in taus]
+    s = np.concatenate([f[np.minimum(idx + L, last)] for f in fwds])
+    for j in range(L - 1, -1, -1):
+        k = idx + j
+        live = k < n - 1
+        kk = np.minimum(k, last)
+        lv = np.tile(live, len(fwds))
+        alpha = np.concatenate([np.where(live, a[kk], 0.0) for a in a_bwd])
+        s = np.where(lv[:, None], _slerp_rows(s, np.concatenate([f[kk] for f in fwds]), alpha), s)
+    return [s[i * m : (i + 1) * m] for i in range(len(fwds))]
+
+
+def _in_step(streams: list[CausalStream]) -> bool:
+    """Whether ``streams`` can be stepped together: the same look-ahead and frames, all smoothing."""
+    a = streams[0]
+    return all(
+        s.lookahead == a.lookahead and s.time_constant > 0 and s._n == a._n and np.array_equal(s._t, a._t)
+        for s in streams
+    )
+
+
+def push_many(streams: list[CausalStream], t: np.ndarray, q: np.ndarray) -> list[np.ndarray]:
+    """Each stream's :meth:`CausalStream.push` of the same chunk, the same values; streams fed in lockstep (the
+    same look-ahead and frames, as a live consumer's prior and bank) share the backward pass's work."""
+    if len(streams) < 2 or not _in_step(streams) or not streams[0]._n:
+        return [s.push(t, q) for s in streams]
+    t, q = as_path(t, q)
+    a = streams[0]
+    if not len(t) or not t[0] > a._last[0]:
+        return [s.push(t, q) for s in streams]
+    for s in streams:  # the forward pass and the bookkeeping of CausalStream.push, per stream
+        qs = s._signs(q)
+        t0, s0 = s._last
+        alpha = alpha_from_tau(np.diff(np.concatenate([[t0], t])), s.time_constant)
+        fwd = slerp_pass(np.concatenate([s0[None], qs]), np.concatenate([[0.0], alpha]))[1:]
+        s._last = (float(t[-1]), fwd[-1])
+        s._n += len(t)
+        s._t, s._fwd = np.concatenate([s._t, t]), np.concatenate([s._fwd, fwd])
+    ready = len(a._t) - a.lookahead
+    if ready <= 0:
+        return [np.empty((0, 4)) for _ in streams]
+    outs = _backward_many(
+        a._t, [s._fwd for s in streams], np.arange(ready), a.lookahead, [s.time_constant for s in streams], np.inf
+    )
+    for s in streams:
+        s._t, s._fwd = s._t[ready:], s._fwd[ready:]
+    return outs
+
+
+def peek_many(streams: list[CausalStream]) -> list[np.ndarray]:
+    """Each stream's :meth:`CausalStream.peek`, the same values, the work shared as in :func:`push_many`."""
+    if len(streams) < 2 or not _in_step(streams) or streams[0]._n < 2 or not len(streams[0]._t):
+        return [s.peek() for s in streams]
+    a = streams[0]
+    fwds = [s._fwd for s in streams]
+    return _backward_many(a._t, fwds, np.arange(len(a._t)), a.lookahead, [s.time_constant for s in streams], len(a._t))
