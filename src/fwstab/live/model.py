@@ -37,6 +37,7 @@ window, a Gaussian output smoothing, a whole-clip prior, the vision input or the
 from __future__ import annotations
 
 import math
+from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -157,34 +158,59 @@ class ModelPath(LivePath):
         self._smooth_steps = max(1, int(math.ceil(4.0 * tau))) + 1 if tau > 0 else 1
         self._lstm: dict[int, tuple[int, Any, list[torch.Tensor]]] = {}
         self._steps = StepWindows(self) if self._stepped else None  # the windows' kept head inputs
+        self._pool: ThreadPoolExecutor | None = None  # the flow and encoders' thread (:meth:`_encode_start`)
 
     # ------------------------------------------------------------------------------------------ inputs
     def see(self, frame: Any, t_start: float, track: LiveTrack, offset: float) -> None:
         """The next frame's image and start time, the live track and the offset in use (before :meth:`push`)."""
         self._seen = (frame, float(t_start), track, float(offset))
 
-    def _encode_step(self, t_mid: float) -> None:
-        """The frame being pushed closes the previous frame's step: its flow and IMU, encoded."""
+    def _encode_start(self, t_mid: float) -> Future | None:
+        """The frame being pushed closes the previous frame's step: its flow and IMU, encoded in the worker
+        thread (:meth:`_encode_job`) while this thread predicts the pair's rotational flow (handed over) and goes
+        on with the frame (:meth:`push`); :meth:`_encode_end` takes the features."""
         if self._seen is None:
             raise RuntimeError("ModelPath.push needs see() of the frame first")
         frame, t_start, track, offset = self._seen
         self._seen = None
         if self._t0 is None:
             self._t0 = t_start
-        g = self.flow.gray(frame)
         rows = track.at(self.flow.row_times(t_start), offset) if self.flow.predict else None
-        if self._prev is not None:
-            early = t_start - self._t0 <= self.flow.window_s
-            flow = self.flow.pair(self._prev[0], g, self._prev[1], rows, early)
-            t_a = self._t[-1]
-            imu = track.samples(t_a + (t_mid - t_a) * ((np.arange(self.K) + 0.5) / self.K), offset)
+        if self._prev is None:
+            self._prev = (self.flow.gray(frame), rows)
+            return None
+        early = t_start - self._t0 <= self.flow.window_s
+        t_a = self._t[-1]
+        imu = track.samples(t_a + (t_mid - t_a) * ((np.arange(self.K) + 0.5) / self.K), offset)
+        (a, rows_a), pred = self._prev, Future()
+        self._prev = (None, rows)
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(1, thread_name_prefix="fwstab-live-flow")
+        job = self._pool.submit(self._encode_job, frame, a, pred, early, imu)
+        try:
+            pred.set_result(self.flow.predicted(rows_a, rows))
+        except BaseException as err:
+            pred.set_exception(err)
+            raise
+        return job
+
+    def _encode_job(self, frame: Any, a: np.ndarray, pred: Future, early: bool, imu: np.ndarray) -> tuple[Any, ...]:
+        g = self.flow.gray(frame)
+        flow = self.flow.pair(a, g, pred, early)
+        with torch.no_grad():
+            f_v, f_i = self.net.encode(torch.from_numpy(flow)[None, None], torch.from_numpy(imu)[None, None])
+        return g, f_v[0, 0], f_i[0, 0]
+
+    def _encode_end(self, job: Future | None) -> None:
+        if job is None:
+            return
+        g, f_v, f_i = job.result()
+        self._prev = (g, self._prev[1])
+        self._fv.append(f_v)
+        self._fi.append(f_i)
+        if self._steps is not None:
             with torch.no_grad():
-                f_v, f_i = self.net.encode(torch.from_numpy(flow)[None, None], torch.from_numpy(imu)[None, None])
-                self._fv.append(f_v[0, 0])
-                self._fi.append(f_i[0, 0])
-                if self._steps is not None:
-                    self._steps.step(f_v[0, 0], f_i[0, 0])
-        self._prev = (g, rows)
+                self._steps.step(f_v, f_i)
 
     def _priors(self, a: int, b: int) -> list[np.ndarray]:
         """Per stream, its values at frames ``a .. b - 1``: final where they are, else provisional
@@ -357,7 +383,7 @@ class ModelPath(LivePath):
         t = float(t)
         if self._t and not t > self._t[-1]:
             raise ValueError("frame times must be strictly increasing")
-        self._encode_step(t)
+        job = self._encode_start(t)
         q = np.asarray(q, dtype=np.float64)
         self._t.append(t)
         self._q.append(q)
@@ -367,6 +393,10 @@ class ModelPath(LivePath):
         for fin, vals in zip(self._final, push_many(self._streams, np.array([t]), q[None]), strict=True):
             fin.extend(vals)
         e = self._n - 1 - self.lookahead
+        if e >= 0 and self._steps is not None:  # what needs no newer step, while the worker encodes it
+            with torch.no_grad():
+                self._steps.rows([s for s, _ in self._starts(e, None)], e, ready=self._base + len(self._fv) - 1)
+        self._encode_end(job)
         return [self._emit(e, self._delta_at(e, None))] if e >= 0 else []
 
     def finish(self) -> list[np.ndarray]:

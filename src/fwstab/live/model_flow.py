@@ -47,25 +47,28 @@ class LiveFlow:
     def row_times(self, t_start: float) -> np.ndarray:
         return t_start + self.rows / self.cam.height * self.readout
 
-    def pair(self, a: np.ndarray, b: np.ndarray, rows_a: np.ndarray, rows_b: np.ndarray, early: bool) -> np.ndarray:
-        """``(2, h, w)`` float32: the stored flow of the pair ``a -> b`` (gray images), the real cameras of their
-        9 rows ``rows_a``, ``rows_b`` (used when the preparation predicts); ``early``: within the first
-        ``window_s``."""
+    def predicted(self, rows_a: np.ndarray | None, rows_b: np.ndarray | None) -> np.ndarray | None:
+        """``(2, H, W)``: the gyro-predicted rotational flow of a pair at the working size from the real cameras of
+        its frames' 9 rows (None where the preparation predicts none)."""
+        if not (self.clean and self.fg is not None and self.predict):
+            return None
+        from fwstab.motion.rotational_flow import rotational_flow
+
+        c = rotational_flow(self.cam, rows_a[None], rows_b[None], self.pcfg.predicted_step)[0]
+        wh = (self.cam.width, self.cam.height)
+        return np.stack([cv2.resize(x, wh, interpolation=cv2.INTER_LINEAR) for x in c])
+
+    def pair(self, a: np.ndarray, b: np.ndarray, pred: Any, early: bool) -> np.ndarray:
+        """``(2, h, w)`` float32: the stored flow of the pair ``a -> b`` (gray images); ``pred``: its
+        :meth:`predicted` flow (or a future of it, awaited after the flow's own computation); ``early``: within
+        the first ``window_s``."""
         f = self.flow.compute(a, b)
         size = tuple(self.pcfg.store_size)
+        if hasattr(pred, "result"):
+            pred = pred.result()
         if not self.clean:
             return resize_flow(f, size).astype(np.float16).astype(np.float32)
         if early:
             f = f.astype(np.float16).astype(np.float32)
-        if self.fg is None:
-            fc = f
-        else:
-            pred = None
-            if self.predict:
-                from fwstab.motion.rotational_flow import rotational_flow
-
-                c = rotational_flow(self.cam, rows_a[None], rows_b[None], self.pcfg.predicted_step)[0]
-                wh = (self.cam.width, self.cam.height)
-                pred = np.stack([cv2.resize(x, wh, interpolation=cv2.INTER_LINEAR) for x in c])
-            fc = self.fg(f, pred, image=a).flow_clean
+        fc = f if self.fg is None else self.fg(f, pred, image=a).flow_clean
         return resize_flow(fc, size).astype(np.float16).astype(np.float32)

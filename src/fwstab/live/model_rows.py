@@ -101,6 +101,7 @@ class StepWindows:
         out = net.head.out  # a past-only output smoothing (or none) reads a shorter sequence as its start replicated
         self.causal_out = out.smooth is causal_smooth or not out.smooth_sigma > 0
         self._win: dict[int, _Window] = {}
+        self._frame, self._pr = -1, {}  # this frame's path rows per (window, step)
 
     def step(self, f_v: torch.Tensor, f_i: torch.Tensor) -> None:
         self.fusion.step(f_v, f_i)
@@ -147,11 +148,17 @@ class StepWindows:
             parts.append(fused.new_zeros(4))
         return torch.cat(parts) if len(parts) > 1 else fused
 
-    def rows(self, starts: list[int], e: int) -> dict[int, list[tuple[torch.Tensor, ...]]]:
+    def rows(
+        self, starts: list[int], e: int, ready: int | None = None
+    ) -> dict[int, list[tuple[torch.Tensor, ...]]] | None:
         """Per window ``s`` of ``starts``: its rows ``(x, offsets, r, p)`` at its steps ``s .. min(e + A, s + T -
-        1)`` (the kept final ones and the provisional ones of this frame)."""
+        1)`` (the kept final ones and the provisional ones of this frame). ``ready``: only the steps up to
+        ``ready`` are encoded yet: the work that needs no later step is done (the path features of every step,
+        the final rows up to ``ready``, the LSTM's final steps: :meth:`advance`) and None returned."""
         p = self.p
         base, T, fin = p._base, p.T, p._n - 1 - p.P
+        if self._frame != p._n:
+            self._frame, self._pr = p._n, {}
         for s in [s for s in self._win if s < starts[0]]:  # no frame still to come reads it
             del self._win[s]
         todo: list[tuple[_Window, int]] = []
@@ -161,49 +168,67 @@ class StepWindows:
             if w is None:
                 w = self._win[s] = _Window(s, p._q[s - base])
             last = lasts[s] = min(e + p.A, s + T - 1)
-            if s + len(w.fused) <= last:
+            top = last if ready is None else min(last, ready)
+            if s + len(w.fused) <= top:
                 t0 = s + len(w.fused)
-                w.fused += list(self.fusion.rows(p._fv, p._fi, s - base, t0 - base, last - base).unbind(0))
-            todo += [(w, t) for t in range(s + len(w.final), last + 1)]
-        computed = dict(zip(((w.s, t) for w, t in todo), self._path_rows(todo), strict=True)) if todo else {}
+                w.fused += list(self.fusion.rows(p._fv, p._fi, s - base, t0 - base, top - base).unbind(0))
+            todo += [(w, t) for t in range(s + len(w.final), last + 1) if (s, t) not in self._pr]
+        if todo:
+            self._pr.update(zip(((w.s, t) for w, t in todo), self._path_rows(todo), strict=True))
         out = {}
         for s in starts:
             w, last = self._win[s], lasts[s]
             prov = []
-            for t in range(s + len(w.final), last + 1):
-                f, off, r, pr = computed[(s, t)]
+            for t in range(s + len(w.final), min(last, s + len(w.fused) - 1) + 1):
+                if t > fin and ready is not None:
+                    break
+                f, off, r, pr = self._pr[(s, t)]
                 row = (self._x(w.fused[t - s], f), off, r, pr)
                 if t <= fin:
                     w.final.append(row)
                 else:
                     prov.append(row)
             out[s] = w.final[: last + 1 - s] + prov
+        if ready is not None:
+            self.advance(starts, e)
+            return None
         return out
+
+    def advance(self, starts: list[int], e: int) -> None:
+        """The LSTM of each window stepped over its steps up to the last one whose stacked inputs are all final
+        (and kept), where its final rows reach that far; the windows in one batch where their step counts
+        agree."""
+        p, head = self.p, self.head
+        T, keep, fin = p.T, p._smooth_steps, p._n - 1 - p.P
+        adv = []
+        for s in starts:
+            w = self._win[s]
+            upto = e if s + T - 1 <= fin else min(e, fin - self.Lh)
+            if upto <= w.done or s + len(w.final) - 1 < min(upto + self.Lh, s + T - 1):
+                continue
+            X = torch.stack([x for x, *_ in w.final[w.done + 1 - s :]])[None]
+            S = head.stacked(X) if self.Lh else X
+            adv.append((s, S[:, : upto - w.done], w.hc, upto))
+        for (s, _, _, upto), (o, hc) in zip(adv, self._lstm([(x, h) for _, x, h, _ in adv]), strict=True):
+            w = self._win[s]
+            w.outs, w.done, w.hc = (w.outs + list(o.unbind(1)))[-keep:], upto, hc
 
     def at(self, e: int, rows: dict[int, list[tuple[torch.Tensor, ...]]]) -> dict[int, np.ndarray]:
         """Each window's correction at step ``e`` from its ``rows`` (:meth:`rows`), as
         :meth:`~fwstab.live.model.ModelPath._window_at` computes it: the LSTM stepped from its state after the
-        last step whose stacked inputs are all final (kept), the steps since run from it, the output smoothing
-        over the last steps' outputs; the windows in one batch where their step counts agree."""
+        last step whose stacked inputs are all final (kept, :meth:`advance`), the steps since run from it, the
+        output smoothing over the last steps' outputs; the windows in one batch where their step counts
+        agree."""
         p, head = self.p, self.head
-        T, keep, fin = p.T, p._smooth_steps, p._n - 1 - p.P
-        adv, prov, S = [], [], {}
+        keep = p._smooth_steps
+        self.advance(list(rows), e)
+        prov = []
         for s, r in rows.items():
             w = self._win[s]
-            upto = e if s + T - 1 <= fin else min(e, fin - self.Lh)
-            first = min(w.done + 1, e)
-            X = torch.stack([x for x, *_ in r[first - s :]])[None]
-            S[s] = (head.stacked(X) if self.Lh else X, first)
-            if upto > w.done:
-                adv.append((s, S[s][0][:, : upto + 1 - first], w.hc, upto))
-        for (s, _, _, upto), (o, hc) in zip(adv, self._lstm([(x, h) for _, x, h, _ in adv]), strict=True):
-            w = self._win[s]
-            w.outs, w.done, w.hc = (w.outs + list(o.unbind(1)))[-keep:], upto, hc
-        for s in rows:
-            w = self._win[s]
             if e > w.done:
-                x, first = S[s]
-                prov.append((s, x[:, w.done + 1 - first : e + 1 - first], w.hc))
+                X = torch.stack([x for x, *_ in r[w.done + 1 - s :]])[None]
+                S = head.stacked(X) if self.Lh else X
+                prov.append((s, S[:, : e - w.done], w.hc))
         seqs = {s: self._win[s].outs for s in rows}
         for (s, _, _), (o, _) in zip(prov, self._lstm([(x, h) for _, x, h in prov]), strict=True):
             seqs[s] = seqs[s] + list(o.unbind(1))
