@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from fwstab.geometry.rotations import qangle_between, qexp
-from fwstab.smoothing.causal import Causal
+from fwstab.smoothing.causal import Causal, peek_many, push_many
 from fwstab.smoothing.plain3d import Plain3D
 
 
@@ -106,3 +106,24 @@ def test_peek_is_the_path_ended_now_and_leaves_the_stream_as_it_was():
     assert len(peek) == 3 and np.array_equal(peek, Causal(0.2, 3).smooth(t[:20], q[:20])[17:])
     assert np.array_equal(np.concatenate([st.push(t[20:], q[20:]), st.finish()]), Causal(0.2, 3).smooth(t, q)[17:])
     assert not np.allclose(peek, Causal(0.2, 3).smooth(t, q)[17:20])  # the later frames do move them
+
+
+def test_streams_stepped_together_return_each_streams_own_values_bit_for_bit():
+    """A live consumer's prior and bank: five time constants fed frame by frame (then a chunk of 7) through
+    ``push_many`` / ``peek_many`` give exactly each stream's own ``push`` / ``peek`` / ``finish``."""
+    t, q = _path(n=120, seed=2)
+    taus = [0.25, 0.1, 0.25, 0.5, 1.0]
+    own, many = [Causal(x, 3).stream() for x in taus], [Causal(x, 3).stream() for x in taus]
+    got_own, got_many = [[] for _ in taus], [[] for _ in taus]
+    steps = [(i, i + 1) for i in range(100)] + [(100, 107), (107, 120)]
+    for a, b in steps:
+        for out, st in zip(got_own, own, strict=True):
+            out.append(st.push(t[a:b], q[a:b]))
+        for out, v in zip(got_many, push_many(many, t[a:b], q[a:b]), strict=True):
+            out.append(v)
+        peeks = peek_many(many)
+        assert all(np.array_equal(p, st.peek()) for p, st in zip(peeks, own, strict=True))
+        assert sum(len(p) for p in peeks) == 5 * min(b, 3)  # the pending frames
+    for x, y, s1, s2 in zip(got_own, got_many, own, many, strict=True):
+        assert np.array_equal(np.concatenate([*x, s1.finish()]), np.concatenate([*y, s2.finish()]))
+    assert not np.array_equal(np.concatenate(got_many[1]), np.concatenate(got_many[4]))  # the streams differ
