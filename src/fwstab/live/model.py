@@ -30,6 +30,13 @@ offline ``method=model`` (``warp/zoom=fixed``, the same offset) up to float roun
 the stream: offline, the windows covering the last ``3 T / 2`` frames depend on where the clip ends (one more
 window ends there), which a live stream learns when it ends (the frames still pending then get it).
 
+**Cost per frame.** The windows' head inputs are kept (:mod:`fwstab.live.model_rows`: each frame computes the
+fusion row of the newest step and the path features of the steps whose prior is still provisional; the LSTM
+is stepped), the prior and bank streams step together (:func:`~fwstab.smoothing.causal.push_many`), and the
+pair's flow and encoders run in a worker thread while this one predicts the pair's rotational flow and does
+the frame's work that needs no newer step: the same values (tested), less of the frame's time spent after its
+arrival (``docs/research/live-model-speed.md``).
+
 :func:`online_problem` says why a network cannot run this way (a bidirectional LSTM, attention over the whole
 window, a Gaussian output smoothing, a whole-clip prior, the vision input or the real-camera correction).
 """
@@ -37,7 +44,7 @@ window, a Gaussian output smoothing, a whole-clip prior, the vision input or the
 from __future__ import annotations
 
 import math
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -49,7 +56,7 @@ from fwstab.geometry.camera import CameraModel
 from fwstab.geometry.quaternion import quat_conj, quat_exp, quat_log, quat_mul
 from fwstab.geometry.rotations import SignCarry, qconj, qmul
 from fwstab.live.crop import CropKeeper, KeptPath
-from fwstab.live.model_flow import LiveFlow
+from fwstab.live.model_flow import LiveFlow, SerialPool
 from fwstab.live.model_rows import StepWindows
 from fwstab.live.path import CropBudget, LivePath, PathCounts, _toward
 from fwstab.live.track import LiveTrack
@@ -93,7 +100,8 @@ class ModelPath(LivePath):
     """The network's virtual cameras frame by frame (module docstring). ``net``, ``cfg``: a loaded checkpoint
     (:func:`~fwstab.training.checkpoint.load_network`); ``lookahead``: ``L`` frames (``None``: the smallest,
     ``max(A + 1, P)``); ``residual``: as ``method.residual``. Memory holds the frames the windows still read.
-    ``reads_video``: the loop warps its frames in a thread of their own (:mod:`fwstab.live.run`)."""
+    ``reads_video``: the loop warps its frames in a thread of their own (:mod:`fwstab.live.run`); ``worker=False``:
+    the pair's flow and encoders run in the calling thread, after the frame's other work."""
 
     reads_video = True
 
@@ -108,6 +116,7 @@ class ModelPath(LivePath):
         clamp: bool = True,
         residual: float = 1.0,
         where: Any = None,
+        worker: bool = True,
     ) -> None:
         problem = online_problem(net)
         if problem is not None:
@@ -158,17 +167,18 @@ class ModelPath(LivePath):
         self._smooth_steps = max(1, int(math.ceil(4.0 * tau))) + 1 if tau > 0 else 1
         self._lstm: dict[int, tuple[int, Any, list[torch.Tensor]]] = {}
         self._steps = StepWindows(self) if self._stepped else None  # the windows' kept head inputs
-        self._pool: ThreadPoolExecutor | None = None  # the flow and encoders' thread (:meth:`_encode_start`)
+        self._pool: Any = None if worker else SerialPool()  # the flow and encoders' thread (:meth:`_encode_start`)
 
     # ------------------------------------------------------------------------------------------ inputs
     def see(self, frame: Any, t_start: float, track: LiveTrack, offset: float) -> None:
         """The next frame's image and start time, the live track and the offset in use (before :meth:`push`)."""
         self._seen = (frame, float(t_start), track, float(offset))
 
-    def _encode_start(self, t_mid: float) -> Future | None:
-        """The frame being pushed closes the previous frame's step: its flow and IMU, encoded in the worker
-        thread (:meth:`_encode_job`) while this thread predicts the pair's rotational flow (handed over) and goes
-        on with the frame (:meth:`push`); :meth:`_encode_end` takes the features."""
+    def _encode_start(self, t_mid: float) -> tuple | None:
+        """The frame being pushed closes the previous frame's step. Its gray image and the pair's flow (OpenCV,
+        which releases the GIL) are computed in the worker thread while this one predicts the pair's rotational
+        flow and goes on with the frame (:meth:`push`); :meth:`_encode_end` cleans the flow and encodes it with
+        the IMU of the interval."""
         if self._seen is None:
             raise RuntimeError("ModelPath.push needs see() of the frame first")
         frame, t_start, track, offset = self._seen
@@ -182,35 +192,31 @@ class ModelPath(LivePath):
         early = t_start - self._t0 <= self.flow.window_s
         t_a = self._t[-1]
         imu = track.samples(t_a + (t_mid - t_a) * ((np.arange(self.K) + 0.5) / self.K), offset)
-        (a, rows_a), pred = self._prev, Future()
+        a, rows_a = self._prev
         self._prev = (None, rows)
         if self._pool is None:
             self._pool = ThreadPoolExecutor(1, thread_name_prefix="fwstab-live-flow")
-        job = self._pool.submit(self._encode_job, frame, a, pred, early, imu)
-        try:
-            pred.set_result(self.flow.predicted(rows_a, rows))
-        except BaseException as err:
-            pred.set_exception(err)
-            raise
-        return job
+        job = self._pool.submit(self._flow_job, frame, a)
+        return job, a, self.flow.predicted(rows_a, rows), early, imu
 
-    def _encode_job(self, frame: Any, a: np.ndarray, pred: Future, early: bool, imu: np.ndarray) -> tuple[Any, ...]:
+    def _flow_job(self, frame: Any, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         g = self.flow.gray(frame)
-        flow = self.flow.pair(a, g, pred, early)
+        return g, self.flow.flow.compute(a, g)
+
+    def _encode_end(self, started: tuple | None) -> None:
+        if started is None:
+            return
+        job, a, pred, early, imu = started
+        g, f = job.result()
+        self._prev = (g, self._prev[1])
+        flow = self.flow.stored(f, a, pred, early)
         with torch.no_grad():
             f_v, f_i = self.net.encode(torch.from_numpy(flow)[None, None], torch.from_numpy(imu)[None, None])
-        return g, f_v[0, 0], f_i[0, 0]
-
-    def _encode_end(self, job: Future | None) -> None:
-        if job is None:
-            return
-        g, f_v, f_i = job.result()
-        self._prev = (g, self._prev[1])
+            f_v, f_i = f_v[0, 0], f_i[0, 0]
+            if self._steps is not None:
+                self._steps.step(f_v, f_i)
         self._fv.append(f_v)
         self._fi.append(f_i)
-        if self._steps is not None:
-            with torch.no_grad():
-                self._steps.step(f_v, f_i)
 
     def _priors(self, a: int, b: int) -> list[np.ndarray]:
         """Per stream, its values at frames ``a .. b - 1``: final where they are, else provisional
@@ -275,7 +281,8 @@ class ModelPath(LivePath):
         """Window ``s``'s correction at step ``e`` while the stream goes on. The LSTM head is stepped: its state
         after the last step whose inputs are all final is kept per window, the steps since (whose stacked inputs
         hold provisional prior values) are run from it; the output smoothing reads the last steps' outputs. The
-        same values as :meth:`_window` up to rounding (tested); other heads are re-run (:meth:`_window`)."""
+        same values as :meth:`_window` up to rounding; other heads are re-run (:meth:`_window`). A stepped head
+        runs :class:`~fwstab.live.model_rows.StepWindows` instead (the rows kept; tested against this)."""
         head, T = self.net.head, self.T
         last = min(e + self.A, s + T - 1)
         if not self._stepped:

@@ -58,17 +58,34 @@ class LiveFlow:
         wh = (self.cam.width, self.cam.height)
         return np.stack([cv2.resize(x, wh, interpolation=cv2.INTER_LINEAR) for x in c])
 
-    def pair(self, a: np.ndarray, b: np.ndarray, pred: Any, early: bool) -> np.ndarray:
+    def pair(self, a: np.ndarray, b: np.ndarray, pred: np.ndarray | None, early: bool) -> np.ndarray:
         """``(2, h, w)`` float32: the stored flow of the pair ``a -> b`` (gray images); ``pred``: its
-        :meth:`predicted` flow (or a future of it, awaited after the flow's own computation); ``early``: within
-        the first ``window_s``."""
-        f = self.flow.compute(a, b)
+        :meth:`predicted` flow; ``early``: within the first ``window_s``."""
+        return self.stored(self.flow.compute(a, b), a, pred, early)
+
+    def stored(self, f: np.ndarray, a: np.ndarray, pred: np.ndarray | None, early: bool) -> np.ndarray:
+        """:meth:`pair` from the flow ``f`` of the pair (the flow backend's ``compute(a, b)``)."""
         size = tuple(self.pcfg.store_size)
-        if hasattr(pred, "result"):
-            pred = pred.result()
         if not self.clean:
             return resize_flow(f, size).astype(np.float16).astype(np.float32)
         if early:
             f = f.astype(np.float16).astype(np.float32)
         fc = f if self.fg is None else self.fg(f, pred, image=a).flow_clean
         return resize_flow(fc, size).astype(np.float16).astype(np.float32)
+
+
+class _Deferred:
+    """A job run when its result is asked for (:class:`SerialPool`)."""
+
+    def __init__(self, fn: Any, args: tuple) -> None:
+        self.fn, self.args = fn, args
+
+    def result(self) -> Any:
+        return self.fn(*self.args)
+
+
+class SerialPool:
+    """The pool of ``ModelPath(worker=False)``: each job runs in the calling thread when its result is taken."""
+
+    def submit(self, fn: Any, *args: Any) -> _Deferred:
+        return _Deferred(fn, args)
