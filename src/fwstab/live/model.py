@@ -167,18 +167,24 @@ class ModelPath(LivePath):
         self._smooth_steps = max(1, int(math.ceil(4.0 * tau))) + 1 if tau > 0 else 1
         self._lstm: dict[int, tuple[int, Any, list[torch.Tensor]]] = {}
         self._steps = StepWindows(self) if self._stepped else None  # the windows' kept head inputs
+        self._job: Any = None  # the next pair's flow, started by :meth:`see`
         self._pool: Any = None if worker else SerialPool()  # the flow and encoders' thread (:meth:`_encode_start`)
 
     # ------------------------------------------------------------------------------------------ inputs
     def see(self, frame: Any, t_start: float, track: LiveTrack, offset: float) -> None:
-        """The next frame's image and start time, the live track and the offset in use (before :meth:`push`)."""
+        """The next frame's image and start time, the live track and the offset in use (before :meth:`push`; the
+        track is read at the push). Its gray image and flow start in the worker thread at once."""
         self._seen = (frame, float(t_start), track, float(offset))
+        if self._prev is not None and self._prev[0] is not None:  # (a frame seen again: its flow anew)
+            if self._pool is None:
+                self._pool = ThreadPoolExecutor(1, thread_name_prefix="fwstab-live-flow")
+            self._job = self._pool.submit(self._flow_job, frame, self._prev[0])
 
     def _encode_start(self, t_mid: float) -> tuple | None:
         """The frame being pushed closes the previous frame's step. Its gray image and the pair's flow (OpenCV,
-        which releases the GIL) are computed in the worker thread while this one predicts the pair's rotational
-        flow and goes on with the frame (:meth:`push`); :meth:`_encode_end` cleans the flow and encodes it with
-        the IMU of the interval."""
+        which releases the GIL) are computed in the worker thread (from :meth:`see` on) while this one predicts
+        the pair's rotational flow and goes on with the frame (:meth:`push`); :meth:`_encode_end` cleans the flow
+        and encodes it with the IMU of the interval."""
         if self._seen is None:
             raise RuntimeError("ModelPath.push needs see() of the frame first")
         frame, t_start, track, offset = self._seen
@@ -194,9 +200,7 @@ class ModelPath(LivePath):
         imu = track.samples(t_a + (t_mid - t_a) * ((np.arange(self.K) + 0.5) / self.K), offset)
         a, rows_a = self._prev
         self._prev = (None, rows)
-        if self._pool is None:
-            self._pool = ThreadPoolExecutor(1, thread_name_prefix="fwstab-live-flow")
-        job = self._pool.submit(self._flow_job, frame, a)
+        job, self._job = self._job, None  # started by see()
         return job, a, self.flow.predicted(rows_a, rows), early, imu
 
     def _flow_job(self, frame: Any, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

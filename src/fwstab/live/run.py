@@ -250,6 +250,7 @@ class _Warper(threading.Thread):
             if self.sync is not None:
                 self.offset = self.sync.offset_for(fr.t)
                 self.sync.frame(fr.t, plane_views(fr.frame)[0])
+            self.path.see(fr.frame, fr.t, self.track, self.offset)  # (the model's flow starts while the IMU comes)
             need = fr.t + ro - self.offset  # the last row, IMU clock
             buf = self.feed.buffer
             if not buf.covers(need) and not buf.closed:
@@ -269,7 +270,6 @@ class _Warper(threading.Thread):
             self.t.append(t_mid)
             self.q_real.append(q_mid)
             self.offsets.append(self.offset)
-            self.path.see(fr.frame, fr.t, self.track, self.offset)
             for v in self.path.push(t_mid, q_mid, q_rows):
                 self._warp(pending.pop(0), v)
         if not self.stopping.is_set() and self.error is None:
