@@ -13,9 +13,10 @@ replayed ``repeats`` times on fresh paths of each variant, interleaved (the same
 - ``together``: the streams stepped together (:func:`~fwstab.smoothing.causal.push_many`);
 - ``worker``: the flow and encoders in a worker thread beside the frame's other work (the default path).
 
-Printed per variant: ``push`` median and p99 (ms, the first ``skip`` frames left out), the process's CPU time
-per frame (all threads; the lowest of the repeats), and the largest angle between its path and the first
-variant's (deg).
+Printed per variant: ``push`` median and p99 (ms, the first ``skip`` frames left out), the calling thread's CPU
+time per push (median: on a loaded machine the wall-clock figures move with the load, this much less; with the
+worker it leaves out the worker's share), the process's CPU time per frame (all threads; the lowest of the
+repeats), and the largest angle between its path and the first variant's (deg).
 """
 
 from __future__ import annotations
@@ -97,7 +98,8 @@ def _streams_apart(on: bool):
 
 
 def replay(calls: list[tuple], store: dict, model: Any, camera: Any, readout: float, variant: str, L: int) -> tuple:
-    """``(push seconds per frame, CPU seconds per frame, path)`` of one replay of the recorded calls."""
+    """``(push seconds per frame, the calling thread's CPU seconds per push, the process's CPU seconds per
+    frame, path)`` of one replay of the recorded calls."""
     from fwstab.live.model import ModelPath
 
     order = ["rerun", "kept", "together", "worker"]
@@ -106,16 +108,17 @@ def replay(calls: list[tuple], store: dict, model: Any, camera: Any, readout: fl
         path = ModelPath(model.net, model.cfg, camera, readout, L, None, clamp=False, worker=level >= 3)
         if level < 1:
             path._steps = None
-        track, out, dt = _Recorded(None, store), [], []
+        track, out, dt, th = _Recorded(None, store), [], [], []
         c0 = resource.getrusage(resource.RUSAGE_SELF)
         for frame, t_start, offset, t, q, rows in calls:
             path.see(frame, t_start, track, offset)
-            a = time.perf_counter()
+            a, b = time.perf_counter(), time.thread_time()
             out += path.push(t, q, rows)
             dt.append(time.perf_counter() - a)
+            th.append(time.thread_time() - b)
         c1 = resource.getrusage(resource.RUSAGE_SELF)
     cpu = (c1.ru_utime + c1.ru_stime - c0.ru_utime - c0.ru_stime) / len(calls)
-    return np.asarray(dt), cpu, np.asarray(out)
+    return np.asarray(dt), np.asarray(th), cpu, np.asarray(out)
 
 
 def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -140,8 +143,9 @@ def benchmark_live_push(cfg: DictConfig) -> list[dict[str, Any]]:
     paths: dict[str, np.ndarray] = {}
     for _ in range(int(cfg.repeats)):
         for v in cfg.variants:
-            dt, cpu, out = replay(calls, store, model, src.camera, float(src.readout), str(v), L)
+            dt, th, cpu, out = replay(calls, store, model, src.camera, float(src.readout), str(v), L)
             row = {"variant": str(v), "median_ms": float(np.median(dt[skip:]) * 1e3)}
+            row["thread_ms"] = float(np.median(th[skip:]) * 1e3)
             row |= {"p99_ms": float(np.percentile(dt[skip:], 99) * 1e3), "cpu_ms": cpu * 1e3}
             if v not in best or row["cpu_ms"] < best[v]["cpu_ms"]:
                 best[v] = row
@@ -151,8 +155,11 @@ def benchmark_live_push(cfg: DictConfig) -> list[dict[str, Any]]:
     load = (load0 + os.getloadavg()[0]) / 2
     print_table(
         f"live method=model, ModelPath alone: {len(calls)} frames of {cfg.clip}, L={L} (load {load:.1f})",
-        ["variant", "push median ms", "push p99 ms", "CPU ms/frame", f"vs {cfg.variants[0]} (max deg)"],
-        [[r["variant"], r["median_ms"], r["p99_ms"], r["cpu_ms"], f"{r['vs_first_deg']:.1e}"] for r in rows],
+        ["variant", "push median ms", "push p99 ms", "thread CPU ms", "CPU ms/frame", f"vs {cfg.variants[0]} (deg)"],
+        [
+            [r["variant"], r["median_ms"], r["p99_ms"], r["thread_ms"], r["cpu_ms"], f"{r['vs_first_deg']:.1e}"]
+            for r in rows
+        ],
         digits=2,
     )
     return rows
