@@ -424,6 +424,9 @@ class ModelPath(LivePath):
             else:
                 delta = self._delta_at(e, n)
             out.append(self._emit(e, delta))
+        if isinstance(self._pool, ThreadPoolExecutor):
+            self._pool.shutdown(wait=False)
+            self._pool = None
         return out
 
 

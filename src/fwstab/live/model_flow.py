@@ -19,7 +19,7 @@ from fwstab.motion.prepare import PrepareConfig, resize_flow, working_camera
 
 
 class LiveFlow:
-    """The network's flow input of each frame pair as the inference preparation computes it (module docstring):
+    """The network's flow input of each frame pair as the inference preparation computes it (:mod:`fwstab.live.model`):
     the luma at the working size, the checkpoint's flow backend, the foreground removal against the
     gyro-predicted rotational flow of 9 rows per frame (only when the checkpoint's preparation syncs: without a
     sync it has no prediction either), resized to the store size and rounded to float16 as stored. Pairs
@@ -58,13 +58,10 @@ class LiveFlow:
         wh = (self.cam.width, self.cam.height)
         return np.stack([cv2.resize(x, wh, interpolation=cv2.INTER_LINEAR) for x in c])
 
-    def pair(self, a: np.ndarray, b: np.ndarray, pred: np.ndarray | None, early: bool) -> np.ndarray:
-        """``(2, h, w)`` float32: the stored flow of the pair ``a -> b`` (gray images); ``pred``: its
-        :meth:`predicted` flow; ``early``: within the first ``window_s``."""
-        return self.stored(self.flow.compute(a, b), a, pred, early)
-
     def stored(self, f: np.ndarray, a: np.ndarray, pred: np.ndarray | None, early: bool) -> np.ndarray:
-        """:meth:`pair` from the flow ``f`` of the pair (the flow backend's ``compute(a, b)``)."""
+        """``(2, h, w)`` float32: the stored flow of the pair ``a -> b`` (gray images) from its flow ``f`` (the
+        flow backend's ``self.flow.compute(a, b)``, run apart: it releases the GIL) and its :meth:`predicted`
+        flow ``pred``; ``early``: within the first ``window_s``."""
         size = tuple(self.pcfg.store_size)
         if not self.clean:
             return resize_flow(f, size).astype(np.float16).astype(np.float32)
