@@ -30,6 +30,13 @@ offline ``method=model`` (``warp/zoom=fixed``, the same offset) up to float roun
 the stream: offline, the windows covering the last ``3 T / 2`` frames depend on where the clip ends (one more
 window ends there), which a live stream learns when it ends (the frames still pending then get it).
 
+**Cost per frame.** The windows' head inputs are kept (:mod:`fwstab.live.model_rows`: each frame computes the
+fusion row of the newest step and the path features of the steps whose prior is still provisional; the LSTM
+is stepped), the prior and bank streams step together (:func:`~fwstab.smoothing.causal.push_many`), and the
+pair's flow and encoders run in a worker thread while this one predicts the pair's rotational flow and does
+the frame's work that needs no newer step: the same values (tested), less of the frame's time spent after its
+arrival (``docs/research/live-model-speed.md``).
+
 :func:`online_problem` says why a network cannot run this way (a bidirectional LSTM, attention over the whole
 window, a Gaussian output smoothing, a whole-clip prior, the vision input or the real-camera correction).
 """
@@ -37,27 +44,27 @@ window, a Gaussian output smoothing, a whole-clip prior, the vision input or the
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
-import cv2
 import numpy as np
 import torch
 
-from fwstab.config import build_component, to_dataclass
+from fwstab.config import to_dataclass
 from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel
 from fwstab.geometry.quaternion import quat_conj, quat_exp, quat_log, quat_mul
 from fwstab.geometry.rotations import SignCarry, qconj, qmul
-from fwstab.io.video import luma_of
 from fwstab.live.crop import CropKeeper, KeptPath
+from fwstab.live.model_flow import LiveFlow, SerialPool
+from fwstab.live.model_rows import StepWindows
 from fwstab.live.path import CropBudget, LivePath, PathCounts, _toward
 from fwstab.live.track import LiveTrack
-from fwstab.methods.model import INFERENCE_SYNC, window_weights
+from fwstab.methods.model import window_weights
 from fwstab.models.fusion import CrossAttentionFusion
 from fwstab.models.heads import LstmHead, causal_smooth
 from fwstab.models.network import StabNet
-from fwstab.motion.prepare import PrepareConfig, resize_flow, working_camera
-from fwstab.smoothing.causal import Causal
+from fwstab.smoothing.causal import Causal, peek_many, push_many
 from fwstab.training.windows import WindowConfig, bank_member
 
 _ID = np.array([1.0, 0.0, 0.0, 0.0])
@@ -89,64 +96,12 @@ def online_problem(net: StabNet) -> str | None:
     return f"an offline network ({why}): live needs an online one (+variant=online; the shipped online weights)"
 
 
-class LiveFlow:
-    """The network's flow input of each frame pair as the inference preparation computes it (module docstring):
-    the luma at the working size, the checkpoint's flow backend, the foreground removal against the
-    gyro-predicted rotational flow of 9 rows per frame (only when the checkpoint's preparation syncs: without a
-    sync it has no prediction either), resized to the store size and rounded to float16 as stored. Pairs
-    closing within the first ``window_s`` s pass the foreground step rounded to float16 as well (the
-    preparation holds those back until its sync is known)."""
-
-    def __init__(self, cfg: dict[str, Any], camera: CameraModel, readout: float, where: Any = None) -> None:
-        m = cfg.get("motion")
-        if not isinstance(m, dict) or not all(k in m for k in ("flow", "foreground", "prepare")):
-            raise InputError(where, "not a fwstab checkpoint (no motion flow / foreground / prepare)")
-        self.flow = build_component(m["flow"], ("fwstab.motion",), "motion.flow", where)
-        self.fg = build_component(m["foreground"], ("fwstab.motion",), "motion.foreground", where)
-        self.pcfg = to_dataclass(PrepareConfig, m["prepare"], "checkpoint motion.prepare")
-        self.cam = working_camera(camera, self.pcfg.working_width)
-        self.readout = float(readout)
-        self.rows = np.linspace(0, self.cam.height - 1, 9)
-        self.predict = self.fg is not None and self.pcfg.sync.enabled
-        self.window_s = float(INFERENCE_SYNC[0] or math.inf)
-        w = cfg.get("window") or {}
-        self.clean = bool(w.get("use_clean_flow", True))
-
-    def gray(self, frame: Any) -> np.ndarray:
-        return luma_of(frame, (self.cam.width, self.cam.height), lut_first=False)
-
-    def row_times(self, t_start: float) -> np.ndarray:
-        return t_start + self.rows / self.cam.height * self.readout
-
-    def pair(self, a: np.ndarray, b: np.ndarray, rows_a: np.ndarray, rows_b: np.ndarray, early: bool) -> np.ndarray:
-        """``(2, h, w)`` float32: the stored flow of the pair ``a -> b`` (gray images), the real cameras of their
-        9 rows ``rows_a``, ``rows_b`` (used when the preparation predicts); ``early``: within the first
-        ``window_s``."""
-        f = self.flow.compute(a, b)
-        size = tuple(self.pcfg.store_size)
-        if not self.clean:
-            return resize_flow(f, size).astype(np.float16).astype(np.float32)
-        if early:
-            f = f.astype(np.float16).astype(np.float32)
-        if self.fg is None:
-            fc = f
-        else:
-            pred = None
-            if self.predict:
-                from fwstab.motion.rotational_flow import rotational_flow
-
-                c = rotational_flow(self.cam, rows_a[None], rows_b[None], self.pcfg.predicted_step)[0]
-                wh = (self.cam.width, self.cam.height)
-                pred = np.stack([cv2.resize(x, wh, interpolation=cv2.INTER_LINEAR) for x in c])
-            fc = self.fg(f, pred, image=a).flow_clean
-        return resize_flow(fc, size).astype(np.float16).astype(np.float32)
-
-
 class ModelPath(LivePath):
     """The network's virtual cameras frame by frame (module docstring). ``net``, ``cfg``: a loaded checkpoint
     (:func:`~fwstab.training.checkpoint.load_network`); ``lookahead``: ``L`` frames (``None``: the smallest,
     ``max(A + 1, P)``); ``residual``: as ``method.residual``. Memory holds the frames the windows still read.
-    ``reads_video``: the loop warps its frames in a thread of their own (:mod:`fwstab.live.run`)."""
+    ``reads_video``: the loop warps its frames in a thread of their own (:mod:`fwstab.live.run`); ``worker=False``:
+    the pair's flow and encoders run in the calling thread, after the frame's other work."""
 
     reads_video = True
 
@@ -161,6 +116,7 @@ class ModelPath(LivePath):
         clamp: bool = True,
         residual: float = 1.0,
         where: Any = None,
+        worker: bool = True,
     ) -> None:
         problem = online_problem(net)
         if problem is not None:
@@ -210,32 +166,61 @@ class ModelPath(LivePath):
         tau = float(head.out.smooth_sigma)
         self._smooth_steps = max(1, int(math.ceil(4.0 * tau))) + 1 if tau > 0 else 1
         self._lstm: dict[int, tuple[int, Any, list[torch.Tensor]]] = {}
+        self._steps = StepWindows(self) if self._stepped else None  # the windows' kept head inputs
+        self._job: Any = None  # the next pair's flow, started by :meth:`see`
+        self._pool: Any = None if worker else SerialPool()  # the flow and encoders' thread (:meth:`_encode_start`)
 
     # ------------------------------------------------------------------------------------------ inputs
     def see(self, frame: Any, t_start: float, track: LiveTrack, offset: float) -> None:
-        """The next frame's image and start time, the live track and the offset in use (before :meth:`push`)."""
+        """The next frame's image and start time, the live track and the offset in use (before :meth:`push`; the
+        track is read at the push). Its gray image and flow start in the worker thread at once."""
         self._seen = (frame, float(t_start), track, float(offset))
+        if self._prev is not None and self._prev[0] is not None:  # (a frame seen again: its flow anew)
+            if self._pool is None:
+                self._pool = ThreadPoolExecutor(1, thread_name_prefix="fwstab-live-flow")
+            self._job = self._pool.submit(self._flow_job, frame, self._prev[0])
 
-    def _encode_step(self, t_mid: float) -> None:
-        """The frame being pushed closes the previous frame's step: its flow and IMU, encoded."""
+    def _encode_start(self, t_mid: float) -> tuple | None:
+        """The frame being pushed closes the previous frame's step. Its gray image and the pair's flow (OpenCV,
+        which releases the GIL) are computed in the worker thread (from :meth:`see` on) while this one predicts
+        the pair's rotational flow and goes on with the frame (:meth:`push`); :meth:`_encode_end` cleans the flow
+        and encodes it with the IMU of the interval."""
         if self._seen is None:
             raise RuntimeError("ModelPath.push needs see() of the frame first")
         frame, t_start, track, offset = self._seen
         self._seen = None
         if self._t0 is None:
             self._t0 = t_start
-        g = self.flow.gray(frame)
         rows = track.at(self.flow.row_times(t_start), offset) if self.flow.predict else None
-        if self._prev is not None:
-            early = t_start - self._t0 <= self.flow.window_s
-            flow = self.flow.pair(self._prev[0], g, self._prev[1], rows, early)
-            t_a = self._t[-1]
-            imu = track.samples(t_a + (t_mid - t_a) * ((np.arange(self.K) + 0.5) / self.K), offset)
-            with torch.no_grad():
-                f_v, f_i = self.net.encode(torch.from_numpy(flow)[None, None], torch.from_numpy(imu)[None, None])
-            self._fv.append(f_v[0, 0])
-            self._fi.append(f_i[0, 0])
-        self._prev = (g, rows)
+        if self._prev is None:
+            self._prev = (self.flow.gray(frame), rows)
+            return None
+        early = t_start - self._t0 <= self.flow.window_s
+        t_a = self._t[-1]
+        imu = track.samples(t_a + (t_mid - t_a) * ((np.arange(self.K) + 0.5) / self.K), offset)
+        a, rows_a = self._prev
+        self._prev = (None, rows)
+        job, self._job = self._job, None  # started by see()
+        return job, a, self.flow.predicted(rows_a, rows), early, imu
+
+    def _flow_job(self, frame: Any, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        g = self.flow.gray(frame)
+        return g, self.flow.flow.compute(a, g)
+
+    def _encode_end(self, started: tuple | None) -> None:
+        if started is None:
+            return
+        job, a, pred, early, imu = started
+        g, f = job.result()
+        self._prev = (g, self._prev[1])
+        flow = self.flow.stored(f, a, pred, early)
+        with torch.no_grad():
+            f_v, f_i = self.net.encode(torch.from_numpy(flow)[None, None], torch.from_numpy(imu)[None, None])
+            f_v, f_i = f_v[0, 0], f_i[0, 0]
+            if self._steps is not None:
+                self._steps.step(f_v, f_i)
+        self._fv.append(f_v)
+        self._fi.append(f_i)
 
     def _priors(self, a: int, b: int) -> list[np.ndarray]:
         """Per stream, its values at frames ``a .. b - 1``: final where they are, else provisional
@@ -244,7 +229,7 @@ class ModelPath(LivePath):
         out = []
         q = np.asarray(self._q[a - self._base : b - self._base])
         if self._peeked is None:
-            self._peeked = [s.peek() for s in self._streams]
+            self._peeked = peek_many(self._streams)
         for peek, fin in zip(self._peeked, self._final, strict=True):
             first = self._base + len(fin)  # the first frame without a final value
             vals = fin[a - self._base : b - self._base]
@@ -252,6 +237,18 @@ class ModelPath(LivePath):
                 vals = vals + list(peek[max(a, first) - first : b - first])
             v = np.asarray(vals)
             out.append(np.where(np.einsum("ij,ij->i", v, q)[:, None] < 0, -v, v))
+        return out
+
+    def _prior_rows(self, ts: list[int]) -> np.ndarray:
+        """``(len(ts), streams, 4)``: :meth:`_priors` at the frames ``ts``."""
+        if self._peeked is None:
+            self._peeked = peek_many(self._streams)
+        q = np.stack([self._q[t - self._base] for t in ts])
+        out = np.empty((len(ts), len(self._streams), 4))
+        for j, (peek, fin) in enumerate(zip(self._peeked, self._final, strict=True)):
+            first = self._base + len(fin)
+            v = np.stack([fin[t - self._base] if t < first else peek[t - first] for t in ts])
+            out[:, j] = np.where(np.einsum("ij,ij->i", v, q)[:, None] < 0, -v, v)
         return out
 
     def _inputs(self, s: int, last: int) -> tuple[torch.Tensor, ...]:
@@ -288,7 +285,8 @@ class ModelPath(LivePath):
         """Window ``s``'s correction at step ``e`` while the stream goes on. The LSTM head is stepped: its state
         after the last step whose inputs are all final is kept per window, the steps since (whose stacked inputs
         hold provisional prior values) are run from it; the output smoothing reads the last steps' outputs. The
-        same values as :meth:`_window` up to rounding (tested); other heads are re-run (:meth:`_window`)."""
+        same values as :meth:`_window` up to rounding; other heads are re-run (:meth:`_window`). A stepped head
+        runs :class:`~fwstab.live.model_rows.StepWindows` instead (the rows kept; tested against this)."""
         head, T = self.net.head, self.T
         last = min(e + self.A, s + T - 1)
         if not self._stepped:
@@ -329,9 +327,19 @@ class ModelPath(LivePath):
 
     def _delta_at(self, e: int, n: int | None) -> np.ndarray:
         acc, wsum = np.zeros(4), 0.0
-        for s, T in self._starts(e, n):
+        starts = self._starts(e, n)
+        rows = None
+        if n is None and self._steps is not None:
+            with torch.no_grad():
+                rows = self._steps.rows([s for s, _ in starts], e)
+                at = self._steps.at(e, rows)
+        for s, T in starts:
             w = float(window_weights(T)[e - s])
-            acc += w * (self._window(s, s + T - 1)[e - s] if n is not None else self._window_at(s, e))
+            if n is not None:
+                d = self._window(s, s + T - 1)[e - s]
+            else:
+                d = at[s] if rows is not None else self._window_at(s, e)
+            acc += w * d
             wsum += w
         d = acc / wsum
         return d / np.linalg.norm(d)
@@ -378,22 +386,28 @@ class ModelPath(LivePath):
         self._base = keep
         for s in [s for s in self._lstm if s < keep]:
             del self._lstm[s]
+        if self._steps is not None:
+            self._steps.drop(k, keep)
 
     # ------------------------------------------------------------------------------------------ the path
     def push(self, t: float, q: np.ndarray, q_rows: np.ndarray) -> list[np.ndarray]:
         t = float(t)
         if self._t and not t > self._t[-1]:
             raise ValueError("frame times must be strictly increasing")
-        self._encode_step(t)
+        job = self._encode_start(t)
         q = np.asarray(q, dtype=np.float64)
         self._t.append(t)
         self._q.append(q)
         self._rows.append(np.asarray(q_rows, dtype=np.float64))
         self._n += 1
         self._peeked = None
-        for s, fin in zip(self._streams, self._final, strict=True):
-            fin.extend(s.push(np.array([t]), q[None]))
+        for fin, vals in zip(self._final, push_many(self._streams, np.array([t]), q[None]), strict=True):
+            fin.extend(vals)
         e = self._n - 1 - self.lookahead
+        if e >= 0 and self._steps is not None:  # what needs no newer step, while the worker encodes it
+            with torch.no_grad():
+                self._steps.rows([s for s, _ in self._starts(e, None)], e, ready=self._base + len(self._fv) - 1)
+        self._encode_end(job)
         return [self._emit(e, self._delta_at(e, None))] if e >= 0 else []
 
     def finish(self) -> list[np.ndarray]:
@@ -410,6 +424,9 @@ class ModelPath(LivePath):
             else:
                 delta = self._delta_at(e, n)
             out.append(self._emit(e, delta))
+        if isinstance(self._pool, ThreadPoolExecutor):
+            self._pool.shutdown(wait=False)
+            self._pool = None
         return out
 
 
