@@ -62,6 +62,25 @@ def test_a_noisy_videos_sync_rests_on_smoothed_frames(dark, synthetic_clip, monk
     assert errs[0] < 0.10e-3 and errs[1] > 0.12e-3, errs  # the bitstream varies a little between runs (x264 mbtree)
 
 
+def test_a_blocky_videos_sync_rests_on_smoothed_frames(synthetic_clip):
+    """CRF 40 (noise 0.03, its deblocking changes the frames by 2.1 gray levels at the working size) is smoothed;
+    the same flight clean (0.3) is not."""
+    import fwstab.motion.rotation as rotation
+    from fwstab.apps.hydra_app import compose_config
+    from fwstab.config import to_dataclass
+    from fwstab.io.video import decode_gap
+    from fwstab.synth.faults import FaultsConfig
+
+    faults = to_dataclass(FaultsConfig, compose_config("synthesize", ["synth/faults=compression"]).synth.faults, "f")
+    blocky = Clip.load(synthetic_clip(ClipSpec("pan", 21, SMALL, faults=faults))).video_path
+    clean = Clip.load(synthetic_clip(ClipSpec("pan", 21, SMALL))).video_path
+    size = (320, 180)
+    gaps = [decode_gap(v, size, True) for v in (blocky, clean)]
+    assert gaps[0] > 1.5 and gaps[1] < 0.5 and gaps[0] > rotation.MAX_SYNC_GAP > gaps[1], gaps
+    assert rotation.sync_sigma(blocky, size) == rotation.SYNC_SIGMA
+    assert rotation.sync_sigma(clean, size) == 0.0
+
+
 def test_a_missing_video_is_one_clear_line(tmp_path):
     from fwstab.errors import InputError
     from fwstab.motion.rotation import sync_sigma

@@ -249,7 +249,8 @@ def test_a_video_whose_deblocking_matters_is_synced_on_the_syncs_own_decode(synt
     clean clip's by 0.3), and the whole-flight sync on them finds another offset (-143.73 against -143.65 ms
     here; on the benchmark's CRF 40 clips 0.1-0.5 ms worse, one confidence below the trust bar). So the model's
     sync decodes its own windows there and its offset is the classical sync's (``gyroflow_default``'s) to the
-    last bit; the clean clip keeps the preparation's pairs (the whole-flight test above)."""
+    last bit, whether the sync smooths the frames (as it does a blocky video's) or not; the clean clip keeps the
+    preparation's pairs (the whole-flight test above)."""
     import fwstab.methods.model as model
     import fwstab.motion.rotation as rotation
     from fwstab.apps.hydra_app import compose_config
@@ -277,12 +278,21 @@ def test_a_video_whose_deblocking_matters_is_synced_on_the_syncs_own_decode(synt
         src, _ = synced_source(load_source(d), method, opts, [])
         return src.time_offset, list(decoded)
 
+    MAX_SYNC_GAP = rotation.MAX_SYNC_GAP
+    monkeypatch.setattr(rotation, "MAX_SYNC_GAP", float("inf"))  # first the sync on the frames as decoded
+    rotation._sync_sigma.cache_clear()
     classical, _ = synced("gyroflow_default", "g")
     own, dec = synced("model", "m")
     assert dec != [] and own == classical, (own, classical, dec)
     monkeypatch.setattr(model, "MAX_DECODE_GAP", float("inf"))  # the preparation's frames taken anyway
     merged, dec = synced("model", "m2")
     assert dec == [] and abs(merged - classical) > 5e-5, (merged, classical)  # 0.08 ms
+    # as shipped, the sync smooths this blocky video's frames: the model's sync again decodes its own
+    monkeypatch.setattr(rotation, "MAX_SYNC_GAP", MAX_SYNC_GAP)
+    rotation._sync_sigma.cache_clear()
+    smoothed, _ = synced("gyroflow_default", "g2")
+    own, dec = synced("model", "m3")
+    assert dec != [] and own == smoothed != classical, (own, smoothed, classical)
 
 
 def long_clip_dir(synthetic_clip) -> Path:

@@ -188,6 +188,16 @@ def iter_luma_rgb(
     return prefetched(frames, prefetch)
 
 
+def decode_gap(video, size: tuple[int, int], skip_loop_filter: bool, frames: int = 6) -> float:
+    """Mean absolute difference (gray levels) between the first ``frames`` gray frames at ``size = (w, h)`` of a
+    preparation's decode (:func:`iter_luma_rgb`, ``skip_loop_filter``) and of the sync's own
+    (:func:`iter_luma`, as :func:`~fwstab.io.video_ranges.iter_luma_ranges` makes them)."""
+    prep = iter_luma_rgb(video, size, None, frames, threads="SLICE", skip_loop_filter=skip_loop_filter)
+    own = iter_luma(video, size, frames)
+    gaps = [np.abs(a.astype(np.int16) - b).mean() for (a, _), b in zip(prep, own, strict=True)]
+    return float(np.mean(gaps)) if gaps else 0.0
+
+
 def _luma_frames(
     path: Path, size, stop, rgb_size, threads: str, lut_first: bool, skip_loop_filter: bool
 ) -> Iterator[tuple[np.ndarray, np.ndarray | None]]:

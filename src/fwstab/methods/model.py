@@ -45,6 +45,7 @@ from fwstab.data.clip import Clip
 from fwstab.errors import InputError
 from fwstab.geometry.quaternion import quat_conj, quat_exp, quat_log, quat_mul
 from fwstab.geometry.rotations import qconj, qmul
+from fwstab.io.video import decode_gap
 from fwstab.methods.contract import Method, PlanContext, WarpPlan
 from fwstab.motion.flow.dis import DISFlow
 from fwstab.motion.prepare import (
@@ -70,22 +71,10 @@ WINDOW_BATCH = 4
 
 #: the whole-flight sync takes its pairs from the preparation's gray frames only while these differ from its own
 #: (deblocked, the luma's range mapped before the resize) by at most this many gray levels (mean absolute, over
-#: the first DECODE_GAP_FRAMES frames at the working size; :func:`decode_gap`): 0.3-0.8 on clean, blurred, dark or
+#: the first frames at the working size; :func:`~fwstab.io.video.decode_gap`): 0.3-0.8 on clean, blurred, dark or
 #: hazy 640x360 video and 0.4 on 1080p, 1.6-3.2 under CRF 40, whose block edges the preparation's decode keeps
 #: (their offsets there 0.1-0.5 ms worse, one confidence below the trust bar; docs/research/sync-accuracy.md)
-MAX_DECODE_GAP, DECODE_GAP_FRAMES = 1.0, 6
-
-
-def decode_gap(video, size: tuple[int, int], skip_loop_filter: bool, frames: int = DECODE_GAP_FRAMES) -> float:
-    """Mean absolute difference (gray levels) between the first ``frames`` gray frames at ``size = (w, h)`` of a
-    preparation's decode (:func:`~fwstab.io.video.iter_luma_rgb`, ``skip_loop_filter``) and of the sync's own
-    (:func:`~fwstab.io.video.iter_luma`, as :func:`~fwstab.io.video_ranges.iter_luma_ranges` makes them)."""
-    from fwstab.io.video import iter_luma, iter_luma_rgb
-
-    prep = iter_luma_rgb(video, size, None, frames, threads="SLICE", skip_loop_filter=skip_loop_filter)
-    own = iter_luma(video, size, frames)
-    gaps = [np.abs(a.astype(np.int16) - b).mean() for (a, _), b in zip(prep, own, strict=True)]
-    return float(np.mean(gaps)) if gaps else 0.0
+MAX_DECODE_GAP = 1.0
 
 
 def window_weights(T: int) -> np.ndarray:
@@ -199,7 +188,7 @@ class Model(Method):
         gray frames of the preparation made now (the network's own, with :data:`INFERENCE_SYNC`), so that the
         whole-flight sync decodes no frame of its own; None when the clip is prepared already, the
         preparation's sync flow or working size is another, or its frames are not the sync's
-        (:func:`decode_gap`, :func:`~fwstab.motion.rotation.sync_sigma`)."""
+        (:func:`~fwstab.io.video.decode_gap`, :func:`~fwstab.motion.rotation.sync_sigma`)."""
         self._prepared(source.clip, progress, None, (np.asarray(pairs, dtype=np.int64), int(step), int(bands), cam))
         return self.pairs
 

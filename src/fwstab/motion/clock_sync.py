@@ -55,6 +55,7 @@ import numpy as np
 from fwstab.errors import InputError
 from fwstab.imu.clock import ClockModel
 from fwstab.imu.data import ImuData
+from fwstab.motion.clock_check import MIN_GAIN, constant_gain
 from fwstab.motion.clock_fit import CAP, WindowFit, fit_windows, sigma_floor
 from fwstab.motion.clock_refine import refine_clock
 from fwstab.motion.clock_search import EVIDENCE, coarse_curves, refine
@@ -78,6 +79,9 @@ CANDIDATES, CANDIDATE_RATIO = 3, 4.0
 #: a drifting or stepped clock's segment offsets and drift refitted on the bands with the gain
 #: (:mod:`fwstab.motion.clock_refine`)
 REFINE = True
+#: a drifting or stepped clock is kept only where it explains the windows' band samples better than the best
+#: constant by :data:`~fwstab.motion.clock_check.MIN_GAIN` nats (:func:`~fwstab.motion.clock_check.constant_gain`)
+CHECK = True
 
 
 @dataclass(frozen=True)
@@ -351,6 +355,15 @@ def clock_sync(
         got = refine_clock(imu, b_a, b_b, b_rv, model, list(steps), fit.with_drift)
         if got is not None:
             model, steps = got
+    if not model.is_constant and CHECK:  # against the best constant on every pair's bands
+        b_a, b_b, b_rv = band_samples(t_start, readout, pair, band_rv, band_rows)
+        gain, const = constant_gain(imu, b_a, b_b, b_rv, model, (centre - SINGLE_S, centre + SINGLE_S))
+        log.info(
+            f"the {_kind(model.drift != 0.0, len(steps))} clock explains the pairs by {gain:.1f} nats over one offset"
+        )
+        if const is not None and not gain > MIN_GAIN:
+            model, steps, conf = ClockModel.constant(const.offset, fit.t_ref), (), const.confidence
+            wins = [_against(w, model) for w in wins]
     kind = _kind(model.drift != 0.0, len(steps))
     return ClockSync(model, tuple(wins), tuple(steps), conf, kind, plan.stride, decoded, measured, (s_a, s_b, rv))
 

@@ -48,6 +48,10 @@ SYNC_SIGMA = 2.0
 #: NOISE_FRAMES frames at the working size): 1.45-1.49 on the dark validation clips; 0.01-0.21 on clean,
 #: blurred, hazy or compressed 640x360 ones, 0.42 on 1080p, 0.17 and 0.24 on two real clips
 MAX_SYNC_NOISE, NOISE_FRAMES = 1.0, 6
+#: and blocky for it (heavy compression) above MAX_SYNC_GAP gray levels of :func:`~fwstab.io.video.decode_gap`
+#: (deblocked against not, the first NOISE_FRAMES frames at the working size): 1.6-3.2 under CRF 40, 0.3-0.9 on
+#: clean, blurred, dark or hazy 640x360 video, 0.36 on 1080p, 0.26 and 0.15 on two real clips
+MAX_SYNC_GAP, SMOOTH_BLOCKY = 1.0, True
 _NOISE_KERNEL = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
 
 
@@ -66,15 +70,18 @@ def frame_noise(gray: np.ndarray, block: int = 8, flat: float = 10.0) -> float:
 
 @functools.lru_cache(maxsize=16)
 def _sync_sigma(video: str, mtime_ns: int, size: tuple[int, int]) -> float:
-    from fwstab.io.video import iter_luma
+    from fwstab.io.video import decode_gap, iter_luma
 
     noise = float(np.median([frame_noise(g) for g in iter_luma(video, size, NOISE_FRAMES)] or [0.0]))
-    return SYNC_SIGMA if noise > MAX_SYNC_NOISE else 0.0
+    if noise > MAX_SYNC_NOISE or (SMOOTH_BLOCKY and decode_gap(video, size, True, NOISE_FRAMES) > MAX_SYNC_GAP):
+        return SYNC_SIGMA
+    return 0.0
 
 
 def sync_sigma(video: Any, size: tuple[int, int]) -> float:
     """The σ the whole-flight sync smooths ``video``'s gray frames at ``size = (w, h)`` with: :data:`SYNC_SIGMA`
-    on a noisy video (:func:`frame_noise` above :data:`MAX_SYNC_NOISE`), else 0."""
+    on a noisy video (:func:`frame_noise` above :data:`MAX_SYNC_NOISE`) or a blocky one (its deblocking changes
+    the frames by more than :data:`MAX_SYNC_GAP`), else 0."""
     try:
         mtime = os.stat(video).st_mtime_ns
     except OSError:
