@@ -26,7 +26,9 @@ is put at its own rows' read-out time) and with the gyro's gain fitted to the fl
 as on noisy, hazy or compressed video): on clean synthetic clips the whole-frame rotations' offsets are off by
 0.27 ms RMS, the bands' with the gain by 0.16 (docs/research/sync-accuracy.md); a drifting or stepped result's
 segment offsets and drift are refitted the same way, piece by piece (:func:`fwstab.motion.clock_refine.
-refine_clock`; :data:`REFINE`). Outlier windows at either
+refine_clock`; :data:`REFINE`), and kept only where it explains those band samples better than the best constant
+offset by :data:`~fwstab.motion.clock_check.MIN_GAIN` nats, else that constant is the result (:data:`CHECK`,
+:mod:`fwstab.motion.clock_check`: a weak flow's windows can agree on another basin). Outlier windows at either
 end of the video get a segment of their own when every pair from there to the nearest inlier window, measured,
 shows another offset at that end
 (:func:`~fwstab.motion.clock_search.edge_level`: a step in the first or last window interval, even inside the

@@ -17,8 +17,10 @@ what :mod:`fwstab.motion.sync` compares against the gyro.
 On noisy video (a dark sensor's: :func:`frame_noise` above :data:`MAX_SYNC_NOISE` gray levels) the whole-flight
 sync's flow (:func:`ranged_band_rotations`) rests on the gray frames smoothed by a Gaussian of
 :data:`SYNC_SIGMA` px at the working size (:func:`sync_frame`): on dark validation clips its offsets came 0.199
--> 0.166 ms RMS from the truth. Other video is taken as it is: the same smoothing gained 0.02-0.04 ms on clean
-synthetic clips but moved a real phone clip's offset by 1.1 ms (docs/research/sync-degraded-video.md).
+-> 0.166 ms RMS from the truth. So is blocky video (heavy compression: its deblocking changes the frames by more
+than :data:`MAX_SYNC_GAP` gray levels, :func:`~fwstab.io.video.decode_gap`): on CRF 40 validation clips it
+brings two of five into the basin. Other video is taken as it is: the same smoothing gained 0.02-0.04 ms on
+clean synthetic clips but moved a real phone clip's offset by 1.1 ms (docs/research/sync-degraded-video.md).
 """
 
 from __future__ import annotations
@@ -41,8 +43,8 @@ if TYPE_CHECKING:
     from fwstab.data.clip import Clip
 from fwstab.geometry.quaternion import matrix_to_quat, quat_log
 
-#: σ (px at the working size) of the Gaussian a noisy video's frames are smoothed with before the whole-flight
-#: sync's flow (module docstring)
+#: σ (px at the working size) of the Gaussian a noisy or blocky video's frames are smoothed with before the
+#: whole-flight sync's flow (module docstring)
 SYNC_SIGMA = 2.0
 #: a video is noisy for the sync above this many gray levels of :func:`frame_noise` (the median over its first
 #: NOISE_FRAMES frames at the working size): 1.45-1.49 on the dark validation clips; 0.01-0.21 on clean,
