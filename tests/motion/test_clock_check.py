@@ -80,3 +80,32 @@ def test_too_few_covered_samples_keep_the_clock():
     imu, s_a, s_b, rv = _scene(ClockModel((0.040,)), 1.0, 0.0)
     far = ClockModel((5.0, 5.1), 0.0, (1.0,), 0.0)  # every sample off the log
     assert constant_gain(imu, s_a[:4], s_b[:4], rv[:4], far, SEARCH) == (float("inf"), None)
+
+
+def test_a_false_step_from_the_windows_gives_way_to_the_constant(synthetic_clip, monkeypatch):
+    """A clean 8 s flight whose later windows' offsets are all moved a wing beat on (as a weak flow's windows
+    can lie in another basin): the window fit finds a step there (+250 ms), which the pairs do not support (-1131
+    nats against the constant); the sync's
+    result is the constant, at the single offset of every pair (CHECK off: the step)."""
+    import fwstab.motion.clock_sync as cs
+    from fwstab.data import Clip
+    from fwstab.data.source import load_source
+    from fwstab.stabilize.autosync import whole_flight
+    from fwstab.synth.generate import ClipSpec, VideoConfig
+
+    d = synthetic_clip(ClipSpec("pan", 21, VideoConfig(width=320, height=180, fps=30.0, duration_s=8.0)))
+    real = cs.fit_windows
+
+    def shifted(t, offset, sigma, prior=None, **kw):
+        o = np.array(offset, dtype=np.float64)
+        o[len(o) // 2 :] += BEAT
+        return real(t, o, sigma, prior, **kw)
+
+    monkeypatch.setattr(cs, "fit_windows", shifted)
+    truth = Clip.load(d).gt().time_offset
+    got = []
+    for check in (False, True):
+        monkeypatch.setattr(cs, "CHECK", check)
+        got.append(whole_flight(load_source(d), 10.0, 300))
+    assert not got[0].model.is_constant, got[0].kind
+    assert got[1].kind == "constant" and abs(got[1].model.offsets[0] - truth) < 3e-4, (got[1].kind, truth)
