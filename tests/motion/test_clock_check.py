@@ -85,8 +85,8 @@ def test_too_few_covered_samples_keep_the_clock():
 def test_a_false_step_from_the_windows_gives_way_to_the_constant(synthetic_clip, monkeypatch):
     """A clean 8 s flight whose later windows' offsets are all moved a wing beat on (as a weak flow's windows
     can lie in another basin): the window fit finds a step there (+250 ms), which the pairs do not support (-1131
-    nats against the constant); the sync's
-    result is the constant, at the single offset of every pair (CHECK off: the step)."""
+    nats against the constant); the sync's result is the constant, at the single offset of every pair (CHECK
+    off: the step)."""
     import fwstab.motion.clock_sync as cs
     from fwstab.data import Clip
     from fwstab.data.source import load_source
