@@ -26,7 +26,9 @@ is put at its own rows' read-out time) and with the gyro's gain fitted to the fl
 as on noisy, hazy or compressed video): on clean synthetic clips the whole-frame rotations' offsets are off by
 0.27 ms RMS, the bands' with the gain by 0.16 (docs/research/sync-accuracy.md); a drifting or stepped result's
 segment offsets and drift are refitted the same way, piece by piece (:func:`fwstab.motion.clock_refine.
-refine_clock`; :data:`REFINE`). Outlier windows at either
+refine_clock`; :data:`REFINE`), and kept only where it explains those band samples better than the best constant
+offset by :data:`~fwstab.motion.clock_check.MIN_GAIN` nats, else that constant is the result (:data:`CHECK`,
+:mod:`fwstab.motion.clock_check`: a weak flow's windows can agree on another basin). Outlier windows at either
 end of the video get a segment of their own when every pair from there to the nearest inlier window, measured,
 shows another offset at that end
 (:func:`~fwstab.motion.clock_search.edge_level`: a step in the first or last window interval, even inside the
@@ -57,6 +59,7 @@ import numpy as np
 from fwstab.errors import InputError
 from fwstab.imu.clock import ClockModel
 from fwstab.imu.data import ImuData
+from fwstab.motion.clock_check import MIN_GAIN, constant_gain
 from fwstab.motion.clock_edges import sharpen_steps
 from fwstab.motion.clock_fit import CAP, WindowFit, fit_windows, sigma_floor
 from fwstab.motion.clock_refine import refine_clock
@@ -83,6 +86,9 @@ CANDIDATES, CANDIDATE_RATIO = 3, 4.0
 REFINE = True
 #: each step then moved onto the gyro's change point within a frame period of it (:mod:`fwstab.motion.clock_edges`)
 SHARPEN = True
+#: a drifting or stepped clock is kept only where it explains the windows' band samples better than the best
+#: constant by :data:`~fwstab.motion.clock_check.MIN_GAIN` nats (:func:`~fwstab.motion.clock_check.constant_gain`)
+CHECK = True
 
 
 @dataclass(frozen=True)
@@ -358,6 +364,15 @@ def clock_sync(
             model, steps = got
     if steps and SHARPEN:  # each step onto the gyro's own discontinuity near it, where that is decisive
         model, steps = sharpen_steps(imu, model, list(steps), 1.0 / float(fps))
+    if not model.is_constant and CHECK:  # against the best constant on every pair's bands
+        b_a, b_b, b_rv = band_samples(t_start, readout, pair, band_rv, band_rows)
+        gain, const = constant_gain(imu, b_a, b_b, b_rv, model, (centre - SINGLE_S, centre + SINGLE_S))
+        log.info(
+            f"the {_kind(model.drift != 0.0, len(steps))} clock explains the pairs by {gain:.1f} nats over one offset"
+        )
+        if const is not None and not gain > MIN_GAIN:
+            model, steps, conf = ClockModel.constant(const.offset, fit.t_ref), (), const.confidence
+            wins = [_against(w, model) for w in wins]
     kind = _kind(model.drift != 0.0, len(steps))
     return ClockSync(model, tuple(wins), tuple(steps), conf, kind, plan.stride, decoded, measured, (s_a, s_b, rv))
 
