@@ -5,10 +5,10 @@ Threads (PyAV's decode and encode, the warp kernel and OpenCV release the GIL, s
 
 1. **decode** (:class:`~fwstab.live.video.FrameReader`): frames with their start time and arrival;
 2. the **IMU** reader(s) (:mod:`fwstab.live.imu`, :mod:`fwstab.live.replay`) into the buffer;
-3. **warp**: per frame, waits for the IMU to cover its last row (at most ``imu_wait_s`` after the frame's
-   arrival; then the last orientation is held, counted), integrates, looks up its mid row and sampled rows
-   through the offset in use (:mod:`fwstab.live.sync`), pushes them into the live path
-   (:mod:`fwstab.live.path`), and for each frame made final (``L`` behind) computes its coarse grid at the
+3. **warp** (:class:`~fwstab.live.warper.Warper`): per frame, waits for the IMU to cover its last row (at most
+   ``imu_wait_s`` after the frame's arrival; then the last orientation is held, counted), integrates, looks up
+   its mid row and sampled rows through the offset in use (:mod:`fwstab.live.sync`), pushes them into the live
+   path (:mod:`fwstab.live.path`), and for each frame made final (``L`` behind) computes its coarse grid at the
    fixed zoom (:func:`fwstab.warp.grid.iter_grids`, one frame per batch) and warps its 4:2:0 planes with the
    shared backend (:mod:`fwstab.warp.backends`: the native kernel where built); for a path that reads the video
    (``method=model``: :mod:`fwstab.live.model`, the network's work per frame) the warps run in a thread of their
@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import logging
 import queue
-import threading
 import time
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -36,22 +35,18 @@ import numpy as np
 from fwstab.errors import InputError, Terminated
 from fwstab.geometry.camera import CameraModel
 from fwstab.io.encoder import EncoderSettings
-from fwstab.io.video import plane_views
 from fwstab.live.crop import CropKeeper, KeptPath
 from fwstab.live.imu import ImuBuffer, Reader
 from fwstab.live.path import AdaptivePath, CropBudget, LivePath, PlainPath
 from fwstab.live.stats import LiveStats, StatusLine
 from fwstab.live.sync import LiveSync, SyncOptions
-from fwstab.live.track import LiveTrack
 from fwstab.live.video import FrameReader, LiveOutput
+from fwstab.live.warper import END, Warper
 from fwstab.smoothing.base import PathStream
 from fwstab.smoothing.causal import Causal
-from fwstab.warp.backends import resolve_backend
-from fwstab.warp.core import output_K, output_lens
-from fwstab.warp.grid import GridOptions, iter_grids
+from fwstab.warp.core import output_lens
 
 log = logging.getLogger(__name__)
-_END = object()
 PATHS = ("adaptive", "plain")
 CROPS = ("keeper", "clamp")
 
@@ -160,155 +155,6 @@ def causal_stream(time_constant: float, lookahead: int) -> PathStream:
     return Causal(time_constant, lookahead).stream()
 
 
-class _Warper(threading.Thread):
-    def __init__(
-        self,
-        feed: LiveFeed,
-        reader: FrameReader,
-        path: LivePath,
-        opts: LiveOptions,
-        stats: LiveStats,
-        sync: LiveSync | None,
-        size: tuple[int, int],
-    ) -> None:
-        super().__init__(name="warp", daemon=True)
-        self.feed, self.reader, self.path, self.opts, self.stats, self.sync = feed, reader, path, opts, stats, sync
-        self.out: queue.Queue = queue.Queue(maxsize=8)
-        self.stopping = threading.Event()
-        self.error: BaseException | None = None
-        cam = feed.camera
-        self.size = size
-        self.rows = np.linspace(0.0, cam.height - 1.0, max(2, int(opts.rows)))
-        self.track = LiveTrack(feed.buffer)
-        self.K = output_K(cam, np.array([float(opts.zoom)]), *size)
-        self.lens = output_lens(cam, float(opts.lens_correction))
-        self.backend, self.note = resolve_backend(opts.kernel)
-        opt = lambda v: None if v is None or str(v) == "auto" else int(v)  # noqa: E731
-        self.grid_opts = GridOptions(step=opt(opts.map_step), sparse=opt(opts.map_sparse), batch=1)
-        self.offset = float(feed.time_offset)
-        self.t: list[float] = []
-        self.q_real: list[np.ndarray] = []
-        self.q_virtual: list[np.ndarray] = []
-        self.offsets: list[float] = []
-        self._imu_quiet_said = False
-        self.stage: queue.Queue | None = None
-
-    def _put(self, item: Any, q: queue.Queue | None = None) -> None:
-        q = self.out if q is None else q
-        while not self.stopping.is_set():
-            try:
-                q.put(item, timeout=0.1)
-                return
-            except queue.Full:
-                continue
-
-    def run(self) -> None:
-        stage = None
-        if getattr(self.path, "reads_video", False):  # the network's path: the warps in a thread of their own
-            self.stage = queue.Queue(maxsize=4)
-            stage = threading.Thread(target=self._stage, name="warp stage", daemon=True)
-            stage.start()
-        try:
-            self._loop()
-        except BaseException as err:  # handed to the encoder thread
-            self.error = err
-        finally:
-            if stage is None:
-                self._put(_END)
-            else:
-                self._put(_END, self.stage)
-                stage.join()
-
-    def _stage(self) -> None:
-        """The warps of a path that reads the video (:class:`~fwstab.live.model.ModelPath`), beside it: the
-        network's next frame overlaps this one's warp."""
-        while not self.stopping.is_set():
-            try:
-                item = self.stage.get(timeout=0.1)
-            except queue.Empty:
-                continue
-            if item is _END:
-                break
-            if self.error is None:  # after an error: the frames still queued are dropped, the loop ends
-                try:
-                    self._warp_now(*item)
-                except BaseException as err:  # handed to the encoder thread
-                    self.error = err
-        self._put(_END)
-
-    def _loop(self) -> None:
-        pending: list[tuple[Any, np.ndarray, np.ndarray]] = []
-        ro, H = self.feed.readout, self.feed.camera.height
-        while not self.stopping.is_set() and self.error is None:
-            try:
-                fr = self.reader.q.get(timeout=0.1)
-            except queue.Empty:
-                continue
-            if fr is None:
-                break
-            self.stats.frames_in += 1
-            if self.sync is not None:
-                self.offset = self.sync.offset_for(fr.t)
-                self.sync.frame(fr.t, plane_views(fr.frame)[0])
-            need = fr.t + ro - self.offset  # the last row, IMU clock
-            buf = self.feed.buffer
-            if not buf.covers(need) and not buf.closed:
-                now = time.monotonic()  # (a loop running late still gives the IMU a moment: its thread may lag too)
-                buf.wait_for(need, max(fr.arrival + self.opts.imu_wait_s - now, min(0.002, self.opts.imu_wait_s)))
-            self.track.extend_to(need)
-            t_mid, q_mid, q_rows, held = self.track.frame(fr.t, H, ro, self.rows, self.offset)
-            if held and buf.closed and not self._imu_quiet_said:
-                self._imu_quiet_said = True
-                log.warning(f"{buf.name}: the IMU feed ended; the last orientation is held from frame {fr.index}")
-            if self.sync is not None and self.sync.due(fr.t):
-                t_imu = fr.t - self.offset
-                w = self.sync.opts.window_s + self.sync.opts.search_s
-                self.sync.request(fr.t, self.track.recent(t_imu - w, t_imu + 1.0))
-            self.track.prune(need - (self.sync.opts.window_s + 2.0 if self.sync else 1.0))
-            pending.append((fr, q_mid, q_rows))
-            self.t.append(t_mid)
-            self.q_real.append(q_mid)
-            self.offsets.append(self.offset)
-            self.path.see(fr.frame, fr.t, self.track, self.offset)
-            for v in self.path.push(t_mid, q_mid, q_rows):
-                self._warp(pending.pop(0), v)
-        if not self.stopping.is_set() and self.error is None:
-            for v in self.path.finish():
-                self._warp(pending.pop(0), v)
-
-    def _warp(self, item: tuple[Any, np.ndarray, np.ndarray], q_v: np.ndarray) -> None:
-        self.q_virtual.append(q_v)
-        if self.stage is not None:
-            self._put((item, q_v), self.stage)
-        else:
-            self._warp_now(item, q_v)
-
-    def _warp_now(self, item: tuple[Any, np.ndarray, np.ndarray], q_v: np.ndarray) -> None:
-        fr, _, q_rows = item
-        w, h = self.size
-        grid = next(
-            iter_grids(
-                self.feed.camera,
-                self.K,
-                q_v[None],
-                q_rows[None],
-                width=w,
-                height=h,
-                options=self.grid_opts,
-                lens=self.lens,
-            )
-        )
-        prepared = self.backend.prepare(grid)
-        src = fr.frame
-        import av
-
-        out = av.VideoFrame(w, h, src.format.name)
-        out.pts, out.time_base = src.pts, src.time_base
-        border = (0, 128, 128) if src.format.name == "yuvj420p" else (16, 128, 128)
-        self.backend.warp_yuv420(plane_views(src), prepared, out=plane_views(out), border=border)
-        self._put((fr, out))
-
-
 def run_live(
     feed: LiveFeed,
     stream: PathStream | None,
@@ -363,7 +209,7 @@ def run_live(
         readout=feed.readout,
         name=feed.name,
     )
-    warper = _Warper(feed, reader, path, opts, stats, sync, size)
+    warper = Warper(feed, reader, path, opts, stats, sync, size)
     if warper.note:
         log.warning(warper.note)
     interrupted: BaseException | None = None
@@ -390,7 +236,7 @@ def run_live(
                         item = warper.out.get(timeout=0.1)
                     except queue.Empty:
                         continue
-                    if item is _END:
+                    if item is END:
                         break
                     fr, frame = item
                     output.write(frame)
@@ -442,14 +288,14 @@ def run_live(
     return res
 
 
-def _drain(warper: _Warper, output: LiveOutput, stats: LiveStats) -> None:
+def _drain(warper: Warper, output: LiveOutput, stats: LiveStats) -> None:
     """Encode the frames already warped (after an interruption)."""
     while True:
         try:
             item = warper.out.get_nowait()
         except queue.Empty:
             return
-        if item is _END:
+        if item is END:
             return
         fr, frame = item
         output.write(frame)
