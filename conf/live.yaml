@@ -58,7 +58,13 @@ crop: keeper              # path=adaptive, how the output is kept inside the cro
 anchor_tau: 0.25          # s, crop=keeper: the anchor's time constant (speed_ref, speed_tau, pull as the path's)
 keep_share: 1.0           # crop=keeper: the output keeps within this share of the crop budget
 release_s: 0.6            # s, crop=keeper: the time constant the pull falls back with (0: the least pull per frame)
-imu_wait_s: 0.02          # s after a frame arrives to wait for the IMU to cover it; then its orientation is held
+imu_wait_s: 0.02          # s after a frame arrives to wait for the IMU to cover it; then it is bridged (imu_bridge)
+imu_bridge: true          # a frame the IMU does not cover (after imu_wait_s, or inside a gap over bridge_gap_s)
+                          # takes its rotation from the optical flow to the frame before (fwstab.live.bridge);
+                          # false, or where the flow cannot tell: the last orientation is held
+bridge_gap_s: 0.02        # s, a step between IMU samples beyond which the flow bridges it (shorter: the rate
+                          # interpolated between its two ends)
+bridge_max_s: 2.0         # s, a gap bridged for longer is held from there
 rows: 17                  # real-camera rows sampled per frame (rolling shutter)
 lens_correction: 1.0      # 0..1, as fwstab stabilize's warp.lens_correction
 kernel: auto              # warp kernel: auto | native | opencv

@@ -155,25 +155,29 @@ def test_a_drifting_imu_clock_is_tracked(synthetic_clip, tmp_path):
     assert len(res.sync) >= 6
 
 
-def test_an_imu_that_stops_holds_the_last_orientation(live_clip, tmp_path):
+def test_an_imu_that_stops_is_bridged_by_the_flow_for_bridge_max_s_then_held(live_clip, tmp_path):
     feed = replay_feed(str(live_clip), None, realtime=True)
     imu = Clip.load(live_clip).imu()
     feed.readers = [imu_replay(imu.slice(imu.t[0], 0.8), feed.buffer, 0.0, 0.0, feed.clock0, True)]
-    res = run_live(feed, causal_stream(0.25, 3), str(tmp_path / "held.mp4"), LiveOptions(status=False))
-    assert res.stats.frames_out == 90 and 35 <= res.held <= 45  # the frames after 0.8 s (of 1.5)
+    opts = LiveOptions(status=False, bridge_max_s=0.3)
+    res = run_live(feed, causal_stream(0.25, 3), str(tmp_path / "held.mp4"), opts)
+    assert res.stats.frames_out == 90 and 16 <= res.bridged <= 19  # the frames after 0.8 s: 0.3 s of them bridged
+    assert 20 <= res.held <= 26 and res.held + res.bridged == 42  # ... the rest (to 1.5 s) held: 24 here
     assert _frames(tmp_path / "held.mp4") == 90
 
 
 def test_an_imu_gap_mid_stream_holds_its_frames_and_the_track_goes_on_after_it(live_clip, tmp_path):
-    """The log loses 0.5..0.8 s, replayed at its real pace: the frames the IMU does not reach in time hold the last
-    orientation (counted), the gap is counted once with its length, every frame comes out, and after the gap the
-    real camera moves as the whole log's does (the integral bridged across the gap, only its level shifted)."""
+    """The log loses 0.5..0.8 s, replayed at its real pace, ``imu_bridge=false``: the frames the IMU does not reach
+    in time hold the last orientation (counted), the gap is counted once with its length, every frame comes out,
+    and after the gap the real camera moves as the whole log's does (the integral bridged across the gap by the
+    rate interpolation, only its level shifted; the flow's bridge: tests/live/test_bridge.py)."""
     imu = Clip.load(live_clip).imu()
     keep = (imu.t < 0.5) | (imu.t > 0.8)
     feed = replay_feed(str(live_clip), None, realtime=True)
     gapped = ImuData(imu.t[keep], imu.gyro[keep], None if imu.accel is None else imu.accel[keep])
     feed.readers = [imu_replay(gapped, feed.buffer, 0.0, 0.0, feed.clock0, True)]
-    res = run_live(feed, causal_stream(0.25, 3), str(tmp_path / "gap.mp4"), LiveOptions(status=False))
+    opts = LiveOptions(status=False, imu_bridge=False)
+    res = run_live(feed, causal_stream(0.25, 3), str(tmp_path / "gap.mp4"), opts)
     whole = run_live(
         replay_feed(str(live_clip), None),
         causal_stream(0.25, 3),
@@ -186,7 +190,7 @@ def test_an_imu_gap_mid_stream_holds_its_frames_and_the_track_goes_on_after_it(l
     rel = [qmul(qconj(r.q_real[after[0]])[None], r.q_real[after]) for r in (res, whole)]
     dev = np.degrees(2 * np.arccos(np.clip(np.abs(np.sum(rel[0] * rel[1], axis=1)), 0, 1)))
     assert len(after) > 30 and dev.max() < 1e-3  # (2e-6 deg here)
-    # (its level: the linear bridge misses the roll inside the gap, 16 deg on this clip; no flow bridge live)
+    # (its level: the rate interpolation misses the roll inside the gap, 16 deg on this clip)
     assert _frames(tmp_path / "gap.mp4") == 90
 
 

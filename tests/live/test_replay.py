@@ -80,7 +80,8 @@ def test_a_realtime_replay_outputs_every_frame_about_the_look_ahead_after_it_arr
 
 def test_the_status_line_shows_the_latency_and_the_imu_counts(live_clip, tmp_path, capsys):
     """``status=true`` (a terminal's default): the rich status line on standard error with the frames, the rate,
-    the latency median / p99 against the budget (the look-ahead + 15 ms), the IMU counters and the offset."""
+    the latency median / p99 against the budget (the look-ahead + 15 ms), the IMU counters, the frames held and
+    bridged, and the offset."""
     res = run_live(
         replay_feed(str(live_clip), None),
         causal_stream(0.25, 3),
@@ -91,7 +92,7 @@ def test_the_status_line_shows_the_latency_and_the_imu_counts(live_clip, tmp_pat
     med, p99 = res.stats.recent()
     assert f"live: {res.stats.frames_out} frames" in err and res.stats.frames_out == 90
     assert f"latency median {med * 1e3:.1f} ms p99 {p99 * 1e3:.1f} ms (budget 65)" in err
-    assert f"IMU {res.imu.received} received, {res.imu.used} used" in err and "held 0; offset 0.0 ms" in err
+    assert f"IMU {res.imu.received} received, {res.imu.used} used" in err and "held 0, bridged 0; offset 0.0 ms" in err
 
 
 def test_the_video_and_the_imu_cannot_both_be_standard_input(tmp_path):

@@ -18,8 +18,10 @@ Examples::
 
 IMU packets: one sample per line (serial, pipe) or per UDP datagram: ``t,gx,gy,gz[,ax,ay,az]``, seconds on
 the sender's clock, rad/s, m/s^2. Late, reordered, missing and malformed packets are counted (reported at the
-end); a frame the IMU does not reach in time holds the last orientation. The source ending or going silent
-for ``stall_s``, Ctrl-C and SIGTERM end the run with a finalised, playable output (exit status 0, 130, 143).
+end); a frame the IMU does not reach in time, or inside a gap of the log, takes its rotation from the
+optical flow (:mod:`fwstab.live.bridge`; where the flow cannot tell, the last orientation is held). The
+source ending or going silent for ``stall_s``, Ctrl-C and SIGTERM end the run with a finalised, playable
+output (exit status 0, 130, 143).
 The machinery: :mod:`fwstab.live`.
 """
 
@@ -84,7 +86,10 @@ def report(res: LiveResult) -> None:
         f"max {s['latency_max_ms']:.1f} ms (target {s['budget_ms']:.0f} ms: the look-ahead + 15 ms); CPU "
         f"{s['cpu_ms_per_frame']:.1f} ms per frame; ended: {s['end']}"
     )
-    log.info(f"IMU: {s['imu']}; frames with the orientation held: {s['imu_held_frames']}")
+    log.info(
+        f"IMU: {s['imu']}; frames with the orientation held: {s['imu_held_frames']}, bridged from the optical "
+        f"flow: {s['imu_bridged_frames']}"
+    )
     log.info(f"path: {s['path_pulled']} frames pulled toward the real camera, {s['path_outside']} beyond the crop")
     if res.sync:
         first, last = res.sync[0], res.sync[-1]

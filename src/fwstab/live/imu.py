@@ -11,9 +11,11 @@ packet: counted, skipped, and named in one warning (the first).
 time order, up to the first sample at or after the time it is asked for. A sample older than the newest one
 received but not yet integrated is *reordered* (used, counted); one at or before the last integrated sample
 is *late* (dropped, counted), as is a repeated timestamp (*duplicate*). A step between integrated samples over
-``gap_factor`` nominal periods is a *gap*: counted (and its length summed), bridged by the integrator's rate
+``gap_factor`` nominal periods is a *gap*: counted (and its length summed); the track bridges one over
+``bridge_gap_s`` from the optical flow (:mod:`fwstab.live.bridge`), a shorter one by the integrator's rate
 interpolation between its two ends. A frame whose rows lie beyond the last sample when it must be processed is
-computed with the last orientation *held* (:mod:`fwstab.live.track`), counted there.
+bridged from the flow too, or where the flow cannot tell computed with the last orientation *held*
+(:mod:`fwstab.live.track`), counted there.
 
 Readers (one thread each, :func:`open_imu`): ``udp://host:port`` (a bound socket), a serial device (pyserial when
 installed, ``?baud=``), ``-`` (standard input), a fifo; ``mavlink:<connection>`` through pymavlink

@@ -6,7 +6,8 @@ Threads (PyAV's decode and encode, the warp kernel and OpenCV release the GIL, s
 1. **decode** (:class:`~fwstab.live.video.FrameReader`): frames with their start time and arrival;
 2. the **IMU** reader(s) (:mod:`fwstab.live.imu`, :mod:`fwstab.live.replay`) into the buffer;
 3. **warp** (:class:`~fwstab.live.warper.Warper`): per frame, waits for the IMU to cover its last row (at most
-   ``imu_wait_s`` after the frame's arrival; then the last orientation is held, counted), integrates, looks up
+   ``imu_wait_s`` after the frame's arrival; then, as inside a gap of the log, the flow bridges it:
+   :mod:`fwstab.live.bridge`, else the last orientation is held; counted), integrates, looks up
    its mid row and sampled rows through the offset in use (:mod:`fwstab.live.sync`), pushes them into the live
    path (:mod:`fwstab.live.path`), and for each frame made final (``L`` behind) computes its coarse grid at the
    fixed zoom (:func:`fwstab.warp.grid.iter_grids`, one frame per batch) and warps its 4:2:0 planes with the
@@ -66,6 +67,9 @@ class LiveOptions:
     keep_share: float = 1.0
     release_s: float = 0.6
     imu_wait_s: float = 0.02
+    imu_bridge: bool = True
+    bridge_gap_s: float = 0.02
+    bridge_max_s: float = 2.0
     rows: int = 17
     kernel: str = "auto"
     map_step: int | str = "auto"
@@ -116,6 +120,7 @@ class LiveResult:
     imu: Any
     path: Any
     held: int
+    bridged: int
     t: np.ndarray
     q_real: np.ndarray
     q_virtual: np.ndarray
@@ -127,6 +132,7 @@ class LiveResult:
         s.update(
             imu=self.imu.line(),
             imu_held_frames=self.held,
+            imu_bridged_frames=self.bridged,
             path_pulled=self.path.pulled,
             path_outside=self.path.outside,
             offset_ms=[float(self.offsets[0] * 1e3), float(self.offsets[-1] * 1e3)] if len(self.offsets) else [],
@@ -214,13 +220,17 @@ def run_live(
         log.warning(warper.note)
     interrupted: BaseException | None = None
 
+    def bridged() -> int:
+        return warper.bridge.frames if warper.bridge is not None else 0
+
     def line() -> str:
         med, p99 = stats.recent()
         fin = time.monotonic() - stats.started
         return (
             f"live: {stats.frames_out} frames, {stats.frames_out / max(fin, 1e-9):.1f} fps, latency median "
             f"{med * 1e3:.1f} ms p99 {p99 * 1e3:.1f} ms (budget {stats.budget_s * 1e3:.0f}); IMU "
-            f"{feed.buffer.counts.line()}, held {warper.track.held}; offset {warper.offset * 1e3:.1f} ms"
+            f"{feed.buffer.counts.line()}, held {warper.track.held}, bridged {bridged()}; "
+            f"offset {warper.offset * 1e3:.1f} ms"
         )
 
     threads = [*feed.readers, *([sync] if sync else []), reader, warper]
@@ -276,6 +286,7 @@ def run_live(
         feed.buffer.counts,
         path.counts,
         warper.track.held,
+        warper.bridge.frames if warper.bridge is not None else 0,
         np.asarray(warper.t[: len(warper.q_virtual)]),
         np.asarray(warper.q_real[: len(warper.q_virtual)]).reshape(-1, 4),
         np.asarray(warper.q_virtual).reshape(-1, 4),

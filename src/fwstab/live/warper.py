@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from fwstab.io.video import plane_views
+from fwstab.live.bridge import BridgeOptions, FlowBridge
 from fwstab.live.path import LivePath
 from fwstab.live.stats import LiveStats
 from fwstab.live.sync import LiveSync
@@ -50,7 +51,10 @@ class Warper(threading.Thread):
         cam = feed.camera
         self.size = size
         self.rows = np.linspace(0.0, cam.height - 1.0, max(2, int(opts.rows)))
-        self.track = LiveTrack(feed.buffer)
+        self.bridge = None
+        if opts.imu_bridge:  # IMU gaps bridged from the optical flow (fwstab.live.bridge)
+            self.bridge = FlowBridge(cam, feed.readout, BridgeOptions(max_s=float(opts.bridge_max_s)))
+        self.track = LiveTrack(feed.buffer, gap_s=float(opts.bridge_gap_s) if opts.imu_bridge else None)
         self.K = output_K(cam, np.array([float(opts.zoom)]), *size)
         self.lens = output_lens(cam, float(opts.lens_correction))
         self.backend, self.note = resolve_backend(opts.kernel)
@@ -63,6 +67,7 @@ class Warper(threading.Thread):
         self.offsets: list[float] = []
         self._imu_quiet_said = False
         self.stage: queue.Queue | None = None
+        self._prev: Any = None  # the last frame (its gray image is made only if the next one is bridged)
 
     def _put(self, item: Any, q: queue.Queue | None = None) -> None:
         q = self.out if q is None else q
@@ -127,8 +132,11 @@ class Warper(threading.Thread):
                 now = time.monotonic()  # (a loop running late still gives the IMU a moment: its thread may lag too)
                 buf.wait_for(need, max(fr.arrival + self.opts.imu_wait_s - now, min(0.002, self.opts.imu_wait_s)))
             self.track.extend_to(need)
+            if self.bridge is not None:
+                self.bridge.frame(self.track, self._prev, fr, self.offset, need)
+                self._prev = fr
             t_mid, q_mid, q_rows, held = self.track.frame(fr.t, H, ro, self.rows, self.offset)
-            if held and buf.closed and not self._imu_quiet_said:
+            if held and buf.closed and self.track.waiting is None and not self._imu_quiet_said:
                 self._imu_quiet_said = True
                 log.warning(f"{buf.name}: the IMU feed ended; the last orientation is held from frame {fr.index}")
             if self.sync is not None and self.sync.due(fr.t):
@@ -143,6 +151,8 @@ class Warper(threading.Thread):
             self.path.see(fr.frame, fr.t, self.track, self.offset)
             for v in self.path.push(t_mid, q_mid, q_rows):
                 self._warp(pending.pop(0), v)
+        if self.bridge is not None:
+            self.bridge.finish()
         if not self.stopping.is_set() and self.error is None:
             for v in self.path.finish():
                 self._warp(pending.pop(0), v)
