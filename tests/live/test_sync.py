@@ -85,3 +85,27 @@ def test_an_untrusted_start_up_estimate_keeps_the_offset_and_is_warned_about_onc
     assert len(err) == 0 and not sync.estimates and sync.rejected >= 8 and sync.offset_for(20.0) == -100.02
     said = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
     assert len(said) == 1 and "start-up estimate is not trusted" in said[0] and "offset stays -100020.0 ms" in said[0]
+
+
+def test_the_frame_pairs_across_an_imu_gap_are_left_out_of_an_estimate():
+    """A window of 4 s whose log loses 1 s (2.5..3.5 s): the pairs across the gap (the gyro's integral there the
+    rate interpolated over it) are left out; the estimate stays trusted and as close as without the gap (with them
+    in: confidence 0.50, rejected)."""
+    from fwstab.live.sync import clear_of_gaps
+
+    _, mid, rotvec, imu = _flight(12.0, 0.0, 100.0, seed=2)
+    keep = ~((imu.t - 100.0 > 2.5) & (imu.t - 100.0 < 3.5))
+    tv, truth, search = 5.0, -100.0, (-100.02, -99.96)
+    m = keep & (imu.t >= tv + 100.0 - 4.3) & (imu.t <= tv + 101.0)
+    gapped = ImuData(imu.t[m], imu.gyro[m])
+    k = [i for i in range(1, len(mid)) if tv - 4.0 <= mid[i] <= tv]
+    s_a, s_b = mid[np.array(k) - 1], mid[k]
+    clear = clear_of_gaps(gapped, s_a, s_b, search)
+    # (a pair reaches the gap for an offset in the search: its IMU span [s_a - hi, s_b - lo] meets 102.5..103.5)
+    assert not clear[(s_b > 2.485) & (s_a < 3.535)].any() and clear[(s_b < 2.475) | (s_a > 3.545)].all()
+    sync = LiveSync(SyncOptions(mode="auto"), WALKSNAIL_AVATAR_PRO.scaled(640, 360), READOUT, initial=truth + 0.01)
+    sync.estimates.append((0.0, truth + 0.01, 1.0))  # tracking: the search 30 ms around the offset in use
+    sync._pairs = deque(zip(s_a, s_b, rotvec[np.array(k) - 1], strict=True))
+    sync._estimate(gapped, search, tv)
+    assert len(sync.estimates) == 2 and sync.rejected == 0
+    assert sync.estimates[-1][2] > 0.9 and abs(sync.estimates[-1][1] - truth) < 5e-4  # (0.98, 0.15 ms)

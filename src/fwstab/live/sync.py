@@ -5,7 +5,8 @@ plane at ``width`` px, every ``stride``-th pair; :func:`fwstab.motion.rotation.r
 live loop hands it the IMU's recent rates when an estimate is due. After ``startup_s`` of video the offset is
 searched over ``initial ± search_s`` (:func:`fwstab.motion.sync.estimate_offset`); then every ``every_s`` over
 the last ``window_s`` within ``± track_s`` of the offset in use. An estimate below ``min_confidence`` is kept
-out (counted; the first at start-up also warned about once: a wrong ``orientation`` or a still camera). Each
+out (counted; the first at start-up also warned about once: a wrong ``orientation`` or a still camera); the
+frame pairs across a gap of the IMU (bridged or held by the live loop) are left out of an estimate. Each
 estimate holds for its window's middle; a line through the last few gives the offset now
 (a drifting clock followed without the window's lag). The loop moves the offset it uses toward it at most
 ``slew`` seconds per second of video (the first estimate at once), so the path sees no jump.
@@ -54,6 +55,18 @@ class SyncOptions:
     def __post_init__(self) -> None:
         if self.mode not in ("config", "auto"):
             raise InputError(None, f"sync must be config or auto, got {self.mode!r}")
+
+
+def clear_of_gaps(imu: ImuData, s_a: np.ndarray, s_b: np.ndarray, search: tuple[float, float]) -> np.ndarray:
+    """The frame pairs (video clock) whose gyro span misses every gap of ``imu`` (a step over 4 median steps
+    and 10 ms) for every offset in ``search``: across a gap the gyro's integral is the rate interpolated over
+    it, not the motion the flow saw."""
+    steps = np.diff(imu.t)
+    big = np.flatnonzero(steps > max(4.0 * float(np.median(steps)), 0.01)) if len(steps) else np.empty(0, int)
+    keep = np.ones(len(s_a), bool)
+    for k in big:
+        keep &= (s_b - search[0] <= imu.t[k]) | (s_a - search[1] >= imu.t[k + 1])
+    return keep
 
 
 class LiveSync(threading.Thread):
@@ -161,6 +174,10 @@ class LiveSync(threading.Thread):
         s_a = np.array([p[0] for p in pairs])
         s_b = np.array([p[1] for p in pairs])
         rv = np.array([p[2] for p in pairs])
+        keep = clear_of_gaps(imu, s_a, s_b, search)
+        if keep.sum() < 10:
+            return
+        s_a, s_b, rv = s_a[keep], s_b[keep], rv[keep]
         try:
             res = estimate_offset(imu, s_a, s_b, rv, search=search, coarse_step=0.001)
         except InputError:
