@@ -58,13 +58,11 @@ crop: keeper              # path=adaptive, how the output is kept inside the cro
 anchor_tau: 0.25          # s, crop=keeper: the anchor's time constant (speed_ref, speed_tau, pull as the path's)
 keep_share: 1.0           # crop=keeper: the output keeps within this share of the crop budget
 release_s: 0.6            # s, crop=keeper: the time constant the pull falls back with (0: the least pull per frame)
-imu_wait_s: 0.02          # s after a frame arrives to wait for the IMU to cover it; then it is bridged (imu_bridge)
-imu_bridge: true          # a frame the IMU does not cover (after imu_wait_s, or inside a gap over bridge_gap_s)
+imu_wait_s: 0.02          # s after a frame arrives to wait for the IMU to cover it; then it is bridged (imu_bridge;
+                          # while bridging with no new sample, the next frames do not wait)
+imu_bridge: true          # a frame the IMU does not cover (after imu_wait_s, or inside a gap over bridge.gap_s)
                           # takes its rotation from the optical flow to the frame before (fwstab.live.bridge);
                           # false, or where the flow cannot tell: the last orientation is held
-bridge_gap_s: 0.02        # s, a step between IMU samples beyond which the flow bridges it (shorter: the rate
-                          # interpolated between its two ends)
-bridge_max_s: 2.0         # s, a gap bridged for longer is held from there
 rows: 17                  # real-camera rows sampled per frame (rolling shutter)
 lens_correction: 1.0      # 0..1, as fwstab stabilize's warp.lens_correction
 kernel: auto              # warp kernel: auto | native | opencv
@@ -89,6 +87,18 @@ sync:
   min_confidence: 0.5     # estimates below it are kept out
   width: 320              # px, the flow's working width
   stride: 2               # every stride-th frame pair is measured
+bridge:                   # imu_bridge=true (fwstab.live.bridge; docs/research/live-gaps.md)
+  gap_s: 0.02             # s, a step between IMU samples beyond which the flow bridges it (shorter: the rate
+                          # interpolated between its two ends)
+  max_s: 2.0              # s, a gap bridged for longer is held from there (an IMU that stopped)
+  width: 320              # px, the flow's working width
+  preset: ultrafast       # DIS preset ...
+  finest_scale: 1         # ... and its finest pyramid level (the preset's 2 underestimates the rotation)
+  step: 4                 # px between the flow samples the rotation is fitted to
+  texture: 4.0            # gray levels per px: a sample's gradient for it to count (flat ones are left out)
+  min_points: 60          # textured samples a frame pair needs; fewer, a fit under min_inliers of inliers, or a
+  min_inliers: 0.5        # non-finite one: the frame is held
+  lk: 0                   # px, a Lucas-Kanade refinement window of the samples' flow (0: none)
 mavlink:                  # imu=mavlink:...: which IMU, and RAW_IMU's scales (without them RAW_IMU is skipped)
   imu_id: 0
   raw_gyro_scale: null    # rad/s per unit

@@ -23,6 +23,7 @@ from fwstab.data.clip import Clip
 from fwstab.errors import InputError
 from fwstab.geometry.rotations import qconj, qmul
 from fwstab.imu.data import ImuData
+from fwstab.live.bridge import BridgeOptions
 from fwstab.live.feed import live_feed, replay_feed
 from fwstab.live.replay import imu_replay, mpegts_shift, rtp_sdp, send_imu, send_video
 from fwstab.live.run import LiveOptions, causal_stream, run_live
@@ -155,11 +156,11 @@ def test_a_drifting_imu_clock_is_tracked(synthetic_clip, tmp_path):
     assert len(res.sync) >= 6
 
 
-def test_an_imu_that_stops_is_bridged_by_the_flow_for_bridge_max_s_then_held(live_clip, tmp_path):
+def test_an_imu_that_stops_is_bridged_by_the_flow_for_max_s_then_held(live_clip, tmp_path):
     feed = replay_feed(str(live_clip), None, realtime=True)
     imu = Clip.load(live_clip).imu()
     feed.readers = [imu_replay(imu.slice(imu.t[0], 0.8), feed.buffer, 0.0, 0.0, feed.clock0, True)]
-    opts = LiveOptions(status=False, bridge_max_s=0.3)
+    opts = LiveOptions(status=False, bridge=BridgeOptions(max_s=0.3))
     res = run_live(feed, causal_stream(0.25, 3), str(tmp_path / "held.mp4"), opts)
     assert res.stats.frames_out == 90 and 16 <= res.bridged <= 19  # the frames after 0.8 s: 0.3 s of them bridged
     assert 20 <= res.held <= 26 and res.held + res.bridged == 42  # ... the rest (to 1.5 s) held: 24 here

@@ -38,6 +38,7 @@ from fwstab.apps.hydra_app import hydra_app
 from fwstab.config import to_dataclass
 from fwstab.errors import InputError, Terminated
 from fwstab.io.encoder import EncoderSettings
+from fwstab.live.bridge import BridgeOptions
 from fwstab.live.feed import is_replay, live_feed, replay_feed
 from fwstab.live.run import LiveOptions, LiveResult, run_live
 from fwstab.live.sync import SyncOptions
@@ -71,10 +72,11 @@ def live_options(cfg: DictConfig) -> LiveOptions:
         node.pop(k, None)
     enc = to_dataclass(EncoderSettings, node.pop("encoder", {}), "live.encoder").check()
     sync = to_dataclass(SyncOptions, node.pop("sync", {}), "live.sync")
+    bridge = to_dataclass(BridgeOptions, node.pop("bridge", {}), "live.bridge")
     opts = to_dataclass(LiveOptions, node, "live")
     from dataclasses import replace
 
-    return replace(opts, encoder=enc, sync=sync)
+    return replace(opts, encoder=enc, sync=sync, bridge=bridge)
 
 
 def report(res: LiveResult) -> None:

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel
 from fwstab.io.video import luma_of
 from fwstab.live.track import LiveTrack
@@ -37,6 +38,9 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class BridgeOptions:
+    """See ``conf/live.yaml``'s ``bridge`` for each key."""
+
+    gap_s: float = 0.02  # s: a step between samples beyond which the flow bridges it
     width: int = 320  # px, the flow's working width
     min_points: int = 60  # textured flow samples a pair needs
     min_inliers: float = 0.5  # share of the fit's samples within 3 robust scales
@@ -46,6 +50,12 @@ class BridgeOptions:
     preset: str = "ultrafast"  # DIS
     finest_scale: int = 1  # DIS's finest pyramid level (the preset's 2 underestimates the rotation by 3-7 %)
     lk: int = 0  # window (px) of a Lucas-Kanade refinement of the textured samples' flow (0: none)
+
+    def __post_init__(self) -> None:
+        if float(self.gap_s) <= 0 or float(self.max_s) < 0 or int(self.width) < 32 or int(self.step) < 1:
+            raise InputError(None, "bridge: gap_s must be > 0, max_s >= 0, width >= 32 px, step >= 1")
+        if self.preset not in ("ultrafast", "fast", "medium") or int(self.finest_scale) < 0 or int(self.lk) < 0:
+            raise InputError(None, "bridge: preset must be ultrafast, fast or medium; finest_scale and lk >= 0")
 
 
 class FlowBridge:
@@ -60,6 +70,7 @@ class FlowBridge:
         self.frames = 0  # frames bridged
         self.failed = 0  # frames the flow could not bridge (held)
         self.cpu_s = 0.0  # CPU seconds in the bridge (gray images, flow, fit)
+        self.wall_s = 0.0  # ... and wall-clock seconds
         self.log = GapLog()
 
     def _small(self, fr) -> tuple[np.ndarray, np.ndarray]:
@@ -118,7 +129,7 @@ class FlowBridge:
             self.log.covered(fr.index)
             return False
         ok = False
-        c0 = time.thread_time()
+        c0, w0 = time.thread_time(), time.perf_counter()
         if prev is not None and len(track.t) >= 2 and need - track.t_real <= self.opts.max_s:
             got = self.rotation(prev, fr)
             if got is not None:
@@ -128,6 +139,7 @@ class FlowBridge:
         if not ok:
             track.settle(need)
         self.cpu_s += time.thread_time() - c0
+        self.wall_s += time.perf_counter() - w0
         if not ok and track.last >= need - 1e-9:  # past the gap's end: the rate interpolation reaches it
             self.log.covered(fr.index)
             return False

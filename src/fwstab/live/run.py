@@ -36,6 +36,7 @@ import numpy as np
 from fwstab.errors import InputError, Terminated
 from fwstab.geometry.camera import CameraModel
 from fwstab.io.encoder import EncoderSettings
+from fwstab.live.bridge import BridgeOptions
 from fwstab.live.crop import CropKeeper, KeptPath
 from fwstab.live.imu import ImuBuffer, Reader
 from fwstab.live.path import AdaptivePath, CropBudget, LivePath, PlainPath
@@ -68,8 +69,6 @@ class LiveOptions:
     release_s: float = 0.6
     imu_wait_s: float = 0.02
     imu_bridge: bool = True
-    bridge_gap_s: float = 0.02
-    bridge_max_s: float = 2.0
     rows: int = 17
     kernel: str = "auto"
     map_step: int | str = "auto"
@@ -81,6 +80,7 @@ class LiveOptions:
     path_file: bool = True
     encoder: EncoderSettings = field(default_factory=lambda: EncoderSettings(preset="ultrafast", crf=20))
     sync: SyncOptions = field(default_factory=SyncOptions)
+    bridge: BridgeOptions = field(default_factory=BridgeOptions)
 
     def __post_init__(self) -> None:
         if self.path not in PATHS:
@@ -126,6 +126,7 @@ class LiveResult:
     q_virtual: np.ndarray
     offsets: np.ndarray
     sync: list[tuple[float, float, float]]
+    bridge_s: tuple[float, float] = (0.0, 0.0)  # the bridge's CPU and wall-clock seconds
 
     def summary(self) -> dict[str, Any]:
         s = self.stats.summary()
@@ -133,6 +134,8 @@ class LiveResult:
             imu=self.imu.line(),
             imu_held_frames=self.held,
             imu_bridged_frames=self.bridged,
+            bridge_cpu_ms_per_frame=self.bridge_s[0] / max(self.bridged, 1) * 1e3,
+            bridge_wall_ms_per_frame=self.bridge_s[1] / max(self.bridged, 1) * 1e3,
             path_pulled=self.path.pulled,
             path_outside=self.path.outside,
             offset_ms=[float(self.offsets[0] * 1e3), float(self.offsets[-1] * 1e3)] if len(self.offsets) else [],
@@ -292,6 +295,7 @@ def run_live(
         np.asarray(warper.q_virtual).reshape(-1, 4),
         np.asarray(warper.offsets[: len(warper.q_virtual)]),
         list(sync.estimates) if sync is not None else [],
+        (warper.bridge.cpu_s, warper.bridge.wall_s) if warper.bridge is not None else (0.0, 0.0),
     )
     if interrupted is not None:
         interrupted.live_result = res  # type: ignore[attr-defined]  # the caller reports it, then re-raises

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from fwstab.io.video import plane_views
-from fwstab.live.bridge import BridgeOptions, FlowBridge
+from fwstab.live.bridge import FlowBridge
 from fwstab.live.path import LivePath
 from fwstab.live.stats import LiveStats
 from fwstab.live.sync import LiveSync
@@ -53,8 +53,8 @@ class Warper(threading.Thread):
         self.rows = np.linspace(0.0, cam.height - 1.0, max(2, int(opts.rows)))
         self.bridge = None
         if opts.imu_bridge:  # IMU gaps bridged from the optical flow (fwstab.live.bridge)
-            self.bridge = FlowBridge(cam, feed.readout, BridgeOptions(max_s=float(opts.bridge_max_s)))
-        self.track = LiveTrack(feed.buffer, gap_s=float(opts.bridge_gap_s) if opts.imu_bridge else None)
+            self.bridge = FlowBridge(cam, feed.readout, opts.bridge)
+        self.track = LiveTrack(feed.buffer, gap_s=float(opts.bridge.gap_s) if opts.imu_bridge else None)
         self.K = output_K(cam, np.array([float(opts.zoom)]), *size)
         self.lens = output_lens(cam, float(opts.lens_correction))
         self.backend, self.note = resolve_backend(opts.kernel)
@@ -68,6 +68,7 @@ class Warper(threading.Thread):
         self._imu_quiet_said = False
         self.stage: queue.Queue | None = None
         self._prev: Any = None  # the last frame (its gray image is made only if the next one is bridged)
+        self._quiet: Any = None  # the IMU buffer's window when the last frame was bridged: no new sample, no wait
 
     def _put(self, item: Any, q: queue.Queue | None = None) -> None:
         q = self.out if q is None else q
@@ -130,11 +131,14 @@ class Warper(threading.Thread):
             buf = self.feed.buffer
             if not buf.covers(need) and not buf.closed:
                 now = time.monotonic()  # (a loop running late still gives the IMU a moment: its thread may lag too)
-                buf.wait_for(need, max(fr.arrival + self.opts.imu_wait_s - now, min(0.002, self.opts.imu_wait_s)))
+                wait = self.opts.imu_wait_s
+                if self._quiet is not None and buf.window() == self._quiet:  # bridging, and still no sample
+                    wait = 0.0
+                buf.wait_for(need, max(fr.arrival + wait - now, min(0.002, self.opts.imu_wait_s)))
             self.track.extend_to(need)
             if self.bridge is not None:
-                self.bridge.frame(self.track, self._prev, fr, self.offset, need)
-                self._prev = fr
+                bridged = self.bridge.frame(self.track, self._prev, fr, self.offset, need)
+                self._prev, self._quiet = fr, (buf.window() if bridged else None)
             t_mid, q_mid, q_rows, held = self.track.frame(fr.t, H, ro, self.rows, self.offset)
             if held and buf.closed and self.track.waiting is None and not self._imu_quiet_said:
                 self._imu_quiet_said = True
