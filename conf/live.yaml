@@ -95,9 +95,10 @@ bridge:                   # imu_bridge=true (fwstab.live.bridge; docs/research/l
   preset: ultrafast       # DIS preset ...
   finest_scale: 1         # ... and its finest pyramid level (the preset's 2 underestimates the rotation)
   step: 4                 # px between the flow samples the rotation is fitted to
-  texture: 4.0            # gray levels per px: a sample's gradient for it to count (flat ones are left out)
-  min_points: 60          # textured samples a frame pair needs; fewer, a fit under min_inliers of inliers, or a
-  min_inliers: 0.5        # non-finite one: the frame is held
+  texture: 2.0            # gray levels per px: a sample's gradient for it to count as textured
+  mask_flat: true         # the flat samples (of the first frame of a pair) left out of the rotation's fit
+  min_points: 60          # textured samples each frame of a pair needs; fewer, a fit under min_inliers of
+  min_inliers: 0.5        # inliers, or a non-finite one: the frame is held
   lk: 0                   # px, a Lucas-Kanade refinement window of the samples' flow (0: none)
 mavlink:                  # imu=mavlink:...: which IMU, and RAW_IMU's scales (without them RAW_IMU is skipped)
   imu_id: 0

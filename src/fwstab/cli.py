@@ -41,6 +41,10 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "suite": ("fwstab.benchmark.suite", "every method on a dataset split -> reports/ (the default)"),
     "throughput": ("fwstab.benchmark.throughput", "whole stabilize processes against the ffmpeg CLI"),
     "live": ("fwstab.benchmark.live", "fwstab live's latency on replayed 720p60 / 1080p60 clips, its path quality"),
+    "live-gaps": (
+        "fwstab.benchmark.live_gaps",
+        "fwstab live's real camera across an IMU gap, per bridge, vs the truth",
+    ),
     "training": ("fwstab.benchmark.training", "training-step speed and each loss term's share"),
     "repair": ("fwstab.benchmark.repair", "the gyro repair against the ground truth of faulted clips"),
     "paths": ("fwstab.benchmark.paths", "ground truth of planned paths per clip (no video): attenuation, crop, zoom"),

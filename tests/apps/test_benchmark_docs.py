@@ -14,7 +14,7 @@ from _shared import REPO
 from fwstab import cli
 
 #: the sub-benchmarks whose config is not ``benchmark_<name>``
-CONFIGS = {"suite": "benchmark", "exact-stability": "benchmark_exact_stability"}
+CONFIGS = {"suite": "benchmark", "exact-stability": "benchmark_exact_stability", "live-gaps": "benchmark_live_gaps"}
 
 
 def _commands() -> list[tuple[str, str, list[str]]]:

@@ -96,7 +96,13 @@ def _run(clip, tmp_path, gap=True, realtime=False, name="gap.mp4", **opts):
     keep = ((imu.t < G0) | (imu.t > G1)) if gap else np.ones(len(imu.t), bool)
     feed = replay_feed(str(clip), None, realtime=realtime, time_offset=off)
     log = ImuData(imu.t[keep], imu.gyro[keep], None if imu.accel is None else imu.accel[keep])
-    feed.readers = [imu_replay(log, feed.buffer, off, float(feed.times[0]), feed.clock0, realtime)]
+    if realtime:
+        feed.readers = [imu_replay(log, feed.buffer, off, float(feed.times[0]), feed.clock0, True)]
+    else:  # all in the buffer before the first frame: no reader thread to lag behind on a loaded machine
+        for t, g, a in zip(log.t, log.gyro, log.accel if log.accel is not None else [None] * len(log.t), strict=True):
+            feed.buffer.add(t, g, a)
+        feed.buffer.close()
+        feed.readers = []
     return run_live(feed, causal_stream(0.25, 3), str(tmp_path / name), LiveOptions(status=False, **opts))
 
 
@@ -120,8 +126,8 @@ def _errors(clip, res):
 
 def test_a_gap_bridged_from_the_flow_keeps_the_orientation_within_tenths_of_a_degree(clip320, tmp_path, caplog):
     """The roll clip loses 0.3 s of its log (47 deg of rotation): without the flow the orientation after the gap
-    is 16 deg off the truth; bridged, 0.53 deg (the gyro's own drift over the same frames: 0.46), inside the gap
-    0.56 at most. Every frame reaching into the gap is bridged and named in one warning."""
+    is 16 deg off the truth; bridged, 0.55 deg (the gyro's own drift over the same frames: 0.46), inside the gap
+    0.57 at most. Every frame reaching into the gap is bridged and named in one warning."""
     plain = _run(clip320, tmp_path, name="plain.mp4", imu_bridge=False)
     with caplog.at_level(logging.WARNING, logger="fwstab.live.bridge"):
         res = _run(clip320, tmp_path)
@@ -137,7 +143,7 @@ def test_a_gap_bridged_from_the_flow_keeps_the_orientation_within_tenths_of_a_de
 
 def test_a_gap_at_the_real_pace_is_bridged(live_clip, tmp_path):
     """The same gap replayed at its real pace (the frames wait ``imu_wait_s``, then are bridged) on the small
-    test clip (192 px: its flow is coarser): 1.0 deg after the gap (16 without the flow)."""
+    test clip (192 px: its flow is coarser): 1.06 deg after the gap, 1.07 inside (16 and 25 held)."""
     res = _run(live_clip, tmp_path, realtime=True)
     inside, after, n_gap = _errors(live_clip, res)
     assert res.held == 0 and res.bridged == n_gap and res.stats.frames_out == 90

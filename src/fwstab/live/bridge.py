@@ -45,7 +45,8 @@ class BridgeOptions:
     min_points: int = 60  # textured flow samples a pair needs
     min_inliers: float = 0.5  # share of the fit's samples within 3 robust scales
     max_s: float = 2.0  # s: a gap bridged for longer is held from there
-    texture: float = 4.0  # gray levels per px: a sample's gradient for it to count as textured
+    texture: float = 2.0  # gray levels per px: a sample's gradient for it to count as textured
+    mask_flat: bool = True  # the flat samples (of the first frame) left out of the fit
     step: int = 4  # px between flow samples
     preset: str = "ultrafast"  # DIS
     finest_scale: int = 1  # DIS's finest pyramid level (the preset's 2 underestimates the rotation by 3-7 %)
@@ -86,10 +87,13 @@ class FlowBridge:
         and ``index``) between its read-out times (video clock), None when the flow cannot tell."""
         (a, flat_a), (b, flat_b) = self._small(prev), self._small(fr)
         self._gray = (fr.index, b, flat_b)
-        flat = flat_a | flat_b
+        st = self.opts.step
+        if min((~f[2:-2:st, 2:-2:st]).sum() for f in (flat_a, flat_b)) < self.opts.min_points:
+            return None  # nothing in a frame to follow
+        flat = flat_a if self.opts.mask_flat else None
         flow = self.flow.compute(a, b)
         if self.opts.lk:
-            flow = self._refined(a, b, flow, flat)
+            flow = self._refined(a, b, flow, flat_a)
         r = rotation_from_flow(self.cam, flow, mask=flat, step=self.opts.step)
         if r.n < self.opts.min_points or not np.isfinite(r.rotvec).all() or r.inliers < self.opts.min_inliers:
             return None
