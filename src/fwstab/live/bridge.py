@@ -135,7 +135,11 @@ class FlowBridge:
         ok = False
         c0, w0 = time.thread_time(), time.perf_counter()
         if prev is not None and len(track.t) >= 2 and need - track.t_real <= self.opts.max_s:
-            got = self.rotation(prev, fr)
+            try:
+                got = self.rotation(prev, fr)
+            except (cv2.error, ValueError) as err:  # a frame the flow cannot take: held, never a crash
+                log.debug(f"frame {fr.index}: no flow rotation ({err})")
+                got = None
             if got is not None:
                 s_a, s_b, rv = got
                 track.bridge(s_a - offset, s_b - offset, rv, need)
