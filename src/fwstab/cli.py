@@ -45,6 +45,7 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
         "fwstab.benchmark.live_gaps",
         "fwstab live's real camera across an IMU gap, per bridge, vs the truth",
     ),
+    "live-push": ("fwstab.benchmark.live_push", "the live model's per-frame cost alone (push ms, CPU ms per frame)"),
     "training": ("fwstab.benchmark.training", "training-step speed and each loss term's share"),
     "repair": ("fwstab.benchmark.repair", "the gyro repair against the ground truth of faulted clips"),
     "paths": ("fwstab.benchmark.paths", "ground truth of planned paths per clip (no video): attenuation, crop, zoom"),
