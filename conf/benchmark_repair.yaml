@@ -22,6 +22,9 @@ span_width: 0             # px, the working width of the spanning / anchored flo
 gap_prior_scale: null     # the prior's sigma_d times this over a gap (null: RepairConfig's)
 wingbeat: null            # false: no wing-beat prior mean in a vibration burst (null: RepairConfig's, on)
 wingbeat_prior_scale: null  # that prior's sigma: the beat fit's residual's times this (null: RepairConfig's)
+wingbeat_gaps: null       # false: no wing-beat prior mean over a gap's inserted rows (null: RepairConfig's, on)
+wingbeat_gap_prior_scale: null  # that prior's sigma there: the fit's residual's times this
+wingbeat_gap_min_sigma_deg: null  # deg, the beat only over gaps whose best spanning flow's sigma exceeds this
 burst_join_s: null        # s, detected bursts closer than this are one (null: RepairConfig's)
 bias: false               # true: the gyro-vs-video offset taken as the gyro's bias and removed from the log
 misalignment: false       # true: the gyro-vs-video 3x3 taken as the gyro's

@@ -53,7 +53,7 @@ def _turn_in_gap(seed: int) -> tuple[ImuData, np.ndarray, PairRotations]:
 
 def test_loose_gap_prior_follows_a_sharp_turn():
     """Six draws of the turn: with the prior as stiff inside the gap as the log's steady motion sets it
-    (``gap_prior_scale=1``) the bridged turn is 0.87 deg off on average (measured); loosened (the default) 0.60."""
+    (``gap_prior_scale=1``) the bridged turn is 0.85 deg off on average (measured); loosened (the default) 0.59."""
     stiff, loose = [], []
     for seed in range(6):
         imu, rate, pairs = _turn_in_gap(seed)

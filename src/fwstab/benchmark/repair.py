@@ -5,7 +5,8 @@ plan=benchmark synth/faults=<family>``; ``detail_width=640``: the pairs over gap
 ``anchored=false``: the flows across each piece only, not from its anchor frames to every frame inside;
 ``span_frames``, ``span_width``, ``anchor_max_deg``, ``anchor_sigma_scale``: those flows' reach, width, turn limit
 and weight; ``wingbeat=false``, ``wingbeat_prior_scale``, ``burst_join_s``: a burst's wing-beat prior and how
-close bursts are joined, :class:`~fwstab.motion.repair.RepairConfig`). The table's repair time is CPU seconds
+close bursts are joined; ``wingbeat_gaps=false``, ``wingbeat_gap_prior_scale``, ``wingbeat_gap_min_sigma_deg``:
+the wing-beat prior over a gap, :class:`~fwstab.motion.repair.RepairConfig`). The table's repair time is CPU seconds
 (``time.process_time``) per clip.
 
 Per clip, the IMU is put on the video clock by the clip's *true* time map (``gt/faults.npz``; the constant
@@ -22,8 +23,8 @@ flow-only path (the ``flow_only`` method's chained flow rotations). Scores again
 - ``att``: the ground-truth attenuation (dB) of ``gyroflow_default`` planned on that path
   (:func:`fwstab.metrics.evaluate.ground_truth_metrics`, the warp's effective camera, no rendering).
 
-Clips with vibration bursts (``gt/faults.yaml``) also get the rate error and the attenuation over the frame
-pairs that touch a true burst and over the others (a second table: where a family's loss sits).
+Clips with vibration bursts or dropouts (``gt/faults.yaml``) also get the rate error and the attenuation over the
+frame pairs that touch a true burst or dropout and over the others (a second table: where a family's loss sits).
 """
 
 from __future__ import annotations
@@ -169,11 +170,12 @@ def score_clip(
 
 
 def _burst_pairs(clip_dir: Path, frame_t: np.ndarray) -> np.ndarray:
-    """``(N - 1,)`` bool: the frame pairs that touch one of the clip's true vibration bursts (gt/faults.yaml)."""
+    """``(N - 1,)`` bool: the frame pairs that touch one of the clip's true vibration bursts or dropouts
+    (gt/faults.yaml)."""
     out = np.zeros(len(frame_t) - 1, bool)
     f = clip_dir / "gt" / "faults.yaml"
     events = (yaml.safe_load(f.read_text()) or {}).get("imu") or {} if f.exists() else {}
-    for b in events.get("vibration") or []:
+    for b in (events.get("vibration") or []) + (events.get("dropouts") or []):
         out |= (frame_t[1:] >= float(b["t0"])) & (frame_t[:-1] <= float(b["t1"]))
     return out
 
@@ -214,8 +216,8 @@ def family_table(rows: dict[str, list[dict[str, Any]]]) -> str:
     if burst:
         lines += [
             "",
-            "| family | rate err deg/s in bursts (outside): raw / repaired | gyroflow_default att dB in bursts "
-            "(outside): raw / repaired |",
+            "| family | rate err deg/s in bursts and dropouts (outside): raw / repaired | gyroflow_default att dB "
+            "in bursts and dropouts (outside): raw / repaired |",
             "|---|---|---|",
         ]
     for fam, rs in burst.items():
@@ -240,11 +242,12 @@ def benchmark_repair(cfg: DictConfig) -> str:
     rcfg = RepairConfig(bias=bool(cfg.bias), misalignment=bool(cfg.misalignment))
     if cfg.gap_prior_scale is not None:
         rcfg = replace(rcfg, gap_prior_scale=float(cfg.gap_prior_scale))
-    for key in ("wingbeat_prior_scale", "burst_join_s"):
+    for key in ("wingbeat_prior_scale", "burst_join_s", "wingbeat_gap_prior_scale", "wingbeat_gap_min_sigma_deg"):
         if cfg.get(key) is not None:
             rcfg = replace(rcfg, **{key: float(cfg[key])})
-    if cfg.get("wingbeat") is not None:
-        rcfg = replace(rcfg, wingbeat=bool(cfg.wingbeat))
+    for key in ("wingbeat", "wingbeat_gaps"):
+        if cfg.get(key) is not None:
+            rcfg = replace(rcfg, **{key: bool(cfg[key])})
     rows: dict[str, list[dict[str, Any]]] = {}
     for root in data:
         clips = root / "clips"

@@ -39,7 +39,10 @@ solved by Gauss–Newton on sparse normal equations; :mod:`fwstab.motion.repair_
      ``gap_prior_scale`` times over a gap's inserted samples (vision, the only measurement there, sets the shape);
      ``wingbeat``: in a burst whose surroundings show a wing beat, the prior is on ``ω - p`` instead, ``p`` the
      beat fitted on the clean gyro around the burst and its notched samples, with the fit's residual's sigma
-     (:mod:`fwstab.motion.repair_wingbeat`);
+     (:mod:`fwstab.motion.repair_wingbeat`); ``wingbeat_gaps``: over a gap's inserted samples likewise, the
+     beat fitted on the clean gyro each side of it (only a periodic beat: at least ``wingbeat_gap_min_cycles``
+     periods over the context, ``wingbeat_gap_min_explained`` of its variance), its sigma at most the gap's
+     own smoothness prior's;
    - saturation: a clipped sample read its full scale ``L``, so ``sign(L) (ω + b) >= |L|``: a one-sided
      penalty (active set, weight ``1/σ_g``) and a final clamp (not in a burst: there the noise clipped);
    - vision: ``log(q_ω(s_a)^-1 q_ω(s_b)) - r_k ~ N(0, sigma_k²)`` on every valid pair inside the window (the
@@ -189,6 +192,26 @@ def _windows(t: np.ndarray, bad: np.ndarray, pairs: PairRotations, margin: float
     return [(a, b) for a, b in out]
 
 
+def _beat_gaps(te, orig, pos, gaps, pairs: PairRotations, cfg: RepairConfig):
+    """``((t0, t1), rows)`` of each gap that takes the wing-beat prior: its bounding samples' times and its
+    inserted rows; with ``wingbeat_gap_min_sigma_deg``, only gaps whose best valid flow across the whole gap is
+    known worse than that (weak vision: the prior shapes the bridge)."""
+    ok = pairs.valid
+    out = []
+    for s in gaps:
+        a, b = int(pos[s.i0]), int(pos[s.i1])
+        t0, t1 = float(te[a]), float(te[b])
+        if cfg.wingbeat_gap_min_sigma_deg > 0:
+            over = ok & (pairs.s_a <= te[a + 1]) & (pairs.s_b >= te[b - 1])
+            best = math.degrees(float(pairs.sigma[over].min())) if over.any() else math.inf
+            if best <= cfg.wingbeat_gap_min_sigma_deg:
+                continue
+        rows = np.zeros(len(te), bool)
+        rows[a + 1 : b] = ~orig[a + 1 : b]
+        out.append(((t0, t1), rows))
+    return out
+
+
 def repair_imu(
     imu: ImuData,
     pairs: PairRotations,
@@ -285,20 +308,32 @@ def repair_imu(
         m = (te >= s.t0) & (te <= s.t1)
         g_use[m], vib_sig[m] = notch_burst(ge[m], faults.period, sigma_g)
     y = g_use - b_t
-    p_mean, burst_sd = np.zeros((n, 3)), np.full((n, 3), np.nan)
-    if cfg.wingbeat:
+    p_mean, own_sd = np.zeros((n, 3)), np.full((n, 3), np.nan)
+    events = [((s.t0, s.t1), (te >= s.t0) & (te <= s.t1), True) for s in vib] if cfg.wingbeat else []
+    if cfg.wingbeat_gaps:
+        events += [(g, m, False) for g, m in _beat_gaps(te, orig, pos, gaps, pairs, cfg)]
+    if events:
         row_sig = np.where(vib_sig > 0, np.maximum(vib_sig, sigma_g), sigma_g)
         near = np.full(n, np.inf)
-        for s in vib:
-            wb = fit_wingbeat(te, y, clean.all(axis=1), row_sig, (s.t0, s.t1), sigma_g)
+        for (t0, t1), rows, burst in events:
+            need = (
+                {}
+                if burst
+                else {"min_explained": cfg.wingbeat_gap_min_explained, "min_cycles": cfg.wingbeat_gap_min_cycles}
+            )
+            wb = fit_wingbeat(te, y, clean.all(axis=1), row_sig, (t0, t1), sigma_g, inside=burst, **need)
             if wb is None:
                 continue
-            d = np.maximum(np.maximum(s.t0 - te, te - s.t1), 0.0)  # each row takes the nearest burst's beat
+            d = np.maximum(np.maximum(t0 - te, te - t1), 0.0)  # each row takes the nearest fault's beat
             m = (te >= wb.span[0]) & (te <= wb.span[1]) & (d < near)
             near[m] = d[m]
             p_mean[m] = wb.evaluate(te[m])
-            inb = (te >= s.t0) & (te <= s.t1)
-            burst_sd[inb] = np.minimum(wb.sigma_d * cfg.wingbeat_prior_scale, sigma_d * cfg.burst_prior_scale)
+            scale, cap = (
+                (cfg.wingbeat_prior_scale, cfg.burst_prior_scale)
+                if burst
+                else (cfg.wingbeat_gap_prior_scale, cfg.gap_prior_scale)
+            )
+            own_sd[rows] = np.minimum(wb.sigma_d * scale, sigma_d * cap)  # never looser than the prior it replaces
     if cfg.misalignment and fitted:
         y = y @ (np.eye(3) - E).T
     f_cal = pairs.rotvec.copy()  # vision in the gyro's terms: what the gyro would read over each pair
@@ -329,7 +364,7 @@ def repair_imu(
             gap=~orig[sl],
             gap_prior_scale=cfg.gap_prior_scale,
             prior_mean=p_mean[sl] if p_mean[sl].any() else None,
-            burst_sigma_d=burst_sd[sl] if np.isfinite(burst_sd[sl]).any() else None,
+            own_sigma_d=own_sd[sl] if np.isfinite(own_sd[sl]).any() else None,
         )
         x, lu = solve_window(w, cfg)
         if vouch_exclude is not None and (inw & vouch_exclude).any():

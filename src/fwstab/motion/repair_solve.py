@@ -74,6 +74,11 @@ class RepairConfig:
     gap_prior_scale: float = 4.0  # sigma_d x this over a gap's inserted samples (validation: gyro-repair.md)
     wingbeat: bool = True  # in a burst, the prior on the rate less the wing beat fitted around it
     wingbeat_prior_scale: float = 6.0  # that prior's sigma: the clean context's residual's times this
+    wingbeat_gaps: bool = True  # over a gap's inserted rows too (the beat fitted on the clean gyro each side)
+    wingbeat_gap_prior_scale: float = 4.0  # the prior's sigma there: the residual's times this (validation)
+    wingbeat_gap_min_sigma_deg: float = 0.0  # the beat only over a gap whose best spanning flow's sigma exceeds this
+    wingbeat_gap_min_explained: float = 0.9  # a gap's beat must explain this share of its clean context
+    wingbeat_gap_min_cycles: float = 4.0  # and complete this many periods over it (periodic motion only)
     burst_join_s: float = 0.05  # detected bursts closer than this are one (detect_vibration's join_s)
     iterations: int = 8  # Gauss-Newton steps at most
 
@@ -248,7 +253,7 @@ class Window:
     gap: np.ndarray | None = None  # (n,) bool: inserted rows of a gap (the prior loosened there)
     gap_prior_scale: float = 1.0
     prior_mean: np.ndarray | None = None  # (n, 3): the prior is on the second differences of x - prior_mean
-    burst_sigma_d: np.ndarray | None = None  # (n, 3): the prior's sigma in burst rows (nan: sigma_d x its scale)
+    own_sigma_d: np.ndarray | None = None  # (n, 3): the prior's own sigma where finite (nan: sigma_d x its scale)
 
 
 def _vision_rows(w: Window, x: np.ndarray, huber_k: float):
@@ -299,9 +304,9 @@ def _fixed_rows(w: Window):
         gap = np.zeros(n, bool) if w.gap is None else w.gap
         scale = np.where(burst[i], w.burst_prior_scale, np.where(gap[i], w.gap_prior_scale, 1.0))
         sd = w.sigma_d[a] * scale
-        if w.burst_sigma_d is not None:
-            own = w.burst_sigma_d[i, a]
-            sd = np.where(burst[i] & np.isfinite(own), own, sd)
+        if w.own_sigma_d is not None:
+            own = w.own_sigma_d[i, a]
+            sd = np.where(np.isfinite(own), own, sd)
         for d, c in ((-1, 1.0), (0, -2.0), (1, 1.0)):
             rows.append(rid)
             cols.append(3 * (i + d) + a)

@@ -9,7 +9,9 @@ the rest low-passed) hides that motion from a smoothness prior, but the beat goe
 samples (weighted by their noise), and the window's prior then asks only the rest (turbulence, the pilot's
 motion) to be smooth: ``D2 (ω - p) ~ N(0, σ_r²)`` in the burst, ``σ_r`` the clean context residual's RMS second
 difference (less its white noise) times ``RepairConfig.wingbeat_prior_scale``, at most the smoothness prior's
-own in-burst sigma (docs/research/gyro-repair-vibration.md).
+own in-burst sigma (docs/research/gyro-repair-vibration.md). Over a dropout (``RepairConfig.wingbeat_gaps``) the
+beat is fitted on the clean gyro each side only (``inside=False``) and used only when it is a beat: at least
+``min_cycles`` periods over the context (a smooth aperiodic swing is fitted well by a slow "beat" too).
 
 Model per axis over the context ``[t0 - context_s, t1 + context_s]`` (``τ = t - t_c``, ``t_c`` its centre):
 ``p(t) = Σ_h (a_h + a'_h τ) cos(h φ(τ)) + (b_h + b'_h τ) sin(h φ(τ))`` plus a quadratic trend (fitted, not part
@@ -65,15 +67,19 @@ def fit_wingbeat(
     harmonics: int = 3,
     f_range: tuple[float, float] = (1.0, 20.0),
     min_explained: float = 0.5,
+    inside: bool = True,
+    min_cycles: float = 0.0,
 ) -> Wingbeat | None:
     """The wing beat (:class:`Wingbeat`, module docstring) around ``burst = (t0, t1)`` from samples ``t (N,)``,
     ``g (N, 3)`` (the burst's rows notched), ``clean (N,)`` rows whose gyro is trustworthy, ``sig (N,)`` each
-    row's 1-sigma (the burst's noise level inside it); None when the clean context is too short (under a
-    50 samples) or the beat explains under ``min_explained`` of it."""
+    row's 1-sigma (the burst's noise level inside it); ``inside=False``: the span's own rows are left out of
+    the fit (a dropout's inserted rows measure nothing); None when the clean context is too short (under a
+    50 samples), the beat explains under ``min_explained`` of it or its fundamental completes fewer than
+    ``min_cycles`` periods over the context (smooth aperiodic motion is fitted well by a slow "beat" too)."""
     t0, t1 = burst
     lo, hi = t0 - context_s, t1 + context_s
     ctx = (t >= lo) & (t <= hi)
-    use = ctx & (clean | ((t >= t0) & (t <= t1)))
+    use = ctx & (clean | ((t >= t0) & (t <= t1))) if inside else ctx & clean
     cl = ctx & clean
     if cl.sum() < 50:
         return None
@@ -94,13 +100,19 @@ def fit_wingbeat(
     if not band.any():
         return None
     f_peak = float(freqs[band][np.argmax(spec[band])])
+    if (f_peak + 1.0) * (hi - lo) < min_cycles:  # the grid below stays within 1 Hz of the peak
+        return None
     best = None
     yw = y * w[:, None]
+    tw = trend * w[:, None]
     for f0 in np.linspace(max(f_range[0], f_peak - 1.0), f_peak + 1.0, 41):
         for f1 in np.linspace(-3.0, 3.0, 13):
-            A = np.hstack([trend, _basis(tau, f0, f1, harmonics)])
-            c, *_ = np.linalg.lstsq(A * w[:, None], yw, rcond=None)
-            e = float((((A @ c - y) * w[:, None]) ** 2).sum())
+            Aw = np.hstack([tw, _basis(tau, f0, f1, harmonics) * w[:, None]])
+            try:  # weighted least squares by its normal equations (18 unknowns per axis, well conditioned)
+                c = np.linalg.solve(Aw.T @ Aw, Aw.T @ yw)
+            except np.linalg.LinAlgError:
+                c, *_ = np.linalg.lstsq(Aw, yw, rcond=None)
+            e = float(((Aw @ c - yw) ** 2).sum())
             if best is None or e < best[0]:
                 best = (e, f0, f1, c)
     assert best is not None
@@ -109,7 +121,7 @@ def fit_wingbeat(
     res = g[cl] - A_cl @ c
     detr = g[cl] - tr_cl @ c[:3]
     explained = 1.0 - float((res**2).sum()) / max(float((detr**2).sum()), 1e-18)
-    if explained < min_explained:
+    if explained < min_explained or f0 * (hi - lo) < min_cycles:
         return None
     # the residual's second differences over contiguous clean rows (its white noise removed)
     idx = np.flatnonzero(cl)
