@@ -114,9 +114,9 @@ def test_an_offline_network_or_an_impossible_look_ahead_is_refused_in_one_line(l
             ModelPath(net, cfg, camera, 0.0, lookahead=bad)
 
 
-def test_an_imu_gap_is_held_on_the_model_path_as_on_the_classical_one(live_clip, online_ckpt, copy_clip, tmp_path):
-    """The log loses 0.2 s in the middle of the clip: the model's live run integrates across it as the classical
-    one does (the gap counted once, the same frames held, the same real camera), every frame comes out, and the
+def test_an_imu_gap_is_handled_on_the_model_path_as_on_the_classical_one(live_clip, online_ckpt, copy_clip, tmp_path):
+    """The log loses 0.2 s in the middle of the clip: the model's live run crosses it as the classical one does
+    (the gap counted once, the same frames held or bridged, the same real camera), every frame comes out, and the
     frames whose inputs all precede the gap are those of the run without it (bit for bit: causal), the others
     not."""
     from fwstab.data.clip import Clip, read_imu_csv

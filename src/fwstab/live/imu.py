@@ -64,7 +64,7 @@ class ImuCounts:
         extra += [(self.duplicate, "duplicate (dropped)")]
         s += "".join(f", {n} {what}" for n, what in extra if n)
         if self.gaps:
-            s += f", {self.gaps} gap(s) bridged ({self.gap_s * 1e3:.0f} ms)"
+            s += f", {self.gaps} gap(s) in the log ({self.gap_s * 1e3:.0f} ms)"
         return s
 
 
