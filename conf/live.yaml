@@ -27,7 +27,9 @@ out: ???                  # a file (.mp4 .mov .mkv .ts: finalised at the end, on
 overwrite: false
 lens: null                # live source: Gyroflow lens profile .json, db:<file>, or {model, fx, fy, cx, cy, dist}
                           # (required); replay: as fwstab stabilize (a clip folder has its own)
-orientation: null         # IMU-to-camera axes (Gyroflow string); null = XYZ live, the clip's / format's on replay
+orientation: null         # IMU-to-camera axes (Gyroflow string); null = XYZ live, the clip's / format's on replay;
+                          # auto (with sync.mode=auto): chosen by the start-up sync among the 24 (fwstab.live.sync;
+                          # the frames before it unstabilized)
 readout: null             # s, rolling-shutter readout; null = the lens profile's / the clip's (0 when unknown)
 time_offset: null         # s, t_video = t_imu + time_offset (the start value with sync=auto); null = 0 / meta.yaml's
 realtime: false           # replay: feed the recording and its log at their real pace (else as fast as it goes)

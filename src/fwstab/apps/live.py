@@ -92,6 +92,14 @@ def report(res: LiveResult) -> None:
         f"IMU: {s['imu']}; frames with the orientation held: {s['imu_held_frames']}, bridged from the optical "
         f"flow: {s['imu_bridged_frames']}"
     )
+    n = s["orientation_pending_frames"]
+    if s["orientation"] is None:
+        log.warning(
+            f"orientation=auto: the sync search could not tell the IMU orientation; all {n} frames are unstabilized "
+            "(more rotation at start-up, or orientation=<string>)"
+        )
+    elif n:
+        log.info(f"orientation=auto: IMU orientation {s['orientation']} (the first {n} frames unstabilized)")
     log.info(f"path: {s['path_pulled']} frames pulled toward the real camera, {s['path_outside']} beyond the crop")
     if res.sync:
         first, last = res.sync[0], res.sync[-1]
@@ -103,6 +111,8 @@ def live(cfg: DictConfig) -> LiveResult:
         if OmegaConf.is_missing(cfg, key) or cfg[key] in (None, ""):
             raise InputError(None, f"{key}=<...> is required")
     opts = live_options(cfg)
+    if cfg.orientation == "auto" and opts.sync.mode != "auto":
+        raise InputError(None, "orientation=auto is chosen by the start-up sync: it needs sync.mode=auto")
     if str(cfg.out) == "-":  # the video goes to standard output: the messages to standard error
         sys.stdout = sys.stderr
     model = None

@@ -10,6 +10,9 @@
   (:func:`fwstab.data.importers.resolve_lens`: a Gyroflow profile, ``db:``, a dict; required), the readout
   from ``readout=`` or the profile, the IMU read as it arrives (:func:`open_imu`) in the axes ``orientation=``
   maps to the camera's (default ``XYZ``), the offset from ``time_offset=`` (default 0) until the sync has one.
+
+``orientation=auto`` (either): the log or feed in its own axes, the buffer's orientation pending until the
+start-up sync chooses it (:mod:`fwstab.live.sync`, :mod:`fwstab.live.track`).
 """
 
 from __future__ import annotations
@@ -26,6 +29,9 @@ from fwstab.live.imu import ImuBuffer, Reader, serial_stream, stream_reader, udp
 from fwstab.live.replay import imu_replay
 from fwstab.live.run import LiveFeed
 from fwstab.live.video import open_source, source_kind
+
+#: ``orientation=`` chosen by the start-up sync
+AUTO = "auto"
 
 
 def is_replay(source: str, imu: str | None) -> bool:
@@ -70,10 +76,12 @@ def replay_feed(
 ) -> LiveFeed:
     from fwstab.data.source import load_source
 
-    src = load_source(source, imu=imu, lens=lens, orientation=orientation, readout=readout, time_offset=time_offset)
+    auto = orientation == AUTO  # the log read in its own axes, the orientation left to the sync
+    o = "XYZ" if auto else orientation
+    src = load_source(source, imu=imu, lens=lens, orientation=o, readout=readout, time_offset=time_offset)
     if src.imu is None:
         raise InputError(source, "live needs an IMU log (imu=)")
-    buffer = ImuBuffer("XYZ", name=str(src.imu_path))
+    buffer = ImuBuffer(None if auto else "XYZ", name=str(src.imu_path))
     t0, t1 = float(src.t_start[0]), float(src.t_start[-1] + src.readout)
     log_imu = src.imu.padded_to(t0 - src.time_offset, t1 - src.time_offset)  # as Source.track pads it
     clock0 = time.monotonic() + 0.1 if realtime else None
@@ -115,7 +123,7 @@ def live_feed(
 
     if lens is None:
         raise InputError(None, "a live source needs lens=<Gyroflow lens profile .json | db:<file> | {model, fx, ...}>")
-    buffer = ImuBuffer(orientation or "XYZ", name=imu)
+    buffer = ImuBuffer(None if orientation == AUTO else (orientation or "XYZ"), name=imu)
     reader = open_imu(imu, buffer, mavlink)  # bound before the video is opened: no early sample is lost
     container = None
     try:

@@ -3,9 +3,11 @@
 **Format**: one sample per line (a serial device, a pipe, a file) or per UDP datagram (a datagram may also hold
 several lines): ``t,gx,gy,gz[,ax,ay,az]`` in ASCII, ``t`` in seconds on the sender's clock, the rates in rad/s
 and the accelerations in m/s^2, in the IMU's axes (``orientation`` maps them to the camera's, as a Gyroflow
-string). A line starting with ``#`` and a first line that is not numbers (a header) are ignored; anything else
-that does not parse (a wrong field count, a non-number, a non-finite or implausible value) is a *malformed*
-packet: counted, skipped, and named in one warning (the first).
+string; ``None``: not known yet, the samples kept in the IMU's own axes until
+:meth:`ImuBuffer.set_orientation` sets it: ``orientation=auto``, :mod:`fwstab.live.sync`). A line starting with
+``#`` and a first line that is not numbers (a header) are ignored; anything else that does not parse (a wrong
+field count, a non-number, a non-finite or implausible value) is a *malformed* packet: counted, skipped, and
+named in one warning (the first).
 
 **Ordering** (:class:`ImuBuffer`): samples wait in a heap until a frame needs them; the track integrates them in
 time order, up to the first sample at or after the time it is asked for. A sample older than the newest one
@@ -93,11 +95,14 @@ class _Sample:
 
 class ImuBuffer:
     """Thread-safe: reader threads :meth:`add` samples (or :meth:`add_text` packets), the live loop takes them
-    in time order (:meth:`take_until`) as camera-axes arrays. ``name``: the feed, for the messages."""
+    in time order (:meth:`take_until`) as camera-axes arrays. ``name``: the feed, for the messages;
+    ``orientation`` None: pending (the samples in the IMU's axes until :meth:`set_orientation`)."""
 
-    def __init__(self, orientation: str = "XYZ", name: str = "imu", gap_factor: float = 3.0) -> None:
-        parse_orientation(orientation)
-        self.orientation, self.name, self.gap_factor = str(orientation), str(name), float(gap_factor)
+    def __init__(self, orientation: str | None = "XYZ", name: str = "imu", gap_factor: float = 3.0) -> None:
+        if orientation is not None:
+            parse_orientation(orientation)
+        self.orientation = None if orientation is None else str(orientation)
+        self.name, self.gap_factor = str(name), float(gap_factor)
         self.counts = ImuCounts()
         self._heap: list[_Sample] = []
         self._newest = -math.inf  # newest timestamp received (pending or not)
@@ -158,6 +163,12 @@ class ImuBuffer:
             self._closed = True
             self._cond.notify_all()
 
+    def set_orientation(self, orientation: str) -> None:
+        """The IMU-to-camera axes, once known (from the sync thread: ``orientation=auto``)."""
+        parse_orientation(orientation)
+        with self._cond:
+            self.orientation = str(orientation)
+
     # ------------------------------------------------------------------------------------------ consumer
     @property
     def closed(self) -> bool:
@@ -175,10 +186,11 @@ class ImuBuffer:
                 self._newest >= t or self._last >= t
             )
 
-    def take_until(self, t: float, accel: bool = False) -> tuple[np.ndarray, ...]:
+    def take_until(self, t: float, accel: bool = False, raw: bool = False) -> tuple[np.ndarray, ...]:
         """The pending samples in time order up to and including the first at or after ``t``: ``(times (n,),
         camera-axes rates (n, 3))`` (no more is taken, so samples still travelling may be reordered); ``accel``:
-        also the camera-axes accelerations ``(n, 3)`` (zeros where a sample had none)."""
+        also the camera-axes accelerations ``(n, 3)`` (zeros where a sample had none); ``raw`` (or the orientation
+        pending): in the IMU's own axes."""
         out: list[_Sample] = []
         with self._cond:
             while self._heap and (not out or out[-1].t < t):
@@ -191,7 +203,8 @@ class ImuBuffer:
             return (np.empty(0), np.empty((0, 3))) + ((np.empty((0, 3)),) if accel else ())
         ts = np.array([s.t for s in out])
         g = np.array([s.gyro for s in out], dtype=np.float64)
-        cam = (lambda v: v) if self.orientation == "XYZ" else (lambda v: apply_orientation(v, self.orientation))
+        o = None if raw else self.orientation
+        cam = (lambda v: v) if o in (None, "XYZ") else (lambda v: apply_orientation(v, o))
         if not accel:
             return ts, cam(g)
         a = np.array([s.accel if s.accel is not None else (0.0, 0.0, 0.0) for s in out], dtype=np.float64)

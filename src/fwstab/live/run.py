@@ -127,12 +127,16 @@ class LiveResult:
     offsets: np.ndarray
     sync: list[tuple[float, float, float]]
     bridge_s: tuple[float, float] = (0.0, 0.0)  # the bridge's CPU and wall-clock seconds
+    orientation: str | None = "XYZ"  # the IMU's axes at the end (None: orientation=auto, still not known)
+    orientation_pending: int = 0  # frames output unstabilized while the orientation was not known
 
     def summary(self) -> dict[str, Any]:
         s = self.stats.summary()
         s.update(
             imu=self.imu.line(),
             imu_held_frames=self.held,
+            orientation=self.orientation,
+            orientation_pending_frames=self.orientation_pending,
             imu_bridged_frames=self.bridged,
             bridge_cpu_ms_per_frame=self.bridge_s[0] / max(self.bridged, 1) * 1e3,
             bridge_wall_ms_per_frame=self.bridge_s[1] / max(self.bridged, 1) * 1e3,
@@ -205,9 +209,11 @@ def run_live(
     stats = LiveStats(fps, path.lookahead)
     pix_fmt = "yuvj420p" if (cc.format and cc.format.name == "yuvj420p") else "yuv420p"
     output = LiveOutput(out, size[0], size[1], rate, vs.time_base, pix_fmt, opts.encoder, opts.overwrite)
-    sync = None
+    sync, auto_orientation = None, feed.buffer.orientation is None
+    if auto_orientation and opts.sync.mode != "auto":
+        raise InputError(None, "orientation=auto is chosen by the start-up sync: it needs sync.mode=auto")
     if opts.sync.mode == "auto":
-        sync = LiveSync(opts.sync, cam, feed.readout, feed.time_offset)
+        sync = LiveSync(opts.sync, cam, feed.readout, feed.time_offset, auto_orientation=auto_orientation)
     if feed.realtime and feed.clock0 is None:
         feed.clock0 = time.monotonic() + 0.05
     reader = FrameReader(
@@ -233,8 +239,14 @@ def run_live(
             f"live: {stats.frames_out} frames, {stats.frames_out / max(fin, 1e-9):.1f} fps, latency median "
             f"{med * 1e3:.1f} ms p99 {p99 * 1e3:.1f} ms (budget {stats.budget_s * 1e3:.0f}); IMU "
             f"{feed.buffer.counts.line()}, held {warper.track.held}, bridged {bridged()}; "
-            f"offset {warper.offset * 1e3:.1f} ms"
+            f"offset {warper.offset * 1e3:.1f} ms{orient()}"
         )
+
+    def orient() -> str:
+        if not auto_orientation:
+            return ""
+        o = warper.track.orientation
+        return f"; orientation {o} (auto)" if o is not None else f"; orientation pending ({warper.track.pending})"
 
     threads = [*feed.readers, *([sync] if sync else []), reader, warper]
     stats.started, stats.cpu0 = time.monotonic(), time.process_time()
@@ -296,6 +308,8 @@ def run_live(
         np.asarray(warper.offsets[: len(warper.q_virtual)]),
         list(sync.estimates) if sync is not None else [],
         (warper.bridge.cpu_s, warper.bridge.wall_s) if warper.bridge is not None else (0.0, 0.0),
+        warper.track.orientation,
+        warper.track.pending,
     )
     if interrupted is not None:
         interrupted.live_result = res  # type: ignore[attr-defined]  # the caller reports it, then re-raises

@@ -10,6 +10,11 @@ frame pairs across a gap of the IMU (bridged or held by the live loop) are left 
 estimate holds for its window's middle; a line through the last few gives the offset now
 (a drifting clock followed without the window's lag). The loop moves the offset it uses toward it at most
 ``slew`` seconds per second of video (the first estimate at once), so the path sees no jump.
+``orientation=auto`` (the IMU's axes unknown: ``auto_orientation``): the start-up search is over the 24 proper
+orientations too (:func:`fwstab.motion.orientation.choose_orientation` on the IMU's own axes, each within
+``initial ± search_s``); when it is clear, :attr:`LiveSync.orientation` is set with the offset (the live loop
+hands it to the buffer: :mod:`fwstab.live.track` re-maps its samples); when it cannot tell, one warning, and it
+is retried at every estimate due (the output stays unstabilized until then).
 ``sync=config``: the offset of the config (or the replayed clip's ``meta.yaml``) throughout.
 """
 
@@ -19,7 +24,7 @@ import logging
 import queue
 import threading
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -28,6 +33,7 @@ from fwstab.errors import InputError
 from fwstab.geometry.camera import CameraModel
 from fwstab.imu.data import ImuData
 from fwstab.motion.flow.dis import DISFlow
+from fwstab.motion.orientation import choose_orientation
 from fwstab.motion.prepare import working_camera
 from fwstab.motion.rotation import rotation_from_flow
 from fwstab.motion.sync import estimate_offset
@@ -73,8 +79,14 @@ class LiveSync(threading.Thread):
     """The sync thread (module docstring). The live loop calls :meth:`frame` with every frame's luma plane,
     :meth:`due` / :meth:`request` when an estimate is due, and reads :meth:`offset_for` per frame."""
 
-    def __init__(self, opts: SyncOptions, camera: CameraModel, readout: float, initial: float) -> None:
+    def __init__(
+        self, opts: SyncOptions, camera: CameraModel, readout: float, initial: float, auto_orientation: bool = False
+    ) -> None:
         super().__init__(name="sync", daemon=True)
+        self.auto_orientation = bool(auto_orientation)
+        self.orientation: str | None = None  # auto_orientation: the one chosen (None: not yet)
+        self.orientation_note = ""
+        self.undecided = 0  # orientation searches that could not tell
         self.opts, self.readout = opts, float(readout)
         self.cam = working_camera(camera, opts.width)
         self.target = self.used = float(initial)
@@ -109,11 +121,12 @@ class LiveSync(threading.Thread):
     def due(self, t_video: float) -> bool:
         return self._next_due is not None and t_video >= self._next_due and self._jobs.empty()
 
-    def request(self, t_video: float, imu: ImuData | None) -> None:
-        """Estimate now (in the thread) from the pairs so far and ``imu`` (camera axes, IMU clock)."""
+    def request(self, t_video: float, imu: ImuData | None, raw: bool = False) -> None:
+        """Estimate now (in the thread) from the pairs so far and ``imu`` (camera axes, IMU clock; ``raw``: the
+        IMU's own axes, for the orientation search)."""
         self._next_due = t_video + self.opts.every_s
-        if imu is None:
-            return
+        if imu is None or raw != (self.auto_orientation and self.orientation is None):
+            return  # (the rates in other axes than the estimate needs: the switch has not reached the track yet)
         wide = not self.estimates
         c = self.initial if wide else self.used
         span = self.opts.search_s if wide else self.opts.track_s
@@ -178,10 +191,37 @@ class LiveSync(threading.Thread):
         if keep.sum() < 10:
             return
         s_a, s_b, rv = s_a[keep], s_b[keep], rv[keep]
+        if self.auto_orientation and self.orientation is None:
+            self._estimate_orientation(imu, s_a, s_b, rv, search)
+            return
         try:
             res = estimate_offset(imu, s_a, s_b, rv, search=search, coarse_step=0.001)
         except InputError:
             return
+        self._accept(res, s_a, s_b)
+
+    def _estimate_orientation(self, raw: ImuData, s_a, s_b, rv, search: tuple[float, float]) -> None:
+        """The start-up search over the orientations (module docstring): the offset first, then the orientation."""
+        try:  # (24 searches at 5 ms steps, each refined; the chosen one's offset then at the tracking's 1 ms)
+            best, note = choose_orientation(raw, s_a, s_b, rv, search=search, coarse_step=0.005)
+            res = estimate_offset(raw.oriented(best.orientation), s_a, s_b, rv, search=search, coarse_step=0.001)
+            res = replace(res, orientation=best.orientation)
+            if res.confidence < self.opts.min_confidence:
+                raise InputError(None, f"confidence {res.confidence:.2f} < min_confidence {self.opts.min_confidence:g}")
+        except InputError as err:
+            self.undecided += 1
+            if self.undecided == 1:
+                log.warning(
+                    f"sync: orientation=auto: {err.problem}; the output stays "
+                    f"unstabilized and the search is retried every {self.opts.every_s:g} s"
+                )
+            return
+        if self._accept(res, s_a, s_b):
+            self.orientation_note = note
+            self.orientation = res.orientation  # (after the offset: the live loop reads it first)
+            log.info(f"sync: {note}")
+
+    def _accept(self, res, s_a: np.ndarray, s_b: np.ndarray) -> bool:
         first = not self.estimates
         if res.confidence < self.opts.min_confidence:
             self.rejected += 1
@@ -192,7 +232,7 @@ class LiveSync(threading.Thread):
                     f"{self.used * 1e3:.1f} ms and is retried every {self.opts.every_s:g} s; a wrong orientation=, "
                     "or too little rotation in the video?"
                 )
-            return
+            return False
         self.estimates.append((0.5 * (float(s_a.min()) + float(s_b.max())), res.offset, res.confidence))
         self.target = res.offset
         if first:
@@ -201,6 +241,7 @@ class LiveSync(threading.Thread):
                 f"sync: IMU offset {res.offset * 1e3:.1f} ms (confidence {res.confidence:.2f}, {res.n_pairs} frame "
                 f"pairs); tracked every {self.opts.every_s:g} s"
             )
+        return True
 
     def stop(self) -> None:
         self.stopping.set()

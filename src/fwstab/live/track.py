@@ -15,6 +15,13 @@ knots marked *bridged*). Once the knots reach the first sample after the gap, th
 the bridged orientation there (the gyro's integral across the gap replaced by the flow's): the track has no
 jump. A frame that cannot be bridged is held; the track then goes on across the gap by the rate interpolation
 (:meth:`settle`). Samples that arrive late but without a gap replace the bridged knots after the last sample.
+
+**Orientation pending** (the buffer's ``orientation`` None: ``orientation=auto``): the samples are kept in the
+IMU's own axes (:meth:`recent` gives them so to the sync's orientation search) and each frame's real camera is
+the identity (a still camera for the path: the output is the unstabilized frame at the fixed zoom), counted
+in :attr:`pending`; :meth:`samples` gives zeros. Once the buffer's orientation is set, :meth:`extend_to` maps the
+kept samples to the camera's axes and integrates them again, and the next :meth:`frame` re-anchors the track so
+that the last pending frame's mid row is the identity: the frames after it continue from there (no jump).
 """
 
 from __future__ import annotations
@@ -23,6 +30,8 @@ import numpy as np
 
 from fwstab.geometry.quaternion import quat_exp, quat_mul
 from fwstab.geometry.rolling_shutter import mid_row_time, row_times
+from fwstab.geometry.rotations import qconj, qmul
+from fwstab.imu.axes import apply_orientation
 from fwstab.imu.data import ImuData
 from fwstab.imu.integrate import OrientationTrack, integrate_gyro
 from fwstab.live.imu import ImuBuffer
@@ -40,6 +49,29 @@ class LiveTrack:
         self.held = 0  # frames computed with a held orientation
         self.t_real = -np.inf  # the last gyro sample integrated
         self._after: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # the samples after a gap, waiting
+        self.orientation = buffer.orientation  # the axes of the kept samples (None: the IMU's own, pending)
+        self.pending = 0  # frames given the identity while the orientation was pending
+        self._last_pending: float | None = None  # the last pending frame's mid row (video clock)
+        self._reanchor = False
+
+    @property
+    def orientation_pending(self) -> bool:
+        return self.orientation is None
+
+    def _axes(self, v: np.ndarray) -> np.ndarray:
+        return v if self.orientation in (None, "XYZ") else apply_orientation(v, self.orientation)
+
+    def _switch(self, orientation: str) -> None:
+        """The buffer's orientation is known now: the kept samples mapped to the camera's axes, integrated again
+        (the frames while pending were not bridged: every kept knot is the gyro's), re-anchored at the next frame."""
+        self.orientation = orientation
+        self.g, self.a = self._axes(self.g), self._axes(self.a)
+        if self._after is not None:
+            ts, g, a = self._after
+            self._after = (ts, self._axes(g), self._axes(a))
+        if len(self.t):
+            self.q = integrate_gyro(self.t, self.g)
+        self._reanchor = self._last_pending is not None
 
     @property
     def last(self) -> float:
@@ -52,9 +84,13 @@ class LiveTrack:
 
     def extend_to(self, t_imu: float) -> None:
         """Integrate the pending samples up to the first at or after ``t_imu`` (IMU clock)."""
-        ts, g, a = self.buffer.take_until(t_imu, accel=True)
+        o = self.buffer.orientation
+        if o is not None and self.orientation is None:
+            self._switch(o)
+        ts, g, a = self.buffer.take_until(t_imu, accel=True, raw=True)
         if not len(ts):
             return
+        g, a = self._axes(g), self._axes(a)
         if self.gap_s is None:
             self._append(ts, g, a)
             return
@@ -156,6 +192,14 @@ class LiveTrack:
         """``(t_mid, q_mid (4,), q_rows (R, 4), held)`` of a frame starting at ``t_start`` (video clock)."""
         t_mid = float(mid_row_time(t_start, height, readout))
         times = np.r_[t_mid, row_times(t_start, height, readout, rows)]
+        if self.orientation is None:  # pending: a still camera
+            self.pending += 1
+            self._last_pending = t_mid
+            return t_mid, np.array([1.0, 0.0, 0.0, 0.0]), np.tile([1.0, 0.0, 0.0, 0.0], (len(rows), 1)), False
+        if self._reanchor and len(self.t) >= 2:  # the last pending frame's mid row is the identity
+            self._reanchor = False
+            q0 = self._at(np.array([self._last_pending - float(offset)]))[0]
+            self.q = qmul(qconj(q0)[None], self.q)
         if len(self.t) < 2:
             q0 = self.q[0] if len(self.t) else np.array([1.0, 0.0, 0.0, 0.0])
             q = np.tile(q0, (len(times), 1))
@@ -170,16 +214,17 @@ class LiveTrack:
 
     def at(self, times: np.ndarray, offset: float) -> np.ndarray:
         """The real camera ``(..., 4)`` at ``times`` (video clock; the ends held), as :meth:`frame` looks it up."""
-        if len(self.t) < 2:
-            q0 = self.q[0] if len(self.t) else np.array([1.0, 0.0, 0.0, 0.0])
+        if len(self.t) < 2 or self.orientation is None:
+            q0 = self.q[0] if len(self.t) and self.orientation is not None else np.array([1.0, 0.0, 0.0, 0.0])
             return np.broadcast_to(q0, (*np.shape(times), 4)).copy()
         return OrientationTrack(self.t + float(offset), self.q).at(np.asarray(times, float), extrapolate=True)
 
     def samples(self, times: np.ndarray, offset: float) -> np.ndarray:
         """``(..., 6)`` float32: the gyro and accelerometer linearly interpolated at ``times`` (video clock; the
-        ends held), as the network's windows resample the log (:class:`~fwstab.training.windows.ClipWindows`)."""
+        ends held), as the network's windows resample the log (:class:`~fwstab.training.windows.ClipWindows`);
+        zeros while the orientation is pending."""
         times = np.asarray(times, dtype=np.float64)
-        if not len(self.t):
+        if not len(self.t) or self.orientation is None:
             return np.zeros((*times.shape, 6), np.float32)
         t = self.t + float(offset)
         lo = max(0, int(np.searchsorted(t, times.min(), side="right")) - 1)  # the bracketing samples only
@@ -188,7 +233,7 @@ class LiveTrack:
         return np.stack([np.interp(times, t, sig[:, j]) for j in range(6)], axis=-1).astype(np.float32)
 
     def recent(self, t0: float, t1: float) -> ImuData | None:
-        """The camera-axes rates on ``[t0, t1]`` (IMU clock; the gyro's, not the bridged knots), None when fewer
-        than 2 samples are there."""
+        """The camera-axes rates on ``[t0, t1]`` (IMU clock; the gyro's, not the bridged knots; the IMU's own
+        axes while the orientation is pending), None when fewer than 2 samples are there."""
         m = (self.t >= t0) & (self.t <= t1) & ~self.bridged
         return ImuData(self.t[m], self.g[m]) if m.sum() >= 2 else None

@@ -125,7 +125,10 @@ class Warper(threading.Thread):
                 break
             self.stats.frames_in += 1
             if self.sync is not None:
+                chosen = self.sync.orientation  # (read before the offset: the sync sets the offset first)
                 self.offset = self.sync.offset_for(fr.t)
+                if chosen is not None and self.feed.buffer.orientation is None:  # orientation=auto: now known
+                    self.feed.buffer.set_orientation(chosen)
                 self.sync.frame(fr.t, plane_views(fr.frame)[0])
             self.path.see(fr.frame, fr.t, self.track, self.offset)  # (the model's flow starts while the IMU comes)
             need = fr.t + ro - self.offset  # the last row, IMU clock
@@ -137,7 +140,9 @@ class Warper(threading.Thread):
                     wait = 0.0
                 buf.wait_for(need, max(fr.arrival + wait - now, min(0.002, self.opts.imu_wait_s)))
             self.track.extend_to(need)
-            if self.bridge is not None:
+            if self.track.orientation_pending:  # a still camera until the orientation is known: no bridging
+                self.track.settle(need)
+            elif self.bridge is not None:
                 bridged = self.bridge.frame(self.track, self._prev, fr, self.offset, need)
                 self._prev, self._quiet = fr, (buf.window() if bridged else None)
             t_mid, q_mid, q_rows, held = self.track.frame(fr.t, H, ro, self.rows, self.offset)
@@ -147,7 +152,8 @@ class Warper(threading.Thread):
             if self.sync is not None and self.sync.due(fr.t):
                 t_imu = fr.t - self.offset
                 w = self.sync.opts.window_s + self.sync.opts.search_s
-                self.sync.request(fr.t, self.track.recent(t_imu - w, t_imu + 1.0))
+                raw = self.track.orientation_pending  # (the IMU's own axes: the orientation search)
+                self.sync.request(fr.t, self.track.recent(t_imu - w, t_imu + 1.0), raw=raw)
             self.track.prune(need - (self.sync.opts.window_s + 2.0 if self.sync else 1.0))
             pending.append((fr, q_mid, q_rows))
             self.t.append(t_mid)

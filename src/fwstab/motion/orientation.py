@@ -27,29 +27,31 @@ MIN_CONFIDENCE = 0.3
 AGREE_MARGIN, WINDOWS, MIN_WINDOW_PAIRS = 0.8, 3, 20
 
 
-def window_winners(raw: ImuData, s_a: np.ndarray, s_b: np.ndarray, rotvec: np.ndarray) -> list[str]:
+def window_winners(raw: ImuData, s_a: np.ndarray, s_b: np.ndarray, rotvec: np.ndarray, **kw) -> list[str]:
     """The best orientation of each of :data:`WINDOWS` consecutive stretches of the measured pairs (fewer when
-    there are too few pairs for :data:`MIN_WINDOW_PAIRS` each; none below two stretches)."""
+    there are too few pairs for :data:`MIN_WINDOW_PAIRS` each; none below two stretches); ``kw``: the search's
+    (:func:`~fwstab.motion.sync.estimate_offset`)."""
     ok = np.flatnonzero(np.isfinite(rotvec).all(axis=1))
     k = min(WINDOWS, len(ok) // MIN_WINDOW_PAIRS)
     if k < 2:
         return []
     winners = []
     for part in np.array_split(ok, k):
-        winners.append(estimate_orientation(raw, s_a[part], s_b[part], rotvec[part])[0].orientation)
+        winners.append(estimate_orientation(raw, s_a[part], s_b[part], rotvec[part], **kw)[0].orientation)
     return winners
 
 
 def choose_orientation(
-    raw: ImuData, s_a: np.ndarray, s_b: np.ndarray, rotvec: np.ndarray, where=None
+    raw: ImuData, s_a: np.ndarray, s_b: np.ndarray, rotvec: np.ndarray, where=None, **kw
 ) -> tuple[SyncResult, str]:
-    """The clearly best orientation's sync result and a one-line note saying how clear (module docstring)."""
-    res = estimate_orientation(raw, s_a, s_b, rotvec)
+    """The clearly best orientation's sync result and a one-line note saying how clear (module docstring);
+    ``kw``: the offset search's (``search``, ``coarse_step``: :func:`~fwstab.motion.sync.estimate_offset`)."""
+    res = estimate_orientation(raw, s_a, s_b, rotvec, **kw)
     best, second = res[0], res[1]
     margin = best.cost / max(second.cost, 1e-30)
     how = ""
     if margin > MARGIN or best.confidence < MIN_CONFIDENCE:
-        winners = window_winners(raw, s_a, s_b, rotvec) if margin <= AGREE_MARGIN else []
+        winners = window_winners(raw, s_a, s_b, rotvec, **kw) if margin <= AGREE_MARGIN else []
         agreed = bool(winners) and all(w == best.orientation for w in winners)
         if not agreed or best.confidence < MIN_CONFIDENCE:
             said = f"; the {len(winners)} stretches of the video chose {', '.join(winners)}" if winners else ""
