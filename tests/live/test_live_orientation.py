@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from hydra import compose, initialize_config_module
 
-from fwstab.apps.live import live
+from fwstab.apps.live import live, report
 from fwstab.errors import InputError
 from fwstab.geometry.rotations import qconj, qmul
 from fwstab.imu.data import ImuData
@@ -74,6 +74,10 @@ def test_the_orientation_is_chosen_at_start_up_and_the_camera_then_matches_the_g
     assert path[k - 3 : k + 3].max() < 0.5 and path.max() < 0.5  # (0.23 at the switch, 0.28 at most)
     s = auto.summary()
     assert s["orientation"] == TRUTH and s["orientation_pending_frames"] == k
+    caplog.clear()
+    with caplog.at_level(logging.INFO, logger="fwstab.apps.live"):
+        report(auto)  # the end of the run
+    assert f"orientation=auto: IMU orientation {TRUTH} (the first {k} frames unstabilized)" in caplog.text
 
 
 def _frozen(clip, copy_clip):
@@ -106,6 +110,9 @@ def test_a_still_camera_keeps_the_orientation_pending(clip_yxz, copy_clip, tmp_p
     said = [r.getMessage() for r in caplog.records if "orientation=auto" in r.getMessage()]
     assert len(said) == 1 and "cannot tell it" in said[0] and "unstabilized" in said[0]
     assert res.summary()["orientation"] is None
+    with caplog.at_level(logging.WARNING, logger="fwstab.apps.live"):
+        report(res)
+    assert "could not tell the IMU orientation; all 240 frames are unstabilized" in caplog.text
     with av.open(str(tmp_path / "still.mp4")) as c:
         assert sum(1 for _ in c.decode(video=0)) == 240
 
