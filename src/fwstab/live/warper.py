@@ -142,6 +142,7 @@ class Warper(threading.Thread):
             self.track.extend_to(need)
             if self.track.orientation_pending:  # a still camera until the orientation is known: no bridging
                 self.track.settle(need)
+                self._prev = fr  # (the first frame after the switch may be bridged from this one)
             elif self.bridge is not None:
                 bridged = self.bridge.frame(self.track, self._prev, fr, self.offset, need)
                 self._prev, self._quiet = fr, (buf.window() if bridged else None)
