@@ -63,7 +63,7 @@ def test_the_orientation_is_chosen_at_start_up_and_the_camera_then_matches_the_g
     given = _replay(clip_yxz, tmp_path, None, "given.mp4")  # the clip's own meta.yaml: yXZ
     k = auto.orientation_pending
     assert auto.orientation == TRUTH and given.orientation == "XYZ" and given.orientation_pending == 0
-    assert 60 <= k <= 180 and auto.stats.frames_out == given.stats.frames_out == 240  # (123 here)
+    assert 60 <= k <= 180 and auto.stats.frames_out == given.stats.frames_out == 240  # (84-123 here, with the load)
     assert any(f"IMU orientation {TRUTH} chosen by the sync search" in r.getMessage() for r in caplog.records)
     assert np.abs(auto.q_real[:k] - [1.0, 0.0, 0.0, 0.0]).max() == 0.0 and _steps(auto.q_virtual[: k - 3]).max() < 1e-9
     a = qmul(qconj(auto.q_real[k])[None], auto.q_real[k:])
