@@ -43,13 +43,13 @@ def clip_yxz(synthetic_clip):
     return synthetic_clip(ClipSpec("architecture", 21, video, imu_orientation=TRUTH))
 
 
-def _replay(clip, tmp_path, orientation, name, zero_gyro=False):
+def _replay(clip, tmp_path, orientation, name, zero_gyro=False, status=False):
     feed = replay_feed(str(clip), None, orientation=orientation, realtime=True)
     if zero_gyro:  # the IMU of a still camera
         t = np.arange(-0.2, float(feed.times[-1]) + 0.2, 0.002) - feed.time_offset
         still = ImuData(t, np.zeros((len(t), 3)))
         feed.readers = [imu_replay(still, feed.buffer, feed.time_offset, float(feed.times[0]), feed.clock0, True)]
-    return run_live(feed, causal_stream(0.25, 3), str(tmp_path / name), OPTS)
+    return run_live(feed, causal_stream(0.25, 3), str(tmp_path / name), replace(OPTS, status=status))
 
 
 def test_the_orientation_is_chosen_at_start_up_and_the_camera_then_matches_the_given_one(clip_yxz, tmp_path, caplog):
@@ -99,12 +99,13 @@ def _frozen(clip, copy_clip):
     return out
 
 
-def test_a_still_camera_keeps_the_orientation_pending(clip_yxz, copy_clip, tmp_path, caplog):
+def test_a_still_camera_keeps_the_orientation_pending(clip_yxz, copy_clip, tmp_path, caplog, capsys):
     """A still camera (every frame the first, the gyro zero): no orientation can be told; one warning, the search
     retried at each estimate due, every frame comes out unstabilized (the real camera the identity throughout) and
-    the result says the orientation is still pending."""
+    the result, the status line and the end line say the orientation is still pending."""
     with caplog.at_level(logging.WARNING, logger="fwstab.live.sync"):
-        res = _replay(_frozen(clip_yxz, copy_clip), tmp_path, "auto", "still.mp4", zero_gyro=True)
+        res = _replay(_frozen(clip_yxz, copy_clip), tmp_path, "auto", "still.mp4", zero_gyro=True, status=True)
+    assert "orientation pending (" in " ".join(capsys.readouterr().err.split())
     assert res.orientation is None and res.orientation_pending == res.stats.frames_out == 240
     assert np.abs(res.q_real - [1.0, 0.0, 0.0, 0.0]).max() == 0.0 and not res.sync
     said = [r.getMessage() for r in caplog.records if "orientation=auto" in r.getMessage()]

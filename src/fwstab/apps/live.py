@@ -19,9 +19,10 @@ Examples::
 IMU packets: one sample per line (serial, pipe) or per UDP datagram: ``t,gx,gy,gz[,ax,ay,az]``, seconds on
 the sender's clock, rad/s, m/s^2. Late, reordered, missing and malformed packets are counted (reported at the
 end); a frame the IMU does not reach in time, or inside a gap of the log, takes its rotation from the
-optical flow (:mod:`fwstab.live.bridge`; where the flow cannot tell, the last orientation is held). The
-source ending or going silent for ``stall_s``, Ctrl-C and SIGTERM end the run with a finalised, playable
-output (exit status 0, 130, 143).
+optical flow (:mod:`fwstab.live.bridge`; where the flow cannot tell, the last orientation is held).
+``orientation=auto`` with ``sync.mode=auto``: the IMU's axes chosen by the start-up sync (:mod:`fwstab.live.sync`;
+the frames until then unstabilized). The source ending or going silent for ``stall_s``, Ctrl-C and SIGTERM end
+the run with a finalised, playable output (exit status 0, 130, 143).
 The machinery: :mod:`fwstab.live`.
 """
 
