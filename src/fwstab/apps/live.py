@@ -19,9 +19,10 @@ Examples::
 IMU packets: one sample per line (serial, pipe) or per UDP datagram: ``t,gx,gy,gz[,ax,ay,az]``, seconds on
 the sender's clock, rad/s, m/s^2. Late, reordered, missing and malformed packets are counted (reported at the
 end); a frame the IMU does not reach in time, or inside a gap of the log, takes its rotation from the
-optical flow (:mod:`fwstab.live.bridge`; where the flow cannot tell, the last orientation is held). The
-source ending or going silent for ``stall_s``, Ctrl-C and SIGTERM end the run with a finalised, playable
-output (exit status 0, 130, 143).
+optical flow (:mod:`fwstab.live.bridge`; where the flow cannot tell, the last orientation is held).
+``orientation=auto`` with ``sync.mode=auto``: the IMU's axes chosen by the start-up sync (:mod:`fwstab.live.sync`;
+the frames until then unstabilized). The source ending or going silent for ``stall_s``, Ctrl-C and SIGTERM end
+the run with a finalised, playable output (exit status 0, 130, 143).
 The machinery: :mod:`fwstab.live`.
 """
 
@@ -92,6 +93,14 @@ def report(res: LiveResult) -> None:
         f"IMU: {s['imu']}; frames with the orientation held: {s['imu_held_frames']}, bridged from the optical "
         f"flow: {s['imu_bridged_frames']}"
     )
+    n = s["orientation_pending_frames"]
+    if s["orientation"] is None:
+        log.warning(
+            f"orientation=auto: the sync search could not tell the IMU orientation; all {n} frames are unstabilized "
+            "(more rotation at start-up, or orientation=<string>)"
+        )
+    elif n:
+        log.info(f"orientation=auto: IMU orientation {s['orientation']} (the first {n} frames unstabilized)")
     log.info(f"path: {s['path_pulled']} frames pulled toward the real camera, {s['path_outside']} beyond the crop")
     if res.sync:
         first, last = res.sync[0], res.sync[-1]
@@ -103,6 +112,8 @@ def live(cfg: DictConfig) -> LiveResult:
         if OmegaConf.is_missing(cfg, key) or cfg[key] in (None, ""):
             raise InputError(None, f"{key}=<...> is required")
     opts = live_options(cfg)
+    if cfg.orientation == "auto" and opts.sync.mode != "auto":
+        raise InputError(None, "orientation=auto is chosen by the start-up sync: it needs sync.mode=auto")
     if str(cfg.out) == "-":  # the video goes to standard output: the messages to standard error
         sys.stdout = sys.stderr
     model = None
