@@ -1,5 +1,5 @@
 # fwstab live source=<file | clip folder | - | udp/rtsp URL | RTP .sdp | /dev/videoN> imu=<udp://host:port | serial | - |
-#   mavlink:<connection> | log file> out=<file.mp4|.mkv|.mov|.ts | - | udp://host:port> lens=<profile>
+#   mavlink:<connection> | log file> out=<file.mp4|.mkv|.mov|.ts | - | udp://host:port | rtp://host:port> lens=<profile>
 # Stabilizes a live video + IMU stream frame by frame with a bounded latency (fwstab.live): each frame is output
 # L = method.lookahead frames after it arrived (plus the work), at one fixed zoom.
 #   IMU packets: one sample per line / datagram, "t,gx,gy,gz[,ax,ay,az]" (s on the sender's clock, rad/s, m/s^2).
@@ -23,7 +23,7 @@ imu: null                 # the IMU: udp://host:port (listen), /dev/ttyUSB0 or s
                           # - (stdin), mavlink:<pymavlink connection, e.g. udpin:0.0.0.0:14550>, a log file;
                           # null = the clip folder's own imu.csv (replay)
 out: ???                  # a file (.mp4 .mov .mkv .ts: finalised at the end, on Ctrl-C or SIGTERM too), - (MPEG-TS
-                          # on stdout) or udp://host:port (MPEG-TS)
+                          # on stdout), udp://host:port (MPEG-TS) or rtp://host:port (H.264 over RTP; out_sdp=)
 overwrite: false
 lens: null                # live source: Gyroflow lens profile .json, db:<file>, or {model, fx, fy, cx, cy, dist}
                           # (required); replay: as fwstab stabilize (a clip folder has its own)
@@ -71,6 +71,7 @@ kernel: auto              # warp kernel: auto | native | opencv
 map_step: auto            # as fwstab stabilize's warp.map_step / warp.map_sparse
 map_sparse: auto
 path_file: true           # a file output also gets <out stem>.path.npz (t, q_real, q_virtual: fwstab evaluate)
+out_sdp: null             # out=rtp://host:port: write its session description here for the receivers (null: logged)
 status: null              # the live status line: null = on a terminal (or FWSTAB_PROGRESS=1), true, false
 encoder:
   codec: libx264          # tune=zerolatency: no B-frames, one packet per frame at once

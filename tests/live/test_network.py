@@ -225,6 +225,44 @@ def test_a_udp_output_carries_every_frame_as_mpeg_ts(live_clip, tmp_path):
     assert got["size"] == (160, 90) and got["n"] == 90
 
 
+def test_an_rtp_output_carries_every_frame_to_a_receiver_of_its_session_description(live_clip, tmp_path):
+    """``out=rtp://host:port``: H.264 over RTP, the parameter sets in band; ``out_sdp`` gets the session
+    description, with which a receiver on the loopback decodes every frame at the output size."""
+    from fwstab.live.video import rtp_session
+
+    port, got = _port() & ~1, {}
+    url = f"rtp://127.0.0.1:{port}"
+    mine = tmp_path / "rx.sdp"
+    mine.write_text(rtp_session(url))
+
+    def receive():
+        opts = {"protocol_whitelist": "file,udp,rtp", "fifo_size": "1000000"}
+        with av.open(str(mine), format="sdp", options=opts, timeout=(10.0, 1.5)) as c:
+            got["n"] = 0
+            try:
+                for f in c.decode(video=0):
+                    got["n"] += 1
+                    got["size"] = (f.width, f.height)
+            except av.error.FFmpegError:  # silent for 1.5 s: the stream has ended
+                pass
+
+    rx = threading.Thread(target=receive)
+    rx.start()
+    time.sleep(0.5)  # the receiver listening
+    sdp = tmp_path / "out.sdp"
+    res = run_live(
+        replay_feed(str(live_clip), None, realtime=True),
+        causal_stream(0.25, 3),
+        url,
+        LiveOptions(status=False, out_sdp=str(sdp)),
+        output_size=(160, 90),
+    )
+    rx.join(20)
+    assert res.stats.frames_out == 90 and sdp.read_text() == mine.read_text()
+    assert f"m=video {port} RTP/AVP 96" in sdp.read_text()
+    assert got["size"] == (160, 90) and got["n"] >= 88  # (an RTP receiver may miss the first frames' packets)
+
+
 def test_an_rtp_stream_described_by_an_sdp_file(live_clip, tmp_path):
     """``source=stream.sdp``: H.264 over RTP (its parameter sets in the description) with the IMU over UDP, both
     at their real pace on the loopback: every frame that arrives is stabilized, the stream's silence ends it."""

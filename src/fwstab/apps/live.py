@@ -12,6 +12,7 @@ Examples::
 
     fwstab live source=udp://0.0.0.0:5600 imu=udp://0.0.0.0:5601 lens=walksnail.json out=flight-live.mp4
     fwstab live source=/dev/video0 imu=/dev/ttyACM0 lens=cam.json out=udp://192.168.1.10:5602
+    fwstab live source=udp://0.0.0.0:5600 imu=udp://0.0.0.0:5601 lens=cam.json out=rtp://10.0.0.2:5604 out_sdp=a.sdp
     fwstab live source=data/synth-small/clips/roll-0000 realtime=true out=roll-live.mp4   # a replay
     fwstab live source=flight.mp4 imu=flight.csv lens=walksnail.json sync.mode=auto out=live.mp4
     fwstab live source=data/synth-small/clips/roll-0000 method=model out=roll-model.mp4   # the online network

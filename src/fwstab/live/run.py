@@ -78,6 +78,7 @@ class LiveOptions:
     overwrite: bool = False
     status: bool | None = None
     path_file: bool = True
+    out_sdp: str | None = None
     encoder: EncoderSettings = field(default_factory=lambda: EncoderSettings(preset="ultrafast", crf=20))
     sync: SyncOptions = field(default_factory=SyncOptions)
     bridge: BridgeOptions = field(default_factory=BridgeOptions)
@@ -209,6 +210,8 @@ def run_live(
     stats = LiveStats(fps, path.lookahead)
     pix_fmt = "yuvj420p" if (cc.format and cc.format.name == "yuvj420p") else "yuv420p"
     output = LiveOutput(out, size[0], size[1], rate, vs.time_base, pix_fmt, opts.encoder, opts.overwrite)
+    if output.sdp is not None:
+        _tell_sdp(output.sdp, opts.out_sdp, out)
     sync, auto_orientation = None, feed.buffer.orientation is None
     if auto_orientation and opts.sync.mode != "auto":
         raise InputError(None, "orientation=auto is chosen by the start-up sync: it needs sync.mode=auto")
@@ -329,3 +332,14 @@ def _drain(warper: Warper, output: LiveOutput, stats: LiveStats) -> None:
         fr, frame = item
         output.write(frame)
         stats.add(time.monotonic() - fr.arrival)
+
+
+def _tell_sdp(sdp: str, path: str | None, out: str) -> None:
+    """The RTP output's session description: written to ``out_sdp`` (atomically), else logged."""
+    if path:
+        from fwstab.io.atomic import write_text_atomic
+
+        write_text_atomic(path, sdp)
+        log.info(f"{out}: H.264 over RTP; receivers open its session description {path}")
+    else:
+        log.info(f"{out}: H.264 over RTP; its session description (out_sdp= writes it to a file): {sdp!r}")

@@ -13,7 +13,9 @@ stream (a *stall*), as its end does.
 **Out** (:class:`LiveOutput`): H.264 (libx264 ``tune=zerolatency``: no B-frames, no look-ahead, one packet per
 frame at once) into a file (``.mp4 .mov .mkv .ts``; written under a temporary name, moved into place when
 the run ends however it ends: its end, Ctrl-C or SIGTERM leave a complete, playable file), ``-`` (MPEG-TS on
-standard output) or ``udp://host:port`` (MPEG-TS datagrams). Frames keep their input timestamps.
+standard output), ``udp://host:port`` (MPEG-TS datagrams) or ``rtp://host:port`` (H.264 over RTP, payload 96,
+the parameter sets in band; its session description :attr:`LiveOutput.sdp` for the receiver). Frames keep their
+input timestamps.
 """
 
 from __future__ import annotations
@@ -201,9 +203,28 @@ def output_kind(spec: str) -> str:
         return "pipe"
     if spec.startswith("udp://"):
         return "udp"
+    if spec.startswith("rtp://"):
+        return "rtp"
     if Path(spec).suffix.lower() not in SUFFIX_FORMAT:
-        raise InputError(spec, f"out= must be a video file ({', '.join(SUFFIX_FORMAT)}), - or udp://host:port")
+        raise InputError(
+            spec, f"out= must be a video file ({', '.join(SUFFIX_FORMAT)}), -, udp://host:port or rtp://host:port"
+        )
     return "file"
+
+
+def rtp_session(spec: str) -> str:
+    """The session description of ``out=rtp://host:port`` (H.264, payload 96, packetization mode 1; the
+    parameter sets travel in band with each keyframe)."""
+    from urllib.parse import urlparse
+
+    u = urlparse(spec)
+    if u.port is None:
+        raise InputError(spec, "an RTP output is rtp://host:port")
+    host = u.hostname or "127.0.0.1"
+    return (
+        f"v=0\no=- 0 0 IN IP4 {host}\ns=fwstab live\nc=IN IP4 {host}\nt=0 0\nm=video {u.port} RTP/AVP 96\n"
+        "a=rtpmap:96 H264/90000\na=fmtp:96 packetization-mode=1\n"
+    )
 
 
 def check_output(spec: str, overwrite: bool, inputs: tuple[str | None, ...] = ()) -> None:
@@ -237,6 +258,7 @@ class LiveOutput:
         self.spec, self.kind = spec, output_kind(spec)
         self.path: Path | None = None
         self._tmp: Path | None = None
+        self.sdp: str | None = rtp_session(spec) if self.kind == "rtp" else None
         if self.kind == "file":
             self.path = Path(spec)
             if self.path.exists() and not overwrite:
@@ -247,7 +269,8 @@ class LiveOutput:
             target, fmt, opts = "pipe:1", "mpegts", {}
         else:
             sep = "&" if "?" in spec else "?"
-            target, fmt, opts = spec if "pkt_size" in spec else f"{spec}{sep}pkt_size=1316", "mpegts", {}
+            fmt = "rtp" if self.kind == "rtp" else "mpegts"
+            target, opts = spec if "pkt_size" in spec else f"{spec}{sep}pkt_size=1316", {}
         try:
             self.c = av.open(target, mode="w", format=fmt, options=opts)
         except (av.error.FFmpegError, OSError) as err:
@@ -260,6 +283,8 @@ class LiveOutput:
             if encoder.codec in ("libx264", "libx265"):
                 gop = max(1, round(float(rate or 30) * gop_s))
                 x264 = {"crf": str(encoder.crf), "preset": encoder.preset, "tune": "zerolatency", "g": str(gop)}
+                if self.kind == "rtp":  # the parameter sets with every keyframe: a receiver may join late
+                    x264["x264-params"] = "repeat-headers=1"
                 self.v.options = x264
             if encoder.threads:
                 self.v.codec_context.thread_count = int(encoder.threads)
