@@ -133,6 +133,25 @@ def reencode_with_keyframes(video: Path, out: Path, gop: int, crf: int = 18, bfr
             c.mux(pkt)
 
 
+def with_frames_edited(clip_dir: Path, edit: Any) -> None:
+    """``clip_dir``'s ``video.mp4`` re-encoded in place (H.264, its size and rate) with each frame's 4:2:0 planes
+    replaced by ``edit(index, planes)`` (a ``(3 h / 2, w)`` uint8 array)."""
+    import av
+
+    src, dst = clip_dir / "video.mp4", clip_dir / "video-edited.mp4"
+    with av.open(str(src)) as ic, av.open(str(dst), "w") as oc:
+        vs = ic.streams.video[0]
+        os_ = oc.add_stream("libx264", rate=vs.average_rate)
+        os_.width, os_.height, os_.pix_fmt = vs.codec_context.width, vs.codec_context.height, "yuv420p"
+        for i, f in enumerate(ic.decode(video=0)):
+            img = edit(i, f.to_ndarray(format="yuv420p"))
+            for pkt in os_.encode(av.VideoFrame.from_ndarray(img, format="yuv420p")):
+                oc.mux(pkt)
+        for pkt in os_.encode():
+            oc.mux(pkt)
+    dst.replace(src)
+
+
 def ctrl_c_default() -> None:
     """``preexec_fn`` for a child the test interrupts with SIGINT: the default disposition restored. A test run
     started in the background by a shell inherits SIGINT ignored, and Python then installs no Ctrl-C handler

@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import logging
 
-import av
 import numpy as np
 import pytest
 
+from _shared import with_frames_edited
 from fwstab.data.clip import Clip
 from fwstab.geometry.rotations import qconj, qexp, qmul
 from fwstab.imu.data import ImuData
@@ -153,20 +153,13 @@ def test_a_gap_at_the_real_pace_is_bridged(live_clip, tmp_path):
 def _flatten(clip, copy_clip, frames: range):
     """A copy of ``clip`` whose ``frames`` are one flat gray (nothing for the flow to follow)."""
     out = copy_clip(clip, "flat")
-    src, dst = out / "video.mp4", out / "video-flat.mp4"
-    with av.open(str(src)) as ic, av.open(str(dst), "w") as oc:
-        vs = ic.streams.video[0]
-        os_ = oc.add_stream("libx264", rate=vs.average_rate)
-        os_.width, os_.height, os_.pix_fmt = vs.codec_context.width, vs.codec_context.height, "yuv420p"
-        for i, f in enumerate(ic.decode(video=0)):
-            img = f.to_ndarray(format="yuv420p")
-            if i in frames:
-                img[:] = 128
-            for p in os_.encode(av.VideoFrame.from_ndarray(img, format="yuv420p")):
-                oc.mux(p)
-        for p in os_.encode():
-            oc.mux(p)
-    dst.replace(src)
+
+    def flat(i, img):
+        if i in frames:
+            img[:] = 128
+        return img
+
+    with_frames_edited(out, flat)
     return out
 
 

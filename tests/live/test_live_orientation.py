@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from hydra import compose, initialize_config_module
 
+from _shared import with_frames_edited
 from fwstab.apps.live import live, report
 from fwstab.errors import InputError
 from fwstab.geometry.rotations import qconj, qmul
@@ -83,19 +84,14 @@ def test_the_orientation_is_chosen_at_start_up_and_the_camera_then_matches_the_g
 def _frozen(clip, copy_clip):
     """A copy of ``clip`` whose every frame is its first (a still camera)."""
     out = copy_clip(clip, "still")
-    src, dst = out / "video.mp4", out / "video-still.mp4"
-    with av.open(str(src)) as ic, av.open(str(dst), "w") as oc:
-        vs = ic.streams.video[0]
-        os_ = oc.add_stream("libx264", rate=vs.average_rate)
-        os_.width, os_.height, os_.pix_fmt = vs.codec_context.width, vs.codec_context.height, "yuv420p"
-        first = None
-        for f in ic.decode(video=0):
-            first = f.to_ndarray(format="yuv420p") if first is None else first
-            for p in os_.encode(av.VideoFrame.from_ndarray(first, format="yuv420p")):
-                oc.mux(p)
-        for p in os_.encode():
-            oc.mux(p)
-    dst.replace(src)
+    first: list = []
+
+    def still(i, img):
+        if not first:
+            first.append(img)
+        return first[0]
+
+    with_frames_edited(out, still)
     return out
 
 
