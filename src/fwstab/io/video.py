@@ -7,6 +7,7 @@ file and renames it into place when closed without error.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from collections.abc import Iterator
@@ -191,7 +192,17 @@ def iter_luma_rgb(
 def decode_gap(video, size: tuple[int, int], skip_loop_filter: bool, frames: int = 6) -> float:
     """Mean absolute difference (gray levels) between the first ``frames`` gray frames at ``size = (w, h)`` of a
     preparation's decode (:func:`iter_luma_rgb`, ``skip_loop_filter``) and of the sync's own
-    (:func:`iter_luma`, as :func:`~fwstab.io.video_ranges.iter_luma_ranges` makes them)."""
+    (:func:`iter_luma`, as :func:`~fwstab.io.video_ranges.iter_luma_ranges` makes them); measured once per
+    file version (the sync's smoothing and the model's preparation both ask)."""
+    try:
+        mtime = os.stat(video).st_mtime_ns
+    except OSError:
+        raise InputError(video, "video file not found") from None
+    return _decode_gap(str(video), mtime, (int(size[0]), int(size[1])), bool(skip_loop_filter), int(frames))
+
+
+@functools.lru_cache(maxsize=16)
+def _decode_gap(video: str, mtime_ns: int, size: tuple[int, int], skip_loop_filter: bool, frames: int) -> float:
     prep = iter_luma_rgb(video, size, None, frames, threads="SLICE", skip_loop_filter=skip_loop_filter)
     own = iter_luma(video, size, frames)
     gaps = [np.abs(a.astype(np.int16) - b).mean() for (a, _), b in zip(prep, own, strict=True)]
