@@ -11,7 +11,8 @@ from scipy.signal import butter, sosfiltfilt
 
 from fwstab.imu.data import ImuData
 from fwstab.imu.faults import detect_faults
-from fwstab.motion.repair import RepairConfig, repair_imu
+from fwstab.motion.repair import PairRotations, RepairConfig, repair_imu
+from fwstab.motion.repair_solve import pair_rotations_of
 from fwstab.motion.repair_wingbeat import fit_wingbeat
 from motion.test_repair import MID, T, _pairs, _turn_error_deg
 from motion.test_repair_wingbeat import _beat
@@ -78,3 +79,35 @@ def test_no_beat_no_change():
         a, _ = repair_imu(imu, pairs, faults, frame_t=MID, config=OFF)
         b, _ = repair_imu(imu, pairs, faults, frame_t=MID, config=ON)
         np.testing.assert_array_equal(a.gyro, b.gyro)
+
+
+def test_a_gap_without_a_beat_keeps_its_own_prior_inside_another_gaps_context():
+    """Two dropouts 0.3 s apart in the beat: the first takes the beat (no flow across it), the second has a good
+    flow across it (0.01 deg) and, with ``wingbeat_gap_min_sigma_deg``, takes none, although it lies inside the
+    first one's 0.5 s context. Its bridge is the smoothness prior's, bit for bit the repair without any beat: the
+    first gap's beat reaches only the rows nearer to it than to any other gap or burst."""
+    rng = np.random.default_rng(5)
+    rate = _beat()
+    a_gap, b_gap = (T >= 0.9) & (T < 1.0), (T >= 1.3) & (T < 1.4)
+    keep = ~(a_gap | b_gap)
+    imu = ImuData(T[keep], (rate + rng.normal(0.0, 0.005, rate.shape))[keep])
+    pairs = _pairs(rate, 0.5, rng)
+    k0, k1 = int(np.searchsorted(MID, 1.3)) - 1, int(np.searchsorted(MID, 1.4))
+    across = pair_rotations_of(T, rate, MID[[k0]], MID[[k1]])
+    pairs = PairRotations(
+        np.r_[pairs.frame, k0],
+        np.r_[pairs.s_a, MID[k0]],
+        np.r_[pairs.s_b, MID[k1]],
+        np.vstack([pairs.rotvec, across]),
+        np.r_[pairs.sigma, math.radians(0.01)],
+    )
+    faults = detect_faults(imu.t, imu.gyro)
+    assert len(faults.dropouts) == 2
+    gated = RepairConfig(calibrate=False, wingbeat_gaps=True, wingbeat_gap_min_sigma_deg=0.05)
+    off, rep = repair_imu(imu, pairs, faults, frame_t=MID, config=OFF)
+    on, _ = repair_imu(imu, pairs, faults, frame_t=MID, config=gated)
+    inserted = rep.source_index < 0
+    first, second = inserted & (off.t < 1.15), inserted & (off.t > 1.15)
+    assert first.sum() == 50 and second.sum() == 50
+    np.testing.assert_array_equal(on.gyro[second], off.gyro[second])
+    assert np.abs(on.gyro[first] - off.gyro[first]).max() > 0.05  # the first gap does take its beat

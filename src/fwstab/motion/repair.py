@@ -192,6 +192,12 @@ def _windows(t: np.ndarray, bad: np.ndarray, pairs: PairRotations, margin: float
     return [(a, b) for a, b in out]
 
 
+def _nearest_fault(t: np.ndarray, spans: list[tuple[float, float]]) -> np.ndarray:
+    """``(n,)`` the index of the span ``[t0, t1]`` nearest each time."""
+    d = np.stack([np.maximum(np.maximum(a - t, t - b), 0.0) for a, b in spans])
+    return np.argmin(d, axis=0)
+
+
 def _beat_gaps(te, orig, pos, gaps, pairs: PairRotations, cfg: RepairConfig):
     """``((t0, t1), rows)`` of each gap that takes the wing-beat prior: its bounding samples' times and its
     inserted rows; with ``wingbeat_gap_min_sigma_deg``, only gaps whose best valid flow across the whole gap is
@@ -206,10 +212,16 @@ def _beat_gaps(te, orig, pos, gaps, pairs: PairRotations, cfg: RepairConfig):
             best = math.degrees(float(pairs.sigma[over].min())) if over.any() else math.inf
             if best <= cfg.wingbeat_gap_min_sigma_deg:
                 continue
-        rows = np.zeros(len(te), bool)
-        rows[a + 1 : b] = ~orig[a + 1 : b]
-        out.append(((t0, t1), rows))
+        out.append(((t0, t1), _inserted(orig, pos, s)))
     return out
+
+
+def _inserted(orig: np.ndarray, pos: np.ndarray, s: Span) -> np.ndarray:
+    """``(n,)`` bool: the rows inserted into gap ``s``."""
+    a, b = int(pos[s.i0]), int(pos[s.i1])
+    rows = np.zeros(len(orig), bool)
+    rows[a + 1 : b] = ~orig[a + 1 : b]
+    return rows
 
 
 def repair_imu(
@@ -308,26 +320,34 @@ def repair_imu(
         m = (te >= s.t0) & (te <= s.t1)
         g_use[m], vib_sig[m] = notch_burst(ge[m], faults.period, sigma_g)
     y = g_use - b_t
-    p_mean, own_sd = np.zeros((n, 3)), np.full((n, 3), np.nan)
-    events = [((s.t0, s.t1), (te >= s.t0) & (te <= s.t1), True) for s in vib] if cfg.wingbeat else []
-    if cfg.wingbeat_gaps:
-        events += [(g, m, False) for g, m in _beat_gaps(te, orig, pos, gaps, pairs, cfg)]
+    p_d2, own_sd = np.zeros((n, 3)), np.full((n, 3), np.nan)
+    # every burst and gap; each row takes the beat of its nearest one only (none where that one has no beat)
+    blind = [((s.t0, s.t1), (te >= s.t0) & (te <= s.t1), True) for s in vib]
+    blind += [((float(te[pos[s.i0]]), float(te[pos[s.i1]])), _inserted(orig, pos, s), False) for s in gaps]
+    beat_gaps = {g for g, _ in _beat_gaps(te, orig, pos, gaps, pairs, cfg)} if cfg.wingbeat_gaps else set()
+    events = [(e, *b) for e, b in enumerate(blind) if (cfg.wingbeat if b[2] else b[0] in beat_gaps)]
     if events:
         row_sig = np.where(vib_sig > 0, np.maximum(vib_sig, sigma_g), sigma_g)
-        near = np.full(n, np.inf)
-        for (t0, t1), rows, burst in events:
+        nearest = _nearest_fault(te, [span for span, _, _ in blind])
+        for e, (t0, t1), rows, burst in events:
             need = (
                 {}
                 if burst
-                else {"min_explained": cfg.wingbeat_gap_min_explained, "min_cycles": cfg.wingbeat_gap_min_cycles}
+                else {
+                    "min_explained": cfg.wingbeat_gap_min_explained,
+                    "min_cycles": cfg.wingbeat_gap_min_cycles,
+                    "context_s": cfg.wingbeat_gap_context_s,
+                    "harmonics": cfg.wingbeat_gap_harmonics,
+                }
             )
             wb = fit_wingbeat(te, y, clean.all(axis=1), row_sig, (t0, t1), sigma_g, inside=burst, **need)
             if wb is None:
                 continue
-            d = np.maximum(np.maximum(t0 - te, te - t1), 0.0)  # each row takes the nearest fault's beat
-            m = (te >= wb.span[0]) & (te <= wb.span[1]) & (d < near)
-            near[m] = d[m]
-            p_mean[m] = wb.evaluate(te[m])
+            # as the beat's own second differences: no step where one fault's rows end and the next one's begin
+            m = (nearest == e) & (te >= wb.span[0]) & (te <= wb.span[1])
+            m[[0, -1]] = False
+            i = np.flatnonzero(m)
+            p_d2[i] = wb.evaluate(te[i - 1]) - 2.0 * wb.evaluate(te[i]) + wb.evaluate(te[i + 1])
             scale, cap = (
                 (cfg.wingbeat_prior_scale, cfg.burst_prior_scale)
                 if burst
@@ -363,7 +383,7 @@ def repair_imu(
             burst_prior_scale=cfg.burst_prior_scale,
             gap=~orig[sl],
             gap_prior_scale=cfg.gap_prior_scale,
-            prior_mean=p_mean[sl] if p_mean[sl].any() else None,
+            prior_d2=p_d2[sl] if p_d2[sl].any() else None,
             own_sigma_d=own_sd[sl] if np.isfinite(own_sd[sl]).any() else None,
         )
         x, lu = solve_window(w, cfg)

@@ -79,6 +79,8 @@ class RepairConfig:
     wingbeat_gap_min_sigma_deg: float = 0.0  # the beat only over a gap whose best spanning flow's sigma exceeds this
     wingbeat_gap_min_explained: float = 0.9  # a gap's beat must explain this share of its clean context
     wingbeat_gap_min_cycles: float = 4.0  # and complete this many periods over it (periodic motion only)
+    wingbeat_gap_context_s: float = 0.4  # s of clean gyro each side of a gap the beat is fitted on (validation)
+    wingbeat_gap_harmonics: int = 4  # harmonics of the gap's beat (validation)
     burst_join_s: float = 0.05  # detected bursts closer than this are one (detect_vibration's join_s)
     iterations: int = 8  # Gauss-Newton steps at most
 
@@ -252,7 +254,7 @@ class Window:
     burst_prior_scale: float = 3.0
     gap: np.ndarray | None = None  # (n,) bool: inserted rows of a gap (the prior loosened there)
     gap_prior_scale: float = 1.0
-    prior_mean: np.ndarray | None = None  # (n, 3): the prior is on the second differences of x - prior_mean
+    prior_d2: np.ndarray | None = None  # (n, 3): the prior is on the second differences of x less these (a mean's)
     own_sigma_d: np.ndarray | None = None  # (n, 3): the prior's own sigma where finite (nan: sigma_d x its scale)
 
 
@@ -311,11 +313,7 @@ def _fixed_rows(w: Window):
             rows.append(rid)
             cols.append(3 * (i + d) + a)
             vals.append(c / sd)
-        if w.prior_mean is None:
-            tgt.append(np.zeros(i.size))
-        else:
-            p = w.prior_mean
-            tgt.append((p[i - 1, a] - 2 * p[i, a] + p[i + 1, a]) / sd)
+        tgt.append(np.zeros(i.size) if w.prior_d2 is None else w.prior_d2[i, a] / sd)
         r0 += i.size
     J0 = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(r0, 3 * n))
     return J0, np.concatenate(tgt)
