@@ -24,6 +24,10 @@ wingbeat: null            # false: no wing-beat prior mean in a vibration burst 
 wingbeat_prior_scale: null  # that prior's sigma: the beat fit's residual's times this (null: RepairConfig's)
 wingbeat_gaps: null       # false: no wing-beat prior mean over a gap's inserted rows (null: RepairConfig's, on)
 wingbeat_gap_prior_scale: null  # that prior's sigma there: the fit's residual's times this
+wingbeat_gap_context_s: null    # s of clean gyro each side of a gap for its beat (null: RepairConfig's)
+wingbeat_gap_harmonics: null    # the gap's beat's harmonics (null: RepairConfig's)
+wingbeat_saturation: null       # false: no wing-beat prior mean over clipped samples (null: RepairConfig's, on)
+wingbeat_clip_prior_scale: null # that prior's sigma there: the fit's residual's times this
 wingbeat_gap_min_sigma_deg: null  # deg, the beat only over gaps whose best spanning flow's sigma exceeds this
 burst_join_s: null        # s, detected bursts closer than this are one (null: RepairConfig's)
 bias: false               # true: the gyro-vs-video offset taken as the gyro's bias and removed from the log

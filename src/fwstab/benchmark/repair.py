@@ -242,10 +242,13 @@ def benchmark_repair(cfg: DictConfig) -> str:
     rcfg = RepairConfig(bias=bool(cfg.bias), misalignment=bool(cfg.misalignment))
     if cfg.gap_prior_scale is not None:
         rcfg = replace(rcfg, gap_prior_scale=float(cfg.gap_prior_scale))
-    for key in ("wingbeat_prior_scale", "burst_join_s", "wingbeat_gap_prior_scale", "wingbeat_gap_min_sigma_deg"):
+    floats = ("wingbeat_prior_scale", "burst_join_s", "wingbeat_gap_prior_scale", "wingbeat_gap_min_sigma_deg")
+    for key in (*floats, "wingbeat_gap_context_s", "wingbeat_clip_prior_scale"):
         if cfg.get(key) is not None:
             rcfg = replace(rcfg, **{key: float(cfg[key])})
-    for key in ("wingbeat", "wingbeat_gaps"):
+    if cfg.get("wingbeat_gap_harmonics") is not None:
+        rcfg = replace(rcfg, wingbeat_gap_harmonics=int(cfg.wingbeat_gap_harmonics))
+    for key in ("wingbeat", "wingbeat_gaps", "wingbeat_saturation"):
         if cfg.get(key) is not None:
             rcfg = replace(rcfg, **{key: bool(cfg[key])})
     rows: dict[str, list[dict[str, Any]]] = {}

@@ -82,7 +82,7 @@ from fwstab.motion.repair_solve import (
     runs,
     solve_window,
 )
-from fwstab.motion.repair_wingbeat import fit_wingbeat
+from fwstab.motion.repair_wingbeat import beat_priors, clipped_clusters
 
 log = logging.getLogger(__name__)
 
@@ -190,12 +190,6 @@ def _windows(t: np.ndarray, bad: np.ndarray, pairs: PairRotations, margin: float
         else:
             out.append([j0, j1])
     return [(a, b) for a, b in out]
-
-
-def _nearest_fault(t: np.ndarray, spans: list[tuple[float, float]]) -> np.ndarray:
-    """``(n,)`` the index of the span ``[t0, t1]`` nearest each time."""
-    d = np.stack([np.maximum(np.maximum(a - t, t - b), 0.0) for a, b in spans])
-    return np.argmin(d, axis=0)
 
 
 def _beat_gaps(te, orig, pos, gaps, pairs: PairRotations, cfg: RepairConfig):
@@ -320,40 +314,16 @@ def repair_imu(
         m = (te >= s.t0) & (te <= s.t1)
         g_use[m], vib_sig[m] = notch_burst(ge[m], faults.period, sigma_g)
     y = g_use - b_t
-    p_d2, own_sd = np.zeros((n, 3)), np.full((n, 3), np.nan)
-    # every burst and gap; each row takes the beat of its nearest one only (none where that one has no beat)
-    blind = [((s.t0, s.t1), (te >= s.t0) & (te <= s.t1), True) for s in vib]
-    blind += [((float(te[pos[s.i0]]), float(te[pos[s.i1]])), _inserted(orig, pos, s), False) for s in gaps]
+    # every burst, gap (and clipped cluster); each row takes the beat of its nearest one only (none if it has none)
+    blind = [((s.t0, s.t1), (te >= s.t0) & (te <= s.t1), "burst") for s in vib]
+    blind += [((float(te[pos[s.i0]]), float(te[pos[s.i1]])), _inserted(orig, pos, s), "gap") for s in gaps]
+    if cfg.wingbeat_saturation:
+        blind += [(span, rows, "clip") for span, rows in clipped_clusters(te, satm.any(axis=1) & (vib_sig == 0))]
     beat_gaps = {g for g, _ in _beat_gaps(te, orig, pos, gaps, pairs, cfg)} if cfg.wingbeat_gaps else set()
-    events = [(e, *b) for e, b in enumerate(blind) if (cfg.wingbeat if b[2] else b[0] in beat_gaps)]
-    if events:
-        row_sig = np.where(vib_sig > 0, np.maximum(vib_sig, sigma_g), sigma_g)
-        nearest = _nearest_fault(te, [span for span, _, _ in blind])
-        for e, (t0, t1), rows, burst in events:
-            need = (
-                {}
-                if burst
-                else {
-                    "min_explained": cfg.wingbeat_gap_min_explained,
-                    "min_cycles": cfg.wingbeat_gap_min_cycles,
-                    "context_s": cfg.wingbeat_gap_context_s,
-                    "harmonics": cfg.wingbeat_gap_harmonics,
-                }
-            )
-            wb = fit_wingbeat(te, y, clean.all(axis=1), row_sig, (t0, t1), sigma_g, inside=burst, **need)
-            if wb is None:
-                continue
-            # as the beat's own second differences: no step where one fault's rows end and the next one's begin
-            m = (nearest == e) & (te >= wb.span[0]) & (te <= wb.span[1])
-            m[[0, -1]] = False
-            i = np.flatnonzero(m)
-            p_d2[i] = wb.evaluate(te[i - 1]) - 2.0 * wb.evaluate(te[i]) + wb.evaluate(te[i + 1])
-            scale, cap = (
-                (cfg.wingbeat_prior_scale, cfg.burst_prior_scale)
-                if burst
-                else (cfg.wingbeat_gap_prior_scale, cfg.gap_prior_scale)
-            )
-            own_sd[rows] = np.minimum(wb.sigma_d * scale, sigma_d * cap)  # never looser than the prior it replaces
+    use = {"burst": cfg.wingbeat, "clip": True}
+    on = [use.get(k, span in beat_gaps) for span, _, k in blind]
+    row_sig = np.where(vib_sig > 0, np.maximum(vib_sig, sigma_g), sigma_g)
+    p_d2, own_sd = beat_priors(te, y, clean.all(axis=1), row_sig, sigma_g, sigma_d, blind, on, cfg)
     if cfg.misalignment and fitted:
         y = y @ (np.eye(3) - E).T
     f_cal = pairs.rotvec.copy()  # vision in the gyro's terms: what the gyro would read over each pair

@@ -81,6 +81,10 @@ class RepairConfig:
     wingbeat_gap_min_cycles: float = 4.0  # and complete this many periods over it (periodic motion only)
     wingbeat_gap_context_s: float = 0.4  # s of clean gyro each side of a gap the beat is fitted on (validation)
     wingbeat_gap_harmonics: int = 4  # harmonics of the gap's beat (validation)
+    wingbeat_saturation: bool = True  # over clipped samples too (the beat fitted on the unclipped rows around them)
+    wingbeat_clip_prior_scale: float = 4.0  # the prior's sigma there: the residual's times this (validation)
+    wingbeat_clip_context_s: float = 0.3  # s of unclipped gyro each side of a cluster of clipped rows
+    wingbeat_clip_grid: tuple[int, int] = (11, 5)  # its fit's grid of f0 and f1 (fit_wingbeat's grid)
     burst_join_s: float = 0.05  # detected bursts closer than this are one (detect_vibration's join_s)
     iterations: int = 8  # Gauss-Newton steps at most
 

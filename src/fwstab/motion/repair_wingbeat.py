@@ -27,6 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+#: s, the extent of one cluster of clipped rows that shares a beat fit (:func:`clipped_clusters`)
+CLUSTER_S = 0.5
+
 
 @dataclass(frozen=True)
 class Wingbeat:
@@ -46,13 +49,15 @@ class Wingbeat:
         return _basis(np.asarray(t, dtype=np.float64) - self.t_c, self.f0, self.f1, self.coef.shape[0] // 4) @ self.coef
 
 
-def _basis(tau: np.ndarray, f0: float, f1: float, harmonics: int) -> np.ndarray:
-    phi = 2.0 * math.pi * (f0 * tau + 0.5 * f1 * tau**2)
+def _basis(tau: np.ndarray, f0: float, f1, harmonics: int) -> np.ndarray:
+    """``(n, 4 H)`` the beat's columns at ``tau``; ``(K, n, 4 H)`` for chirp rates ``f1 (K,)``."""
+    f1 = np.asarray(f1, dtype=np.float64)
+    phi = 2.0 * math.pi * (f0 * tau + 0.5 * f1[..., None] * tau**2)
     cols = []
     for h in range(1, harmonics + 1):
         c, s = np.cos(h * phi), np.sin(h * phi)
         cols += [c, tau * c, s, tau * s]
-    return np.stack(cols, axis=1)
+    return np.stack(cols, axis=-1)
 
 
 def fit_wingbeat(
@@ -69,13 +74,15 @@ def fit_wingbeat(
     min_explained: float = 0.5,
     inside: bool = True,
     min_cycles: float = 0.0,
+    grid: tuple[int, int] = (41, 13),
 ) -> Wingbeat | None:
     """The wing beat (:class:`Wingbeat`, module docstring) around ``burst = (t0, t1)`` from samples ``t (N,)``,
     ``g (N, 3)`` (the burst's rows notched), ``clean (N,)`` rows whose gyro is trustworthy, ``sig (N,)`` each
     row's 1-sigma (the burst's noise level inside it); ``inside=False``: the span's own rows are left out of
     the fit (a dropout's inserted rows measure nothing); None when the clean context is too short (under a
     50 samples), the beat explains under ``min_explained`` of it or its fundamental completes fewer than
-    ``min_cycles`` periods over the context (smooth aperiodic motion is fitted well by a slow "beat" too)."""
+    ``min_cycles`` periods over the context (smooth aperiodic motion is fitted well by a slow "beat" too). ``grid``:
+    the points of ``f0`` (within 1 Hz of the peak) and of ``f1`` (-3 ... 3 Hz/s) tried."""
     t0, t1 = burst
     lo, hi = t0 - context_s, t1 + context_s
     ctx = (t >= lo) & (t <= hi)
@@ -105,16 +112,21 @@ def fit_wingbeat(
     best = None
     yw = y * w[:, None]
     tw = trend * w[:, None]
-    for f0 in np.linspace(max(f_range[0], f_peak - 1.0), f_peak + 1.0, 41):
-        for f1 in np.linspace(-3.0, 3.0, 13):
-            Aw = np.hstack([tw, _basis(tau, f0, f1, harmonics) * w[:, None]])
-            try:  # weighted least squares by its normal equations (18 unknowns per axis, well conditioned)
-                c = np.linalg.solve(Aw.T @ Aw, Aw.T @ yw)
-            except np.linalg.LinAlgError:
-                c, *_ = np.linalg.lstsq(Aw, yw, rcond=None)
-            e = float(((Aw @ c - yw) ** 2).sum())
-            if best is None or e < best[0]:
-                best = (e, f0, f1, c)
+    f1s = np.linspace(-3.0, 3.0, grid[1])
+    for f0 in np.linspace(max(f_range[0], f_peak - 1.0), f_peak + 1.0, grid[0]):
+        # every chirp rate at once: weighted least squares by the normal equations (well conditioned)
+        Aw = np.concatenate(
+            [np.broadcast_to(tw, (len(f1s), *tw.shape)), _basis(tau, f0, f1s, harmonics) * w[:, None]], 2
+        )
+        At = Aw.transpose(0, 2, 1)
+        try:
+            c = np.linalg.solve(At @ Aw, At @ yw)
+        except np.linalg.LinAlgError:
+            c = np.stack([np.linalg.lstsq(a, yw, rcond=None)[0] for a in Aw])
+        e = ((Aw @ c - yw) ** 2).sum(axis=(1, 2))
+        j = int(np.argmin(e))
+        if best is None or e[j] < best[0]:
+            best = (float(e[j]), f0, float(f1s[j]), c[j])
     assert best is not None
     _, f0, f1, c = best
     A_cl = np.hstack([tr_cl, _basis(tcl, f0, f1, harmonics)])
@@ -131,3 +143,61 @@ def fit_wingbeat(
     d2 = (full[2:] - 2 * full[1:-1] + full[:-2])[ok3]
     sd = np.sqrt(np.maximum((d2**2).mean(axis=0) - 6 * sigma_g**2, sigma_g**2)) if len(d2) else np.full(3, np.nan)
     return Wingbeat(tc, float(f0), float(f1), c[3:], explained, sd, (lo, hi))
+
+
+def _nearest(t: np.ndarray, spans: list[tuple[float, float]]) -> np.ndarray:
+    """``(n,)`` the index of the span ``[t0, t1]`` nearest each time."""
+    d = np.stack([np.maximum(np.maximum(a - t, t - b), 0.0) for a, b in spans])
+    return np.argmin(d, axis=0)
+
+
+def clipped_clusters(t: np.ndarray, clipped: np.ndarray, cluster_s: float = CLUSTER_S):
+    """``((t0, t1), rows)`` of the clipped rows ``clipped (n,)`` in clusters of at most ``cluster_s`` (a wing
+    beat clips at each of its peaks: one fit serves a few of them)."""
+    out, idx = [], np.flatnonzero(clipped)
+    while idx.size:
+        k = idx[t[idx] <= t[idx[0]] + cluster_s]
+        rows = np.zeros(len(t), bool)
+        rows[k] = True
+        out.append(((float(t[k[0]]), float(t[k[-1]])), rows))
+        idx = idx[len(k) :]
+    return out
+
+
+def beat_priors(t, y, clean, sig, sigma_g, sigma_d, blind, on, cfg):
+    """The repair's prior from the wing beat (:mod:`fwstab.motion.repair`, model 2): ``(d2 (n, 3), sd (n, 3))``,
+    per row the second difference of the prior's mean (the beat's own, 0 where none) and the prior's sigma on the
+    rows of a fault that takes a beat (nan elsewhere: the smoothness prior's). ``blind``: ``((t0, t1), rows,
+    kind)`` of every vibration burst (``"burst"``: the burst's notched rows in the fit), gap (``"gap"``: left out)
+    and cluster of clipped rows (``"clip"``: left out); ``on``: those to fit. Each row takes the beat of its
+    nearest fault only, as the beat's own second differences (no step where one fault's rows end and the next
+    one's begin); a fault whose fit fails keeps the smoothness prior."""
+    n = len(t)
+    d2, sd = np.zeros((n, 3)), np.full((n, 3), np.nan)
+    if not any(on):
+        return d2, sd
+    nearest = _nearest(t, [span for span, _, _ in blind])
+    for e, ((t0, t1), rows, kind) in enumerate(blind):
+        if not on[e]:
+            continue
+        scale, cap, need = cfg.wingbeat_prior_scale, cfg.burst_prior_scale, {}
+        if kind != "burst":
+            gap = kind == "gap"
+            need = {
+                "min_explained": cfg.wingbeat_gap_min_explained,
+                "min_cycles": cfg.wingbeat_gap_min_cycles,
+                "context_s": cfg.wingbeat_gap_context_s if gap else cfg.wingbeat_clip_context_s,
+                "harmonics": cfg.wingbeat_gap_harmonics,
+                "grid": (41, 13) if gap else cfg.wingbeat_clip_grid,
+            }
+            scale = cfg.wingbeat_gap_prior_scale if gap else cfg.wingbeat_clip_prior_scale
+            cap = cfg.gap_prior_scale if gap else 1.0
+        wb = fit_wingbeat(t, y, clean, sig, (t0, t1), sigma_g, inside=kind == "burst", **need)
+        if wb is None:
+            continue
+        m = (nearest == e) & (t >= wb.span[0]) & (t <= wb.span[1])
+        m[[0, -1]] = False
+        i = np.flatnonzero(m)
+        d2[i] = wb.evaluate(t[i - 1]) - 2.0 * wb.evaluate(t[i]) + wb.evaluate(t[i + 1])
+        sd[rows] = np.minimum(wb.sigma_d * scale, sigma_d * cap)  # never looser than the prior it replaces
+    return d2, sd
