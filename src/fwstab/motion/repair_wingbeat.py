@@ -100,8 +100,12 @@ def fit_wingbeat(
     tr_cl = np.stack([np.ones_like(tcl), tcl, tcl**2], axis=1)
     r = g[cl] - tr_cl @ np.linalg.lstsq(tr_cl, g[cl], rcond=None)[0]
     period = float(np.median(np.diff(t[cl]))) if cl.sum() > 1 else 0.002
-    nfft = 1 << int(math.ceil(math.log2(max(8 * cl.sum(), 4096))))
-    spec = (np.abs(np.fft.rfft(r * np.hanning(len(r))[:, None], n=nfft, axis=0)) ** 2).sum(axis=1)
+    # on the regular grid, rows left out as zeros (their times kept: no frequency read high for missing rows)
+    k = np.round((t[cl] - t[cl][0]) / period).astype(np.int64)
+    reg = np.zeros((int(k[-1]) + 1, 3))
+    reg[k] = r
+    nfft = 1 << int(math.ceil(math.log2(max(8 * len(reg), 4096))))
+    spec = (np.abs(np.fft.rfft(reg * np.hanning(len(reg))[:, None], n=nfft, axis=0)) ** 2).sum(axis=1)
     freqs = np.fft.rfftfreq(nfft, period)
     band = (freqs >= f_range[0]) & (freqs <= f_range[1])
     if not band.any():
