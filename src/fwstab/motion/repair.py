@@ -42,7 +42,9 @@ solved by Gauss–Newton on sparse normal equations; :mod:`fwstab.motion.repair_
      (:mod:`fwstab.motion.repair_wingbeat`); ``wingbeat_gaps``: over a gap's inserted samples likewise, the
      beat fitted on the clean gyro each side of it (only a periodic beat: at least ``wingbeat_gap_min_cycles``
      periods over the context, ``wingbeat_gap_min_explained`` of its variance), its sigma at most the gap's
-     own smoothness prior's;
+     own smoothness prior's; ``wingbeat_saturation``: over clipped samples likewise, the beat fitted on the
+     unclipped gyro around each cluster of them (the smoothness prior alone flattens a clipped peak). Each row
+     takes the beat of its nearest burst, gap or cluster only (none where that one has no beat);
    - saturation: a clipped sample read its full scale ``L``, so ``sign(L) (ω + b) >= |L|``: a one-sided
      penalty (active set, weight ``1/σ_g``) and a final clamp (not in a burst: there the noise clipped);
    - vision: ``log(q_ω(s_a)^-1 q_ω(s_b)) - r_k ~ N(0, sigma_k²)`` on every valid pair inside the window (the

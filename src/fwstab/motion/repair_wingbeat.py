@@ -11,13 +11,16 @@ motion) to be smooth: ``D2 (ω - p) ~ N(0, σ_r²)`` in the burst, ``σ_r`` the 
 difference (less its white noise) times ``RepairConfig.wingbeat_prior_scale``, at most the smoothness prior's
 own in-burst sigma (docs/research/gyro-repair-vibration.md). Over a dropout (``RepairConfig.wingbeat_gaps``) the
 beat is fitted on the clean gyro each side only (``inside=False``) and used only when it is a beat: at least
-``min_cycles`` periods over the context (a smooth aperiodic swing is fitted well by a slow "beat" too).
+``min_cycles`` periods over the context (a smooth aperiodic swing is fitted well by a slow "beat" too). Over
+clipped samples (``RepairConfig.wingbeat_saturation``) likewise, one fit per cluster of clipped rows
+(:func:`clipped_clusters`). :func:`beat_priors` turns the fits into the window's prior: each row takes the beat
+of its nearest fault only.
 
 Model per axis over the context ``[t0 - context_s, t1 + context_s]`` (``τ = t - t_c``, ``t_c`` its centre):
 ``p(t) = Σ_h (a_h + a'_h τ) cos(h φ(τ)) + (b_h + b'_h τ) sin(h φ(τ))`` plus a quadratic trend (fitted, not part
 of ``p``), ``φ(τ) = 2π (f0 τ + f1 τ² / 2)``: a linear chirp (the beat's drift) with slowly changing amplitudes.
-``f0`` starts at the clean context's periodogram peak and ``(f0, f1)`` are refined on a grid by weighted least
-squares. Pure numpy.
+``f0`` starts at the clean context's periodogram peak (with ``inside=False`` on the regular sample grid, the rows
+left out as zeros) and ``(f0, f1)`` are refined on a grid by weighted least squares. Pure numpy.
 """
 
 from __future__ import annotations
@@ -100,10 +103,11 @@ def fit_wingbeat(
     tr_cl = np.stack([np.ones_like(tcl), tcl, tcl**2], axis=1)
     r = g[cl] - tr_cl @ np.linalg.lstsq(tr_cl, g[cl], rcond=None)[0]
     period = float(np.median(np.diff(t[cl]))) if cl.sum() > 1 else 0.002
-    # on the regular grid, rows left out as zeros (their times kept: no frequency read high for missing rows)
-    k = np.round((t[cl] - t[cl][0]) / period).astype(np.int64)
-    reg = np.zeros((int(k[-1]) + 1, 3))
-    reg[k] = r
+    reg = r
+    if not inside:  # on the regular grid, rows left out as zeros: clipped rows missing at every peak, read as
+        k = np.round((t[cl] - t[cl][0]) / period).astype(np.int64)  # contiguous, would read the beat high
+        reg = np.zeros((int(k[-1]) + 1, 3))
+        reg[k] = r
     nfft = 1 << int(math.ceil(math.log2(max(8 * len(reg), 4096))))
     spec = (np.abs(np.fft.rfft(reg * np.hanning(len(reg))[:, None], n=nfft, axis=0)) ** 2).sum(axis=1)
     freqs = np.fft.rfftfreq(nfft, period)
