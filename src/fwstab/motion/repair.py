@@ -42,7 +42,9 @@ solved by Gauss–Newton on sparse normal equations; :mod:`fwstab.motion.repair_
      (:mod:`fwstab.motion.repair_wingbeat`); ``wingbeat_gaps``: over a gap's inserted samples likewise, the
      beat fitted on the clean gyro each side of it (only a periodic beat: at least ``wingbeat_gap_min_cycles``
      periods over the context, ``wingbeat_gap_min_explained`` of its variance), its sigma at most the gap's
-     own smoothness prior's;
+     own smoothness prior's; ``wingbeat_saturation``: over clipped samples likewise, the beat fitted on the
+     unclipped gyro around each cluster of them (the smoothness prior alone flattens a clipped peak). Each row
+     takes the beat of its nearest burst, gap or cluster only (none where that one has no beat);
    - saturation: a clipped sample read its full scale ``L``, so ``sign(L) (ω + b) >= |L|``: a one-sided
      penalty (active set, weight ``1/σ_g``) and a final clamp (not in a burst: there the noise clipped);
    - vision: ``log(q_ω(s_a)^-1 q_ω(s_b)) - r_k ~ N(0, sigma_k²)`` on every valid pair inside the window (the
@@ -82,7 +84,7 @@ from fwstab.motion.repair_solve import (
     runs,
     solve_window,
 )
-from fwstab.motion.repair_wingbeat import fit_wingbeat
+from fwstab.motion.repair_wingbeat import beat_priors, clipped_clusters
 
 log = logging.getLogger(__name__)
 
@@ -206,10 +208,16 @@ def _beat_gaps(te, orig, pos, gaps, pairs: PairRotations, cfg: RepairConfig):
             best = math.degrees(float(pairs.sigma[over].min())) if over.any() else math.inf
             if best <= cfg.wingbeat_gap_min_sigma_deg:
                 continue
-        rows = np.zeros(len(te), bool)
-        rows[a + 1 : b] = ~orig[a + 1 : b]
-        out.append(((t0, t1), rows))
+        out.append(((t0, t1), _inserted(orig, pos, s)))
     return out
+
+
+def _inserted(orig: np.ndarray, pos: np.ndarray, s: Span) -> np.ndarray:
+    """``(n,)`` bool: the rows inserted into gap ``s``."""
+    a, b = int(pos[s.i0]), int(pos[s.i1])
+    rows = np.zeros(len(orig), bool)
+    rows[a + 1 : b] = ~orig[a + 1 : b]
+    return rows
 
 
 def repair_imu(
@@ -308,32 +316,16 @@ def repair_imu(
         m = (te >= s.t0) & (te <= s.t1)
         g_use[m], vib_sig[m] = notch_burst(ge[m], faults.period, sigma_g)
     y = g_use - b_t
-    p_mean, own_sd = np.zeros((n, 3)), np.full((n, 3), np.nan)
-    events = [((s.t0, s.t1), (te >= s.t0) & (te <= s.t1), True) for s in vib] if cfg.wingbeat else []
-    if cfg.wingbeat_gaps:
-        events += [(g, m, False) for g, m in _beat_gaps(te, orig, pos, gaps, pairs, cfg)]
-    if events:
-        row_sig = np.where(vib_sig > 0, np.maximum(vib_sig, sigma_g), sigma_g)
-        near = np.full(n, np.inf)
-        for (t0, t1), rows, burst in events:
-            need = (
-                {}
-                if burst
-                else {"min_explained": cfg.wingbeat_gap_min_explained, "min_cycles": cfg.wingbeat_gap_min_cycles}
-            )
-            wb = fit_wingbeat(te, y, clean.all(axis=1), row_sig, (t0, t1), sigma_g, inside=burst, **need)
-            if wb is None:
-                continue
-            d = np.maximum(np.maximum(t0 - te, te - t1), 0.0)  # each row takes the nearest fault's beat
-            m = (te >= wb.span[0]) & (te <= wb.span[1]) & (d < near)
-            near[m] = d[m]
-            p_mean[m] = wb.evaluate(te[m])
-            scale, cap = (
-                (cfg.wingbeat_prior_scale, cfg.burst_prior_scale)
-                if burst
-                else (cfg.wingbeat_gap_prior_scale, cfg.gap_prior_scale)
-            )
-            own_sd[rows] = np.minimum(wb.sigma_d * scale, sigma_d * cap)  # never looser than the prior it replaces
+    # every burst, gap (and clipped cluster); each row takes the beat of its nearest one only (none if it has none)
+    blind = [((s.t0, s.t1), (te >= s.t0) & (te <= s.t1), "burst") for s in vib]
+    blind += [((float(te[pos[s.i0]]), float(te[pos[s.i1]])), _inserted(orig, pos, s), "gap") for s in gaps]
+    if cfg.wingbeat_saturation:
+        blind += [(span, rows, "clip") for span, rows in clipped_clusters(te, satm.any(axis=1) & (vib_sig == 0))]
+    beat_gaps = {g for g, _ in _beat_gaps(te, orig, pos, gaps, pairs, cfg)} if cfg.wingbeat_gaps else set()
+    use = {"burst": cfg.wingbeat, "clip": True}
+    on = [use.get(k, span in beat_gaps) for span, _, k in blind]
+    row_sig = np.where(vib_sig > 0, np.maximum(vib_sig, sigma_g), sigma_g)
+    p_d2, own_sd = beat_priors(te, y, clean.all(axis=1), row_sig, sigma_g, sigma_d, blind, on, cfg)
     if cfg.misalignment and fitted:
         y = y @ (np.eye(3) - E).T
     f_cal = pairs.rotvec.copy()  # vision in the gyro's terms: what the gyro would read over each pair
@@ -363,7 +355,7 @@ def repair_imu(
             burst_prior_scale=cfg.burst_prior_scale,
             gap=~orig[sl],
             gap_prior_scale=cfg.gap_prior_scale,
-            prior_mean=p_mean[sl] if p_mean[sl].any() else None,
+            prior_d2=p_d2[sl] if p_d2[sl].any() else None,
             own_sigma_d=own_sd[sl] if np.isfinite(own_sd[sl]).any() else None,
         )
         x, lu = solve_window(w, cfg)
