@@ -31,7 +31,7 @@ def video(synthetic_clip, tmp_path_factory):
 def test_the_packet_index_finds_every_keyframe_without_decoding(video):
     _, path = video
     idx = packet_index(path)
-    assert idx.n_frames == 90
+    assert idx.n_frames == 90 and idx.pixels == 160 * 90
     assert idx.keyframes.tolist() == list(range(0, 90, GOP))
     assert (
         idx.keyframe_at_or_before(0) == 0

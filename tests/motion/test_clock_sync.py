@@ -244,3 +244,27 @@ def test_plan_pairs_are_the_pairs_the_windows_decode_measures(tmp_path, syntheti
     assert index.n_frames == 360 and len(pair) == 39 + 10 + 4
     np.testing.assert_array_equal(planned, pair)
     np.testing.assert_array_equal(on, np.isfinite(rv).all(axis=1))
+
+
+@pytest.mark.parametrize("size", [(640, 360), (1920, 1080)])
+def test_large_frames_are_decoded_for_their_pairs_only(size):
+    """20 s at 60 fps, a keyframe every 60 frames, 10 s / 300 pairs of budget: at 640x360 8 windows of 75
+    frames measure every other pair (600 frames decoded); at 1080p the windows decode 300 frames and measure
+    every pair of them, spread over the same video."""
+    from fwstab.io.video_ranges import PacketIndex
+    from fwstab.motion.clock_sync import decode_budget, plan_pairs, plan_windows
+
+    n = 1200
+    index = PacketIndex(np.arange(n, dtype=np.int64), np.arange(0, n, 60, dtype=np.int64), 1 / 60, size[0] * size[1])
+    plan = plan_windows(n, 60.0, 601, 300, index)
+    decoded = sum(b - a for a, b in plan.ranges)
+    pair, on = plan_pairs(plan.ranges, plan.stride, n)
+    starts = [a for a, _ in plan.windows]
+    assert all(a % 60 == 0 for a in starts) and not plan.whole
+    if size == (640, 360):
+        assert decode_budget(601, 300, size[0] * size[1]) == 601
+        assert plan.stride == 2 and len(plan.windows) == 8 and decoded == 600 and on.sum() == 296
+    else:
+        assert decode_budget(601, 300, size[0] * size[1]) == 301 and decode_budget(601, None, size[0] * size[1]) == 601
+        assert plan.stride == 1 and len(plan.windows) == 5 and decoded == 300 and on.sum() == len(pair) == 295
+        assert starts[0] == 0 and starts[-1] >= 1080  # the video's start and end both sampled

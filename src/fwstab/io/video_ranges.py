@@ -25,11 +25,13 @@ from fwstab.io.video import _check_complete, _decode, _open, luma_of
 @dataclass(frozen=True)
 class PacketIndex:
     """The video stream's frames in display order: ``pts`` (stream time-base units, increasing) and the
-    display indices of its keyframes (increasing; the first frame is one in any decodable stream)."""
+    display indices of its keyframes (increasing; the first frame is one in any decodable stream); ``pixels``:
+    the coded frame's width x height (0: unknown)."""
 
     pts: np.ndarray  # (N,) int64
     keyframes: np.ndarray  # (K,) int64
     time_base: float
+    pixels: int = 0
 
     @property
     def n_frames(self) -> int:
@@ -53,6 +55,7 @@ def packet_index(path: str | os.PathLike[str]) -> PacketIndex:
                 pts.append(int(p.pts))
                 key.append(bool(p.is_keyframe))
         tb = float(s.time_base)
+        pixels = int(s.codec_context.width or 0) * int(s.codec_context.height or 0)
     except av.error.FFmpegError as err:
         raise InputError(path, f"unreadable video packets ({err})") from None
     finally:
@@ -62,7 +65,7 @@ def packet_index(path: str | os.PathLike[str]) -> PacketIndex:
     order = np.argsort(np.asarray(pts, dtype=np.int64), kind="stable")
     p = np.asarray(pts, dtype=np.int64)[order]
     k = np.flatnonzero(np.asarray(key, dtype=bool)[order]).astype(np.int64)
-    return PacketIndex(p, k, tb)
+    return PacketIndex(p, k, tb, pixels)
 
 
 def window_starts(index: PacketIndex, wanted: Sequence[int]) -> list[int]:

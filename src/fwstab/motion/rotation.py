@@ -178,8 +178,12 @@ def rotation_from_flow(
     R, w = robust_rotation(ra, rb, iterations)
     res = np.linalg.norm(rb - ra @ R, axis=-1)
     scale = max(1.4826 * float(np.median(res)), 1e-5)
-    q = matrix_to_quat(R)
-    band = band_kabsch(ra, rb, w, ya, yb_ok, H, bands) if bands > 0 else (None, None)
+    if bands > 0:  # the whole fit's and the bands' matrices converted together (element-wise: the same values)
+        mats, band_rows = band_matrices(ra, rb, w, ya, yb_ok, H, bands)
+        qs = matrix_to_quat(np.concatenate([R[None], mats]))
+        q, band = qs[0], (np.where(np.isnan(mats[:, :1, 0]), np.nan, quat_log(qs[1:])), band_rows)
+    else:
+        q, band = matrix_to_quat(R), (None, None)
     return FlowRotation(
         rotvec=quat_log(q),
         quat=q,
@@ -200,15 +204,25 @@ def band_kabsch(
     rotation of its rays ``ra``/``rb`` under the weights ``w`` (a whole-frame robust fit's), ``(bands, 3)``
     rad (NaN with fewer than 8 points), and its weighted mean rows in a and b, ``(bands, 2)`` fractions of
     the height."""
+    mats, rows = band_matrices(ra, rb, w, ya, yb, height, bands)
+    return np.where(np.isnan(mats[:, :1, 0]), np.nan, quat_log(matrix_to_quat(mats))), rows
+
+
+def band_matrices(
+    ra: np.ndarray, rb: np.ndarray, w: np.ndarray, ya: np.ndarray, yb: np.ndarray, height: int, bands: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`band_kabsch`'s rotation matrices ``(bands, 3, 3)`` (NaN where a band has too few points) and
+    rows."""
     edges = np.linspace(0, height, bands + 1)
-    rv, rows = np.full((bands, 3), np.nan), np.full((bands, 2), np.nan)
+    mats, rows = np.full((bands, 3, 3), np.nan), np.full((bands, 2), np.nan)
     for k in range(bands):
         m = (ya >= edges[k]) & (ya < edges[k + 1])
-        if m.sum() < 8 or not w[m].sum() > 0:
+        wm = w[m]
+        if len(wm) < 8 or not wm.sum() > 0:
             continue
-        rv[k] = quat_log(matrix_to_quat(kabsch(ra[m], rb[m], w[m])))
-        rows[k] = ((w[m] * ya[m]).sum() / w[m].sum() / height, (w[m] * yb[m]).sum() / w[m].sum() / height)
-    return rv, rows
+        mats[k] = kabsch(ra[m], rb[m], wm)
+        rows[k] = ((wm * ya[m]).sum() / wm.sum() / height, (wm * yb[m]).sum() / wm.sum() / height)
+    return mats, rows
 
 
 def clip_flow_rotations(
