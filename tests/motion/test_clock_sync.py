@@ -247,24 +247,24 @@ def test_plan_pairs_are_the_pairs_the_windows_decode_measures(tmp_path, syntheti
 
 
 @pytest.mark.parametrize("size", [(640, 360), (1920, 1080)])
-def test_large_frames_are_decoded_for_their_pairs_only(size):
+@pytest.mark.parametrize("gop", [60, 400])
+def test_large_frames_are_decoded_for_their_pairs_only(size, gop):
     """20 s at 60 fps, a keyframe every 60 frames, 10 s / 300 pairs of budget: at 640x360 8 windows of 75
-    frames measure every other pair (600 frames decoded); at 1080p the windows decode 300 frames and measure
-    every pair of them, spread over the same video."""
+    frames measure every other pair (600 frames decoded); at 1080p the same windows measure as many consecutive
+    pairs, 38 frames each (304 decoded). Where the keyframes allow only 3 windows, each measures every pair of
+    its 75 frames at both sizes."""
     from fwstab.io.video_ranges import PacketIndex
-    from fwstab.motion.clock_sync import decode_budget, plan_pairs, plan_windows
+    from fwstab.motion.clock_sync import plan_pairs, plan_windows
 
     n = 1200
-    index = PacketIndex(np.arange(n, dtype=np.int64), np.arange(0, n, 60, dtype=np.int64), 1 / 60, size[0] * size[1])
+    index = PacketIndex(np.arange(n, dtype=np.int64), np.arange(0, n, gop, dtype=np.int64), 1 / 60, size[0] * size[1])
     plan = plan_windows(n, 60.0, 601, 300, index)
+    small = plan_windows(n, 60.0, 601, 300, replace(index, pixels=640 * 360))
     decoded = sum(b - a for a, b in plan.ranges)
-    pair, on = plan_pairs(plan.ranges, plan.stride, n)
-    starts = [a for a, _ in plan.windows]
-    assert all(a % 60 == 0 for a in starts) and not plan.whole
-    if size == (640, 360):
-        assert decode_budget(601, 300, size[0] * size[1]) == 601
-        assert plan.stride == 2 and len(plan.windows) == 8 and decoded == 600 and on.sum() == 296
+    _, on = plan_pairs(plan.ranges, plan.stride, n)
+    assert [a for a, _ in plan.windows] == [a for a, _ in small.windows] and not plan.whole
+    got = (len(plan.windows), plan.stride, decoded, int(on.sum()))
+    if size == (640, 360) or gop == 400:
+        assert got == {60: (8, 2, 600, 296), 400: (3, 1, 225, 222)}[gop] and plan == small
     else:
-        assert decode_budget(601, 300, size[0] * size[1]) == 301 and decode_budget(601, None, size[0] * size[1]) == 601
-        assert plan.stride == 1 and len(plan.windows) == 5 and decoded == 300 and on.sum() == len(pair) == 295
-        assert starts[0] == 0 and starts[-1] >= 1080  # the video's start and end both sampled
+        assert got == (8, 1, 304, 296) and on.all()

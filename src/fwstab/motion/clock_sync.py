@@ -12,9 +12,9 @@ video as ``K`` windows instead (:func:`plan_windows`):
   the budget is measured whole, exactly as one window over it (the same pairs), and cut into ``K`` windows;
   so are the first ``budget_frames`` frames of a video with too few keyframes to start ``MIN_WINDOWS`` at;
 - a video shorter than ``MIN_WINDOWS · MIN_WINDOW_S`` (3 s) is not split: the caller keeps the single offset;
-- frames of 1280x720 or more (:data:`DENSE_PIXELS`) are decoded for their pairs only: ``F`` is at most
-  ``budget_pairs + 1``, so every pair of a window is measured (``s = 1``) and no frame is decoded for nothing
-  (:func:`decode_budget`; at 1080p a frame's decode costs about as much as a pair's flow and fit).
+- with frames of 1280x720 or more (:data:`DENSE_PIXELS`) a spread window that would measure every ``s``-th pair
+  (``s > 1``) measures as many consecutive pairs from its start instead, cut to the frames they need (at 1080p a
+  frame's decode costs about as much as a pair's flow and fit: the same windows and pairs, half the decoding).
 
 Per window the coarse cost of :func:`fwstab.motion.sync.estimate_offset` on a grid of ±``SEARCH_S`` (1 s: a step
 of 300 ms on an offset of 200 ms is still inside) around the search centre gives up to ``CANDIDATES`` local
@@ -81,8 +81,8 @@ SEARCH_S, SINGLE_S, CHUNK_PAIRS = 1.0, 0.5, 10
 #: own rows' read-out time; a rolling shutter's: :func:`sync_bands`), with the gyro scaled per axis to the flow's
 #: amplitude (module docstring)
 FINAL_BANDS = 2
-#: from this many pixels per frame (1280x720) the windows decode only the frames their pairs need
-#: (:func:`decode_budget`): a 1080p frame's decode costs about as much CPU as a 320 px pair's flow and fit
+#: from this many pixels per frame (1280x720) a spread window measures consecutive pairs, decoding only the frames
+#: they need (module docstring): a 1080p frame's decode costs about as much CPU as a 320 px pair's flow and fit
 DENSE_PIXELS = 1280 * 720
 #: a window's candidate offsets: the deepest local minima of its coarse cost, at most CANDIDATES, each costing at
 #: most CANDIDATE_RATIO x the deepest (:func:`fwstab.motion.clock_fit.fit_windows` chooses among them)
@@ -112,15 +112,6 @@ class WindowPlan:
         return [(self.windows[0][0], self.windows[-1][1])] if self.whole else self.windows
 
 
-def decode_budget(budget_frames: int, budget_pairs: int | None, pixels: int) -> int:
-    """The frames the windows may decode: ``budget_frames``, or, for frames of :data:`DENSE_PIXELS` or more
-    (where decoding a frame costs about as much as measuring a pair), no more than ``budget_pairs + 1``: the
-    windows then measure every pair of the frames they decode."""
-    if budget_pairs is None or int(pixels) < DENSE_PIXELS:
-        return int(budget_frames)
-    return min(int(budget_frames), int(budget_pairs) + 1)
-
-
 def plan_windows(
     n_frames: int, fps: float, budget_frames: int, budget_pairs: int | None, keyframes: Any = None
 ) -> WindowPlan | None:
@@ -129,7 +120,6 @@ def plan_windows(
     as wanted)."""
     from fwstab.io.video_ranges import window_starts
 
-    budget_frames = decode_budget(budget_frames, budget_pairs, 0 if keyframes is None else keyframes.pixels)
     F = min(int(budget_frames), n_frames)
     shortest = max(int(math.ceil(MIN_WINDOW_S * fps)), 2)
     if n_frames < MIN_WINDOWS * shortest:
@@ -143,6 +133,10 @@ def plan_windows(
             wins = [(a, min(a + L, n_frames, b)) for a, b in zip(starts, [*starts[1:], n_frames], strict=True)]
             per = None if budget_pairs is None else max(1, int(budget_pairs) // len(wins))
             stride = 1 if per is None else max(1, math.ceil((L - 1) / per))
+            if stride > 1 and keyframes is not None and keyframes.pixels >= DENSE_PIXELS:
+                # the same pairs' count per window, consecutive: each window cut to the frames they need
+                wins = [(a, min(b, a + math.ceil((b - a - 1) / stride) + 1)) for a, b in wins]
+                stride = 1
             return WindowPlan(wins, stride, False)
         # too few keyframes to spread the windows: they tile the first budget_frames frames
     K = min(MAX_WINDOWS, F // L)
