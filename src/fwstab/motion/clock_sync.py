@@ -11,7 +11,10 @@ video as ``K`` windows instead (:func:`plan_windows`):
   (:func:`fwstab.io.video_ranges.window_starts`: the seek decodes nothing outside the windows); a video within
   the budget is measured whole, exactly as one window over it (the same pairs), and cut into ``K`` windows;
   so are the first ``budget_frames`` frames of a video with too few keyframes to start ``MIN_WINDOWS`` at;
-- a video shorter than ``MIN_WINDOWS · MIN_WINDOW_S`` (3 s) is not split: the caller keeps the single offset.
+- a video shorter than ``MIN_WINDOWS · MIN_WINDOW_S`` (3 s) is not split: the caller keeps the single offset;
+- with frames of 1280x720 or more (:data:`DENSE_PIXELS`) a spread window that would measure every ``s``-th pair
+  (``s > 1``) measures as many consecutive pairs from its start instead, cut to the frames they need (at 1080p a
+  frame's decode costs about as much as a pair's flow and fit: the same windows and pairs, half the decoding).
 
 Per window the coarse cost of :func:`fwstab.motion.sync.estimate_offset` on a grid of ±``SEARCH_S`` (1 s: a step
 of 300 ms on an offset of 200 ms is still inside) around the search centre gives up to ``CANDIDATES`` local
@@ -78,6 +81,9 @@ SEARCH_S, SINGLE_S, CHUNK_PAIRS = 1.0, 0.5, 10
 #: own rows' read-out time; a rolling shutter's: :func:`sync_bands`), with the gyro scaled per axis to the flow's
 #: amplitude (module docstring)
 FINAL_BANDS = 2
+#: from this many pixels per frame (1280x720) a spread window measures consecutive pairs, decoding only the frames
+#: they need (module docstring): a 1080p frame's decode costs about as much CPU as a 320 px pair's flow and fit
+DENSE_PIXELS = 1280 * 720
 #: a window's candidate offsets: the deepest local minima of its coarse cost, at most CANDIDATES, each costing at
 #: most CANDIDATE_RATIO x the deepest (:func:`fwstab.motion.clock_fit.fit_windows` chooses among them)
 CANDIDATES, CANDIDATE_RATIO = 3, 4.0
@@ -127,6 +133,10 @@ def plan_windows(
             wins = [(a, min(a + L, n_frames, b)) for a, b in zip(starts, [*starts[1:], n_frames], strict=True)]
             per = None if budget_pairs is None else max(1, int(budget_pairs) // len(wins))
             stride = 1 if per is None else max(1, math.ceil((L - 1) / per))
+            if stride > 1 and keyframes is not None and keyframes.pixels >= DENSE_PIXELS:
+                # the same pairs' count per window, consecutive: each window cut to the frames they need
+                wins = [(a, min(b, a + math.ceil((b - a - 1) / stride) + 1)) for a, b in wins]
+                stride = 1
             return WindowPlan(wins, stride, False)
         # too few keyframes to spread the windows: they tile the first budget_frames frames
     K = min(MAX_WINDOWS, F // L)
