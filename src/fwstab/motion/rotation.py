@@ -155,7 +155,7 @@ def rotation_from_flow(
     ``border`` pixels at the edges and flow that leaves the frame. ``bands > 0``: also the rotation of each of
     that many horizontal bands of rows (by the rows in frame ``a``): one Kabsch fit of the band's samples with
     the whole fit's robust weights (``band_rotvec``, ``band_rows``), a rolling shutter's rows read at
-    different times (:func:`band_kabsch`).
+    different times (:func:`band_matrices`).
     """
     _, H, W = flow.shape
     if (camera.width, camera.height) != (W, H):
@@ -197,22 +197,13 @@ def rotation_from_flow(
     )
 
 
-def band_kabsch(
-    ra: np.ndarray, rb: np.ndarray, w: np.ndarray, ya: np.ndarray, yb: np.ndarray, height: int, bands: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """Per horizontal band of ``bands`` (by the rows ``ya`` in frame a, of ``height``): the :func:`kabsch`
-    rotation of its rays ``ra``/``rb`` under the weights ``w`` (a whole-frame robust fit's), ``(bands, 3)``
-    rad (NaN with fewer than 8 points), and its weighted mean rows in a and b, ``(bands, 2)`` fractions of
-    the height."""
-    mats, rows = band_matrices(ra, rb, w, ya, yb, height, bands)
-    return np.where(np.isnan(mats[:, :1, 0]), np.nan, quat_log(matrix_to_quat(mats))), rows
-
-
 def band_matrices(
     ra: np.ndarray, rb: np.ndarray, w: np.ndarray, ya: np.ndarray, yb: np.ndarray, height: int, bands: int
 ) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`band_kabsch`'s rotation matrices ``(bands, 3, 3)`` (NaN where a band has too few points) and
-    rows."""
+    """Per horizontal band of ``bands`` (by the rows ``ya`` in frame a, of ``height``): the :func:`kabsch`
+    rotation matrix of its rays ``ra``/``rb`` under the weights ``w`` (a whole-frame robust fit's), ``(bands, 3,
+    3)`` (NaN with fewer than 8 points), and its weighted mean rows in a and b, ``(bands, 2)`` fractions of the
+    height."""
     edges = np.linspace(0, height, bands + 1)
     mats, rows = np.full((bands, 3, 3), np.nan), np.full((bands, 2), np.nan)
     for k in range(bands):
