@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import contextlib
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from os import PathLike
+
+_ON_STOP: list[Callable[[], None]] = []
 
 
 class FwstabError(Exception):
@@ -48,6 +50,30 @@ def stop_on_sigterm() -> None:
     signal.signal(signal.SIGTERM, handler)
 
 
+def on_stop(hook: Callable[[], None]) -> None:
+    """Run ``hook`` when a signal or Ctrl-C stops an app (:func:`cli_errors`), after the ``finally`` blocks on
+    the way out: for what a signal landing between two statements of one can leave (a temporary created but not
+    yet handed to the code that removes it)."""
+    if hook not in _ON_STOP:
+        _ON_STOP.append(hook)
+
+
+def _stopped() -> None:
+    import signal
+    import threading
+
+    main = threading.current_thread() is threading.main_thread()
+    # a second signal must not cut the clean-up short
+    held = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)} if main else {}
+    try:
+        for hook in _ON_STOP:
+            with contextlib.suppress(Exception):
+                hook()
+    finally:
+        for s, h in held.items():
+            signal.signal(s, h)
+
+
 @contextlib.contextmanager
 def cli_errors() -> Iterator[None]:
     """Turn :class:`FwstabError` into a one-line message on stderr and exit status 2; an interrupt (Ctrl-C) or
@@ -62,8 +88,10 @@ def cli_errors() -> Iterator[None]:
         print(f"error: {where}{err.strerror or err}", file=sys.stderr)
         raise SystemExit(2) from None
     except KeyboardInterrupt:
+        _stopped()
         print("error: interrupted (Ctrl-C): stopped; the outputs of this run were not written", file=sys.stderr)
         raise SystemExit(130) from None
     except Terminated:
+        _stopped()
         print("error: stopped by SIGTERM; the outputs of this run were not written", file=sys.stderr)
         raise SystemExit(143) from None

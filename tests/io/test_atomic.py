@@ -122,3 +122,37 @@ def test_temporaries_of_killed_runs_are_removed_by_the_next_run(tmp_path):
     assert not any(p.exists() for p in stale) and all(p.exists() for p in kept)
     assert sorted(p.name for p in remove_stale(folder, is_dir=True)) == sorted(d.name for d in stale_dirs)
     assert not any(d.exists() for d in stale_dirs)
+
+
+def test_a_signal_between_creating_a_temporary_and_holding_it_leaves_nothing(tmp_path, monkeypatch, capsys):
+    """SIGTERM lands in ``tmp_sibling`` after the file exists, before ``atomic_file`` holds it: no ``finally``
+    knows the file, so the app's stop hook must remove it (and put the signal handlers back)."""
+    import signal
+
+    from fwstab.errors import Terminated, cli_errors
+
+    real_close, fired = os.close, []
+
+    def close_then_signal(fd):
+        real_close(fd)
+        if not fired:
+            fired.append(fd)
+            raise Terminated()
+
+    handler = signal.getsignal(signal.SIGINT)
+    monkeypatch.setattr(os, "close", close_then_signal)
+    with pytest.raises(SystemExit) as stop, cli_errors(), atomic_file(tmp_path / "o.mp4"):
+        raise AssertionError("not reached")
+    monkeypatch.undo()
+    assert fired and stop.value.code == 143
+    assert os.listdir(tmp_path) == []
+    assert capsys.readouterr().err.splitlines() == [
+        "error: stopped by SIGTERM; the outputs of this run were not written"
+    ]
+    assert signal.getsignal(signal.SIGINT) is handler
+    # a temporary moved into place is no longer listed: a later stop leaves the output alone
+    with atomic_file(tmp_path / "o.txt") as tmp:
+        tmp.write_text("kept")
+    with pytest.raises(SystemExit), cli_errors():
+        raise KeyboardInterrupt
+    assert os.listdir(tmp_path) == ["o.txt"] and (tmp_path / "o.txt").read_text() == "kept"

@@ -3,7 +3,10 @@
 An interrupted run leaves at most a ``.<name>.tmp-<pid>-*`` entry (removed on any exception), never a
 half-written file or folder at the target path. A run killed outright (``kill -9``, power loss) cannot remove
 its temporary; the next run writing the same target does (:func:`remove_stale`): temporaries named with the
-process id of a process that no longer runs on this machine.
+process id of a process that no longer runs on this machine. A signal that lands between two statements (after a
+temporary is created, before the code that removes it holds it) is covered too: every temporary this process
+creates is listed until it is moved into place or removed, and an app stopped by a signal or Ctrl-C removes
+what is still listed (:func:`fwstab.errors.on_stop`).
 """
 
 from __future__ import annotations
@@ -16,7 +19,26 @@ import shutil
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
-from fwstab.errors import InputError
+from fwstab.errors import InputError, on_stop
+
+_LIVE: set[Path] = set()  # temporaries this process created and has not moved into place or removed
+
+
+def release(tmp: Path) -> None:
+    """``tmp`` (from :func:`tmp_sibling`) was moved into place or removed: stop listing it."""
+    _LIVE.discard(tmp)
+
+
+def _remove_live() -> None:
+    for p in list(_LIVE):
+        if p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p, ignore_errors=True)
+        else:
+            p.unlink(missing_ok=True)
+        _LIVE.discard(p)
+
+
+on_stop(_remove_live)
 
 
 def _pid_alive(pid: int) -> bool:
@@ -64,19 +86,17 @@ def tmp_sibling(path: Path, is_dir: bool) -> Path:
     remove_stale(path, is_dir)
     for _ in range(100):
         token = f"{os.getpid()}-{secrets.token_hex(3)}"
-        if is_dir:
-            tmp = path.parent / f".{path.name}.tmp-{token}"
-            try:
+        name = f".{path.name}.tmp-{token}" if is_dir else f".{path.stem}.tmp-{token}{path.suffix}"
+        tmp = path.parent / name
+        _LIVE.add(tmp)
+        try:
+            if is_dir:
                 os.mkdir(tmp)
-            except FileExistsError:
-                continue
-        else:
-            tmp = path.parent / f".{path.stem}.tmp-{token}{path.suffix}"
-            try:
-                fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-            except FileExistsError:
-                continue
-            os.close(fd)
+            else:
+                os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+        except FileExistsError:
+            _LIVE.discard(tmp)
+            continue
         return tmp
     raise FileExistsError(f"{path}: no free temporary name beside it")
 
@@ -92,8 +112,8 @@ def atomic_file(path: str | os.PathLike[str], overwrite: bool = True) -> Iterato
         yield tmp
         os.replace(tmp, path)
     finally:
-        if tmp.exists():
-            tmp.unlink()
+        tmp.unlink(missing_ok=True)
+        release(tmp)
 
 
 def only_names(names: set[str] | frozenset[str], required: str | None = None) -> Callable[[Path], bool]:
@@ -151,6 +171,7 @@ def atomic_dir(
     finally:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
+        release(tmp)
 
 
 def write_text_atomic(path: str | os.PathLike[str], text: str) -> None:
@@ -221,14 +242,19 @@ class OutputSet:
         for target, tmp in list(self._staged.items()):
             if tmp.exists() and tmp.stat().st_size > 0:
                 os.replace(tmp, target)
+            else:
+                tmp.unlink(missing_ok=True)
+            release(tmp)
             del self._staged[target]
 
     def __exit__(self, exc_type, exc, tb) -> None:
         for tmp in self._staged.values():
             tmp.unlink(missing_ok=True)
+            release(tmp)
         self._staged.clear()
         if self._scratch is not None:
             shutil.rmtree(self._scratch, ignore_errors=True)
+            release(self._scratch)
         remove_stale(self._work_name(), is_dir=True)
         if self._locked:
             self.lock.unlink(missing_ok=True)

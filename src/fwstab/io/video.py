@@ -19,7 +19,7 @@ import av
 import numpy as np
 
 from fwstab.errors import InputError
-from fwstab.io.atomic import tmp_sibling
+from fwstab.io.atomic import release, tmp_sibling
 
 
 @dataclass(frozen=True)
@@ -347,6 +347,7 @@ class VideoWriter:
                 self._c.close()
                 self._c = None
             self._tmp.unlink(missing_ok=True)
+            release(self._tmp)
             raise
         self.frames = 0
 
@@ -385,6 +386,7 @@ class VideoWriter:
                 os.replace(self._tmp, self.path)
             else:
                 self._tmp.unlink(missing_ok=True)
+            release(self._tmp)
 
     def __enter__(self) -> VideoWriter:
         return self

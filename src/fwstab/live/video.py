@@ -34,7 +34,7 @@ from typing import Any
 import av
 
 from fwstab.errors import InputError
-from fwstab.io.atomic import tmp_sibling
+from fwstab.io.atomic import release, tmp_sibling
 from fwstab.io.encoder import EncoderSettings
 
 log = logging.getLogger(__name__)
@@ -299,6 +299,7 @@ class LiveOutput:
         if self._tmp is not None:
             with contextlib.suppress(OSError):
                 self._tmp.unlink()
+            release(self._tmp)
 
     def write(self, frame: av.VideoFrame) -> None:
         for pkt in self.v.encode(frame):
@@ -320,4 +321,5 @@ class LiveOutput:
             self._discard()
             return None
         os.replace(self._tmp, self.path)  # type: ignore[arg-type]
+        release(self._tmp)
         return self.path
