@@ -14,8 +14,9 @@ Examples::
 Steps:
 
 1. **clips**: ``clips=[...]``, else the ``split`` of ``data``, else the embedded default (``default_data``:
-   synthesized once, one clip per category), prepared once (flow, foreground, IMU sync: the sync result is
-   then shared by every IMU method on that clip);
+   synthesized once, one clip per category), prepared once (flow, foreground, IMU sync); each stabilize call
+   runs ``sync=auto`` as ``fwstab stabilize`` does (a clip long enough to split gets the whole-flight sync, which
+   no cache stands in for; its time counts in the fps column);
 2. **models**: ``models`` lists names (``full``, a ``conf/variant`` name such as ``online``, or a
    ``conf/ablation`` name); ``checkpoints`` maps a name to its checkpoint; ``full`` without one is the
    shipped weights (``use_shipped``); any other without one is trained now (``train_models``) with
