@@ -248,7 +248,8 @@ def _markdown(cfg: DictConfig, agg, results, clips, fig_names: list[str], notes:
         f"{np.mean(frames):.0f} frames (input features cached per clip)"
         if ev
         else "- evaluation: no runs",
-        "- fps: frames / wall seconds of the whole stabilize call (the whole-flight sync, path, zoom, warp, encode), on this machine",
+        "- fps: frames / wall seconds of the whole stabilize call (the whole-flight sync, path, zoom, warp, encode), "
+        "on this machine",
         "",
         "## Table 2 shape (mean over clips)",
         "",
