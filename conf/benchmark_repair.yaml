@@ -29,6 +29,9 @@ wingbeat_gap_harmonics: null    # the gap's beat's harmonics (null: RepairConfig
 wingbeat_saturation: null       # false: no wing-beat prior mean over clipped samples (null: RepairConfig's, on)
 wingbeat_clip_prior_scale: null # that prior's sigma there: the fit's residual's times this
 wingbeat_gap_min_sigma_deg: null  # deg, the beat only over gaps whose best spanning flow's sigma exceeds this
+scale_vision: null        # false: the flow's sigmas as pair_sigma gives them (null: RepairConfig's, scaled)
+vision_scale_trim: null   # the share of the largest calibration residuals that scale leaves out (null: RepairConfig's)
+vision_scale_power: null  # the sigmas times the scale to this power (null: RepairConfig's)
 burst_join_s: null        # s, detected bursts closer than this are one (null: RepairConfig's)
 bias: false               # true: the gyro-vs-video offset taken as the gyro's bias and removed from the log
 misalignment: false       # true: the gyro-vs-video 3x3 taken as the gyro's

@@ -6,8 +6,9 @@ plan=benchmark synth/faults=<family>``; ``detail_width=640``: the pairs over gap
 ``span_frames``, ``span_width``, ``anchor_max_deg``, ``anchor_sigma_scale``: those flows' reach, width, turn limit
 and weight; ``wingbeat=false``, ``wingbeat_prior_scale``, ``burst_join_s``: a burst's wing-beat prior and how
 close bursts are joined; ``wingbeat_gaps=false``, ``wingbeat_gap_prior_scale``, ``wingbeat_gap_min_sigma_deg``:
-the wing-beat prior over a gap, :class:`~fwstab.motion.repair.RepairConfig`). The table's repair time is CPU seconds
-(``time.process_time``) per clip.
+the wing-beat prior over a gap; ``scale_vision=false``, ``vision_scale_trim``, ``vision_scale_power``: the flow's
+sigmas scaled by its error on the calibration pairs or not, that scale's trim and power,
+:class:`~fwstab.motion.repair.RepairConfig`). The table's repair time is CPU seconds (``time.process_time``) per clip.
 
 Per clip, the IMU is put on the video clock by the clip's *true* time map (``gt/faults.npz``; the constant
 offset of ``gt/trajectory.npz`` for a clean clip), so the sync's error is not measured; a negative clock step's
@@ -147,6 +148,7 @@ def score_clip(
         "seconds": took,
         "cpu_seconds": cpu,
         "bias_deg_s": np.degrees(report.bias).round(3).tolist() if report.bias.size else None,
+        "vision_scale": round(report.vision_scale, 3),
     }
     inside = _burst_pairs(clip_dir, frame_t)
     q_int = clip.gt().intended_track().at(frame_t, extrapolate=True)
@@ -243,12 +245,13 @@ def benchmark_repair(cfg: DictConfig) -> str:
     if cfg.gap_prior_scale is not None:
         rcfg = replace(rcfg, gap_prior_scale=float(cfg.gap_prior_scale))
     floats = ("wingbeat_prior_scale", "burst_join_s", "wingbeat_gap_prior_scale", "wingbeat_gap_min_sigma_deg")
+    floats += ("vision_scale_trim", "vision_scale_power")
     for key in (*floats, "wingbeat_gap_context_s", "wingbeat_clip_prior_scale"):
         if cfg.get(key) is not None:
             rcfg = replace(rcfg, **{key: float(cfg[key])})
     if cfg.get("wingbeat_gap_harmonics") is not None:
         rcfg = replace(rcfg, wingbeat_gap_harmonics=int(cfg.wingbeat_gap_harmonics))
-    for key in ("wingbeat", "wingbeat_gaps", "wingbeat_saturation"):
+    for key in ("wingbeat", "wingbeat_gaps", "wingbeat_saturation", "scale_vision"):
         if cfg.get(key) is not None:
             rcfg = replace(rcfg, **{key: bool(cfg[key])})
     rows: dict[str, list[dict[str, Any]]] = {}

@@ -24,6 +24,12 @@ solved by Gauss–Newton on sparse normal equations; :mod:`fwstab.motion.repair_
    gyro's bias): vision is corrected to ``r_k + E r_k + ∫ b dt`` before it is used, so a repaired span joins
    the gyro around it seamlessly. ``bias=True`` takes ``b`` as the gyro's (removed from every sample),
    ``misalignment=True`` takes ``E`` as the gyro's (``ω = (I - E) g``) and vision is left as measured there.
+   The fit's residuals also say how good the flow is (``scale_vision``): ``s``, the RMS of each pair's residual
+   over its sigma, its largest ``vision_scale_trim`` left out (:func:`~fwstab.motion.repair_solve.vision_scale`;
+   0.5-0.7 on the synthetic validation clips, 0.7-1.35 under CRF 32 and blur, 0.7-2.4 on re-rendered footage);
+   where ``s > 1`` every flow's sigma is multiplied by ``s ** vision_scale_power`` (the errors that matter are
+   those inside a fault, larger still and correlated), so that the gyro's wing beat and the smoothness prior
+   weigh more there.
 2. *Rate* ``ω_i`` at every sample of a window around each fault (the fault widened by ``margin_s`` and to the
    whole frame pairs over it; faults closer than that share a window). Measurements, per axis:
    - gyro ``y_i = ω_i + n``, ``n ~ N(0, σ_g²)``, where the sample is trustworthy; ``σ_g`` the log's own white
@@ -120,6 +126,7 @@ class RepairReport:
     bias_removed: bool = False  # True: taken as the gyro's and removed from the log; False: the video's
     scale: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))  # E: gyro minus vision per unit rotation
     scale_in_gyro: bool = False  # True: the log was corrected by I - E; False: vision by I + E
+    vision_scale: float = 1.0  # the flow's errors on the calibration pairs over its sigmas, where applied (else 1)
     gyro_noise: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))  # rad/s per sample
     pairs_used: int = 0
     source_index: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # (N_out,) -1 = inserted
@@ -146,6 +153,8 @@ class RepairReport:
             b = np.degrees(np.abs(self.bias).max(axis=0))
             who = "removed from the gyro as its bias" if self.bias_removed else "taken as the video's"
             bias = f"gyro-minus-video offset up to [{b[0]:.2f}, {b[1]:.2f}, {b[2]:.2f}] deg/s {who}"
+            if self.vision_scale > 1.0:
+                bias += f"; the frame rotations {self.vision_scale:.1f}x less accurate than their fit says, weighted so"
         return (
             f"gyro repaired from the video's frame rotations ({self.pairs_used} frame pairs): {what}; {bias}; "
             f"{len(self.unrepaired)} span(s) unrepaired"
@@ -300,14 +309,18 @@ def repair_imu(
     sa_ok, sb_ok = pairs.s_a[ok], pairs.s_b[ok]
     for r0, r1 in bad_runs:
         free &= ~((sb_ok >= te[r0] - cfg.margin_s) & (sa_ok <= te[r1] + cfg.margin_s))
-    knots, off, off_sig, E = np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((3, 3))
+    knots, off, off_sig, E, v_scale = np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((3, 3)), 1.0
     if cfg.calibrate and free.sum() >= cfg.min_pairs:
         sub = PairRotations(
             pairs.frame[ok][free], sa_ok[free], sb_ok[free], pairs.rotvec[ok][free], pairs.sigma[ok][free]
         )
         t_span = (float(sa_ok.min()), float(sb_ok.max()))
-        knots, off, off_sig, E = fit_calibration(t_span, sub, theta_raw[free] - sub.rotvec, theta_raw[free], cfg)
+        knots, off, off_sig, E, v_scale = fit_calibration(
+            t_span, sub, theta_raw[free] - sub.rotvec, theta_raw[free], cfg
+        )
     fitted = knots.size > 0
+    # a flow worse than its sigmas say (measured against the gyro on the fault-free pairs) weighs less everywhere
+    psig = pairs.sigma * max(1.0, v_scale) ** cfg.vision_scale_power if cfg.scale_vision else pairs.sigma
     b_t = np.zeros((n, 3))
     if cfg.bias and fitted:
         b_t = np.stack([np.interp(te, knots, off[:, a]) for a in range(3)], axis=1)
@@ -350,7 +363,7 @@ def repair_imu(
             s_a=pairs.s_a[inw],
             s_b=pairs.s_b[inw],
             rotvec=f_cal[inw],
-            psig=pairs.sigma[inw],
+            psig=psig[inw],
             burst=vib_sig[sl] > 0,
             burst_prior_scale=cfg.burst_prior_scale,
             gap=~orig[sl],
@@ -361,7 +374,7 @@ def repair_imu(
         x, lu = solve_window(w, cfg)
         if vouch_exclude is not None and (inw & vouch_exclude).any():
             v = inw & ~vouch_exclude
-            lu = normal_lu(replace(w, s_a=pairs.s_a[v], s_b=pairs.s_b[v], rotvec=f_cal[v], psig=pairs.sigma[v]), x, cfg)
+            lu = normal_lu(replace(w, s_a=pairs.s_a[v], s_b=pairs.s_b[v], rotvec=f_cal[v], psig=psig[v]), x, cfg)
         rep = ~known[sl] | (vib_sig[sl] > 0)[:, None]
         out[sl][rep] = x[rep]
         for r0, r1 in bad_runs:
@@ -416,6 +429,7 @@ def repair_imu(
         bias_removed=bool(cfg.bias and fitted),
         scale=E,
         scale_in_gyro=bool(cfg.misalignment and fitted),
+        vision_scale=float(v_scale) if cfg.scale_vision else 1.0,
         gyro_noise=sg,
         pairs_used=int(ok.sum()),
         source_index=src,

@@ -67,6 +67,9 @@ class RepairConfig:
     bias_prior: float = 0.02  # rad/s, 1 sigma of the first knot (a consumer MEMS gyro's turn-on bias)
     bias_walk: float = 0.01  # rad/s/√s between knots
     scale_prior: float = 0.05  # per entry of the 3x3, 1 sigma
+    scale_vision: bool = True  # the flow's sigmas times its error scale on the calibration pairs, where above 1
+    vision_scale_trim: float = 0.02  # that scale leaves out this share of the largest residuals (vision_scale)
+    vision_scale_power: float = 2.0  # the sigmas times the scale to this power (validation: gyro-repair.md)
     max_bridge_s: float = 1.0  # longer gaps are left as they are
     max_sigma_deg: float = 0.5  # a span's rotation known worse than this (1 sigma): reported unrepaired
     huber_k: float = 2.5
@@ -156,12 +159,22 @@ def hat_integrals(knots: np.ndarray, s_a: np.ndarray, s_b: np.ndarray) -> np.nda
     return out
 
 
+def vision_scale(z: np.ndarray, trim: float = 0.02) -> float:
+    """How much larger the flow's errors are than its sigmas: the RMS of ``z (P,)`` (each calibration pair's
+    residual over its sigma, per axis), its largest ``trim`` share left out (a few gross flow failures, which the
+    Huber weights handle); 1 for a flow whose errors are as :func:`~fwstab.motion.repair.pair_sigma` models them."""
+    z2 = np.sort(np.asarray(z, dtype=np.float64) ** 2)
+    keep = z2[: max(1, int(math.ceil((1.0 - trim) * z2.size)))] if z2.size else z2
+    return math.sqrt(float(keep.mean())) if keep.size else 1.0
+
+
 def fit_calibration(
     t_span: tuple[float, float], pairs: PairRotations, resid: np.ndarray, theta: np.ndarray, cfg: RepairConfig
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
     """Knots ``(K,)``, offset ``b (K, 3)`` (rad/s), its 1-sigma ``(K, 3)`` and ``E (3, 3)`` with
     ``resid ≈ ∫ b dt + E theta`` on fault-free valid pairs (model 1 of :mod:`fwstab.motion.repair`; ``resid (P, 3)``
-    gyro minus vision, ``theta (P, 3)`` the gyro's pair rotations); Huber-weighted, per axis."""
+    gyro minus vision, ``theta (P, 3)`` the gyro's pair rotations); Huber-weighted, per axis. Last, the flow's
+    error scale on those pairs (:func:`vision_scale` of their residuals after the fit)."""
     span = max(t_span[1] - t_span[0], 1e-3)
     k = max(2, int(math.ceil(span / cfg.bias_knot_s)) + 1)
     knots = np.linspace(t_span[0], t_span[1], k)
@@ -188,7 +201,8 @@ def fit_calibration(
         z = np.linalg.norm((resid - A0 @ sol) / pairs.sigma[:, None], axis=1) / math.sqrt(3.0)
         w = np.minimum(1.0, cfg.huber_k / np.maximum(z, 1e-12))
     sig = np.sqrt(np.stack([np.diag(cov[..., a])[:k] for a in range(3)], axis=1))
-    return knots, sol[:k], sig, sol[k:].T
+    z = np.linalg.norm((resid - A0 @ sol) / pairs.sigma[:, None], axis=1) / math.sqrt(3.0)
+    return knots, sol[:k], sig, sol[k:].T, vision_scale(z, cfg.vision_scale_trim)
 
 
 #: motion (wing beats and their harmonics, manoeuvres) stays below this; a vibration carrier above it is removed
