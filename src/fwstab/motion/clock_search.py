@@ -37,8 +37,8 @@ from fwstab.motion.sync import _cumulative, estimate_offset
 log = logging.getLogger(__name__)
 
 #: free change of the offset between chunks ``dt`` s apart: ``band[0] + band[1] * dt`` s (5000 ppm covers any
-#: crystal); a larger change costs JUMP nats
-DRIFT_BAND, JUMP = (0.004, 0.005), 20.0
+#: crystal); a larger change costs JUMP nats; splits of a step within TIE nats of the best (:func:`locate_step`)
+DRIFT_BAND, JUMP, TIE = (0.004, 0.005), 20.0, 2.0
 #: the weight of a chunk's log-likelihood: neighbouring pairs' residuals are far from independent (a periodic
 #: motion makes an offset one period off nearly as good), so a pair counts as a quarter of one
 EVIDENCE = 0.25
@@ -176,10 +176,12 @@ def in_log_gap(imu: ImuData, t_a: np.ndarray, t_b: np.ndarray, factor: float = 3
 
 
 def _splits(imu: ImuData, s_a, s_b, rv, a: float, b: float, d: float, t_ref: float, holes: bool = False):
-    """:func:`locate_step`'s costs: ``(order, p, cost, one_a, one_b)``, the pairs in time order (indices into
-    the arrays) and their middles, the cost of the step in each, and that of every pair on ``a`` / ``b``
-    alone; None with fewer than 3 pairs. ``holes``: a pair that an offset puts across a hole in the log
-    (:func:`in_log_gap`) costs the median there."""
+    """:func:`locate_step`'s costs: ``(order, p, cost, one_a, one_b, own)``, the pairs in time order (indices
+    into the arrays) and their middles, the cost of the step in each, that of every pair on ``a`` / ``b`` alone
+    and each pair's on its better offset; None with fewer than 3 pairs.
+    ``holes``: a pair that one offset puts across a hole in the log (:func:`in_log_gap`) costs there what it
+    costs on the other offset (or in a positive step's gap, if less), so that the hole neither draws the step
+    nor repels it; the median where both do."""
     ok = np.flatnonzero(np.isfinite(rv).all(axis=1))
     if ok.size < 3:
         return None
@@ -188,11 +190,12 @@ def _splits(imu: ImuData, s_a, s_b, rv, a: float, b: float, d: float, t_ref: flo
     p = 0.5 * (sa + sb)
     track = OrientationTrack.from_imu(imu)
     ca, cb = _pair_costs(track, sa, sb, r, a, d, t_ref), _pair_costs(track, sa, sb, r, b, d, t_ref)
-    if holes:
+    if holes:  # no evidence for or against: its cost at its best other place (the other offset, a step's gap)
         ha, hb = (in_log_gap(imu, imu_time(sa, o, d, t_ref), imu_time(sb, o, d, t_ref)) for o in (a, b))
         both = np.minimum(ca, cb)[~(ha | hb)]
         typical = float(np.median(both)) if both.size else float(np.median(np.minimum(ca, cb)))
-        ca, cb = np.where(ha, typical, ca), np.where(hb, typical, cb)
+        fa, fb = (np.minimum(c, (r**2).sum(-1) if b > a else np.inf) for c in (cb, ca))
+        ca, cb = np.where(ha, np.where(hb, typical, fa), ca), np.where(hb, np.where(ha, typical, fb), cb)
     cap = 25.0 * float(np.median(np.minimum(ca, cb))) + 1e-12  # a foreground blip weighs no more than this
     ca, cb, cg = np.minimum(ca, cap), np.minimum(cb, cap), np.minimum((r**2).sum(-1), cap)
     CA, CB, CG = (np.r_[0.0, np.cumsum(c)] for c in (ca, cb, cg))
@@ -200,7 +203,7 @@ def _splits(imu: ImuData, s_a, s_b, rv, a: float, b: float, d: float, t_ref: flo
     k = np.arange(m)
     end = np.maximum(np.searchsorted(p, p + max(b - a, 0.0), side="left"), k + 1)  # the first pair after the gap
     cost = CA[k] + (CG[end] - CG[k + 1]) + (CB[m] - CB[end])
-    return order, p, cost, float(CA[m]), float(CB[m])
+    return order, p, cost, float(CA[m]), float(CB[m]), np.minimum(ca, cb)
 
 
 def locate_step(imu: ImuData, s_a, s_b, rv, a: float, b: float, d: float, t_ref: float) -> tuple[int, float] | None:
@@ -208,13 +211,18 @@ def locate_step(imu: ImuData, s_a, s_b, rv, a: float, b: float, d: float, t_ref:
     ``(k, T)``, the pair it happens in (index into the arrays) and its video time ``T`` (the pair's middle),
     minimising the cost of the pairs before it on ``a`` and those after on ``b``; for ``b > a`` the pairs in
     the gap ``[T, T + (b - a))`` that no sample measures cost their own ``|r|²`` (unexplained). None without
-    pairs. (For ``b < a`` the pairs a stretch of the log measures twice fit both; :func:`~fwstab.imu.clock.
-    to_video_clock` keeps the earlier stretch, which makes any split inside them right.)"""
-    got = _splits(imu, s_a, s_b, rv, a, b, d, t_ref, holes=True)
-    if got is None:
+    pairs. Where several splits are within :data:`TIE` nats of the best (a stretch no pair tells apart: a
+    hole in the log beside the step, or for ``b < a`` the pairs a stretch of the log measures twice, which fit
+    both; :func:`~fwstab.imu.clock.to_video_clock` keeps the earlier stretch, which makes any split inside them
+    right), the middle one of the run around the best."""
+    if (got := _splits(imu, s_a, s_b, rv, a, b, d, t_ref, holes=True)) is None:
         return None
-    order, p, cost, _, _ = got
+    order, p, cost, _, _, own = got
+    cost = cost + own  # the step's own pair on its better offset: a stretch no pair tells apart is flat
     j = int(np.argmin(cost))
+    far = np.flatnonzero(cost > cost[j] * math.exp(TIE / (1.5 * 2 * EVIDENCE * len(p))))  # within TIE nats
+    lo, hi = int(far[far < j].max(initial=-1)) + 1, int(far[far > j].min(initial=len(p))) - 1
+    j = (lo + hi) // 2
     return int(order[j]), float(p[j])
 
 
@@ -225,7 +233,7 @@ def step_gain(imu: ImuData, s_a, s_b, rv, a: float, b: float, d: float, t_ref: f
     got = _splits(imu, s_a, s_b, rv, a, b, d, t_ref, holes=True)
     if got is None:
         return -math.inf
-    _, p, cost, one_a, one_b = got
+    _, p, cost, one_a, one_b, *_ = got
     two = float(np.min(cost))
     return 1.5 * 2 * EVIDENCE * len(p) * math.log(max(min(one_a, one_b), 1e-300) / max(two, 1e-300))
 

@@ -110,7 +110,12 @@ def place_steps(fit: WindowFit, wins, measure, imu, t_start, readout: float, gri
     inl = fit.weight > 0
     for j in range(len(fit.breaks)):
         wa, wb = step_interval(fit, j)
-        lone = confirm and min((inl & (fit.segment == j)).sum(), (inl & (fit.segment == j + 1)).sum()) < 2
+        n_a, n_b = (inl & (fit.segment == j)).sum(), (inl & (fit.segment == j + 1)).sum()
+        lone = confirm and min(n_a, n_b) < 2
+        if lone:  # the other segment's evidence: one more of its inlier windows (the first may hold the step)
+            other = np.flatnonzero(inl & (fit.segment == (j + 1 if n_a < 2 else j)))
+            wb = int(other[other > wb][0]) if n_a < 2 and (other > wb).any() else wb
+            wa = int(other[other < wa][-1]) if n_a >= 2 and (other < wa).any() else wa
         dp, drv, drows = measure(wins[wa].start, wins[wb].stop)
         ds_a, ds_b = pair_times(t_start, readout, dp, drows)
         a, b = float(fit.offsets[j]), float(fit.offsets[j + 1])
