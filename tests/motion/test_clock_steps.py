@@ -14,7 +14,10 @@ from fwstab.geometry.quaternion import quat_conj, quat_log, quat_mul
 from fwstab.imu.clock import ClockModel
 from fwstab.imu.data import ImuData
 from fwstab.imu.integrate import integrate_gyro
+from fwstab.motion.clock_fit import WindowFit
 from fwstab.motion.clock_search import locate_step
+from fwstab.motion.clock_steps import place_steps
+from fwstab.motion.clock_sync import SyncWindow
 
 FPS, RATE, BEAT = 60.0, 500.0, 0.25
 
@@ -67,3 +70,33 @@ def test_an_overlap_step_beside_a_dropout_is_placed_where_the_log_measures_both(
     tau = float(T - 0.011)
     err = _frame_error(ClockModel(truth.offsets, 0.0, (tau,), 0.0), truth, t)
     assert np.abs(err).max() < 5e-4, np.abs(err).max()
+
+
+def test_a_step_beside_a_lone_window_is_confirmed_on_the_next_window_of_the_other_segment():
+    """+150 ms at 1.75 s, inside the second of four 1 s windows, the log's next 160 ms missing: the first window
+    is the only one of its offset, the second is the later segment's first inlier but measures it on no pair
+    (the gap, then the dropout, reach past its end). Confirmed on those two windows alone the step gains 6 nats
+    over the better offset alone (refused: ``JUMP`` is 20); with the third window it is kept, and every frame
+    the log measures gets its own sample within 0.5 ms (the frames left without one lie within 0.1 s of the
+    gap)."""
+    a, b = -0.196, -0.196 + 0.150
+    truth = ClockModel((a, b), 0.0, (1.946,), 0.0)
+    imu, t, rv = _flight(truth, (1.947, 2.107))
+    n = len(t)
+    wins = [SyncWindow(s, min(s + 60, n), 0.0, 0.0, 0.0, 0.0, 1.0, 59) for s in range(0, n, 60)]
+    fit = WindowFit(np.array([a, b]), 0.0, (1,), 0.0, np.array([0, 1, 1, 1]), np.zeros(4), np.ones(4), 0.0, False)
+
+    def measure(lo, hi):
+        pair = np.arange(lo, min(hi, n) - 1)
+        return pair, rv[pair], np.zeros((len(pair), 2))
+
+    got = place_steps(fit, wins, measure, imu, t, 0.0, 0.002, confirm=True)
+    assert not isinstance(got, str), got
+    offsets, steps = got
+    assert len(steps) == 1 and steps[0].size == pytest.approx(0.150, abs=1e-9)
+    model = ClockModel(tuple(offsets), 0.0, (steps[0].t_imu,), 0.0)
+    mid = t[np.isfinite(truth.to_imu(t))]
+    err = truth.to_video(model.to_imu(mid)) - mid
+    measured = np.isfinite(err)
+    assert np.abs(err[measured]).max() < 5e-4, np.abs(err[measured]).max()
+    assert (np.abs(mid[~measured] - 1.9) < 0.1).all(), mid[~measured]
