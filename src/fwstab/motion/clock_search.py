@@ -211,18 +211,20 @@ def locate_step(imu: ImuData, s_a, s_b, rv, a: float, b: float, d: float, t_ref:
     ``(k, T)``, the pair it happens in (index into the arrays) and its video time ``T`` (the pair's middle),
     minimising the cost of the pairs before it on ``a`` and those after on ``b``; for ``b > a`` the pairs in
     the gap ``[T, T + (b - a))`` that no sample measures cost their own ``|r|²`` (unexplained). None without
-    pairs. Where several splits are within :data:`TIE` nats of the best (a stretch no pair tells apart: a
-    hole in the log beside the step, or for ``b < a`` the pairs a stretch of the log measures twice, which fit
-    both; :func:`~fwstab.imu.clock.to_video_clock` keeps the earlier stretch, which makes any split inside them
-    right), the middle one of the run around the best."""
+    pairs. For ``b < a`` the log measures a stretch of video twice, and every split inside it is right
+    (:func:`~fwstab.imu.clock.to_video_clock` keeps the earlier stretch): of the splits within :data:`TIE` nats
+    of the best (that stretch, widened by a hole in the log beside it, where one offset or the other sees no
+    sample), the middle one of the run around the best."""
     if (got := _splits(imu, s_a, s_b, rv, a, b, d, t_ref, holes=True)) is None:
         return None
     order, p, cost, _, _, own = got
-    cost = cost + own  # the step's own pair on its better offset: a stretch no pair tells apart is flat
     j = int(np.argmin(cost))
-    far = np.flatnonzero(cost > cost[j] * math.exp(TIE / (1.5 * 2 * EVIDENCE * len(p))))  # within TIE nats
-    lo, hi = int(far[far < j].max(initial=-1)) + 1, int(far[far > j].min(initial=len(p))) - 1
-    j = (lo + hi) // 2
+    if b < a:  # the step's own pair on its better offset (a stretch no pair tells apart is flat): the middle
+        cost = cost + own
+        j = int(np.argmin(cost))
+        far = np.flatnonzero(cost > cost[j] * math.exp(TIE / (1.5 * 2 * EVIDENCE * len(p))))  # within TIE nats
+        lo, hi = int(far[far < j].max(initial=-1)) + 1, int(far[far > j].min(initial=len(p))) - 1
+        j = (lo + hi) // 2
     return int(order[j]), float(p[j])
 
 
