@@ -105,7 +105,8 @@ def place_steps(fit: WindowFit, wins, measure, imu, t_start, readout: float, gri
     (``measure(lo, hi)``: the pairs of frames ``[lo, hi)``): ``(offsets, steps)``, or why not (a step has no
     measurable pair, the steps found are out of order, or, with ``confirm``, a step beside a segment of one
     window does not beat, on those pairs, both offsets alone by :data:`~fwstab.motion.clock_search.JUMP`
-    nats)."""
+    nats; there the pairs reach one inlier window further into the other segment, whose first inlier window
+    may hold the step itself and no pair of its offset after the step's gap)."""
     offsets, steps = [float(fit.offsets[0])], []
     inl = fit.weight > 0
     for j in range(len(fit.breaks)):
