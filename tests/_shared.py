@@ -159,3 +159,36 @@ def ctrl_c_default() -> None:
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def wingbeat_rate(t, beat_s: float = 0.25):
+    """A wing beat (period ``beat_s``) over slower, non-periodic turns: rad/s ``(N, 3)`` at times ``t``."""
+    import numpy as np
+
+    beat = 2 * np.pi / beat_s
+    return np.stack(
+        [
+            0.6 * np.sin(beat * t) + 0.4 * np.sin(1.3 * t),
+            0.4 * np.cos(beat * t + 0.4) + 0.3 * np.cos(2.9 * t + 1.0),
+            0.2 * np.sin(beat * t + 1.1) + 0.2 * np.sin(0.7 * t + 2 * np.sin(0.3 * t)),
+        ],
+        -1,
+    )
+
+
+def turn_error_deg(imu, t_true, rate, t0: float, t1: float) -> float:
+    """Largest angle between the rotation from ``t0`` to any instant up to ``t1``, integrated from ``imu`` and
+    from the true ``rate`` sampled at ``t_true``."""
+    import math
+
+    import numpy as np
+
+    from fwstab.geometry.rotations import qangle, qconj, qmul
+    from fwstab.imu.integrate import OrientationTrack, integrate_gyro
+
+    s = np.linspace(t0, t1, 60)
+    est = OrientationTrack(imu.t, integrate_gyro(imu.t, imu.gyro))
+    tru = OrientationTrack(t_true, integrate_gyro(t_true, rate))
+    a = qmul(qconj(est.at(np.full_like(s, t0))), est.at(s))
+    b = qmul(qconj(tru.at(np.full_like(s, t0))), tru.at(s))
+    return math.degrees(float(qangle(qmul(qconj(a), b)).max()))

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import torch
 
+from _shared import wingbeat_rate
 from fwstab.geometry.quaternion import quat_conj, quat_log, quat_mul
 from fwstab.imu.clock import ClockModel
 from fwstab.imu.data import ImuData
@@ -19,16 +20,7 @@ FPS, RATE, BEAT = 60.0, 1000.0, 0.25  # the wing beat's period (s)
 
 
 def _rate(t: np.ndarray) -> np.ndarray:
-    """A wing beat (period BEAT) over slower, non-periodic turns (rad/s, video clock)."""
-    beat = 2 * np.pi / BEAT
-    return np.stack(
-        [
-            0.6 * np.sin(beat * t) + 0.4 * np.sin(1.3 * t),
-            0.4 * np.cos(beat * t + 0.4) + 0.3 * np.cos(2.9 * t + 1.0),
-            0.2 * np.sin(beat * t + 1.1) + 0.2 * np.sin(0.7 * t + 2 * np.sin(0.3 * t)),
-        ],
-        -1,
-    )
+    return wingbeat_rate(t, BEAT)
 
 
 def _scene(truth: ClockModel, gain: float, noise: float, seed: int = 0):

@@ -10,12 +10,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from _shared import turn_error_deg
 from fwstab.data.source import load_source
 from fwstab.geometry.rolling_shutter import mid_row_time
 from fwstab.geometry.rotations import qangle, qconj, qmul
 from fwstab.imu.data import ImuData
 from fwstab.imu.faults import detect_faults, detect_vibration
-from fwstab.imu.integrate import OrientationTrack, integrate_gyro
 from fwstab.motion.repair import PairRotations, RepairConfig, repair_imu
 from fwstab.motion.repair_solve import pair_rotations_of
 from fwstab.motion.repair_source import repair_source
@@ -38,14 +38,7 @@ def _pairs(rate: np.ndarray, sigma_deg: float, rng, error: np.ndarray | float = 
 
 
 def _turn_error_deg(imu: ImuData, rate: np.ndarray, t0: float, t1: float) -> float:
-    """Largest angle between the rotation from ``t0`` to any instant up to ``t1``, integrated from ``imu`` and
-    from the true ``rate``."""
-    s = np.linspace(t0, t1, 60)
-    est = OrientationTrack(imu.t, integrate_gyro(imu.t, imu.gyro))
-    tru = OrientationTrack(T, integrate_gyro(T, rate))
-    a = qmul(qconj(est.at(np.full_like(s, t0))), est.at(s))
-    b = qmul(qconj(tru.at(np.full_like(s, t0))), tru.at(s))
-    return math.degrees(float(qangle(qmul(qconj(a), b)).max()))
+    return turn_error_deg(imu, T, rate, t0, t1)
 
 
 def test_turn_hidden_in_a_150ms_dropout_is_recovered():

@@ -8,10 +8,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from fwstab.geometry.rotations import qangle, qconj, qmul
+from _shared import turn_error_deg
 from fwstab.imu.data import ImuData
 from fwstab.imu.faults import detect_faults
-from fwstab.imu.integrate import OrientationTrack, integrate_gyro
 from fwstab.motion.repair import PairRotations, RepairConfig, repair_imu
 from fwstab.motion.repair_solve import pair_rotations_of, vision_scale
 
@@ -38,12 +37,7 @@ def test_vision_scale_is_the_rms_of_the_normalised_residuals_less_its_largest():
 
 
 def _turn_error_deg(imu: ImuData, rate: np.ndarray, t0: float, t1: float) -> float:
-    s = np.linspace(t0, t1, 60)
-    est = OrientationTrack(imu.t, integrate_gyro(imu.t, imu.gyro))
-    tru = OrientationTrack(T, integrate_gyro(T, rate))
-    a = qmul(qconj(est.at(np.full_like(s, t0))), est.at(s))
-    b = qmul(qconj(tru.at(np.full_like(s, t0))), tru.at(s))
-    return math.degrees(float(qangle(qmul(qconj(a), b)).max()))
+    return turn_error_deg(imu, T, rate, t0, t1)
 
 
 def test_a_flow_worse_than_its_sigmas_weighs_less_across_a_dropout():

@@ -244,9 +244,11 @@ def benchmark_repair(cfg: DictConfig) -> str:
     rcfg = RepairConfig(bias=bool(cfg.bias), misalignment=bool(cfg.misalignment))
     if cfg.gap_prior_scale is not None:
         rcfg = replace(rcfg, gap_prior_scale=float(cfg.gap_prior_scale))
-    floats = ("wingbeat_prior_scale", "burst_join_s", "wingbeat_gap_prior_scale", "wingbeat_gap_min_sigma_deg")
-    floats += ("vision_scale_trim", "vision_scale_power")
-    for key in (*floats, "wingbeat_gap_context_s", "wingbeat_clip_prior_scale"):
+    floats = (
+        *("wingbeat_prior_scale", "burst_join_s", "wingbeat_gap_prior_scale", "wingbeat_gap_min_sigma_deg"),
+        *("wingbeat_gap_context_s", "wingbeat_clip_prior_scale", "vision_scale_trim", "vision_scale_power"),
+    )
+    for key in floats:
         if cfg.get(key) is not None:
             rcfg = replace(rcfg, **{key: float(cfg[key])})
     if cfg.get("wingbeat_gap_harmonics") is not None:
