@@ -32,6 +32,10 @@ wingbeat_gap_min_sigma_deg: null  # deg, the beat only over gaps whose best span
 scale_vision: null        # false: the flow's sigmas as pair_sigma gives them (null: RepairConfig's, scaled)
 vision_scale_trim: null   # the share of the largest calibration residuals that scale leaves out (null: RepairConfig's)
 vision_scale_power: null  # the sigmas times the scale to this power (null: RepairConfig's)
+gap_beat_cv: null         # false: the gap beat's prior scale as configured, not chosen on held-out gyro (null: on)
+gap_beat_cv_scales: null  # the scales that choice tries (null: RepairConfig's)
+gap_beat_cv_sep_s: null   # s between a gap and each held-out stretch (null: RepairConfig's)
+gap_beat_cv_departure: null  # a gap's flow this many times rougher than the stretches': the configured scale
 burst_join_s: null        # s, detected bursts closer than this are one (null: RepairConfig's)
 bias: false               # true: the gyro-vs-video offset taken as the gyro's bias and removed from the log
 misalignment: false       # true: the gyro-vs-video 3x3 taken as the gyro's

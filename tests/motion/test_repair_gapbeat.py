@@ -19,7 +19,7 @@ from motion.test_repair_wingbeat import _beat
 
 GAP = (T >= 1.2) & (T < 1.35)
 OFF = RepairConfig(calibrate=False, wingbeat_gaps=False)  # vision taken as measured (no fault-free pairs)
-ON = RepairConfig(calibrate=False, wingbeat_gaps=True)
+ON = RepairConfig(calibrate=False, wingbeat_gaps=True, gap_beat_cv=False)  # the beat at its configured scale
 
 
 def _flight(seed: int, sigma_deg: float, turn_deg: float = 0.0, rate: np.ndarray | None = None):

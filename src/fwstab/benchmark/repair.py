@@ -7,7 +7,9 @@ plan=benchmark synth/faults=<family>``; ``detail_width=640``: the pairs over gap
 and weight; ``wingbeat=false``, ``wingbeat_prior_scale``, ``burst_join_s``: a burst's wing-beat prior and how
 close bursts are joined; ``wingbeat_gaps=false``, ``wingbeat_gap_prior_scale``, ``wingbeat_gap_min_sigma_deg``:
 the wing-beat prior over a gap; ``scale_vision=false``, ``vision_scale_trim``, ``vision_scale_power``: the flow's
-sigmas scaled by its error on the calibration pairs or not, that scale's trim and power,
+sigmas scaled by its error on the calibration pairs or not, that scale's trim and power; ``gap_beat_cv=false``,
+``gap_beat_cv_scales``, ``gap_beat_cv_sep_s``: the gap beat's scale chosen on held-out gyro or not, the scales tried,
+the held-out stretches' distance from the gap,
 :class:`~fwstab.motion.repair.RepairConfig`). The table's repair time is CPU seconds (``time.process_time``) per clip.
 
 Per clip, the IMU is put on the video clock by the clip's *true* time map (``gt/faults.npz``; the constant
@@ -149,6 +151,8 @@ def score_clip(
         "cpu_seconds": cpu,
         "bias_deg_s": np.degrees(report.bias).round(3).tolist() if report.bias.size else None,
         "vision_scale": round(report.vision_scale, 3),
+        "gap_beat_scale": report.gap_beat_scale,
+        "gap_beat_departed": report.gap_beat_departed,
     }
     inside = _burst_pairs(clip_dir, frame_t)
     q_int = clip.gt().intended_track().at(frame_t, extrapolate=True)
@@ -247,15 +251,18 @@ def benchmark_repair(cfg: DictConfig) -> str:
     floats = (
         *("wingbeat_prior_scale", "burst_join_s", "wingbeat_gap_prior_scale", "wingbeat_gap_min_sigma_deg"),
         *("wingbeat_gap_context_s", "wingbeat_clip_prior_scale", "vision_scale_trim", "vision_scale_power"),
+        *("gap_beat_cv_sep_s", "gap_beat_cv_departure"),
     )
     for key in floats:
         if cfg.get(key) is not None:
             rcfg = replace(rcfg, **{key: float(cfg[key])})
     if cfg.get("wingbeat_gap_harmonics") is not None:
         rcfg = replace(rcfg, wingbeat_gap_harmonics=int(cfg.wingbeat_gap_harmonics))
-    for key in ("wingbeat", "wingbeat_gaps", "wingbeat_saturation", "scale_vision"):
+    for key in ("wingbeat", "wingbeat_gaps", "wingbeat_saturation", "scale_vision", "gap_beat_cv"):
         if cfg.get(key) is not None:
             rcfg = replace(rcfg, **{key: bool(cfg[key])})
+    if cfg.get("gap_beat_cv_scales") is not None:
+        rcfg = replace(rcfg, gap_beat_cv_scales=tuple(float(q) for q in cfg.gap_beat_cv_scales))
     rows: dict[str, list[dict[str, Any]]] = {}
     for root in data:
         clips = root / "clips"

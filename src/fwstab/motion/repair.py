@@ -48,7 +48,8 @@ solved by Gauss–Newton on sparse normal equations; :mod:`fwstab.motion.repair_
      (:mod:`fwstab.motion.repair_wingbeat`); ``wingbeat_gaps``: over a gap's inserted samples likewise, the
      beat fitted on the clean gyro each side of it (only a periodic beat: at least ``wingbeat_gap_min_cycles``
      periods over the context, ``wingbeat_gap_min_explained`` of its variance), its sigma at most the gap's
-     own smoothness prior's; ``wingbeat_saturation``: over clipped samples likewise, the beat fitted on the
+     own smoothness prior's, and its scale chosen per clip on held-out gyro (``gap_beat_cv``: stretches of clean
+     gyro beside the gaps hidden and bridged at each scale, :mod:`fwstab.motion.repair_gapcv`); ``wingbeat_saturation``: over clipped samples likewise, the beat fitted on the
      unclipped gyro around each cluster of them (the smoothness prior alone flattens a clipped peak). Each row
      takes the beat of its nearest burst, gap or cluster only (none where that one has no beat);
    - saturation: a clipped sample read its full scale ``L``, so ``sign(L) (ω + b) >= |L|``: a one-sided
@@ -75,6 +76,7 @@ import numpy as np
 
 from fwstab.imu.data import ImuData
 from fwstab.imu.faults import FaultReport, Span, gyro_noise
+from fwstab.motion.repair_gapcv import GapInputs, gap_priors
 from fwstab.motion.repair_solve import (
     PairRotations,
     RepairConfig,
@@ -90,7 +92,7 @@ from fwstab.motion.repair_solve import (
     runs,
     solve_window,
 )
-from fwstab.motion.repair_wingbeat import beat_priors, clipped_clusters
+from fwstab.motion.repair_wingbeat import clipped_clusters
 
 log = logging.getLogger(__name__)
 
@@ -127,6 +129,8 @@ class RepairReport:
     scale: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))  # E: gyro minus vision per unit rotation
     scale_in_gyro: bool = False  # True: the log was corrected by I - E; False: vision by I + E
     vision_scale: float = 1.0  # the flow's errors on the calibration pairs over its sigmas, where applied (else 1)
+    gap_beat_scale: float | None = None  # the gaps' beat prior scale their held-out gyro chose (None: configured)
+    gap_beat_departed: int = 0  # windows bridged at the configured scale: a gap's flow unlike its context's
     gyro_noise: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))  # rad/s per sample
     pairs_used: int = 0
     source_index: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # (N_out,) -1 = inserted
@@ -155,6 +159,8 @@ class RepairReport:
             bias = f"gyro-minus-video offset up to [{b[0]:.2f}, {b[1]:.2f}, {b[2]:.2f}] deg/s {who}"
             if self.vision_scale > 1.0:
                 bias += f"; the frame rotations {self.vision_scale:.1f}x less accurate than their fit says, weighted so"
+        if self.gap_beat_scale is not None:
+            bias += f"; the gaps' wing beat at x{self.gap_beat_scale:g} its fit's residual (chosen on held-out gyro)"
         return (
             f"gyro repaired from the video's frame rotations ({self.pairs_used} frame pairs): {what}; {bias}; "
             f"{len(self.unrepaired)} span(s) unrepaired"
@@ -338,14 +344,17 @@ def repair_imu(
     use = {"burst": cfg.wingbeat, "clip": True}
     on = [use.get(k, span in beat_gaps) for span, _, k in blind]
     row_sig = np.where(vib_sig > 0, np.maximum(vib_sig, sigma_g), sigma_g)
-    p_d2, own_sd = beat_priors(te, y, clean.all(axis=1), row_sig, sigma_g, sigma_d, blind, on, cfg)
-    if cfg.misalignment and fitted:
-        y = y @ (np.eye(3) - E).T
     f_cal = pairs.rotvec.copy()  # vision in the gyro's terms: what the gyro would read over each pair
     if fitted and not cfg.misalignment:
         f_cal = f_cal + f_cal @ E.T
     if fitted and not cfg.bias and ok.any():
         f_cal[ok] += hat_integrals(knots, sa_ok, sb_ok) @ off
+    y_win = y @ (np.eye(3) - E).T if cfg.misalignment and fitted else y
+    cv_gaps = [span for (span, _, k), o in zip(blind, on, strict=True) if k == "gap" and o]
+    x_in = GapInputs(te, y_win, y, clean.all(axis=1), bad, row_sig, sigma_g, sigma_d, sa_ok, sb_ok, f_cal[ok], psig[ok])
+    choice, p_d2, own_sd, own_cfg = gap_priors(x_in, blind, on, cv_gaps, cfg)
+    y = y_win
+    departed = 0
     out = y.copy()
 
     sigma_of_run: dict[int, float] = {}
@@ -372,6 +381,10 @@ def repair_imu(
             own_sigma_d=own_sd[sl] if np.isfinite(own_sd[sl]).any() else None,
         )
         x, lu = solve_window(w, cfg)
+        if choice is not None and choice.departs(w, x, cv_gaps, cfg.gap_beat_cv_departure):  # unlike its context
+            w = replace(w, own_sigma_d=own_cfg[sl] if np.isfinite(own_cfg[sl]).any() else None)
+            x, lu = solve_window(w, cfg)
+            departed += 1
         if vouch_exclude is not None and (inw & vouch_exclude).any():
             v = inw & ~vouch_exclude
             lu = normal_lu(replace(w, s_a=pairs.s_a[v], s_b=pairs.s_b[v], rotvec=f_cal[v], psig=psig[v]), x, cfg)
@@ -430,6 +443,8 @@ def repair_imu(
         scale=E,
         scale_in_gyro=bool(cfg.misalignment and fitted),
         vision_scale=float(v_scale) if cfg.scale_vision else 1.0,
+        gap_beat_scale=None if choice is None else choice.scale,
+        gap_beat_departed=departed,
         gyro_noise=sg,
         pairs_used=int(ok.sum()),
         source_index=src,

@@ -84,6 +84,10 @@ class RepairConfig:
     wingbeat_gap_min_cycles: float = 4.0  # and complete this many periods over it (periodic motion only)
     wingbeat_gap_context_s: float = 0.4  # s of clean gyro each side of a gap the beat is fitted on (validation)
     wingbeat_gap_harmonics: int = 4  # harmonics of the gap's beat (validation)
+    gap_beat_cv: bool = True  # that scale chosen per clip on held-out gyro beside the gaps (repair_gapcv)
+    gap_beat_cv_scales: tuple[float, ...] = (16.0, 8.0, 4.0, 2.0, 1.0, 0.5, 0.25)  # the scales it tries
+    gap_beat_cv_sep_s: float = 0.15  # s between a gap and each held-out stretch of its length
+    gap_beat_cv_departure: float = 8.0  # a gap's flow this many times rougher than theirs: the configured scale
     wingbeat_saturation: bool = True  # over clipped samples too (the beat fitted on the unclipped rows around them)
     wingbeat_clip_prior_scale: float = 4.0  # the prior's sigma there: the residual's times this (validation)
     wingbeat_clip_context_s: float = 0.3  # s of unclipped gyro each side of a cluster of clipped rows
