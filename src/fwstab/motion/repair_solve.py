@@ -85,7 +85,7 @@ class RepairConfig:
     wingbeat_gap_context_s: float = 0.4  # s of clean gyro each side of a gap the beat is fitted on (validation)
     wingbeat_gap_harmonics: int = 4  # harmonics of the gap's beat (validation)
     gap_beat_cv: bool = True  # that scale chosen per clip on held-out gyro beside the gaps (repair_gapcv)
-    gap_beat_cv_scales: tuple[float, ...] = (16.0, 8.0, 4.0, 2.0, 1.0, 0.5, 0.25)  # the scales it tries
+    gap_beat_cv_scales: tuple[float, ...] = (4.0, 2.0, 1.0, 0.5, 0.25)  # the scales it tries (never looser)
     gap_beat_cv_sep_s: float = 0.15  # s between a gap and each held-out stretch of its length
     gap_beat_cv_departure: float = 8.0  # a gap's flow this many times rougher than theirs: the configured scale
     wingbeat_saturation: bool = True  # over clipped samples too (the beat fitted on the unclipped rows around them)
