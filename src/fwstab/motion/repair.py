@@ -48,9 +48,10 @@ solved by Gauss–Newton on sparse normal equations; :mod:`fwstab.motion.repair_
      (:mod:`fwstab.motion.repair_wingbeat`); ``wingbeat_gaps``: over a gap's inserted samples likewise, the
      beat fitted on the clean gyro each side of it (only a periodic beat: at least ``wingbeat_gap_min_cycles``
      periods over the context, ``wingbeat_gap_min_explained`` of its variance), its sigma at most the gap's
-     own smoothness prior's, and its scale chosen per clip on held-out gyro (``gap_beat_cv``: stretches of clean
-     gyro beside the gaps hidden and bridged at each scale, :mod:`fwstab.motion.repair_gapcv`); ``wingbeat_saturation``: over clipped samples likewise, the beat fitted on the
-     unclipped gyro around each cluster of them (the smoothness prior alone flattens a clipped peak). Each row
+     own smoothness prior's, its scale chosen per clip on held-out gyro (``gap_beat_cv``: stretches of clean
+     gyro beside the gaps hidden and bridged at each scale, :mod:`fwstab.motion.repair_gapcv`);
+     ``wingbeat_saturation``: over clipped samples likewise, the beat fitted on the unclipped gyro around each
+     cluster of them (the smoothness prior alone flattens a clipped peak). Each row
      takes the beat of its nearest burst, gap or cluster only (none where that one has no beat);
    - saturation: a clipped sample read its full scale ``L``, so ``sign(L) (ω + b) >= |L|``: a one-sided
      penalty (active set, weight ``1/σ_g``) and a final clamp (not in a burst: there the noise clipped);
@@ -160,7 +161,10 @@ class RepairReport:
             if self.vision_scale > 1.0:
                 bias += f"; the frame rotations {self.vision_scale:.1f}x less accurate than their fit says, weighted so"
         if self.gap_beat_scale is not None:
-            bias += f"; the gaps' wing beat at x{self.gap_beat_scale:g} its fit's residual (chosen on held-out gyro)"
+            bias += (
+                f"; the gaps bridged leaning on the wing beat (its prior x{self.gap_beat_scale:g} the fit's residual, "
+                "chosen on held-out gyro)"
+            )
         return (
             f"gyro repaired from the video's frame rotations ({self.pairs_used} frame pairs): {what}; {bias}; "
             f"{len(self.unrepaired)} span(s) unrepaired"
