@@ -21,7 +21,7 @@ window solve.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -194,8 +194,8 @@ def gap_priors(x: GapInputs, blind, on, gaps: list[tuple[float, float]], cfg: Re
     the gaps' scale the held-out stretches choose: ``(choice, d2, sd, sd_configured)``, ``choice`` None (and both
     sigmas the configured ones) where off (``gap_beat_cv``), nothing was tested or the configured scale won."""
     choice = gap_beat_scale(x, gaps, cfg) if cfg.gap_beat_cv and gaps and x.s_a.size else None
-    d2, sd = beat_priors(x.t, x.y_fit, x.clean, x.sig, x.sigma_g, x.sigma_d, blind, on, cfg)
-    if choice is None or choice.scale == cfg.wingbeat_gap_prior_scale:
-        return None, d2, sd, sd
-    chosen = replace(cfg, wingbeat_gap_prior_scale=choice.scale)
-    return choice, d2, beat_priors(x.t, x.y_fit, x.clean, x.sig, x.sigma_g, x.sigma_d, blind, on, chosen)[1], sd
+    if choice is not None and choice.scale == cfg.wingbeat_gap_prior_scale:
+        choice = None
+    scale = None if choice is None else choice.scale
+    d2, sd, chosen = beat_priors(x.t, x.y_fit, x.clean, x.sig, x.sigma_g, x.sigma_d, blind, on, cfg, scale)
+    return choice, d2, chosen, sd

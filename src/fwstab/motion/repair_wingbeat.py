@@ -172,18 +172,21 @@ def clipped_clusters(t: np.ndarray, clipped: np.ndarray, cluster_s: float = CLUS
     return out
 
 
-def beat_priors(t, y, clean, sig, sigma_g, sigma_d, blind, on, cfg):
-    """The repair's prior from the wing beat (:mod:`fwstab.motion.repair`, model 2): ``(d2 (n, 3), sd (n, 3))``,
-    per row the second difference of the prior's mean (the beat's own, 0 where none) and the prior's sigma on the
-    rows of a fault that takes a beat (nan elsewhere: the smoothness prior's). ``blind``: ``((t0, t1), rows,
-    kind)`` of every vibration burst (``"burst"``: the burst's notched rows in the fit), gap (``"gap"``: left out)
-    and cluster of clipped rows (``"clip"``: left out); ``on``: those to fit. Each row takes the beat of its
-    nearest fault only, as the beat's own second differences (no step where one fault's rows end and the next
-    one's begin); a fault whose fit fails keeps the smoothness prior."""
+def beat_priors(t, y, clean, sig, sigma_g, sigma_d, blind, on, cfg, gap_scale: float | None = None):
+    """The repair's prior from the wing beat (:mod:`fwstab.motion.repair`, model 2): ``(d2 (n, 3), sd (n, 3),
+    sd_gap (n, 3))``, per row the second difference of the prior's mean (the beat's own, 0 where none) and the
+    prior's sigma on the rows of a fault that takes a beat (nan elsewhere: the smoothness prior's); ``sd_gap``:
+    the same sigmas with the gaps' beat at ``gap_scale`` times its fit's residual instead of
+    ``cfg.wingbeat_gap_prior_scale`` (``sd`` itself where None). ``blind``: ``((t0, t1), rows, kind)`` of every
+    vibration burst (``"burst"``: the burst's notched rows in the fit), gap (``"gap"``: left out) and cluster of
+    clipped rows (``"clip"``: left out); ``on``: those to fit. Each row takes the beat of its nearest fault only,
+    as the beat's own second differences (no step where one fault's rows end and the next one's begin); a fault
+    whose fit fails keeps the smoothness prior."""
     n = len(t)
     d2, sd = np.zeros((n, 3)), np.full((n, 3), np.nan)
+    alt = sd if gap_scale is None else np.full((n, 3), np.nan)
     if not any(on):
-        return d2, sd
+        return d2, sd, alt
     nearest = _nearest(t, [span for span, _, _ in blind])
     for e, ((t0, t1), rows, kind) in enumerate(blind):
         if not on[e]:
@@ -208,4 +211,6 @@ def beat_priors(t, y, clean, sig, sigma_g, sigma_d, blind, on, cfg):
         i = np.flatnonzero(m)
         d2[i] = wb.evaluate(t[i - 1]) - 2.0 * wb.evaluate(t[i]) + wb.evaluate(t[i + 1])
         sd[rows] = np.minimum(wb.sigma_d * scale, sigma_d * cap)  # never looser than the prior it replaces
-    return d2, sd
+        if gap_scale is not None:
+            alt[rows] = np.minimum(wb.sigma_d * (gap_scale if kind == "gap" else scale), sigma_d * cap)
+    return d2, sd, alt
