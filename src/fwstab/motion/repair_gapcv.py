@@ -11,7 +11,9 @@ fault by its window), bridged as a gap would be (the beat fitted on the clean gy
 flow, the same solve) with each scale of ``gap_beat_cv_scales``, and compared with the gyro that was hidden:
 :func:`gap_beat_scale` returns the scale whose bridges turn the frame pairs over the stretches closest to what
 the hidden gyro says (summed squared rotation error over every stretch of the clip), or None where no stretch
-could be tested (the configured scale then stands). A held-out stretch cannot show what happens inside the gap
+could be tested (the configured scale then stands). The default scales are never looser than the configured one:
+the stretches can vouch for the beat, not for the flow inside the gap (a test clip whose 248 ms hole the flow saw
+far worse than the stretches beside it lost 9 dB at x16). A held-out stretch cannot show what happens inside the gap
 only (a turn the beat knows nothing of, while the flow sees it): so a gap whose own flow rows, under the chosen
 scale, depart from the bridge by more than ``gap_beat_cv_departure`` times the held-out stretches' RMS whitened
 residual is bridged at the configured scale instead (:meth:`GapChoice.departs`). Pure numpy and the repair's own
