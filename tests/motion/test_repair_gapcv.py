@@ -82,3 +82,23 @@ def test_no_stretch_to_hold_out_keeps_the_configured_scale_bit_for_bit():
     b, _ = repair_imu(imu, pairs, faults, frame_t=MID, config=replace(BASE, gap_beat_cv=False))
     assert rep.gap_beat_scale is None and rep.gap_beat_departed == 0
     np.testing.assert_array_equal(a.gyro, b.gyro)
+
+
+def test_the_held_out_stretches_of_a_clip_are_capped(monkeypatch):
+    """A log with many gaps costs a bounded number of bridges: the one gap here has a stretch each side (both
+    bridged by default), and ``gap_beat_cv_max_stretches=1`` bridges one of them."""
+    import fwstab.motion.repair_gapcv as gapcv
+
+    seen: list[tuple[float, float]] = []
+    real = gapcv._bridge_errors
+
+    def spy(x, p0, p1, scales, cfg):
+        seen.append((p0, p1))
+        return real(x, p0, p1, scales, cfg)
+
+    monkeypatch.setattr(gapcv, "_bridge_errors", spy)
+    for cap, expected in ((16, 2), (1, 1)):
+        seen.clear()
+        _, rep = _bridge(replace(BASE, gap_beat_cv_max_stretches=cap), 0, 1.5, 0.15)
+        assert len(seen) == expected
+        assert rep.gap_beat_scale == 0.25

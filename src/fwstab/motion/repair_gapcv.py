@@ -7,8 +7,9 @@ clip: on the synthetic clips the flow is better than the beat's extrapolation, o
 (parallax, a flow several times worse than its fit says) the beat is; one scale for every clip gives away one or
 the other (docs/research/gyro-repair.md). The clip can tell: beside each gap that takes a beat, stretches of
 clean gyro of the gap's length are hidden (``gap_beat_cv_sep_s`` before and after it, each clear of every
-fault by its window), bridged as a gap would be (the beat fitted on the clean gyro around the stretch, the same
-flow, the same solve) with each scale of ``gap_beat_cv_scales``, and compared with the gyro that was hidden:
+fault by its window; at most ``gap_beat_cv_max_stretches`` a clip, spread over it), bridged as a gap would be
+(the beat fitted on the clean gyro around the stretch, the same flow, the same solve) with each scale of
+``gap_beat_cv_scales``, and compared with the gyro that was hidden:
 :func:`gap_beat_scale` returns the scale whose bridges turn the frame pairs over the stretches closest to what
 the hidden gyro says (summed squared rotation error over every stretch of the clip), or None where no stretch
 could be tested (the configured scale then stands). The default scales are never looser than the configured one:
@@ -175,7 +176,11 @@ def gap_beat_scale(x: GapInputs, gaps: list[tuple[float, float]], cfg: RepairCon
     if not gaps or not scales or x.s_a.size == 0:
         return None
     total, used = np.zeros((len(scales), 3)), 0
-    for p0, p1 in _stretches(x, gaps, cfg):
+    cand = _stretches(x, gaps, cfg)
+    cap = max(1, int(cfg.gap_beat_cv_max_stretches))
+    if len(cand) > cap:  # a log with many gaps: a bounded cost, the stretches spread over the clip
+        cand = [cand[int(k)] for k in np.linspace(0, len(cand) - 1, cap).round().astype(int)]
+    for p0, p1 in cand:
         e = _bridge_errors(x, p0, p1, scales, cfg)
         if e is not None and np.isfinite(e).all():
             total += e

@@ -87,6 +87,7 @@ class RepairConfig:
     gap_beat_cv: bool = True  # that scale chosen per clip on held-out gyro beside the gaps (repair_gapcv)
     gap_beat_cv_scales: tuple[float, ...] = (4.0, 2.0, 1.0, 0.5, 0.25)  # the scales it tries (never looser)
     gap_beat_cv_sep_s: float = 0.15  # s between a gap and each held-out stretch of its length
+    gap_beat_cv_max_stretches: int = 16  # at most this many held-out stretches a clip (spread over it)
     gap_beat_cv_departure: float = 8.0  # a gap's flow this many times rougher than theirs: the configured scale
     wingbeat_saturation: bool = True  # over clipped samples too (the beat fitted on the unclipped rows around them)
     wingbeat_clip_prior_scale: float = 4.0  # the prior's sigma there: the residual's times this (validation)
