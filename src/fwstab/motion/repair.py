@@ -92,6 +92,7 @@ from fwstab.motion.repair_solve import (
     pair_sigma,
     runs,
     solve_window,
+    window_span,
 )
 from fwstab.motion.repair_wingbeat import clipped_clusters
 
@@ -191,13 +192,8 @@ def _windows(t: np.ndarray, bad: np.ndarray, pairs: PairRotations, margin: float
     """Row ranges ``[j0, j1]`` of the solve windows: each run of bad rows widened by ``margin`` and to the whole
     frame pairs over it, merged until every window starts and ends on good rows."""
     ok = pairs.valid
-    iv = []
-    for r0, r1 in runs(bad):
-        lo, hi = t[r0] - margin, t[r1] + margin
-        over = ok & (pairs.s_b >= t[r0]) & (pairs.s_a <= t[r1])
-        if over.any():
-            lo, hi = min(lo, float(pairs.s_a[over].min()) - margin), max(hi, float(pairs.s_b[over].max()) + margin)
-        iv.append([lo, hi])
+    s_a, s_b = pairs.s_a[ok], pairs.s_b[ok]
+    iv = [list(window_span(s_a, s_b, float(t[r0]), float(t[r1]), margin)) for r0, r1 in runs(bad)]
     out: list[list[int]] = []
     for lo, hi in sorted(iv):
         j0 = max(0, int(np.searchsorted(t, lo, side="right")) - 1)

@@ -28,8 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fwstab.motion.repair_solve import RepairConfig, Window, pair_rotations_of, solve_window
-from fwstab.motion.repair_wingbeat import beat_priors, fit_wingbeat
+from fwstab.motion.repair_solve import RepairConfig, Window, pair_rotations_of, solve_window, window_span
+from fwstab.motion.repair_wingbeat import beat_priors, fit_options, fit_wingbeat, set_mean_d2
 
 
 @dataclass(frozen=True)
@@ -60,7 +60,7 @@ def _stretches(x: GapInputs, gaps: list[tuple[float, float]], cfg: RepairConfig)
         length = t1 - t0
         for p0 in (t0 - cfg.gap_beat_cv_sep_s - length, t1 + cfg.gap_beat_cv_sep_s):
             p1 = p0 + length
-            w0, w1 = _window_span(x, p0, p1, cfg.margin_s)
+            w0, w1 = window_span(x.s_a, x.s_b, p0, p1, cfg.margin_s)
             if w0 < lo_all or w1 > hi_all:
                 continue
             if x.bad[(x.t >= w0 - cfg.margin_s) & (x.t <= w1 + cfg.margin_s)].any():
@@ -69,13 +69,9 @@ def _stretches(x: GapInputs, gaps: list[tuple[float, float]], cfg: RepairConfig)
     return out
 
 
-def _window_span(x: GapInputs, p0: float, p1: float, margin: float) -> tuple[float, float]:
-    """A stretch widened by ``margin`` and to the whole frame pairs over it (as ``repair._windows`` does)."""
-    over = (x.s_b >= p0) & (x.s_a <= p1)
-    lo, hi = p0 - margin, p1 + margin
-    if over.any():
-        lo, hi = min(lo, float(x.s_a[over].min()) - margin), max(hi, float(x.s_b[over].max()) + margin)
-    return lo, hi
+def _z2(theta: np.ndarray, rotvec: np.ndarray, psig: np.ndarray) -> np.ndarray:
+    """``(K,)`` each pair's squared whitened flow residual per axis (``|theta - rotvec|² / psig² / 3``)."""
+    return (((theta - rotvec) / psig[:, None]) ** 2).sum(axis=1) / 3.0
 
 
 def _bridge_errors(x: GapInputs, p0: float, p1: float, scales, cfg: RepairConfig) -> np.ndarray | None:
@@ -86,21 +82,11 @@ def _bridge_errors(x: GapInputs, p0: float, p1: float, scales, cfg: RepairConfig
     if hide.sum() < 2:
         return None
     wb = fit_wingbeat(
-        x.t,
-        x.y_fit,
-        x.clean & ~hide,
-        x.sig,
-        (p0, p1),
-        x.sigma_g,
-        inside=False,
-        context_s=cfg.wingbeat_gap_context_s,
-        harmonics=cfg.wingbeat_gap_harmonics,
-        min_explained=cfg.wingbeat_gap_min_explained,
-        min_cycles=cfg.wingbeat_gap_min_cycles,
+        x.t, x.y_fit, x.clean & ~hide, x.sig, (p0, p1), x.sigma_g, inside=False, **fit_options(cfg, "gap")
     )
     if wb is None:
         return None
-    lo, hi = _window_span(x, p0, p1, cfg.margin_s)
+    lo, hi = window_span(x.s_a, x.s_b, p0, p1, cfg.margin_s)
     j0 = max(0, int(np.searchsorted(x.t, lo, side="right")) - 1)
     j1 = min(len(x.t) - 1, int(np.searchsorted(x.t, hi, side="left")))
     sl = slice(j0, j1 + 1)
@@ -110,10 +96,7 @@ def _bridge_errors(x: GapInputs, p0: float, p1: float, scales, cfg: RepairConfig
     if not over.any():
         return None
     d2 = np.zeros((len(t), 3))
-    m = (t >= wb.span[0]) & (t <= wb.span[1])
-    m[[0, -1]] = False
-    i = np.flatnonzero(m)
-    d2[i] = wb.evaluate(t[i - 1]) - 2.0 * wb.evaluate(t[i]) + wb.evaluate(t[i + 1])
+    set_mean_d2(d2, wb, t, np.ones(len(t), bool))
     truth = pair_rotations_of(t, x.y[sl], x.s_a[over], x.s_b[over])
     out = []
     for q in scales:
@@ -138,19 +121,18 @@ def _bridge_errors(x: GapInputs, p0: float, p1: float, scales, cfg: RepairConfig
         )
         sol, _ = solve_window(w, cfg)
         theta = pair_rotations_of(t, sol, x.s_a[over], x.s_b[over])
-        z2 = ((theta - x.rotvec[over]) / x.psig[over, None]) ** 2 / 3.0
+        z2 = _z2(theta, x.rotvec[over], x.psig[over])
         out.append([float(((theta - truth) ** 2).sum()), float(z2.sum()), float(over.sum())])
     return np.asarray(out)
 
 
 @dataclass(frozen=True)
 class GapChoice:
-    """The scale the held-out stretches chose, the RMS whitened flow residual over their pairs under it (what a
-    gap like its surroundings shows) and how many stretches were bridged."""
+    """The scale the held-out stretches chose and the RMS whitened flow residual over their pairs under it (what
+    a gap like its surroundings shows)."""
 
     scale: float
     z_ref: float
-    stretches: int
 
     def departs(self, w: Window, x: np.ndarray, gaps: list[tuple[float, float]], factor: float) -> bool:
         """Whether the flow rows over any of ``gaps`` inside window ``w`` depart from its bridge ``x (n, 3)`` by
@@ -162,7 +144,7 @@ class GapChoice:
             if not over.any():
                 continue
             theta = pair_rotations_of(w.t, x, w.s_a[over], w.s_b[over])
-            z = math.sqrt(float((((theta - w.rotvec[over]) / w.psig[over, None]) ** 2).mean()))
+            z = math.sqrt(float(_z2(theta, w.rotvec[over], w.psig[over]).mean()))
             if z > factor * self.z_ref:
                 return True
         return False
@@ -193,14 +175,14 @@ def gap_beat_scale(x: GapInputs, gaps: list[tuple[float, float]], cfg: RepairCon
     tie = [k for k, v in enumerate(err) if v <= best * (1.0 + 1e-6)]
     conf = [k for k in tie if math.isclose(scales[k], cfg.wingbeat_gap_prior_scale)]
     k = conf[0] if conf else min(tie, key=lambda k: scales[k])
-    return GapChoice(scales[k], math.sqrt(total[k, 1] / max(total[k, 2], 1.0)), used)
+    return GapChoice(scales[k], math.sqrt(total[k, 1] / max(total[k, 2], 1.0)))
 
 
 def gap_priors(x: GapInputs, blind, on, gaps: list[tuple[float, float]], cfg: RepairConfig):
     """The repair's wing-beat priors (:func:`~fwstab.motion.repair_wingbeat.beat_priors` of ``blind`` / ``on``) with
     the gaps' scale the held-out stretches choose: ``(choice, d2, sd, sd_configured)``, ``choice`` None (and both
     sigmas the configured ones) where off (``gap_beat_cv``), nothing was tested or the configured scale won."""
-    choice = gap_beat_scale(x, gaps, cfg) if cfg.gap_beat_cv and gaps and x.s_a.size else None
+    choice = gap_beat_scale(x, gaps, cfg) if cfg.gap_beat_cv else None
     if choice is not None and choice.scale == cfg.wingbeat_gap_prior_scale:
         choice = None
     scale = None if choice is None else choice.scale

@@ -110,6 +110,16 @@ def runs(flag: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(d == 1).tolist(), (np.flatnonzero(d == -1) - 1).tolist(), strict=True))
 
 
+def window_span(s_a: np.ndarray, s_b: np.ndarray, t0: float, t1: float, margin: float) -> tuple[float, float]:
+    """A solve window's time span around the fault rows ``[t0, t1]``: widened by ``margin`` and to the whole
+    frame pairs ``(s_a, s_b)`` (the valid ones) over it, and by ``margin`` beyond those."""
+    over = (s_b >= t0) & (s_a <= t1)
+    lo, hi = t0 - margin, t1 + margin
+    if over.any():
+        lo, hi = min(lo, float(s_a[over].min()) - margin), max(hi, float(s_b[over].max()) + margin)
+    return lo, hi
+
+
 def fill_gaps(imu: ImuData, gaps: list[Span]) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]:
     """Samples with the ones each gap misses inserted evenly between its neighbours: ``t``, gyro (inserted rows
     linearly interpolated), accel (likewise), source index (-1 = inserted)."""

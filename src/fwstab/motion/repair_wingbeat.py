@@ -172,6 +172,30 @@ def clipped_clusters(t: np.ndarray, clipped: np.ndarray, cluster_s: float = CLUS
     return out
 
 
+def fit_options(cfg, kind: str) -> dict:
+    """:func:`fit_wingbeat`'s settings for a fault of ``kind`` (``"burst"``: its defaults; ``"gap"``, ``"clip"``:
+    a periodic beat only, on the context and harmonics of ``cfg``)."""
+    if kind == "burst":
+        return {}
+    gap = kind == "gap"
+    return {
+        "min_explained": cfg.wingbeat_gap_min_explained,
+        "min_cycles": cfg.wingbeat_gap_min_cycles,
+        "context_s": cfg.wingbeat_gap_context_s if gap else cfg.wingbeat_clip_context_s,
+        "harmonics": cfg.wingbeat_gap_harmonics,
+        "grid": (41, 13) if gap else cfg.wingbeat_clip_grid,
+    }
+
+
+def set_mean_d2(d2: np.ndarray, wb: Wingbeat, t: np.ndarray, mine: np.ndarray) -> None:
+    """``d2 (n, 3)`` set to the beat's own second differences on the rows ``mine (n,)`` inside its span (the
+    first and last row left: they have no neighbour each side)."""
+    m = mine & (t >= wb.span[0]) & (t <= wb.span[1])
+    m[[0, -1]] = False
+    i = np.flatnonzero(m)
+    d2[i] = wb.evaluate(t[i - 1]) - 2.0 * wb.evaluate(t[i]) + wb.evaluate(t[i + 1])
+
+
 def beat_priors(t, y, clean, sig, sigma_g, sigma_d, blind, on, cfg, gap_scale: float | None = None):
     """The repair's prior from the wing beat (:mod:`fwstab.motion.repair`, model 2): ``(d2 (n, 3), sd (n, 3),
     sd_gap (n, 3))``, per row the second difference of the prior's mean (the beat's own, 0 where none) and the
@@ -191,25 +215,15 @@ def beat_priors(t, y, clean, sig, sigma_g, sigma_d, blind, on, cfg, gap_scale: f
     for e, ((t0, t1), rows, kind) in enumerate(blind):
         if not on[e]:
             continue
-        scale, cap, need = cfg.wingbeat_prior_scale, cfg.burst_prior_scale, {}
+        scale, cap = cfg.wingbeat_prior_scale, cfg.burst_prior_scale
         if kind != "burst":
             gap = kind == "gap"
-            need = {
-                "min_explained": cfg.wingbeat_gap_min_explained,
-                "min_cycles": cfg.wingbeat_gap_min_cycles,
-                "context_s": cfg.wingbeat_gap_context_s if gap else cfg.wingbeat_clip_context_s,
-                "harmonics": cfg.wingbeat_gap_harmonics,
-                "grid": (41, 13) if gap else cfg.wingbeat_clip_grid,
-            }
             scale = cfg.wingbeat_gap_prior_scale if gap else cfg.wingbeat_clip_prior_scale
             cap = cfg.gap_prior_scale if gap else 1.0
-        wb = fit_wingbeat(t, y, clean, sig, (t0, t1), sigma_g, inside=kind == "burst", **need)
+        wb = fit_wingbeat(t, y, clean, sig, (t0, t1), sigma_g, inside=kind == "burst", **fit_options(cfg, kind))
         if wb is None:
             continue
-        m = (nearest == e) & (t >= wb.span[0]) & (t <= wb.span[1])
-        m[[0, -1]] = False
-        i = np.flatnonzero(m)
-        d2[i] = wb.evaluate(t[i - 1]) - 2.0 * wb.evaluate(t[i]) + wb.evaluate(t[i + 1])
+        set_mean_d2(d2, wb, t, nearest == e)
         sd[rows] = np.minimum(wb.sigma_d * scale, sigma_d * cap)  # never looser than the prior it replaces
         if gap_scale is not None:
             alt[rows] = np.minimum(wb.sigma_d * (gap_scale if kind == "gap" else scale), sigma_d * cap)
