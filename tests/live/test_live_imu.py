@@ -138,3 +138,53 @@ def test_a_serial_device_is_read_line_by_line_through_its_url():
     reader.join(2.0)
     os.close(slave)
     assert not reader.is_alive() and buf.closed
+
+
+def _rates(t: np.ndarray) -> np.ndarray:
+    return np.stack([3.0 * np.sin(9.0 * t), 2.0 * np.cos(5.0 * t), 1.0 + 0.0 * t], -1)  # rad/s, a wobbling turn
+
+
+def _run(first_late: bool) -> tuple[np.ndarray, np.ndarray, int]:
+    """Frames at 60 fps (10 ms readout) over a 500 Hz log through a live track and the causal path; with
+    ``first_late`` the samples after t = 0 arrive only once frame 0 was looked up."""
+    from fwstab.smoothing.causal import CausalStream
+
+    ts = np.arange(-0.2, 1.0, 0.002)
+    g = _rates(ts)
+    buf = ImuBuffer()
+    for t, w in zip(ts, g, strict=True):
+        if not first_late or t <= 0.0:
+            buf.add(t, w)
+    tr, path = LiveTrack(buf), CausalStream(0.25, 3)
+    rows = np.linspace(0.0, 99.0, 5)
+    q_real, q_virtual = [], []
+    for k in range(50):
+        t0 = 0.02 + k / 60
+        if first_late and k == 1:
+            for t, w in zip(ts, g, strict=True):
+                if t > 0.0:
+                    buf.add(t, w)
+        tr.extend_to(t0 + 0.01)
+        _, q, _, _ = tr.frame(t0, 100, 0.01, rows, 0.0)
+        q_real.append(q)
+        q_virtual.extend(path.push(np.array([t0]), q[None]))
+    q_virtual.extend(path.finish())
+    return np.array(q_real), np.array(q_virtual), tr.held
+
+
+def test_the_streams_first_frame_held_is_a_change_of_world_frame_not_a_jump():
+    """The first frame's IMU late (nothing before it to bridge from): it is held, and the track is rotated so
+    that it continues from that frame. Every real camera is then the whole log's in one other world frame, and
+    the path's corrections are the whole log's (held where it was, frame 0 sits 3.5 deg off the rest and the path
+    starts there: 2.7 deg off at frame 1, still 1.4 at frame 11)."""
+    from fwstab.geometry.rotations import qconj, qmul
+
+    r_full, v_full, held_full = _run(False)
+    r_late, v_late, held_late = _run(True)
+    assert held_full == 0 and held_late == 1
+    C = qmul(r_late, qconj(r_full))  # (50, 4): the world-frame change, one for all frames
+    assert np.allclose(np.abs(np.sum(C * C[:1], -1)), 1.0, atol=1e-12)
+    assert 2 * np.degrees(np.arccos(min(1.0, abs(C[0, 0])))) > 1.0  # (held 25 ms at up to 3.7 rad/s)
+    corr_full, corr_late = qmul(qconj(r_full), v_full), qmul(qconj(r_late), v_late)
+    dev = np.degrees(2 * np.arccos(np.clip(np.abs(np.sum(corr_full * corr_late, -1)), 0, 1)))
+    assert dev.max() < 1e-4

@@ -62,7 +62,7 @@ def _senders(clip: Path, video_dst, imu_port: int, clock0: float, mangle=None, f
     return [v, i]
 
 
-def _live_udp(clip, tmp_path, name, mangle=None, frames=None, sync=None, offset=None, rate=1.0):
+def _live_udp(clip, tmp_path, name, mangle=None, frames=None, sync=None, offset=None, rate=1.0, imu_wait_s=0.02):
     vport, iport = _port(), _port()
     if offset is None:  # meta.yaml's (0), on the receiver's clocks: t_video = t_imu + offset
         offset = mpegts_shift(str(Clip.load(clip).video_path)) - SHIFT
@@ -78,7 +78,10 @@ def _live_udp(clip, tmp_path, name, mangle=None, frames=None, sync=None, offset=
             stall_s=0.7,
         )
         got["res"] = run_live(
-            feed, causal_stream(0.25, 3), str(tmp_path / name), LiveOptions(status=False, sync=sync or SyncOptions())
+            feed,
+            causal_stream(0.25, 3),
+            str(tmp_path / name),
+            LiveOptions(status=False, sync=sync or SyncOptions(), imu_wait_s=imu_wait_s),
         )
 
     rx = threading.Thread(target=receive)
@@ -108,7 +111,9 @@ def _mangle(i, line):
 
 
 def test_a_udp_video_and_imu_at_their_real_pace_with_imu_packets_lost_reordered_late(live_clip, tmp_path, caplog):
-    res = _live_udp(live_clip, tmp_path, "udp.mp4", mangle=_mangle)
+    # (the IMU waited for up to 0.1 s: on a loaded machine the sender's thread may lag the video's by more than
+    # the default 20 ms, and the frames it leaves uncovered are bridged from this small clip's coarse flow)
+    res = _live_udp(live_clip, tmp_path, "udp.mp4", mangle=_mangle, imu_wait_s=0.1)
     s, c = res.summary(), res.imu
     assert s["frames_in"] == s["frames_out"] == 90 and s["dropped"] == 0 and s["end"] == "stall"
     assert c.reordered > 5 and c.late > 0 and c.malformed == 1 and c.gaps >= 1

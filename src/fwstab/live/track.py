@@ -16,6 +16,11 @@ the bridged orientation there (the gyro's integral across the gap replaced by th
 jump. A frame that cannot be bridged is held; the track then goes on across the gap by the rate interpolation
 (:meth:`settle`). Samples that arrive late but without a gap replace the bridged knots after the last sample.
 
+**The stream's first frames held** (their IMU late, and no frame before them to bridge from): the first frame
+the IMU then covers re-anchors the track (a change of its world frame) so that the last of them keeps its held
+orientation. The path, which starts from the first frame, then sees the whole log's motion in one other world
+frame instead of a step after a stale start (which it would take ~0.25 s to forget).
+
 **Orientation pending** (the buffer's ``orientation`` None: ``orientation=auto``): the samples are kept in the
 IMU's own axes (:meth:`recent` gives them so to the sync's orientation search) and each frame's real camera is
 the identity (a still camera for the path: the output is the unstabilized frame at the fixed zoom), counted
@@ -53,6 +58,8 @@ class LiveTrack:
         self.pending = 0  # frames given the identity while the orientation was pending
         self._last_pending: float | None = None  # the last pending frame's mid row (video clock)
         self._reanchor = False
+        self._covered = False  # a frame was covered by the IMU
+        self._start_held: tuple[float, np.ndarray] | None = None  # the last of the first frames held: (t_mid, q)
 
     @property
     def orientation_pending(self) -> bool:
@@ -198,19 +205,28 @@ class LiveTrack:
             return t_mid, np.array([1.0, 0.0, 0.0, 0.0]), np.tile([1.0, 0.0, 0.0, 0.0], (len(rows), 1)), False
         if self._reanchor and len(self.t) >= 2:  # the last pending frame's mid row is the identity
             self._reanchor = False
-            q0 = self._at(np.array([self._last_pending - float(offset)]))[0]
-            self.q = qmul(qconj(q0)[None], self.q)
+            self._anchor(self._last_pending, np.array([1.0, 0.0, 0.0, 0.0]), offset)
+        lo, hi = (self.t[0] + float(offset), self.t[-1] + float(offset)) if len(self.t) >= 2 else (np.inf, -np.inf)
+        held = bool(times.max() > hi + 1e-9 or times.min() < lo - 1e-9)
+        if not held and self._start_held is not None:  # the stream's first frames were held: continue from them
+            self._anchor(*self._start_held, offset)
+            self._start_held = None
         if len(self.t) < 2:
             q0 = self.q[0] if len(self.t) else np.array([1.0, 0.0, 0.0, 0.0])
             q = np.tile(q0, (len(times), 1))
-            held = True
         else:
-            track = OrientationTrack(self.t + float(offset), self.q)
-            lo, hi = track.t_range
-            held = bool(times.max() > hi + 1e-9 or times.min() < lo - 1e-9)
-            q = track.at(times, extrapolate=True)
+            q = OrientationTrack(self.t + float(offset), self.q).at(times, extrapolate=True)
+        if held and not self._covered:
+            self._start_held = (t_mid, q[0].copy())
+        self._covered |= not held
         self.held += held
         return t_mid, q[0], q[1:], held
+
+    def _anchor(self, t_video: float, q_target: np.ndarray, offset: float) -> None:
+        """Rotate the whole track (a change of its world frame) so that its orientation at ``t_video`` (video
+        clock) is ``q_target``."""
+        q0 = self._at(np.array([t_video - float(offset)]))[0]
+        self.q = qmul(qmul(q_target, qconj(q0))[None], self.q)
 
     def at(self, times: np.ndarray, offset: float) -> np.ndarray:
         """The real camera ``(..., 4)`` at ``times`` (video clock; the ends held), as :meth:`frame` looks it up."""
