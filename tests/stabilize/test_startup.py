@@ -35,7 +35,7 @@ def _app_code(clip: Path, out: Path, overrides: list[str]) -> str:
         "import atexit, runpy, sys\n"
         "heavy = sys.argv[1:]\n"
         "atexit.register(lambda: print('IMPORTED', sorted({k.split('.')[0] for k in sys.modules} & set(heavy)), "
-        "[k for k in ('scipy.ndimage', 'matplotlib') if k in sys.modules]))\n"
+        "[k for k in ('scipy', 'matplotlib') if k in sys.modules]))\n"
         f"sys.argv = {argv!r}\n"
         "runpy.run_module('fwstab.stabilize', run_name='__main__')\n"
     )
@@ -53,7 +53,8 @@ def test_a_classical_run_imports_nothing_it_does_not_need(clip_dir, tmp_path, ov
     """A classical run (the whole-clip path and the streamed one, through the app's command line) warps without
     torch: the camera models, the gyro integration, the coarse maps, the zoom are numpy
     (:mod:`fwstab.geometry.xp`), and the app's one torch thread is set only if torch is ever imported. Nor
-    lightning, kornia, sympy (torch's symbolic shapes) or sklearn, scipy.ndimage; matplotlib only for the plot."""
+    lightning, kornia, sympy (torch's symbolic shapes) or sklearn; nor scipy (~0.2 s), which only the gyro repair's
+    solve needs, for a log with faults; matplotlib only for the plot."""
     out = tmp_path / "o.mp4"
     env = {k: v for k, v in os.environ.items() if k != "OMP_NUM_THREADS"}  # the app then sets torch's threads
     code = _app_code(clip_dir, out, overrides)

@@ -7,15 +7,17 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from fwstab.geometry.rotations import qconj, qlog, qmatrix, qmul, right_jacobian_inv
 from fwstab.imu.data import ImuData
 from fwstab.imu.faults import Span
 from fwstab.imu.integrate import OrientationTrack, integrate_gyro
+
+if TYPE_CHECKING:
+    import scipy.sparse.linalg as spla
 
 #: :func:`pair_sigma`'s calibration on the synthetic benchmark clips (DIS at 320 px wide, textured samples)
 SIGMA_KAPPA, SIGMA_FLOOR = 20.0, math.radians(0.02)
@@ -324,6 +326,8 @@ def _vision_rows(w: Window, x: np.ndarray, huber_k: float):
 
 def _fixed_rows(w: Window):
     """Whitened gyro and prior rows: ``(J0, target)`` with residual ``J0 x - target``."""
+    import scipy.sparse as sp  # here: a clean log's run never loads scipy (~0.2 s of start-up)
+
     n = len(w.t)
     ii, aa = np.nonzero(w.known)
     rows = [np.arange(ii.size)]
@@ -355,6 +359,9 @@ def _fixed_rows(w: Window):
 def solve_window(w: Window, cfg: RepairConfig) -> tuple[np.ndarray, spla.SuperLU]:
     """Rates ``(n, 3)`` maximising the window's posterior (module docstring, model 2) and the factorised normal
     matrix (for covariances)."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
     n = len(w.t)
     x = w.y.copy()
     sat = np.isfinite(w.bound)
@@ -392,6 +399,9 @@ def solve_window(w: Window, cfg: RepairConfig) -> tuple[np.ndarray, spla.SuperLU
 def normal_lu(w: Window, x: np.ndarray, cfg: RepairConfig) -> spla.SuperLU:
     """The window's factorised normal matrix linearised at the rates ``x (n, 3)`` (for the covariances of a
     solve whose rows differ from ``w``'s)."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
     n = len(w.t)
     J0, _ = _fixed_rows(w)
     sat = np.isfinite(w.bound)
