@@ -48,6 +48,8 @@ def check_overrides(config_name: str, args: list[str]) -> str | None:
 
     try:
         overrides = _first_values(args)
+        if (config_name, tuple(overrides)) in _COMPOSED:  # composed already in this process (a launcher's check)
+            return None
         GlobalHydra.instance().clear()
         with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
             compose(config_name, overrides=overrides)
@@ -59,6 +61,10 @@ def check_overrides(config_name: str, args: list[str]) -> str | None:
     return None
 
 
+#: the (config, overrides) composed without an error in this process: :func:`check_overrides` need not again
+_COMPOSED: set[tuple[str, tuple[str, ...]]] = set()
+
+
 def compose_config(config_name: str, overrides: list[str], return_hydra_config: bool = False) -> DictConfig:
     """An app's config composed in-process (Hydra's compose API), inside a running app or outside one;
     ``return_hydra_config``: with its ``hydra`` node (``hydra.runtime.choices``: the group options chosen)."""
@@ -66,9 +72,12 @@ def compose_config(config_name: str, overrides: list[str], return_hydra_config: 
     from hydra.core.global_hydra import GlobalHydra
 
     if GlobalHydra.instance().is_initialized():
-        return compose(config_name, overrides=overrides, return_hydra_config=return_hydra_config)
-    with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
-        return compose(config_name, overrides=overrides, return_hydra_config=return_hydra_config)
+        cfg = compose(config_name, overrides=overrides, return_hydra_config=return_hydra_config)
+    else:
+        with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
+            cfg = compose(config_name, overrides=overrides, return_hydra_config=return_hydra_config)
+    _COMPOSED.add((config_name, tuple(overrides)))
+    return cfg
 
 
 #: Hydra's options that take a value (the next argument is not an override)
