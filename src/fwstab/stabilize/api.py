@@ -32,6 +32,7 @@ from __future__ import annotations
 import logging
 import os
 from collections.abc import Iterable
+from concurrent.futures import Future
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -48,7 +49,13 @@ from fwstab.methods.horizon import check_lock, plan_levelled
 from fwstab.smoothing.base import PathStream
 from fwstab.stabilize.faults import repaired
 from fwstab.stabilize.options import INPUT_KEYS, StabilizeOptions
-from fwstab.stabilize.outputs import check_outputs, derived_outputs, run_inputs
+from fwstab.stabilize.outputs import (
+    check_outputs,
+    derived_outputs,
+    draw_path_plot,
+    draw_path_plot_beside,
+    run_inputs,
+)
 from fwstab.stabilize.pipeline import MAP_RING, TranscodeStats, transcode
 from fwstab.stabilize.stream import Lock, path_stream, streamed_grids
 from fwstab.stabilize.sync_checks import shake_check
@@ -124,6 +131,7 @@ def _stabilize(src, method, out, sbs, png, npz, opts, notes, outs) -> StabilizeR
     src, frames = synced_source(src, method, opts, notes)
     ctx = plan_context(src, frames, opts)
     staged_sbs = outs.stage(sbs) if sbs is not None else None
+    plot: Future | None = None
     job = _Job(outs.stage(out), staged_sbs, (out_w, out_h), opts, method.name, notes)
     stream = None
     if opts.stream_path:
@@ -144,25 +152,17 @@ def _stabilize(src, method, out, sbs, png, npz, opts, notes, outs) -> StabilizeR
         if note:
             _note(notes, note)
         plan = fit.plan
+        if png is not None:  # the plan is final: the plot is drawn beside the transcode
+            plot = draw_path_plot_beside(outs.stage(png), src, method.name, plan)
         zoom, stats = _warp(src, plan, fit, frames, job)
     if method.uses_imu and src.flow_pairs is not None:  # the gyro path against what the video itself shows
         said = shake_check(*src.flow_pairs, plan.plot_real, plan.plot_virtual, frames[0])
         if said is not None:
             _note(notes, said)
-    if png is not None:
-        from fwstab.smoothing.plots import path_plot
-
-        title = f"{src.video.name}: {method.name}"
-        t0 = float(src.t_start[0])  # video time: from the first frame (a log's own clock may be epoch time)
-        path_plot(
-            outs.stage(png),
-            plan.t - t0,
-            plan.plot_real,
-            plan.plot_virtual,
-            plan.plot_intended,
-            title=title,
-            marked=tuple((a - t0, b - t0) for a, b in src.repaired_spans),
-        )
+    if plot is not None:
+        plot.result()  # (raises what the plot raised)
+    elif png is not None:
+        draw_path_plot(outs.stage(png), src, method.name, plan)
     _save_path(outs.stage(npz), plan, ctx.rows, frames)
     outs.commit()
     a, b = frames

@@ -1,10 +1,11 @@
 """What a stabilize run writes and what it must never overwrite: the derived outputs beside the video
-(``<stem>.sbs<suffix>``, ``<stem>.path.png``), the refusal of outputs that are inputs or exist without
-``overwrite``, and every file a run reads (:func:`run_inputs`)."""
+(``<stem>.sbs<suffix>``, ``<stem>.path.png``: :func:`draw_path_plot`), the refusal of outputs that are inputs or
+exist without ``overwrite``, and every file a run reads (:func:`run_inputs`)."""
 
 from __future__ import annotations
 
 import os
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -12,6 +13,7 @@ from fwstab.data.cache import dataset_root_of
 from fwstab.data.source import Source
 from fwstab.errors import InputError
 from fwstab.io.safety import check_not_inputs, inputs_in_folder
+from fwstab.methods.contract import WarpPlan
 from fwstab.stabilize.options import StabilizeOptions
 
 
@@ -55,3 +57,25 @@ def run_inputs(source: Any, src: Source | None, opts: StabilizeOptions, method: 
     ckpt = getattr(method, "checkpoint", None)
     ins.append(Path(ckpt) if isinstance(ckpt, str | os.PathLike) else None)
     return ins
+
+
+def draw_path_plot(png: Path, src: Source, name: str, plan: WarpPlan) -> None:
+    """The run's path plot (:func:`fwstab.smoothing.plots.path_plot`) of ``plan`` for method ``name``, on the
+    video's time from its first frame, the gyro's repaired spans shaded."""
+    from fwstab.smoothing.plots import path_plot
+
+    t0 = float(src.t_start[0])  # (a log's own clock may be epoch time)
+    marked = tuple((a - t0, b - t0) for a, b in src.repaired_spans)
+    title = f"{src.video.name}: {name}"
+    path_plot(png, plan.t - t0, plan.plot_real, plan.plot_virtual, plan.plot_intended, title=title, marked=marked)
+
+
+def draw_path_plot_beside(png: Path, src: Source, name: str, plan: WarpPlan) -> Future:
+    """:func:`draw_path_plot` in a thread of its own, from now: the plot (~0.8 s of matplotlib's import and
+    drawing, on one core) overlaps the transcode instead of following it; the future's ``result()`` waits
+    for it and raises what it raised."""
+    pool = ThreadPoolExecutor(1, thread_name_prefix="fwstab-plot")
+    try:
+        return pool.submit(draw_path_plot, png, src, name, plan)
+    finally:
+        pool.shutdown(wait=False)
