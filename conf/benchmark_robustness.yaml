@@ -43,6 +43,8 @@ truth_rows: [gyroflow_default]          # also planned on the true IMU clock ("<
 comparisons: [[model, model prior], [model, gyroflow_default]]          # tables (c), (d): a minus b
 sync_rows: [gyroflow_default (repair off), gyroflow_default, model]      # table (e): their sync error, spans
 target_loss_db: 1.0          # table (b): the best row loses at most this against clean
+oracles: [model prior]       # table (f): the ground-truth bound on these rows' real camera inside their crop
+oracle_iterations: 8         # its re-linearisations of the crop constraints
 
 horizon_lock: 0.0            # as fwstab stabilize
 pitch_lock: 0.0

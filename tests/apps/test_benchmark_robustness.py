@@ -35,7 +35,13 @@ ROWS = {
 }
 
 
-def _cfg(tmp, *extra: str, rows: dict | None = None, truth_rows: tuple[str, ...] = ("repaired",)):
+def _cfg(
+    tmp,
+    *extra: str,
+    rows: dict | None = None,
+    truth_rows: tuple[str, ...] = ("repaired",),
+    oracles: tuple[str, ...] = ("repaired",),
+):
     """The command's config on the tiny set (``extra``: more overrides)."""
     with initialize_config_module("fwstab.conf", version_base="1.3"):
         cfg = compose(
@@ -46,6 +52,7 @@ def _cfg(tmp, *extra: str, rows: dict | None = None, truth_rows: tuple[str, ...]
         cfg.datasets.synth = {"root": f"{tmp}/data/tiny-{{family}}", "name": "tiny-{family}", "overrides": TINY}
         cfg.rows = ROWS if rows is None else rows
         cfg.truth_rows = list(truth_rows)
+        cfg.oracles = list(oracles)
         cfg.comparisons = [["repaired", "trusted"], ["prior", "repaired"]]
     return cfg
 
@@ -69,7 +76,15 @@ def test_the_grid_scores_every_family_and_row(ran):
     tmp, _, res = ran
     fams = res["sets"]["synth"]
     assert list(fams) == ["none", "dropouts"]
-    assert res["rows"] == ["none", "trusted", "repaired", "flow_only", "prior", "repaired @ sync=truth"]
+    assert res["rows"] == [
+        "none",
+        "trusted",
+        "repaired",
+        "flow_only",
+        "prior",
+        "repaired @ sync=truth",
+        "repaired oracle",
+    ]
     for fam in fams.values():
         assert fam["clips"] == ["test-000-sky"]
         assert _att(res, "none", "none") == pytest.approx(0.0, abs=1e-9)  # the real camera itself
@@ -97,13 +112,14 @@ def test_the_report_has_the_tables(ran):
     for head in ("(a) Scores per family", "(b) Change against clean", "(c) `repaired` minus `trusted`"):
         assert head in readme
     assert "(d) `prior` minus `repaired`" in readme and "Failed clips" in readme
-    assert "(e) Sync error" in readme and "- failed: 0 of 12 row-clip plans" in readme
+    assert "(e) Sync error" in readme and "- failed: 0 of 14 row-clip plans" in readme
     assert "- the best row of a family within 1 dB of the best on `none`" in readme
     change = _att(res, "dropouts", "trusted") - _att(res, "none", "trusted")
     assert f"{change:+.2f}" in readme  # table (b): the faulted split's attenuation minus the clean one's
     assert (tmp / "report" / "attenuation.png").stat().st_size > 10_000
     rows = list(csv.DictReader((tmp / "report" / "table.csv").open()))
-    assert len(rows) == 2 * 6 and {r["family"] for r in rows} == {"none", "dropouts"}
+    assert len(rows) == 2 * 7 and {r["family"] for r in rows} == {"none", "dropouts"}
+    assert "(f) What any path could still gain on `repaired`" in readme
     kept = json.loads((tmp / "report" / "results.json").read_text())
     assert kept["sets"]["synth"]["dropouts"]["rows"]["trusted"]["mean"]["attenuation_db"] == pytest.approx(
         _att(res, "dropouts", "trusted")
@@ -117,6 +133,48 @@ def test_a_second_run_reuses_the_kept_families(ran, monkeypatch):
     monkeypatch.setattr(robustness, "run_family", lambda *a, **k: pytest.fail("a kept family was scored again"))
     again = robustness.benchmark_robustness(cfg)
     assert again["sets"]["synth"]["dropouts"]["rows"] == res["sets"]["synth"]["dropouts"]["rows"]
+
+
+def test_the_oracle_bounds_its_row_and_is_never_the_best(ran):
+    """The oracle on ``repaired``'s real camera, inside its largest zoom, scores at least the row itself (up to
+    the crop constraints' linearisation) and no frame is left unheld; it knows the truth, so the best row of a
+    family (table (b)) is never it."""
+    from fwstab.benchmark.robustness_report import best_row
+
+    _, _, res = ran
+    for name, fam in res["sets"]["synth"].items():
+        (o,) = fam["rows"]["repaired oracle"]["clips"]
+        row = _att(res, name, "repaired")
+        print(f"{name}: repaired {row:.2f} dB, its oracle {o['attenuation_db']:.2f} (max zoom {o['max_zoom']:.3f})")
+        assert o["attenuation_db"] > row - 0.05 and o["unheld"] == 0 and o["max_zoom"] >= 1.0
+        assert best_row(fam, res["rows"]) != "repaired oracle"
+
+
+def test_an_oracle_added_to_kept_families_replans_only_its_row(ran, monkeypatch, tmp_path):
+    import shutil
+
+    from fwstab.benchmark import robustness
+
+    tmp, cfg, res = ran
+    work = tmp_path / "work"
+    shutil.copytree(tmp / "work", work, symlinks=True, ignore=shutil.ignore_patterns("prepare-*"))
+    cfg2 = _cfg(tmp, f"work_dir={work}", f"report_dir={tmp_path}/report", oracles=("repaired", "trusted"))
+    seen: list[list[str]] = []
+    real = robustness.run_family
+
+    def spy(clips, rows, *a, **k):
+        seen.append([r.name for r in rows])
+        return real(clips, rows, *a, **k)
+
+    monkeypatch.setattr(robustness, "run_family", spy)
+    again = robustness.benchmark_robustness(cfg2)
+    assert seen == [["trusted", "repaired"]] * 2  # per family: the two oracles' rows, no other
+    for name, fam in again["sets"]["synth"].items():
+        assert fam["rows"]["none"] == res["sets"]["synth"][name]["rows"]["none"]  # kept
+        assert fam["rows"]["repaired oracle"]["clips"][0]["attenuation_db"] == pytest.approx(
+            res["sets"]["synth"][name]["rows"]["repaired oracle"]["clips"][0]["attenuation_db"]
+        )
+        assert "trusted oracle" in fam["rows"]
 
 
 def test_sync_truth_maps_a_drifting_stepped_log_by_the_time_map(tmp_path):

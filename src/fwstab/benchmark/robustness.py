@@ -24,6 +24,13 @@ zeroed (:class:`ModelPrior`). ``truth_rows`` are planned a second time on the tr
 (:func:`fwstab.benchmark.pathlevel.clip_source` ``sync="truth"``: the fault truth's time map), named
 ``<row> @ sync=truth``: against the ``sync=auto`` row this separates the sync's error from the repair's.
 
+**Oracles** (``oracles``: row names): for each, the best ground-truth attenuation any virtual path reaches on
+that row's real camera (its sync and repair) inside a crop budget of the row's own largest zoom on the clip
+(:func:`fwstab.benchmark.oracle.oracle_path`, ``oracle_iterations`` re-linearisations), named ``<row> oracle``:
+an upper bound of every path with that row's real camera and crop, so its distance to the row is what any path
+could still gain there. The oracle knows the truth: it is never a family's best row. Kept apart
+(``<set>-<family>.oracle.json``): adding one replans only its row.
+
 **Scores** per clip: :func:`fwstab.benchmark.pathlevel.plan_scores` (``attenuation_db``, ``deviation_deg``,
 ``crop``, ...), and for an IMU row ``sync_ms`` (:func:`sync_error_ms`: the RMS over the frames' mid-row times
 of the true video time of the IMU sample the sync puts at each, minus the frame's) and ``repaired_spans``. A
@@ -51,6 +58,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from fwstab.apps.hydra_app import hydra_app
+from fwstab.benchmark.oracle import oracle_path, oracle_scores
 from fwstab.benchmark.pathlevel import (
     Planned,
     checkpoint_method,
@@ -64,7 +72,7 @@ from fwstab.benchmark.pathlevel import (
     spec_method,
     true_clock,
 )
-from fwstab.benchmark.robustness_report import TRUTH
+from fwstab.benchmark.robustness_report import ORACLE, TRUTH
 from fwstab.data.clip import Clip
 from fwstab.data.dataset import Dataset, dataset_file
 from fwstab.data.source import Source
@@ -202,8 +210,11 @@ def sync_error_ms(src: Source, clip: Clip) -> float:
     return float(np.sqrt(np.mean(err**2)) * 1e3) if err.size else math.nan
 
 
-def score_clip(clip: Clip, rows: list[Row], opts: StabilizeOptions) -> dict[str, dict[str, Any]]:
-    """Every row planned and scored on ``clip`` (module docstring): ``{row: scores | {"error": line}}``."""
+def score_clip(
+    clip: Clip, rows: list[Row], opts: StabilizeOptions, oracles: tuple[str, ...] = (), iterations: int = 8
+) -> dict[str, dict[str, Any]]:
+    """Every row planned and scored on ``clip`` (module docstring): ``{row: scores | {"error": line}}``, and
+    ``<row> oracle`` for each row named in ``oracles``."""
     out: dict[str, dict[str, Any]] = {}
     loaded: dict[str, Source | FwstabError] = {}
     synced: dict[str, tuple[Source, tuple[int, int], list[str]] | FwstabError] = {}
@@ -235,15 +246,34 @@ def score_clip(clip: Clip, rows: list[Row], opts: StabilizeOptions) -> dict[str,
                 scores |= {"sync_ms": sync_error_ms(src, clip), "repaired_spans": len(src.repaired_spans)}
                 scores["notes"] = list(notes)
             out[row.name] = scores
+            if row.name in oracles:
+                out[row.name + ORACLE] = oracle_of(clip, Planned(ctx, fit), iterations)
         except FwstabError as err:
             out[row.name] = {"error": str(err)}
+            if row.name in oracles:
+                out[row.name + ORACLE] = {"error": str(err)}
     return out
 
 
-def run_family(clips: list[Clip], rows: list[Row], opts: StabilizeOptions, scratch: Path) -> dict[str, Any]:
-    """Every row on every clip of one family: ``{"clips", "seconds", "rows": {row: {"mean", "clips"}}}``; the
-    model rows prepare in a temporary folder under ``scratch`` (removed at the end)."""
+def oracle_of(clip: Clip, planned: Planned, iterations: int) -> dict[str, Any]:
+    """The oracle's scores on a planned row's real camera, inside the row's largest zoom (module docstring)."""
+    max_zoom = max(1.0, float(np.max(planned.fit.zoom)))
+    q_v, unheld = oracle_path(planned, max_zoom, iterations)
+    return {**oracle_scores(clip, planned, q_v), "max_zoom": max_zoom, "unheld": unheld}
+
+
+def run_family(
+    clips: list[Clip],
+    rows: list[Row],
+    opts: StabilizeOptions,
+    scratch: Path,
+    oracles: tuple[str, ...] = (),
+    iterations: int = 8,
+) -> dict[str, Any]:
+    """Every row (and oracle) on every clip of one family: ``{"clips", "seconds", "rows": {row: {"mean",
+    "clips"}}}``; the model rows prepare in a temporary folder under ``scratch`` (removed at the end)."""
     per: dict[str, list[dict[str, Any]]] = {r.name: [] for r in rows}
+    per |= {r.name + ORACLE: [] for r in rows if r.name in oracles}
     t0 = time.perf_counter()
     scratch.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="prepare-", dir=scratch) as tmp:
@@ -252,7 +282,7 @@ def run_family(clips: list[Clip], rows: list[Row], opts: StabilizeOptions, scrat
         try:
             with quiet("fwstab.stabilize", "fwstab.methods", "fwstab.motion", "fwstab.imu"):
                 for clip in clips:
-                    got = score_clip(clip, rows, opts)
+                    got = score_clip(clip, rows, opts, oracles, iterations)
                     for name, scores in got.items():
                         per[name].append({"clip": clip.id, "category": clip.meta.category, **scores})
                     log.info(f"{clip.id}: " + ", ".join(_cell(n, s) for n, s in got.items()))
@@ -300,30 +330,61 @@ def benchmark_robustness(cfg: DictConfig) -> dict[str, Any]:
     if unknown:
         raise InputError(None, f"sets: {', '.join(unknown)} not in datasets ({', '.join(cfg.datasets)})")
     opts, rows = stabilize_options(cfg), build_rows(cfg)
+    oracles = oracle_rows(cfg, rows)
     work = Path(str(cfg.work_dir))
-    results: dict[str, Any] = {"rows": [r.name for r in rows], "sets": {}}
+    names = [r.name for r in rows]
+    results: dict[str, Any] = {"rows": names + [n + ORACLE for n in names if n in oracles], "sets": {}}
     for set_name in cfg.sets:
         fams: dict[str, Any] = {}
         for family in set_families(cfg, set_name):
             key, kept = fingerprint(cfg, set_name, family), work / f"{set_name}-{family}.json"
-            if cfg.resume and kept.is_file():
-                old = json.loads(kept.read_text())
-                if old.get("fingerprint") == key:
-                    log.info(f"{set_name} / {family}: kept results reused ({kept})")
-                    fams[family] = old
-                    continue
-            root = fault_split(cfg, set_name, family)
-            clips = flights(root, str(cfg.split), cfg.clips_per_family, work / "flights" / f"{set_name}-{family}")
-            log.info(f"{set_name} / {family}: {len(clips)} clips of {root}, {len(rows)} rows")
-            res = run_family(clips, rows, opts, work)
-            res = {"fingerprint": key, "data": str(root), "commit": git_commit(), **res}
-            kept.parent.mkdir(parents=True, exist_ok=True)
-            write_text_atomic(kept, json.dumps(res, indent=1, default=_json) + "\n")
+            okey, okept = f"{key}:{sorted(oracles)}:{int(cfg.oracle_iterations)}", kept.with_suffix(".oracle.json")
+            res, ores = _kept(cfg, kept, key), _kept(cfg, okept, okey) if oracles else None
+            if res is None or (oracles and ores is None):
+                root = fault_split(cfg, set_name, family)
+                clips = flights(root, str(cfg.split), cfg.clips_per_family, work / "flights" / f"{set_name}-{family}")
+                todo = rows if res is None else [r for r in rows if r.name in oracles]
+                log.info(f"{set_name} / {family}: {len(clips)} clips of {root}, {len(todo)} rows")
+                got = run_family(clips, todo, opts, work, oracles, int(cfg.oracle_iterations))
+                split = {n: got["rows"].pop(n) for n in list(got["rows"]) if n.endswith(ORACLE)}
+                stamp = {"data": str(root), "commit": git_commit(), "clips": got["clips"], "seconds": got["seconds"]}
+                if res is None:
+                    res = _keep(kept, {"fingerprint": key, **got, **stamp})
+                if oracles:
+                    ores = _keep(okept, {"fingerprint": okey, **stamp, "rows": split})
+                _print(set_name, family, res)
+            else:
+                log.info(f"{set_name} / {family}: kept results reused ({kept})")
+            if ores is not None:
+                res = {**res, "rows": {**res["rows"], **ores["rows"]}}
             fams[family] = res
-            _print(set_name, family, res)
         results["sets"][set_name] = fams
     write_report(cfg, results)
     return results
+
+
+def oracle_rows(cfg: DictConfig, rows: list[Row]) -> tuple[str, ...]:
+    """The rows of ``cfg.oracles`` (checked against the rows; an oracle needs an IMU row's real camera)."""
+    by = {r.name: r for r in rows}
+    for name in cfg.get("oracles") or []:
+        if name not in by:
+            raise InputError(None, f"oracles: {name!r} is not one of the rows ({', '.join(by)})")
+    return tuple(str(n) for n in cfg.get("oracles") or [])
+
+
+def _kept(cfg: DictConfig, path: Path, key: str) -> dict[str, Any] | None:
+    """The kept results at ``path`` when ``resume`` and their fingerprint is ``key``."""
+    if cfg.resume and path.is_file():
+        old = json.loads(path.read_text())
+        if old.get("fingerprint") == key:
+            return old
+    return None
+
+
+def _keep(path: Path, res: dict[str, Any]) -> dict[str, Any]:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(path, json.dumps(res, indent=1, default=_json) + "\n")
+    return res
 
 
 def _json(v: Any) -> Any:

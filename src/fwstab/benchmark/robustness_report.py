@@ -6,7 +6,9 @@ The tables, per set: (a) attenuation / deviation / crop per family and row; (b) 
 clean (its attenuation on the faulted split minus on ``clean``, paired by clip) with the best row of each family
 against the ``target_loss_db`` target; (c), (d) the ``comparisons`` (row minus row, paired by clip: the model
 against its prior, the model against ``gyroflow_default``); (e) the sync's error and the repaired spans of
-``sync_rows``, and each ``@ sync=truth`` row against its ``sync=auto`` twin; the failed clips with their errors.
+``sync_rows``, and each ``@ sync=truth`` row against its ``sync=auto`` twin; (f) for each of ``oracles`` the
+ground-truth bound on that row's real camera and crop (what any path could still gain there, beside what the
+comparisons' rows gained); the failed clips with their errors.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from omegaconf import DictConfig, OmegaConf
 from fwstab.io.atomic import write_text_atomic
 
 TRUTH = " @ sync=truth"  # the name suffix of a row planned on the true clock (fwstab.benchmark.robustness)
+ORACLE = " oracle"  # ... of the ground-truth bound on a row's real camera and crop (fwstab.benchmark.robustness)
 
 #: the CSV's score columns
 CSV_KEYS = ("attenuation_db", "deviation_deg", "crop", "jitter_deg_s", "input_jitter_deg_s", "zoom_max", "sync_ms")
@@ -74,9 +77,9 @@ def score_tables(fams: dict[str, Any], rows: list[str]) -> list[str]:
 
 
 def best_row(res: dict[str, Any], rows: list[str]) -> str | None:
-    """The row of the highest mean attenuation on a family's split (``@ sync=truth`` rows left out: no recording
-    has the truth); None when none ran."""
-    means = {r: res["rows"][r]["mean"].get("attenuation_db", math.nan) for r in rows if not r.endswith(TRUTH)}
+    """The row of the highest mean attenuation on a family's split (``@ sync=truth`` and oracle rows left out:
+    no recording has the truth); None when none ran."""
+    means = {r: res["rows"][r]["mean"].get("attenuation_db", math.nan) for r in rows if not r.endswith((TRUTH, ORACLE))}
     means = {r: v for r, v in means.items() if math.isfinite(v)}
     return max(means, key=means.get) if means else None
 
@@ -143,6 +146,34 @@ def sync_table(fams: dict[str, Any], rows: list[str], show: list[str]) -> list[s
             cells.append(_f(paired(res["rows"][r]["clips"], res["rows"][a]["clips"], "attenuation_db")[0], sign=True))
         body.append([fam, *cells])
     return [*_md(head, body), ""]
+
+
+def oracle_table(fams: dict[str, Any], row: str, others: list[str]) -> list[str]:
+    """(f): per family ``row``'s attenuation, its oracle's, the oracle minus the row (paired: what any path could
+    still gain on that real camera and crop), the budget and the frames no path holds, and each of ``others``
+    minus ``row`` (what that path did gain)."""
+    o = row + ORACLE
+    head = ["family", "clips", f"`{row}` dB", "oracle dB", f"oracle minus `{row}`", "budget zoom", "unheld frames"]
+    head += [f"`{a}` minus `{row}`" for a in others]
+    body = []
+    for fam, res in fams.items():
+        got, base = res["rows"][o], res["rows"][row]
+        gain, n = paired(got["clips"], base["clips"], "attenuation_db")
+        unheld = sum(int(c.get("unheld", 0)) for c in got["clips"] if "error" not in c)
+        cells = [fam, str(n), mean_cell(base, "attenuation_db"), mean_cell(got, "attenuation_db")]
+        cells += [_f(gain, sign=True), mean_cell(got, "max_zoom", 3), str(unheld)]
+        cells += [_f(paired(res["rows"][a]["clips"], base["clips"], "attenuation_db")[0], sign=True) for a in others]
+        body.append(cells)
+    return [*_md(head, body), ""]
+
+
+ORACLE_TEXT = (
+    "The best ground-truth attenuation any virtual path reaches on `{row}`'s real camera (its sync and repair) "
+    "inside a crop budget of `{row}`'s own largest zoom on each clip: the optimal path against the true intended "
+    "path under the crop constraints, re-linearised {it} times (`fwstab benchmark oracle`'s solve). It bounds "
+    "every path with that real camera and crop, the network's included, so `oracle minus {row}` is what any path "
+    "could still gain there; frames no path holds take the slack (counted)."
+)
 
 
 def summary(fams: dict[str, Any], rows: list[str], clean: str, target: float) -> list[str]:
@@ -291,6 +322,12 @@ def markdown(cfg: DictConfig, results: dict[str, Any]) -> str:
             if a in rows and b in rows:
                 lines += [f"### ({chr(ord('c') + k)}) `{a}` minus `{b}`", "", *comparison_table(fams, a, b)]
         lines += ["### (e) Sync error, repaired spans, the sync's share", "", *sync_table(fams, rows, show)]
+        for k, o in enumerate(r for r in rows if r.endswith(ORACLE)):
+            row = o[: -len(ORACLE)]
+            others = [a for a, b in cfg.comparisons or [] if b == row and a in rows]
+            text = ORACLE_TEXT.format(row=row, it=int(cfg.oracle_iterations))
+            lines += [f"### ({chr(ord('f') + k)}) What any path could still gain on `{row}`", "", text, ""]
+            lines += oracle_table(fams, row, others)
         failed = failures(fams)
         lines += ["### Failed clips", "", *(failed or ["none"]), ""]
     if fig_ok:
