@@ -155,7 +155,7 @@ def test_an_oracle_added_to_kept_families_replans_only_its_row(ran, monkeypatch,
 
     from fwstab.benchmark import robustness
 
-    tmp, cfg, res = ran
+    tmp, _, res = ran
     work = tmp_path / "work"
     shutil.copytree(tmp / "work", work, symlinks=True, ignore=shutil.ignore_patterns("prepare-*"))
     cfg2 = _cfg(tmp, f"work_dir={work}", f"report_dir={tmp_path}/report", oracles=("repaired", "trusted"))
