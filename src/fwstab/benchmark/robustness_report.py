@@ -171,8 +171,11 @@ ORACLE_TEXT = (
     "The best ground-truth attenuation any virtual path reaches on `{row}`'s real camera (its sync and repair) "
     "inside a crop budget of `{row}`'s own largest zoom on each clip: the optimal path against the true intended "
     "path under the crop constraints, re-linearised {it} times (`fwstab benchmark oracle`'s solve). It bounds "
-    "every path with that real camera and crop, the network's included, so `oracle minus {row}` is what any path "
-    "could still gain there; frames no path holds take the slack (counted)."
+    "every path with that real camera and crop, the network's included, so `oracle minus {row}` is what the "
+    "budget leaves any path to gain; frames no path holds take the slack (counted). The oracle knows the intended "
+    "motion: where the crop does not bind it removes the jitter entirely (the tens of dB here), so a large "
+    "figure says the crop is not what limits a path, and a small one that it is; what a path can infer of the "
+    "intended motion from the real camera and the video is the limit this table cannot show."
 )
 
 
