@@ -364,7 +364,7 @@ def benchmark_robustness(cfg: DictConfig) -> dict[str, Any]:
 
 
 def oracle_rows(cfg: DictConfig, rows: list[Row]) -> tuple[str, ...]:
-    """The rows of ``cfg.oracles`` (checked against the rows; an oracle needs an IMU row's real camera)."""
+    """The rows of ``cfg.oracles``, each checked to be one of the rows."""
     by = {r.name: r for r in rows}
     for name in cfg.get("oracles") or []:
         if name not in by:
