@@ -348,15 +348,18 @@ def benchmark_robustness(cfg: DictConfig) -> dict[str, Any]:
                 got = run_family(clips, todo, opts, work, oracles, int(cfg.oracle_iterations))
                 split = {n: got["rows"].pop(n) for n in list(got["rows"]) if n.endswith(ORACLE)}
                 stamp = {"data": str(root), "commit": git_commit(), "clips": got["clips"], "seconds": got["seconds"]}
+                if oracles:  # (its seconds: those of a run that planned its rows alone)
+                    ores = _keep(
+                        okept,
+                        {"fingerprint": okey, **stamp, "seconds": stamp["seconds"] * (res is not None), "rows": split},
+                    )
                 if res is None:
                     res = _keep(kept, {"fingerprint": key, **got, **stamp})
-                if oracles:
-                    ores = _keep(okept, {"fingerprint": okey, **stamp, "rows": split})
                 _print(set_name, family, res)
             else:
                 log.info(f"{set_name} / {family}: kept results reused ({kept})")
             if ores is not None:
-                res = {**res, "rows": {**res["rows"], **ores["rows"]}}
+                res = {**res, "rows": {**res["rows"], **ores["rows"]}, "seconds": res["seconds"] + ores["seconds"]}
             fams[family] = res
         results["sets"][set_name] = fams
     write_report(cfg, results)

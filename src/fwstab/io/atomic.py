@@ -17,6 +17,7 @@ import re
 import secrets
 import shutil
 from collections.abc import Callable, Iterator
+from concurrent.futures import Future, wait
 from pathlib import Path
 
 from fwstab.errors import InputError, on_stop
@@ -186,9 +187,10 @@ class OutputSet:
     output (``.<name>.lock``, holding the process id; a lock whose process no longer runs is taken over), so a
     second run writing the same outputs is refused while this one runs; :meth:`stage` gives each output a
     temporary beside it, :meth:`scratch` a folder for the run's own temporaries (removed at the end, and by the
-    next run writing the same output if this process was killed); :meth:`commit` moves every staged file into
-    place. Leaving the block without a commit (an error, a signal) removes the temporaries: nothing appears at
-    any target, and a target that existed is left as it was."""
+    next run writing the same output if this process was killed), :meth:`writer` a thread writing a staged file
+    (waited for before the temporaries go); :meth:`commit` moves every staged file into place. Leaving the block
+    without a commit (an error, a signal) removes the temporaries: nothing appears at any target, and a target
+    that existed is left as it was."""
 
     def __init__(self, targets: list[str | os.PathLike[str] | None]) -> None:
         self.targets = [Path(t) for t in targets if t is not None]
@@ -196,6 +198,7 @@ class OutputSet:
             raise ValueError("OutputSet needs at least one output")
         self.lock = self.targets[0].with_name(f".{self.targets[0].name}.lock")
         self._staged: dict[Path, Path] = {}
+        self._writers: list[Future] = []
         self._scratch: Path | None = None
         self._locked = False
 
@@ -228,6 +231,12 @@ class OutputSet:
             self._staged[target] = tmp_sibling(target, is_dir=False)
         return self._staged[target]
 
+    def writer(self, job: Future) -> Future:
+        """``job``, a thread writing a staged file (the path plot beside the transcode): leaving the block waits
+        for it before the temporaries are removed, so that none reappears after them."""
+        self._writers.append(job)
+        return job
+
     def scratch(self) -> Path:
         """A folder for the run's temporaries, beside the first output (one per run)."""
         if self._scratch is None:
@@ -248,6 +257,8 @@ class OutputSet:
             del self._staged[target]
 
     def __exit__(self, exc_type, exc, tb) -> None:
+        if self._writers:
+            wait(self._writers)
         for tmp in self._staged.values():
             tmp.unlink(missing_ok=True)
             release(tmp)

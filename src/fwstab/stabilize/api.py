@@ -55,7 +55,6 @@ from fwstab.stabilize.outputs import (
     draw_path_plot,
     draw_path_plot_beside,
     run_inputs,
-    settled_on_error,
 )
 from fwstab.stabilize.pipeline import MAP_RING, TranscodeStats, transcode
 from fwstab.stabilize.stream import Lock, path_stream, streamed_grids
@@ -153,9 +152,9 @@ def _stabilize(src, method, out, sbs, png, npz, opts, notes, outs) -> StabilizeR
         if note:
             _note(notes, note)
         plan = fit.plan
-        plot = draw_path_plot_beside(outs.stage(png), src, method.name, plan) if png is not None else None
-        with settled_on_error(plot):  # (the plan is final: the plot is drawn beside the transcode)
-            zoom, stats = _warp(src, plan, fit, frames, job)
+        if png is not None:  # the plan is final: the plot is drawn beside the transcode
+            plot = outs.writer(draw_path_plot_beside(outs.stage(png), src, method.name, plan))
+        zoom, stats = _warp(src, plan, fit, frames, job)
     if method.uses_imu and src.flow_pairs is not None:  # the gyro path against what the video itself shows
         said = shake_check(*src.flow_pairs, plan.plot_real, plan.plot_virtual, frames[0])
         if said is not None:

@@ -4,10 +4,8 @@ exist without ``overwrite``, and every file a run reads (:func:`run_inputs`)."""
 
 from __future__ import annotations
 
-import contextlib
 import os
-from collections.abc import Iterator
-from concurrent.futures import Future, ThreadPoolExecutor, wait
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -81,15 +79,3 @@ def draw_path_plot_beside(png: Path, src: Source, name: str, plan: WarpPlan) -> 
         return pool.submit(draw_path_plot, png, src, name, plan)
     finally:
         pool.shutdown(wait=False)
-
-
-@contextlib.contextmanager
-def settled_on_error(job: Future | None) -> Iterator[None]:
-    """Leaving the block by an exception waits for ``job`` first: a staged output it writes must not appear after
-    the run's temporaries are removed (:class:`~fwstab.io.atomic.OutputSet`)."""
-    try:
-        yield
-    except BaseException:
-        if job is not None:
-            wait([job])
-        raise
