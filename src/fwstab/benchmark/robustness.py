@@ -359,7 +359,8 @@ def benchmark_robustness(cfg: DictConfig) -> dict[str, Any]:
             else:
                 log.info(f"{set_name} / {family}: kept results reused ({kept})")
             if ores is not None:
-                res = {**res, "rows": {**res["rows"], **ores["rows"]}, "seconds": res["seconds"] + ores["seconds"]}
+                both = {"seconds": res["seconds"] + ores["seconds"], "commits": [res["commit"], ores["commit"]]}
+                res = {**res, "rows": {**res["rows"], **ores["rows"]}, **both}
             fams[family] = res
         results["sets"][set_name] = fams
     write_report(cfg, results)

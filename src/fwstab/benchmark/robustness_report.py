@@ -280,7 +280,14 @@ def markdown(cfg: DictConfig, results: dict[str, Any]) -> str:
     from fwstab.benchmark.report import git_commit
 
     rows, show = results["rows"], [str(r) for r in cfg.sync_rows or []]
-    commits = sorted({str(res.get("commit")) for f in results["sets"].values() for res in f.values()})
+    commits = sorted(
+        {
+            str(c)
+            for f in results["sets"].values()
+            for res in f.values()
+            for c in res.get("commits", [res.get("commit")])
+        }
+    )
     secs = sum(res.get("seconds", 0.0) for f in results["sets"].values() for res in f.values())
     lines = [
         "# Robustness: every fault family against the methods (path-level ground truth)",
