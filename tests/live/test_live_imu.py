@@ -10,8 +10,10 @@ import time
 import numpy as np
 import pytest
 
+from fwstab.geometry.rotations import qconj, qmul
 from fwstab.live.imu import ImuBuffer, parse_sample, udp_reader
 from fwstab.live.track import LiveTrack
+from fwstab.smoothing.causal import CausalStream
 
 
 def test_a_sample_line_parses_and_bad_ones_say_why():
@@ -147,8 +149,6 @@ def _rates(t: np.ndarray) -> np.ndarray:
 def _run(first_late: bool) -> tuple[np.ndarray, np.ndarray, int]:
     """Frames at 60 fps (10 ms readout) over a 500 Hz log through a live track and the causal path; with
     ``first_late`` the samples after t = 0 arrive only once frame 0 was looked up."""
-    from fwstab.smoothing.causal import CausalStream
-
     ts = np.arange(-0.2, 1.0, 0.002)
     g = _rates(ts)
     buf = ImuBuffer()
@@ -177,7 +177,6 @@ def test_the_streams_first_frame_held_is_a_change_of_world_frame_not_a_jump():
     that it continues from that frame. Every real camera is then the whole log's in one other world frame, and
     the path's corrections are the whole log's (held where it was, frame 0 sits 3.5 deg off the rest and the path
     starts there: 2.7 deg off at frame 1, still 1.4 at frame 11)."""
-    from fwstab.geometry.rotations import qconj, qmul
 
     r_full, v_full, held_full = _run(False)
     r_late, v_late, held_late = _run(True)

@@ -343,16 +343,15 @@ def benchmark_robustness(cfg: DictConfig) -> dict[str, Any]:
             if res is None or (oracles and ores is None):
                 root = fault_split(cfg, set_name, family)
                 clips = flights(root, str(cfg.split), cfg.clips_per_family, work / "flights" / f"{set_name}-{family}")
-                todo = rows if res is None else [r for r in rows if r.name in oracles]
+                alone = res is not None  # the kept rows reused: only the oracles' rows are planned
+                todo = [r for r in rows if r.name in oracles] if alone else rows
                 log.info(f"{set_name} / {family}: {len(clips)} clips of {root}, {len(todo)} rows")
                 got = run_family(clips, todo, opts, work, oracles, int(cfg.oracle_iterations))
                 split = {n: got["rows"].pop(n) for n in list(got["rows"]) if n.endswith(ORACLE)}
                 stamp = {"data": str(root), "commit": git_commit(), "clips": got["clips"], "seconds": got["seconds"]}
-                if oracles:  # (its seconds: those of a run that planned its rows alone)
-                    ores = _keep(
-                        okept,
-                        {"fingerprint": okey, **stamp, "seconds": stamp["seconds"] * (res is not None), "rows": split},
-                    )
+                if oracles:  # (its own seconds only when its rows were planned alone: else they are res's)
+                    own = {"seconds": stamp["seconds"] if alone else 0.0, "rows": split}
+                    ores = _keep(okept, {"fingerprint": okey, **stamp, **own})
                 if res is None:
                     res = _keep(kept, {"fingerprint": key, **got, **stamp})
                 _print(set_name, family, res)
@@ -369,11 +368,11 @@ def benchmark_robustness(cfg: DictConfig) -> dict[str, Any]:
 
 def oracle_rows(cfg: DictConfig, rows: list[Row]) -> tuple[str, ...]:
     """The rows of ``cfg.oracles``, each checked to be one of the rows."""
-    by = {r.name: r for r in rows}
-    for name in cfg.get("oracles") or []:
-        if name not in by:
-            raise InputError(None, f"oracles: {name!r} is not one of the rows ({', '.join(by)})")
-    return tuple(str(n) for n in cfg.get("oracles") or [])
+    names, known = tuple(str(n) for n in cfg.get("oracles") or []), [r.name for r in rows]
+    for name in names:
+        if name not in known:
+            raise InputError(None, f"oracles: {name!r} is not one of the rows ({', '.join(known)})")
+    return names
 
 
 def _kept(cfg: DictConfig, path: Path, key: str) -> dict[str, Any] | None:

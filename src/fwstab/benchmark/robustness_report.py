@@ -211,12 +211,13 @@ def failures(fams: dict[str, Any]) -> list[str]:
 
 
 def figure(results: dict[str, Any]):
-    """Attenuation per family (x), one bar per row, one panel per set."""
+    """Attenuation per family (x), one bar per row, one panel per set (the oracles left out: their tens of dB
+    above every row would flatten the bars; table (f) has them)."""
     from matplotlib import colormaps
     from matplotlib.figure import Figure
 
     sets = list(results["sets"].items())
-    rows = results["rows"]
+    rows = [r for r in results["rows"] if not r.endswith(ORACLE)]
     fig = Figure(figsize=(max(9.0, 1.1 * max(len(f) for _, f in sets)), 4.2 * len(sets)))
     axes = np.atleast_1d(fig.subplots(len(sets), 1, squeeze=False)[:, 0])
     cmap = colormaps["tab20" if len(rows) > 10 else "tab10"]
