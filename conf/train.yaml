@@ -76,7 +76,7 @@ window:
   use_clean_flow: true
   prior: ${model.prior}     # the windows carry this classical path (see model.prior)
   prior_tau: 0.25           # s, the plain3d / causal prior's time constant
-  prior_cutoff_hz: 0.75     # Hz, the lowpass prior's cutoff
+  prior_cutoff_hz: 0.75     # Hz, the lowpass prior's cutoff (auto: chosen per clip, as lowpass's cutoff_hz=auto)
   prior_lookahead: 3        # frames, the causal prior's look-ahead (online: <= 3)
   bank: ${model.bank}       # the windows carry these classical paths too (see model.bank)
 loader:

@@ -68,7 +68,8 @@ def _check_numbers(node: Any) -> None:
     """Refuse, naming the key, a method option given as text where the method's constructor takes a number
     (``method.time_constant=abc``), before the constructor turns it into an anonymous conversion error, or
     anything but true / false where it takes a flag (``method.zoom_guard=abc``, which ``bool()`` would read as
-    true)."""
+    true). A class's ``WORD_OPTIONS`` (``{key: (word, ...)}``) names the words a numeric option also takes
+    (``lowpass``'s ``cutoff_hz=auto``)."""
     import inspect
 
     from hydra.utils import get_class
@@ -87,8 +88,12 @@ def _check_numbers(node: Any) -> None:
             raise InputError(None, f"method.{key} must be true or false, got {value!r}")
         if p is None or isinstance(p.default, bool) or not isinstance(p.default, (int, float)):
             continue
+        words = getattr(cls, "WORD_OPTIONS", {}).get(str(key), ())  # a number or one of these words
+        if value in words:
+            continue
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise InputError(None, f"method.{key} must be a number, got {value!r}")
+            also = "".join(f" or {w!r}" for w in words)
+            raise InputError(None, f"method.{key} must be a number{also}, got {value!r}")
 
 
 __all__ = [

@@ -29,11 +29,19 @@ The filter assumes uniform frame times (the median interval); on a clip shorter 
 0.75 Hz) the kernel is truncated to the clip and renormalised; under 3 frames the path is returned as it is.
 Needs the whole path (no :meth:`~fwstab.smoothing.base.Smoother.stream`); the zoom limit scales its correction
 (``zoom_limit.toward_real``).
+
+The cutoff per flight (``cutoff_hz="auto"``). No single cutoff suits every flight: one without intended turns
+wants a strong prior (0.3–0.5 Hz), a turning one a weaker one (0.75–1.0 Hz); chosen per flight on the ground
+truth the cutoff is worth +1.4..+1.7 dB on validation flights (``docs/research/model-gain-bound.md``).
+:func:`flight_ratio` measures how much of the path's rotation rate is slow (the intended motion) against fast
+(the shake), and :func:`auto_cutoff` maps it to a cutoff by the steps of :data:`AUTO_RULE`, fitted on the 32
+training flights (``docs/research/auto-cutoff.md``).
 """
 
 from __future__ import annotations
 
 import math
+from typing import ClassVar
 
 import numpy as np
 
@@ -44,6 +52,42 @@ from fwstab.smoothing.base import Smoother, as_path, forward_backward
 #: cutoff frequency (Hz) and order chosen on validation flights (module docstring)
 DEFAULT_CUTOFF_HZ = 0.75
 DEFAULT_ORDER = 2
+#: ``cutoff_hz="auto"``: the cutoff (Hz) of each step of :func:`flight_ratio`, ``((upper bound, Hz), ...)``
+#: ascending, the last bound infinite; fitted on training flights (module docstring)
+AUTO_RULE: tuple[tuple[float, float], ...] = ((0.123, 0.4), (math.inf, 0.75))
+#: s, the time constant of the forward-backward smoother that splits the rate into slow and fast
+AUTO_TAU = 0.32
+AUTO = "auto"
+
+
+def flight_ratio(t: np.ndarray, q_real: np.ndarray, tau: float = AUTO_TAU) -> float:
+    """The RMS of the path's slow angular rate over the RMS of its fast rate: the body rates between frames
+    ``log(q_k^-1 ⊗ q_(k+1)) / Δt_k`` split by the kernel of a forward-backward exponential smoother of time
+    constant ``tau`` (``(1 - α)^|n|``, ``α = 1 - e^(-Δt/τ)``; about ``1 / (2π tau)`` = 0.5 Hz), truncated at 8 τ
+    and renormalised at the path's ends (a recursive smoother started on the first sample would carry that
+    sample, a wing beat's peak, into the slow part). Near 0: the path is shake about a steady heading; above
+    ~0.2: intended turns carry a fair share of it. 0 for a path of under 3 frames or one that does not move."""
+    t, q = as_path(t, q_real)
+    if len(q) < 3:
+        return 0.0
+    dt = np.diff(t)
+    w = qlog(qmul(qconj(q[:-1]), q[1:])) / dt[:, None]  # (N - 1, 3) rad/s, body frame
+    step = float(np.median(dt))
+    m = int(math.ceil(8.0 * float(tau) / step))
+    k = np.exp(-np.abs(np.arange(-m, m + 1)) * step / float(tau))  # (1 - α)^|n|
+
+    def centred(x: np.ndarray) -> np.ndarray:
+        return np.convolve(x, k)[m : m + len(w)]
+
+    slow = np.stack([centred(w[:, c]) for c in range(3)], axis=1) / centred(np.ones(len(w)))[:, None]
+    fast = float(np.sqrt(((w - slow) ** 2).sum(axis=1).mean()))
+    return float(np.sqrt((slow**2).sum(axis=1).mean()) / fast) if fast > 0 else 0.0
+
+
+def auto_cutoff(t: np.ndarray, q_real: np.ndarray, rule: tuple[tuple[float, float], ...] = AUTO_RULE) -> float:
+    """The cutoff (Hz) :data:`AUTO_RULE` (or ``rule``) gives the path's :func:`flight_ratio`."""
+    r = flight_ratio(t, q_real)
+    return next(hz for bound, hz in rule if r < bound)
 
 
 def zero_phase_kernel(cutoff_hz: float, order: int, fps: float) -> np.ndarray:
@@ -119,17 +163,28 @@ def lowpass_path(
 
 
 class LowPass(Smoother):
-    """Zero-phase Butterworth low-pass of the path's rotation, cutoff ``cutoff_hz`` (Hz), order ``order``."""
+    """Zero-phase Butterworth low-pass of the path's rotation, cutoff ``cutoff_hz`` (Hz, or ``"auto"``: chosen
+    per path by :func:`auto_cutoff`), order ``order``."""
 
-    def __init__(self, cutoff_hz: float = DEFAULT_CUTOFF_HZ, order: int = DEFAULT_ORDER) -> None:
-        if isinstance(cutoff_hz, bool) or not isinstance(cutoff_hz, (int, float)) or not cutoff_hz > 0:
-            raise ValueError(f"lowpass cutoff_hz must be a positive number (Hz), got {cutoff_hz!r}")
+    #: the words a numeric option also takes (:func:`fwstab.methods._check_numbers`)
+    WORD_OPTIONS: ClassVar[dict[str, tuple[str, ...]]] = {"cutoff_hz": (AUTO,)}
+
+    def __init__(self, cutoff_hz: float | str = DEFAULT_CUTOFF_HZ, order: int = DEFAULT_ORDER) -> None:
+        if cutoff_hz != AUTO and (
+            isinstance(cutoff_hz, bool) or not isinstance(cutoff_hz, (int, float)) or not cutoff_hz > 0
+        ):
+            raise ValueError(f"lowpass cutoff_hz must be a positive number (Hz) or 'auto', got {cutoff_hz!r}")
         if isinstance(order, bool) or not isinstance(order, int) or not 1 <= order <= 8:
             raise ValueError(f"lowpass order must be an integer in 1..8, got {order!r}")
-        self.cutoff_hz, self.order = float(cutoff_hz), int(order)
+        self.cutoff_hz: float | str = AUTO if cutoff_hz == AUTO else float(cutoff_hz)
+        self.order = int(order)
+
+    def cutoff_for(self, t: np.ndarray, q_real: np.ndarray) -> float:
+        """The cutoff (Hz) this filter applies to the path ``(t, q_real)``."""
+        return auto_cutoff(t, q_real) if self.cutoff_hz == AUTO else float(self.cutoff_hz)
 
     def smooth(self, t: np.ndarray, q_real: np.ndarray) -> np.ndarray:
-        return lowpass_path(t, q_real, self.cutoff_hz, self.order)
+        return lowpass_path(t, q_real, self.cutoff_for(t, q_real), self.order)
 
     def __repr__(self) -> str:
         return f"LowPass(cutoff_hz={self.cutoff_hz}, order={self.order})"

@@ -72,7 +72,7 @@ class WindowConfig:
     use_clean_flow: bool = True  # False: raw flow (ablation "no_fg_removal")
     prior: str = "none"  # none | plain3d | gyroflow | causal | lowpass: the classical path the windows carry
     prior_tau: float = 0.25  # s, plain3d's / causal's time constant
-    prior_cutoff_hz: float = 0.75  # Hz, lowpass's cutoff
+    prior_cutoff_hz: float | str = 0.75  # Hz, lowpass's cutoff, or "auto" (chosen per clip)
     prior_lookahead: int = 3  # frames, causal's look-ahead (the online setting)
     bank: tuple[float | str, ...] = ()  # the extra classical paths (``bank``), see :func:`bank_member`: a
     # number is a time constant (s) of plain3d, or of causal (same look-ahead) when the prior is causal; a
