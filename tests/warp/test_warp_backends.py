@@ -135,6 +135,46 @@ def test_simd_and_scalar_paths_are_identical():
         assert np.array_equal(a, b)
 
 
+def _affine_grid(w: int, h: int, spacing: int, a: float, b: float, c: float, d: float, tx: float, ty: float):
+    """The kernel's grid of the affine source map (u, v) = (a x + b y + tx, c x + d y + ty)."""
+    hc, wc = -(-(h - 0.5) // spacing) + 2, -(-(w - 0.5) // spacing) + 2
+    x, y = np.meshgrid(np.arange(int(wc)) * spacing - 0.5, np.arange(int(hc)) * spacing - 0.5)
+    return np.ascontiguousarray(np.stack([a * x + b * y + tx, c * x + d * y + ty], -1).astype(np.float32))
+
+
+@needs_kernel
+@pytest.mark.parametrize("spacing", [8, 6])
+@pytest.mark.parametrize(
+    "affine",
+    [
+        (1.0, 0.0, 0.0, 1.0, 0.37, 0.81),  # taps on one row pair, up to the right and bottom edges
+        (0.74, -0.03, 0.12, 0.74, 9.3, -2.2),  # zoomed in, rolled: 8 pixels' taps span two row pairs
+        (0.62, 0.09, -0.14, 0.62, 30.1, 40.7),  # the other roll direction
+        (2.1, 0.0, 0.05, 2.1, -3.0, 1.4),  # zoomed out: 8 pixels' taps wider than 16 bytes
+        (-0.9, 0.0, 0.0, 0.9, 190.6, 3.3),  # mirrored: the leftmost tap is the last pixel's
+        (1.93, 0.0, 0.0, 1.0, -1.0, 0.2),  # 8 pixels' taps just within 16 bytes
+        (0.7, -0.4, 0.4, 0.7, 60.2, -20.5),  # rolled 30 deg: taps on more than three rows
+    ],
+    ids=["one-row-pair", "two-row-pairs", "roll-other-way", "wide", "mirrored", "span-15", "steep"],
+)
+def test_simd_paths_match_scalar_on_affine_maps(affine, spacing):
+    """Each way the SIMD path reads its taps (row loads + shuffles, gathers, the scalar fall-back at the
+    border) gives the scalar path's pixels exactly, on odd-sized planes whose maps, shifted a little at a time,
+    reach every edge."""
+    if native.isa() != "avx2":
+        pytest.skip("no AVX2 on this CPU: only the scalar path runs")
+    g = np.random.default_rng(3)
+    src = g.integers(0, 256, (77, 203), dtype=np.uint8)
+    *m, tx, ty = affine
+    for k in range(16):
+        grid = _affine_grid(203, 77, spacing, *m, tx + 0.73 * k, ty + 0.41 * k)
+        a, b = np.zeros_like(src), np.zeros_like(src)
+        warp_planes((src,), (a,), grid, spacing, (16,), simd=True)
+        warp_planes((src,), (b,), grid, spacing, (16,), simd=False)
+        assert np.array_equal(a, b), (k, np.argwhere(a != b)[:5])
+        assert (a != 16).mean() > 0.1  # the map samples the source, not only the border
+
+
 @needs_kernel
 def test_identity_grid_is_exact_and_constant_shift():
     """A grid of the pixel centres themselves copies the plane; a shift of (+1, +2) px moves it."""

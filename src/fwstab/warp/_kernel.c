@@ -142,12 +142,15 @@ static void warp_scalar(const SrcPlane *src, DstPlane *dst, int np, int ws, int 
 
 typedef struct {
     __m256 scale;
-    __m256i fmask, pairs, xmax, ymax, neg, f32, half;
+    __m256i fmask, pairs, xmax, ymax, zero, f32, half, span, one, last, pair_idx;
+    int x0max, y0max;
 } Consts;
 
-/* output pixels x .. x + 7 of every plane from their source points (U, V); the scalar path where a tap may
-   fall outside the source (the gathers read 4 bytes from xs: the vector path needs 0 <= xs <= ws - 4 and
-   0 <= ys <= hs - 2) */
+/* output pixels x .. x + 7 of every plane from their source points (U, V).
+   Common case (zoom >= 1, a small roll): every tap within 16 bytes of the leftmost lane's and on two or three
+   consecutive source rows -- three row loads and byte shuffles per plane. Otherwise the two gathers per plane
+   (they read 4 bytes from xs: 0 <= xs <= ws - 4 and 0 <= ys <= hs - 2), or the scalar path where a tap may fall
+   outside the source. All three take the same taps with the same weights, so the same pixels. */
 __attribute__((target("avx2,fma"))) static inline void block8(const SrcPlane *src, DstPlane *dst,
                                                               const Py_ssize_t *off, int np, int ws, int hs,
                                                               const int *borders, int x, __m256 U, __m256 V,
@@ -155,8 +158,45 @@ __attribute__((target("avx2,fma"))) static inline void block8(const SrcPlane *sr
     __m256i iu = _mm256_cvtps_epi32(_mm256_mul_ps(U, c->scale));
     __m256i iv = _mm256_cvtps_epi32(_mm256_mul_ps(V, c->scale));
     __m256i xs = _mm256_srai_epi32(iu, FRAC_BITS), ys = _mm256_srai_epi32(iv, FRAC_BITS);
+    __m256i fx = _mm256_and_si256(iu, c->fmask), fy = _mm256_and_si256(iv, c->fmask);
+    /* int16 pairs per lane: weights (32 - fx, fx) and (32 - fy, fy) */
+    __m256i wx = _mm256_or_si256(_mm256_sub_epi32(c->f32, fx), _mm256_slli_epi32(fx, 16));
+    __m256i wy = _mm256_or_si256(_mm256_sub_epi32(c->f32, fy), _mm256_slli_epi32(fy, 16));
+    /* (x0, y0): the smaller of lanes 0 and 7 -- the smallest of all when no lane's offset (d, dy) from it is
+       negative; then x0 <= xs <= x0 + 14 and y0 <= ys <= y0 + 1 put every tap inside rows y0 .. y0 + 2 and
+       bytes x0 .. x0 + 15, all in the source when 0 <= x0 <= ws - 16 and 0 <= y0 <= hs - 3 */
+    __m256i x0 = _mm256_min_epi32(_mm256_permutevar8x32_epi32(xs, c->zero), _mm256_permutevar8x32_epi32(xs, c->last));
+    __m256i y0 = _mm256_min_epi32(_mm256_permutevar8x32_epi32(ys, c->zero), _mm256_permutevar8x32_epi32(ys, c->last));
+    __m256i d = _mm256_sub_epi32(xs, x0), dy = _mm256_sub_epi32(ys, y0);
+    __m256i spread = _mm256_or_si256(_mm256_or_si256(_mm256_cmpgt_epi32(d, c->span), _mm256_cmpgt_epi32(c->zero, d)),
+                                     _mm256_or_si256(_mm256_cmpgt_epi32(dy, c->one), _mm256_cmpgt_epi32(c->zero, dy)));
+    int x0s = _mm256_cvtsi256_si32(x0), y0s = _mm256_cvtsi256_si32(y0);
+    if (_mm256_testz_si256(spread, spread) && x0s >= 0 && x0s <= c->x0max && y0s >= 0 && y0s <= c->y0max) {
+        /* per lane the bytes (d, -, d + 1, -): the int16 pair (p(xs), p(xs + 1)) of a row loaded from x0 */
+        __m256i idx = _mm256_add_epi32(_mm256_add_epi32(d, _mm256_slli_epi32(d, 16)), c->pair_idx);
+        /* lanes whose tap rows are (y0 + 1, y0 + 2) rather than (y0, y0 + 1): a blend, no branch (the mix of
+           the two changes from block to block on a rolled frame and would be mispredicted) */
+        __m256i lower = _mm256_cmpeq_epi32(dy, c->one);
+        for (int p = 0; p < np; p++) {
+            const uint8_t *s0 = src[p].data + (Py_ssize_t)y0s * src[p].stride + x0s;
+            _mm_prefetch((const char *)s0 + PREFETCH_ROWS * src[p].stride, _MM_HINT_T0);
+            __m256i q0 = _mm256_shuffle_epi8(_mm256_broadcastsi128_si256(_mm_loadu_si128((const __m128i *)s0)), idx);
+            __m256i q1 = _mm256_shuffle_epi8(
+                _mm256_broadcastsi128_si256(_mm_loadu_si128((const __m128i *)(s0 + src[p].stride))), idx);
+            __m256i q2 = _mm256_shuffle_epi8(
+                _mm256_broadcastsi128_si256(_mm_loadu_si128((const __m128i *)(s0 + 2 * src[p].stride))), idx);
+            __m256i a = _mm256_madd_epi16(_mm256_blendv_epi8(q0, q1, lower), wx);
+            __m256i b = _mm256_madd_epi16(_mm256_blendv_epi8(q1, q2, lower), wx);
+            /* r = a (32 - fy) + b fy (a, b <= 8160 fit int16): the four-weight sum exactly */
+            __m256i r = _mm256_madd_epi16(_mm256_or_si256(a, _mm256_slli_epi32(b, 16)), wy);
+            r = _mm256_srli_epi32(_mm256_add_epi32(r, c->half), 2 * FRAC_BITS);
+            __m128i p16 = _mm_packus_epi32(_mm256_castsi256_si128(r), _mm256_extracti128_si256(r, 1));
+            _mm_storel_epi64((__m128i *)(dst[p].data + off[p] + x), _mm_packus_epi16(p16, p16));
+        }
+        return;
+    }
     __m256i bad = _mm256_or_si256(_mm256_or_si256(_mm256_cmpgt_epi32(xs, c->xmax), _mm256_cmpgt_epi32(ys, c->ymax)),
-                                  _mm256_or_si256(_mm256_cmpgt_epi32(c->neg, xs), _mm256_cmpgt_epi32(c->neg, ys)));
+                                  _mm256_or_si256(_mm256_cmpgt_epi32(c->zero, xs), _mm256_cmpgt_epi32(c->zero, ys)));
     if (!_mm256_testz_si256(bad, bad)) {
         float uu[8], vv[8];
         _mm256_storeu_ps(uu, U);
@@ -164,10 +204,7 @@ __attribute__((target("avx2,fma"))) static inline void block8(const SrcPlane *sr
         for (int k = 0; k < 8; k++) sample_scalar(src, dst, off, np, ws, hs, borders, x + k, uu[k], vv[k]);
         return;
     }
-    __m256i fx = _mm256_and_si256(iu, c->fmask), fy = _mm256_and_si256(iv, c->fmask);
-    /* int16 pairs per lane: weights (32 - fx, fx) and (32 - fy, fy); (ys, xs) for the offsets */
-    __m256i wx = _mm256_or_si256(_mm256_sub_epi32(c->f32, fx), _mm256_slli_epi32(fx, 16));
-    __m256i wy = _mm256_or_si256(_mm256_sub_epi32(c->f32, fy), _mm256_slli_epi32(fy, 16));
+    /* (ys, xs) int16 pairs for the offsets */
     __m256i yx = _mm256_or_si256(ys, _mm256_slli_epi32(xs, 16));
     for (int p = 0; p < np; p++) {
         /* ys * stride + xs in one multiply-add (strides < 32768: checked by the caller) */
@@ -200,9 +237,15 @@ __attribute__((target("avx2,fma"))) static void warp_avx2(const SrcPlane *src, D
                                -128, 4, -128, 5, -128, 8, -128, 9, -128, 12, -128, 13, -128);
     c.xmax = _mm256_set1_epi32(ws - 4);
     c.ymax = _mm256_set1_epi32(hs - 2);
-    c.neg = _mm256_setzero_si256();
+    c.zero = _mm256_setzero_si256();
     c.f32 = _mm256_set1_epi32(FRAC);
     c.half = _mm256_set1_epi32(1 << (2 * FRAC_BITS - 1));
+    c.span = _mm256_set1_epi32(14);
+    c.one = _mm256_set1_epi32(1);
+    c.last = _mm256_set1_epi32(7);
+    c.pair_idx = _mm256_set1_epi32((int)0x80018000u);
+    c.x0max = ws - 16;
+    c.y0max = hs - 3;
     for (int y = 0; y < h; y++) {
         Py_ssize_t off[MAX_PLANES];
         for (int p = 0; p < np; p++) off[p] = (Py_ssize_t)y * dst[p].stride;
