@@ -15,6 +15,7 @@ $(STAMP): pyproject.toml setup.py src/fwstab/warp/_kernel.c
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q torch==2.13.0
 	$(BIN)/python -m pip install -q -e '.[dev]'
+	$(BIN)/python -m compileall -q src/fwstab  # the editable source's bytecode, also where PYTHONDONTWRITEBYTECODE is set
 	rm -f $(VENV)/.installed-* && touch $@
 
 ## The main job on the embedded default: train the fusion network (synthesizing and preparing the default
