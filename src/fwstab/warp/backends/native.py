@@ -5,9 +5,10 @@ the grid bilinearly to every output pixel on the fly -- exactly the dense map th
 ``cv2.resize`` -- and samples the plane there as ``cv2.remap(INTER_LINEAR, BORDER_CONSTANT)`` does (source
 point quantized to 1/32 px, integer weights; outside taps take the border value), with AVX2 where the CPU
 has it: 8 pixels at a time from three source-row loads and byte shuffles where their taps lie within 16 bytes
-and three rows (zoom >= 1, a roll under ~8 deg), else from gathers (the scalar path gives identical pixels). The U and V planes of 4:2:0 share one pass. Pixels
-match exact bilinear sampling at the dense maps' points except a few in 10^4 (1/32 px rounding), and
-``cv2.remap`` within 3 grey levels (OpenCV rounds its bilinear weights); tests/warp/test_warp_backends.py.
+and three rows (zoom >= 1, a roll under ~8 deg), else from gathers (the scalar path gives identical pixels).
+The U and V planes of 4:2:0 share one pass. Pixels match exact bilinear sampling at the dense maps' points
+except a few in 10^4 (1/32 px rounding), and ``cv2.remap`` within 3 grey levels (OpenCV rounds its bilinear
+weights); tests/warp/test_warp_backends.py.
 """
 
 from __future__ import annotations
