@@ -170,12 +170,15 @@ def test_a_clean_clip_gets_the_single_window_offset(clean):
     assert got.time_offset == pytest.approx(_today(src, 20.0, 300), abs=1e-9)
     truth = Clip.load(whole).gt().time_offset
     assert abs(got.time_offset - truth) < 5e-4
-    # spread over the video by seeking (6 s of budget: 6 windows at keyframes), within 0.1 ms of the first 6 s
+    # spread over the video by seeking (6 s of budget: 6 windows at keyframes): other frames, so not the same
+    # offset as the first 6 s', but as close to the truth, and within 0.2 ms of it (0.105 ms apart in some
+    # environments: the flow's float results move with the machine and the OpenCV build)
     notes = []
     src = load_source(gop)
     got = auto_sync(src, notes, window_s=6.0, max_pairs=180)
     assert got.clip.meta.clock is None and "6 windows of 30 frames over the video" in notes[-1], notes
-    assert abs(got.time_offset - _today(src, 6.0, 180)) < 1e-4
+    assert abs(got.time_offset - truth) < 5e-4
+    assert abs(got.time_offset - _today(src, 6.0, 180)) < 2e-4
 
 
 def test_the_sync_app_prints_the_windows_plots_offset_and_stores_the_clock(stepped, tmp_path):
