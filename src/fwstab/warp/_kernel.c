@@ -35,6 +35,11 @@
 #ifndef PREFETCH_ROWS
 #define PREFETCH_ROWS 3
 #endif
+/* 0: the AVX2 path reads every tap with gathers (the row loads' baseline in docs/research/speed.md; build with
+   CFLAGS=-DROW_LOADS=0) */
+#ifndef ROW_LOADS
+#define ROW_LOADS 1
+#endif
 
 typedef struct {
     const uint8_t *data;
@@ -171,7 +176,7 @@ __attribute__((target("avx2,fma"))) static inline void block8(const SrcPlane *sr
     __m256i spread = _mm256_or_si256(_mm256_or_si256(_mm256_cmpgt_epi32(d, c->span), _mm256_cmpgt_epi32(c->zero, d)),
                                      _mm256_or_si256(_mm256_cmpgt_epi32(dy, c->one), _mm256_cmpgt_epi32(c->zero, dy)));
     int x0s = _mm256_cvtsi256_si32(x0), y0s = _mm256_cvtsi256_si32(y0);
-    if (_mm256_testz_si256(spread, spread) && x0s >= 0 && x0s <= c->x0max && y0s >= 0 && y0s <= c->y0max) {
+    if (ROW_LOADS && _mm256_testz_si256(spread, spread) && x0s >= 0 && x0s <= c->x0max && y0s >= 0 && y0s <= c->y0max) {
         /* per lane the bytes (d, -, d + 1, -): the int16 pair (p(xs), p(xs + 1)) of a row loaded from x0 */
         __m256i idx = _mm256_add_epi32(_mm256_add_epi32(d, _mm256_slli_epi32(d, 16)), c->pair_idx);
         /* lanes whose tap rows are (y0 + 1, y0 + 2) rather than (y0, y0 + 1): a blend, no branch (the mix of
