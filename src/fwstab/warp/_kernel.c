@@ -159,7 +159,7 @@ typedef struct {
 __attribute__((target("avx2,fma"))) static inline void block8(const SrcPlane *src, DstPlane *dst,
                                                               const Py_ssize_t *off, int np, int ws, int hs,
                                                               const int *borders, int x, __m256 U, __m256 V,
-                                                              const Consts *c) {
+                                                              const Consts *c, int monotone) {
     __m256i iu = _mm256_cvtps_epi32(_mm256_mul_ps(U, c->scale));
     __m256i iv = _mm256_cvtps_epi32(_mm256_mul_ps(V, c->scale));
     __m256i xs = _mm256_srai_epi32(iu, FRAC_BITS), ys = _mm256_srai_epi32(iv, FRAC_BITS);
@@ -169,14 +169,33 @@ __attribute__((target("avx2,fma"))) static inline void block8(const SrcPlane *sr
     __m256i wy = _mm256_or_si256(_mm256_sub_epi32(c->f32, fy), _mm256_slli_epi32(fy, 16));
     /* (x0, y0): the smaller of lanes 0 and 7 -- the smallest of all when no lane's offset (d, dy) from it is
        negative; then x0 <= xs <= x0 + 14 and y0 <= ys <= y0 + 1 put every tap inside rows y0 .. y0 + 2 and
-       bytes x0 .. x0 + 15, all in the source when 0 <= x0 <= ws - 16 and 0 <= y0 <= hs - 3 */
-    __m256i x0 = _mm256_min_epi32(_mm256_permutevar8x32_epi32(xs, c->zero), _mm256_permutevar8x32_epi32(xs, c->last));
-    __m256i y0 = _mm256_min_epi32(_mm256_permutevar8x32_epi32(ys, c->zero), _mm256_permutevar8x32_epi32(ys, c->last));
-    __m256i d = _mm256_sub_epi32(xs, x0), dy = _mm256_sub_epi32(ys, y0);
-    __m256i spread = _mm256_or_si256(_mm256_or_si256(_mm256_cmpgt_epi32(d, c->span), _mm256_cmpgt_epi32(c->zero, d)),
-                                     _mm256_or_si256(_mm256_cmpgt_epi32(dy, c->one), _mm256_cmpgt_epi32(c->zero, dy)));
+       bytes x0 .. x0 + 15, all in the source when 0 <= x0 <= ws - 16 and 0 <= y0 <= hs - 3. `monotone`: the
+       points are U0 + t DU (V likewise) with t increasing along the lanes, so xs and ys are monotone in the lane
+       (each float operation and the rounding are) and lanes 0 and 7 hold their extremes: four scalars decide.
+       (Where a lane overflows int32, cvtps gives INT_MIN and a monotone U overflows at an end lane: x0 < 0.) */
+    __m256i x0, y0, d, dy;
+    int fast;
+    if (monotone) {
+        int xa = _mm256_cvtsi256_si32(xs), xb = _mm256_extract_epi32(xs, 7);
+        int ya = _mm256_cvtsi256_si32(ys), yb = _mm256_extract_epi32(ys, 7);
+        int xlo = xa < xb ? xa : xb, ylo = ya < yb ? ya : yb;
+        fast = (xa < xb ? xb - xa : xa - xb) <= 14 && (ya < yb ? yb - ya : ya - yb) <= 1;
+        x0 = _mm256_set1_epi32(xlo);
+        y0 = _mm256_set1_epi32(ylo);
+        d = _mm256_sub_epi32(xs, x0);
+        dy = _mm256_sub_epi32(ys, y0);
+    } else {
+        x0 = _mm256_min_epi32(_mm256_permutevar8x32_epi32(xs, c->zero), _mm256_permutevar8x32_epi32(xs, c->last));
+        y0 = _mm256_min_epi32(_mm256_permutevar8x32_epi32(ys, c->zero), _mm256_permutevar8x32_epi32(ys, c->last));
+        d = _mm256_sub_epi32(xs, x0);
+        dy = _mm256_sub_epi32(ys, y0);
+        __m256i spread =
+            _mm256_or_si256(_mm256_or_si256(_mm256_cmpgt_epi32(d, c->span), _mm256_cmpgt_epi32(c->zero, d)),
+                            _mm256_or_si256(_mm256_cmpgt_epi32(dy, c->one), _mm256_cmpgt_epi32(c->zero, dy)));
+        fast = _mm256_testz_si256(spread, spread);
+    }
     int x0s = _mm256_cvtsi256_si32(x0), y0s = _mm256_cvtsi256_si32(y0);
-    if (ROW_LOADS && _mm256_testz_si256(spread, spread) && x0s >= 0 && x0s <= c->x0max && y0s >= 0 && y0s <= c->y0max) {
+    if (ROW_LOADS && fast && x0s >= 0 && x0s <= c->x0max && y0s >= 0 && y0s <= c->y0max) {
         /* per lane the bytes (d, -, d + 1, -): the int16 pair (p(xs), p(xs + 1)) of a row loaded from x0 */
         __m256i idx = _mm256_add_epi32(_mm256_add_epi32(d, _mm256_slli_epi32(d, 16)), c->pair_idx);
         /* lanes whose tap rows are (y0 + 1, y0 + 2) rather than (y0, y0 + 1): a blend, no branch (the mix of
@@ -268,7 +287,7 @@ __attribute__((target("avx2,fma"))) static void warp_avx2(const SrcPlane *src, D
                 for (; k + 8 <= n; k += 8) {
                     __m256 t = _mm256_add_ps(_mm256_loadu_ps(tk + k), SH);
                     block8(src, dst, off, np, ws, hs, borders, x0 + k, _mm256_add_ps(U0, _mm256_mul_ps(t, DU)),
-                           _mm256_add_ps(V0, _mm256_mul_ps(t, DV)), &c);
+                           _mm256_add_ps(V0, _mm256_mul_ps(t, DV)), &c, 1);
                 }
                 for (; k < n; k++) {
                     float t = tk[k] + tshift;
@@ -280,7 +299,7 @@ __attribute__((target("avx2,fma"))) static void warp_avx2(const SrcPlane *src, D
         row_points(grid, wc, hc, spacing, w, y, row, tk, uu, vv);
         int x = 0;
         for (; x + 8 <= w; x += 8)
-            block8(src, dst, off, np, ws, hs, borders, x, _mm256_loadu_ps(uu + x), _mm256_loadu_ps(vv + x), &c);
+            block8(src, dst, off, np, ws, hs, borders, x, _mm256_loadu_ps(uu + x), _mm256_loadu_ps(vv + x), &c, 0);
         for (; x < w; x++) sample_scalar(src, dst, off, np, ws, hs, borders, x, uu[x], vv[x]);
     }
 }
