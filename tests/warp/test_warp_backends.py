@@ -176,6 +176,29 @@ def test_simd_paths_match_scalar_on_affine_maps(affine, spacing):
 
 
 @needs_kernel
+def test_simd_matches_scalar_on_random_maps():
+    """Seeded random planes (4 px wide and up), output sizes, spacings and rotated, zoomed, shifted maps with node
+    noise (not affine between nodes) and an occasional NaN node: the SIMD path gives the scalar path's pixels."""
+    if native.isa() != "avx2":
+        pytest.skip("no AVX2 on this CPU: only the scalar path runs")
+    g = np.random.default_rng(11)
+    for _ in range(400):
+        ws, hs, w, h = (int(g.integers(lo, hi)) for lo, hi in ((4, 300), (2, 60), (1, 300), (1, 60)))
+        spacing = int(g.choice([8, 16, 24, 6, 3]))
+        th, z = g.normal(0, 0.1), g.uniform(0.5, 2.5)
+        m = (np.cos(th) / z, -np.sin(th) / z, np.sin(th) / z, np.cos(th) / z)
+        grid = _affine_grid(w, h, spacing, *m, g.uniform(-20, ws / 2), g.uniform(-10, hs / 2))
+        grid += g.normal(0, 0.3, grid.shape).astype(np.float32)
+        if g.random() < 0.1:
+            grid[g.integers(0, grid.shape[0]), g.integers(0, grid.shape[1])] = np.nan
+        src = g.integers(0, 256, (hs, ws), dtype=np.uint8)
+        a, b = np.zeros((h, w), np.uint8), np.zeros((h, w), np.uint8)
+        warp_planes((src,), (a,), grid, spacing, (16,), simd=True)
+        warp_planes((src,), (b,), grid, spacing, (16,), simd=False)
+        assert np.array_equal(a, b), (ws, hs, w, h, spacing, np.argwhere(a != b)[:3])
+
+
+@needs_kernel
 def test_identity_grid_is_exact_and_constant_shift():
     """A grid of the pixel centres themselves copies the plane; a shift of (+1, +2) px moves it."""
     H, W, s = 40, 52, 4
